@@ -1,0 +1,44 @@
+"""stt_env: spatiotemporal-tube (STT) control for multi-agent temporal reach-avoid-stay tasks.
+
+Reference implementation of Basu, Das, Jagtap, *Spatiotemporal Tubes based Control of
+Unknown Multi-Agent Systems for Temporal Reach-Avoid-Stay Tasks*: scenarios as data,
+polynomial tubes, a sound continuous-time verifier, tube synthesis, the closed-form STT
+controller and a PettingZoo benchmark environment. Nothing heavy happens at import.
+"""
+
+from .geometry import Box
+from .paper import paper_tubes
+from .scenarios import (
+    SCENARIOS,
+    AgentSpec,
+    Obstacle,
+    Scenario,
+    get_scenario,
+    load_scenario,
+    random_scenario,
+    register_scenario,
+    save_scenario,
+)
+from .tubes import Tube, TubeSet
+from .verify import VerificationReport, Violation, verify
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Box",
+    "AgentSpec",
+    "Obstacle",
+    "Scenario",
+    "SCENARIOS",
+    "get_scenario",
+    "load_scenario",
+    "save_scenario",
+    "random_scenario",
+    "register_scenario",
+    "Tube",
+    "TubeSet",
+    "paper_tubes",
+    "verify",
+    "VerificationReport",
+    "Violation",
+]

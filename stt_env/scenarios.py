@@ -1,0 +1,525 @@
+"""T-RAS scenarios as data: frozen dataclasses, a registry, JSON load/save, built-ins.
+
+A :class:`Scenario` is everything Definition 2.1 of the paper needs for M agents: the
+output space (arena), the horizon t_c, per-agent start and target boxes, the unsafe
+boxes U(t) (static or moving), plus the physical agent radius, the minimum tube width,
+the control period and the disturbance bound used by the environment.
+
+Radius convention: an agent is a disc/ball of radius ``agent_radius`` centred at its
+output y. Start and target boxes constrain the centre; the centre keeps ``r`` from the
+arena walls and unsafe boxes and ``2r`` from other agents. Built-ins take the paper's
+boxes and intersect them with the arena shrunk by r, so ``r = 0`` gives them exactly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .geometry import Box
+
+__all__ = [
+    "AgentSpec",
+    "Obstacle",
+    "Scenario",
+    "SCENARIOS",
+    "get_scenario",
+    "register_scenario",
+    "load_scenario",
+    "save_scenario",
+    "random_scenario",
+    "DYNAMICS_DIM",
+]
+
+#: Output dimension of each dynamics model.
+DYNAMICS_DIM = {"omni": 2, "drone": 3}
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """One agent's task: start box S^(j) and target box T^(j) for its centre (metres)."""
+
+    name: str
+    start: Box
+    target: Box
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"AgentSpec.name must be a non-empty string, got {self.name!r}")
+        if self.start.dim != self.target.dim:
+            raise ValueError(
+                f"agent {self.name!r}: start is {self.start.dim}-D but target is {self.target.dim}-D"
+            )
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """An unsafe box, possibly moving: ``box`` at t = 0 translated by ``velocity * t``.
+
+    Parameters
+    ----------
+    box : Box
+        The unsafe box at time 0 (metres).
+    velocity : tuple of float, shape (n,)
+        Constant velocity (m/s); zeros for a static box.
+    active : (float, float)
+        The time window [t_on, t_off] (s) in which the box is unsafe; ``(0, inf)`` = always.
+    """
+
+    box: Box
+    velocity: tuple[float, ...] | None = None
+    active: tuple[float, float] = (0.0, math.inf)
+
+    def __post_init__(self) -> None:
+        vel = (0.0,) * self.box.dim if self.velocity is None else tuple(float(v) for v in self.velocity)
+        if len(vel) != self.box.dim:
+            raise ValueError(f"Obstacle.velocity has {len(vel)} entries, box is {self.box.dim}-D: {vel}")
+        if not all(math.isfinite(v) for v in vel):
+            raise ValueError(f"Obstacle.velocity must be finite, got {vel}")
+        act = tuple(float(a) for a in self.active)
+        if len(act) != 2 or math.isnan(act[0]) or math.isnan(act[1]) or not act[0] < act[1] or act[0] < 0:
+            raise ValueError(f"Obstacle.active must be (t_on, t_off) with 0 <= t_on < t_off, got {self.active!r}")
+        object.__setattr__(self, "velocity", vel)
+        object.__setattr__(self, "active", act)
+
+    @property
+    def moving(self) -> bool:
+        """Whether the box moves."""
+        return any(v != 0.0 for v in self.velocity)
+
+    def box_at(self, t: float) -> Box:
+        """The unsafe box at time ``t`` (s), whether or not it is active then."""
+        return self.box.shifted(np.asarray(self.velocity) * float(t))
+
+    def is_active(self, t: float) -> bool:
+        """Whether the box is unsafe at time ``t``."""
+        return self.active[0] <= t <= self.active[1]
+
+    def window(self, horizon: float) -> tuple[float, float] | None:
+        """The active window clipped to [0, horizon], or None when it misses it."""
+        a, b = max(self.active[0], 0.0), min(self.active[1], horizon)
+        return (a, b) if a <= b else None
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A multi-agent T-RAS task.
+
+    Parameters
+    ----------
+    name : str
+        Identifier.
+    dynamics : {"omni", "drone"}
+        ``"omni"``: 2-D omnidirectional robots (pymunk); ``"drone"``: 3-D double integrators.
+    arena : Box
+        The output space Y (metres); its faces are walls.
+    horizon : float
+        t_c (s): every agent must be in its target at this time.
+    dt : float
+        Control period of the environment (s).
+    agents : tuple of AgentSpec
+        Start and target boxes of each agent's centre.
+    obstacles : tuple of Obstacle
+        The unsafe set U(t) as a union of boxes.
+    agent_radius : float
+        r (metres): agents are discs/balls of this radius.
+    min_width : float
+        Smallest allowed tube width gamma_U - gamma_L (metres), every dimension.
+    disturbance : float
+        Bound on each component of the additive disturbance w (m/s for omni and the
+        drone position equation, m/s^2 for the drone velocity equation).
+    """
+
+    name: str
+    dynamics: str
+    arena: Box
+    horizon: float
+    dt: float
+    agents: tuple[AgentSpec, ...]
+    obstacles: tuple[Obstacle, ...] = ()
+    agent_radius: float = 0.0
+    min_width: float = 0.1
+    disturbance: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "agents", tuple(self.agents))
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        for fname in ("horizon", "dt", "agent_radius", "min_width", "disturbance"):
+            value = getattr(self, fname)
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"Scenario.{fname} must be a number, got {value!r}") from None
+            if not math.isfinite(value):
+                raise ValueError(f"Scenario.{fname} must be finite, got {value}")
+            object.__setattr__(self, fname, value)
+        self._validate()
+
+    # -- validation -------------------------------------------------------------------
+    def _validate(self) -> None:
+        n = self.dim
+        if self.dynamics not in DYNAMICS_DIM:
+            raise ValueError(f"Scenario.dynamics must be one of {sorted(DYNAMICS_DIM)}, got {self.dynamics!r}")
+        if n != DYNAMICS_DIM[self.dynamics]:
+            raise ValueError(
+                f"Scenario.arena is {n}-D but dynamics {self.dynamics!r} needs {DYNAMICS_DIM[self.dynamics]}-D"
+            )
+        if self.horizon <= 0:
+            raise ValueError(f"Scenario.horizon must be > 0 s, got {self.horizon}")
+        if self.dt <= 0 or self.dt > self.horizon:
+            raise ValueError(f"Scenario.dt must be in (0, horizon={self.horizon}] s, got {self.dt}")
+        if self.agent_radius < 0:
+            raise ValueError(f"Scenario.agent_radius must be >= 0 m, got {self.agent_radius}")
+        if self.min_width <= 0:
+            raise ValueError(f"Scenario.min_width must be > 0 m, got {self.min_width}")
+        if self.disturbance < 0:
+            raise ValueError(f"Scenario.disturbance must be >= 0, got {self.disturbance}")
+        if not self.agents:
+            raise ValueError("Scenario.agents is empty: a task needs at least one agent")
+        names = [a.name for a in self.agents]
+        dupes = sorted({x for x in names if names.count(x) > 1})
+        if dupes:
+            raise ValueError(f"Scenario.agents has duplicate names: {dupes}")
+        r = self.agent_radius
+        try:
+            free = self.arena.inflated(-r)
+        except ValueError:
+            raise ValueError(f"Scenario.agent_radius={r} leaves no room in arena {self.arena}") from None
+        for a in self.agents:
+            for which in ("start", "target"):
+                box = getattr(a, which)
+                if box.dim != n:
+                    raise ValueError(f"agent {a.name!r}: {which} box is {box.dim}-D, arena is {n}-D")
+                if not free.contains_box(box):
+                    raise ValueError(
+                        f"agent {a.name!r}: {which} box {box} is outside the arena shrunk by the radius "
+                        f"r={r}: {free}"
+                    )
+                if np.any(box.size < self.min_width):
+                    raise ValueError(
+                        f"agent {a.name!r}: {which} box {box} is narrower than min_width={self.min_width}"
+                    )
+        for which in ("start", "target"):
+            for j, a in enumerate(self.agents):
+                for b in self.agents[j + 1 :]:
+                    gap = getattr(a, which).gap(getattr(b, which))
+                    if gap < 2 * r or gap <= 0:
+                        raise ValueError(
+                            f"{which} boxes of agents {a.name!r} and {b.name!r} are {gap:.6g} m apart; "
+                            f"they must be separated by more than 0 and at least 2r={2 * r} m along some axis"
+                        )
+        for k, ob in enumerate(self.obstacles):
+            if ob.box.dim != n:
+                raise ValueError(f"obstacle {k}: box is {ob.box.dim}-D, arena is {n}-D")
+            for a in self.agents:
+                for which, t in (("start", 0.0), ("target", self.horizon)):
+                    if ob.is_active(t) and getattr(a, which).gap(ob.box_at(t)) < r:
+                        raise ValueError(
+                            f"agent {a.name!r}: {which} box {getattr(a, which)} meets unsafe box {k} "
+                            f"({ob.box_at(t)} at t={t} s, inflated by r={r})"
+                        )
+
+    # -- convenience ------------------------------------------------------------------
+    @property
+    def dim(self) -> int:
+        """Output dimension n."""
+        return self.arena.dim
+
+    @property
+    def agent_names(self) -> list[str]:
+        """Agent names in order."""
+        return [a.name for a in self.agents]
+
+    @property
+    def max_cycles(self) -> int:
+        """Environment steps to the horizon: ``round(horizon / dt)``."""
+        return int(round(self.horizon / self.dt))
+
+    def agent(self, name: str) -> AgentSpec:
+        """The agent called ``name``; ``KeyError`` naming the known agents otherwise."""
+        for a in self.agents:
+            if a.name == name:
+                return a
+        raise KeyError(f"unknown agent {name!r}; scenario {self.name!r} has {self.agent_names}")
+
+    def to_dict(self) -> dict:
+        """JSON-ready description (the format of :func:`save_scenario`)."""
+        return {
+            "name": self.name,
+            "dynamics": self.dynamics,
+            "arena": self.arena.to_dict(),
+            "horizon": self.horizon,
+            "dt": self.dt,
+            "agent_radius": self.agent_radius,
+            "min_width": self.min_width,
+            "disturbance": self.disturbance,
+            "agents": [{"name": a.name, "start": a.start.to_dict(), "target": a.target.to_dict()} for a in self.agents],
+            "obstacles": [
+                {
+                    **o.box.to_dict(),
+                    "velocity": list(o.velocity),
+                    "active": [o.active[0], o.active[1] if math.isfinite(o.active[1]) else None],
+                }
+                for o in self.obstacles
+            ],
+        }
+
+    def digest(self) -> str:
+        """A short hash of the task's definition (hex), used to key tubes to a scenario."""
+        text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Scenario":
+        """Inverse of :meth:`to_dict`; ``ValueError`` naming the offending key."""
+        if not isinstance(data, dict):
+            raise ValueError(f"scenario JSON must be an object, got {type(data).__name__}")
+        required = ("name", "dynamics", "arena", "horizon", "dt", "agents")
+        missing = [k for k in required if k not in data]
+        if missing:
+            raise ValueError(f"scenario JSON is missing key(s) {missing}")
+        known = set(required) | {"obstacles", "agent_radius", "min_width", "disturbance"}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"scenario JSON has unknown key(s) {unknown}; known keys: {sorted(known)}")
+        if not isinstance(data["agents"], list):
+            raise ValueError("scenario JSON key 'agents' must be a list")
+        agents = []
+        for i, a in enumerate(data["agents"]):
+            if not isinstance(a, dict) or not {"name", "start", "target"} <= set(a):
+                raise ValueError(f"agents[{i}] must be an object with keys 'name', 'start', 'target', got {a!r}")
+            agents.append(
+                AgentSpec(
+                    str(a["name"]),
+                    Box.from_dict(a["start"], f"agents[{i}].start"),
+                    Box.from_dict(a["target"], f"agents[{i}].target"),
+                )
+            )
+        obstacles = []
+        for i, o in enumerate(data.get("obstacles", [])):
+            where = f"obstacles[{i}]"
+            if not isinstance(o, dict):
+                raise ValueError(f"{where} must be an object, got {o!r}")
+            active = o.get("active", [0.0, None])
+            if not isinstance(active, (list, tuple)) or len(active) != 2:
+                raise ValueError(f"{where}.active must be [t_on, t_off or null], got {active!r}")
+            try:
+                obstacles.append(
+                    Obstacle(
+                        Box.from_dict(o, where),
+                        velocity=o.get("velocity"),
+                        active=(float(active[0]), math.inf if active[1] is None else float(active[1])),
+                    )
+                )
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"{where}: {exc}") from exc
+        kwargs = {k: data[k] for k in ("agent_radius", "min_width", "disturbance") if k in data}
+        return cls(
+            name=str(data["name"]),
+            dynamics=data["dynamics"],
+            arena=Box.from_dict(data["arena"], "arena"),
+            horizon=data["horizon"],
+            dt=data["dt"],
+            agents=tuple(agents),
+            obstacles=tuple(obstacles),
+            **kwargs,
+        )
+
+
+# -- JSON files -------------------------------------------------------------------------
+def save_scenario(scenario: Scenario, path: str | Path) -> None:
+    """Write ``scenario`` to ``path`` as JSON (see the README for the format)."""
+    Path(path).write_text(json.dumps(scenario.to_dict(), indent=1) + "\n")
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read a scenario from a JSON file; ``ValueError`` naming the key on malformed input."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not valid JSON ({exc})") from exc
+    return Scenario.from_dict(data)
+
+
+# -- built-ins --------------------------------------------------------------------------
+def _centre_box(paper_box: Box, arena: Box, r: float) -> Box:
+    """The paper's box for a point agent, intersected with the arena shrunk by r."""
+    box = paper_box.intersection(arena.inflated(-r))
+    if box is None:
+        raise ValueError(f"agent_radius={r} leaves nothing of box {paper_box} inside the arena")
+    return box
+
+
+def _build(name, dynamics, arena, horizon, dt, tasks, obstacles, agent_radius, min_width, disturbance, overrides):
+    agents = tuple(
+        AgentSpec(agent_name, _centre_box(Box(*s), arena, agent_radius), _centre_box(Box(*g), arena, agent_radius))
+        for agent_name, s, g in tasks
+    )
+    base = Scenario(
+        name=name,
+        dynamics=dynamics,
+        arena=arena,
+        horizon=horizon,
+        dt=dt,
+        agents=agents,
+        obstacles=tuple(obstacles),
+        agent_radius=agent_radius,
+        min_width=min_width,
+        disturbance=disturbance,
+    )
+    return _replace(base, overrides)
+
+
+def _replace(base: Scenario, overrides: dict) -> Scenario:
+    fields = {f.name for f in dataclasses.fields(Scenario)}
+    unknown = sorted(set(overrides) - fields)
+    if unknown:
+        raise TypeError(f"unknown scenario field(s) {unknown}; valid fields: {sorted(fields)}")
+    return dataclasses.replace(base, **overrides) if overrides else base
+
+
+#: Paper Table 2 with robots 2 and 3 in the assignment consistent with Table 3 (DESIGN.md).
+OMNI4_TASKS = (
+    ("R1", ((4.5, 0.0), (5.0, 0.5)), ((0.0, 0.0), (0.5, 0.5))),
+    ("R2", ((0.0, 2.5), (0.5, 3.0)), ((4.5, 0.0), (5.0, 0.5))),
+    ("R3", ((4.5, 4.5), (5.0, 5.0)), ((0.0, 2.5), (0.5, 3.0))),
+    ("R4", ((0.0, 0.0), (0.5, 0.5)), ((4.5, 4.5), (5.0, 5.0))),
+)
+OMNI4_UNSAFE = Box((1.0, 1.0), (2.5, 2.0))
+
+#: Paper Table 4.
+DRONE4_TASKS = (
+    ("D1", ((0.0, 0.0, 0.0), (0.25, 0.25, 0.25)), ((2.75, 2.75, 0.0), (3.0, 3.0, 0.25))),
+    ("D2", ((2.75, 0.0, 0.0), (3.0, 0.25, 0.25)), ((0.0, 2.75, 0.0), (0.25, 3.0, 0.25))),
+    ("D3", ((0.0, 2.75, 0.0), (0.25, 3.0, 0.25)), ((2.75, 0.0, 0.0), (3.0, 0.25, 0.25))),
+    ("D4", ((2.75, 2.75, 0.0), (3.0, 3.0, 0.25)), ((0.0, 0.0, 0.0), (0.25, 0.25, 0.25))),
+)
+DRONE4_WALL = Box((1.0, 0.0, 0.0), (2.0, 3.0, 3.0))
+
+
+def omni4(agent_radius: float = 0.1, **overrides) -> Scenario:
+    """The paper's four omnidirectional robots in a 5 m x 5 m arena, t_c = 10 s."""
+    return _build(
+        "omni4", "omni", Box((0.0, 0.0), (5.0, 5.0)), 10.0, 0.02, OMNI4_TASKS,
+        (Obstacle(OMNI4_UNSAFE),), agent_radius, 0.1, 0.05, overrides,
+    )
+
+
+def omni4_dynamic(agent_radius: float = 0.1, **overrides) -> Scenario:
+    """omni4 plus a 0.6 m box sweeping left to right at 0.4 m/s through the upper band.
+
+    Its path crosses the routes of robots R3 and R4, which must yield to it.
+    """
+    sweeper = Obstacle(Box((0.0, 3.3), (0.6, 3.9)), velocity=(0.4, 0.0))
+    return _build(
+        "omni4_dynamic", "omni", Box((0.0, 0.0), (5.0, 5.0)), 10.0, 0.02, OMNI4_TASKS,
+        (Obstacle(OMNI4_UNSAFE), sweeper), agent_radius, 0.1, 0.05, overrides,
+    )
+
+
+def drone4(agent_radius: float = 0.05, **overrides) -> Scenario:
+    """The paper's four drones crossing over a wall in a 3 x 3 x 15 m arena, t_c = 20 s."""
+    return _build(
+        "drone4", "drone", Box((0.0, 0.0, 0.0), (3.0, 3.0, 15.0)), 20.0, 0.02, DRONE4_TASKS,
+        (Obstacle(DRONE4_WALL),), agent_radius, 0.1, 0.05, overrides,
+    )
+
+
+def random_scenario(
+    n_agents: int,
+    n_obstacles: int,
+    seed: int,
+    dynamics: str = "omni",
+    agent_radius: float = 0.1,
+    **overrides,
+) -> Scenario:
+    """A seeded random task for scale tests.
+
+    The arena is a grid of 1 m cells, large enough for every start, target and obstacle
+    cell; starts and targets are 0.5 m boxes in distinct cells, obstacles boxes of
+    0.4-0.9 m in other cells. Horizon 10 s (omni) or 20 s (drone, 4 m tall arena).
+    Same arguments, same scenario.
+    """
+    if dynamics not in DYNAMICS_DIM:
+        raise ValueError(f"dynamics must be one of {sorted(DYNAMICS_DIM)}, got {dynamics!r}")
+    if int(n_agents) < 1 or int(n_obstacles) < 0:
+        raise ValueError(f"need n_agents >= 1 and n_obstacles >= 0, got {n_agents}, {n_obstacles}")
+    rng = np.random.default_rng(seed)
+    cells_needed = 2 * n_agents + n_obstacles
+    side = max(3, int(math.ceil(math.sqrt(cells_needed * 2.0))))
+    cells = rng.permutation(side * side)[:cells_needed]
+    coords = np.stack([cells % side, cells // side], axis=1).astype(float)
+    drone = dynamics == "drone"
+    height = 4.0
+
+    def cell_box(c, size, margin):
+        off = rng.uniform(margin, 1.0 - margin - size, size=2)
+        lo = c + off
+        if drone:
+            return Box(tuple(lo) + (0.05,), tuple(lo + size) + (0.05 + size,))
+        return Box(tuple(lo), tuple(lo + size))
+
+    tasks = []
+    for j in range(n_agents):
+        tasks.append((f"a{j}", cell_box(coords[2 * j], 0.5, 0.2), cell_box(coords[2 * j + 1], 0.5, 0.2)))
+    obstacles = []
+    for k in range(n_obstacles):
+        size = rng.uniform(0.4, 0.9)
+        b = cell_box(coords[2 * n_agents + k], size, 0.05)
+        if drone:  # walls the drones must climb over
+            b = Box(b.lo[:2] + (0.0,), b.hi[:2] + (rng.uniform(0.8, 1.5),))
+        obstacles.append(Obstacle(b))
+    arena = Box((0.0,) * (3 if drone else 2), (float(side),) * 2 + ((height,) if drone else ()))
+    agents = tuple(
+        AgentSpec(name, _centre_box(s, arena, agent_radius), _centre_box(g, arena, agent_radius))
+        for name, s, g in tasks
+    )
+    base = Scenario(
+        name=f"random_{dynamics}_{n_agents}a_{n_obstacles}o_s{seed}",
+        dynamics=dynamics,
+        arena=arena,
+        horizon=20.0 if drone else 10.0,
+        dt=0.02,
+        agents=agents,
+        obstacles=tuple(obstacles),
+        agent_radius=agent_radius,
+        min_width=0.1,
+        disturbance=0.05,
+    )
+    return _replace(base, overrides)
+
+
+#: Registry of built-in scenario factories: name -> factory(**overrides) -> Scenario.
+SCENARIOS: dict[str, Callable[..., Scenario]] = {
+    "omni4": omni4,
+    "omni4_dynamic": omni4_dynamic,
+    "drone4": drone4,
+}
+
+
+def register_scenario(name: str, factory: Callable[..., Scenario]) -> None:
+    """Add a scenario factory to :data:`SCENARIOS` (``ValueError`` if the name is taken)."""
+    if name in SCENARIOS:
+        raise ValueError(f"scenario {name!r} is already registered")
+    SCENARIOS[name] = factory
+
+
+def get_scenario(name: str | Scenario, **overrides) -> Scenario:
+    """A registered scenario by name, with field overrides (e.g. ``agent_radius=0.0``).
+
+    Built-ins are functions of their parameters, so ``agent_radius`` recomputes the
+    centre boxes; any other field is replaced with :func:`dataclasses.replace`.
+    A ``Scenario`` passed in is returned with the overrides applied.
+    """
+    if isinstance(name, Scenario):
+        return _replace(name, overrides)
+    if name not in SCENARIOS:
+        raise KeyError(f"unknown scenario {name!r}; registered: {sorted(SCENARIOS)}")
+    return SCENARIOS[name](**overrides)

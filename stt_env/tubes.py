@@ -1,0 +1,312 @@
+"""Spatiotemporal tubes: per agent and dimension a lower and an upper polynomial in time.
+
+A :class:`Tube` stores, for each output dimension i, the Bernstein coefficients of
+gamma_{i,L} and gamma_{i,U} on [0, t_c] (time normalised to s = t / t_c). That basis is
+what synthesis constrains and verification bounds; evaluation uses a cached power form.
+A :class:`TubeSet` maps agent names to tubes and round-trips through JSON losslessly.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator, Mapping, Sequence
+
+import numpy as np
+
+from . import bernstein
+
+__all__ = ["Tube", "TubeSet"]
+
+FORMAT = "stt_env.tubes/1"
+
+
+@dataclass(frozen=True, eq=False)
+class Tube:
+    """One agent's tube ``[gamma_L(t), gamma_U(t)]`` in every dimension, t in [0, horizon].
+
+    Parameters
+    ----------
+    lower, upper : array_like, shape (dim, degree+1)
+        Bernstein coefficients (metres) of the lower and upper boundary of each
+        dimension on [0, horizon].
+    horizon : float
+        t_c (s).
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    horizon: float
+    _power: np.ndarray = field(init=False, repr=False)
+    _dpower: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        lower = np.array(self.lower, dtype=float, ndmin=2)
+        upper = np.array(self.upper, dtype=float, ndmin=2)
+        if lower.ndim != 2 or lower.shape != upper.shape:
+            raise ValueError(
+                f"Tube lower and upper must both have shape (dim, degree+1); got {lower.shape} and {upper.shape}"
+            )
+        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))):
+            raise ValueError("Tube coefficients must be finite")
+        horizon = float(self.horizon)
+        if not (math.isfinite(horizon) and horizon > 0):
+            raise ValueError(f"Tube.horizon must be > 0 s, got {self.horizon}")
+        lower.setflags(write=False)
+        upper.setflags(write=False)
+        object.__setattr__(self, "lower", lower)
+        object.__setattr__(self, "upper", upper)
+        object.__setattr__(self, "horizon", horizon)
+        # power coefficients in s, shape (2, dim, n+1): [lower, upper]
+        power = bernstein.bernstein_to_power(np.stack([lower, upper]))
+        n = power.shape[-1] - 1
+        dpower = power[..., 1:] * np.arange(1, n + 1) / horizon if n > 0 else np.zeros_like(power)
+        object.__setattr__(self, "_power", power)
+        object.__setattr__(self, "_dpower", dpower)
+
+    # -- construction -----------------------------------------------------------------
+    @classmethod
+    def from_power_coefficients(
+        cls, lower: Sequence[Sequence[float]], upper: Sequence[Sequence[float]], horizon: float
+    ) -> "Tube":
+        """A tube from power-basis coefficients in t (lowest order first), as printed in papers.
+
+        ``lower[i]`` and ``upper[i]`` are the coefficients of gamma_{i,L}(t) and
+        gamma_{i,U}(t) = c0 + c1 t + c2 t^2 + ...; lengths may differ (padded with zeros).
+        """
+        rows = [list(map(float, r)) for r in lower] + [list(map(float, r)) for r in upper]
+        if len(lower) != len(upper) or not lower:
+            raise ValueError(f"need one lower and one upper list per dimension, got {len(lower)} and {len(upper)}")
+        n = max(len(r) for r in rows) - 1
+        scale = float(horizon) ** np.arange(n + 1)  # t^k = (T s)^k
+        a = np.array([r + [0.0] * (n + 1 - len(r)) for r in rows]) * scale
+        b = bernstein.power_to_bernstein(a)
+        dim = len(lower)
+        return cls(b[:dim], b[dim:], horizon)
+
+    def to_power_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
+        """Power coefficients in t (lowest first) of the lower and upper boundaries, each (dim, n+1)."""
+        scale = self.horizon ** -np.arange(self.degree + 1, dtype=float)
+        return self._power[0] * scale, self._power[1] * scale
+
+    # -- properties -------------------------------------------------------------------
+    @property
+    def dim(self) -> int:
+        """Output dimension n."""
+        return self.lower.shape[0]
+
+    @property
+    def degree(self) -> int:
+        """Polynomial degree of every boundary."""
+        return self.lower.shape[1] - 1
+
+    # -- evaluation -------------------------------------------------------------------
+    def _horner(self, coeffs: np.ndarray, t: np.ndarray | float) -> np.ndarray:
+        s = np.asarray(t, dtype=float) / self.horizon
+        ss = s[..., None, None]  # (..., 1, 1) against coefficients (2, dim)
+        out = np.zeros(np.broadcast_shapes(ss.shape, coeffs.shape[:-1]))
+        for k in range(coeffs.shape[-1] - 1, -1, -1):
+            out = out * ss + coeffs[..., k]
+        return out
+
+    def bounds(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """``(gamma_L(t), gamma_U(t))``: shape (dim,) each for scalar t, (len(t), dim) for an array."""
+        v = self._horner(self._power, t)
+        return (v[..., 0, :], v[..., 1, :]) if np.ndim(t) else (v[0], v[1])
+
+    def derivative(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """``(d gamma_L/dt, d gamma_U/dt)`` (m/s), shapes as :meth:`bounds`."""
+        v = self._horner(self._dpower, t)
+        return (v[..., 0, :], v[..., 1, :]) if np.ndim(t) else (v[0], v[1])
+
+    def center(self, t: np.ndarray | float) -> np.ndarray:
+        """Tube centre (gamma_L + gamma_U) / 2, shapes as :meth:`bounds`."""
+        lo, hi = self.bounds(t)
+        return (lo + hi) / 2.0
+
+    def width(self, t: np.ndarray | float) -> np.ndarray:
+        """Tube width gamma_U - gamma_L, shapes as :meth:`bounds`."""
+        lo, hi = self.bounds(t)
+        return hi - lo
+
+    def contains(self, t: float, point: np.ndarray) -> bool:
+        """Whether ``point`` (shape (dim,)) is strictly inside the tube at time ``t``."""
+        lo, hi = self.bounds(t)
+        return bool(np.all((lo < point) & (point < hi)))
+
+    # -- Lipschitz --------------------------------------------------------------------
+    def lipschitz(self, boundary: str = "both", tol: float = 1e-12) -> float:
+        """Exact Lipschitz constant: max over [0, t_c] and dimensions of |d gamma/dt| (m/s).
+
+        ``boundary`` is ``"lower"``, ``"upper"`` or ``"both"``. Computed by sound Bernstein
+        branch-and-bound on the derivative, to within ``tol``.
+        """
+        sel = {"lower": [self.lower], "upper": [self.upper], "both": [self.lower, self.upper]}
+        if boundary not in sel:
+            raise ValueError(f"boundary must be 'lower', 'upper' or 'both', got {boundary!r}")
+        d = np.concatenate([bernstein.derivative(c) for c in sel[boundary]]) / self.horizon
+        best = 0.0
+        for row in d:
+            # max |p| = -min(min p, min -p) = -min over s of max(...) -> per sign separately
+            lo = bernstein.min_of_max(row[None, :], tol=tol).value
+            hi = -bernstein.min_of_max(-row[None, :], tol=tol).value
+            best = max(best, abs(lo), abs(hi))
+        return best
+
+    # -- serialisation ----------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """JSON-ready dict (Bernstein basis; floats are stored exactly by ``repr``)."""
+        return {"horizon": self.horizon, "lower": self.lower.tolist(), "upper": self.upper.tolist()}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "tube") -> "Tube":
+        """Inverse of :meth:`to_dict`; ``ValueError`` naming ``where`` on bad input."""
+        missing = [k for k in ("horizon", "lower", "upper") if k not in data]
+        if missing:
+            raise ValueError(f"{where}: missing key(s) {missing}")
+        try:
+            return cls(np.asarray(data["lower"], float), np.asarray(data["upper"], float), data["horizon"])
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{where}: {exc}") from exc
+
+    def __eq__(self, other: object) -> bool:
+        return (
+            isinstance(other, Tube)
+            and self.horizon == other.horizon
+            and self.lower.shape == other.lower.shape
+            and bool(np.array_equal(self.lower, other.lower) and np.array_equal(self.upper, other.upper))
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+class TubeSet(Mapping[str, Tube]):
+    """Agent name -> :class:`Tube`, in the scenario's agent order, plus metadata.
+
+    Parameters
+    ----------
+    tubes : mapping of str to Tube
+        One tube per agent, all with the same horizon and dimension.
+    scenario_digest : str, optional
+        :meth:`Scenario.digest` of the task the tubes were made for.
+    certificate : dict, optional
+        Free-form record of how the tubes were made (synthesis settings, timings, checks).
+    """
+
+    def __init__(
+        self,
+        tubes: Mapping[str, Tube],
+        scenario_digest: str | None = None,
+        certificate: Mapping[str, Any] | None = None,
+    ) -> None:
+        self._tubes = dict(tubes)
+        if not self._tubes:
+            raise ValueError("TubeSet needs at least one tube")
+        horizons = {t.horizon for t in self._tubes.values()}
+        dims = {t.dim for t in self._tubes.values()}
+        if len(horizons) != 1 or len(dims) != 1:
+            raise ValueError(f"tubes in a TubeSet must share horizon and dimension; got {horizons} and {dims}")
+        self.scenario_digest = scenario_digest
+        self.certificate: dict[str, Any] = dict(certificate or {})
+
+    def __getitem__(self, name: str) -> Tube:
+        try:
+            return self._tubes[name]
+        except KeyError:
+            raise KeyError(f"no tube for agent {name!r}; tubes exist for {list(self._tubes)}") from None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._tubes)
+
+    def __len__(self) -> int:
+        return len(self._tubes)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, TubeSet) and list(self) == list(other) and all(self[k] == other[k] for k in self)
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"TubeSet({list(self._tubes)}, horizon={self.horizon}, digest={self.scenario_digest})"
+
+    @property
+    def horizon(self) -> float:
+        """t_c (s)."""
+        return next(iter(self._tubes.values())).horizon
+
+    @property
+    def dim(self) -> int:
+        """Output dimension n."""
+        return next(iter(self._tubes.values())).dim
+
+    def bounds(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds of every tube at time ``t``: each (M, dim), agent order."""
+        b = [tube.bounds(t) for tube in self._tubes.values()]
+        return np.stack([x[0] for x in b]), np.stack([x[1] for x in b])
+
+    # -- JSON -------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """JSON-ready dict; :meth:`from_dict` restores an equal TubeSet."""
+        return {
+            "format": FORMAT,
+            "scenario_digest": self.scenario_digest,
+            "tubes": {name: tube.to_dict() for name, tube in self._tubes.items()},
+            "certificate": self.certificate,
+        }
+
+    def to_json(self, path: str | Path | None = None) -> str:
+        """The set as JSON text; also written to ``path`` when given."""
+        text = json.dumps(self.to_dict(), indent=1, default=_json_default) + "\n"
+        if path is not None:
+            Path(path).write_text(text)
+        return text
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "TubeSet":
+        """Inverse of :meth:`to_dict`; ``ValueError`` naming the key on malformed input."""
+        if not isinstance(data, Mapping) or "tubes" not in data or not isinstance(data["tubes"], Mapping):
+            raise ValueError("tube set JSON must be an object with a 'tubes' object")
+        if data.get("format", FORMAT) != FORMAT:
+            raise ValueError(f"tube set JSON has format {data.get('format')!r}, expected {FORMAT!r}")
+        tubes = {name: Tube.from_dict(t, f"tubes[{name!r}]") for name, t in data["tubes"].items()}
+        return cls(tubes, data.get("scenario_digest"), data.get("certificate"))
+
+    @classmethod
+    def from_json(cls, text_or_path: str | Path) -> "TubeSet":
+        """A TubeSet from JSON text or from a path to a JSON file."""
+        text = str(text_or_path)
+        if not text.lstrip().startswith("{"):
+            text = Path(text_or_path).read_text()
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"tube set is not valid JSON: {exc}") from exc
+        return cls.from_dict(data)
+
+    @classmethod
+    def from_power_table(cls, table: Mapping[str, Any], names: Sequence[str] | None = None) -> "TubeSet":
+        """A TubeSet from a printed table ``{"horizon": T, "tubes": {name: {"lower", "upper"}}}``.
+
+        ``names`` renames the agents in order (e.g. the paper's R1..R4 to a scenario's names).
+        """
+        horizon = float(table["horizon"])
+        items = list(table["tubes"].items())
+        if names is not None and len(names) != len(items):
+            raise ValueError(f"{len(names)} names for {len(items)} tubes")
+        tubes = {
+            (names[k] if names is not None else name): Tube.from_power_coefficients(t["lower"], t["upper"], horizon)
+            for k, (name, t) in enumerate(items)
+        }
+        return cls(tubes)
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        return obj.item()
+    if hasattr(obj, "to_dict"):
+        return obj.to_dict()
+    raise TypeError(f"cannot serialise {type(obj).__name__} to JSON")
