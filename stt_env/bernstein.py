@@ -166,25 +166,29 @@ def min_of_max(coeffs: np.ndarray, tol: float = 1e-10, max_pieces: int = 200_000
     coeffs : ndarray, shape (K, n+1) or (n+1,)
         Bernstein coefficients of the K polynomials (a common degree n).
     tol : float
-        Width of the returned enclosure ``value - lower``.
+        Width of the returned enclosure ``value - lower``. It is raised to at least
+        ``4 * ROUNDING * max(1, max|coeffs|)``, below which rounding hides the answer.
     max_pieces : int
         Subdivision budget; ``RuntimeError`` if the enclosure is not reached within it.
 
     On each piece the maximum of the per-polynomial minimum coefficients bounds
     ``max_k p_k`` from below; pieces whose bound cannot beat the best value found are
-    pruned. Rounding is covered by subtracting ``ROUNDING * scale`` from every bound.
+    pruned, and the smallest pruned bound is kept so that ``lower`` bounds every piece.
+    Rounding is covered by subtracting ``ROUNDING * scale`` from every bound.
     """
     c = np.atleast_2d(np.asarray(coeffs, dtype=float))
     slack = ROUNDING * max(1.0, float(np.max(np.abs(c))))
+    tol = max(float(tol), 4.0 * slack)
     left_val, right_val = _max_at_ends(c)
     best_val, best_s = (left_val, 0.0) if left_val <= right_val else (right_val, 1.0)
     heap = [(float(np.max(np.min(c, axis=1))) - slack, 0.0, 1.0, 0, c)]
+    floor = np.inf  # smallest lower bound of a pruned piece
     counter = 1
     pieces = 0
     while heap:
         lb, a, b, _, cc = heap[0]
         if lb >= best_val - tol:
-            return MinResult(lower=min(lb, best_val), value=best_val, s=best_s)
+            return MinResult(lower=min(lb, floor, best_val), value=best_val, s=best_s)
         heapq.heappop(heap)
         pieces += 1
         if pieces > max_pieces:
@@ -199,4 +203,6 @@ def min_of_max(coeffs: np.ndarray, tol: float = 1e-10, max_pieces: int = 200_000
             if clb < best_val - tol:
                 heapq.heappush(heap, (clb, ca, cb, counter, child))
                 counter += 1
-    return MinResult(lower=best_val - tol, value=best_val, s=best_s)
+            else:
+                floor = min(floor, clb)
+    return MinResult(lower=min(floor, best_val), value=best_val, s=best_s)

@@ -141,7 +141,8 @@ class Tube:
         """Exact Lipschitz constant: max over [0, t_c] and dimensions of |d gamma/dt| (m/s).
 
         ``boundary`` is ``"lower"``, ``"upper"`` or ``"both"``. Computed by sound Bernstein
-        branch-and-bound on the derivative, to within ``tol``.
+        branch-and-bound on the derivative: the result is a proven upper bound that
+        exceeds the exact maximum by at most ``tol`` (plus rounding, ~1e-13 relative).
         """
         sel = {"lower": [self.lower], "upper": [self.upper], "both": [self.lower, self.upper]}
         if boundary not in sel:
@@ -149,10 +150,11 @@ class Tube:
         d = np.concatenate([bernstein.derivative(c) for c in sel[boundary]]) / self.horizon
         best = 0.0
         for row in d:
-            # max |p| = -min(min p, min -p) = -min over s of max(...) -> per sign separately
-            lo = bernstein.min_of_max(row[None, :], tol=tol).value
-            hi = -bernstein.min_of_max(-row[None, :], tol=tol).value
-            best = max(best, abs(lo), abs(hi))
+            # max |p| = max(-min p, -min(-p)); the proven lower bounds of both minima
+            # make the result an upper bound on the exact constant.
+            neg = -bernstein.min_of_max(row[None, :], tol=tol).lower
+            pos = -bernstein.min_of_max(-row[None, :], tol=tol).lower
+            best = max(best, neg, pos)
         return best
 
     # -- serialisation ----------------------------------------------------------------
@@ -163,6 +165,8 @@ class Tube:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "tube") -> "Tube":
         """Inverse of :meth:`to_dict`; ``ValueError`` naming ``where`` on bad input."""
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{where}: expected an object with keys 'horizon', 'lower', 'upper', got {data!r}")
         missing = [k for k in ("horizon", "lower", "upper") if k not in data]
         if missing:
             raise ValueError(f"{where}: missing key(s) {missing}")
@@ -271,7 +275,12 @@ class TubeSet(Mapping[str, Tube]):
         if data.get("format", FORMAT) != FORMAT:
             raise ValueError(f"tube set JSON has format {data.get('format')!r}, expected {FORMAT!r}")
         tubes = {name: Tube.from_dict(t, f"tubes[{name!r}]") for name, t in data["tubes"].items()}
-        return cls(tubes, data.get("scenario_digest"), data.get("certificate"))
+        digest, certificate = data.get("scenario_digest"), data.get("certificate")
+        if digest is not None and not isinstance(digest, str):
+            raise ValueError(f"tube set JSON key 'scenario_digest' must be a string or null, got {digest!r}")
+        if certificate is not None and not isinstance(certificate, Mapping):
+            raise ValueError(f"tube set JSON key 'certificate' must be an object, got {certificate!r}")
+        return cls(tubes, digest, certificate)
 
     @classmethod
     def from_json(cls, text_or_path: str | Path) -> "TubeSet":

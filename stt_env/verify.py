@@ -183,7 +183,8 @@ def verify(scenario: Scenario, tubes: TubeSet | dict[str, Tube], tol: float = DE
     _check_inputs(scenario, tubes)
     T, r, n = scenario.horizon, scenario.agent_radius, scenario.dim
     names = scenario.agent_names
-    degree = max(tubes[a].degree for a in names)
+    # common degree, at least 1 so that a moving box (linear in t) is representable
+    degree = max(1, max(tubes[a].degree for a in names))
     # (M, dim, n+1) Bernstein coefficients at a common degree
     lo = np.stack([bernstein.elevate(tubes[a].lower, degree) for a in names])
     hi = np.stack([bernstein.elevate(tubes[a].upper, degree) for a in names])
