@@ -284,14 +284,21 @@ class TubeSet(Mapping[str, Tube]):
 
     @classmethod
     def from_json(cls, text_or_path: str | Path) -> "TubeSet":
-        """A TubeSet from JSON text or from a path to a JSON file."""
-        text = str(text_or_path)
-        if not text.lstrip().startswith("{"):
+        """A TubeSet from JSON text or from a path to a JSON file.
+
+        A ``str`` starting with ``{`` or ``[`` is JSON text; any other ``str`` or a
+        ``Path`` is a file name (``OSError`` if it cannot be read).
+        """
+        where = "tube set"
+        if isinstance(text_or_path, str) and text_or_path.lstrip()[:1] in ("{", "["):
+            text = text_or_path
+        else:
+            where = str(text_or_path)
             text = Path(text_or_path).read_text()
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise ValueError(f"tube set is not valid JSON: {exc}") from exc
+            raise ValueError(f"{where} is not valid JSON: {exc}") from exc
         return cls.from_dict(data)
 
     @classmethod

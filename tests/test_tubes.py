@@ -1,0 +1,229 @@
+"""Tube / TubeSet: evaluation shapes and values, derivative, Lipschitz, JSON."""
+
+import json
+
+import numpy as np
+import pytest
+from numpy.polynomial import polynomial as P
+
+from stt_env import Tube, TubeSet
+from stt_env import bernstein as B
+
+T = 10.0
+# power coefficients in t (lowest first), per dimension; degrees 2 and 3 mixed
+LOWER = [[4.5, -0.8955, 0.0445], [0.0, 0.4283, 0.0009, 0.0001]]
+UPPER = [[5.0, -1.0515, 0.0602], [0.5, 0.3, 0.0011, 0.0002]]
+
+
+def _padded(rows, n):
+    return np.array([r + [0.0] * (n + 1 - len(r)) for r in rows])
+
+
+@pytest.fixture
+def tube() -> Tube:
+    return Tube.from_power_coefficients(LOWER, UPPER, T)
+
+
+def _random_tube(seed: int, dim: int = 2, degree: int = 4, horizon: float = 7.0) -> Tube:
+    rng = np.random.default_rng(seed)
+    lo = rng.uniform(-2.0, 2.0, size=(dim, degree + 1))
+    return Tube(lo, lo + rng.uniform(0.1, 1.0, size=lo.shape), horizon)
+
+
+def test_bounds_shapes(tube):
+    lo, hi = tube.bounds(3.0)
+    assert lo.shape == hi.shape == (2,)
+    lo, hi = tube.bounds(np.linspace(0, T, 7))
+    assert lo.shape == hi.shape == (7, 2)
+    lo, hi = tube.bounds([0.0, 1.0])
+    assert lo.shape == (2, 2)
+    lo, hi = tube.bounds(np.array(2.0))
+    assert lo.shape == (2,)
+    for f in (tube.center, tube.width):
+        assert f(1.0).shape == (2,) and f(np.zeros(5)).shape == (5, 2)
+    dlo, dhi = tube.derivative(np.linspace(0, T, 4))
+    assert dlo.shape == dhi.shape == (4, 2)
+    assert tube.derivative(1.0)[0].shape == (2,)
+
+
+def test_values_match_the_power_form(tube):
+    t = np.linspace(0.0, T, 1001)
+    lo, hi = tube.bounds(t)
+    dlo, dhi = tube.derivative(t)
+    for i in range(2):
+        np.testing.assert_allclose(lo[:, i], P.polyval(t, LOWER[i]), atol=1e-12)
+        np.testing.assert_allclose(hi[:, i], P.polyval(t, UPPER[i]), atol=1e-12)
+        np.testing.assert_allclose(dlo[:, i], P.polyval(t, P.polyder(LOWER[i])), atol=1e-12)
+        np.testing.assert_allclose(dhi[:, i], P.polyval(t, P.polyder(UPPER[i])), atol=1e-12)
+    np.testing.assert_allclose(tube.center(t), (lo + hi) / 2)
+    np.testing.assert_allclose(tube.width(t), hi - lo)
+    # scalar evaluation equals the vectorised one
+    np.testing.assert_allclose(tube.bounds(t[123])[1], hi[123], atol=1e-15)
+
+
+def test_power_coefficients_round_trip(tube):
+    assert tube.dim == 2 and tube.degree == 3
+    lo, hi = tube.to_power_coefficients()
+    np.testing.assert_allclose(lo, _padded(LOWER, 3), atol=1e-12)
+    np.testing.assert_allclose(hi, _padded(UPPER, 3), atol=1e-12)
+    # the stored Bernstein coefficients are the power form converted on s = t / T
+    scale = T ** np.arange(4)
+    np.testing.assert_allclose(tube.lower, B.power_to_bernstein(_padded(LOWER, 3) * scale), atol=1e-12)
+
+
+def test_contains(tube):
+    c = tube.center(2.0)
+    assert tube.contains(2.0, c)
+    assert not tube.contains(2.0, tube.bounds(2.0)[1])  # the boundary is not strictly inside
+    assert not tube.contains(2.0, c + np.array([0.0, 10.0]))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_lipschitz_is_exact_and_an_upper_bound(seed):
+    tube = _random_tube(seed, degree=1 + seed % 5)
+    t = np.linspace(0.0, tube.horizon, 20_001)
+    dlo, dhi = tube.derivative(t)
+    for boundary, dense in (
+        ("lower", np.abs(dlo).max()),
+        ("upper", np.abs(dhi).max()),
+        ("both", max(np.abs(dlo).max(), np.abs(dhi).max())),
+    ):
+        lip = tube.lipschitz(boundary)
+        assert lip >= dense - 1e-13
+        # the grid misses the true maximum by at most max|second derivative| * h^2 / 8
+        assert lip <= dense + 1e-6
+
+
+def test_lipschitz_of_a_steep_tube_terminates():
+    # Regression: derivatives above ~10 m/s used to exhaust the subdivision budget.
+    tube = Tube.from_power_coefficients([[0.0, 30.0, -2.0]], [[1.0, 30.0, -2.0]], 10.0)
+    assert tube.lipschitz() == pytest.approx(30.0, abs=1e-9)
+    assert tube.lipschitz() >= 30.0
+
+
+def test_lipschitz_rejects_bad_boundary(tube):
+    with pytest.raises(ValueError, match="'middle'"):
+        tube.lipschitz("middle")
+
+
+def test_constant_tube():
+    tube = Tube([[0.0], [1.0]], [[1.0], [2.0]], 5.0)
+    assert tube.degree == 0 and 0.0 <= tube.lipschitz() <= 1e-12  # proven bound, rounding included
+    np.testing.assert_array_equal(tube.bounds(np.array([0.0, 5.0]))[1], [[1.0, 2.0], [1.0, 2.0]])
+    np.testing.assert_array_equal(tube.derivative(3.0)[0], [0.0, 0.0])
+
+
+@pytest.mark.parametrize(
+    "lower, upper, horizon, message",
+    [
+        (np.zeros((2, 3)), np.zeros((2, 4)), 1.0, r"shape \(dim, degree\+1\)"),
+        (np.zeros((2, 3, 1)), np.zeros((2, 3, 1)), 1.0, r"shape \(dim, degree\+1\)"),
+        (np.full((1, 2), np.nan), np.zeros((1, 2)), 1.0, "finite"),
+        (np.zeros((1, 2)), np.zeros((1, 2)), 0.0, "horizon must be > 0"),
+        (np.zeros((1, 2)), np.zeros((1, 2)), float("inf"), "horizon must be > 0"),
+    ],
+)
+def test_bad_tubes_raise(lower, upper, horizon, message):
+    with pytest.raises(ValueError, match=message):
+        Tube(lower, upper, horizon)
+
+
+def test_tube_is_immutable(tube):
+    with pytest.raises(ValueError):
+        tube.lower[0, 0] = 1.0
+
+
+def _tube_set(seed: int = 0) -> TubeSet:
+    return TubeSet(
+        {f"a{k}": _random_tube(seed + k, dim=3, degree=5, horizon=20.0) for k in range(3)},
+        scenario_digest="0123abcd",
+        certificate={"backend": "test", "degree": 5, "solve_time": 0.1 + 0.2, "nested": {"ok": True}},
+    )
+
+
+def test_json_round_trip_is_bit_exact(tmp_path):
+    ts = _tube_set()
+    back = TubeSet.from_json(ts.to_json())
+    assert back == ts
+    assert list(back) == list(ts)
+    for name in ts:
+        assert np.array_equal(back[name].lower, ts[name].lower)
+        assert np.array_equal(back[name].upper, ts[name].upper)
+        assert back[name].lower.tobytes() == ts[name].lower.tobytes()
+        assert back[name].horizon == ts[name].horizon
+    assert back.scenario_digest == "0123abcd" and back.certificate == ts.certificate
+    path = tmp_path / "tubes.json"
+    ts.to_json(path)
+    assert TubeSet.from_json(path) == ts and TubeSet.from_json(str(path)) == ts
+    assert json.loads(path.read_text())["format"] == "stt_env.tubes/1"
+
+
+def test_json_certificate_with_numpy_values():
+    ts = TubeSet({"a": _random_tube(1)}, certificate={"margin": np.float64(0.25), "widths": np.ones(2)})
+    back = TubeSet.from_json(ts.to_json())
+    assert back.certificate == {"margin": 0.25, "widths": [1.0, 1.0]}
+
+
+def test_equality_detects_any_change():
+    ts = _tube_set()
+    other = dict(ts)
+    t = ts["a1"]
+    lower = t.lower.copy()
+    lower[2, 3] = np.nextafter(lower[2, 3], np.inf)
+    other["a1"] = Tube(lower, t.upper, t.horizon)
+    assert TubeSet(other) != ts
+    assert TubeSet(dict(reversed(list(ts.items())))) != ts  # agent order matters
+
+
+def _bad(mutate):
+    data = json.loads(_tube_set().to_json())
+    mutate(data)
+    return json.dumps(data)
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("{not json", "not valid JSON"),
+        ("[1, 2]", "'tubes' object"),
+        (_bad(lambda d: d.pop("tubes")), "'tubes' object"),
+        (_bad(lambda d: d.update(format="other/2")), "format 'other/2'"),
+        (_bad(lambda d: d["tubes"]["a1"].pop("horizon")), r"tubes\['a1'\]: missing key\(s\) \['horizon'\]"),
+        (_bad(lambda d: d["tubes"]["a2"].pop("upper")), r"tubes\['a2'\]: missing key\(s\) \['upper'\]"),
+        (_bad(lambda d: d["tubes"].update(a0=3)), r"tubes\['a0'\]: expected an object"),
+        (_bad(lambda d: d["tubes"]["a0"].update(lower=[[1, 2], [3]])), r"tubes\['a0'\]"),
+        (_bad(lambda d: d["tubes"]["a0"].update(lower="abc")), r"tubes\['a0'\]"),
+        (_bad(lambda d: d["tubes"]["a0"].update(horizon=-1)), r"tubes\['a0'\]: Tube.horizon must be > 0"),
+        (_bad(lambda d: d["tubes"]["a0"].update(horizon=None)), r"tubes\['a0'\]"),
+        (_bad(lambda d: d["tubes"]["a0"].update(horizon=5.0)), "share horizon"),
+        (_bad(lambda d: d.update(tubes={})), "at least one tube"),
+        (_bad(lambda d: d.update(certificate=[1])), "'certificate'"),
+        (_bad(lambda d: d.update(scenario_digest=12)), "'scenario_digest'"),
+    ],
+)
+def test_malformed_json_names_the_key(text, message):
+    with pytest.raises(ValueError, match=message):
+        TubeSet.from_json(text)
+
+
+def test_missing_file_raises_oserror(tmp_path):
+    with pytest.raises(OSError):
+        TubeSet.from_json(tmp_path / "nope.json")
+
+
+def test_tubeset_mapping_and_bounds():
+    ts = _tube_set()
+    assert len(ts) == 3 and ts.horizon == 20.0 and ts.dim == 3
+    lo, hi = ts.bounds(4.0)
+    assert lo.shape == hi.shape == (3, 3)
+    np.testing.assert_array_equal(lo[1], ts["a1"].bounds(4.0)[0])
+    with pytest.raises(KeyError, match="'zz'.*'a0'"):
+        ts["zz"]
+
+
+def test_from_power_table_renames():
+    table = {"horizon": T, "tubes": {"R1": {"lower": LOWER, "upper": UPPER}}}
+    ts = TubeSet.from_power_table(table, names=["bot"])
+    assert list(ts) == ["bot"] and ts["bot"] == Tube.from_power_coefficients(LOWER, UPPER, T)
+    with pytest.raises(ValueError, match="2 names for 1 tubes"):
+        TubeSet.from_power_table(table, names=["a", "b"])
