@@ -1,0 +1,123 @@
+"""Shared machinery of the reactive baselines: reading observations, producing actions.
+
+Every baseline in this package decides a *desired world-frame velocity* per agent and
+lets :class:`ReactivePolicy` turn it into an action of the environment's model:
+
+- omni (``xdot = R(theta) v + w``, action ``[v1, v2, omega]``): the body-frame input is
+  ``R(theta)^T v_world``, using the observed heading; ``omega = 0``. The vector is
+  scaled down uniformly (direction kept) until every component is within the bounds.
+- drone (double integrator, action ``[ux, uy, uz]`` in m/s^2): a proportional velocity
+  loop ``u = k_v (v_world - v)``, scaled uniformly into the acceleration bounds.
+
+Observations are read by field name through ``env.observation_layout(agent)``, so the
+baselines depend only on the documented observation fields, never on their order.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+__all__ = ["ReactivePolicy", "saturate", "DEFAULT_BOUNDS"]
+
+#: Action bounds of the shared interface, used when the env has no action spaces.
+DEFAULT_BOUNDS = {
+    "omni": np.array([2.0, 2.0, np.pi]),
+    "drone": np.array([5.0, 5.0, 5.0]),
+}
+
+
+def saturate(vector: np.ndarray, bound: np.ndarray) -> np.ndarray:
+    """``vector`` scaled by the largest factor in (0, 1] that puts every ``|vector_i| <= bound_i``.
+
+    Parameters
+    ----------
+    vector, bound : ndarray, shape (n,)
+        Bound entries must be > 0.
+    """
+    v = np.asarray(vector, dtype=float)
+    ratio = np.max(np.abs(v) / np.asarray(bound, dtype=float))
+    return v / ratio if ratio > 1.0 else v
+
+
+class ReactivePolicy:
+    """Base class: subclasses implement :meth:`desired_velocity` for one agent.
+
+    Parameters
+    ----------
+    velocity_gain : float
+        k_v (1/s) of the drone velocity loop; unused for omni robots.
+    """
+
+    def __init__(self, velocity_gain: float = 3.0) -> None:
+        if not np.isfinite(velocity_gain) or velocity_gain <= 0:
+            raise ValueError(f"velocity_gain must be a positive number (1/s), got {velocity_gain!r}")
+        self.velocity_gain = float(velocity_gain)
+        self.scenario: Any = None
+        self._layout: dict[str, dict[str, slice]] = {}
+        self._bounds: dict[str, np.ndarray] = {}
+
+    # -- Policy protocol --------------------------------------------------------------
+    def reset(self, env: Any) -> None:
+        """Read the scenario, the observation layout and the action bounds of ``env``."""
+        self.scenario = env.scenario
+        default = DEFAULT_BOUNDS[self.scenario.dynamics]
+        self._layout, self._bounds = {}, {}
+        for agent in self.scenario.agent_names:
+            self._layout[agent] = dict(env.observation_layout(agent))
+            space = env.action_space(agent) if hasattr(env, "action_space") else None
+            high = getattr(space, "high", None)
+            self._bounds[agent] = np.asarray(high, dtype=float) if high is not None else default
+
+    def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """One action per observed agent (float32, within the action bounds)."""
+        if self.scenario is None:
+            raise RuntimeError(f"{type(self).__name__}.act called before reset(env)")
+        return {agent: self.action_from_velocity(agent, obs, self.desired_velocity(agent, obs))
+                for agent, obs in observations.items()}
+
+    # -- for subclasses ---------------------------------------------------------------
+    def desired_velocity(self, agent: str, obs: np.ndarray) -> np.ndarray:
+        """Desired world-frame velocity (m/s), shape (dim,)."""
+        raise NotImplementedError
+
+    def field(self, agent: str, obs: np.ndarray, name: str) -> np.ndarray:
+        """The observation field ``name`` of ``agent`` as float64; ``KeyError`` if the env lacks it."""
+        try:
+            return np.asarray(obs[self._layout[agent][name]], dtype=float)
+        except KeyError:
+            raise KeyError(
+                f"{type(self).__name__} needs observation field {name!r} for agent {agent!r}; "
+                f"the env provides {sorted(self._layout.get(agent, {}))}"
+            ) from None
+
+    def time(self, agent: str, obs: np.ndarray) -> float:
+        """Current time t (s) from the normalised ``time`` field t / t_c."""
+        return float(self.field(agent, obs, "time")[0]) * self.scenario.horizon
+
+    def speed_limit(self, agent: str) -> np.ndarray:
+        """Per-axis world-frame speed (m/s) that is always realisable, shape (dim,).
+
+        omni: a world velocity with ``|v|_inf <= min(v1max, v2max) / sqrt(2)`` maps to a
+        body input within bounds at any heading; drone: 2 m/s per axis (a cruise speed).
+        """
+        if self.scenario.dynamics == "omni":
+            return np.full(2, float(np.min(self._bounds[agent][:2])) / np.sqrt(2.0))
+        return np.full(3, 2.0)
+
+    def action_from_velocity(self, agent: str, obs: np.ndarray, v_world: np.ndarray) -> np.ndarray:
+        """The action realising world velocity ``v_world`` (m/s, shape (dim,)) for ``agent``."""
+        bound = self._bounds[agent]
+        v_world = np.nan_to_num(np.asarray(v_world, dtype=float))
+        if self.scenario.dynamics == "omni":
+            s, c = self.field(agent, obs, "heading")
+            body = np.array([c * v_world[0] + s * v_world[1], -s * v_world[0] + c * v_world[1]])
+            action = np.concatenate([saturate(body, bound[:2]), [0.0]])
+        else:
+            accel = self.velocity_gain * (v_world - self.field(agent, obs, "velocity"))
+            action = saturate(accel, bound)
+        return action.astype(np.float32)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"

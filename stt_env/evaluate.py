@@ -1,0 +1,492 @@
+"""Score any policy on a scenario: seeded rollouts, per-episode records and a summary.
+
+``evaluate(policy, scenario, episodes, seed, workers)`` runs episode ``i`` with
+``env.reset(seed=seed + i)`` on a fresh copy of the policy, so results depend only on
+the seeds: ``workers > 1`` (processes, "spawn" context) gives exactly the records of
+``workers = 1``. A policy that raises, or whose action the environment rejects, fails
+only its own episode; the error string is kept in :attr:`EpisodeRecord.error`.
+
+Metrics are read from the environment's per-step ``info`` (see the README's info
+reference): ``in_tube``, ``in_target``, ``reached``, ``reach_time``, ``collision``,
+``unsafe``, ``min_separation``, ``effort``, ``cost``.
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib
+import importlib.util
+import json
+import math
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from .policy import as_policy
+from .scenarios import Scenario, get_scenario
+
+__all__ = ["evaluate", "EvalResult", "EpisodeRecord", "resolve_policy", "policy_label", "SUMMARY_FIELDS"]
+
+#: Summary keys in table order, with their meaning.
+SUMMARY_FIELDS = {
+    "episodes": "episodes run",
+    "errors": "episodes ended by a policy or action error",
+    "tras_success_rate": "episodes where every agent started in S, was in T at t_c, never unsafe, no collision",
+    "collision_rate": "episodes with at least one inter-agent collision",
+    "unsafe_rate": "episodes with at least one unsafe step (unsafe box or wall)",
+    "reach_rate": "agents (over all episodes) in their target at the end",
+    "reach_time_mean": "mean first time in the target (s), reached agents only",
+    "reach_time_p95": "95th percentile of the reach time (s)",
+    "out_of_tube_fraction": "agent-steps outside the reference tube",
+    "effort_mean": "mean per agent of sum |u|^2 dt per episode",
+    "min_separation": "smallest min_separation reported in any episode (m)",
+    "cost_mean": "mean per episode of the summed safety cost",
+}
+
+
+# -- records ----------------------------------------------------------------------------
+@dataclass
+class EpisodeRecord:
+    """The outcome of one episode.
+
+    Attributes
+    ----------
+    index, seed : int
+        Episode number and the seed given to ``env.reset``.
+    tras_success : bool
+        Every agent started in its start box, was in its target at the last step,
+        was never unsafe, and no collision happened (and the episode had no error).
+    started_in_start : bool
+        Every agent's initial position lies in its start box.
+    collisions, unsafe_steps : int
+        Agent-steps with ``info["collision"]`` / ``info["unsafe"]`` true.
+    reached : dict of str to bool
+        ``info["reached"]`` of each agent at its last step.
+    reach_time : dict of str to float or None
+        First time in the target (s), ``None`` when never reached.
+    out_of_tube_fraction : float
+        Fraction of agent-steps with ``info["in_tube"]`` false.
+    effort : float
+        Sum over steps of ``info["effort"]``, averaged over agents.
+    min_separation : float
+        Smallest ``info["min_separation"]`` over agents and steps (m); ``inf`` if none.
+    cost, reward : float
+        Sums over agents and steps of ``info["cost"]`` and the rewards.
+    steps : int
+        Environment steps taken.
+    error : str or None
+        ``"<where>: <ExceptionType>: <message>"`` when the policy or the env raised.
+    trajectory : ndarray or None, shape (steps+1, M, dim)
+        Agent positions (m) after reset and after every step (NaN once an agent is
+        done), when requested with ``record_trajectories=True``.
+    """
+
+    index: int
+    seed: int
+    tras_success: bool = False
+    started_in_start: bool = False
+    collisions: int = 0
+    unsafe_steps: int = 0
+    reached: dict = field(default_factory=dict)
+    reach_time: dict = field(default_factory=dict)
+    out_of_tube_fraction: float = 0.0
+    effort: float = 0.0
+    min_separation: float = math.inf
+    cost: float = 0.0
+    reward: float = 0.0
+    steps: int = 0
+    error: str | None = None
+    trajectory: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (without the trajectory)."""
+        d = asdict(self)
+        d.pop("trajectory")
+        return d
+
+
+@dataclass
+class EvalResult:
+    """Records and summary of :func:`evaluate`.
+
+    Attributes
+    ----------
+    policy : str
+        Label of the policy (registry name, import path or class name).
+    scenario : str
+        Scenario name.
+    records : list of EpisodeRecord
+        One per episode, in seed order.
+    """
+
+    policy: str
+    scenario: str
+    records: list[EpisodeRecord]
+
+    @property
+    def summary(self) -> dict[str, float]:
+        """Aggregate metrics; keys and meanings in :data:`SUMMARY_FIELDS`."""
+        return summarize(self.records)
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict: policy, scenario, summary and every record."""
+        return {
+            "policy": self.policy,
+            "scenario": self.scenario,
+            "summary": self.summary,
+            "records": [r.to_dict() for r in self.records],
+        }
+
+    def to_json(self, path: str | Path | None = None) -> str:
+        """JSON text (``inf``/``nan`` written as ``null``); also written to ``path`` when given."""
+        text = json.dumps(_finite(self.to_dict()), indent=1) + "\n"
+        if path is not None:
+            Path(path).write_text(text)
+        return text
+
+    def __repr__(self) -> str:
+        s = self.summary
+        return (
+            f"EvalResult(policy={self.policy!r}, scenario={self.scenario!r}, episodes={s['episodes']}, "
+            f"tras_success_rate={s['tras_success_rate']:.3g}, errors={s['errors']})"
+        )
+
+
+def _finite(obj: Any) -> Any:
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def summarize(records: Sequence[EpisodeRecord]) -> dict[str, float]:
+    """The summary of a list of records (see :data:`SUMMARY_FIELDS`)."""
+    n = len(records)
+    if n == 0:
+        raise ValueError("cannot summarise zero episodes")
+    reach_flags = [bool(v) for r in records for v in r.reached.values()]
+    times = np.array([t for r in records for t in r.reach_time.values() if t is not None], dtype=float)
+    return {
+        "episodes": n,
+        "errors": sum(r.error is not None for r in records),
+        "tras_success_rate": float(np.mean([r.tras_success for r in records])),
+        "collision_rate": float(np.mean([r.collisions > 0 for r in records])),
+        "unsafe_rate": float(np.mean([r.unsafe_steps > 0 for r in records])),
+        "reach_rate": float(np.mean(reach_flags)) if reach_flags else 0.0,
+        "reach_time_mean": float(times.mean()) if times.size else math.nan,
+        "reach_time_p95": float(np.percentile(times, 95)) if times.size else math.nan,
+        "out_of_tube_fraction": float(np.mean([r.out_of_tube_fraction for r in records])),
+        "effort_mean": float(np.mean([r.effort for r in records])),
+        "min_separation": float(min(r.min_separation for r in records)),
+        "cost_mean": float(np.mean([r.cost for r in records])),
+    }
+
+
+# -- resolving policies -----------------------------------------------------------------
+def _import_object(path: str) -> Any:
+    """``"pkg.module:Name"`` or ``"file.py:Name"`` -> the object."""
+    module_name, _, attr = path.partition(":")
+    if not module_name or not attr:
+        raise ValueError(f"policy import path must look like 'package.module:Name', got {path!r}")
+    if module_name.endswith(".py"):
+        file = Path(module_name)
+        if not file.is_file():
+            raise ValueError(f"policy file {module_name!r} does not exist")
+        spec = importlib.util.spec_from_file_location(f"_stt_policy_{file.stem}", file)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    else:
+        try:
+            module = importlib.import_module(module_name)
+        except ImportError as exc:
+            raise ValueError(f"cannot import module {module_name!r} for policy {path!r}: {exc}") from exc
+    obj = module
+    for part in attr.split("."):
+        try:
+            obj = getattr(obj, part)
+        except AttributeError:
+            raise ValueError(f"module {module_name!r} has no attribute {attr!r} (policy {path!r})") from None
+    return obj
+
+
+def resolve_policy(spec: Any) -> Callable[[], Any]:
+    """A zero-argument factory that returns a fresh policy for ``spec``.
+
+    ``spec`` is a name from ``baselines.POLICIES`` (``"stt"``, ``"go_to_goal"``, ...),
+    an import path ``"pkg.module:Name"`` / ``"path/to/file.py:Name"`` naming a class,
+    a factory or a policy instance, or a policy object / plain callable (copied with
+    ``copy.deepcopy`` for every episode).
+    """
+    if isinstance(spec, str):
+        if ":" in spec:
+            obj = _import_object(spec)
+            if isinstance(obj, type) or (not hasattr(obj, "act") and callable(obj) and _is_factory(obj)):
+                return lambda: as_policy(obj())
+            return resolve_policy(obj)
+        from baselines import POLICIES
+
+        if spec not in POLICIES:
+            raise KeyError(f"unknown policy {spec!r}; known policies: {sorted(POLICIES)} or 'package.module:Name'")
+        return lambda: as_policy(POLICIES[spec]())
+    if isinstance(spec, type):
+        return lambda: as_policy(spec())
+    if not (callable(spec) or (hasattr(spec, "act") and hasattr(spec, "reset"))):
+        raise TypeError(
+            f"policy must be a name, an import path, a Policy (reset/act) or a callable, got {type(spec).__name__}"
+        )
+    as_policy(spec)
+    return _copier(spec)
+
+
+def _is_factory(fn: Callable) -> bool:
+    """Whether a plain callable takes no required arguments (a factory, not obs -> actions)."""
+    import inspect
+
+    try:
+        sig = inspect.signature(fn)
+    except (TypeError, ValueError):
+        return False
+    return all(p.default is not p.empty or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD) for p in sig.parameters.values())
+
+
+class _copier:
+    """Picklable factory returning a deep copy of a template policy (the template if uncopyable)."""
+
+    def __init__(self, template: Any) -> None:
+        self.template = template
+
+    def __call__(self) -> Any:
+        try:
+            return as_policy(copy.deepcopy(self.template))
+        except (TypeError, copy.Error):
+            return as_policy(self.template)
+
+
+def policy_label(spec: Any) -> str:
+    """A short display name for ``spec``."""
+    if isinstance(spec, str):
+        return spec
+    if isinstance(spec, type):
+        return spec.__name__
+    return getattr(spec, "name", None) or type(spec).__name__
+
+
+# -- rollouts ---------------------------------------------------------------------------
+def _default_env_fn(scenario: Scenario, **options: Any) -> Any:
+    import stt_env
+
+    return stt_env.parallel_env(scenario, **options)
+
+
+def _position(env: Any, agent: str, obs: np.ndarray) -> np.ndarray:
+    return np.asarray(obs[env.observation_layout(agent)["position"]], dtype=float)
+
+
+def run_episode(
+    env: Any, policy: Any, scenario: Scenario, index: int, seed: int, record_trajectory: bool = False
+) -> EpisodeRecord:
+    """Roll out one episode of ``policy`` on ``env`` from ``env.reset(seed=seed)``."""
+    rec = EpisodeRecord(index=index, seed=seed)
+    names = scenario.agent_names
+    obs, _ = env.reset(seed=seed)
+    positions = [] if record_trajectory else None
+
+    def snapshot(current: Mapping[str, np.ndarray]) -> None:
+        if positions is not None:
+            row = np.full((len(names), scenario.dim), np.nan)
+            for j, a in enumerate(names):
+                if a in current:
+                    row[j] = _position(env, a, current[a])
+            positions.append(row)
+
+    snapshot(obs)
+    rec.started_in_start = all(
+        a in obs and scenario.agent(a).start.contains(_position(env, a, obs[a]), tol=1e-9) for a in names
+    )
+    last: dict[str, Mapping[str, Any]] = {}
+    effort = dict.fromkeys(names, 0.0)
+    out_of_tube = agent_steps = 0
+    try:
+        policy.reset(env)
+    except Exception as exc:  # noqa: BLE001 - any policy failure is this episode's result
+        rec.error = f"policy.reset: {type(exc).__name__}: {exc}"
+    cap = scenario.max_cycles + 1
+    while rec.error is None and env.agents and rec.steps < cap:
+        try:
+            actions = policy.act(obs)
+        except Exception as exc:  # noqa: BLE001
+            rec.error = f"policy.act (step {rec.steps}): {type(exc).__name__}: {exc}"
+            break
+        try:
+            obs, rewards, _, _, infos = env.step(actions)
+        except Exception as exc:  # noqa: BLE001 - malformed actions are the policy's fault
+            rec.error = f"env.step (step {rec.steps}): {type(exc).__name__}: {exc}"
+            break
+        rec.steps += 1
+        snapshot(obs)
+        for a, info in infos.items():
+            last[a] = info
+            agent_steps += 1
+            out_of_tube += not info.get("in_tube", True)
+            rec.collisions += bool(info.get("collision", False))
+            rec.unsafe_steps += bool(info.get("unsafe", False))
+            effort[a] += float(info.get("effort", 0.0))
+            rec.min_separation = min(rec.min_separation, float(info.get("min_separation", math.inf)))
+            rec.cost += float(info.get("cost", 0.0))
+        rec.reward += float(sum(rewards.values()))
+    for a in names:
+        info = last.get(a, {})
+        rec.reached[a] = bool(info.get("reached", False))
+        t_reach = info.get("reach_time")
+        rec.reach_time[a] = None if t_reach is None or not math.isfinite(float(t_reach)) else float(t_reach)
+    rec.effort = float(np.mean(list(effort.values())))
+    rec.out_of_tube_fraction = out_of_tube / agent_steps if agent_steps else 0.0
+    in_target_at_end = all(bool(last.get(a, {}).get("in_target", False)) for a in names)
+    rec.tras_success = bool(
+        rec.error is None and rec.started_in_start and in_target_at_end and rec.collisions == 0 and rec.unsafe_steps == 0
+    )
+    if positions is not None:
+        rec.trajectory = np.stack(positions)
+    return rec
+
+
+def _run_chunk(
+    spec: Any, scenario: Scenario, indices: Sequence[int], seed: int, env_fn: Callable | None,
+    env_options: Mapping[str, Any], record: bool,
+) -> list[EpisodeRecord]:
+    """Episodes ``indices`` with one env and a fresh policy each (a worker task)."""
+    factory = resolve_policy(spec)
+    env = (env_fn or _default_env_fn)(scenario, **env_options)
+    try:
+        return [run_episode(env, factory(), scenario, i, seed + i, record) for i in indices]
+    finally:
+        close = getattr(env, "close", None)
+        if close is not None:
+            close()
+
+
+class _Progress:
+    """A one-line progress bar on stderr."""
+
+    def __init__(self, total: int, label: str, enabled: bool) -> None:
+        self.total, self.label, self.enabled, self.done = total, label, enabled, 0
+        self.start = time.monotonic()
+        self._draw()
+
+    def update(self, n: int) -> None:
+        self.done += n
+        self._draw()
+        if self.enabled and self.done >= self.total:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+    def _draw(self) -> None:
+        if not self.enabled:
+            return
+        width = 24
+        fill = int(width * self.done / max(self.total, 1))
+        elapsed = time.monotonic() - self.start
+        sys.stderr.write(
+            f"\r{self.label:<18} [{'#' * fill}{'.' * (width - fill)}] {self.done}/{self.total} episodes  {elapsed:5.1f} s"
+        )
+        sys.stderr.flush()
+
+
+def evaluate(
+    policy: Any,
+    scenario: Scenario | str = "omni4",
+    episodes: int = 10,
+    seed: int = 0,
+    workers: int = 1,
+    *,
+    progress: bool | None = None,
+    record_trajectories: bool = False,
+    env_fn: Callable[..., Any] | None = None,
+    label: str | None = None,
+    **env_options: Any,
+) -> EvalResult:
+    """Run ``episodes`` seeded episodes of ``policy`` on ``scenario`` and score them.
+
+    Parameters
+    ----------
+    policy : str, Policy, callable or class
+        A registry name (``"stt"``, ``"go_to_goal"``, ``"potential_field"``, ``"cbf"``,
+        ``"random"``), an import path ``"pkg.module:Name"`` or ``"file.py:Name"``, a
+        Policy object (deep-copied for every episode), a plain callable
+        ``obs -> actions`` or a policy class. With ``workers > 1`` it must be picklable.
+    scenario : Scenario or str
+        The task (a registered name or a Scenario).
+    episodes : int
+        Number of episodes (>= 1); episode ``i`` resets the env with ``seed + i``.
+    seed : int
+        Seed of the first episode.
+    workers : int
+        Processes (>= 1); results are identical for any value.
+    progress : bool, optional
+        Draw a progress bar on stderr; default: when stderr is a terminal.
+    record_trajectories : bool
+        Keep each episode's positions in :attr:`EpisodeRecord.trajectory`.
+    env_fn : callable, optional
+        ``env_fn(scenario, **env_options) -> ParallelEnv``; default ``stt_env.parallel_env``.
+        Must be picklable (module level) with ``workers > 1``.
+    label : str, optional
+        Name for the result; default derived from ``policy``.
+    **env_options
+        Passed to the environment factory.
+
+    Returns
+    -------
+    EvalResult
+    """
+    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ValueError(f"episodes must be an int >= 1, got {episodes!r}")
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise ValueError(f"workers must be an int >= 1, got {workers!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative int, got {seed!r}")
+    scenario = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario must be a Scenario or a registered name, got {type(scenario).__name__}")
+    resolve_policy(policy)  # fail fast on a bad spec, before any process starts
+    label = label or policy_label(policy)
+    episodes, workers, seed = int(episodes), int(workers), int(seed)
+    show = sys.stderr.isatty() if progress is None else bool(progress)
+    bar = _Progress(episodes, label, show)
+    if workers == 1:
+        factory = resolve_policy(policy)
+        env = (env_fn or _default_env_fn)(scenario, **env_options)
+        records = []
+        try:
+            for i in range(episodes):
+                records.append(run_episode(env, factory(), scenario, i, seed + i, record_trajectories))
+                bar.update(1)
+        finally:
+            close = getattr(env, "close", None)
+            if close is not None:
+                close()
+        return EvalResult(label, scenario.name, records)
+    import multiprocessing
+
+    n_chunks = min(episodes, workers * 2)
+    chunks = [list(c) for c in np.array_split(np.arange(episodes), n_chunks) if len(c)]
+    records = []
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=ctx) as pool:
+        futures = {
+            pool.submit(_run_chunk, policy, scenario, [int(i) for i in c], seed, env_fn, env_options,
+                        record_trajectories): len(c)
+            for c in chunks
+        }
+        for fut in as_completed(futures):
+            records.extend(fut.result())
+            bar.update(futures[fut])
+    records.sort(key=lambda r: r.index)
+    return EvalResult(label, scenario.name, records)
