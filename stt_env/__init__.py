@@ -19,6 +19,7 @@ from .scenarios import (
     register_scenario,
     save_scenario,
 )
+from .synthesis import InfeasibleSpecError, SynthesisTimeout, reference_tubes, synthesize
 from .tubes import Tube, TubeSet
 from .verify import VerificationReport, Violation, verify
 
@@ -41,4 +42,8 @@ __all__ = [
     "verify",
     "VerificationReport",
     "Violation",
+    "synthesize",
+    "reference_tubes",
+    "InfeasibleSpecError",
+    "SynthesisTimeout",
 ]

@@ -78,8 +78,55 @@ def _run_demo(args) -> int:
     return 0
 
 
+# -- synth -------------------------------------------------------------------------------
+def _add_synth(sub) -> None:
+    p = sub.add_parser(
+        "synth",
+        help="synthesise tubes; for a built-in name this regenerates its shipped JSON (--all: every built-in)",
+    )
+    p.add_argument("scenario", nargs="?", help="registered scenario name or a scenario JSON file")
+    p.add_argument("--all", action="store_true", help="regenerate the shipped tubes of every built-in scenario")
+    p.add_argument("--backend", default="milp", help="milp (default) or z3")
+    p.add_argument("--degree", type=int, default=None, help="polynomial degree (default: escalate automatically)")
+    p.add_argument("--segments", type=int, default=None, help="time segments (milp; default: escalate)")
+    p.add_argument("--objective", default="margin", help="margin (default) or smooth (milp)")
+    p.add_argument("--time-limit", type=float, default=None, help="wall-clock limit in seconds")
+    p.add_argument("--output", "-o", default=None, help="output JSON (default: the shipped file for a built-in, "
+                                                        "else <name>.tubes.json)")
+    p.add_argument("--progress", action="store_true", help="print solver progress")
+    p.set_defaults(run=_run_synth)
+
+
+def _run_synth(args) -> int:
+    from .scenarios import SCENARIOS
+    from .synthesis import synthesize
+    from .synthesis.reference import shipped_path
+
+    if args.all == (args.scenario is not None):
+        raise CLIError("give either a scenario or --all")
+    if args.all and args.output:
+        raise CLIError("--output cannot be combined with --all")
+    names = sorted(SCENARIOS) if args.all else [args.scenario]
+    for name in names:
+        scenario = _scenario_from_arg(name)
+        builtin = name in SCENARIOS
+        out = args.output or (shipped_path(scenario.name) if builtin else f"{scenario.name}.tubes.json")
+        tubes = synthesize(
+            scenario, backend=args.backend, degree=args.degree, segments=args.segments,
+            time_limit=args.time_limit, objective=args.objective, progress=args.progress,
+        )
+        tubes.to_json(out)
+        cert = tubes.certificate
+        print(
+            f"{scenario.name}: {cert.get('backend', args.backend)} in {cert.get('solve_time', float('nan')):.3f} s, "
+            f"margin {cert.get('margin', float('nan')):.4g} m, "
+            f"verified {cert.get('verification', {}).get('ok')}, wrote {out}"
+        )
+    return 0
+
+
 # -- entry point -------------------------------------------------------------------------
-_SUBCOMMANDS: Sequence[Callable] = (_add_demo, _add_verify)
+_SUBCOMMANDS: Sequence[Callable] = (_add_demo, _add_verify, _add_synth)
 
 
 def build_parser() -> argparse.ArgumentParser:

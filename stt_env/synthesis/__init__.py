@@ -9,8 +9,9 @@ from __future__ import annotations
 from ..scenarios import Scenario
 from ..tubes import TubeSet
 from .errors import InfeasibleSpecError, SynthesisTimeout
+from .reference import reference_tubes
 
-__all__ = ["synthesize", "InfeasibleSpecError", "SynthesisTimeout", "BACKENDS"]
+__all__ = ["synthesize", "reference_tubes", "InfeasibleSpecError", "SynthesisTimeout", "BACKENDS"]
 
 BACKENDS = ("milp", "z3")
 
@@ -23,16 +24,45 @@ def synthesize(
     time_limit: float | None = None,
     objective: str = "margin",
     progress: bool = False,
+    **options,
 ) -> TubeSet:
-    """Synthesise tubes for every agent of ``scenario``; see the backend modules for details."""
+    """Synthesise tubes for every agent of ``scenario``; the result passes ``verify()``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The task.
+    backend : {"milp", "z3"}
+        ``"milp"`` (default): HiGHS, Bernstein-segment encoding, valid for all t by
+        construction (:mod:`stt_env.synthesis.milp`); ``"z3"``: the paper's scenario
+        optimisation (:mod:`stt_env.synthesis.z3_sop`).
+    degree, segments : int, optional
+        Polynomial degree and number of time segments (milp); None escalates automatically.
+    time_limit : float, optional
+        Wall-clock limit (s).
+    objective : {"margin", "smooth"}
+        milp: maximise clearance (then smoothness), or minimise the Lipschitz bounds.
+    progress : bool
+        Print solver progress lines.
+    **options
+        Backend-specific settings (milp: see :class:`stt_env.synthesis.milp.MilpSettings`).
+
+    Raises
+    ------
+    InfeasibleSpecError
+        No tubes within the templates tried (names conflicts and what was tried).
+    SynthesisTimeout
+        ``time_limit`` ran out (``.best``: the best verified set, if any).
+    """
     if backend == "milp":
         from .milp import synthesize_milp
 
         return synthesize_milp(
-            scenario, degree=degree, segments=segments, time_limit=time_limit, objective=objective, progress=progress
+            scenario, degree=degree, segments=segments, time_limit=time_limit, objective=objective,
+            progress=progress, **options,
         )
     if backend == "z3":
         from .z3_sop import synthesize_z3
 
-        return synthesize_z3(scenario, degree=degree, time_limit=time_limit, progress=progress)
+        return synthesize_z3(scenario, degree=degree, time_limit=time_limit, progress=progress, **options)
     raise ValueError(f"unknown synthesis backend {backend!r}; choose one of {list(BACKENDS)}")

@@ -1,0 +1,784 @@
+"""MILP tube synthesis with HiGHS, safe for all t in [0, t_c] by construction.
+
+Unknowns are the Bernstein coefficients (on [0, t_c], degree d) of every agent's lower
+and upper boundary in every dimension. [0, t_c] is cut into S equal segments plus the
+activation times of the unsafe boxes; the coefficients on a segment are a fixed linear
+map of the global ones (:func:`stt_env.bernstein.subdivision_matrix`) and bound the
+polynomial there (convex hull). So every condition below is linear and every feasible
+point is a valid tube set for all t, with no sampling and no Lipschitz estimate:
+
+* start: ``tube(0) = start box`` (every start in the box is covered);
+* target: ``tube(t_c)`` inside the target box;
+* arena: global coefficients inside the arena shrunk by r;
+* width: ``min_width <= upper - lower <= width cap`` (coefficient-wise);
+* speed / acceleration: derivative coefficients bounded by :data:`TUBE_LIMITS`, so the
+  reference controller can follow the tube with bounded input;
+* unsafe box k, agent j, segment s: one binary per face (2n), at least one face holds,
+  big-M on ``upper_i + r + m <= box_lo_i(t)`` or ``lower_i >= box_hi_i(t) + r + m``
+  (a moving box's position is linear in t, exactly a Bernstein polynomial);
+* agents j < k, segment s: one binary per (dimension, order),
+  ``upper_j_i + 2r + m <= lower_k_i`` or the reverse.
+
+``m`` is the clearance margin (metres, ``0 <= m <= margin_cap``). Objective ``"margin"``
+(the default) maximises ``m - smooth_weight * sum_j L_j`` where ``L_j`` bounds the
+derivative coefficients of agent j (an upper bound on its Lipschitz constant, m/s): with
+the default weight one millimetre of clearance is worth 1 m/s of summed Lipschitz
+bound, so the solver first buys clearance up to the cap (robustness to tracking error
+and disturbance), then spends the remaining freedom on slow, smooth tubes (low control
+effort). Objective ``"smooth"`` minimises ``sum_j L_j`` subject to ``m >= margin_floor``.
+
+When a template is infeasible (Remark 3.3 of the paper) the degree and the number of
+segments are escalated along :data:`DEFAULT_SCHEDULE`; then the conflict is localised
+(each agent alone, each pair) and :class:`InfeasibleSpecError` raised. Many agents are
+solved by prioritised planning (agents one at a time, earlier tubes becoming moving
+polynomial obstacles, linear in the new agent's coefficients) with the joint MILP as
+fallback. Every result is checked by :func:`stt_env.verify.verify` before it is returned.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass, replace
+from typing import Sequence
+
+import numpy as np
+
+from .. import bernstein
+from ..scenarios import Scenario
+from ..tubes import Tube, TubeSet
+from ..verify import verify
+from .errors import InfeasibleSpecError, SynthesisTimeout
+
+__all__ = ["synthesize_milp", "MilpSettings", "TUBE_LIMITS", "DEFAULT_SCHEDULE", "OBJECTIVES", "STRATEGIES"]
+
+#: Caps on the tube boundaries' speed (m/s) and acceleration (m/s^2, None = no cap) per
+#: dynamics: the one place for them. Omni robots take velocity inputs up to 2 m/s per
+#: body axis (a 2 m/s disc in the world frame); a 1 m/s per-axis tube (<= 1.42 m/s
+#: diagonally) leaves the rest for correcting disturbances. Drones are double
+#: integrators with |u_i| <= 5 m/s^2: slow (1 m/s) and gently accelerating (0.5 m/s^2)
+#: tubes keep the funnel controller's accelerations far from saturation.
+TUBE_LIMITS: dict[str, dict[str, float | None]] = {
+    "omni": {"speed": 1.0, "accel": None},
+    "drone": {"speed": 1.0, "accel": 0.5},
+}
+
+#: (degree, segments) templates tried in order when neither is given.
+DEFAULT_SCHEDULE: tuple[tuple[int, int], ...] = ((5, 8), (7, 12), (9, 16))
+
+OBJECTIVES = ("margin", "smooth")
+STRATEGIES = ("auto", "joint", "prioritised")
+
+#: Agents above which strategy "auto" tries prioritised planning before the joint MILP.
+JOINT_MAX_AGENTS = 4
+
+#: Safety buffer (metres) added to every inequality so that HiGHS's feasibility
+#: tolerances (1e-7 primal, 1e-7 integrality times big-M <= 1e-5) cannot make a returned
+#: solution violate a condition.
+BUFFER = 1e-5
+
+
+@dataclass(frozen=True)
+class MilpSettings:
+    """Settings of the MILP backend (SI units); recorded in the certificate.
+
+    Attributes
+    ----------
+    objective : {"margin", "smooth"}
+        See the module docstring.
+    margin_cap : float
+        Largest clearance margin sought (m).
+    margin_floor : float
+        Smallest margin accepted by objective "smooth" (m).
+    smooth_weight : float
+        Weight of the summed Lipschitz bounds (per m/s) against the margin (m).
+    speed_limit, accel_limit : float or None
+        Caps on boundary speed (m/s) and acceleration (m/s^2); None takes
+        :data:`TUBE_LIMITS` of the scenario's dynamics (accel None there = no cap).
+    width_cap : float or None
+        Largest tube width (m) in every dimension; None: the larger of the start and
+        target box sizes in that dimension (keeps the controller's funnel tight).
+    strategy : {"auto", "joint", "prioritised"}
+        "auto": joint MILP for at most :data:`JOINT_MAX_AGENTS` agents, otherwise
+        prioritised planning first with the joint MILP as fallback.
+    mip_rel_gap : float
+        HiGHS relative optimality gap.
+    seed : int
+        HiGHS random seed (the solve is single-threaded and deterministic).
+    """
+
+    objective: str = "margin"
+    margin_cap: float = 0.05
+    margin_floor: float = 0.01
+    smooth_weight: float = 1e-3
+    speed_limit: float | None = None
+    accel_limit: float | None = None
+    width_cap: float | None = None
+    strategy: str = "auto"
+    mip_rel_gap: float = 1e-3
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {list(OBJECTIVES)}, got {self.objective!r}")
+        if self.strategy not in STRATEGIES:
+            raise ValueError(f"strategy must be one of {list(STRATEGIES)}, got {self.strategy!r}")
+        for name in ("margin_cap", "margin_floor", "smooth_weight", "mip_rel_gap"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        if self.margin_floor > self.margin_cap:
+            raise ValueError(f"margin_floor={self.margin_floor} exceeds margin_cap={self.margin_cap}")
+        for name in ("speed_limit", "accel_limit", "width_cap"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be None or a finite number > 0, got {v!r}")
+
+
+# -- HiGHS plumbing --------------------------------------------------------------------------
+def _new_highs():
+    """A ``highspy.Highs`` without the banner its first construction prints on stdout."""
+    import highspy
+
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError, AttributeError):
+        return highspy.Highs()
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    os.close(devnull)
+    try:
+        return highspy.Highs()
+    finally:
+        try:
+            ctypes.CDLL(None).fflush(None)
+        except (OSError, AttributeError):
+            pass
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+class _Model:
+    """Columns and rows of a MILP, collected as numpy blocks and handed to HiGHS."""
+
+    def __init__(self) -> None:
+        self.lb: list[np.ndarray] = []
+        self.ub: list[np.ndarray] = []
+        self.cost: list[np.ndarray] = []
+        self.integer: list[np.ndarray] = []
+        self.n_cols = 0
+        self.rows: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        self.n_rows = 0
+
+    def add_vars(self, lb, ub, cost=0.0, integer: bool = False) -> np.ndarray:
+        lb = np.atleast_1d(np.asarray(lb, dtype=float))
+        ub = np.broadcast_to(np.asarray(ub, dtype=float), lb.shape).ravel()
+        lb = lb.ravel()
+        n = lb.size
+        self.lb.append(lb)
+        self.ub.append(ub)
+        self.cost.append(np.broadcast_to(np.asarray(cost, dtype=float), (n,)).copy())
+        self.integer.append(np.full(n, integer))
+        idx = np.arange(self.n_cols, self.n_cols + n)
+        self.n_cols += n
+        return idx
+
+    def add_rows(self, idx, val, lo, hi) -> None:
+        """Rows ``lo <= sum_k val[r, k] x[idx[r, k]] <= hi``; ``idx``, ``val`` shape (R, K)."""
+        idx = np.atleast_2d(np.asarray(idx, dtype=np.int64))
+        val = np.broadcast_to(np.asarray(val, dtype=float), idx.shape)
+        R = idx.shape[0]
+        lo = np.broadcast_to(np.asarray(lo, dtype=float), (R,))
+        hi = np.broadcast_to(np.asarray(hi, dtype=float), (R,))
+        self.rows.append((idx, np.array(val), np.array(lo), np.array(hi)))
+        self.n_rows += R
+
+    @property
+    def n_integer(self) -> int:
+        return int(sum(int(i.sum()) for i in self.integer))
+
+    def solve(self, settings: MilpSettings, time_limit: float | None, progress: bool):
+        """Solve (maximising); returns (status, x or None, objective, highs run time)."""
+        import highspy
+        import scipy.sparse as sp
+
+        h = _new_highs()
+        h.setOptionValue("output_flag", bool(progress))
+        h.setOptionValue("log_to_console", bool(progress))
+        h.setOptionValue("threads", 1)
+        h.setOptionValue("random_seed", int(settings.seed))
+        h.setOptionValue("mip_rel_gap", float(settings.mip_rel_gap))
+        h.setOptionValue("mip_feasibility_tolerance", 1e-7)
+        if time_limit is not None:
+            h.setOptionValue("time_limit", max(float(time_limit), 1e-3))
+        lp = highspy.HighsLp()
+        lp.num_col_ = self.n_cols
+        lp.num_row_ = self.n_rows
+        lp.col_cost_ = np.concatenate(self.cost)
+        lp.col_lower_ = np.concatenate(self.lb)
+        lp.col_upper_ = np.concatenate(self.ub)
+        if self.rows:
+            offsets = np.cumsum([0] + [i.shape[0] for i, *_ in self.rows[:-1]])
+            r_ids = np.concatenate(
+                [off + np.repeat(np.arange(i.shape[0]), i.shape[1]) for off, (i, *_) in zip(offsets, self.rows)]
+            )
+            cols = np.concatenate([i.ravel() for i, *_ in self.rows])
+            vals = np.concatenate([v.ravel() for _, v, *_ in self.rows])
+            A = sp.csr_matrix((vals, (r_ids, cols)), shape=(self.n_rows, self.n_cols))
+            A.sum_duplicates()
+            A.eliminate_zeros()
+            lp.row_lower_ = np.concatenate([lo for *_, lo, _ in self.rows])
+            lp.row_upper_ = np.concatenate([hi for *_, hi in self.rows])
+            lp.a_matrix_.format_ = highspy.MatrixFormat.kRowwise
+            lp.a_matrix_.start_ = A.indptr.astype(np.int32)
+            lp.a_matrix_.index_ = A.indices.astype(np.int32)
+            lp.a_matrix_.value_ = A.data
+        integer = np.concatenate(self.integer)
+        if integer.any():
+            lp.integrality_ = [highspy.HighsVarType.kInteger if b else highspy.HighsVarType.kContinuous for b in integer]
+        lp.sense_ = highspy.ObjSense.kMaximize
+        h.passModel(lp)
+        h.run()
+        status = h.getModelStatus()
+        info = h.getInfo()
+        has_x = info.primal_solution_status == 2
+        x = np.array(h.getSolution().col_value) if has_x else None
+        M = highspy.HighsModelStatus
+        if status == M.kOptimal:
+            kind = "optimal"
+        elif status in (M.kInfeasible, M.kUnboundedOrInfeasible):
+            kind = "infeasible"
+        elif status in (M.kTimeLimit, M.kInterrupt, M.kIterationLimit, M.kSolutionLimit):
+            kind = "timeout"
+        else:
+            kind = h.modelStatusToString(status)
+        return kind, x, float(info.objective_function_value) if has_x else None, h.getRunTime()
+
+
+# -- the encoding -------------------------------------------------------------------------
+class _Conflict(Exception):
+    """A condition that no coefficient choice can meet (found while building)."""
+
+
+@dataclass
+class _Problem:
+    """Shared data of one template: scenario, degree, segments, limits."""
+
+    scenario: Scenario
+    degree: int
+    segments: list[tuple[float, float]]
+    settings: MilpSettings
+    speed: float
+    accel: float | None
+
+    @classmethod
+    def build(cls, scenario: Scenario, degree: int, n_segments: int, settings: MilpSettings) -> "_Problem":
+        T = scenario.horizon
+        cuts = set(np.linspace(0.0, T, n_segments + 1).tolist())
+        for ob in scenario.obstacles:
+            win = ob.window(T)
+            if win is not None:
+                cuts.update(w for w in win if 0.0 < w < T)
+        cuts = sorted(cuts)
+        merged = [cuts[0]]
+        for c in cuts[1:]:
+            if c - merged[-1] > 1e-9 * T:
+                merged.append(c)
+        merged[-1] = T
+        limits = TUBE_LIMITS[scenario.dynamics]
+        speed = settings.speed_limit if settings.speed_limit is not None else limits["speed"]
+        accel = settings.accel_limit if settings.accel_limit is not None else limits["accel"]
+        return cls(scenario, degree, list(zip(merged[:-1], merged[1:])), settings, float(speed), accel)
+
+    def seg_matrix(self, s: int) -> np.ndarray:
+        a, b = self.segments[s]
+        T = self.scenario.horizon
+        return bernstein.subdivision_matrix(self.degree, a / T, min(b / T, 1.0))
+
+    def width_cap(self, j: int) -> np.ndarray:
+        spec = self.scenario.agents[j]
+        if self.settings.width_cap is not None:
+            cap = np.full(self.scenario.dim, self.settings.width_cap)
+        else:
+            cap = np.maximum(spec.start.size, spec.target.size)
+        return np.maximum(cap, np.maximum(spec.start.size, self.scenario.min_width + 2 * BUFFER))
+
+
+class _Encoder:
+    """Builds the MILP for a set of free agents, with other agents' tubes held fixed."""
+
+    def __init__(self, prob: _Problem, free: Sequence[int], fixed: dict[int, Tube], reserved: Sequence[int] = ()):
+        self.p = prob
+        self.sc = prob.scenario
+        self.free = list(free)
+        self.fixed = fixed
+        self.reserved = list(reserved)
+        self.model = _Model()
+        d, n, T = prob.degree, self.sc.dim, self.sc.horizon
+        cap = prob.settings.margin_cap
+        smooth = prob.settings.objective == "smooth"
+        m_lo = prob.settings.margin_floor if smooth else 0.0
+        self.m = int(self.model.add_vars([m_lo], [cap], cost=0.0 if smooth else 1.0)[0])
+        self.m_lo, self.m_hi = m_lo, cap
+        self.var: dict[int, np.ndarray] = {}  # agent -> (2, n, d+1) column indices
+        self.lb: dict[int, np.ndarray] = {}
+        self.ub: dict[int, np.ndarray] = {}
+        self.lip: dict[int, int] = {}
+        for j in self.free:
+            self._agent(j, smooth)
+        self.mats = [prob.seg_matrix(s) for s in range(len(prob.segments))]
+        for j in self.free:
+            self._obstacles(j)
+        for a, j in enumerate(self.free):
+            for k in self.free[a + 1 :]:
+                self._pair(j, k)
+            for k, tube in self.fixed.items():
+                self._pair_fixed(j, k, tube)
+            for k in self.reserved:
+                self._reserve(j, k)
+
+    # -- per agent: bounds, start/target, speed, width -----------------------------------
+    def _agent(self, j: int, smooth: bool) -> None:
+        sc, p, mdl = self.sc, self.p, self.model
+        d, n, T, r = p.degree, sc.dim, sc.horizon, sc.agent_radius
+        spec = sc.agents[j]
+        wmin = sc.min_width + BUFFER
+        a_lo, a_hi = sc.arena.lo_array + r + BUFFER, sc.arena.hi_array - r - BUFFER
+        S_lo, S_hi = spec.start.lo_array, spec.start.hi_array
+        G_lo, G_hi = spec.target.lo_array + BUFFER, spec.target.hi_array - BUFFER
+        delta = p.speed * T / max(d, 1)  # largest change between consecutive coefficients
+        k = np.arange(d + 1)
+        lb = np.empty((2, n, d + 1))
+        ub = np.empty((2, n, d + 1))
+        for side, (s0, glo, ghi) in enumerate(((S_lo, G_lo, G_hi - wmin), (S_hi, G_lo + wmin, G_hi))):
+            base_lo = a_lo + (wmin if side else 0.0)
+            base_hi = a_hi - (0.0 if side else wmin)
+            lb[side] = np.maximum.reduce(
+                [np.broadcast_to(base_lo[:, None], (n, d + 1)), s0[:, None] - k * delta, glo[:, None] - (d - k) * delta]
+            )
+            ub[side] = np.minimum.reduce(
+                [np.broadcast_to(base_hi[:, None], (n, d + 1)), s0[:, None] + k * delta, ghi[:, None] + (d - k) * delta]
+            )
+            lb[side, :, 0] = ub[side, :, 0] = s0
+        if np.any(lb > ub + 1e-12):
+            side, i, kk = (int(v[0]) for v in np.nonzero(lb > ub + 1e-12))
+            raise _Conflict(
+                f"agent {spec.name!r} cannot go from its start {spec.start} to its target {spec.target} "
+                f"inside the arena within t_c={T} s at the tube speed cap {p.speed} m/s (dimension {i})"
+            )
+        ub = np.maximum(ub, lb)
+        idx = mdl.add_vars(lb.ravel(), ub.ravel()).reshape(2, n, d + 1)
+        self.var[j], self.lb[j], self.ub[j] = idx, lb, ub
+        lip = int(mdl.add_vars([0.0], [p.speed], cost=-1.0 if smooth else -p.settings.smooth_weight)[0])
+        self.lip[j] = lip
+        if d >= 1:
+            c = d / T
+            a = idx[..., :-1].reshape(-1)
+            b = idx[..., 1:].reshape(-1)
+            L = np.full(a.size, lip)
+            mdl.add_rows(np.stack([b, a, L], 1), [c, -c, -1.0], -np.inf, 0.0)
+            mdl.add_rows(np.stack([b, a, L], 1), [-c, c, -1.0], -np.inf, 0.0)
+        if d >= 2 and p.accel is not None:
+            c = d * (d - 1) / T**2
+            mdl.add_rows(
+                np.stack([idx[..., 2:].ravel(), idx[..., 1:-1].ravel(), idx[..., :-2].ravel()], 1),
+                [c, -2 * c, c], -p.accel, p.accel,
+            )
+        cap = p.width_cap(j)
+        lo_i, hi_i = idx[0].ravel(), idx[1].ravel()
+        mdl.add_rows(np.stack([hi_i, lo_i], 1), [1.0, -1.0], wmin, np.repeat(cap, d + 1))
+
+    # -- disjunctions -----------------------------------------------------------------------
+    def _seg_range(self, j: int, side: int, i: int, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return S @ self.lb[j][side, i], S @ self.ub[j][side, i]
+
+    def _disjunction(self, faces: list[tuple], what: str) -> None:
+        """At least one face holds. A face ``(idx (Q,K), val (Q,K), lo (Q,), hi (Q,), rhs (Q,))``
+        means ``expr_q + m <= rhs_q`` for every q, with ``expr_q`` known to lie in [lo_q, hi_q]."""
+        live = []
+        for idx, val, lo, hi, rhs in faces:
+            if np.all(hi + self.m_hi <= rhs):
+                return  # always satisfied
+            if np.any(lo + self.m_lo > rhs + 1e-12):
+                continue  # never satisfiable
+            live.append((idx, val, hi, rhs))
+        if not live:
+            raise _Conflict(what)
+        mdl = self.model
+        if len(live) == 1:
+            idx, val, hi, rhs = live[0]
+            Q = idx.shape[0]
+            mdl.add_rows(np.hstack([idx, np.full((Q, 1), self.m)]), np.hstack([val, np.ones((Q, 1))]), -np.inf, rhs)
+            return
+        z = mdl.add_vars(np.zeros(len(live)), np.ones(len(live)), integer=True)
+        mdl.add_rows(z[None, :], np.ones((1, len(live))), 1.0, np.inf)
+        for zf, (idx, val, hi, rhs) in zip(z, live):
+            Q = idx.shape[0]
+            big = np.maximum(hi + self.m_hi - rhs, 0.0)
+            mdl.add_rows(
+                np.hstack([idx, np.full((Q, 1), self.m), np.full((Q, 1), zf)]),
+                np.hstack([val, np.ones((Q, 1)), big[:, None]]),
+                -np.inf, rhs + big,
+            )
+
+    def _agent_faces(self, j: int, S: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray, clear: float):
+        """Faces 'agent j's tube is ``clear`` away from the box with coefficient rows
+        ``box_lo``/``box_hi`` (n, d+1) on the segment', per dimension and side."""
+        faces = []
+        idx = self.var[j]
+        for i in range(self.sc.dim):
+            lo_u, hi_u = self._seg_range(j, 1, i, S)
+            cols = np.broadcast_to(idx[1, i], S.shape)
+            faces.append((cols, S, lo_u, hi_u, box_lo[i] - clear - BUFFER))  # upper below the box
+            lo_l, hi_l = self._seg_range(j, 0, i, S)
+            cols = np.broadcast_to(idx[0, i], S.shape)
+            faces.append((cols, -S, -hi_l, -lo_l, -(box_hi[i] + clear + BUFFER)))  # lower above it
+        return faces
+
+    def _obstacles(self, j: int) -> None:
+        sc, T, d = self.sc, self.sc.horizon, self.p.degree
+        r = sc.agent_radius
+        for k, ob in enumerate(sc.obstacles):
+            win = ob.window(T)
+            if win is None or win[1] - win[0] <= 0.0:
+                continue  # an instant at 0 or t_c: covered by the start/target boxes
+            vel = np.asarray(ob.velocity)
+            for s, (a, b) in enumerate(self.p.segments):
+                if b <= win[0] or a >= win[1]:
+                    continue
+                S = self.mats[s]
+                lo = bernstein.linear(ob.box.lo_array + vel * a, vel * (b - a), d)
+                hi = bernstein.linear(ob.box.hi_array + vel * a, vel * (b - a), d)
+                self._disjunction(
+                    self._agent_faces(j, S, lo, hi, r),
+                    f"agent {sc.agents[j].name!r} cannot avoid unsafe box {k} during t in [{a:.4g}, {b:.4g}] s",
+                )
+
+    def _pair(self, j: int, k: int) -> None:
+        sc = self.sc
+        two_r = 2 * sc.agent_radius
+        vj, vk = self.var[j], self.var[k]
+        for s in range(len(self.p.segments)):
+            S = self.mats[s]
+            faces = []
+            for i in range(sc.dim):
+                for a, b, va, vb in ((j, k, vj, vk), (k, j, vk, vj)):
+                    # upper_a + 2r + m <= lower_b
+                    lo_u, hi_u = self._seg_range(a, 1, i, S)
+                    lo_l, hi_l = self._seg_range(b, 0, i, S)
+                    cols = np.hstack([np.broadcast_to(va[1, i], S.shape), np.broadcast_to(vb[0, i], S.shape)])
+                    faces.append((cols, np.hstack([S, -S]), lo_u - hi_l, hi_u - lo_l, np.full(S.shape[0], -two_r - BUFFER)))
+            a0, b0 = self.p.segments[s]
+            self._disjunction(faces, f"agents {sc.agents[j].name!r} and {sc.agents[k].name!r} cannot keep 2r apart "
+                                     f"during t in [{a0:.4g}, {b0:.4g}] s")
+
+    def _pair_fixed(self, j: int, k: int, tube: Tube) -> None:
+        d = self.p.degree
+        lo_k = bernstein.elevate(tube.lower, d)
+        hi_k = bernstein.elevate(tube.upper, d)
+        for s, (a, b) in enumerate(self.p.segments):
+            S = self.mats[s]
+            self._disjunction(
+                self._agent_faces(j, S, lo_k @ S.T, hi_k @ S.T, 2 * self.sc.agent_radius),
+                f"agent {self.sc.agents[j].name!r} cannot keep 2r from the fixed tube of "
+                f"{self.sc.agents[k].name!r} during t in [{a:.4g}, {b:.4g}] s",
+            )
+
+    def _reserve(self, j: int, k: int) -> None:
+        """Prioritised planning: keep off agent k's start box in the first segment and its
+        target box in the last one (k is planned later and must be there then)."""
+        d = self.p.degree
+        spec = self.sc.agents[k]
+        for s, box in ((0, spec.start), (len(self.p.segments) - 1, spec.target)):
+            S = self.mats[s]
+            lo = np.repeat(box.lo_array[:, None], d + 1, 1)
+            hi = np.repeat(box.hi_array[:, None], d + 1, 1)
+            self._disjunction(
+                self._agent_faces(j, S, lo, hi, 2 * self.sc.agent_radius),
+                f"agent {self.sc.agents[j].name!r} cannot stay off the {'start' if s == 0 else 'target'} box of "
+                f"{spec.name!r}",
+            )
+
+    def tubes(self, x: np.ndarray) -> dict[int, Tube]:
+        out = {}
+        for j in self.free:
+            c = x[self.var[j]]
+            c[:, :, 0] = self.lb[j][:, :, 0]  # the fixed start columns, exactly
+            out[j] = Tube(c[0], c[1], self.sc.horizon)
+        return out
+
+    def margin(self, x: np.ndarray) -> float:
+        return float(x[self.m])
+
+    def lipschitz_bounds(self, x: np.ndarray) -> dict[int, float]:
+        return {j: float(x[v]) for j, v in self.lip.items()}
+
+
+# -- solve strategies ---------------------------------------------------------------------
+@dataclass
+class _Attempt:
+    status: str  # optimal | infeasible | timeout | conflict | unverified | <HiGHS status>
+    tubes: dict[int, Tube] | None = None
+    margin: float = 0.0
+    lip_bounds: dict[int, float] | None = None
+    reason: str = ""
+    binaries: int = 0
+    rows: int = 0
+
+
+class _Clock:
+    def __init__(self, time_limit: float | None) -> None:
+        self.start = time.perf_counter()
+        self.deadline = None if time_limit is None else self.start + float(time_limit)
+
+    def remaining(self) -> float | None:
+        return None if self.deadline is None else self.deadline - time.perf_counter()
+
+    def expired(self) -> bool:
+        rem = self.remaining()
+        return rem is not None and rem <= 0.0
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+
+def _solve(prob: _Problem, free, fixed, clock: _Clock, progress: bool, reserved=()) -> _Attempt:
+    if clock.expired():
+        return _Attempt("timeout", reason="time limit reached before the solve")
+    try:
+        enc = _Encoder(prob, free, fixed, reserved)
+    except _Conflict as exc:
+        return _Attempt("conflict", reason=str(exc))
+    status, x, _, _ = enc.model.solve(prob.settings, clock.remaining(), progress)
+    att = _Attempt(status, binaries=enc.model.n_integer, rows=enc.model.n_rows)
+    if x is not None and status in ("optimal", "timeout"):
+        att.tubes, att.margin, att.lip_bounds = enc.tubes(x), enc.margin(x), enc.lipschitz_bounds(x)
+    return att
+
+
+def _joint(prob: _Problem, clock: _Clock, progress: bool) -> _Attempt:
+    return _solve(prob, range(len(prob.scenario.agents)), {}, clock, progress)
+
+
+def _travel(spec) -> float:
+    return float(np.linalg.norm(spec.target.center - spec.start.center))
+
+
+def _prioritised(prob: _Problem, clock: _Clock, progress: bool, restarts: int = 3) -> _Attempt:
+    """Agents one at a time (longest travel first); a failing agent moves to the front."""
+    sc = prob.scenario
+    order = sorted(range(len(sc.agents)), key=lambda j: (-_travel(sc.agents[j]), j))
+    last = _Attempt("infeasible")
+    for _ in range(restarts + 1):
+        fixed: dict[int, Tube] = {}
+        margin, lips, binaries, rows = math.inf, {}, 0, 0
+        failed = None
+        for pos, j in enumerate(order):
+            att = _solve(prob, [j], fixed, clock, False, reserved=order[pos + 1 :])
+            binaries, rows = binaries + att.binaries, rows + att.rows
+            if att.status != "optimal" or att.tubes is None:
+                if att.status == "timeout":
+                    return att
+                failed, last = pos, att
+                break
+            fixed[j] = att.tubes[j]
+            margin = min(margin, att.margin)
+            lips.update(att.lip_bounds or {})
+        if failed is None:
+            return _Attempt("optimal", fixed, margin, lips, binaries=binaries, rows=rows)
+        if failed == 0:
+            break
+        if progress:
+            print(f"milp: prioritised planning: agent {sc.agents[order[failed]].name!r} failed "
+                  f"({last.status}); moving it to the front", flush=True)
+        order = [order[failed]] + order[:failed] + order[failed + 1 :]
+    return last
+
+
+# -- diagnosis ------------------------------------------------------------------------------
+def _diagnose(prob: _Problem, clock: _Clock) -> tuple[list[str], str]:
+    """Localise a conflict: each agent alone (without, then with each unsafe box), then pairs."""
+    sc = prob.scenario
+    conflicts: list[str] = []
+    details: list[str] = []
+    alone_ok = []
+    for j, spec in enumerate(sc.agents):
+        att = _solve(prob, [j], {}, clock, False)
+        if att.status == "timeout":
+            return conflicts, "diagnosis stopped at the time limit"
+        if att.status == "optimal":
+            alone_ok.append(j)
+            continue
+        bare = _solve(replace(prob, scenario=replace(sc, obstacles=())), [j], {}, clock, False)
+        if bare.status != "optimal":
+            conflicts.append(spec.name)
+            details.append(bare.reason or f"agent {spec.name!r} cannot reach its target even without unsafe boxes")
+            continue
+        hit = []
+        for k, ob in enumerate(sc.obstacles):
+            one = _solve(replace(prob, scenario=replace(sc, obstacles=(ob,))), [j], {}, clock, False)
+            if one.status != "optimal":
+                hit.append(k)
+        conflicts.append(f"{spec.name} vs unsafe boxes {hit if hit else list(range(len(sc.obstacles)))}")
+        details.append(att.reason or f"agent {spec.name!r} cannot avoid unsafe box(es) {hit or 'together'}")
+    if conflicts:
+        return conflicts, "; ".join(details)
+    for a, j in enumerate(alone_ok):
+        for k in alone_ok[a + 1 :]:
+            att = _solve(prob, [j, k], {}, clock, False)
+            if att.status == "timeout":
+                return conflicts, "diagnosis stopped at the time limit"
+            if att.status != "optimal":
+                conflicts.append(f"{sc.agents[j].name}/{sc.agents[k].name}")
+                details.append(att.reason or f"agents {sc.agents[j].name!r} and {sc.agents[k].name!r} "
+                                             "cannot pass each other")
+    if conflicts:
+        return conflicts, "; ".join(details)
+    return [], "every agent and every pair is feasible on its own; three or more agents conflict together"
+
+
+# -- entry point ----------------------------------------------------------------------------
+def _schedule(degree: int | None, segments: int | None) -> list[tuple[int, int]]:
+    for name, v in (("degree", degree), ("segments", segments)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1):
+            raise ValueError(f"{name} must be a positive integer or None, got {v!r}")
+    if degree is not None and segments is not None:
+        return [(int(degree), int(segments))]
+    if degree is not None:
+        return [(int(degree), s) for _, s in DEFAULT_SCHEDULE]
+    if segments is not None:
+        return [(d, int(segments)) for d, _ in DEFAULT_SCHEDULE]
+    return list(DEFAULT_SCHEDULE)
+
+
+def _tubeset(sc: Scenario, tubes: dict[int, Tube]) -> TubeSet:
+    return TubeSet({sc.agents[j].name: tubes[j] for j in range(len(sc.agents))}, scenario_digest=sc.digest())
+
+
+def synthesize_milp(
+    scenario: Scenario,
+    degree: int | None = None,
+    segments: int | None = None,
+    time_limit: float | None = None,
+    objective: str = "margin",
+    progress: bool = False,
+    **options,
+) -> TubeSet:
+    """Synthesise tubes with the Bernstein-segment MILP (HiGHS); valid for all t.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The task.
+    degree : int, optional
+        Polynomial degree of every boundary; None escalates along :data:`DEFAULT_SCHEDULE`.
+    segments : int, optional
+        Equal time segments of [0, t_c] (obstacle activation times are added); None escalates.
+    time_limit : float, optional
+        Wall-clock limit (s) for the whole synthesis.
+    objective : {"margin", "smooth"}
+        See the module docstring.
+    progress : bool
+        Print one line per template tried and HiGHS's log.
+    **options
+        Further :class:`MilpSettings` fields (margin_cap, smooth_weight, speed_limit,
+        accel_limit, width_cap, strategy, mip_rel_gap, seed).
+
+    Returns
+    -------
+    TubeSet
+        With ``scenario_digest`` and a ``certificate`` (backend, settings, templates tried,
+        solve time (s), margin (m), exact and bounded Lipschitz constants (m/s), verification).
+
+    Raises
+    ------
+    InfeasibleSpecError
+        No template in the schedule admits tubes; names the conflicting agents/pairs.
+    SynthesisTimeout
+        ``time_limit`` ran out; ``.best`` holds a verified (possibly suboptimal) set, if any.
+    """
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    if time_limit is not None and not (isinstance(time_limit, (int, float)) and time_limit > 0):
+        raise ValueError(f"time_limit must be None or a number > 0 s, got {time_limit!r}")
+    fields = set(MilpSettings.__dataclass_fields__) - {"objective"}
+    unknown = sorted(set(options) - fields)
+    if unknown:
+        raise TypeError(f"unknown MILP option(s) {unknown}; valid: {sorted(fields)}")
+    settings = MilpSettings(objective=objective, **options)
+    schedule = _schedule(degree, segments)
+    clock = _Clock(time_limit)
+    M = len(scenario.agents)
+    if settings.strategy == "auto":
+        strategies = ["joint"] if M <= JOINT_MAX_AGENTS else ["prioritised", "joint"]
+    else:
+        strategies = [settings.strategy]
+    tried: list[dict] = []
+    best: TubeSet | None = None
+    prob = None
+    for d, S in schedule:
+        prob = _Problem.build(scenario, d, S, settings)
+        for strat in strategies:
+            t0 = time.perf_counter()
+            att = (_prioritised if strat == "prioritised" else _joint)(prob, clock, progress)
+            record = {"degree": d, "segments": len(prob.segments), "strategy": strat, "status": att.status,
+                      "binaries": att.binaries, "rows": att.rows, "time": round(time.perf_counter() - t0, 4)}
+            tubeset = report = None
+            if att.tubes is not None and len(att.tubes) == M:
+                tubeset = _tubeset(scenario, att.tubes)
+                report = verify(scenario, tubeset)
+                if not report.ok:
+                    record["status"] = att.status = "unverified"
+                    record["verification"] = report.summary().splitlines()[0]
+            if att.reason:
+                record["reason"] = att.reason
+            tried.append(record)
+            if progress:
+                print(f"milp: degree {d}, {len(prob.segments)} segments, {strat}: {record['status']} "
+                      f"in {record['time']:.3f} s ({att.binaries} binaries, {att.rows} rows)"
+                      + (f", margin {att.margin:.4g} m" if att.tubes else ""), flush=True)
+            if report is not None and report.ok:
+                tubeset.certificate = _certificate(scenario, tubeset, settings, tried, clock, att, report, strat, d, prob)
+                if att.status == "optimal":
+                    return tubeset
+                best = tubeset  # a verified incumbent at the time limit
+            if att.status == "timeout" or clock.expired():
+                raise SynthesisTimeout(
+                    f"MILP synthesis of {scenario.name!r} hit the time limit of {time_limit} s after trying "
+                    f"{[(t['degree'], t['segments'], t['strategy']) for t in tried]}; "
+                    + ("the best verified tube set is in .best" if best is not None else "no verified tube set found"),
+                    best=best,
+                )
+    conflicts, detail = _diagnose(prob, clock)
+    raise InfeasibleSpecError(
+        f"no tubes for scenario {scenario.name!r}: {detail}. Tried (degree, segments, strategy): "
+        f"{[(t['degree'], t['segments'], t['strategy'], t['status']) for t in tried]} with tube speed cap "
+        f"{prob.speed} m/s" + (f", acceleration cap {prob.accel} m/s^2" if prob.accel is not None else "")
+        + ". Raise the degree/segments, relax the caps, lengthen the horizon or move the boxes.",
+        conflicts=conflicts,
+        tried=tried,
+    )
+
+
+def _certificate(sc, tubeset, settings, tried, clock, att, report, strategy, degree, prob) -> dict:
+    lips = {name: tubeset[name].lipschitz() for name in tubeset}
+    return {
+        "backend": "milp",
+        "solver": f"HiGHS {_new_highs().version()}",
+        "settings": {**asdict(settings), "degree": degree, "segments": len(prob.segments),
+                     "speed_limit": prob.speed, "accel_limit": prob.accel, "buffer": BUFFER},
+        "strategy": strategy,
+        "status": att.status,
+        "tried": list(tried),
+        "solve_time": round(clock.elapsed(), 4),
+        "margin": float(att.margin),
+        "lipschitz": lips,
+        "lipschitz_bound": {sc.agents[j].name: v for j, v in (att.lip_bounds or {}).items()},
+        "verification": {"ok": report.ok, "margin": report.margin, "checked": report.checked,
+                         "violations": len(report.violations), "tol": report.tol,
+                         "summary": report.summary().splitlines()[0]},
+    }
