@@ -6,6 +6,7 @@ polynomial tubes, a sound continuous-time verifier, tube synthesis, the closed-f
 controller and a PettingZoo benchmark environment. Nothing heavy happens at import.
 """
 
+from .controller import STTController
 from .geometry import Box
 from .paper import paper_tubes
 from .scenarios import (

@@ -1,0 +1,414 @@
+"""The paper's closed-form, approximation-free STT control law (section IV) as a Policy.
+
+Stage 1 (eq. 11) maps the position and the agent's tube to an intermediate command, per
+dimension i::
+
+    e   = (2 x - gamma_s) / gamma_d          gamma_s = gamma_U + gamma_L, gamma_d = gamma_U - gamma_L
+    eps = ln((1 + e) / (1 - e))
+    xi  = 4 / gamma_d / (1 - e^2)
+    r_2 = -kappa_1 * eps * xi
+
+Stage k (eq. 12) keeps x_k inside an exponentially narrowing funnel around r_k,
+gamma_k(t) = (p - q) exp(-mu t) + q, with e_k = (x_k - r_k) / gamma_k,
+xi_k = 4 / gamma_k / (1 - e_k^2) and r_{k+1} = -kappa_k eps_k xi_k; the last r is the input.
+
+Omnidirectional robots (``xdot = R(theta) v + w``): the controller never inverts R(theta)
+(that would use the model). The heading is kept in a constant tube ``c +- theta_max``
+(default theta_max = pi/3) by its own stage-1 law on omega, where c = k pi/2 is the quarter
+turn nearest the first observed heading (|theta(0) - c| <= pi/4, so theta(0) is inside).
+The position law is applied directly as the body-frame velocity, turned by the fixed
+quarter turn: v = R(-c) r_2 (for c = 0, v = r_2). Then g = R(theta) R(-c) = R(theta - c) has
+symmetric part cos(theta - c) I >= cos(theta_max) I > 0 (Assumption 2). The only model
+knowledge used is the sign structure that Assumption 2 presumes known, never theta in the law.
+
+Drones (``xdot = v + w1, vdot = u + w2``): two stages, position tube -> velocity reference
+r_2, velocity funnel -> acceleration u. The funnel's p is set per agent and dimension from
+the first observation so that it exceeds |v - r_2| there (``p = max(p_ratio |v - r_2|, p_min)``,
+rescaled when the first observation comes after t = 0); q and mu are gains.
+
+Feedforward (option, default on for drones only). ``feedforward`` = f adds f times the tube
+centre's velocity (gamma_U' + gamma_L') / 2 to r_2. It uses the tube, not the dynamics, and
+enters the paper's proof as one more bounded term of Phi_1, so the guarantee is unchanged.
+Without it the agent must lag towards the tube edge until the barrier term alone produces
+the tube's speed; for the drone cascade that operating point is so sensitive that, at
+dt = 0.02 s, the velocity loop cannot follow it once the tube is narrow and fast (measured:
+violations for 0.1 m wide tubes moving at 0.8 m/s, none with feedforward).
+
+Discrete time. The law is derived in continuous time; the environment holds each action for
+dt. Near a tube's centre stage 1 is a proportional loop with rate 16 kappa_1 / gamma_d^2
+(1/s); for a 0.1 m wide tube that rate makes a zero-order-hold loop overshoot unless
+kappa_1 is tiny, while wide tubes then track slowly. The gain ``max_loop_gain`` rho caps
+the effective gain over time, ``kappa_1(t) = min(kappa_1, rho gamma_d(t)^2 / (16 dt))`` (and
+``kappa_2(t) = min(kappa_2, rho_2 gamma_2(t)^2 / (8 dt))``), which keeps the small-signal
+loop rate at most rho / dt per step. The cap is a positive, bounded-below, time-varying
+gain, so the paper's Lyapunov argument still applies; set it to ``None`` for the paper's
+constant kappa. The controller reads dt from ``env.scenario.dt`` (its own sampling period),
+never the dynamics or the disturbance.
+
+Numerics. A normalised error at or beyond the tube boundary (after a disturbance or a
+discrete step that overshoots) is clipped to ``(-1 + delta, 1 - delta)``; the command then
+is finite and large, and is saturated to the action bounds. Both events are counted in
+:attr:`STTController.stats`. The controller never returns NaN or inf. After t_c the tube
+is held at its value at t_c (the target box), so the agents stay there.
+"""
+
+from __future__ import annotations
+
+import math
+from types import MappingProxyType
+from typing import Any, Mapping
+
+import numpy as np
+
+from .policy import Actions, Observations
+
+__all__ = ["STTController", "DEFAULT_GAINS", "GAIN_DOC"]
+
+#: Documented default gains per dynamics (read-only). Units: kappa_1 m^2/s (omni) or
+#: m^2/s (drone, r_2 in m/s); kappa_theta rad^2/s; kappa_2 m^2/s^3; mu 1/s; q, p_min m/s.
+DEFAULT_GAINS: Mapping[str, Mapping[str, float | None]] = MappingProxyType(
+    {
+        "omni": MappingProxyType(
+            {
+                "kappa_1": 0.5,
+                "kappa_theta": 1.0,
+                "theta_max": math.pi / 3,
+                "max_loop_gain": 0.5,
+                "feedforward": 0.0,
+            }
+        ),
+        "drone": MappingProxyType(
+            {
+                "kappa_1": 0.5,
+                "kappa_2": 5.0,
+                "mu": 1.0,
+                "q": 0.3,
+                "p_ratio": 2.0,
+                "p_min": 0.5,
+                "max_loop_gain": 0.15,
+                "max_loop_gain_2": 0.5,
+                "feedforward": 1.0,
+            }
+        ),
+    }
+)
+
+#: One line per gain, for the README and error messages.
+GAIN_DOC: Mapping[str, str] = MappingProxyType(
+    {
+        "kappa_1": "stage-1 (position tube) gain kappa_1 > 0",
+        "kappa_theta": "omni heading-tube gain > 0 (omega = -kappa_theta eps xi)",
+        "theta_max": "omni heading tube half-width in (0, pi/2) rad",
+        "kappa_2": "drone stage-2 (velocity funnel) gain kappa_2 > 0",
+        "mu": "drone funnel decay rate mu >= 0 (1/s)",
+        "q": "drone funnel final half-width q > 0 (m/s)",
+        "p_ratio": "drone funnel p = max(p_ratio |v(0) - r_2(0)|, p_min); p_ratio > 1",
+        "p_min": "drone funnel smallest initial half-width p_min >= q (m/s)",
+        "max_loop_gain": "cap rho on the stage-1 small-signal rate per step (None: paper's constant kappa)",
+        "max_loop_gain_2": "cap rho_2 on the stage-2 small-signal rate per step (None: constant kappa_2)",
+        "feedforward": "weight in [0, 1] of the tube-centre velocity added to r_2 (0: the paper's law)",
+    }
+)
+
+
+def _barrier(e: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Transformed error of eq. (11)/(12) with the boundary clip.
+
+    ``e`` (any shape) is clipped to (-1 + delta, 1 - delta) (NaN counts as clipped and is
+    read as 0). Returns ``eps = ln((1+e)/(1-e))``, ``1 / (1 - e^2)`` and the boolean mask of
+    clipped entries, all shaped like ``e``.
+    """
+    bad = ~np.isfinite(e)
+    e = np.where(bad, 0.0, e)
+    clipped = bad | (np.abs(e) > 1.0 - delta)
+    e = np.clip(e, -1.0 + delta, 1.0 - delta)
+    eps = np.log1p(e) - np.log1p(-e)
+    return eps, 1.0 / (1.0 - e * e), clipped
+
+
+def _validate_gains(gains: Mapping[str, Any], where: str) -> dict[str, float | None]:
+    if not isinstance(gains, Mapping):
+        raise TypeError(f"{where} must be a mapping of gain name -> value, got {type(gains).__name__}")
+    out: dict[str, float | None] = {}
+    for key, value in gains.items():
+        if key not in GAIN_DOC:
+            raise KeyError(f"{where}: unknown gain {key!r}; known gains: {sorted(GAIN_DOC)}")
+        if value is None and key.startswith("max_loop_gain"):
+            out[key] = None
+            continue
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise TypeError(f"{where}: gain {key!r} must be a number, got {value!r}") from None
+        nonneg = key in ("mu", "feedforward")
+        if not (math.isfinite(v) and (v >= 0 if nonneg else v > 0)):
+            raise ValueError(f"{where}: gain {key!r} must be finite and {'>= 0' if nonneg else '> 0'}, got {value!r}")
+        if key == "theta_max" and not v < math.pi / 2:
+            raise ValueError(f"{where}: theta_max must be in (0, pi/2) rad for cos(theta) > 0, got {value!r}")
+        if key == "feedforward" and not v <= 1:
+            raise ValueError(f"{where}: feedforward must be in [0, 1], got {value!r}")
+        if key == "p_ratio" and not v > 1:
+            raise ValueError(f"{where}: p_ratio must be > 1 so that p exceeds |v(0) - r_2(0)|, got {value!r}")
+        out[key] = v
+    return out
+
+
+class STTController:
+    """The closed-form STT controller of the paper (section IV) as a :class:`~stt_env.policy.Policy`.
+
+    Decentralised and approximation-free: each agent's action depends only on its own
+    observation fields ``position``, ``heading`` (omni) or ``velocity`` (drone) and
+    ``time`` (t / t_c), and on its tube. Computation is vectorised over agents.
+
+    Parameters
+    ----------
+    gains : mapping, optional
+        Overrides of :data:`DEFAULT_GAINS` for the scenario's dynamics. Top-level gain names
+        apply to every agent; an agent name maps to that agent's overrides, e.g.
+        ``{"kappa_1": 0.3, "R1": {"kappa_1": 0.8}}``. Unknown gain names raise ``KeyError``,
+        bad values ``ValueError``/``TypeError``; unknown agent names raise ``KeyError`` at
+        :meth:`reset`.
+    delta : float
+        Boundary clip: normalised errors are kept in (-1 + delta, 1 - delta).
+
+    Attributes
+    ----------
+    stats : dict
+        Since the last :meth:`reset`: ``steps`` (calls to :meth:`act`), ``saturations``
+        (action components clipped to the action bounds), ``boundary_clips`` (normalised
+        errors clipped at a tube or funnel boundary), and ``per_agent`` (the same two counts
+        per agent name).
+    gains : dict
+        After :meth:`reset`, the resolved gains per agent name.
+    """
+
+    def __init__(self, gains: Mapping[str, Any] | None = None, delta: float = 1e-4) -> None:
+        gains = {} if gains is None else gains
+        if not isinstance(gains, Mapping):
+            raise TypeError(f"gains must be a mapping or None, got {type(gains).__name__}")
+        for k, v in gains.items():
+            if k not in GAIN_DOC and not isinstance(v, Mapping):
+                raise KeyError(
+                    f"gains: {k!r} is not a gain name (known: {sorted(GAIN_DOC)}) nor an agent name "
+                    f"mapped to a dict of gains (its value is {v!r})"
+                )
+        self._global = _validate_gains({k: v for k, v in gains.items() if k in GAIN_DOC}, "gains")
+        self._per_agent = {
+            str(k): _validate_gains(v, f"gains[{k!r}]") for k, v in gains.items() if k not in GAIN_DOC
+        }
+        delta = float(delta)
+        if not (0 < delta < 0.5):
+            raise ValueError(f"delta must be in (0, 0.5), got {delta}")
+        self.delta = delta
+        self.gains: dict[str, dict[str, float | None]] = {}
+        self.stats: dict[str, Any] = self._fresh_stats([])
+        self._ready = False
+
+    def __repr__(self) -> str:
+        return f"STTController(gains={ {**self._global, **self._per_agent} !r})"
+
+    @staticmethod
+    def _fresh_stats(names: list[str]) -> dict[str, Any]:
+        return {
+            "steps": 0,
+            "saturations": 0,
+            "boundary_clips": 0,
+            "per_agent": {n: {"saturations": 0, "boundary_clips": 0} for n in names},
+        }
+
+    # -- Policy protocol --------------------------------------------------------------
+    def reset(self, env: Any) -> None:
+        """Read the scenario, tubes, observation layout and action bounds of ``env``."""
+        scenario = env.scenario
+        tubes = env.tubes
+        dynamics = scenario.dynamics
+        if dynamics not in DEFAULT_GAINS:
+            raise ValueError(f"STTController supports dynamics {sorted(DEFAULT_GAINS)}, got {dynamics!r}")
+        names = list(scenario.agent_names)
+        unknown = sorted(set(self._per_agent) - set(names))
+        if unknown:
+            raise KeyError(f"gains given for unknown agent(s) {unknown}; scenario {scenario.name!r} has {names}")
+        missing = [n for n in names if n not in tubes]
+        if missing:
+            raise KeyError(f"env.tubes has no tube for agent(s) {missing}")
+        for key in {k for g in [self._global, *self._per_agent.values()] for k in g}:
+            if key not in DEFAULT_GAINS[dynamics]:
+                raise KeyError(
+                    f"gain {key!r} does not apply to {dynamics!r} dynamics; its gains: {sorted(DEFAULT_GAINS[dynamics])}"
+                )
+        self.gains = {n: {**DEFAULT_GAINS[dynamics], **self._global, **self._per_agent.get(n, {})} for n in names}
+        for n, g in self.gains.items():
+            if dynamics == "drone" and g["p_min"] < g["q"]:
+                raise ValueError(f"agent {n!r}: p_min={g['p_min']} must be >= q={g['q']}")
+
+        self._dynamics = dynamics
+        self._names = names
+        self._index = {n: j for j, n in enumerate(names)}
+        self._dim = scenario.dim
+        self._dt = float(scenario.dt)
+        self._horizon = float(tubes[names[0]].horizon)
+        # stacked power coefficients in s = t / t_c: (M, 2, dim, n+1), lower/upper
+        deg = max(tubes[n].degree for n in names)
+        coeffs = np.zeros((len(names), 2, self._dim, deg + 1))
+        for j, n in enumerate(names):
+            tube = tubes[n]
+            if tube.dim != self._dim:
+                raise ValueError(f"tube of agent {n!r} is {tube.dim}-D, scenario is {self._dim}-D")
+            lo, hi = tube.to_power_coefficients()
+            scale = tube.horizon ** np.arange(tube.degree + 1)
+            coeffs[j, 0, :, : tube.degree + 1] = lo * scale
+            coeffs[j, 1, :, : tube.degree + 1] = hi * scale
+        self._coeffs = coeffs
+        # d/dt of sum c_k s^k with s = t / t_c: sum k c_k s^(k-1) / t_c
+        self._dcoeffs = coeffs[..., 1:] * np.arange(1, deg + 1) / self._horizon if deg > 0 else np.zeros_like(coeffs)
+        self._layout = {n: env.observation_layout(n) for n in names}
+        need = ["position", "time", "heading" if dynamics == "omni" else "velocity"]
+        for n in names:
+            absent = [f for f in need if f not in self._layout[n]]
+            if absent:
+                raise KeyError(f"observation layout of agent {n!r} lacks field(s) {absent}; it has {sorted(self._layout[n])}")
+        spaces = [env.action_space(n) for n in names]
+        self._low = np.stack([np.asarray(s.low, dtype=float) for s in spaces])
+        self._high = np.stack([np.asarray(s.high, dtype=float) for s in spaces])
+        self._act_dim = self._low.shape[1]
+        self._act_dtype = spaces[0].dtype
+        expected = self._dim + 1 if dynamics == "omni" else self._dim
+        if self._act_dim != expected:
+            raise ValueError(f"{dynamics} action space must have {expected} components, got {self._act_dim}")
+
+        def per_agent(key: str) -> np.ndarray:
+            return np.array([np.inf if self.gains[n][key] is None else self.gains[n][key] for n in names], float)
+
+        self._g = {k: per_agent(k) for k in DEFAULT_GAINS[dynamics]}
+        self._p = np.full((len(names), self._dim), np.nan)  # drone funnel p, set at first sight
+        self._quarter = np.full(len(names), -1)  # omni heading-tube centre k (k pi/2), set at first sight
+        self.stats = self._fresh_stats(names)
+        self._ready = True
+
+    def act(self, observations: Observations) -> Actions:
+        """Actions (float32, within the action bounds) for the agents in ``observations``."""
+        if not self._ready:
+            raise RuntimeError("STTController.act called before reset(env)")
+        if not isinstance(observations, Mapping):
+            raise TypeError(f"observations must be a dict of agent name -> array, got {type(observations).__name__}")
+        agents = list(observations)
+        unknown = [a for a in agents if a not in self._index]
+        if unknown:
+            raise KeyError(f"observations for unknown agent(s) {unknown}; known: {self._names}")
+        if not agents:
+            return {}
+        idx = np.array([self._index[a] for a in agents])
+        fields = self._read(observations, agents)
+        t_obs = fields["time"] * self._horizon
+        t = np.clip(t_obs, 0.0, self._horizon)  # (m,): after t_c the tube is held at its t_c value
+        lo, hi = self._tube_bounds(idx, t, self._coeffs)  # (m, dim)
+        x = fields["position"]
+        clips = np.zeros(len(agents), dtype=int)
+
+        # stage 1, eq. (11), per dimension
+        width = hi - lo
+        e1 = (2.0 * x - (hi + lo)) / width
+        eps1, inv1, c1 = self._barrier_rows(e1)
+        clips += c1
+        k1 = self._g["kappa_1"][idx, None]
+        rho = self._g["max_loop_gain"][idx, None]
+        k1 = np.minimum(k1, rho * width**2 / (16.0 * self._dt))
+        r2 = -k1 * eps1 * 4.0 / width * inv1
+        ff = self._g["feedforward"][idx, None]
+        if np.any(ff > 0):
+            dlo, dhi = self._tube_bounds(idx, t, self._dcoeffs)
+            r2 = r2 + np.where((t_obs < self._horizon)[:, None], ff * 0.5 * (dlo + dhi), 0.0)
+
+        if self._dynamics == "omni":
+            theta = np.arctan2(fields["heading"][:, 0], fields["heading"][:, 1])
+            quarter = self._quarter[idx]
+            if np.any(quarter < 0):  # first sight: centre the heading tube on the nearest quarter turn
+                new = quarter < 0
+                quarter = np.where(new, np.mod(np.round(theta / (np.pi / 2)), 4).astype(int), quarter)
+                self._quarter[idx] = quarter
+            centre = quarter * (np.pi / 2)
+            dev = np.mod(theta - centre + np.pi, 2 * np.pi) - np.pi  # wrapped to [-pi, pi)
+            tmax = self._g["theta_max"][idx]
+            eth = dev / tmax  # tube centre +- theta_max: gamma_d = 2 theta_max
+            epst, invt, ct = self._barrier_rows(eth[:, None])
+            clips += ct
+            omega = -self._g["kappa_theta"][idx] * epst[:, 0] * 4.0 / (2.0 * tmax) * invt[:, 0]
+            # body-frame command: the world-frame law turned by the fixed quarter turn -centre
+            c, s = np.cos(centre), np.sin(centre)
+            v1 = c * r2[:, 0] + s * r2[:, 1]
+            v2 = -s * r2[:, 0] + c * r2[:, 1]
+            raw = np.stack([v1, v2, omega], axis=1)
+        else:
+            v = fields["velocity"]
+            g2 = self._funnel(idx, t, v - r2)
+            e2 = (v - r2) / g2
+            eps2, inv2, c2 = self._barrier_rows(e2)
+            clips += c2
+            k2 = self._g["kappa_2"][idx, None]
+            rho2 = self._g["max_loop_gain_2"][idx, None]
+            k2 = np.minimum(k2, rho2 * g2**2 / (8.0 * self._dt))
+            raw = -k2 * eps2 * 4.0 / g2 * inv2
+
+        raw = np.nan_to_num(raw, nan=0.0, posinf=np.finfo(float).max, neginf=-np.finfo(float).max)
+        low, high = self._low[idx], self._high[idx]
+        act = np.clip(raw, low, high)
+        sat = np.count_nonzero((raw < low) | (raw > high), axis=1)
+        self.stats["steps"] += 1
+        self.stats["saturations"] += int(sat.sum())
+        self.stats["boundary_clips"] += int(clips.sum())
+        for a, s, c in zip(agents, sat, clips):
+            rec = self.stats["per_agent"][a]
+            rec["saturations"] += int(s)
+            rec["boundary_clips"] += int(c)
+        act = act.astype(self._act_dtype)
+        return {a: act[i] for i, a in enumerate(agents)}
+
+    # -- helpers ----------------------------------------------------------------------
+    def _barrier_rows(self, e: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:func:`_barrier` on (m, k) errors; the third result counts clipped entries per row."""
+        eps, inv, clipped = _barrier(e, self.delta)
+        return eps, inv, np.count_nonzero(clipped, axis=1)
+
+    def _read(self, observations: Observations, agents: list[str]) -> dict[str, np.ndarray]:
+        names = ["position", "time", "heading" if self._dynamics == "omni" else "velocity"]
+        out = {k: [] for k in names}
+        for a in agents:
+            ob = np.asarray(observations[a], dtype=float)
+            lay = self._layout[a]
+            stop = max(lay[k].stop for k in names)
+            if ob.ndim != 1 or ob.shape[0] < stop:
+                raise ValueError(
+                    f"observation of agent {a!r} has shape {ob.shape}; expected a flat array of at least {stop} entries"
+                )
+            for k in names:
+                out[k].append(ob[lay[k]])
+        res = {k: np.stack(v) for k, v in out.items()}
+        res["time"] = res["time"][:, 0]
+        for k, v in res.items():
+            if not np.all(np.isfinite(v)):
+                raise ValueError(f"observation field {k!r} is not finite: {v.tolist()}")
+        return res
+
+    def _tube_bounds(self, idx: np.ndarray, t: np.ndarray, coeffs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper rows (m, dim) of the stacked polynomials ``coeffs`` at times ``t`` (m,)."""
+        s = (t / self._horizon)[:, None, None]
+        c = coeffs[idx]  # (m, 2, dim, n+1)
+        out = np.zeros(c.shape[:-1])
+        for k in range(c.shape[-1] - 1, -1, -1):
+            out = out * s + c[..., k]
+        return out[:, 0], out[:, 1]
+
+    def _funnel(self, idx: np.ndarray, t: np.ndarray, err: np.ndarray) -> np.ndarray:
+        """Drone velocity funnel gamma_2(t) (m/s), shape (m, dim); fixes p at first sight."""
+        mu = self._g["mu"][idx, None]
+        q = self._g["q"][idx, None]
+        decay = np.exp(-mu * t[:, None])
+        p = self._p[idx]
+        new = np.isnan(p)
+        if np.any(new):
+            need = np.maximum(self._g["p_ratio"][idx, None] * np.abs(err), self._g["p_min"][idx, None])
+            # gamma_2(t0) = need  <=>  p = q + (need - q) / exp(-mu t0)
+            p_new = q + (need - q) / decay
+            p = np.where(new, p_new, p)
+            self._p[idx] = p
+        return (p - q) * decay + q
