@@ -1,0 +1,691 @@
+"""The PettingZoo parallel environment: scenario -> dynamics -> observations, reward, info.
+
+``stt_env.parallel_env("omni4")`` is a native :class:`pettingzoo.ParallelEnv`;
+``stt_env.env(...)`` is its AEC version (``parallel_to_aec``, order-enforcing) and
+``stt_env.raw_env(...)`` the AEC version without the order-enforcing wrapper. The built-in
+scenarios are registered with PettingZoo's registry as ``stt_env/<name>-v0``
+(``pettingzoo.make("parallel", "stt_env/omni4-v0")``).
+
+The env only wires pure parts together: :mod:`stt_env.dynamics` integrates the agents,
+the scenario's tubes (``env.tubes``) score them every step, :mod:`stt_env.render` draws.
+pymunk is imported when an omni environment is built, matplotlib only when rendering.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, Mapping
+
+import gymnasium
+import numpy as np
+from gymnasium.utils import seeding
+from pettingzoo import ParallelEnv
+
+from .dynamics import DISTURBANCE_MODELS, make_disturbance, make_dynamics
+from .scenarios import SCENARIOS, Scenario, get_scenario
+from .tubes import TubeSet
+
+__all__ = ["STTParallelEnv", "parallel_env", "env", "raw_env", "OPTIONS", "register_builtins"]
+
+#: Bounds of the omni input [v1, v2, omega]: m/s, m/s, rad/s.
+OMNI_ACTION_LIMIT = (2.0, 2.0, math.pi)
+#: Bound of each drone input component (m/s^2).
+DRONE_ACTION_LIMIT = 5.0
+#: Default substeps per control step (pymunk for omni, exact integration for drones).
+DEFAULT_SUBSTEPS = {"omni": 2, "drone": 1}
+
+#: Default reward weights (see :class:`STTParallelEnv`).
+PROGRESS_WEIGHT = 1.0  # per metre of progress to the target centre
+COLLISION_PENALTY = 1.0  # per step with a contact (agent, obstacle, wall, floor)
+UNSAFE_PENALTY = 1.0  # per step within r of an active unsafe box
+TARGET_BONUS = 10.0  # at t = t_c, when the centre is in the target box
+
+#: Keyword options of :func:`parallel_env` (besides ``scenario`` and ``render_mode``).
+OPTIONS = (
+    "tubes",
+    "max_cycles",
+    "stay_time",
+    "substeps",
+    "disturbance",
+    "obs_tube",
+    "reward_fn",
+    "init_margin",
+    "heading_noise",
+    "render_size",
+)
+
+
+class STTParallelEnv(ParallelEnv):
+    """M agents with a temporal reach-avoid-stay task each, scored against STT tubes.
+
+    Observation Space
+    -----------------
+    One float32 ``Box`` per agent (all agents share it), SI units, not normalised; slice
+    it by name with :meth:`observation_layout`. Fields in order: ``position`` (dim),
+    ``heading`` (2: sin, cos; omni only), ``velocity`` (dim, world frame, realised over the
+    last step), ``target_center`` (dim), ``target_half_size`` (dim), ``time`` (1: t / t_c),
+    ``others_rel_pos`` ((M-1) dim: other agents' positions minus own, agent order),
+    ``others_rel_vel`` ((M-1) dim), ``obstacle_clearance`` (K: Euclidean distance from the
+    centre to each unsafe box minus r, negative when overlapping; the arena diagonal while
+    a box is inactive) and, with ``obs_tube=True``, ``tube_lower``/``tube_upper`` (dim
+    each: own tube at t). Values are clipped to the space's finite bounds.
+
+    Action Space
+    ------------
+    float32 ``Box(3)``: omni ``[v1, v2, omega]``, the body-frame input of
+    ``xdot = R(theta) v + w``, ``|v_i| <= 2`` m/s, ``|omega| <= pi`` rad/s; drone
+    ``[ux, uy, uz]`` accelerations, ``|u_i| <= 5`` m/s^2. Out-of-range values are clipped
+    to the bounds; NaN/inf, wrong shapes and missing/unknown agents raise, changing no state.
+
+    Rewards
+    -------
+    Per agent and step: ``PROGRESS_WEIGHT`` x (decrease of the distance to the target centre,
+    m) ``- COLLISION_PENALTY`` if it touched anything ``- UNSAFE_PENALTY`` if unsafe
+    ``+ TARGET_BONUS`` at the step reaching t_c when in the target. ``reward_fn(env, agent,
+    info) -> float`` replaces it.
+
+    Episode End
+    -----------
+    No termination; truncation of all agents after ``max_cycles`` steps
+    (default ``round((t_c + stay_time) / dt)``), which empties ``agents``. Agents stay when
+    they reach their target. The last step's ``info[agent]["episode"]`` summarises it.
+
+    Arguments
+    ---------
+    scenario : str or Scenario
+        A registered name or a :class:`Scenario`.
+    render_mode : {None, "human", "rgb_array"}
+        Fixed at construction.
+    tubes : TubeSet, optional
+        Tubes to score against (default :func:`stt_env.synthesis.reference_tubes`).
+    max_cycles : int, optional
+        Episode length in steps.
+    stay_time : float
+        Extra time after t_c (s) in which the agents must stay in their targets; the
+        tubes are held at their t_c value.
+    substeps : int, optional
+        Physics substeps per control step (default 2 for omni, 1 for drones).
+    disturbance : {"random", "sinusoidal", "none"}
+        Disturbance model (bound = ``scenario.disturbance``; see :mod:`stt_env.dynamics.disturbance`).
+    obs_tube : bool
+        Append the agent's current tube bounds to its observation.
+    reward_fn : callable, optional
+        ``reward_fn(env, agent, info) -> float``.
+    init_margin : float
+        Initial positions are uniform in the start box shrunk by this fraction of its
+        half-size on every side (default 0.1), so they start strictly inside it.
+    heading_noise : float
+        Initial omni headings are uniform in [-heading_noise, heading_noise] rad (default 0).
+    render_size : (int, int)
+        Frame width and height in pixels for rendering (default (480, 480)).
+    """
+
+    metadata = {
+        "name": "stt_env_v0",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 25,
+        "is_parallelizable": True,
+    }
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "omni4",
+        render_mode: str | None = None,
+        *,
+        tubes: TubeSet | None = None,
+        max_cycles: int | None = None,
+        stay_time: float = 0.0,
+        substeps: int | None = None,
+        disturbance: str = "random",
+        obs_tube: bool = False,
+        reward_fn: Callable[["STTParallelEnv", str, dict], float] | None = None,
+        init_margin: float = 0.1,
+        heading_noise: float = 0.0,
+        render_size: tuple[int, int] = (480, 480),
+    ) -> None:
+        if isinstance(scenario, str):
+            scenario = get_scenario(scenario)
+        elif not isinstance(scenario, Scenario):
+            raise TypeError(f"scenario must be a registered name or a Scenario, got {type(scenario).__name__}")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        if disturbance not in DISTURBANCE_MODELS:
+            raise ValueError(f"disturbance must be one of {list(DISTURBANCE_MODELS)}, got {disturbance!r}")
+        stay_time = float(stay_time)
+        if not (math.isfinite(stay_time) and stay_time >= 0):
+            raise ValueError(f"stay_time must be a finite number >= 0 s, got {stay_time}")
+        if reward_fn is not None and not callable(reward_fn):
+            raise TypeError(f"reward_fn must be callable (env, agent, info) -> float, got {type(reward_fn).__name__}")
+        if not (0.0 <= float(init_margin) < 1.0):
+            raise ValueError(f"init_margin must be in [0, 1), got {init_margin}")
+        if not (math.isfinite(float(heading_noise)) and heading_noise >= 0):
+            raise ValueError(f"heading_noise must be >= 0 rad, got {heading_noise}")
+        if substeps is None:
+            substeps = DEFAULT_SUBSTEPS[scenario.dynamics]
+        horizon_steps = scenario.max_cycles
+        if max_cycles is None:
+            max_cycles = horizon_steps + int(round(stay_time / scenario.dt))
+        if isinstance(max_cycles, bool) or int(max_cycles) != max_cycles or max_cycles < 1:
+            raise ValueError(f"max_cycles must be an integer >= 1, got {max_cycles!r}")
+        try:
+            width, height = (int(v) for v in render_size)
+        except (TypeError, ValueError):
+            raise ValueError(f"render_size must be (width, height) in pixels, got {render_size!r}") from None
+        if width < 16 or height < 16:
+            raise ValueError(f"render_size must be at least 16 x 16 pixels, got {render_size!r}")
+
+        self.scenario = scenario
+        self.render_mode = render_mode
+        self.render_size = (width, height)
+        self.max_cycles = int(max_cycles)
+        self.horizon_steps = horizon_steps
+        self.stay_time = stay_time
+        self.obs_tube = bool(obs_tube)
+        self.reward_fn = reward_fn
+        self.init_margin = float(init_margin)
+        self.heading_noise = float(heading_noise)
+        self.dt = scenario.dt
+        self.possible_agents = list(scenario.agent_names)
+        self.agents: list[str] = []
+        self._index = {name: j for j, name in enumerate(self.possible_agents)}
+        self._dynamics = make_dynamics(scenario, substeps)
+        self.substeps = int(substeps)
+        self.disturbance_model = disturbance
+        self._disturbance = make_disturbance(
+            disturbance, scenario.disturbance, len(self.possible_agents), self._dynamics.disturbance_dim
+        )
+        self.tubes = self._load_tubes(tubes)
+        self._prepare_tubes()
+        self._prepare_geometry()
+        self._build_spaces()
+        self.np_random: np.random.Generator | None = None
+        self.np_random_seed: int | None = None
+        self.t = 0.0
+        self._steps = 0
+        self._ready = False
+        self._renderer = None
+        self._trail: list[np.ndarray] = []
+
+    # -- construction helpers ---------------------------------------------------------
+    def _load_tubes(self, tubes: TubeSet | None) -> TubeSet:
+        sc = self.scenario
+        if tubes is None:
+            from .synthesis import reference_tubes
+
+            tubes = reference_tubes(sc)
+        if not isinstance(tubes, TubeSet):
+            raise TypeError(f"tubes must be a TubeSet, got {type(tubes).__name__}")
+        missing = [a for a in self.possible_agents if a not in tubes]
+        if missing:
+            raise KeyError(f"tubes have no tube for agent(s) {missing}; they cover {list(tubes)}")
+        if tubes.dim != sc.dim:
+            raise ValueError(f"tubes are {tubes.dim}-D but scenario {sc.name!r} is {sc.dim}-D")
+        if not math.isclose(tubes.horizon, sc.horizon, rel_tol=1e-9):
+            raise ValueError(f"tubes have horizon {tubes.horizon} s but scenario {sc.name!r} has t_c={sc.horizon} s")
+        return tubes
+
+    def _prepare_tubes(self) -> None:
+        """Stack every tube's Bernstein coefficients into one matrix for vectorised evaluation."""
+        from . import bernstein
+
+        tubes = [self.tubes[a] for a in self.possible_agents]
+        n = max(t.degree for t in tubes)
+        coeffs = np.stack(
+            [np.stack([bernstein.elevate(t.lower, n) for t in tubes]), np.stack([bernstein.elevate(t.upper, n) for t in tubes])]
+        )  # (2, M, dim, n+1)
+        self._tube_shape = coeffs.shape[:3]
+        self._tube_coeffs = coeffs.reshape(-1, n + 1)
+        self._tube_k = np.arange(n + 1, dtype=float)
+        self._tube_nk = n - self._tube_k
+        self._tube_binom = np.array([math.comb(n, k) for k in range(n + 1)], dtype=float)
+        # convex-hull bounds of every boundary over [0, t_c], for the observation space
+        self._tube_min = float(coeffs.min())
+        self._tube_max = float(coeffs.max())
+
+    def _tube_bounds(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Every agent's tube at ``t`` (held at t_c afterwards): lower, upper, each (M, dim)."""
+        s = min(max(t / self.scenario.horizon, 0.0), 1.0)
+        basis = self._tube_binom * s**self._tube_k * (1.0 - s) ** self._tube_nk
+        vals = (self._tube_coeffs @ basis).reshape(self._tube_shape)
+        return vals[0], vals[1]
+
+    def _prepare_geometry(self) -> None:
+        sc = self.scenario
+        agents = sc.agents
+        self._target_lo = np.array([a.target.lo for a in agents])
+        self._target_hi = np.array([a.target.hi for a in agents])
+        self._target_center = (self._target_lo + self._target_hi) / 2
+        self._target_half = (self._target_hi - self._target_lo) / 2
+        m = self.init_margin
+        self._start_lo = np.array([a.start.lo_array + m * a.start.half_size for a in agents])
+        self._start_hi = np.array([a.start.hi_array - m * a.start.half_size for a in agents])
+        M = len(agents)
+        self._others = np.array([[i for i in range(M) if i != j] for j in range(M)], dtype=int).reshape(M, M - 1)
+        self._ob_lo = np.array([o.box.lo for o in sc.obstacles]).reshape(-1, sc.dim)
+        self._ob_hi = np.array([o.box.hi for o in sc.obstacles]).reshape(-1, sc.dim)
+        self._ob_vel = np.array([o.velocity for o in sc.obstacles]).reshape(-1, sc.dim)
+        self._ob_on = np.array([o.active[0] for o in sc.obstacles])
+        self._ob_off = np.array([o.active[1] for o in sc.obstacles])
+        self._diag = float(np.linalg.norm(sc.arena.size))
+
+    def _build_spaces(self) -> None:
+        sc = self.scenario
+        dim, M, K = sc.dim, len(self.possible_agents), len(sc.obstacles)
+        omni = sc.dynamics == "omni"
+        lo, hi, size = sc.arena.lo_array, sc.arena.hi_array, sc.arena.size
+        if omni:
+            vmax = np.full(dim, math.hypot(OMNI_ACTION_LIMIT[0], OMNI_ACTION_LIMIT[1]) + sc.disturbance)
+            vmax += max((float(np.max(np.abs(o.velocity))) for o in sc.obstacles), default=0.0)
+            amax = np.array(OMNI_ACTION_LIMIT)
+        else:
+            vmax = self._dynamics.speed_limit.copy()
+            amax = np.full(3, DRONE_ACTION_LIMIT)
+        t_max = max(1.0, self.max_cycles * self.dt / sc.horizon)
+        fields: list[tuple[str, np.ndarray, np.ndarray]] = [("position", lo, hi)]
+        if omni:
+            fields.append(("heading", -np.ones(2), np.ones(2)))
+        fields += [
+            ("velocity", -vmax, vmax),
+            ("target_center", lo, hi),
+            ("target_half_size", np.zeros(dim), size / 2),
+            ("time", np.zeros(1), np.array([t_max])),
+            ("others_rel_pos", np.tile(-size, M - 1), np.tile(size, M - 1)),
+            ("others_rel_vel", np.tile(-2 * vmax, M - 1), np.tile(2 * vmax, M - 1)),
+            ("obstacle_clearance", np.full(K, -self._diag), np.full(K, self._diag)),
+        ]
+        if self.obs_tube:
+            tlo = np.minimum(lo, self._tube_min)
+            thi = np.maximum(hi, self._tube_max)
+            fields += [("tube_lower", tlo, thi), ("tube_upper", tlo, thi)]
+        layout, start = {}, 0
+        for name, a, b in fields:
+            layout[name] = slice(start, start + len(a))
+            start += len(a)
+        self._layout = layout
+        self._obs_low = np.concatenate([f[1] for f in fields]).astype(np.float32)
+        self._obs_high = np.concatenate([f[2] for f in fields]).astype(np.float32)
+        obs_space = gymnasium.spaces.Box(self._obs_low, self._obs_high, dtype=np.float32)
+        act_space = gymnasium.spaces.Box(-amax.astype(np.float32), amax.astype(np.float32), dtype=np.float32)
+        self._act_low, self._act_high = -amax, amax
+        self.observation_spaces = {a: obs_space for a in self.possible_agents}
+        self.action_spaces = {a: act_space for a in self.possible_agents}
+        # state: per agent [position, heading (omni), velocity], then t / t_c
+        per_lo = [lo] + ([-np.ones(2)] if omni else []) + [-vmax]
+        per_hi = [hi] + ([np.ones(2)] if omni else []) + [vmax]
+        s_lo = np.concatenate([np.concatenate(per_lo)] * M + [np.zeros(1)])
+        s_hi = np.concatenate([np.concatenate(per_hi)] * M + [np.array([t_max])])
+        self._state_low, self._state_high = s_lo.astype(np.float32), s_hi.astype(np.float32)
+        self.state_space = gymnasium.spaces.Box(self._state_low, self._state_high, dtype=np.float32)
+        # constant part of every observation
+        tmpl = np.zeros((M, len(self._obs_low)), dtype=np.float32)
+        tmpl[:, layout["target_center"]] = self._target_center
+        tmpl[:, layout["target_half_size"]] = self._target_half
+        self._obs_template = tmpl
+
+    # -- PettingZoo API ---------------------------------------------------------------
+    def observation_space(self, agent: str) -> gymnasium.spaces.Box:
+        """The observation space of ``agent`` (the same Box for every agent)."""
+        return self.observation_spaces[self._check_agent(agent)]
+
+    def action_space(self, agent: str) -> gymnasium.spaces.Box:
+        """The action space of ``agent``."""
+        return self.action_spaces[self._check_agent(agent)]
+
+    def observation_layout(self, agent: str | None = None) -> dict[str, slice]:
+        """Field name -> slice into an observation vector (identical for every agent)."""
+        if agent is not None:
+            self._check_agent(agent)
+        return dict(self._layout)
+
+    def _check_agent(self, agent: str) -> str:
+        if agent not in self._index:
+            raise KeyError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+        return agent
+
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        """Start an episode; ``seed`` seeds positions, headings and disturbances.
+
+        Without a seed the generator continues from the last one (seeded randomly the
+        first time). ``options`` is accepted for API compatibility and must be empty.
+        """
+        if options:
+            raise ValueError(f"reset() takes no options, got {sorted(options)}")
+        if seed is not None or self.np_random is None:
+            self.np_random, self.np_random_seed = seeding.np_random(seed)
+        rng = self.np_random
+        M = len(self.possible_agents)
+        pos = rng.uniform(self._start_lo, self._start_hi)
+        if self.scenario.dynamics == "omni":
+            headings = (
+                rng.uniform(-self.heading_noise, self.heading_noise, size=M) if self.heading_noise else np.zeros(M)
+            )
+            self._dynamics.reset(pos, headings)
+        else:
+            self._dynamics.reset(pos)
+        self._disturbance.reset(rng)
+        self.t = 0.0
+        self._steps = 0
+        self.agents = list(self.possible_agents)
+        self._reached = np.zeros(M, dtype=bool)
+        self._reach_time: list[float | None] = [None] * M
+        self._n_tube = np.zeros(M, dtype=int)
+        self._n_collision = np.zeros(M, dtype=int)
+        self._n_agent_collision = np.zeros(M, dtype=int)
+        self._n_unsafe = np.zeros(M, dtype=int)
+        self._min_sep = np.full(M, math.inf)
+        self._effort = np.zeros(M)
+        self._target_ok = np.zeros(M, dtype=bool)
+        self._prev_dist = np.linalg.norm(pos - self._target_center, axis=1)
+        self._ready = True
+        self._trail = [pos.copy()] if self.render_mode is not None else []
+        infos, _ = self._evaluate([None] * M, np.zeros(M), first=True)
+        return self._observe(), infos
+
+    def step(self, actions: Mapping[str, Any]):
+        """Advance every agent by one control period ``dt`` (s).
+
+        Raises
+        ------
+        RuntimeError
+            Before :meth:`reset` or after the episode ended.
+        KeyError
+            When an action is missing for a live agent or given for an unknown one.
+        ValueError
+            When an action has the wrong shape or a NaN/inf entry.
+        """
+        a = self._validate(actions)  # before any state changes
+        a = np.clip(a, self._act_low, self._act_high)
+        w = self._disturbance.sample(self.t)
+        contacts = self._dynamics.step(a, w, self.t, self.dt)
+        self._steps += 1
+        self.t = self._steps * self.dt
+        effort = np.einsum("ij,ij->i", a, a) * self.dt
+        infos, rewards = self._evaluate(contacts, effort)
+        if self.render_mode is not None:
+            self._trail.append(self._dynamics.positions.copy())
+        obs = self._observe()
+        done = self._steps >= self.max_cycles
+        names = self.agents
+        terminations = dict.fromkeys(names, False)
+        truncations = dict.fromkeys(names, done)
+        if done:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terminations, truncations, infos
+
+    def _validate(self, actions: Mapping[str, Any]) -> np.ndarray:
+        if not self._ready:
+            raise RuntimeError("step() called before reset(); call env.reset() first")
+        if not self.agents:
+            raise RuntimeError("step() called after the episode ended (agents is empty); call env.reset()")
+        if not isinstance(actions, Mapping):
+            raise TypeError(f"actions must be a dict agent -> action, got {type(actions).__name__}")
+        names = self.agents
+        if len(actions) != len(names) or any(k not in self._index for k in actions):
+            unknown = [k for k in actions if k not in self._index]
+            if unknown:
+                raise KeyError(f"actions for unknown agent(s) {unknown}; agents are {names}")
+            missing = [k for k in names if k not in actions]
+            raise KeyError(f"no action for agent(s) {missing}; step() needs an action for every agent in {names}")
+        dim = self._act_low.shape[0]
+        out = np.empty((len(names), dim))
+        for j, name in enumerate(names):
+            act = actions[name]
+            try:
+                arr = np.asarray(act, dtype=float)
+            except (TypeError, ValueError):
+                raise ValueError(f"action for agent {name!r} must be numeric with shape ({dim},), got {act!r}") from None
+            if arr.shape != (dim,):
+                raise ValueError(f"action for agent {name!r} has shape {arr.shape}, expected ({dim},)")
+            out[j] = arr
+        if not np.isfinite(out).all():
+            j = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
+            raise ValueError(f"action for agent {names[j]!r} is not finite: {out[j].tolist()}")
+        return out
+
+    # -- observations, info, reward ---------------------------------------------------
+    def _clearance(self, pos: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Signed Euclidean clearance (M, K) from every centre to every unsafe box, minus r; active mask (K,)."""
+        lo = self._ob_lo + self._ob_vel * t
+        hi = self._ob_hi + self._ob_vel * t
+        per = np.maximum(lo[None] - pos[:, None], pos[:, None] - hi[None])  # (M, K, dim)
+        outside = np.sqrt(np.einsum("mkd,mkd->mk", *(np.maximum(per, 0.0),) * 2))
+        depth = per.max(axis=2)
+        clear = np.where(depth > 0, outside, depth) - self.scenario.agent_radius
+        active = (self._ob_on <= t) & (t <= self._ob_off)
+        return clear, active
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        dyn = self._dynamics
+        pos, vel = dyn.positions, dyn.velocities
+        lay = self._layout
+        obs = self._obs_template.copy()
+        M = obs.shape[0]
+        obs[:, lay["position"]] = pos
+        if "heading" in lay:
+            obs[:, lay["heading"]] = np.stack([np.sin(dyn.headings), np.cos(dyn.headings)], axis=1)
+        obs[:, lay["velocity"]] = vel
+        obs[:, lay["time"]] = self.t / self.scenario.horizon
+        if M > 1:
+            obs[:, lay["others_rel_pos"]] = (pos[self._others] - pos[:, None]).reshape(M, -1)
+            obs[:, lay["others_rel_vel"]] = (vel[self._others] - vel[:, None]).reshape(M, -1)
+        if len(self._ob_lo):
+            clear, active = self._cache_clearance
+            obs[:, lay["obstacle_clearance"]] = np.where(active, clear, self._diag)
+        if self.obs_tube:
+            tlo, thi = self._cache_tube
+            obs[:, lay["tube_lower"]] = tlo
+            obs[:, lay["tube_upper"]] = thi
+        np.clip(obs, self._obs_low, self._obs_high, out=obs)
+        return {name: obs[j] for j, name in enumerate(self.possible_agents)}
+
+    def _evaluate(self, contacts: list, effort: np.ndarray, first: bool = False):
+        """Build info (and rewards) for the current state; updates the episode counters."""
+        sc, t = self.scenario, self.t
+        pos = self._dynamics.positions
+        r = sc.agent_radius
+        tlo, thi = self._tube_bounds(t)
+        self._cache_tube = (tlo, thi)
+        margin = np.minimum(pos - tlo, thi - pos).min(axis=1)
+        in_tube = margin > 0
+        in_target = np.all((pos >= self._target_lo) & (pos <= self._target_hi), axis=1)
+        M = len(pos)
+        if M > 1:
+            d = pos[:, None] - pos[None]
+            dist = np.sqrt(np.einsum("ijk,ijk->ij", d, d))
+            np.fill_diagonal(dist, math.inf)
+            sep = dist.min(axis=1) - 2 * r
+        else:
+            sep = np.full(1, math.inf)
+        if len(self._ob_lo):
+            clear, active = self._clearance(pos, t)
+            self._cache_clearance = (clear, active)
+            unsafe_geo = (clear[:, active] < 0).any(axis=1) if active.any() else np.zeros(M, dtype=bool)
+        else:
+            unsafe_geo = np.zeros(M, dtype=bool)
+        hit_obstacle = np.array([c is not None and c.startswith("obstacle:") for c in contacts], dtype=bool)
+        unsafe = unsafe_geo | hit_obstacle
+        collided = np.array([c is not None for c in contacts], dtype=bool)
+        hit_agent = np.array([c in self._index for c in contacts], dtype=bool)
+        tube_violation = ~in_tube
+        if not first:
+            self._n_tube += tube_violation
+            self._n_collision += collided
+            self._n_agent_collision += hit_agent
+            self._n_unsafe += unsafe
+            self._effort += effort
+        self._min_sep = np.minimum(self._min_sep, sep)
+        new = in_target & ~self._reached
+        for j in np.flatnonzero(new).tolist():
+            self._reach_time[j] = t
+        self._reached |= in_target
+        if self._steps == self.horizon_steps:
+            self._target_ok = in_target.copy()
+        elif self._steps > self.horizon_steps:
+            self._target_ok &= in_target
+        dist_t = np.linalg.norm(pos - self._target_center, axis=1)
+        progress = self._prev_dist - dist_t
+        self._prev_dist = dist_t
+        last = self._steps >= self.max_cycles
+        names = self.possible_agents
+        L = lambda x: x.tolist()  # noqa: E731  (numpy -> python scalars in one call each)
+        margin_l, in_tube_l, in_target_l, sep_l = L(margin), L(in_tube), L(in_target), L(sep)
+        unsafe_l, effort_l, viol_l, reached_l = L(unsafe), L(effort), L(self._n_tube), L(self._reached)
+        infos: dict[str, dict] = {}
+        for j, name in enumerate(names):
+            c_col = 1.0 if contacts[j] is not None else 0.0
+            c_uns = 1.0 if unsafe_l[j] else 0.0
+            c_tub = 0.0 if in_tube_l[j] else 1.0
+            infos[name] = {
+                "t": t,
+                "in_tube": in_tube_l[j],
+                "tube_margin": margin_l[j],
+                "tube_violation": not in_tube_l[j],
+                "tube_violations": viol_l[j],
+                "in_target": in_target_l[j],
+                "reached": reached_l[j],
+                "reach_time": self._reach_time[j],
+                "collision": contacts[j],
+                "unsafe": unsafe_l[j],
+                "min_separation": sep_l[j],
+                "cost": max(c_col, c_uns, c_tub),
+                "cost_breakdown": {"collision": c_col, "unsafe": c_uns, "tube": c_tub},
+                "effort": effort_l[j],
+            }
+        if last and not first:
+            for j, name in enumerate(names):
+                infos[name]["episode"] = {
+                    "tras_satisfied": bool(
+                        self._target_ok[j] and self._n_unsafe[j] == 0 and self._n_agent_collision[j] == 0
+                    ),
+                    "reached": bool(self._reached[j]),
+                    "reach_time": self._reach_time[j],
+                    "tube_violations": int(self._n_tube[j]),
+                    "collisions": int(self._n_collision[j]),
+                    "agent_collisions": int(self._n_agent_collision[j]),
+                    "unsafe_steps": int(self._n_unsafe[j]),
+                    "min_separation": float(self._min_sep[j]),
+                    "effort": float(self._effort[j]),
+                    "steps": self._steps,
+                }
+        if first:
+            return infos, None
+        if self.reward_fn is None:
+            rew = PROGRESS_WEIGHT * progress - COLLISION_PENALTY * collided - UNSAFE_PENALTY * unsafe
+            if self._steps == self.horizon_steps:
+                rew = rew + TARGET_BONUS * in_target
+            rewards = dict(zip(names, rew.tolist()))
+        else:
+            rewards = {name: float(self.reward_fn(self, name, infos[name])) for name in names}
+        return infos, rewards
+
+    def state(self) -> np.ndarray:
+        """Global state, float32: per agent [position, heading (sin, cos; omni), velocity], then t / t_c."""
+        if not self._ready:
+            raise RuntimeError("state() called before reset(); call env.reset() first")
+        dyn = self._dynamics
+        parts = [dyn.positions]
+        if self.scenario.dynamics == "omni":
+            parts.append(np.stack([np.sin(dyn.headings), np.cos(dyn.headings)], axis=1))
+        parts.append(dyn.velocities)
+        per = np.concatenate(parts, axis=1).ravel()
+        out = np.concatenate([per, [self.t / self.scenario.horizon]]).astype(np.float32)
+        return np.clip(out, self._state_low, self._state_high)
+
+    # -- extra state accessors --------------------------------------------------------
+    @property
+    def positions(self) -> np.ndarray:
+        """Agent centres (m), shape (M, dim), agent order (a copy)."""
+        return self._dynamics.positions.copy()
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """Agent world-frame velocities (m/s), shape (M, dim) (a copy)."""
+        return self._dynamics.velocities.copy()
+
+    @property
+    def headings(self) -> np.ndarray | None:
+        """Omni headings (rad), shape (M,), or None for drones (a copy)."""
+        h = getattr(self._dynamics, "headings", None)
+        return None if h is None else h.copy()
+
+    @property
+    def trail(self) -> list[np.ndarray]:
+        """Past positions (each (M, dim)) since reset, recorded only when rendering."""
+        return self._trail
+
+    # -- rendering --------------------------------------------------------------------
+    def render(self) -> np.ndarray | None:
+        """Draw the current state: an H x W x 3 uint8 frame ("rgb_array") or a window ("human")."""
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called without a render_mode; pass render_mode at construction")
+            return None
+        if not self._ready:
+            raise RuntimeError("render() called before reset(); call env.reset() first")
+        if self._renderer is None:
+            from .render import EnvRenderer
+
+            self._renderer = EnvRenderer(self)
+        return self._renderer.render()
+
+    def close(self) -> None:
+        """Close the rendering window, if any."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __repr__(self) -> str:
+        return f"STTParallelEnv({self.scenario.name!r}, dynamics={self.scenario.dynamics!r}, agents={self.possible_agents})"
+
+
+def _check_options(options: Mapping[str, Any]) -> None:
+    unknown = sorted(set(options) - set(OPTIONS))
+    if unknown:
+        raise TypeError(f"unknown option(s) {unknown}; valid options: {list(OPTIONS)}")
+
+
+def parallel_env(scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any) -> STTParallelEnv:
+    """The native PettingZoo parallel environment for ``scenario`` (see :class:`STTParallelEnv`).
+
+    Unknown options raise ``TypeError`` naming them.
+    """
+    _check_options(options)
+    return STTParallelEnv(scenario, render_mode, **options)
+
+
+def raw_env(scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any):
+    """The AEC version without the order-enforcing wrapper."""
+    from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+
+    return parallel_to_aec_wrapper(parallel_env(scenario, render_mode, **options))
+
+
+def env(scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any):
+    """The AEC version: ``parallel_to_aec`` of :func:`parallel_env` (order-enforcing)."""
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    return parallel_to_aec(parallel_env(scenario, render_mode, **options))
+
+
+def register_builtins(names: Any = None) -> list[str]:
+    """Register scenarios with PettingZoo's registry as ``stt_env/<name>-v0`` (parallel and AEC).
+
+    Called for the built-ins when this module is imported; returns the registered ids.
+    """
+    from pettingzoo import aec_registry, parallel_registry, register
+
+    ids = []
+    for name in SCENARIOS if names is None else names:
+        env_id = f"stt_env/{name}-v0"
+        if env_id not in parallel_registry:
+            register("parallel", env_id, entry_point="stt_env.env:parallel_env", kwargs={"scenario": name})
+        if env_id not in aec_registry:
+            register("aec", env_id, entry_point="stt_env.env:env", kwargs={"scenario": name})
+        ids.append(env_id)
+    return ids
+
+
+register_builtins()
