@@ -21,7 +21,10 @@ class CLIError(Exception):
 def _add_verify(sub) -> None:
     p = sub.add_parser("verify", help="verify a tube set (JSON file, 'paper' or 'shipped') against a scenario")
     p.add_argument("scenario", help="registered scenario name or a scenario JSON file")
-    p.add_argument("tubes", nargs="?", default="paper", help="tube set JSON file, or 'paper' (default)")
+    p.add_argument(
+        "tubes", nargs="?", default="paper",
+        help="tube set JSON file, 'paper' (the paper's printed tubes, default) or 'shipped' (the built-in's JSON)",
+    )
     p.add_argument("--radius", type=float, default=None, help="override the agent radius (m)")
     p.set_defaults(run=_run_verify)
 
@@ -43,6 +46,13 @@ def _tubes_from_arg(scenario, spec: str):
 
     if spec == "paper":
         return paper_tubes(scenario.name)
+    if spec == "shipped":
+        from .synthesis.reference import shipped_path
+
+        path = shipped_path(scenario.name)
+        if not path.is_file():
+            raise CLIError(f"no shipped tubes for scenario {scenario.name!r} (looked for {path})")
+        return TubeSet.from_json(path)
     return TubeSet.from_json(spec)
 
 
@@ -125,8 +135,121 @@ def _run_synth(args) -> int:
     return 0
 
 
+# -- compare / render / bench (baselines and scoring) -------------------------------------
+DEFAULT_POLICIES = "stt,go_to_goal,potential_field,cbf,random"
+
+
+def _policy_list(text: str) -> list[str]:
+    names = [p.strip() for p in text.split(",") if p.strip()]
+    if not names:
+        raise CLIError(f"--policies needs at least one name, got {text!r}")
+    return names
+
+
+def _add_compare(sub) -> None:
+    p = sub.add_parser("compare", help="score policies side by side on a scenario (table, CSV, JSON, figures)")
+    p.add_argument("scenario", help="registered scenario name or a scenario JSON file")
+    p.add_argument("--episodes", type=int, default=10, help="episodes per policy (default 10)")
+    p.add_argument("--policies", default=DEFAULT_POLICIES,
+                   help=f"comma-separated names or import paths pkg.module:Name / file.py:Name (default {DEFAULT_POLICIES})")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (results do not depend on it)")
+    p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode i uses seed + i")
+    p.add_argument("--out", default=None, help="output directory (default out/compare/<scenario>)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=_run_compare)
+
+
+def _comparison(scenario, policies, episodes, workers, seed, out, figures, progress) -> int:
+    from .compare import compare, markdown_table, write_outputs
+
+    results = compare(policies, scenario, episodes=episodes, seed=seed, workers=workers, progress=progress,
+                      record_trajectories=figures)
+    print(f"{scenario.name}: {episodes} episodes per policy, seeds {seed}..{seed + episodes - 1}\n")
+    print(markdown_table(results))
+    errors = {k: next(r.error for r in v.records if r.error) for k, v in results.items() if v.summary["errors"]}
+    for label, err in errors.items():
+        print(f"\n{label}: {results[label].summary['errors']} episode(s) failed, first error: {err}")
+    written = write_outputs(results, scenario, out, figures=figures)
+    print(f"\nwrote {len(written)} files to {out}/: " + ", ".join(p.name for p in written))
+    return 0
+
+
+def _run_compare(args) -> int:
+    scenario = _scenario_from_arg(args.scenario)
+    out = args.out or f"out/compare/{scenario.name}"
+    return _comparison(scenario, _policy_list(args.policies), args.episodes, args.workers, args.seed, out,
+                       not args.no_figures, False if args.quiet else True)
+
+
+def _add_render(sub) -> None:
+    p = sub.add_parser("render", help="roll out one episode of a policy and save it as an animated GIF")
+    p.add_argument("scenario", help="registered scenario name or a scenario JSON file")
+    p.add_argument("--policy", default="stt", help="policy name or import path (default stt)")
+    p.add_argument("--out", required=True, help="output file (.gif)")
+    p.add_argument("--seed", type=int, default=0, help="episode seed")
+    p.add_argument("--fps", type=int, default=25, help="frames per second of the GIF")
+    p.set_defaults(run=_run_render)
+
+
+def _run_render(args) -> int:
+    from .compare import animate_episode
+    from .evaluate import evaluate
+
+    if not args.out.lower().endswith(".gif"):
+        raise CLIError(f"--out must end in .gif, got {args.out!r}")
+    if args.fps < 1:
+        raise CLIError(f"--fps must be >= 1, got {args.fps}")
+    scenario = _scenario_from_arg(args.scenario)
+    res = evaluate(args.policy, scenario, episodes=1, seed=args.seed, record_trajectories=True)
+    rec = res.records[0]
+    path = animate_episode(scenario, rec.trajectory, args.out, fps=args.fps, title=f"{scenario.name}: {res.policy}")
+    verdict = "T-RAS satisfied" if rec.tras_success else "T-RAS violated"
+    print(f"{scenario.name} / {res.policy}, seed {args.seed}: {verdict}"
+          + (f" ({rec.error})" if rec.error else "") + f"; wrote {path}")
+    return 0
+
+
+def _add_bench(sub) -> None:
+    p = sub.add_parser("bench", help="time env steps per policy (built-in), or run the benchmarks/ scripts")
+    p.add_argument("scenario", nargs="?", default="omni4", help="scenario for the built-in timing (default omni4)")
+    p.add_argument("--policies", default=DEFAULT_POLICIES, help="comma-separated policies to time")
+    p.add_argument("--episodes", type=int, default=1, help="episodes per policy (default 1)")
+    p.add_argument("--scripts", action="store_true", help="run every benchmarks/*.py instead (long)")
+    p.set_defaults(run=_run_bench)
+
+
+def _run_bench(args) -> int:
+    import subprocess
+    import time
+    from pathlib import Path
+
+    if args.scripts:
+        scripts = sorted(Path("benchmarks").glob("*.py"))
+        if not scripts:
+            raise CLIError("no benchmarks/*.py here; run from the repository root")
+        status = 0
+        for script in scripts:
+            print(f"== {script} ==", flush=True)
+            status = max(status, subprocess.call([sys.executable, str(script)]))
+        return status
+    from .evaluate import evaluate
+
+    scenario = _scenario_from_arg(args.scenario)
+    print(f"{scenario.name}: {args.episodes} episode(s) of {scenario.max_cycles} steps, {len(scenario.agents)} agents\n")
+    print("| policy | wall time (s) | env steps/s | T-RAS success |")
+    print("|---|---:|---:|---:|")
+    for name in _policy_list(args.policies):
+        t0 = time.perf_counter()
+        res = evaluate(name, scenario, episodes=args.episodes)
+        wall = time.perf_counter() - t0
+        steps = sum(r.steps for r in res.records)
+        print(f"| {name} | {wall:.2f} | {steps / wall:,.0f} | {res.summary['tras_success_rate']:.0%} |", flush=True)
+    return 0
+
+
 # -- entry point -------------------------------------------------------------------------
-_SUBCOMMANDS: Sequence[Callable] = (_add_demo, _add_verify, _add_synth)
+_SUBCOMMANDS: Sequence[Callable] = (_add_demo, _add_verify, _add_synth, _add_compare, _add_render, _add_bench)
 
 
 def build_parser() -> argparse.ArgumentParser:
