@@ -262,3 +262,39 @@ def test_time_after_horizon_holds_the_final_box():
     centre = (lo + hi) / 2
     act = ctl.act(env.observe(centre, np.zeros((4, 3)), 1.5 * sc.horizon))
     np.testing.assert_allclose(np.stack(list(act.values())), 0.0, atol=1e-3)  # float32 position
+
+
+# -- end to end in the environment -------------------------------------------------------------
+def _episode(name, seed, **options):
+    envmod = pytest.importorskip("stt_env.env")
+    env = envmod.parallel_env(name, **options)
+    obs, _ = env.reset(seed=seed)
+    ctl = STTController()
+    ctl.reset(env)
+    steps = 0
+    while env.agents:
+        obs, _, _, _, info = env.step(ctl.act(obs))
+        steps += 1
+        for a, i in info.items():
+            assert i["in_tube"], f"{name} seed {seed}: {a} left its tube at t={i['t']:.2f} s (margin {i['tube_margin']:.3g})"
+            assert i["collision"] is None and not i["unsafe"], (a, i["t"], i["collision"])
+    assert steps == env.scenario.max_cycles
+    for a, i in info.items():
+        assert i["in_target"] and i["episode"]["tras_satisfied"], (a, i["episode"])
+    return ctl
+
+
+@pytest.mark.parametrize("name", ["omni4", "omni4_dynamic"])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_env_omni_every_agent_in_tube_every_step(name, seed):
+    ctl = _episode(name, seed)
+    assert ctl.stats["boundary_clips"] == 0
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_env_drone_every_agent_in_tube_every_step(seed):
+    # The shipped drone4 tubes leave the start box at up to 0.65 m/s at t = 0 while the drones
+    # start at rest with |u| <= 5 m/s^2: a drone starting within ~0.04 m of a moving tube face
+    # cannot stay inside whatever the controller does. Starts in the inner half of the start
+    # box (init_margin=0.5) are reachable, and from there the controller keeps every drone in.
+    _episode("drone4", seed, init_margin=0.5)
