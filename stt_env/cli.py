@@ -70,22 +70,24 @@ def _run_verify(args) -> int:
 # -- demo --------------------------------------------------------------------------------
 def _add_demo(sub) -> None:
     p = sub.add_parser("demo", help="the main job on a built-in default (what `make demo` runs)")
+    p.add_argument("--episodes", type=int, default=10, help="episodes per policy (default 10)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    p.add_argument("--out", default="out/demo", help="output directory (default out/demo)")
     p.set_defaults(run=_run_demo)
 
 
 def _run_demo(args) -> int:
-    from .paper import PAPER_TABLES, paper_tubes
+    """Verify omni4's reference tubes, then compare every policy on omni4."""
     from .scenarios import get_scenario
+    from .synthesis import reference_tubes
     from .verify import verify
 
-    print("Verification of the paper's printed tubes against its own tasks (point agents, r = 0),")
-    print("checked for all t in [0, t_c] by Bernstein branch-and-bound:\n")
-    for name in PAPER_TABLES:
-        scenario = get_scenario(name, agent_radius=0.0)
-        print(f"== {name} ==")
-        print(verify(scenario, paper_tubes(name)).summary())
-        print()
-    return 0
+    scenario = get_scenario("omni4")
+    report = verify(scenario, reference_tubes(scenario))
+    print(f"omni4 reference tubes, verified for all t in [0, {scenario.horizon:g}] s: {report.summary().splitlines()[0]}")
+    print("(the paper's printed tables: python -m stt_env verify omni4 paper --radius 0)\n")
+    return _comparison(scenario, _policy_list(DEFAULT_POLICIES), args.episodes, args.workers, 0, args.out,
+                       True, None)
 
 
 # -- synth -------------------------------------------------------------------------------

@@ -38,6 +38,7 @@ SUMMARY_FIELDS = {
     "errors": "episodes ended by a policy or action error",
     "tras_success_rate": "episodes where every agent started in S, was in T at t_c, never unsafe, no collision",
     "collision_rate": "episodes with at least one inter-agent collision",
+    "contact_rate": "episodes where some agent touched anything (agent, wall or unsafe box)",
     "unsafe_rate": "episodes with at least one unsafe step (unsafe box or wall)",
     "reach_rate": "agents (over all episodes) in their target at the end",
     "reach_time_mean": "mean first time in the target (s), reached agents only",
@@ -63,8 +64,13 @@ class EpisodeRecord:
         was never unsafe, and no collision happened (and the episode had no error).
     started_in_start : bool
         Every agent's initial position lies in its start box.
-    collisions, unsafe_steps : int
-        Agent-steps with ``info["collision"]`` / ``info["unsafe"]`` true.
+    collisions : int
+        Agent-steps in collision with another agent: ``info["collision"]`` names an
+        agent (or is ``True``, for envs that report a flag).
+    contacts : int
+        Agent-steps touching anything (``info["collision"]`` truthy: agents, walls, boxes).
+    unsafe_steps : int
+        Agent-steps with ``info["unsafe"]`` true.
     reached : dict of str to bool
         ``info["reached"]`` of each agent at its last step.
     reach_time : dict of str to float or None
@@ -91,6 +97,7 @@ class EpisodeRecord:
     tras_success: bool = False
     started_in_start: bool = False
     collisions: int = 0
+    contacts: int = 0
     unsafe_steps: int = 0
     reached: dict = field(default_factory=dict)
     reach_time: dict = field(default_factory=dict)
@@ -179,6 +186,7 @@ def summarize(records: Sequence[EpisodeRecord]) -> dict[str, float]:
         "errors": sum(r.error is not None for r in records),
         "tras_success_rate": float(np.mean([r.tras_success for r in records])),
         "collision_rate": float(np.mean([r.collisions > 0 for r in records])),
+        "contact_rate": float(np.mean([r.contacts > 0 for r in records])),
         "unsafe_rate": float(np.mean([r.unsafe_steps > 0 for r in records])),
         "reach_rate": float(np.mean(reach_flags)) if reach_flags else 0.0,
         "reach_time_mean": float(times.mean()) if times.size else math.nan,
@@ -281,9 +289,8 @@ def policy_label(spec: Any) -> str:
 
 # -- rollouts ---------------------------------------------------------------------------
 def _default_env_fn(scenario: Scenario, **options: Any) -> Any:
-    import stt_env
-
-    return stt_env.parallel_env(scenario, **options)
+    # the module, not the package attribute: ``stt_env.env`` is also the AEC factory
+    return importlib.import_module("stt_env.env").parallel_env(scenario, **options)
 
 
 def _position(env: Any, agent: str, obs: np.ndarray) -> np.ndarray:
@@ -318,7 +325,7 @@ def run_episode(
         policy.reset(env)
     except Exception as exc:  # noqa: BLE001 - any policy failure is this episode's result
         rec.error = f"policy.reset: {type(exc).__name__}: {exc}"
-    cap = scenario.max_cycles + 1
+    cap = int(getattr(env, "max_cycles", scenario.max_cycles)) + 1
     while rec.error is None and env.agents and rec.steps < cap:
         try:
             actions = policy.act(obs)
@@ -336,7 +343,9 @@ def run_episode(
             last[a] = info
             agent_steps += 1
             out_of_tube += not info.get("in_tube", True)
-            rec.collisions += bool(info.get("collision", False))
+            contact = info.get("collision")
+            rec.contacts += bool(contact)
+            rec.collisions += contact is True or (isinstance(contact, str) and contact in names)
             rec.unsafe_steps += bool(info.get("unsafe", False))
             effort[a] += float(info.get("effort", 0.0))
             rec.min_separation = min(rec.min_separation, float(info.get("min_separation", math.inf)))
@@ -349,9 +358,13 @@ def run_episode(
         rec.reach_time[a] = None if t_reach is None or not math.isfinite(float(t_reach)) else float(t_reach)
     rec.effort = float(np.mean(list(effort.values())))
     rec.out_of_tube_fraction = out_of_tube / agent_steps if agent_steps else 0.0
-    in_target_at_end = all(bool(last.get(a, {}).get("in_target", False)) for a in names)
+    verdicts = [last.get(a, {}).get("episode", {}).get("tras_satisfied") for a in names]
+    if all(v is not None for v in verdicts):  # the env's own T-RAS verdict (target at t_c and after)
+        satisfied = all(verdicts)
+    else:
+        satisfied = all(bool(last.get(a, {}).get("in_target", False)) for a in names)
     rec.tras_success = bool(
-        rec.error is None and rec.started_in_start and in_target_at_end and rec.collisions == 0 and rec.unsafe_steps == 0
+        rec.error is None and rec.started_in_start and satisfied and rec.collisions == 0 and rec.unsafe_steps == 0
     )
     if positions is not None:
         rec.trajectory = np.stack(positions)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
-from stt_env.paper import PAPER_TABLES, paper_tubes
+from stt_env.synthesis import reference_tubes
 from stt_env.tubes import Tube, TubeSet
 from stt_env.scenarios import get_scenario
 
@@ -20,8 +20,8 @@ class FakeEnv:
 
     def __init__(self, scenario="omni4", tubes=None, **_options):
         self.scenario = get_scenario(scenario) if isinstance(scenario, str) else scenario
-        if tubes is None and self.scenario.name in PAPER_TABLES:
-            tubes = paper_tubes(self.scenario.name)
+        if tubes is None and self.scenario.name in {"omni4", "drone4", "omni4_dynamic"}:
+            tubes = reference_tubes(self.scenario)
         elif tubes is None:  # the whole arena as a constant tube
             arena = self.scenario.arena
             tube = Tube(arena.lo_array[:, None], arena.hi_array[:, None], self.scenario.horizon)

@@ -1,0 +1,312 @@
+"""Side-by-side comparison of policies on one scenario: table, CSV, JSON and figures.
+
+:func:`compare` runs :func:`stt_env.evaluate.evaluate` for each policy with the same
+seeds; :func:`write_outputs` writes ``summary.csv``, ``episodes.csv``, ``results.json``,
+``rates.png`` (bar chart of the rates) and ``trajectories_<policy>.png`` (episode 0 of
+each policy, positions against the reference tubes). matplotlib is imported only when
+figures are drawn.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .evaluate import EvalResult, _finite, evaluate, policy_label
+from .scenarios import Scenario, get_scenario
+
+__all__ = ["compare", "markdown_table", "write_outputs", "plot_rates", "plot_trajectories", "TABLE_COLUMNS"]
+
+#: (summary key, column header, format) of the markdown table.
+TABLE_COLUMNS = (
+    ("tras_success_rate", "T-RAS success", "{:.0%}"),
+    ("collision_rate", "collision", "{:.0%}"),
+    ("contact_rate", "contact", "{:.0%}"),
+    ("unsafe_rate", "unsafe", "{:.0%}"),
+    ("reach_rate", "reach", "{:.0%}"),
+    ("reach_time_mean", "reach time mean (s)", "{:.2f}"),
+    ("reach_time_p95", "reach time p95 (s)", "{:.2f}"),
+    ("out_of_tube_fraction", "out of tube", "{:.1%}"),
+    ("effort_mean", "effort", "{:.1f}"),
+    ("min_separation", "min sep. (m)", "{:.3f}"),
+    ("errors", "errors", "{:d}"),
+)
+
+#: Rates drawn in the bar chart.
+RATE_KEYS = ("tras_success_rate", "reach_rate", "collision_rate", "unsafe_rate", "out_of_tube_fraction")
+
+
+def compare(
+    policies: Sequence[Any],
+    scenario: Scenario | str = "omni4",
+    episodes: int = 10,
+    seed: int = 0,
+    workers: int = 1,
+    progress: bool | None = None,
+    record_trajectories: bool = True,
+    **env_options: Any,
+) -> dict[str, EvalResult]:
+    """Evaluate each policy on the same seeds; label -> :class:`EvalResult`, in input order.
+
+    ``policies`` holds anything :func:`evaluate` accepts (names, import paths, objects).
+    Duplicate labels get a ``#2``, ``#3`` suffix.
+    """
+    if isinstance(policies, str) or not len(policies):
+        raise ValueError(f"policies must be a non-empty sequence of policies, got {policies!r}")
+    scenario = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    results: dict[str, EvalResult] = {}
+    for spec in policies:
+        label = policy_label(spec)
+        k = 2
+        while label in results:
+            label = f"{policy_label(spec)}#{k}"
+            k += 1
+        results[label] = evaluate(
+            spec, scenario, episodes=episodes, seed=seed, workers=workers, progress=progress,
+            record_trajectories=record_trajectories, label=label, **env_options,
+        )
+    return results
+
+
+def _cell(value: Any, fmt: str) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    if isinstance(value, float) and math.isinf(value):
+        return "inf"
+    return fmt.format(value)
+
+
+def markdown_table(results: Mapping[str, EvalResult]) -> str:
+    """The summaries as a markdown table, one row per policy."""
+    header = "| policy | " + " | ".join(h for _, h, _ in TABLE_COLUMNS) + " |"
+    rule = "|---|" + "|".join("---:" for _ in TABLE_COLUMNS) + "|"
+    rows = []
+    for label, res in results.items():
+        s = res.summary
+        rows.append(f"| {label} | " + " | ".join(_cell(s[k], f) for k, _, f in TABLE_COLUMNS) + " |")
+    return "\n".join([header, rule, *rows])
+
+
+def _slug(label: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", label).strip("_") or "policy"
+
+
+def write_outputs(
+    results: Mapping[str, EvalResult], scenario: Scenario, out_dir: str | Path, figures: bool = True,
+    tubes: Any = None,
+) -> list[Path]:
+    """Write CSV, JSON and (optionally) figures for ``results`` into ``out_dir``; the paths written.
+
+    ``tubes`` (a TubeSet) is drawn in the trajectory figures; by default the scenario's
+    reference tubes when they can be obtained without error.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    summary_csv = out / "summary.csv"
+    keys = list(next(iter(results.values())).summary)
+    with summary_csv.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["policy", *keys])
+        for label, res in results.items():
+            w.writerow([label, *(res.summary[k] for k in keys)])
+    written.append(summary_csv)
+    episodes_csv = out / "episodes.csv"
+    names = scenario.agent_names
+    with episodes_csv.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        scalar = ["index", "seed", "tras_success", "started_in_start", "collisions", "contacts", "unsafe_steps",
+                  "out_of_tube_fraction", "effort", "min_separation", "cost", "reward", "steps"]
+        w.writerow(["policy", *scalar, *(f"reached_{a}" for a in names), *(f"reach_time_{a}" for a in names), "error"])
+        for label, res in results.items():
+            for r in res.records:
+                d = r.to_dict()
+                w.writerow([label, *(d[k] for k in scalar), *(r.reached.get(a) for a in names),
+                            *("" if r.reach_time.get(a) is None else r.reach_time[a] for a in names), r.error or ""])
+    written.append(episodes_csv)
+    results_json = out / "results.json"
+    payload = {"scenario": scenario.to_dict(), "results": {k: v.to_dict() for k, v in results.items()}}
+    results_json.write_text(json.dumps(_finite(payload), indent=1) + "\n")
+    written.append(results_json)
+    if figures:
+        if tubes is None:
+            tubes = _reference_tubes_or_none(scenario)
+        written.append(plot_rates(results, out / "rates.png"))
+        for label, res in results.items():
+            rec = next((r for r in res.records if r.trajectory is not None), None)
+            if rec is not None:
+                written.append(plot_trajectories(scenario, rec.trajectory, out / f"trajectories_{_slug(label)}.png",
+                                                 tubes=tubes, title=f"{scenario.name}: {label}, seed {rec.seed}"))
+    return written
+
+
+def _reference_tubes_or_none(scenario: Scenario) -> Any:
+    try:
+        from .synthesis import reference_tubes
+    except ImportError:
+        return None
+    try:
+        return reference_tubes(scenario)
+    except Exception:  # noqa: BLE001 - figures are drawn without tubes then
+        return None
+
+
+def plot_rates(results: Mapping[str, EvalResult], path: str | Path) -> Path:
+    """Grouped bar chart of :data:`RATE_KEYS` per policy, saved to ``path`` (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    labels = list(results)
+    x = np.arange(len(RATE_KEYS))
+    width = 0.8 / max(len(labels), 1)
+    fig, ax = plt.subplots(figsize=(8, 3.6), constrained_layout=True)
+    for k, label in enumerate(labels):
+        s = results[label].summary
+        ax.bar(x + (k - (len(labels) - 1) / 2) * width, [s[key] for key in RATE_KEYS], width, label=label)
+    ax.set_xticks(x, [key.replace("_rate", "").replace("_", " ") for key in RATE_KEYS])
+    ax.set_ylim(0, 1.3)
+    ax.set_ylabel("fraction")
+    n = next(iter(results.values())).summary["episodes"]
+    ax.set_title(f"{next(iter(results.values())).scenario}: {n} episodes per policy")
+    ax.legend(fontsize=8, ncol=min(len(labels), 5), loc="upper center")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_trajectories(
+    scenario: Scenario, trajectory: np.ndarray, path: str | Path, tubes: Any = None, title: str | None = None
+) -> Path:
+    """Positions of one episode against the tubes, saved to ``path`` (PNG).
+
+    Left: the x-y plane with the arena, unsafe boxes at t = 0 (moving ones also at
+    t_c, dashed), start and target boxes and each agent's path. Right: each dimension
+    against time, with the agent's tube ``[gamma_L, gamma_U]`` shaded when ``tubes`` is given.
+
+    Parameters
+    ----------
+    trajectory : ndarray, shape (steps+1, M, dim)
+        Positions (m) at t = k * dt.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    traj = np.asarray(trajectory, dtype=float)
+    dim, names = scenario.dim, scenario.agent_names
+    t = np.arange(traj.shape[0]) * scenario.dt
+    fig = plt.figure(figsize=(11, 2.2 * dim + 1.0), constrained_layout=True)
+    grid = fig.add_gridspec(dim, 2, width_ratios=(1.0, 1.4))
+    ax = fig.add_subplot(grid[:, 0])
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+
+    def rect(box, **kw):
+        lo, size = box.lo_array[:2], box.size[:2]
+        ax.add_patch(Rectangle(lo, size[0], size[1], **kw))
+
+    rect(scenario.arena, fill=False, ec="k", lw=1.2)
+    for ob in scenario.obstacles:
+        rect(ob.box_at(0.0), color="0.3", alpha=0.5)
+        if ob.moving:
+            rect(ob.box_at(scenario.horizon), fill=False, ec="0.3", ls="--")
+    for j, a in enumerate(scenario.agents):
+        c = colors[j % len(colors)]
+        rect(a.start, fill=False, ec=c, ls=":")
+        rect(a.target, color=c, alpha=0.25)
+        ax.plot(traj[:, j, 0], traj[:, j, 1], color=c, lw=1.3, label=a.name)
+        ax.plot(traj[0, j, 0], traj[0, j, 1], "o", color=c, ms=4)
+    ax.set_aspect("equal")
+    ax.set_xlim(scenario.arena.lo[0], scenario.arena.hi[0])
+    ax.set_ylim(scenario.arena.lo[1], scenario.arena.hi[1])
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title(title or scenario.name, fontsize=10)
+    tt = np.linspace(0.0, scenario.horizon, 200)
+    for i in range(dim):
+        axi = fig.add_subplot(grid[i, 1])
+        for j, name in enumerate(names):
+            c = colors[j % len(colors)]
+            if tubes is not None and name in tubes:
+                lo, hi = tubes[name].bounds(tt)
+                axi.fill_between(tt, lo[:, i], hi[:, i], color=c, alpha=0.18, lw=0)
+            axi.plot(t, traj[:, j, i], color=c, lw=1.2)
+        axi.set_ylabel(f"{'xyz'[i]} (m)")
+        axi.set_xlim(0, max(scenario.horizon, t[-1]))
+        if i == dim - 1:
+            axi.set_xlabel("t (s)")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def animate_episode(
+    scenario: Scenario, trajectory: np.ndarray, path: str | Path, fps: int = 25, title: str | None = None,
+    max_frames: int = 125,
+) -> Path:
+    """An animated GIF of one episode in the x-y plane (unsafe boxes move with time).
+
+    Parameters
+    ----------
+    trajectory : ndarray, shape (steps+1, M, dim)
+        Positions (m) at t = k * dt; subsampled to at most ``max_frames`` frames.
+    fps : int
+        Frames per second of the GIF.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+    from matplotlib.patches import Circle, Rectangle
+
+    traj = np.asarray(trajectory, dtype=float)
+    frames = np.unique(np.linspace(0, traj.shape[0] - 1, min(max_frames, traj.shape[0])).astype(int))
+    fig, ax = plt.subplots(figsize=(5, 5))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    arena = scenario.arena
+    ax.add_patch(Rectangle(arena.lo_array[:2], *arena.size[:2], fill=False, ec="k"))
+    obstacles = []
+    for ob in scenario.obstacles:
+        patch = Rectangle(ob.box.lo_array[:2], *ob.box.size[:2], color="0.3", alpha=0.5)
+        ax.add_patch(patch)
+        obstacles.append((ob, patch))
+    discs, paths = [], []
+    for j, a in enumerate(scenario.agents):
+        c = colors[j % len(colors)]
+        ax.add_patch(Rectangle(a.target.lo_array[:2], *a.target.size[:2], color=c, alpha=0.25))
+        disc = Circle(traj[0, j, :2], max(scenario.agent_radius, 0.03), color=c)
+        ax.add_patch(disc)
+        discs.append(disc)
+        paths.append(ax.plot([], [], color=c, lw=1)[0])
+    ax.set_xlim(arena.lo[0], arena.hi[0])
+    ax.set_ylim(arena.lo[1], arena.hi[1])
+    ax.set_aspect("equal")
+    label = ax.set_title("")
+
+    def draw(k: int):
+        t = k * scenario.dt
+        for ob, patch in obstacles:
+            patch.set_xy(ob.box_at(t).lo_array[:2])
+            patch.set_visible(ob.is_active(t))
+        for j, disc in enumerate(discs):
+            if np.all(np.isfinite(traj[k, j, :2])):
+                disc.center = traj[k, j, :2]
+            paths[j].set_data(traj[: k + 1, j, 0], traj[: k + 1, j, 1])
+        label.set_text(f"{title or scenario.name}   t = {t:5.2f} s")
+        return [*discs, *paths, label]
+
+    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
+    anim.save(str(path), writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return Path(path)
