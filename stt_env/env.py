@@ -267,6 +267,13 @@ class STTParallelEnv(ParallelEnv):
         self._ob_on = np.array([o.active[0] for o in sc.obstacles])
         self._ob_off = np.array([o.active[1] for o in sc.obstacles])
         self._diag = float(np.linalg.norm(sc.arena.size))
+        self._n_obstacles = len(sc.obstacles)
+        self._any_moving = any(o.moving for o in sc.obstacles)
+        self._pv = np.zeros((2, M, sc.dim))
+        # [lo, hi] x [tube, target] x agents x dim; the tube rows are refreshed every step
+        self._boxes = np.zeros((2, 2, M, sc.dim))
+        self._boxes[0, 1] = self._target_lo
+        self._boxes[1, 1] = self._target_hi
 
     def _build_spaces(self) -> None:
         sc = self.scenario
@@ -302,6 +309,7 @@ class STTParallelEnv(ParallelEnv):
             layout[name] = slice(start, start + len(a))
             start += len(a)
         self._layout = layout
+        self._rel_slice = slice(layout["others_rel_pos"].start, layout["others_rel_vel"].stop)
         self._obs_low = np.concatenate([f[1] for f in fields]).astype(np.float32)
         self._obs_high = np.concatenate([f[2] for f in fields]).astype(np.float32)
         obs_space = gymnasium.spaces.Box(self._obs_low, self._obs_high, dtype=np.float32)
@@ -368,19 +376,20 @@ class STTParallelEnv(ParallelEnv):
         self.t = 0.0
         self._steps = 0
         self.agents = list(self.possible_agents)
-        self._reached = np.zeros(M, dtype=bool)
+        # per-agent episode bookkeeping as python lists (M is small; cheaper than numpy here)
+        self._reached = [False] * M
         self._reach_time: list[float | None] = [None] * M
-        self._n_tube = np.zeros(M, dtype=int)
-        self._n_collision = np.zeros(M, dtype=int)
-        self._n_agent_collision = np.zeros(M, dtype=int)
-        self._n_unsafe = np.zeros(M, dtype=int)
-        self._min_sep = np.full(M, math.inf)
-        self._effort = np.zeros(M)
-        self._target_ok = np.zeros(M, dtype=bool)
-        self._prev_dist = np.linalg.norm(pos - self._target_center, axis=1)
+        self._n_tube = [0] * M
+        self._n_collision = [0] * M
+        self._n_agent_collision = [0] * M
+        self._n_unsafe = [0] * M
+        self._min_sep = [math.inf] * M
+        self._effort = [0.0] * M
+        self._target_ok = [False] * M
+        self._prev_dist = np.linalg.norm(pos - self._target_center, axis=1).tolist()
         self._ready = True
         self._trail = [pos.copy()] if self.render_mode is not None else []
-        infos, _ = self._evaluate([None] * M, np.zeros(M), first=True)
+        infos, _ = self._evaluate([None] * M, [0.0] * M, first=True)
         return self._observe(), infos
 
     def step(self, actions: Mapping[str, Any]):
@@ -396,12 +405,13 @@ class STTParallelEnv(ParallelEnv):
             When an action has the wrong shape or a NaN/inf entry.
         """
         a = self._validate(actions)  # before any state changes
-        a = np.clip(a, self._act_low, self._act_high)
+        np.minimum(a, self._act_high, out=a)
+        np.maximum(a, self._act_low, out=a)
         w = self._disturbance.sample(self.t)
         contacts = self._dynamics.step(a, w, self.t, self.dt)
         self._steps += 1
         self.t = self._steps * self.dt
-        effort = np.einsum("ij,ij->i", a, a) * self.dt
+        effort = (np.einsum("ij,ij->i", a, a) * self.dt).tolist()
         infos, rewards = self._evaluate(contacts, effort)
         if self.render_mode is not None:
             self._trail.append(self._dynamics.positions.copy())
@@ -431,155 +441,188 @@ class STTParallelEnv(ParallelEnv):
             missing = [k for k in names if k not in actions]
             raise KeyError(f"no action for agent(s) {missing}; step() needs an action for every agent in {names}")
         dim = self._act_low.shape[0]
-        out = np.empty((len(names), dim))
-        for j, name in enumerate(names):
-            act = actions[name]
-            try:
-                arr = np.asarray(act, dtype=float)
-            except (TypeError, ValueError):
-                raise ValueError(f"action for agent {name!r} must be numeric with shape ({dim},), got {act!r}") from None
-            if arr.shape != (dim,):
-                raise ValueError(f"action for agent {name!r} has shape {arr.shape}, expected ({dim},)")
-            out[j] = arr
-        if not np.isfinite(out).all():
-            j = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
+        try:
+            out = np.array([actions[n] for n in names], dtype=float)
+        except (TypeError, ValueError):
+            out = None
+        if out is None or out.shape != (len(names), dim):
+            for name in names:  # find the offending agent for the message
+                act = actions[name]
+                try:
+                    arr = np.asarray(act, dtype=float)
+                except (TypeError, ValueError):
+                    raise ValueError(
+                        f"action for agent {name!r} must be numeric with shape ({dim},), got {act!r}"
+                    ) from None
+                if arr.shape != (dim,):
+                    raise ValueError(f"action for agent {name!r} has shape {arr.shape}, expected ({dim},)")
+        finite = np.isfinite(out).all(axis=1)
+        if not finite.all():
+            j = int(np.flatnonzero(~finite)[0])
             raise ValueError(f"action for agent {names[j]!r} is not finite: {out[j].tolist()}")
         return out
 
     # -- observations, info, reward ---------------------------------------------------
     def _clearance(self, pos: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Signed Euclidean clearance (M, K) from every centre to every unsafe box, minus r; active mask (K,)."""
-        lo = self._ob_lo + self._ob_vel * t
-        hi = self._ob_hi + self._ob_vel * t
-        per = np.maximum(lo[None] - pos[:, None], pos[:, None] - hi[None])  # (M, K, dim)
-        outside = np.sqrt(np.einsum("mkd,mkd->mk", *(np.maximum(per, 0.0),) * 2))
-        depth = per.max(axis=2)
-        clear = np.where(depth > 0, outside, depth) - self.scenario.agent_radius
+        if self._any_moving:
+            lo, hi = self._ob_lo + self._ob_vel * t, self._ob_hi + self._ob_vel * t
+        else:
+            lo, hi = self._ob_lo, self._ob_hi
+        p = pos[:, None]
+        diff = p - np.minimum(np.maximum(p, lo), hi)  # (M, K, dim): centre minus nearest box point
+        clear = np.sqrt(np.einsum("mkd,mkd->mk", diff, diff))
+        if not clear.all():  # some centre inside a box: minus the depth to its nearest face
+            depth = np.maximum(lo - p, p - hi).max(axis=2)
+            clear = np.where(clear > 0, clear, depth)
+        clear -= self.scenario.agent_radius
         active = (self._ob_on <= t) & (t <= self._ob_off)
         return clear, active
 
     def _observe(self) -> dict[str, np.ndarray]:
+        """All observations as one (M, obs_dim) float32 array; the dict holds its rows."""
         dyn = self._dynamics
-        pos, vel = dyn.positions, dyn.velocities
         lay = self._layout
         obs = self._obs_template.copy()
         M = obs.shape[0]
-        obs[:, lay["position"]] = pos
+        obs[:, lay["position"]] = dyn.positions
         if "heading" in lay:
-            obs[:, lay["heading"]] = np.stack([np.sin(dyn.headings), np.cos(dyn.headings)], axis=1)
-        obs[:, lay["velocity"]] = vel
+            h0 = lay["heading"].start
+            obs[:, h0] = np.sin(dyn.headings)
+            obs[:, h0 + 1] = np.cos(dyn.headings)
+        obs[:, lay["velocity"]] = dyn.velocities
         obs[:, lay["time"]] = self.t / self.scenario.horizon
         if M > 1:
-            obs[:, lay["others_rel_pos"]] = (pos[self._others] - pos[:, None]).reshape(M, -1)
-            obs[:, lay["others_rel_vel"]] = (vel[self._others] - vel[:, None]).reshape(M, -1)
-        if len(self._ob_lo):
+            # others_rel_pos and others_rel_vel are adjacent: one transposed copy fills both
+            obs[:, self._rel_slice] = self._cache_rel.transpose(1, 0, 2, 3).reshape(M, -1)
+        if self._n_obstacles:
             clear, active = self._cache_clearance
             obs[:, lay["obstacle_clearance"]] = np.where(active, clear, self._diag)
         if self.obs_tube:
             tlo, thi = self._cache_tube
             obs[:, lay["tube_lower"]] = tlo
             obs[:, lay["tube_upper"]] = thi
-        np.clip(obs, self._obs_low, self._obs_high, out=obs)
-        return {name: obs[j] for j, name in enumerate(self.possible_agents)}
+        np.minimum(obs, self._obs_high, out=obs)
+        np.maximum(obs, self._obs_low, out=obs)
+        return dict(zip(self.possible_agents, obs))
 
-    def _evaluate(self, contacts: list, effort: np.ndarray, first: bool = False):
-        """Build info (and rewards) for the current state; updates the episode counters."""
-        sc, t = self.scenario, self.t
+    def _evaluate(self, contacts: list, effort: list, first: bool = False):
+        """Build info (and rewards) for the current state; updates the episode counters.
+
+        Vectorised over agents: one (2, 2, M, dim) array holds the tube and target boxes,
+        so tube margins and target membership come from the same four numpy operations.
+        """
+        t = self.t
         pos = self._dynamics.positions
-        r = sc.agent_radius
+        M = len(pos)
         tlo, thi = self._tube_bounds(t)
         self._cache_tube = (tlo, thi)
-        margin = np.minimum(pos - tlo, thi - pos).min(axis=1)
-        in_tube = margin > 0
-        in_target = np.all((pos >= self._target_lo) & (pos <= self._target_hi), axis=1)
-        M = len(pos)
+        boxes = self._boxes
+        boxes[0, 0] = tlo
+        boxes[1, 0] = thi
+        margins = np.minimum(pos - boxes[0], boxes[1] - pos).min(axis=2)  # (2, M): tube, target
+        margin_l, target_margin_l = margins.tolist()
         if M > 1:
-            d = pos[:, None] - pos[None]
-            dist = np.sqrt(np.einsum("ijk,ijk->ij", d, d))
-            np.fill_diagonal(dist, math.inf)
-            sep = dist.min(axis=1) - 2 * r
+            # other agents' positions and velocities relative to own: (2, M, M-1, dim)
+            pv = self._pv
+            pv[0] = pos
+            pv[1] = self._dynamics.velocities
+            rel = pv[:, self._others] - pv[:, :, None]
+            self._cache_rel = rel
+            rp = rel[0]
+            sep_l = (np.sqrt(np.einsum("ijk,ijk->ij", rp, rp)).min(axis=1) - 2.0 * self.scenario.agent_radius).tolist()
         else:
-            sep = np.full(1, math.inf)
-        if len(self._ob_lo):
+            sep_l = [math.inf]
+        if self._n_obstacles:
             clear, active = self._clearance(pos, t)
             self._cache_clearance = (clear, active)
-            unsafe_geo = (clear[:, active] < 0).any(axis=1) if active.any() else np.zeros(M, dtype=bool)
+            if active.any():
+                unsafe_geo = (np.where(active, clear, 1.0).min(axis=1) < 0).tolist()
+            else:
+                unsafe_geo = [False] * M
         else:
-            unsafe_geo = np.zeros(M, dtype=bool)
-        hit_obstacle = np.array([c is not None and c.startswith("obstacle:") for c in contacts], dtype=bool)
-        unsafe = unsafe_geo | hit_obstacle
-        collided = np.array([c is not None for c in contacts], dtype=bool)
-        hit_agent = np.array([c in self._index for c in contacts], dtype=bool)
-        tube_violation = ~in_tube
-        if not first:
-            self._n_tube += tube_violation
-            self._n_collision += collided
-            self._n_agent_collision += hit_agent
-            self._n_unsafe += unsafe
-            self._effort += effort
-        self._min_sep = np.minimum(self._min_sep, sep)
-        new = in_target & ~self._reached
-        for j in np.flatnonzero(new).tolist():
-            self._reach_time[j] = t
-        self._reached |= in_target
-        if self._steps == self.horizon_steps:
-            self._target_ok = in_target.copy()
-        elif self._steps > self.horizon_steps:
-            self._target_ok &= in_target
-        dist_t = np.linalg.norm(pos - self._target_center, axis=1)
-        progress = self._prev_dist - dist_t
-        self._prev_dist = dist_t
-        last = self._steps >= self.max_cycles
+            unsafe_geo = [False] * M
+        dvec = pos - self._target_center
+        dist_l = np.sqrt(np.einsum("ij,ij->i", dvec, dvec)).tolist()
+        steps = self._steps
+        at_horizon = steps == self.horizon_steps
+        after_horizon = steps > self.horizon_steps
+        last = steps >= self.max_cycles and not first
         names = self.possible_agents
-        L = lambda x: x.tolist()  # noqa: E731  (numpy -> python scalars in one call each)
-        margin_l, in_tube_l, in_target_l, sep_l = L(margin), L(in_tube), L(in_target), L(sep)
-        unsafe_l, effort_l, viol_l, reached_l = L(unsafe), L(effort), L(self._n_tube), L(self._reached)
+        index = self._index
         infos: dict[str, dict] = {}
+        rewards: dict[str, float] = {}
+        custom = self.reward_fn
         for j, name in enumerate(names):
-            c_col = 1.0 if contacts[j] is not None else 0.0
-            c_uns = 1.0 if unsafe_l[j] else 0.0
-            c_tub = 0.0 if in_tube_l[j] else 1.0
-            infos[name] = {
+            c = contacts[j]
+            in_tube = margin_l[j] > 0.0
+            in_target = target_margin_l[j] >= 0.0
+            unsafe = unsafe_geo[j] or (c is not None and c.startswith("obstacle:"))
+            if not first:
+                self._n_tube[j] += not in_tube
+                if c is not None:
+                    self._n_collision[j] += 1
+                    self._n_agent_collision[j] += c in index
+                self._n_unsafe[j] += unsafe
+                self._effort[j] += effort[j]
+            if sep_l[j] < self._min_sep[j]:
+                self._min_sep[j] = sep_l[j]
+            if in_target and not self._reached[j]:
+                self._reached[j] = True
+                self._reach_time[j] = t
+            if at_horizon:
+                self._target_ok[j] = in_target
+            elif after_horizon:
+                self._target_ok[j] = self._target_ok[j] and in_target
+            c_col = 0.0 if c is None else 1.0
+            c_uns = 1.0 if unsafe else 0.0
+            c_tub = 0.0 if in_tube else 1.0
+            info = {
                 "t": t,
-                "in_tube": in_tube_l[j],
+                "in_tube": in_tube,
                 "tube_margin": margin_l[j],
-                "tube_violation": not in_tube_l[j],
-                "tube_violations": viol_l[j],
-                "in_target": in_target_l[j],
-                "reached": reached_l[j],
+                "tube_violation": not in_tube,
+                "tube_violations": self._n_tube[j],
+                "in_target": in_target,
+                "reached": self._reached[j],
                 "reach_time": self._reach_time[j],
-                "collision": contacts[j],
-                "unsafe": unsafe_l[j],
+                "collision": c,
+                "unsafe": unsafe,
                 "min_separation": sep_l[j],
                 "cost": max(c_col, c_uns, c_tub),
                 "cost_breakdown": {"collision": c_col, "unsafe": c_uns, "tube": c_tub},
-                "effort": effort_l[j],
+                "effort": 0.0 if first else effort[j],
             }
-        if last and not first:
-            for j, name in enumerate(names):
-                infos[name]["episode"] = {
+            if last:
+                info["episode"] = {
                     "tras_satisfied": bool(
                         self._target_ok[j] and self._n_unsafe[j] == 0 and self._n_agent_collision[j] == 0
                     ),
-                    "reached": bool(self._reached[j]),
+                    "reached": self._reached[j],
                     "reach_time": self._reach_time[j],
-                    "tube_violations": int(self._n_tube[j]),
-                    "collisions": int(self._n_collision[j]),
-                    "agent_collisions": int(self._n_agent_collision[j]),
-                    "unsafe_steps": int(self._n_unsafe[j]),
-                    "min_separation": float(self._min_sep[j]),
-                    "effort": float(self._effort[j]),
-                    "steps": self._steps,
+                    "tube_violations": self._n_tube[j],
+                    "collisions": self._n_collision[j],
+                    "agent_collisions": self._n_agent_collision[j],
+                    "unsafe_steps": self._n_unsafe[j],
+                    "min_separation": self._min_sep[j],
+                    "effort": self._effort[j],
+                    "steps": steps,
                 }
+            infos[name] = info
+            if not first and custom is None:
+                r = PROGRESS_WEIGHT * (self._prev_dist[j] - dist_l[j])
+                if c is not None:
+                    r -= COLLISION_PENALTY
+                if unsafe:
+                    r -= UNSAFE_PENALTY
+                if at_horizon and in_target:
+                    r += TARGET_BONUS
+                rewards[name] = r
+        self._prev_dist = dist_l
         if first:
             return infos, None
-        if self.reward_fn is None:
-            rew = PROGRESS_WEIGHT * progress - COLLISION_PENALTY * collided - UNSAFE_PENALTY * unsafe
-            if self._steps == self.horizon_steps:
-                rew = rew + TARGET_BONUS * in_target
-            rewards = dict(zip(names, rew.tolist()))
-        else:
-            rewards = {name: float(self.reward_fn(self, name, infos[name])) for name in names}
+        if custom is not None:
+            rewards = {name: float(custom(self, name, infos[name])) for name in names}
         return infos, rewards
 
     def state(self) -> np.ndarray:

@@ -25,6 +25,7 @@ numpy, ``theta += omega' h``. pymunk is imported by this module only.
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 import pymunk
@@ -40,6 +41,7 @@ COLLISION_SLOP = 1e-4
 #: Fraction of an overlap left uncorrected after 1 s (pymunk default 0.9**60 heals too slowly).
 COLLISION_BIAS = 1e-12
 
+_TWO_PI = 2.0 * math.pi
 _WALL = 1
 _AGENT0 = 100
 _OBSTACLE0 = 10_000
@@ -62,7 +64,7 @@ class OmniDynamics:
     positions : ndarray, shape (M, 2)
         Robot centres (m) after the last step.
     headings : ndarray, shape (M,)
-        Headings theta (rad), wrapped to [-pi, pi).
+        Headings theta (rad), wrapped to [-pi, pi].
     velocities : ndarray, shape (M, 2)
         Realised world-frame velocities over the last step (m/s): displacement / dt.
     """
@@ -83,7 +85,6 @@ class OmniDynamics:
         self.velocities = np.zeros((self.n_agents, 2))
         self.space: pymunk.Space | None = None
         self._contacts: list[str | None] = [None] * self.n_agents
-        self._priority = [0] * self.n_agents
 
     # -- world construction -----------------------------------------------------------
     def reset(self, positions: np.ndarray, headings: np.ndarray) -> None:
@@ -92,7 +93,8 @@ class OmniDynamics:
         space = pymunk.Space()
         space.collision_slop = COLLISION_SLOP
         space.collision_bias = COLLISION_BIAS
-        space.on_collision(pre_solve=self._on_contact)
+        space.on_collision(begin=self._on_begin, separate=self._on_separate)
+        self._touching: dict[tuple[int, int], tuple[int, str, int]] = {}
         r = sc.agent_radius
         self._bodies = []
         for j in range(self.n_agents):
@@ -128,10 +130,31 @@ class OmniDynamics:
             space.add(body)
             self._obstacles.append([ob, body, shape, False])
         self.space = space
+        self._bind_accessors()
         self.positions = np.array(positions, dtype=float).reshape(self.n_agents, 2)
         self.headings = np.array(headings, dtype=float).reshape(self.n_agents)
         self.velocities = np.zeros((self.n_agents, 2))
         self._sync_obstacles(0.0)
+
+    def _bind_accessors(self) -> None:
+        """Per-body get/set callables for position and velocity.
+
+        These are the chipmunk calls that ``Body.position``/``Body.velocity`` make, bound
+        once per body through pymunk's own cffi module (4x less overhead on the hot path);
+        the public properties are the fallback if that module changes.
+        """
+        lib = getattr(getattr(pymunk, "_chipmunk", None), "lib", None)
+        if lib is not None and all(hasattr(b, "_body") for b in self._bodies):
+            ptrs = [b._body for b in self._bodies]
+            self._set_vel = [partial(lib.cpBodySetVelocity, p) for p in ptrs]
+            self._get_vel = [partial(lib.cpBodyGetVelocity, p) for p in ptrs]
+            self._set_pos = [partial(lib.cpBodySetPosition, p) for p in ptrs]
+            self._get_pos = [partial(lib.cpBodyGetPosition, p) for p in ptrs]
+        else:  # pragma: no cover - public-API fallback
+            self._set_vel = [partial(setattr, b, "velocity") for b in self._bodies]
+            self._get_vel = [partial(getattr, b, "velocity") for b in self._bodies]
+            self._set_pos = [partial(setattr, b, "position") for b in self._bodies]
+            self._get_pos = [partial(getattr, b, "position") for b in self._bodies]
 
     def _sync_obstacles(self, t: float) -> None:
         """Place moving boxes exactly at their position at ``t`` and add/remove by active window."""
@@ -147,11 +170,13 @@ class OmniDynamics:
                 self.space.remove(shape)
                 entry[3] = False
 
-    def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+    def _labels(self, arbiter: pymunk.Arbiter) -> list[tuple[tuple[int, int], tuple[int, str, int]]]:
+        """Contact records ((type_a, type_b), (agent index, label, priority)) for the robots in a pair."""
         a, b = arbiter.shapes
+        out = []
         for me, other in ((a, b), (b, a)):
             j = me.collision_type - _AGENT0
-            if not 0 <= j < self.n_agents:
+            if not 0 <= j < self.n_agents or me.collision_type >= _OBSTACLE0:
                 continue
             ct = other.collision_type
             if ct == _WALL:
@@ -160,9 +185,22 @@ class OmniDynamics:
                 label, prio = f"obstacle:{ct - _OBSTACLE0}", _PRIORITY["obstacle"]
             else:
                 label, prio = self.scenario.agents[ct - _AGENT0].name, _PRIORITY["agent"]
-            if prio > self._priority[j]:
-                self._contacts[j] = label
-                self._priority[j] = prio
+            out.append(((me.collision_type, ct, id(other)), (j, label, prio)))
+        return out
+
+    def _on_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        for key, rec in self._labels(arbiter):
+            self._touching[key] = rec
+
+    def _on_separate(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        for key, _ in self._labels(arbiter):
+            self._touching.pop(key, None)
+
+    def _collect(self, contacts: list, priority: list) -> None:
+        for j, label, prio in self._touching.values():
+            if prio > priority[j]:
+                contacts[j] = label
+                priority[j] = prio
 
     # -- stepping ---------------------------------------------------------------------
     def step(self, action: np.ndarray, w: np.ndarray, t: float, dt: float) -> list[str | None]:
@@ -176,40 +214,51 @@ class OmniDynamics:
         """
         if self.space is None:
             raise RuntimeError("OmniDynamics.step called before reset()")
-        self._contacts = [None] * self.n_agents
-        self._priority = [0] * self.n_agents
+        contacts: list[str | None] = [None] * self.n_agents
+        priority = [0] * self.n_agents
         self._sync_obstacles(t)
         h = dt / self.substeps
-        v = action[:, :2]
-        omega = action[:, 2] + w[:, 2]
-        half = 0.5 * omega * h
-        gain = np.sinc(half / np.pi)  # sin(x)/x
-        bodies = self._bodies
-        space = self.space
+        M = self.n_agents
+        act, dist = action.tolist(), w.tolist()
+        om = [a[2] + d[2] for a, d in zip(act, dist)]
+        half = [0.5 * o * h for o in om]
+        gain = [math.sin(x) / x if x != 0.0 else 1.0 for x in half]  # sinc: exact mean of R over the substep
+        theta = self.headings.tolist()
         start = self.positions
-        pos = start
-        theta = self.headings
+        pos = start.tolist()
+        space = self.space
+        set_vel, get_vel, set_pos, get_pos = self._set_vel, self._get_vel, self._set_pos, self._get_pos
+        cmd = [(0.0, 0.0)] * M
+        cos, sin = math.cos, math.sin
         for _ in range(self.substeps):
-            mid = theta + half
-            c, s = np.cos(mid), np.sin(mid)
-            vx = (c * v[:, 0] - s * v[:, 1]) * gain + w[:, 0]
-            vy = (s * v[:, 0] + c * v[:, 1]) * gain + w[:, 1]
-            for body, x, y in zip(bodies, vx.tolist(), vy.tolist()):
-                body.velocity = (x, y)
+            for j in range(M):
+                mid = theta[j] + half[j]
+                c, s = cos(mid), sin(mid)
+                g = gain[j]
+                (v1, v2, _), (wx, wy, _) = act[j], dist[j]
+                vx = (c * v1 - s * v2) * g + wx
+                vy = (s * v1 + c * v2) * g + wy
+                cmd[j] = (vx, vy)
+                set_vel[j]((vx, vy))
             space.step(h)
             # predictor-corrector: pymunk moved the bodies with the commanded velocity, found
-            # the contacts and solved them; re-integrate with the contact-respecting velocity.
-            # pymunk's own move also carries its penetration-correcting bias velocity from the
-            # previous solve: keep that part (moved - commanded move) so overlaps heal.
-            moved = np.array([tuple(b.position) for b in bodies])
-            solved = np.array([tuple(b.velocity) for b in bodies])
-            cmd = np.stack([vx, vy], axis=1)
-            pos = moved + h * (solved - cmd)
-            for body, p in zip(bodies, pos.tolist()):
-                body.position = p
-            theta = theta + omega * h
-        self.headings = np.mod(theta + np.pi, 2.0 * np.pi) - np.pi
-        self.positions = pos
-        self.velocities = (pos - start) / dt
+            # the contacts and solved them; re-place them with the contact-respecting velocity
+            # (p + h v_solved), keeping pymunk's penetration-correcting bias (moved - p - h v_cmd).
+            for j in range(M):
+                moved, solved, (cx, cy) = get_pos[j](), get_vel[j](), cmd[j]
+                p = (moved.x + h * (solved.x - cx), moved.y + h * (solved.y - cy))
+                set_pos[j](p)
+                pos[j] = p
+                theta[j] += om[j] * h
+            if self._touching:
+                self._collect(contacts, priority)
+        self.headings = np.array([math.remainder(x, _TWO_PI) for x in theta])
+        self.positions = np.array(pos)
+        self.velocities = (self.positions - start) / dt
+        self._contacts = contacts
         return self._contacts
 
+
+def _xy(v) -> tuple[float, float]:
+    """(x, y) of a chipmunk cpVect or a pymunk Vec2d."""
+    return (v.x, v.y)
