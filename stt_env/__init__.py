@@ -7,6 +7,10 @@ controller and a PettingZoo benchmark environment. Nothing heavy happens at impo
 """
 
 from .controller import STTController
+# env imports pettingzoo/gymnasium (pymunk and matplotlib only when an env is built or
+# rendered). Importing the factories binds ``stt_env.env`` to the AEC factory; the module
+# stays importable as ``from stt_env.env import STTParallelEnv``.
+from .env import STTParallelEnv, env, parallel_env, raw_env
 from .geometry import Box
 from .paper import paper_tubes
 from .scenarios import (
@@ -47,4 +51,8 @@ __all__ = [
     "reference_tubes",
     "InfeasibleSpecError",
     "SynthesisTimeout",
+    "parallel_env",
+    "env",
+    "raw_env",
+    "STTParallelEnv",
 ]
