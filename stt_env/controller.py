@@ -88,6 +88,7 @@ DEFAULT_GAINS: Mapping[str, Mapping[str, float | None]] = MappingProxyType(
                 "max_loop_gain": 0.15,
                 "max_loop_gain_2": 0.5,
                 "feedforward": 1.0,
+                "r2_cap": 1.0,
             }
         ),
     }
@@ -107,6 +108,7 @@ GAIN_DOC: Mapping[str, str] = MappingProxyType(
         "max_loop_gain": "cap rho on the stage-1 small-signal rate per step (None: paper's constant kappa)",
         "max_loop_gain_2": "cap rho_2 on the stage-2 small-signal rate per step (None: constant kappa_2)",
         "feedforward": "weight in [0, 1] of the tube-centre velocity added to r_2 (0: the paper's law)",
+        "r2_cap": "drone: |r_2 - feedforward| <= r2_cap sqrt(u_max gamma_d(t)) (None: uncapped)",
     }
 )
 
@@ -133,7 +135,7 @@ def _validate_gains(gains: Mapping[str, Any], where: str) -> dict[str, float | N
     for key, value in gains.items():
         if key not in GAIN_DOC:
             raise KeyError(f"{where}: unknown gain {key!r}; known gains: {sorted(GAIN_DOC)}")
-        if value is None and key.startswith("max_loop_gain"):
+        if value is None and (key.startswith("max_loop_gain") or key == "r2_cap"):
             out[key] = None
             continue
         try:
@@ -176,8 +178,8 @@ class STTController:
     stats : dict
         Since the last :meth:`reset`: ``steps`` (calls to :meth:`act`), ``saturations``
         (action components clipped to the action bounds), ``boundary_clips`` (normalised
-        errors clipped at a tube or funnel boundary), and ``per_agent`` (the same two counts
-        per agent name).
+        errors clipped at a tube or funnel boundary), ``r2_caps`` (drone velocity references
+        capped by ``r2_cap``), and ``per_agent`` (saturations and boundary clips per agent).
     gains : dict
         After :meth:`reset`, the resolved gains per agent name.
     """
@@ -213,6 +215,7 @@ class STTController:
             "steps": 0,
             "saturations": 0,
             "boundary_clips": 0,
+            "r2_caps": 0,
             "per_agent": {n: {"saturations": 0, "boundary_clips": 0} for n in names},
         }
 
@@ -317,6 +320,7 @@ class STTController:
         ff = self._g["feedforward"][idx, None]
         if np.any(ff > 0):
             dlo, dhi = self._tube_bounds(idx, t, self._dcoeffs)
+        if self._dynamics == "omni" and np.any(ff > 0):
             r2 = r2 + np.where((t_obs < self._horizon)[:, None], ff * 0.5 * (dlo + dhi), 0.0)
 
         if self._dynamics == "omni":
@@ -339,6 +343,11 @@ class STTController:
             v2 = -s * r2[:, 0] + c * r2[:, 1]
             raw = np.stack([v1, v2, omega], axis=1)
         else:
+            cap = self._g["r2_cap"][idx, None] * np.sqrt(self._high[idx] * width)
+            self.stats["r2_caps"] += int(np.count_nonzero(np.abs(r2) > cap))
+            r2 = np.clip(r2, -cap, cap)
+            if np.any(ff > 0):
+                r2 = r2 + np.where((t_obs < self._horizon)[:, None], ff * 0.5 * (dlo + dhi), 0.0)
             v = fields["velocity"]
             g2 = self._funnel(idx, t, v - r2)
             e2 = (v - r2) / g2

@@ -171,7 +171,7 @@ def test_drone_recovers_outside_without_nan():
     ctl = STTController()
     worst, actions, _ = rollout(sc, tubes, ctl, start=np.full((4, 3), 1.5), steps=300)
     assert np.all(np.isfinite(actions)) and np.all(np.abs(actions) <= 5.0)
-    assert ctl.stats["boundary_clips"] > 0 and ctl.stats["saturations"] > 0
+    assert ctl.stats["boundary_clips"] > 0 and ctl.stats["saturations"] > 0 and ctl.stats["r2_caps"] > 0
 
 
 def test_act_reads_only_its_observation_and_is_vectorised():
