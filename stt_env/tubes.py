@@ -22,6 +22,10 @@ __all__ = ["Tube", "TubeSet"]
 
 FORMAT = "stt_env.tubes/1"
 
+#: Highest degree evaluated by Horner on the power form (fast); above it the power form is
+#: ill-conditioned (errors ~1e-9 m at degree 16) and de Casteljau on the Bernstein form is used.
+HORNER_MAX_DEGREE = 10
+
 
 @dataclass(frozen=True, eq=False)
 class Tube:
@@ -41,6 +45,8 @@ class Tube:
     horizon: float
     _power: np.ndarray = field(init=False, repr=False)
     _dpower: np.ndarray = field(init=False, repr=False)
+    _bern: np.ndarray = field(init=False, repr=False)
+    _dbern: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         lower = np.array(self.lower, dtype=float, ndmin=2)
@@ -65,6 +71,9 @@ class Tube:
         dpower = power[..., 1:] * np.arange(1, n + 1) / horizon if n > 0 else np.zeros_like(power)
         object.__setattr__(self, "_power", power)
         object.__setattr__(self, "_dpower", dpower)
+        bern = np.stack([lower, upper])
+        object.__setattr__(self, "_bern", bern)
+        object.__setattr__(self, "_dbern", bernstein.derivative(bern) / horizon)
 
     # -- construction -----------------------------------------------------------------
     @classmethod
@@ -103,22 +112,25 @@ class Tube:
         return self.lower.shape[1] - 1
 
     # -- evaluation -------------------------------------------------------------------
-    def _horner(self, coeffs: np.ndarray, t: np.ndarray | float) -> np.ndarray:
+    def _eval(self, power: np.ndarray, bern: np.ndarray, t: np.ndarray | float) -> np.ndarray:
+        """Values (..., 2, dim) at times ``t`` (...): Horner for low degree, else de Casteljau."""
         s = np.asarray(t, dtype=float) / self.horizon
         ss = s[..., None, None]  # (..., 1, 1) against coefficients (2, dim)
-        out = np.zeros(np.broadcast_shapes(ss.shape, coeffs.shape[:-1]))
-        for k in range(coeffs.shape[-1] - 1, -1, -1):
-            out = out * ss + coeffs[..., k]
+        if self.degree > HORNER_MAX_DEGREE:
+            return bernstein.evaluate(bern, ss)
+        out = np.zeros(np.broadcast_shapes(ss.shape, power.shape[:-1]))
+        for k in range(power.shape[-1] - 1, -1, -1):
+            out = out * ss + power[..., k]
         return out
 
     def bounds(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """``(gamma_L(t), gamma_U(t))``: shape (dim,) each for scalar t, (len(t), dim) for an array."""
-        v = self._horner(self._power, t)
+        v = self._eval(self._power, self._bern, t)
         return (v[..., 0, :], v[..., 1, :]) if np.ndim(t) else (v[0], v[1])
 
     def derivative(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """``(d gamma_L/dt, d gamma_U/dt)`` (m/s), shapes as :meth:`bounds`."""
-        v = self._horner(self._dpower, t)
+        v = self._eval(self._dpower, self._dbern, t)
         return (v[..., 0, :], v[..., 1, :]) if np.ndim(t) else (v[0], v[1])
 
     def center(self, t: np.ndarray | float) -> np.ndarray:

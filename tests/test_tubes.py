@@ -227,3 +227,30 @@ def test_from_power_table_renames():
     assert list(ts) == ["bot"] and ts["bot"] == Tube.from_power_coefficients(LOWER, UPPER, T)
     with pytest.raises(ValueError, match="2 names for 1 tubes"):
         TubeSet.from_power_table(table, names=["a", "b"])
+
+
+def _exact_bernstein(coeffs, s):
+    """sum_k b_k C(n,k) s^k (1-s)^(n-k) in exact rational arithmetic."""
+    from fractions import Fraction
+    from math import comb
+
+    n, s = len(coeffs) - 1, Fraction(s)
+    return float(sum(Fraction(b) * comb(n, k) * s**k * (1 - s) ** (n - k) for k, b in enumerate(coeffs)))
+
+
+@pytest.mark.parametrize("degree", [3, 10, 16, 24])
+def test_high_degree_evaluation_is_accurate(degree):
+    # Regression: power-form Horner alone erred by 2e-9 m at degree 16 and 3e-5 m at 25.
+    rng = np.random.default_rng(degree)
+    lo = rng.uniform(0.0, 5.0, size=(2, degree + 1))
+    tube = Tube(lo, lo + 1.0, 10.0)
+    t = np.linspace(0.0, 10.0, 11)
+    got_lo, got_hi = tube.bounds(t)
+    for k, tk in enumerate(t):
+        for i in range(2):
+            assert got_lo[k, i] == pytest.approx(_exact_bernstein(lo[i], tk / 10.0), abs=1e-11)
+            assert got_hi[k, i] == pytest.approx(_exact_bernstein(lo[i] + 1.0, tk / 10.0), abs=1e-11)
+    d = B.derivative(lo) / 10.0
+    dlo, _ = tube.derivative(t)
+    for k, tk in enumerate(t):
+        assert dlo[k, 0] == pytest.approx(_exact_bernstein(d[0], tk / 10.0), abs=1e-10)
