@@ -96,6 +96,8 @@ class Box:
     def shifted(self, offset: Sequence[float]) -> "Box":
         """The box translated by ``offset`` (shape (n,))."""
         off = np.asarray(offset, dtype=float)
+        if off.shape != (self.dim,):
+            raise ValueError(f"Box.shifted: offset must have shape ({self.dim},), got {off.shape}")
         return Box(tuple(self.lo_array + off), tuple(self.hi_array + off))
 
     def inflated(self, r: float) -> "Box":

@@ -108,3 +108,8 @@ def test_gap_is_a_lower_bound_on_point_distances(a, b, seed):
     assert (a.intersection(b) is not None) == (g < 0)
     # inflating a by the gap (plus a hair) makes the boxes meet: the gap is tight
     assert a.inflated(max(g, 0.0) + 1e-9).intersection(b) is not None
+
+
+def test_shift_checks_dimension():
+    with pytest.raises(ValueError, match=r"offset must have shape \(2,\), got \(1,\)"):
+        A.shifted((1.0,))

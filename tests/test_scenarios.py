@@ -101,3 +101,34 @@ def test_random_scenario_is_valid_and_seeded(n):
 def test_public_names():
     for name in stt_env.__all__:
         assert hasattr(stt_env, name)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(velocity=(1.0,)), "velocity has 1 entries"),
+        (dict(velocity=(float("nan"), 0.0)), "velocity must be finite"),
+        (dict(active=(3.0, 2.0)), "0 <= t_on < t_off"),
+        (dict(active=(-1.0, 2.0)), "0 <= t_on < t_off"),
+        (dict(active=(1.0,)), "0 <= t_on < t_off"),
+    ],
+)
+def test_obstacle_validation(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        Obstacle(Box((0.0, 0.0), (1.0, 1.0)), **kwargs)
+
+
+def test_obstacle_motion_and_window():
+    ob = Obstacle(Box((0.0, 0.0), (1.0, 1.0)), velocity=(0.5, -0.25), active=(2.0, 30.0))
+    assert ob.moving and ob.box_at(4.0) == Box((2.0, -1.0), (3.0, 0.0))
+    assert not ob.is_active(1.9) and ob.is_active(2.0) and ob.is_active(30.0)
+    assert ob.window(10.0) == (2.0, 10.0) and ob.window(1.0) is None
+    assert Obstacle(Box((0.0,), (1.0,))).window(5.0) == (0.0, 5.0)
+
+
+def test_digest_tracks_the_definition():
+    s = get_scenario("omni4")
+    assert s.digest() == get_scenario("omni4").digest() and len(s.digest()) == 16
+    assert s.digest() != get_scenario("omni4", agent_radius=0.0).digest()
+    assert s.digest() != get_scenario("omni4", disturbance=0.0).digest()
+    assert Scenario.from_dict(json.loads(json.dumps(s.to_dict()))).digest() == s.digest()
