@@ -73,6 +73,7 @@ def _add_demo(sub) -> None:
     p.add_argument("--episodes", type=int, default=10, help="episodes per policy (default 10)")
     p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     p.add_argument("--out", default="out/demo", help="output directory (default out/demo)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(run=_run_demo)
 
 
@@ -87,7 +88,7 @@ def _run_demo(args) -> int:
     print(f"omni4 reference tubes, verified for all t in [0, {scenario.horizon:g}] s: {report.summary().splitlines()[0]}")
     print("(the paper's printed tables: python -m stt_env verify omni4 paper --radius 0)\n")
     return _comparison(scenario, _policy_list(DEFAULT_POLICIES), args.episodes, args.workers, 0, args.out,
-                       True, None)
+                       not args.no_figures, None)
 
 
 # -- synth -------------------------------------------------------------------------------
@@ -191,24 +192,35 @@ def _add_render(sub) -> None:
     p.add_argument("--out", required=True, help="output file (.gif)")
     p.add_argument("--seed", type=int, default=0, help="episode seed")
     p.add_argument("--fps", type=int, default=25, help="frames per second of the GIF")
+    p.add_argument("--max-frames", type=int, default=125, help="frames drawn (every k-th step; default 125)")
     p.set_defaults(run=_run_render)
 
 
 def _run_render(args) -> int:
-    from .compare import animate_episode
-    from .evaluate import evaluate
+    from .env import parallel_env
+    from .evaluate import policy_label, resolve_policy, run_episode
+    from .render import save_episode_gif
 
     if not args.out.lower().endswith(".gif"):
         raise CLIError(f"--out must end in .gif, got {args.out!r}")
-    if args.fps < 1:
-        raise CLIError(f"--fps must be >= 1, got {args.fps}")
+    if args.fps < 1 or args.max_frames < 1:
+        raise CLIError(f"--fps and --max-frames must be >= 1, got {args.fps} and {args.max_frames}")
     scenario = _scenario_from_arg(args.scenario)
-    res = evaluate(args.policy, scenario, episodes=1, seed=args.seed, record_trajectories=True)
-    rec = res.records[0]
-    path = animate_episode(scenario, rec.trajectory, args.out, fps=args.fps, title=f"{scenario.name}: {res.policy}")
+    policy = resolve_policy(args.policy)()
+    env = parallel_env(scenario, render_mode="rgb_array")
+    stride = max(1, -(-env.max_cycles // args.max_frames))
+    frames = []
+
+    def grab(env, step: int) -> None:
+        if step % stride == 0 or step == env.max_cycles:
+            frames.append(env.render())
+
+    rec = run_episode(env, policy, scenario, 0, args.seed, callback=grab)
+    env.close()
+    path = save_episode_gif(frames, args.out, fps=args.fps)
     verdict = "T-RAS satisfied" if rec.tras_success else "T-RAS violated"
-    print(f"{scenario.name} / {res.policy}, seed {args.seed}: {verdict}"
-          + (f" ({rec.error})" if rec.error else "") + f"; wrote {path}")
+    print(f"{scenario.name} / {policy_label(args.policy)}, seed {args.seed}: {verdict}"
+          + (f" ({rec.error})" if rec.error else "") + f"; {len(frames)} frames, wrote {path}")
     return 0
 
 

@@ -2,9 +2,9 @@
 
 :func:`compare` runs :func:`stt_env.evaluate.evaluate` for each policy with the same
 seeds; :func:`write_outputs` writes ``summary.csv``, ``episodes.csv``, ``results.json``,
-``rates.png`` (bar chart of the rates) and ``trajectories_<policy>.png`` (episode 0 of
-each policy, positions against the reference tubes). matplotlib is imported only when
-figures are drawn.
+``rates.png`` (bar chart of the rates) and, for episode 0 of each policy,
+``trajectories_<policy>.png`` and ``tubes_<policy>.png`` (paths and the reference tubes,
+drawn by :mod:`stt_env.plot`). matplotlib is imported only when figures are drawn.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import numpy as np
 from .evaluate import EvalResult, _finite, evaluate, policy_label
 from .scenarios import Scenario, get_scenario
 
-__all__ = ["compare", "markdown_table", "write_outputs", "plot_rates", "plot_trajectories", "TABLE_COLUMNS"]
+__all__ = ["compare", "markdown_table", "write_outputs", "plot_rates", "plot_episode", "TABLE_COLUMNS"]
 
 #: (summary key, column header, format) of the markdown table.
 TABLE_COLUMNS = (
@@ -141,8 +141,8 @@ def write_outputs(
         for label, res in results.items():
             rec = next((r for r in res.records if r.trajectory is not None), None)
             if rec is not None:
-                written.append(plot_trajectories(scenario, rec.trajectory, out / f"trajectories_{_slug(label)}.png",
-                                                 tubes=tubes, title=f"{scenario.name}: {label}, seed {rec.seed}"))
+                written.extend(plot_episode(scenario, rec.trajectory, out, _slug(label), tubes=tubes,
+                                            title=f"{scenario.name}: {label}, seed {rec.seed}"))
     return written
 
 
@@ -182,131 +182,28 @@ def plot_rates(results: Mapping[str, EvalResult], path: str | Path) -> Path:
     return Path(path)
 
 
-def plot_trajectories(
-    scenario: Scenario, trajectory: np.ndarray, path: str | Path, tubes: Any = None, title: str | None = None
-) -> Path:
-    """Positions of one episode against the tubes, saved to ``path`` (PNG).
+def plot_episode(
+    scenario: Scenario, trajectory: np.ndarray, out_dir: str | Path, stem: str, tubes: Any = None,
+    title: str | None = None,
+) -> list[Path]:
+    """Figures of one episode with :mod:`stt_env.plot`; the paths written.
 
-    Left: the x-y plane with the arena, unsafe boxes at t = 0 (moving ones also at
-    t_c, dashed), start and target boxes and each agent's path. Right: each dimension
-    against time, with the agent's tube ``[gamma_L, gamma_U]`` shaded when ``tubes`` is given.
-
-    Parameters
-    ----------
-    trajectory : ndarray, shape (steps+1, M, dim)
-        Positions (m) at t = k * dt.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Rectangle
-
-    traj = np.asarray(trajectory, dtype=float)
-    dim, names = scenario.dim, scenario.agent_names
-    t = np.arange(traj.shape[0]) * scenario.dt
-    fig = plt.figure(figsize=(11, 2.2 * dim + 1.0), constrained_layout=True)
-    grid = fig.add_gridspec(dim, 2, width_ratios=(1.0, 1.4))
-    ax = fig.add_subplot(grid[:, 0])
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-
-    def rect(box, **kw):
-        lo, size = box.lo_array[:2], box.size[:2]
-        ax.add_patch(Rectangle(lo, size[0], size[1], **kw))
-
-    rect(scenario.arena, fill=False, ec="k", lw=1.2)
-    for ob in scenario.obstacles:
-        rect(ob.box_at(0.0), color="0.3", alpha=0.5)
-        if ob.moving:
-            rect(ob.box_at(scenario.horizon), fill=False, ec="0.3", ls="--")
-    for j, a in enumerate(scenario.agents):
-        c = colors[j % len(colors)]
-        rect(a.start, fill=False, ec=c, ls=":")
-        rect(a.target, color=c, alpha=0.25)
-        ax.plot(traj[:, j, 0], traj[:, j, 1], color=c, lw=1.3, label=a.name)
-        ax.plot(traj[0, j, 0], traj[0, j, 1], "o", color=c, ms=4)
-    ax.set_aspect("equal")
-    ax.set_xlim(scenario.arena.lo[0], scenario.arena.hi[0])
-    ax.set_ylim(scenario.arena.lo[1], scenario.arena.hi[1])
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.legend(fontsize=8, loc="best")
-    ax.set_title(title or scenario.name, fontsize=10)
-    tt = np.linspace(0.0, scenario.horizon, 200)
-    for i in range(dim):
-        axi = fig.add_subplot(grid[i, 1])
-        for j, name in enumerate(names):
-            c = colors[j % len(colors)]
-            if tubes is not None and name in tubes:
-                lo, hi = tubes[name].bounds(tt)
-                axi.fill_between(tt, lo[:, i], hi[:, i], color=c, alpha=0.18, lw=0)
-            axi.plot(t, traj[:, j, i], color=c, lw=1.2)
-        axi.set_ylabel(f"{'xyz'[i]} (m)")
-        axi.set_xlim(0, max(scenario.horizon, t[-1]))
-        if i == dim - 1:
-            axi.set_xlabel("t (s)")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
-
-
-def animate_episode(
-    scenario: Scenario, trajectory: np.ndarray, path: str | Path, fps: int = 25, title: str | None = None,
-    max_frames: int = 125,
-) -> Path:
-    """An animated GIF of one episode in the x-y plane (unsafe boxes move with time).
+    ``trajectories_<stem>.png``: :func:`~stt_env.plot.plot_spatial` (arena, unsafe sets,
+    paths, tube boxes at snapshot times); ``tubes_<stem>.png`` (when ``tubes`` is given):
+    :func:`~stt_env.plot.plot_tubes` (each dimension against time inside the tube).
 
     Parameters
     ----------
     trajectory : ndarray, shape (steps+1, M, dim)
-        Positions (m) at t = k * dt; subsampled to at most ``max_frames`` frames.
-    fps : int
-        Frames per second of the GIF.
+        Positions (m) at t = k * dt, agent order (NaN once an agent is done).
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-    from matplotlib.animation import FuncAnimation, PillowWriter
-    from matplotlib.patches import Circle, Rectangle
+    from . import plot
 
     traj = np.asarray(trajectory, dtype=float)
-    frames = np.unique(np.linspace(0, traj.shape[0] - 1, min(max_frames, traj.shape[0])).astype(int))
-    fig, ax = plt.subplots(figsize=(5, 5))
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    arena = scenario.arena
-    ax.add_patch(Rectangle(arena.lo_array[:2], *arena.size[:2], fill=False, ec="k"))
-    obstacles = []
-    for ob in scenario.obstacles:
-        patch = Rectangle(ob.box.lo_array[:2], *ob.box.size[:2], color="0.3", alpha=0.5)
-        ax.add_patch(patch)
-        obstacles.append((ob, patch))
-    discs, paths = [], []
-    for j, a in enumerate(scenario.agents):
-        c = colors[j % len(colors)]
-        ax.add_patch(Rectangle(a.target.lo_array[:2], *a.target.size[:2], color=c, alpha=0.25))
-        disc = Circle(traj[0, j, :2], max(scenario.agent_radius, 0.03), color=c)
-        ax.add_patch(disc)
-        discs.append(disc)
-        paths.append(ax.plot([], [], color=c, lw=1)[0])
-    ax.set_xlim(arena.lo[0], arena.hi[0])
-    ax.set_ylim(arena.lo[1], arena.hi[1])
-    ax.set_aspect("equal")
-    label = ax.set_title("")
-
-    def draw(k: int):
-        t = k * scenario.dt
-        for ob, patch in obstacles:
-            patch.set_xy(ob.box_at(t).lo_array[:2])
-            patch.set_visible(ob.is_active(t))
-        for j, disc in enumerate(discs):
-            if np.all(np.isfinite(traj[k, j, :2])):
-                disc.center = traj[k, j, :2]
-            paths[j].set_data(traj[: k + 1, j, 0], traj[: k + 1, j, 1])
-        label.set_text(f"{title or scenario.name}   t = {t:5.2f} s")
-        return [*discs, *paths, label]
-
-    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
-    anim.save(str(path), writer=PillowWriter(fps=fps))
-    plt.close(fig)
-    return Path(path)
+    times = np.arange(traj.shape[0]) * scenario.dt
+    paths = {a: traj[:, j] for j, a in enumerate(scenario.agent_names)}
+    out = Path(out_dir)
+    written = [plot.save(plot.plot_spatial(scenario, tubes, paths, times, title=title), out / f"trajectories_{stem}.png")]
+    if tubes is not None:
+        written.append(plot.save(plot.plot_tubes(tubes, paths, times, title=title), out / f"tubes_{stem}.png"))
+    return written

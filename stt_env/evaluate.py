@@ -298,9 +298,14 @@ def _position(env: Any, agent: str, obs: np.ndarray) -> np.ndarray:
 
 
 def run_episode(
-    env: Any, policy: Any, scenario: Scenario, index: int, seed: int, record_trajectory: bool = False
+    env: Any, policy: Any, scenario: Scenario, index: int, seed: int, record_trajectory: bool = False,
+    callback: Callable[[Any, int], None] | None = None,
 ) -> EpisodeRecord:
-    """Roll out one episode of ``policy`` on ``env`` from ``env.reset(seed=seed)``."""
+    """Roll out one episode of ``policy`` on ``env`` from ``env.reset(seed=seed)``.
+
+    ``callback(env, step)`` is called after the reset (step 0) and after every step
+    (e.g. to render frames).
+    """
     rec = EpisodeRecord(index=index, seed=seed)
     names = scenario.agent_names
     obs, _ = env.reset(seed=seed)
@@ -315,6 +320,8 @@ def run_episode(
             positions.append(row)
 
     snapshot(obs)
+    if callback is not None:
+        callback(env, 0)
     rec.started_in_start = all(
         a in obs and scenario.agent(a).start.contains(_position(env, a, obs[a]), tol=1e-9) for a in names
     )
@@ -339,6 +346,8 @@ def run_episode(
             break
         rec.steps += 1
         snapshot(obs)
+        if callback is not None:
+            callback(env, rec.steps)
         for a, info in infos.items():
             last[a] = info
             agent_steps += 1

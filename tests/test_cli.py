@@ -1,0 +1,84 @@
+"""CLI: compare / render / bench / demo write what they say; errors are one line, exit 2."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from stt_env.cli import main
+
+POLICY_FILE = '''
+import numpy as np
+
+
+class Still:
+    """Never moves."""
+
+    def reset(self, env):
+        self.dim = env.action_space(env.possible_agents[0]).shape
+
+    def act(self, obs):
+        return {a: np.zeros(self.dim, np.float32) for a in obs}
+'''
+
+
+def test_compare_writes_table_csv_json_and_figures(tmp_path, capsys):
+    policy_file = tmp_path / "mine.py"
+    policy_file.write_text(POLICY_FILE)
+    out = tmp_path / "cmp"
+    code = main(["compare", "omni4", "--episodes", "1", "--policies", f"stt,go_to_goal,{policy_file}:Still",
+                 "--out", str(out), "--quiet"])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "| policy | T-RAS success |" in text and "| stt | 100% |" in text
+    assert f"| {policy_file}:Still | 0% |" in text
+    rows = list(csv.DictReader((out / "summary.csv").open()))
+    assert [r["policy"] for r in rows] == ["stt", "go_to_goal", f"{policy_file}:Still"]
+    assert float(rows[0]["tras_success_rate"]) == 1.0 and float(rows[1]["tras_success_rate"]) == 0.0
+    data = json.loads((out / "results.json").read_text())
+    assert data["scenario"]["name"] == "omni4" and data["results"]["stt"]["summary"]["episodes"] == 1
+    assert len(list(csv.DictReader((out / "episodes.csv").open()))) == 3
+    for name in ("rates.png", "trajectories_stt.png", "tubes_stt.png", "trajectories_go_to_goal.png"):
+        assert (out / name).stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["compare", "omni4", "--policies", "nope", "--episodes", "1"], "unknown policy 'nope'"),
+        (["compare", "omni4", "--policies", "no_mod_xyz:P", "--episodes", "1"], "cannot import module 'no_mod_xyz'"),
+        (["compare", "omni4", "--episodes", "0"], "episodes must be an int >= 1"),
+        (["compare", "nowhere", "--episodes", "1"], "unknown scenario 'nowhere'"),
+        (["compare", "omni4", "--policies", ",", "--episodes", "1"], "--policies needs at least one name"),
+        (["render", "omni4", "--out", "x.mp4"], "--out must end in .gif"),
+        (["bench", "omni4", "--policies", "nope"], "unknown policy 'nope'"),
+    ],
+)
+def test_errors_are_one_line_with_exit_2(argv, match, capsys, tmp_path):
+    assert main(argv + (["--out", str(tmp_path / "o")] if argv[0] == "compare" else [])) == 2
+    err = capsys.readouterr().err.strip()
+    assert match in err and len(err.splitlines()) == 1 and err.startswith(f"stt-env {argv[0]}: error:")
+
+
+def test_render_writes_a_gif(tmp_path, capsys):
+    out = tmp_path / "ep.gif"
+    assert main(["render", "omni4", "--policy", "go_to_goal", "--out", str(out), "--fps", "10", "--max-frames", "5"]) == 0
+    assert out.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    assert "T-RAS violated" in capsys.readouterr().out
+
+
+def test_bench_prints_a_timing_table(capsys):
+    assert main(["bench", "omni4", "--policies", "go_to_goal"]) == 0
+    out = capsys.readouterr().out
+    assert "| policy | wall time (s) | env steps/s | T-RAS success |" in out and "| go_to_goal |" in out
+
+
+def test_demo_verifies_and_compares(tmp_path, capsys):
+    assert main(["demo", "--episodes", "1", "--workers", "1", "--out", str(tmp_path), "--no-figures"]) == 0
+    out = capsys.readouterr().out
+    assert "omni4 reference tubes, verified for all t" in out and ": OK:" in out
+    for name in ("stt", "go_to_goal", "potential_field", "cbf", "random"):
+        assert f"| {name} |" in out
+    assert f"to {tmp_path}/" in out and (tmp_path / "summary.csv").exists()
