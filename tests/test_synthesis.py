@@ -1,0 +1,221 @@
+"""MILP tube synthesis (stt_env.synthesis.milp): safe for all t, deterministic, clear failures."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stt_env import (
+    SCENARIOS,
+    AgentSpec,
+    Box,
+    InfeasibleSpecError,
+    Obstacle,
+    Scenario,
+    SynthesisTimeout,
+    TubeSet,
+    get_scenario,
+    random_scenario,
+    synthesize,
+    verify,
+)
+
+
+def _scenario(agents, arena=((0.0, 0.0), (4.0, 3.0)), obstacles=(), radius=0.1, horizon=10.0, name="t"):
+    return Scenario(
+        name=name, dynamics="omni", arena=Box(*arena), horizon=horizon, dt=0.02,
+        agents=tuple(AgentSpec(n, Box(*s), Box(*g)) for n, s, g in agents),
+        obstacles=tuple(obstacles), agent_radius=radius,
+    )
+
+
+def _check_certificate(scenario, tubes):
+    cert = tubes.certificate
+    assert tubes.scenario_digest == scenario.digest()
+    assert cert["backend"] == "milp" and cert["verification"]["ok"] is True
+    assert 0.0 <= cert["margin"] <= cert["settings"]["margin_cap"] + 1e-12
+    assert cert["solve_time"] > 0.0 and cert["tried"]
+    for name in scenario.agent_names:
+        exact = cert["lipschitz"][name]
+        assert exact == pytest.approx(tubes[name].lipschitz(), abs=1e-9)
+        # the MILP's bound on the derivative coefficients bounds the exact constant
+        assert exact <= cert["lipschitz_bound"][name] + 1e-6
+        assert exact <= cert["settings"]["speed_limit"] + 1e-6
+
+
+def _sampled_clearance(scenario, tubes, n=2001):
+    """Independent of verify(): the smallest sampled gap of tubes to unsafe boxes (minus r)
+    and between tubes (minus 2r), in metres."""
+    r = scenario.agent_radius
+    worst = np.inf
+    for t in np.linspace(0.0, scenario.horizon, n):
+        lo, hi = tubes.bounds(t)
+        boxes = [Box(tuple(a), tuple(b)) for a, b in zip(lo, hi)]
+        for ob in scenario.obstacles:
+            if ob.is_active(t):
+                worst = min(worst, *(b.gap(ob.box_at(t)) - r for b in boxes))
+        for j in range(len(boxes)):
+            for k in range(j + 1, len(boxes)):
+                worst = min(worst, boxes[j].gap(boxes[k]) - 2 * r)
+    return worst
+
+
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_builtins_synthesise_and_verify(name):
+    sc = get_scenario(name)
+    tubes = synthesize(sc)
+    report = verify(sc, tubes)
+    assert report.ok, report.summary()
+    _check_certificate(sc, tubes)
+    # the clearance margin really is there, at every sampled time
+    assert _sampled_clearance(sc, tubes, n=401) >= tubes.certificate["margin"] - 1e-6
+
+
+@pytest.mark.parametrize(
+    "args", [(2, 1, 0, "omni"), (3, 2, 1, "omni"), (3, 1, 2, "omni"), (2, 1, 0, "drone")], ids=str
+)
+def test_random_scenarios_synthesise_and_verify(args):
+    n, k, seed, dyn = args
+    sc = random_scenario(n, k, seed, dynamics=dyn)
+    tubes = synthesize(sc)
+    assert verify(sc, tubes).ok
+    _check_certificate(sc, tubes)
+
+
+def test_moving_and_windowed_obstacles_are_avoided_for_all_t():
+    # a box moving across the straight path, and a static one only unsafe in [3, 6] s
+    sc = _scenario(
+        [("A", ((0.2, 1.2), (0.7, 1.7)), ((3.3, 1.2), (3.8, 1.7))),
+         ("B", ((0.2, 2.3), (0.6, 2.8)), ((3.3, 2.3), (3.8, 2.8)))],
+        obstacles=[
+            Obstacle(Box((1.5, -0.6), (2.1, 0.0)), velocity=(0.0, 0.5)),
+            Obstacle(Box((2.6, 2.0), (3.2, 3.0)), active=(3.0, 6.0)),
+        ],
+    )
+    tubes = synthesize(sc)
+    assert verify(sc, tubes).ok
+    assert _sampled_clearance(sc, tubes) >= tubes.certificate["margin"] - 1e-6
+    segs = tubes.certificate["settings"]["segments"]
+    assert segs > 8  # the activation times 3 s and 6 s are breakpoints besides 8 equal segments
+
+
+def test_same_inputs_same_tubes():
+    sc = get_scenario("omni4_dynamic")
+    a, b = synthesize(sc), synthesize(sc)
+    assert a == b
+    for name in a:
+        np.testing.assert_array_equal(a[name].lower, b[name].lower)
+        np.testing.assert_array_equal(a[name].upper, b[name].upper)
+
+
+def test_explicit_template_and_round_trip():
+    sc = get_scenario("omni4")
+    tubes = synthesize(sc, degree=7, segments=10)
+    assert all(tubes[n].degree == 7 for n in tubes)
+    s = tubes.certificate["settings"]
+    assert (s["degree"], s["segments"], tubes.certificate["strategy"]) == (7, 10, "prioritised")
+    again = TubeSet.from_json(tubes.to_json())
+    assert again == tubes and verify(sc, again).ok
+
+
+@pytest.mark.parametrize("strategy", ["joint", "prioritised"])
+def test_both_strategies_let_two_agents_pass_in_a_corridor(strategy):
+    # 1.2 m of height: just room for two 0.1 m tubes, 2r apart, r from the walls
+    sc = _scenario(
+        [("A", ((0.2, 0.3), (0.4, 0.6)), ((3.6, 0.3), (3.8, 0.6))),
+         ("B", ((3.6, 0.3), (3.8, 0.6)), ((0.2, 0.3), (0.4, 0.6)))],
+        arena=((0.0, 0.0), (4.0, 1.2)), radius=0.2,
+    )
+    tubes = synthesize(sc, strategy=strategy)
+    assert verify(sc, tubes).ok and tubes.certificate["strategy"] == strategy
+    assert _sampled_clearance(sc, tubes) >= -1e-9
+
+
+def test_smooth_objective_trades_margin_for_lipschitz():
+    sc = _scenario([("A", ((0.2, 0.2), (0.7, 0.7)), ((3.2, 2.2), (3.7, 2.7)))],
+                   obstacles=[Obstacle(Box((1.5, 0.9), (2.5, 2.0)))])
+    margin = synthesize(sc)
+    smooth = synthesize(sc, objective="smooth")
+    assert verify(sc, smooth).ok
+    assert smooth.certificate["margin"] >= smooth.certificate["settings"]["margin_floor"] - 1e-9
+    assert smooth.certificate["lipschitz_bound"]["A"] <= margin.certificate["lipschitz_bound"]["A"] + 1e-2
+
+
+def test_two_agents_swapping_in_a_too_narrow_corridor_is_infeasible():
+    # passing needs r + 0.1 + 2r + 0.1 + r = 1.0 m of height; the corridor has 0.9 m
+    sc = _scenario(
+        [("A", ((0.2, 0.3), (0.4, 0.6)), ((3.6, 0.3), (3.8, 0.6))),
+         ("B", ((3.6, 0.3), (3.8, 0.6)), ((0.2, 0.3), (0.4, 0.6)))],
+        arena=((0.0, 0.0), (4.0, 0.9)), radius=0.2,
+    )
+    with pytest.raises(InfeasibleSpecError) as info:
+        synthesize(sc)
+    err = info.value
+    assert err.conflicts == ["A/B"]
+    assert "'A' and 'B'" in str(err) and "Tried" in str(err)
+    assert {(t["degree"], t["segments"]) for t in err.tried} >= {(5, 8), (9, 16)}  # escalated
+
+
+def test_unreachable_target_names_the_agent_and_the_speed_cap():
+    sc = _scenario([("far", ((0.2, 0.2), (0.7, 0.7)), ((28.0, 0.2), (28.5, 0.7)))],
+                   arena=((0.0, 0.0), (30.0, 1.0)))
+    with pytest.raises(InfeasibleSpecError, match="'far'.*speed cap") as info:
+        synthesize(sc, degree=5, segments=4)
+    assert info.value.conflicts == ["far"]
+
+
+def test_wall_across_the_arena_names_the_obstacle():
+    sc = _scenario([("A", ((0.2, 1.0), (0.7, 1.5)), ((3.2, 1.0), (3.7, 1.5)))],
+                   obstacles=[Obstacle(Box((1.9, -1.0), (2.1, 10.0)))])
+    with pytest.raises(InfeasibleSpecError) as info:
+        synthesize(sc, degree=5, segments=4)
+    assert info.value.conflicts == ["A vs unsafe boxes [0]"]
+
+
+def test_tiny_time_limit_raises_synthesis_timeout():
+    with pytest.raises(SynthesisTimeout, match="time limit") as info:
+        synthesize(get_scenario("omni4"), time_limit=1e-4)
+    best = info.value.best
+    assert best is None or verify(get_scenario("omni4"), best).ok
+
+
+def test_progress_prints_one_line_per_template(capfd):
+    sc = _scenario([("A", ((0.2, 0.2), (0.7, 0.7)), ((3.2, 2.2), (3.7, 2.7)))])
+    synthesize(sc, degree=4, segments=4, progress=True)
+    assert "milp: degree 4, 4 segments" in capfd.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "kwargs, exc, match",
+    [
+        ({"backend": "gurobi"}, ValueError, "gurobi"),
+        ({"objective": "fast"}, ValueError, "fast"),
+        ({"degree": 0}, ValueError, "degree"),
+        ({"segments": 2.5}, ValueError, "segments"),
+        ({"time_limit": -1.0}, ValueError, "time_limit"),
+        ({"margin_cap": -0.1}, ValueError, "margin_cap"),
+        ({"strategy": "greedy"}, ValueError, "greedy"),
+        ({"bogus": 1}, TypeError, "bogus"),
+    ],
+)
+def test_bad_arguments_raise_named_errors(kwargs, exc, match):
+    with pytest.raises(exc, match=match):
+        synthesize(get_scenario("omni4"), **kwargs)
+
+
+def test_non_scenario_is_a_type_error():
+    with pytest.raises(TypeError, match="Scenario"):
+        synthesize("omni4")
+
+
+def test_synth_cli_writes_verified_tubes(tmp_path, capsys):
+    from stt_env.cli import main
+
+    out = tmp_path / "omni4.json"
+    assert main(["synth", "omni4", "--output", str(out)]) == 0
+    assert "verified True" in capsys.readouterr().out
+    tubes = TubeSet.from_json(out)
+    assert tubes.scenario_digest == get_scenario("omni4").digest() and verify(get_scenario("omni4"), tubes).ok
+    assert main(["synth"]) == 2  # neither a name nor --all
+    assert "either a scenario or --all" in capsys.readouterr().err
+    assert main(["synth", "omni4", "--objective", "fast"]) == 2
