@@ -11,6 +11,7 @@ from .controller import STTController
 # rendered). Importing the factories binds ``stt_env.env`` to the AEC factory; the module
 # stays importable as ``from stt_env.env import STTParallelEnv``.
 from .env import STTParallelEnv, env, parallel_env, raw_env
+from .evaluate import EvalResult, evaluate
 from .geometry import Box
 from .paper import paper_tubes
 from .scenarios import (
@@ -55,4 +56,6 @@ __all__ = [
     "env",
     "raw_env",
     "STTParallelEnv",
+    "evaluate",
+    "EvalResult",
 ]
