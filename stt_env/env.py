@@ -356,10 +356,8 @@ class STTParallelEnv(ParallelEnv):
         """Start an episode; ``seed`` seeds positions, headings and disturbances.
 
         Without a seed the generator continues from the last one (seeded randomly the
-        first time). ``options`` is accepted for API compatibility and must be empty.
+        first time). ``options`` is accepted for API compatibility and ignored.
         """
-        if options:
-            raise ValueError(f"reset() takes no options, got {sorted(options)}")
         if seed is not None or self.np_random is None:
             self.np_random, self.np_random_seed = seeding.np_random(seed)
         rng = self.np_random

@@ -93,8 +93,9 @@ class OmniDynamics:
         space = pymunk.Space()
         space.collision_slop = COLLISION_SLOP
         space.collision_bias = COLLISION_BIAS
-        space.on_collision(begin=self._on_begin, separate=self._on_separate)
-        self._touching: dict[tuple[int, int], tuple[int, str, int]] = {}
+        # the log, not self, is referenced by the space: no reference cycle through this object
+        self._log = _ContactLog(self.scenario.agent_names)
+        space.on_collision(begin=self._log.begin, separate=self._log.separate)
         r = sc.agent_radius
         self._bodies = []
         for j in range(self.n_agents):
@@ -170,38 +171,6 @@ class OmniDynamics:
                 self.space.remove(shape)
                 entry[3] = False
 
-    def _labels(self, arbiter: pymunk.Arbiter) -> list[tuple[tuple[int, int], tuple[int, str, int]]]:
-        """Contact records ((type_a, type_b), (agent index, label, priority)) for the robots in a pair."""
-        a, b = arbiter.shapes
-        out = []
-        for me, other in ((a, b), (b, a)):
-            j = me.collision_type - _AGENT0
-            if not 0 <= j < self.n_agents or me.collision_type >= _OBSTACLE0:
-                continue
-            ct = other.collision_type
-            if ct == _WALL:
-                label, prio = "wall", _PRIORITY["wall"]
-            elif ct >= _OBSTACLE0:
-                label, prio = f"obstacle:{ct - _OBSTACLE0}", _PRIORITY["obstacle"]
-            else:
-                label, prio = self.scenario.agents[ct - _AGENT0].name, _PRIORITY["agent"]
-            out.append(((me.collision_type, ct, id(other)), (j, label, prio)))
-        return out
-
-    def _on_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
-        for key, rec in self._labels(arbiter):
-            self._touching[key] = rec
-
-    def _on_separate(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
-        for key, _ in self._labels(arbiter):
-            self._touching.pop(key, None)
-
-    def _collect(self, contacts: list, priority: list) -> None:
-        for j, label, prio in self._touching.values():
-            if prio > priority[j]:
-                contacts[j] = label
-                priority[j] = prio
-
     # -- stepping ---------------------------------------------------------------------
     def step(self, action: np.ndarray, w: np.ndarray, t: float, dt: float) -> list[str | None]:
         """Advance by ``dt`` (s) from time ``t`` with inputs ``action`` (M, 3) and disturbance ``w`` (M, 3).
@@ -250,13 +219,54 @@ class OmniDynamics:
                 set_pos[j](p)
                 pos[j] = p
                 theta[j] += om[j] * h
-            if self._touching:
-                self._collect(contacts, priority)
+            if self._log.touching:
+                self._log.collect(contacts, priority)
         self.headings = np.array([math.remainder(x, _TWO_PI) for x in theta])
         self.positions = np.array(pos)
         self.velocities = (self.positions - start) / dt
         self._contacts = contacts
         return self._contacts
+
+
+class _ContactLog:
+    """Pairs in contact, kept by pymunk's begin/separate callbacks (a robot-side record per pair)."""
+
+    def __init__(self, names: list[str]) -> None:
+        self.names = list(names)
+        self.touching: dict[tuple[int, int, int], tuple[int, str, int]] = {}
+
+    def _records(self, arbiter: pymunk.Arbiter) -> list[tuple[tuple[int, int, int], tuple[int, str, int]]]:
+        a, b = arbiter.shapes
+        out = []
+        n = len(self.names)
+        for me, other in ((a, b), (b, a)):
+            j = me.collision_type - _AGENT0
+            if not 0 <= j < n or me.collision_type >= _OBSTACLE0:
+                continue
+            ct = other.collision_type
+            if ct == _WALL:
+                label, prio = "wall", _PRIORITY["wall"]
+            elif ct >= _OBSTACLE0:
+                label, prio = f"obstacle:{ct - _OBSTACLE0}", _PRIORITY["obstacle"]
+            else:
+                label, prio = self.names[ct - _AGENT0], _PRIORITY["agent"]
+            out.append(((me.collision_type, ct, id(other)), (j, label, prio)))
+        return out
+
+    def begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        for key, rec in self._records(arbiter):
+            self.touching[key] = rec
+
+    def separate(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        for key, _ in self._records(arbiter):
+            self.touching.pop(key, None)
+
+    def collect(self, contacts: list, priority: list) -> None:
+        """Raise each robot's label in ``contacts`` to its highest-priority current contact."""
+        for j, label, prio in self.touching.values():
+            if prio > priority[j]:
+                contacts[j] = label
+                priority[j] = prio
 
 
 def _xy(v) -> tuple[float, float]:
