@@ -24,7 +24,11 @@ knowledge used is the sign structure that Assumption 2 presumes known, never the
 Drones (``xdot = v + w1, vdot = u + w2``): two stages, position tube -> velocity reference
 r_2, velocity funnel -> acceleration u. The funnel's p is set per agent and dimension from
 the first observation so that it exceeds |v - r_2| there (``p = max(p_ratio |v - r_2|, p_min)``,
-rescaled when the first observation comes after t = 0); q and mu are gains.
+rescaled when the first observation comes after t = 0); q and mu are gains. The velocity
+reference is capped relative to the tube, |r_2 - feedforward| <= r2_cap sqrt(u_max gamma_d),
+the speed from which a drone at full acceleration u_max (the action bound) stops within
+half the tube width: without it a drone pushed out of its tube returns so fast that it
+overshoots through the opposite face, and the huge r_2 also blows the funnel's p up.
 
 Feedforward (option, default on for drones only). ``feedforward`` = f adds f times the tube
 centre's velocity (gamma_U' + gamma_L') / 2 to r_2. It uses the tube, not the dynamics, and
@@ -40,7 +44,7 @@ dt. Near a tube's centre stage 1 is a proportional loop with rate 16 kappa_1 / g
 kappa_1 is tiny, while wide tubes then track slowly. The gain ``max_loop_gain`` rho caps
 the effective gain over time, ``kappa_1(t) = min(kappa_1, rho gamma_d(t)^2 / (16 dt))`` (and
 ``kappa_2(t) = min(kappa_2, rho_2 gamma_2(t)^2 / (8 dt))``), which keeps the small-signal
-loop rate at most rho / dt per step. The cap is a positive, bounded-below, time-varying
+loop rate at most rho / dt (1/s), i.e. a correction of at most rho of the error per step. The cap is a positive, bounded-below, time-varying
 gain, so the paper's Lyapunov argument still applies; set it to ``None`` for the paper's
 constant kappa. The controller reads dt from ``env.scenario.dt`` (its own sampling period),
 never the dynamics or the disturbance.
@@ -317,10 +321,13 @@ class STTController:
         rho = self._g["max_loop_gain"][idx, None]
         k1 = np.minimum(k1, rho * width**2 / (16.0 * self._dt))
         r2 = -k1 * eps1 * 4.0 / width * inv1
+        if self._dynamics == "drone":  # stoppable speed relative to the tube (see r2_cap)
+            cap = self._g["r2_cap"][idx, None] * np.sqrt(self._high[idx] * width)
+            self.stats["r2_caps"] += int(np.count_nonzero(np.abs(r2) > cap))
+            r2 = np.clip(r2, -cap, cap)
         ff = self._g["feedforward"][idx, None]
-        if np.any(ff > 0):
+        if np.any(ff > 0):  # tube-centre velocity; zero once the tube is held after t_c
             dlo, dhi = self._tube_bounds(idx, t, self._dcoeffs)
-        if self._dynamics == "omni" and np.any(ff > 0):
             r2 = r2 + np.where((t_obs < self._horizon)[:, None], ff * 0.5 * (dlo + dhi), 0.0)
 
         if self._dynamics == "omni":
@@ -343,11 +350,6 @@ class STTController:
             v2 = -s * r2[:, 0] + c * r2[:, 1]
             raw = np.stack([v1, v2, omega], axis=1)
         else:
-            cap = self._g["r2_cap"][idx, None] * np.sqrt(self._high[idx] * width)
-            self.stats["r2_caps"] += int(np.count_nonzero(np.abs(r2) > cap))
-            r2 = np.clip(r2, -cap, cap)
-            if np.any(ff > 0):
-                r2 = r2 + np.where((t_obs < self._horizon)[:, None], ff * 0.5 * (dlo + dhi), 0.0)
             v = fields["velocity"]
             g2 = self._funnel(idx, t, v - r2)
             e2 = (v - r2) / g2
