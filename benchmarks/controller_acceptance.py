@@ -46,9 +46,12 @@ class Tally:
     seconds: float = 0.0
 
 
-def run(scenario, episodes: int, seed: int, tubes=None, gains=None) -> Tally:
-    """``episodes`` seeded episodes (seeds seed, seed+1, ...) of the controller on ``scenario``."""
-    env = parallel_env(scenario, tubes=tubes)
+def run(scenario, episodes: int, seed: int, tubes=None, gains=None, **options) -> Tally:
+    """``episodes`` seeded episodes (seeds seed, seed+1, ...) of the controller on ``scenario``.
+
+    ``options`` go to :func:`stt_env.env.parallel_env` (e.g. ``init_margin``).
+    """
+    env = parallel_env(scenario, tubes=tubes, **options)
     ctl = STTController(gains)
     tally = Tally()
     start = time.perf_counter()
@@ -83,7 +86,7 @@ def acceptance_table(rows: list[tuple[str, Tally]]) -> str:
     head = (
         "| scenario | episodes | all agents in tube every step | tube-violation agent-steps | collisions "
         "| unsafe contacts | all targets reached at t_c | T-RAS satisfied | saturations / episode "
-        "| boundary clips / episode | mean effort / agent (m^2/s or m^2/s^3) |\n|" + "---|" * 11
+        "| boundary clips / episode | mean effort / agent (sum of |a|^2 dt) |\n|" + "---|" * 11
     )
     lines = [head]
     for name, t in rows:
@@ -125,25 +128,29 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="first seed")
     ap.add_argument("--scenarios", default=",".join(SCENARIOS), help="comma-separated scenario names")
     ap.add_argument("--bounds", default=",".join(map(str, BOUNDS)), help="omni4 sweep bounds, comma-separated")
+    ap.add_argument("--init-margin", type=float, default=None,
+                    help="env init_margin: starts uniform in the start box shrunk by this fraction of its half-size")
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
     sweep_n = args.episodes if args.sweep_episodes is None else args.sweep_episodes
 
+    options = {} if args.init_margin is None else {"init_margin": args.init_margin}
     rows = []
     for name in [s for s in args.scenarios.split(",") if s]:
-        t = run(name, args.episodes, args.seed)
+        t = run(name, args.episodes, args.seed, **options)
         rows.append((name, t))
         print(f"# {name}: {t.episodes} episodes in {t.seconds:.1f} s", file=sys.stderr)
+    starts = "" if args.init_margin is None else f", init_margin={args.init_margin:g}"
     print("### STT controller acceptance (default disturbance, seeds "
-          f"{args.seed}..{args.seed + args.episodes - 1})\n")
+          f"{args.seed}..{args.seed + args.episodes - 1}{starts})\n")
     print(acceptance_table(rows))
 
     if sweep_n > 0 and args.bounds:
         tubes = reference_tubes(get_scenario("omni4"))
         srows = []
         for b in [float(x) for x in args.bounds.split(",") if x]:
-            t = run(get_scenario("omni4", disturbance=b), sweep_n, args.seed, tubes=tubes)
+            t = run(get_scenario("omni4", disturbance=b), sweep_n, args.seed, tubes=tubes, **options)
             srows.append((b, t))
             print(f"# omni4 bound {b}: {t.seconds:.1f} s", file=sys.stderr)
         print(f"\n### Disturbance sweep on omni4 ({sweep_n} episodes per bound, random model, omni4's tubes)\n")
