@@ -86,7 +86,7 @@ def acceptance_table(rows: list[tuple[str, Tally]]) -> str:
     head = (
         "| scenario | episodes | all agents in tube every step | tube-violation agent-steps | collisions "
         "| unsafe contacts | all targets reached at t_c | T-RAS satisfied | saturations / episode "
-        "| boundary clips / episode | mean effort / agent (sum of |a|^2 dt) |\n|" + "---|" * 11
+        "| boundary clips / episode | mean effort / agent (sum of a^2 dt) |\n|" + "---|" * 11
     )
     lines = [head]
     for name, t in rows:
