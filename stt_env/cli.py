@@ -159,15 +159,16 @@ def _add_compare(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode i uses seed + i")
     p.add_argument("--out", default=None, help="output directory (default out/compare/<scenario>)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--obs-tube", action="store_true", help="env option obs_tube=True: tube bounds in observations")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(run=_run_compare)
 
 
-def _comparison(scenario, policies, episodes, workers, seed, out, figures, progress) -> int:
+def _comparison(scenario, policies, episodes, workers, seed, out, figures, progress, **env_options) -> int:
     from .compare import compare, markdown_table, write_outputs
 
     results = compare(policies, scenario, episodes=episodes, seed=seed, workers=workers, progress=progress,
-                      record_trajectories=figures)
+                      record_trajectories=figures, **env_options)
     print(f"{scenario.name}: {episodes} episodes per policy, seeds {seed}..{seed + episodes - 1}\n")
     print(markdown_table(results))
     errors = {k: next(r.error for r in v.records if r.error) for k, v in results.items() if v.summary["errors"]}
@@ -182,7 +183,8 @@ def _run_compare(args) -> int:
     scenario = _scenario_from_arg(args.scenario)
     out = args.out or f"out/compare/{scenario.name}"
     return _comparison(scenario, _policy_list(args.policies), args.episodes, args.workers, args.seed, out,
-                       not args.no_figures, False if args.quiet else True)
+                       not args.no_figures, False if args.quiet else True,
+                       **({"obs_tube": True} if args.obs_tube else {}))
 
 
 def _add_render(sub) -> None:
