@@ -32,7 +32,7 @@ OMNI_ACTION_LIMIT = (2.0, 2.0, math.pi)
 #: Bound of each drone input component (m/s^2).
 DRONE_ACTION_LIMIT = 5.0
 #: Default substeps per control step (pymunk for omni, exact integration for drones).
-DEFAULT_SUBSTEPS = {"omni": 2, "drone": 1}
+DEFAULT_SUBSTEPS = {"omni": 1, "drone": 1}
 
 #: Default reward weights (see :class:`STTParallelEnv`).
 PROGRESS_WEIGHT = 1.0  # per metre of progress to the target centre
@@ -104,7 +104,8 @@ class STTParallelEnv(ParallelEnv):
         Extra time after t_c (s) in which the agents must stay in their targets; the
         tubes are held at their t_c value.
     substeps : int, optional
-        Physics substeps per control step (default 2 for omni, 1 for drones).
+        Physics substeps per control step (default 1: both integrations are exact for
+        piecewise-constant inputs; more substeps detect contacts on a finer time grid).
     disturbance : {"random", "sinusoidal", "none"}
         Disturbance model (bound = ``scenario.disturbance``; see :mod:`stt_env.dynamics.disturbance`).
     obs_tube : bool

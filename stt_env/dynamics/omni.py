@@ -8,18 +8,17 @@ static boxes outside the arena; unsafe boxes are static boxes (kinematic bodies 
 move). An unsafe box takes part in contacts only while it is active: its shape is added to
 the space when its window opens and removed when it closes.
 
-Translation is left to pymunk so contacts are physical: in every substep of length h the
-robot's velocity is set to the exact mean velocity of the nominal model over the substep,
-``R(theta + omega' h / 2) v * sinc(omega' h / 2) + w_xy`` with ``omega' = omega + w_theta``,
-so without contacts the position is integrated exactly for piecewise-constant inputs.
-pymunk integrates positions *before* it detects and solves contacts, so a velocity set
-every substep would never feel a contact; each substep is therefore a predictor-corrector:
-pymunk moves the robots with the commanded velocity, detects the contacts and solves them,
-and the robots are then re-placed at ``p + h * (v_solved + v_bias)`` with the
-contact-respecting velocity and pymunk's own penetration-correcting bias (a robot pushing
-into a wall slides along it at distance r; small overlaps from corners heal in a few steps).
-The heading never interacts with contacts (infinite moment) and is integrated exactly in
-numpy, ``theta += omega' h``. pymunk is imported by this module only.
+Translation is left to pymunk so contacts come from its collision detection: in every
+substep of length h the robot's velocity is set to the exact mean velocity of the nominal
+model over the substep, ``R(theta + omega' h / 2) v * sinc(omega' h / 2) + w_xy`` with
+``omega' = omega + w_theta``, so without contacts the position is integrated exactly for
+piecewise-constant inputs. pymunk moves the bodies and reports every overlap (pre_solve);
+each overlap is then ended by projection: a robot is shifted out of a wall or box by the
+penetration depth along the contact normal, two robots by half of it each. Contacts are
+therefore inelastic and frictionless (a robot pushing into a wall slides along it at
+distance r) and pymunk's impulse solver is not used: velocities are commanded anyway.
+The heading never interacts with contacts (infinite moment) and is integrated exactly,
+``theta += omega' h``. pymunk is imported by this module only.
 """
 
 from __future__ import annotations
@@ -36,10 +35,8 @@ __all__ = ["OmniDynamics", "WALL_THICKNESS"]
 
 #: Thickness (m) of the static wall boxes built outside the arena border.
 WALL_THICKNESS = 1.0
-#: Allowed shape overlap (m) before pymunk corrects it (pymunk's default 0.1 is too large in metres).
+#: pymunk's allowed overlap (m); its default 0.1 is far too large in metres.
 COLLISION_SLOP = 1e-4
-#: Fraction of an overlap left uncorrected after 1 s (pymunk default 0.9**60 heals too slowly).
-COLLISION_BIAS = 1e-12
 
 _TWO_PI = 2.0 * math.pi
 _WALL = 1
@@ -92,10 +89,9 @@ class OmniDynamics:
         sc = self.scenario
         space = pymunk.Space()
         space.collision_slop = COLLISION_SLOP
-        space.collision_bias = COLLISION_BIAS
         # the log, not self, is referenced by the space: no reference cycle through this object
         self._log = _ContactLog(self.scenario.agent_names)
-        space.on_collision(begin=self._log.begin, separate=self._log.separate)
+        space.on_collision(pre_solve=self._log.pre_solve)
         r = sc.agent_radius
         self._bodies = []
         for j in range(self.n_agents):
@@ -118,7 +114,7 @@ class OmniDynamics:
             wall.friction = 0.0
             wall.collision_type = _WALL
             space.add(wall)
-        self._obstacles = []  # (obstacle, body, shape, present)
+        self._obstacles = []  # [moving, centre at t=0, velocity, (t_on, t_off), body, shape, present]
         for k, ob in enumerate(sc.obstacles):
             kind = pymunk.Body.KINEMATIC if ob.moving else pymunk.Body.STATIC
             body = pymunk.Body(body_type=kind)
@@ -129,7 +125,8 @@ class OmniDynamics:
             shape.friction = 0.0
             shape.collision_type = _OBSTACLE0 + k
             space.add(body)
-            self._obstacles.append([ob, body, shape, False])
+            centre = tuple(ob.box.center.tolist())
+            self._obstacles.append([ob.moving, centre, tuple(ob.velocity), ob.active, body, shape, False])
         self.space = space
         self._bind_accessors()
         self.positions = np.array(positions, dtype=float).reshape(self.n_agents, 2)
@@ -148,28 +145,26 @@ class OmniDynamics:
         if lib is not None and all(hasattr(b, "_body") for b in self._bodies):
             ptrs = [b._body for b in self._bodies]
             self._set_vel = [partial(lib.cpBodySetVelocity, p) for p in ptrs]
-            self._get_vel = [partial(lib.cpBodyGetVelocity, p) for p in ptrs]
             self._set_pos = [partial(lib.cpBodySetPosition, p) for p in ptrs]
             self._get_pos = [partial(lib.cpBodyGetPosition, p) for p in ptrs]
         else:  # pragma: no cover - public-API fallback
             self._set_vel = [partial(setattr, b, "velocity") for b in self._bodies]
-            self._get_vel = [partial(getattr, b, "velocity") for b in self._bodies]
             self._set_pos = [partial(setattr, b, "position") for b in self._bodies]
             self._get_pos = [partial(getattr, b, "position") for b in self._bodies]
 
     def _sync_obstacles(self, t: float) -> None:
         """Place moving boxes exactly at their position at ``t`` and add/remove by active window."""
         for entry in self._obstacles:
-            ob, body, shape, present = entry
-            if ob.moving:
-                body.position = tuple(ob.box_at(t).center.tolist())
-            active = ob.is_active(t)
+            moving, (cx, cy), (vx, vy), (t_on, t_off), body, shape, present = entry
+            if moving:
+                body.position = (cx + vx * t, cy + vy * t)
+            active = t_on <= t <= t_off
             if active and not present:
                 self.space.add(shape)
-                entry[3] = True
+                entry[6] = True
             elif present and not active:
                 self.space.remove(shape)
-                entry[3] = False
+                entry[6] = False
 
     # -- stepping ---------------------------------------------------------------------
     def step(self, action: np.ndarray, w: np.ndarray, t: float, dt: float) -> list[str | None]:
@@ -196,31 +191,32 @@ class OmniDynamics:
         start = self.positions
         pos = start.tolist()
         space = self.space
-        set_vel, get_vel, set_pos, get_pos = self._set_vel, self._get_vel, self._set_pos, self._get_pos
-        cmd = [(0.0, 0.0)] * M
+        set_vel, set_pos, get_pos = self._set_vel, self._set_pos, self._get_pos
         cos, sin = math.cos, math.sin
+        log = self._log
+        push = log.push
         for _ in range(self.substeps):
             for j in range(M):
                 mid = theta[j] + half[j]
                 c, s = cos(mid), sin(mid)
                 g = gain[j]
                 (v1, v2, _), (wx, wy, _) = act[j], dist[j]
-                vx = (c * v1 - s * v2) * g + wx
-                vy = (s * v1 + c * v2) * g + wy
-                cmd[j] = (vx, vy)
-                set_vel[j]((vx, vy))
-            space.step(h)
-            # predictor-corrector: pymunk moved the bodies with the commanded velocity, found
-            # the contacts and solved them; re-place them with the contact-respecting velocity
-            # (p + h v_solved), keeping pymunk's penetration-correcting bias (moved - p - h v_cmd).
-            for j in range(M):
-                moved, solved, (cx, cy) = get_pos[j](), get_vel[j](), cmd[j]
-                p = (moved.x + h * (solved.x - cx), moved.y + h * (solved.y - cy))
-                set_pos[j](p)
-                pos[j] = p
+                set_vel[j](((c * v1 - s * v2) * g + wx, (s * v1 + c * v2) * g + wy))
                 theta[j] += om[j] * h
-            if self._log.touching:
-                self._log.collect(contacts, priority)
+            space.step(h)
+            # pymunk moved every robot with its commanded velocity and found the overlaps;
+            # the contact callback summed, per robot, the shift that ends each overlap.
+            if log.active:
+                for j in range(M):
+                    moved, (dx, dy) = get_pos[j](), push[j]
+                    p = (moved.x + dx, moved.y + dy)
+                    set_pos[j](p)
+                    pos[j] = p
+                log.collect(contacts, priority)
+            else:
+                for j in range(M):
+                    moved = get_pos[j]()
+                    pos[j] = (moved.x, moved.y)
         self.headings = np.array([math.remainder(x, _TWO_PI) for x in theta])
         self.positions = np.array(pos)
         self.velocities = (self.positions - start) / dt
@@ -229,44 +225,56 @@ class OmniDynamics:
 
 
 class _ContactLog:
-    """Pairs in contact, kept by pymunk's begin/separate callbacks (a robot-side record per pair)."""
+    """Contacts of one substep, filled by pymunk's pre_solve callback.
+
+    For every overlapping pair involving a robot it records the robot's label (what it
+    touches) and the shift that ends the overlap: the full penetration depth along the
+    contact normal against walls and boxes, half of it each between two robots. pymunk's
+    impulse solver is skipped for these pairs (velocities are set every substep anyway).
+    """
 
     def __init__(self, names: list[str]) -> None:
         self.names = list(names)
-        self.touching: dict[tuple[int, int, int], tuple[int, str, int]] = {}
+        self.push = [[0.0, 0.0] for _ in names]
+        self.labels: list[tuple[int, str, int]] = []
+        self.active = False
 
-    def _records(self, arbiter: pymunk.Arbiter) -> list[tuple[tuple[int, int, int], tuple[int, str, int]]]:
+    def pre_solve(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        arbiter.process_collision = False
         a, b = arbiter.shapes
-        out = []
+        cps = arbiter.contact_point_set
+        depth = max((-p.distance for p in cps.points), default=0.0)
+        nx, ny = cps.normal.x, cps.normal.y  # from a to b
         n = len(self.names)
-        for me, other in ((a, b), (b, a)):
-            j = me.collision_type - _AGENT0
-            if not 0 <= j < n or me.collision_type >= _OBSTACLE0:
+        ja, jb = a.collision_type - _AGENT0, b.collision_type - _AGENT0
+        ra = 0 <= ja < n and a.collision_type < _OBSTACLE0
+        rb = 0 <= jb < n and b.collision_type < _OBSTACLE0
+        share = 0.5 if (ra and rb) else 1.0
+        self.active = True
+        for j, is_robot, other, sign in ((ja, ra, b, -1.0), (jb, rb, a, 1.0)):
+            if not is_robot:
                 continue
+            if depth > 0.0:
+                self.push[j][0] += sign * share * depth * nx
+                self.push[j][1] += sign * share * depth * ny
             ct = other.collision_type
             if ct == _WALL:
-                label, prio = "wall", _PRIORITY["wall"]
+                self.labels.append((j, "wall", _PRIORITY["wall"]))
             elif ct >= _OBSTACLE0:
-                label, prio = f"obstacle:{ct - _OBSTACLE0}", _PRIORITY["obstacle"]
+                self.labels.append((j, f"obstacle:{ct - _OBSTACLE0}", _PRIORITY["obstacle"]))
             else:
-                label, prio = self.names[ct - _AGENT0], _PRIORITY["agent"]
-            out.append(((me.collision_type, ct, id(other)), (j, label, prio)))
-        return out
-
-    def begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
-        for key, rec in self._records(arbiter):
-            self.touching[key] = rec
-
-    def separate(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
-        for key, _ in self._records(arbiter):
-            self.touching.pop(key, None)
+                self.labels.append((j, self.names[ct - _AGENT0], _PRIORITY["agent"]))
 
     def collect(self, contacts: list, priority: list) -> None:
-        """Raise each robot's label in ``contacts`` to its highest-priority current contact."""
-        for j, label, prio in self.touching.values():
+        """Merge this substep's labels into ``contacts`` (highest priority wins) and clear the log."""
+        for j, label, prio in self.labels:
             if prio > priority[j]:
                 contacts[j] = label
                 priority[j] = prio
+        self.labels.clear()
+        for p in self.push:
+            p[0] = p[1] = 0.0
+        self.active = False
 
 
 def _xy(v) -> tuple[float, float]:
