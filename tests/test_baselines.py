@@ -128,3 +128,24 @@ def test_cbf_filter_keeps_omni4_safe_where_go_to_goal_is_not():
     ggl = evaluate("go_to_goal", "omni4", episodes=1, env_fn=fake_env)
     assert cbf.records[0].unsafe_steps == 0 and cbf.records[0].collisions == 0
     assert ggl.records[0].unsafe_steps > 0
+
+
+@pytest.mark.parametrize("scenario", ["omni4", "drone4"])
+def test_baselines_act_within_the_real_env_action_space(scenario):
+    import stt_env
+
+    env = stt_env.parallel_env(scenario)
+    obs, _ = env.reset(seed=1)
+    policies = [cls() for cls in REACTIVE] + [RandomPolicy(0)]
+    for p in policies:
+        p.reset(env)
+    for k in range(20):
+        for p in policies:
+            for agent, a in p.act(obs).items():
+                assert env.action_space(agent).contains(a), (p, agent, a)
+        obs, *_ = env.step(policies[k % len(policies)].act(obs))
+
+
+def test_cbf_filter_is_safe_in_the_real_env_on_the_moving_obstacle_task():
+    res = evaluate("cbf", "omni4_dynamic", episodes=1, seed=2)
+    assert res.records[0].unsafe_steps == 0 and res.records[0].collisions == 0

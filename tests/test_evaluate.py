@@ -52,13 +52,6 @@ def test_go_to_goal_solves_an_open_task_and_random_does_not():
     assert bad.summary["tras_success_rate"] == 0.0
 
 
-def test_workers_give_identical_records():
-    one = evaluate("potential_field", "omni4", episodes=3, seed=11, env_fn=fake_env)
-    two = evaluate("potential_field", "omni4", episodes=3, seed=11, workers=2, env_fn=fake_env)
-    assert [r.to_dict() for r in one.records] == [r.to_dict() for r in two.records]
-    assert one.summary == two.summary
-
-
 def test_policy_error_and_malformed_action_fail_only_their_episode():
     res = evaluate(Explodes(), corridor(), episodes=6, env_fn=fake_env)
     failed = [r for r in res.records if r.error]
@@ -140,3 +133,25 @@ def test_resolve_policy_returns_fresh_objects():
     factory = resolve_policy("random")
     assert factory() is not factory()
     assert isinstance(FakeEnv(corridor()).scenario, Scenario)
+
+
+# -- on the real environment ------------------------------------------------------------
+def test_real_env_stt_satisfies_tras_and_go_to_goal_does_not():
+    stt = evaluate("stt", "omni4", episodes=1, seed=3)
+    ggl = evaluate("go_to_goal", "omni4", episodes=1, seed=3)
+    s, g = stt.summary, ggl.summary
+    assert s["tras_success_rate"] == 1.0 and s["out_of_tube_fraction"] == 0.0 and s["min_separation"] > 0
+    assert g["tras_success_rate"] == 0.0 and g["unsafe_rate"] == 1.0
+    assert stt.records[0].steps == 500 and all(stt.records[0].reached.values())
+
+
+def test_real_env_workers_give_identical_records():
+    one = evaluate("cbf", "omni4_dynamic", episodes=3, seed=7)
+    two = evaluate("cbf", "omni4_dynamic", episodes=3, seed=7, workers=2)
+    assert [r.to_dict() for r in one.records] == [r.to_dict() for r in two.records]
+    assert one.summary == two.summary
+
+
+def test_real_env_rejected_action_is_recorded():
+    res = evaluate(lambda obs: {a: np.full(3, np.nan, np.float32) for a in obs}, "omni4", episodes=1)
+    assert res.records[0].error.startswith("env.step (step 0): ValueError") and res.summary["errors"] == 1
