@@ -298,3 +298,8 @@ def test_env_drone_every_agent_in_tube_every_step(seed):
     # cannot stay inside whatever the controller does. Starts in the inner half of the start
     # box (init_margin=0.5) are reachable, and from there the controller keeps every drone in.
     _episode("drone4", seed, init_margin=0.5)
+
+
+def test_env_omni_any_initial_heading():
+    # headings anywhere in (-pi, pi): the heading tube is centred on the nearest quarter turn
+    _episode("omni4", 3, heading_noise=3.1)
