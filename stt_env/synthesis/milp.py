@@ -632,6 +632,9 @@ def _prioritised(prob: _Problem, clock: _Clock, progress: bool, restarts: int = 
         for pos, j in enumerate(order):
             att = _solve(prob, [j], fixed, clock, False, reserved=order[pos + 1 :])
             binaries, rows = binaries + att.binaries, rows + att.rows
+            if progress:
+                print(f"milp:   agent {sc.agents[j].name!r} ({pos + 1}/{len(order)}): {att.status}, "
+                      f"{att.binaries} binaries" + (f", margin {att.margin:.4g} m" if att.tubes else ""), flush=True)
             if att.status != "optimal" or att.tubes is None:
                 if att.status == "timeout":
                     return att
