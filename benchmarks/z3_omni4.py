@@ -19,7 +19,7 @@ from stt_env.scenarios import get_scenario
 from stt_env.synthesis import InfeasibleSpecError, SynthesisTimeout
 from stt_env.synthesis.z3_sop import synthesize_z3
 
-DEFAULT_CASES = ("0.25:full:auto", "0.25:faces:auto", "0.25:full:paper", "0.1:faces:auto")
+DEFAULT_CASES = ("0.25:full:auto", "0.25:faces:auto", "0.25:full:paper", "0.15:full:auto", "0.085:faces:auto")
 PAPER_DEGREES = {"R1": 2, "R2": 2, "R3": 2, "R4": 3}
 
 

@@ -12,10 +12,14 @@ Constraints (r = agent radius, d = min width, all non-strict as DESIGN.md asks):
 
 * start / target (7a): gamma(0) = the scenario's start box, gamma(t_c) = its target box
   (already centre boxes under the radius convention);
-* per sampled time t_r: arena Y shrunk by r — a hard constraint (slack 0, not part of eta),
-  because start and target boxes touch the shrunk arena, which forces that slack to 0 at
-  t = 0 and t_c (the paper's own R1 tube lies on the wall for all t); width
-  gamma_L - gamma_U + d <= eta_i^(j);
+* arena Y shrunk by r, as a hard constraint (slack 0, not part of eta): start and target
+  boxes touch the shrunk arena, which forces that slack to 0 at t = 0 and t_c (the paper's
+  own R1 tube lies on the wall for all t), so it can neither join eta nor be extended
+  between samples by Theorem 3.2. ``arena="hull"`` (default) bounds every Bernstein
+  coefficient, which implies containment for all t (convex-hull property);
+  ``arena="samples"`` imposes it at the sample times only, as the paper does — the optimum
+  then tends to touch the wall between two samples and fail ``verify()``;
+* per sampled time t_r: width gamma_L - gamma_U + d <= eta_i^(j);
 * per sampled unsafe point (t_r, y_r) of the augmented unsafe set (obstacles inflated by r,
   moving ones where they are at t_r, only while active) and agent j: the disjunction over i
   of y_i - gamma_{i,L}(t_r) <= eta_i^(j) or gamma_{i,U}(t_r) - y_i <= eta_i^(j);
@@ -25,15 +29,19 @@ Constraints (r = agent radius, d = min width, all non-strict as DESIGN.md asks):
   minimise eta. The SOP succeeds when eta* <= 0, so every sampled slack is <= -delta.
 
 Sampling (eq. (8)). Sample times are the midpoints of a uniform grid, so every t is within
-epsilon_time = t_c / (2 N) of one (t = 0 and t_c are fixed by (7a) and need no sample).
-Unsafe samples are midpoint grids of (t, y) over each obstacle's active window; the covering
-radius epsilon_unsafe is computed exactly for the grid (moving boxes included). With
-``sampling="full"`` (default, the faithful method) the whole (1+n)-D set is gridded. With
-``sampling="faces"`` only the boundary faces (plus the whole box at the instant it becomes
-active, if t_on > 0) are: for box-shaped unsafe sets this is equivalent, because a tube box
-B(t) that meets a box O(t) either meets its boundary or lies inside its interior, and a tube
-that starts outside O (guaranteed by the scenario, or by the t_on slice) cannot get inside
-the open interior without crossing the boundary first, since both move continuously.
+epsilon_time = t_c / (2 N) of one (t = 0 and t_c are fixed by (7a); sampling them would
+only pin eta* to the slack the task itself fixes there, which may be 0). Unsafe samples are
+grids over each obstacle's active window: midpoints in time, nodes including the faces in
+space; their covering radius epsilon_unsafe is computed exactly for the grid (moving boxes
+included). With ``sampling="full"`` (default, the faithful method) the whole (1+n)-D set is
+gridded. ``sampling="faces"`` grids only the boundary faces (plus the whole box at the
+instant it becomes active, if t_on > 0). For box-shaped unsafe sets the *continuous*
+conditions are equivalent: a tube box B(t) that meets a box O(t) either meets its boundary
+or lies inside its open interior, and a tube that starts outside O (guaranteed by the
+scenario, or by the t_on slice) cannot get inside without crossing the boundary first,
+since both move continuously. So when Theorem 3.2 holds for the face samples the tube is
+safe; when it does not, face samples are weaker than full ones (a tube may slip past a face
+between two sample times), and ``verify()`` is what catches it.
 
 Certification. The result carries the Theorem 3.2 test eta* + L epsilon <= 0 with the
 Lipschitz constants of Algorithm 1 (:mod:`.lipschitz`) and with the exact ones, and the
@@ -444,6 +452,7 @@ def synthesize_z3(
     require_verified: bool = True,
     lipschitz_seed: int = 0,
     max_constraints: int = 200_000,
+    z3_options: Mapping[str, object] | None = None,
 ) -> TubeSet:
     """Solve the paper's SOP (eq. (9)) with ``z3.Optimize`` and certify the result.
 
@@ -453,8 +462,8 @@ def synthesize_z3(
         The T-RAS task.
     degree : int or mapping of str to int, optional
         Polynomial degree of every tube (or per agent, e.g. the paper's
-        ``{"R1": 2, "R2": 2, "R3": 2, "R4": 3}``). Default: 2, then 3 if no solution with
-        eta* <= 0 (or that verifies) is found, as in the paper.
+        ``{"R1": 2, "R2": 2, "R3": 2, "R4": 3}``). Default: 2, then 3 if z3 finds no
+        solution with eta* <= 0, as in the paper (Remark 3.3).
     time_limit : float, optional
         Wall-clock limit (s) for the whole call, passed to z3 as its timeout.
     progress : bool
@@ -476,6 +485,8 @@ def synthesize_z3(
         Seed of Algorithm 1.
     max_constraints : int
         Refuse (ValueError) SOPs with more disjunctions than this.
+    z3_options : mapping, optional
+        Extra ``z3.Optimize`` parameters (e.g. ``{"optsmt_engine": "symba"}``).
 
     Returns
     -------
@@ -539,6 +550,8 @@ def synthesize_z3(
         t_build = time.perf_counter()
         sop = _SOP(scenario, degrees, samples, arena, Fraction(delta))
         sop.build()
+        for key, value in (z3_options or {}).items():
+            sop.opt.set(key, value)
         build_time = time.perf_counter() - t_build
         say(
             f"degree {deg_label}: built {len(sop.free)} coefficients, {sop.counts} constraints "
@@ -586,7 +599,7 @@ def synthesize_z3(
         tried.append(entry)
         say(f"degree {deg_label}: verify {'OK' if report.ok else 'FAILED'}, margin {report.margin:+.4g} m")
         if not report.ok and require_verified:
-            continue
+            break  # a sampling gap, not a template limit (Remark 3.3): a smaller epsilon is the remedy
         cert = _certificate(
             scenario, tubes, samples, degrees, eta, report, build_time, solve_time, time.perf_counter() - start,
             tried, arena, delta, lipschitz_seed,
