@@ -70,6 +70,14 @@ class DroneDynamics:
         self._lo = scenario.arena.lo_array + r
         self._hi = scenario.arena.hi_array - r
         self.speed_limit = default_speed_limit(scenario)
+        obs = scenario.obstacles
+        self._n_obstacles = len(obs)
+        self._ob_lo = np.array([o.box.lo for o in obs]).reshape(-1, 3)
+        self._ob_hi = np.array([o.box.hi for o in obs]).reshape(-1, 3)
+        self._ob_vel = np.array([o.velocity for o in obs]).reshape(-1, 3)
+        self._ob_on = np.array([o.active[0] for o in obs])
+        self._ob_off = np.array([o.active[1] for o in obs])
+        self._pairs_i, self._pairs_j = np.triu_indices(self.n_agents, k=1)
         self.positions = np.zeros((self.n_agents, 3))
         self.velocities = np.zeros((self.n_agents, 3))
         self._ready = False
@@ -103,49 +111,34 @@ class DroneDynamics:
             v = v + acc * h
             p, v = self._resolve(p, v, t + (i + 1) * h, contacts, prio)
         self.positions = p
-        self.velocities = np.clip(v, -self.speed_limit, self.speed_limit)
+        self.velocities = np.minimum(np.maximum(v, -self.speed_limit), self.speed_limit)
         return contacts
 
     # -- contacts ---------------------------------------------------------------------
     def _resolve(self, p, v, t, contacts, prio):
-        sc = self.scenario
-        r = sc.agent_radius
-        for k, ob in enumerate(sc.obstacles):
-            if not ob.is_active(t):
-                continue
-            box = ob.box_at(t)
-            lo, hi = box.lo_array, box.hi_array
-            q = np.clip(p, lo, hi)
-            diff = p - q
-            dist = np.sqrt(np.einsum("ij,ij->i", diff, diff))
-            hit = np.flatnonzero(dist < r)
-            if hit.size == 0:
-                continue
-            vel = np.asarray(ob.velocity)
-            p, v = p.copy(), v.copy()
-            for j in hit.tolist():
-                if dist[j] > 0:
-                    n = diff[j] / dist[j]
-                    p[j] = q[j] + n * r
-                else:  # centre inside the box: leave through the nearest face
-                    depth = np.concatenate([p[j] - lo, hi - p[j]])
-                    f = int(np.argmin(depth))
-                    axis, sign = f % 3, (-1.0 if f < 3 else 1.0)
-                    n = np.zeros(3)
-                    n[axis] = sign
-                    p[j, axis] = (lo[axis] - r) if sign < 0 else (hi[axis] + r)
-                vn = float((v[j] - vel) @ n)
-                if vn < 0:
-                    v[j] = v[j] - vn * n
-                self._mark(contacts, prio, j, f"obstacle:{k}", "obstacle")
-        if self.n_agents > 1:
-            d = p[None, :, :] - p[:, None, :]
-            dist2 = np.einsum("ijk,ijk->ij", d, d)
-            iu, ju = np.nonzero(np.triu(dist2 < (2 * r) ** 2, k=1))
-            if iu.size:
+        r = self.scenario.agent_radius
+        if self._n_obstacles:
+            active = (self._ob_on <= t) & (t <= self._ob_off)
+            if active.any():
+                lo = self._ob_lo + self._ob_vel * t
+                hi = self._ob_hi + self._ob_vel * t
+                pk = p[:, None]
+                diff = pk - np.minimum(np.maximum(pk, lo), hi)  # (M, K, 3)
+                dist2 = np.einsum("mkd,mkd->mk", diff, diff)
+                hits = np.argwhere((dist2 < r * r) & active)
+                if hits.size:
+                    p, v = p.copy(), v.copy()
+                    for j, k in hits.tolist():
+                        p[j], v[j] = self._out_of_box(p[j], v[j], lo[k], hi[k], self._ob_vel[k], r)
+                        self._mark(contacts, prio, j, f"obstacle:{k}", "obstacle")
+        if self._pairs_i.size:
+            d = p[self._pairs_j] - p[self._pairs_i]
+            hits = np.flatnonzero(np.einsum("ij,ij->i", d, d) < (2 * r) ** 2)
+            if hits.size:
                 p, v = p.copy(), v.copy()
-                names = sc.agent_names
-                for i, j in zip(iu.tolist(), ju.tolist()):
+                names = self.scenario.agent_names
+                for h in hits.tolist():
+                    i, j = int(self._pairs_i[h]), int(self._pairs_j[h])
                     dij = p[j] - p[i]
                     dist = float(np.linalg.norm(dij))
                     n = dij / dist if dist > 0 else np.array([1.0, 0.0, 0.0])
@@ -160,11 +153,33 @@ class DroneDynamics:
                     self._mark(contacts, prio, j, names[i], "agent")
         below, above = p < self._lo, p > self._hi
         if below.any() or above.any():
-            p = np.clip(p, self._lo, self._hi)
+            p = np.minimum(np.maximum(p, self._lo), self._hi)
             v = np.where(below, np.maximum(v, 0.0), np.where(above, np.minimum(v, 0.0), v))
             for j in np.flatnonzero(below.any(axis=1) | above.any(axis=1)).tolist():
                 label = "floor" if below[j, 2] else "wall"
                 self._mark(contacts, prio, j, label, label)
+        return p, v
+
+    @staticmethod
+    def _out_of_box(p, v, lo, hi, vel, r):
+        """Ball centre ``p`` (3,) pushed out of box [lo, hi] inflated by r; velocity into it removed."""
+        q = np.minimum(np.maximum(p, lo), hi)
+        diff = p - q
+        dist = float(np.linalg.norm(diff))
+        if dist > 0:
+            n = diff / dist
+            p = q + n * r
+        else:  # centre inside the box: leave through the nearest face
+            depth = np.concatenate([p - lo, hi - p])
+            f = int(np.argmin(depth))
+            axis, sign = f % 3, (-1.0 if f < 3 else 1.0)
+            n = np.zeros(3)
+            n[axis] = sign
+            p = p.copy()
+            p[axis] = (lo[axis] - r) if sign < 0 else (hi[axis] + r)
+        vn = float((v - vel) @ n)
+        if vn < 0:
+            v = v - vn * n
         return p, v
 
     @staticmethod

@@ -39,6 +39,8 @@ WALL_THICKNESS = 1.0
 COLLISION_SLOP = 1e-4
 
 _TWO_PI = 2.0 * math.pi
+# pymunk's own cffi bindings (ffi, lib), used on the hot path when present
+_CP = (pymunk._chipmunk.ffi, pymunk._chipmunk.lib) if hasattr(getattr(pymunk, "_chipmunk", None), "lib") else None
 _WALL = 1
 _AGENT0 = 100
 _OBSTACLE0 = 10_000
@@ -141,8 +143,8 @@ class OmniDynamics:
         once per body through pymunk's own cffi module (4x less overhead on the hot path);
         the public properties are the fallback if that module changes.
         """
-        lib = getattr(getattr(pymunk, "_chipmunk", None), "lib", None)
-        if lib is not None and all(hasattr(b, "_body") for b in self._bodies):
+        if _CP is not None and all(hasattr(b, "_body") for b in self._bodies):
+            lib = _CP[1]
             ptrs = [b._body for b in self._bodies]
             self._set_vel = [partial(lib.cpBodySetVelocity, p) for p in ptrs]
             self._set_pos = [partial(lib.cpBodySetPosition, p) for p in ptrs]
@@ -240,24 +242,39 @@ class _ContactLog:
         self.active = False
 
     def pre_solve(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
-        arbiter.process_collision = False
-        a, b = arbiter.shapes
-        cps = arbiter.contact_point_set
-        depth = max((-p.distance for p in cps.points), default=0.0)
-        nx, ny = cps.normal.x, cps.normal.y  # from a to b
+        if _CP is not None:  # the calls Arbiter.shapes/contact_point_set make, minus the wrappers
+            ffi, lib = _CP
+            arb = arbiter._arbiter
+            lib.cpArbiterSetProcessCollision(arb, False)
+            sa, sb = ffi.new("cpShape *[1]"), ffi.new("cpShape *[1]")
+            lib.cpArbiterGetShapes(arb, sa, sb)
+            ta, tb = lib.cpShapeGetCollisionType(sa[0]), lib.cpShapeGetCollisionType(sb[0])
+            cps = lib.cpArbiterGetContactPointSet(arb)
+            depth = -min(cps.points[i].distance for i in range(cps.count)) if cps.count else 0.0
+            nx, ny = cps.normal.x, cps.normal.y
+        else:  # pragma: no cover - public-API fallback
+            arbiter.process_collision = False
+            a, b = arbiter.shapes
+            ta, tb = a.collision_type, b.collision_type
+            cps = arbiter.contact_point_set
+            depth = max((-p.distance for p in cps.points), default=0.0)
+            nx, ny = cps.normal.x, cps.normal.y
+        self.record(ta, tb, depth, nx, ny)
+
+    def record(self, ta: int, tb: int, depth: float, nx: float, ny: float) -> None:
+        """One overlap between shapes of collision types ``ta``, ``tb``; normal (nx, ny) from a to b."""
         n = len(self.names)
-        ja, jb = a.collision_type - _AGENT0, b.collision_type - _AGENT0
-        ra = 0 <= ja < n and a.collision_type < _OBSTACLE0
-        rb = 0 <= jb < n and b.collision_type < _OBSTACLE0
+        ja, jb = ta - _AGENT0, tb - _AGENT0
+        ra = 0 <= ja < n and ta < _OBSTACLE0
+        rb = 0 <= jb < n and tb < _OBSTACLE0
         share = 0.5 if (ra and rb) else 1.0
         self.active = True
-        for j, is_robot, other, sign in ((ja, ra, b, -1.0), (jb, rb, a, 1.0)):
+        for j, is_robot, ct, sign in ((ja, ra, tb, -1.0), (jb, rb, ta, 1.0)):
             if not is_robot:
                 continue
             if depth > 0.0:
                 self.push[j][0] += sign * share * depth * nx
                 self.push[j][1] += sign * share * depth * ny
-            ct = other.collision_type
             if ct == _WALL:
                 self.labels.append((j, "wall", _PRIORITY["wall"]))
             elif ct >= _OBSTACLE0:
