@@ -7,7 +7,9 @@ lets :class:`ReactivePolicy` turn it into an action of the environment's model:
   ``R(theta)^T v_world``, using the observed heading; ``omega = 0``. The vector is
   scaled down uniformly (direction kept) until every component is within the bounds.
 - drone (double integrator, action ``[ux, uy, uz]`` in m/s^2): a proportional velocity
-  loop ``u = k_v (v_world - v)``, scaled uniformly into the acceleration bounds.
+  loop ``u = k_v (v_world - v)``, scaled uniformly into the acceleration bounds. With the
+  go-to-goal reference ``v_world = g (c - y) / T_rem`` this is a PD law on position and
+  velocity with position gain ``k_v g / T_rem`` and velocity gain ``k_v``.
 
 Observations are read by field name through ``env.observation_layout(agent)``, so the
 baselines depend only on the documented observation fields, never on their order.

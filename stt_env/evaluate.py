@@ -284,6 +284,8 @@ def policy_label(spec: Any) -> str:
         return spec
     if isinstance(spec, type):
         return spec.__name__
+    if callable(spec) and not hasattr(spec, "act") and hasattr(spec, "__name__"):
+        return spec.__name__
     return getattr(spec, "name", None) or type(spec).__name__
 
 
@@ -496,7 +498,16 @@ def evaluate(
                 close()
         return EvalResult(label, scenario.name, records)
     import multiprocessing
+    import pickle
 
+    for what, obj in (("policy", policy), ("env_fn", env_fn)):
+        try:
+            pickle.dumps(obj)
+        except Exception as exc:  # noqa: BLE001 - pickling raises several types
+            raise TypeError(
+                f"with workers={workers} the {what} must be picklable ({type(exc).__name__}: {exc}); define it at "
+                f"module level, pass the policy as 'package.module:Name', or use workers=1"
+            ) from None
     n_chunks = min(episodes, workers * 2)
     chunks = [list(c) for c in np.array_split(np.arange(episodes), n_chunks) if len(c)]
     records = []

@@ -129,6 +129,12 @@ def test_bad_input_raises_named_errors(kwargs, error, match):
         evaluate(**args)
 
 
+def test_unpicklable_policy_with_workers_is_a_clear_type_error():
+    with pytest.raises(TypeError, match="must be picklable"):
+        evaluate(lambda obs: {}, corridor(), episodes=2, workers=2, env_fn=fake_env)
+    assert evaluate(wrong_shape, corridor(1.0), episodes=1, env_fn=fake_env).policy == "wrong_shape"
+
+
 def test_resolve_policy_returns_fresh_objects():
     factory = resolve_policy("random")
     assert factory() is not factory()
