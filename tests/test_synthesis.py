@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -97,6 +99,28 @@ def test_moving_and_windowed_obstacles_are_avoided_for_all_t():
     assert _sampled_clearance(sc, tubes) >= tubes.certificate["margin"] - 1e-6
     segs = tubes.certificate["settings"]["segments"]
     assert segs > 8  # the activation times 3 s and 6 s are breakpoints besides 8 equal segments
+
+
+def test_drone_tubes_start_at_rest_within_the_caps():
+    sc = get_scenario("drone4")
+    tubes = synthesize(sc)
+    cert = tubes.certificate["settings"]
+    assert cert["rest_start"] is True
+    t = np.linspace(0.0, sc.horizon, 801)
+    for name in tubes:
+        dlo, dhi = tubes[name].derivative(0.0)
+        np.testing.assert_allclose(np.concatenate([dlo, dhi]), 0.0, atol=1e-12)
+        dlo, dhi = tubes[name].derivative(t)
+        assert np.max(np.abs([dlo, dhi])) <= cert["speed_limit"] + 1e-9
+        acc = np.gradient(np.concatenate([dlo, dhi], axis=1), t, axis=0)
+        assert np.max(np.abs(acc)) <= cert["accel_limit"] * 1.01 + 1e-6
+
+
+def test_start_box_exactly_min_width_is_feasible():
+    sc = _scenario([("A", ((0.25, 0.25), (0.375, 0.375)), ((3.25, 2.25), (3.75, 2.75)))])
+    sc = dataclasses.replace(sc, min_width=0.125)
+    assert sc.agents[0].start.size.min() == sc.min_width
+    assert verify(sc, synthesize(sc)).ok
 
 
 def test_same_inputs_same_tubes():

@@ -63,10 +63,12 @@ __all__ = ["synthesize_milp", "MilpSettings", "TUBE_LIMITS", "DEFAULT_SCHEDULE",
 #: body axis (a 2 m/s disc in the world frame); a 1 m/s per-axis tube (<= 1.42 m/s
 #: diagonally) leaves the rest for correcting disturbances. Drones are double
 #: integrators with |u_i| <= 5 m/s^2: slow (1 m/s) and gently accelerating (0.5 m/s^2)
-#: tubes keep the funnel controller's accelerations far from saturation.
-TUBE_LIMITS: dict[str, dict[str, float | None]] = {
-    "omni": {"speed": 1.0, "accel": None},
-    "drone": {"speed": 1.0, "accel": 0.5},
+#: tubes keep the funnel controller's accelerations far from saturation, and their
+#: tubes start at rest (zero boundary velocity at t = 0: the drones start at rest, and a
+#: boundary already moving would leave a drone on it no time to accelerate).
+TUBE_LIMITS: dict[str, dict[str, float | bool | None]] = {
+    "omni": {"speed": 1.0, "accel": None, "rest_start": False},
+    "drone": {"speed": 1.0, "accel": 0.5, "rest_start": True},
 }
 
 #: (degree, segments) templates tried in order when neither is given.
@@ -109,6 +111,8 @@ class MilpSettings:
     width_cap : float or None
         Largest tube width (m) in every dimension; None: the larger of the start and
         target box sizes in that dimension (keeps the controller's funnel tight).
+    rest_start : bool or None
+        Zero boundary velocity at t = 0; None takes :data:`TUBE_LIMITS`.
     strategy : {"auto", "joint", "prioritised"}
         "auto": prioritised planning with the joint MILP as fallback (joint directly
         for at most :data:`JOINT_MAX_AGENTS` agents).
@@ -126,6 +130,7 @@ class MilpSettings:
     speed_limit: float | None = None
     accel_limit: float | None = None
     width_cap: float | None = None
+    rest_start: bool | None = None
     strategy: str = "auto"
     mip_rel_gap: float = 1e-3
     seed: int = 0
@@ -141,6 +146,8 @@ class MilpSettings:
                 raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
         if self.margin_floor > self.margin_cap:
             raise ValueError(f"margin_floor={self.margin_floor} exceeds margin_cap={self.margin_cap}")
+        if self.rest_start is not None and not isinstance(self.rest_start, bool):
+            raise ValueError(f"rest_start must be None, True or False, got {self.rest_start!r}")
         for name in ("speed_limit", "accel_limit", "width_cap"):
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -284,6 +291,7 @@ class _Problem:
     settings: MilpSettings
     speed: float
     accel: float | None
+    rest_start: bool
 
     @classmethod
     def build(cls, scenario: Scenario, degree: int, n_segments: int, settings: MilpSettings) -> "_Problem":
@@ -302,7 +310,8 @@ class _Problem:
         limits = TUBE_LIMITS[scenario.dynamics]
         speed = settings.speed_limit if settings.speed_limit is not None else limits["speed"]
         accel = settings.accel_limit if settings.accel_limit is not None else limits["accel"]
-        return cls(scenario, degree, list(zip(merged[:-1], merged[1:])), settings, float(speed), accel)
+        rest = settings.rest_start if settings.rest_start is not None else limits["rest_start"]
+        return cls(scenario, degree, list(zip(merged[:-1], merged[1:])), settings, float(speed), accel, bool(rest))
 
     def seg_matrix(self, s: int) -> np.ndarray:
         a, b = self.segments[s]
@@ -394,6 +403,8 @@ class _Encoder:
                 [np.broadcast_to(base_hi[:, None], (n, d + 1)), s0[:, None] + k * delta, ghi[:, None] + (d - k) * delta]
             )
             lb[side, :, 0] = ub[side, :, 0] = s0
+            if p.rest_start and d >= 1:
+                lb[side, :, 1] = ub[side, :, 1] = s0
         if np.any(lb > ub + 1e-12):
             side, i, kk = (int(v[0]) for v in np.nonzero(lb > ub + 1e-12))
             raise _Conflict(
@@ -422,8 +433,10 @@ class _Encoder:
                 [c, -2 * c, c], -p.accel, p.accel,
             )
         cap = p.width_cap(j)
-        lo_i, hi_i = idx[0].ravel(), idx[1].ravel()
-        mdl.add_rows(np.stack([hi_i, lo_i], 1), [1.0, -1.0], wmin, np.repeat(cap, d + 1))
+        k0 = 2 if p.rest_start and d >= 1 else 1  # coefficients fixed to the start box are exempt
+        lo_i, hi_i = idx[0, :, k0:].ravel(), idx[1, :, k0:].ravel()
+        if lo_i.size:
+            mdl.add_rows(np.stack([hi_i, lo_i], 1), [1.0, -1.0], wmin, np.repeat(cap, d + 1 - k0))
 
     # -- disjunctions -----------------------------------------------------------------------
     def _seg_range(self, j: int, side: int, i: int, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -740,8 +753,9 @@ def synthesize_milp(
     progress : bool
         Print one line per template tried and HiGHS's log.
     **options
-        Further :class:`MilpSettings` fields (margin_cap, smooth_weight, speed_limit,
-        accel_limit, width_cap, strategy, mip_rel_gap, seed).
+        Further :class:`MilpSettings` fields (margin_cap, margin_floor, smooth_weight,
+        width_weight, speed_limit, accel_limit, width_cap, rest_start, strategy,
+        mip_rel_gap, seed).
 
     Returns
     -------
@@ -832,7 +846,8 @@ def _certificate(sc, tubeset, settings, tried, clock, att, report, strategy, deg
         "backend": "milp",
         "solver": f"HiGHS {_new_highs().version()}",
         "settings": {**asdict(settings), "degree": degree, "segments": len(prob.segments),
-                     "speed_limit": prob.speed, "accel_limit": prob.accel, "buffer": BUFFER},
+                     "speed_limit": prob.speed, "accel_limit": prob.accel,
+                     "rest_start": prob.rest_start, "buffer": BUFFER},
         "strategy": strategy,
         "status": att.status,
         "tried": list(tried),
