@@ -107,12 +107,12 @@ GAIN_DOC: Mapping[str, str] = MappingProxyType(
         "kappa_2": "drone stage-2 (velocity funnel) gain kappa_2 > 0",
         "mu": "drone funnel decay rate mu >= 0 (1/s)",
         "q": "drone funnel final half-width q > 0 (m/s)",
-        "p_ratio": "drone funnel p = max(p_ratio |v(0) - r_2(0)|, p_min); p_ratio > 1",
+        "p_ratio": "drone funnel p = max(p_ratio abs(v(0) - r_2(0)), p_min); p_ratio > 1",
         "p_min": "drone funnel smallest initial half-width p_min >= q (m/s)",
         "max_loop_gain": "cap rho on the stage-1 small-signal rate per step (None: paper's constant kappa)",
         "max_loop_gain_2": "cap rho_2 on the stage-2 small-signal rate per step (None: constant kappa_2)",
         "feedforward": "weight in [0, 1] of the tube-centre velocity added to r_2 (0: the paper's law)",
-        "r2_cap": "drone: |r_2 - feedforward| <= r2_cap sqrt(u_max gamma_d(t)) (None: uncapped)",
+        "r2_cap": "drone: abs(r_2 - feedforward) <= r2_cap sqrt(u_max gamma_d(t)) (None: uncapped)",
     }
 )
 
@@ -207,21 +207,29 @@ class STTController:
             raise ValueError(f"delta must be in (0, 0.5), got {delta}")
         self.delta = delta
         self.gains: dict[str, dict[str, float | None]] = {}
-        self.stats: dict[str, Any] = self._fresh_stats([])
+        self._reset_stats(0)
         self._ready = False
 
     def __repr__(self) -> str:
         return f"STTController(gains={ {**self._global, **self._per_agent} !r})"
 
-    @staticmethod
-    def _fresh_stats(names: list[str]) -> dict[str, Any]:
+    @property
+    def stats(self) -> dict[str, Any]:
+        """Event counts since the last :meth:`reset` (a fresh dict; see the class docstring)."""
+        names = getattr(self, "_names", [])
+        sat, clip = self._counts
         return {
-            "steps": 0,
-            "saturations": 0,
-            "boundary_clips": 0,
-            "r2_caps": 0,
-            "per_agent": {n: {"saturations": 0, "boundary_clips": 0} for n in names},
+            "steps": self._steps,
+            "saturations": int(sat.sum()),
+            "boundary_clips": int(clip.sum()),
+            "r2_caps": self._r2_caps,
+            "per_agent": {n: {"saturations": int(sat[j]), "boundary_clips": int(clip[j])} for j, n in enumerate(names)},
         }
+
+    def _reset_stats(self, m: int) -> None:
+        self._steps = 0
+        self._r2_caps = 0
+        self._counts = np.zeros((2, m), dtype=np.int64)  # saturations, boundary clips per agent
 
     # -- Policy protocol --------------------------------------------------------------
     def reset(self, env: Any) -> None:
@@ -274,6 +282,13 @@ class STTController:
             absent = [f for f in need if f not in self._layout[n]]
             if absent:
                 raise KeyError(f"observation layout of agent {n!r} lacks field(s) {absent}; it has {sorted(self._layout[n])}")
+        self._fields = need
+        self._need = {n: max(self._layout[n][f].stop for f in need) for n in names}
+        first = self._layout[names[0]]
+        self._same_layout = all(all(self._layout[n][f] == first[f] for f in need) for n in names)
+        sizes = [first[f].stop - first[f].start for f in need]
+        offsets = np.concatenate([[0], np.cumsum(sizes)])
+        self._packed = {f: slice(int(offsets[i]), int(offsets[i + 1])) for i, f in enumerate(need)}
         spaces = [env.action_space(n) for n in names]
         self._low = np.stack([np.asarray(s.low, dtype=float) for s in spaces])
         self._high = np.stack([np.asarray(s.high, dtype=float) for s in spaces])
@@ -289,7 +304,7 @@ class STTController:
         self._g = {k: per_agent(k) for k in DEFAULT_GAINS[dynamics]}
         self._p = np.full((len(names), self._dim), np.nan)  # drone funnel p, set at first sight
         self._quarter = np.full(len(names), -1)  # omni heading-tube centre k (k pi/2), set at first sight
-        self.stats = self._fresh_stats(names)
+        self._reset_stats(len(names))
         self._ready = True
 
     def act(self, observations: Observations) -> Actions:
@@ -323,7 +338,7 @@ class STTController:
         r2 = -k1 * eps1 * 4.0 / width * inv1
         if self._dynamics == "drone":  # stoppable speed relative to the tube (see r2_cap)
             cap = self._g["r2_cap"][idx, None] * np.sqrt(self._high[idx] * width)
-            self.stats["r2_caps"] += int(np.count_nonzero(np.abs(r2) > cap))
+            self._r2_caps += int(np.count_nonzero(np.abs(r2) > cap))
             r2 = np.clip(r2, -cap, cap)
         ff = self._g["feedforward"][idx, None]
         if np.any(ff > 0):  # tube-centre velocity; zero once the tube is held after t_c
@@ -360,17 +375,14 @@ class STTController:
             k2 = np.minimum(k2, rho2 * g2**2 / (8.0 * self._dt))
             raw = -k2 * eps2 * 4.0 / g2 * inv2
 
-        raw = np.nan_to_num(raw, nan=0.0, posinf=np.finfo(float).max, neginf=-np.finfo(float).max)
+        if not np.isfinite(raw).all():  # only reachable with extreme user gains
+            raw = np.nan_to_num(raw, nan=0.0, posinf=np.finfo(float).max, neginf=-np.finfo(float).max)
         low, high = self._low[idx], self._high[idx]
         act = np.clip(raw, low, high)
         sat = np.count_nonzero((raw < low) | (raw > high), axis=1)
-        self.stats["steps"] += 1
-        self.stats["saturations"] += int(sat.sum())
-        self.stats["boundary_clips"] += int(clips.sum())
-        for a, s, c in zip(agents, sat, clips):
-            rec = self.stats["per_agent"][a]
-            rec["saturations"] += int(s)
-            rec["boundary_clips"] += int(c)
+        self._steps += 1
+        self._counts[0, idx] += sat
+        self._counts[1, idx] += clips
         act = act.astype(self._act_dtype)
         return {a: act[i] for i, a in enumerate(agents)}
 
@@ -381,22 +393,23 @@ class STTController:
         return eps, inv, np.count_nonzero(clipped, axis=1)
 
     def _read(self, observations: Observations, agents: list[str]) -> dict[str, np.ndarray]:
-        names = ["position", "time", "heading" if self._dynamics == "omni" else "velocity"]
-        out = {k: [] for k in names}
+        """The fields the law reads, stacked over ``agents``: position, time (m,), heading/velocity."""
+        names = self._fields
+        rows = []
         for a in agents:
             ob = np.asarray(observations[a], dtype=float)
-            lay = self._layout[a]
-            stop = max(lay[k].stop for k in names)
-            if ob.ndim != 1 or ob.shape[0] < stop:
+            if ob.ndim != 1 or ob.shape[0] < self._need[a]:
                 raise ValueError(
-                    f"observation of agent {a!r} has shape {ob.shape}; expected a flat array of at least {stop} entries"
+                    f"observation of agent {a!r} has shape {ob.shape}; "
+                    f"expected a flat array of at least {self._need[a]} entries"
                 )
-            for k in names:
-                out[k].append(ob[lay[k]])
-        res = {k: np.stack(v) for k, v in out.items()}
+            rows.append(ob if self._same_layout else np.concatenate([ob[self._layout[a][k]] for k in names]))
+        obs = np.stack(rows)
+        lay = self._layout[agents[0]] if self._same_layout else self._packed
+        res = {k: obs[:, lay[k]] for k in names}
         res["time"] = res["time"][:, 0]
         for k, v in res.items():
-            if not np.all(np.isfinite(v)):
+            if not np.isfinite(v).all():
                 raise ValueError(f"observation field {k!r} is not finite: {v.tolist()}")
         return res
 
