@@ -293,11 +293,7 @@ def test_env_omni_every_agent_in_tube_every_step(name, seed):
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_env_drone_every_agent_in_tube_every_step(seed):
-    # The shipped drone4 tubes leave the start box at up to 0.65 m/s at t = 0 while the drones
-    # start at rest with |u| <= 5 m/s^2: a drone starting within ~0.04 m of a moving tube face
-    # cannot stay inside whatever the controller does. Starts in the inner half of the start
-    # box (init_margin=0.5) are reachable, and from there the controller keeps every drone in.
-    _episode("drone4", seed, init_margin=0.5)
+    _episode("drone4", seed)
 
 
 def test_env_omni_any_initial_heading():
