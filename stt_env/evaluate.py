@@ -210,12 +210,17 @@ def _import_object(path: str) -> Any:
             raise ValueError(f"policy file {module_name!r} does not exist")
         spec = importlib.util.spec_from_file_location(f"_stt_policy_{file.stem}", file)
         module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
+        try:
+            spec.loader.exec_module(module)
+        except Exception as exc:  # noqa: BLE001 - user code may raise anything at import
+            raise ValueError(f"cannot load policy file {module_name!r}: {type(exc).__name__}: {exc}") from exc
     else:
         try:
             module = importlib.import_module(module_name)
         except ImportError as exc:
             raise ValueError(f"cannot import module {module_name!r} for policy {path!r}: {exc}") from exc
+        except Exception as exc:  # noqa: BLE001
+            raise ValueError(f"importing module {module_name!r} failed: {type(exc).__name__}: {exc}") from exc
     obj = module
     for part in attr.split("."):
         try:
@@ -479,7 +484,11 @@ def evaluate(
     scenario = get_scenario(scenario) if isinstance(scenario, str) else scenario
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a Scenario or a registered name, got {type(scenario).__name__}")
-    resolve_policy(policy)  # fail fast on a bad spec, before any process starts
+    factory = resolve_policy(policy)  # fail fast on a bad spec or constructor, before any process starts
+    try:
+        factory()
+    except Exception as exc:  # noqa: BLE001 - a constructor may raise anything
+        raise ValueError(f"cannot create policy {policy_label(policy)!r}: {type(exc).__name__}: {exc}") from exc
     label = label or policy_label(policy)
     episodes, workers, seed = int(episodes), int(workers), int(seed)
     show = sys.stderr.isatty() if progress is None else bool(progress)

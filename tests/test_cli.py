@@ -54,6 +54,7 @@ def test_compare_writes_table_csv_json_and_figures(tmp_path, capsys):
         (["compare", "omni4", "--policies", ",", "--episodes", "1"], "--policies needs at least one name"),
         (["render", "omni4", "--out", "x.mp4"], "--out must end in .gif"),
         (["bench", "omni4", "--policies", "nope"], "unknown policy 'nope'"),
+        (["compare", "omni4", "--policies", "stt_env/none.py:P", "--episodes", "1"], "does not exist"),
     ],
 )
 def test_errors_are_one_line_with_exit_2(argv, match, capsys, tmp_path):
@@ -82,3 +83,15 @@ def test_demo_verifies_and_compares(tmp_path, capsys):
     for name in ("stt", "go_to_goal", "potential_field", "cbf", "random"):
         assert f"| {name} |" in out
     assert f"to {tmp_path}/" in out and (tmp_path / "summary.csv").exists()
+
+
+def test_a_policy_constructor_error_is_one_line(tmp_path, capsys):
+    bad = tmp_path / "bad.py"
+    bad.write_text("class NeedsArg:\n    def __init__(self, x):\n        pass\n")
+    broken = tmp_path / "broken.py"
+    broken.write_text("raise RuntimeError('broken at import')\n")
+    assert main(["compare", "omni4", "--policies", f"{bad}:NeedsArg", "--episodes", "1", "--out", str(tmp_path)]) == 2
+    assert "cannot create policy" in capsys.readouterr().err
+    assert main(["compare", "omni4", "--policies", f"{broken}:P", "--episodes", "1", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "RuntimeError: broken at import" in err and len(err.splitlines()) == 1
