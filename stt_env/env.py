@@ -236,9 +236,8 @@ class STTParallelEnv(ParallelEnv):
         )  # (2, M, dim, n+1)
         self._tube_shape = coeffs.shape[:3]
         self._tube_coeffs = coeffs.reshape(-1, n + 1)
-        self._tube_k = np.arange(n + 1, dtype=float)
-        self._tube_nk = n - self._tube_k
-        self._tube_binom = np.array([math.comb(n, k) for k in range(n + 1)], dtype=float)
+        self._tube_degree = n
+        self._tube_binom_l = [float(math.comb(n, k)) for k in range(n + 1)]
         # convex-hull bounds of every boundary over [0, t_c], for the observation space
         self._tube_min = float(coeffs.min())
         self._tube_max = float(coeffs.max())
@@ -246,7 +245,9 @@ class STTParallelEnv(ParallelEnv):
     def _tube_bounds(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Every agent's tube at ``t`` (held at t_c afterwards): lower, upper, each (M, dim)."""
         s = min(max(t / self.scenario.horizon, 0.0), 1.0)
-        basis = self._tube_binom * s**self._tube_k * (1.0 - s) ** self._tube_nk
+        u = 1.0 - s
+        n = self._tube_degree
+        basis = [b * s**k * u ** (n - k) for k, b in enumerate(self._tube_binom_l)]  # Bernstein basis at s
         vals = (self._tube_coeffs @ basis).reshape(self._tube_shape)
         return vals[0], vals[1]
 
@@ -271,10 +272,15 @@ class STTParallelEnv(ParallelEnv):
         self._n_obstacles = len(sc.obstacles)
         self._any_moving = any(o.moving for o in sc.obstacles)
         self._pv = np.zeros((2, M, sc.dim))
-        # [lo, hi] x [tube, target] x agents x dim; the tube rows are refreshed every step
-        self._boxes = np.zeros((2, 2, M, sc.dim))
-        self._boxes[0, 1] = self._target_lo
-        self._boxes[1, 1] = self._target_hi
+        self._pairs = [(i, j) for i in range(M) for j in range(i + 1, M)]
+        self._target_center_l = self._target_center.tolist()
+        # every box an agent is measured against, (M, 2 + K, dim) lower and upper corners:
+        # [own tube (refreshed every step), own target, unsafe box 0..K-1 (moved every step)]
+        K = self._n_obstacles
+        self._box_lo = np.zeros((M, 2 + K, sc.dim))
+        self._box_hi = np.zeros((M, 2 + K, sc.dim))
+        self._box_lo[:, 1], self._box_hi[:, 1] = self._target_lo, self._target_hi
+        self._box_lo[:, 2:], self._box_hi[:, 2:] = self._ob_lo, self._ob_hi
 
     def _build_spaces(self) -> None:
         sc = self.scenario
@@ -455,29 +461,12 @@ class STTParallelEnv(ParallelEnv):
                     ) from None
                 if arr.shape != (dim,):
                     raise ValueError(f"action for agent {name!r} has shape {arr.shape}, expected ({dim},)")
-        finite = np.isfinite(out).all(axis=1)
-        if not finite.all():
-            j = int(np.flatnonzero(~finite)[0])
+        if not np.isfinite(out).all():
+            j = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
             raise ValueError(f"action for agent {names[j]!r} is not finite: {out[j].tolist()}")
         return out
 
     # -- observations, info, reward ---------------------------------------------------
-    def _clearance(self, pos: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Signed Euclidean clearance (M, K) from every centre to every unsafe box, minus r; active mask (K,)."""
-        if self._any_moving:
-            lo, hi = self._ob_lo + self._ob_vel * t, self._ob_hi + self._ob_vel * t
-        else:
-            lo, hi = self._ob_lo, self._ob_hi
-        p = pos[:, None]
-        diff = p - np.minimum(np.maximum(p, lo), hi)  # (M, K, dim): centre minus nearest box point
-        clear = np.sqrt(np.einsum("mkd,mkd->mk", diff, diff))
-        if not clear.all():  # some centre inside a box: minus the depth to its nearest face
-            depth = np.maximum(lo - p, p - hi).max(axis=2)
-            clear = np.where(clear > 0, clear, depth)
-        clear -= self.scenario.agent_radius
-        active = (self._ob_on <= t) & (t <= self._ob_off)
-        return clear, active
-
     def _observe(self) -> dict[str, np.ndarray]:
         """All observations as one (M, obs_dim) float32 array; the dict holds its rows."""
         dyn = self._dynamics
@@ -516,33 +505,52 @@ class STTParallelEnv(ParallelEnv):
         M = len(pos)
         tlo, thi = self._tube_bounds(t)
         self._cache_tube = (tlo, thi)
-        boxes = self._boxes
-        boxes[0, 0] = tlo
-        boxes[1, 0] = thi
-        margins = np.minimum(pos - boxes[0], boxes[1] - pos).min(axis=2)  # (2, M): tube, target
-        margin_l, target_margin_l = margins.tolist()
+        blo, bhi = self._box_lo, self._box_hi
+        blo[:, 0], bhi[:, 0] = tlo, thi
+        if self._any_moving:
+            blo[:, 2:] = self._ob_lo + self._ob_vel * t
+            bhi[:, 2:] = self._ob_hi + self._ob_vel * t
+        p = pos[:, None]
+        per = np.maximum(blo - p, p - bhi)  # (M, 2+K, dim): > 0 outside along that axis
+        depth = per.max(axis=2)  # signed axis distance: minus the margin to the nearest face inside
+        depth_l = depth[:, :2].tolist()
         if M > 1:
             # other agents' positions and velocities relative to own: (2, M, M-1, dim)
             pv = self._pv
             pv[0] = pos
             pv[1] = self._dynamics.velocities
-            rel = pv[:, self._others] - pv[:, :, None]
-            self._cache_rel = rel
-            rp = rel[0]
-            sep_l = (np.sqrt(np.einsum("ijk,ijk->ij", rp, rp)).min(axis=1) - 2.0 * self.scenario.agent_radius).tolist()
+            self._cache_rel = pv[:, self._others] - pv[:, :, None]
+            # pairwise centre distances in python: M(M-1)/2 math.dist calls beat ~7 numpy calls
+            pl = pos.tolist()
+            near = [math.inf] * M
+            for i, j in self._pairs:
+                d = math.dist(pl[i], pl[j])
+                if d < near[i]:
+                    near[i] = d
+                if d < near[j]:
+                    near[j] = d
+            two_r = 2.0 * self.scenario.agent_radius
+            sep_l = [d - two_r for d in near]
         else:
+            pl = pos.tolist()
             sep_l = [math.inf]
         if self._n_obstacles:
-            clear, active = self._clearance(pos, t)
+            # Euclidean clearance to each unsafe box minus r; minus the depth when inside
+            out = np.maximum(per[:, 2:], 0.0)
+            clear = np.sqrt(np.einsum("mkd,mkd->mk", out, out))
+            inside = depth[:, 2:]
+            clear = np.where(inside > 0, clear, inside) - self.scenario.agent_radius
+            active = (self._ob_on <= t) & (t <= self._ob_off)
             self._cache_clearance = (clear, active)
-            if active.any():
+            if active.all():
+                unsafe_geo = (clear.min(axis=1) < 0).tolist()
+            elif active.any():
                 unsafe_geo = (np.where(active, clear, 1.0).min(axis=1) < 0).tolist()
             else:
                 unsafe_geo = [False] * M
         else:
             unsafe_geo = [False] * M
-        dvec = pos - self._target_center
-        dist_l = np.sqrt(np.einsum("ij,ij->i", dvec, dvec)).tolist()
+        dist_l = [math.dist(p, c) for p, c in zip(pl, self._target_center_l)]
         steps = self._steps
         at_horizon = steps == self.horizon_steps
         after_horizon = steps > self.horizon_steps
@@ -554,8 +562,9 @@ class STTParallelEnv(ParallelEnv):
         custom = self.reward_fn
         for j, name in enumerate(names):
             c = contacts[j]
-            in_tube = margin_l[j] > 0.0
-            in_target = target_margin_l[j] >= 0.0
+            tube_depth, target_depth = depth_l[j]
+            in_tube = tube_depth < 0.0
+            in_target = target_depth <= 0.0
             unsafe = unsafe_geo[j] or (c is not None and c.startswith("obstacle:"))
             if not first:
                 self._n_tube[j] += not in_tube
@@ -579,7 +588,7 @@ class STTParallelEnv(ParallelEnv):
             info = {
                 "t": t,
                 "in_tube": in_tube,
-                "tube_margin": margin_l[j],
+                "tube_margin": -tube_depth,
                 "tube_violation": not in_tube,
                 "tube_violations": self._n_tube[j],
                 "in_target": in_target,

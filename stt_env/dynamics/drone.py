@@ -72,6 +72,7 @@ class DroneDynamics:
         self.speed_limit = default_speed_limit(scenario)
         obs = scenario.obstacles
         self._n_obstacles = len(obs)
+        self._any_moving = any(o.moving for o in obs)
         self._ob_lo = np.array([o.box.lo for o in obs]).reshape(-1, 3)
         self._ob_hi = np.array([o.box.hi for o in obs]).reshape(-1, 3)
         self._ob_vel = np.array([o.velocity for o in obs]).reshape(-1, 3)
@@ -107,8 +108,9 @@ class DroneDynamics:
         acc = action + w[:, 3:]
         p, v = self.positions, self.velocities
         for i in range(self.substeps):
-            p = p + (v + w[:, :3]) * h + 0.5 * acc * h * h
-            v = v + acc * h
+            dv = acc * h
+            p = p + (v + w[:, :3] + 0.5 * dv) * h
+            v = v + dv
             p, v = self._resolve(p, v, t + (i + 1) * h, contacts, prio)
         self.positions = p
         self.velocities = np.minimum(np.maximum(v, -self.speed_limit), self.speed_limit)
@@ -120,8 +122,10 @@ class DroneDynamics:
         if self._n_obstacles:
             active = (self._ob_on <= t) & (t <= self._ob_off)
             if active.any():
-                lo = self._ob_lo + self._ob_vel * t
-                hi = self._ob_hi + self._ob_vel * t
+                if self._any_moving:
+                    lo, hi = self._ob_lo + self._ob_vel * t, self._ob_hi + self._ob_vel * t
+                else:
+                    lo, hi = self._ob_lo, self._ob_hi
                 pk = p[:, None]
                 diff = pk - np.minimum(np.maximum(pk, lo), hi)  # (M, K, 3)
                 dist2 = np.einsum("mkd,mkd->mk", diff, diff)
