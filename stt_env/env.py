@@ -150,8 +150,11 @@ class STTParallelEnv(ParallelEnv):
             raise TypeError(f"scenario must be a registered name or a Scenario, got {type(scenario).__name__}")
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        if disturbance not in DISTURBANCE_MODELS:
-            raise ValueError(f"disturbance must be one of {list(DISTURBANCE_MODELS)}, got {disturbance!r}")
+        if not isinstance(disturbance, str) or disturbance not in DISTURBANCE_MODELS:
+            hint = ""
+            if isinstance(disturbance, (int, float)) and not isinstance(disturbance, bool):
+                hint = f"; to change the bound use get_scenario(name, disturbance={disturbance!r})"
+            raise ValueError(f"disturbance must be a model name, one of {list(DISTURBANCE_MODELS)}, got {disturbance!r}{hint}")
         stay_time = float(stay_time)
         if not (math.isfinite(stay_time) and stay_time >= 0):
             raise ValueError(f"stay_time must be a finite number >= 0 s, got {stay_time}")
@@ -461,6 +464,7 @@ class STTParallelEnv(ParallelEnv):
                     ) from None
                 if arr.shape != (dim,):
                     raise ValueError(f"action for agent {name!r} has shape {arr.shape}, expected ({dim},)")
+            out = np.array([np.asarray(actions[n], dtype=float) for n in names])
         if not np.isfinite(out).all():
             j = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
             raise ValueError(f"action for agent {names[j]!r} is not finite: {out[j].tolist()}")
@@ -497,8 +501,9 @@ class STTParallelEnv(ParallelEnv):
     def _evaluate(self, contacts: list, effort: list, first: bool = False):
         """Build info (and rewards) for the current state; updates the episode counters.
 
-        Vectorised over agents: one (2, 2, M, dim) array holds the tube and target boxes,
-        so tube margins and target membership come from the same four numpy operations.
+        Vectorised over agents: the (M, 2 + K, dim) corner arrays hold each agent's tube,
+        target and the unsafe boxes, so tube margins, target membership and clearances
+        come from one set of numpy operations; the per-agent bookkeeping is plain python.
         """
         t = self.t
         pos = self._dynamics.positions

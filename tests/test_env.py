@@ -149,6 +149,7 @@ def test_out_of_range_actions_are_clipped():
         ({"speed": 3}, TypeError, "speed"),
         ({"render_mode": "ansi"}, ValueError, "ansi"),
         ({"disturbance": "gaussian"}, ValueError, "gaussian"),
+        ({"disturbance": 0.0}, ValueError, r"get_scenario\(name, disturbance=0.0\)"),
         ({"max_cycles": 0}, ValueError, "max_cycles"),
         ({"stay_time": -1.0}, ValueError, "stay_time"),
         ({"tubes": {"R1": None}}, TypeError, "TubeSet"),
