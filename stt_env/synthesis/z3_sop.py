@@ -540,7 +540,6 @@ def synthesize_z3(
     deadline = None if time_limit is None else start + float(time_limit)
     tried: list[dict] = []
     last_report = None
-    best_verified = None
     say(
         f"{len(samples.times)} sample times (eps_t={samples.epsilon_time:.4g}), {len(samples.unsafe)} unsafe samples "
         f"({sampling}, eps_W={samples.epsilon_unsafe:.4g}), epsilon={samples.epsilon:.4g}"
@@ -561,7 +560,7 @@ def synthesize_z3(
             remaining = deadline - time.perf_counter()
             if remaining <= 0:
                 raise SynthesisTimeout(
-                    f"time limit {time_limit} s ran out before solving degree {deg_label}", best=best_verified
+                    f"time limit {time_limit} s ran out before solving degree {deg_label}", best=None
                 )
             sop.opt.set("timeout", max(1, int(remaining * 1000)))
         t_solve = time.perf_counter()
@@ -572,7 +571,7 @@ def synthesize_z3(
             reason = sop.opt.reason_unknown()
             entry["status"] = f"unknown ({reason})"
             tried.append(entry)
-            best = _best_effort(scenario, sop, require_verified) or best_verified
+            best = _best_effort(scenario, sop)
             raise SynthesisTimeout(
                 f"z3 stopped after {solve_time:.1f} s on degree {deg_label} ({reason}); time_limit={time_limit} s",
                 best=best,
@@ -633,11 +632,13 @@ def _degree_label(degrees: dict[str, int]) -> int | dict[str, int]:
     return next(iter(values)) if len(values) == 1 else dict(degrees)
 
 
-def _best_effort(scenario: Scenario, sop: _SOP, require_verified: bool) -> TubeSet | None:
+def _best_effort(scenario: Scenario, sop: _SOP) -> TubeSet | None:
     """The last model z3 held when it stopped, if it gives verified tubes."""
+    import z3
+
     try:
         model = sop.opt.model()
-    except Exception:  # z3 has no model after an early stop
+    except z3.Z3Exception:  # z3 has no model after an early stop
         return None
     if model is None or len(model) == 0:
         return None
