@@ -273,6 +273,10 @@ class STTParallelEnv(ParallelEnv):
         self._ob_off = np.array([o.active[1] for o in sc.obstacles])
         self._diag = float(np.linalg.norm(sc.arena.size))
         self._n_obstacles = len(sc.obstacles)
+        # boxes unsafe over the whole episode need no per-step window test
+        t_end = self.max_cycles * self.dt
+        self._always_active = all(o.active[0] <= 0.0 and o.active[1] >= t_end for o in sc.obstacles)
+        self._all_active = np.ones(len(sc.obstacles), dtype=bool)
         self._any_moving = any(o.moving for o in sc.obstacles)
         self._pv = np.zeros((2, M, sc.dim))
         self._pairs = [(i, j) for i in range(M) for j in range(i + 1, M)]
@@ -489,7 +493,7 @@ class STTParallelEnv(ParallelEnv):
             obs[:, self._rel_slice] = self._cache_rel.transpose(1, 0, 2, 3).reshape(M, -1)
         if self._n_obstacles:
             clear, active = self._cache_clearance
-            obs[:, lay["obstacle_clearance"]] = np.where(active, clear, self._diag)
+            obs[:, lay["obstacle_clearance"]] = clear if self._always_active else np.where(active, clear, self._diag)
         if self.obs_tube:
             tlo, thi = self._cache_tube
             obs[:, lay["tube_lower"]] = tlo
@@ -541,18 +545,20 @@ class STTParallelEnv(ParallelEnv):
             sep_l = [math.inf]
         if self._n_obstacles:
             # Euclidean clearance to each unsafe box minus r; minus the depth when inside
+            # (outside: the distance to the nearest point, inside: 0 plus the negative depth)
             out = np.maximum(per[:, 2:], 0.0)
-            clear = np.sqrt(np.einsum("mkd,mkd->mk", out, out))
-            inside = depth[:, 2:]
-            clear = np.where(inside > 0, clear, inside) - self.scenario.agent_radius
-            active = (self._ob_on <= t) & (t <= self._ob_off)
-            self._cache_clearance = (clear, active)
-            if active.all():
+            clear = np.sqrt(np.einsum("mkd,mkd->mk", out, out)) + np.minimum(depth[:, 2:], 0.0)
+            clear -= self.scenario.agent_radius
+            if self._always_active:
+                active = self._all_active
                 unsafe_geo = (clear.min(axis=1) < 0).tolist()
-            elif active.any():
-                unsafe_geo = (np.where(active, clear, 1.0).min(axis=1) < 0).tolist()
             else:
-                unsafe_geo = [False] * M
+                active = (self._ob_on <= t) & (t <= self._ob_off)
+                if active.any():
+                    unsafe_geo = (np.where(active, clear, 1.0).min(axis=1) < 0).tolist()
+                else:
+                    unsafe_geo = [False] * M
+            self._cache_clearance = (clear, active)
         else:
             unsafe_geo = [False] * M
         dist_l = [math.dist(p, c) for p, c in zip(pl, self._target_center_l)]

@@ -393,3 +393,28 @@ def test_no_memory_growth_over_1000_resets():
     grown = tracemalloc.get_traced_memory()[0] - base
     tracemalloc.stop()
     assert grown < 200_000, f"memory grew by {grown} bytes over 1000 resets"
+
+
+def test_active_window_switches_unsafe_and_clearance():
+    """A box that turns unsafe at t = 0.1 s where an agent stands: safe before, unsafe after."""
+    arena = Box((0.0, 0.0), (4.0, 4.0))
+    sc = Scenario(
+        "window", "omni", arena, horizon=2.0, dt=0.02,
+        agents=(AgentSpec("a", Box((1.0, 1.0), (1.4, 1.4)), Box((3.0, 3.0), (3.6, 3.6))),),
+        obstacles=(Obstacle(Box((0.9, 0.9), (1.6, 1.6)), active=(0.1, math.inf)),),
+        agent_radius=0.1, disturbance=0.0,
+    )
+    env = stt_env.parallel_env(sc, tubes=straight_tubes(sc))
+    obs, info = env.reset(seed=0)
+    k = env.observation_layout()["obstacle_clearance"]
+    assert not info["a"]["unsafe"] and obs["a"][k][0] == pytest.approx(np.hypot(4.0, 4.0))
+    seen = []
+    for _ in range(8):
+        obs, _, _, _, info = env.step(zeros(env))
+        seen.append((round(info["a"]["t"], 2), info["a"]["unsafe"], info["a"]["collision"]))
+    assert all(not u for t, u, _ in seen if t < 0.1)
+    # info judges the post-step time; physics adds the box at the start of the next step,
+    # when it appears around the robot and pushes it out
+    assert seen[4] == (0.1, True, None) and seen[5] == (0.12, True, "obstacle:0")
+    assert env.positions[0].min() <= 0.9 - 0.1 + 1e-9 or env.positions[0].max() >= 1.6 + 0.1 - 1e-9
+    assert obs["a"][k][0] == pytest.approx(sc.obstacles[0].box.euclidean_distance(env.positions[0]) - 0.1, abs=1e-6)
