@@ -69,7 +69,7 @@ def _run_verify(args) -> int:
 
 # -- demo --------------------------------------------------------------------------------
 def _add_demo(sub) -> None:
-    p = sub.add_parser("demo", help="the main job on a built-in default (what `make demo` runs)")
+    p = sub.add_parser("demo", help="verify omni4's tubes and compare every policy on it (what `make demo` runs)")
     p.add_argument("--episodes", type=int, default=10, help="episodes per policy (default 10)")
     p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     p.add_argument("--out", default="out/demo", help="output directory (default out/demo)")
