@@ -65,11 +65,11 @@ class EnvRenderer:
     # -- public -----------------------------------------------------------------------
     def render(self) -> np.ndarray | None:
         """Draw the current state; the frame (H, W, 3) uint8 for ``"rgb_array"``, else None."""
-        self.ax.clear()
         if self.three_d:
+            self.ax.clear()
             self._draw_3d()
         else:
-            self._draw_2d()
+            self._update_2d()
         self.canvas.draw()
         if self.mode == "rgb_array":
             return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
@@ -84,46 +84,74 @@ class EnvRenderer:
             self._plt.close(self.fig)
         self.fig = None
 
-    # -- 2-D --------------------------------------------------------------------------
-    def _draw_2d(self) -> None:
+    # -- 2-D: artists are built once, then moved -----------------------------------------
+    def _build_2d(self) -> None:
         from matplotlib.patches import Circle, Rectangle
 
         env, ax = self.env, self.ax
-        sc, t = env.scenario, env.t
+        sc = env.scenario
         lo, hi = sc.arena.lo, sc.arena.hi
         ax.add_patch(Rectangle(lo, hi[0] - lo[0], hi[1] - lo[1], fill=False, lw=2, ec="black"))
-        for k, ob in enumerate(sc.obstacles):
-            box = ob.box_at(t)
-            active = ob.is_active(t)
-            ax.add_patch(
-                Rectangle(
-                    box.lo, *box.size, fc=_UNSAFE if active else "none", ec=_UNSAFE,
-                    alpha=0.45 if active else 0.8, ls="-" if active else "--", lw=1.5,
-                )
-            )
-        tlo, thi = env._tube_bounds(t)
-        trail = np.array(env.trail) if env.trail else None
-        pos = env.positions
-        headings = env.headings
+        self._obstacles = []
+        for ob in sc.obstacles:
+            patch = Rectangle(ob.box.lo, *ob.box.size, fc=_UNSAFE, ec=_UNSAFE, lw=1.5)
+            ax.add_patch(patch)
+            self._obstacles.append((ob, patch))
         r = max(sc.agent_radius, 0.02 * float(np.max(sc.arena.size)) / 5)
+        self._r = r
+        self._tubes, self._discs, self._ticks, self._trails, self._labels = [], [], [], [], []
         for j, a in enumerate(sc.agents):
             color = AGENT_COLORS[j % len(AGENT_COLORS)]
             ax.add_patch(Rectangle(a.target.lo, *a.target.size, fc=color, alpha=0.2, ec=color, lw=1))
-            ax.add_patch(Rectangle(tlo[j], *(thi[j] - tlo[j]), fill=False, ec=color, ls="--", lw=1))
-            if trail is not None and len(trail) > 1:
-                ax.plot(trail[:, j, 0], trail[:, j, 1], color=color, lw=1, alpha=0.8)
-            ax.add_patch(Circle(pos[j], r, fc=color, ec="black", lw=0.8, zorder=5))
-            if headings is not None:
-                tip = pos[j] + 1.6 * r * np.array([np.cos(headings[j]), np.sin(headings[j])])
-                ax.plot([pos[j, 0], tip[0]], [pos[j, 1], tip[1]], color="black", lw=1, zorder=6)
-            ax.annotate(a.name, pos[j], xytext=(4, 4), textcoords="offset points", fontsize=7, zorder=7)
+            tube = Rectangle((0, 0), 1, 1, fill=False, ec=color, ls="--", lw=1)
+            ax.add_patch(tube)
+            self._tubes.append(tube)
+            (trail,) = ax.plot([], [], color=color, lw=1, alpha=0.8)
+            self._trails.append(trail)
+            disc = Circle((0, 0), r, fc=color, ec="black", lw=0.8, zorder=5)
+            ax.add_patch(disc)
+            self._discs.append(disc)
+            (tick,) = ax.plot([], [], color="black", lw=1, zorder=6)
+            self._ticks.append(tick)
+            self._labels.append(
+                ax.annotate(a.name, (0, 0), xytext=(4, 4), textcoords="offset points", fontsize=7, zorder=7)
+            )
         pad = 0.03 * float(np.max(sc.arena.size))
         ax.set_xlim(lo[0] - pad, hi[0] + pad)
         ax.set_ylim(lo[1] - pad, hi[1] + pad)
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-        ax.set_title(f"{sc.name}  t = {t:.2f} s", fontsize=9)
+        self._title = ax.set_title("", fontsize=9)
+
+    def _update_2d(self) -> None:
+        if not hasattr(self, "_discs"):
+            self._build_2d()
+        env = self.env
+        t = env.t
+        for ob, patch in self._obstacles:
+            box = ob.box_at(t)
+            active = ob.is_active(t)
+            patch.set_xy(box.lo)
+            patch.set_facecolor(_UNSAFE if active else "none")
+            patch.set_alpha(0.45 if active else 0.8)
+            patch.set_linestyle("-" if active else "--")
+        tlo, thi = env._tube_bounds(t)
+        trail = np.array(env.trail) if env.trail else None
+        pos = env.positions
+        headings = env.headings
+        for j in range(len(pos)):
+            self._tubes[j].set_xy(tlo[j])
+            self._tubes[j].set_width(thi[j, 0] - tlo[j, 0])
+            self._tubes[j].set_height(thi[j, 1] - tlo[j, 1])
+            if trail is not None:
+                self._trails[j].set_data(trail[:, j, 0], trail[:, j, 1])
+            self._discs[j].set_center(pos[j])
+            if headings is not None:
+                tip = pos[j] + 1.6 * self._r * np.array([np.cos(headings[j]), np.sin(headings[j])])
+                self._ticks[j].set_data([pos[j, 0], tip[0]], [pos[j, 1], tip[1]])
+            self._labels[j].xy = tuple(pos[j])
+        self._title.set_text(f"{env.scenario.name}  t = {t:.2f} s")
 
     # -- 3-D --------------------------------------------------------------------------
     def _draw_3d(self) -> None:
