@@ -66,8 +66,7 @@ class EnvRenderer:
     def render(self) -> np.ndarray | None:
         """Draw the current state; the frame (H, W, 3) uint8 for ``"rgb_array"``, else None."""
         if self.three_d:
-            self.ax.clear()
-            self._draw_3d()
+            self._update_3d()
         else:
             self._update_2d()
         self.canvas.draw()
@@ -153,30 +152,28 @@ class EnvRenderer:
             self._labels[j].xy = tuple(pos[j])
         self._title.set_text(f"{env.scenario.name}  t = {t:.2f} s")
 
-    # -- 3-D --------------------------------------------------------------------------
-    def _draw_3d(self) -> None:
+    # -- 3-D: wireframes built once, then moved ------------------------------------------
+    def _build_3d(self) -> None:
         env, ax = self.env, self.ax
-        sc, t = env.scenario, env.t
+        sc = env.scenario
         _wire_box(ax, sc.arena.lo_array, sc.arena.hi_array, color="black", lw=0.8, alpha=0.5)
-        for ob in sc.obstacles:
-            box = ob.box_at(t)
-            active = ob.is_active(t)
-            _wire_box(ax, box.lo_array, box.hi_array, color=_UNSAFE, lw=1.5, ls="-" if active else "--")
-        tlo, thi = env._tube_bounds(t)
-        trail = np.array(env.trail) if env.trail else None
-        pos = env.positions
+        self._obstacles = [
+            (ob, _wire_box(ax, ob.box.lo_array, ob.box.hi_array, color=_UNSAFE, lw=1.5)) for ob in sc.obstacles
+        ]
+        self._tubes, self._trails, self._balls = [], [], []
         for j, a in enumerate(sc.agents):
             color = AGENT_COLORS[j % len(AGENT_COLORS)]
             _wire_box(ax, a.target.lo_array, a.target.hi_array, color=color, lw=1)
-            _wire_box(ax, tlo[j], thi[j], color=color, lw=0.8, ls="--")
-            if trail is not None and len(trail) > 1:
-                ax.plot(trail[:, j, 0], trail[:, j, 1], trail[:, j, 2], color=color, lw=1)
-            ax.scatter([pos[j, 0]], [pos[j, 1]], [pos[j, 2]], color=color, s=30, edgecolors="black", depthshade=False)
+            self._tubes.append(_wire_box(ax, a.target.lo_array, a.target.hi_array, color=color, lw=0.8, ls="--"))
+            (trail,) = ax.plot([], [], [], color=color, lw=1)
+            self._trails.append(trail)
+            (ball,) = ax.plot([], [], [], "o", color=color, markersize=6, markeredgecolor="black")
+            self._balls.append(ball)
         lo, hi = sc.arena.lo, sc.arena.hi
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_zlim(lo[2], hi[2])
-        sx, sy, sz = (float(s) for s in sc.arena.size)
+        sx, sy, sz = (float(v) for v in sc.arena.size)
         ax.set_box_aspect((sx, sy, min(sz, 1.5 * max(sx, sy))))  # tall arenas stay readable
         from matplotlib.ticker import MaxNLocator
 
@@ -185,20 +182,53 @@ class EnvRenderer:
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.set_zlabel("z (m)")
-        ax.set_title(f"{sc.name}  t = {t:.2f} s", fontsize=9)
+        self._title = ax.set_title("", fontsize=9)
+
+    def _update_3d(self) -> None:
+        if not hasattr(self, "_balls"):
+            self._build_3d()
+        env = self.env
+        t = env.t
+        for ob, lines in self._obstacles:
+            box = ob.box_at(t)
+            _move_wire_box(lines, box.lo_array, box.hi_array, "-" if ob.is_active(t) else "--")
+        tlo, thi = env._tube_bounds(t)
+        trail = np.array(env.trail) if env.trail else None
+        pos = env.positions
+        for j in range(len(pos)):
+            _move_wire_box(self._tubes[j], tlo[j], thi[j])
+            if trail is not None:
+                self._trails[j].set_data_3d(trail[:, j, 0], trail[:, j, 1], trail[:, j, 2])
+            self._balls[j].set_data_3d([pos[j, 0]], [pos[j, 1]], [pos[j, 2]])
+        self._title.set_text(f"{env.scenario.name}  t = {t:.2f} s")
 
 
-def _wire_box(ax: Any, lo: np.ndarray, hi: np.ndarray, **style: Any) -> None:
-    """The 12 edges of the box [lo, hi] (3-D) on a 3-D axes."""
+def _box_edges(lo: np.ndarray, hi: np.ndarray) -> list[np.ndarray]:
+    """The 12 edges of the box [lo, hi] (3-D), each a (2, 3) array."""
     corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-    segments = []
-    for i in range(8):
-        for j in range(i + 1, 8):
-            if np.count_nonzero(corners[i] != corners[j]) == 1:
-                segments.append(np.stack([corners[i], corners[j]]))
-    ls = style.pop("ls", "-")
-    for seg in segments:
-        ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], ls=ls, **style)
+    return [
+        np.stack([corners[i], corners[j]])
+        for i in range(8)
+        for j in range(i + 1, 8)
+        if np.count_nonzero(corners[i] != corners[j]) == 1
+    ]
+
+
+def _wire_box(ax: Any, lo: np.ndarray, hi: np.ndarray, **style: Any) -> list:
+    """Draw the 12 edges of the box [lo, hi] on a 3-D axes; returns the line artists."""
+    lines = []
+    for seg in _box_edges(lo, hi):
+        (line,) = ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], **style)
+        lines.append(line)
+    return lines
+
+
+def _move_wire_box(lines: list, lo: np.ndarray, hi: np.ndarray, ls: str | None = None) -> None:
+    """Move the edges drawn by :func:`_wire_box` to the box [lo, hi]."""
+    for line, seg in zip(lines, _box_edges(lo, hi)):
+        line.set_data_3d(seg[:, 0], seg[:, 1], seg[:, 2])
+        if ls is not None:
+            line.set_linestyle(ls)
 
 
 def save_episode_gif(frames: Sequence[np.ndarray], path: str | Path, fps: float = 25.0) -> Path:
