@@ -3,11 +3,12 @@
 For each scenario, seeded episodes under its default bounded disturbance: how many
 episodes keep every agent inside its reference tube at every step, collisions, unsafe
 contacts, targets reached at t_c, saturation and boundary-clip events, mean control effort.
-Then a disturbance sweep on omni4 (same tubes, larger bounds): the largest bound with zero
-tube violations. Prints markdown tables.
+Then a disturbance sweep (default on omni4; same tubes, larger bounds): the largest bound
+with zero tube violations. Prints markdown tables.
 
     .venv/bin/python benchmarks/controller_acceptance.py                # 100 episodes each (minutes)
     .venv/bin/python benchmarks/controller_acceptance.py --episodes 5 --sweep-episodes 3
+    .venv/bin/python benchmarks/controller_acceptance.py --scenarios "" --sweep-scenario drone4 --model sinusoidal
 """
 
 from __future__ import annotations
@@ -128,6 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="first seed")
     ap.add_argument("--scenarios", default=",".join(SCENARIOS), help="comma-separated scenario names")
     ap.add_argument("--bounds", default=",".join(map(str, BOUNDS)), help="omni4 sweep bounds, comma-separated")
+    ap.add_argument("--model", default="random", help="disturbance model: random, sinusoidal or none")
+    ap.add_argument("--sweep-scenario", default="omni4", help="scenario of the disturbance sweep (default omni4)")
     ap.add_argument("--init-margin", type=float, default=None,
                     help="env init_margin: starts uniform in the start box shrunk by this fraction of its half-size")
     args = ap.parse_args(argv)
@@ -135,25 +138,30 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
     sweep_n = args.episodes if args.sweep_episodes is None else args.sweep_episodes
 
-    options = {} if args.init_margin is None else {"init_margin": args.init_margin}
+    options = {"disturbance": args.model}
+    if args.init_margin is not None:
+        options["init_margin"] = args.init_margin
     rows = []
     for name in [s for s in args.scenarios.split(",") if s]:
         t = run(name, args.episodes, args.seed, **options)
         rows.append((name, t))
         print(f"# {name}: {t.episodes} episodes in {t.seconds:.1f} s", file=sys.stderr)
     starts = "" if args.init_margin is None else f", init_margin={args.init_margin:g}"
-    print("### STT controller acceptance (default disturbance, seeds "
-          f"{args.seed}..{args.seed + args.episodes - 1}{starts})\n")
-    print(acceptance_table(rows))
+    if rows:
+        print(f"### STT controller acceptance (default disturbance bound, {args.model} model, seeds "
+              f"{args.seed}..{args.seed + args.episodes - 1}{starts})\n")
+        print(acceptance_table(rows))
 
     if sweep_n > 0 and args.bounds:
-        tubes = reference_tubes(get_scenario("omni4"))
+        name = args.sweep_scenario
+        tubes = reference_tubes(get_scenario(name))
         srows = []
         for b in [float(x) for x in args.bounds.split(",") if x]:
-            t = run(get_scenario("omni4", disturbance=b), sweep_n, args.seed, tubes=tubes, **options)
+            t = run(get_scenario(name, disturbance=b), sweep_n, args.seed, tubes=tubes, **options)
             srows.append((b, t))
-            print(f"# omni4 bound {b}: {t.seconds:.1f} s", file=sys.stderr)
-        print(f"\n### Disturbance sweep on omni4 ({sweep_n} episodes per bound, random model, omni4's tubes)\n")
+            print(f"# {name} bound {b}: {t.seconds:.1f} s", file=sys.stderr)
+        print(f"\n### Disturbance sweep on {name} ({sweep_n} episodes per bound, {args.model} model, "
+              f"{name}'s reference tubes)\n")
         print(sweep_table(srows))
     return 0
 
