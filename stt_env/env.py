@@ -505,9 +505,10 @@ class STTParallelEnv(ParallelEnv):
     def _evaluate(self, contacts: list, effort: list, first: bool = False):
         """Build info (and rewards) for the current state; updates the episode counters.
 
-        Vectorised over agents: the (M, 2 + K, dim) corner arrays hold each agent's tube,
-        target and the unsafe boxes, so tube margins, target membership and clearances
-        come from one set of numpy operations; the per-agent bookkeeping is plain python.
+        The (M, 2 + K, dim) corner arrays hold each agent's tube, target and the unsafe
+        boxes, so one numpy expression gives every per-axis distance; tube margins, target
+        membership, clearances and the bookkeeping are then reduced in plain python
+        (cheaper than further numpy calls for a handful of agents and boxes).
         """
         t = self.t
         pos = self._dynamics.positions
@@ -520,17 +521,16 @@ class STTParallelEnv(ParallelEnv):
             blo[:, 2:] = self._ob_lo + self._ob_vel * t
             bhi[:, 2:] = self._ob_hi + self._ob_vel * t
         p = pos[:, None]
-        per = np.maximum(blo - p, p - bhi)  # (M, 2+K, dim): > 0 outside along that axis
-        depth = per.max(axis=2)  # signed axis distance: minus the margin to the nearest face inside
-        depth_l = depth[:, :2].tolist()
+        # per axis, how far each centre is outside each box (> 0 outside): (M, 2+K, dim), as
+        # python lists: for a few agents and boxes the reductions are cheaper in python
+        per = np.maximum(blo - p, p - bhi).tolist()
+        pl = pos.tolist()
         if M > 1:
             # other agents' positions and velocities relative to own: (2, M, M-1, dim)
             pv = self._pv
             pv[0] = pos
             pv[1] = self._dynamics.velocities
             self._cache_rel = pv[:, self._others] - pv[:, :, None]
-            # pairwise centre distances in python: M(M-1)/2 math.dist calls beat ~7 numpy calls
-            pl = pos.tolist()
             near = [math.inf] * M
             for i, j in self._pairs:
                 d = math.dist(pl[i], pl[j])
@@ -541,23 +541,28 @@ class STTParallelEnv(ParallelEnv):
             two_r = 2.0 * self.scenario.agent_radius
             sep_l = [d - two_r for d in near]
         else:
-            pl = pos.tolist()
             sep_l = [math.inf]
-        if self._n_obstacles:
-            # Euclidean clearance to each unsafe box minus r; minus the depth when inside
-            # (outside: the distance to the nearest point, inside: 0 plus the negative depth)
-            out = np.maximum(per[:, 2:], 0.0)
-            clear = np.sqrt(np.einsum("mkd,mkd->mk", out, out)) + np.minimum(depth[:, 2:], 0.0)
-            clear -= self.scenario.agent_radius
+        depth_l = [(max(rows[0]), max(rows[1])) for rows in per]  # signed axis distance to tube, target
+        K = self._n_obstacles
+        if K:
+            r = self.scenario.agent_radius
+            sqrt = math.sqrt
+            # Euclidean clearance to each unsafe box minus r; minus the depth to the nearest face inside
+            clear_l = [
+                [
+                    (sqrt(sum(x * x for x in row if x > 0.0)) if max(row) > 0.0 else max(row)) - r
+                    for row in rows[2:]
+                ]
+                for rows in per
+            ]
+            clear = np.array(clear_l)
             if self._always_active:
                 active = self._all_active
-                unsafe_geo = (clear.min(axis=1) < 0).tolist()
+                unsafe_geo = [min(c) < 0.0 for c in clear_l]
             else:
                 active = (self._ob_on <= t) & (t <= self._ob_off)
-                if active.any():
-                    unsafe_geo = (np.where(active, clear, 1.0).min(axis=1) < 0).tolist()
-                else:
-                    unsafe_geo = [False] * M
+                act_l = active.tolist()
+                unsafe_geo = [any(c < 0.0 and on for c, on in zip(cs, act_l)) for cs in clear_l]
             self._cache_clearance = (clear, active)
         else:
             unsafe_geo = [False] * M
