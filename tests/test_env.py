@@ -409,9 +409,13 @@ def test_active_window_switches_unsafe_and_clearance():
     k = env.observation_layout()["obstacle_clearance"]
     assert not info["a"]["unsafe"] and obs["a"][k][0] == pytest.approx(np.hypot(4.0, 4.0))
     seen = []
-    for _ in range(8):
+    for step in range(8):
         obs, _, _, _, info = env.step(zeros(env))
         seen.append((round(info["a"]["t"], 2), info["a"]["unsafe"], info["a"]["collision"]))
+        if step == 4:  # active, robot still inside: clearance = minus the depth to the nearest face, minus r
+            x, y = env.positions[0]
+            depth = max(0.9 - x, x - 1.6, 0.9 - y, y - 1.6)
+            assert depth < 0 and obs["a"][k][0] == pytest.approx(depth - 0.1, abs=1e-6)
     assert all(not u for t, u, _ in seen if t < 0.1)
     # info judges the post-step time; physics adds the box at the start of the next step,
     # when it appears around the robot and pushes it out
