@@ -292,8 +292,3 @@ class _ContactLog:
         for p in self.push:
             p[0] = p[1] = 0.0
         self.active = False
-
-
-def _xy(v) -> tuple[float, float]:
-    """(x, y) of a chipmunk cpVect or a pymunk Vec2d."""
-    return (v.x, v.y)
