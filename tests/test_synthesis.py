@@ -206,7 +206,7 @@ def test_tiny_time_limit_raises_synthesis_timeout():
 def test_progress_prints_one_line_per_template(capfd):
     sc = _scenario([("A", ((0.2, 0.2), (0.7, 0.7)), ((3.2, 2.2), (3.7, 2.7)))])
     synthesize(sc, degree=4, segments=4, progress=True)
-    assert "milp: degree 4, 4 segments" in capfd.readouterr().out
+    assert "milp: joint, degree 4, 4 segments: optimal" in capfd.readouterr().out
 
 
 @pytest.mark.parametrize(
