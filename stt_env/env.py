@@ -576,6 +576,9 @@ class STTParallelEnv(ParallelEnv):
         infos: dict[str, dict] = {}
         rewards: dict[str, float] = {}
         custom = self.reward_fn
+        n_tube, n_col, n_acol, n_uns = self._n_tube, self._n_collision, self._n_agent_collision, self._n_unsafe
+        reached, reach_time, min_sep, target_ok = self._reached, self._reach_time, self._min_sep, self._target_ok
+        effort_sum, prev_dist = self._effort, self._prev_dist
         for j, name in enumerate(names):
             c = contacts[j]
             tube_depth, target_depth = depth_l[j]
@@ -583,21 +586,21 @@ class STTParallelEnv(ParallelEnv):
             in_target = target_depth <= 0.0
             unsafe = unsafe_geo[j] or (c is not None and c.startswith("obstacle:"))
             if not first:
-                self._n_tube[j] += not in_tube
+                n_tube[j] += not in_tube
                 if c is not None:
-                    self._n_collision[j] += 1
-                    self._n_agent_collision[j] += c in index
-                self._n_unsafe[j] += unsafe
-                self._effort[j] += effort[j]
-            if sep_l[j] < self._min_sep[j]:
-                self._min_sep[j] = sep_l[j]
-            if in_target and not self._reached[j]:
-                self._reached[j] = True
-                self._reach_time[j] = t
+                    n_col[j] += 1
+                    n_acol[j] += c in index
+                n_uns[j] += unsafe
+                effort_sum[j] += effort[j]
+            if sep_l[j] < min_sep[j]:
+                min_sep[j] = sep_l[j]
+            if in_target and not reached[j]:
+                reached[j] = True
+                reach_time[j] = t
             if at_horizon:
-                self._target_ok[j] = in_target
+                target_ok[j] = in_target
             elif after_horizon:
-                self._target_ok[j] = self._target_ok[j] and in_target
+                target_ok[j] = target_ok[j] and in_target
             c_col = 0.0 if c is None else 1.0
             c_uns = 1.0 if unsafe else 0.0
             c_tub = 0.0 if in_tube else 1.0
@@ -606,35 +609,35 @@ class STTParallelEnv(ParallelEnv):
                 "in_tube": in_tube,
                 "tube_margin": -tube_depth,
                 "tube_violation": not in_tube,
-                "tube_violations": self._n_tube[j],
+                "tube_violations": n_tube[j],
                 "in_target": in_target,
-                "reached": self._reached[j],
-                "reach_time": self._reach_time[j],
+                "reached": reached[j],
+                "reach_time": reach_time[j],
                 "collision": c,
                 "unsafe": unsafe,
                 "min_separation": sep_l[j],
-                "cost": max(c_col, c_uns, c_tub),
+                "cost": 1.0 if (c_col or c_uns or c_tub) else 0.0,
                 "cost_breakdown": {"collision": c_col, "unsafe": c_uns, "tube": c_tub},
                 "effort": 0.0 if first else effort[j],
             }
             if last:
                 info["episode"] = {
                     "tras_satisfied": bool(
-                        self._target_ok[j] and self._n_unsafe[j] == 0 and self._n_agent_collision[j] == 0
+                        target_ok[j] and n_uns[j] == 0 and n_acol[j] == 0
                     ),
-                    "reached": self._reached[j],
-                    "reach_time": self._reach_time[j],
-                    "tube_violations": self._n_tube[j],
-                    "collisions": self._n_collision[j],
-                    "agent_collisions": self._n_agent_collision[j],
-                    "unsafe_steps": self._n_unsafe[j],
-                    "min_separation": self._min_sep[j],
-                    "effort": self._effort[j],
+                    "reached": reached[j],
+                    "reach_time": reach_time[j],
+                    "tube_violations": n_tube[j],
+                    "collisions": n_col[j],
+                    "agent_collisions": n_acol[j],
+                    "unsafe_steps": n_uns[j],
+                    "min_separation": min_sep[j],
+                    "effort": effort_sum[j],
                     "steps": steps,
                 }
             infos[name] = info
             if not first and custom is None:
-                r = PROGRESS_WEIGHT * (self._prev_dist[j] - dist_l[j])
+                r = PROGRESS_WEIGHT * (prev_dist[j] - dist_l[j])
                 if c is not None:
                     r -= COLLISION_PENALTY
                 if unsafe:
