@@ -84,6 +84,14 @@ class STTParallelEnv(ParallelEnv):
     ``+ TARGET_BONUS`` at the step reaching t_c when in the target. ``reward_fn(env, agent,
     info) -> float`` replaces it.
 
+    Info
+    ----
+    ``info[agent]`` every step: ``t``, ``in_tube``, ``tube_margin`` (m, > 0 inside),
+    ``tube_violation``, ``tube_violations``, ``in_target``, ``reached``, ``reach_time``,
+    ``collision`` (agent name, ``"obstacle:<k>"``, ``"wall"``, ``"floor"`` or None),
+    ``unsafe``, ``min_separation`` (m), ``cost`` (0/1) with ``cost_breakdown``, ``effort``
+    (|u|^2 dt) and, at the last step, the ``episode`` summary (see the README table).
+
     Episode End
     -----------
     No termination; truncation of all agents after ``max_cycles`` steps
