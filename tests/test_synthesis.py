@@ -116,11 +116,21 @@ def test_drone_tubes_start_at_rest_within_the_caps():
         assert np.max(np.abs(acc)) <= cert["accel_limit"] * 1.01 + 1e-6
 
 
-def test_start_box_exactly_min_width_is_feasible():
-    sc = _scenario([("A", ((0.25, 0.25), (0.375, 0.375)), ((3.25, 2.25), (3.75, 2.75)))])
+def test_boxes_at_the_limits_of_validity_are_feasible():
+    # start and target exactly min_width wide, start boxes exactly 2r apart, a start box
+    # exactly r from an unsafe box: all allowed by Scenario, all must synthesise
+    sc = _scenario(
+        [("A", ((0.25, 0.25), (0.375, 0.375)), ((3.25, 2.25), (3.375, 2.375))),
+         ("B", ((0.25, 0.625), (0.5, 0.875)), ((3.25, 0.25), (3.75, 0.75)))],
+        obstacles=[Obstacle(Box((0.5, 0.0), (1.0, 0.5)))], radius=0.125,
+    )
     sc = dataclasses.replace(sc, min_width=0.125)
-    assert sc.agents[0].start.size.min() == sc.min_width
-    assert verify(sc, synthesize(sc)).ok
+    a, b = sc.agents
+    assert a.start.size.min() == a.target.size.min() == sc.min_width
+    assert a.start.gap(b.start) == 2 * sc.agent_radius
+    assert a.start.gap(sc.obstacles[0].box) == sc.agent_radius
+    tubes = synthesize(sc)
+    assert verify(sc, tubes).ok
 
 
 def test_same_inputs_same_tubes():

@@ -420,6 +420,10 @@ class _Encoder:
             lb[side, :, 0] = ub[side, :, 0] = s0
             if p.rest_start and d >= 1:
                 lb[side, :, 1] = ub[side, :, 1] = s0
+        # a target (about) exactly min_width wide leaves no room for the buffers: end on it exactly
+        tight = spec.target.size < sc.min_width + 4 * BUFFER
+        lb[0, tight, d] = ub[0, tight, d] = spec.target.lo_array[tight]
+        lb[1, tight, d] = ub[1, tight, d] = spec.target.hi_array[tight]
         if np.any(lb > ub + 1e-12):
             side, i, kk = (int(v[0]) for v in np.nonzero(lb > ub + 1e-12))
             raise _Conflict(
@@ -448,10 +452,14 @@ class _Encoder:
                 [c, -2 * c, c], -p.accel, p.accel,
             )
         cap = p.width_cap(j)
-        k0 = 2 if p.rest_start and d >= 1 else 1  # coefficients fixed to the start box are exempt
-        lo_i, hi_i = idx[0, :, k0:].ravel(), idx[1, :, k0:].ravel()
+        free = np.ones((n, d + 1), dtype=bool)  # coefficients fixed to the start/target box are exempt
+        free[:, 0] = False
+        if p.rest_start and d >= 1:
+            free[:, 1] = False
+        free[tight, d] = False
+        lo_i, hi_i = idx[0][free], idx[1][free]
         if lo_i.size:
-            mdl.add_rows(np.stack([hi_i, lo_i], 1), [1.0, -1.0], wmin, np.repeat(cap, d + 1 - k0))
+            mdl.add_rows(np.stack([hi_i, lo_i], 1), [1.0, -1.0], wmin, np.broadcast_to(cap[:, None], free.shape)[free])
 
     # -- disjunctions -----------------------------------------------------------------------
     def _seg_range(self, j: int, side: int, i: int, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -462,6 +470,8 @@ class _Encoder:
         means ``expr_q + m <= rhs_q`` for every q, with ``expr_q`` known to lie in [lo_q, hi_q]."""
         live = []
         for idx, val, lo, hi, rhs in faces:
+            # rows whose expression is a constant (start boxes) are exact: no solver-tolerance buffer
+            rhs = np.where(hi - lo <= 1e-15, rhs + BUFFER, rhs)
             if np.all(hi + self.m_hi <= rhs):
                 return  # always satisfied
             if np.any(lo + self.m_lo > rhs + 1e-12):
