@@ -422,3 +422,40 @@ def test_active_window_switches_unsafe_and_clearance():
     assert seen[4] == (0.1, True, None) and seen[5] == (0.12, True, "obstacle:0")
     assert env.positions[0].min() <= 0.9 - 0.1 + 1e-9 or env.positions[0].max() >= 1.6 + 0.1 - 1e-9
     assert obs["a"][k][0] == pytest.approx(sc.obstacles[0].box.euclidean_distance(env.positions[0]) - 0.1, abs=1e-6)
+
+
+@pytest.mark.parametrize("dynamics", ["omni", "drone"])
+def test_random_play_stays_physical_and_in_spaces(dynamics):
+    """Random actions in a crowded random task: observations in their space, no overlaps."""
+    from stt_env.scenarios import random_scenario
+
+    sc = random_scenario(6, 4, seed=3, dynamics=dynamics)
+    env = stt_env.parallel_env(sc, tubes=straight_tubes(sc), max_cycles=300)
+    obs, _ = env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    r = sc.agent_radius
+    free_lo, free_hi = sc.arena.lo_array + r, sc.arena.hi_array - r
+    worst_pair = worst_box = 0.0
+    touched = set()
+    centre = sc.arena.center
+    while env.agents:
+        acts = random_actions(env, rng)
+        for j, a in enumerate(env.agents):  # crowd everyone towards the arena centre
+            u = 3.0 * (centre - env.positions[j])
+            if dynamics == "omni":
+                c, s = np.cos(env.headings[j]), np.sin(env.headings[j])
+                u = np.array([c * u[0] + s * u[1], -s * u[0] + c * u[1]])
+            acts[a][: len(u)] += u.astype(np.float32)
+        obs, rew, _, _, info = env.step(acts)
+        touched.update(i["collision"] for i in info.values() if i["collision"])
+        for a in env.possible_agents:
+            assert env.observation_space(a).contains(obs[a])
+            assert math.isfinite(rew[a])
+        p = env.positions
+        assert np.all(p >= free_lo - 1e-9) and np.all(p <= free_hi + 1e-9)
+        d = np.linalg.norm(p[:, None] - p[None], axis=-1) + np.eye(len(p)) * 9
+        worst_pair = max(worst_pair, 2 * r - d.min())
+        for ob in sc.obstacles:
+            worst_box = max(worst_box, r - ob.box.euclidean_distance(p).min())
+    assert worst_pair < 1e-6 and worst_box < 1e-6  # contacts end every overlap
+    assert set(sc.agent_names) & touched, f"agents should crowd into each other, touched only {touched}"

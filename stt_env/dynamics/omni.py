@@ -14,9 +14,12 @@ model over the substep, ``R(theta + omega' h / 2) v * sinc(omega' h / 2) + w_xy`
 ``omega' = omega + w_theta``, so without contacts the position is integrated exactly for
 piecewise-constant inputs. pymunk moves the bodies and reports every overlap (pre_solve);
 each overlap is then ended by projection: a robot is shifted out of a wall or box by the
-penetration depth along the contact normal, two robots by half of it each. Contacts are
-therefore inelastic and frictionless (a robot pushing into a wall slides along it at
-distance r) and pymunk's impulse solver is not used: velocities are commanded anyway.
+penetration depth along the contact normal, two robots by half of it each. Where contacts
+interact (a crowd, a robot pressed into a wall by another) detection is re-run with the
+robots at rest and the projection repeated, until no overlap deeper than
+``CONTACT_TOLERANCE`` remains (at most ``CONTACT_ITERATIONS`` rounds). Contacts are thus
+inelastic and frictionless (a robot pushing into a wall slides along it at distance r);
+pymunk's impulse solver is not used, as the velocities are commanded every substep.
 The heading never interacts with contacts (infinite moment) and is integrated exactly,
 ``theta += omega' h``. pymunk is imported by this module only.
 """
@@ -35,6 +38,12 @@ __all__ = ["OmniDynamics", "WALL_THICKNESS"]
 
 #: Thickness (m) of the static wall boxes built outside the arena border.
 WALL_THICKNESS = 1.0
+#: Most rounds of overlap projection per substep when robots are in contact.
+CONTACT_ITERATIONS = 32
+#: Overlap (m) below which the projection rounds stop.
+CONTACT_TOLERANCE = 1e-9
+# a pymunk step this short only re-runs collision detection (robots are at rest, boxes move < 1e-9 m)
+_DETECT_DT = 1e-9
 #: pymunk's allowed overlap (m); its default 0.1 is far too large in metres.
 COLLISION_SLOP = 1e-4
 
@@ -209,12 +218,23 @@ class OmniDynamics:
             # pymunk moved every robot with its commanded velocity and found the overlaps;
             # the contact callback summed, per robot, the shift that ends each overlap.
             if log.active:
-                for j in range(M):
-                    moved, (dx, dy) = get_pos[j](), push[j]
-                    p = (moved.x + dx, moved.y + dy)
-                    set_pos[j](p)
-                    pos[j] = p
-                log.collect(contacts, priority)
+                # end the overlaps; where several contacts interact (a crowd, a robot pressed
+                # into a wall) re-detect with the robots at rest and repeat a few times
+                for it in range(CONTACT_ITERATIONS):
+                    for j in range(M):
+                        moved, (dx, dy) = get_pos[j](), push[j]
+                        p = (moved.x + dx, moved.y + dy)
+                        set_pos[j](p)
+                        pos[j] = p
+                    deepest = log.deepest
+                    log.collect(contacts, priority)
+                    if it == CONTACT_ITERATIONS - 1 or deepest <= CONTACT_TOLERANCE:
+                        break
+                    for f in set_vel:
+                        f((0.0, 0.0))
+                    space.step(_DETECT_DT)  # detection only: nothing moves
+                    if not log.active:
+                        break
             else:
                 for j in range(M):
                     moved = get_pos[j]()
@@ -240,6 +260,7 @@ class _ContactLog:
         self.push = [[0.0, 0.0] for _ in names]
         self.labels: list[tuple[int, str, int]] = []
         self.active = False
+        self.deepest = 0.0
 
     def pre_solve(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         if _CP is not None:  # the calls Arbiter.shapes/contact_point_set make, minus the wrappers
@@ -269,6 +290,8 @@ class _ContactLog:
         rb = 0 <= jb < n and tb < _OBSTACLE0
         share = 0.5 if (ra and rb) else 1.0
         self.active = True
+        if depth > self.deepest:
+            self.deepest = depth
         for j, is_robot, ct, sign in ((ja, ra, tb, -1.0), (jb, rb, ta, 1.0)):
             if not is_robot:
                 continue
@@ -292,3 +315,4 @@ class _ContactLog:
         for p in self.push:
             p[0] = p[1] = 0.0
         self.active = False
+        self.deepest = 0.0
