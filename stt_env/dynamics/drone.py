@@ -15,6 +15,9 @@ contacts are resolved inelastically by projection, in this order:
    face is zeroed. The face z = arena.lo[2] is the floor (label ``"floor"``), the other
    faces are walls (``"wall"``).
 
+The rounds repeat (at most ``CONTACT_ITERATIONS``) while one of them moved a ball, since
+ending one overlap can start another in a crowd.
+
 Each velocity component is finally clipped to ``speed_limit`` (m/s), by default
 ``sqrt(2 (u_max + d) L_i) + d`` for arena side L_i, which keeps observations bounded.
 """
@@ -29,6 +32,9 @@ __all__ = ["DroneDynamics", "ACCEL_LIMIT", "default_speed_limit"]
 
 #: Bound on each input component |u_i| (m/s^2).
 ACCEL_LIMIT = 5.0
+
+#: Most contact-resolution rounds per substep (a round runs again only if the last one moved a ball).
+CONTACT_ITERATIONS = 8
 
 _PRIORITY = {"wall": 1, "floor": 1, "obstacle": 2, "agent": 3}
 
@@ -111,14 +117,19 @@ class DroneDynamics:
             dv = acc * h
             p = p + (v + w[:, :3] + 0.5 * dv) * h
             v = v + dv
-            p, v = self._resolve(p, v, t + (i + 1) * h, contacts, prio)
+            for _ in range(CONTACT_ITERATIONS):  # repeat while resolving one contact made another
+                p, v, hit = self._resolve(p, v, t + (i + 1) * h, contacts, prio)
+                if not hit:
+                    break
         self.positions = p
         self.velocities = np.minimum(np.maximum(v, -self.speed_limit), self.speed_limit)
         return contacts
 
     # -- contacts ---------------------------------------------------------------------
     def _resolve(self, p, v, t, contacts, prio):
+        """One round of contact resolution; returns (p, v, whether anything overlapped)."""
         r = self.scenario.agent_radius
+        hit = False
         if self._n_obstacles:
             active = (self._ob_on <= t) & (t <= self._ob_off)
             if active.any():
@@ -131,6 +142,7 @@ class DroneDynamics:
                 dist2 = np.einsum("mkd,mkd->mk", diff, diff)
                 hits = np.argwhere((dist2 < r * r) & active)
                 if hits.size:
+                    hit = True
                     p, v = p.copy(), v.copy()
                     for j, k in hits.tolist():
                         p[j], v[j] = self._out_of_box(p[j], v[j], lo[k], hi[k], self._ob_vel[k], r)
@@ -139,6 +151,7 @@ class DroneDynamics:
             d = p[self._pairs_j] - p[self._pairs_i]
             hits = np.flatnonzero(np.einsum("ij,ij->i", d, d) < (2 * r) ** 2)
             if hits.size:
+                hit = True
                 p, v = p.copy(), v.copy()
                 names = self.scenario.agent_names
                 for h in hits.tolist():
@@ -157,12 +170,13 @@ class DroneDynamics:
                     self._mark(contacts, prio, j, names[i], "agent")
         below, above = p < self._lo, p > self._hi
         if below.any() or above.any():
+            hit = True
             p = np.minimum(np.maximum(p, self._lo), self._hi)
             v = np.where(below, np.maximum(v, 0.0), np.where(above, np.minimum(v, 0.0), v))
             for j in np.flatnonzero(below.any(axis=1) | above.any(axis=1)).tolist():
                 label = "floor" if below[j, 2] else "wall"
                 self._mark(contacts, prio, j, label, label)
-        return p, v
+        return p, v, hit
 
     @staticmethod
     def _out_of_box(p, v, lo, hi, vel, r):
