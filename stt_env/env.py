@@ -554,15 +554,15 @@ class STTParallelEnv(ParallelEnv):
         K = self._n_obstacles
         if K:
             r = self.scenario.agent_radius
-            sqrt = math.sqrt
+            hypot = math.hypot
             # Euclidean clearance to each unsafe box minus r; minus the depth to the nearest face inside
-            clear_l = [
-                [
-                    (sqrt(sum(x * x for x in row if x > 0.0)) if max(row) > 0.0 else max(row)) - r
-                    for row in rows[2:]
-                ]
-                for rows in per
-            ]
+            clear_l = []
+            for rows in per:
+                cl = []
+                for row in rows[2:]:
+                    m = max(row)
+                    cl.append((hypot(*[x if x > 0.0 else 0.0 for x in row]) if m > 0.0 else m) - r)
+                clear_l.append(cl)
             clear = np.array(clear_l)
             if self._always_active:
                 active = self._all_active
