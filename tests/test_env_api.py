@@ -112,3 +112,10 @@ def test_spaces_are_finite_float32_and_shared_layout():
         else:
             np.testing.assert_allclose(act_space.high, [5.0, 5.0, 5.0])
         assert sizes == expected
+
+
+def test_pettingzoo_seed_test():
+    # the library's check (one step in 1.27); tests/test_env.py compares 200 steps
+    from pettingzoo.test import parallel_seed_test
+
+    parallel_seed_test(functools.partial(stt_env.parallel_env, "omni4_dynamic", max_cycles=20), num_cycles=10)
