@@ -19,7 +19,7 @@ from typing import Any, Callable, Mapping
 import gymnasium
 import numpy as np
 from gymnasium.utils import seeding
-from pettingzoo import ParallelEnv
+from pettingzoo import AECEnv, ParallelEnv
 
 from .dynamics import DISTURBANCE_MODELS, make_disturbance, make_dynamics
 from .scenarios import SCENARIOS, Scenario, get_scenario
@@ -412,7 +412,9 @@ class STTParallelEnv(ParallelEnv):
         infos, _ = self._evaluate([None] * M, [0.0] * M, first=True)
         return self._observe(), infos
 
-    def step(self, actions: Mapping[str, Any]):
+    def step(
+        self, actions: Mapping[str, Any]
+    ) -> tuple[dict[str, np.ndarray], dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict]]:
         """Advance every agent by one control period ``dt`` (s).
 
         Raises
@@ -510,7 +512,9 @@ class STTParallelEnv(ParallelEnv):
         np.maximum(obs, self._obs_low, out=obs)
         return dict(zip(self.possible_agents, obs))
 
-    def _evaluate(self, contacts: list, effort: list, first: bool = False):
+    def _evaluate(
+        self, contacts: list, effort: list, first: bool = False
+    ) -> tuple[dict[str, dict], dict[str, float] | None]:
         """Build info (and rewards) for the current state; updates the episode counters.
 
         The (M, 2 + K, dim) corner arrays hold each agent's tube, target and the unsafe
@@ -734,14 +738,14 @@ def parallel_env(scenario: str | Scenario = "omni4", render_mode: str | None = N
     return STTParallelEnv(scenario, render_mode, **options)
 
 
-def raw_env(scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any):
+def raw_env(scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any) -> AECEnv:
     """The AEC version without the order-enforcing wrapper."""
     from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
     return parallel_to_aec_wrapper(parallel_env(scenario, render_mode, **options))
 
 
-def env(scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any):
+def env(scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any) -> AECEnv:
     """The AEC version: ``parallel_to_aec`` of :func:`parallel_env` (order-enforcing)."""
     from pettingzoo.utils.conversions import parallel_to_aec
 
