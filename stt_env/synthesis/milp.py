@@ -32,10 +32,13 @@ slow, smooth tubes (low control effort), trading 0.1 m/s of speed for 0.1 m of w
 
 When a template is infeasible (Remark 3.3 of the paper) the degree and the number of
 segments are escalated along :data:`DEFAULT_SCHEDULE`; then the conflict is localised
-(each agent alone, each pair) and :class:`InfeasibleSpecError` raised. Many agents are
-solved by prioritised planning (agents one at a time, earlier tubes becoming moving
-polynomial obstacles, linear in the new agent's coefficients) with the joint MILP as
-fallback. Every result is checked by :func:`stt_env.verify.verify` before it is returned.
+(each agent alone, each pair) and :class:`InfeasibleSpecError` raised. By default agents
+are solved by prioritised planning (one at a time, longest trip first, earlier tubes
+becoming moving polynomial obstacles, linear in the new agent's coefficients; an agent
+that does not fit escalates alone, one that fails at every template moves to the front)
+with the joint MILP as fallback. A final LP with every disjunct choice fixed adds the
+width reward. Every result is checked by :func:`stt_env.verify.verify` before it is
+returned.
 """
 
 from __future__ import annotations
