@@ -253,3 +253,26 @@ def test_synth_cli_writes_verified_tubes(tmp_path, capsys):
     assert main(["synth"]) == 2  # neither a name nor --all
     assert "either a scenario or --all" in capsys.readouterr().err
     assert main(["synth", "omni4", "--objective", "fast"]) == 2
+
+
+def test_a_fixed_tube_of_higher_degree_is_a_sound_moving_obstacle():
+    # prioritised planning with per-agent templates: agent B (degree 5) must avoid A's
+    # fixed degree-9 tube; the constraint is built by degree elevation and must hold for all t
+    from stt_env.synthesis import milp
+
+    sc = _scenario(
+        [("A", ((0.2, 1.2), (0.6, 1.6)), ((3.4, 1.2), (3.8, 1.6))),
+         ("B", ((3.4, 1.3), (3.8, 1.7)), ((0.2, 1.3), (0.6, 1.7)))],
+        arena=((0.0, 0.0), (4.0, 3.0)),
+    )
+    settings = milp.MilpSettings()
+    clock = milp._Clock(None)
+    hi, lo = milp._Problem.build(sc, 9, 16, settings), milp._Problem.build(sc, 5, 8, settings)
+    a = milp._solve(hi, [0], {}, clock, False)
+    assert a.status == "optimal" and a.tubes[0].degree == 9
+    b = milp._solve(lo, [1], {0: a.tubes[0]}, clock, False)
+    assert b.status == "optimal" and b.tubes[1].degree == 5
+    tubes = TubeSet({"A": a.tubes[0], "B": b.tubes[1]})
+    report = verify(sc, tubes)
+    assert report.ok, report.summary()
+    assert _sampled_clearance(sc, tubes) >= b.margin - 1e-6
