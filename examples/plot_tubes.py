@@ -16,13 +16,12 @@ from pathlib import Path
 import numpy as np
 
 import stt_env
-from stt_env.env import parallel_env
 from stt_env.plot import plot_spatial, plot_tubes, save
 
 
 def rollout(name: str, seed: int):
     """One controller episode; returns (env, times (T,), trajectories {agent: (T, dim)})."""
-    env = parallel_env(name)
+    env = stt_env.parallel_env(name)
     obs, _ = env.reset(seed=seed)
     ctl = stt_env.STTController()
     ctl.reset(env)
