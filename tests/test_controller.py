@@ -299,3 +299,16 @@ def test_env_drone_every_agent_in_tube_every_step(seed):
 def test_env_omni_any_initial_heading():
     # headings anywhere in (-pi, pi): the heading tube is centred on the nearest quarter turn
     _episode("omni4", 3, heading_noise=3.1)
+
+
+def test_env_omni_smooth_disturbance():
+    _episode("omni4", 0, disturbance="sinusoidal")
+
+
+@pytest.mark.parametrize("dynamics", ["omni", "drone"])
+def test_env_random_scenario(dynamics, tmp_path, monkeypatch):
+    # tubes synthesised on first use (cached under a temporary STT_ENV_CACHE)
+    from stt_env.scenarios import random_scenario
+
+    monkeypatch.setenv("STT_ENV_CACHE", str(tmp_path))
+    _episode(random_scenario(3, 2, seed=1, dynamics=dynamics), 0)
