@@ -9,7 +9,8 @@ Prints a markdown table. Steps/s is the median over ``--runs`` runs of ``--steps
 beforehand from a seeded generator (so action sampling is not timed), resetting when an
 episode ends; "CPU" is the same rate measured with process time, which is less sensitive
 to other load on a shared machine. Reset time is the median over the runs of the mean of
-100 ``env.reset()`` calls.
+100 ``env.reset()`` calls. A last line times raw pymunk (4 discs, velocities set, one
+``Space.step`` per step) in the same conditions, as a yardstick for the machine's load.
 """
 
 from __future__ import annotations
@@ -47,6 +48,27 @@ def bench_reset(env, n: int = 100) -> float:
     return (time.perf_counter() - t0) / n * 1e3
 
 
+def bench_raw_pymunk(steps: int) -> float:
+    """Steps/s of a bare pymunk space with 4 discs whose velocities are set every step."""
+    import math
+
+    import pymunk
+
+    space = pymunk.Space()
+    bodies = []
+    for j in range(4):
+        body = pymunk.Body(1.0, math.inf)
+        body.position = (1.0 + j, 1.0)
+        space.add(body, pymunk.Circle(body, 0.1))
+        bodies.append(body)
+    t0 = time.perf_counter()
+    for k in range(steps):
+        for body in bodies:
+            body.velocity = (0.1, 0.0)
+        space.step(0.02)
+    return steps / (time.perf_counter() - t0)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=3000)
@@ -68,6 +90,8 @@ def main(argv: list[str] | None = None) -> None:
     print("|---|---|---|---|---|---|---|")
     for name, dyn, M, wall, agent_rate, cpu, reset in rows:
         print(f"| {name} | {dyn} | {M} | {wall:,.0f} | {agent_rate:,.0f} | {cpu:,.0f} | {reset:.2f} |")
+    raw = statistics.median(bench_raw_pymunk(args.steps) for _ in range(args.runs))
+    print(f"\nraw pymunk, 4 discs, same conditions: {raw:,.0f} steps/s")
 
 
 if __name__ == "__main__":
