@@ -233,7 +233,20 @@ class STTController:
 
     # -- Policy protocol --------------------------------------------------------------
     def reset(self, env: Any) -> None:
-        """Read the scenario, tubes, observation layout and action bounds of ``env``."""
+        """Read the scenario, tubes, observation layout and action bounds of ``env``.
+
+        On any error (``KeyError``/``ValueError`` naming the problem) the controller is left
+        exactly as it was.
+        """
+        before = dict(self.__dict__)
+        try:
+            self._reset(env)
+        except Exception:
+            self.__dict__.clear()
+            self.__dict__.update(before)
+            raise
+
+    def _reset(self, env: Any) -> None:
         scenario = env.scenario
         tubes = env.tubes
         dynamics = scenario.dynamics
@@ -282,6 +295,14 @@ class STTController:
             absent = [f for f in need if f not in self._layout[n]]
             if absent:
                 raise KeyError(f"observation layout of agent {n!r} lacks field(s) {absent}; it has {sorted(self._layout[n])}")
+        sizes = {"position": self._dim, "velocity": self._dim, "heading": 2, "time": 1}
+        for n in names:
+            for f in need:
+                sl = self._layout[n][f]
+                if sl.stop - sl.start != sizes[f]:
+                    raise ValueError(
+                        f"observation field {f!r} of agent {n!r} spans {sl.stop - sl.start} entries, expected {sizes[f]}"
+                    )
         self._fields = need
         self._need = {n: max(self._layout[n][f].stop for f in need) for n in names}
         first = self._layout[names[0]]

@@ -312,3 +312,22 @@ def test_env_random_scenario(dynamics, tmp_path, monkeypatch):
 
     monkeypatch.setenv("STT_ENV_CACHE", str(tmp_path))
     _episode(random_scenario(3, 2, seed=1, dynamics=dynamics), 0)
+
+
+def test_failed_reset_leaves_the_controller_as_it_was():
+    sc = get_scenario("omni4")
+    env = _Env(sc, smooth_tubes(sc))
+    ctl = STTController()
+    ctl.reset(env)
+    before = ctl.act(env.observe(np.full((4, 2), 2.5), np.zeros(4), 1.0))
+    bad = _Env(sc, smooth_tubes(sc))
+    bad.layout = {"position": slice(0, 3), "heading": slice(3, 5), "time": slice(5, 6)}
+    with pytest.raises(ValueError, match="position"):
+        ctl.reset(bad)
+    drone = get_scenario("drone4")
+    with pytest.raises(KeyError, match="kappa_theta"):
+        STTController({"kappa_theta": 2.0}).reset(_Env(drone, smooth_tubes(drone)))
+    after = ctl.act(env.observe(np.full((4, 2), 2.5), np.zeros(4), 1.0))
+    for a in before:
+        np.testing.assert_array_equal(before[a], after[a])
+    assert ctl.stats["steps"] == 2
