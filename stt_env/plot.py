@@ -223,7 +223,7 @@ def plot_spatial(
     if scenario.dim == 2:
         fig = Figure(figsize=(6.6, 7.2), layout="constrained")
         ax = fig.add_subplot()
-        _draw_plane(ax, scenario, tubes, trajectories, snap_t, colors, (0, 1))
+        _draw_plane(ax, scenario, tubes, trajectories, times, snap_t, colors, (0, 1))
         fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncols=4, fontsize=8, frameon=False)
     else:
         fig = Figure(figsize=(16.0, 5.6), layout="constrained")
@@ -232,7 +232,7 @@ def plot_spatial(
         _draw_3d(ax3, scenario, trajectories, colors)
         for k, axes in enumerate(((0, 1), (0, 2))):
             ax = fig.add_subplot(gs[1 + k])
-            _draw_plane(ax, scenario, tubes, trajectories, snap_t, colors, axes)
+            _draw_plane(ax, scenario, tubes, trajectories, times, snap_t, colors, axes)
             ax.set_title("top view (x-y)" if axes == (0, 1) else "side view (x-z, z clipped)", fontsize=10)
         fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncols=8, fontsize=8, frameon=False)
     fig.suptitle(title)
@@ -254,19 +254,21 @@ def _flown_top(scenario, trajectories) -> float:
     return top
 
 
-def _draw_plane(ax, scenario, tubes, trajectories, snap_t, colors, axes) -> None:
+def _draw_plane(ax, scenario, tubes, trajectories, times, snap_t, colors, axes) -> None:
     i, j = axes
     arena = scenario.arena
     _rect(ax, arena.lo, arena.hi, axes, fill=False, ec="k", lw=1.5)
     for k, ob in enumerate(scenario.obstacles):
-        times = snap_t if (ob.moving and len(snap_t)) else [max(0.0, ob.active[0])]
-        for n, t in enumerate(times):
+        ob_times = snap_t if (ob.moving and len(snap_t)) else [max(0.0, ob.active[0])]
+        for n, t in enumerate(ob_times):
             if not ob.is_active(t):
                 continue
             box = ob.box_at(t)
-            alpha = 0.6 if not ob.moving else 0.15 + 0.5 * n / max(len(times) - 1, 1)
+            alpha = 0.6 if not ob.moving else 0.15 + 0.5 * n / max(len(ob_times) - 1, 1)
             _rect(ax, box.lo, box.hi, axes, fc="tab:red", ec="darkred", alpha=alpha, lw=0.8,
                   label="unsafe" if (k == 0 and n == 0) else None)
+            if ob.moving:
+                ax.annotate(f"t={t:g} s", box.center[[i, j]], fontsize=7, ha="center", va="center", color="darkred")
     for name in scenario.agent_names:
         a = scenario.agent(name)
         col = colors[name]
@@ -285,6 +287,10 @@ def _draw_plane(ax, scenario, tubes, trajectories, snap_t, colors, axes) -> None
             ax.plot(p[:, i], p[:, j], color=col, lw=1.6, label=name)
             ax.plot(p[0, i], p[0, j], "o", color=col, ms=4)
             ax.plot(p[-1, i], p[-1, j], "s", color=col, ms=4)
+            if times is not None and len(snap_t) and len(times) == len(p):
+                at = [np.interp(snap_t, times, p[:, k]) for k in (i, j)]
+                ax.plot(at[0], at[1], "o", mfc="white", mec=col, ms=4, lw=0,
+                        label="agent at those times" if name == scenario.agent_names[0] else None)
     pad = 0.02 * float(max(arena.size[i], arena.size[j]))
     ax.set_xlim(arena.lo[i] - pad, arena.hi[i] + pad)
     top = _flown_top(scenario, trajectories) if j == 2 else float(arena.hi[j])
