@@ -59,6 +59,8 @@ def test_plot_spatial(name, tmp_path):
     times, paths = _centre_paths(tubes)
     fig = plot_spatial(sc, tubes, paths, times)
     assert len(fig.axes) == (3 if name == "drone4" else 1)
+    plane = fig.axes[-1]  # path, start, end and snapshot markers per agent
+    assert len(plane.lines) == 4 * len(sc.agents)
     if name == "drone4":
         assert fig.axes[0].name == "3d"
     assert save(fig, tmp_path / f"{name}.png").read_bytes()[:8] == PNG
