@@ -329,7 +329,21 @@ class STTController:
         self._ready = True
 
     def act(self, observations: Observations) -> Actions:
-        """Actions (float32, within the action bounds) for the agents in ``observations``."""
+        """One step of the law for the agents in ``observations`` (any subset, any order).
+
+        Parameters
+        ----------
+        observations : dict of str to array, shape (obs_dim,)
+            Flat observations as laid out by ``env.observation_layout(agent)``; only
+            ``position`` (m), ``heading`` (sin, cos) or ``velocity`` (m/s) and ``time``
+            (t / t_c) are read.
+
+        Returns
+        -------
+        dict of str to float32 array, shape (3,)
+            omni ``[v1, v2, omega]`` (m/s, rad/s, body frame), drone ``[ux, uy, uz]``
+            (m/s^2), within the action bounds.
+        """
         if not self._ready:
             raise RuntimeError("STTController.act called before reset(env)")
         if not isinstance(observations, Mapping):
