@@ -84,6 +84,8 @@ def test_swap2_certificate_is_consistent(swap_tubes):
     assert est["L"] == pytest.approx(big_l)
     assert c["theorem_3_2_value"] == pytest.approx(c["eta"] + big_l * c["epsilon"])
     assert c["theorem_3_2"] == (c["eta"] + big_l * c["epsilon"] <= 0)
+    assert c["theorem_3_2_exact"] == (c["eta"] + exact["L"] * c["epsilon"] <= 0)
+    assert exact["L"] == pytest.approx(combined_lipschitz(exact["lower"], exact["upper"]))
     # the exact constants are those of the returned tubes
     assert exact["lower"] == pytest.approx(max(t.lipschitz("lower") for t in swap_tubes.values()))
     assert exact["upper"] == pytest.approx(max(t.lipschitz("upper") for t in swap_tubes.values()))
