@@ -48,9 +48,9 @@ Lipschitz constants of Algorithm 1 (:mod:`.lipschitz`) and with the exact ones, 
 result of the sound continuous-time :func:`~stt_env.verify.verify`. Policy: z3 finding no
 eta* <= 0 for every degree tried raises :class:`InfeasibleSpecError`; a solution that fails
 ``verify()`` also raises it (with the report) unless ``require_verified=False``; a solution
-that verifies is returned even when the Theorem 3.2 test fails (the certificate says so) —
-with affordable samples epsilon is far larger than the paper's 0.002, so the test usually
-fails while the exact check passes.
+that verifies is returned even when the Theorem 3.2 test fails (the certificate says so):
+at the default epsilon = 0.25 the test fails on omni4 while the exact check passes; it
+holds from epsilon ~ 0.09 (degree 2) or ~ 0.115 (the paper's degrees 2/2/2/3).
 """
 
 from __future__ import annotations
