@@ -76,7 +76,10 @@ def test_swap2_certificate_is_consistent(swap_tubes):
     c = swap_tubes.certificate
     assert c["backend"] == "z3" and c["degree"] == 2
     assert c["eta"] <= 0
-    assert c["verified"] == verify(sc, swap_tubes).ok
+    report = verify(sc, swap_tubes)
+    assert c["verified"] == report.ok == c["verification"]["ok"]
+    assert c["verification"]["margin"] == pytest.approx(report.margin)
+    assert c["margin"] == -c["eta"]
     assert c["epsilon"] == max(c["epsilon_time"], c["epsilon_unsafe"])
     est, exact = c["lipschitz"]["estimated"], c["lipschitz"]["exact"]
     # Theorem 3.2 recomputed from the recorded fields

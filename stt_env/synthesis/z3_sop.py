@@ -492,8 +492,9 @@ def synthesize_z3(
     -------
     TubeSet
         With ``scenario_digest`` and a ``certificate``: backend, degree, samples, epsilon,
-        eta, lipschitz (estimated and exact), theorem_3_2, verified, verification,
-        solve_time, ...
+        eta, margin (= -eta*, the clearance at the samples, m), lipschitz (estimated and
+        exact), theorem_3_2, verified, verification (ok, margin, checked, violations, tol,
+        summary of ``verify()``), solve_time, ...
 
     Raises
     ------
@@ -649,8 +650,21 @@ def _best_effort(scenario: Scenario, sop: _SOP) -> TubeSet | None:
     report = verify(scenario, tubes)
     if not report.ok:
         return None
-    return TubeSet(tubes, scenario.digest(), {"backend": "z3", "partial": True, "verified": True,
-                                               "verification": report.summary()})
+    return TubeSet(
+        tubes, scenario.digest(), {"backend": "z3", "partial": True, "verified": True, "verification": _report_dict(report)}
+    )
+
+
+def _report_dict(report) -> dict:
+    """The VerificationReport as JSON-ready fields (same keys as the MILP backend's)."""
+    return {
+        "ok": bool(report.ok),
+        "margin": float(report.margin),
+        "checked": report.checked,
+        "violations": len(report.violations),
+        "tol": report.tol,
+        "summary": report.summary(),
+    }
 
 
 def _certificate(
@@ -691,8 +705,8 @@ def _certificate(
         "theorem_3_2_exact_value": val_exact,
         "epsilon_needed": (-eta / combined_lipschitz(est.lower, est.upper)) if eta < 0 else 0.0,
         "verified": bool(report.ok),
-        "margin": report.margin,
-        "verification": report.summary(),
+        "margin": -eta,
+        "verification": _report_dict(report),
         "build_time": build_time,
         "solve_time": solve_time,
         "time": total,
