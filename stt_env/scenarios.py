@@ -511,7 +511,7 @@ def register_scenario(name: str, factory: Callable[..., Scenario]) -> None:
     SCENARIOS[name] = factory
 
 
-def get_scenario(name: str | Scenario, **overrides) -> Scenario:
+def get_scenario(name: str | Scenario, /, **overrides) -> Scenario:
     """A registered scenario by name, with field overrides (e.g. ``agent_radius=0.0``).
 
     Built-ins are functions of their parameters, so ``agent_radius`` recomputes the

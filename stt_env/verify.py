@@ -96,6 +96,10 @@ class VerificationReport:
         The tolerance used (metres).
     checked : int
         How many conditions were checked.
+    margins : dict of str to float
+        The smallest slack of each kind checked (metres). Tubes that start exactly on
+        their start box have ``margin == 0``; ``margins["obstacle"]`` and
+        ``margins["collision"]`` (see :attr:`clearance`) say how much room they keep.
     """
 
     ok: bool
@@ -104,6 +108,12 @@ class VerificationReport:
     worst: Violation
     tol: float
     checked: int
+    margins: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def clearance(self) -> float:
+        """The smallest obstacle or collision slack (metres); inf when there is none."""
+        return min((self.margins[k] for k in ("obstacle", "collision") if k in self.margins), default=float("inf"))
 
     def by_kind(self) -> dict[str, list[Violation]]:
         """Violations grouped by kind (every kind present as a key)."""
@@ -117,7 +127,7 @@ class VerificationReport:
         head = (
             f"{'OK' if self.ok else 'FAILED'}: {self.checked} conditions, margin {self.margin:+.6g} m "
             f"(worst: {self.worst.kind} {'/'.join(self.worst.agents)} at t={self.worst.time:.4f} s), "
-            f"{len(self.violations)} violation(s), tol {self.tol:g} m"
+            f"clearance {self.clearance:+.6g} m, {len(self.violations)} violation(s), tol {self.tol:g} m"
         )
         return "\n".join([head] + [f"  {v}" for v in self.violations])
 
@@ -228,6 +238,9 @@ def verify(scenario: Scenario, tubes: TubeSet | dict[str, Tube], tol: float = DE
 
     violations = [v for lower, value, v in col.records if lower < -tol]
     lower, value, worst = min(col.records, key=lambda rec: rec[1])
+    margins: dict[str, float] = {}
+    for _, val, v in col.records:
+        margins[v.kind] = min(margins.get(v.kind, np.inf), float(val))
     return VerificationReport(
         ok=not violations,
         margin=float(value),
@@ -235,4 +248,5 @@ def verify(scenario: Scenario, tubes: TubeSet | dict[str, Tube], tol: float = DE
         worst=worst,
         tol=tol,
         checked=len(col.records),
+        margins=margins,
     )

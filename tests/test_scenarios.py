@@ -132,3 +132,8 @@ def test_digest_tracks_the_definition():
     assert s.digest() != get_scenario("omni4", agent_radius=0.0).digest()
     assert s.digest() != get_scenario("omni4", disturbance=0.0).digest()
     assert Scenario.from_dict(json.loads(json.dumps(s.to_dict()))).digest() == s.digest()
+
+
+def test_get_scenario_name_is_positional_so_name_can_be_overridden():
+    assert get_scenario("omni4", name="mine").name == "mine"
+    assert get_scenario(get_scenario("drone4"), name="d").name == "d"

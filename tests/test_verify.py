@@ -337,3 +337,17 @@ def _seeded_case(seed: int):
         lo[:, 1:-1] += rng.normal(0, 0.3, size=(2, 2))
         tubes[a.name] = Tube(lo, hi, T)
     return scn, TubeSet(tubes)
+
+
+def test_report_margins_per_kind_and_clearance():
+    from stt_env import get_scenario, paper_tubes, verify
+
+    s = get_scenario("omni4", agent_radius=0.0)
+    rep = verify(s, paper_tubes("omni4"))
+    assert set(rep.margins) == {"start", "target", "arena", "width", "obstacle", "collision"}
+    assert rep.margin == min(rep.margins.values())
+    assert rep.clearance == min(rep.margins["obstacle"], rep.margins["collision"])
+    # every per-kind margin is the smallest slack of a condition of that kind: a violated kind is negative
+    kinds = {v.kind for v in rep.violations}
+    assert all(rep.margins[k] < 0 for k in kinds)
+    assert all(rep.margins[k] >= -rep.tol for k in set(rep.margins) - kinds)
