@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+import stt_env
 from gymnasium.spaces import Box as GymBox
 
 from stt_env.controller import DEFAULT_GAINS, STTController
@@ -331,3 +332,20 @@ def test_failed_reset_leaves_the_controller_as_it_was():
     for a in before:
         np.testing.assert_array_equal(before[a], after[a])
     assert ctl.stats["steps"] == 2
+
+
+def test_env_drone_stays_in_its_target_after_t_c():
+    # drone tubes end at rest, so a drone can hold the final tube box after t_c (the "stay" of T-RAS)
+    env = stt_env.parallel_env("drone4", stay_time=2.0)
+    obs, _ = env.reset(seed=0)
+    ctl = STTController()
+    ctl.reset(env)
+    steps = 0
+    while env.agents:
+        obs, _, _, _, info = env.step(ctl.act(obs))
+        steps += 1
+        for a, i in info.items():
+            assert i["in_tube"], f"{a} left its tube at t={i['t']:.2f} s (margin {i['tube_margin']:.3g})"
+            if i["t"] >= env.scenario.horizon:
+                assert i["in_target"], (a, i["t"])
+    assert steps == env.scenario.max_cycles + round(2.0 / env.scenario.dt)

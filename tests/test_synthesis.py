@@ -101,15 +101,16 @@ def test_moving_and_windowed_obstacles_are_avoided_for_all_t():
     assert segs > 8  # the activation times 3 s and 6 s are breakpoints besides 8 equal segments
 
 
-def test_drone_tubes_start_at_rest_within_the_caps():
+def test_drone_tubes_start_and_end_at_rest_within_the_caps():
     sc = get_scenario("drone4")
     tubes = synthesize(sc)
     cert = tubes.certificate["settings"]
-    assert cert["rest_start"] is True
+    assert cert["rest_start"] is True and cert["rest_end"] is True
     t = np.linspace(0.0, sc.horizon, 801)
     for name in tubes:
-        dlo, dhi = tubes[name].derivative(0.0)
-        np.testing.assert_allclose(np.concatenate([dlo, dhi]), 0.0, atol=1e-12)
+        for at in (0.0, sc.horizon):
+            dlo, dhi = tubes[name].derivative(at)
+            np.testing.assert_allclose(np.concatenate([dlo, dhi]), 0.0, atol=1e-12)
         dlo, dhi = tubes[name].derivative(t)
         assert np.max(np.abs([dlo, dhi])) <= cert["speed_limit"] + 1e-9
         acc = np.gradient(np.concatenate([dlo, dhi], axis=1), t, axis=0)

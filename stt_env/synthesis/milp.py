@@ -68,10 +68,12 @@ __all__ = ["synthesize_milp", "MilpSettings", "TUBE_LIMITS", "DEFAULT_SCHEDULE",
 #: integrators with |u_i| <= 5 m/s^2: slow (1 m/s) and gently accelerating (0.5 m/s^2)
 #: tubes keep the funnel controller's accelerations far from saturation, and their
 #: tubes start at rest (zero boundary velocity at t = 0: the drones start at rest, and a
-#: boundary already moving would leave a drone on it no time to accelerate).
+#: boundary already moving would leave a drone on it no time to accelerate) and end at rest
+#: (zero boundary velocity at t_c, so a drone can *stay* in its target after t_c instead of
+#: having to brake out of a tube that arrives moving).
 TUBE_LIMITS: dict[str, dict[str, float | bool | None]] = {
-    "omni": {"speed": 1.0, "accel": None, "rest_start": False},
-    "drone": {"speed": 1.0, "accel": 0.5, "rest_start": True},
+    "omni": {"speed": 1.0, "accel": None, "rest_start": False, "rest_end": False},
+    "drone": {"speed": 1.0, "accel": 0.5, "rest_start": True, "rest_end": True},
 }
 
 #: (degree, segments) templates tried in order when neither is given.
@@ -116,6 +118,8 @@ class MilpSettings:
         target box sizes in that dimension (keeps the controller's funnel tight).
     rest_start : bool or None
         Zero boundary velocity at t = 0; None takes :data:`TUBE_LIMITS`.
+    rest_end : bool or None
+        Zero boundary velocity at t = t_c; None takes :data:`TUBE_LIMITS`.
     strategy : {"auto", "joint", "prioritised"}
         "auto": prioritised planning with the joint MILP as fallback (joint directly
         for at most :data:`JOINT_MAX_AGENTS` agents).
@@ -139,6 +143,7 @@ class MilpSettings:
     accel_limit: float | None = None
     width_cap: float | None = None
     rest_start: bool | None = None
+    rest_end: bool | None = None
     strategy: str = "auto"
     mip_rel_gap: float = 1e-2
     max_nodes: int | None = 2000
@@ -158,8 +163,10 @@ class MilpSettings:
         if self.max_nodes is not None and (isinstance(self.max_nodes, bool) or not isinstance(self.max_nodes, int)
                                            or self.max_nodes < 1):
             raise ValueError(f"max_nodes must be None or an integer >= 1, got {self.max_nodes!r}")
-        if self.rest_start is not None and not isinstance(self.rest_start, bool):
-            raise ValueError(f"rest_start must be None, True or False, got {self.rest_start!r}")
+        for name in ("rest_start", "rest_end"):
+            v = getattr(self, name)
+            if v is not None and not isinstance(v, bool):
+                raise ValueError(f"{name} must be None, True or False, got {v!r}")
         for name in ("speed_limit", "accel_limit", "width_cap"):
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -310,6 +317,7 @@ class _Problem:
     speed: float
     accel: float | None
     rest_start: bool
+    rest_end: bool
 
     @classmethod
     def build(cls, scenario: Scenario, degree: int, n_segments: int, settings: MilpSettings) -> "_Problem":
@@ -329,7 +337,9 @@ class _Problem:
         speed = settings.speed_limit if settings.speed_limit is not None else limits["speed"]
         accel = settings.accel_limit if settings.accel_limit is not None else limits["accel"]
         rest = settings.rest_start if settings.rest_start is not None else limits["rest_start"]
-        return cls(scenario, degree, list(zip(merged[:-1], merged[1:])), settings, float(speed), accel, bool(rest))
+        rest_end = settings.rest_end if settings.rest_end is not None else limits["rest_end"]
+        return cls(scenario, degree, list(zip(merged[:-1], merged[1:])), settings, float(speed), accel, bool(rest),
+                   bool(rest_end))
 
     def seg_matrix(self, s: int) -> np.ndarray:
         a, b = self.segments[s]
@@ -438,6 +448,8 @@ class _Encoder:
         wc = p.settings.width_weight / (n * (d + 1)) if self.reference is not None else 0.0
         cost = np.concatenate([np.full(n * (d + 1), -wc), np.full(n * (d + 1), wc)])
         idx = mdl.add_vars(lb.ravel(), ub.ravel(), cost=cost).reshape(2, n, d + 1)
+        if p.rest_end and d >= 2:  # zero end velocity: the last two coefficients coincide
+            mdl.add_rows(np.stack([idx[..., d].ravel(), idx[..., d - 1].ravel()], 1), [1.0, -1.0], 0.0, 0.0)
         self.var[j], self.lb[j], self.ub[j] = idx, lb, ub
         lip = int(mdl.add_vars([0.0], [p.speed], cost=-1.0 if smooth else -p.settings.smooth_weight)[0])
         self.lip[j] = lip
@@ -794,7 +806,7 @@ def synthesize_milp(
         Print one line per template tried and HiGHS's log.
     **options
         Further :class:`MilpSettings` fields (margin_cap, margin_floor, smooth_weight,
-        width_weight, speed_limit, accel_limit, width_cap, rest_start, strategy,
+        width_weight, speed_limit, accel_limit, width_cap, rest_start, rest_end, strategy,
         mip_rel_gap, seed).
 
     Returns
@@ -896,7 +908,7 @@ def _certificate(sc, tubeset, settings, tried, clock, att, report, strategy, deg
         "solver": f"HiGHS {_new_highs().version()}",
         "settings": {**asdict(settings), "degree": degree, "segments": len(prob.segments),
                      "speed_limit": prob.speed, "accel_limit": prob.accel,
-                     "rest_start": prob.rest_start, "buffer": BUFFER},
+                     "rest_start": prob.rest_start, "rest_end": prob.rest_end, "buffer": BUFFER},
         "strategy": strategy,
         "templates": att.templates or {name: [degree, len(prob.segments)] for name in tubeset},
         "status": att.status,
