@@ -187,6 +187,25 @@ def test_drone_ball_inside_box_is_pushed_out_and_speed_is_limited():
         assert np.all(np.abs(dyn.velocities) <= dyn.speed_limit)
 
 
+def test_a_rejected_reset_changes_no_state():
+    omni = OmniDynamics(omni_scenario())
+    omni.reset(np.array([[1.0, 1.0]]), np.array([0.3]))
+    space, log, set_vel = omni.space, omni._log, omni._set_vel
+    with pytest.raises(ValueError):
+        omni.reset(np.array([[2.0, 2.0]]), np.zeros(2))  # two headings for one robot
+    assert omni.space is space and omni._log is log and omni._set_vel is set_vel
+    np.testing.assert_array_equal(omni.positions, [[1.0, 1.0]])
+    np.testing.assert_array_equal(omni.headings, [0.3])
+    omni.step(np.array([[1.0, 0.0, 0.0]]), np.zeros((1, 3)), 0.0, 0.02)
+    assert omni.positions[0, 0] > 1.0  # the robot in the live space still moves
+    drone = DroneDynamics(drone_scenario())
+    drone.reset(np.array([[1.0, 1.0, 1.0]]), np.array([[0.1, 0.0, 0.0]]))
+    with pytest.raises(ValueError):
+        drone.reset(np.array([[2.0, 2.0, 2.0]]), np.zeros((2, 3)))
+    np.testing.assert_array_equal(drone.positions, [[1.0, 1.0, 1.0]])
+    np.testing.assert_array_equal(drone.velocities, [[0.1, 0.0, 0.0]])
+
+
 def test_make_dynamics():
     assert isinstance(make_dynamics(get_scenario("drone4"), 1), DroneDynamics)
     assert isinstance(make_dynamics(get_scenario("omni4"), 2), OmniDynamics)

@@ -90,11 +90,15 @@ class DroneDynamics:
         self._ready = False
 
     def reset(self, positions: np.ndarray, velocities: np.ndarray | None = None) -> None:
-        """Place the drones at ``positions`` (M, 3) with ``velocities`` (M, 3; default 0)."""
-        self.positions = np.array(positions, dtype=float).reshape(self.n_agents, 3)
-        self.velocities = (
+        """Place the drones at ``positions`` (M, 3) with ``velocities`` (M, 3; default 0).
+
+        Inputs of the wrong size raise ``ValueError`` before any state changes.
+        """
+        positions = np.array(positions, dtype=float).reshape(self.n_agents, 3)
+        velocities = (
             np.zeros((self.n_agents, 3)) if velocities is None else np.array(velocities, float).reshape(self.n_agents, 3)
         )
+        self.positions, self.velocities = positions, velocities
         self._ready = True
 
     def step(self, action: np.ndarray, w: np.ndarray, t: float, dt: float) -> list[str | None]:

@@ -96,7 +96,12 @@ class OmniDynamics:
 
     # -- world construction -----------------------------------------------------------
     def reset(self, positions: np.ndarray, headings: np.ndarray) -> None:
-        """Build a fresh space (no handler survives) with robots at ``positions`` (M, 2), ``headings`` (M,)."""
+        """Build a fresh space (no handler survives) with robots at ``positions`` (M, 2), ``headings`` (M,).
+
+        Inputs of the wrong size raise ``ValueError`` before any state changes.
+        """
+        positions = np.array(positions, dtype=float).reshape(self.n_agents, 2)
+        headings = np.array(headings, dtype=float).reshape(self.n_agents)
         sc = self.scenario
         space = pymunk.Space()
         space.collision_slop = COLLISION_SLOP
@@ -140,8 +145,8 @@ class OmniDynamics:
             self._obstacles.append([ob.moving, centre, tuple(ob.velocity), ob.active, body, shape, False])
         self.space = space
         self._bind_accessors()
-        self.positions = np.array(positions, dtype=float).reshape(self.n_agents, 2)
-        self.headings = np.array(headings, dtype=float).reshape(self.n_agents)
+        self.positions = positions
+        self.headings = headings
         self.velocities = np.zeros((self.n_agents, 2))
         self._sync_obstacles(0.0)
 
