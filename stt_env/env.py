@@ -22,6 +22,7 @@ from gymnasium.utils import seeding
 from pettingzoo import AECEnv, ParallelEnv
 
 from .dynamics import DISTURBANCE_MODELS, make_disturbance, make_dynamics
+from .dynamics.drone import ACCEL_LIMIT
 from .scenarios import SCENARIOS, Scenario, get_scenario
 from .tubes import TubeSet
 
@@ -29,8 +30,8 @@ __all__ = ["STTParallelEnv", "parallel_env", "env", "raw_env", "OPTIONS", "regis
 
 #: Bounds of the omni input [v1, v2, omega]: m/s, m/s, rad/s.
 OMNI_ACTION_LIMIT = (2.0, 2.0, math.pi)
-#: Bound of each drone input component (m/s^2).
-DRONE_ACTION_LIMIT = 5.0
+#: Bound of each drone input component (m/s^2): the one the drone speed limit is derived from.
+DRONE_ACTION_LIMIT = ACCEL_LIMIT
 #: Default substeps per control step (pymunk for omni, exact integration for drones).
 DEFAULT_SUBSTEPS = {"omni": 1, "drone": 1}
 
