@@ -39,8 +39,8 @@ SUMMARY_FIELDS = {
     "tras_success_rate": "episodes where every agent started in S, was in T at t_c, never unsafe, no collision",
     "collision_rate": "episodes with at least one inter-agent collision",
     "contact_rate": "episodes where some agent touched anything (agent, wall or unsafe box)",
-    "unsafe_rate": "episodes with at least one unsafe step (unsafe box or wall)",
-    "reach_rate": "agents (over all episodes) in their target at the end",
+    "unsafe_rate": "episodes with at least one unsafe step (within r of, or touching, an active unsafe box)",
+    "reach_rate": "agents (over all episodes) that were in their target at some step",
     "reach_time_mean": "mean first time in the target (s), reached agents only",
     "reach_time_p95": "95th percentile of the reach time (s)",
     "out_of_tube_fraction": "agent-steps outside the reference tube",
@@ -494,7 +494,6 @@ def evaluate(
     show = sys.stderr.isatty() if progress is None else bool(progress)
     bar = _Progress(episodes, label, show)
     if workers == 1:
-        factory = resolve_policy(policy)
         env = (env_fn or _default_env_fn)(scenario, **env_options)
         records = []
         try:
