@@ -20,6 +20,8 @@ __all__ = [
     "power_to_bernstein",
     "bernstein_to_power",
     "evaluate",
+    "basis",
+    "binomials",
     "derivative",
     "elevate",
     "split",
@@ -73,6 +75,23 @@ def evaluate(b: np.ndarray, s: np.ndarray | float) -> np.ndarray:
     for _ in range(b.shape[-1] - 1):
         work = (1 - s) * work[..., :-1] + s * work[..., 1:]
     return work[..., 0]
+
+
+@lru_cache(maxsize=64)
+def binomials(n: int) -> tuple[float, ...]:
+    """The binomial coefficients ``C(n, k)``, k = 0..n, as floats."""
+    return tuple(float(comb(n, k)) for k in range(n + 1))
+
+
+def basis(n: int, s: np.ndarray | float) -> np.ndarray:
+    """Degree-n Bernstein basis ``C(n,k) s^k (1-s)^(n-k)`` at ``s``: shape ``np.shape(s) + (n+1,)``.
+
+    The terms are non-negative and sum to 1 on [0, 1], so ``basis(n, s) @ b`` evaluates
+    a polynomial with an error of at most about ``n * eps * max|b|`` at any degree.
+    """
+    s = np.asarray(s, dtype=float)[..., None]
+    k = np.arange(n + 1)
+    return np.array(binomials(n)) * s**k * (1.0 - s) ** (n - k)
 
 
 def derivative(b: np.ndarray) -> np.ndarray:

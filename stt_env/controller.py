@@ -65,6 +65,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .policy import Actions, Observations
+from .tubes import TubeSet
 
 __all__ = ["STTController", "DEFAULT_GAINS", "GAIN_DOC"]
 
@@ -275,20 +276,12 @@ class STTController:
         self._dim = scenario.dim
         self._dt = float(scenario.dt)
         self._horizon = float(tubes[names[0]].horizon)
-        # stacked power coefficients in s = t / t_c: (M, 2, dim, n+1), lower/upper
-        deg = max(tubes[n].degree for n in names)
-        coeffs = np.zeros((len(names), 2, self._dim, deg + 1))
-        for j, n in enumerate(names):
-            tube = tubes[n]
-            if tube.dim != self._dim:
-                raise ValueError(f"tube of agent {n!r} is {tube.dim}-D, scenario is {self._dim}-D")
-            lo, hi = tube.to_power_coefficients()
-            scale = tube.horizon ** np.arange(tube.degree + 1)
-            coeffs[j, 0, :, : tube.degree + 1] = lo * scale
-            coeffs[j, 1, :, : tube.degree + 1] = hi * scale
-        self._coeffs = coeffs
-        # d/dt of sum c_k s^k with s = t / t_c: sum k c_k s^(k-1) / t_c
-        self._dcoeffs = coeffs[..., 1:] * np.arange(1, deg + 1) / self._horizon if deg > 0 else np.zeros_like(coeffs)
+        for n in names:
+            if tubes[n].dim != self._dim:
+                raise ValueError(f"tube of agent {n!r} is {tubes[n].dim}-D, scenario is {self._dim}-D")
+        self._tubes = tubes if isinstance(tubes, TubeSet) else TubeSet(tubes)
+        order = list(self._tubes)
+        self._tube_rows = np.array([order.index(n) for n in names])  # agent index -> tube-set row
         self._layout = {n: env.observation_layout(n) for n in names}
         need = ["position", "time", "heading" if dynamics == "omni" else "velocity"]
         for n in names:
@@ -358,7 +351,8 @@ class STTController:
         fields = self._read(observations, agents)
         t_obs = fields["time"] * self._horizon
         t = np.clip(t_obs, 0.0, self._horizon)  # (m,): after t_c the tube is held at its t_c value
-        lo, hi = self._tube_bounds(idx, t, self._coeffs)  # (m, dim)
+        rows = self._tube_rows[idx]
+        lo, hi = self._tubes.bounds(t, rows)  # (m, dim)
         x = fields["position"]
         clips = np.zeros(len(agents), dtype=int)
 
@@ -377,8 +371,8 @@ class STTController:
             r2 = np.clip(r2, -cap, cap)
         ff = self._g["feedforward"][idx, None]
         if np.any(ff > 0):  # tube-centre velocity; zero once the tube is held after t_c
-            dlo, dhi = self._tube_bounds(idx, t, self._dcoeffs)
-            r2 = r2 + np.where((t_obs < self._horizon)[:, None], ff * 0.5 * (dlo + dhi), 0.0)
+            dlo, dhi = self._tubes.derivative(t_obs, rows)
+            r2 = r2 + ff * 0.5 * (dlo + dhi)
 
         if self._dynamics == "omni":
             theta = np.arctan2(fields["heading"][:, 0], fields["heading"][:, 1])
@@ -447,15 +441,6 @@ class STTController:
             if not np.isfinite(v).all():
                 raise ValueError(f"observation field {k!r} is not finite: {v.tolist()}")
         return res
-
-    def _tube_bounds(self, idx: np.ndarray, t: np.ndarray, coeffs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper rows (m, dim) of the stacked polynomials ``coeffs`` at times ``t`` (m,)."""
-        s = (t / self._horizon)[:, None, None]
-        c = coeffs[idx]  # (m, 2, dim, n+1)
-        out = np.zeros(c.shape[:-1])
-        for k in range(c.shape[-1] - 1, -1, -1):
-            out = out * s + c[..., k]
-        return out[:, 0], out[:, 1]
 
     def _funnel(self, idx: np.ndarray, t: np.ndarray, err: np.ndarray) -> np.ndarray:
         """Drone velocity funnel gamma_2(t) (m/s), shape (m, dim); fixes p at first sight."""

@@ -238,30 +238,18 @@ class STTParallelEnv(ParallelEnv):
         return tubes
 
     def _prepare_tubes(self) -> None:
-        """Stack every tube's Bernstein coefficients into one matrix for vectorised evaluation."""
-        from . import bernstein
-
-        tubes = [self.tubes[a] for a in self.possible_agents]
-        n = max(t.degree for t in tubes)
-        coeffs = np.stack(
-            [np.stack([bernstein.elevate(t.lower, n) for t in tubes]), np.stack([bernstein.elevate(t.upper, n) for t in tubes])]
-        )  # (2, M, dim, n+1)
-        self._tube_shape = coeffs.shape[:3]
-        self._tube_coeffs = coeffs.reshape(-1, n + 1)
-        self._tube_degree = n
-        self._tube_binom_l = [float(math.comb(n, k)) for k in range(n + 1)]
+        """Rows of ``self.tubes`` in agent order, and the tubes' coefficient range."""
+        order = list(self.tubes)
+        rows = [order.index(a) for a in self.possible_agents]
+        self._tube_rows = None if rows == list(range(len(order))) else np.array(rows)
         # convex-hull bounds of every boundary over [0, t_c], for the observation space
-        self._tube_min = float(coeffs.min())
-        self._tube_max = float(coeffs.max())
+        tubes = [self.tubes[a] for a in self.possible_agents]
+        self._tube_min = float(min(min(t.lower.min(), t.upper.min()) for t in tubes))
+        self._tube_max = float(max(max(t.lower.max(), t.upper.max()) for t in tubes))
 
     def _tube_bounds(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Every agent's tube at ``t`` (held at t_c afterwards): lower, upper, each (M, dim)."""
-        s = min(max(t / self.scenario.horizon, 0.0), 1.0)
-        u = 1.0 - s
-        n = self._tube_degree
-        basis = [b * s**k * u ** (n - k) for k, b in enumerate(self._tube_binom_l)]  # Bernstein basis at s
-        vals = (self._tube_coeffs @ basis).reshape(self._tube_shape)
-        return vals[0], vals[1]
+        return self.tubes.bounds(t, self._tube_rows)
 
     def _prepare_geometry(self) -> None:
         sc = self.scenario

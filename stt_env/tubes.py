@@ -2,7 +2,8 @@
 
 A :class:`Tube` stores, for each output dimension i, the Bernstein coefficients of
 gamma_{i,L} and gamma_{i,U} on [0, t_c] (time normalised to s = t / t_c). That basis is
-what synthesis constrains and verification bounds; evaluation uses a cached power form.
+what synthesis constrains, verification bounds and evaluation uses (the Bernstein basis
+is non-negative and sums to one, so evaluating with it is accurate at any degree).
 A :class:`TubeSet` maps agent names to tubes and round-trips through JSON losslessly.
 """
 
@@ -22,11 +23,6 @@ __all__ = ["Tube", "TubeSet"]
 
 FORMAT = "stt_env.tubes/1"
 
-#: Highest degree evaluated by Horner on the power form (fast); above it the power form is
-#: ill-conditioned (errors ~1e-9 m at degree 16) and de Casteljau on the Bernstein form is used.
-HORNER_MAX_DEGREE = 10
-
-
 @dataclass(frozen=True, eq=False)
 class Tube:
     """One agent's tube ``[gamma_L(t), gamma_U(t)]`` in every dimension, t in [0, horizon].
@@ -44,7 +40,6 @@ class Tube:
     upper: np.ndarray
     horizon: float
     _power: np.ndarray = field(init=False, repr=False)
-    _dpower: np.ndarray = field(init=False, repr=False)
     _bern: np.ndarray = field(init=False, repr=False)
     _dbern: np.ndarray = field(init=False, repr=False)
 
@@ -65,13 +60,8 @@ class Tube:
         object.__setattr__(self, "lower", lower)
         object.__setattr__(self, "upper", upper)
         object.__setattr__(self, "horizon", horizon)
-        # power coefficients in s, shape (2, dim, n+1): [lower, upper]
-        power = bernstein.bernstein_to_power(np.stack([lower, upper]))
-        n = power.shape[-1] - 1
-        dpower = power[..., 1:] * np.arange(1, n + 1) / horizon if n > 0 else np.zeros_like(power)
-        object.__setattr__(self, "_power", power)
-        object.__setattr__(self, "_dpower", dpower)
-        bern = np.stack([lower, upper])
+        bern = np.stack([lower, upper])  # (2, dim, n+1): [lower, upper]
+        object.__setattr__(self, "_power", bernstein.bernstein_to_power(bern))
         object.__setattr__(self, "_bern", bern)
         object.__setattr__(self, "_dbern", bernstein.derivative(bern) / horizon)
 
@@ -112,26 +102,15 @@ class Tube:
         return self.lower.shape[1] - 1
 
     # -- evaluation -------------------------------------------------------------------
-    def _eval(self, power: np.ndarray, bern: np.ndarray, t: np.ndarray | float) -> np.ndarray:
-        """Values (..., 2, dim) at times ``t`` (...): Horner for low degree, else de Casteljau."""
-        s = np.asarray(t, dtype=float) / self.horizon
-        ss = s[..., None, None]  # (..., 1, 1) against coefficients (2, dim)
-        if self.degree > HORNER_MAX_DEGREE:
-            return bernstein.evaluate(bern, ss)
-        out = np.zeros(np.broadcast_shapes(ss.shape, power.shape[:-1]))
-        for k in range(power.shape[-1] - 1, -1, -1):
-            out = out * ss + power[..., k]
-        return out
-
     def bounds(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """``(gamma_L(t), gamma_U(t))``: shape (dim,) each for scalar t, (len(t), dim) for an array."""
-        v = self._eval(self._power, self._bern, t)
-        return (v[..., 0, :], v[..., 1, :]) if np.ndim(t) else (v[0], v[1])
+        v = _evaluate(self._bern, np.asarray(t, dtype=float) / self.horizon)
+        return v[..., 0, :], v[..., 1, :]
 
     def derivative(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """``(d gamma_L/dt, d gamma_U/dt)`` (m/s), shapes as :meth:`bounds`."""
-        v = self._eval(self._dpower, self._dbern, t)
-        return (v[..., 0, :], v[..., 1, :]) if np.ndim(t) else (v[0], v[1])
+        v = _evaluate(self._dbern, np.asarray(t, dtype=float) / self.horizon)
+        return v[..., 0, :], v[..., 1, :]
 
     def center(self, t: np.ndarray | float) -> np.ndarray:
         """Tube centre (gamma_L + gamma_U) / 2, shapes as :meth:`bounds`."""
@@ -226,6 +205,8 @@ class TubeSet(Mapping[str, Tube]):
             raise ValueError(f"tubes in a TubeSet must share horizon and dimension; got {horizons} and {dims}")
         self.scenario_digest = scenario_digest
         self.certificate: dict[str, Any] = dict(certificate or {})
+        self._stack: tuple[np.ndarray, np.ndarray] = ()
+        self._flat: tuple[np.ndarray, np.ndarray] = ()
 
     def __getitem__(self, name: str) -> Tube:
         try:
@@ -257,10 +238,65 @@ class TubeSet(Mapping[str, Tube]):
         """Output dimension n."""
         return next(iter(self._tubes.values())).dim
 
-    def bounds(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper bounds of every tube at time ``t``: each (M, dim), agent order."""
-        b = [tube.bounds(t) for tube in self._tubes.values()]
-        return np.stack([x[0] for x in b]), np.stack([x[1] for x in b])
+    def _stacked(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bernstein coefficients of every tube and of its time derivative, elevated to a
+        common degree n: shapes (M, 2, dim, n+1) and (M, 2, dim, n) (per second)."""
+        if not self._stack:
+            n = max(t.degree for t in self._tubes.values())
+            coeffs = np.stack([bernstein.elevate(t._bern, n) for t in self._tubes.values()])
+            self._stack = (coeffs, bernstein.derivative(coeffs) / self.horizon)
+            self._flat = tuple(c.reshape(-1, c.shape[-1]) for c in self._stack)
+        return self._stack
+
+    def _rows(self, t: np.ndarray | float, rows: np.ndarray | None, deriv: bool) -> tuple[np.ndarray, np.ndarray]:
+        coeffs = self._stacked()[deriv]
+        if rows is None and isinstance(t, (float, int)):  # the environment's hot path
+            flat, shape = self._flat[deriv], coeffs.shape[:-1]
+        else:
+            if rows is not None:
+                coeffs = coeffs[np.asarray(rows, dtype=int)]
+            flat, shape = coeffs.reshape(-1, coeffs.shape[-1]), coeffs.shape[:-1]
+        n = coeffs.shape[-1] - 1
+        if np.ndim(t) == 0:  # a plain-float Bernstein basis: fast for one time
+            t = float(t)
+            s = min(max(t / self.horizon, 0.0), 1.0)
+            u = 1.0 - s
+            b = [c * s**k * u ** (n - k) for k, c in enumerate(bernstein.binomials(n))]
+            v = (flat @ b).reshape(shape)  # (m, 2, dim)
+            if deriv and not 0.0 <= t < self.horizon:  # the held boxes do not move
+                v = v * 0.0
+        else:
+            t = np.asarray(t, dtype=float)
+            if t.shape != coeffs.shape[:1]:
+                raise ValueError(f"per-agent times must have shape ({coeffs.shape[0]},), got {t.shape}")
+            b = bernstein.basis(n, np.clip(t / self.horizon, 0.0, 1.0))  # (m, n+1)
+            v = np.einsum("mcdk,mk->mcd", coeffs, b)
+            if deriv:
+                v = v * ((t >= 0.0) & (t < self.horizon))[:, None, None]
+        return v[:, 0], v[:, 1]
+
+    def bounds(self, t: np.ndarray | float, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Every tube's lower and upper bounds at time ``t``, vectorised over agents.
+
+        Parameters
+        ----------
+        t : float or ndarray, shape (m,)
+            One time (s) for all, or one per selected agent. Outside [0, t_c] the tubes are
+            held at their boxes at 0 and t_c (the "stay" after the deadline).
+        rows : ndarray of int, shape (m,), optional
+            Which agents, as positions in this set's order; default all M.
+
+        Returns
+        -------
+        (ndarray, ndarray)
+            Lower and upper bounds, each (m, dim) (metres).
+        """
+        return self._rows(t, rows, deriv=False)
+
+    def derivative(self, t: np.ndarray | float, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Time derivatives (m/s) of the bounds of :meth:`bounds` (right derivative); zero
+        outside [0, t_c), where the tubes are held."""
+        return self._rows(t, rows, deriv=True)
 
     # -- JSON -------------------------------------------------------------------------
     def to_dict(self) -> dict:
@@ -328,6 +364,12 @@ class TubeSet(Mapping[str, Tube]):
             for k, (name, t) in enumerate(items)
         }
         return cls(tubes)
+
+
+def _evaluate(coeffs: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Polynomials ``coeffs`` (..., n+1) at ``s`` (scalar or (N,)): shape s.shape + coeffs.shape[:-1]."""
+    b = bernstein.basis(coeffs.shape[-1] - 1, s)  # s.shape + (n+1,)
+    return np.tensordot(b, coeffs, axes=([-1], [-1]))
 
 
 def _json_default(obj: Any) -> Any:

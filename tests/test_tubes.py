@@ -216,9 +216,31 @@ def test_tubeset_mapping_and_bounds():
     assert len(ts) == 3 and ts.horizon == 20.0 and ts.dim == 3
     lo, hi = ts.bounds(4.0)
     assert lo.shape == hi.shape == (3, 3)
-    np.testing.assert_array_equal(lo[1], ts["a1"].bounds(4.0)[0])
+    np.testing.assert_allclose(lo[1], ts["a1"].bounds(4.0)[0], rtol=0, atol=1e-13)
     with pytest.raises(KeyError, match="'zz'.*'a0'"):
         ts["zz"]
+
+
+def test_tubeset_vectorised_bounds_rows_and_hold():
+    ts = _tube_set()
+    names = list(ts)
+    times = np.array([0.5, 7.0, 19.0])
+    rows = np.array([2, 0, 1])
+    lo, hi = ts.bounds(times, rows)
+    dlo, dhi = ts.derivative(times, rows)
+    for k, (j, t) in enumerate(zip(rows, times)):
+        tube = ts[names[j]]
+        np.testing.assert_allclose(lo[k], tube.bounds(t)[0], atol=1e-13)
+        np.testing.assert_allclose(hi[k], tube.bounds(t)[1], atol=1e-13)
+        np.testing.assert_allclose(dlo[k], tube.derivative(t)[0], atol=1e-13)
+        np.testing.assert_allclose(dhi[k], tube.derivative(t)[1], atol=1e-13)
+    # held at the end boxes outside [0, t_c], where they do not move
+    for t, at in ((-3.0, 0.0), (25.0, ts.horizon)):
+        np.testing.assert_array_equal(ts.bounds(t)[0], ts.bounds(at)[0])
+        assert not np.any(ts.derivative(t)[0]) and not np.any(ts.derivative(np.full(3, t))[1])
+    assert np.any(ts.derivative(0.0)[0] != 0.0)  # the right derivative at 0 is the tube's own
+    with pytest.raises(ValueError, match=r"per-agent times must have shape \(3,\)"):
+        ts.bounds(np.array([1.0, 2.0]))
 
 
 def test_from_power_table_renames():
