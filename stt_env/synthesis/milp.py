@@ -77,7 +77,9 @@ TUBE_LIMITS: dict[str, dict[str, float | bool | None]] = {
 }
 
 #: (degree, segments) templates tried in order when neither is given.
-DEFAULT_SCHEDULE: tuple[tuple[int, int], ...] = ((5, 8), (7, 12), (9, 16))
+#: (7, 8) comes before (7, 12): drone tubes at rest at both ends fix two coefficients at
+#: each end, and a higher degree, not more segments, is what they need first.
+DEFAULT_SCHEDULE: tuple[tuple[int, int], ...] = ((5, 8), (7, 8), (7, 12), (9, 16))
 
 OBJECTIVES = ("margin", "smooth")
 STRATEGIES = ("auto", "joint", "prioritised")
@@ -769,9 +771,9 @@ def _schedule(degree: int | None, segments: int | None) -> list[tuple[int, int]]
     if degree is not None and segments is not None:
         return [(int(degree), int(segments))]
     if degree is not None:
-        return [(int(degree), s) for _, s in DEFAULT_SCHEDULE]
+        return list(dict.fromkeys((int(degree), s) for _, s in DEFAULT_SCHEDULE))
     if segments is not None:
-        return [(d, int(segments)) for d, _ in DEFAULT_SCHEDULE]
+        return list(dict.fromkeys((d, int(segments)) for d, _ in DEFAULT_SCHEDULE))
     return list(DEFAULT_SCHEDULE)
 
 
