@@ -270,7 +270,11 @@ _SUBCOMMANDS: Sequence[Callable] = (_add_demo, _add_verify, _add_synth, _add_com
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
-    parser = argparse.ArgumentParser(prog="stt-env", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="stt-env",
+        description="Spatiotemporal-tube control: verify and synthesise tubes, score policies against the "
+        "STT controller on multi-agent reach-avoid-stay tasks.",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     for add in _SUBCOMMANDS:
         add(sub)
