@@ -250,14 +250,15 @@ class TubeSet(Mapping[str, Tube]):
 
     def _rows(self, t: np.ndarray | float, rows: np.ndarray | None, deriv: bool) -> tuple[np.ndarray, np.ndarray]:
         coeffs = self._stacked()[deriv]
-        if rows is None and isinstance(t, (float, int)):  # the environment's hot path
+        scalar = isinstance(t, (float, int)) or np.ndim(t) == 0
+        if rows is None and scalar:  # the environment's hot path
             flat, shape = self._flat[deriv], coeffs.shape[:-1]
         else:
             if rows is not None:
                 coeffs = coeffs[np.asarray(rows, dtype=int)]
             flat, shape = coeffs.reshape(-1, coeffs.shape[-1]), coeffs.shape[:-1]
         n = coeffs.shape[-1] - 1
-        if np.ndim(t) == 0:  # a plain-float Bernstein basis: fast for one time
+        if scalar:  # a plain-float Bernstein basis: fast for one time
             t = float(t)
             s = min(max(t / self.horizon, 0.0), 1.0)
             u = 1.0 - s
