@@ -266,9 +266,9 @@ def test_time_after_horizon_holds_the_final_box():
 
 
 # -- end to end in the environment -------------------------------------------------------------
-def _episode(name, seed, **options):
-    envmod = pytest.importorskip("stt_env.env")
-    env = envmod.parallel_env(name, **options)
+def _episode(name, seed, stay_time=0.0, **options):
+    """One STT episode; asserts in tube, no contact, every step; in the target from t_c on."""
+    env = stt_env.parallel_env(name, stay_time=stay_time, **options)
     obs, _ = env.reset(seed=seed)
     ctl = STTController()
     ctl.reset(env)
@@ -279,9 +279,11 @@ def _episode(name, seed, **options):
         for a, i in info.items():
             assert i["in_tube"], f"{name} seed {seed}: {a} left its tube at t={i['t']:.2f} s (margin {i['tube_margin']:.3g})"
             assert i["collision"] is None and not i["unsafe"], (a, i["t"], i["collision"])
-    assert steps == env.scenario.max_cycles
+            if i["t"] >= env.scenario.horizon - 1e-9:
+                assert i["in_target"], (a, i["t"])
+    assert steps == env.scenario.max_cycles + round(stay_time / env.scenario.dt)
     for a, i in info.items():
-        assert i["in_target"] and i["episode"]["tras_satisfied"], (a, i["episode"])
+        assert i["episode"]["tras_satisfied"], (a, i["episode"])
     return ctl
 
 
@@ -336,16 +338,4 @@ def test_failed_reset_leaves_the_controller_as_it_was():
 
 def test_env_drone_stays_in_its_target_after_t_c():
     # drone tubes end at rest, so a drone can hold the final tube box after t_c (the "stay" of T-RAS)
-    env = stt_env.parallel_env("drone4", stay_time=2.0)
-    obs, _ = env.reset(seed=0)
-    ctl = STTController()
-    ctl.reset(env)
-    steps = 0
-    while env.agents:
-        obs, _, _, _, info = env.step(ctl.act(obs))
-        steps += 1
-        for a, i in info.items():
-            assert i["in_tube"], f"{a} left its tube at t={i['t']:.2f} s (margin {i['tube_margin']:.3g})"
-            if i["t"] >= env.scenario.horizon:
-                assert i["in_target"], (a, i["t"])
-    assert steps == env.scenario.max_cycles + round(2.0 / env.scenario.dt)
+    _episode("drone4", 0, stay_time=2.0)
