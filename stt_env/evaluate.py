@@ -243,6 +243,9 @@ def resolve_policy(spec: Any) -> Callable[[], Any]:
             obj = _import_object(spec)
             if isinstance(obj, type) or (not hasattr(obj, "act") and callable(obj) and _is_factory(obj)):
                 return lambda: as_policy(obj())
+            if isinstance(obj, str) or not (callable(obj) or (hasattr(obj, "act") and hasattr(obj, "reset"))):
+                raise ValueError(f"policy import path {spec!r} names a {type(obj).__name__}, not a policy class, "
+                                 "factory or instance")
             return resolve_policy(obj)
         from baselines import POLICIES
 

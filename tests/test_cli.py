@@ -55,6 +55,9 @@ def test_compare_writes_table_csv_json_and_figures(tmp_path, capsys):
         (["render", "omni4", "--out", "x.mp4"], "--out must end in .gif"),
         (["bench", "omni4", "--policies", "nope"], "unknown policy 'nope'"),
         (["compare", "omni4", "--policies", "stt_env/none.py:P", "--episodes", "1"], "does not exist"),
+        (["compare", "omni4", "--policies", "math:pi", "--episodes", "1"], "names a float, not a policy"),
+        (["bench", "omni4", "--policies", "os:sep"], "names a str, not a policy"),
+        (["render", "omni4", "--policy", "os:path", "--out", "x.gif"], "names a module, not a policy"),
     ],
 )
 def test_errors_are_one_line_with_exit_2(argv, match, capsys, tmp_path):
