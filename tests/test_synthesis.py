@@ -277,3 +277,16 @@ def test_a_fixed_tube_of_higher_degree_is_a_sound_moving_obstacle():
     report = verify(sc, tubes)
     assert report.ok, report.summary()
     assert _sampled_clearance(sc, tubes) >= b.margin - 1e-6
+
+
+def test_the_certified_template_is_the_last_one_an_agent_needed():
+    # (7, 8) and (7, 12) share a degree: an agent that escalated to 12 segments decides
+    from stt_env.synthesis import milp
+
+    sc = get_scenario("omni4")
+    settings = milp.MilpSettings()
+    levels = [milp._Problem.build(sc, d, S, settings) for d, S in milp.DEFAULT_SCHEDULE]
+    top = milp._highest_needed(levels, {"R1": [7, 12], "R2": [7, 8], "R3": [5, 8]})
+    assert (top.degree, len(top.segments)) == (7, 12)
+    top = milp._highest_needed(levels, {"R1": [5, 8], "R2": [7, 8]})
+    assert (top.degree, len(top.segments)) == (7, 8)

@@ -777,6 +777,16 @@ def _schedule(degree: int | None, segments: int | None) -> list[tuple[int, int]]
     return list(DEFAULT_SCHEDULE)
 
 
+def _highest_needed(levels: Sequence[_Problem], templates: dict[str, list[int]]) -> _Problem:
+    """The last template of ``levels`` (escalation order) that some agent needed.
+
+    Not the highest degree: (7, 8) and (7, 12) share one, and an agent that needed 12
+    segments must not be polished and certified on 8.
+    """
+    used = [list(t) for t in templates.values()]
+    return [p for p in levels if [p.degree, len(p.segments)] in used][-1]
+
+
 def _tubeset(sc: Scenario, tubes: dict[int, Tube]) -> TubeSet:
     return TubeSet({sc.agents[j].name: tubes[j] for j in range(len(sc.agents))}, scenario_digest=sc.digest())
 
@@ -850,9 +860,8 @@ def synthesize_milp(
         t0 = time.perf_counter()
         att = _prioritised(levels, clock, progress) if strat == "prioritised" else _joint(levels[0], clock, progress)
         top = levels[-1] if strat == "prioritised" else levels[0]
-        if att.tubes is not None and att.templates:  # the highest template an agent needed
-            top = max((p for p in levels if [p.degree, len(p.segments)] in att.templates.values()),
-                      key=lambda p: p.degree)
+        if att.tubes is not None and att.templates:
+            top = _highest_needed(levels, att.templates)
         label = (f"templates (degree, segments) {[(p.degree, len(p.segments)) for p in levels]} per agent"
                  if strat == "prioritised" else f"degree {top.degree}, {len(top.segments)} segments")
         record = {"degree": top.degree, "segments": len(top.segments), "strategy": strat, "status": att.status,
