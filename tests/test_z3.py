@@ -14,7 +14,7 @@ from stt_env.scenarios import AgentSpec, Obstacle, Scenario, get_scenario
 from stt_env.synthesis import InfeasibleSpecError, SynthesisTimeout, synthesize
 from stt_env.synthesis.lipschitz import combined_lipschitz, estimate_lipschitz, exact_lipschitz, theorem_3_2
 from stt_env.synthesis.z3_sop import sample_scenario, synthesize_z3
-from stt_env.tubes import TubeSet
+from stt_env.tubes import Tube, TubeSet
 from stt_env.verify import verify
 
 
@@ -257,3 +257,10 @@ def test_weibull_fit_is_used_when_it_is_sound():
     for name, side, i in kept:
         assert est.per_agent[name][side][i] >= est.max_slope[name][side][i]
         assert math.isfinite(est.per_agent[name][side][i])
+
+
+def test_lipschitz_pairs_stay_inside_the_horizon_for_a_large_alpha():
+    # gamma = t^2 on [0, 1]: the slope never exceeds 2 there (the polynomial beyond t_c does)
+    tube = Tube.from_power_coefficients([[0.0, 0.0, 1.0]], [[1.0, 0.0, 1.0]], 1.0)
+    est = estimate_lipschitz(TubeSet({"a": tube}), alpha=1.0, pairs=200, batches=10)
+    assert max(est.max_slope["a"]["lower"]) <= tube.lipschitz() + 1e-9

@@ -146,8 +146,11 @@ def estimate_lipschitz(
         dt = rng.uniform(-alpha, alpha, size=(batches, pairs))
         dt = np.where(np.abs(dt) < 1e-9 * alpha, alpha, dt)
         tm = tk + dt
-        # keep the partner inside [0, t_c]: reflect the step when it leaves the interval
+        # keep the partner inside [0, t_c]: reflect the step when it leaves the interval, and
+        # clip when alpha > t_c / 2 lets the reflection leave it too (the polynomial outside
+        # [0, t_c] is not the tube); either way 0 < |t_k - t_m| <= alpha
         tm = np.where((tm < 0.0) | (tm > horizon), tk - dt, tm)
+        tm = np.clip(tm, 0.0, horizon)
         lk, uk = tube.bounds(tk.ravel())
         lm, um = tube.bounds(tm.ravel())
         gap = np.abs(tk - tm).ravel()[:, None]
