@@ -249,13 +249,18 @@ def _run_bench(args) -> int:
             print(f"== {script} ==", flush=True)
             status = max(status, subprocess.call([sys.executable, str(script)]))
         return status
-    from .evaluate import evaluate
+    from .evaluate import evaluate, resolve_policy
 
     scenario = _scenario_from_arg(args.scenario)
+    names = _policy_list(args.policies)
+    if args.episodes < 1:
+        raise CLIError(f"--episodes must be >= 1, got {args.episodes}")
+    for name in names:
+        resolve_policy(name)  # a bad name fails before the table starts
     print(f"{scenario.name}: {args.episodes} episode(s) of {scenario.max_cycles} steps, {len(scenario.agents)} agents\n")
     print("| policy | wall time (s) | env steps/s | T-RAS success |")
     print("|---|---:|---:|---:|")
-    for name in _policy_list(args.policies):
+    for name in names:
         t0 = time.perf_counter()
         res = evaluate(name, scenario, episodes=args.episodes)
         wall = time.perf_counter() - t0

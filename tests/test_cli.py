@@ -57,12 +57,15 @@ def test_compare_writes_table_csv_json_and_figures(tmp_path, capsys):
         (["compare", "omni4", "--policies", "stt_env/none.py:P", "--episodes", "1"], "does not exist"),
         (["compare", "omni4", "--policies", "math:pi", "--episodes", "1"], "names a float, not a policy"),
         (["bench", "omni4", "--policies", "os:sep"], "names a str, not a policy"),
+        (["bench", "omni4", "--episodes", "0"], "--episodes must be >= 1"),
         (["render", "omni4", "--policy", "os:path", "--out", "x.gif"], "names a module, not a policy"),
     ],
 )
 def test_errors_are_one_line_with_exit_2(argv, match, capsys, tmp_path):
     assert main(argv + (["--out", str(tmp_path / "o")] if argv[0] == "compare" else [])) == 2
-    err = capsys.readouterr().err.strip()
+    out, err = capsys.readouterr()
+    err = err.strip()
+    assert argv[0] != "bench" or not out  # bench validates before printing its table
     assert match in err and len(err.splitlines()) == 1 and err.startswith(f"stt-env {argv[0]}: error:")
 
 
