@@ -58,6 +58,7 @@ def test_compare_writes_table_csv_json_and_figures(tmp_path, capsys):
         (["compare", "omni4", "--policies", "math:pi", "--episodes", "1"], "names a float, not a policy"),
         (["bench", "omni4", "--policies", "os:sep"], "names a str, not a policy"),
         (["bench", "omni4", "--episodes", "0"], "--episodes must be >= 1"),
+        (["synth", "omni4", "--backend", "z3", "--segments", "4", "-o", "x.json"], "milp settings"),
         (["render", "omni4", "--policy", "os:path", "--out", "x.gif"], "names a module, not a policy"),
     ],
 )

@@ -42,6 +42,7 @@ def synthesize(
         Wall-clock limit (s).
     objective : {"margin", "smooth"}
         milp: maximise clearance (then smoothness), or minimise the Lipschitz bounds.
+        z3 accepts neither ``segments`` nor an objective other than the default.
     progress : bool
         Print solver progress lines.
     **options
@@ -63,6 +64,12 @@ def synthesize(
         )
     if backend == "z3":
         from .z3_sop import synthesize_z3
+
+        if segments is not None or objective != "margin":
+            raise ValueError(
+                f"segments={segments!r} and objective={objective!r} are milp settings; the z3 backend "
+                "has neither (it samples time with epsilon and minimises eta)"
+            )
 
         return synthesize_z3(scenario, degree=degree, time_limit=time_limit, progress=progress, **options)
     raise ValueError(f"unknown synthesis backend {backend!r}; choose one of {list(BACKENDS)}")
