@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -264,3 +265,11 @@ def test_lipschitz_pairs_stay_inside_the_horizon_for_a_large_alpha():
     tube = Tube.from_power_coefficients([[0.0, 0.0, 1.0]], [[1.0, 0.0, 1.0]], 1.0)
     est = estimate_lipschitz(TubeSet({"a": tube}), alpha=1.0, pairs=200, batches=10)
     assert max(est.max_slope["a"]["lower"]) <= tube.lipschitz() + 1e-9
+
+
+def test_max_samples_counts_the_activation_slice_of_face_sampling():
+    sc = dataclasses.replace(get_scenario("omni4"), obstacles=(Obstacle(Box((1.0, 1.0), (2.5, 2.0)), active=(3.0, 6.0)),))
+    n = len(sample_scenario(sc, 0.25, "faces").unsafe)
+    assert len(sample_scenario(sc, 0.25, "faces", max_samples=n).unsafe) == n
+    with pytest.raises(ValueError, match="max_samples"):
+        sample_scenario(sc, 0.25, "faces", max_samples=n - 1)

@@ -194,7 +194,9 @@ def sample_scenario(
             per_t = math.prod(sizes) if sampling == "full" else sum(
                 2 * math.prod(sizes[b] for b in range(n) if b != a) for a in range(n)
             )
-            if len(unsafe) + n_t * per_t > max_samples:
+            # faces: plus the whole box at t_on > 0 (the slice below)
+            extra = math.prod(sizes) if sampling == "faces" and t1 != t0 and t0 > 0 else 0
+            if len(unsafe) + n_t * per_t + extra > max_samples:
                 raise ValueError(
                     f"epsilon={epsilon} needs more than max_samples={max_samples} unsafe samples "
                     f"(obstacle {k}: {n_t} times x {per_t} points); raise epsilon or use sampling='faces'"
