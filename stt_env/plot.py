@@ -36,7 +36,10 @@ def tube_series(tubes: TubeSet, times: np.ndarray) -> dict[str, tuple[np.ndarray
 def check_trajectories(
     tubes: TubeSet, trajectories: Mapping[str, np.ndarray] | None, times: np.ndarray | None
 ) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """Validated ``(trajectories, times)``; ``times`` defaults to 501 points on [0, t_c].
+    """Validated ``(trajectories, times)``.
+
+    ``times`` (s) defaults to ``linspace(0, t_c, T)`` with T the trajectories' common
+    length (501 without trajectories).
 
     Raises ``KeyError`` for an agent without a tube, ``ValueError`` for a trajectory whose
     shape is not (len(times), dim).
@@ -258,15 +261,16 @@ def _draw_plane(ax, scenario, tubes, trajectories, times, snap_t, colors, axes) 
     i, j = axes
     arena = scenario.arena
     _rect(ax, arena.lo, arena.hi, axes, fill=False, ec="k", lw=1.5)
-    for k, ob in enumerate(scenario.obstacles):
+    unsafe_label = "unsafe"  # on the first box drawn (obstacle 0 may be inactive at the first snapshot)
+    for ob in scenario.obstacles:
         ob_times = snap_t if (ob.moving and len(snap_t)) else [max(0.0, ob.active[0])]
         for n, t in enumerate(ob_times):
             if not ob.is_active(t):
                 continue
             box = ob.box_at(t)
             alpha = 0.6 if not ob.moving else 0.15 + 0.5 * n / max(len(ob_times) - 1, 1)
-            _rect(ax, box.lo, box.hi, axes, fc="tab:red", ec="darkred", alpha=alpha, lw=0.8,
-                  label="unsafe" if (k == 0 and n == 0) else None)
+            _rect(ax, box.lo, box.hi, axes, fc="tab:red", ec="darkred", alpha=alpha, lw=0.8, label=unsafe_label)
+            unsafe_label = None
             if ob.moving:
                 ax.annotate(f"t={t:g} s", box.center[[i, j]], fontsize=7, ha="center", va="center", color="darkred")
     for name in scenario.agent_names:

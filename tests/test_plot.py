@@ -89,3 +89,16 @@ def test_example_plot_tubes_writes_pngs(tmp_path, monkeypatch):
     for name in ("omni4", "drone4"):
         for kind in ("tubes", "tubes_normalised", "spatial"):
             assert (tmp_path / f"{name}_{kind}.png").read_bytes()[:8] == PNG
+
+
+def test_the_unsafe_legend_entry_survives_an_obstacle_inactive_at_t0():
+    import dataclasses
+
+    from stt_env.geometry import Box
+    from stt_env.scenarios import Obstacle
+
+    sc = get_scenario("omni4")
+    late = Obstacle(Box((1.0, 1.0), (2.5, 2.0)), velocity=(0.05, 0.0), active=(3.0, 6.0))
+    sc = dataclasses.replace(sc, obstacles=(late,))
+    fig = plot_spatial(sc)
+    assert "unsafe" in [t.get_text() for t in fig.legends[0].get_texts()]
