@@ -111,6 +111,8 @@ def _add_synth(sub) -> None:
 
 
 def _run_synth(args) -> int:
+    from pathlib import Path
+
     from .scenarios import SCENARIOS
     from .synthesis import synthesize
     from .synthesis.reference import shipped_path
@@ -120,6 +122,8 @@ def _run_synth(args) -> int:
     if args.all and args.output:
         raise CLIError("--output cannot be combined with --all")
     names = sorted(SCENARIOS) if args.all else [args.scenario]
+    if args.output and not Path(args.output).resolve().parent.is_dir():  # fail before the synthesis, not after
+        raise CLIError(f"--output {args.output!r}: directory {str(Path(args.output).parent)!r} does not exist")
     for name in names:
         scenario = _scenario_from_arg(name)
         builtin = name in SCENARIOS

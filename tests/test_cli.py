@@ -59,6 +59,7 @@ def test_compare_writes_table_csv_json_and_figures(tmp_path, capsys):
         (["bench", "omni4", "--policies", "os:sep"], "names a str, not a policy"),
         (["bench", "omni4", "--episodes", "0"], "--episodes must be >= 1"),
         (["synth", "omni4", "--backend", "z3", "--segments", "4", "-o", "x.json"], "milp settings"),
+        (["synth", "omni4", "-o", "no_such_dir_xyz/x.json"], "directory 'no_such_dir_xyz' does not exist"),
         (["render", "omni4", "--policy", "os:path", "--out", "x.gif"], "names a module, not a policy"),
     ],
 )
