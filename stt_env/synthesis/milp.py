@@ -819,7 +819,7 @@ def synthesize_milp(
     **options
         Further :class:`MilpSettings` fields (margin_cap, margin_floor, smooth_weight,
         width_weight, speed_limit, accel_limit, width_cap, rest_start, rest_end, strategy,
-        mip_rel_gap, seed).
+        mip_rel_gap, max_nodes, seed).
 
     Returns
     -------
