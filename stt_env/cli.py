@@ -214,11 +214,12 @@ def _run_render(args) -> int:
     scenario = _scenario_from_arg(args.scenario)
     policy = resolve_policy(args.policy)()
     env = parallel_env(scenario, render_mode="rgb_array")
-    stride = max(1, -(-env.max_cycles // args.max_frames))
+    # steps 0, stride, 2 stride, ... and the last: at most max_frames frames in all
+    stride = max(1, -(-env.max_cycles // max(args.max_frames - 1, 1)))
     frames = []
 
     def grab(env, step: int) -> None:
-        if step % stride == 0 or step == env.max_cycles:
+        if (step % stride == 0 or step == env.max_cycles) and len(frames) < args.max_frames:
             frames.append(env.render())
 
     rec = run_episode(env, policy, scenario, 0, args.seed, callback=grab)

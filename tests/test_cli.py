@@ -75,7 +75,10 @@ def test_render_writes_a_gif(tmp_path, capsys):
     out = tmp_path / "ep.gif"
     assert main(["render", "omni4", "--policy", "go_to_goal", "--out", str(out), "--fps", "10", "--max-frames", "5"]) == 0
     assert out.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
-    assert "T-RAS violated" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "T-RAS violated" in text and "; 5 frames," in text  # --max-frames is a maximum
+    assert main(["render", "omni4", "--policy", "go_to_goal", "--out", str(out), "--max-frames", "1"]) == 0
+    assert "; 1 frames," in capsys.readouterr().out
 
 
 def test_bench_prints_a_timing_table(capsys):
