@@ -267,8 +267,9 @@ def test_lipschitz_pairs_stay_inside_the_horizon_for_a_large_alpha():
     assert max(est.max_slope["a"]["lower"]) <= tube.lipschitz() + 1e-9
 
 
-def test_max_samples_counts_the_activation_slice_of_face_sampling():
-    sc = dataclasses.replace(get_scenario("omni4"), obstacles=(Obstacle(Box((1.0, 1.0), (2.5, 2.0)), active=(3.0, 6.0)),))
+@pytest.mark.parametrize("active", [(3.0, 6.0), (10.0, 20.0)])  # t_on > 0; an instant at t_c: one whole slice
+def test_max_samples_counts_the_activation_slice_of_face_sampling(active):
+    sc = dataclasses.replace(get_scenario("omni4"), obstacles=(Obstacle(Box((1.0, 1.0), (2.5, 2.0)), active=active),))
     n = len(sample_scenario(sc, 0.25, "faces").unsafe)
     assert len(sample_scenario(sc, 0.25, "faces", max_samples=n).unsafe) == n
     with pytest.raises(ValueError, match="max_samples"):

@@ -191,7 +191,7 @@ def sample_scenario(
         if max_samples is not None:
             sizes = [len(ax[0]) for ax in axes]
             n_t = 1 if t1 == t0 else max(1, math.ceil(float(t1 - t0) / step - 1e-12))
-            per_t = math.prod(sizes) if sampling == "full" else sum(
+            per_t = math.prod(sizes) if sampling == "full" or t1 == t0 else sum(
                 2 * math.prod(sizes[b] for b in range(n) if b != a) for a in range(n)
             )
             # faces: plus the whole box at t_on > 0 (the slice below)
