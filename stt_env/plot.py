@@ -252,8 +252,10 @@ def _rect(ax, lo, hi, axes, **kw):
 def _flown_top(scenario, trajectories) -> float:
     """Upper z limit for drone views: the arena top, or 1.3 x the highest point flown + 0.5 m."""
     top = float(scenario.arena.hi[2])
-    if trajectories:
-        top = min(top, max(float(p[:, 2].max()) for p in trajectories.values()) * 1.3 + 0.5)
+    z = [p[:, 2][np.isfinite(p[:, 2])] for p in trajectories.values()] if trajectories else []
+    z = [v for v in z if v.size]  # positions are NaN once an agent is done
+    if z:
+        top = min(top, max(float(v.max()) for v in z) * 1.3 + 0.5)
     return top
 
 

@@ -102,3 +102,13 @@ def test_the_unsafe_legend_entry_survives_an_obstacle_inactive_at_t0():
     sc = dataclasses.replace(sc, obstacles=(late,))
     fig = plot_spatial(sc)
     assert "unsafe" in [t.get_text() for t in fig.legends[0].get_texts()]
+
+
+def test_the_flown_height_ignores_nan_positions_of_finished_agents():
+    from stt_env.plot import _flown_top
+
+    sc = get_scenario("drone4")
+    path = np.zeros((5, 3))
+    path[:, 2] = [1.0, 2.0, 3.0, np.nan, np.nan]
+    assert _flown_top(sc, {"D1": path}) == pytest.approx(3.0 * 1.3 + 0.5)
+    assert _flown_top(sc, {"D1": np.full((3, 3), np.nan)}) == sc.arena.hi[2]
