@@ -291,8 +291,10 @@ def _draw_plane(ax, scenario, tubes, trajectories, times, snap_t, colors, axes) 
         if name in trajectories:
             p = trajectories[name]
             ax.plot(p[:, i], p[:, j], color=col, lw=1.6, label=name)
-            ax.plot(p[0, i], p[0, j], "o", color=col, ms=4)
-            ax.plot(p[-1, i], p[-1, j], "s", color=col, ms=4)
+            seen = p[np.all(np.isfinite(p[:, [i, j]]), axis=1)]  # NaN once the agent is done
+            if len(seen):
+                ax.plot(seen[0, i], seen[0, j], "o", color=col, ms=4)
+                ax.plot(seen[-1, i], seen[-1, j], "s", color=col, ms=4)
             if times is not None and len(snap_t) and len(times) == len(p):
                 at = [np.interp(snap_t, times, p[:, k]) for k in (i, j)]
                 ax.plot(at[0], at[1], "o", mfc="white", mec=col, ms=4, lw=0,

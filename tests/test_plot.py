@@ -112,3 +112,11 @@ def test_the_flown_height_ignores_nan_positions_of_finished_agents():
     path[:, 2] = [1.0, 2.0, 3.0, np.nan, np.nan]
     assert _flown_top(sc, {"D1": path}) == pytest.approx(3.0 * 1.3 + 0.5)
     assert _flown_top(sc, {"D1": np.full((3, 3), np.nan)}) == sc.arena.hi[2]
+
+
+def test_the_end_marker_sits_at_the_last_position_before_the_agent_was_done():
+    sc = get_scenario("omni4")
+    path = np.array([[4.7, 0.2], [3.0, 0.3], [0.2, 0.2], [np.nan, np.nan]])
+    fig = plot_spatial(sc, trajectories={"R1": path}, snapshots=0)
+    ends = [ln.get_xydata() for ln in fig.axes[0].lines if ln.get_marker() == "s"]
+    assert len(ends) == 1 and np.allclose(ends[0], [[0.2, 0.2]])
