@@ -290,3 +290,10 @@ def test_the_certified_template_is_the_last_one_an_agent_needed():
     assert (top.degree, len(top.segments)) == (7, 12)
     top = milp._highest_needed(levels, {"R1": [5, 8], "R2": [7, 8]})
     assert (top.degree, len(top.segments)) == (7, 8)
+
+
+def test_a_prioritised_timeout_records_the_template_it_stopped_at():
+    with pytest.raises(SynthesisTimeout) as info:
+        synthesize(get_scenario("omni4"), time_limit=1e-3)
+    msg = str(info.value)
+    assert "(9, 16, 'prioritised')" not in msg and "(5, 8, 'prioritised')" in msg

@@ -624,6 +624,7 @@ class _Attempt:
     rows: int = 0
     polished: bool = False
     templates: dict[str, list[int]] | None = None
+    stopped_at: _Problem | None = None  # prioritised, no tube set: the template the last agent stopped at
 
 
 class _Clock:
@@ -700,6 +701,7 @@ def _prioritised(probs: Sequence[_Problem], clock: _Clock, progress: bool, resta
                 if att.status in ("optimal", "feasible", "timeout"):
                     break
             if att.status not in ("optimal", "feasible") or att.tubes is None:
+                att.stopped_at = prob
                 if att.status == "timeout":
                     return att
                 failed, last = pos, att
@@ -862,6 +864,8 @@ def synthesize_milp(
         top = levels[-1] if strat == "prioritised" else levels[0]
         if att.tubes is not None and att.templates:
             top = _highest_needed(levels, att.templates)
+        elif att.stopped_at is not None:
+            top = att.stopped_at
         label = (f"templates (degree, segments) {[(p.degree, len(p.segments)) for p in levels]} per agent"
                  if strat == "prioritised" else f"degree {top.degree}, {len(top.segments)} segments")
         record = {"degree": top.degree, "segments": len(top.segments), "strategy": strat, "status": att.status,
