@@ -358,6 +358,7 @@ def _centre_box(paper_box: Box, arena: Box, r: float) -> Box:
 
 
 def _build(name, dynamics, arena, horizon, dt, tasks, obstacles, agent_radius, min_width, disturbance, overrides):
+    agent_radius = _check_radius(agent_radius, arena)
     agents = tuple(
         AgentSpec(agent_name, _centre_box(Box(*s), arena, agent_radius), _centre_box(Box(*g), arena, agent_radius))
         for agent_name, s, g in tasks
@@ -375,6 +376,19 @@ def _build(name, dynamics, arena, horizon, dt, tasks, obstacles, agent_radius, m
         disturbance=disturbance,
     )
     return _replace(base, overrides)
+
+
+def _check_radius(r, arena: Box) -> float:
+    """``r`` as a float if it is a usable agent radius for ``arena``, else ``ValueError``."""
+    try:
+        r = float(r)
+    except (TypeError, ValueError):
+        raise ValueError(f"agent_radius must be a number (m), got {r!r}") from None
+    if not (math.isfinite(r) and r >= 0):
+        raise ValueError(f"agent_radius must be finite and >= 0 m, got {r}")
+    if np.any(2 * r >= arena.size):
+        raise ValueError(f"agent_radius={r} m leaves no room in arena {arena} (needs 2r < every side)")
+    return r
 
 
 def _replace(base: Scenario, overrides: dict) -> Scenario:
@@ -477,6 +491,7 @@ def random_scenario(
             b = Box(b.lo[:2] + (0.0,), b.hi[:2] + (rng.uniform(0.8, 1.5),))
         obstacles.append(Obstacle(b))
     arena = Box((0.0,) * (3 if drone else 2), (float(side),) * 2 + ((height,) if drone else ()))
+    agent_radius = _check_radius(agent_radius, arena)
     agents = tuple(
         AgentSpec(name, _centre_box(s, arena, agent_radius), _centre_box(g, arena, agent_radius))
         for name, s, g in tasks

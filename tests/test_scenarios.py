@@ -137,3 +137,11 @@ def test_digest_tracks_the_definition():
 def test_get_scenario_name_is_positional_so_name_can_be_overridden():
     assert get_scenario("omni4", name="mine").name == "mine"
     assert get_scenario(get_scenario("drone4"), name="d").name == "d"
+
+
+@pytest.mark.parametrize("radius", [float("nan"), float("inf"), -0.1, 2.5, "big"])
+def test_builtin_radius_is_checked_before_the_boxes_are_built(radius):
+    with pytest.raises(ValueError, match="agent_radius"):
+        get_scenario("omni4", agent_radius=radius)
+    with pytest.raises(ValueError, match="agent_radius"):
+        random_scenario(4, 2, seed=0, agent_radius=radius)
