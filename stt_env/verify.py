@@ -122,6 +122,17 @@ class VerificationReport:
             out[v.kind].append(v)
         return out
 
+    def to_dict(self) -> dict:
+        """JSON-ready fields: ok, margin (m), checked, violations (count), tol (m), summary."""
+        return {
+            "ok": bool(self.ok),
+            "margin": float(self.margin),
+            "checked": self.checked,
+            "violations": len(self.violations),
+            "tol": self.tol,
+            "summary": self.summary(),
+        }
+
     def summary(self) -> str:
         """A human-readable multi-line summary."""
         head = (

@@ -351,3 +351,14 @@ def test_report_margins_per_kind_and_clearance():
     kinds = {v.kind for v in rep.violations}
     assert all(rep.margins[k] < 0 for k in kinds)
     assert all(rep.margins[k] >= -rep.tol for k in set(rep.margins) - kinds)
+
+
+def test_report_to_dict_is_json_ready_and_consistent():
+    import json
+
+    from stt_env import get_scenario, paper_tubes, verify
+
+    rep = verify(get_scenario("drone4", agent_radius=0.0), paper_tubes("drone4"))
+    d = json.loads(json.dumps(rep.to_dict()))
+    assert d == {"ok": False, "margin": rep.margin, "checked": rep.checked, "violations": len(rep.violations),
+                 "tol": rep.tol, "summary": rep.summary()}

@@ -932,7 +932,5 @@ def _certificate(sc, tubeset, settings, tried, clock, att, report, strategy, deg
         "margin": float(att.margin),
         "lipschitz": lips,
         "lipschitz_bound": {sc.agents[j].name: v for j, v in (att.lip_bounds or {}).items()},
-        "verification": {"ok": report.ok, "margin": report.margin, "checked": report.checked,
-                         "violations": len(report.violations), "tol": report.tol,
-                         "summary": report.summary().splitlines()[0]},
+        "verification": report.to_dict(),  # a returned set always verifies: one summary line
     }

@@ -653,20 +653,8 @@ def _best_effort(scenario: Scenario, sop: _SOP) -> TubeSet | None:
     if not report.ok:
         return None
     return TubeSet(
-        tubes, scenario.digest(), {"backend": "z3", "partial": True, "verified": True, "verification": _report_dict(report)}
+        tubes, scenario.digest(), {"backend": "z3", "partial": True, "verified": True, "verification": report.to_dict()}
     )
-
-
-def _report_dict(report) -> dict:
-    """The VerificationReport as JSON-ready fields (same keys as the MILP backend's)."""
-    return {
-        "ok": bool(report.ok),
-        "margin": float(report.margin),
-        "checked": report.checked,
-        "violations": len(report.violations),
-        "tol": report.tol,
-        "summary": report.summary(),
-    }
 
 
 def _certificate(
@@ -708,7 +696,7 @@ def _certificate(
         "epsilon_needed": (-eta / combined_lipschitz(est.lower, est.upper)) if eta < 0 else 0.0,
         "verified": bool(report.ok),
         "margin": -eta,
-        "verification": _report_dict(report),
+        "verification": report.to_dict(),
         "build_time": build_time,
         "solve_time": solve_time,
         "time": total,
