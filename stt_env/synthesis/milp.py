@@ -876,11 +876,15 @@ def synthesize_milp(
         if att.tubes is not None and len(att.tubes) == M:
             if att.status in ("optimal", "feasible"):
                 polished = _polish(top, att, clock)
-                if polished.polished and verify(scenario, _tubeset(scenario, polished.tubes)).ok:
-                    att = polished
+                if polished.polished:
+                    candidate = _tubeset(scenario, polished.tubes)
+                    candidate_report = verify(scenario, candidate)
+                    if candidate_report.ok:  # keep the polish only when it verifies
+                        att, tubeset, report = polished, candidate, candidate_report
             record["polished"] = att.polished
-            tubeset = _tubeset(scenario, att.tubes)
-            report = verify(scenario, tubeset)
+            if report is None:
+                tubeset = _tubeset(scenario, att.tubes)
+                report = verify(scenario, tubeset)
             if not report.ok:
                 record["status"] = att.status = "unverified"
                 record["verification"] = report.summary().splitlines()[0]
