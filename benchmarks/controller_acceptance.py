@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from stt_env.controller import STTController
-from stt_env.env import parallel_env
+from stt_env.environment import parallel_env
 from stt_env.scenarios import get_scenario
 from stt_env.synthesis import reference_tubes
 
@@ -50,7 +50,7 @@ class Tally:
 def run(scenario, episodes: int, seed: int, tubes=None, gains=None, **options) -> Tally:
     """``episodes`` seeded episodes (seeds seed, seed+1, ...) of the controller on ``scenario``.
 
-    ``options`` go to :func:`stt_env.env.parallel_env` (e.g. ``init_margin``).
+    ``options`` go to :func:`stt_env.environment.parallel_env` (e.g. ``init_margin``).
     """
     env = parallel_env(scenario, tubes=tubes, **options)
     ctl = STTController(gains)

@@ -22,7 +22,7 @@ import time
 
 from stt_env.scenarios import get_scenario, random_scenario
 from stt_env.synthesis import InfeasibleSpecError, SynthesisTimeout, synthesize
-from stt_env.verify import verify
+from stt_env.verification import verify
 
 
 def _cases(seed: int):

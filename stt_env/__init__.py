@@ -7,11 +7,11 @@ controller and a PettingZoo benchmark environment. Nothing heavy happens at impo
 """
 
 from .controller import STTController
-# env imports pettingzoo/gymnasium (pymunk and matplotlib only when an env is built or
-# rendered). Importing the factories binds ``stt_env.env`` to the AEC factory; the module
-# stays importable as ``from stt_env.env import STTParallelEnv``.
-from .env import STTParallelEnv, env, parallel_env, raw_env
-from .evaluate import EvalResult, evaluate
+# Every public function lives in a module of another name (``stt_env.environment``,
+# ``stt_env.evaluation``, ``stt_env.verification``), so no name hides its module. The env
+# imports pettingzoo/gymnasium; pymunk and matplotlib only when an env is built or rendered.
+from .environment import STTParallelEnv, env, parallel_env, raw_env
+from .evaluation import EvalResult, evaluate
 from .geometry import Box
 from .paper import paper_tubes
 from .scenarios import (
@@ -27,7 +27,7 @@ from .scenarios import (
 )
 from .synthesis import InfeasibleSpecError, SynthesisTimeout, reference_tubes, synthesize
 from .tubes import Tube, TubeSet
-from .verify import VerificationReport, Violation, verify
+from .verification import VerificationReport, Violation, verify
 
 __version__ = "0.1.0"
 

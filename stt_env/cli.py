@@ -57,7 +57,7 @@ def _tubes_from_arg(scenario, spec: str):
 
 
 def _run_verify(args) -> int:
-    from .verify import verify
+    from .verification import verify
 
     overrides = {} if args.radius is None else {"agent_radius": args.radius}
     scenario = _scenario_from_arg(args.scenario, **overrides)
@@ -81,7 +81,7 @@ def _run_demo(args) -> int:
     """Verify omni4's reference tubes, then compare every policy on omni4."""
     from .scenarios import get_scenario
     from .synthesis import reference_tubes
-    from .verify import verify
+    from .verification import verify
 
     scenario = get_scenario("omni4")
     report = verify(scenario, reference_tubes(scenario))
@@ -203,8 +203,8 @@ def _add_render(sub) -> None:
 
 
 def _run_render(args) -> int:
-    from .env import parallel_env
-    from .evaluate import policy_label, resolve_policy, run_episode
+    from .environment import parallel_env
+    from .evaluation import policy_label, resolve_policy, run_episode
     from .render import save_episode_gif
 
     if not args.out.lower().endswith(".gif"):
@@ -254,7 +254,7 @@ def _run_bench(args) -> int:
             print(f"== {script} ==", flush=True)
             status = max(status, subprocess.call([sys.executable, str(script)]))
         return status
-    from .evaluate import evaluate, resolve_policy
+    from .evaluation import evaluate, resolve_policy
 
     scenario = _scenario_from_arg(args.scenario)
     names = _policy_list(args.policies)

@@ -1,6 +1,6 @@
 """Side-by-side comparison of policies on one scenario: table, CSV, JSON and figures.
 
-:func:`compare` runs :func:`stt_env.evaluate.evaluate` for each policy with the same
+:func:`compare` runs :func:`stt_env.evaluation.evaluate` for each policy with the same
 seeds; :func:`write_outputs` writes ``summary.csv``, ``episodes.csv``, ``results.json``,
 ``rates.png`` (bar chart of the rates) and, for episode 0 of each policy,
 ``trajectories_<policy>.png`` and ``tubes_<policy>.png`` (paths and the reference tubes,
@@ -18,7 +18,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .evaluate import EvalResult, _finite, evaluate, policy_label
+from .evaluation import EvalResult, _finite, evaluate, policy_label
 from .scenarios import Scenario, get_scenario
 
 __all__ = ["compare", "markdown_table", "write_outputs", "plot_rates", "plot_episode", "TABLE_COLUMNS"]

@@ -1,6 +1,6 @@
 """Drawing the environment with matplotlib (imported here only, and only when called).
 
-:class:`EnvRenderer` draws an :class:`~stt_env.env.STTParallelEnv`: the arena, the unsafe
+:class:`EnvRenderer` draws an :class:`~stt_env.environment.STTParallelEnv`: the arena, the unsafe
 boxes where they are now (filled while active, dashed while inactive), the target boxes,
 each agent's current tube box, its trail and the agents themselves (discs with a heading
 tick for omni robots, balls in a 3-D view for drones). ``"rgb_array"`` renders off-screen

@@ -9,7 +9,7 @@ from scipy.optimize import minimize
 import baselines
 from baselines import CBFSafetyFilter, GoToGoal, PotentialField, RandomPolicy, project_halfspaces
 from fake_env import FakeEnv, fake_env
-from stt_env.evaluate import evaluate
+from stt_env.evaluation import evaluate
 from stt_env.policy import Policy
 
 REACTIVE = [GoToGoal, PotentialField, CBFSafetyFilter]

@@ -15,7 +15,7 @@ from pettingzoo.test.state_test import state_test
 from pettingzoo.utils.conversions import parallel_to_aec
 
 import stt_env
-from stt_env.env import STTParallelEnv
+from stt_env.environment import STTParallelEnv
 
 SHORT = {"max_cycles": 30}
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from fake_env import FakeEnv, fake_env
-from stt_env.evaluate import EvalResult, evaluate, resolve_policy, summarize
+from stt_env.evaluation import EvalResult, evaluate, resolve_policy, summarize
 from stt_env.geometry import Box
 from stt_env.scenarios import AgentSpec, Scenario
 

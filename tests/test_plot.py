@@ -83,7 +83,7 @@ def test_bad_inputs_raise_named_errors(tmp_path):
 
 
 def test_example_plot_tubes_writes_pngs(tmp_path, monkeypatch):
-    pytest.importorskip("stt_env.env")
+    pytest.importorskip("stt_env.environment")
     monkeypatch.setattr(sys, "argv", ["plot_tubes.py", str(tmp_path), "--scenarios", "omni4,drone4"])
     runpy.run_path(str(ROOT / "examples" / "plot_tubes.py"), run_name="__main__")
     for name in ("omni4", "drone4"):

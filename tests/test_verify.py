@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from stt_env import AgentSpec, Box, Obstacle, Scenario, Tube, TubeSet, verify
-from stt_env.verify import DEFAULT_TOL
+from stt_env.verification import DEFAULT_TOL
 
 T = 10.0
 ARENA = Box((0.0, 0.0), (6.0, 6.0))

@@ -16,7 +16,7 @@ from stt_env.synthesis import InfeasibleSpecError, SynthesisTimeout, synthesize
 from stt_env.synthesis.lipschitz import combined_lipschitz, estimate_lipschitz, exact_lipschitz, theorem_3_2
 from stt_env.synthesis.z3_sop import sample_scenario, synthesize_z3
 from stt_env.tubes import Tube, TubeSet
-from stt_env.verify import verify
+from stt_env.verification import verify
 
 
 def swap2(**kw) -> Scenario:

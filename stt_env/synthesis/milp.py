@@ -37,7 +37,7 @@ are solved by prioritised planning (one at a time, longest trip first, earlier t
 becoming moving polynomial obstacles, linear in the new agent's coefficients; an agent
 that does not fit escalates alone, one that fails at every template moves to the front)
 with the joint MILP as fallback. A final LP with every disjunct choice fixed adds the
-width reward. Every result is checked by :func:`stt_env.verify.verify` before it is
+width reward. Every result is checked by :func:`stt_env.verification.verify` before it is
 returned.
 """
 
@@ -56,7 +56,7 @@ import numpy as np
 from .. import bernstein
 from ..scenarios import Scenario
 from ..tubes import Tube, TubeSet
-from ..verify import verify
+from ..verification import verify
 from .errors import InfeasibleSpecError, SynthesisTimeout
 
 __all__ = ["synthesize_milp", "MilpSettings", "TUBE_LIMITS", "DEFAULT_SCHEDULE", "OBJECTIVES", "STRATEGIES"]

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from ..scenarios import Scenario, get_scenario
 from ..tubes import TubeSet
-from ..verify import verify
+from ..verification import verify
 
 __all__ = ["reference_tubes", "cache_dir", "cache_path", "shipped_path", "settings_key"]
 

@@ -45,7 +45,7 @@ between two sample times), and ``verify()`` is what catches it.
 
 Certification. The result carries the Theorem 3.2 test eta* + L epsilon <= 0 with the
 Lipschitz constants of Algorithm 1 (:mod:`.lipschitz`) and with the exact ones, and the
-result of the sound continuous-time :func:`~stt_env.verify.verify`. Policy: z3 finding no
+result of the sound continuous-time :func:`~stt_env.verification.verify`. Policy: z3 finding no
 eta* <= 0 for every degree tried raises :class:`InfeasibleSpecError`; a solution that fails
 ``verify()`` also raises it (with the report) unless ``require_verified=False``; a solution
 that verifies is returned even when the Theorem 3.2 test fails (the certificate says so):
@@ -67,7 +67,7 @@ import numpy as np
 
 from ..scenarios import Scenario
 from ..tubes import Tube, TubeSet
-from ..verify import verify
+from ..verification import verify
 from .errors import InfeasibleSpecError, SynthesisTimeout
 from .lipschitz import combined_lipschitz, estimate_lipschitz, exact_lipschitz, theorem_3_2
 

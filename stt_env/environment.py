@@ -752,9 +752,9 @@ def register_builtins(names: Any = None) -> list[str]:
     for name in SCENARIOS if names is None else names:
         env_id = f"stt_env/{name}-v0"
         if env_id not in parallel_registry:
-            register("parallel", env_id, entry_point="stt_env.env:parallel_env", kwargs={"scenario": name})
+            register("parallel", env_id, entry_point="stt_env.environment:parallel_env", kwargs={"scenario": name})
         if env_id not in aec_registry:
-            register("aec", env_id, entry_point="stt_env.env:env", kwargs={"scenario": name})
+            register("aec", env_id, entry_point="stt_env.environment:env", kwargs={"scenario": name})
         ids.append(env_id)
     return ids
 

@@ -299,8 +299,9 @@ def policy_label(spec: Any) -> str:
 
 # -- rollouts ---------------------------------------------------------------------------
 def _default_env_fn(scenario: Scenario, **options: Any) -> Any:
-    # the module, not the package attribute: ``stt_env.env`` is also the AEC factory
-    return importlib.import_module("stt_env.env").parallel_env(scenario, **options)
+    from .environment import parallel_env
+
+    return parallel_env(scenario, **options)
 
 
 def _position(env: Any, agent: str, obs: np.ndarray) -> np.ndarray:
