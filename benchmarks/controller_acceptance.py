@@ -65,7 +65,7 @@ def run(scenario, episodes: int, seed: int, tubes=None, gains=None, **options) -
             obs, _, _, _, info = env.step(ctl.act(obs))
             if first is None and any(i["tube_violation"] for i in info.values()):
                 first = t
-        eps = {a: i["episode"] for a, i in info.items()}
+        eps = info  # the last step's info carries the episode's counters and verdict
         tally.episodes += 1
         viol = sum(e["tube_violations"] for e in eps.values())
         tally.violation_steps += viol
@@ -76,7 +76,7 @@ def run(scenario, episodes: int, seed: int, tubes=None, gains=None, **options) -
         tally.tras += all(e["tras_satisfied"] for e in eps.values())
         tally.saturations += ctl.stats["saturations"]
         tally.clips += ctl.stats["boundary_clips"]
-        tally.effort.extend(e["effort"] for e in eps.values())
+        tally.effort.extend(e["episode_effort"] for e in eps.values())
         if first is not None:
             tally.first_violation.append(first)
     tally.seconds = time.perf_counter() - start

@@ -32,7 +32,7 @@ def rollout(name: str, seed: int):
         times.append(env.t)
         for a in paths:
             paths[a].append(obs[a][pos[a]])
-    violations = {a: i["episode"]["tube_violations"] for a, i in info.items()}
+    violations = {a: i["tube_violations"] for a, i in info.items()}
     print(f"{name} seed {seed}: tube-violation steps per agent {violations}, controller stats "
           f"saturations={ctl.stats['saturations']} boundary_clips={ctl.stats['boundary_clips']}")
     return env, np.array(times), {a: np.array(p, dtype=float) for a, p in paths.items()}

@@ -31,10 +31,8 @@ def main(argv=None) -> None:
         observations, rewards, terminations, truncations, infos = env.step(actions)
 
     print(f"{args.scenario}: {env.max_cycles} steps of {env.scenario.dt} s, t = {env.t:.2f} s")
-    for agent, info in infos.items():
-        episode = info.pop("episode")
-        print(f"\n{agent} last-step info:\n  " + json.dumps(info, default=str))
-        print(f"  episode: {json.dumps(episode)}")
+    for agent, info in infos.items():  # every value a number or a bool; the episode's verdict is tras_satisfied
+        print(f"\n{agent} last-step info:\n  " + json.dumps(info))
 
 
 if __name__ == "__main__":

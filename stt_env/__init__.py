@@ -12,6 +12,7 @@ from .controller import STTController
 # imports pettingzoo/gymnasium; pymunk and matplotlib only when an env is built or rendered.
 from .environment import STTParallelEnv, env, parallel_env, raw_env
 from .evaluation import EvalResult, evaluate
+from .vector import AgentVectorEnv, STTVectorEnv, vector_env
 from .geometry import Box
 from .paper import paper_tubes
 from .scenarios import (
@@ -56,6 +57,9 @@ __all__ = [
     "env",
     "raw_env",
     "STTParallelEnv",
+    "vector_env",
+    "STTVectorEnv",
+    "AgentVectorEnv",
     "evaluate",
     "EvalResult",
 ]

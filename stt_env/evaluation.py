@@ -7,8 +7,9 @@ the seeds: ``workers > 1`` (processes, "spawn" context) gives exactly the record
 only its own episode; the error string is kept in :attr:`EpisodeRecord.error`.
 
 Metrics are read from the environment's per-step ``info`` (see the README's info
-reference): ``in_tube``, ``in_target``, ``reached``, ``reach_time``, ``collision``,
-``unsafe``, ``min_separation``, ``effort``, ``cost``.
+reference): ``in_tube``, ``in_target``, ``reached``, ``reach_time``, ``contact`` (a contact
+code of :mod:`stt_env.dynamics.contacts`: 4 = another agent), ``unsafe``,
+``min_separation``, ``effort``, ``cost`` and, at the last step, ``tras_satisfied``.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from .dynamics.contacts import AGENT, NONE
 from .policy import as_policy
 from .scenarios import Scenario, get_scenario
 
@@ -65,10 +67,9 @@ class EpisodeRecord:
     started_in_start : bool
         Every agent's initial position lies in its start box.
     collisions : int
-        Agent-steps in collision with another agent: ``info["collision"]`` names an
-        agent (or is ``True``, for envs that report a flag).
+        Agent-steps in collision with another agent (``info["contact"] == 4``).
     contacts : int
-        Agent-steps touching anything (``info["collision"]`` truthy: agents, walls, boxes).
+        Agent-steps touching anything (``info["contact"] != 0``: agents, walls, boxes).
     unsafe_steps : int
         Agent-steps with ``info["unsafe"]`` true.
     reached : dict of str to bool
@@ -363,9 +364,9 @@ def run_episode(
             last[a] = info
             agent_steps += 1
             out_of_tube += not info.get("in_tube", True)
-            contact = info.get("collision")
-            rec.contacts += bool(contact)
-            rec.collisions += contact is True or (isinstance(contact, str) and contact in names)
+            contact = int(info.get("contact", NONE))
+            rec.contacts += contact != NONE
+            rec.collisions += contact == AGENT
             rec.unsafe_steps += bool(info.get("unsafe", False))
             effort[a] += float(info.get("effort", 0.0))
             rec.min_separation = min(rec.min_separation, float(info.get("min_separation", math.inf)))
@@ -378,7 +379,7 @@ def run_episode(
         rec.reach_time[a] = None if t_reach is None or not math.isfinite(float(t_reach)) else float(t_reach)
     rec.effort = float(np.mean(list(effort.values())))
     rec.out_of_tube_fraction = out_of_tube / agent_steps if agent_steps else 0.0
-    verdicts = [last.get(a, {}).get("episode", {}).get("tras_satisfied") for a in names]
+    verdicts = [last.get(a, {}).get("tras_satisfied") for a in names]
     if all(v is not None for v in verdicts):  # the env's own T-RAS verdict (target at t_c and after)
         satisfied = all(verdicts)
     else:

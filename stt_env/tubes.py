@@ -270,8 +270,12 @@ class TubeSet(Mapping[str, Tube]):
             t = np.asarray(t, dtype=float)
             if t.shape != coeffs.shape[:1]:
                 raise ValueError(f"per-agent times must have shape ({coeffs.shape[0]},), got {t.shape}")
-            b = bernstein.basis(n, np.clip(t / self.horizon, 0.0, 1.0))  # (m, n+1)
-            v = np.einsum("mcdk,mk->mcd", coeffs, b)
+            s = np.clip(t / self.horizon, 0.0, 1.0)
+            u = 1.0 - s
+            # elementwise, in a fixed order: a row's value never depends on the other rows
+            v = np.zeros(coeffs.shape[:-1])
+            for k, c in enumerate(bernstein.binomials(n)):
+                v += coeffs[..., k] * (c * s**k * u ** (n - k))[:, None, None]
             if deriv:
                 v = v * ((t >= 0.0) & (t < self.horizon))[:, None, None]
         return v[:, 0], v[:, 1]

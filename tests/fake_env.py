@@ -127,16 +127,14 @@ class FakeEnv:
             infos[a.name] = dict(
                 t=self.t, in_tube=in_tube, tube_margin=0.0, tube_violation=0.0, tube_violations=ep["tube_violations"],
                 in_target=in_target, reached=self.reach[j] is not None, reach_time=self.reach[j],
-                collision=collision, unsafe=unsafe, min_separation=sep, cost=cost,
-                cost_breakdown={"collision": float(collision), "unsafe": float(unsafe)},
+                contact=4 if collision else 0, contact_with=-1, unsafe=unsafe, min_separation=sep, cost=cost,
+                cost_collision=float(collision), cost_unsafe=float(unsafe),
                 effort=float(np.sum(np.asarray(actions[a.name], float) ** 2)) * sc.dt)
             rewards[a.name] = -float(np.linalg.norm(a.target.center - self.pos[j])) * sc.dt - cost
         done = self.steps >= sc.max_cycles
         terms = {a: False for a in self.agents}
         truncs = {a: done for a in self.agents}
         if done:
-            for j, a in enumerate(sc.agents):
-                infos[a.name]["episode"] = dict(self.ep[j], reached=self.reach[j] is not None, steps=self.steps)
             self.agents = []
         return self._obs(), rewards, terms, truncs, infos
 

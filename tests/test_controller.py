@@ -278,12 +278,12 @@ def _episode(name, seed, stay_time=0.0, **options):
         steps += 1
         for a, i in info.items():
             assert i["in_tube"], f"{name} seed {seed}: {a} left its tube at t={i['t']:.2f} s (margin {i['tube_margin']:.3g})"
-            assert i["collision"] is None and not i["unsafe"], (a, i["t"], i["collision"])
+            assert i["contact"] == 0 and not i["unsafe"], (a, i["t"], i["contact"], i["contact_with"])
             if i["t"] >= env.scenario.horizon - 1e-9:
                 assert i["in_target"], (a, i["t"])
     assert steps == env.scenario.max_cycles + round(stay_time / env.scenario.dt)
     for a, i in info.items():
-        assert i["episode"]["tras_satisfied"], (a, i["episode"])
+        assert i["tras_satisfied"], (a, i)
     return ctl
 
 

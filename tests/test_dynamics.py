@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from stt_env.dynamics import make_dynamics
+from stt_env.dynamics import DYNAMICS, contacts
 from stt_env.dynamics.disturbance import SINE_FREQUENCIES, Disturbance, make_disturbance
 from stt_env.dynamics.drone import DroneDynamics
 from stt_env.dynamics.omni import OmniDynamics
@@ -31,11 +31,46 @@ def drone_scenario(obstacles=(), n=1):
     )
 
 
+class One:
+    """A batch integrator with B = 1, stepped with (M, k) arrays; contacts as readable labels."""
+
+    def __init__(self, cls, scenario, substeps=1, **kw):
+        self.dyn = cls(scenario, 1, substeps, **kw)
+        self.names = scenario.agent_names
+        self.speed_limit = getattr(self.dyn, "speed_limit", None)
+
+    def reset(self, positions, extra=None):
+        args = [] if extra is None else [np.asarray(extra)[None]]
+        if extra is None and isinstance(self.dyn, OmniDynamics):
+            args = [np.zeros((1, len(positions)))]
+        self.dyn.reset([0], np.asarray(positions)[None], *args)
+
+    def step(self, action, w, t, dt):
+        code, partner = self.dyn.step(np.asarray(action)[None], np.asarray(w)[None], np.array([t]), dt)
+        out = []
+        for c, k in zip(code[0].tolist(), partner[0].tolist()):
+            out.append({contacts.NONE: None, contacts.WALL: "wall", contacts.FLOOR: "floor",
+                        contacts.OBSTACLE: f"obstacle:{k}", contacts.AGENT: self.names[k]}[c])
+        return out
+
+    positions = property(lambda self: self.dyn.positions[0])
+    velocities = property(lambda self: self.dyn.velocities[0])
+    headings = property(lambda self: self.dyn.headings[0])
+
+
+def OmniOne(scenario, substeps=1, **kw):
+    return One(OmniDynamics, scenario, substeps, **kw)
+
+
+def DroneOne(scenario, substeps=1):
+    return One(DroneDynamics, scenario, substeps)
+
+
 # -- omni -------------------------------------------------------------------------------
 @pytest.mark.parametrize("substeps", [1, 3])
 def test_omni_nominal_arc_is_exact(substeps):
     """Constant body-frame v and omega: the centre moves on the exact circular arc."""
-    dyn = OmniDynamics(omni_scenario(), substeps=substeps)
+    dyn = OmniOne(omni_scenario(), substeps=substeps)
     p0, th0 = np.array([1.5, 1.5]), 0.3
     dyn.reset(p0[None], np.array([th0]))
     v, om, dt = np.array([0.8, 0.2]), 1.2, 0.02
@@ -56,7 +91,7 @@ def test_omni_nominal_arc_is_exact(substeps):
 
 
 def test_omni_disturbance_adds_world_velocity():
-    dyn = OmniDynamics(omni_scenario())
+    dyn = OmniOne(omni_scenario())
     dyn.reset(np.array([[2.0, 2.0]]), np.array([0.0]))
     dyn.step(np.zeros((1, 3)), np.array([[0.05, -0.05, 0.1]]), 0.0, 0.02)
     np.testing.assert_allclose(dyn.positions[0], [2.001, 1.999], atol=1e-12)
@@ -66,7 +101,7 @@ def test_omni_disturbance_adds_world_velocity():
 
 def test_omni_walls_and_boxes_hold_and_are_reported():
     sc = omni_scenario([Obstacle(Box((2.0, 1.0), (3.0, 3.0)))])
-    dyn = OmniDynamics(sc, substeps=2)
+    dyn = OmniOne(sc, substeps=2)
     dyn.reset(np.array([[1.0, 2.0]]), np.array([0.0]))
     labels = [dyn.step(np.array([[-2.0, 0.3, 0.0]]), np.zeros((1, 3)), 0.0, 0.02)[0] for _ in range(60)]
     assert labels[-1] == "wall" and labels[0] is None
@@ -81,7 +116,7 @@ def test_omni_walls_and_boxes_hold_and_are_reported():
 
 @pytest.mark.parametrize("offset", [0.0, 0.05])
 def test_omni_agents_do_not_pass_through_each_other(offset):
-    dyn = OmniDynamics(omni_scenario(n=2), substeps=1)
+    dyn = OmniOne(omni_scenario(n=2), substeps=1)
     dyn.reset(np.array([[1.0, 2.0], [3.0, 2.0 + offset]]), np.zeros(2))
     seen = set()
     for _ in range(100):
@@ -100,7 +135,7 @@ def test_omni_agents_do_not_pass_through_each_other(offset):
 def test_omni_moving_box_and_active_window():
     # a box active only in [0, 1] s lies on the robot's path: blocked before, free after
     sc = omni_scenario([Obstacle(Box((1.5, 1.0), (2.0, 3.0)), active=(0.0, 1.0))])
-    dyn = OmniDynamics(sc)
+    dyn = OmniOne(sc)
     dyn.reset(np.array([[1.0, 2.0]]), np.array([0.0]))
     t = 0.0
     for _ in range(40):
@@ -113,7 +148,7 @@ def test_omni_moving_box_and_active_window():
     assert dyn.positions[0, 0] > 2.0
     # a moving box pushes a robot that stands still
     sc = omni_scenario([Obstacle(Box((0.5, 1.0), (1.0, 3.0)), velocity=(0.5, 0.0))])
-    dyn = OmniDynamics(sc)
+    dyn = OmniOne(sc)
     dyn.reset(np.array([[1.3, 2.0]]), np.array([0.0]))
     t = 0.0
     for _ in range(100):
@@ -123,23 +158,44 @@ def test_omni_moving_box_and_active_window():
     assert dyn.positions[0, 0] == pytest.approx(box.hi[0] + 0.1, abs=1e-9)
 
 
-def test_omni_reset_rebuilds_space_and_requires_reset():
-    dyn = OmniDynamics(omni_scenario())
+@pytest.mark.parametrize("broadphase", ["pymunk", "numpy"])
+def test_omni_requires_reset_and_checks_arguments(broadphase):
+    dyn = OmniDynamics(omni_scenario(), 1, broadphase=broadphase)
     with pytest.raises(RuntimeError, match="before reset"):
-        dyn.step(np.zeros((1, 3)), np.zeros((1, 3)), 0.0, 0.02)
-    dyn.reset(np.array([[1.0, 1.0]]), np.zeros(1))
-    first = dyn.space
-    dyn.reset(np.array([[1.0, 1.0]]), np.zeros(1))
-    assert dyn.space is not first
+        dyn.step(np.zeros((1, 1, 3)), np.zeros((1, 1, 3)), np.zeros(1), 0.02)
     with pytest.raises(ValueError, match="substeps"):
-        OmniDynamics(omni_scenario(), substeps=0)
+        OmniDynamics(omni_scenario(), 1, substeps=0)
     with pytest.raises(ValueError, match="omni"):
         OmniDynamics(get_scenario("drone4"))
+    with pytest.raises(ValueError, match="broadphase"):
+        OmniDynamics(omni_scenario(), 1, broadphase="tree")
+
+
+def test_broadphases_agree_in_a_crowd():
+    """pymunk's broadphase and the all-arenas one give bit-identical motion and contacts."""
+    sc = get_scenario("omni4")
+    a, b = OmniDynamics(sc, 6, broadphase="pymunk"), OmniDynamics(sc, 6, broadphase="numpy")
+    rng = np.random.default_rng(0)
+    start = rng.uniform(2.0, 3.0, size=(6, 4, 2))  # all robots near the centre: many contacts
+    for d in (a, b):
+        d.reset(np.arange(6), start, np.zeros((6, 4)))
+    touched = 0
+    for k in range(200):
+        toward = 2.5 - a.positions + rng.uniform(-0.5, 0.5, size=(6, 4, 2))
+        act = np.concatenate([np.clip(2 * toward, -2, 2), np.zeros((6, 4, 1))], axis=-1)
+        w = rng.uniform(-0.05, 0.05, size=(6, 4, 3))
+        ca, pa = a.step(act, w, np.full(6, k * 0.02), 0.02)
+        cb, pb = b.step(act, w, np.full(6, k * 0.02), 0.02)
+        np.testing.assert_array_equal(a.positions, b.positions)
+        np.testing.assert_array_equal(ca, cb)
+        np.testing.assert_array_equal(pa, pb)
+        touched += int(np.count_nonzero(ca == contacts.AGENT))
+    assert touched > 500
 
 
 # -- drone ------------------------------------------------------------------------------
 def test_drone_double_integrator_is_exact():
-    dyn = DroneDynamics(drone_scenario(), substeps=2)
+    dyn = DroneOne(drone_scenario(), substeps=2)
     p0 = np.array([[2.0, 2.0, 1.0]])
     dyn.reset(p0, np.array([[0.1, 0.0, 0.2]]))
     u = np.array([[0.5, -0.2, 0.3]])
@@ -154,7 +210,7 @@ def test_drone_double_integrator_is_exact():
 
 def test_drone_floor_walls_boxes_and_spheres():
     sc = drone_scenario([Obstacle(Box((2.0, 0.0, 0.0), (2.5, 4.0, 2.0)))], n=2)
-    dyn = DroneDynamics(sc)
+    dyn = DroneOne(sc)
     dyn.reset(np.array([[1.0, 1.0, 0.5], [3.0, 1.0, 0.5]]))
     for _ in range(40):
         labels = dyn.step(np.array([[0.0, 0.0, -5.0], [0.0, 0.0, 0.0]]), np.zeros((2, 6)), 0.0, 0.02)
@@ -175,7 +231,7 @@ def test_drone_floor_walls_boxes_and_spheres():
 
 def test_drone_ball_inside_box_is_pushed_out_and_speed_is_limited():
     sc = drone_scenario([Obstacle(Box((1.5, 1.5, 0.0), (2.5, 2.5, 1.0)), active=(0.5, math.inf))])
-    dyn = DroneDynamics(sc)
+    dyn = DroneOne(sc)
     dyn.reset(np.array([[2.0, 1.6, 0.5]]))
     labels = dyn.step(np.zeros((1, 3)), np.zeros((1, 6)), 0.0, 0.02)
     assert labels == [None]  # inactive
@@ -188,51 +244,68 @@ def test_drone_ball_inside_box_is_pushed_out_and_speed_is_limited():
 
 
 def test_a_rejected_reset_changes_no_state():
-    omni = OmniDynamics(omni_scenario())
-    omni.reset(np.array([[1.0, 1.0]]), np.array([0.3]))
-    space, log, set_vel = omni.space, omni._log, omni._set_vel
+    omni = OmniDynamics(omni_scenario(), 1)
+    omni.reset([0], np.array([[[1.0, 1.0]]]), np.array([[0.3]]))
     with pytest.raises(ValueError):
-        omni.reset(np.array([[2.0, 2.0]]), np.zeros(2))  # two headings for one robot
-    assert omni.space is space and omni._log is log and omni._set_vel is set_vel
-    np.testing.assert_array_equal(omni.positions, [[1.0, 1.0]])
-    np.testing.assert_array_equal(omni.headings, [0.3])
-    omni.step(np.array([[1.0, 0.0, 0.0]]), np.zeros((1, 3)), 0.0, 0.02)
-    assert omni.positions[0, 0] > 1.0  # the robot in the live space still moves
-    drone = DroneDynamics(drone_scenario())
-    drone.reset(np.array([[1.0, 1.0, 1.0]]), np.array([[0.1, 0.0, 0.0]]))
+        omni.reset([0], np.array([[[2.0, 2.0]]]), np.zeros((1, 2)))  # two headings for one robot
+    np.testing.assert_array_equal(omni.positions, [[[1.0, 1.0]]])
+    np.testing.assert_array_equal(omni.headings, [[0.3]])
+    omni.step(np.array([[[1.0, 0.0, 0.0]]]), np.zeros((1, 1, 3)), np.zeros(1), 0.02)
+    assert omni.positions[0, 0, 0] > 1.0
+    drone = DroneDynamics(drone_scenario(), 1)
+    drone.reset([0], np.array([[[1.0, 1.0, 1.0]]]), np.array([[[0.1, 0.0, 0.0]]]))
     with pytest.raises(ValueError):
-        drone.reset(np.array([[2.0, 2.0, 2.0]]), np.zeros((2, 3)))
-    np.testing.assert_array_equal(drone.positions, [[1.0, 1.0, 1.0]])
-    np.testing.assert_array_equal(drone.velocities, [[0.1, 0.0, 0.0]])
+        drone.reset([0], np.array([[[2.0, 2.0, 2.0]]]), np.zeros((1, 2, 3)))
+    np.testing.assert_array_equal(drone.positions, [[[1.0, 1.0, 1.0]]])
+    np.testing.assert_array_equal(drone.velocities, [[[0.1, 0.0, 0.0]]])
 
 
-def test_make_dynamics():
-    assert isinstance(make_dynamics(get_scenario("drone4"), 1), DroneDynamics)
-    assert isinstance(make_dynamics(get_scenario("omni4"), 2), OmniDynamics)
+def test_every_spec_builds_its_integrator():
+    for name, scenario in (("drone", get_scenario("drone4")), ("omni", get_scenario("omni4"))):
+        spec = DYNAMICS[name]
+        dyn = spec.make(scenario, 3, 2, broadphase="numpy")
+        assert type(dyn).spec is spec and dyn.positions.shape == (3, 4, spec.dim) and dyn.substeps == 2
 
 
 # -- disturbances -----------------------------------------------------------------------
 @pytest.mark.parametrize("kind", ["random", "sinusoidal"])
 def test_disturbance_bounded_and_seeded(kind):
-    d = make_disturbance(kind, 0.05, 4, 6)
-    d.reset(np.random.default_rng(1))
-    a = np.array([d.sample(k * 0.02) for k in range(500)])
+    d = make_disturbance(kind, 0.05, 1, 4, 6)
+    d.reset([0], [np.random.default_rng(1)])
+    a = np.array([d.sample(np.array([k * 0.02]))[0] for k in range(500)])
     assert a.shape == (500, 4, 6) and np.all(np.abs(a) <= 0.05) and np.abs(a).max() > 0.04
-    d.reset(np.random.default_rng(1))
-    b = np.array([d.sample(k * 0.02) for k in range(500)])
+    d.reset([0], [np.random.default_rng(1)])
+    b = np.array([d.sample(np.array([k * 0.02]))[0] for k in range(500)])
     np.testing.assert_array_equal(a, b)
     if kind == "sinusoidal":  # smooth: a bounded rate of change
         rate = np.abs(np.diff(a, axis=0)).max() / 0.02
         assert rate <= 0.05 * 2 * np.pi * SINE_FREQUENCIES[1] + 1e-9
 
 
+@pytest.mark.parametrize("kind", ["random", "sinusoidal"])
+def test_disturbance_streams_are_per_env(kind):
+    """Env b's samples depend only on its own generator, whatever the batch and reset times."""
+    single = make_disturbance(kind, 0.1, 1, 2, 3)
+    batch = make_disturbance(kind, 0.1, 3, 2, 3)
+    single.reset([0], [np.random.default_rng(7)])
+    batch.reset([0, 1, 2], [np.random.default_rng(s) for s in (5, 6, 7)])
+    ts = np.zeros(3)
+    for k in range(150):
+        if k == 40:  # envs 0 and 1 start over at different times; env 2 is untouched
+            batch.reset([0, 1], [np.random.default_rng(8), np.random.default_rng(9)])
+            ts[:2] = 0.0
+        w = batch.sample(ts)
+        np.testing.assert_array_equal(w[2], single.sample(np.array([ts[2]]))[0])
+        ts += 0.02
+
+
 def test_disturbance_none_and_zero_bound_are_nominal_and_bad_input_raises():
-    for d in (Disturbance("none", 0.05, (2, 3)), Disturbance("random", 0.0, (2, 3))):
-        d.reset(np.random.default_rng(0))
-        assert d.nominal and not d.sample(1.0).any()
+    for d in (Disturbance("none", 0.05, (1, 2, 3)), Disturbance("random", 0.0, (1, 2, 3))):
+        d.reset([0], [np.random.default_rng(0)])
+        assert d.nominal and not d.sample(np.ones(1)).any()
     with pytest.raises(ValueError, match="brownian"):
-        Disturbance("brownian", 0.1, (1, 3))
+        Disturbance("brownian", 0.1, (1, 1, 3))
     with pytest.raises(ValueError, match="bound"):
-        Disturbance("random", -1.0, (1, 3))
+        Disturbance("random", -1.0, (1, 1, 3))
     with pytest.raises(RuntimeError, match="reset"):
-        Disturbance("random", 0.1, (1, 3)).sample(0.0)
+        Disturbance("random", 0.1, (1, 1, 3)).sample(np.zeros(1))

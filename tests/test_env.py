@@ -13,15 +13,15 @@ import stt_env
 from stt_env.scenarios import AgentSpec, Obstacle, Scenario, get_scenario
 from stt_env.geometry import Box
 from env_fixtures import straight_tubes, tracking_actions
+from stt_env.dynamics.contacts import contact_label
+from stt_env.scoring import INFO_FIELDS
 
-INFO_KEYS = {
-    "t", "in_tube", "tube_margin", "tube_violation", "tube_violations", "in_target", "reached",
-    "reach_time", "collision", "unsafe", "min_separation", "cost", "cost_breakdown", "effort",
-}
-EPISODE_KEYS = {
-    "tras_satisfied", "reached", "reach_time", "tube_violations", "collisions", "unsafe_steps",
-    "min_separation", "effort", "steps",
-}
+INFO_KEYS = set(INFO_FIELDS)
+
+
+def label(env, info):
+    """The readable contact label of one agent's info."""
+    return contact_label(info["contact"], info["contact_with"], env.possible_agents)
 
 
 def zeros(env):
@@ -33,7 +33,7 @@ def random_actions(env, rng):
 
 
 def snapshot(env):
-    return env.state().copy(), env.t, list(env.agents), env._steps
+    return env.state().copy(), env.t, list(env.agents), int(env.core.steps[0]), str(env.np_random.bit_generator.state)
 
 
 # -- determinism ----------------------------------------------------------------------
@@ -95,6 +95,10 @@ def test_step_before_reset_and_after_end():
         (lambda acts: acts.__setitem__("R4", np.zeros(2)), ValueError, r"R4.*shape \(2,\)"),
         (lambda acts: acts.__setitem__("R4", np.zeros((1, 3))), ValueError, r"R4.*shape \(1, 3\)"),
         (lambda acts: acts.__setitem__("R2", "fast"), ValueError, "R2"),
+        (lambda acts: acts.__setitem__("R2", "123"), ValueError, "R2.*real"),
+        (lambda acts: acts.__setitem__("R2", np.array([1 + 2j, 0, 0])), ValueError, "R2.*real"),
+        (lambda acts: acts.__setitem__("R1", np.array([True, False, True])), ValueError, "R1.*real"),
+        (lambda acts: acts.__setitem__("R1", [0.0, None, 1.0]), ValueError, "R1.*real"),
     ],
 )
 def test_rejected_step_changes_no_state(mutate, error, match):
@@ -187,13 +191,14 @@ def test_episode_runs_to_horizon_and_summarises():
         assert set(rew) == set(term) == set(trunc) == set(info) == set(env.possible_agents)
         assert not any(term.values())
         assert all(v == (steps == 500) for v in trunc.values())
+        assert set(info["R1"]) == INFO_KEYS and info["R1"]["steps"] == steps
         if steps < 500:
-            assert "episode" not in info["R1"] and len(env.agents) == 4
+            assert len(env.agents) == 4
     assert steps == 500 and env.t == pytest.approx(10.0)
     for agent in env.possible_agents:
-        ep = info[agent]["episode"]
-        assert EPISODE_KEYS <= set(ep) and ep["steps"] == 500
-        assert ep["tras_satisfied"] is False and ep["reached"] is False and ep["reach_time"] is None
+        ep = info[agent]
+        assert ep["steps"] == 500 and ep["tras_satisfied"] is False and ep["reached"] is False
+        assert ep["reach_time"] == math.inf
 
 
 def test_stay_time_extends_the_episode():
@@ -231,7 +236,7 @@ def test_tracking_rollout_stays_in_tube_and_satisfies_tras():
     while env.agents:
         obs, rew, _, _, info = env.step(tracking_actions(env, obs))
         assert info["a"]["in_tube"] and info["a"]["cost"] == 0.0
-    ep = info["a"]["episode"]
+    ep = info["a"]
     assert ep["tras_satisfied"] and ep["reached"] and ep["tube_violations"] == 0 and ep["collisions"] == 0
     assert 0 < ep["reach_time"] <= 4.0
 
@@ -252,9 +257,9 @@ def test_tube_margin_matches_the_tube_object():
         assert info[agent]["in_tube"] == (margin > 0) == (not info[agent]["tube_violation"])
         np.testing.assert_allclose(obs[agent][lay["tube_lower"]], lo, atol=1e-5)
         np.testing.assert_allclose(obs[agent][lay["tube_upper"]], hi, atol=1e-5)
-        b = info[agent]["cost_breakdown"]
-        assert info[agent]["cost"] == max(b.values())
-        assert b["tube"] == (0.0 if info[agent]["in_tube"] else 1.0)
+        i = info[agent]
+        assert i["cost"] == max(i["cost_collision"], i["cost_unsafe"], i["cost_tube"])
+        assert i["cost_tube"] == (0.0 if i["in_tube"] else 1.0)
 
 
 def test_observation_fields_are_the_physical_quantities():
@@ -305,11 +310,11 @@ def test_collision_labels_wall_obstacle_agent():
     env = stt_env.parallel_env(sc, tubes=straight_tubes(sc))
     env.reset(seed=0)
     *_, info = push(env, {"a": (-2.0, 0.0)}, 30)  # into the left wall
-    assert info["a"]["collision"] == "wall" and not info["a"]["unsafe"] and info["a"]["cost"] == 1.0
+    assert label(env, info["a"]) == "wall" and not info["a"]["unsafe"] and info["a"]["cost"] == 1.0
     assert env.positions[0, 0] >= 0.1 - 1e-6
     *_, info = push(env, {"a": (2.0, 0.0)}, 60)  # into the box
-    assert info["a"]["collision"] == "obstacle:0" and info["a"]["unsafe"]
-    assert info["a"]["cost_breakdown"]["unsafe"] == 1.0
+    assert label(env, info["a"]) == "obstacle:0" and info["a"]["unsafe"]
+    assert info["a"]["cost_unsafe"] == 1.0
     assert env.positions[0, 0] <= 2.0 - 0.1 + 5e-3
     ep_env = stt_env.parallel_env(sc, tubes=straight_tubes(sc), max_cycles=50)
     ep_env.reset(seed=0)
@@ -318,8 +323,8 @@ def test_collision_labels_wall_obstacle_agent():
         d = 2.0 * d / np.linalg.norm(d)
         *_, info = push(ep_env, {"a": tuple(d), "b": tuple(-d)}, 1)
         assert info["a"]["min_separation"] > -5e-3
-    assert info["a"]["collision"] == "b" and info["b"]["collision"] == "a"
-    assert info["a"]["episode"]["agent_collisions"] > 0 and not info["a"]["episode"]["tras_satisfied"]
+    assert label(env, info["a"]) == "b" and label(env, info["b"]) == "a"
+    assert info["a"]["agent_collisions"] > 0 and not info["a"]["tras_satisfied"]
 
 
 def test_reach_time_is_first_entry():
@@ -411,15 +416,11 @@ def test_active_window_switches_unsafe_and_clearance():
     seen = []
     for step in range(8):
         obs, _, _, _, info = env.step(zeros(env))
-        seen.append((round(info["a"]["t"], 2), info["a"]["unsafe"], info["a"]["collision"]))
-        if step == 4:  # active, robot still inside: clearance = minus the depth to the nearest face, minus r
-            x, y = env.positions[0]
-            depth = max(0.9 - x, x - 1.6, 0.9 - y, y - 1.6)
-            assert depth < 0 and obs["a"][k][0] == pytest.approx(depth - 0.1, abs=1e-6)
+        seen.append((round(info["a"]["t"], 2), info["a"]["unsafe"], label(env, info["a"])))
     assert all(not u for t, u, _ in seen if t < 0.1)
-    # info judges the post-step time; physics adds the box at the start of the next step,
-    # when it appears around the robot and pushes it out
-    assert seen[4] == (0.1, True, None) and seen[5] == (0.12, True, "obstacle:0")
+    # physics and info judge the same time, the end of the step: the box appears around the
+    # robot in the step ending at t = 0.1 s and pushes it out at once
+    assert seen[4] == (0.1, True, "obstacle:0") and seen[5] == (0.12, False, None)
     assert env.positions[0].min() <= 0.9 - 0.1 + 1e-9 or env.positions[0].max() >= 1.6 + 0.1 - 1e-9
     assert obs["a"][k][0] == pytest.approx(sc.obstacles[0].box.euclidean_distance(env.positions[0]) - 0.1, abs=1e-6)
 
@@ -447,7 +448,7 @@ def test_random_play_stays_physical_and_in_spaces(dynamics):
                 u = np.array([c * u[0] + s * u[1], -s * u[0] + c * u[1]])
             acts[a][: len(u)] += u.astype(np.float32)
         obs, rew, _, _, info = env.step(acts)
-        touched.update(i["collision"] for i in info.values() if i["collision"])
+        touched.update(label(env, i) for i in info.values() if i["contact"])
         for a in env.possible_agents:
             assert env.observation_space(a).contains(obs[a])
             assert math.isfinite(rew[a])

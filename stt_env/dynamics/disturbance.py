@@ -1,15 +1,20 @@
-"""Bounded additive disturbances w(t) for the environment's dynamics.
+"""Bounded additive disturbances w(t) for B envs at once, one seeded stream per env.
 
-Every model returns, for a time t (s), an array of shape ``(M, k)`` whose every component
-lies in ``[-bound, bound]`` (``bound`` = :attr:`Scenario.disturbance`): k = 3 for omni
-robots ([w_x, w_y, w_theta] in m/s and rad/s), k = 6 for drones ([w1 (m/s), w2 (m/s^2)]).
-The environment samples w once per control step, at the step's start time, and holds it
-over the step. All randomness comes from the generator passed to :meth:`reset`.
+Every model returns, for per-env times t (B,) (s), an array of shape ``(B, M, k)`` whose
+every component lies in ``[-bound, bound]`` (``bound`` = :attr:`Scenario.disturbance`):
+k = 3 for omni robots ([w_x, w_y, w_theta] in m/s and rad/s), k = 6 for drones
+([w1 (m/s), w2 (m/s^2)]). The environment samples w once per control step, at the step's
+start time, and holds it over the step. Env b draws only from its own generator (the one
+passed to :meth:`Disturbance.reset` for it), so its disturbances do not depend on the
+other envs of the batch.
 
 Models
 ------
 ``"random"``
-    Independent uniform samples in [-bound, bound] per component and step.
+    Independent uniform samples in [-bound, bound] per component and step. Each env
+    draws ``CHUNK`` steps at once from its generator (the same numbers, in the same
+    order, as one draw per step), so a batch costs one generator call per env per
+    ``CHUNK`` steps.
 ``"sinusoidal"``
     Smooth: ``bound * sin(2 pi f t + phi)`` per component, with frequencies f uniform in
     [0.05, 0.5] Hz and phases phi uniform in [0, 2 pi), drawn anew at every reset.
@@ -18,6 +23,8 @@ Models
 """
 
 from __future__ import annotations
+
+from typing import Sequence
 
 import numpy as np
 
@@ -29,9 +36,12 @@ DISTURBANCE_MODELS = ("random", "sinusoidal", "none")
 #: Frequency range (Hz) of the sinusoidal model.
 SINE_FREQUENCIES = (0.05, 0.5)
 
+#: Steps of the random model drawn per generator call.
+CHUNK = 64
+
 
 class Disturbance:
-    """A bounded disturbance model (see the module docstring).
+    """A bounded disturbance model for B envs (see the module docstring).
 
     Parameters
     ----------
@@ -39,11 +49,11 @@ class Disturbance:
         The model.
     bound : float
         Largest magnitude of any component (>= 0).
-    shape : (int, int)
-        ``(M, k)``: agents by disturbance components.
+    shape : (int, int, int)
+        ``(B, M, k)``: envs by agents by disturbance components.
     """
 
-    def __init__(self, kind: str, bound: float, shape: tuple[int, int]) -> None:
+    def __init__(self, kind: str, bound: float, shape: tuple[int, int, int]) -> None:
         if kind not in DISTURBANCE_MODELS:
             raise ValueError(f"disturbance model must be one of {list(DISTURBANCE_MODELS)}, got {kind!r}")
         bound = float(bound)
@@ -51,39 +61,55 @@ class Disturbance:
             raise ValueError(f"disturbance bound must be finite and >= 0, got {bound}")
         self.kind = kind
         self.bound = bound
-        self.shape = (int(shape[0]), int(shape[1]))
-        self._rng: np.random.Generator | None = None
-        self._omega = np.zeros(self.shape)
-        self._phase = np.zeros(self.shape)
+        self.shape = tuple(int(n) for n in shape)
+        B, M, k = self.shape
+        self._rngs: list[np.random.Generator | None] = [None] * B
         self._zero = np.zeros(self.shape)
+        if kind == "sinusoidal":
+            self._omega = np.zeros(self.shape)
+            self._phase = np.zeros(self.shape)
+        if kind == "random":
+            self._chunk = np.zeros((B, CHUNK, M, k))
+            self._cursor = np.full(B, CHUNK)
+        self._rows = np.arange(B)
 
     @property
     def nominal(self) -> bool:
         """Whether w is identically zero."""
         return self.kind == "none" or self.bound == 0.0
 
-    def reset(self, rng: np.random.Generator) -> None:
-        """Start a new episode drawing from ``rng`` (the environment's generator)."""
-        self._rng = rng
-        if self.kind == "sinusoidal":
-            f = rng.uniform(*SINE_FREQUENCIES, size=self.shape)
-            self._omega = 2.0 * np.pi * f
-            self._phase = rng.uniform(0.0, 2.0 * np.pi, size=self.shape)
+    def reset(self, env_ids: Sequence[int], rngs: Sequence[np.random.Generator]) -> None:
+        """Start new episodes in envs ``env_ids``, env ``env_ids[i]`` drawing from ``rngs[i]``."""
+        size = self.shape[1:]
+        for b, rng in zip(env_ids, rngs):
+            self._rngs[b] = rng
+            if self.kind == "sinusoidal":
+                self._omega[b] = 2.0 * np.pi * rng.uniform(*SINE_FREQUENCIES, size=size)
+                self._phase[b] = rng.uniform(0.0, 2.0 * np.pi, size=size)
+            elif self.kind == "random":
+                self._cursor[b] = CHUNK  # the next sample draws a fresh chunk
 
-    def sample(self, t: float) -> np.ndarray:
-        """w at time ``t`` (s): shape ``(M, k)``, components in ``[-bound, bound]``."""
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        """w at per-env times ``t`` (B,) (s): shape ``(B, M, k)``, components in ``[-bound, bound]``."""
         if self.nominal:
             return self._zero
         if self.kind == "random":
-            if self._rng is None:
-                raise RuntimeError("Disturbance.sample called before reset(rng)")
-            return self._rng.uniform(-self.bound, self.bound, size=self.shape)
-        return self.bound * np.sin(self._omega * t + self._phase)
+            for b in np.flatnonzero(self._cursor >= CHUNK).tolist():
+                rng = self._rngs[b]
+                if rng is None:
+                    raise RuntimeError("Disturbance.sample called before reset")
+                self._chunk[b] = rng.uniform(-self.bound, self.bound, size=self._chunk.shape[1:])
+                self._cursor[b] = 0
+            w = self._chunk[self._rows, self._cursor]
+            self._cursor += 1
+            return w
+        t = np.asarray(t, dtype=float)
+        return self.bound * np.sin(self._omega * t[:, None, None] + self._phase)
 
     def __repr__(self) -> str:
         return f"Disturbance({self.kind!r}, bound={self.bound}, shape={self.shape})"
 
 
-def make_disturbance(kind: str, bound: float, n_agents: int, components: int) -> Disturbance:
-    """A :class:`Disturbance` of ``kind`` for ``n_agents`` agents with ``components`` each."""
-    return Disturbance(kind, bound, (n_agents, components))
+def make_disturbance(kind: str, bound: float, num_envs: int, n_agents: int, components: int) -> Disturbance:
+    """A :class:`Disturbance` of ``kind`` for ``num_envs`` envs of ``n_agents`` agents with ``components`` each."""
+    return Disturbance(kind, bound, (num_envs, n_agents, components))

@@ -1,323 +1,234 @@
-"""Omnidirectional robots in pymunk: the paper's model xdot = R(theta) v + w.
+"""Omnidirectional robots, B envs at once: the paper's model xdot = R(theta) v + w.
 
 State per robot: position (x, y) (m) and heading theta (rad). The input [v1, v2, omega]
 is the body-frame velocity (m/s) and turn rate (rad/s); ``w = [w_x, w_y, w_theta]`` is the
-additive disturbance (world frame). Each robot is a pymunk dynamic circle of the scenario's
-radius with infinite moment of inertia and zero friction; the arena border is four thick
-static boxes outside the arena; unsafe boxes are static boxes (kinematic bodies when they
-move). An unsafe box takes part in contacts only while it is active: its shape is added to
-the space when its window opens and removed when it closes.
-
-Translation is left to pymunk so contacts come from its collision detection: in every
-substep of length h the robot's velocity is set to the exact mean velocity of the nominal
+additive disturbance (world frame). Inputs and disturbances are held over a control step.
+In every substep of length h a robot moves with the exact mean velocity of the nominal
 model over the substep, ``R(theta + omega' h / 2) v * sinc(omega' h / 2) + w_xy`` with
-``omega' = omega + w_theta``, so without contacts the position is integrated exactly for
-piecewise-constant inputs. pymunk moves the bodies and reports every overlap (pre_solve);
-each overlap is then ended by projection: a robot is shifted out of a wall or box by the
-penetration depth along the contact normal, two robots by half of it each. Where contacts
-interact (a crowd, a robot pressed into a wall by another) detection is re-run with the
-robots at rest and the projection repeated, until no overlap deeper than
-``CONTACT_TOLERANCE`` remains (at most ``CONTACT_ITERATIONS`` rounds). Contacts are thus
-inelastic and frictionless (a robot pushing into a wall slides along it at distance r);
-pymunk's impulse solver is not used, as the velocities are commanded every substep.
-The heading never interacts with contacts (infinite moment) and is integrated exactly,
-``theta += omega' h``. pymunk is imported by this module only.
+``omega' = omega + w_theta``, so without contacts the motion is exact for piecewise-constant
+inputs; the heading is integrated exactly, ``theta += omega' h``, and never takes part in
+contacts.
+
+Contacts. Every robot is a pymunk circle of radius r in one :class:`pymunk.Space` that
+holds all B arenas side by side on a grid (walls and static unsafe boxes as static
+polygons). After the free motion of a substep the robots' positions are written in bulk
+(:mod:`pymunk.batch`), one ``Space.step`` runs pymunk's collision detection for all arenas,
+and the arbiters are read in bulk: an arena with no arbiter has no contact. The arenas that
+have one (and those near a moving box, which pymunk does not hold) are resolved exactly in
+numpy in their own coordinates by :func:`stt_env.dynamics.contacts.resolve`. The circles are
+``DETECTION_MARGIN`` larger than the robots, so pymunk finds every true overlap despite
+the rounding of far-away arena coordinates, and an env's motion is bit-for-bit the same
+whatever batch it is in. ``broadphase="numpy"`` skips pymunk and resolves every arena:
+the same result (tested), faster for small arenas. pymunk is imported by this module only.
 """
 
 from __future__ import annotations
 
 import math
-from functools import partial
 
 import numpy as np
-import pymunk
 
-from ..scenarios import Scenario
+from . import contacts
+from .spec import DYNAMICS
 
-__all__ = ["OmniDynamics", "WALL_THICKNESS"]
+__all__ = ["OmniDynamics", "WALL_THICKNESS", "DETECTION_MARGIN", "BROADPHASES"]
 
-#: Thickness (m) of the static wall boxes built outside the arena border.
+#: Thickness (m) of the static wall boxes built outside each arena's border.
 WALL_THICKNESS = 1.0
-#: Most rounds of overlap projection per substep when robots are in contact.
-CONTACT_ITERATIONS = 32
-#: Overlap (m) below which the projection rounds stop.
-CONTACT_TOLERANCE = 1e-9
-# a pymunk step this short only re-runs collision detection (robots are at rest, boxes move < 1e-9 m)
-_DETECT_DT = 1e-9
-#: pymunk's allowed overlap (m); its default 0.1 is far too large in metres.
-COLLISION_SLOP = 1e-4
-
-_TWO_PI = 2.0 * math.pi
-# pymunk's own cffi bindings (ffi, lib), used on the hot path when present
-_CP = (pymunk._chipmunk.ffi, pymunk._chipmunk.lib) if hasattr(getattr(pymunk, "_chipmunk", None), "lib") else None
-_WALL = 1
-_AGENT0 = 100
-_OBSTACLE0 = 10_000
-# priority when several contacts happen in one step: agent > obstacle > wall
-_PRIORITY = {"wall": 1, "obstacle": 2, "agent": 3}
+#: How much larger (m) pymunk's circles are than the robots: a candidate margin far above
+#: the rounding error of arena coordinates placed up to ~1e4 m away.
+DETECTION_MARGIN = 1e-6
+#: Accepted values of ``broadphase``.
+BROADPHASES = ("pymunk", "numpy")
 
 
 class OmniDynamics:
-    """A pymunk world for the robots of ``scenario`` (``scenario.dynamics == "omni"``).
+    """``num_envs`` copies of the robots of ``scenario`` (``scenario.dynamics == "omni"``).
 
     Parameters
     ----------
     scenario : Scenario
         The task: arena, radius, obstacles, agents.
+    num_envs : int
+        B, the number of independent copies.
     substeps : int
-        pymunk steps per control step (>= 1).
+        Integration and contact substeps per control step (>= 1).
+    broadphase : {"pymunk", "numpy"}
+        Which arenas to resolve: those with a pymunk arbiter, or all (same result).
 
     Attributes
     ----------
-    positions : ndarray, shape (M, 2)
-        Robot centres (m) after the last step.
-    headings : ndarray, shape (M,)
+    positions : ndarray, shape (B, M, 2)
+        Robot centres (m).
+    headings : ndarray, shape (B, M)
         Headings theta (rad), wrapped to [-pi, pi].
-    velocities : ndarray, shape (M, 2)
+    velocities : ndarray, shape (B, M, 2)
         Realised world-frame velocities over the last step (m/s): displacement / dt.
     """
 
-    input_dim = 3
-    disturbance_dim = 3
+    spec = DYNAMICS["omni"]
 
-    def __init__(self, scenario: Scenario, substeps: int = 1) -> None:
+    def __init__(self, scenario, num_envs: int = 1, substeps: int = 1, broadphase: str = "pymunk") -> None:
         if scenario.dynamics != "omni":
             raise ValueError(f"OmniDynamics needs an 'omni' scenario, got dynamics={scenario.dynamics!r}")
-        if int(substeps) != substeps or substeps < 1:
+        if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        if broadphase not in BROADPHASES:
+            raise ValueError(f"broadphase must be one of {list(BROADPHASES)}, got {broadphase!r}")
         self.scenario = scenario
+        self.num_envs = B = int(num_envs)
         self.substeps = int(substeps)
-        self.n_agents = len(scenario.agents)
-        self.positions = np.zeros((self.n_agents, 2))
-        self.headings = np.zeros(self.n_agents)
-        self.velocities = np.zeros((self.n_agents, 2))
-        self.space: pymunk.Space | None = None
-        self._contacts: list[str | None] = [None] * self.n_agents
+        self.broadphase = broadphase
+        self.n_agents = M = len(scenario.agents)
+        self.geometry = contacts.ArenaGeometry(scenario)
+        self.positions = np.zeros((B, M, 2))
+        self.headings = np.zeros((B, M))
+        self.velocities = np.zeros((B, M, 2))
+        self._space = None
+        self._ready = np.zeros(B, dtype=bool)
 
-    # -- world construction -----------------------------------------------------------
-    def reset(self, positions: np.ndarray, headings: np.ndarray) -> None:
-        """Build a fresh space (no handler survives) with robots at ``positions`` (M, 2), ``headings`` (M,).
+    # -- pymunk broadphase ------------------------------------------------------------
+    def _build_space(self) -> None:
+        """One Space with all B arenas on a grid; robots as circles, walls and static boxes as polygons."""
+        import pymunk
+        import pymunk.batch
 
-        Inputs of the wrong size raise ``ValueError`` before any state changes.
-        """
-        positions = np.array(positions, dtype=float).reshape(self.n_agents, 2)
-        headings = np.array(headings, dtype=float).reshape(self.n_agents)
-        sc = self.scenario
+        sc, B, M = self.scenario, self.num_envs, self.n_agents
         space = pymunk.Space()
-        space.collision_slop = COLLISION_SLOP
-        # the log, not self, is referenced by the space: no reference cycle through this object
-        self._log = _ContactLog(self.scenario.agent_names)
-        space.on_collision(pre_solve=self._log.pre_solve)
-        r = sc.agent_radius
-        self._bodies = []
-        for j in range(self.n_agents):
-            body = pymunk.Body(1.0, math.inf, body_type=pymunk.Body.DYNAMIC)
-            body.position = (float(positions[j, 0]), float(positions[j, 1]))
-            shape = pymunk.Circle(body, r if r > 0 else 1e-6)
-            shape.friction = 0.0
-            shape.elasticity = 0.0
-            shape.collision_type = _AGENT0 + j
-            space.add(body, shape)
-            self._bodies.append(body)
-        lo, hi, w = sc.arena.lo, sc.arena.hi, WALL_THICKNESS
-        for bb in (
+        space.collision_bias = 1.0  # no positional correction: positions are written every substep
+        space.iterations = 1
+        w = WALL_THICKNESS
+        size = sc.arena.size
+        pitch = float(np.max(size)) + 2.0 * w + 1.0
+        cols = int(math.ceil(math.sqrt(B)))
+        self._offsets = np.array([[(b % cols) * pitch, (b // cols) * pitch] for b in range(B)])
+        # pymunk's spatial hash: cells about the robot size, far faster than the tree here
+        cell = max(4.0 * sc.agent_radius, 0.25)
+        space.use_spatial_hash(cell, max(1000, 8 * B * M))
+        r = sc.agent_radius + DETECTION_MARGIN
+        robots = []
+        for _ in range(B * M):
+            body = pymunk.Body(1.0, math.inf)
+            space.add(body, pymunk.Circle(body, r))
+            robots.append(body)
+        lo, hi = sc.arena.lo, sc.arena.hi
+        rects = [
             (lo[0] - w, lo[1] - w, lo[0], hi[1] + w),
             (hi[0], lo[1] - w, hi[0] + w, hi[1] + w),
             (lo[0] - w, lo[1] - w, hi[0] + w, lo[1]),
             (lo[0] - w, hi[1], hi[0] + w, hi[1] + w),
-        ):
-            wall = pymunk.Poly.create_box_bb(space.static_body, pymunk.BB(*bb))
-            wall.friction = 0.0
-            wall.collision_type = _WALL
-            space.add(wall)
-        self._obstacles = []  # [moving, centre at t=0, velocity, (t_on, t_off), body, shape, present]
-        for k, ob in enumerate(sc.obstacles):
-            kind = pymunk.Body.KINEMATIC if ob.moving else pymunk.Body.STATIC
-            body = pymunk.Body(body_type=kind)
-            body.position = tuple(ob.box.center.tolist())
-            if ob.moving:
-                body.velocity = tuple(ob.velocity)
-            shape = pymunk.Poly.create_box(body, tuple(ob.box.size.tolist()))
-            shape.friction = 0.0
-            shape.collision_type = _OBSTACLE0 + k
-            space.add(body)
-            centre = tuple(ob.box.center.tolist())
-            self._obstacles.append([ob.moving, centre, tuple(ob.velocity), ob.active, body, shape, False])
-        self.space = space
-        self._bind_accessors()
-        self.positions = positions
-        self.headings = headings
-        self.velocities = np.zeros((self.n_agents, 2))
-        self._sync_obstacles(0.0)
+        ]
+        rects += [(*o.box.lo, *o.box.hi) for o in sc.obstacles if not o.moving]
+        for b in range(B):
+            ox, oy = self._offsets[b]
+            body = pymunk.Body(body_type=pymunk.Body.STATIC)
+            shapes = [pymunk.Poly(body, [(x0 + ox, y0 + oy), (x1 + ox, y0 + oy), (x1 + ox, y1 + oy), (x0 + ox, y1 + oy)])
+                      for x0, y0, x1, y1 in rects]
+            space.add(body, *shapes)
+        # robots are the first B*M bodies in pymunk's native order (checked): their records
+        # are [x, y, vx, vy]; body ids map arbiters back to envs
+        buf = pymunk.batch.Buffer()
+        pymunk.batch.get_space_bodies(space, pymunk.batch.BodyFields.BODY_ID, buf)
+        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)[: B * M]
+        if not np.array_equal(ids, np.array([b.id for b in robots], dtype=np.uintp)):  # pragma: no cover
+            raise RuntimeError("pymunk's body order changed; the omni broadphase needs the robots first")
+        order = np.argsort(ids)
+        self._ids_sorted, self._ids_env = ids[order], (order // M)
+        self._records = np.zeros((B * M, 4))
+        self._write = pymunk.batch.Buffer()
+        self._arbiters = pymunk.batch.Buffer()
+        self._batch = pymunk.batch
+        self._fields_set = pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.VELOCITY
+        self._fields_arb = pymunk.batch.ArbiterFields.BODY_A_ID | pymunk.batch.ArbiterFields.BODY_B_ID
+        self._space = space
 
-    def _bind_accessors(self) -> None:
-        """Per-body get/set callables for position and velocity.
+    def _candidates(self, p: np.ndarray) -> np.ndarray:
+        """Envs (sorted indices) where some robot may touch something at positions ``p`` (B, M, 2)."""
+        if self.broadphase == "numpy":
+            return np.arange(self.num_envs)
+        if self._space is None:
+            self._build_space()
+        rec = self._records
+        rec[:, :2] = (p + self._offsets[:, None]).reshape(-1, 2)
+        self._write.set_float_buf(rec.ravel())
+        self._batch.set_space_bodies(self._space, self._fields_set, self._write)
+        self._space.step(1e-9)  # detection only: every body is at rest
+        self._arbiters.clear()
+        self._batch.get_space_arbiters(self._space, self._fields_arb, self._arbiters)
+        ids = np.frombuffer(self._arbiters.int_buf(), dtype=np.uintp)
+        hit = np.zeros(self.num_envs, dtype=bool)
+        if ids.size:
+            k = np.minimum(np.searchsorted(self._ids_sorted, ids), self._ids_sorted.size - 1)
+            found = self._ids_sorted[k] == ids
+            hit[self._ids_env[k[found]]] = True
+        g = self.geometry
+        if g.any_moving:  # moving boxes are not in pymunk: any robot within reach of one
+            for k in np.flatnonzero(g.moving):
+                lo = g.box_lo[k] + g.box_vel[k] * self._t_end[:, None] - g.radius - DETECTION_MARGIN
+                hi = g.box_hi[k] + g.box_vel[k] * self._t_end[:, None] + g.radius + DETECTION_MARGIN
+                hit |= np.any(np.all((p >= lo[:, None]) & (p <= hi[:, None]), axis=-1), axis=1)
+        return np.flatnonzero(hit)
 
-        These are the chipmunk calls that ``Body.position``/``Body.velocity`` make, bound
-        once per body through pymunk's own cffi module (4x less overhead on the hot path);
-        the public properties are the fallback if that module changes.
-        """
-        if _CP is not None and all(hasattr(b, "_body") for b in self._bodies):
-            lib = _CP[1]
-            ptrs = [b._body for b in self._bodies]
-            self._set_vel = [partial(lib.cpBodySetVelocity, p) for p in ptrs]
-            self._set_pos = [partial(lib.cpBodySetPosition, p) for p in ptrs]
-            self._get_pos = [partial(lib.cpBodyGetPosition, p) for p in ptrs]
-        else:  # pragma: no cover - public-API fallback
-            self._set_vel = [partial(setattr, b, "velocity") for b in self._bodies]
-            self._set_pos = [partial(setattr, b, "position") for b in self._bodies]
-            self._get_pos = [partial(getattr, b, "position") for b in self._bodies]
+    # -- state ------------------------------------------------------------------------
+    def reset(self, env_ids: np.ndarray, positions: np.ndarray, headings: np.ndarray) -> None:
+        """Place the robots of envs ``env_ids`` (n,) at ``positions`` (n, M, 2) with ``headings`` (n, M)."""
+        env_ids = np.asarray(env_ids, dtype=int).reshape(-1)
+        p = np.asarray(positions, dtype=float).reshape(env_ids.size, self.n_agents, 2)
+        h = np.asarray(headings, dtype=float).reshape(env_ids.size, self.n_agents)
+        self.positions[env_ids], self.headings[env_ids], self.velocities[env_ids] = p, h, 0.0
+        self._ready[env_ids] = True
 
-    def _sync_obstacles(self, t: float) -> None:
-        """Place moving boxes exactly at their position at ``t`` and add/remove by active window."""
-        for entry in self._obstacles:
-            moving, (cx, cy), (vx, vy), (t_on, t_off), body, shape, present = entry
-            if moving:
-                body.position = (cx + vx * t, cy + vy * t)
-            active = t_on <= t <= t_off
-            if active and not present:
-                self.space.add(shape)
-                entry[6] = True
-            elif present and not active:
-                self.space.remove(shape)
-                entry[6] = False
+    def step(self, action: np.ndarray, w: np.ndarray, t: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Advance every env by ``dt`` (s) from its time ``t`` (B,).
 
-    # -- stepping ---------------------------------------------------------------------
-    def step(self, action: np.ndarray, w: np.ndarray, t: float, dt: float) -> list[str | None]:
-        """Advance by ``dt`` (s) from time ``t`` with inputs ``action`` (M, 3) and disturbance ``w`` (M, 3).
+        Parameters
+        ----------
+        action : ndarray, shape (B, M, 3)
+            ``[v1, v2, omega]`` per robot, already within the bounds.
+        w : ndarray, shape (B, M, 3)
+            Disturbance ``[w_x, w_y, w_theta]``.
 
         Returns
         -------
-        list of (str or None), length M
-            Per robot, what it touched during the step: another robot's name,
-            ``"obstacle:<k>"``, ``"wall"``, or None (priority in that order).
+        (code, partner) : ndarrays of int, shape (B, M)
+            The step's contact per robot (see :mod:`stt_env.dynamics.contacts`).
         """
-        if self.space is None:
-            raise RuntimeError("OmniDynamics.step called before reset()")
-        contacts: list[str | None] = [None] * self.n_agents
-        priority = [0] * self.n_agents
-        self._sync_obstacles(t)
+        if not self._ready.all():
+            raise RuntimeError(f"OmniDynamics.step called before reset() of env(s) {np.flatnonzero(~self._ready).tolist()}")
+        B, M = self.num_envs, self.n_agents
+        code = np.zeros((B, M), dtype=np.int8)
+        partner = np.full((B, M), -1, dtype=np.int16)
         h = dt / self.substeps
-        M = self.n_agents
-        act, dist = action.tolist(), w.tolist()
-        om = [a[2] + d[2] for a, d in zip(act, dist)]
-        half = [0.5 * o * h for o in om]
-        gain = [math.sin(x) / x if x != 0.0 else 1.0 for x in half]  # sinc: exact mean of R over the substep
-        theta = self.headings.tolist()
+        om = action[..., 2] + w[..., 2]
+        half = 0.5 * om * h
+        safe = np.where(half != 0.0, half, 1.0)
+        gain = np.where(half != 0.0, np.sin(safe) / safe, 1.0)  # sinc: exact mean of R over the substep
+        v1, v2 = action[..., 0] * gain, action[..., 1] * gain
+        theta = self.headings.copy()
         start = self.positions
-        pos = start.tolist()
-        space = self.space
-        set_vel, set_pos, get_pos = self._set_vel, self._set_pos, self._get_pos
-        cos, sin = math.cos, math.sin
-        log = self._log
-        push = log.push
-        for _ in range(self.substeps):
-            for j in range(M):
-                mid = theta[j] + half[j]
-                c, s = cos(mid), sin(mid)
-                g = gain[j]
-                (v1, v2, _), (wx, wy, _) = act[j], dist[j]
-                set_vel[j](((c * v1 - s * v2) * g + wx, (s * v1 + c * v2) * g + wy))
-                theta[j] += om[j] * h
-            space.step(h)
-            # pymunk moved every robot with its commanded velocity and found the overlaps;
-            # the contact callback summed, per robot, the shift that ends each overlap.
-            if log.active:
-                # end the overlaps; where several contacts interact (a crowd, a robot pressed
-                # into a wall) re-detect with the robots at rest and repeat a few times
-                for it in range(CONTACT_ITERATIONS):
-                    for j in range(M):
-                        moved, (dx, dy) = get_pos[j](), push[j]
-                        p = (moved.x + dx, moved.y + dy)
-                        set_pos[j](p)
-                        pos[j] = p
-                    deepest = log.deepest
-                    log.collect(contacts, priority)
-                    if it == CONTACT_ITERATIONS - 1 or deepest <= CONTACT_TOLERANCE:
-                        break
-                    for f in set_vel:
-                        f((0.0, 0.0))
-                    space.step(_DETECT_DT)  # detection only: nothing moves
-                    if not log.active:
-                        break
-            else:
-                for j in range(M):
-                    moved = get_pos[j]()
-                    pos[j] = (moved.x, moved.y)
-        self.headings = np.array([math.remainder(x, _TWO_PI) for x in theta])
-        self.positions = np.array(pos)
-        self.velocities = (self.positions - start) / dt
-        self._contacts = contacts
-        return self._contacts
+        p = start
+        for s in range(self.substeps):
+            mid = theta + half
+            c, sn = np.cos(mid), np.sin(mid)
+            vel = np.stack([c * v1 - sn * v2 + w[..., 0], sn * v1 + c * v2 + w[..., 1]], axis=-1)
+            p = p + vel * h
+            theta = theta + om * h
+            self._t_end = t + (s + 1) * h
+            envs = self._candidates(p)
+            if envs.size:
+                sub_code, sub_partner = code[envs], partner[envs]
+                q, _ = contacts.resolve(self.geometry, p[envs], None, self._t_end[envs], sub_code, sub_partner)
+                p[envs] = q
+                code[envs], partner[envs] = sub_code, sub_partner
+        self.headings = theta - (2.0 * math.pi) * np.round(theta / (2.0 * math.pi))
+        self.positions = p
+        self.velocities = (p - start) / dt
+        return code, partner
 
-
-class _ContactLog:
-    """Contacts of one substep, filled by pymunk's pre_solve callback.
-
-    For every overlapping pair involving a robot it records the robot's label (what it
-    touches) and the shift that ends the overlap: the full penetration depth along the
-    contact normal against walls and boxes, half of it each between two robots. pymunk's
-    impulse solver is skipped for these pairs (velocities are set every substep anyway).
-    """
-
-    def __init__(self, names: list[str]) -> None:
-        self.names = list(names)
-        self.push = [[0.0, 0.0] for _ in names]
-        self.labels: list[tuple[int, str, int]] = []
-        self.active = False
-        self.deepest = 0.0
-
-    def pre_solve(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
-        if _CP is not None:  # the calls Arbiter.shapes/contact_point_set make, minus the wrappers
-            ffi, lib = _CP
-            arb = arbiter._arbiter
-            lib.cpArbiterSetProcessCollision(arb, False)
-            sa, sb = ffi.new("cpShape *[1]"), ffi.new("cpShape *[1]")
-            lib.cpArbiterGetShapes(arb, sa, sb)
-            ta, tb = lib.cpShapeGetCollisionType(sa[0]), lib.cpShapeGetCollisionType(sb[0])
-            cps = lib.cpArbiterGetContactPointSet(arb)
-            depth = -min(cps.points[i].distance for i in range(cps.count)) if cps.count else 0.0
-            nx, ny = cps.normal.x, cps.normal.y
-        else:  # pragma: no cover - public-API fallback
-            arbiter.process_collision = False
-            a, b = arbiter.shapes
-            ta, tb = a.collision_type, b.collision_type
-            cps = arbiter.contact_point_set
-            depth = max((-p.distance for p in cps.points), default=0.0)
-            nx, ny = cps.normal.x, cps.normal.y
-        self.record(ta, tb, depth, nx, ny)
-
-    def record(self, ta: int, tb: int, depth: float, nx: float, ny: float) -> None:
-        """One overlap between shapes of collision types ``ta``, ``tb``; normal (nx, ny) from a to b."""
-        n = len(self.names)
-        ja, jb = ta - _AGENT0, tb - _AGENT0
-        ra = 0 <= ja < n and ta < _OBSTACLE0
-        rb = 0 <= jb < n and tb < _OBSTACLE0
-        share = 0.5 if (ra and rb) else 1.0
-        self.active = True
-        if depth > self.deepest:
-            self.deepest = depth
-        for j, is_robot, ct, sign in ((ja, ra, tb, -1.0), (jb, rb, ta, 1.0)):
-            if not is_robot:
-                continue
-            if depth > 0.0:
-                self.push[j][0] += sign * share * depth * nx
-                self.push[j][1] += sign * share * depth * ny
-            if ct == _WALL:
-                self.labels.append((j, "wall", _PRIORITY["wall"]))
-            elif ct >= _OBSTACLE0:
-                self.labels.append((j, f"obstacle:{ct - _OBSTACLE0}", _PRIORITY["obstacle"]))
-            else:
-                self.labels.append((j, self.names[ct - _AGENT0], _PRIORITY["agent"]))
-
-    def collect(self, contacts: list, priority: list) -> None:
-        """Merge this substep's labels into ``contacts`` (highest priority wins) and clear the log."""
-        for j, label, prio in self.labels:
-            if prio > priority[j]:
-                contacts[j] = label
-                priority[j] = prio
-        self.labels.clear()
-        for p in self.push:
-            p[0] = p[1] = 0.0
-        self.active = False
-        self.deepest = 0.0
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        for key in ("_space", "_write", "_arbiters", "_batch", "_fields_set", "_fields_arb", "_records",
+                    "_ids_sorted", "_ids_env", "_offsets"):
+            state.pop(key, None)
+        state["_space"] = None
+        return state

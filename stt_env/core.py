@@ -1,0 +1,266 @@
+"""The batch-first core: B copies of a scenario as arrays, stepped together.
+
+``scenario -> DynamicsSpec -> state arrays (B, M, ...) -> integrator.step -> scoring``. The
+core owns the state, the per-env generators' use (reset positions, disturbances), action
+validation, observations and spaces; it returns :class:`~stt_env.scoring.StepScore` arrays.
+:class:`~stt_env.vector.STTVectorEnv` is its array view and
+:class:`~stt_env.environment.STTParallelEnv` its B = 1 PettingZoo view. Env b's results
+depend only on its own generator and actions, never on B or on the other envs.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .dynamics import get_dynamics, make_disturbance
+from .options import EnvOptions
+from .scoring import EpisodeStats, Scorer, StepScore
+from .tubes import TubeSet
+
+__all__ = ["BatchCore"]
+
+
+class BatchCore:
+    """``num_envs`` envs of ``scenario`` with ``options`` (an :class:`EnvOptions`).
+
+    Attributes
+    ----------
+    positions, velocities : ndarray, shape (B, M, dim)
+        Centres (m) and world-frame velocities (m/s).
+    headings : ndarray, shape (B, M), or None
+        Headings (rad) for models with one.
+    steps : ndarray of int, shape (B,)
+        Steps taken in each env's episode; ``t = steps * dt`` (s).
+    layout : dict of str to slice
+        Observation field -> slice of the last axis of :meth:`observe`.
+    """
+
+    def __init__(self, scenario, num_envs: int, options: EnvOptions) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        self.scenario = scenario
+        self.options = options
+        self.spec = get_dynamics(scenario.dynamics)
+        self.num_envs = B = int(num_envs)
+        self.n_agents = M = len(scenario.agents)
+        self.dim = scenario.dim
+        self.dt = scenario.dt
+        self.horizon_steps = scenario.max_cycles
+        self.max_cycles = options.max_cycles or self.horizon_steps + int(round(options.stay_time / scenario.dt))
+        self.tubes = self._load_tubes(options.tubes)
+        order = list(self.tubes)
+        self._tube_rows = np.tile([order.index(a) for a in scenario.agent_names], B)
+        self.dynamics = self.spec.make(scenario, B, options.substeps, broadphase=options.broadphase)
+        self.disturbance = make_disturbance(options.disturbance, scenario.disturbance, B, M, self.spec.disturbance_dim)
+        self.scorer = Scorer(scenario, self.horizon_steps)
+        self.stats = EpisodeStats.zeros(B, M)
+        self.steps = np.zeros(B, dtype=np.int64)
+        self._rngs: list = [None] * B
+        a = scenario.agents
+        m = options.init_margin
+        self._start_lo = np.array([s.start.lo_array + m * s.start.half_size for s in a])
+        self._start_hi = np.array([s.start.hi_array - m * s.start.half_size for s in a])
+        self._others = np.array([[i for i in range(M) if i != j] for j in range(M)], dtype=int).reshape(M, M - 1)
+        self._diag = float(np.linalg.norm(scenario.arena.size))
+        self._build_spaces()
+        K = len(scenario.obstacles)
+        self._tube_lo = np.zeros((B, M, self.dim))
+        self._tube_hi = np.zeros((B, M, self.dim))
+        self._clearance = np.zeros((B, M, K))
+        self._active = np.zeros((B, K), bool)
+
+    # -- construction -----------------------------------------------------------------
+    def _load_tubes(self, tubes) -> TubeSet:
+        sc = self.scenario
+        if tubes is None:
+            from .synthesis import reference_tubes
+
+            tubes = reference_tubes(sc)
+        if not isinstance(tubes, TubeSet):
+            raise TypeError(f"tubes must be a TubeSet, got {type(tubes).__name__}")
+        missing = [a for a in sc.agent_names if a not in tubes]
+        if missing:
+            raise KeyError(f"tubes have no tube for agent(s) {missing}; they cover {list(tubes)}")
+        if tubes.dim != sc.dim:
+            raise ValueError(f"tubes are {tubes.dim}-D but scenario {sc.name!r} is {sc.dim}-D")
+        if not math.isclose(tubes.horizon, sc.horizon, rel_tol=1e-9):
+            raise ValueError(f"tubes have horizon {tubes.horizon} s but scenario {sc.name!r} has t_c={sc.horizon} s")
+        return tubes
+
+    def _build_spaces(self) -> None:
+        sc, spec = self.scenario, self.spec
+        dim, M, K = sc.dim, self.n_agents, len(sc.obstacles)
+        lo, hi, size = sc.arena.lo_array, sc.arena.hi_array, sc.arena.size
+        vmax = spec.velocity_bound(sc)
+        t_max = max(1.0, self.max_cycles * self.dt / sc.horizon)
+        fields: list[tuple[str, np.ndarray, np.ndarray]] = [("position", lo, hi)]
+        if spec.heading:
+            fields.append(("heading", -np.ones(2), np.ones(2)))
+        fields += [
+            ("velocity", -vmax, vmax),
+            ("target_center", lo, hi),
+            ("target_half_size", np.zeros(dim), size / 2),
+            ("time", np.zeros(1), np.array([t_max])),
+            ("others_rel_pos", np.tile(-size, M - 1), np.tile(size, M - 1)),
+            ("others_rel_vel", np.tile(-2 * vmax, M - 1), np.tile(2 * vmax, M - 1)),
+            ("obstacle_clearance", np.full(K, -self._diag), np.full(K, self._diag)),
+        ]
+        if self.options.obs_tube:
+            tubes = [self.tubes[a] for a in sc.agent_names]
+            tlo = np.minimum(lo, min(min(t.lower.min(), t.upper.min()) for t in tubes))
+            thi = np.maximum(hi, max(max(t.lower.max(), t.upper.max()) for t in tubes))
+            fields += [("tube_lower", tlo, thi), ("tube_upper", tlo, thi)]
+        layout, start = {}, 0
+        for name, a, _ in fields:
+            layout[name] = slice(start, start + len(a))
+            start += len(a)
+        self.layout = layout
+        self.obs_low = np.concatenate([f[1] for f in fields]).astype(np.float32)
+        self.obs_high = np.concatenate([f[2] for f in fields]).astype(np.float32)
+        self.act_high = spec.action_bound
+        self.act_low = -self.act_high
+        per_lo = [lo] + ([-np.ones(2)] if spec.heading else []) + [-vmax]
+        per_hi = [hi] + ([np.ones(2)] if spec.heading else []) + [vmax]
+        self.state_low = np.concatenate([np.concatenate(per_lo)] * M + [np.zeros(1)]).astype(np.float32)
+        self.state_high = np.concatenate([np.concatenate(per_hi)] * M + [np.array([t_max])]).astype(np.float32)
+        tmpl = np.zeros((M, len(self.obs_low)), dtype=np.float32)
+        tmpl[:, layout["target_center"]] = self.scorer.target_center
+        tmpl[:, layout["target_half_size"]] = (self.scorer.target_hi - self.scorer.target_lo) / 2
+        self._obs_template = tmpl
+
+    # -- state ------------------------------------------------------------------------
+    @property
+    def positions(self) -> np.ndarray:
+        return self.dynamics.positions
+
+    @property
+    def velocities(self) -> np.ndarray:
+        return self.dynamics.velocities
+
+    @property
+    def headings(self) -> np.ndarray | None:
+        return getattr(self.dynamics, "headings", None)
+
+    @property
+    def t(self) -> np.ndarray:
+        """Each env's time (s), (B,)."""
+        return self.steps * self.dt
+
+    def rng(self, b: int):
+        """The generator env ``b`` draws from (None before its first reset)."""
+        return self._rngs[b]
+
+    def reset(self, env_ids, rngs) -> StepScore:
+        """Start new episodes in envs ``env_ids`` (n,), env ``env_ids[i]`` drawing from ``rngs[i]``.
+
+        Returns the score of the initial states (n envs).
+        """
+        env_ids = np.asarray(env_ids, dtype=int).reshape(-1)
+        M = self.n_agents
+        pos = np.empty((env_ids.size, M, self.dim))
+        headings = np.zeros((env_ids.size, M))
+        noise = self.options.heading_noise
+        for i, (b, rng) in enumerate(zip(env_ids.tolist(), rngs)):
+            self._rngs[b] = rng
+            pos[i] = rng.uniform(self._start_lo, self._start_hi)
+            if self.spec.heading and noise:
+                headings[i] = rng.uniform(-noise, noise, size=M)
+        if self.spec.heading:
+            self.dynamics.reset(env_ids, pos, headings)
+        else:
+            self.dynamics.reset(env_ids, pos)
+        self.disturbance.reset(env_ids, rngs)
+        self.steps[env_ids] = 0
+        self.stats.clear(env_ids)
+        self.stats.distance[env_ids] = self.scorer.distance(pos)
+        none = np.zeros((env_ids.size, M), dtype=np.int64)
+        return self._score(env_ids, pos, none, none - 1, np.zeros((env_ids.size, M)), first=True)
+
+    def check_actions(self, actions, names=None) -> np.ndarray:
+        """``actions`` as a float array (B, M, act_dim); ``ValueError`` naming the first bad entry.
+
+        Only real numbers are accepted (no bool, complex, string or object arrays) and only
+        finite ones. ``names`` (agent names) makes messages name the agent.
+        """
+        B, M, A = self.num_envs, self.n_agents, self.spec.action_dim
+        arr = np.asarray(actions)
+        if arr.dtype.kind not in "fiu":
+            raise ValueError(f"actions must be real numbers, got an array of dtype {arr.dtype} ({arr.dtype.kind!r})")
+        if arr.shape != (B, M, A):
+            raise ValueError(f"actions must have shape (num_envs, agents, action_dim) = {(B, M, A)}, got {arr.shape}")
+        arr = arr.astype(float)
+        finite = np.isfinite(arr).all(axis=-1)
+        if not finite.all():
+            b, j = (int(x) for x in np.argwhere(~finite)[0])
+            who = f"agent {names[j]!r}" if names is not None else f"agent {j}"
+            where = f" in env {b}" if B > 1 else ""
+            raise ValueError(f"action for {who}{where} is not finite: {arr[b, j].tolist()}")
+        return arr
+
+    def step(self, actions: np.ndarray) -> StepScore:
+        """Advance every env by ``dt`` with checked ``actions`` (B, M, act_dim); returns the step's score."""
+        a = np.minimum(np.maximum(actions, self.act_low), self.act_high)
+        t0 = self.t
+        w = self.disturbance.sample(t0)
+        code, partner = self.dynamics.step(a, w, t0, self.dt)
+        self.steps += 1
+        effort = np.sum(a * a, axis=-1) * self.dt
+        return self._score(np.arange(self.num_envs), self.positions, code, partner, effort)
+
+    def _score(self, env_ids, pos, code, partner, effort, first: bool = False) -> StepScore:
+        """Score envs ``env_ids`` whose centres are ``pos`` (n, M, dim); caches what observations need."""
+        B = env_ids.size
+        t = self.steps[env_ids] * self.dt
+        M = self.n_agents
+        lo, hi = self.tubes.bounds(np.repeat(t, M), self._tube_rows[: B * M])
+        lo, hi = lo.reshape(B, M, self.dim), hi.reshape(B, M, self.dim)
+        score = self.scorer.score(env_ids, self.stats, pos, t,
+                                  self.steps[env_ids], lo, hi, code, partner, effort, first=first)
+        self._tube_lo[env_ids], self._tube_hi[env_ids] = lo, hi
+        self._clearance[env_ids], self._active[env_ids] = score.clearance, score.active
+        return score
+
+    # -- observations -----------------------------------------------------------------
+    def observe(self, env_ids=None) -> np.ndarray:
+        """Observations of envs ``env_ids`` (default all): float32 (n, M, obs_dim), clipped to the space."""
+        ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids, dtype=int).reshape(-1)
+        lay = self.layout
+        n, M = ids.size, self.n_agents
+        obs = np.broadcast_to(self._obs_template, (n,) + self._obs_template.shape).copy()
+        pos = self.positions[ids]
+        vel = self.velocities[ids]
+        obs[..., lay["position"]] = pos
+        if "heading" in lay:
+            h = self.headings[ids]
+            h0 = lay["heading"].start
+            obs[..., h0] = np.sin(h)
+            obs[..., h0 + 1] = np.cos(h)
+        obs[..., lay["velocity"]] = vel
+        obs[..., lay["time"]] = (self.steps[ids] * self.dt / self.scenario.horizon)[:, None, None]
+        if M > 1:
+            others = self._others
+            rel_p = pos[:, others] - pos[:, :, None]  # (n, M, M-1, dim)
+            rel_v = vel[:, others] - vel[:, :, None]
+            obs[..., lay["others_rel_pos"]] = rel_p.reshape(n, M, -1)
+            obs[..., lay["others_rel_vel"]] = rel_v.reshape(n, M, -1)
+        if self._clearance.shape[-1]:
+            obs[..., lay["obstacle_clearance"]] = np.where(self._active[ids][:, None, :], self._clearance[ids], self._diag)
+        if self.options.obs_tube:
+            obs[..., lay["tube_lower"]] = self._tube_lo[ids]
+            obs[..., lay["tube_upper"]] = self._tube_hi[ids]
+        np.minimum(obs, self.obs_high, out=obs)
+        np.maximum(obs, self.obs_low, out=obs)
+        return obs
+
+    def state(self, b: int = 0) -> np.ndarray:
+        """Global state of env ``b``, float32: per agent [position, heading (sin, cos), velocity], then t / t_c."""
+        parts = [self.positions[b]]
+        if self.spec.heading:
+            h = self.headings[b]
+            parts.append(np.stack([np.sin(h), np.cos(h)], axis=1))
+        parts.append(self.velocities[b])
+        per = np.concatenate(parts, axis=1).ravel()
+        out = np.concatenate([per, [self.steps[b] * self.dt / self.scenario.horizon]]).astype(np.float32)
+        return np.clip(out, self.state_low, self.state_high)

@@ -1,0 +1,242 @@
+"""Contacts of disc/ball agents with boxes, each other and the arena, over a batch of envs.
+
+Every function works on a batch ``(S, M, ...)`` of S envs with M agents each and does the
+same floating-point operations for an env whatever S is (elementwise numpy only, sums over
+agents in a fixed order), so an env's contacts never depend on the other envs of a batch.
+
+Contact codes (``int8``), in increasing priority: when an agent touches several things in a
+step, the highest code is reported (ties: the first found), with ``contact_with`` naming
+the other agent's or box's index (-1 for walls, floor and none).
+
+====  ============  =====================================================
+code  name          meaning
+====  ============  =====================================================
+0     ``NONE``      no contact
+1     ``WALL``      an arena face (for drones: any face but the floor)
+2     ``FLOOR``     the arena face z = arena.lo[2] (drones)
+3     ``OBSTACLE``  an active unsafe box (``contact_with`` = its index k)
+4     ``AGENT``     another agent (``contact_with`` = its index j)
+====  ============  =====================================================
+
+A resolution *round* pushes every agent out of the active boxes (one box after the other,
+to the nearest point of the box inflated by r), then apart from the agents it overlaps
+(each by half the overlap, along the line of centres, all pairs at once), then into the
+arena shrunk by r. Second-order agents also lose the velocity component into what they
+hit. An overlap counts (is pushed out and reported) when it is deeper than
+:data:`CONTACT_TOLERANCE`, so an agent resting against a face is not in contact. Rounds
+repeat, at most :data:`CONTACT_ITERATIONS`, while some overlap counted. Contacts are thus
+inelastic and frictionless.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "NONE", "WALL", "FLOOR", "OBSTACLE", "AGENT", "CONTACT_NAMES", "CONTACT_ITERATIONS",
+    "CONTACT_TOLERANCE", "ArenaGeometry", "resolve", "contact_label",
+]
+
+NONE, WALL, FLOOR, OBSTACLE, AGENT = 0, 1, 2, 3, 4
+#: Code -> name, for tables and labels.
+CONTACT_NAMES = {NONE: "none", WALL: "wall", FLOOR: "floor", OBSTACLE: "obstacle", AGENT: "agent"}
+#: Most resolution rounds per substep.
+CONTACT_ITERATIONS = 32
+#: Overlap (m) below which no further round is run.
+CONTACT_TOLERANCE = 1e-9
+
+
+def contact_label(code: int, partner: int, names) -> str | None:
+    """A readable label: None, ``"wall"``, ``"floor"``, ``"obstacle:<k>"`` or the other agent's name."""
+    code = int(code)
+    if code == OBSTACLE:
+        return f"obstacle:{int(partner)}"
+    if code == AGENT:
+        return names[int(partner)]
+    return None if code == NONE else CONTACT_NAMES[code]
+
+
+class ArenaGeometry:
+    """The static geometry of one scenario, shared by every env of a batch.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Arena, agent radius, unsafe boxes.
+    floor : bool
+        Report the face z = arena.lo[2] as ``FLOOR`` (drones).
+    """
+
+    def __init__(self, scenario, floor: bool = False) -> None:
+        d = scenario.dim
+        r = scenario.agent_radius
+        self.radius = r
+        self.lo = scenario.arena.lo_array + r  # the centre's free space
+        self.hi = scenario.arena.hi_array - r
+        self.floor = floor
+        obs = scenario.obstacles
+        self.n_boxes = len(obs)
+        self.box_lo = np.array([o.box.lo for o in obs], dtype=float).reshape(-1, d)
+        self.box_hi = np.array([o.box.hi for o in obs], dtype=float).reshape(-1, d)
+        self.box_vel = np.array([o.velocity for o in obs], dtype=float).reshape(-1, d)
+        self.box_on = np.array([o.active[0] for o in obs], dtype=float)
+        self.box_off = np.array([o.active[1] for o in obs], dtype=float)
+        self.moving = np.array([o.moving for o in obs], dtype=bool)
+        self.any_moving = bool(self.moving.any())
+
+    def boxes_at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Corners (S, K, dim) and activity (S, K) of the unsafe boxes at per-env times ``t`` (S,)."""
+        t = np.asarray(t, dtype=float)
+        active = (self.box_on <= t[:, None]) & (t[:, None] <= self.box_off)
+        if self.any_moving:
+            shift = self.box_vel * t[:, None, None]
+            return self.box_lo + shift, self.box_hi + shift, active
+        shape = (t.shape[0],) + self.box_lo.shape
+        return np.broadcast_to(self.box_lo, shape), np.broadcast_to(self.box_hi, shape), active
+
+
+def _mark(code, partner, mask, new_code, new_partner) -> None:
+    """Where ``mask`` and ``new_code`` outranks ``code``, record the new contact (in place)."""
+    better = mask & (new_code > code)
+    code[better] = new_code
+    partner[better] = np.broadcast_to(new_partner, code.shape)[better]
+
+
+def _out_of_boxes(geom, p, v, t, code, partner, deepest):
+    """Push every agent out of each active box in turn; returns p, v (copies when changed)."""
+    if not geom.n_boxes:
+        return p, v
+    lo, hi, active = geom.boxes_at(t)
+    r = geom.radius
+    for k in range(geom.n_boxes):
+        lk, hk = lo[:, None, k], hi[:, None, k]  # (S, 1, dim)
+        q = np.minimum(np.maximum(p, lk), hk)
+        diff = p - q
+        dist = np.sqrt(np.sum(diff * diff, axis=-1))  # (S, M)
+        overlap = r - dist
+        hit = (overlap > CONTACT_TOLERANCE) & active[:, k, None]
+        if not hit.any():
+            continue
+        outside = dist > 0.0
+        n = np.where(outside[..., None], diff / np.where(outside, dist, 1.0)[..., None], 0.0)
+        new_p = q + n * r
+        inside = hit & ~outside
+        if inside.any():  # a centre inside the box leaves through the nearest face
+            lk_b, hk_b = np.broadcast_to(lk, p.shape), np.broadcast_to(hk, p.shape)
+            depth = np.concatenate([p - lk_b, hk_b - p], axis=-1)  # (S, M, 2 dim)
+            face = np.argmin(depth, axis=-1)[..., None]
+            axis, to_low = face % p.shape[-1], face < p.shape[-1]
+            exit_at = np.where(to_low, np.take_along_axis(lk_b, axis, -1) - r, np.take_along_axis(hk_b, axis, -1) + r)
+            p_in, n_in = p.copy(), np.zeros_like(p)
+            np.put_along_axis(p_in, axis, exit_at, axis=-1)
+            np.put_along_axis(n_in, axis, np.where(to_low, -1.0, 1.0), axis=-1)
+            new_p = np.where(inside[..., None], p_in, new_p)
+            n = np.where(inside[..., None], n_in, n)
+            overlap = np.where(inside, r + depth.min(axis=-1), overlap)
+        p = np.where(hit[..., None], new_p, p)
+        if v is not None:
+            vn = np.sum((v - geom.box_vel[k]) * n, axis=-1)
+            v = np.where((hit & (vn < 0.0))[..., None], v - vn[..., None] * n, v)
+        np.maximum(deepest, np.where(hit, overlap, 0.0).max(axis=1), out=deepest)
+        _mark(code, partner, hit, OBSTACLE, k)
+    return p, v
+
+
+def _apart(geom, p, v, code, partner, deepest):
+    """Push overlapping agents apart, all pairs at once (sums over partners in index order)."""
+    M = p.shape[1]
+    if M < 2:
+        return p, v
+    r2 = 2.0 * geom.radius
+    d = p[:, None, :, :] - p[:, :, None, :]  # d[s, i, j] = p_j - p_i, (S, M, M, dim)
+    dist = np.sqrt(np.sum(d * d, axis=-1))
+    overlap = r2 - dist
+    overlap[:, np.arange(M), np.arange(M)] = -np.inf
+    hit = overlap > CONTACT_TOLERANCE
+    if not hit.any():
+        return p, v
+    safe = np.where(dist > 0.0, dist, 1.0)
+    n = d / safe[..., None]
+    coincident = hit & (dist == 0.0)
+    if coincident.any():  # same centre: separate along +x, lower index to -x
+        ex = np.zeros(p.shape[-1])
+        ex[0] = 1.0
+        upper = np.arange(M)[None, :, None] < np.arange(M)[None, None, :]
+        n = np.where(coincident[..., None], np.where(upper[..., None], ex, -ex), n)
+    shift = np.where(hit, 0.5 * overlap, 0.0)[..., None] * n  # i moves by -shift[i, j] for each j
+    push = np.zeros_like(p)
+    for j in range(M):
+        push -= shift[:, :, j]
+    if v is not None:
+        rel = np.sum((v[:, None, :, :] - v[:, :, None, :]) * n, axis=-1)  # (v_j - v_i) . n_ij
+        dv = np.where(hit & (rel < 0.0), 0.5 * rel, 0.0)[..., None] * n
+        change = np.zeros_like(v)
+        for j in range(M):
+            change += dv[:, :, j]
+        v = v + change
+    p = p + push
+    np.maximum(deepest, np.where(hit, overlap, 0.0).max(axis=(1, 2)), out=deepest)
+    first = np.argmax(hit, axis=2)  # lowest-index partner
+    _mark(code, partner, hit.any(axis=2), AGENT, first)
+    return p, v
+
+
+def _into_arena(geom, p, v, code, partner, deepest):
+    """Clamp centres into the arena shrunk by r; zero the velocity into a face."""
+    below, above = p < geom.lo - CONTACT_TOLERANCE, p > geom.hi + CONTACT_TOLERANCE
+    out = below | above
+    if not out.any():
+        return p, v
+    depth = np.maximum(geom.lo - p, p - geom.hi).max(axis=-1)
+    p = np.minimum(np.maximum(p, geom.lo), geom.hi)
+    if v is not None:
+        v = np.where(below, np.maximum(v, 0.0), np.where(above, np.minimum(v, 0.0), v))
+    hit = out.any(axis=-1)
+    np.maximum(deepest, np.where(hit, depth, 0.0).max(axis=1), out=deepest)
+    if geom.floor:
+        floor = below[..., 2]
+        _mark(code, partner, floor, FLOOR, -1)
+        _mark(code, partner, hit & ~floor, WALL, -1)
+    else:
+        _mark(code, partner, hit, WALL, -1)
+    return p, v
+
+
+def resolve(geom: ArenaGeometry, p: np.ndarray, v: np.ndarray | None, t: np.ndarray,
+            code: np.ndarray, partner: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """End every overlap of S envs: rounds of box, agent and arena projection.
+
+    Parameters
+    ----------
+    geom : ArenaGeometry
+    p : ndarray, shape (S, M, dim)
+        Agent centres (m) after the free motion.
+    v : ndarray, shape (S, M, dim), or None
+        Velocities (m/s) of second-order agents, changed by contacts; None for first order.
+    t : ndarray, shape (S,)
+        Each env's time (s): where the boxes are and which are active.
+    code, partner : ndarray of int, shape (S, M)
+        The step's contacts so far, updated in place (see the module docstring).
+
+    Returns
+    -------
+    (p, v)
+        Positions and velocities with every overlap ended (new arrays).
+    """
+    p = p.copy()
+    v = None if v is None else v.copy()
+    live = np.arange(p.shape[0])
+    for _ in range(CONTACT_ITERATIONS):
+        deepest = np.zeros(live.size)
+        ps, vs = p[live], None if v is None else v[live]
+        cs, ws = code[live], partner[live]
+        ps, vs = _out_of_boxes(geom, ps, vs, t[live], cs, ws, deepest)
+        ps, vs = _apart(geom, ps, vs, cs, ws, deepest)
+        ps, vs = _into_arena(geom, ps, vs, cs, ws, deepest)
+        p[live], code[live], partner[live] = ps, cs, ws
+        if v is not None:
+            v[live] = vs
+        live = live[deepest > CONTACT_TOLERANCE]
+        if not live.size:
+            break
+    return p, v

@@ -1,0 +1,121 @@
+"""The environment's options: one frozen, validated dataclass shared by every env view.
+
+``parallel_env(scenario, render_mode, **options)`` and ``vector_env(scenario, num_envs,
+**options)`` both build an :class:`EnvOptions` from their keywords; unknown keywords raise
+``TypeError`` naming them, bad values ``ValueError``/``TypeError`` naming value and
+expectation. :func:`options_table` renders the table in the docs from the fields' metadata.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any, Callable
+
+from .dynamics import DISTURBANCE_MODELS
+
+__all__ = ["EnvOptions", "options_table", "OPTION_NAMES"]
+
+
+def _doc(text: str, default_text: str | None = None) -> dict:
+    return {"doc": text, "default": default_text}
+
+
+@dataclass(frozen=True)
+class EnvOptions:
+    """Options of the STT environments (see each field's ``doc`` metadata)."""
+
+    tubes: Any = field(default=None, metadata=_doc(
+        "TubeSet to score against", "the scenario's reference tubes (shipped or synthesised and cached)"))
+    max_cycles: int | None = field(default=None, metadata=_doc(
+        "episode length in steps", "round((t_c + stay_time) / dt)"))
+    stay_time: float = field(default=0.0, metadata=_doc(
+        "extra time (s) after t_c in which agents must stay in their targets; tubes are held at t_c"))
+    substeps: int = field(default=1, metadata=_doc(
+        "physics substeps per control step (both integrations are exact for piecewise-constant inputs)"))
+    disturbance: str = field(default="random", metadata=_doc(
+        "disturbance model: " + ", ".join(repr(m) for m in DISTURBANCE_MODELS) + " (bound: Scenario.disturbance)"))
+    obs_tube: bool = field(default=False, metadata=_doc("append the agent's tube bounds at t to its observation"))
+    reward_fn: Callable | None = field(default=None, metadata=_doc(
+        "parallel_env only: reward_fn(env, agent, info) -> float replaces the default reward"))
+    init_margin: float = field(default=0.1, metadata=_doc(
+        "start positions are uniform in the start box shrunk by this fraction of its half-size"))
+    heading_noise: float = field(default=0.0, metadata=_doc(
+        "omni: initial headings uniform in [-heading_noise, heading_noise] rad"))
+    render_size: tuple = field(default=(480, 480), metadata=_doc("frame width and height in pixels"))
+    broadphase: str = field(default="pymunk", metadata=_doc(
+        "omni: which arenas get exact contact resolution, those pymunk finds ('pymunk') or all ('numpy'); same result"))
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.disturbance, str) or self.disturbance not in DISTURBANCE_MODELS:
+            hint = ""
+            if isinstance(self.disturbance, (int, float)) and not isinstance(self.disturbance, bool):
+                hint = f"; to change the bound use get_scenario(name, disturbance={self.disturbance!r})"
+            raise ValueError(
+                f"disturbance must be a model name, one of {list(DISTURBANCE_MODELS)}, got {self.disturbance!r}{hint}"
+            )
+        stay = _number("stay_time", self.stay_time)
+        if not (math.isfinite(stay) and stay >= 0):
+            raise ValueError(f"stay_time must be a finite number >= 0 s, got {self.stay_time!r}")
+        object.__setattr__(self, "stay_time", stay)
+        if self.reward_fn is not None and not callable(self.reward_fn):
+            raise TypeError(f"reward_fn must be callable (env, agent, info) -> float, got {type(self.reward_fn).__name__}")
+        margin = _number("init_margin", self.init_margin)
+        if not (0.0 <= margin < 1.0):
+            raise ValueError(f"init_margin must be in [0, 1), got {self.init_margin!r}")
+        object.__setattr__(self, "init_margin", margin)
+        noise = _number("heading_noise", self.heading_noise)
+        if not (math.isfinite(noise) and noise >= 0):
+            raise ValueError(f"heading_noise must be >= 0 rad, got {self.heading_noise!r}")
+        object.__setattr__(self, "heading_noise", noise)
+        object.__setattr__(self, "substeps", _count("substeps", self.substeps))
+        if self.max_cycles is not None:
+            object.__setattr__(self, "max_cycles", _count("max_cycles", self.max_cycles))
+        try:
+            width, height = (int(v) for v in self.render_size)
+        except (TypeError, ValueError):
+            raise ValueError(f"render_size must be (width, height) in pixels, got {self.render_size!r}") from None
+        if width < 16 or height < 16:
+            raise ValueError(f"render_size must be at least 16 x 16 pixels, got {self.render_size!r}")
+        object.__setattr__(self, "render_size", (width, height))
+        object.__setattr__(self, "obs_tube", bool(self.obs_tube))
+        if self.broadphase not in ("pymunk", "numpy"):
+            raise ValueError(f"broadphase must be 'pymunk' or 'numpy', got {self.broadphase!r}")
+
+    @classmethod
+    def from_kwargs(cls, options: dict[str, Any]) -> "EnvOptions":
+        """Build from keywords; ``TypeError`` naming unknown ones."""
+        unknown = sorted(set(options) - set(OPTION_NAMES))
+        if unknown:
+            raise TypeError(f"unknown option(s) {unknown}; valid options: {list(OPTION_NAMES)}")
+        return cls(**options)
+
+
+def _number(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) and not hasattr(value, "__float__"):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+
+
+def _count(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) and not hasattr(value, "__index__"):
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    if value != value or int(value) != value or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
+#: Option names, in declaration order.
+OPTION_NAMES = tuple(f.name for f in fields(EnvOptions))
+
+
+def options_table() -> str:
+    """A Markdown table of the options: name, default, meaning (generated from the dataclass)."""
+    rows = ["| option | default | meaning |", "| --- | --- | --- |"]
+    for f in fields(EnvOptions):
+        default = f.metadata.get("default") or repr(f.default)
+        rows.append(f"| `{f.name}` | {default} | {f.metadata['doc']} |")
+    return "\n".join(rows)
