@@ -8,24 +8,23 @@ constrain. A positive gap ``g`` between two boxes implies a Euclidean distance >
 
 from __future__ import annotations
 
-import math
+import numbers
 from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
+from .validate import check_keys, numbers_list
+
 __all__ = ["Box"]
 
 
 def _as_floats(values: Sequence[float], field: str) -> tuple[float, ...]:
-    try:
-        out = tuple(float(v) for v in np.atleast_1d(np.asarray(values, dtype=float)))
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"Box.{field} must be a sequence of numbers, got {values!r}") from exc
+    if isinstance(values, np.ndarray):
+        values = values.ravel()
+    out = numbers_list([values] if isinstance(values, numbers.Real) else values, f"Box.{field}")
     if not out:
         raise ValueError(f"Box.{field} must have at least one coordinate, got {values!r}")
-    if not all(math.isfinite(v) for v in out):
-        raise ValueError(f"Box.{field} must be finite, got {out}")
     return out
 
 
@@ -164,10 +163,13 @@ class Box:
 
     @classmethod
     def from_dict(cls, data: dict, where: str = "box") -> "Box":
-        """Inverse of :meth:`to_dict`; raises ``ValueError`` naming ``where`` on bad input."""
-        if not isinstance(data, dict) or "lo" not in data or "hi" not in data:
-            raise ValueError(f"{where}: expected an object with keys 'lo' and 'hi', got {data!r}")
+        """Inverse of :meth:`to_dict`; raises ``ValueError`` naming ``where`` on bad input.
+
+        ``data`` must have exactly the keys ``lo`` and ``hi``, each a list of JSON numbers.
+        """
+        check_keys(data, where, ("lo", "hi"))
+        lo, hi = numbers_list(data["lo"], f"{where}.lo"), numbers_list(data["hi"], f"{where}.hi")
         try:
-            return cls(tuple(data["lo"]), tuple(data["hi"]))
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{where}: {exc}") from exc
+            return cls(lo, hi)
+        except ValueError as exc:
+            raise ValueError(f"{where}: {exc}") from None

@@ -17,13 +17,17 @@ import dataclasses
 import hashlib
 import json
 import math
+import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
 
+from . import bernstein
 from .geometry import Box
+from .validate import check_keys, integer, number, numbers_list, read_json, show, string
 
 __all__ = [
     "AgentSpec",
@@ -36,10 +40,35 @@ __all__ = [
     "save_scenario",
     "random_scenario",
     "DYNAMICS_DIM",
+    "MAX_STEPS",
+    "max_steps",
 ]
 
 #: Output dimension of each dynamics model.
 DYNAMICS_DIM = {"omni": 2, "drone": 3}
+
+#: Default cap on an episode's control steps ``(horizon + stay_time) / dt``; the
+#: environment variable ``STT_ENV_MAX_STEPS`` (a positive integer) overrides it.
+MAX_STEPS = 1_000_000
+
+#: Scenario names: used in file names (shipped tubes, cache, outputs), so no separators.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}")
+
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def max_steps() -> int:
+    """The step cap: ``$STT_ENV_MAX_STEPS`` if set, else :data:`MAX_STEPS`."""
+    text = os.environ.get("STT_ENV_MAX_STEPS", "").strip()
+    if not text:
+        return MAX_STEPS
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise ValueError(f"STT_ENV_MAX_STEPS must be a positive integer, got {text!r}")
+    return value
 
 
 @dataclass(frozen=True)
@@ -51,8 +80,7 @@ class AgentSpec:
     target: Box
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name:
-            raise ValueError(f"AgentSpec.name must be a non-empty string, got {self.name!r}")
+        string(self.name, "AgentSpec.name")
         if self.start.dim != self.target.dim:
             raise ValueError(
                 f"agent {self.name!r}: start is {self.start.dim}-D but target is {self.target.dim}-D"
@@ -78,14 +106,16 @@ class Obstacle:
     active: tuple[float, float] = (0.0, math.inf)
 
     def __post_init__(self) -> None:
-        vel = (0.0,) * self.box.dim if self.velocity is None else tuple(float(v) for v in self.velocity)
-        if len(vel) != self.box.dim:
-            raise ValueError(f"Obstacle.velocity has {len(vel)} entries, box is {self.box.dim}-D: {vel}")
-        if not all(math.isfinite(v) for v in vel):
-            raise ValueError(f"Obstacle.velocity must be finite, got {vel}")
-        act = tuple(float(a) for a in self.active)
-        if len(act) != 2 or math.isnan(act[0]) or math.isnan(act[1]) or not act[0] < act[1] or act[0] < 0:
-            raise ValueError(f"Obstacle.active must be (t_on, t_off) with 0 <= t_on < t_off, got {self.active!r}")
+        n = self.box.dim
+        vel = (0.0,) * n if self.velocity is None else numbers_list(self.velocity, "Obstacle.velocity", n)
+        act = self.active
+        if isinstance(act, (str, bytes, dict)) or not hasattr(act, "__len__") or len(act) != 2:
+            raise ValueError(f"Obstacle.active must be [t_on, t_off] (s; t_off null = never off), got {show(act)}")
+        t_on = number(act[0], "Obstacle.active[0]")
+        t_off = math.inf if act[1] is None else number(act[1], "Obstacle.active[1]", finite=False)
+        if math.isnan(t_off) or not 0 <= t_on < t_off:
+            raise ValueError(f"Obstacle.active must be [t_on, t_off] with 0 <= t_on < t_off (s), got {show(list(act))}")
+        act = (t_on, t_off)
         object.__setattr__(self, "velocity", vel)
         object.__setattr__(self, "active", act)
 
@@ -102,10 +132,24 @@ class Obstacle:
         """Whether the box is unsafe at time ``t``."""
         return self.active[0] <= t <= self.active[1]
 
-    def window(self, horizon: float) -> tuple[float, float] | None:
-        """The active window clipped to [0, horizon], or None when it misses it."""
-        a, b = max(self.active[0], 0.0), min(self.active[1], horizon)
+    def window(self, horizon: float, start: float = 0.0) -> tuple[float, float] | None:
+        """The active window clipped to [start, horizon], or None when it misses it."""
+        a, b = max(self.active[0], start), min(self.active[1], horizon)
         return (a, b) if a <= b else None
+
+    def clearance(self, lo, hi, t0: float, t1: float) -> tuple[float, float, float] | None:
+        """Smallest axis gap (m) between the fixed box ``[lo, hi]`` and this box while it is
+        active in [t0, t1]: ``(proven lower bound, value, time)``, or None when it is not active then."""
+        win = self.window(t1, t0)
+        if win is None:
+            return None
+        a, b = win
+        vel = np.asarray(self.velocity)
+        lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+        below = bernstein.linear(self.box.lo_array + vel * a - hi, vel * (b - a), 1)  # box above [lo, hi]
+        above = bernstein.linear(lo - self.box.hi_array - vel * a, -vel * (b - a), 1)  # box below it
+        res = bernstein.min_of_max(np.concatenate([below, above]))
+        return res.lower, res.value, a + res.s * (b - a)
 
 
 @dataclass(frozen=True)
@@ -135,6 +179,16 @@ class Scenario:
     disturbance : float
         Bound on each component of the additive disturbance w (m/s for omni and the
         drone position equation, m/s^2 for the drone velocity equation).
+    stay_time : float
+        How long (s) after t_c every agent must stay in its target: the task covers
+        [0, t_c + stay_time]. The target boxes must be clear of the unsafe boxes (inflated
+        by r) over [t_c, t_c + stay_time].
+
+    ``name`` is used in file names, so it must match :data:`NAME_PATTERN` (letters,
+    digits, ``_``, ``.``, ``-``; at most 64 characters; not starting with ``.`` or ``-``).
+    An episode may have at most :func:`max_steps` control steps
+    ``(horizon + stay_time) / dt`` (default :data:`MAX_STEPS`; set the environment
+    variable ``STT_ENV_MAX_STEPS`` to allow more), and the arena must fit in float32.
     """
 
     name: str
@@ -147,26 +201,28 @@ class Scenario:
     agent_radius: float = 0.0
     min_width: float = 0.1
     disturbance: float = 0.0
+    stay_time: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "agents", tuple(self.agents))
-        object.__setattr__(self, "obstacles", tuple(self.obstacles))
-        for fname in ("horizon", "dt", "agent_radius", "min_width", "disturbance"):
+        if not isinstance(self.name, str) or not NAME_PATTERN.fullmatch(self.name):
+            raise ValueError(
+                f"Scenario.name must be 1-64 letters, digits, '_', '.' or '-' (not starting with '.' or '-'), "
+                f"got {show(self.name)}"
+            )
+        for fname in ("agents", "obstacles"):
             value = getattr(self, fname)
-            try:
-                value = float(value)
-            except (TypeError, ValueError):
-                raise ValueError(f"Scenario.{fname} must be a number, got {value!r}") from None
-            if not math.isfinite(value):
-                raise ValueError(f"Scenario.{fname} must be finite, got {value}")
-            object.__setattr__(self, fname, value)
+            if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__iter__"):
+                raise ValueError(f"Scenario.{fname} must be a list, got {show(value)}")
+            object.__setattr__(self, fname, tuple(value))
+        for fname in ("horizon", "dt", "agent_radius", "min_width", "disturbance", "stay_time"):
+            object.__setattr__(self, fname, number(getattr(self, fname), f"Scenario.{fname}"))
         self._validate()
 
     # -- validation -------------------------------------------------------------------
     def _validate(self) -> None:
         n = self.dim
-        if self.dynamics not in DYNAMICS_DIM:
-            raise ValueError(f"Scenario.dynamics must be one of {sorted(DYNAMICS_DIM)}, got {self.dynamics!r}")
+        if not isinstance(self.dynamics, str) or self.dynamics not in DYNAMICS_DIM:
+            raise ValueError(f"Scenario.dynamics must be one of {sorted(DYNAMICS_DIM)}, got {show(self.dynamics)}")
         if n != DYNAMICS_DIM[self.dynamics]:
             raise ValueError(
                 f"Scenario.arena is {n}-D but dynamics {self.dynamics!r} needs {DYNAMICS_DIM[self.dynamics]}-D"
@@ -181,6 +237,22 @@ class Scenario:
             raise ValueError(f"Scenario.min_width must be > 0 m, got {self.min_width}")
         if self.disturbance < 0:
             raise ValueError(f"Scenario.disturbance must be >= 0, got {self.disturbance}")
+        if self.stay_time < 0:
+            raise ValueError(f"Scenario.stay_time must be >= 0 s, got {self.stay_time}")
+        steps, cap = (self.horizon + self.stay_time) / self.dt, max_steps()
+        if steps > cap:
+            raise ValueError(
+                f"Scenario has (horizon + stay_time) / dt = ({self.horizon:g} + {self.stay_time:g}) / {self.dt:g} "
+                f"= {steps:.3g} control steps, more than the cap of {cap}; lengthen dt, shorten the horizon, "
+                "or set STT_ENV_MAX_STEPS to allow more"
+            )
+        extent = max(np.max(np.abs(self.arena.lo_array)), np.max(np.abs(self.arena.hi_array)),
+                     math.hypot(*self.arena.size))
+        if not extent <= _FLOAT32_MAX:
+            raise ValueError(
+                f"Scenario.arena {self.arena} does not fit in float32 (observations): its coordinates and "
+                f"diagonal must be at most {_FLOAT32_MAX:.3g} m"
+            )
         if not self.agents:
             raise ValueError("Scenario.agents is empty: a task needs at least one agent")
         names = [a.name for a in self.agents]
@@ -215,15 +287,20 @@ class Scenario:
                             f"{which} boxes of agents {a.name!r} and {b.name!r} are {gap:.6g} m apart; "
                             f"they must be separated by more than 0 and at least 2r={2 * r} m along some axis"
                         )
+        stay_end = self.end_time
         for k, ob in enumerate(self.obstacles):
             if ob.box.dim != n:
                 raise ValueError(f"obstacle {k}: box is {ob.box.dim}-D, arena is {n}-D")
             for a in self.agents:
-                for which, t in (("start", 0.0), ("target", self.horizon)):
-                    if ob.is_active(t) and getattr(a, which).gap(ob.box_at(t)) < r:
+                for which, t0, t1 in (("start", 0.0, 0.0), ("target", self.horizon, stay_end)):
+                    box = getattr(a, which)
+                    hit = ob.clearance(box.lo, box.hi, t0, t1)
+                    if hit is not None and hit[1] < r:
+                        t = hit[2]
+                        during = f" (the stay interval [{t0:g}, {t1:g}] s)" if t1 > t0 else ""
                         raise ValueError(
-                            f"agent {a.name!r}: {which} box {getattr(a, which)} meets unsafe box {k} "
-                            f"({ob.box_at(t)} at t={t} s, inflated by r={r})"
+                            f"agent {a.name!r}: {which} box {box} meets unsafe box {k} "
+                            f"({ob.box_at(t)} at t={t:.6g} s{during}, inflated by r={r})"
                         )
 
     # -- convenience ------------------------------------------------------------------
@@ -242,6 +319,11 @@ class Scenario:
         """Environment steps to the horizon: ``round(horizon / dt)``."""
         return int(round(self.horizon / self.dt))
 
+    @property
+    def end_time(self) -> float:
+        """End of the task (s): ``horizon + stay_time``."""
+        return self.horizon + self.stay_time
+
     def agent(self, name: str) -> AgentSpec:
         """The agent called ``name``; ``KeyError`` naming the known agents otherwise."""
         for a in self.agents:
@@ -250,8 +332,12 @@ class Scenario:
         raise KeyError(f"unknown agent {name!r}; scenario {self.name!r} has {self.agent_names}")
 
     def to_dict(self) -> dict:
-        """JSON-ready description (the format of :func:`save_scenario`)."""
-        return {
+        """JSON-ready description (the format of :func:`save_scenario`).
+
+        ``stay_time`` is included only when nonzero, so digests of tasks without a stay
+        interval are unchanged.
+        """
+        out = {
             "name": self.name,
             "dynamics": self.dynamics,
             "arena": self.arena.to_dict(),
@@ -270,6 +356,9 @@ class Scenario:
                 for o in self.obstacles
             ],
         }
+        if self.stay_time:
+            out["stay_time"] = self.stay_time
+        return out
 
     def digest(self) -> str:
         """A short hash of the task's definition (hex), used to key tubes to a scenario."""
@@ -278,59 +367,50 @@ class Scenario:
 
     @classmethod
     def from_dict(cls, data: dict) -> "Scenario":
-        """Inverse of :meth:`to_dict`; ``ValueError`` naming the offending key."""
-        if not isinstance(data, dict):
-            raise ValueError(f"scenario JSON must be an object, got {type(data).__name__}")
+        """Inverse of :meth:`to_dict`; ``ValueError`` naming the offending key.
+
+        Strict: every object may hold only its known keys, numbers must be JSON numbers
+        and names strings.
+        """
         required = ("name", "dynamics", "arena", "horizon", "dt", "agents")
-        missing = [k for k in required if k not in data]
-        if missing:
-            raise ValueError(f"scenario JSON is missing key(s) {missing}")
-        known = set(required) | {"obstacles", "agent_radius", "min_width", "disturbance"}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"scenario JSON has unknown key(s) {unknown}; known keys: {sorted(known)}")
-        if not isinstance(data["agents"], list):
-            raise ValueError("scenario JSON key 'agents' must be a list")
+        numeric = ("agent_radius", "min_width", "disturbance", "stay_time")
+        data = check_keys(data, "scenario JSON", required, ("obstacles",) + numeric)
         agents = []
-        for i, a in enumerate(data["agents"]):
-            if not isinstance(a, dict) or not {"name", "start", "target"} <= set(a):
-                raise ValueError(f"agents[{i}] must be an object with keys 'name', 'start', 'target', got {a!r}")
-            agents.append(
-                AgentSpec(
-                    str(a["name"]),
-                    Box.from_dict(a["start"], f"agents[{i}].start"),
-                    Box.from_dict(a["target"], f"agents[{i}].target"),
-                )
-            )
+        for i, a in enumerate(_json_list(data["agents"], "agents")):
+            where = f"agents[{i}]"
+            a = check_keys(a, where, ("name", "start", "target"))
+            agents.append(AgentSpec(string(a["name"], f"{where}.name"), Box.from_dict(a["start"], f"{where}.start"),
+                                    Box.from_dict(a["target"], f"{where}.target")))
         obstacles = []
-        for i, o in enumerate(data.get("obstacles", [])):
+        for i, o in enumerate(_json_list(data.get("obstacles", []), "obstacles")):
             where = f"obstacles[{i}]"
-            if not isinstance(o, dict):
-                raise ValueError(f"{where} must be an object, got {o!r}")
+            o = check_keys(o, where, ("lo", "hi"), ("velocity", "active"))
+            box = Box.from_dict({"lo": o["lo"], "hi": o["hi"]}, where)
+            velocity = numbers_list(o["velocity"], f"{where}.velocity", box.dim) if "velocity" in o else None
             active = o.get("active", [0.0, None])
-            if not isinstance(active, (list, tuple)) or len(active) != 2:
-                raise ValueError(f"{where}.active must be [t_on, t_off or null], got {active!r}")
+            if not isinstance(active, list) or len(active) != 2:
+                raise ValueError(f"{where}.active must be [t_on, t_off or null] (s), got {show(active)}")
+            active = (number(active[0], f"{where}.active[0]"),
+                      math.inf if active[1] is None else number(active[1], f"{where}.active[1]"))
             try:
-                obstacles.append(
-                    Obstacle(
-                        Box.from_dict(o, where),
-                        velocity=o.get("velocity"),
-                        active=(float(active[0]), math.inf if active[1] is None else float(active[1])),
-                    )
-                )
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"{where}: {exc}") from exc
-        kwargs = {k: data[k] for k in ("agent_radius", "min_width", "disturbance") if k in data}
+                obstacles.append(Obstacle(box, velocity=velocity, active=active))
+            except ValueError as exc:
+                raise ValueError(f"{where}: {exc}") from None
+        kwargs = {k: number(data[k], k) for k in ("horizon", "dt") + numeric if k in data}
         return cls(
-            name=str(data["name"]),
-            dynamics=data["dynamics"],
+            name=string(data["name"], "name"),
+            dynamics=string(data["dynamics"], "dynamics"),
             arena=Box.from_dict(data["arena"], "arena"),
-            horizon=data["horizon"],
-            dt=data["dt"],
             agents=tuple(agents),
             obstacles=tuple(obstacles),
             **kwargs,
         )
+
+
+def _json_list(value, key: str) -> list:
+    if not isinstance(value, list):
+        raise ValueError(f"scenario JSON key {key!r} must be a list, got {show(value)}")
+    return value
 
 
 # -- JSON files -------------------------------------------------------------------------
@@ -340,12 +420,12 @@ def save_scenario(scenario: Scenario, path: str | Path) -> None:
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read a scenario from a JSON file; ``ValueError`` naming the key on malformed input."""
+    """Read a scenario from a JSON file; ``ValueError`` naming the file and the key on malformed input."""
+    data = read_json(path)
     try:
-        data = json.loads(Path(path).read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{path}: not valid JSON ({exc})") from exc
-    return Scenario.from_dict(data)
+        return Scenario.from_dict(data)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
 
 
 # -- built-ins --------------------------------------------------------------------------
@@ -461,10 +541,11 @@ def random_scenario(
     0.4-0.9 m in other cells. Horizon 10 s (omni) or 20 s (drone, 4 m tall arena).
     Same arguments, same scenario.
     """
-    if dynamics not in DYNAMICS_DIM:
-        raise ValueError(f"dynamics must be one of {sorted(DYNAMICS_DIM)}, got {dynamics!r}")
-    if int(n_agents) < 1 or int(n_obstacles) < 0:
-        raise ValueError(f"need n_agents >= 1 and n_obstacles >= 0, got {n_agents}, {n_obstacles}")
+    if not isinstance(dynamics, str) or dynamics not in DYNAMICS_DIM:
+        raise ValueError(f"dynamics must be one of {sorted(DYNAMICS_DIM)}, got {show(dynamics)}")
+    n_agents = integer(n_agents, "random_scenario: n_agents", 1)
+    n_obstacles = integer(n_obstacles, "random_scenario: n_obstacles", 0)
+    seed = integer(seed, "random_scenario: seed", 0)
     rng = np.random.default_rng(seed)
     cells_needed = 2 * n_agents + n_obstacles
     side = max(3, int(math.ceil(math.sqrt(cells_needed * 2.0))))

@@ -28,7 +28,7 @@ def test_properties():
         ((0.0,), (1.0, 2.0), "differ in dimension"),
         ((), (), "at least one coordinate"),
         ((0.0, float("nan")), (1.0, 1.0), "finite"),
-        ((0.0, "a"), (1.0, 1.0), "sequence of numbers"),
+        ((0.0, "a"), (1.0, 1.0), r"Box.lo\[1\] must be a number, got \"a\""),
     ],
 )
 def test_invalid_boxes_raise(lo, hi, message):
@@ -78,7 +78,7 @@ def test_point_distances():
 
 def test_dict_round_trip_and_errors():
     assert Box.from_dict(A.to_dict()) == A
-    with pytest.raises(ValueError, match="arena: expected an object with keys 'lo' and 'hi'"):
+    with pytest.raises(ValueError, match=r"arena is missing key\(s\) \['hi'\]"):
         Box.from_dict({"lo": [0, 0]}, "arena")
     with pytest.raises(ValueError, match="arena: Box is empty or inverted"):
         Box.from_dict({"lo": [0, 0], "hi": [0, 1]}, "arena")
