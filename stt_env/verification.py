@@ -1,7 +1,9 @@
 """Sound continuous-time verification of a tube set against a scenario.
 
 Every STT condition (Definition 2.3 and eq. (5) of the paper, with the radius
-convention) is written as a *slack* that must be >= 0 for all t in [0, t_c]:
+convention) is written as a *slack* that must be >= 0 for all t in [0, t_c]; after t_c
+each tube is held at its box at t_c for the scenario's ``stay_time``, and the obstacle
+condition is checked for that held box over [t_c, t_c + stay_time] too:
 
 =========  ============================================================================
 kind       slack (metres)
@@ -84,7 +86,7 @@ class VerificationReport:
     Attributes
     ----------
     ok : bool
-        Every condition holds for all t in [0, t_c], up to ``tol``.
+        Every condition holds for all t in [0, t_c + stay_time], up to ``tol``.
     margin : float
         The worst (smallest) slack over all conditions and times (metres); >= -tol when ok.
     violations : list of Violation
@@ -181,7 +183,7 @@ def _check_inputs(scenario: Scenario, tubes: TubeSet) -> None:
 
 
 def verify(scenario: Scenario, tubes: TubeSet | dict[str, Tube], tol: float = DEFAULT_TOL) -> VerificationReport:
-    """Check every STT condition for all t in [0, t_c].
+    """Check every STT condition for all t in [0, t_c + stay_time].
 
     Parameters
     ----------
@@ -241,6 +243,11 @@ def verify(scenario: Scenario, tubes: TubeSet | dict[str, Tube], tol: float = DE
             below = (olo[:, None] + move) - sub_hi  # tube under the box in dim i
             above = sub_lo - (ohi[:, None] + move)  # tube over the box in dim i
             col.minimum(np.concatenate([below, above]), t0, t1, "obstacle", who, None, obstacle=k)
+        if scenario.stay_time > 0:  # the tube held at its box at t_c during the stay
+            for k, ob in enumerate(scenario.obstacles):
+                held = ob.clearance(lo[j, :, -1], hi[j, :, -1], T, scenario.end_time)
+                if held is not None:
+                    col.add(held[0] - r, held[1] - r, "obstacle", who, None, held[2], obstacle=k)
 
     for j in range(len(names)):
         for k in range(j + 1, len(names)):

@@ -362,3 +362,17 @@ def test_report_to_dict_is_json_ready_and_consistent():
     d = json.loads(json.dumps(rep.to_dict()))
     assert d == {"ok": False, "margin": rep.margin, "checked": rep.checked, "violations": len(rep.violations),
                  "tol": rep.tol, "summary": rep.summary()}
+
+
+def test_the_tube_held_at_t_c_is_checked_against_boxes_during_the_stay():
+    """Issue 13: verify() covers [0, t_c + stay_time]; a box that switches on after t_c
+    over where a tube ended is an obstacle violation (the target violation is separate)."""
+    late = Obstacle(Box((3.5, 4.6), (4.3, 5.4)), active=(10.5, 20.0))
+    short = _line(np.array([0.8, 0.8]), np.array([1.2, 1.2]), np.array([3.8, 4.8]), np.array([4.2, 5.2]))
+    sc = _scenario([AgentSpec("a", SW, NE)], [late])
+    assert {v.kind for v in verify(sc, {"a": short}).violations} == {"target"}
+    rep = verify(dataclasses.replace(sc, stay_time=2.0), {"a": short})
+    hits = [v for v in rep.violations if v.kind == "obstacle"]
+    assert len(hits) == 1 and hits[0].obstacle == 0 and 10.5 <= hits[0].time <= 12.0
+    assert hits[0].amount == pytest.approx(0.5, abs=1e-9)
+    assert verify(dataclasses.replace(sc, stay_time=2.0), {"a": _diag()}).ok  # ends inside the clear target
