@@ -173,3 +173,35 @@ class Box:
             return cls(lo, hi)
         except ValueError as exc:
             raise ValueError(f"{where}: {exc}") from None
+
+
+def connected(region: Box, blocks: Sequence[Box], a: Box, b: Box) -> bool:
+    """Whether boxes ``a`` and ``b`` are joined by a path in ``region`` that avoids the
+    open interiors of ``blocks`` (a path may touch a block, run along it or pass a corner).
+
+    Exact: the region is cut into the cells of the grid through every face; a cell is
+    free when no block contains it, and free cells that share a point are neighbours.
+    """
+    import scipy.ndimage
+
+    for box in (a, b, *blocks):
+        region._check_dim(box)
+    axes = []
+    for i in range(region.dim):
+        cuts = {region.lo[i], region.hi[i]}
+        cuts.update(v for box in blocks for v in (box.lo[i], box.hi[i]) if region.lo[i] < v < region.hi[i])
+        axes.append(np.array(sorted(cuts)))
+    mids = np.meshgrid(*[(x[1:] + x[:-1]) / 2 for x in axes], indexing="ij")
+    pts = np.stack(mids, axis=-1)
+    free = np.ones(pts.shape[:-1], dtype=bool)
+    for box in blocks:
+        free &= ~np.all((pts > box.lo_array) & (pts < box.hi_array), axis=-1)
+    labels, _ = scipy.ndimage.label(free, structure=np.ones((3,) * region.dim))
+
+    def touching(box: Box) -> set[int]:
+        sel = tuple(slice(int(np.searchsorted(x, lo, "left")) - 1 if lo > x[0] else 0,
+                          int(np.searchsorted(x, hi, "right")))
+                    for x, lo, hi in zip(axes, box.lo, box.hi))
+        return set(np.unique(labels[sel]).tolist()) - {0}
+
+    return bool(touching(a) & touching(b))

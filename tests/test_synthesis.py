@@ -297,3 +297,49 @@ def test_a_prioritised_timeout_records_the_template_it_stopped_at():
         synthesize(get_scenario("omni4"), time_limit=1e-3)
     msg = str(info.value)
     assert "(9, 16, 'prioritised')" not in msg and "(5, 8, 'prioritised')" in msg
+
+
+# -- issue 13: impossible tasks are reported fast, the stay interval is synthesised ------
+def test_a_wall_across_the_arena_stops_a_multi_agent_task_before_any_solver():
+    base = get_scenario("omni4")
+    sc = dataclasses.replace(base, obstacles=base.obstacles + (Obstacle(Box((2.3, 0.0), (2.7, 5.0))),))
+    with pytest.raises(InfeasibleSpecError, match=r"geometric check.*agent 'R1'.*unsafe box\(es\) \[1\]") as info:
+        synthesize(sc, time_limit=10.0)  # before: the joint MILPs ran into the time limit
+    assert info.value.conflicts == [f"{a} vs unsafe boxes [1]" for a in ("R1", "R2", "R3", "R4")]
+    assert info.value.tried == []  # no solver ran
+
+
+def test_a_wall_of_two_touching_boxes_names_both_and_a_gap_lets_it_through():
+    agents = [("A", ((0.2, 1.0), (0.7, 1.5)), ((3.2, 1.0), (3.7, 1.5))),
+              ("B", ((0.2, 2.0), (0.7, 2.5)), ((0.2, 0.2), (0.7, 0.7)))]  # B stays on the left
+    wall = [Obstacle(Box((1.9, -1.0), (2.1, 1.6))), Obstacle(Box((1.9, 1.6), (2.1, 10.0)))]
+    with pytest.raises(InfeasibleSpecError, match="geometric check") as info:
+        synthesize(_scenario(agents, obstacles=wall))
+    assert info.value.conflicts == ["A vs unsafe boxes [0, 1]"]
+    # a 0.5 m gap (> 2r + min_width = 0.3 m) is a passage: the pre-check lets the solver decide
+    gap = [wall[0], Obstacle(Box((1.9, 2.1), (2.1, 10.0)))]
+    tubes = synthesize(_scenario(agents, obstacles=gap), degree=5, segments=8)
+    assert verify(_scenario(agents, obstacles=gap), tubes).ok
+
+
+def test_an_agent_infeasible_alone_is_reported_without_the_joint_milp():
+    # a wall across the arena that moves: not a static wall, so the MILP has to prove it
+    wall = Obstacle(Box((1.9, -1.0), (2.1, 10.0)), velocity=(0.01, 0.0))
+    sc = _scenario([("A", ((0.2, 1.0), (0.7, 1.5)), ((3.2, 1.0), (3.7, 1.5))),
+                    ("B", ((0.2, 2.0), (0.7, 2.5)), ((0.2, 0.2), (0.7, 0.7)))], obstacles=[wall])
+    with pytest.raises(InfeasibleSpecError, match="even alone, agent 'A' cannot avoid") as info:
+        synthesize(sc, degree=5, segments=4)
+    assert info.value.conflicts == ["A vs unsafe boxes [0]"]
+    assert [t["strategy"] for t in info.value.tried] == ["prioritised"]
+
+
+def test_tubes_are_held_in_targets_that_stay_clear_during_the_stay():
+    # a box sweeping through the arena after t_c, away from the targets: tubes end in
+    # their targets and verify() checks the held boxes over [0, t_c + stay]
+    sweep = Obstacle(Box((-1.0, 1.2), (-0.5, 1.8)), velocity=(1.0, 0.0), active=(10.2, 15.0))
+    sc = dataclasses.replace(
+        _scenario([("A", ((0.2, 0.2), (0.7, 0.7)), ((3.2, 2.2), (3.7, 2.7)))], obstacles=[sweep]), stay_time=3.0)
+    tubes = synthesize(sc, degree=5, segments=8)
+    report = verify(sc, tubes)
+    assert report.ok and tubes.certificate["verification"]["checked"] == report.checked
+    assert report.checked == verify(dataclasses.replace(sc, stay_time=0.0), tubes).checked + 1

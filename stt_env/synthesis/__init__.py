@@ -9,6 +9,7 @@ from __future__ import annotations
 from ..scenarios import Scenario
 from ..tubes import TubeSet
 from .errors import InfeasibleSpecError, SynthesisTimeout
+from .precheck import check_connected
 from .reference import reference_tubes
 
 __all__ = ["synthesize", "reference_tubes", "InfeasibleSpecError", "SynthesisTimeout", "BACKENDS"]
@@ -51,10 +52,17 @@ def synthesize(
     Raises
     ------
     InfeasibleSpecError
-        No tubes within the templates tried (names conflicts and what was tried).
+        A static box separates an agent's start from its target (found before any solve:
+        :mod:`stt_env.synthesis.precheck`), an agent has no tubes even alone, or no tubes
+        within the templates tried (names conflicts and what was tried).
     SynthesisTimeout
         ``time_limit`` ran out (``.best``: the best verified set, if any).
     """
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown synthesis backend {backend!r}; choose one of {list(BACKENDS)}")
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    check_connected(scenario)  # a fast proof of infeasibility for walls, before any solver
     if backend == "milp":
         from .milp import synthesize_milp
 

@@ -8,7 +8,10 @@ polynomial there (convex hull). So every condition below is linear and every fea
 point is a valid tube set for all t, with no sampling and no Lipschitz estimate:
 
 * start: ``tube(0) = start box`` (every start in the box is covered);
-* target: ``tube(t_c)`` inside the target box;
+* target: ``tube(t_c)`` inside the target box; after t_c the tube is held at that box
+  for the scenario's ``stay_time``, safe because :class:`~stt_env.scenarios.Scenario`
+  requires every target to be clear of the unsafe boxes (inflated by r) and of the other
+  targets over [t_c, t_c + stay] (``verify()`` checks the held boxes too);
 * arena: global coefficients inside the arena shrunk by r;
 * width: ``min_width <= upper - lower <= width cap`` (coefficient-wise);
 * speed / acceleration: derivative coefficients bounded by :data:`TUBE_LIMITS`, so the
@@ -724,8 +727,10 @@ def _prioritised(probs: Sequence[_Problem], clock: _Clock, progress: bool, resta
 
 
 # -- diagnosis ------------------------------------------------------------------------------
-def _diagnose(prob: _Problem, clock: _Clock) -> tuple[list[str], str]:
-    """Localise a conflict: each agent alone (without, then with each unsafe box), then pairs."""
+def _diagnose_alone(prob: _Problem, clock: _Clock) -> tuple[list[str], list[str], list[int]] | None:
+    """Each agent alone (without, then with each unsafe box): (conflicts, details, agents
+    feasible alone), or None at the time limit. An agent infeasible alone is a proof that
+    the task is (within the template ``prob``)."""
     sc = prob.scenario
     conflicts: list[str] = []
     details: list[str] = []
@@ -733,7 +738,7 @@ def _diagnose(prob: _Problem, clock: _Clock) -> tuple[list[str], str]:
     for j, spec in enumerate(sc.agents):
         att = _solve(prob, [j], {}, clock, False)
         if att.status == "timeout":
-            return conflicts, "diagnosis stopped at the time limit"
+            return None
         if att.status in ("optimal", "feasible"):
             alone_ok.append(j)
             continue
@@ -749,6 +754,16 @@ def _diagnose(prob: _Problem, clock: _Clock) -> tuple[list[str], str]:
                 hit.append(k)
         conflicts.append(f"{spec.name} vs unsafe boxes {hit if hit else list(range(len(sc.obstacles)))}")
         details.append(att.reason or f"agent {spec.name!r} cannot avoid unsafe box(es) {hit or 'together'}")
+    return conflicts, details, alone_ok
+
+
+def _diagnose(prob: _Problem, clock: _Clock) -> tuple[list[str], str]:
+    """Localise a conflict: each agent alone (:func:`_diagnose_alone`), then pairs."""
+    sc = prob.scenario
+    alone = _diagnose_alone(prob, clock)
+    if alone is None:
+        return [], "diagnosis stopped at the time limit"
+    conflicts, details, alone_ok = alone
     if conflicts:
         return conflicts, "; ".join(details)
     for a, j in enumerate(alone_ok):
@@ -908,9 +923,19 @@ def synthesize_milp(
                 + ("the best verified tube set is in .best" if best is not None else "no verified tube set found"),
                 best=best,
             )
+        if strat == "prioritised" and "joint" in strategies:
+            # an agent with no tubes even alone is a proof: no joint MILP can do better
+            alone = _diagnose_alone(probs[-1], clock)
+            if alone is not None and alone[0]:
+                raise _infeasible(scenario, probs[-1], alone[0], "even alone, " + "; ".join(alone[1]), tried)
     prob = probs[-1]
     conflicts, detail = _diagnose(prob, clock)
-    raise InfeasibleSpecError(
+    raise _infeasible(scenario, prob, conflicts, detail, tried)
+
+
+def _infeasible(scenario: Scenario, prob: _Problem, conflicts: list[str], detail: str,
+                tried: list[dict]) -> InfeasibleSpecError:
+    return InfeasibleSpecError(
         f"no tubes for scenario {scenario.name!r}: {detail}. Tried (degree, segments, strategy): "
         f"{[(t['degree'], t['segments'], t['strategy'], t['status']) for t in tried]} with tube speed cap "
         f"{prob.speed} m/s" + (f", acceleration cap {prob.accel} m/s^2" if prob.accel is not None else "")
