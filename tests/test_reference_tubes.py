@@ -73,7 +73,15 @@ def _unsafe_tubes(path):
     path.write_text(json.dumps(data))
 
 
-@pytest.mark.parametrize("corrupt", [_corrupt_json, _wrong_digest, _unsafe_tubes])
+def _deeply_nested(path):
+    path.write_text("[" * 200_000 + "]" * 200_000)
+
+
+def _not_utf8(path):
+    path.write_bytes(b'{"tubes": "\xe9"}')
+
+
+@pytest.mark.parametrize("corrupt", [_corrupt_json, _wrong_digest, _unsafe_tubes, _deeply_nested, _not_utf8])
 def test_corrupt_cache_entries_are_reported_and_rebuilt(corrupt, tmp_path, monkeypatch):
     monkeypatch.setenv("STT_ENV_CACHE", str(tmp_path))
     sc = _small()
@@ -84,6 +92,20 @@ def test_corrupt_cache_entries_are_reported_and_rebuilt(corrupt, tmp_path, monke
         rebuilt = reference_tubes(sc)
     assert verify(sc, rebuilt).ok and rebuilt == good
     assert TubeSet.from_json(path) == good  # the entry was rewritten
+
+
+def test_cache_entries_are_readable_by_others_sharing_the_cache(tmp_path, monkeypatch):
+    import os
+    import stat
+
+    monkeypatch.setenv("STT_ENV_CACHE", str(tmp_path))
+    old = os.umask(0o022)
+    try:
+        reference_tubes(_small())
+    finally:
+        os.umask(old)
+    mode = stat.S_IMODE(reference.cache_path(_small()).stat().st_mode)
+    assert mode == 0o644, oct(mode)  # mkstemp alone gives 0600
 
 
 def test_cache_dir_honours_the_environment(tmp_path, monkeypatch):

@@ -24,6 +24,7 @@ from pathlib import Path
 
 from ..scenarios import Scenario, get_scenario
 from ..tubes import TubeSet
+from ..validate import loads_json, read_json
 from ..verification import verify
 
 __all__ = ["reference_tubes", "cache_dir", "cache_path", "shipped_path", "settings_key"]
@@ -61,9 +62,9 @@ def cache_path(scenario: Scenario) -> Path:
     return cache_dir() / f"{safe}-{scenario.digest()}-{settings_key()}.json"
 
 
-def _check(scenario: Scenario, text: str, key: str | None) -> TubeSet:
-    """Parse and check a stored tube set; ``ValueError`` saying what is wrong."""
-    tubes = TubeSet.from_json(text)
+def _check(scenario: Scenario, data, key: str | None) -> TubeSet:
+    """Check a stored tube set (parsed JSON); ``ValueError`` saying what is wrong."""
+    tubes = TubeSet.from_dict(data)
     if tubes.scenario_digest != scenario.digest():
         raise ValueError(f"scenario digest {tubes.scenario_digest!r} != {scenario.digest()!r}")
     if key is not None and tubes.certificate.get("cache_key") != key:
@@ -78,15 +79,14 @@ def _load_shipped(scenario: Scenario) -> TubeSet | None:
     path = resources.files("stt_env").joinpath("data", "tubes", f"{scenario.name}.json")
     if not path.is_file():
         return None
-    text = path.read_text()
     try:
-        data = json.loads(text)
-    except json.JSONDecodeError:
+        data = loads_json(path.read_text(), str(path))
+    except ValueError:
         data = None
     if not isinstance(data, dict) or data.get("scenario_digest") != scenario.digest():
         return None  # shipped for another definition of the name (e.g. other radius)
     try:
-        return _check(scenario, text, None)
+        return _check(scenario, data, None)
     except ValueError as exc:
         warnings.warn(f"shipped tubes {path} are unusable ({exc}); synthesising instead", stacklevel=3)
         return None
@@ -125,8 +125,8 @@ def reference_tubes(scenario: Scenario | str, cache: bool = True) -> TubeSet:
     path = cache_path(scenario)
     if cache and path.exists():
         try:
-            return _check(scenario, path.read_text(), key)
-        except (ValueError, OSError, UnicodeDecodeError) as exc:
+            return _check(scenario, read_json(path), key)
+        except (ValueError, OSError) as exc:
             warnings.warn(f"corrupt tube cache entry {path} ({exc}); rebuilding it", stacklevel=2)
     tubes = synthesize(scenario)
     tubes.certificate["cache_key"] = key
@@ -142,6 +142,9 @@ def _write_atomic(path: Path, text: str) -> None:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
         with os.fdopen(fd, "w") as fh:
             fh.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600: others sharing the cache could not read it
         os.replace(tmp, path)
     except OSError as exc:
         warnings.warn(f"could not write tube cache entry {path} ({exc}); continuing without caching", stacklevel=3)
