@@ -1,13 +1,18 @@
 """Command-line interface: ``python -m stt_env`` and the ``stt-env`` console script.
 
 Each subcommand is a pair ``_add_<name>(subparsers)`` / ``_run_<name>(args) -> int``.
-Errors are printed as one line on stderr with exit code 2, never a traceback.
+Errors are printed as one line on stderr with exit code 2, never a traceback; ``--debug``
+(or the environment variable ``STT_ENV_DEBUG=1``) prints the traceback first. Output
+paths are checked before any work is done.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import traceback
+from pathlib import Path
 from typing import Callable, Sequence
 
 __all__ = ["main"]
@@ -15,6 +20,28 @@ __all__ = ["main"]
 
 class CLIError(Exception):
     """An error reported to the user as one line."""
+
+
+def _check_output(path: str, option: str, directory: bool = False, make_parents: bool = True) -> None:
+    """``CLIError`` now, before any work, when ``path`` cannot be written as a file (as a
+    directory when ``directory``); missing parent directories are fine if ``make_parents``."""
+    p = Path(path)
+    if directory and p.exists() and not p.is_dir():
+        raise CLIError(f"{option} {path!r} exists and is not a directory")
+    if not directory and p.is_dir():
+        raise CLIError(f"{option} {path!r} is a directory; expected a file name")
+    if not directory and p.exists() and not os.access(p, os.W_OK):
+        raise CLIError(f"{option} {path!r} exists and is not writable")
+    folder = Path(os.path.abspath(p if directory else p.parent))
+    existing = folder
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise CLIError(f"{option} {path!r}: {str(existing)!r} is a file, not a directory")
+    if existing != folder and not make_parents:
+        raise CLIError(f"{option} {path!r}: directory {str(p.parent)!r} does not exist")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise CLIError(f"{option} {path!r}: directory {str(existing)!r} is not writable")
 
 
 # -- verify ------------------------------------------------------------------------------
@@ -30,8 +57,6 @@ def _add_verify(sub) -> None:
 
 
 def _scenario_from_arg(name: str, **overrides):
-    from pathlib import Path
-
     from .scenarios import get_scenario, load_scenario
 
     if name.endswith(".json") or Path(name).is_file():
@@ -43,7 +68,10 @@ def _scenario_from_arg(name: str, **overrides):
 def _tubes_from_arg(scenario, spec: str):
     from .paper import paper_tubes
     from .tubes import TubeSet
+    from .validate import read_json
 
+    if not spec.strip():
+        raise CLIError(f"tubes argument {spec!r} is empty; expected a tube set JSON file, 'paper' or 'shipped'")
     if spec == "paper":
         return paper_tubes(scenario.name)
     if spec == "shipped":
@@ -52,8 +80,12 @@ def _tubes_from_arg(scenario, spec: str):
         path = shipped_path(scenario.name)
         if not path.is_file():
             raise CLIError(f"no shipped tubes for scenario {scenario.name!r} (looked for {path})")
-        return TubeSet.from_json(path)
-    return TubeSet.from_json(spec)
+        spec = path
+    data = read_json(spec)
+    try:
+        return TubeSet.from_dict(data)
+    except ValueError as exc:
+        raise ValueError(f"{spec}: {exc}") from None
 
 
 def _run_verify(args) -> int:
@@ -83,6 +115,7 @@ def _run_demo(args) -> int:
     from .synthesis import reference_tubes
     from .verification import verify
 
+    _check_output(args.out, "--out", directory=True)
     scenario = get_scenario("omni4")
     report = verify(scenario, reference_tubes(scenario))
     print(f"omni4 reference tubes, verified for all t in [0, {scenario.horizon:g}] s: {report.summary().splitlines()[0]}")
@@ -111,8 +144,6 @@ def _add_synth(sub) -> None:
 
 
 def _run_synth(args) -> int:
-    from pathlib import Path
-
     from .scenarios import SCENARIOS
     from .synthesis import synthesize
     from .synthesis.reference import shipped_path
@@ -122,12 +153,12 @@ def _run_synth(args) -> int:
     if args.all and args.output:
         raise CLIError("--output cannot be combined with --all")
     names = sorted(SCENARIOS) if args.all else [args.scenario]
-    if args.output and not Path(args.output).resolve().parent.is_dir():  # fail before the synthesis, not after
-        raise CLIError(f"--output {args.output!r}: directory {str(Path(args.output).parent)!r} does not exist")
-    for name in names:
-        scenario = _scenario_from_arg(name)
-        builtin = name in SCENARIOS
-        out = args.output or (shipped_path(scenario.name) if builtin else f"{scenario.name}.tubes.json")
+    scenarios = [_scenario_from_arg(name) for name in names]
+    outs = [args.output or (shipped_path(sc.name) if name in SCENARIOS else f"{sc.name}.tubes.json")
+            for name, sc in zip(names, scenarios)]
+    for out in outs:  # fail before the synthesis, not after
+        _check_output(str(out), "--output", make_parents=False)
+    for scenario, out in zip(scenarios, outs):
         tubes = synthesize(
             scenario, backend=args.backend, degree=args.degree, segments=args.segments,
             time_limit=args.time_limit, objective=args.objective, progress=args.progress,
@@ -186,6 +217,7 @@ def _comparison(scenario, policies, episodes, workers, seed, out, figures, progr
 def _run_compare(args) -> int:
     scenario = _scenario_from_arg(args.scenario)
     out = args.out or f"out/compare/{scenario.name}"
+    _check_output(out, "--out", directory=True)
     return _comparison(scenario, _policy_list(args.policies), args.episodes, args.workers, args.seed, out,
                        not args.no_figures, False if args.quiet else True,
                        **({"obs_tube": True} if args.obs_tube else {}))
@@ -211,6 +243,7 @@ def _run_render(args) -> int:
         raise CLIError(f"--out must end in .gif, got {args.out!r}")
     if args.fps < 1 or args.max_frames < 1:
         raise CLIError(f"--fps and --max-frames must be >= 1, got {args.fps} and {args.max_frames}")
+    _check_output(args.out, "--out")
     scenario = _scenario_from_arg(args.scenario)
     policy = resolve_policy(args.policy)()
     env = parallel_env(scenario, render_mode="rgb_array")
@@ -285,6 +318,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Spatiotemporal-tube control: verify and synthesise tubes, score policies against the "
         "STT controller on multi-agent reach-avoid-stay tasks.",
     )
+    parser.add_argument("--debug", action="store_true",
+                        help="print the traceback of an error before its one-line message (or set STT_ENV_DEBUG=1)")
     sub = parser.add_subparsers(dest="command", required=True)
     for add in _SUBCOMMANDS:
         add(sub)
@@ -300,6 +335,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("stt-env: interrupted", file=sys.stderr)
         return 130
     except (CLIError, ValueError, KeyError, OSError, TimeoutError) as exc:
+        if args.debug or os.environ.get("STT_ENV_DEBUG", "").strip() not in ("", "0"):
+            traceback.print_exc()
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
         print(f"stt-env {args.command}: error: {msg}", file=sys.stderr)
         return 2

@@ -106,3 +106,71 @@ def test_a_policy_constructor_error_is_one_line(tmp_path, capsys):
     assert main(["compare", "omni4", "--policies", f"{broken}:P", "--episodes", "1", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert "RuntimeError: broken at import" in err and len(err.splitlines()) == 1
+
+
+# -- issue 13: outputs checked before the work, clear messages, --debug --------------------
+@pytest.fixture
+def no_work(monkeypatch):
+    """Episodes and synthesis fail loudly: an output error must come before them."""
+    import stt_env.compare
+    import stt_env.evaluation
+    import stt_env.synthesis
+
+    def boom(*args, **kwargs):
+        raise AssertionError("the work ran before the output path was checked")
+
+    monkeypatch.setattr(stt_env.compare, "compare", boom)
+    monkeypatch.setattr(stt_env.evaluation, "run_episode", boom)
+    monkeypatch.setattr(stt_env.synthesis, "synthesize", boom)
+
+
+def _one_line_error(capsys, argv) -> str:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    return err
+
+
+def test_outputs_are_checked_before_any_work(tmp_path, capsys, no_work):
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    (tmp_path / "old.gif").mkdir()
+    cases = [
+        (["compare", "omni4", "--out", str(afile / "sub"), "--episodes", "1"], f"{str(afile)!r} is a file, not a directory"),
+        (["compare", "omni4", "--out", str(afile), "--episodes", "1"], "exists and is not a directory"),
+        (["demo", "--out", str(afile)], "exists and is not a directory"),
+        (["render", "omni4", "--out", str(tmp_path / "old.gif")], "is a directory; expected a file name"),
+        (["render", "omni4", "--out", str(afile / "x.gif")], f"{str(afile)!r} is a file, not a directory"),
+        (["synth", "omni4", "-o", str(afile / "o.json")], f"{str(afile)!r} is a file, not a directory"),
+    ]
+    for argv, message in cases:
+        assert message in _one_line_error(capsys, argv), argv
+
+
+def test_empty_nested_and_non_utf8_tube_files_are_named(tmp_path, capsys):
+    assert "tubes argument '' is empty; expected a tube set JSON file" in _one_line_error(capsys, ["verify", "omni4", ""])
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 200_000 + "]" * 200_000)
+    assert f"{deep}: JSON nested too deeply" in _one_line_error(capsys, ["verify", "omni4", str(deep)])
+    latin = tmp_path / "latin.json"
+    latin.write_bytes(b'{"tubes": {"R\xe91": 1}}')
+    assert f"{latin}: not UTF-8 text" in _one_line_error(capsys, ["verify", "omni4", str(latin)])
+
+
+def test_a_scenario_name_with_a_path_is_refused(tmp_path, capsys):
+    from stt_env import get_scenario
+
+    data = get_scenario("omni4").to_dict()
+    data["name"] = "../../../../etc/x"
+    (tmp_path / "evil.json").write_text(json.dumps(data))
+    err = _one_line_error(capsys, ["verify", str(tmp_path / "evil.json"), "shipped"])
+    assert "Scenario.name must be 1-64 letters" in err and '"../../../../etc/x"' in err
+
+
+def test_debug_prints_the_traceback_first(capsys, monkeypatch):
+    assert main(["--debug", "verify", "omni9"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("Traceback") and err.rstrip().endswith("registered: ['drone4', 'omni4', 'omni4_dynamic']")
+    monkeypatch.setenv("STT_ENV_DEBUG", "1")
+    assert main(["verify", "omni9"]) == 2
+    assert capsys.readouterr().err.startswith("Traceback")
