@@ -28,7 +28,7 @@ def test_properties():
         ((0.0,), (1.0, 2.0), "differ in dimension"),
         ((), (), "at least one coordinate"),
         ((0.0, float("nan")), (1.0, 1.0), "finite"),
-        ((0.0, "a"), (1.0, 1.0), "sequence of numbers"),
+        ((0.0, "a"), (1.0, 1.0), r"Box.lo\[1\] must be a number, got \"a\""),
     ],
 )
 def test_invalid_boxes_raise(lo, hi, message):
@@ -78,7 +78,7 @@ def test_point_distances():
 
 def test_dict_round_trip_and_errors():
     assert Box.from_dict(A.to_dict()) == A
-    with pytest.raises(ValueError, match="arena: expected an object with keys 'lo' and 'hi'"):
+    with pytest.raises(ValueError, match=r"arena is missing key\(s\) \['hi'\]"):
         Box.from_dict({"lo": [0, 0]}, "arena")
     with pytest.raises(ValueError, match="arena: Box is empty or inverted"):
         Box.from_dict({"lo": [0, 0], "hi": [0, 1]}, "arena")
@@ -113,3 +113,16 @@ def test_gap_is_a_lower_bound_on_point_distances(a, b, seed):
 def test_shift_checks_dimension():
     with pytest.raises(ValueError, match=r"offset must have shape \(2,\), got \(1,\)"):
         A.shifted((1.0,))
+
+
+def test_connected_through_gaps_and_corners_but_not_through_walls():
+    from stt_env.geometry import connected
+
+    region, a, b = Box((0, 0), (5, 5)), Box((0, 0), (1, 1)), Box((4, 4), (5, 5))
+    assert connected(region, [], a, b)
+    assert not connected(region, [Box((2, -1), (3, 6))], a, b)  # a wall
+    assert connected(region, [Box((2, -1), (3, 4))], a, b)  # a wall with a gap at the top
+    assert not connected(region, [Box((2, -1), (3, 2.5)), Box((2, 2.5), (3, 6))], a, b)  # two touching halves
+    assert connected(region, [Box((2, -1), (3, 2.5)), Box((3, 2.5), (4, 6))], a, b)  # they meet at a corner only
+    assert not connected(Box((0, 0, 0), (5, 5, 5)), [Box((2, -1, -1), (3, 6, 6))], Box((0, 0, 0), (1, 1, 1)),
+                         Box((4, 4, 4), (5, 5, 5)))
