@@ -65,6 +65,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .policy import Actions, Observations
+from .dynamics import get_dynamics
 from .tubes import TubeSet
 
 __all__ = ["STTController", "DEFAULT_GAINS", "GAIN_DOC"]
@@ -267,7 +268,7 @@ class STTController:
                 )
         self.gains = {n: {**DEFAULT_GAINS[dynamics], **self._global, **self._per_agent.get(n, {})} for n in names}
         for n, g in self.gains.items():
-            if dynamics == "drone" and g["p_min"] < g["q"]:
+            if get_dynamics(dynamics).order == 2 and g["p_min"] < g["q"]:
                 raise ValueError(f"agent {n!r}: p_min={g['p_min']} must be >= q={g['q']}")
 
         self._dynamics = dynamics
@@ -283,7 +284,7 @@ class STTController:
         order = list(self._tubes)
         self._tube_rows = np.array([order.index(n) for n in names])  # agent index -> tube-set row
         self._layout = {n: env.observation_layout(n) for n in names}
-        need = ["position", "time", "heading" if dynamics == "omni" else "velocity"]
+        need = ["position", "time", "heading" if get_dynamics(dynamics).heading else "velocity"]
         for n in names:
             absent = [f for f in need if f not in self._layout[n]]
             if absent:
@@ -308,7 +309,7 @@ class STTController:
         self._high = np.stack([np.asarray(s.high, dtype=float) for s in spaces])
         self._act_dim = self._low.shape[1]
         self._act_dtype = spaces[0].dtype
-        expected = self._dim + 1 if dynamics == "omni" else self._dim
+        expected = get_dynamics(dynamics).action_dim
         if self._act_dim != expected:
             raise ValueError(f"{dynamics} action space must have {expected} components, got {self._act_dim}")
 
@@ -316,8 +317,11 @@ class STTController:
             return np.array([np.inf if self.gains[n][key] is None else self.gains[n][key] for n in names], float)
 
         self._g = {k: per_agent(k) for k in DEFAULT_GAINS[dynamics]}
-        self._p = np.full((len(names), self._dim), np.nan)  # drone funnel p, set at first sight
-        self._quarter = np.full(len(names), -1)  # omni heading-tube centre k (k pi/2), set at first sight
+        self._spec = get_dynamics(dynamics)
+        B = int(getattr(env, "num_envs", 1))
+        self._num_envs = B
+        self._p = np.full((B, len(names), self._dim), np.nan)  # drone funnel p, set at first sight
+        self._quarter = np.full((B, len(names)), -1)  # omni heading-tube centre k (k pi/2), set at first sight
         self._reset_stats(len(names))
         self._ready = True
 
@@ -349,12 +353,57 @@ class STTController:
             return {}
         idx = np.array([self._index[a] for a in agents])
         fields = self._read(observations, agents)
+        act = self._law(fields, idx, np.zeros(idx.size, dtype=int))
+        return {a: act[i] for i, a in enumerate(agents)}
+
+    def act_batch(self, observations: np.ndarray, episode_start: np.ndarray | None = None) -> np.ndarray:
+        """The law for every agent of a batch of envs (after ``reset`` on a vector env).
+
+        Parameters
+        ----------
+        observations : ndarray, shape (B, M, obs_dim)
+            The vector env's observations (agent order of the scenario).
+        episode_start : ndarray of bool, shape (B,), optional
+            Envs whose episode starts at this observation (after an autoreset): their
+            heading tube and funnel are chosen anew, as after :meth:`reset`.
+
+        Returns
+        -------
+        ndarray, shape (B, M, act_dim)
+            Actions within the bounds, the action space's dtype. Row (b, j) equals what
+            :meth:`act` returns for agent j of a single env in the same state.
+        """
+        if not self._ready:
+            raise RuntimeError("STTController.act_batch called before reset(env)")
+        obs = np.asarray(observations, dtype=float)
+        B, M = self._num_envs, len(self._names)
+        if obs.ndim != 3 or obs.shape[:2] != (B, M):
+            raise ValueError(f"observations must have shape ({B}, {M}, obs_dim), got {obs.shape}")
+        if episode_start is not None:
+            start = np.asarray(episode_start, dtype=bool).reshape(B)
+            self._p[start] = np.nan
+            self._quarter[start] = -1
+        lay = self._layout[self._names[0]] if self._same_layout else None
+        if lay is None:
+            raise ValueError("act_batch needs every agent to share one observation layout")
+        flat = obs.reshape(B * M, -1)
+        fields = {k: flat[:, lay[k]] for k in self._fields}
+        fields["time"] = fields["time"][:, 0]
+        for k, v in fields.items():
+            if not np.isfinite(v).all():
+                raise ValueError(f"observation field {k!r} is not finite")
+        idx = np.tile(np.arange(M), B)
+        env = np.repeat(np.arange(B), M)
+        return self._law(fields, idx, env).reshape(B, M, -1)
+
+    def _law(self, fields: dict[str, np.ndarray], idx: np.ndarray, env: np.ndarray) -> np.ndarray:
+        """Actions (N, act_dim) for N rows: agent ``idx`` (N,) of env ``env`` (N,), with their fields."""
         t_obs = fields["time"] * self._horizon
-        t = np.clip(t_obs, 0.0, self._horizon)  # (m,): after t_c the tube is held at its t_c value
+        t = np.clip(t_obs, 0.0, self._horizon)  # (N,): after t_c the tube is held at its t_c value
         rows = self._tube_rows[idx]
-        lo, hi = self._tubes.bounds(t, rows)  # (m, dim)
+        lo, hi = self._tubes.bounds(t, rows)  # (N, dim)
         x = fields["position"]
-        clips = np.zeros(len(agents), dtype=int)
+        clips = np.zeros(idx.size, dtype=int)
 
         # stage 1, eq. (11), per dimension
         width = hi - lo
@@ -365,7 +414,8 @@ class STTController:
         rho = self._g["max_loop_gain"][idx, None]
         k1 = np.minimum(k1, rho * width**2 / (16.0 * self._dt))
         r2 = -k1 * eps1 * 4.0 / width * inv1
-        if self._dynamics == "drone":  # stoppable speed relative to the tube (see r2_cap)
+        second_order = self._spec.order == 2
+        if second_order:  # stoppable speed relative to the tube (see r2_cap)
             cap = self._g["r2_cap"][idx, None] * np.sqrt(self._high[idx] * width)
             self._r2_caps += int(np.count_nonzero(np.abs(r2) > cap))
             r2 = np.clip(r2, -cap, cap)
@@ -374,13 +424,13 @@ class STTController:
             dlo, dhi = self._tubes.derivative(t_obs, rows)
             r2 = r2 + ff * 0.5 * (dlo + dhi)
 
-        if self._dynamics == "omni":
+        if self._spec.heading:
             theta = np.arctan2(fields["heading"][:, 0], fields["heading"][:, 1])
-            quarter = self._quarter[idx]
+            quarter = self._quarter[env, idx]
             if np.any(quarter < 0):  # first sight: centre the heading tube on the nearest quarter turn
                 new = quarter < 0
                 quarter = np.where(new, np.mod(np.round(theta / (np.pi / 2)), 4).astype(int), quarter)
-                self._quarter[idx] = quarter
+                self._quarter[env, idx] = quarter
             centre = quarter * (np.pi / 2)
             dev = np.mod(theta - centre + np.pi, 2 * np.pi) - np.pi  # wrapped to [-pi, pi)
             tmax = self._g["theta_max"][idx]
@@ -395,7 +445,7 @@ class STTController:
             raw = np.stack([v1, v2, omega], axis=1)
         else:
             v = fields["velocity"]
-            g2 = self._funnel(idx, t, v - r2)
+            g2 = self._funnel(idx, env, t, v - r2)
             e2 = (v - r2) / g2
             eps2, inv2, c2 = self._barrier_rows(e2)
             clips += c2
@@ -410,10 +460,9 @@ class STTController:
         act = np.clip(raw, low, high)
         sat = np.count_nonzero((raw < low) | (raw > high), axis=1)
         self._steps += 1
-        self._counts[0, idx] += sat
-        self._counts[1, idx] += clips
-        act = act.astype(self._act_dtype)
-        return {a: act[i] for i, a in enumerate(agents)}
+        np.add.at(self._counts[0], idx, sat)
+        np.add.at(self._counts[1], idx, clips)
+        return act.astype(self._act_dtype)
 
     # -- helpers ----------------------------------------------------------------------
     def _barrier_rows(self, e: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -442,17 +491,17 @@ class STTController:
                 raise ValueError(f"observation field {k!r} is not finite: {v.tolist()}")
         return res
 
-    def _funnel(self, idx: np.ndarray, t: np.ndarray, err: np.ndarray) -> np.ndarray:
-        """Drone velocity funnel gamma_2(t) (m/s), shape (m, dim); fixes p at first sight."""
+    def _funnel(self, idx: np.ndarray, env: np.ndarray, t: np.ndarray, err: np.ndarray) -> np.ndarray:
+        """Drone velocity funnel gamma_2(t) (m/s), shape (N, dim); fixes p at first sight."""
         mu = self._g["mu"][idx, None]
         q = self._g["q"][idx, None]
         decay = np.exp(-mu * t[:, None])
-        p = self._p[idx]
+        p = self._p[env, idx]
         new = np.isnan(p)
         if np.any(new):
             need = np.maximum(self._g["p_ratio"][idx, None] * np.abs(err), self._g["p_min"][idx, None])
             # gamma_2(t0) = need  <=>  p = q + (need - q) / exp(-mu t0)
             p_new = q + (need - q) / decay
             p = np.where(new, p_new, p)
-            self._p[idx] = p
+            self._p[env, idx] = p
         return (p - q) * decay + q

@@ -48,7 +48,8 @@ class BatchCore:
         self.dim = scenario.dim
         self.dt = scenario.dt
         self.horizon_steps = scenario.max_cycles
-        self.max_cycles = options.max_cycles or self.horizon_steps + int(round(options.stay_time / scenario.dt))
+        self.stay_time = scenario.stay_time if options.stay_time is None else options.stay_time
+        self.max_cycles = options.max_cycles or self.horizon_steps + int(round(self.stay_time / scenario.dt))
         self.tubes = self._load_tubes(options.tubes)
         order = list(self.tubes)
         self._tube_rows = np.tile([order.index(a) for a in scenario.agent_names], B)

@@ -28,7 +28,7 @@ from .scoring import INFO_FIELDS, default_reward
 
 __all__ = [
     "STTParallelEnv", "CheckedAEC", "parallel_env", "env", "raw_env", "OPTIONS", "register_builtins",
-    "resolve_scenario", "check_seed",
+    "resolve_scenario", "check_seed", "check_action", "check_actions",
 ]
 
 #: Keyword options of :func:`parallel_env` (besides ``scenario`` and ``render_mode``).
@@ -51,6 +51,37 @@ def check_seed(seed: Any) -> int | None:
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
     return int(seed)
+
+
+def check_action(agent: str, action: Any, dim: int) -> np.ndarray:
+    """``action`` of ``agent`` as a float array (dim,); ``ValueError`` unless real, finite, shape (dim,)."""
+    arr = np.asarray(action, dtype=object) if isinstance(action, str) else np.asarray(action)
+    if arr.dtype.kind not in "fiu":
+        raise ValueError(f"action for agent {agent!r} must be real numbers with shape ({dim},), got {action!r}")
+    if arr.shape != (dim,):
+        raise ValueError(f"action for agent {agent!r} has shape {arr.shape}, expected ({dim},)")
+    arr = arr.astype(float)
+    if not np.isfinite(arr).all():
+        raise ValueError(f"action for agent {agent!r} is not finite: {arr.tolist()}")
+    return arr
+
+
+def check_actions(actions: Any, agents: list[str], dim: int) -> np.ndarray:
+    """A dict agent -> action as a float array (len(agents), dim), in ``agents`` order.
+
+    ``TypeError`` for a non-mapping, ``KeyError`` for unknown or missing agents, ``ValueError``
+    (from :func:`check_action`) for a bad action: the first problem, named.
+    """
+    if not isinstance(actions, Mapping):
+        raise TypeError(f"actions must be a dict agent -> action, got {type(actions).__name__}")
+    known = set(agents)
+    unknown = [k for k in actions if k not in known]
+    if unknown:
+        raise KeyError(f"actions for unknown agent(s) {unknown}; agents are {agents}")
+    missing = [k for k in agents if k not in actions]
+    if missing:
+        raise KeyError(f"no action for agent(s) {missing}; step() needs an action for every agent in {agents}")
+    return np.stack([check_action(n, actions[n], dim) for n in agents])
 
 
 class STTParallelEnv(ParallelEnv):
@@ -126,7 +157,7 @@ class STTParallelEnv(ParallelEnv):
         self.tubes = self.core.tubes
         self.max_cycles = self.core.max_cycles
         self.horizon_steps = self.core.horizon_steps
-        self.stay_time = opts.stay_time
+        self.stay_time = self.core.stay_time
         self.substeps = opts.substeps
         self.disturbance_model = opts.disturbance
         self.reward_fn = opts.reward_fn
@@ -232,32 +263,14 @@ class STTParallelEnv(ParallelEnv):
     def validate_action(self, agent: str, action: Any) -> np.ndarray:
         """One agent's action as a float array (act_dim,); ``KeyError``/``ValueError`` naming the problem."""
         self._check_agent(agent)
-        dim = self.core.spec.action_dim
-        arr = np.asarray(action) if not isinstance(action, str) else np.asarray(action, dtype=object)
-        if arr.dtype.kind not in "fiu":
-            raise ValueError(f"action for agent {agent!r} must be real numbers with shape ({dim},), got {action!r}")
-        if arr.shape != (dim,):
-            raise ValueError(f"action for agent {agent!r} has shape {arr.shape}, expected ({dim},)")
-        arr = arr.astype(float)
-        if not np.isfinite(arr).all():
-            raise ValueError(f"action for agent {agent!r} is not finite: {arr.tolist()}")
-        return arr
+        return check_action(agent, action, self.core.spec.action_dim)
 
     def _validate(self, actions: Mapping[str, Any]) -> np.ndarray:
         if not self._ready:
             raise RuntimeError("step() called before reset(); call env.reset() first")
         if not self.agents:
             raise RuntimeError("step() called after the episode ended (agents is empty); call env.reset()")
-        if not isinstance(actions, Mapping):
-            raise TypeError(f"actions must be a dict agent -> action, got {type(actions).__name__}")
-        names = self.agents
-        unknown = [k for k in actions if k not in self._index]
-        if unknown:
-            raise KeyError(f"actions for unknown agent(s) {unknown}; agents are {names}")
-        missing = [k for k in names if k not in actions]
-        if missing:
-            raise KeyError(f"no action for agent(s) {missing}; step() needs an action for every agent in {names}")
-        return np.stack([self.validate_action(n, actions[n]) for n in names])
+        return check_actions(actions, self.agents, self.core.spec.action_dim)
 
     # -- observations and info ----------------------------------------------------------
     def _observe(self) -> dict[str, np.ndarray]:

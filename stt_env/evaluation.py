@@ -441,6 +441,7 @@ def evaluate(
     seed: int = 0,
     workers: int = 1,
     *,
+    num_envs: int = 1,
     progress: bool | None = None,
     record_trajectories: bool = False,
     env_fn: Callable[..., Any] | None = None,
@@ -464,6 +465,10 @@ def evaluate(
         Seed of the first episode.
     workers : int
         Processes (>= 1); results are identical for any value.
+    num_envs : int
+        Episodes run side by side on the vector env (>= 1; with ``workers=1`` and the
+        default ``env_fn``); results are identical for any value. A policy with
+        ``act_batch`` is called once per step for all of them.
     progress : bool, optional
         Draw a progress bar on stderr; default: when stderr is a terminal.
     record_trajectories : bool
@@ -486,6 +491,10 @@ def evaluate(
         raise ValueError(f"workers must be an int >= 1, got {workers!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative int, got {seed!r}")
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
+    if num_envs > 1 and (workers > 1 or env_fn is not None):
+        raise ValueError(f"num_envs={num_envs} runs on the vector env in this process: use it with workers=1 and no env_fn")
     scenario = get_scenario(scenario) if isinstance(scenario, str) else scenario
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a Scenario or a registered name, got {type(scenario).__name__}")
@@ -498,6 +507,11 @@ def evaluate(
     episodes, workers, seed = int(episodes), int(workers), int(seed)
     show = sys.stderr.isatty() if progress is None else bool(progress)
     bar = _Progress(episodes, label, show)
+    if num_envs > 1:
+        from .vector_evaluation import run_vector
+
+        records = run_vector(factory, scenario, episodes, seed, int(num_envs), record_trajectories, env_options, bar)
+        return EvalResult(label, scenario.name, records)
     if workers == 1:
         env = (env_fn or _default_env_fn)(scenario, **env_options)
         records = []

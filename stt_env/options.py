@@ -29,8 +29,9 @@ class EnvOptions:
         "TubeSet to score against", "the scenario's reference tubes (shipped or synthesised and cached)"))
     max_cycles: int | None = field(default=None, metadata=_doc(
         "episode length in steps", "round((t_c + stay_time) / dt)"))
-    stay_time: float = field(default=0.0, metadata=_doc(
-        "extra time (s) after t_c in which agents must stay in their targets; tubes are held at t_c"))
+    stay_time: float | None = field(default=None, metadata=_doc(
+        "extra time (s) after t_c in which agents must stay in their targets; tubes are held at t_c",
+        "the scenario's stay_time"))
     substeps: int = field(default=1, metadata=_doc(
         "physics substeps per control step (both integrations are exact for piecewise-constant inputs)"))
     disturbance: str = field(default="random", metadata=_doc(
@@ -54,10 +55,11 @@ class EnvOptions:
             raise ValueError(
                 f"disturbance must be a model name, one of {list(DISTURBANCE_MODELS)}, got {self.disturbance!r}{hint}"
             )
-        stay = _number("stay_time", self.stay_time)
-        if not (math.isfinite(stay) and stay >= 0):
-            raise ValueError(f"stay_time must be a finite number >= 0 s, got {self.stay_time!r}")
-        object.__setattr__(self, "stay_time", stay)
+        if self.stay_time is not None:
+            stay = _number("stay_time", self.stay_time)
+            if not (math.isfinite(stay) and stay >= 0):
+                raise ValueError(f"stay_time must be a finite number >= 0 s, got {self.stay_time!r}")
+            object.__setattr__(self, "stay_time", stay)
         if self.reward_fn is not None and not callable(self.reward_fn):
             raise TypeError(f"reward_fn must be callable (env, agent, info) -> float, got {type(self.reward_fn).__name__}")
         margin = _number("init_margin", self.init_margin)

@@ -26,6 +26,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from . import bernstein
+from .dynamics.spec import DYNAMICS
 from .geometry import Box
 from .validate import check_keys, integer, number, numbers_list, read_json, show, string
 
@@ -45,7 +46,8 @@ __all__ = [
 ]
 
 #: Output dimension of each dynamics model.
-DYNAMICS_DIM = {"omni": 2, "drone": 3}
+#: Output dimension per dynamics model, read from the :data:`stt_env.dynamics.DYNAMICS` specs.
+DYNAMICS_DIM = {name: spec.dim for name, spec in DYNAMICS.items()}
 
 #: Default cap on an episode's control steps ``(horizon + stay_time) / dt``; the
 #: environment variable ``STT_ENV_MAX_STEPS`` (a positive integer) overrides it.

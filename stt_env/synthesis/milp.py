@@ -60,12 +60,13 @@ from .. import bernstein
 from ..scenarios import Scenario
 from ..tubes import Tube, TubeSet
 from ..verification import verify
+from ..dynamics.spec import DYNAMICS
 from .errors import InfeasibleSpecError, SynthesisTimeout
 
 __all__ = ["synthesize_milp", "MilpSettings", "TUBE_LIMITS", "DEFAULT_SCHEDULE", "OBJECTIVES", "STRATEGIES"]
 
 #: Caps on the tube boundaries' speed (m/s) and acceleration (m/s^2, None = no cap) per
-#: dynamics: the one place for them. Omni robots take velocity inputs up to 2 m/s per
+#: dynamics, read from each model's :class:`~stt_env.dynamics.DynamicsSpec`. Omni robots take velocity inputs up to 2 m/s per
 #: body axis (a 2 m/s disc in the world frame); a 1 m/s per-axis tube (<= 1.42 m/s
 #: diagonally) leaves the rest for correcting disturbances. Drones are double
 #: integrators with |u_i| <= 5 m/s^2: slow (1 m/s) and gently accelerating (0.5 m/s^2)
@@ -74,10 +75,7 @@ __all__ = ["synthesize_milp", "MilpSettings", "TUBE_LIMITS", "DEFAULT_SCHEDULE",
 #: boundary already moving would leave a drone on it no time to accelerate) and end at rest
 #: (zero boundary velocity at t_c, so a drone can *stay* in its target after t_c instead of
 #: having to brake out of a tube that arrives moving).
-TUBE_LIMITS: dict[str, dict[str, float | bool | None]] = {
-    "omni": {"speed": 1.0, "accel": None, "rest_start": False, "rest_end": False},
-    "drone": {"speed": 1.0, "accel": 0.5, "rest_start": True, "rest_end": True},
-}
+TUBE_LIMITS: dict[str, dict[str, float | bool | None]] = {name: dict(spec.tube_limits) for name, spec in DYNAMICS.items()}
 
 #: (degree, segments) templates tried in order when neither is given.
 #: (7, 8) comes before (7, 12): drone tubes at rest at both ends fix two coefficients at
