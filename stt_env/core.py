@@ -186,7 +186,11 @@ class BatchCore:
         finite ones. ``names`` (agent names) makes messages name the agent.
         """
         B, M, A = self.num_envs, self.n_agents, self.spec.action_dim
-        arr = np.asarray(actions)
+        try:
+            arr = np.asarray(actions)
+        except (ValueError, TypeError):  # ragged nesting
+            raise ValueError(f"actions must be an array of real numbers of shape {(B, M, A)}, got a ragged "
+                             f"{type(actions).__name__}") from None
         if arr.dtype.kind not in "fiu":
             raise ValueError(f"actions must be real numbers, got an array of dtype {arr.dtype} ({arr.dtype.kind!r})")
         if arr.shape != (B, M, A):

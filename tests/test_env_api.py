@@ -119,3 +119,26 @@ def test_pettingzoo_seed_test():
     from pettingzoo.test import parallel_seed_test
 
     parallel_seed_test(functools.partial(stt_env.parallel_env, "omni4_dynamic", max_cycles=20), num_cycles=10)
+
+
+def test_numpy_integer_seeds_are_seeds_and_bools_are_not():
+    env, twin = stt_env.parallel_env("omni4"), stt_env.parallel_env("omni4")
+    o1, _ = env.reset(seed=np.int64(3))
+    o2, _ = twin.reset(seed=3)
+    assert all(np.array_equal(o1[a], o2[a]) for a in o1)
+    for bad in (True, -1, 2.5, "3"):
+        with pytest.raises(ValueError, match="seed"):
+            env.reset(seed=bad)
+
+
+def test_aec_rejects_a_bad_action_on_its_turn_and_keeps_going():
+    aec = stt_env.env("omni4", max_cycles=3)
+    aec.reset(seed=0)
+    first = aec.agent_selection
+    with pytest.raises(ValueError, match=f"{first}.*not finite"):
+        aec.step(np.array([np.nan, 0.0, 0.0], np.float32))
+    assert aec.agent_selection == first  # nothing was buffered: the same agent still has the turn
+    for _ in range(4 * 3):
+        agent = aec.agent_selection
+        aec.step(None if aec.terminations[agent] or aec.truncations[agent] else np.zeros(3, np.float32))
+    assert all(aec.truncations.values())

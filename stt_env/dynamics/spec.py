@@ -62,6 +62,9 @@ class DynamicsSpec:
     tube_limits: Mapping[str, Any] = field(default_factory=dict)
     options: tuple[str, ...] = ()
 
+    def __reduce__(self):  # pickled by name: the registry's spec comes back
+        return (get_dynamics, (self.name,))
+
     @property
     def action_dim(self) -> int:
         """Number of action components."""

@@ -1,0 +1,207 @@
+"""The vector env: the seeding contract with parallel_env, autoreset, bad input, copies, the Gymnasium view."""
+
+from __future__ import annotations
+
+import copy
+import pickle
+
+import gymnasium
+import numpy as np
+import pytest
+
+import stt_env
+from stt_env.controller import STTController
+from stt_env.vector import AgentVectorEnv
+
+BUILTINS = ["omni4", "omni4_dynamic", "drone4"]
+
+
+def crowding_actions(venv, rng):
+    """Random actions plus a pull of every agent towards the arena centre: many contacts."""
+    B, M = venv.num_envs, len(venv.possible_agents)
+    high = venv.single_action_space.high
+    a = rng.uniform(-1.2 * high, 1.2 * high, size=(B, M, high.size))  # beyond the bounds: clipped
+    core = venv.core
+    pull = 3.0 * (venv.scenario.arena.center - core.positions)
+    if core.headings is not None:  # world -> body frame
+        c, s = np.cos(core.headings), np.sin(core.headings)
+        pull = np.stack([c * pull[..., 0] + s * pull[..., 1], -s * pull[..., 0] + c * pull[..., 1]], axis=-1)
+    a[..., : pull.shape[-1]] += pull
+    return a
+
+
+@pytest.mark.parametrize("name", BUILTINS)
+def test_sub_env_b_seeded_k_is_parallel_env_seeded_k_plus_b(name):
+    """Observations, rewards, infos and contacts agree exactly over a whole episode and into the next."""
+    B, k = 3, 11
+    venv = stt_env.vector_env(name, B)
+    obs, infos = venv.reset(seed=k)
+    envs = [stt_env.parallel_env(name) for _ in range(B)]
+    single = [e.reset(seed=k + b) for b, e in enumerate(envs)]
+    for b, (o, i) in enumerate(single):
+        assert np.array_equal(np.stack([o[a] for a in venv.possible_agents]), obs[b])
+    rng = np.random.default_rng(0)
+    contacts = agent_contacts = 0
+    for step in range(venv.max_cycles + 40):  # through the autoreset
+        actions = crowding_actions(venv, rng)
+        obs, rew, term, trunc, infos = venv.step(actions)
+        for b, env in enumerate(envs):
+            o, r, te, tr, i = env.step({a: actions[b, j] for j, a in enumerate(env.possible_agents)})
+            if tr[env.possible_agents[0]]:
+                assert infos["_final"][b]
+                np.testing.assert_array_equal(np.stack([o[a] for a in env.possible_agents]), infos["final_obs"][b])
+                o, _ = env.reset()  # continues its generator, as the autoreset does
+            np.testing.assert_array_equal(np.stack([o[a] for a in env.possible_agents]), obs[b])
+            np.testing.assert_array_equal([r[a] for a in env.possible_agents], rew[b])
+            assert [tr[a] for a in env.possible_agents] == trunc[b].tolist()
+            assert [te[a] for a in env.possible_agents] == term[b].tolist()
+            for key, values in infos.items():
+                if key in ("final_obs", "_final"):
+                    continue
+                assert [i[a][key] for a in env.possible_agents] == values[b].tolist(), (key, step, b)
+        contacts += int(np.count_nonzero(infos["contact"]))
+        agent_contacts += int(np.count_nonzero(infos["contact"] == 4))
+    assert contacts > 200 and agent_contacts > 5, (contacts, agent_contacts)
+
+
+@pytest.mark.parametrize("name", BUILTINS)
+def test_stt_controller_keeps_every_agent_in_its_tube_on_256_envs(name):
+    venv = stt_env.vector_env(name, 256, seed=0)
+    obs, infos = venv.reset()
+    ctl = STTController()
+    ctl.reset(venv)
+    assert infos["in_tube"].all()
+    start = np.ones(256, dtype=bool)
+    tras = None
+    for _ in range(venv.max_cycles):
+        obs, rew, term, trunc, infos = venv.step(ctl.act_batch(obs, episode_start=start))
+        start = trunc[:, 0]
+        assert infos["in_tube"].all(), f"{np.count_nonzero(~infos['in_tube'])} agent-steps out of tube"
+        assert not infos["contact"].any() and not infos["unsafe"].any()
+        tras = infos["tras_satisfied"]
+    assert trunc.all() and tras.all()
+
+
+def test_act_batch_equals_act_row_by_row():
+    venv = stt_env.vector_env("drone4", 3, seed=5)
+    obs, _ = venv.reset()
+    batch = STTController()
+    batch.reset(venv)
+    singles = []
+    for b in range(3):
+        env = stt_env.parallel_env("drone4")
+        env.reset(seed=5 + b)
+        ctl = STTController()
+        ctl.reset(env)
+        singles.append(ctl)
+    for _ in range(60):
+        a = batch.act_batch(obs)
+        for b, ctl in enumerate(singles):
+            rows = ctl.act(dict(zip(venv.possible_agents, obs[b])))
+            np.testing.assert_array_equal(np.stack([rows[n] for n in venv.possible_agents]), a[b])
+        obs, *_ = venv.step(a)
+
+
+@pytest.mark.parametrize(
+    "make_bad,match",
+    [
+        (lambda a: np.where(np.arange(a.size).reshape(a.shape) == 5, np.nan, a), "not finite"),
+        (lambda a: a[:, :, :2], "shape"),
+        (lambda a: a.astype(complex), "real"),
+        (lambda a: a.astype(str), "real"),
+        (lambda a: a > 0, "real"),
+        (lambda a: a.tolist() + [None], "real"),
+    ],
+)
+def test_bad_actions_are_rejected_before_any_state_changes(make_bad, match):
+    venv, twin = stt_env.vector_env("omni4_dynamic", 4), stt_env.vector_env("omni4_dynamic", 4)
+    venv.reset(seed=2)
+    twin.reset(seed=2)
+    rng = np.random.default_rng(0)
+    good = rng.uniform(-1, 1, size=(4, 4, 3))
+    venv.step(good)
+    twin.step(good)
+    with pytest.raises(ValueError, match=match):
+        venv.step(make_bad(rng.uniform(-1, 1, size=(4, 4, 3))))
+    nxt = rng.uniform(-1, 1, size=(4, 4, 3))
+    o1, r1, *_, i1 = venv.step(nxt)
+    o2, r2, *_, i2 = twin.step(nxt)
+    np.testing.assert_array_equal(o1, o2)
+    np.testing.assert_array_equal(r1, r2)
+    np.testing.assert_array_equal(i1["tube_margin"], i2["tube_margin"])
+
+
+def test_construction_errors_name_the_value():
+    with pytest.raises(ValueError, match="num_envs"):
+        stt_env.vector_env("omni4", 0)
+    with pytest.raises(TypeError, match="speed"):
+        stt_env.vector_env("omni4", 2, speed=3)
+    with pytest.raises(ValueError, match="seed"):
+        stt_env.vector_env("omni4", 2, seed=-1)
+    with pytest.raises(ValueError, match="reward_fn"):
+        stt_env.vector_env("omni4", 2, reward_fn=lambda *a: 0.0)
+    venv = stt_env.vector_env("omni4", 2)
+    with pytest.raises(RuntimeError, match="before reset"):
+        venv.step(np.zeros((2, 4, 3)))
+    with pytest.raises(ValueError, match="seed"):
+        venv.reset(seed=True)
+
+
+@pytest.mark.parametrize("name", ["omni4", "drone4"])
+def test_pickled_and_copied_envs_continue_identically(name):
+    rng = np.random.default_rng(3)
+    venv = stt_env.vector_env(name, 3, seed=1)
+    venv.reset()
+    env = stt_env.parallel_env(name)
+    env.reset(seed=4)
+    for _ in range(5):
+        a = rng.uniform(-1, 1, size=(3, 4, 3))
+        venv.step(a)
+        env.step(dict(zip(env.possible_agents, a[0])))
+    for clone in (pickle.loads(pickle.dumps(venv)), copy.deepcopy(venv)):
+        a = rng.uniform(-1, 1, size=(3, 4, 3))
+        o1, r1, *_ = clone.step(a)
+        o2, r2, *_ = copy.deepcopy(venv).step(a)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+    for clone in (pickle.loads(pickle.dumps(env)), copy.deepcopy(env)):
+        acts = dict(zip(env.possible_agents, rng.uniform(-1, 1, size=(4, 3))))
+        o1, r1, *_ = clone.step(acts)
+        o2, r2, *_ = copy.deepcopy(env).step(acts)
+        assert r1 == r2 and all(np.array_equal(o1[a], o2[a]) for a in o1)
+
+
+def test_autoreset_off_waits_for_reset_envs_with_a_seed():
+    venv = stt_env.vector_env("omni4", 2, autoreset=False, max_cycles=3)
+    venv.reset(seed=0)
+    for _ in range(3):
+        obs, _, _, trunc, infos = venv.step(np.zeros((2, 4, 3)))
+    assert trunc.all() and "final_obs" not in infos
+    obs, infos = venv.reset_envs([1], [7])
+    env = stt_env.parallel_env("omni4", max_cycles=3)
+    o, _ = env.reset(seed=7)
+    np.testing.assert_array_equal(obs[0], np.stack([o[a] for a in env.possible_agents]))
+    assert infos["steps"].tolist() == [[0] * 4]
+
+
+def test_agent_vector_env_is_a_gymnasium_vector_env():
+    venv = AgentVectorEnv(stt_env.vector_env("omni4", 3, max_cycles=4))
+    assert isinstance(venv, gymnasium.vector.VectorEnv) and venv.num_envs == 12
+    obs, infos = venv.reset(seed=0)
+    assert obs.shape == (12, venv.single_observation_space.shape[0]) and obs.dtype == np.float32
+    assert venv.observation_space.contains(obs)
+    assert np.all(np.isfinite(venv.single_observation_space.low)) and np.all(np.isfinite(venv.single_observation_space.high))
+    for step in range(4):
+        obs, rew, term, trunc, infos = venv.step(venv.action_space.sample())
+        assert rew.shape == term.shape == trunc.shape == (12,) and infos["tube_margin"].shape == (12,)
+    assert trunc.all() and infos["_final"].all() and infos["final_obs"].shape == obs.shape
+    assert np.all(infos["steps"] == 4) and np.all(obs[:, venv.venv.core.layout["time"]] == 0.0)  # new episodes
+
+
+def test_evaluate_on_the_vector_env_gives_the_single_env_records():
+    for policy in ("stt", "go_to_goal"):
+        one = stt_env.evaluate(policy, "omni4_dynamic", episodes=3, seed=4)
+        many = stt_env.evaluate(policy, "omni4_dynamic", episodes=3, seed=4, num_envs=2)
+        assert [r.to_dict() for r in one.records] == [r.to_dict() for r in many.records]
+    with pytest.raises(ValueError, match="num_envs"):
+        stt_env.evaluate("stt", "omni4", episodes=2, num_envs=2, workers=2)
