@@ -21,13 +21,12 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from stt_env.dynamics import DYNAMICS
+
 __all__ = ["ReactivePolicy", "saturate", "DEFAULT_BOUNDS"]
 
-#: Action bounds of the shared interface, used when the env has no action spaces.
-DEFAULT_BOUNDS = {
-    "omni": np.array([2.0, 2.0, np.pi]),
-    "drone": np.array([5.0, 5.0, 5.0]),
-}
+#: Action bounds of each model's spec, used when the env has no action spaces.
+DEFAULT_BOUNDS = {name: spec.action_bound for name, spec in DYNAMICS.items()}
 
 
 def saturate(vector: np.ndarray, bound: np.ndarray) -> np.ndarray:
@@ -104,7 +103,7 @@ class ReactivePolicy:
         omni: a world velocity with ``|v|_inf <= min(v1max, v2max) / sqrt(2)`` maps to a
         body input within bounds at any heading; drone: 2 m/s per axis (a cruise speed).
         """
-        if self.scenario.dynamics == "omni":
+        if DYNAMICS[self.scenario.dynamics].order == 1:
             return np.full(2, float(np.min(self._bounds[agent][:2])) / np.sqrt(2.0))
         return np.full(3, 2.0)
 
@@ -112,7 +111,7 @@ class ReactivePolicy:
         """The action realising world velocity ``v_world`` (m/s, shape (dim,)) for ``agent``."""
         bound = self._bounds[agent]
         v_world = np.nan_to_num(np.asarray(v_world, dtype=float))
-        if self.scenario.dynamics == "omni":
+        if DYNAMICS[self.scenario.dynamics].heading:
             s, c = self.field(agent, obs, "heading")
             body = np.array([c * v_world[0] + s * v_world[1], -s * v_world[0] + c * v_world[1]])
             action = np.concatenate([saturate(body, bound[:2]), [0.0]])

@@ -52,7 +52,7 @@ class BatchCore:
         self.max_cycles = options.max_cycles or self.horizon_steps + int(round(self.stay_time / scenario.dt))
         self.tubes = self._load_tubes(options.tubes)
         order = list(self.tubes)
-        self._tube_rows = np.tile([order.index(a) for a in scenario.agent_names], B)
+        self._tube_rows = np.array([order.index(a) for a in scenario.agent_names])
         self.dynamics = self.spec.make(scenario, B, options.substeps, broadphase=options.broadphase)
         self.disturbance = make_disturbance(options.disturbance, scenario.disturbance, B, M, self.spec.disturbance_dim)
         self.scorer = Scorer(scenario, self.horizon_steps)
@@ -212,15 +212,13 @@ class BatchCore:
         code, partner = self.dynamics.step(a, w, t0, self.dt)
         self.steps += 1
         effort = np.sum(a * a, axis=-1) * self.dt
-        return self._score(np.arange(self.num_envs), self.positions, code, partner, effort)
+        return self._score(slice(None), self.positions, code, partner, effort)
 
     def _score(self, env_ids, pos, code, partner, effort, first: bool = False) -> StepScore:
-        """Score envs ``env_ids`` whose centres are ``pos`` (n, M, dim); caches what observations need."""
-        B = env_ids.size
+        """Score envs ``env_ids`` (indices, or a slice for all) whose centres are ``pos`` (n, M, dim);
+        caches what observations need."""
         t = self.steps[env_ids] * self.dt
-        M = self.n_agents
-        lo, hi = self.tubes.bounds(np.repeat(t, M), self._tube_rows[: B * M])
-        lo, hi = lo.reshape(B, M, self.dim), hi.reshape(B, M, self.dim)
+        lo, hi = self.tubes.bounds_grid(t, self._tube_rows)
         score = self.scorer.score(env_ids, self.stats, pos, t,
                                   self.steps[env_ids], lo, hi, code, partner, effort, first=first)
         self._tube_lo[env_ids], self._tube_hi[env_ids] = lo, hi
@@ -233,7 +231,8 @@ class BatchCore:
         ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids, dtype=int).reshape(-1)
         lay = self.layout
         n, M = ids.size, self.n_agents
-        obs = np.broadcast_to(self._obs_template, (n,) + self._obs_template.shape).copy()
+        obs = np.empty((n,) + self._obs_template.shape, dtype=np.float32)
+        obs[:] = self._obs_template
         pos = self.positions[ids]
         vel = self.velocities[ids]
         obs[..., lay["position"]] = pos

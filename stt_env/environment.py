@@ -81,6 +81,11 @@ def check_actions(actions: Any, agents: list[str], dim: int) -> np.ndarray:
     missing = [k for k in agents if k not in actions]
     if missing:
         raise KeyError(f"no action for agent(s) {missing}; step() needs an action for every agent in {agents}")
+    values = [actions[n] for n in agents]
+    if all(isinstance(v, np.ndarray) and v.dtype.kind in "fiu" and v.shape == (dim,) for v in values):
+        arr = np.array(values, dtype=float)  # the common case in one go
+        if np.isfinite(arr).all():
+            return arr
     return np.stack([check_action(n, actions[n], dim) for n in agents])
 
 
@@ -313,8 +318,8 @@ class STTParallelEnv(ParallelEnv):
 
     def _tube_bounds(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Every agent's tube at ``t`` (held at t_c afterwards): lower, upper, each (M, dim)."""
-        M = len(self.possible_agents)
-        return self.tubes.bounds(np.full(M, float(t)), self.core._tube_rows[:M])
+        lo, hi = self.tubes.bounds_grid(np.array([float(t)]), self.core._tube_rows)
+        return lo[0], hi[0]
 
     # -- rendering --------------------------------------------------------------------
     def render(self) -> np.ndarray | None:

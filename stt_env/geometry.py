@@ -16,7 +16,27 @@ import numpy as np
 
 from .validate import check_keys, numbers_list
 
-__all__ = ["Box"]
+__all__ = ["Box", "last_axis_norm", "last_axis_max"]
+
+
+def last_axis_norm(v: np.ndarray) -> np.ndarray:
+    """Euclidean norm over the last axis (2 or 3 components), shape ``v.shape[:-1]``.
+
+    Written out per component: faster than a reduction over a short axis, and the same
+    operations for every row, whatever the array's other axes.
+    """
+    out = v[..., 0] * v[..., 0]
+    for k in range(1, v.shape[-1]):
+        out = out + v[..., k] * v[..., k]
+    return np.sqrt(out)
+
+
+def last_axis_max(a: np.ndarray) -> np.ndarray:
+    """Maximum over a short last axis, shape ``a.shape[:-1]`` (written out per component)."""
+    out = a[..., 0]
+    for k in range(1, a.shape[-1]):
+        out = np.maximum(out, a[..., k])
+    return out
 
 
 def _as_floats(values: Sequence[float], field: str) -> tuple[float, ...]:

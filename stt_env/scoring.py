@@ -17,6 +17,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from .dynamics import contacts
+from .geometry import last_axis_max, last_axis_norm
 
 __all__ = [
     "Scorer", "StepScore", "EpisodeStats", "default_reward", "INFO_FIELDS",
@@ -165,7 +166,7 @@ class Scorer:
     def distance(self, pos: np.ndarray) -> np.ndarray:
         """Distance (m) from each centre (S, M, dim) to its target centre, (S, M)."""
         d = pos - self.target_center
-        return np.sqrt(np.sum(d * d, axis=-1))
+        return last_axis_norm(d)
 
     def score(
         self, env_ids, stats: EpisodeStats, pos: np.ndarray, t: np.ndarray, steps: np.ndarray,
@@ -188,9 +189,9 @@ class Scorer:
             A reset: counters other than reach and separation are not advanced.
         """
         S, M = pos.shape[:2]
-        tube_depth = np.maximum(tube_lo - pos, pos - tube_hi).max(axis=-1)
+        tube_depth = last_axis_max(np.maximum(tube_lo - pos, pos - tube_hi))
         in_tube = tube_depth < 0.0
-        target_depth = np.maximum(self.target_lo - pos, pos - self.target_hi).max(axis=-1)
+        target_depth = last_axis_max(np.maximum(self.target_lo - pos, pos - self.target_hi))
         in_target = target_depth <= 0.0
         # clearance to each unsafe box: Euclidean outside, minus the depth to the nearest face inside
         g = self.geometry
@@ -198,8 +199,8 @@ class Scorer:
             lo, hi, active = g.boxes_at(t)
             per = np.maximum(lo[:, None] - pos[:, :, None], pos[:, :, None] - hi[:, None])  # (S, M, K, dim)
             gap = np.maximum(per, 0.0)
-            outside = np.sqrt(np.sum(gap * gap, axis=-1))
-            deepest = per.max(axis=-1)
+            outside = last_axis_norm(gap)
+            deepest = last_axis_max(per)
             clearance = np.where(deepest > 0.0, outside, deepest) - self.radius
             # a centre resting on the inflated face (physics leaves it within 1e-9 m) is not unsafe
             unsafe = np.any((clearance < -contacts.CONTACT_TOLERANCE) & active[:, None, :], axis=-1)
@@ -209,7 +210,7 @@ class Scorer:
         unsafe |= contact == contacts.OBSTACLE
         if M > 1:
             d = pos[:, None] - pos[:, :, None]
-            dist = np.sqrt(np.sum(d * d, axis=-1))
+            dist = last_axis_norm(d)
             dist[:, np.arange(M), np.arange(M)] = np.inf
             sep = dist.min(axis=-1) - 2.0 * self.radius
         else:

@@ -206,7 +206,6 @@ class TubeSet(Mapping[str, Tube]):
         self.scenario_digest = scenario_digest
         self.certificate: dict[str, Any] = dict(certificate or {})
         self._stack: tuple[np.ndarray, np.ndarray] = ()
-        self._flat: tuple[np.ndarray, np.ndarray] = ()
 
     def __getitem__(self, name: str) -> Tube:
         try:
@@ -239,46 +238,55 @@ class TubeSet(Mapping[str, Tube]):
         return next(iter(self._tubes.values())).dim
 
     def _stacked(self) -> tuple[np.ndarray, np.ndarray]:
-        """Bernstein coefficients of every tube and of its time derivative, elevated to a
-        common degree n: shapes (M, 2, dim, n+1) and (M, 2, dim, n) (per second)."""
+        """Coefficients of every tube and of its time derivative in the power basis of s = t / t_c,
+        elevated to a common degree n: shapes (n+1, M, 2, dim) and (n, M, 2, dim) (the latter
+        per second), lowest order first."""
         if not self._stack:
             n = max(t.degree for t in self._tubes.values())
             coeffs = np.stack([bernstein.elevate(t._bern, n) for t in self._tubes.values()])
-            self._stack = (coeffs, bernstein.derivative(coeffs) / self.horizon)
-            self._flat = tuple(c.reshape(-1, c.shape[-1]) for c in self._stack)
+            deriv = bernstein.derivative(coeffs) / self.horizon
+            power = [np.moveaxis(bernstein.bernstein_to_power(c), -1, 0).copy() for c in (coeffs, deriv)]
+            self._stack = tuple(power)
         return self._stack
 
-    def _rows(self, t: np.ndarray | float, rows: np.ndarray | None, deriv: bool) -> tuple[np.ndarray, np.ndarray]:
+    def _horner(self, s: np.ndarray, rows, deriv: bool) -> np.ndarray:
+        """Values at normalised times ``s`` broadcast against the selected rows' (..., 2, dim) shape."""
         coeffs = self._stacked()[deriv]
-        scalar = isinstance(t, (float, int)) or np.ndim(t) == 0
-        if rows is None and scalar:  # the environment's hot path
-            flat, shape = self._flat[deriv], coeffs.shape[:-1]
+        if rows is not None:
+            coeffs = coeffs[:, rows]
+        if coeffs.shape[0] <= 1:  # constant (or the derivative of a constant)
+            c = coeffs[0] if coeffs.shape[0] else np.zeros(coeffs.shape[1:])
+            return c + 0.0 * s
+        # Horner's rule, elementwise in a fixed order: a row's value never depends on other rows
+        v = coeffs[-1] * s
+        for c in coeffs[-2:0:-1]:
+            v = (v + c) * s
+        return v + coeffs[0]
+
+    def _rows(self, t: np.ndarray | float, rows: np.ndarray | None, deriv: bool) -> tuple[np.ndarray, np.ndarray]:
+        M = len(self._tubes)
+        if isinstance(t, (float, int)) or np.ndim(t) == 0:
+            t_arr = np.full(M if rows is None else len(rows), float(t))
         else:
-            if rows is not None:
-                coeffs = coeffs[np.asarray(rows, dtype=int)]
-            flat, shape = coeffs.reshape(-1, coeffs.shape[-1]), coeffs.shape[:-1]
-        n = coeffs.shape[-1] - 1
-        if scalar:  # a plain-float Bernstein basis: fast for one time
-            t = float(t)
-            s = min(max(t / self.horizon, 0.0), 1.0)
-            u = 1.0 - s
-            b = [c * s**k * u ** (n - k) for k, c in enumerate(bernstein.binomials(n))]
-            v = (flat @ b).reshape(shape)  # (m, 2, dim)
-            if deriv and not 0.0 <= t < self.horizon:  # the held boxes do not move
-                v = v * 0.0
-        else:
-            t = np.asarray(t, dtype=float)
-            if t.shape != coeffs.shape[:1]:
-                raise ValueError(f"per-agent times must have shape ({coeffs.shape[0]},), got {t.shape}")
-            s = np.clip(t / self.horizon, 0.0, 1.0)
-            u = 1.0 - s
-            # elementwise, in a fixed order: a row's value never depends on the other rows
-            v = np.zeros(coeffs.shape[:-1])
-            for k, c in enumerate(bernstein.binomials(n)):
-                v += coeffs[..., k] * (c * s**k * u ** (n - k))[:, None, None]
-            if deriv:
-                v = v * ((t >= 0.0) & (t < self.horizon))[:, None, None]
+            t_arr = np.asarray(t, dtype=float)
+            m = M if rows is None else len(rows)
+            if t_arr.shape != (m,):
+                raise ValueError(f"per-agent times must have shape ({m},), got {t_arr.shape}")
+        s = np.clip(t_arr / self.horizon, 0.0, 1.0)[:, None, None]
+        v = self._horner(s, rows, deriv)  # (m, 2, dim)
+        if deriv:  # the held boxes do not move
+            v = v * ((t_arr >= 0.0) & (t_arr < self.horizon))[:, None, None]
         return v[:, 0], v[:, 1]
+
+    def bounds_grid(self, t: np.ndarray, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of the selected tubes (m,) at each of the times ``t`` (B,) (s): lower, upper (B, m, dim).
+
+        Held outside [0, t_c] like :meth:`bounds`; row (b, j) equals ``bounds(t[b], rows)[.][j]``.
+        """
+        t = np.asarray(t, dtype=float)
+        s = np.clip(t / self.horizon, 0.0, 1.0)[:, None, None, None]
+        v = self._horner(s, rows, False)  # (B, m, 2, dim)
+        return v[:, :, 0], v[:, :, 1]
 
     def bounds(self, t: np.ndarray | float, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Every tube's lower and upper bounds at time ``t``, vectorised over agents.

@@ -205,3 +205,26 @@ def test_evaluate_on_the_vector_env_gives_the_single_env_records():
         assert [r.to_dict() for r in one.records] == [r.to_dict() for r in many.records]
     with pytest.raises(ValueError, match="num_envs"):
         stt_env.evaluate("stt", "omni4", episodes=2, num_envs=2, workers=2)
+
+
+def test_any_baseline_runs_on_the_vector_env_as_on_single_envs():
+    from baselines import PotentialField
+    from stt_env.policy import PerEnvPolicy
+
+    venv = stt_env.vector_env("omni4_dynamic", 2, seed=8, disturbance="none")
+    obs, _ = venv.reset()
+    batched = PerEnvPolicy(PotentialField)
+    batched.reset(venv)
+    envs = [stt_env.parallel_env("omni4_dynamic", disturbance="none") for _ in range(2)]
+    singles = []
+    for b, env in enumerate(envs):
+        env.reset(seed=8 + b)
+        pol = PotentialField()
+        pol.reset(env)
+        singles.append(pol)
+    for _ in range(40):
+        a = batched.act_batch(obs)
+        for b, pol in enumerate(singles):
+            rows = pol.act(dict(zip(venv.possible_agents, obs[b])))
+            np.testing.assert_array_equal(np.stack([rows[n] for n in venv.possible_agents]), a[b])
+        obs, *_ = venv.step(a)

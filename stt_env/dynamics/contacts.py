@@ -32,6 +32,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry import last_axis_max, last_axis_norm
+
 __all__ = [
     "NONE", "WALL", "FLOOR", "OBSTACLE", "AGENT", "CONTACT_NAMES", "CONTACT_ITERATIONS",
     "CONTACT_TOLERANCE", "ArenaGeometry", "resolve", "contact_label",
@@ -84,22 +86,27 @@ class ArenaGeometry:
         self.moving = np.array([o.moving for o in obs], dtype=bool)
         self.any_moving = bool(self.moving.any())
 
+    def others(self, M: int) -> np.ndarray:
+        """(M, M) mask of distinct agent pairs (False on the diagonal)."""
+        if getattr(self, "_others", None) is None or self._others.shape[0] != M:
+            self._others = ~np.eye(M, dtype=bool)
+        return self._others
+
     def boxes_at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Corners (S, K, dim) and activity (S, K) of the unsafe boxes at per-env times ``t`` (S,)."""
+        """Corners (S or 1, K, dim) and activity (S, K) of the unsafe boxes at per-env times ``t`` (S,)."""
         t = np.asarray(t, dtype=float)
         active = (self.box_on <= t[:, None]) & (t[:, None] <= self.box_off)
         if self.any_moving:
             shift = self.box_vel * t[:, None, None]
             return self.box_lo + shift, self.box_hi + shift, active
-        shape = (t.shape[0],) + self.box_lo.shape
-        return np.broadcast_to(self.box_lo, shape), np.broadcast_to(self.box_hi, shape), active
+        return self.box_lo[None], self.box_hi[None], active  # (1, K, dim): broadcast over envs
 
 
 def _mark(code, partner, mask, new_code, new_partner) -> None:
     """Where ``mask`` and ``new_code`` outranks ``code``, record the new contact (in place)."""
     better = mask & (new_code > code)
     code[better] = new_code
-    partner[better] = np.broadcast_to(new_partner, code.shape)[better]
+    np.copyto(partner, new_partner, casting="unsafe", where=better)
 
 
 def _out_of_boxes(geom, p, v, t, code, partner, deepest):
@@ -112,7 +119,7 @@ def _out_of_boxes(geom, p, v, t, code, partner, deepest):
         lk, hk = lo[:, None, k], hi[:, None, k]  # (S, 1, dim)
         q = np.minimum(np.maximum(p, lk), hk)
         diff = p - q
-        dist = np.sqrt(np.sum(diff * diff, axis=-1))  # (S, M)
+        dist = last_axis_norm(diff)  # (S, M)
         overlap = r - dist
         hit = (overlap > CONTACT_TOLERANCE) & active[:, k, None]
         if not hit.any():
@@ -149,10 +156,9 @@ def _apart(geom, p, v, code, partner, deepest):
         return p, v
     r2 = 2.0 * geom.radius
     d = p[:, None, :, :] - p[:, :, None, :]  # d[s, i, j] = p_j - p_i, (S, M, M, dim)
-    dist = np.sqrt(np.sum(d * d, axis=-1))
+    dist = last_axis_norm(d)
     overlap = r2 - dist
-    overlap[:, np.arange(M), np.arange(M)] = -np.inf
-    hit = overlap > CONTACT_TOLERANCE
+    hit = (overlap > CONTACT_TOLERANCE) & geom.others(M)
     if not hit.any():
         return p, v
     safe = np.where(dist > 0.0, dist, 1.0)
@@ -187,7 +193,7 @@ def _into_arena(geom, p, v, code, partner, deepest):
     out = below | above
     if not out.any():
         return p, v
-    depth = np.maximum(geom.lo - p, p - geom.hi).max(axis=-1)
+    depth = last_axis_max(np.maximum(geom.lo - p, p - geom.hi))
     p = np.minimum(np.maximum(p, geom.lo), geom.hi)
     if v is not None:
         v = np.where(below, np.maximum(v, 0.0), np.where(above, np.minimum(v, 0.0), v))
@@ -225,18 +231,18 @@ def resolve(geom: ArenaGeometry, p: np.ndarray, v: np.ndarray | None, t: np.ndar
     """
     p = p.copy()
     v = None if v is None else v.copy()
-    live = np.arange(p.shape[0])
+    live = slice(None)  # every env in the first round; then those still in contact
     for _ in range(CONTACT_ITERATIONS):
-        deepest = np.zeros(live.size)
         ps, vs = p[live], None if v is None else v[live]
         cs, ws = code[live], partner[live]
+        deepest = np.zeros(ps.shape[0])
         ps, vs = _out_of_boxes(geom, ps, vs, t[live], cs, ws, deepest)
         ps, vs = _apart(geom, ps, vs, cs, ws, deepest)
         ps, vs = _into_arena(geom, ps, vs, cs, ws, deepest)
         p[live], code[live], partner[live] = ps, cs, ws
         if v is not None:
             v[live] = vs
-        live = live[deepest > CONTACT_TOLERANCE]
+        live = np.arange(p.shape[0])[live][deepest > CONTACT_TOLERANCE]
         if not live.size:
             break
     return p, v

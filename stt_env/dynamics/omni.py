@@ -95,21 +95,24 @@ class OmniDynamics:
 
         sc, B, M = self.scenario, self.num_envs, self.n_agents
         space = pymunk.Space()
-        space.collision_bias = 1.0  # no positional correction: positions are written every substep
-        space.iterations = 1
+        # robots are sensors: pymunk detects their overlaps (and keeps them as cached arbiters
+        # for one step only) but solves nothing; positions are written every substep
+        space.collision_persistence = 3
         w = WALL_THICKNESS
         size = sc.arena.size
         pitch = float(np.max(size)) + 2.0 * w + 1.0
         cols = int(math.ceil(math.sqrt(B)))
         self._offsets = np.array([[(b % cols) * pitch, (b // cols) * pitch] for b in range(B)])
         # pymunk's spatial hash: cells about the robot size, far faster than the tree here
-        cell = max(4.0 * sc.agent_radius, 0.25)
-        space.use_spatial_hash(cell, max(1000, 8 * B * M))
+        cell = 2.0
+        space.use_spatial_hash(cell, max(1000, 200 * B))
         r = sc.agent_radius + DETECTION_MARGIN
         robots = []
         for _ in range(B * M):
             body = pymunk.Body(1.0, math.inf)
-            space.add(body, pymunk.Circle(body, r))
+            circle = pymunk.Circle(body, r)
+            circle.sensor = True
+            space.add(body, circle)
             robots.append(body)
         lo, hi = sc.arena.lo, sc.arena.hi
         rects = [
