@@ -228,9 +228,9 @@ class BatchCore:
     # -- observations -----------------------------------------------------------------
     def observe(self, env_ids=None) -> np.ndarray:
         """Observations of envs ``env_ids`` (default all): float32 (n, M, obs_dim), clipped to the space."""
-        ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids, dtype=int).reshape(-1)
+        ids = slice(None) if env_ids is None else np.asarray(env_ids, dtype=int).reshape(-1)
         lay = self.layout
-        n, M = ids.size, self.n_agents
+        n, M = (self.num_envs if env_ids is None else ids.size), self.n_agents
         obs = np.empty((n,) + self._obs_template.shape, dtype=np.float32)
         obs[:] = self._obs_template
         pos = self.positions[ids]
