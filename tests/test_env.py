@@ -460,3 +460,22 @@ def test_random_play_stays_physical_and_in_spaces(dynamics):
             worst_box = max(worst_box, r - ob.box.euclidean_distance(p).min())
     assert worst_pair < 1e-6 and worst_box < 1e-6  # contacts end every overlap
     assert set(sc.agent_names) & touched, f"agents should crowd into each other, touched only {touched}"
+
+
+@pytest.mark.parametrize("name", ["omni4", "omni4_dynamic", "drone4"])
+def test_every_info_value_is_a_number_or_a_bool_with_the_same_keys_every_step(name):
+    """The contract RL libraries rely on (TorchRL infers specs from every value)."""
+    env = stt_env.parallel_env(name, max_cycles=30)
+    _, infos = env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    seen = [infos]
+    while env.agents:
+        *_, infos = env.step(random_actions(env, rng))
+        seen.append(infos)
+    for infos in seen:
+        for agent, info in infos.items():
+            assert list(info) == list(INFO_FIELDS), agent
+            for key, value in info.items():
+                assert type(value) in (int, float, bool), (key, type(value))
+            assert info["reach_time"] == math.inf or info["reached"]
+    assert "episode" not in INFO_FIELDS  # reserved by Gymnasium's RecordEpisodeStatistics and SB3
