@@ -103,7 +103,8 @@ def _run_verify(args) -> int:
 def _add_demo(sub) -> None:
     p = sub.add_parser("demo", help="verify omni4's tubes and compare every policy on it (what `make demo` runs)")
     p.add_argument("--episodes", type=int, default=10, help="episodes per policy (default 10)")
-    p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    p.add_argument("--num-envs", type=int, default=10,
+                   help="episodes run side by side on the vector env (default 10; results do not depend on it)")
     p.add_argument("--out", default="out/demo", help="output directory (default out/demo)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(run=_run_demo)
@@ -120,8 +121,8 @@ def _run_demo(args) -> int:
     report = verify(scenario, reference_tubes(scenario))
     print(f"omni4 reference tubes, verified for all t in [0, {scenario.horizon:g}] s: {report.summary().splitlines()[0]}")
     print("(the paper's printed tables: python -m stt_env verify omni4 paper --radius 0)\n")
-    return _comparison(scenario, _policy_list(DEFAULT_POLICIES), args.episodes, args.workers, 0, args.out,
-                       not args.no_figures, None)
+    return _comparison(scenario, _policy_list(DEFAULT_POLICIES), args.episodes, 1, 0, args.out,
+                       not args.no_figures, None, num_envs=args.num_envs)
 
 
 # -- synth -------------------------------------------------------------------------------
@@ -191,6 +192,8 @@ def _add_compare(sub) -> None:
     p.add_argument("--policies", default=DEFAULT_POLICIES,
                    help=f"comma-separated names or import paths pkg.module:Name / file.py:Name (default {DEFAULT_POLICIES})")
     p.add_argument("--workers", type=int, default=1, help="worker processes (results do not depend on it)")
+    p.add_argument("--num-envs", type=int, default=1,
+                   help="episodes side by side on the vector env, with --workers 1 (results do not depend on it)")
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode i uses seed + i")
     p.add_argument("--out", default=None, help="output directory (default out/compare/<scenario>)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -199,11 +202,12 @@ def _add_compare(sub) -> None:
     p.set_defaults(run=_run_compare)
 
 
-def _comparison(scenario, policies, episodes, workers, seed, out, figures, progress, **env_options) -> int:
+def _comparison(scenario, policies, episodes, workers, seed, out, figures, progress, num_envs=1,
+                **env_options) -> int:
     from .compare import compare, markdown_table, write_outputs
 
     results = compare(policies, scenario, episodes=episodes, seed=seed, workers=workers, progress=progress,
-                      record_trajectories=figures, **env_options)
+                      record_trajectories=figures, num_envs=num_envs, **env_options)
     print(f"{scenario.name}: {episodes} episodes per policy, seeds {seed}..{seed + episodes - 1}\n")
     print(markdown_table(results))
     errors = {k: next(r.error for r in v.records if r.error) for k, v in results.items() if v.summary["errors"]}
@@ -219,7 +223,7 @@ def _run_compare(args) -> int:
     out = args.out or f"out/compare/{scenario.name}"
     _check_output(out, "--out", directory=True)
     return _comparison(scenario, _policy_list(args.policies), args.episodes, args.workers, args.seed, out,
-                       not args.no_figures, False if args.quiet else True,
+                       not args.no_figures, False if args.quiet else True, num_envs=args.num_envs,
                        **({"obs_tube": True} if args.obs_tube else {}))
 
 

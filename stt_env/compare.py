@@ -50,11 +50,13 @@ def compare(
     workers: int = 1,
     progress: bool | None = None,
     record_trajectories: bool = True,
+    num_envs: int = 1,
     **env_options: Any,
 ) -> dict[str, EvalResult]:
     """Evaluate each policy on the same seeds; label -> :class:`EvalResult`, in input order.
 
-    ``policies`` holds anything :func:`evaluate` accepts (names, import paths, objects).
+    ``policies`` holds anything :func:`evaluate` accepts (names, import paths, objects);
+    ``num_envs > 1`` runs each policy's episodes side by side on the vector env (same records).
     Duplicate labels get a ``#2``, ``#3`` suffix.
     """
     if isinstance(policies, str) or not len(policies):
@@ -69,7 +71,7 @@ def compare(
             k += 1
         results[label] = evaluate(
             spec, scenario, episodes=episodes, seed=seed, workers=workers, progress=progress,
-            record_trajectories=record_trajectories, label=label, **env_options,
+            record_trajectories=record_trajectories, label=label, num_envs=num_envs, **env_options,
         )
     return results
 

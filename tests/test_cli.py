@@ -88,7 +88,7 @@ def test_bench_prints_a_timing_table(capsys):
 
 
 def test_demo_verifies_and_compares(tmp_path, capsys):
-    assert main(["demo", "--episodes", "1", "--workers", "1", "--out", str(tmp_path), "--no-figures"]) == 0
+    assert main(["demo", "--episodes", "2", "--num-envs", "2", "--out", str(tmp_path), "--no-figures"]) == 0
     out = capsys.readouterr().out
     assert "omni4 reference tubes, verified for all t" in out and ": OK:" in out
     for name in ("stt", "go_to_goal", "potential_field", "cbf", "random"):
