@@ -49,7 +49,8 @@ class BatchCore:
         self.dt = scenario.dt
         self.horizon_steps = scenario.max_cycles
         self.stay_time = scenario.stay_time if options.stay_time is None else options.stay_time
-        self.max_cycles = options.max_cycles or self.horizon_steps + int(round(self.stay_time / scenario.dt))
+        self.task_steps = self.horizon_steps + int(round(self.stay_time / scenario.dt))
+        self.max_cycles = options.max_cycles or self.task_steps
         self.tubes = self._load_tubes(options.tubes)
         order = list(self.tubes)
         self._tube_rows = np.array([order.index(a) for a in scenario.agent_names])
@@ -213,6 +214,14 @@ class BatchCore:
         self.steps += 1
         effort = np.sum(a * a, axis=-1) * self.dt
         return self._score(slice(None), self.positions, code, partner, effort)
+
+    def episode_end(self) -> tuple[np.ndarray, np.ndarray]:
+        """(terminated, truncated), each (B,): an episode ends after ``max_cycles`` steps, as a
+        termination when the task's time t_c + stay is over by then (time is observed, so that
+        end is part of the task), as a truncation when ``max_cycles`` cut it short."""
+        over = self.steps >= self.max_cycles
+        done = self.steps >= self.task_steps
+        return over & done, over & ~done
 
     def _score(self, env_ids, pos, code, partner, effort, first: bool = False) -> StepScore:
         """Score envs ``env_ids`` (indices, or a slice for all) whose centres are ``pos`` (n, M, dim);

@@ -127,8 +127,9 @@ class STTParallelEnv(ParallelEnv):
 
     Episode End
     -----------
-    No termination; truncation of all agents after ``max_cycles`` steps
-    (default ``round((t_c + stay_time) / dt)``), which empties ``agents``.
+    After ``max_cycles`` steps (default ``round((t_c + stay_time) / dt)``, the task's end) all
+    agents terminate, time being in the observation; a ``max_cycles`` that ends the episode
+    before t_c + stay_time truncates them instead. Either empties ``agents``.
 
     Arguments
     ---------
@@ -256,10 +257,10 @@ class STTParallelEnv(ParallelEnv):
         if self.render_mode is not None:
             self._trail.append(self.core.positions[0].copy())
         obs = self._observe()
-        done = int(self.core.steps[0]) >= self.max_cycles
-        terminations = dict.fromkeys(names, False)
-        truncations = dict.fromkeys(names, done)
-        if done:
+        terminated, truncated = (bool(x[0]) for x in self.core.episode_end())
+        terminations = dict.fromkeys(names, terminated)
+        truncations = dict.fromkeys(names, truncated)
+        if terminated or truncated:
             self.agents = []
         if self.render_mode == "human":
             self.render()

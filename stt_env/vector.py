@@ -4,6 +4,7 @@
 
 - ``reset(seed=None) -> (obs, infos)``; ``step(actions) -> (obs, rewards, terminations,
   truncations, infos)`` with ``obs`` float32 (B, M, obs_dim), ``actions`` (B, M, act_dim),
+  (episodes terminate at t_c + stay_time; a shorter ``max_cycles`` truncates them),
   ``rewards`` float (B, M), flags bool (B, M) and ``infos`` a dict of (B, M) arrays with the
   keys of :data:`stt_env.scoring.INFO_FIELDS`.
 - **Seeding**: sub-env b of ``reset(seed=k)`` is ``parallel_env(scenario).reset(seed=k + b)``:
@@ -147,10 +148,11 @@ class STTVectorEnv:
         score = self.core.step(a)
         rewards = default_reward(score)
         infos = score.info_arrays()
-        done = self.core.steps >= self.max_cycles
+        terminated, truncated = self.core.episode_end()
+        done = terminated | truncated
         B, M = rewards.shape
-        terminations = np.zeros((B, M), dtype=bool)
-        truncations = np.repeat(done[:, None], M, axis=1)
+        terminations = np.repeat(terminated[:, None], M, axis=1)
+        truncations = np.repeat(truncated[:, None], M, axis=1)
         obs = self.core.observe()
         if self.autoreset and done.any():
             ended = np.flatnonzero(done)

@@ -157,7 +157,7 @@ def run_vector(
         live = [b for b in live if b not in failed and slots[b] is not None and slots[b].rec.error is None]
         if not live:
             continue
-        new_obs, rewards, _, truncations, infos = venv.step(actions)
+        new_obs, rewards, terminations, truncations, infos = venv.step(actions)
         obs[live] = new_obs[live]
         contact = infos["contact"]
         for b in live:
@@ -178,7 +178,7 @@ def run_vector(
             rec.reward += float(sum(rewards[b].tolist()))
             slot.last = {k: infos[k][b] for k in ("reached", "reach_time", "tras_satisfied")}
         for b in live:
-            if truncations[b].any():
+            if terminations[b].any() or truncations[b].any():
                 finish(b)
     venv.close()
     records.sort(key=lambda r: r.index)

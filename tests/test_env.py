@@ -189,8 +189,8 @@ def test_episode_runs_to_horizon_and_summarises():
         obs, rew, term, trunc, info = env.step(zeros(env))
         steps += 1
         assert set(rew) == set(term) == set(trunc) == set(info) == set(env.possible_agents)
-        assert not any(term.values())
-        assert all(v == (steps == 500) for v in trunc.values())
+        assert not any(trunc.values())  # the task's end at t_c is a termination
+        assert all(v == (steps == 500) for v in term.values())
         assert set(info["R1"]) == INFO_KEYS and info["R1"]["steps"] == steps
         if steps < 500:
             assert len(env.agents) == 4

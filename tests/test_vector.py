@@ -47,7 +47,7 @@ def test_sub_env_b_seeded_k_is_parallel_env_seeded_k_plus_b(name):
         obs, rew, term, trunc, infos = venv.step(actions)
         for b, env in enumerate(envs):
             o, r, te, tr, i = env.step({a: actions[b, j] for j, a in enumerate(env.possible_agents)})
-            if tr[env.possible_agents[0]]:
+            if tr[env.possible_agents[0]] or te[env.possible_agents[0]]:
                 assert infos["_final"][b]
                 np.testing.assert_array_equal(np.stack([o[a] for a in env.possible_agents]), infos["final_obs"][b])
                 o, _ = env.reset()  # continues its generator, as the autoreset does
@@ -75,11 +75,11 @@ def test_stt_controller_keeps_every_agent_in_its_tube_on_256_envs(name):
     tras = None
     for _ in range(venv.max_cycles):
         obs, rew, term, trunc, infos = venv.step(ctl.act_batch(obs, episode_start=start))
-        start = trunc[:, 0]
+        start = term[:, 0]
         assert infos["in_tube"].all(), f"{np.count_nonzero(~infos['in_tube'])} agent-steps out of tube"
         assert not infos["contact"].any() and not infos["unsafe"].any()
         tras = infos["tras_satisfied"]
-    assert trunc.all() and tras.all()
+    assert term.all() and not trunc.any() and tras.all()  # the task's end is a termination
 
 
 def test_act_batch_equals_act_row_by_row():
