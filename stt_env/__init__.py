@@ -14,6 +14,7 @@ from .environment import STTParallelEnv, env, parallel_env, raw_env
 from .evaluation import EvalResult, evaluate
 from .geometry import Box
 from .paper import paper_tubes
+from .shielding import Shield, shield
 from .scenarios import (
     SCENARIOS,
     AgentSpec,
@@ -58,4 +59,6 @@ __all__ = [
     "STTParallelEnv",
     "evaluate",
     "EvalResult",
+    "shield",
+    "Shield",
 ]

@@ -239,6 +239,9 @@ def resolve_policy(spec: Any) -> Callable[[], Any]:
     ``copy.deepcopy`` for every episode).
     """
     if isinstance(spec, str):
+        if spec.startswith("shield:"):  # the tube shield around a policy (stt_env.shielding)
+            from .shielding import ShieldedFactory
+            return ShieldedFactory(spec)
         if ":" in spec:
             obj = _import_object(spec)
             if isinstance(obj, type) or (not hasattr(obj, "act") and callable(obj) and _is_factory(obj)):

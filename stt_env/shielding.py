@@ -1,0 +1,413 @@
+"""The tube shield: any policy inside its tube, the STT law at the tube's boundary.
+
+``shield(policy)`` returns a :class:`Shield`, itself a :class:`~stt_env.policy.Policy`. Each
+step it computes the STT action (:class:`~stt_env.controller.STTController`) and the wrapped
+policy's action and blends them per agent,
+
+    a = sat( lambda a_pi + (1 - lambda) a_STT ),
+
+with a weight lambda in [0, 1] read off the agent's normalised position in its barriers:
+lambda = 1 (the policy) deep inside, lambda = 0 (the STT law alone) in a boundary layer,
+a C^1 smoothstep between; ``sat`` clips to the action bounds. The argument (docs/shield.md):
+on the layer the closed loop *is* the paper's, so the paper's Lyapunov bound on the
+transformed error applies there and the tube can never be left; inside, the policy may do
+anything bounded.
+
+The barriers protected, per dynamics:
+
+- **omni** (``[v1, v2, omega]``): the position tube drives the weight of ``v1, v2``; the
+  heading tube of the STT law (centre c = the quarter turn nearest the first heading) drives
+  the weight of ``omega``, with its own, narrower zone ``heading_limit`` (rad): the position
+  argument needs cos(theta - c) bounded away from 0 (Assumption 2), and with saturated inputs
+  the cross-coupling sin(theta - c) v_j must stay small.
+- **drone** (``[ux, uy, uz]``, the cascade's acceleration): one weight for all components, the
+  minimum of the position-tube weight and the weight of the cascade's velocity funnel
+  |v - r_2| < gamma_2(t) (the STT law's own r_2 and funnel, mirrored here): a drone moving
+  fast towards its tube face is far out in the funnel, so the STT law takes over before the
+  position alone would show it.
+
+Everything that decides the weight is a pure array function over leading axes
+(:func:`tube_distance`, :func:`layer_weight`, :func:`blend_actions`, :func:`drone_reference`,
+:func:`drone_funnel`), so a batched path can call them with ``(B, M, ...)`` arrays.
+
+Sampled data. The STT law is continuous-time; the environment holds an action for dt. The
+position layer is therefore at least ``min_layer`` metres wide: by default the distance an
+agent can cover in one step relative to its tube face (``"auto"``: dt times the largest
+output speed the action bounds allow plus the disturbance bound plus the tube's own slope;
+drones: dt times the observed speed plus that), so an agent whose weight was positive at
+the start of a step is still inside its tube at its end. Where the tube is narrower than
+that the shield is the STT law.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from .controller import STTController
+from .policy import Actions, Observations, as_policy
+
+__all__ = [
+    "shield",
+    "Shield",
+    "SHIELD_SETTINGS",
+    "smoothstep",
+    "tube_distance",
+    "layer_weight",
+    "blend_actions",
+    "drone_reference",
+    "drone_funnel",
+    "ShieldedFactory",
+]
+
+#: Settings of :func:`shield`, their defaults and meaning (units in brackets).
+SHIELD_SETTINGS: Mapping[str, tuple[Any, str]] = {
+    "layer": (0.3, "pure-STT boundary layer: |e_i| >= 1 - layer, a fraction of the tube half-width in [0, 1)"),
+    "blend": (0.3, "smooth transition inside the layer, a fraction of the half-width > 0; layer + blend <= 1"),
+    "min_layer": ("auto", "smallest layer width (m) >= 0, or 'auto' = the one-step reach (see the module docstring)"),
+    "heading_limit": (math.pi / 6, "omni: |theta - c| (rad) from which omega is the STT law's, in (0, theta_max)"),
+    "heading_blend": (math.pi / 12, "omni: width (rad) of the heading transition, in (0, heading_limit]"),
+    "funnel_layer": (0.3, "drone: pure-STT layer of the velocity funnel, |v - r_2| >= (1 - funnel_layer) gamma_2"),
+    "funnel_blend": (0.3, "drone: transition of the funnel weight, fraction > 0; funnel_layer + funnel_blend <= 1"),
+    "tol": (1e-6, "an action component counts as changed when it moved by more than tol (action units) >= 0"),
+}
+
+
+# -- pure array functions ----------------------------------------------------------------
+def smoothstep(z: np.ndarray) -> np.ndarray:
+    """C^1 step: 0 for z <= 0, 1 for z >= 1, ``3 z^2 - 2 z^3`` between (any shape)."""
+    z = np.clip(np.asarray(z, dtype=float), 0.0, 1.0)
+    return z * z * (3.0 - 2.0 * z)
+
+
+def tube_distance(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distance of ``x`` to the nearer face of ``[lo, hi]`` and the half-width, per dimension.
+
+    Arrays of shape ``(..., M, dim)`` (metres); the distance is negative outside. In the
+    paper's notation, with e = (2x - gamma_s) / gamma_d: distance = (1 - |e|) gamma_d / 2.
+    """
+    x, lo, hi = (np.asarray(a, dtype=float) for a in (x, lo, hi))
+    return np.minimum(x - lo, hi - x), 0.5 * (hi - lo)
+
+
+def layer_weight(distance: np.ndarray, half_width: np.ndarray, layer: float, blend: float,
+                 min_layer: np.ndarray | float = 0.0) -> np.ndarray:
+    """The policy's weight lambda from the distances to a barrier's faces, shape ``(...)``.
+
+    Per component (last axis) the layer is ``L = max(layer * h, min_layer)`` wide and the
+    transition ``B = blend * h``: weight 0 for ``d <= L``, 1 for ``d >= L + B``, a smoothstep
+    between; the result is the minimum over the last axis (the closest face decides).
+
+    Parameters
+    ----------
+    distance, half_width : ndarray, shape (..., k)
+        Distance to the nearer face and the barrier's half-width h (same units).
+    layer, blend : float
+        Fractions of h; ``blend > 0``.
+    min_layer : float or ndarray broadcastable to (..., k)
+        Smallest layer width, in the distance's units.
+    """
+    d = np.asarray(distance, dtype=float)
+    h = np.asarray(half_width, dtype=float)
+    width = np.maximum(layer * h, min_layer)
+    z = (d - width) / np.maximum(blend * h, 1e-12)
+    return np.min(smoothstep(np.where(np.isfinite(z), z, 0.0)), axis=-1)
+
+
+def blend_actions(policy_action: np.ndarray, stt_action: np.ndarray, weight: np.ndarray,
+                  low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """``clip(w a_pi + (1 - w) a_STT, low, high)`` over leading axes.
+
+    ``policy_action``, ``stt_action``: ``(..., M, act_dim)``; ``weight``: ``(..., M)`` (one per
+    agent) or ``(..., M, act_dim)`` (one per component); ``low``/``high`` broadcast to the
+    actions. A non-finite policy action counts as 0 where its weight is 0 and is replaced by
+    the STT action otherwise (the shield never returns NaN).
+    """
+    a_pi = np.asarray(policy_action, dtype=float)
+    a_stt = np.asarray(stt_action, dtype=float)
+    w = np.asarray(weight, dtype=float)
+    if w.ndim == a_pi.ndim - 1:
+        w = w[..., None]
+    w = np.where(np.isfinite(a_pi), w, 0.0)
+    a_pi = np.where(np.isfinite(a_pi), a_pi, 0.0)
+    return np.clip(w * a_pi + (1.0 - w) * a_stt, low, high)
+
+
+def drone_reference(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, dlo: np.ndarray, dhi: np.ndarray,
+                    gains: Mapping[str, np.ndarray], dt: float, u_max: np.ndarray, delta: float) -> np.ndarray:
+    """The STT cascade's velocity reference r_2 (m/s), shape ``(..., M, dim)``.
+
+    Stage 1 of :class:`~stt_env.controller.STTController` for drones, as arrays:
+    ``r_2 = clip(-kappa_1(t) eps_1 xi_1, +-r2_cap sqrt(u_max gamma_d)) + f (dlo + dhi) / 2``
+    with ``kappa_1(t) = min(kappa_1, rho gamma_d^2 / (16 dt))``. ``gains`` maps ``kappa_1``,
+    ``max_loop_gain``, ``r2_cap``, ``feedforward`` to arrays broadcastable to ``(..., M, 1)``
+    (``inf`` for an uncapped ``None``).
+    """
+    width = hi - lo
+    e = np.clip((2.0 * x - (hi + lo)) / width, -1.0 + delta, 1.0 - delta)
+    eps = np.log1p(e) - np.log1p(-e)
+    k1 = np.minimum(gains["kappa_1"], gains["max_loop_gain"] * width**2 / (16.0 * dt))
+    r2 = -k1 * eps * 4.0 / width / (1.0 - e * e)
+    cap = gains["r2_cap"] * np.sqrt(u_max * width)
+    return np.clip(r2, -cap, cap) + gains["feedforward"] * 0.5 * (dlo + dhi)
+
+
+def drone_funnel(p: np.ndarray, q: np.ndarray, mu: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Velocity funnel half-width gamma_2(t) = (p - q) exp(-mu t) + q (m/s), broadcasting."""
+    return (p - q) * np.exp(-mu * t) + q
+
+
+# -- settings ------------------------------------------------------------------------------
+def _check_settings(settings: Mapping[str, Any]) -> dict[str, Any]:
+    unknown = sorted(set(settings) - set(SHIELD_SETTINGS))
+    if unknown:
+        raise TypeError(f"shield: unknown setting(s) {unknown}; known: {sorted(SHIELD_SETTINGS)}")
+    out = {k: v for k, (v, _) in SHIELD_SETTINGS.items()}
+    out.update(settings)
+    for key, value in out.items():
+        if key == "min_layer" and isinstance(value, str):
+            if value != "auto":
+                raise ValueError(f"shield: min_layer must be a number of metres >= 0 or 'auto', got {value!r}")
+            continue
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise ValueError(f"shield: {key} must be a number, got {value!r}") from None
+        if not math.isfinite(v) or v < 0:
+            raise ValueError(f"shield: {key} must be finite and >= 0, got {value!r}")
+        out[key] = v
+    for layer, blend in (("layer", "blend"), ("funnel_layer", "funnel_blend")):
+        if not out[layer] < 1:
+            raise ValueError(f"shield: {layer} must be < 1 (a fraction of the half-width), got {out[layer]!r}")
+        if not out[blend] > 0:
+            raise ValueError(f"shield: {blend} must be > 0 (the blend is smooth), got {out[blend]!r}")
+        if out[layer] + out[blend] > 1 + 1e-12:
+            raise ValueError(f"shield: {layer} + {blend} must be <= 1, got {out[layer]!r} + {out[blend]!r}")
+    if not out["heading_limit"] > 0:
+        raise ValueError(f"shield: heading_limit must be > 0 rad, got {out['heading_limit']!r}")
+    if not 0 < out["heading_blend"] <= out["heading_limit"]:
+        raise ValueError(f"shield: heading_blend must be in (0, heading_limit={out['heading_limit']!r}], "
+                         f"got {out['heading_blend']!r}")
+    return out
+
+
+class _EnvView:
+    """What the STT controller reads from an env, with the shield's tubes substituted."""
+
+    def __init__(self, env: Any, tubes: Any) -> None:
+        self._env = env
+        self.scenario = env.scenario
+        self.tubes = env.tubes if tubes is None else tubes
+        self.possible_agents = getattr(env, "possible_agents", list(env.scenario.agent_names))
+
+    def observation_layout(self, agent: str) -> Mapping[str, slice]:
+        return self._env.observation_layout(agent)
+
+    def action_space(self, agent: str) -> Any:
+        return self._env.action_space(agent)
+
+
+# -- the combinator --------------------------------------------------------------------------
+class Shield:
+    """A :class:`~stt_env.policy.Policy` that shields ``policy`` with the STT law (see the module).
+
+    Parameters
+    ----------
+    policy : Policy, callable or str
+        The wrapped policy (anything :func:`~stt_env.policy.as_policy` accepts; a string is
+        resolved by :func:`stt_env.evaluation.resolve_policy`, e.g. ``"go_to_goal"``).
+    tubes : TubeSet, optional
+        Tubes to keep the agents in (default ``env.tubes`` at every :meth:`reset`).
+    stt_gains : mapping, optional
+        Gains of the inner :class:`~stt_env.controller.STTController`.
+    **settings
+        See :data:`SHIELD_SETTINGS`; a bad value raises ``ValueError`` naming it.
+
+    Attributes
+    ----------
+    stats : dict
+        Since the last :meth:`reset`: ``steps``, ``agent_steps``, ``changed`` (agent-steps in
+        which the shield changed the policy's action, clipped to the bounds, by more than
+        ``tol`` in some component), ``change_sum`` (sum of the Euclidean norms of those
+        changes), ``pure_stt`` (agent-steps with weight 0 in every component), ``weight_sum``.
+    last_weights : ndarray, shape (M, act_dim)
+        The weights of the last :meth:`act`, agent order (NaN for agents not observed).
+    """
+
+    def __init__(self, policy: Any, tubes: Any = None, stt_gains: Mapping[str, Any] | None = None,
+                 **settings: Any) -> None:
+        self.settings = _check_settings(settings)
+        if isinstance(policy, str):
+            from .evaluation import resolve_policy
+
+            policy = resolve_policy(policy)()
+        self.policy = as_policy(policy)
+        self.tubes = tubes
+        self.stt = STTController(stt_gains)
+        self._ready = False
+
+    def __repr__(self) -> str:
+        changed = {k: v for k, v in self.settings.items() if v != SHIELD_SETTINGS[k][0]}
+        extra = "".join(f", {k}={v!r}" for k, v in changed.items())
+        return f"Shield({self.policy!r}{extra})"
+
+    # -- Policy protocol -----------------------------------------------------------------
+    def reset(self, env: Any) -> None:
+        """Reset the STT law (on the shield's tubes), the wrapped policy and the statistics."""
+        view = _EnvView(env, self.tubes)
+        self.stt.reset(view)
+        self.policy.reset(env)
+        scenario = env.scenario
+        self._dynamics = scenario.dynamics
+        self._names = list(scenario.agent_names)
+        self._index = {n: j for j, n in enumerate(self._names)}
+        tubes = view.tubes
+        order = list(tubes)
+        self._tubes = tubes
+        self._rows = np.array([order.index(n) for n in self._names])
+        self._horizon = float(tubes[self._names[0]].horizon)
+        self._dt = float(scenario.dt)
+        self._dist = float(getattr(scenario, "disturbance", 0.0))
+        self._layout = {n: env.observation_layout(n) for n in self._names}
+        spaces = [env.action_space(n) for n in self._names]
+        self._low = np.stack([np.asarray(s.low, dtype=float) for s in spaces])
+        self._high = np.stack([np.asarray(s.high, dtype=float) for s in spaces])
+        self._dtype = spaces[0].dtype
+        gains = self.stt.gains
+        if self._dynamics == "omni":
+            tmax = np.array([gains[n]["theta_max"] for n in self._names])
+            if np.any(self.settings["heading_limit"] >= tmax):
+                raise ValueError(f"shield: heading_limit={self.settings['heading_limit']!r} must be below the STT "
+                                 f"heading tube half-width theta_max={float(tmax.min())!r}")
+            self._quarter = np.full(len(self._names), -1)
+            # largest world speed per axis: |(R(theta) v)_i| <= |v|
+            self._speed = np.linalg.norm(self._high[:, :2], axis=1)
+        else:
+            keys = ("kappa_1", "max_loop_gain", "r2_cap", "feedforward", "q", "mu", "p_ratio", "p_min")
+            self._g = {k: np.array([np.inf if gains[n][k] is None else gains[n][k] for n in self._names])[:, None]
+                       for k in keys}
+            self._p = np.full((len(self._names), scenario.dim), np.nan)
+        m, k = len(self._names), self._low.shape[1]
+        self.last_weights = np.full((m, k), np.nan)
+        self.stats = {"steps": 0, "agent_steps": 0, "changed": 0, "change_sum": 0.0, "pure_stt": 0,
+                      "weight_sum": 0.0}
+        self._ready = True
+
+    def act(self, observations: Observations) -> Actions:
+        """The shielded actions of the observed agents (float32, within the action bounds)."""
+        if not self._ready:
+            raise RuntimeError("Shield.act called before reset(env)")
+        agents = list(observations)
+        if not agents:
+            return {}
+        a_stt = self.stt.act(observations)  # validates the observations
+        a_pol = self.policy.act(observations)
+        missing = [a for a in agents if a not in a_pol]
+        if missing:
+            raise KeyError(f"the shielded policy returned no action for agent(s) {missing}")
+        idx = np.array([self._index[a] for a in agents])
+        low, high = self._low[idx], self._high[idx]
+        pol = np.stack([np.broadcast_to(np.asarray(a_pol[a], dtype=float), low.shape[1:]) for a in agents])
+        stt = np.stack([np.asarray(a_stt[a], dtype=float) for a in agents])
+        w = self.weights(observations, agents)
+        out = blend_actions(pol, stt, w, low, high)
+        self._count(np.clip(np.nan_to_num(pol), low, high), out, w)
+        self.last_weights[:] = np.nan
+        self.last_weights[idx] = w
+        out = out.astype(self._dtype)
+        return {a: out[i] for i, a in enumerate(agents)}
+
+    # -- weights -----------------------------------------------------------------------------
+    def weights(self, observations: Observations, agents: list[str] | None = None) -> np.ndarray:
+        """Per-component weights of the policy, shape ``(m, act_dim)`` for ``agents``.
+
+        Updates the first-sight state (omni heading-tube centre, drone funnel p) like the
+        STT law does, so call it once per step, after the STT law's ``act``.
+        """
+        agents = list(observations) if agents is None else agents
+        idx = np.array([self._index[a] for a in agents])
+        f = {k: np.stack([np.asarray(observations[a], dtype=float)[self._layout[a][k]] for a in agents])
+             for k in ("position", "time", "heading" if self._dynamics == "omni" else "velocity")}
+        t_obs = f["time"][:, 0] * self._horizon
+        t = np.clip(t_obs, 0.0, self._horizon)
+        rows = self._rows[idx]
+        lo, hi = self._tubes.bounds(t, rows)
+        dlo, dhi = self._tubes.derivative(t_obs, rows)
+        x = f["position"]
+        d, h = tube_distance(x, lo, hi)
+        slope = np.maximum(np.abs(dlo), np.abs(dhi))
+        s = self.settings
+        auto = s["min_layer"] == "auto"
+        if self._dynamics == "omni":
+            reach = self._dt * (self._speed[idx, None] + self._dist + slope)
+            w_pos = layer_weight(d, h, s["layer"], s["blend"], reach if auto else s["min_layer"])
+            theta = np.arctan2(f["heading"][:, 0], f["heading"][:, 1])
+            quarter = self._quarter[idx]
+            new = quarter < 0
+            if np.any(new):
+                quarter = np.where(new, np.mod(np.round(theta / (np.pi / 2)), 4).astype(int), quarter)
+                self._quarter[idx] = quarter
+            dev = np.abs(np.mod(theta - quarter * (np.pi / 2) + np.pi, 2 * np.pi) - np.pi)
+            limit, width = s["heading_limit"], s["heading_blend"]
+            w_head = smoothstep((limit - dev) / width)
+            return np.stack([w_pos, w_pos, w_head], axis=1)
+        v = f["velocity"]
+        u_max = self._high[idx]
+        reach = self._dt * (np.abs(v) + self._dist + slope) + 0.5 * self._dt**2 * (u_max + self._dist)
+        w_pos = layer_weight(d, h, s["layer"], s["blend"], reach if auto else s["min_layer"])
+        g = {k: val[idx] for k, val in self._g.items()}
+        r2 = drone_reference(x, lo, hi, dlo, dhi, g, self._dt, u_max, self.stt.delta)
+        p = self._p[idx]
+        new = np.isnan(p)
+        if np.any(new):  # the STT law's rule at first sight, so that gamma_2 is the law's funnel
+            need = np.maximum(g["p_ratio"] * np.abs(v - r2), g["p_min"])
+            p = np.where(new, g["q"] + (need - g["q"]) / np.exp(-g["mu"] * t[:, None]), p)
+            self._p[idx] = p
+        gamma2 = drone_funnel(p, g["q"], g["mu"], t[:, None])
+        reach_v = self._dt * (u_max + self._dist)
+        w_fun = layer_weight(gamma2 - np.abs(v - r2), gamma2, s["funnel_layer"], s["funnel_blend"],
+                             reach_v if auto else 0.0)
+        w = np.minimum(w_pos, w_fun)
+        return np.repeat(w[:, None], self._low.shape[1], axis=1)
+
+    def _count(self, pol: np.ndarray, out: np.ndarray, w: np.ndarray) -> None:
+        diff = out - pol
+        changed = np.any(np.abs(diff) > self.settings["tol"], axis=1)
+        st = self.stats
+        st["steps"] += 1
+        st["agent_steps"] += len(out)
+        st["changed"] += int(changed.sum())
+        st["change_sum"] += float(np.linalg.norm(diff, axis=1)[changed].sum())
+        st["pure_stt"] += int(np.all(w == 0.0, axis=1).sum())
+        st["weight_sum"] += float(w.mean(axis=1).sum())
+
+
+def shield(policy: Any, tubes: Any = None, **settings: Any) -> Shield:
+    """``policy`` shielded by the STT law on ``tubes`` (default: the env's); see :class:`Shield`."""
+    return Shield(policy, tubes, **settings)
+
+
+# -- registry names ``shield:<policy>`` --------------------------------------------------------
+PREFIX = "shield:"
+
+
+class ShieldedFactory:
+    """Picklable zero-argument factory of ``Shield(<inner policy>)`` for ``"shield:<policy>"``.
+
+    The inner spec is anything :func:`stt_env.evaluation.resolve_policy` accepts (a registry
+    name or an import path ``pkg.module:Name``), resolved once, here, so a bad name fails now.
+    """
+
+    def __init__(self, spec: str, **settings: Any) -> None:
+        from .evaluation import resolve_policy
+
+        if not spec.startswith(PREFIX) or not spec[len(PREFIX):]:
+            raise ValueError(f"a shielded policy is named 'shield:<policy>', got {spec!r}")
+        self.spec = spec
+        self.settings = _check_settings(settings) and dict(settings)
+        self.inner: Callable[[], Any] = resolve_policy(spec[len(PREFIX):])
+
+    def __call__(self) -> Shield:
+        return Shield(self.inner(), **self.settings)
