@@ -42,7 +42,7 @@ that the shield is the STT law.
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -397,7 +397,8 @@ class ShieldedFactory:
     """Picklable zero-argument factory of ``Shield(<inner policy>)`` for ``"shield:<policy>"``.
 
     The inner spec is anything :func:`stt_env.evaluation.resolve_policy` accepts (a registry
-    name or an import path ``pkg.module:Name``), resolved once, here, so a bad name fails now.
+    name or an import path ``pkg.module:Name``); it is resolved here, so a bad name fails now,
+    and again by every call (the factory holds only strings, so it pickles).
     """
 
     def __init__(self, spec: str, **settings: Any) -> None:
@@ -406,8 +407,12 @@ class ShieldedFactory:
         if not spec.startswith(PREFIX) or not spec[len(PREFIX):]:
             raise ValueError(f"a shielded policy is named 'shield:<policy>', got {spec!r}")
         self.spec = spec
-        self.settings = _check_settings(settings) and dict(settings)
-        self.inner: Callable[[], Any] = resolve_policy(spec[len(PREFIX):])
+        _check_settings(settings)
+        self.settings = dict(settings)
+        self.inner = spec[len(PREFIX):]
+        resolve_policy(self.inner)
 
     def __call__(self) -> Shield:
-        return Shield(self.inner(), **self.settings)
+        from .evaluation import resolve_policy
+
+        return Shield(resolve_policy(self.inner)(), **self.settings)

@@ -1,0 +1,281 @@
+"""The tube shield (stt_env.shielding) and its env wrapper (stt_env.shield_wrapper)."""
+
+from __future__ import annotations
+
+import math
+import pickle
+
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test
+
+import stt_env
+from stt_env.evaluation import resolve_policy, run_episode
+from stt_env.scenarios import get_scenario
+from stt_env.shield_wrapper import ShieldWrapper, shield_env
+from stt_env.shielding import (
+    SHIELD_SETTINGS,
+    Shield,
+    ShieldedFactory,
+    blend_actions,
+    drone_funnel,
+    drone_reference,
+    layer_weight,
+    smoothstep,
+    tube_distance,
+)
+
+
+class Outward:
+    """Adversary: full action away from the tube centre, every step; omni robots also spin."""
+
+    def reset(self, env):
+        self.names = list(env.scenario.agent_names)
+        self.layout = {n: env.observation_layout(n) for n in self.names}
+        self.high = np.asarray(env.action_space(self.names[0]).high, dtype=float)
+        self.tubes, self.horizon = env.tubes, env.scenario.horizon
+        self.omni = env.scenario.dynamics == "omni"
+
+    def act(self, obs):
+        out = {}
+        for n, o in obs.items():
+            lay = self.layout[n]
+            x = o[lay["position"]]
+            lo, hi = self.tubes[n].bounds(min(float(o[lay["time"]][0]) * self.horizon, self.horizon))
+            d = np.where(x >= 0.5 * (lo + hi), 1.0, -1.0)
+            if self.omni:
+                s, c = o[lay["heading"]]
+                w = d * self.high[0]
+                a = np.array([c * w[0] + s * w[1], -s * w[0] + c * w[1], self.high[2]])
+            else:
+                a = d * self.high
+            out[n] = np.clip(a, -self.high, self.high).astype(np.float32)
+        return out
+
+
+def episode(name, policy, seed, **settings):
+    scenario = get_scenario(name)
+    env = stt_env.parallel_env(scenario)
+    sh = stt_env.shield(policy, **settings)
+    rec = run_episode(env, sh, scenario, seed, seed)
+    return rec, sh
+
+
+# -- the pure array functions --------------------------------------------------------------
+def test_smoothstep_is_a_c1_step():
+    z = np.array([-1.0, 0.0, 0.5, 1.0, 2.0])
+    assert smoothstep(z).tolist() == [0.0, 0.0, 0.5, 1.0, 1.0]
+    h = 1e-6
+    assert abs((smoothstep(h) - smoothstep(0.0)) / h) < 1e-5 and abs((smoothstep(1.0) - smoothstep(1 - h)) / h) < 1e-5
+
+
+def test_weight_is_one_deep_inside_and_zero_in_the_layer():
+    lo, hi = np.zeros(2), np.full(2, 2.0)  # half-width 1
+    layer, blend = 0.3, 0.3
+    e = np.linspace(-0.999, 0.999, 801)
+    x = 1.0 + e  # normalised error e on dimension 0, centre on dimension 1
+    pos = np.stack([x, np.ones_like(x)], axis=1)
+    d, h = tube_distance(pos, lo, hi)
+    w = layer_weight(d, h, layer, blend)
+    assert np.all(w[np.abs(e) <= 1 - layer - blend] == 1.0)
+    assert np.all(w[np.abs(e) >= 1 - layer] == 0.0)
+    mid = (np.abs(e) > 1 - layer - blend + 1e-9) & (np.abs(e) < 1 - layer - 1e-9)
+    assert np.all((w[mid] > 0) & (w[mid] < 1))
+    half = e >= 0
+    assert np.all(np.diff(w[half]) <= 0)  # monotone towards the face
+    # min_layer (m) widens the layer where the tube is narrow
+    assert layer_weight(np.array([[0.05]]), np.array([[0.1]]), 0.0, 0.5, min_layer=0.06).item() == 0.0
+    assert layer_weight(np.array([[-0.01]]), np.array([[0.1]]), 0.0, 0.5).item() == 0.0  # outside
+
+
+def test_blend_works_over_leading_axes():
+    rng = np.random.default_rng(0)
+    B, M, dim, k = 3, 4, 2, 3
+    lo = rng.uniform(0, 1, (B, M, dim))
+    hi = lo + rng.uniform(0.5, 1, (B, M, dim))
+    x = lo + rng.uniform(0, 1, (B, M, dim)) * (hi - lo)
+    w = layer_weight(*tube_distance(x, lo, hi), 0.3, 0.3)
+    assert w.shape == (B, M)
+    for b in range(B):  # the batch is the per-env result stacked
+        assert np.array_equal(w[b], layer_weight(*tube_distance(x[b], lo[b], hi[b]), 0.3, 0.3))
+    a_pi, a_stt = rng.uniform(-3, 3, (B, M, k)), rng.uniform(-1, 1, (B, M, k))
+    low, high = -np.ones(k) * 2, np.ones(k) * 2
+    assert np.array_equal(blend_actions(a_pi, a_stt, np.ones((B, M)), low, high), np.clip(a_pi, low, high))
+    assert np.array_equal(blend_actions(a_pi, a_stt, np.zeros((B, M)), low, high), a_stt)
+    wk = rng.uniform(0, 1, (B, M, k))
+    assert np.allclose(blend_actions(a_pi, a_stt, wk, low, high), np.clip(wk * a_pi + (1 - wk) * a_stt, low, high))
+    a_pi[0, 0, 0] = np.nan
+    out = blend_actions(a_pi, a_stt, np.ones((B, M)), low, high)
+    assert np.isfinite(out).all() and out[0, 0, 0] == a_stt[0, 0, 0]
+    assert drone_funnel(np.full((B, M, 1), 2.0), 0.5, 1.0, np.zeros((B, M, 1))).shape == (B, M, 1)
+
+
+# -- settings -------------------------------------------------------------------------------
+@pytest.mark.parametrize("settings, text", [
+    ({"layer": 1.5}, "layer must be < 1"),
+    ({"layer": -0.1}, "-0.1"),
+    ({"blend": 0.0}, "blend must be > 0"),
+    ({"layer": 0.6, "blend": 0.6}, "layer + blend must be <= 1, got 0.6 + 0.6"),
+    ({"min_layer": "wide"}, "'wide'"),
+    ({"min_layer": math.nan}, "nan"),
+    ({"heading_blend": 1.0}, "heading_blend must be in (0, heading_limit"),
+    ({"funnel_blend": 0.0}, "funnel_blend must be > 0"),
+    ({"tol": "x"}, "tol must be a number, got 'x'"),
+])
+def test_bad_settings_raise_value_error_naming_the_value(settings, text):
+    with pytest.raises(ValueError) as exc:
+        stt_env.shield("random", **settings)
+    assert text in str(exc.value)
+
+
+def test_unknown_setting_and_heading_limit_beyond_the_stt_heading_tube():
+    with pytest.raises(TypeError, match="unknown setting"):
+        stt_env.shield("random", layr=0.2)
+    sh = stt_env.shield("random", heading_limit=1.2, heading_blend=0.2)  # theta_max = pi/3 = 1.047
+    with pytest.raises(ValueError, match="heading_limit=1.2"):
+        sh.reset(stt_env.parallel_env("omni4"))
+    assert set(SHIELD_SETTINGS) >= {"layer", "blend", "min_layer", "heading_limit"}
+
+
+# -- the combinator in the env ----------------------------------------------------------------
+def test_weights_in_the_env_deep_inside_and_at_the_face():
+    env = stt_env.parallel_env("omni4")
+    obs, _ = env.reset(seed=0)
+    sh = stt_env.shield("go_to_goal")
+    sh.reset(env)
+    lay = env.observation_layout("R1")
+    lo, hi = env.tubes.bounds(0.0)
+    o = {a: obs[a].copy() for a in obs}
+    for j, a in enumerate(env.possible_agents):
+        o[a][lay["position"]] = 0.5 * (lo[j] + hi[j])
+    sh.stt.act(o)
+    w = sh.weights(o)
+    assert np.all(w == 1.0)
+    o["R1"][lay["position"]] = hi[0] - 0.01  # 1 cm from the upper faces
+    w = sh.weights(o)
+    assert np.all(w[0, :2] == 0.0) and w[0, 2] == 1.0 and np.all(w[1:] == 1.0)
+
+
+@pytest.mark.parametrize("name", ["omni4", "drone4"])
+def test_shielded_random_stays_in_tube_and_reaches(name):
+    for seed in range(5):
+        rec, sh = episode(name, stt_env.evaluation.resolve_policy("random")(), seed)
+        assert rec.error is None and rec.out_of_tube_fraction == 0.0 and rec.tras_success, (seed, rec)
+        assert 0 < sh.stats["changed"] <= sh.stats["agent_steps"]
+
+
+@pytest.mark.parametrize("name", ["omni4", "omni4_dynamic", "drone4"])
+def test_an_adversary_pushing_out_of_the_tube_is_held_in(name):
+    rec, sh = episode(name, Outward(), 0)
+    assert rec.error is None and rec.out_of_tube_fraction == 0.0 and rec.tras_success
+    assert sh.stats["changed"] / sh.stats["agent_steps"] > 0.5
+
+
+def test_without_the_layer_the_adversary_leaves_the_tube():
+    # what breaks the guarantee: no boundary layer (weight 0 only at the face) under sampling
+    rec, _ = episode("omni4", Outward(), 0, layer=0.0, blend=0.05, min_layer=0.0)
+    assert rec.out_of_tube_fraction > 0
+
+
+def test_drone_funnel_mirror_reproduces_the_stt_action():
+    # the shield's r_2 and gamma_2 are the STT law's: u = sat(-kappa_2(t) eps_2 xi_2) from them
+    env = stt_env.parallel_env("drone4")
+    obs, _ = env.reset(seed=3)
+    sh = stt_env.shield("random")
+    sh.reset(env)
+    lay = env.observation_layout("D1")
+    for _ in range(60):
+        actions = sh.act(obs)
+        g = sh.stt.gains["D1"]
+        o = {a: obs[a] for a in obs}
+        t = float(o["D1"][lay["time"]][0]) * env.scenario.horizon
+        x, v = (np.asarray(o["D1"][lay[k]], float) for k in ("position", "velocity"))
+        lo, hi = env.tubes.bounds(np.array([t]), np.array([0]))
+        dlo, dhi = env.tubes.derivative(np.array([t]), np.array([0]))
+        gains = {k: np.inf if g[k] is None else g[k] for k in ("kappa_1", "max_loop_gain", "r2_cap", "feedforward")}
+        r2 = drone_reference(x[None], lo, hi, dlo, dhi, gains, env.scenario.dt, np.full(3, 5.0), sh.stt.delta)[0]
+        g2 = drone_funnel(sh._p[0], g["q"], g["mu"], t)  # the funnel p the shield fixed at first sight
+        e2 = np.clip((v - r2) / g2, -1 + sh.stt.delta, 1 - sh.stt.delta)
+        k2 = np.minimum(g["kappa_2"], g["max_loop_gain_2"] * g2**2 / (8 * env.scenario.dt))
+        u = np.clip(-k2 * (np.log1p(e2) - np.log1p(-e2)) * 4 / g2 / (1 - e2**2), -5, 5)
+        expected = sh.stt.act({"D1": o["D1"]})["D1"]
+        assert np.allclose(u, expected, atol=1e-4), (u, expected)
+        obs, *_ = env.step(actions)
+
+
+def test_policy_errors_are_named():
+    env = stt_env.parallel_env("omni4")
+    obs, _ = env.reset(seed=0)
+    sh = stt_env.shield(lambda o: {})
+    with pytest.raises(RuntimeError, match="before reset"):
+        sh.act(obs)
+    sh.reset(env)
+    with pytest.raises(KeyError, match="no action for agent"):
+        sh.act(obs)
+
+
+# -- registry name, evaluate, CLI ---------------------------------------------------------------
+def test_shield_prefix_resolves_and_pickles():
+    factory = resolve_policy("shield:go_to_goal")
+    assert isinstance(factory, ShieldedFactory)
+    policy = pickle.loads(pickle.dumps(factory))()
+    assert isinstance(policy, Shield) and "GoToGoal" in repr(policy)
+    with pytest.raises(KeyError, match="unknown policy 'nope'"):
+        resolve_policy("shield:nope")
+    with pytest.raises(ValueError, match="shield:<policy>"):
+        resolve_policy("shield:")
+    res = stt_env.evaluate("shield:potential_field", "omni4", episodes=1)
+    assert res.summary["tras_success_rate"] == 1.0 and res.summary["out_of_tube_fraction"] == 0.0
+
+
+def test_cli_compare_takes_a_shielded_policy(capsys, tmp_path):
+    from stt_env.cli import main
+
+    assert main(["compare", "omni4", "--episodes", "1", "--policies", "shield:go_to_goal", "--no-figures",
+                 "--quiet", "--out", str(tmp_path)]) == 0
+    row = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("| shield:go_to_goal"))
+    assert "| shield:go_to_goal | 100% |" in row and "| 0.0% |" in row
+
+
+# -- the env wrapper ----------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["omni4", "drone4"])
+def test_wrapper_passes_the_parallel_api_test(name):
+    parallel_api_test(ShieldWrapper(stt_env.parallel_env(name, max_cycles=30)), num_cycles=40)
+
+
+def test_wrapper_shields_random_actions_over_an_episode():
+    env = shield_env("omni4", learn_from="raw", intervention_penalty=0.5)
+    obs, _ = env.reset(seed=1)
+    plain = stt_env.parallel_env("omni4")
+    plain.reset(seed=1)
+    rng = np.random.default_rng(0)
+    intervened = 0
+    while env.agents:
+        raw = {a: rng.uniform(-2, 2, 3).astype(np.float32) for a in env.agents}
+        obs, rewards, _, _, infos = env.step(raw)
+        for a in raw:
+            assert np.array_equal(infos[a]["action"], raw[a])  # learn_from="raw"
+            s = infos[a]["shield"]
+            assert 0.0 <= s["weight"] <= 1.0 and s["change"] >= 0.0
+            intervened += s["intervened"]
+    assert all(infos[a]["episode"]["tube_violations"] == 0 for a in infos)
+    assert all(infos[a]["episode"]["tras_satisfied"] for a in infos)
+    assert intervened > 0
+
+
+def test_wrapper_reports_the_shielded_action_and_rejects_bad_input():
+    env = shield_env("drone4")
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.step({})
+    obs, _ = env.reset(seed=0)
+    actions = {a: np.full(3, 5.0, np.float32) for a in env.agents}
+    _, _, _, _, infos = env.step(actions)
+    assert infos["D1"]["shield"]["intervened"] and not np.array_equal(infos["D1"]["action"], actions["D1"])
+    with pytest.raises(ValueError, match="agent 'D1'"):
+        env.step({"D1": np.array([np.nan, 0, 0])})
+    with pytest.raises(KeyError, match="'X'"):
+        env.step({"X": np.zeros(3)})
+    with pytest.raises(ValueError, match="learn_from"):
+        shield_env("omni4", learn_from="both")
+    with pytest.raises(ValueError, match="intervention_penalty"):
+        shield_env("omni4", intervention_penalty=-1)
