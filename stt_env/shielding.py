@@ -60,6 +60,7 @@ __all__ = [
     "drone_reference",
     "drone_funnel",
     "ShieldedFactory",
+    "TubeAdversary",
 ]
 
 #: Settings of :func:`shield`, their defaults and meaning (units in brackets).
@@ -416,3 +417,38 @@ class ShieldedFactory:
         from .evaluation import resolve_policy
 
         return Shield(resolve_policy(self.inner)(), **self.settings)
+
+
+class TubeAdversary:
+    """A worst-case policy for testing a shield: full action away from the tube centre, always.
+
+    Per dimension the world-frame command points from the tube centre towards the agent (the
+    nearer faces), at the action bound; omni robots also turn at full omega, so the heading
+    leaves any tube unless something stops it. Reads ``position``, ``time`` and (omni)
+    ``heading`` and the env's tubes.
+    """
+
+    def reset(self, env: Any) -> None:
+        """Read the layout, the action bounds and the tubes of ``env``."""
+        names = list(env.scenario.agent_names)
+        self._layout = {n: env.observation_layout(n) for n in names}
+        self._high = {n: np.asarray(env.action_space(n).high, dtype=float) for n in names}
+        self._tubes, self._horizon = env.tubes, float(env.scenario.horizon)
+        self._omni = env.scenario.dynamics == "omni"
+
+    def act(self, observations: Observations) -> Actions:
+        """The outward action of every observed agent (float32)."""
+        out = {}
+        for n, o in observations.items():
+            lay, high = self._layout[n], self._high[n]
+            x = np.asarray(o[lay["position"]], dtype=float)
+            lo, hi = self._tubes[n].bounds(min(float(o[lay["time"]][0]) * self._horizon, self._horizon))
+            d = np.where(x >= 0.5 * (lo + hi), 1.0, -1.0) * high[: len(x)]
+            if self._omni:
+                s, c = (float(v) for v in o[lay["heading"]])
+                d = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], high[2]])
+            out[n] = np.clip(d, -high, high).astype(np.float32)
+        return out
+
+    def __repr__(self) -> str:
+        return "TubeAdversary()"

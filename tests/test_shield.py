@@ -17,6 +17,7 @@ from stt_env.shielding import (
     SHIELD_SETTINGS,
     Shield,
     ShieldedFactory,
+    TubeAdversary,
     blend_actions,
     drone_funnel,
     drone_reference,
@@ -24,33 +25,6 @@ from stt_env.shielding import (
     smoothstep,
     tube_distance,
 )
-
-
-class Outward:
-    """Adversary: full action away from the tube centre, every step; omni robots also spin."""
-
-    def reset(self, env):
-        self.names = list(env.scenario.agent_names)
-        self.layout = {n: env.observation_layout(n) for n in self.names}
-        self.high = np.asarray(env.action_space(self.names[0]).high, dtype=float)
-        self.tubes, self.horizon = env.tubes, env.scenario.horizon
-        self.omni = env.scenario.dynamics == "omni"
-
-    def act(self, obs):
-        out = {}
-        for n, o in obs.items():
-            lay = self.layout[n]
-            x = o[lay["position"]]
-            lo, hi = self.tubes[n].bounds(min(float(o[lay["time"]][0]) * self.horizon, self.horizon))
-            d = np.where(x >= 0.5 * (lo + hi), 1.0, -1.0)
-            if self.omni:
-                s, c = o[lay["heading"]]
-                w = d * self.high[0]
-                a = np.array([c * w[0] + s * w[1], -s * w[0] + c * w[1], self.high[2]])
-            else:
-                a = d * self.high
-            out[n] = np.clip(a, -self.high, self.high).astype(np.float32)
-        return out
 
 
 def episode(name, policy, seed, **settings):
@@ -166,14 +140,14 @@ def test_shielded_random_stays_in_tube_and_reaches(name):
 
 @pytest.mark.parametrize("name", ["omni4", "omni4_dynamic", "drone4"])
 def test_an_adversary_pushing_out_of_the_tube_is_held_in(name):
-    rec, sh = episode(name, Outward(), 0)
+    rec, sh = episode(name, TubeAdversary(), 0)
     assert rec.error is None and rec.out_of_tube_fraction == 0.0 and rec.tras_success
     assert sh.stats["changed"] / sh.stats["agent_steps"] > 0.5
 
 
 def test_without_the_layer_the_adversary_leaves_the_tube():
     # what breaks the guarantee: no boundary layer (weight 0 only at the face) under sampling
-    rec, _ = episode("omni4", Outward(), 0, layer=0.0, blend=0.05, min_layer=0.0)
+    rec, _ = episode("omni4", TubeAdversary(), 0, layer=0.0, blend=0.05, min_layer=0.0)
     assert rec.out_of_tube_fraction > 0
 
 
