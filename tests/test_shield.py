@@ -253,3 +253,17 @@ def test_wrapper_reports_the_shielded_action_and_rejects_bad_input():
         shield_env("omni4", learn_from="both")
     with pytest.raises(ValueError, match="intervention_penalty"):
         shield_env("omni4", intervention_penalty=-1)
+
+
+def test_example_writes_the_shield_figure(tmp_path):
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.run([sys.executable, str(root / "examples" / "shielded_policy.py"), "--out", str(tmp_path)],
+                          cwd=root, env=dict(os.environ, MPLBACKEND="Agg"), capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "T-RAS satisfied, 0 tube violations" in proc.stdout
+    assert (tmp_path / "shield_omni4_go_to_goal.png").read_bytes()[:4] == b"\x89PNG"
