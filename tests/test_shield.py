@@ -27,6 +27,15 @@ from stt_env.shielding import (
 )
 
 
+def started(name, policy, seed, agent):
+    """An env after reset(seed), a shield of ``policy`` reset on it, and ``agent``'s layout."""
+    env = stt_env.parallel_env(name)
+    obs, _ = env.reset(seed=seed)
+    sh = stt_env.shield(policy)
+    sh.reset(env)
+    return env, obs, sh, env.observation_layout(agent)
+
+
 def episode(name, policy, seed, **settings):
     scenario = get_scenario(name)
     env = stt_env.parallel_env(scenario)
@@ -113,11 +122,7 @@ def test_unknown_setting_and_heading_limit_beyond_the_stt_heading_tube():
 
 # -- the combinator in the env ----------------------------------------------------------------
 def test_weights_in_the_env_deep_inside_and_at_the_face():
-    env = stt_env.parallel_env("omni4")
-    obs, _ = env.reset(seed=0)
-    sh = stt_env.shield("go_to_goal")
-    sh.reset(env)
-    lay = env.observation_layout("R1")
+    env, obs, sh, lay = started("omni4", "go_to_goal", 0, "R1")
     lo, hi = env.tubes.bounds(0.0)
     o = {a: obs[a].copy() for a in obs}
     for j, a in enumerate(env.possible_agents):
@@ -153,11 +158,7 @@ def test_without_the_layer_the_adversary_leaves_the_tube():
 
 def test_drone_funnel_mirror_reproduces_the_stt_action():
     # the shield's r_2 and gamma_2 are the STT law's: u = sat(-kappa_2(t) eps_2 xi_2) from them
-    env = stt_env.parallel_env("drone4")
-    obs, _ = env.reset(seed=3)
-    sh = stt_env.shield("random")
-    sh.reset(env)
-    lay = env.observation_layout("D1")
+    env, obs, sh, lay = started("drone4", "random", 3, "D1")
     for _ in range(60):
         actions = sh.act(obs)
         g = sh.stt.gains["D1"]
