@@ -72,6 +72,7 @@ SHIELD_SETTINGS: Mapping[str, tuple[Any, str]] = {
     "heading_blend": (math.pi / 16, "omni: width (rad) of the heading transition, in (0, heading_limit]"),
     "funnel_layer": (0.3, "drone: pure-STT layer of the velocity funnel, |v - r_2| >= (1 - funnel_layer) gamma_2"),
     "funnel_blend": (0.3, "drone: transition of the funnel weight, fraction > 0; funnel_layer + funnel_blend <= 1"),
+    "braking": (0.5, "drone: the position layer also holds the braking distance v_rel^2 / (2 braking u_max), braking in (0, 1]"),
     "tol": (1e-6, "an action component counts as changed when it moved by more than tol (action units) >= 0"),
 }
 
@@ -186,6 +187,8 @@ def _check_settings(settings: Mapping[str, Any]) -> dict[str, Any]:
             raise ValueError(f"shield: {blend} must be > 0 (the blend is smooth), got {out[blend]!r}")
         if out[layer] + out[blend] > 1 + 1e-12:
             raise ValueError(f"shield: {layer} + {blend} must be <= 1, got {out[layer]!r} + {out[blend]!r}")
+    if not 0 < out["braking"] <= 1:
+        raise ValueError(f"shield: braking must be in (0, 1] (a fraction of the acceleration bound), got {out['braking']!r}")
     if not out["heading_limit"] > 0:
         raise ValueError(f"shield: heading_limit must be > 0 rad, got {out['heading_limit']!r}")
     if not 0 < out["heading_blend"] <= out["heading_limit"]:
@@ -356,6 +359,10 @@ class Shield:
             return np.stack([w_pos, w_pos, w_head], axis=1)
         v = f["velocity"]
         u_max = self._high[idx]
+        # a second-order agent needs room to stop: the distance to each face less the braking
+        # distance of the velocity towards it (relative to the face), at a fraction of u_max
+        brake = 2.0 * s["braking"] * np.maximum(u_max - self._dist, 1e-9)
+        d = np.minimum(hi - x - np.maximum(v - dhi, 0.0) ** 2 / brake, x - lo - np.maximum(dlo - v, 0.0) ** 2 / brake)
         reach = self._dt * (np.abs(v) + self._dist + slope) + 0.5 * self._dt**2 * (u_max + self._dist)
         w_pos = layer_weight(d, h, s["layer"], s["blend"], reach if auto else s["min_layer"])
         g = {k: val[idx] for k, val in self._g.items()}

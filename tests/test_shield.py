@@ -104,6 +104,7 @@ def test_blend_works_over_leading_axes():
     ({"heading_blend": 1.0}, "heading_blend must be in (0, heading_limit"),
     ({"funnel_blend": 0.0}, "funnel_blend must be > 0"),
     ({"tol": "x"}, "tol must be a number, got 'x'"),
+    ({"braking": 1.5}, "braking must be in (0, 1]"),
 ])
 def test_bad_settings_raise_value_error_naming_the_value(settings, text):
     with pytest.raises(ValueError) as exc:
@@ -137,7 +138,8 @@ def test_weights_in_the_env_deep_inside_and_at_the_face():
 
 @pytest.mark.parametrize("name", ["omni4", "drone4"])
 def test_shielded_random_stays_in_tube_and_reaches(name):
-    for seed in range(5):
+    # drone4 seed 7: D3 left its tube by 0.3 mm at t = 0.4 s before the layer held the braking distance
+    for seed in [0, 1, 2, 3, 4] + ([7] if name == "drone4" else []):
         rec, sh = episode(name, stt_env.evaluation.resolve_policy("random")(), seed)
         assert rec.error is None and rec.out_of_tube_fraction == 0.0 and rec.tras_success, (seed, rec)
         assert 0 < sh.stats["changed"] <= sh.stats["agent_steps"]
