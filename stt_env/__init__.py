@@ -14,7 +14,6 @@ from .environment import STTParallelEnv, env, parallel_env, raw_env
 from .evaluation import EvalResult, evaluate
 from .geometry import Box
 from .paper import paper_tubes
-from .shielding import Shield, shield
 from .scenarios import (
     SCENARIOS,
     AgentSpec,
@@ -26,6 +25,7 @@ from .scenarios import (
     register_scenario,
     save_scenario,
 )
+from .shielding import Shield, shield
 from .synthesis import InfeasibleSpecError, SynthesisTimeout, reference_tubes, synthesize
 from .tubes import Tube, TubeSet
 from .verification import VerificationReport, Violation, verify
