@@ -26,6 +26,7 @@ from .scenarios import (
     register_scenario,
     save_scenario,
 )
+from .shielding import Shield, shield
 from .synthesis import InfeasibleSpecError, SynthesisTimeout, reference_tubes, synthesize
 from .tubes import Tube, TubeSet
 from .verification import VerificationReport, Violation, verify
@@ -62,4 +63,6 @@ __all__ = [
     "AgentVectorEnv",
     "evaluate",
     "EvalResult",
+    "shield",
+    "Shield",
 ]
