@@ -126,7 +126,7 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
 
     scenario, tubes, positions, times, weights, sh, infos = rollout(args.scenario, args.policy, args.seed)
-    ep = {a: infos[a]["episode"] for a in scenario.agent_names}
+    ep = {a: infos[a] for a in scenario.agent_names}  # the last step's info: the episode's counters
     ok = all(e["tras_satisfied"] for e in ep.values())
     violations = sum(e["tube_violations"] for e in ep.values())
     st = sh.stats

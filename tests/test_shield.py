@@ -235,8 +235,8 @@ def test_wrapper_shields_random_actions_over_an_episode():
             s = infos[a]["shield"]
             assert 0.0 <= s["weight"] <= 1.0 and s["change"] >= 0.0
             intervened += s["intervened"]
-    assert all(infos[a]["episode"]["tube_violations"] == 0 for a in infos)
-    assert all(infos[a]["episode"]["tras_satisfied"] for a in infos)
+    assert all(infos[a]["tube_violations"] == 0 for a in infos)
+    assert all(infos[a]["tras_satisfied"] for a in infos)
     assert intervened > 0
 
 
