@@ -1,0 +1,32 @@
+site_name: stt_env
+site_description: Spatiotemporal-tube control for multi-agent temporal reach-avoid-stay tasks
+docs_dir: docs
+site_dir: site
+strict: true
+theme:
+  name: mkdocs
+markdown_extensions:
+  - tables
+  - fenced_code
+  - toc:
+      permalink: true
+validation:
+  nav:
+    omitted_files: warn
+    not_found: warn
+  links:
+    not_found: warn
+    anchors: warn
+    unrecognized_links: warn
+exclude_docs: |
+  gen_tables.py
+nav:
+  - Home: index.md
+  - Scenarios: scenarios.md
+  - Tubes and verification: verification.md
+  - Synthesis: synthesis.md
+  - Environment: environment.md
+  - Controller: controller.md
+  - Evaluation: evaluation.md
+  - CLI: cli.md
+  - Benchmarks: benchmarks.md
