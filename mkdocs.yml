@@ -27,6 +27,7 @@ nav:
   - Synthesis: synthesis.md
   - Environment: environment.md
   - Controller: controller.md
+  - Tube shield: shield.md
   - Evaluation: evaluation.md
   - CLI: cli.md
   - Benchmarks: benchmarks.md

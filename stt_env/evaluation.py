@@ -6,8 +6,8 @@ the seeds: ``workers > 1`` (processes, "spawn" context) gives exactly the record
 ``workers = 1``. A policy that raises, or whose action the environment rejects, fails
 only its own episode; the error string is kept in :attr:`EpisodeRecord.error`.
 
-Metrics are read from the environment's per-step ``info`` (see the README's info
-reference): ``in_tube``, ``in_target``, ``reached``, ``reach_time``, ``contact`` (a contact
+Metrics are read from the environment's per-step ``info`` (the info keys in
+docs/environment.md): ``in_tube``, ``in_target``, ``reached``, ``reach_time``, ``contact`` (a contact
 code of :mod:`stt_env.dynamics.contacts`: 4 = another agent), ``unsafe``,
 ``min_separation``, ``effort``, ``cost`` and, at the last step, ``tras_satisfied``.
 """

@@ -481,7 +481,7 @@ def _replace(base: Scenario, overrides: dict) -> Scenario:
     return dataclasses.replace(base, **overrides) if overrides else base
 
 
-#: Paper Table 2 with robots 2 and 3 in the assignment consistent with Table 3 (DESIGN.md).
+#: Paper Table 2 with robots 2 and 3 swapped into the assignment its own Table 3 tubes fit (docs/scenarios.md).
 OMNI4_TASKS = (
     ("R1", ((4.5, 0.0), (5.0, 0.5)), ((0.0, 0.0), (0.5, 0.5))),
     ("R2", ((0.0, 2.5), (0.5, 3.0)), ((4.5, 0.0), (5.0, 0.5))),

@@ -8,7 +8,8 @@ are z3 ``Real`` variables; every constant (sample times, sample points, boxes) i
 rational (the float's exact value), so the SOP is solved in exact arithmetic and only the
 model is rounded to floats.
 
-Constraints (r = agent radius, d = min width, all non-strict as DESIGN.md asks):
+Constraints (r = agent radius, d = min width; all non-strict, since z3 Optimize does not guarantee
+the optimum with strict inequalities):
 
 * start / target (7a): gamma(0) = the scenario's start box, gamma(t_c) = its target box
   (already centre boxes under the radius convention);
