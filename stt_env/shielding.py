@@ -41,13 +41,14 @@ that the shield is the STT law.
 
 from __future__ import annotations
 
+import copy
 import math
 from typing import Any, Mapping
 
 import numpy as np
 
 from .controller import STTController
-from .policy import Actions, Observations, as_policy
+from .policy import Actions, Observations, PerEnvPolicy, as_policy
 
 __all__ = [
     "shield",
@@ -205,6 +206,7 @@ class _EnvView:
         self.scenario = env.scenario
         self.tubes = env.tubes if tubes is None else tubes
         self.possible_agents = getattr(env, "possible_agents", list(env.scenario.agent_names))
+        self.num_envs = int(getattr(env, "num_envs", 1))
 
     def observation_layout(self, agent: str) -> Mapping[str, slice]:
         return self._env.observation_layout(agent)
@@ -263,6 +265,13 @@ class Shield:
         view = _EnvView(env, self.tubes)
         self.stt.reset(view)
         self.policy.reset(env)
+        B = view.num_envs
+        # on a vector env, a policy without act_batch runs as one copy per env and episode
+        self._batched = self.policy if hasattr(self.policy, "act_batch") else None
+        if B > 1 and self._batched is None:
+            template = self.policy
+            self._batched = PerEnvPolicy(lambda: copy.deepcopy(template))
+            self._batched.reset(env)
         scenario = env.scenario
         self._dynamics = scenario.dynamics
         self._names = list(scenario.agent_names)
@@ -285,14 +294,14 @@ class Shield:
             if np.any(self.settings["heading_limit"] >= tmax):
                 raise ValueError(f"shield: heading_limit={self.settings['heading_limit']!r} must be below the STT "
                                  f"heading tube half-width theta_max={float(tmax.min())!r}")
-            self._quarter = np.full(len(self._names), -1)
+            self._quarter = np.full((B, len(self._names)), -1)
             # largest world speed per axis: |(R(theta) v)_i| <= |v|
             self._speed = np.linalg.norm(self._high[:, :2], axis=1)
         else:
             keys = ("kappa_1", "max_loop_gain", "r2_cap", "feedforward", "q", "mu", "p_ratio", "p_min")
             self._g = {k: np.array([np.inf if gains[n][k] is None else gains[n][k] for n in self._names])[:, None]
                        for k in keys}
-            self._p = np.full((len(self._names), scenario.dim), np.nan)
+            self._p = np.full((B, len(self._names), scenario.dim), np.nan)
         m, k = len(self._names), self._low.shape[1]
         self.last_weights = np.full((m, k), np.nan)
         self.stats = {"steps": 0, "agent_steps": 0, "changed": 0, "change_sum": 0.0, "pure_stt": 0,
@@ -315,7 +324,8 @@ class Shield:
         low, high = self._low[idx], self._high[idx]
         pol = np.stack([np.broadcast_to(np.asarray(a_pol[a], dtype=float), low.shape[1:]) for a in agents])
         stt = np.stack([np.asarray(a_stt[a], dtype=float) for a in agents])
-        w = self.weights(observations, agents)
+        f = self._fields(np.stack([np.asarray(observations[a], dtype=float) for a in agents]), agents)
+        w = self._weights(f, idx, np.zeros(idx.size, dtype=int))
         out = blend_actions(pol, stt, w, low, high)
         self._count(np.clip(np.nan_to_num(pol), low, high), out, w)
         self.last_weights[:] = np.nan
@@ -323,17 +333,56 @@ class Shield:
         out = out.astype(self._dtype)
         return {a: out[i] for i, a in enumerate(agents)}
 
+    def act_batch(self, observations: np.ndarray, episode_start: np.ndarray | None = None) -> np.ndarray:
+        """The shielded actions of every agent of a vector env, (B, M, act_dim) float32.
+
+        ``observations`` (B, M, obs_dim); ``episode_start`` (B,) marks envs whose episode
+        begins here (the law's and the shield's first-sight state and the policy start over).
+        Row (b, j) equals what :meth:`act` gives agent j of a single env in the same state.
+        """
+        if not self._ready:
+            raise RuntimeError("Shield.act_batch called before reset(env)")
+        obs = np.asarray(observations, dtype=float)
+        B, M = obs.shape[:2]
+        if episode_start is not None:
+            start = np.asarray(episode_start, dtype=bool).reshape(B)
+            if self._dynamics == "omni":
+                self._quarter[start] = -1
+            else:
+                self._p[start] = np.nan
+        stt = self.stt.act_batch(observations, episode_start).reshape(B * M, -1).astype(float)
+        pol = np.asarray(self._batched.act_batch(observations, episode_start), dtype=float).reshape(B * M, -1)
+        idx, env = np.tile(np.arange(M), B), np.repeat(np.arange(B), M)
+        f = self._fields(obs.reshape(B * M, -1), [self._names[0]] * (B * M))
+        w = self._weights(f, idx, env)
+        low, high = self._low[idx], self._high[idx]
+        out = blend_actions(pol, stt, w, low, high)
+        self._count(np.clip(np.nan_to_num(pol), low, high), out, w)
+        self.last_weights = w.reshape(B, M, -1)
+        return out.astype(self._dtype).reshape(B, M, -1)
+
     # -- weights -----------------------------------------------------------------------------
+    def _fields(self, rows: np.ndarray, agents: list[str]) -> dict[str, np.ndarray]:
+        """The observation fields the shield reads, from rows (N, obs_dim) of ``agents``."""
+        keys = ("position", "time", "heading" if self._dynamics == "omni" else "velocity")
+        lay = self._layout[agents[0]]
+        if all(self._layout[a] == lay for a in set(agents)):
+            return {k: rows[:, lay[k]] for k in keys}
+        return {k: np.stack([r[self._layout[a][k]] for r, a in zip(rows, agents)]) for k in keys}
+
     def weights(self, observations: Observations, agents: list[str] | None = None) -> np.ndarray:
-        """Per-component weights of the policy, shape ``(m, act_dim)`` for ``agents``.
+        """Per-component weights of the policy, shape ``(m, act_dim)`` for ``agents`` (single env).
 
         Updates the first-sight state (omni heading-tube centre, drone funnel p) like the
         STT law does, so call it once per step, after the STT law's ``act``.
         """
         agents = list(observations) if agents is None else agents
         idx = np.array([self._index[a] for a in agents])
-        f = {k: np.stack([np.asarray(observations[a], dtype=float)[self._layout[a][k]] for a in agents])
-             for k in ("position", "time", "heading" if self._dynamics == "omni" else "velocity")}
+        f = self._fields(np.stack([np.asarray(observations[a], dtype=float) for a in agents]), agents)
+        return self._weights(f, idx, np.zeros(idx.size, dtype=int))
+
+    def _weights(self, f: dict[str, np.ndarray], idx: np.ndarray, env: np.ndarray) -> np.ndarray:
+        """Weights (N, act_dim) for rows: agent ``idx`` (N,) of env ``env`` (N,) with fields ``f``."""
         t_obs = f["time"][:, 0] * self._horizon
         t = np.clip(t_obs, 0.0, self._horizon)
         rows = self._rows[idx]
@@ -348,11 +397,11 @@ class Shield:
             reach = self._dt * (self._speed[idx, None] + self._dist + slope)
             w_pos = layer_weight(d, h, s["layer"], s["blend"], reach if auto else s["min_layer"])
             theta = np.arctan2(f["heading"][:, 0], f["heading"][:, 1])
-            quarter = self._quarter[idx]
+            quarter = self._quarter[env, idx]
             new = quarter < 0
             if np.any(new):
                 quarter = np.where(new, np.mod(np.round(theta / (np.pi / 2)), 4).astype(int), quarter)
-                self._quarter[idx] = quarter
+                self._quarter[env, idx] = quarter
             dev = np.abs(np.mod(theta - quarter * (np.pi / 2) + np.pi, 2 * np.pi) - np.pi)
             limit, width = s["heading_limit"], s["heading_blend"]
             w_head = smoothstep((limit - dev) / width)
@@ -367,12 +416,12 @@ class Shield:
         w_pos = layer_weight(d, h, s["layer"], s["blend"], reach if auto else s["min_layer"])
         g = {k: val[idx] for k, val in self._g.items()}
         r2 = drone_reference(x, lo, hi, dlo, dhi, g, self._dt, u_max, self.stt.delta)
-        p = self._p[idx]
+        p = self._p[env, idx]
         new = np.isnan(p)
         if np.any(new):  # the STT law's rule at first sight, so that gamma_2 is the law's funnel
             need = np.maximum(g["p_ratio"] * np.abs(v - r2), g["p_min"])
             p = np.where(new, g["q"] + (need - g["q"]) / np.exp(-g["mu"] * t[:, None]), p)
-            self._p[idx] = p
+            self._p[env, idx] = p
         gamma2 = drone_funnel(p, g["q"], g["mu"], t[:, None])
         reach_v = self._dt * (u_max + self._dist)
         w_fun = layer_weight(gamma2 - np.abs(v - r2), gamma2, s["funnel_layer"], s["funnel_blend"],

@@ -171,7 +171,7 @@ def test_drone_funnel_mirror_reproduces_the_stt_action():
         dlo, dhi = env.tubes.derivative(np.array([t]), np.array([0]))
         gains = {k: np.inf if g[k] is None else g[k] for k in ("kappa_1", "max_loop_gain", "r2_cap", "feedforward")}
         r2 = drone_reference(x[None], lo, hi, dlo, dhi, gains, env.scenario.dt, np.full(3, 5.0), sh.stt.delta)[0]
-        g2 = drone_funnel(sh._p[0], g["q"], g["mu"], t)  # the funnel p the shield fixed at first sight
+        g2 = drone_funnel(sh._p[0, 0], g["q"], g["mu"], t)  # env 0, agent D1: the funnel p fixed at first sight
         e2 = np.clip((v - r2) / g2, -1 + sh.stt.delta, 1 - sh.stt.delta)
         k2 = np.minimum(g["kappa_2"], g["max_loop_gain_2"] * g2**2 / (8 * env.scenario.dt))
         u = np.clip(-k2 * (np.log1p(e2) - np.log1p(-e2)) * 4 / g2 / (1 - e2**2), -5, 5)
@@ -270,3 +270,31 @@ def test_example_writes_the_shield_figure(tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "T-RAS satisfied, 0 tube violations" in proc.stdout
     assert (tmp_path / "shield_omni4_go_to_goal.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("name,policy", [("omni4_dynamic", "go_to_goal"), ("drone4", "random")])
+def test_shield_on_the_vector_env_equals_the_single_env_path(name, policy):
+    """act_batch on 3 envs = act on each env alone; evaluate(num_envs) gives the same records."""
+    from stt_env.shielding import shield
+
+    venv = stt_env.vector_env(name, 3, seed=2)
+    obs, _ = venv.reset()
+    batched = shield(policy)
+    batched.reset(venv)
+    singles = []
+    for b in range(3):
+        env = stt_env.parallel_env(name)
+        env.reset(seed=2 + b)
+        sh = shield(policy)
+        sh.reset(env)
+        singles.append(sh)
+    for _ in range(40):
+        a = batched.act_batch(obs)
+        for b, sh in enumerate(singles):
+            rows = sh.act(dict(zip(venv.possible_agents, obs[b])))
+            np.testing.assert_array_equal(np.stack([rows[n] for n in venv.possible_agents]), a[b])
+        obs, _, _, _, infos = venv.step(a)
+        assert infos["in_tube"].all()
+    one = stt_env.evaluate(f"shield:{policy}", name, episodes=2, seed=5)
+    many = stt_env.evaluate(f"shield:{policy}", name, episodes=2, seed=5, num_envs=2)
+    assert [r.to_dict() for r in one.records] == [r.to_dict() for r in many.records]
