@@ -2,7 +2,7 @@
 
 ``evaluate(policy, scenario, episodes, seed, workers)`` runs episode ``i`` with
 ``env.reset(seed=seed + i)`` on a fresh copy of the policy, so results depend only on
-the seeds: ``workers > 1`` (processes, "spawn" context) gives exactly the records of
+the seeds: ``workers > 1`` (processes; "fork" on Linux, else "spawn") gives exactly the records of
 ``workers = 1``. A policy that raises, or whose action the environment rejects, fails
 only its own episode; the error string is kept in :attr:`EpisodeRecord.error`.
 
@@ -541,7 +541,11 @@ def evaluate(
     n_chunks = min(episodes, workers * 2)
     chunks = [list(c) for c in np.array_split(np.arange(episodes), n_chunks) if len(c)]
     records = []
-    ctx = multiprocessing.get_context("spawn")
+    # fork where the platform has it: workers inherit the caller's modules, so a script
+    # without an ``if __name__ == "__main__":`` guard, and policies defined in ``__main__``
+    # or ``python -c``, work; spawn (which re-runs the main script) elsewhere
+    method = "fork" if sys.platform.startswith("linux") else "spawn"
+    ctx = multiprocessing.get_context(method)
     with ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=ctx) as pool:
         futures = {
             pool.submit(_run_chunk, policy, scenario, [int(i) for i in c], seed, env_fn, env_options,

@@ -161,3 +161,22 @@ def test_real_env_workers_give_identical_records():
 def test_real_env_rejected_action_is_recorded():
     res = evaluate(lambda obs: {a: np.full(3, np.nan, np.float32) for a in obs}, "omni4", episodes=1)
     assert res.records[0].error.startswith("env.step (step 0): ValueError") and res.summary["errors"] == 1
+
+
+def test_worker_processes_from_a_script_without_a_main_guard(tmp_path):
+    """A plain script (no __main__ guard) with a policy class defined in it runs with workers=2."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "plain.py"
+    script.write_text(
+        "import numpy as np, stt_env\n"
+        "class Still:\n"
+        "    def reset(self, env): self.names = env.possible_agents\n"
+        "    def act(self, obs): return {a: np.zeros(3, np.float32) for a in obs}\n"
+        "r = stt_env.evaluate(Still(), 'omni4', episodes=2, workers=2, max_cycles=5)\n"
+        "print('records', len(r.records), r.summary['errors'])\n"
+    )
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "records 2 0" in out.stdout
