@@ -12,6 +12,7 @@ reported with :func:`warnings.warn` and rebuilt, never trusted.
 
 from __future__ import annotations
 
+import glob
 import hashlib
 import json
 import os
@@ -39,8 +40,18 @@ def cache_dir() -> Path:
 
 
 def shipped_path(name: str) -> Path:
-    """Where the shipped tubes of built-in scenario ``name`` live in the source tree."""
-    return Path(str(resources.files("stt_env").joinpath("data", "tubes", f"{name}.json")))
+    """Where the shipped tubes of scenario ``name`` live in the source tree.
+
+    ``data/tubes/<name>.json`` for a built-in; a benchmark suite's scenario ships its tubes
+    next to its scenario file, ``data/suites/<suite>/<name>.tubes.json`` (see
+    :mod:`stt_env.suites`). The built-in path when neither exists.
+    """
+    data = resources.files("stt_env").joinpath("data")
+    builtin = Path(str(data.joinpath("tubes", f"{name}.json")))
+    if not builtin.is_file():
+        for suite in sorted(Path(str(data.joinpath("suites"))).glob(f"*/{glob.escape(name)}.tubes.json")):
+            return suite
+    return builtin
 
 
 def settings_key() -> str:
@@ -75,7 +86,7 @@ def _check(scenario: Scenario, text: str, key: str | None) -> TubeSet:
 
 
 def _load_shipped(scenario: Scenario) -> TubeSet | None:
-    path = resources.files("stt_env").joinpath("data", "tubes", f"{scenario.name}.json")
+    path = shipped_path(scenario.name)
     if not path.is_file():
         return None
     text = path.read_text()
