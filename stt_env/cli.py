@@ -274,8 +274,16 @@ def _run_bench(args) -> int:
     return 0
 
 
+def _add_benchmark(sub) -> None:
+    from .leaderboard import add_cli  # the suite leaderboard (stt_env/leaderboard.py)
+
+    add_cli(sub)
+
+
 # -- entry point -------------------------------------------------------------------------
-_SUBCOMMANDS: Sequence[Callable] = (_add_demo, _add_verify, _add_synth, _add_compare, _add_render, _add_bench)
+_SUBCOMMANDS: Sequence[Callable] = (
+    _add_demo, _add_verify, _add_synth, _add_compare, _add_render, _add_bench, _add_benchmark,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

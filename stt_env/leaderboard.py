@@ -1,0 +1,276 @@
+"""The leaderboard: every policy on every entry of a benchmark suite, scored with the same seeds.
+
+:func:`run_benchmark` calls :func:`stt_env.evaluate` for each (entry, policy) with the
+entry's frozen seed, shipped tubes and env options; :func:`write_leaderboard` writes
+
+* ``scenarios.csv`` -- one row per entry and policy: every summary metric of ``evaluate``;
+* ``overall.csv`` -- one row per policy: means over the entries (:data:`OVERALL_COLUMNS`);
+* ``leaderboard.json`` -- both, plus the suite, its digest, the settings and the wall time;
+* ``leaderboard.md`` -- the two tables as markdown;
+* ``heatmap.png`` -- T-RAS success per policy x entry.
+
+``stt-env benchmark --suite standard-v0 --policies stt,cbf --episodes 20 --workers 2 --out DIR``
+is the command line (:func:`add_cli`).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from .evaluation import EvalResult, _finite, evaluate, policy_label, resolve_policy
+from .suites import Suite, get_suite
+
+__all__ = ["run_benchmark", "write_leaderboard", "Leaderboard", "OVERALL_COLUMNS", "DEFAULT_POLICIES", "add_cli"]
+
+#: The policies of the default leaderboard (``random`` is left out: it fails everything).
+DEFAULT_POLICIES = "stt,go_to_goal,potential_field,cbf"
+
+#: (key, header, format) of the overall table: means over the suite's entries.
+OVERALL_COLUMNS = (
+    ("tras_success_rate", "T-RAS success", "{:.1%}"),
+    ("solved", "entries at 100%", "{}"),
+    ("collision_rate", "collision", "{:.1%}"),
+    ("unsafe_rate", "unsafe", "{:.1%}"),
+    ("reach_rate", "reach", "{:.1%}"),
+    ("reach_time_mean", "reach time (s)", "{:.2f}"),
+    ("effort_mean", "effort", "{:.1f}"),
+    ("out_of_tube_fraction", "out of tube", "{:.1%}"),
+    ("errors", "errors", "{:d}"),
+)
+
+
+@dataclass
+class Leaderboard:
+    """Results of a suite run: ``results[entry][policy]`` is an :class:`EvalResult`."""
+
+    suite: Suite
+    entries: list[str]
+    policies: list[str]
+    episodes: int
+    workers: int
+    results: dict[str, dict[str, EvalResult]]
+    wall_time: float
+
+    def overall(self) -> dict[str, dict[str, Any]]:
+        """Per policy: the mean over entries of each rate, reach time and effort; entries solved."""
+        table = {}
+        for p in self.policies:
+            sums = [self.results[e][p].summary for e in self.entries]
+            row: dict[str, Any] = {}
+            for key in ("tras_success_rate", "collision_rate", "unsafe_rate", "reach_rate", "effort_mean",
+                        "out_of_tube_fraction"):
+                row[key] = sum(s[key] for s in sums) / len(sums)
+            times = [s["reach_time_mean"] for s in sums if s["reach_time_mean"] is not None
+                     and math.isfinite(s["reach_time_mean"])]
+            row["reach_time_mean"] = sum(times) / len(times) if times else None
+            row["solved"] = sum(s["tras_success_rate"] == 1.0 for s in sums)
+            row["errors"] = int(sum(s["errors"] for s in sums))
+            table[p] = row
+        return table
+
+    def markdown(self) -> str:
+        """The overall table, then T-RAS success per entry (policy columns)."""
+        n = len(self.entries)
+        head = "| policy | " + " | ".join(h for _, h, _ in OVERALL_COLUMNS) + " |"
+        lines = [head, "|---|" + "|".join("---:" for _ in OVERALL_COLUMNS) + "|"]
+        for p, row in self.overall().items():
+            cells = [_cell(row[k], f) + (f"/{n}" if k == "solved" else "") for k, _, f in OVERALL_COLUMNS]
+            lines.append(f"| {p} | " + " | ".join(cells) + " |")
+        lines += ["", "| entry | level | " + " | ".join(self.policies) + " |",
+                  "|---|---:|" + "|".join("---:" for _ in self.policies) + "|"]
+        for e in self.entries:
+            level = self.suite.entry(e).level
+            lines.append(f"| {e} | {level} | " + " | ".join(
+                f"{self.results[e][p].summary['tras_success_rate']:.0%}" for p in self.policies) + " |")
+        return "\n".join(lines)
+
+
+def _cell(value: Any, fmt: str) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    return fmt.format(value)
+
+
+class _Bar:
+    """One progress line on stderr over all (entry, policy) runs."""
+
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.total, self.enabled, self.done, self.start = total, enabled, 0, time.monotonic()
+
+    def draw(self, what: str) -> None:
+        if not self.enabled:
+            return
+        fill = int(24 * self.done / max(self.total, 1))
+        sys.stderr.write(f"\r[{'#' * fill}{'.' * (24 - fill)}] {self.done}/{self.total} runs "
+                         f"{time.monotonic() - self.start:6.0f} s  {what:<32}")
+        if self.done >= self.total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def run_benchmark(
+    suite: str | Suite = "standard-v0",
+    policies: Sequence[Any] = tuple(DEFAULT_POLICIES.split(",")),
+    episodes: int = 20,
+    workers: int = 1,
+    entries: Sequence[str] | None = None,
+    progress: bool | None = None,
+) -> Leaderboard:
+    """Run every policy on every (selected) entry of ``suite``; a :class:`Leaderboard`.
+
+    Entry ``e`` runs episodes with seeds ``e.seed .. e.seed + episodes - 1``, its shipped
+    tubes and its env options, so a result depends only on the suite version, the policy
+    and ``episodes`` (not on ``workers``).
+    """
+    suite = get_suite(suite) if isinstance(suite, str) else suite
+    selected = suite.select(list(entries) if entries else None)
+    if isinstance(policies, str) or not policies:
+        raise ValueError(f"policies must be a non-empty sequence, got {policies!r}")
+    labels = [policy_label(p) for p in policies]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"duplicate policies {labels}")
+    for p in policies:
+        resolve_policy(p)  # a bad name fails before any episode
+    bar = _Bar(len(selected) * len(policies), sys.stderr.isatty() if progress is None else bool(progress))
+    results: dict[str, dict[str, EvalResult]] = {}
+    t0 = time.perf_counter()
+    for e in selected:
+        tubes = e.tubes()
+        results[e.name] = {}
+        for p, label in zip(policies, labels):
+            bar.draw(f"{e.name} / {label}")
+            results[e.name][label] = evaluate(p, e.scenario, episodes=episodes, seed=e.seed, workers=workers,
+                                              progress=False, label=label, tubes=tubes, **e.env)
+            bar.done += 1
+        bar.draw("")
+    return Leaderboard(suite, [e.name for e in selected], labels, int(episodes), int(workers), results,
+                       time.perf_counter() - t0)
+
+
+#: Columns of ``scenarios.csv`` before the summary metrics.
+ENTRY_COLUMNS = ("suite", "entry", "level", "scenario", "agents", "dynamics", "disturbance", "model", "stay_time",
+                 "seed", "policy")
+
+
+def write_leaderboard(board: Leaderboard, out_dir: str | Path, figure: bool = True) -> list[Path]:
+    """Write the CSV, JSON, markdown and (optionally) the heat map; the paths written."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    keys = list(next(iter(next(iter(board.results.values())).values())).summary)
+    rows = []
+    for name in board.entries:
+        e = board.suite.entry(name)
+        for p in board.policies:
+            meta = [board.suite.name, name, e.level, e.scenario.name, len(e.scenario.agents), e.scenario.dynamics,
+                    e.scenario.disturbance, e.env.get("disturbance", "random"), e.env.get("stay_time", 0.0),
+                    e.seed, p]
+            rows.append(dict(zip(ENTRY_COLUMNS, meta)) | board.results[name][p].summary)
+    path = out / "scenarios.csv"
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=[*ENTRY_COLUMNS, *keys])
+        w.writeheader()
+        w.writerows(rows)
+    written.append(path)
+    overall = board.overall()
+    path = out / "overall.csv"
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["policy", *(k for k, _, _ in OVERALL_COLUMNS), "entries"])
+        for p, row in overall.items():
+            w.writerow([p, *("" if row[k] is None else row[k] for k, _, _ in OVERALL_COLUMNS), len(board.entries)])
+    written.append(path)
+    payload = {
+        "suite": board.suite.name, "suite_digest": board.suite.digest, "episodes": board.episodes,
+        "workers": board.workers, "cpu_count": os.cpu_count(), "wall_time_s": round(board.wall_time, 1),
+        "policies": board.policies, "entries": board.entries, "overall": overall, "scenarios": rows,
+    }
+    path = out / "leaderboard.json"
+    path.write_text(json.dumps(_finite(payload), indent=1) + "\n")
+    written.append(path)
+    path = out / "leaderboard.md"
+    path.write_text(board.markdown() + "\n")
+    written.append(path)
+    if figure:
+        written.append(plot_heatmap(board, out / "heatmap.png"))
+    return written
+
+
+def plot_heatmap(board: Leaderboard, path: str | Path) -> Path:
+    """Policy x entry heat map of T-RAS success, saved to ``path`` (PNG)."""
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    grid = np.array([[board.results[e][p].summary["tras_success_rate"] for e in board.entries]
+                     for p in board.policies])
+    fig = Figure(figsize=(1.0 + 0.62 * len(board.entries), 1.2 + 0.45 * len(board.policies)),
+                 constrained_layout=True)
+    ax = fig.subplots()
+    im = ax.imshow(grid, vmin=0.0, vmax=1.0, cmap="RdYlGn", aspect="auto")
+    ax.set_xticks(range(len(board.entries)), board.entries, rotation=45, ha="right", fontsize=8)
+    ax.set_yticks(range(len(board.policies)), board.policies, fontsize=9)
+    for i in range(grid.shape[0]):
+        for j in range(grid.shape[1]):
+            ax.text(j, i, f"{grid[i, j]:.0%}", ha="center", va="center", fontsize=7)
+    ax.set_title(f"{board.suite.name}: T-RAS success, {board.episodes} episodes per cell", fontsize=10)
+    fig.colorbar(im, ax=ax, fraction=0.03)
+    fig.savefig(path, dpi=110)
+    return Path(path)
+
+
+# -- command line ------------------------------------------------------------------------
+def add_cli(sub) -> None:
+    """Add the ``benchmark`` subcommand to the ``stt-env`` subparsers."""
+    p = sub.add_parser("benchmark", help="run every policy on every scenario of a suite: leaderboard CSV/JSON/figure")
+    p.add_argument("--suite", default="standard-v0", help="suite name (default standard-v0)")
+    p.add_argument("--policies", default=DEFAULT_POLICIES,
+                   help=f"comma-separated names or import paths (default {DEFAULT_POLICIES})")
+    p.add_argument("--episodes", type=int, default=20, help="episodes per policy and entry (default 20)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes (default 2; results do not depend on it)")
+    p.add_argument("--scenarios", default=None, help="comma-separated entries to run (default: all)")
+    p.add_argument("--out", default=None, help="output directory (default out/benchmark/<suite>)")
+    p.add_argument("--no-figure", action="store_true", help="skip heatmap.png")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=run_cli)
+
+
+def _writable_dir(path: Path) -> None:
+    """``ValueError`` unless ``path`` is (or can be made) a directory we can write into."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".stt_env_write_test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ValueError(f"--out {str(path)!r} is not writable ({exc.strerror or exc})") from None
+
+
+def run_cli(args) -> int:
+    """``stt-env benchmark``: validate everything, run, print the tables, write the files."""
+    if args.episodes < 1 or args.workers < 1:
+        raise ValueError(f"--episodes and --workers must be >= 1, got {args.episodes} and {args.workers}")
+    suite = get_suite(args.suite)
+    names = [s.strip() for s in args.scenarios.split(",") if s.strip()] if args.scenarios else None
+    suite.select(names)
+    policies = [p.strip() for p in args.policies.split(",") if p.strip()]
+    if not policies:
+        raise ValueError(f"--policies needs at least one name, got {args.policies!r}")
+    for p in policies:
+        resolve_policy(p)
+    out = Path(args.out or f"out/benchmark/{suite.name}")
+    _writable_dir(out)
+    board = run_benchmark(suite, policies, args.episodes, args.workers, names, progress=not args.quiet)
+    print(f"{suite.name}: {len(board.entries)} entries x {len(policies)} policies, {args.episodes} episodes each, "
+          f"{args.workers} worker(s) on {os.cpu_count()} cores, {board.wall_time:.0f} s\n")
+    print(board.markdown())
+    written = write_leaderboard(board, out, figure=not args.no_figure)
+    print(f"\nwrote {len(written)} files to {out}/: " + ", ".join(p.name for p in written))
+    return 0
