@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from .compare import _cell
 from .evaluation import EvalResult, _finite, evaluate, policy_label, resolve_policy
 from .suites import Suite, get_suite
 
@@ -91,12 +92,6 @@ class Leaderboard:
             lines.append(f"| {e} | {level} | " + " | ".join(
                 f"{self.results[e][p].summary['tras_success_rate']:.0%}" for p in self.policies) + " |")
         return "\n".join(lines)
-
-
-def _cell(value: Any, fmt: str) -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "-"
-    return fmt.format(value)
 
 
 class _Bar:
