@@ -23,7 +23,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Sequence
 
 from .compare import _cell
 from .evaluation import EvalResult, _finite, evaluate, policy_label, resolve_policy
@@ -122,8 +122,9 @@ def run_benchmark(
     """Run every policy on every (selected) entry of ``suite``; a :class:`Leaderboard`.
 
     Entry ``e`` runs episodes with seeds ``e.seed .. e.seed + episodes - 1``, its shipped
-    tubes and its env options, so a result depends only on the suite version, the policy
-    and ``episodes`` (not on ``workers``).
+    tubes (checked: digest and :func:`~stt_env.verify`, before any episode) and its env
+    options, so a result depends only on the suite version, the policy and ``episodes``
+    (not on ``workers``).
     """
     suite = get_suite(suite) if isinstance(suite, str) else suite
     selected = suite.select(list(entries) if entries else None)
@@ -134,11 +135,12 @@ def run_benchmark(
         raise ValueError(f"duplicate policies {labels}")
     for p in policies:
         resolve_policy(p)  # a bad name fails before any episode
+    t0 = time.perf_counter()
+    tube_sets = {e.name: e.tubes() for e in selected}
     bar = _Bar(len(selected) * len(policies), sys.stderr.isatty() if progress is None else bool(progress))
     results: dict[str, dict[str, EvalResult]] = {}
-    t0 = time.perf_counter()
     for e in selected:
-        tubes = e.tubes()
+        tubes = tube_sets[e.name]
         results[e.name] = {}
         for p, label in zip(policies, labels):
             bar.draw(f"{e.name} / {label}")

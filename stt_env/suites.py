@@ -75,9 +75,19 @@ class SuiteEntry:
     tests: str
     tubes_path: Path
 
-    def tubes(self) -> TubeSet:
-        """The shipped tubes (parsed, not re-verified; the suite test verifies them)."""
-        return TubeSet.from_json(self.tubes_path)
+    def tubes(self, check: bool = True) -> TubeSet:
+        """The shipped tubes; with ``check``, ``ValueError`` unless they match the digest and verify."""
+        tubes = TubeSet.from_json(self.tubes_path)
+        if check:
+            from .verification import verify
+
+            if tubes.scenario_digest != self.scenario.digest():
+                raise ValueError(f"shipped tubes {self.tubes_path} are for another scenario digest than "
+                                 f"{self.scenario.name!r}; rebuild with python -m stt_env.suites synth")
+            report = verify(self.scenario, tubes)
+            if not report.ok:
+                raise ValueError(f"shipped tubes {self.tubes_path} fail verification: {report.summary().splitlines()[0]}")
+        return tubes
 
 
 @dataclass(frozen=True)

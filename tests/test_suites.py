@@ -149,3 +149,19 @@ def test_stt_satisfies_every_entry(entry):
     e = SUITE.entry(entry)
     res = evaluate("stt", e.scenario, episodes=2, seed=e.seed, tubes=e.tubes(), **e.env)
     assert res.summary["tras_success_rate"] == 1.0 and res.summary["out_of_tube_fraction"] == 0.0
+
+
+def test_stale_or_broken_shipped_tubes_are_refused(tmp_path):
+    copy = tmp_path / "v0"
+    shutil.copytree(suite_dir("standard-v0"), copy)
+    path = copy / "std0_rush4.tubes.json"
+    data = json.loads(path.read_text())
+    data["scenario_digest"] = "0" * 16
+    path.write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="another scenario digest"):
+        _load(copy, None).entry("rush4").tubes()
+    data = json.loads((suite_dir("standard-v0") / "std0_rush4.tubes.json").read_text())
+    data["tubes"]["R1"]["lower"][0] = [v - 1.0 for v in data["tubes"]["R1"]["lower"][0]]  # leaves its start box
+    path.write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="fail verification"):
+        _load(copy, None).entry("rush4").tubes()
