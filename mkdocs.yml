@@ -30,4 +30,5 @@ nav:
   - Tube shield: shield.md
   - Evaluation: evaluation.md
   - CLI: cli.md
+  - Benchmark suite: suite.md
   - Benchmarks: benchmarks.md
