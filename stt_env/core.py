@@ -119,6 +119,12 @@ class BatchCore:
             layout[name] = slice(start, start + len(a))
             start += len(a)
         self.layout = layout
+        for name, a, b in fields:  # finite float32 bounds, as Gymnasium spaces need
+            with np.errstate(over="ignore"):
+                finite = np.isfinite(np.asarray(a, np.float32)).all() and np.isfinite(np.asarray(b, np.float32)).all()
+            if not finite:
+                raise ValueError(f"scenario {sc.name!r}: the bound of observation field {name!r} ({np.max(np.abs(b)):.3g}) "
+                                 "overflows float32; use smaller arena sizes or obstacle velocities")
         self.obs_low = np.concatenate([f[1] for f in fields]).astype(np.float32)
         self.obs_high = np.concatenate([f[2] for f in fields]).astype(np.float32)
         self.act_high = spec.action_bound

@@ -348,18 +348,15 @@ class TubeSet(Mapping[str, Tube]):
         """A TubeSet from JSON text or from a path to a JSON file.
 
         A ``str`` starting with ``{`` or ``[`` is JSON text; any other ``str`` or a
-        ``Path`` is a file name (``OSError`` if it cannot be read).
+        ``Path`` is a file name (``OSError`` if it cannot be read). Strict JSON: duplicate
+        keys, NaN/Infinity, deep nesting, non-UTF-8 files and an empty name are ``ValueError``.
         """
-        where = "tube set"
+        from .validate import loads_json, read_json
+
         if isinstance(text_or_path, str) and text_or_path.lstrip()[:1] in ("{", "["):
-            text = text_or_path
+            data = loads_json(text_or_path, "tube set")
         else:
-            where = str(text_or_path)
-            text = Path(text_or_path).read_text()
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{where} is not valid JSON: {exc}") from exc
+            data = read_json(text_or_path)  # names the file; refuses an empty name
         return cls.from_dict(data)
 
     @classmethod

@@ -276,3 +276,16 @@ def test_high_degree_evaluation_is_accurate(degree):
     dlo, _ = tube.derivative(t)
     for k, tk in enumerate(t):
         assert dlo[k, 0] == pytest.approx(_exact_bernstein(d[0], tk / 10.0), abs=1e-10)
+
+
+def test_from_json_is_strict_and_names_the_problem(tmp_path):
+    with pytest.raises(ValueError, match="empty file name"):
+        TubeSet.from_json("")
+    with pytest.raises(ValueError, match="nested too deeply"):
+        TubeSet.from_json("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(ValueError, match="duplicate"):
+        TubeSet.from_json('{"horizon": 1, "horizon": 2}')
+    bad = tmp_path / "t.json"
+    bad.write_bytes(b"{\xff}")
+    with pytest.raises(ValueError, match="t.json.*UTF-8"):
+        TubeSet.from_json(bad)
