@@ -25,6 +25,7 @@ from .scenarios import (
     register_scenario,
     save_scenario,
 )
+from .suites import SUITES, get_suite, register_suite
 from .synthesis import InfeasibleSpecError, SynthesisTimeout, reference_tubes, synthesize
 from .tubes import Tube, TubeSet
 from .verification import VerificationReport, Violation, verify
@@ -42,6 +43,9 @@ __all__ = [
     "save_scenario",
     "random_scenario",
     "register_scenario",
+    "SUITES",
+    "get_suite",
+    "register_suite",
     "Tube",
     "TubeSet",
     "paper_tubes",
