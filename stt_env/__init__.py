@@ -27,6 +27,7 @@ from .scenarios import (
     save_scenario,
 )
 from .shielding import Shield, shield
+from .suites import SUITES, get_suite, register_suite
 from .synthesis import InfeasibleSpecError, SynthesisTimeout, reference_tubes, synthesize
 from .tubes import Tube, TubeSet
 from .verification import VerificationReport, Violation, verify
@@ -44,6 +45,9 @@ __all__ = [
     "save_scenario",
     "random_scenario",
     "register_scenario",
+    "SUITES",
+    "get_suite",
+    "register_suite",
     "Tube",
     "TubeSet",
     "paper_tubes",
