@@ -41,3 +41,32 @@ def tracking_actions(env, obs: dict, gain: float = 3.0) -> dict:
             v = o[lay["velocity"]]
             out[name] = (gain * (u - v)).astype(np.float32)
     return out
+
+
+def assert_batch_matches_singles(name, batched, make_single, num_envs=3, seed=0, steps=40, on_step=None,
+                                 **options):
+    """Run ``batched.act_batch`` on a vector env and ``make_single().act`` on each sub-env's own
+    parallel env (seeded seed + b); assert the actions agree exactly at every step.
+
+    ``on_step(infos)`` is called with the vector env's info arrays after every step.
+    """
+    import stt_env
+
+    venv = stt_env.vector_env(name, num_envs, seed=seed, **options)
+    obs, infos = venv.reset()
+    batched.reset(venv)
+    singles = []
+    for b in range(num_envs):
+        env = stt_env.parallel_env(name, **options)
+        env.reset(seed=seed + b)
+        policy = make_single()
+        policy.reset(env)
+        singles.append(policy)
+    for _ in range(steps):
+        a = batched.act_batch(obs)
+        for b, policy in enumerate(singles):
+            rows = policy.act(dict(zip(venv.possible_agents, obs[b])))
+            np.testing.assert_array_equal(np.stack([rows[n] for n in venv.possible_agents]), a[b])
+        obs, _, _, _, infos = venv.step(a)
+        if on_step is not None:
+            on_step(infos)

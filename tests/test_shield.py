@@ -13,6 +13,8 @@ import stt_env
 from stt_env.evaluation import resolve_policy, run_episode
 from stt_env.scenarios import get_scenario
 from stt_env.shield_wrapper import ShieldWrapper, shield_env
+
+from env_fixtures import assert_batch_matches_singles
 from stt_env.shielding import (
     SHIELD_SETTINGS,
     Shield,
@@ -277,24 +279,10 @@ def test_shield_on_the_vector_env_equals_the_single_env_path(name, policy):
     """act_batch on 3 envs = act on each env alone; evaluate(num_envs) gives the same records."""
     from stt_env.shielding import shield
 
-    venv = stt_env.vector_env(name, 3, seed=2)
-    obs, _ = venv.reset()
-    batched = shield(policy)
-    batched.reset(venv)
-    singles = []
-    for b in range(3):
-        env = stt_env.parallel_env(name)
-        env.reset(seed=2 + b)
-        sh = shield(policy)
-        sh.reset(env)
-        singles.append(sh)
-    for _ in range(40):
-        a = batched.act_batch(obs)
-        for b, sh in enumerate(singles):
-            rows = sh.act(dict(zip(venv.possible_agents, obs[b])))
-            np.testing.assert_array_equal(np.stack([rows[n] for n in venv.possible_agents]), a[b])
-        obs, _, _, _, infos = venv.step(a)
+    def in_tube(infos):
         assert infos["in_tube"].all()
+
+    assert_batch_matches_singles(name, shield(policy), lambda: shield(policy), seed=2, on_step=in_tube)
     one = stt_env.evaluate(f"shield:{policy}", name, episodes=2, seed=5)
     many = stt_env.evaluate(f"shield:{policy}", name, episodes=2, seed=5, num_envs=2)
     assert [r.to_dict() for r in one.records] == [r.to_dict() for r in many.records]

@@ -13,6 +13,8 @@ import stt_env
 from stt_env.controller import STTController
 from stt_env.vector import AgentVectorEnv
 
+from env_fixtures import assert_batch_matches_singles
+
 BUILTINS = ["omni4", "omni4_dynamic", "drone4"]
 
 
@@ -83,23 +85,7 @@ def test_stt_controller_keeps_every_agent_in_its_tube_on_256_envs(name):
 
 
 def test_act_batch_equals_act_row_by_row():
-    venv = stt_env.vector_env("drone4", 3, seed=5)
-    obs, _ = venv.reset()
-    batch = STTController()
-    batch.reset(venv)
-    singles = []
-    for b in range(3):
-        env = stt_env.parallel_env("drone4")
-        env.reset(seed=5 + b)
-        ctl = STTController()
-        ctl.reset(env)
-        singles.append(ctl)
-    for _ in range(60):
-        a = batch.act_batch(obs)
-        for b, ctl in enumerate(singles):
-            rows = ctl.act(dict(zip(venv.possible_agents, obs[b])))
-            np.testing.assert_array_equal(np.stack([rows[n] for n in venv.possible_agents]), a[b])
-        obs, *_ = venv.step(a)
+    assert_batch_matches_singles("drone4", STTController(), STTController, seed=5, steps=60)
 
 
 @pytest.mark.parametrize(
@@ -211,20 +197,5 @@ def test_any_baseline_runs_on_the_vector_env_as_on_single_envs():
     from baselines import PotentialField
     from stt_env.policy import PerEnvPolicy
 
-    venv = stt_env.vector_env("omni4_dynamic", 2, seed=8, disturbance="none")
-    obs, _ = venv.reset()
-    batched = PerEnvPolicy(PotentialField)
-    batched.reset(venv)
-    envs = [stt_env.parallel_env("omni4_dynamic", disturbance="none") for _ in range(2)]
-    singles = []
-    for b, env in enumerate(envs):
-        env.reset(seed=8 + b)
-        pol = PotentialField()
-        pol.reset(env)
-        singles.append(pol)
-    for _ in range(40):
-        a = batched.act_batch(obs)
-        for b, pol in enumerate(singles):
-            rows = pol.act(dict(zip(venv.possible_agents, obs[b])))
-            np.testing.assert_array_equal(np.stack([rows[n] for n in venv.possible_agents]), a[b])
-        obs, *_ = venv.step(a)
+    assert_batch_matches_singles("omni4_dynamic", PerEnvPolicy(PotentialField), PotentialField, num_envs=2, seed=8,
+                                 disturbance="none")
