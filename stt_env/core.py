@@ -221,6 +221,10 @@ class BatchCore:
         effort = np.sum(a * a, axis=-1) * self.dt
         return self._score(slice(None), self.positions, code, partner, effort)
 
+    def tube_bounds(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every agent's tube at each time ``t`` (n,) (s), held after t_c: lower, upper (n, M, dim)."""
+        return self.tubes.bounds_grid(t, self._tube_rows)
+
     def episode_end(self) -> tuple[np.ndarray, np.ndarray]:
         """(terminated, truncated), each (B,): an episode ends after ``max_cycles`` steps, as a
         termination when the task's time t_c + stay is over by then (time is observed, so that
@@ -233,7 +237,7 @@ class BatchCore:
         """Score envs ``env_ids`` (indices, or a slice for all) whose centres are ``pos`` (n, M, dim);
         caches what observations need."""
         t = self.steps[env_ids] * self.dt
-        lo, hi = self.tubes.bounds_grid(t, self._tube_rows)
+        lo, hi = self.tube_bounds(t)
         score = self.scorer.score(env_ids, self.stats, pos, t,
                                   self.steps[env_ids], lo, hi, code, partner, effort, first=first)
         self._tube_lo[env_ids], self._tube_hi[env_ids] = lo, hi

@@ -319,7 +319,7 @@ class STTParallelEnv(ParallelEnv):
 
     def _tube_bounds(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Every agent's tube at ``t`` (held at t_c afterwards): lower, upper, each (M, dim)."""
-        lo, hi = self.tubes.bounds_grid(np.array([float(t)]), self.core._tube_rows)
+        lo, hi = self.core.tube_bounds(np.array([float(t)]))
         return lo[0], hi[0]
 
     # -- rendering --------------------------------------------------------------------

@@ -145,8 +145,8 @@ class OmniDynamics:
         self._fields_arb = pymunk.batch.ArbiterFields.BODY_A_ID | pymunk.batch.ArbiterFields.BODY_B_ID
         self._space = space
 
-    def _candidates(self, p: np.ndarray) -> np.ndarray:
-        """Envs (sorted indices) where some robot may touch something at positions ``p`` (B, M, 2)."""
+    def _candidates(self, p: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Envs (sorted indices) where some robot may touch something at positions ``p`` (B, M, 2), times ``t`` (B,)."""
         if self.broadphase == "numpy":
             return np.arange(self.num_envs)
         if self._space is None:
@@ -167,8 +167,8 @@ class OmniDynamics:
         g = self.geometry
         if g.any_moving:  # moving boxes are not in pymunk: any robot within reach of one
             for k in np.flatnonzero(g.moving):
-                lo = g.box_lo[k] + g.box_vel[k] * self._t_end[:, None] - g.radius - DETECTION_MARGIN
-                hi = g.box_hi[k] + g.box_vel[k] * self._t_end[:, None] + g.radius + DETECTION_MARGIN
+                lo = g.box_lo[k] + g.box_vel[k] * t[:, None] - g.radius - DETECTION_MARGIN
+                hi = g.box_hi[k] + g.box_vel[k] * t[:, None] + g.radius + DETECTION_MARGIN
                 hit |= np.any(np.all((p >= lo[:, None]) & (p <= hi[:, None]), axis=-1), axis=1)
         return np.flatnonzero(hit)
 
@@ -216,11 +216,11 @@ class OmniDynamics:
             vel = np.stack([c * v1 - sn * v2 + w[..., 0], sn * v1 + c * v2 + w[..., 1]], axis=-1)
             p = p + vel * h
             theta = theta + om * h
-            self._t_end = t + (s + 1) * h
-            envs = self._candidates(p)
+            t_end = t + (s + 1) * h
+            envs = self._candidates(p, t_end)
             if envs.size:
                 sub_code, sub_partner = code[envs], partner[envs]
-                q, _ = contacts.resolve(self.geometry, p[envs], None, self._t_end[envs], sub_code, sub_partner)
+                q, _ = contacts.resolve(self.geometry, p[envs], None, t_end[envs], sub_code, sub_partner)
                 p[envs] = q
                 code[envs], partner[envs] = sub_code, sub_partner
         self.headings = theta - (2.0 * math.pi) * np.round(theta / (2.0 * math.pi))
