@@ -45,3 +45,8 @@ def test_drones_3d_writes_its_figure(tmp_path):
 def test_examples_have_a_usage_docstring(script):
     text = (ROOT / "examples" / script).read_text()
     assert text.startswith('"""') and f"examples/{script}" in text and 'if __name__ == "__main__":' in text
+
+
+def test_vector_env_example_keeps_every_env_in_its_tubes():
+    out = run("vector_env.py", "--num-envs", "8", "--episodes", "2")
+    assert out.count("8/8 envs in tube every step, 8/8 T-RAS satisfied") == 2
