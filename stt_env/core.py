@@ -114,6 +114,10 @@ class BatchCore:
             tlo = np.minimum(lo, min(min(t.lower.min(), t.upper.min()) for t in tubes))
             thi = np.maximum(hi, max(max(t.lower.max(), t.upper.max()) for t in tubes))
             fields += [("tube_lower", tlo, thi), ("tube_upper", tlo, thi)]
+        if self.options.obs_obstacles:
+            vbox = max((float(np.max(np.abs(o.velocity))) for o in sc.obstacles), default=0.0)
+            fields += [("obstacle_vector", np.tile(-size, K), np.tile(size, K)),
+                       ("obstacle_velocity", np.full(K * dim, -vbox), np.full(K * dim, vbox))]
         layout, start = {}, 0
         for name, a, _ in fields:
             layout[name] = slice(start, start + len(a))
@@ -273,6 +277,15 @@ class BatchCore:
         if self.options.obs_tube:
             obs[..., lay["tube_lower"]] = self._tube_lo[ids]
             obs[..., lay["tube_upper"]] = self._tube_hi[ids]
+        if self.options.obs_obstacles and self._clearance.shape[-1]:
+            g = self.scorer.geometry
+            lo, hi, active = g.boxes_at(self.steps[ids] * self.dt)
+            p = pos[:, :, None]  # (n, M, 1, dim) against (n or 1, 1, K, dim)
+            on = active[:, None, :, None]
+            nearest = np.where(on, np.minimum(np.maximum(p, lo[:, None]), hi[:, None]) - p, 0.0)
+            obs[..., lay["obstacle_vector"]] = nearest.reshape(n, M, -1)
+            moving = np.where(on, g.box_vel, 0.0)  # (n, 1, K, dim)
+            obs[..., lay["obstacle_velocity"]] = np.broadcast_to(moving, (n, M) + g.box_vel.shape).reshape(n, M, -1)
         np.minimum(obs, self.obs_high, out=obs)
         np.maximum(obs, self.obs_low, out=obs)
         return obs

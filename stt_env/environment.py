@@ -101,8 +101,10 @@ class STTParallelEnv(ParallelEnv):
     ``others_rel_pos`` ((M-1) dim: other agents' positions minus own, agent order),
     ``others_rel_vel`` ((M-1) dim), ``obstacle_clearance`` (K: Euclidean distance from the
     centre to each unsafe box minus r, negative when overlapping; the arena diagonal while
-    a box is inactive) and, with ``obs_tube=True``, ``tube_lower``/``tube_upper`` (dim
-    each: own tube at t). Values are clipped to the space's finite bounds.
+    a box is inactive), with ``obs_tube=True`` ``tube_lower``/``tube_upper`` (dim each: own
+    tube at t) and, with ``obs_obstacles=True``, ``obstacle_vector``/``obstacle_velocity``
+    (K dim each: nearest point of each unsafe box minus the centre, and the box's velocity;
+    zeros while inactive). Values are clipped to the space's finite bounds.
 
     Action Space
     ------------

@@ -37,6 +37,8 @@ class EnvOptions:
     disturbance: str = field(default="random", metadata=_doc(
         "disturbance model: " + ", ".join(repr(m) for m in DISTURBANCE_MODELS) + " (bound: Scenario.disturbance)"))
     obs_tube: bool = field(default=False, metadata=_doc("append the agent's tube bounds at t to its observation"))
+    obs_obstacles: bool = field(default=False, metadata=_doc(
+        "append, per unsafe box, the vector from the centre to its nearest point and its velocity (zero while inactive)"))
     reward_fn: Callable | None = field(default=None, metadata=_doc(
         "parallel_env only: reward_fn(env, agent, info) -> float replaces the default reward"))
     init_margin: float = field(default=0.1, metadata=_doc(
@@ -81,6 +83,7 @@ class EnvOptions:
             raise ValueError(f"render_size must be at least 16 x 16 pixels, got {self.render_size!r}")
         object.__setattr__(self, "render_size", (width, height))
         object.__setattr__(self, "obs_tube", bool(self.obs_tube))
+        object.__setattr__(self, "obs_obstacles", bool(self.obs_obstacles))
         if self.broadphase not in ("pymunk", "numpy"):
             raise ValueError(f"broadphase must be 'pymunk' or 'numpy', got {self.broadphase!r}")
 

@@ -488,3 +488,25 @@ def test_an_obstacle_speed_that_overflows_float32_bounds_is_refused():
                     agent_radius=sc.agent_radius)
     with pytest.raises(ValueError, match="velocity.*overflows float32"):
         stt_env.parallel_env(fast, tubes=straight_tubes(fast))
+
+
+def test_obstacle_observation_gives_the_nearest_point_and_velocity():
+    env = stt_env.parallel_env("omni4_dynamic", obs_obstacles=True)
+    obs, _ = env.reset(seed=1)
+    lay = env.observation_layout()
+    rng = np.random.default_rng(0)
+    sc = env.scenario
+    for _ in range(60):
+        obs, *_ = env.step(random_actions(env, rng))
+        for j, agent in enumerate(env.possible_agents):
+            vec = obs[agent][lay["obstacle_vector"]].reshape(len(sc.obstacles), 2)
+            vel = obs[agent][lay["obstacle_velocity"]].reshape(len(sc.obstacles), 2)
+            p = env.positions[j]
+            for k, ob in enumerate(sc.obstacles):
+                if ob.is_active(env.t):
+                    box = ob.box_at(env.t)
+                    np.testing.assert_allclose(vec[k], np.clip(p, box.lo, box.hi) - p, atol=1e-5)
+                    np.testing.assert_allclose(vel[k], ob.velocity, atol=1e-6)
+                else:
+                    assert not vec[k].any() and not vel[k].any()
+            assert env.observation_space(agent).contains(obs[agent])
