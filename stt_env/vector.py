@@ -175,18 +175,28 @@ class AgentVectorEnv(gymnasium.vector.VectorEnv):
     ``num_envs = B * M``; row ``b * M + j`` is agent j of env b. Autoreset is same-step
     (``metadata["autoreset_mode"]``); ``infos`` are flat (B*M,) arrays, with ``final_obs``
     (B*M, obs_dim) and ``_final`` (B*M,) after an episode end. Each row's own T-RAS task ends
-    with its env's episode; an agent's terminations and truncations follow its env.
+    with its env's episode; an agent's terminations and truncations follow its env. With
+    ``normalize=True`` observations are mapped affinely from their finite bounds onto [-1, 1]
+    (a learner's view; policies that read SI fields, like the STT law, use the vector env).
     """
 
     metadata = {"autoreset_mode": gymnasium.vector.AutoresetMode.SAME_STEP}
 
-    def __init__(self, venv: STTVectorEnv) -> None:
+    def __init__(self, venv: STTVectorEnv, normalize: bool = False) -> None:
         if not venv.autoreset:
             raise ValueError("AgentVectorEnv needs an STTVectorEnv with autoreset=True")
         self.venv = venv
         M = len(venv.possible_agents)
         self.num_envs = venv.num_envs * M
-        self.single_observation_space = venv.single_observation_space
+        space = venv.single_observation_space
+        self.normalize = bool(normalize)
+        if self.normalize:  # affine map of the finite bounds onto [-1, 1]
+            low, high = space.low.astype(np.float64), space.high.astype(np.float64)
+            span = np.where(high > low, high - low, 1.0)
+            self._scale, self._offset = (2.0 / span).astype(np.float32), (-1.0 - 2.0 * low / span).astype(np.float32)
+            ones = np.ones_like(space.low)
+            space = gymnasium.spaces.Box(-ones, ones, dtype=np.float32)
+        self.single_observation_space = space
         self.single_action_space = venv.single_action_space
         self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, self.num_envs)
         self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, self.num_envs)
@@ -194,20 +204,26 @@ class AgentVectorEnv(gymnasium.vector.VectorEnv):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         obs, infos = self.venv.reset(seed=seed)
-        return obs.reshape(self.num_envs, -1), self._flat(infos)
+        return self._obs(obs), self._flat(infos)
 
     def step(self, actions: np.ndarray):
         a = np.asarray(actions).reshape(*self._shape, -1)
         obs, rew, term, trunc, infos = self.venv.step(a)
-        return (obs.reshape(self.num_envs, -1), rew.reshape(-1), term.reshape(-1), trunc.reshape(-1),
-                self._flat(infos))
+        return self._obs(obs), rew.reshape(-1), term.reshape(-1), trunc.reshape(-1), self._flat(infos)
+
+    def _obs(self, obs: np.ndarray) -> np.ndarray:
+        """(B*M, obs_dim) rows, mapped onto [-1, 1] when normalising."""
+        flat = obs.reshape(self.num_envs, -1)
+        if self.normalize:
+            flat = np.clip(flat * self._scale + self._offset, -1.0, 1.0)
+        return flat
 
     def _flat(self, infos: dict) -> dict:
         out = {}
         M = self._shape[1]
         for key, value in infos.items():
             if key == "final_obs":
-                out[key] = value.reshape(self.num_envs, -1)
+                out[key] = self._obs(value)
             elif key == "_final":
                 out[key] = np.repeat(value, M)
             else:

@@ -199,3 +199,19 @@ def test_any_baseline_runs_on_the_vector_env_as_on_single_envs():
 
     assert_batch_matches_singles("omni4_dynamic", PerEnvPolicy(PotentialField), PotentialField, num_envs=2, seed=8,
                                  disturbance="none")
+
+
+def test_agent_vector_env_can_normalise_observations_to_unit_bounds():
+    raw = AgentVectorEnv(stt_env.vector_env("drone4", 2, max_cycles=3))
+    unit = AgentVectorEnv(stt_env.vector_env("drone4", 2, max_cycles=3), normalize=True)
+    o_raw, _ = raw.reset(seed=1)
+    o_unit, _ = unit.reset(seed=1)
+    space = raw.single_observation_space
+    assert np.all(unit.single_observation_space.low == -1) and np.all(unit.single_observation_space.high == 1)
+    assert unit.observation_space.contains(o_unit)
+    expected = 2 * (o_raw.astype(float) - space.low) / (space.high - space.low) - 1
+    np.testing.assert_allclose(o_unit, expected, atol=1e-5)
+    a = raw.action_space.sample()
+    for _ in range(3):
+        _, _, _, trunc, infos = unit.step(a)
+    assert trunc.all() and np.abs(infos["final_obs"]).max() <= 1.0
