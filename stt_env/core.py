@@ -16,7 +16,7 @@ import numpy as np
 
 from .dynamics import get_dynamics, make_disturbance
 from .options import EnvOptions
-from .scoring import EpisodeStats, Scorer, StepScore
+from .scoring import REWARDS, EpisodeStats, Scorer, StepScore
 from .tubes import TubeSet
 
 __all__ = ["BatchCore"]
@@ -56,7 +56,7 @@ class BatchCore:
         self._tube_rows = np.array([order.index(a) for a in scenario.agent_names])
         self.dynamics = self.spec.make(scenario, B, options.substeps, broadphase=options.broadphase)
         self.disturbance = make_disturbance(options.disturbance, scenario.disturbance, B, M, self.spec.disturbance_dim)
-        self.scorer = Scorer(scenario, self.horizon_steps)
+        self.scorer = Scorer(scenario, self.horizon_steps, self.task_steps)
         self.stats = EpisodeStats.zeros(B, M)
         self.steps = np.zeros(B, dtype=np.int64)
         self._rngs: list = [None] * B
@@ -186,7 +186,7 @@ class BatchCore:
         self.disturbance.reset(env_ids, rngs)
         self.steps[env_ids] = 0
         self.stats.clear(env_ids)
-        self.stats.distance[env_ids] = self.scorer.distance(pos)
+        self.stats.distance[env_ids] = self.stats.initial_distance[env_ids] = self.scorer.distance(pos)
         none = np.zeros((env_ids.size, M), dtype=np.int64)
         return self._score(env_ids, pos, none, none - 1, np.zeros((env_ids.size, M)), first=True)
 
@@ -228,6 +228,10 @@ class BatchCore:
     def tube_bounds(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Every agent's tube at each time ``t`` (n,) (s), held after t_c: lower, upper (n, M, dim)."""
         return self.tubes.bounds_grid(t, self._tube_rows)
+
+    def reward(self, score: StepScore) -> np.ndarray:
+        """The step's rewards (S, M) under the ``reward`` option (:data:`stt_env.scoring.REWARDS`)."""
+        return REWARDS[self.options.reward](score, self.task_steps)
 
     def episode_end(self) -> tuple[np.ndarray, np.ndarray]:
         """(terminated, truncated), each (B,): an episode ends after ``max_cycles`` steps, as a

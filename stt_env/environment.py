@@ -24,7 +24,7 @@ from pettingzoo.utils.wrappers import BaseWrapper
 from .core import BatchCore
 from .options import OPTION_NAMES, EnvOptions
 from .scenarios import SCENARIOS, Scenario, get_scenario
-from .scoring import INFO_FIELDS, default_reward
+from .scoring import INFO_FIELDS
 
 __all__ = [
     "STTParallelEnv", "CheckedAEC", "parallel_env", "env", "raw_env", "OPTIONS", "register_builtins",
@@ -116,9 +116,11 @@ class STTParallelEnv(ParallelEnv):
 
     Rewards
     -------
-    :func:`stt_env.scoring.default_reward`: progress to the target centre, minus 1 per
-    contact, minus 1 if unsafe, plus 10 at t_c in the target. ``reward_fn(env, agent,
-    info) -> float`` replaces it.
+    The ``reward`` option (:data:`stt_env.scoring.REWARDS`): ``"shaped"`` (default: progress to
+    the target centre, minus 1 per contact, minus 1 if unsafe, plus 10 at t_c in the target),
+    ``"dense"`` (progress / initial distance, -1/T per contact, unsafe or out-of-tube step, +1 at
+    t_c in the target: parts of comparable size per episode) or ``"sparse"``
+    (+1 at the task's end when T-RAS holds). ``reward_fn(env, agent, info) -> float`` replaces it.
 
     Info
     ----
@@ -253,7 +255,7 @@ class STTParallelEnv(ParallelEnv):
         infos = self._infos(score)
         names = self.possible_agents
         if self.reward_fn is None:
-            rewards = dict(zip(names, default_reward(score)[0].tolist()))
+            rewards = dict(zip(names, self.core.reward(score)[0].tolist()))
         else:
             rewards = {name: float(self.reward_fn(self, name, infos[name])) for name in names}
         if self.render_mode is not None:

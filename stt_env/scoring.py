@@ -5,9 +5,18 @@ stated. Nothing here builds dicts; the PettingZoo view does that from :class:`St
 Every operation is elementwise or reduces over agents or boxes only, so an env's score
 never depends on the other envs of the batch.
 
-Default reward per agent and step (:func:`default_reward`): ``PROGRESS_WEIGHT`` x (decrease
-of the distance to the target centre, m) ``- COLLISION_PENALTY`` if it touched anything
-``- UNSAFE_PENALTY`` if unsafe ``+ TARGET_BONUS`` at the step reaching t_c when in the target.
+Rewards (:data:`REWARDS`, the env option ``reward``), per agent and step:
+
+``"shaped"`` (default, :func:`default_reward`)
+    ``PROGRESS_WEIGHT`` x (decrease of the distance to the target centre, m)
+    ``- COLLISION_PENALTY`` if it touched anything ``- UNSAFE_PENALTY`` if unsafe
+    ``+ TARGET_BONUS`` at the step reaching t_c when in the target.
+``"dense"`` (:func:`dense_reward`): parts of comparable size over an episode: progress /
+    initial distance d0 to the target centre (sums to 1 - d_end / d0: +1 on arrival), ``-1/T``
+    per step with a contact, ``-1/T`` per unsafe step, ``-1/T`` per step out of the tube (each
+    penalty sums to [-1, 0]; T = the task's steps), and ``+1`` at t_c when in the target.
+``"sparse"`` (:func:`sparse_reward`): the T-RAS task itself: ``+1`` at the task's last step
+    (t_c + stay) when ``tras_satisfied``, else 0.
 """
 
 from __future__ import annotations
@@ -20,7 +29,8 @@ from .dynamics import contacts
 from .geometry import last_axis_max, last_axis_norm
 
 __all__ = [
-    "Scorer", "StepScore", "EpisodeStats", "default_reward", "INFO_FIELDS",
+    "Scorer", "StepScore", "EpisodeStats", "default_reward", "dense_reward", "sparse_reward", "REWARDS",
+    "INFO_FIELDS",
     "PROGRESS_WEIGHT", "COLLISION_PENALTY", "UNSAFE_PENALTY", "TARGET_BONUS",
 ]
 
@@ -72,6 +82,7 @@ class EpisodeStats:
     effort: np.ndarray
     target_ok: np.ndarray
     distance: np.ndarray  # distance to the target centre at the last step (m)
+    initial_distance: np.ndarray  # at the episode's start (m)
 
     @classmethod
     def zeros(cls, B: int, M: int) -> "EpisodeStats":
@@ -81,7 +92,7 @@ class EpisodeStats:
             tube_violations=np.zeros((B, M), np.int64), collisions=np.zeros((B, M), np.int64),
             agent_collisions=np.zeros((B, M), np.int64), unsafe_steps=np.zeros((B, M), np.int64),
             min_separation=np.full((B, M), np.inf), effort=np.zeros((B, M)),
-            target_ok=np.zeros((B, M), bool), distance=np.zeros((B, M)),
+            target_ok=np.zeros((B, M), bool), distance=np.zeros((B, M)), initial_distance=np.zeros((B, M)),
         )
 
     def clear(self, env_ids: np.ndarray) -> None:
@@ -125,7 +136,9 @@ class StepScore:
     steps: np.ndarray
     distance: np.ndarray
     progress: np.ndarray
+    initial_distance: np.ndarray
     at_horizon: np.ndarray
+    at_end: np.ndarray
     clearance: np.ndarray
     active: np.ndarray
 
@@ -152,11 +165,14 @@ class Scorer:
     scenario : Scenario
     horizon_steps : int
         The step at which t = t_c (the target must hold from then on).
+    task_steps : int, optional
+        The task's last step (t_c + stay; default ``horizon_steps``).
     """
 
-    def __init__(self, scenario, horizon_steps: int) -> None:
+    def __init__(self, scenario, horizon_steps: int, task_steps: int | None = None) -> None:
         self.scenario = scenario
         self.horizon_steps = int(horizon_steps)
+        self.task_steps = self.horizon_steps if task_steps is None else int(task_steps)
         self.radius = scenario.agent_radius
         self.target_lo = np.array([a.target.lo for a in scenario.agents], dtype=float)
         self.target_hi = np.array([a.target.hi for a in scenario.agents], dtype=float)
@@ -247,14 +263,32 @@ class Scorer:
             agent_collisions=stats.agent_collisions[idx].copy(), unsafe_steps=stats.unsafe_steps[idx].copy(),
             episode_min_separation=stats.min_separation[idx].copy(), episode_effort=stats.effort[idx].copy(),
             tras_satisfied=stats.target_ok[idx] & (stats.unsafe_steps[idx] == 0) & (stats.agent_collisions[idx] == 0),
-            steps=np.asarray(steps).copy(), distance=dist_target, progress=progress, at_horizon=at_horizon,
-            clearance=clearance, active=active,
+            steps=np.asarray(steps).copy(), distance=dist_target, progress=progress,
+            initial_distance=stats.initial_distance[idx].copy(), at_horizon=at_horizon,
+            at_end=steps == self.task_steps, clearance=clearance, active=active,
         )
 
 
-def default_reward(score: StepScore) -> np.ndarray:
+def default_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray:
     """The default shaped reward of a step, (S, M) (see the module docstring)."""
     r = PROGRESS_WEIGHT * score.progress
     r = r - COLLISION_PENALTY * (score.contact != contacts.NONE)
     r = r - UNSAFE_PENALTY * score.unsafe
     return r + TARGET_BONUS * (score.at_horizon[:, None] & score.in_target)
+
+
+def dense_reward(score: StepScore, task_steps: int) -> np.ndarray:
+    """The scale-balanced dense reward of a step, (S, M) (see the module docstring)."""
+    per_step = 1.0 / max(int(task_steps), 1)
+    r = score.progress / np.maximum(score.initial_distance, 1e-9)
+    r = r - per_step * ((score.contact != contacts.NONE) + score.unsafe + ~score.in_tube)
+    return r + 1.0 * (score.at_horizon[:, None] & score.in_target)
+
+
+def sparse_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray:
+    """The T-RAS reward, (S, M): 1 at the task's last step when the agent's task was met, else 0."""
+    return (score.at_end[:, None] & score.tras_satisfied).astype(float)
+
+
+#: Reward name -> function(score, task_steps) -> (S, M) array.
+REWARDS = {"shaped": default_reward, "dense": dense_reward, "sparse": sparse_reward}

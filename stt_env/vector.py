@@ -36,7 +36,6 @@ from .core import BatchCore
 from .environment import check_seed, resolve_scenario
 from .options import EnvOptions
 from .scenarios import Scenario
-from .scoring import default_reward
 
 __all__ = ["STTVectorEnv", "AgentVectorEnv", "vector_env"]
 
@@ -146,7 +145,7 @@ class STTVectorEnv:
             raise RuntimeError("step() called before reset(); call reset() first")
         a = self.core.check_actions(actions, self.possible_agents)
         score = self.core.step(a)
-        rewards = default_reward(score)
+        rewards = self.core.reward(score)
         infos = score.info_arrays()
         terminated, truncated = self.core.episode_end()
         done = terminated | truncated

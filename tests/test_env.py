@@ -510,3 +510,38 @@ def test_obstacle_observation_gives_the_nearest_point_and_velocity():
                 else:
                     assert not vec[k].any() and not vel[k].any()
             assert env.observation_space(agent).contains(obs[agent])
+
+
+@pytest.mark.parametrize("name", ["omni4", "drone4"])
+def test_reward_options_dense_is_scale_balanced_and_sparse_is_the_task(name):
+    from stt_env.controller import STTController
+
+    totals = {}
+    for reward in ("dense", "sparse"):
+        for policy in ("stt", "random"):
+            env = stt_env.parallel_env(name, reward=reward)
+            obs, _ = env.reset(seed=3)
+            d0 = {a: np.linalg.norm(env.positions[j] - env.scenario.agents[j].target.center)
+                  for j, a in enumerate(env.possible_agents)}
+            ctl = STTController()
+            ctl.reset(env)
+            rng = np.random.default_rng(0)
+            total = dict.fromkeys(env.possible_agents, 0.0)
+            while env.agents:
+                acts = ctl.act(obs) if policy == "stt" else random_actions(env, rng)
+                obs, rew, term, _, info = env.step(acts)
+                for a, r in rew.items():
+                    total[a] += r
+                    if reward == "sparse":
+                        assert r == (1.0 if term[a] and info[a]["tras_satisfied"] else 0.0)
+            totals[reward, policy] = total
+    for a, total in totals["dense", "stt"].items():
+        assert 1.5 < total <= 2.0 + 1e-9, (a, total)  # progress ~ +1, target bonus +1, no penalty
+    diag = float(np.linalg.norm(env.scenario.arena.size))
+    for a, total in totals["dense", "random"].items():
+        # progress sums to 1 - d_end / d0 >= 1 - diag / d0; each of the three penalties to [-1, 0]
+        assert 1.0 - diag / d0[a] - 3.0 - 1e-9 <= total < 1.0, (a, total)
+    assert all(v == 1.0 for v in totals["sparse", "stt"].values())
+    assert all(v == 0.0 for v in totals["sparse", "random"].values())
+    with pytest.raises(ValueError, match="reward"):
+        stt_env.parallel_env(name, reward="dense2")
