@@ -13,6 +13,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
+#: The design notes that live outside the repository: no page may cite them (spelled in two parts
+#: so that this file does not cite them either).
+MISSING_DESIGN_NOTES = "DESIGN" + ".md"
 
 
 def _gen_tables():
@@ -67,7 +70,7 @@ def test_a_stale_table_is_detected(tmp_path, monkeypatch):
 def test_readme_is_short_and_self_contained():
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     assert len(text.splitlines()) <= 220
-    assert "DESIGN.md" not in text
+    assert MISSING_DESIGN_NOTES not in text
     assert "make demo" in text and "make test" in text
     assert "<!-- leaderboard -->" in text
     for link in re.findall(r"\]\((docs/[^)#]+)", text):
@@ -76,7 +79,7 @@ def test_readme_is_short_and_self_contained():
 
 def test_no_page_mentions_design_md():
     for page in DOCS.glob("*.md"):
-        assert "DESIGN.md" not in page.read_text(encoding="utf-8"), page.name
+        assert MISSING_DESIGN_NOTES not in page.read_text(encoding="utf-8"), page.name
 
 
 def test_every_nav_page_exists_and_every_page_is_in_the_nav():
