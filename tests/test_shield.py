@@ -234,9 +234,10 @@ def test_wrapper_shields_random_actions_over_an_episode():
         obs, rewards, _, _, infos = env.step(raw)
         for a in raw:
             assert np.array_equal(infos[a]["action"], raw[a])  # learn_from="raw"
-            s = infos[a]["shield"]
-            assert 0.0 <= s["weight"] <= 1.0 and s["change"] >= 0.0
-            intervened += s["intervened"]
+            i = infos[a]
+            assert 0.0 <= i["shield_weight"] <= 1.0 and i["shield_change"] >= 0.0
+            assert type(i["shield_intervened"]) is bool and type(i["shield_weight"]) is float
+            intervened += i["shield_intervened"]
     assert all(infos[a]["tube_violations"] == 0 for a in infos)
     assert all(infos[a]["tras_satisfied"] for a in infos)
     assert intervened > 0
@@ -249,7 +250,7 @@ def test_wrapper_reports_the_shielded_action_and_rejects_bad_input():
     obs, _ = env.reset(seed=0)
     actions = {a: np.full(3, 5.0, np.float32) for a in env.agents}
     _, _, _, _, infos = env.step(actions)
-    assert infos["D1"]["shield"]["intervened"] and not np.array_equal(infos["D1"]["action"], actions["D1"])
+    assert infos["D1"]["shield_intervened"] and not np.array_equal(infos["D1"]["action"], actions["D1"])
     with pytest.raises(ValueError, match="agent 'D1'"):
         env.step({"D1": np.array([np.nan, 0, 0])})
     with pytest.raises(KeyError, match="'X'"):
@@ -286,3 +287,22 @@ def test_shield_on_the_vector_env_equals_the_single_env_path(name, policy):
     one = stt_env.evaluate(f"shield:{policy}", name, episodes=2, seed=5)
     many = stt_env.evaluate(f"shield:{policy}", name, episodes=2, seed=5, num_envs=2)
     assert [r.to_dict() for r in one.records] == [r.to_dict() for r in many.records]
+
+
+def test_vector_shield_wrapper_keeps_random_actions_in_the_tubes():
+    from stt_env.shield_wrapper import VectorShieldWrapper
+
+    venv = VectorShieldWrapper(stt_env.vector_env("omni4_dynamic", 4, seed=3), learn_from="raw",
+                               intervention_penalty=0.1)
+    obs, _ = venv.reset()
+    rng = np.random.default_rng(0)
+    high = venv.single_action_space.high
+    steps = venv.max_cycles + 20  # through the autoreset: the shield state starts over
+    for _ in range(steps):
+        raw = rng.uniform(-high, high, size=(4, 4, 3)).astype(np.float32)
+        obs, rewards, term, trunc, infos = venv.step(raw)
+        assert infos["in_tube"].all() and not infos["unsafe"].any()
+        np.testing.assert_array_equal(infos["action"], raw)
+        assert infos["shield_weight"].shape == (4, 4) and infos["shield_intervened"].any()
+    with pytest.raises(ValueError, match="not finite"):
+        venv.step(np.full((4, 4, 3), np.nan))
