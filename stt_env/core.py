@@ -56,7 +56,7 @@ class BatchCore:
         self._tube_rows = np.array([order.index(a) for a in scenario.agent_names])
         self.dynamics = self.spec.make(scenario, B, options.substeps, broadphase=options.broadphase)
         self.disturbance = make_disturbance(options.disturbance, scenario.disturbance, B, M, self.spec.disturbance_dim)
-        self.scorer = Scorer(scenario, self.horizon_steps, self.task_steps)
+        self.scorer = Scorer(scenario, self.horizon_steps, self.task_steps, self.dynamics.geometry)
         self.stats = EpisodeStats.zeros(B, M)
         self.steps = np.zeros(B, dtype=np.int64)
         self._rngs: list = [None] * B

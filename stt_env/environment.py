@@ -154,7 +154,6 @@ class STTParallelEnv(ParallelEnv):
     }
 
     def __init__(self, scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any) -> None:
-        self._args = (scenario, render_mode, dict(options))
         scenario = resolve_scenario(scenario)
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")

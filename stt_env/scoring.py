@@ -167,9 +167,12 @@ class Scorer:
         The step at which t = t_c (the target must hold from then on).
     task_steps : int, optional
         The task's last step (t_c + stay; default ``horizon_steps``).
+    geometry : ArenaGeometry, optional
+        The scenario's boxes and arena, e.g. the integrator's (default: built here).
     """
 
-    def __init__(self, scenario, horizon_steps: int, task_steps: int | None = None) -> None:
+    def __init__(self, scenario, horizon_steps: int, task_steps: int | None = None,
+                 geometry: contacts.ArenaGeometry | None = None) -> None:
         self.scenario = scenario
         self.horizon_steps = int(horizon_steps)
         self.task_steps = self.horizon_steps if task_steps is None else int(task_steps)
@@ -177,7 +180,7 @@ class Scorer:
         self.target_lo = np.array([a.target.lo for a in scenario.agents], dtype=float)
         self.target_hi = np.array([a.target.hi for a in scenario.agents], dtype=float)
         self.target_center = (self.target_lo + self.target_hi) / 2
-        self.geometry = contacts.ArenaGeometry(scenario)
+        self.geometry = contacts.ArenaGeometry(scenario) if geometry is None else geometry
 
     def distance(self, pos: np.ndarray) -> np.ndarray:
         """Distance (m) from each centre (S, M, dim) to its target centre, (S, M)."""
@@ -226,8 +229,7 @@ class Scorer:
         unsafe |= contact == contacts.OBSTACLE
         if M > 1:
             d = pos[:, None] - pos[:, :, None]
-            dist = last_axis_norm(d)
-            dist[:, np.arange(M), np.arange(M)] = np.inf
+            dist = np.where(g.pairs, last_axis_norm(d), np.inf)
             sep = dist.min(axis=-1) - 2.0 * self.radius
         else:
             sep = np.full((S, M), np.inf)

@@ -67,7 +67,6 @@ class STTVectorEnv:
 
     def __init__(self, scenario: str | Scenario = "omni4", num_envs: int = 1, seed: int | None = None,
                  autoreset: bool = True, **options: Any) -> None:
-        self._args = (scenario, num_envs, seed, autoreset, dict(options))
         scenario = resolve_scenario(scenario)
         opts = EnvOptions.from_kwargs(options)
         if opts.reward_fn is not None:

@@ -85,12 +85,8 @@ class ArenaGeometry:
         self.box_off = np.array([o.active[1] for o in obs], dtype=float)
         self.moving = np.array([o.moving for o in obs], dtype=bool)
         self.any_moving = bool(self.moving.any())
-
-    def others(self, M: int) -> np.ndarray:
-        """(M, M) mask of distinct agent pairs (False on the diagonal)."""
-        if getattr(self, "_others", None) is None or self._others.shape[0] != M:
-            self._others = ~np.eye(M, dtype=bool)
-        return self._others
+        #: (M, M) mask of distinct agent pairs (False on the diagonal).
+        self.pairs = ~np.eye(len(scenario.agents), dtype=bool)
 
     def boxes_at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Corners (S or 1, K, dim) and activity (S, K) of the unsafe boxes at per-env times ``t`` (S,)."""
@@ -158,7 +154,7 @@ def _apart(geom, p, v, code, partner, deepest):
     d = p[:, None, :, :] - p[:, :, None, :]  # d[s, i, j] = p_j - p_i, (S, M, M, dim)
     dist = last_axis_norm(d)
     overlap = r2 - dist
-    hit = (overlap > CONTACT_TOLERANCE) & geom.others(M)
+    hit = (overlap > CONTACT_TOLERANCE) & geom.pairs
     if not hit.any():
         return p, v
     safe = np.where(dist > 0.0, dist, 1.0)

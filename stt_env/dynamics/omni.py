@@ -207,7 +207,7 @@ class OmniDynamics:
         safe = np.where(half != 0.0, half, 1.0)
         gain = np.where(half != 0.0, np.sin(safe) / safe, 1.0)  # sinc: exact mean of R over the substep
         v1, v2 = action[..., 0] * gain, action[..., 1] * gain
-        theta = self.headings.copy()
+        theta = self.headings
         start = self.positions
         p = start
         for s in range(self.substeps):
