@@ -11,6 +11,7 @@ name                    policy
 ``potential_field``     :class:`PotentialField` -- attraction plus repulsion
 ``cbf``                 :class:`CBFSafetyFilter` -- go-to-goal through a CBF-QP filter
 ``stt``                 the STT controller of the paper
+``ppo``                 :class:`LearnedPolicy` -- an MLP trained with PPO (shipped weights, numpy)
 ======================  ===========================================================
 """
 
@@ -21,6 +22,7 @@ from typing import Any, Callable
 from .base import ReactivePolicy, saturate
 from .cbf_filter import CBFSafetyFilter, project_halfspaces
 from .go_to_goal import GoToGoal
+from .learned import LearnedPolicy
 from .potential_field import PotentialField
 from .random_policy import RandomPolicy
 
@@ -31,6 +33,7 @@ __all__ = [
     "GoToGoal",
     "PotentialField",
     "CBFSafetyFilter",
+    "LearnedPolicy",
     "ReactivePolicy",
     "saturate",
     "project_halfspaces",
@@ -55,6 +58,7 @@ POLICIES: dict[str, Callable[..., Any]] = {
     "potential_field": PotentialField,
     "cbf": CBFSafetyFilter,
     "random": _random,
+    "ppo": LearnedPolicy,
 }
 
 
