@@ -1,0 +1,94 @@
+"""Figure of the PPO learning curves against the STT controller: docs/img/ppo_learning_curve.png.
+
+    MPLBACKEND=Agg .venv/bin/python benchmarks/plot_ppo.py [--episodes 20]
+
+Reads the curves ``benchmarks/results/ppo/<scenario>_dense_s0.csv`` (and the shielded and
+shaped-reward omni4 runs when present) written by ``benchmarks/train_ppo.py``. Top row: T-RAS
+success of the finished episodes vs env steps; bottom row: fraction of agent-steps out of the
+tube. The STT controller's level is measured here with :func:`stt_env.evaluate` (``--episodes``
+episodes per scenario, seeds 1000...), not assumed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+import stt_env  # noqa: E402
+
+RESULTS = ROOT / "benchmarks" / "results" / "ppo"
+OUT = ROOT / "docs" / "img" / "ppo_learning_curve.png"
+SCENARIOS = ("omni4", "omni4_dynamic", "drone4")
+#: (file suffix, label, line style) of the runs drawn per scenario; the extra omni4 runs when present.
+RUNS = (("dense_s0", "PPO (dense reward)", "-"), ("dense_shield_s0", "PPO + shield in the loop", "--"),
+        ("shaped_s0", "PPO (shaped reward)", ":"))
+
+
+def read_curve(path: Path) -> dict[str, list[float]]:
+    """Columns of a learning-curve CSV as float lists."""
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return {key: [float(r[key]) for r in rows] for key in rows[0]} if rows else {}
+
+
+def stt_levels(episodes: int) -> dict[str, dict[str, float]]:
+    """T-RAS success and out-of-tube fraction of the STT controller per scenario (measured)."""
+    out = {}
+    for s in SCENARIOS:
+        summary = stt_env.evaluate("stt", s, episodes=episodes, seed=1000, num_envs=episodes).summary
+        out[s] = {"tras": summary["tras_success_rate"], "tube": summary["out_of_tube_fraction"]}
+    return out
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--episodes", type=int, default=20, help="STT episodes per scenario for its reference line")
+    p.add_argument("--out", default=str(OUT))
+    args = p.parse_args(argv)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    stt = stt_levels(args.episodes)
+    (RESULTS / "stt_reference.json").write_text(json.dumps(stt, indent=1) + "\n")
+    fig, axes = plt.subplots(2, len(SCENARIOS), figsize=(4.2 * len(SCENARIOS), 6.2), sharex="col", squeeze=False)
+    for col, s in enumerate(SCENARIOS):
+        top, bottom = axes[0, col], axes[1, col]
+        for suffix, label, style in RUNS:
+            path = RESULTS / f"{s}_{suffix}.csv"
+            if not path.is_file():
+                continue
+            c = read_curve(path)
+            if not c:
+                continue
+            steps = [x / 1e6 for x in c["env_steps"]]
+            top.plot(steps, [100 * v for v in c["tras_success"]], style, label=label)
+            bottom.plot(steps, [100 * v for v in c["tube_violation_rate"]], style, label=label)
+        top.axhline(100 * stt[s]["tras"], color="k", lw=1.2, alpha=0.6, label="STT controller")
+        bottom.axhline(100 * stt[s]["tube"], color="k", lw=1.2, alpha=0.6, label="STT controller")
+        top.set_title(s)
+        top.set_ylim(-3, 103)
+        bottom.set_ylim(-3, 103)
+        bottom.set_xlabel("env steps (millions)")
+        top.grid(alpha=0.3)
+        bottom.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("T-RAS success of episodes (%)")
+    axes[1, 0].set_ylabel("agent-steps out of tube (%)")
+    axes[0, 0].legend(fontsize=8, loc="center right")
+    fig.suptitle("PPO (parameter-shared, 4 agents) vs the STT controller")
+    fig.tight_layout()
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out, dpi=110)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
