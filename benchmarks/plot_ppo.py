@@ -4,9 +4,11 @@
 
 Reads the curves ``benchmarks/results/ppo/<scenario>_dense_s0.csv`` (and the shielded and
 shaped-reward omni4 runs when present) written by ``benchmarks/train_ppo.py``. Top row: T-RAS
-success of the finished episodes vs env steps; bottom row: fraction of agent-steps out of the
+success of the finished episodes (every agent's task met; thin line: share of agent-episodes
+meeting their own task) vs env steps; bottom row: fraction of agent-steps out of the
 tube. The STT controller's level is measured here with :func:`stt_env.evaluate` (``--episodes``
-episodes per scenario, seeds 1000...), not assumed.
+episodes per scenario, seeds 1000...), not assumed. Also prints the markdown table of the runs'
+evaluations (their JSON summaries).
 """
 
 from __future__ import annotations
@@ -47,6 +49,20 @@ def stt_levels(episodes: int) -> dict[str, dict[str, float]]:
     return out
 
 
+def results_table() -> str:
+    """Markdown table of the runs' JSON summaries: budget, wall time, evaluation of the exported policy."""
+    rows = ["| run | env steps | wall (min) | policy | T-RAS | out of tube | collision | unsafe | reach | reach time (s) |",
+            "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|"]
+    for path in sorted(RESULTS.glob("*_s0.json")):
+        summary = json.loads(path.read_text())
+        meta = summary["metadata"]
+        for label, ev in summary.get("evaluation", {}).items():
+            rows.append(f"| {summary['name']} | {meta['training_steps']:,} | {meta['wall_s'] / 60:.0f} | {label} "
+                        f"| {ev['tras_success_rate']:.0%} | {ev['out_of_tube_fraction']:.1%} | {ev['collision_rate']:.0%} "
+                        f"| {ev['unsafe_rate']:.0%} | {ev['reach_rate']:.0%} | {ev['reach_time_mean']:.2f} |")
+    return "\n".join(rows)
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--episodes", type=int, default=20, help="STT episodes per scenario for its reference line")
@@ -70,24 +86,27 @@ def main(argv=None) -> None:
             if not c:
                 continue
             steps = [x / 1e6 for x in c["env_steps"]]
-            top.plot(steps, [100 * v for v in c["tras_success"]], style, label=label)
-            bottom.plot(steps, [100 * v for v in c["tube_violation_rate"]], style, label=label)
-        top.axhline(100 * stt[s]["tras"], color="k", lw=1.2, alpha=0.6, label="STT controller")
-        bottom.axhline(100 * stt[s]["tube"], color="k", lw=1.2, alpha=0.6, label="STT controller")
+            line, = top.plot(steps, [100 * v for v in c["tras_success"]], style, label=label)
+            top.plot(steps, [100 * v for v in c["tras_success_agent"]], style, color=line.get_color(), lw=0.8,
+                     alpha=0.5)
+            bottom.plot(steps, [100 * v for v in c["tube_violation_rate"]], style, color=line.get_color())
+        for ax, key in ((top, "tras"), (bottom, "tube")):
+            ax.axhline(100 * stt[s][key], color="0.5", lw=4, alpha=0.35, zorder=0, label="STT controller (measured)")
         top.set_title(s)
         top.set_ylim(-3, 103)
         bottom.set_ylim(-3, 103)
         bottom.set_xlabel("env steps (millions)")
         top.grid(alpha=0.3)
         bottom.grid(alpha=0.3)
-    axes[0, 0].set_ylabel("T-RAS success of episodes (%)")
+    axes[0, 0].set_ylabel("T-RAS success (%): episodes; thin: agents")
     axes[1, 0].set_ylabel("agent-steps out of tube (%)")
     axes[0, 0].legend(fontsize=8, loc="center right")
     fig.suptitle("PPO (parameter-shared, 4 agents) vs the STT controller")
     fig.tight_layout()
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out, dpi=110)
-    print(f"wrote {args.out}")
+    print(f"wrote {args.out}\n")
+    print(results_table())
 
 
 if __name__ == "__main__":
