@@ -21,7 +21,8 @@ Algorithm (clipped PPO with GAE):
   ``gamma * V(final_obs)`` to that step's reward, using ``infos["final_obs"]``;
 - with ``--shield`` the actions go through :class:`stt_env.shield_wrapper.VectorShieldWrapper`
   with ``learn_from="raw"``: PPO's ratio needs the probability of what the policy sampled,
-  and the shield becomes part of the environment the policy acts in.
+  and the shield becomes part of the environment the policy acts in; ``--intervention-penalty c``
+  subtracts ``c * |shielded - raw|`` from the reward, so the policy can learn to need the shield less.
 
 The run is reproducible from ``--seed`` (one torch thread, seeded env and sampler). It logs a
 learning curve (CSV, one row per update in which episodes ended: env steps, T-RAS success of
@@ -147,7 +148,7 @@ def train(args) -> dict:
     if args.shield:
         from stt_env.shield_wrapper import VectorShieldWrapper
 
-        env = VectorShieldWrapper(venv, learn_from="raw")
+        env = VectorShieldWrapper(venv, learn_from="raw", intervention_penalty=args.intervention_penalty)
     sc = venv.scenario
     layout = venv.observation_layout()
     fmap = FeatureMap(sc, venv.tubes, layout)
@@ -170,7 +171,8 @@ def train(args) -> dict:
               "agent_steps": 0}
     rows, start = [], time.time()
     RESULTS.mkdir(parents=True, exist_ok=True)
-    name = args.name or f"{args.scenario}_{args.reward}{'_shield' if args.shield else ''}_s{args.seed}"
+    tag = ("_shield" + (f"_pen{args.intervention_penalty:g}" if args.intervention_penalty else "")) if args.shield else ""
+    name = args.name or f"{args.scenario}_{args.reward}{tag}_s{args.seed}"
     csv_path = RESULTS / f"{name}.csv"
     columns = ["update", "env_steps", "agent_steps", "wall_s", "episodes", "tras_success", "tras_success_agent",
                "tube_violation_rate",
@@ -254,7 +256,8 @@ def train(args) -> dict:
     wall = time.time() - start
     meta = {"format": "stt_env.mlp_policy/1", "algorithm": "ppo", "scenario": sc.name,
             "scenario_digest": sc.digest(), "training_steps": updates * B * T, "agent_steps": updates * N * T,
-            "seed": args.seed, "reward": args.reward, "shield": bool(args.shield), "num_envs": B,
+            "seed": args.seed, "reward": args.reward, "shield": bool(args.shield),
+            "intervention_penalty": args.intervention_penalty, "num_envs": B,
             "rollout": T, "wall_s": round(wall, 1)}
     out = Path(args.out) if args.out else (None if args.no_export else WEIGHTS_DIR / f"ppo_{sc.name}.npz")
     summary = {"name": name, "args": vars(args), "metadata": meta, "curve": str(csv_path.relative_to(ROOT)),
@@ -316,6 +319,8 @@ def parse(argv=None):
     p.add_argument("--rollout", type=int, default=125, help="vector steps per update")
     p.add_argument("--reward", default="dense", choices=("dense", "shaped", "sparse"))
     p.add_argument("--shield", action="store_true", help="train with the tube shield in the loop (learn_from='raw')")
+    p.add_argument("--intervention-penalty", type=float, default=0.0,
+                   help="with --shield: reward minus this times the norm of the shield's action change")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--lr", type=float, default=3e-4)
     p.add_argument("--gamma", type=float, default=0.999)
@@ -337,6 +342,8 @@ def parse(argv=None):
     for key in ("env_steps", "num_envs", "rollout", "epochs", "minibatches", "threads"):
         if getattr(args, key) < 1:
             p.error(f"--{key.replace('_', '-')} must be >= 1, got {getattr(args, key)}")
+    if args.intervention_penalty and not args.shield or not args.intervention_penalty >= 0:
+        p.error(f"--intervention-penalty must be >= 0 and needs --shield, got {args.intervention_penalty}")
     if not 0 < args.gamma <= 1 or not 0 <= args.lam <= 1:
         p.error(f"--gamma must be in (0, 1] and --lam in [0, 1], got {args.gamma} and {args.lam}")
     return args
