@@ -30,7 +30,7 @@ OUT = ROOT / "docs" / "img" / "ppo_learning_curve.png"
 SCENARIOS = ("omni4", "omni4_dynamic", "drone4")
 #: (file suffix, label, line style) of the runs drawn per scenario; the extra omni4 runs when present.
 RUNS = (("dense_s0", "PPO (dense reward)", "-"), ("dense_shield_s0", "PPO + shield in the loop", "--"),
-        ("shaped_s0", "PPO (shaped reward)", ":"))
+        ("dense_shield_pen0.002_s0", "PPO + shield, intervention penalty", "-."), ("shaped_s0", "PPO (shaped reward)", ":"))
 
 
 def read_curve(path: Path) -> dict[str, list[float]]:
