@@ -62,12 +62,15 @@ class MLPWeights:
         ``b_k``, shape (out_k,).
     log_std : ndarray, shape (dim,)
     metadata : dict
+    source : str, optional
+        The file name it was loaded from (named in errors).
     """
 
     weights: list
     biases: list
     log_std: np.ndarray
     metadata: dict = field(default_factory=dict)
+    source: str | None = field(default=None, repr=False)  # the file name, for error messages
 
     def __post_init__(self) -> None:
         self.weights = [np.asarray(w, dtype=np.float64) for w in self.weights]
@@ -188,7 +191,7 @@ class MLPWeights:
 
     def require(self, scenario: Any = None, features: int | None = None, action_dim: int | None = None) -> "MLPWeights":
         """``self`` if trained for ``scenario`` (by name) with these input / output sizes; ``ValueError`` otherwise."""
-        where = f"weights file {self.source!r}" if getattr(self, "source", None) else "MLP weights"
+        where = f"weights file {self.source!r}" if self.source else "MLP weights"
         if scenario is not None and self.metadata.get("scenario") != scenario.name:
             raise ValueError(f"{where} was trained on scenario {self.metadata.get('scenario')!r}, not {scenario.name!r}")
         if features is not None and self.layer_sizes[0] != features:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import importlib.util
 import json
@@ -240,3 +241,15 @@ def test_exported_npz_reproduces_the_torch_actor(tmp_path):
     expected = CommandMap(venv.scenario, venv.observation_layout(), venv.single_action_space.high)(command, obs)
     np.testing.assert_allclose(policy.act_batch(obs), expected, atol=1e-5)
     assert np.abs(command).max() > 0.1  # the comparison is not between zeros
+
+
+def test_cli_compare_runs_ppo_next_to_stt_with_default_options(tmp_path, capsys):
+    from stt_env.cli import main
+
+    code = main(["compare", "omni4", "--episodes", "1", "--policies", "stt,ppo,shield:ppo", "--out",
+                 str(tmp_path / "cmp"), "--quiet"])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "| stt | 100% |" in text and "| ppo |" in text and "| shield:ppo | 100% |" in text
+    rows = {r["policy"]: r for r in csv.DictReader((tmp_path / "cmp" / "summary.csv").open())}
+    assert float(rows["ppo"]["errors"]) == 0 and float(rows["shield:ppo"]["out_of_tube_fraction"]) == 0.0
