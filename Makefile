@@ -32,15 +32,20 @@ bench-env: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[bench]'
 	$(PY) benchmarks/env_speed.py
 
-# the learned baseline: PPO on the three built-ins and the shield-in-the-loop run on omni4 (about an
-# hour on 2 cores), then the figure; torch is pinned to the CPU wheel (never a CUDA download)
+# the learned baseline (docs/learned.md): PPO on the three built-ins (the shipped weights), the
+# shield-in-the-loop runs and the shaped-reward comparison, then the figure; each run 2 M env steps
+# (5-30 min on 2 cores, depending on load); torch is pinned to the CPU wheel (no CUDA download)
+RESULTS_PPO := benchmarks/results/ppo
 train-ppo: $(STAMP)
 	$(PY) -m pip install --quiet torch==2.13.0
 	$(PY) benchmarks/train_ppo.py --scenario omni4
 	$(PY) benchmarks/train_ppo.py --scenario omni4_dynamic
 	$(PY) benchmarks/train_ppo.py --scenario drone4
-	$(PY) benchmarks/train_ppo.py --scenario omni4 --shield --no-export
-	$(PY) benchmarks/train_ppo.py --scenario omni4 --reward shaped --no-export
+	$(PY) benchmarks/train_ppo.py --scenario omni4 --reward shaped --out $(RESULTS_PPO)/ppo_omni4_shaped.npz
+	$(PY) benchmarks/train_ppo.py --scenario omni4 --shield --out $(RESULTS_PPO)/ppo_omni4_shield.npz
+	for s in omni4 omni4_dynamic drone4; do \
+	  $(PY) benchmarks/train_ppo.py --scenario $$s --shield --intervention-penalty 0.002 \
+	    --out $(RESULTS_PPO)/ppo_$${s}_shield_pen.npz || exit 1; done
 	MPLBACKEND=Agg $(PY) benchmarks/plot_ppo.py
 
 clean:

@@ -12,6 +12,7 @@ name                    policy
 ``cbf``                 :class:`CBFSafetyFilter` -- go-to-goal through a CBF-QP filter
 ``stt``                 the STT controller of the paper
 ``ppo``                 :class:`LearnedPolicy` -- an MLP trained with PPO (shipped weights, numpy)
+``ppo_shield_trained``  the same network trained with the tube shield in the loop (run unshielded)
 ======================  ===========================================================
 """
 
@@ -46,6 +47,11 @@ def _stt(**kwargs: Any) -> Any:
     return STTController(**kwargs)
 
 
+def _ppo_shield_trained(**kwargs: Any) -> LearnedPolicy:
+    kwargs.setdefault("algorithm", "ppo-shield")
+    return LearnedPolicy(**kwargs)
+
+
 def _random(**kwargs: Any) -> RandomPolicy:
     kwargs.setdefault("seed", 0)
     return RandomPolicy(**kwargs)
@@ -59,6 +65,7 @@ POLICIES: dict[str, Callable[..., Any]] = {
     "cbf": CBFSafetyFilter,
     "random": _random,
     "ppo": LearnedPolicy,
+    "ppo_shield_trained": _ppo_shield_trained,
 }
 
 

@@ -44,7 +44,9 @@ class LearnedPolicy:
     weights : str or Path, optional
         A weights ``.npz``; default: the weights shipped for the env's scenario.
     algorithm : str
-        Prefix of the shipped file name (``"ppo"``).
+        Prefix of the shipped file name: ``"ppo"`` (plain PPO) or ``"ppo-shield"`` (PPO trained
+        with the tube shield in the loop and an intervention penalty; registered as
+        ``"ppo_shield_trained"``).
     """
 
     def __init__(self, weights: str | Path | None = None, algorithm: str = "ppo") -> None:
@@ -93,4 +95,4 @@ class LearnedPolicy:
         return {n: actions[j] for j, n in enumerate(self.names) if n in observations}
 
     def __repr__(self) -> str:
-        return f"LearnedPolicy(weights={str(self.weights_path) if self.weights_path else None!r})"
+        return f"LearnedPolicy(weights={str(self.weights_path) if self.weights_path else None!r}, algorithm={self.algorithm!r})"

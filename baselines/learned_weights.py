@@ -14,7 +14,8 @@ and ``metadata``, a JSON string:
 ``seed``             the training seed
 ``algorithm``        e.g. "ppo", plus any other keys (reward, wall time, ...)
 
-Shipped weights live in ``stt_env/data/policies/<algorithm>_<scenario>.npz``.
+Shipped weights live in ``stt_env/data/policies/<algorithm>_<scenario>.npz`` (``ppo``: plain PPO;
+``ppo-shield``: PPO trained with the tube shield in the loop and an intervention penalty).
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ def shipped_weights(scenario_name: str, algorithm: str = "ppo") -> Path:
         have = sorted(p.stem[len(algorithm) + 1:] for p in WEIGHTS_DIR.glob(f"{algorithm}_*.npz"))
         raise FileNotFoundError(
             f"no {algorithm} weights are shipped for scenario {scenario_name!r} (shipped: {have}); "
-            f"train them with benchmarks/train_{algorithm}.py --scenario {scenario_name} and pass weights=<file.npz>"
+            f"train them with benchmarks/train_ppo.py --scenario {scenario_name} and pass weights=<file.npz>"
         )
     return path
 

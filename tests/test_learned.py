@@ -43,11 +43,13 @@ def _rollout_obs(scenario: str, steps: int = 40, num_envs: int = 3):
     return venv, np.concatenate(seen)
 
 
+@pytest.mark.parametrize("algorithm", ["ppo", "ppo-shield"])
 @pytest.mark.parametrize("scenario", BUILTINS)
-def test_shipped_weights_load_with_their_metadata(scenario):
+def test_shipped_weights_load_with_their_metadata(scenario, algorithm):
     sc = stt_env.get_scenario(scenario)
-    net = MLPWeights.load(shipped_weights(scenario), sc)
+    net = MLPWeights.load(shipped_weights(scenario, algorithm), sc)
     meta = net.metadata
+    assert meta["shield"] == (algorithm == "ppo-shield")
     assert meta["scenario"] == scenario and meta["format"] == FORMAT and meta["feature_version"] == FEATURE_VERSION
     assert meta["training_steps"] > 0 and isinstance(meta["seed"], int)
     venv = stt_env.vector_env(scenario, num_envs=1)
@@ -56,10 +58,12 @@ def test_shipped_weights_load_with_their_metadata(scenario):
 
 
 def test_ppo_is_registered_and_package_data_ships_the_weights():
-    assert isinstance(baselines.make_policy("ppo"), LearnedPolicy)
+    assert baselines.make_policy("ppo").algorithm == "ppo"
+    assert baselines.make_policy("ppo_shield_trained").algorithm == "ppo-shield"
     text = (ROOT / "pyproject.toml").read_text()
     assert '"data/policies/*.npz"' in text
-    assert {p.name for p in WEIGHTS_DIR.glob("ppo_*.npz")} >= {f"ppo_{s}.npz" for s in BUILTINS}
+    for algorithm in ("ppo", "ppo-shield"):
+        assert {p.name for p in WEIGHTS_DIR.glob(f"{algorithm}_*.npz")} == {f"{algorithm}_{s}.npz" for s in BUILTINS}
 
 
 @pytest.mark.parametrize("scenario", BUILTINS)
@@ -253,3 +257,8 @@ def test_cli_compare_runs_ppo_next_to_stt_with_default_options(tmp_path, capsys)
     assert "| stt | 100% |" in text and "| ppo |" in text and "| shield:ppo | 100% |" in text
     rows = {r["policy"]: r for r in csv.DictReader((tmp_path / "cmp" / "summary.csv").open())}
     assert float(rows["ppo"]["errors"]) == 0 and float(rows["shield:ppo"]["out_of_tube_fraction"]) == 0.0
+
+
+def test_shield_trained_weights_solve_omni4_without_the_shield():
+    s = stt_env.evaluate("ppo_shield_trained", "omni4", episodes=4, seed=1000, num_envs=4).summary
+    assert s["errors"] == 0 and s["tras_success_rate"] == 1.0 and s["out_of_tube_fraction"] == 0.0
