@@ -28,6 +28,7 @@ nav:
   - Environment: environment.md
   - Controller: controller.md
   - Tube shield: shield.md
+  - Learned baseline (PPO): learned.md
   - Evaluation: evaluation.md
   - CLI: cli.md
   - Benchmark suite: suite.md

@@ -6,7 +6,8 @@ Reads the curves ``benchmarks/results/ppo/<scenario>_dense_s0.csv`` (and the shi
 shaped-reward omni4 runs when present) written by ``benchmarks/train_ppo.py``. Top row: T-RAS
 success of the finished episodes (every agent's task met; thin line: share of agent-episodes
 meeting their own task) vs env steps; bottom row: fraction of agent-steps out of the
-tube. The STT controller's level is measured here with :func:`stt_env.evaluate` (``--episodes``
+tube; third row, for the shielded runs: agent-steps in which the shield changed the policy's
+action. The STT controller's level is measured here with :func:`stt_env.evaluate` (``--episodes``
 episodes per scenario, seeds 1000...), not assumed. Also prints the markdown table of the runs'
 evaluations (their JSON summaries).
 """
@@ -29,8 +30,9 @@ RESULTS = ROOT / "benchmarks" / "results" / "ppo"
 OUT = ROOT / "docs" / "img" / "ppo_learning_curve.png"
 SCENARIOS = ("omni4", "omni4_dynamic", "drone4")
 #: (file suffix, label, line style) of the runs drawn per scenario; the extra omni4 runs when present.
-RUNS = (("dense_s0", "PPO (dense reward)", "-"), ("dense_shield_s0", "PPO + shield in the loop", "--"),
-        ("dense_shield_pen0.002_s0", "PPO + shield, intervention penalty", "-."), ("shaped_s0", "PPO (shaped reward)", ":"))
+RUNS = (("dense_s0", "PPO (dense reward)", "-", "C0"), ("dense_shield_s0", "PPO + shield in the loop", "--", "C1"),
+        ("dense_shield_pen0.002_s0", "PPO + shield + intervention penalty", "-.", "C2"),
+        ("shaped_s0", "PPO (shaped reward)", ":", "C3"))
 
 
 def read_curve(path: Path) -> dict[str, list[float]]:
@@ -75,10 +77,10 @@ def main(argv=None) -> None:
 
     stt = stt_levels(args.episodes)
     (RESULTS / "stt_reference.json").write_text(json.dumps(stt, indent=1) + "\n")
-    fig, axes = plt.subplots(2, len(SCENARIOS), figsize=(4.2 * len(SCENARIOS), 6.2), sharex="col", squeeze=False)
+    fig, axes = plt.subplots(3, len(SCENARIOS), figsize=(4.2 * len(SCENARIOS), 8.6), sharex="col", squeeze=False)
     for col, s in enumerate(SCENARIOS):
-        top, bottom = axes[0, col], axes[1, col]
-        for suffix, label, style in RUNS:
+        top, bottom, shield = axes[0, col], axes[1, col], axes[2, col]
+        for suffix, label, style, color in RUNS:
             path = RESULTS / f"{s}_{suffix}.csv"
             if not path.is_file():
                 continue
@@ -86,20 +88,23 @@ def main(argv=None) -> None:
             if not c:
                 continue
             steps = [x / 1e6 for x in c["env_steps"]]
-            line, = top.plot(steps, [100 * v for v in c["tras_success"]], style, label=label)
-            top.plot(steps, [100 * v for v in c["tras_success_agent"]], style, color=line.get_color(), lw=0.8,
-                     alpha=0.5)
-            bottom.plot(steps, [100 * v for v in c["tube_violation_rate"]], style, color=line.get_color())
+            top.plot(steps, [100 * v for v in c["tras_success"]], style, color=color, label=label)
+            top.plot(steps, [100 * v for v in c["tras_success_agent"]], style, color=color, lw=0.8, alpha=0.5)
+            bottom.plot(steps, [100 * v for v in c["tube_violation_rate"]], style, color=color)
+            if "shield" in suffix:
+                shield.plot(steps, [100 * v for v in c["shield_intervention_rate"]], style, color=color)
         for ax, key in ((top, "tras"), (bottom, "tube")):
             ax.axhline(100 * stt[s][key], color="0.5", lw=4, alpha=0.35, zorder=0, label="STT controller (measured)")
         top.set_title(s)
         top.set_ylim(-3, 103)
         bottom.set_ylim(-3, 103)
-        bottom.set_xlabel("env steps (millions)")
-        top.grid(alpha=0.3)
-        bottom.grid(alpha=0.3)
+        shield.set_ylim(-3, 103)
+        shield.set_xlabel("env steps (millions)")
+        for ax in (top, bottom, shield):
+            ax.grid(alpha=0.3)
     axes[0, 0].set_ylabel("T-RAS success (%): episodes; thin: agents")
     axes[1, 0].set_ylabel("agent-steps out of tube (%)")
+    axes[2, 0].set_ylabel("agent-steps the shield changed (%)")
     axes[0, 0].legend(fontsize=8, loc="center right")
     fig.suptitle("PPO (parameter-shared, 4 agents) vs the STT controller")
     fig.tight_layout()
