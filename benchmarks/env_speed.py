@@ -13,7 +13,7 @@ one env step advancing all M agents of one env by dt; for the vector env at B en
 call is B env steps. Subjects:
 
 - ``parallel_env`` omni4 and drone4 (PettingZoo dicts, the B = 1 view of the core);
-- the vector env omni4 at each B (pymunk broadphase, the default, and the numpy one) and
+- the vector env omni4 at each B (the default numpy broadphase, and the pymunk one) and
   drone4 at the largest B;
 - MPE2 ``simple_spread_v4`` (N = 4, continuous actions), when ``mpe2`` is installed;
 - VMAS ``navigation`` (4 agents, CPU, 1 thread) at B = 1,024, when ``vmas`` is installed;
@@ -66,7 +66,7 @@ def parallel_subject(name: str) -> tuple[Callable[[int], None], int]:
     return step, 1
 
 
-def vector_subject(name: str, B: int, broadphase: str = "pymunk") -> tuple[Callable[[int], None], int]:
+def vector_subject(name: str, B: int, broadphase: str = "numpy") -> tuple[Callable[[int], None], int]:
     venv = stt_env.vector_env(name, B, seed=0, broadphase=broadphase)
     high = venv.single_action_space.high
     rng = np.random.default_rng(0)
@@ -170,7 +170,7 @@ def main(argv: list[str] | None = None) -> None:
         subjects[f"vector_env omni4, B = {B:,}"] = vector_subject("omni4", B)
     for B in args.sizes:
         if B >= 64:
-            subjects[f"vector_env omni4, B = {B:,}, numpy broadphase"] = vector_subject("omni4", B, "numpy")
+            subjects[f"vector_env omni4, B = {B:,}, pymunk broadphase"] = vector_subject("omni4", B, "pymunk")
     subjects[f"vector_env drone4, B = {big:,}"] = vector_subject("drone4", big)
     extra = {"MPE2 simple_spread_v4, N = 4": mpe2_subject(), "VMAS navigation, CPU, B = 1,024": vmas_subject(1024)}
     subjects.update({k: v for k, v in extra.items() if v is not None})
@@ -188,13 +188,13 @@ def main(argv: list[str] | None = None) -> None:
         print(f"| {label} | {value:,.0f} | {value / base:.2f} |")
     print()
     vec = med.get("vector_env omni4, B = 1,024")
-    vec_np = med.get("vector_env omni4, B = 1,024, numpy broadphase")
+    vec_pm = med.get("vector_env omni4, B = 1,024, pymunk broadphase")
     mpe = med.get("MPE2 simple_spread_v4, N = 4")
     vmas = med.get("VMAS navigation, CPU, B = 1,024")
     if vec:
         line = f"vector_env omni4 B=1,024 / parallel_env omni4: {vec / base:.0f}x (goal 100x)"
-        if vec_np:
-            line += f"; with the numpy broadphase {vec_np / base:.0f}x"
+        if vec_pm:
+            line += f"; with the pymunk broadphase {vec_pm / base:.0f}x"
         print(line)
     if mpe:
         print(f"parallel_env omni4 / MPE2 simple_spread: {base / mpe:.2f}x (goal 5x)")

@@ -50,8 +50,9 @@ class EnvOptions:
     heading_noise: float = field(default=0.0, metadata=_doc(
         "omni: initial headings uniform in [-heading_noise, heading_noise] rad"))
     render_size: tuple = field(default=(480, 480), metadata=_doc("frame width and height in pixels"))
-    broadphase: str = field(default="pymunk", metadata=_doc(
-        "omni: which arenas get exact contact resolution, those pymunk finds ('pymunk') or all ('numpy'); same result"))
+    broadphase: str = field(default="numpy", metadata=_doc(
+        "omni: which arenas get exact contact resolution, all ('numpy', faster for every shipped scenario) or those "
+        "pymunk's collision detection flags ('pymunk'); the same result"))
 
     def __post_init__(self) -> None:
         if not isinstance(self.disturbance, str) or self.disturbance not in DISTURBANCE_MODELS:

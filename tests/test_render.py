@@ -89,14 +89,15 @@ def test_save_mp4_or_clear_error(tmp_path):
             save_episode_gif([good], tmp_path / "a.mp4")
 
 
-def test_import_and_env_do_not_import_matplotlib():
+@pytest.mark.parametrize("broadphase, pymunk_loaded", [("numpy", "False"), ("pymunk", "True")])
+def test_import_and_env_do_not_import_matplotlib(broadphase, pymunk_loaded):
     code = (
-        "import sys, stt_env; e = stt_env.parallel_env('omni4'); e.reset(seed=0); "
+        f"import sys, stt_env; e = stt_env.parallel_env('omni4', broadphase={broadphase!r}); e.reset(seed=0); "
         "e.step({a: [0.0, 0.0, 0.0] for a in e.agents}); "
         "print('matplotlib' in sys.modules, 'pymunk' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
-    assert out == ["False", "True"]
+    assert out == ["False", pymunk_loaded]  # pymunk only for its broadphase
     out = subprocess.run(
         [sys.executable, "-c", "import sys, stt_env; print('pymunk' in sys.modules or 'matplotlib' in sys.modules)"],
         capture_output=True, text=True, check=True,

@@ -18,14 +18,16 @@ code  name          meaning
 4     ``AGENT``     another agent (``contact_with`` = its index j)
 ====  ============  =====================================================
 
-A resolution *round* pushes every agent out of the active boxes (one box after the other,
-to the nearest point of the box inflated by r), then apart from the agents it overlaps
-(each by half the overlap, along the line of centres, all pairs at once), then into the
-arena shrunk by r. Second-order agents also lose the velocity component into what they
-hit. An overlap counts (is pushed out and reported) when it is deeper than
-:data:`CONTACT_TOLERANCE`, so an agent resting against a face is not in contact. Rounds
-repeat, at most :data:`CONTACT_ITERATIONS`, while some overlap counted. Contacts are thus
-inelastic and frictionless.
+A resolution *round* clamps every agent into the arena shrunk by r, pushes it out of the
+active boxes (one box after the other, to the nearest point of the box inflated by r), then
+apart from the agents it overlaps (each by half the overlap, along the line of centres,
+all pairs at once; the part of an agent's push that the arena or a box would undo goes to
+its partner, so an agent pinned against a face does not halve the convergence).
+Second-order agents also lose the velocity component into what they hit. An overlap counts
+(is pushed out and reported) when it is deeper than :data:`CONTACT_TOLERANCE`, so an agent
+resting against a face is not in contact. Rounds repeat, at most :data:`CONTACT_ITERATIONS`,
+while the box or agent step of a round found an overlap (those steps check the arena
+clamp of their own round). Contacts are thus inelastic and frictionless.
 """
 
 from __future__ import annotations
@@ -87,6 +89,8 @@ class ArenaGeometry:
         self.any_moving = bool(self.moving.any())
         #: (M, M) mask of distinct agent pairs (False on the diagonal).
         self.pairs = ~np.eye(len(scenario.agents), dtype=bool)
+        #: The P = M (M - 1) / 2 agent pairs (i, j), i < j, in a fixed order: two (P,) index arrays.
+        self.pair_i, self.pair_j = np.triu_indices(len(scenario.agents), k=1)
 
     def boxes_at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Corners (S or 1, K, dim) and activity (S, K) of the unsafe boxes at per-env times ``t`` (S,)."""
@@ -105,11 +109,12 @@ def _mark(code, partner, mask, new_code, new_partner) -> None:
     np.copyto(partner, new_partner, casting="unsafe", where=better)
 
 
-def _out_of_boxes(geom, p, v, t, code, partner, deepest):
-    """Push every agent out of each active box in turn; returns p, v (copies when changed)."""
+def _out_of_boxes(geom, p, v, boxes, code, partner, deepest):
+    """Push every agent out of each active box in turn (``boxes`` from
+    :meth:`ArenaGeometry.boxes_at`); returns p, v (copies when changed)."""
     if not geom.n_boxes:
         return p, v
-    lo, hi, active = geom.boxes_at(t)
+    lo, hi, active = boxes
     r = geom.radius
     for k in range(geom.n_boxes):
         lk, hk = lo[:, None, k], hi[:, None, k]  # (S, 1, dim)
@@ -145,42 +150,80 @@ def _out_of_boxes(geom, p, v, t, code, partner, deepest):
     return p, v
 
 
-def _apart(geom, p, v, code, partner, deepest):
-    """Push overlapping agents apart, all pairs at once (sums over partners in index order)."""
-    M = p.shape[1]
-    if M < 2:
+def _apart(geom, p, v, boxes, code, partner, deepest):
+    """Push overlapping agents apart, all pairs at once (each pair once, i < j, in a fixed order)."""
+    I, J = geom.pair_i, geom.pair_j
+    if not I.size:
         return p, v
-    r2 = 2.0 * geom.radius
-    d = p[:, None, :, :] - p[:, :, None, :]  # d[s, i, j] = p_j - p_i, (S, M, M, dim)
+    d = p[:, J] - p[:, I]  # (S, P, dim): from the pair's first agent to its second
     dist = last_axis_norm(d)
-    overlap = r2 - dist
-    hit = (overlap > CONTACT_TOLERANCE) & geom.pairs
+    overlap = 2.0 * geom.radius - dist
+    hit = overlap > CONTACT_TOLERANCE
     if not hit.any():
         return p, v
-    safe = np.where(dist > 0.0, dist, 1.0)
-    n = d / safe[..., None]
+    n = d / np.where(dist > 0.0, dist, 1.0)[..., None]
     coincident = hit & (dist == 0.0)
-    if coincident.any():  # same centre: separate along +x, lower index to -x
-        ex = np.zeros(p.shape[-1])
-        ex[0] = 1.0
-        upper = np.arange(M)[None, :, None] < np.arange(M)[None, None, :]
-        n = np.where(coincident[..., None], np.where(upper[..., None], ex, -ex), n)
-    shift = np.where(hit, 0.5 * overlap, 0.0)[..., None] * n  # i moves by -shift[i, j] for each j
-    push = np.zeros_like(p)
-    for j in range(M):
-        push -= shift[:, :, j]
+    if coincident.any():  # same centre: the first agent to -x, the second to +x
+        n[coincident] = np.eye(p.shape[-1])[0]
+    half = np.where(hit, 0.5 * overlap, 0.0)  # each agent of a pair moves by half the overlap
+    shift = half[..., None] * n  # the second agent moves by +shift, the first by -shift
+    push = _gather(p, I, J, -shift, shift)
+    push = push + _transfer_pinned(geom, p, push, half, n, boxes)
     if v is not None:
-        rel = np.sum((v[:, None, :, :] - v[:, :, None, :]) * n, axis=-1)  # (v_j - v_i) . n_ij
+        rel = np.sum((v[:, J] - v[:, I]) * n, axis=-1)  # (v_j - v_i) . n, < 0 when approaching
         dv = np.where(hit & (rel < 0.0), 0.5 * rel, 0.0)[..., None] * n
-        change = np.zeros_like(v)
-        for j in range(M):
-            change += dv[:, :, j]
-        v = v + change
+        v = v + _gather(v, I, J, dv, -dv)
     p = p + push
-    np.maximum(deepest, np.where(hit, overlap, 0.0).max(axis=(1, 2)), out=deepest)
-    first = np.argmax(hit, axis=2)  # lowest-index partner
-    _mark(code, partner, hit.any(axis=2), AGENT, first)
+    np.maximum(deepest, np.where(hit, overlap, 0.0).max(axis=1), out=deepest)
+    touching = np.zeros(p.shape[:2] + (p.shape[1],), dtype=bool)  # (S, M, M)
+    touching[:, I, J] = hit
+    touching[:, J, I] = hit
+    _mark(code, partner, touching.any(axis=2), AGENT, np.argmax(touching, axis=2))  # lowest-index partner
     return p, v
+
+
+def _gather(like, I, J, to_first, to_second):
+    """Per-agent sums (S, M, dim) of per-pair vectors (S, P, dim), added in pair order."""
+    out = np.zeros_like(like)
+    for k in range(I.size):
+        out[:, I[k]] += to_first[:, k]
+        out[:, J[k]] += to_second[:, k]
+    return out
+
+
+def _transfer_pinned(geom, p, push, half, n, boxes):
+    """The pushes that agents held by an arena face or a box cannot take, handed to their partners.
+
+    An agent pushed into a face by its partners would be pushed back by the next round,
+    leaving half of every such overlap to it (a crowd against a wall converges at 1/2 per
+    round). The part of its push that the arena and the active boxes would undo (the pushed
+    position minus its projection onto the free space, one box after the other) is found per
+    axis and shared among the pairs that pushed it in proportion to their pushes on that
+    axis; each partner takes the normal component of its pair's share on top of its own
+    push, so a pair against a face separates in one round. Returns the extra displacement
+    (S, M, dim); rounds go on until no overlap is left, so this only speeds them up.
+    """
+    target = p + push
+    free = np.minimum(np.maximum(target, geom.lo), geom.hi)
+    lo, hi, active = boxes
+    r = geom.radius
+    for k in range(geom.n_boxes):
+        q = np.minimum(np.maximum(free, lo[:, None, k]), hi[:, None, k])
+        diff = free - q
+        dist = last_axis_norm(diff)
+        inside = (r - dist > CONTACT_TOLERANCE) & (dist > 0.0) & active[:, k, None]
+        if inside.any():
+            free = np.where(inside[..., None], q + diff * (r / np.where(inside, dist, 1.0))[..., None], free)
+    lost = target - free  # (S, M, dim), zero for free agents
+    if not lost.any():
+        return np.zeros_like(p)
+    moved = push != 0.0
+    share = np.where(moved, np.clip(lost / np.where(moved, push, 1.0), 0.0, 1.0), 0.0)  # per axis, in [0, 1]
+    I, J = geom.pair_i, geom.pair_j
+    n2 = n * n
+    first_lost = half * np.sum(n2 * share[:, I], axis=-1)  # normal length of the first agent's lost push
+    second_lost = half * np.sum(n2 * share[:, J], axis=-1)
+    return _gather(p, I, J, -second_lost[..., None] * n, first_lost[..., None] * n)
 
 
 def _into_arena(geom, p, v, code, partner, deepest):
@@ -232,9 +275,12 @@ def resolve(geom: ArenaGeometry, p: np.ndarray, v: np.ndarray | None, t: np.ndar
         ps, vs = p[live], None if v is None else v[live]
         cs, ws = code[live], partner[live]
         deepest = np.zeros(ps.shape[0])
-        ps, vs = _out_of_boxes(geom, ps, vs, t[live], cs, ws, deepest)
-        ps, vs = _apart(geom, ps, vs, cs, ws, deepest)
-        ps, vs = _into_arena(geom, ps, vs, cs, ws, deepest)
+        # the arena first: the box and agent steps that follow check its result in the same
+        # round, so an env whose only contact is a face needs no second round
+        ps, vs = _into_arena(geom, ps, vs, cs, ws, np.zeros(ps.shape[0]))
+        boxes = geom.boxes_at(t[live])
+        ps, vs = _out_of_boxes(geom, ps, vs, boxes, cs, ws, deepest)
+        ps, vs = _apart(geom, ps, vs, boxes, cs, ws, deepest)
         p[live], code[live], partner[live] = ps, cs, ws
         if v is not None:
             v[live] = vs

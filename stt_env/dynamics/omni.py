@@ -9,17 +9,20 @@ model over the substep, ``R(theta + omega' h / 2) v * sinc(omega' h / 2) + w_xy`
 inputs; the heading is integrated exactly, ``theta += omega' h``, and never takes part in
 contacts.
 
-Contacts. Every robot is a pymunk circle of radius r in one :class:`pymunk.Space` that
-holds all B arenas side by side on a grid (walls and static unsafe boxes as static
-polygons). After the free motion of a substep the robots' positions are written in bulk
-(:mod:`pymunk.batch`), one ``Space.step`` runs pymunk's collision detection for all arenas,
-and the arbiters are read in bulk: an arena with no arbiter has no contact. The arenas that
-have one (and those near a moving box, which pymunk does not hold) are resolved exactly in
-numpy in their own coordinates by :func:`stt_env.dynamics.contacts.resolve`. The circles are
-``DETECTION_MARGIN`` larger than the robots, so pymunk finds every true overlap despite
-the rounding of far-away arena coordinates, and an env's motion is bit-for-bit the same
-whatever batch it is in. ``broadphase="numpy"`` skips pymunk and resolves every arena:
-the same result (tested), faster for small arenas. pymunk is imported by this module only.
+Contacts. After the free motion of a substep the overlaps are ended exactly in numpy by
+:func:`stt_env.dynamics.contacts.resolve`, each env in its own coordinates, so an env's
+motion is bit-for-bit the same whatever batch it is in. Which envs are resolved is the
+*broadphase*: ``"numpy"`` (the default) resolves all of them; ``"pymunk"`` resolves only
+those that pymunk's collision detection flags. There every robot is a pymunk circle in one
+:class:`pymunk.Space` that holds all B arenas side by side on a grid (walls and static
+unsafe boxes as static polygons); positions are written in bulk (:mod:`pymunk.batch`), one
+``Space.step`` detects for all arenas, the arbiters are read in bulk, and an arena with no
+arbiter (and no robot near a moving box, which pymunk does not hold) is left as it is. The
+circles are ``DETECTION_MARGIN`` larger than the robots, so pymunk finds every true overlap
+despite the rounding of far-away arena coordinates. Both give the same result (tested);
+measured on every shipped omni scenario (4-12 robots) at B = 1 to 1,024, pymunk's detection
+alone costs more than resolving every arena in numpy (``benchmarks/env_speed.py``), so it
+pays only for crowds far larger than these. pymunk is imported by this module only.
 """
 
 from __future__ import annotations
@@ -53,8 +56,8 @@ class OmniDynamics:
         B, the number of independent copies.
     substeps : int
         Integration and contact substeps per control step (>= 1).
-    broadphase : {"pymunk", "numpy"}
-        Which arenas to resolve: those with a pymunk arbiter, or all (same result).
+    broadphase : {"numpy", "pymunk"}
+        Which arenas to resolve: all (the default), or those with a pymunk arbiter (same result).
 
     Attributes
     ----------
@@ -68,7 +71,7 @@ class OmniDynamics:
 
     spec = DYNAMICS["omni"]
 
-    def __init__(self, scenario, num_envs: int = 1, substeps: int = 1, broadphase: str = "pymunk") -> None:
+    def __init__(self, scenario, num_envs: int = 1, substeps: int = 1, broadphase: str = "numpy") -> None:
         if scenario.dynamics != "omni":
             raise ValueError(f"OmniDynamics needs an 'omni' scenario, got dynamics={scenario.dynamics!r}")
         if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
