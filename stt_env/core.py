@@ -64,7 +64,6 @@ class BatchCore:
         m = options.init_margin
         self._start_lo = np.array([s.start.lo_array + m * s.start.half_size for s in a])
         self._start_hi = np.array([s.start.hi_array - m * s.start.half_size for s in a])
-        self._others = np.array([[i for i in range(M) if i != j] for j in range(M)], dtype=int).reshape(M, M - 1)
         self._diag = float(np.linalg.norm(scenario.arena.size))
         self._build_spaces()
         K = len(scenario.obstacles)
@@ -271,11 +270,9 @@ class BatchCore:
         obs[..., lay["velocity"]] = vel
         obs[..., lay["time"]] = (self.steps[ids] * self.dt / self.scenario.horizon)[:, None, None]
         if M > 1:
-            others = self._others
-            rel_p = pos[:, others] - pos[:, :, None]  # (n, M, M-1, dim)
-            rel_v = vel[:, others] - vel[:, :, None]
-            obs[..., lay["others_rel_pos"]] = rel_p.reshape(n, M, -1)
-            obs[..., lay["others_rel_vel"]] = rel_v.reshape(n, M, -1)
+            pairs = self.scorer.geometry.agent_pairs
+            obs[..., lay["others_rel_pos"]] = pairs.relative_to_others(pos).reshape(n, M, -1)
+            obs[..., lay["others_rel_vel"]] = pairs.relative_to_others(vel).reshape(n, M, -1)
         if self._clearance.shape[-1]:
             obs[..., lay["obstacle_clearance"]] = np.where(self._active[ids][:, None, :], self._clearance[ids], self._diag)
         if self.options.obs_tube:

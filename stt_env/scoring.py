@@ -227,12 +227,7 @@ class Scorer:
             clearance, active = np.zeros((S, M, 0)), np.zeros((S, 0), bool)
             unsafe = np.zeros((S, M), bool)
         unsafe |= contact == contacts.OBSTACLE
-        if M > 1:
-            d = pos[:, None] - pos[:, :, None]
-            dist = np.where(g.pairs, last_axis_norm(d), np.inf)
-            sep = dist.min(axis=-1) - 2.0 * self.radius
-        else:
-            sep = np.full((S, M), np.inf)
+        sep = g.agent_pairs.nearest(last_axis_norm(g.agent_pairs.differences(pos))) - 2.0 * self.radius
         touched = contact != contacts.NONE
         idx = env_ids
         if not first:

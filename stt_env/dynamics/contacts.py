@@ -35,6 +35,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry import last_axis_max, last_axis_norm
+from .pairs import AgentPairs
 
 __all__ = [
     "NONE", "WALL", "FLOOR", "OBSTACLE", "AGENT", "CONTACT_NAMES", "CONTACT_ITERATIONS",
@@ -87,10 +88,8 @@ class ArenaGeometry:
         self.box_off = np.array([o.active[1] for o in obs], dtype=float)
         self.moving = np.array([o.moving for o in obs], dtype=bool)
         self.any_moving = bool(self.moving.any())
-        #: (M, M) mask of distinct agent pairs (False on the diagonal).
-        self.pairs = ~np.eye(len(scenario.agents), dtype=bool)
-        #: The P = M (M - 1) / 2 agent pairs (i, j), i < j, in a fixed order: two (P,) index arrays.
-        self.pair_i, self.pair_j = np.triu_indices(len(scenario.agents), k=1)
+        #: The agent pairs (i, j), i < j, and their index tables.
+        self.agent_pairs = AgentPairs(len(scenario.agents), d)
 
     def boxes_at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Corners (S or 1, K, dim) and activity (S, K) of the unsafe boxes at per-env times ``t`` (S,)."""
@@ -152,43 +151,42 @@ def _out_of_boxes(geom, p, v, boxes, code, partner, deepest):
 
 def _apart(geom, p, v, boxes, code, partner, deepest):
     """Push overlapping agents apart, all pairs at once (each pair once, i < j, in a fixed order)."""
-    I, J = geom.pair_i, geom.pair_j
-    if not I.size:
+    pairs = geom.agent_pairs
+    if not pairs.size:
         return p, v
-    d = p[:, J] - p[:, I]  # (S, P, dim): from the pair's first agent to its second
+    d = pairs.differences(p)  # (S, P, dim): from the pair's first agent to its second
     dist = last_axis_norm(d)
     overlap = 2.0 * geom.radius - dist
     hit = overlap > CONTACT_TOLERANCE
-    if not hit.any():
+    rows = np.flatnonzero(hit.any(axis=1))  # the envs with an overlap: the rest is done on them only
+    if not rows.size:
         return p, v
+    d, dist, overlap, hit, ps = d[rows], dist[rows], overlap[rows], hit[rows], p[rows]
     n = d / np.where(dist > 0.0, dist, 1.0)[..., None]
     coincident = hit & (dist == 0.0)
     if coincident.any():  # same centre: the first agent to -x, the second to +x
         n[coincident] = np.eye(p.shape[-1])[0]
     half = np.where(hit, 0.5 * overlap, 0.0)  # each agent of a pair moves by half the overlap
     shift = half[..., None] * n  # the second agent moves by +shift, the first by -shift
-    push = _gather(p, I, J, -shift, shift)
-    push = push + _transfer_pinned(geom, p, push, half, n, boxes)
+    push = pairs.gather(ps, -shift, shift)
+    boxes = tuple(x[rows] if x.shape[0] > 1 else x for x in boxes)  # static corners stay (1, K, dim)
+    push = push + _transfer_pinned(geom, ps, push, half, n, boxes)
+    p = p.copy()
+    p[rows] = ps + push
     if v is not None:
-        rel = np.sum((v[:, J] - v[:, I]) * n, axis=-1)  # (v_j - v_i) . n, < 0 when approaching
+        vs = v[rows]
+        rel = np.sum(pairs.differences(vs) * n, axis=-1)  # (v_j - v_i) . n, < 0 when approaching
         dv = np.where(hit & (rel < 0.0), 0.5 * rel, 0.0)[..., None] * n
-        v = v + _gather(v, I, J, dv, -dv)
-    p = p + push
-    np.maximum(deepest, np.where(hit, overlap, 0.0).max(axis=1), out=deepest)
-    touching = np.zeros(p.shape[:2] + (p.shape[1],), dtype=bool)  # (S, M, M)
-    touching[:, I, J] = hit
-    touching[:, J, I] = hit
-    _mark(code, partner, touching.any(axis=2), AGENT, np.argmax(touching, axis=2))  # lowest-index partner
+        v = v.copy()
+        v[rows] = vs + pairs.gather(vs, dv, -dv)
+    deepest[rows] = np.maximum(deepest[rows], np.where(hit, overlap, 0.0).max(axis=1))
+    touching = np.zeros(ps.shape[:2] + (ps.shape[1],), dtype=bool)  # (n, M, M)
+    touching[:, pairs.first, pairs.second] = hit
+    touching[:, pairs.second, pairs.first] = hit
+    cs, ws = code[rows], partner[rows]
+    _mark(cs, ws, touching.any(axis=2), AGENT, np.argmax(touching, axis=2))  # lowest-index partner
+    code[rows], partner[rows] = cs, ws
     return p, v
-
-
-def _gather(like, I, J, to_first, to_second):
-    """Per-agent sums (S, M, dim) of per-pair vectors (S, P, dim), added in pair order."""
-    out = np.zeros_like(like)
-    for k in range(I.size):
-        out[:, I[k]] += to_first[:, k]
-        out[:, J[k]] += to_second[:, k]
-    return out
 
 
 def _transfer_pinned(geom, p, push, half, n, boxes):
@@ -219,27 +217,36 @@ def _transfer_pinned(geom, p, push, half, n, boxes):
         return np.zeros_like(p)
     moved = push != 0.0
     share = np.where(moved, np.clip(lost / np.where(moved, push, 1.0), 0.0, 1.0), 0.0)  # per axis, in [0, 1]
-    I, J = geom.pair_i, geom.pair_j
     n2 = n * n
-    first_lost = half * np.sum(n2 * share[:, I], axis=-1)  # normal length of the first agent's lost push
-    second_lost = half * np.sum(n2 * share[:, J], axis=-1)
-    return _gather(p, I, J, -second_lost[..., None] * n, first_lost[..., None] * n)
+    first_share, second_share = geom.agent_pairs.members(share)
+    first_lost = half * np.sum(n2 * first_share, axis=-1)  # normal length of the first agent's lost push
+    second_lost = half * np.sum(n2 * second_share, axis=-1)
+    return geom.agent_pairs.gather(p, -second_lost[..., None] * n, first_lost[..., None] * n)
 
 
-def _into_arena(geom, p, v, code, partner, deepest):
-    """Clamp centres into the arena shrunk by r; zero the velocity into a face."""
-    below, above = p < geom.lo - CONTACT_TOLERANCE, p > geom.hi + CONTACT_TOLERANCE
-    out = below | above
-    if not out.any():
+def _into_arena(geom, p, v, code, partner):
+    """Clamp centres into the arena shrunk by r; zero the velocity into a face.
+
+    Works per axis (an (S, M) column against a scalar bound: one flat loop, where
+    broadcasting against a (dim,) bound would loop over inner axes of length dim).
+    """
+    tol = CONTACT_TOLERANCE
+    below = [p[..., k] < geom.lo[k] - tol for k in range(p.shape[-1])]
+    above = [p[..., k] > geom.hi[k] + tol for k in range(p.shape[-1])]
+    hit = np.logical_or.reduce(below + above)
+    if not hit.any():
         return p, v
-    depth = last_axis_max(np.maximum(geom.lo - p, p - geom.hi))
-    p = np.minimum(np.maximum(p, geom.lo), geom.hi)
+    p = p.copy()
+    for k in range(p.shape[-1]):
+        np.maximum(p[..., k], geom.lo[k], out=p[..., k])
+        np.minimum(p[..., k], geom.hi[k], out=p[..., k])
     if v is not None:
-        v = np.where(below, np.maximum(v, 0.0), np.where(above, np.minimum(v, 0.0), v))
-    hit = out.any(axis=-1)
-    np.maximum(deepest, np.where(hit, depth, 0.0).max(axis=1), out=deepest)
+        v = v.copy()
+        for k in range(v.shape[-1]):
+            vk = v[..., k]
+            v[..., k] = np.where(below[k], np.maximum(vk, 0.0), np.where(above[k], np.minimum(vk, 0.0), vk))
     if geom.floor:
-        floor = below[..., 2]
+        floor = below[2]
         _mark(code, partner, floor, FLOOR, -1)
         _mark(code, partner, hit & ~floor, WALL, -1)
     else:
@@ -277,7 +284,7 @@ def resolve(geom: ArenaGeometry, p: np.ndarray, v: np.ndarray | None, t: np.ndar
         deepest = np.zeros(ps.shape[0])
         # the arena first: the box and agent steps that follow check its result in the same
         # round, so an env whose only contact is a face needs no second round
-        ps, vs = _into_arena(geom, ps, vs, cs, ws, np.zeros(ps.shape[0]))
+        ps, vs = _into_arena(geom, ps, vs, cs, ws)
         boxes = geom.boxes_at(t[live])
         ps, vs = _out_of_boxes(geom, ps, vs, boxes, cs, ws, deepest)
         ps, vs = _apart(geom, ps, vs, boxes, cs, ws, deepest)
