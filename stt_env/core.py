@@ -132,6 +132,7 @@ class BatchCore:
         self.obs_high = np.concatenate([f[2] for f in fields]).astype(np.float32)
         self.act_high = spec.action_bound
         self.act_low = -self.act_high
+        self._act_low_tiled, self._act_high_tiled = np.tile(self.act_low, M), np.tile(self.act_high, M)
         per_lo = [lo] + ([-np.ones(2)] if spec.heading else []) + [-vmax]
         per_hi = [hi] + ([np.ones(2)] if spec.heading else []) + [vmax]
         self.state_low = np.concatenate([np.concatenate(per_lo)] * M + [np.zeros(1)]).astype(np.float32)
@@ -206,8 +207,8 @@ class BatchCore:
         if arr.shape != (B, M, A):
             raise ValueError(f"actions must have shape (num_envs, agents, action_dim) = {(B, M, A)}, got {arr.shape}")
         arr = arr.astype(float)
-        finite = np.isfinite(arr).all(axis=-1)
-        if not finite.all():
+        if not np.isfinite(arr).all():
+            finite = np.isfinite(arr).all(axis=-1)
             b, j = (int(x) for x in np.argwhere(~finite)[0])
             who = f"agent {names[j]!r}" if names is not None else f"agent {j}"
             where = f" in env {b}" if B > 1 else ""
@@ -216,7 +217,8 @@ class BatchCore:
 
     def step(self, actions: np.ndarray) -> StepScore:
         """Advance every env by ``dt`` with checked ``actions`` (B, M, act_dim); returns the step's score."""
-        a = np.minimum(np.maximum(actions, self.act_low), self.act_high)
+        flat = actions.reshape(self.num_envs, -1)  # bounds tiled per agent: (B, M * act_dim) against (M * act_dim,)
+        a = np.minimum(np.maximum(flat, self._act_low_tiled), self._act_high_tiled).reshape(actions.shape)
         t0 = self.t
         w = self.disturbance.sample(t0)
         code, partner = self.dynamics.step(a, w, t0, self.dt)

@@ -284,8 +284,22 @@ class TubeSet(Mapping[str, Tube]):
         Held outside [0, t_c] like :meth:`bounds`; row (b, j) equals ``bounds(t[b], rows)[.][j]``.
         """
         t = np.asarray(t, dtype=float)
-        s = np.clip(t / self.horizon, 0.0, 1.0)[:, None, None, None]
-        v = self._horner(s, rows, False)  # (B, m, 2, dim)
+        s = np.clip(t / self.horizon, 0.0, 1.0)
+        coeffs = self._stacked()[False]
+        if rows is not None:
+            coeffs = coeffs[:, rows]
+        shape = coeffs.shape[1:]
+        flat = coeffs.reshape(coeffs.shape[0], -1, 1)  # (n+1, m*2*dim, 1) against s (B,): B innermost
+        # Horner's rule as in _horner (the same operations per value), on (m*2*dim, B) columns
+        if flat.shape[0] == 1:  # constant
+            v = flat[0] + 0.0 * s
+        else:
+            v = flat[-1] * s
+            for c in flat[-2:0:-1]:
+                v += c
+                v *= s
+            v += flat[0]
+        v = v.T.reshape((t.size,) + shape)  # (B, m, 2, dim)
         return v[:, :, 0], v[:, :, 1]
 
     def bounds(self, t: np.ndarray | float, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -289,3 +289,23 @@ def test_from_json_is_strict_and_names_the_problem(tmp_path):
     bad.write_bytes(b"{\xff}")
     with pytest.raises(ValueError, match="t.json.*UTF-8"):
         TubeSet.from_json(bad)
+
+
+@pytest.mark.parametrize("constant", [False, True])
+def test_bounds_grid_rows_equal_bounds_bit_for_bit(constant):
+    """The batch evaluation (B times at once, any B) gives exactly the per-time values."""
+    if constant:
+        ts = TubeSet({"a": Tube([[0.0], [1.0]], [[1.0], [2.0]], 5.0), "b": Tube([[2.0], [3.0]], [[2.5], [3.5]], 5.0)})
+    else:
+        ts = _tube_set()
+    times = np.concatenate([[-2.0, 0.0], np.random.default_rng(0).uniform(0.0, ts.horizon, 50), [ts.horizon, 40.0]])
+    rows = np.arange(len(ts))[::-1]
+    for sel in (None, rows):
+        lo, hi = ts.bounds_grid(times, sel)
+        assert lo.shape == (times.size, len(ts), ts.dim)
+        for b in (0, 1, 7, 33, times.size - 1):
+            l1, h1 = ts.bounds(np.full(len(ts), times[b]), sel)
+            np.testing.assert_array_equal(lo[b], l1)
+            np.testing.assert_array_equal(hi[b], h1)
+        lo3, _ = ts.bounds_grid(times[5:8], sel)  # a row does not depend on the batch
+        np.testing.assert_array_equal(lo3, lo[5:8])
