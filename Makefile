@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test docs bench bench-env clean
+.PHONY: demo test docs bench bench-env bench-vmas clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -32,5 +32,13 @@ bench-env: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[bench]'
 	$(PY) benchmarks/env_speed.py
 
+# the same table with VMAS (torch, CPU build) in its own venv, so .venv stays light
+BENCH_VENV := .venv-bench
+bench-vmas:
+	test -x $(BENCH_VENV)/bin/python || $(PYTHON) -m venv $(BENCH_VENV)
+	$(BENCH_VENV)/bin/python -m pip install --quiet torch==2.13.0
+	$(BENCH_VENV)/bin/python -m pip install --quiet -e '.[bench]' 'vmas>=1.5'
+	$(BENCH_VENV)/bin/python benchmarks/env_speed.py
+
 clean:
-	rm -rf $(VENV) build site *.egg-info
+	rm -rf $(VENV) $(BENCH_VENV) build site *.egg-info

@@ -16,7 +16,7 @@ import numpy as np
 
 from .validate import check_keys, numbers_list
 
-__all__ = ["Box", "last_axis_norm", "last_axis_max"]
+__all__ = ["Box", "last_axis_norm", "last_axis_max", "last_axis_clip"]
 
 
 def last_axis_norm(v: np.ndarray) -> np.ndarray:
@@ -29,6 +29,18 @@ def last_axis_norm(v: np.ndarray) -> np.ndarray:
     for k in range(1, v.shape[-1]):
         out = out + v[..., k] * v[..., k]
     return np.sqrt(out)
+
+
+def last_axis_clip(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``x`` (..., dim) clipped to [lo, hi] (broadcastable, (..., dim)), a new array.
+
+    Per component: a column against a scalar (or a broadcast column) runs as one flat loop,
+    where broadcasting against a (dim,) bound loops over inner axes of length dim.
+    """
+    out = np.empty(np.broadcast_shapes(x.shape, np.shape(lo), np.shape(hi)))
+    for k in range(out.shape[-1]):
+        np.minimum(np.maximum(x[..., k], lo[..., k]), hi[..., k], out=out[..., k])
+    return out
 
 
 def last_axis_max(a: np.ndarray) -> np.ndarray:

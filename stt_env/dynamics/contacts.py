@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import last_axis_max, last_axis_norm
+from ..geometry import last_axis_clip, last_axis_norm
 from .pairs import AgentPairs
 
 __all__ = [
@@ -117,7 +117,7 @@ def _out_of_boxes(geom, p, v, boxes, code, partner, deepest):
     r = geom.radius
     for k in range(geom.n_boxes):
         lk, hk = lo[:, None, k], hi[:, None, k]  # (S, 1, dim)
-        q = np.minimum(np.maximum(p, lk), hk)
+        q = last_axis_clip(p, lk, hk)
         diff = p - q
         dist = last_axis_norm(diff)  # (S, M)
         overlap = r - dist
@@ -202,11 +202,11 @@ def _transfer_pinned(geom, p, push, half, n, boxes):
     (S, M, dim); rounds go on until no overlap is left, so this only speeds them up.
     """
     target = p + push
-    free = np.minimum(np.maximum(target, geom.lo), geom.hi)
+    free = last_axis_clip(target, geom.lo, geom.hi)
     lo, hi, active = boxes
     r = geom.radius
     for k in range(geom.n_boxes):
-        q = np.minimum(np.maximum(free, lo[:, None, k]), hi[:, None, k])
+        q = last_axis_clip(free, lo[:, None, k], hi[:, None, k])
         diff = free - q
         dist = last_axis_norm(diff)
         inside = (r - dist > CONTACT_TOLERANCE) & (dist > 0.0) & active[:, k, None]
