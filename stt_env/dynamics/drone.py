@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry import last_axis_clip
 from . import contacts
 from .spec import DYNAMICS
 
@@ -93,5 +94,5 @@ class DroneDynamics:
             v = v + dv
             p, v = contacts.resolve(self.geometry, p, v, t + (s + 1) * h, code, partner)
         self.positions = p
-        self.velocities = np.minimum(np.maximum(v, -self.speed_limit), self.speed_limit)
+        self.velocities = last_axis_clip(v, -self.speed_limit, self.speed_limit)
         return code, partner

@@ -149,9 +149,10 @@ class OmniDynamics:
         self._space = space
 
     def _candidates(self, p: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Envs (sorted indices) where some robot may touch something at positions ``p`` (B, M, 2), times ``t`` (B,)."""
+        """Envs (sorted indices, or a slice of all) where some robot may touch something at positions
+        ``p`` (B, M, 2), times ``t`` (B,)."""
         if self.broadphase == "numpy":
-            return np.arange(self.num_envs)
+            return slice(None)
         if self._space is None:
             self._build_space()
         rec = self._records
@@ -221,7 +222,7 @@ class OmniDynamics:
             theta = theta + om * h
             t_end = t + (s + 1) * h
             envs = self._candidates(p, t_end)
-            if envs.size:
+            if isinstance(envs, slice) or envs.size:
                 sub_code, sub_partner = code[envs], partner[envs]
                 q, _ = contacts.resolve(self.geometry, p[envs], None, t_end[envs], sub_code, sub_partner)
                 p[envs] = q
