@@ -4,7 +4,14 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test docs bench bench-env clean
+# The RL-library recipes live in their own venv, so that .venv (make test) stays light.
+RL_VENV := .venv-rl
+RL_PY := $(RL_VENV)/bin/python
+RL_STAMP := $(RL_VENV)/.installed
+# installed before the rl extra so that pip keeps this build (a CPU wheel where one is on the pip path)
+TORCH := torch==2.13.0
+
+.PHONY: demo test test-rl docs bench bench-env clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -17,6 +24,17 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	MPLBACKEND=Agg $(PY) -m pytest
+
+$(RL_STAMP): pyproject.toml
+	test -x $(RL_PY) || $(PYTHON) -m venv $(RL_VENV)
+	$(RL_PY) -m pip install --quiet --upgrade pip
+	$(RL_PY) -m pip install --quiet '$(TORCH)'
+	$(RL_PY) -m pip install --quiet '$(TORCH)' -e '.[test,rl]'
+	touch $(RL_STAMP)
+
+# SB3 + SuperSuit, TorchRL and RLlib recipes (examples/rl_*.py), each trained for a short budget
+test-rl: $(RL_STAMP)
+	MPLBACKEND=Agg $(RL_PY) -m pytest -m rl tests/test_rl_recipes.py
 
 # the docs site: generated tables checked against the code, then a strict MkDocs build into site/
 docs: $(STAMP)
@@ -33,4 +51,4 @@ bench-env: $(STAMP)
 	$(PY) benchmarks/env_speed.py
 
 clean:
-	rm -rf $(VENV) build site *.egg-info
+	rm -rf $(VENV) $(RL_VENV) build site *.egg-info
