@@ -41,10 +41,21 @@ def test_drones_3d_writes_its_figure(tmp_path):
     assert "T-RAS satisfied" in out and png.read_bytes()[:4] == b"\x89PNG"
 
 
-@pytest.mark.parametrize("script", ["quickstart.py", "plug_in_policy.py", "train_policy.py", "drones_3d.py"])
+@pytest.mark.parametrize("script", ["quickstart.py", "plug_in_policy.py", "train_policy.py", "drones_3d.py",
+                                    "rl_sb3.py", "rl_torchrl.py", "rl_rllib.py"])
 def test_examples_have_a_usage_docstring(script):
     text = (ROOT / "examples" / script).read_text()
     assert text.startswith('"""') and f"examples/{script}" in text and 'if __name__ == "__main__":' in text
+
+
+def test_rl_examples_are_run_by_the_rl_suite_only():
+    """The RL recipes need the 'rl' extra: tests/test_rl_recipes.py runs them (make test-rl), skipping without it."""
+    recipes = sorted(p.name for p in (ROOT / "examples").glob("rl_*.py"))
+    assert recipes == ["rl_rllib.py", "rl_sb3.py", "rl_torchrl.py"]
+    suite = (ROOT / "tests" / "test_rl_recipes.py").read_text()
+    assert "pytestmark = pytest.mark.rl" in suite
+    for name in recipes:
+        assert f'load_example("{name[:-3]}")' in suite, name
 
 
 def test_vector_env_example_keeps_every_env_in_its_tubes():
