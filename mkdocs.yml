@@ -29,6 +29,7 @@ nav:
   - Controller: controller.md
   - Tube shield: shield.md
   - Evaluation: evaluation.md
+  - RL libraries: rl.md
   - CLI: cli.md
   - Benchmark suite: suite.md
   - Benchmarks: benchmarks.md
