@@ -12,7 +12,8 @@ CPUs, the env runs in the driver process (``num_env_runners=0``) and so does the
 of each ended episode (``episode.get_infos(-1)``: agent -> info dict, the env's own keys)
 and logs the T-RAS success rate ``tras_satisfied`` next to RLlib's returns.
 
-One omni4 episode is 500 env steps; ``--batch`` env steps are sampled per iteration.
+One omni4 episode is 500 env steps; ``--batch`` env steps are sampled per iteration. The default
+run takes about 20 s on 2 cores, starting Ray included.
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ all rows drive the same policy):
   reset's (``False``, ``steps`` 0): read verdicts through the vector path or an evaluation.
 
 Prints what SB3 saw (info keys, actions in bounds) and the agent-episodes that ended during
-training (return, T-RAS verdicts). The default budget takes seconds on 2 cores.
+training (return, T-RAS verdicts). The default budget takes about 20 s on 2 cores.
 """
 
 from __future__ import annotations
