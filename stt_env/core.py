@@ -64,7 +64,6 @@ class BatchCore:
         m = options.init_margin
         self._start_lo = np.array([s.start.lo_array + m * s.start.half_size for s in a])
         self._start_hi = np.array([s.start.hi_array - m * s.start.half_size for s in a])
-        self._others = np.array([[i for i in range(M) if i != j] for j in range(M)], dtype=int).reshape(M, M - 1)
         self._diag = float(np.linalg.norm(scenario.arena.size))
         self._build_spaces()
         K = len(scenario.obstacles)
@@ -133,6 +132,7 @@ class BatchCore:
         self.obs_high = np.concatenate([f[2] for f in fields]).astype(np.float32)
         self.act_high = spec.action_bound
         self.act_low = -self.act_high
+        self._act_low_tiled, self._act_high_tiled = np.tile(self.act_low, M), np.tile(self.act_high, M)
         per_lo = [lo] + ([-np.ones(2)] if spec.heading else []) + [-vmax]
         per_hi = [hi] + ([np.ones(2)] if spec.heading else []) + [vmax]
         self.state_low = np.concatenate([np.concatenate(per_lo)] * M + [np.zeros(1)]).astype(np.float32)
@@ -207,8 +207,8 @@ class BatchCore:
         if arr.shape != (B, M, A):
             raise ValueError(f"actions must have shape (num_envs, agents, action_dim) = {(B, M, A)}, got {arr.shape}")
         arr = arr.astype(float)
-        finite = np.isfinite(arr).all(axis=-1)
-        if not finite.all():
+        if not np.isfinite(arr).all():
+            finite = np.isfinite(arr).all(axis=-1)
             b, j = (int(x) for x in np.argwhere(~finite)[0])
             who = f"agent {names[j]!r}" if names is not None else f"agent {j}"
             where = f" in env {b}" if B > 1 else ""
@@ -217,7 +217,8 @@ class BatchCore:
 
     def step(self, actions: np.ndarray) -> StepScore:
         """Advance every env by ``dt`` with checked ``actions`` (B, M, act_dim); returns the step's score."""
-        a = np.minimum(np.maximum(actions, self.act_low), self.act_high)
+        flat = actions.reshape(self.num_envs, -1)  # bounds tiled per agent: (B, M * act_dim) against (M * act_dim,)
+        a = np.minimum(np.maximum(flat, self._act_low_tiled), self._act_high_tiled).reshape(actions.shape)
         t0 = self.t
         w = self.disturbance.sample(t0)
         code, partner = self.dynamics.step(a, w, t0, self.dt)
@@ -271,11 +272,9 @@ class BatchCore:
         obs[..., lay["velocity"]] = vel
         obs[..., lay["time"]] = (self.steps[ids] * self.dt / self.scenario.horizon)[:, None, None]
         if M > 1:
-            others = self._others
-            rel_p = pos[:, others] - pos[:, :, None]  # (n, M, M-1, dim)
-            rel_v = vel[:, others] - vel[:, :, None]
-            obs[..., lay["others_rel_pos"]] = rel_p.reshape(n, M, -1)
-            obs[..., lay["others_rel_vel"]] = rel_v.reshape(n, M, -1)
+            pairs = self.scorer.geometry.agent_pairs
+            obs[..., lay["others_rel_pos"]] = pairs.relative_to_others(pos).reshape(n, M, -1)
+            obs[..., lay["others_rel_vel"]] = pairs.relative_to_others(vel).reshape(n, M, -1)
         if self._clearance.shape[-1]:
             obs[..., lay["obstacle_clearance"]] = np.where(self._active[ids][:, None, :], self._clearance[ids], self._diag)
         if self.options.obs_tube:

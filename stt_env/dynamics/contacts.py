@@ -18,21 +18,24 @@ code  name          meaning
 4     ``AGENT``     another agent (``contact_with`` = its index j)
 ====  ============  =====================================================
 
-A resolution *round* pushes every agent out of the active boxes (one box after the other,
-to the nearest point of the box inflated by r), then apart from the agents it overlaps
-(each by half the overlap, along the line of centres, all pairs at once), then into the
-arena shrunk by r. Second-order agents also lose the velocity component into what they
-hit. An overlap counts (is pushed out and reported) when it is deeper than
-:data:`CONTACT_TOLERANCE`, so an agent resting against a face is not in contact. Rounds
-repeat, at most :data:`CONTACT_ITERATIONS`, while some overlap counted. Contacts are thus
-inelastic and frictionless.
+A resolution *round* clamps every agent into the arena shrunk by r, pushes it out of the
+active boxes (one box after the other, to the nearest point of the box inflated by r), then
+apart from the agents it overlaps (each by half the overlap, along the line of centres,
+all pairs at once; the part of an agent's push that the arena or a box would undo goes to
+its partner, so an agent pinned against a face does not halve the convergence).
+Second-order agents also lose the velocity component into what they hit. An overlap counts
+(is pushed out and reported) when it is deeper than :data:`CONTACT_TOLERANCE`, so an agent
+resting against a face is not in contact. Rounds repeat, at most :data:`CONTACT_ITERATIONS`,
+while the box or agent step of a round found an overlap (those steps check the arena
+clamp of their own round). Contacts are thus inelastic and frictionless.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import last_axis_max, last_axis_norm
+from ..geometry import last_axis_clip, last_axis_norm
+from .pairs import AgentPairs
 
 __all__ = [
     "NONE", "WALL", "FLOOR", "OBSTACLE", "AGENT", "CONTACT_NAMES", "CONTACT_ITERATIONS",
@@ -85,8 +88,8 @@ class ArenaGeometry:
         self.box_off = np.array([o.active[1] for o in obs], dtype=float)
         self.moving = np.array([o.moving for o in obs], dtype=bool)
         self.any_moving = bool(self.moving.any())
-        #: (M, M) mask of distinct agent pairs (False on the diagonal).
-        self.pairs = ~np.eye(len(scenario.agents), dtype=bool)
+        #: The agent pairs (i, j), i < j, and their index tables.
+        self.agent_pairs = AgentPairs(len(scenario.agents), d)
 
     def boxes_at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Corners (S or 1, K, dim) and activity (S, K) of the unsafe boxes at per-env times ``t`` (S,)."""
@@ -105,15 +108,16 @@ def _mark(code, partner, mask, new_code, new_partner) -> None:
     np.copyto(partner, new_partner, casting="unsafe", where=better)
 
 
-def _out_of_boxes(geom, p, v, t, code, partner, deepest):
-    """Push every agent out of each active box in turn; returns p, v (copies when changed)."""
+def _out_of_boxes(geom, p, v, boxes, code, partner, deepest):
+    """Push every agent out of each active box in turn (``boxes`` from
+    :meth:`ArenaGeometry.boxes_at`); returns p, v (copies when changed)."""
     if not geom.n_boxes:
         return p, v
-    lo, hi, active = geom.boxes_at(t)
+    lo, hi, active = boxes
     r = geom.radius
     for k in range(geom.n_boxes):
         lk, hk = lo[:, None, k], hi[:, None, k]  # (S, 1, dim)
-        q = np.minimum(np.maximum(p, lk), hk)
+        q = last_axis_clip(p, lk, hk)
         diff = p - q
         dist = last_axis_norm(diff)  # (S, M)
         overlap = r - dist
@@ -145,58 +149,104 @@ def _out_of_boxes(geom, p, v, t, code, partner, deepest):
     return p, v
 
 
-def _apart(geom, p, v, code, partner, deepest):
-    """Push overlapping agents apart, all pairs at once (sums over partners in index order)."""
-    M = p.shape[1]
-    if M < 2:
+def _apart(geom, p, v, boxes, code, partner, deepest):
+    """Push overlapping agents apart, all pairs at once (each pair once, i < j, in a fixed order)."""
+    pairs = geom.agent_pairs
+    if not pairs.size:
         return p, v
-    r2 = 2.0 * geom.radius
-    d = p[:, None, :, :] - p[:, :, None, :]  # d[s, i, j] = p_j - p_i, (S, M, M, dim)
+    d = pairs.differences(p)  # (S, P, dim): from the pair's first agent to its second
     dist = last_axis_norm(d)
-    overlap = r2 - dist
-    hit = (overlap > CONTACT_TOLERANCE) & geom.pairs
-    if not hit.any():
+    overlap = 2.0 * geom.radius - dist
+    hit = overlap > CONTACT_TOLERANCE
+    rows = np.flatnonzero(hit.any(axis=1))  # the envs with an overlap: the rest is done on them only
+    if not rows.size:
         return p, v
-    safe = np.where(dist > 0.0, dist, 1.0)
-    n = d / safe[..., None]
+    d, dist, overlap, hit, ps = d[rows], dist[rows], overlap[rows], hit[rows], p[rows]
+    n = d / np.where(dist > 0.0, dist, 1.0)[..., None]
     coincident = hit & (dist == 0.0)
-    if coincident.any():  # same centre: separate along +x, lower index to -x
-        ex = np.zeros(p.shape[-1])
-        ex[0] = 1.0
-        upper = np.arange(M)[None, :, None] < np.arange(M)[None, None, :]
-        n = np.where(coincident[..., None], np.where(upper[..., None], ex, -ex), n)
-    shift = np.where(hit, 0.5 * overlap, 0.0)[..., None] * n  # i moves by -shift[i, j] for each j
-    push = np.zeros_like(p)
-    for j in range(M):
-        push -= shift[:, :, j]
+    if coincident.any():  # same centre: the first agent to -x, the second to +x
+        n[coincident] = np.eye(p.shape[-1])[0]
+    half = np.where(hit, 0.5 * overlap, 0.0)  # each agent of a pair moves by half the overlap
+    shift = half[..., None] * n  # the second agent moves by +shift, the first by -shift
+    push = pairs.gather(ps, -shift, shift)
+    boxes = tuple(x[rows] if x.shape[0] > 1 else x for x in boxes)  # static corners stay (1, K, dim)
+    push = push + _transfer_pinned(geom, ps, push, half, n, boxes)
+    p = p.copy()
+    p[rows] = ps + push
     if v is not None:
-        rel = np.sum((v[:, None, :, :] - v[:, :, None, :]) * n, axis=-1)  # (v_j - v_i) . n_ij
+        vs = v[rows]
+        rel = np.sum(pairs.differences(vs) * n, axis=-1)  # (v_j - v_i) . n, < 0 when approaching
         dv = np.where(hit & (rel < 0.0), 0.5 * rel, 0.0)[..., None] * n
-        change = np.zeros_like(v)
-        for j in range(M):
-            change += dv[:, :, j]
-        v = v + change
-    p = p + push
-    np.maximum(deepest, np.where(hit, overlap, 0.0).max(axis=(1, 2)), out=deepest)
-    first = np.argmax(hit, axis=2)  # lowest-index partner
-    _mark(code, partner, hit.any(axis=2), AGENT, first)
+        v = v.copy()
+        v[rows] = vs + pairs.gather(vs, dv, -dv)
+    deepest[rows] = np.maximum(deepest[rows], np.where(hit, overlap, 0.0).max(axis=1))
+    touching = np.zeros(ps.shape[:2] + (ps.shape[1],), dtype=bool)  # (n, M, M)
+    touching[:, pairs.first, pairs.second] = hit
+    touching[:, pairs.second, pairs.first] = hit
+    cs, ws = code[rows], partner[rows]
+    _mark(cs, ws, touching.any(axis=2), AGENT, np.argmax(touching, axis=2))  # lowest-index partner
+    code[rows], partner[rows] = cs, ws
     return p, v
 
 
-def _into_arena(geom, p, v, code, partner, deepest):
-    """Clamp centres into the arena shrunk by r; zero the velocity into a face."""
-    below, above = p < geom.lo - CONTACT_TOLERANCE, p > geom.hi + CONTACT_TOLERANCE
-    out = below | above
-    if not out.any():
+def _transfer_pinned(geom, p, push, half, n, boxes):
+    """The pushes that agents held by an arena face or a box cannot take, handed to their partners.
+
+    An agent pushed into a face by its partners would be pushed back by the next round,
+    leaving half of every such overlap to it (a crowd against a wall converges at 1/2 per
+    round). The part of its push that the arena and the active boxes would undo (the pushed
+    position minus its projection onto the free space, one box after the other) is found per
+    axis and shared among the pairs that pushed it in proportion to their pushes on that
+    axis; each partner takes the normal component of its pair's share on top of its own
+    push, so a pair against a face separates in one round. Returns the extra displacement
+    (S, M, dim); rounds go on until no overlap is left, so this only speeds them up.
+    """
+    target = p + push
+    free = last_axis_clip(target, geom.lo, geom.hi)
+    lo, hi, active = boxes
+    r = geom.radius
+    for k in range(geom.n_boxes):
+        q = last_axis_clip(free, lo[:, None, k], hi[:, None, k])
+        diff = free - q
+        dist = last_axis_norm(diff)
+        inside = (r - dist > CONTACT_TOLERANCE) & (dist > 0.0) & active[:, k, None]
+        if inside.any():
+            free = np.where(inside[..., None], q + diff * (r / np.where(inside, dist, 1.0))[..., None], free)
+    lost = target - free  # (S, M, dim), zero for free agents
+    if not lost.any():
+        return np.zeros_like(p)
+    moved = push != 0.0
+    share = np.where(moved, np.clip(lost / np.where(moved, push, 1.0), 0.0, 1.0), 0.0)  # per axis, in [0, 1]
+    n2 = n * n
+    first_share, second_share = geom.agent_pairs.members(share)
+    first_lost = half * np.sum(n2 * first_share, axis=-1)  # normal length of the first agent's lost push
+    second_lost = half * np.sum(n2 * second_share, axis=-1)
+    return geom.agent_pairs.gather(p, -second_lost[..., None] * n, first_lost[..., None] * n)
+
+
+def _into_arena(geom, p, v, code, partner):
+    """Clamp centres into the arena shrunk by r; zero the velocity into a face.
+
+    Works per axis (an (S, M) column against a scalar bound: one flat loop, where
+    broadcasting against a (dim,) bound would loop over inner axes of length dim).
+    """
+    tol = CONTACT_TOLERANCE
+    below = [p[..., k] < geom.lo[k] - tol for k in range(p.shape[-1])]
+    above = [p[..., k] > geom.hi[k] + tol for k in range(p.shape[-1])]
+    hit = np.logical_or.reduce(below + above)
+    if not hit.any():
         return p, v
-    depth = last_axis_max(np.maximum(geom.lo - p, p - geom.hi))
-    p = np.minimum(np.maximum(p, geom.lo), geom.hi)
+    p = p.copy()
+    for k in range(p.shape[-1]):
+        np.maximum(p[..., k], geom.lo[k], out=p[..., k])
+        np.minimum(p[..., k], geom.hi[k], out=p[..., k])
     if v is not None:
-        v = np.where(below, np.maximum(v, 0.0), np.where(above, np.minimum(v, 0.0), v))
-    hit = out.any(axis=-1)
-    np.maximum(deepest, np.where(hit, depth, 0.0).max(axis=1), out=deepest)
+        v = v.copy()
+        for k in range(v.shape[-1]):
+            vk = v[..., k]
+            v[..., k] = np.where(below[k], np.maximum(vk, 0.0), np.where(above[k], np.minimum(vk, 0.0), vk))
     if geom.floor:
-        floor = below[..., 2]
+        floor = below[2]
         _mark(code, partner, floor, FLOOR, -1)
         _mark(code, partner, hit & ~floor, WALL, -1)
     else:
@@ -232,9 +282,12 @@ def resolve(geom: ArenaGeometry, p: np.ndarray, v: np.ndarray | None, t: np.ndar
         ps, vs = p[live], None if v is None else v[live]
         cs, ws = code[live], partner[live]
         deepest = np.zeros(ps.shape[0])
-        ps, vs = _out_of_boxes(geom, ps, vs, t[live], cs, ws, deepest)
-        ps, vs = _apart(geom, ps, vs, cs, ws, deepest)
-        ps, vs = _into_arena(geom, ps, vs, cs, ws, deepest)
+        # the arena first: the box and agent steps that follow check its result in the same
+        # round, so an env whose only contact is a face needs no second round
+        ps, vs = _into_arena(geom, ps, vs, cs, ws)
+        boxes = geom.boxes_at(t[live])
+        ps, vs = _out_of_boxes(geom, ps, vs, boxes, cs, ws, deepest)
+        ps, vs = _apart(geom, ps, vs, boxes, cs, ws, deepest)
         p[live], code[live], partner[live] = ps, cs, ws
         if v is not None:
             v[live] = vs
