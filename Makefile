@@ -54,7 +54,7 @@ bench-env: $(STAMP)
 BENCH_VENV := .venv-bench
 bench-vmas:
 	test -x $(BENCH_VENV)/bin/python || $(PYTHON) -m venv $(BENCH_VENV)
-	$(BENCH_VENV)/bin/python -m pip install --quiet torch==2.13.0
+	$(BENCH_VENV)/bin/python -m pip install --quiet '$(TORCH)'
 	$(BENCH_VENV)/bin/python -m pip install --quiet -e '.[bench]' 'vmas>=1.5'
 	$(BENCH_VENV)/bin/python benchmarks/env_speed.py
 
