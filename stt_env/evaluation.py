@@ -2,8 +2,9 @@
 
 ``evaluate(policy, scenario, episodes, seed, workers)`` runs episode ``i`` with
 ``env.reset(seed=seed + i)`` on a fresh copy of the policy, so results depend only on
-the seeds: ``workers > 1`` (processes; "fork" on Linux, else "spawn") gives exactly the records of
-``workers = 1``. A policy that raises, or whose action the environment rejects, fails
+the seeds: ``workers > 1`` (processes; "fork" on Linux, else "spawn"), ``num_envs > 1`` (the
+vector env) and ``backend="ray"`` (Ray tasks, :mod:`stt_env.ray_backend`) give exactly the
+records of ``workers = 1``. A policy that raises, or whose action the environment rejects, fails
 only its own episode; the error string is kept in :attr:`EpisodeRecord.error`.
 
 Metrics are read from the environment's per-step ``info`` (the info keys in
@@ -32,7 +33,14 @@ from .dynamics.contacts import AGENT, NONE
 from .policy import as_policy
 from .scenarios import Scenario, get_scenario
 
-__all__ = ["evaluate", "EvalResult", "EpisodeRecord", "resolve_policy", "policy_label", "SUMMARY_FIELDS"]
+__all__ = ["evaluate", "EvalResult", "EpisodeRecord", "resolve_policy", "policy_label", "SUMMARY_FIELDS", "BACKENDS"]
+
+#: Where :func:`evaluate` runs the episodes, with the meaning of ``workers`` there.
+BACKENDS = {
+    "local": "this process (workers=1, or num_envs>1 on the vector env) or a pool of workers processes",
+    "ray": "Ray tasks, 2 x workers chunks of episodes (each on the vector env with num_envs>1), on the "
+           "cluster the caller connected to with ray.init(address=...) or a local Ray with num_cpus=workers",
+}
 
 #: Summary keys in table order, with their meaning.
 SUMMARY_FIELDS = {
@@ -410,6 +418,20 @@ def _run_chunk(
             close()
 
 
+def _check_picklable(policy: Any, env_fn: Callable | None, where: str) -> None:
+    """``TypeError`` unless the policy and the env_fn shipped to other processes pickle."""
+    import pickle
+
+    for what, obj in (("policy", policy), ("env_fn", env_fn)):
+        try:
+            pickle.dumps(obj)
+        except Exception as exc:  # noqa: BLE001 - pickling raises several types
+            raise TypeError(
+                f"{where} the {what} must be picklable ({type(exc).__name__}: {exc}); define it at "
+                f"module level, pass the policy as 'package.module:Name', or use workers=1 on the local backend"
+            ) from None
+
+
 class _Progress:
     """A one-line progress bar on stderr."""
 
@@ -445,6 +467,7 @@ def evaluate(
     workers: int = 1,
     *,
     num_envs: int = 1,
+    backend: str = "local",
     progress: bool | None = None,
     record_trajectories: bool = False,
     env_fn: Callable[..., Any] | None = None,
@@ -459,7 +482,8 @@ def evaluate(
         A registry name (``"stt"``, ``"go_to_goal"``, ``"potential_field"``, ``"cbf"``,
         ``"random"``), an import path ``"pkg.module:Name"`` or ``"file.py:Name"``, a
         Policy object (deep-copied for every episode), a plain callable
-        ``obs -> actions`` or a policy class. With ``workers > 1`` it must be picklable.
+        ``obs -> actions`` or a policy class. With ``workers > 1`` or ``backend="ray"`` it
+        must be picklable.
     scenario : Scenario or str
         The task (a registered name or a Scenario).
     episodes : int
@@ -467,18 +491,27 @@ def evaluate(
     seed : int
         Seed of the first episode.
     workers : int
-        Processes (>= 1); results are identical for any value.
+        Processes (>= 1); with ``backend="ray"``, the episodes are split into ``2 * workers``
+        Ray tasks (and a local Ray started here gets ``num_cpus=workers``). Results are
+        identical for any value.
     num_envs : int
-        Episodes run side by side on the vector env (>= 1; with ``workers=1`` and the
-        default ``env_fn``); results are identical for any value. A policy with
-        ``act_batch`` is called once per step for all of them.
+        Episodes run side by side on the vector env (>= 1; with the default ``env_fn``, and
+        with ``workers=1`` on the local backend, or inside each task with ``backend="ray"``);
+        results are identical for any value. A policy with ``act_batch`` is called once per
+        step for all of them.
+    backend : {"local", "ray"}
+        ``"local"`` (default): this process or a local process pool. ``"ray"``: Ray remote
+        tasks (:mod:`stt_env.ray_backend`) on the cluster of an earlier
+        ``ray.init(address=...)``, else on a local Ray started here with ``num_cpus=workers``
+        that stays up for later calls until the interpreter exits or ``ray.shutdown()``.
+        Needs ``pip install ray``. Records are identical to the local backend's.
     progress : bool, optional
         Draw a progress bar on stderr; default: when stderr is a terminal.
     record_trajectories : bool
         Keep each episode's positions in :attr:`EpisodeRecord.trajectory`.
     env_fn : callable, optional
         ``env_fn(scenario, **env_options) -> ParallelEnv``; default ``stt_env.parallel_env``.
-        Must be picklable (module level) with ``workers > 1``.
+        Must be picklable (module level) with ``workers > 1`` or ``backend="ray"``.
     label : str, optional
         Name for the result; default derived from ``policy``.
     **env_options
@@ -496,8 +529,17 @@ def evaluate(
         raise ValueError(f"seed must be a non-negative int, got {seed!r}")
     if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
         raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
-    if num_envs > 1 and (workers > 1 or env_fn is not None):
-        raise ValueError(f"num_envs={num_envs} runs on the vector env in this process: use it with workers=1 and no env_fn")
+    if not isinstance(backend, str) or backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; choose one of {sorted(BACKENDS)}")
+    if num_envs > 1 and env_fn is not None:
+        raise ValueError(f"num_envs={num_envs} runs on the vector env, which has no env_fn: use num_envs=1 with env_fn")
+    if num_envs > 1 and workers > 1 and backend == "local":
+        raise ValueError(f"num_envs={num_envs} runs on the vector env in this process: use it with workers=1 "
+                         f"(or with backend='ray', where each task runs its episodes on the vector env)")
+    if backend == "ray":
+        from .ray_backend import import_ray
+
+        import_ray()  # ImportError naming the install command, before anything runs
     scenario = get_scenario(scenario) if isinstance(scenario, str) else scenario
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a Scenario or a registered name, got {type(scenario).__name__}")
@@ -510,6 +552,13 @@ def evaluate(
     episodes, workers, seed = int(episodes), int(workers), int(seed)
     show = sys.stderr.isatty() if progress is None else bool(progress)
     bar = _Progress(episodes, label, show)
+    if backend == "ray":
+        from .ray_backend import run_ray
+
+        _check_picklable(policy, env_fn, "with backend='ray'")
+        records = run_ray(policy, scenario, episodes, seed, workers, int(num_envs), record_trajectories, env_fn,
+                          env_options, bar)
+        return EvalResult(label, scenario.name, records)
     if num_envs > 1:
         from .vector_evaluation import run_vector
 
@@ -528,16 +577,8 @@ def evaluate(
                 close()
         return EvalResult(label, scenario.name, records)
     import multiprocessing
-    import pickle
 
-    for what, obj in (("policy", policy), ("env_fn", env_fn)):
-        try:
-            pickle.dumps(obj)
-        except Exception as exc:  # noqa: BLE001 - pickling raises several types
-            raise TypeError(
-                f"with workers={workers} the {what} must be picklable ({type(exc).__name__}: {exc}); define it at "
-                f"module level, pass the policy as 'package.module:Name', or use workers=1"
-            ) from None
+    _check_picklable(policy, env_fn, f"with workers={workers}")
     n_chunks = min(episodes, workers * 2)
     chunks = [list(c) for c in np.array_split(np.arange(episodes), n_chunks) if len(c)]
     records = []

@@ -180,3 +180,23 @@ def test_worker_processes_from_a_script_without_a_main_guard(tmp_path):
     out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "records 2 0" in out.stdout
+
+
+# -- backends (the Ray runs are in test_ray.py) -------------------------------------------
+@pytest.mark.parametrize("backend", ["dask", "", None, "Ray"])
+def test_unknown_backend_is_a_value_error_naming_it(backend):
+    with pytest.raises(ValueError, match=f"unknown backend {backend!r}"):
+        evaluate("go_to_goal", corridor(), episodes=1, env_fn=fake_env, backend=backend)
+
+
+def test_ray_backend_without_ray_names_the_install_command(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    with pytest.raises(ImportError, match=r"pip install ray .*stt_env\[ray\]"):
+        evaluate("go_to_goal", corridor(), episodes=1, env_fn=fake_env, backend="ray")
+
+
+def test_num_envs_with_workers_on_the_local_backend_points_to_ray():
+    with pytest.raises(ValueError, match="backend='ray'"):
+        evaluate("go_to_goal", "omni4", episodes=2, workers=2, num_envs=2)
