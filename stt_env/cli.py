@@ -191,9 +191,14 @@ def _add_compare(sub) -> None:
     p.add_argument("--episodes", type=int, default=10, help="episodes per policy (default 10)")
     p.add_argument("--policies", default=DEFAULT_POLICIES,
                    help=f"comma-separated names or import paths pkg.module:Name / file.py:Name (default {DEFAULT_POLICIES})")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (results do not depend on it)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="worker processes, or with --backend ray 2 x W Ray tasks (results do not depend on it)")
     p.add_argument("--num-envs", type=int, default=1,
-                   help="episodes side by side on the vector env, with --workers 1 (results do not depend on it)")
+                   help="episodes side by side on the vector env, with --workers 1 or in each Ray task "
+                        "(results do not depend on it)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local (default: this process or a process pool) or ray (Ray tasks: a running Ray "
+                        "found via RAY_ADDRESS, else a local one with W CPUs; pip install ray)")
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode i uses seed + i")
     p.add_argument("--out", default=None, help="output directory (default out/compare/<scenario>)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -203,11 +208,11 @@ def _add_compare(sub) -> None:
 
 
 def _comparison(scenario, policies, episodes, workers, seed, out, figures, progress, num_envs=1,
-                **env_options) -> int:
+                backend="local", **env_options) -> int:
     from .compare import compare, markdown_table, write_outputs
 
     results = compare(policies, scenario, episodes=episodes, seed=seed, workers=workers, progress=progress,
-                      record_trajectories=figures, num_envs=num_envs, **env_options)
+                      record_trajectories=figures, num_envs=num_envs, backend=backend, **env_options)
     print(f"{scenario.name}: {episodes} episodes per policy, seeds {seed}..{seed + episodes - 1}\n")
     print(markdown_table(results))
     errors = {k: next(r.error for r in v.records if r.error) for k, v in results.items() if v.summary["errors"]}
@@ -224,6 +229,7 @@ def _run_compare(args) -> int:
     _check_output(out, "--out", directory=True)
     return _comparison(scenario, _policy_list(args.policies), args.episodes, args.workers, args.seed, out,
                        not args.no_figures, False if args.quiet else True, num_envs=args.num_envs,
+                       backend=args.backend,
                        **({"obs_tube": True} if args.obs_tube else {}))
 
 

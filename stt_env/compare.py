@@ -51,13 +51,14 @@ def compare(
     progress: bool | None = None,
     record_trajectories: bool = True,
     num_envs: int = 1,
+    backend: str = "local",
     **env_options: Any,
 ) -> dict[str, EvalResult]:
     """Evaluate each policy on the same seeds; label -> :class:`EvalResult`, in input order.
 
     ``policies`` holds anything :func:`evaluate` accepts (names, import paths, objects);
-    ``num_envs > 1`` runs each policy's episodes side by side on the vector env (same records).
-    Duplicate labels get a ``#2``, ``#3`` suffix.
+    ``num_envs > 1`` runs each policy's episodes side by side on the vector env, ``backend="ray"``
+    as Ray tasks (same records; see :func:`evaluate`). Duplicate labels get a ``#2``, ``#3`` suffix.
     """
     if isinstance(policies, str) or not len(policies):
         raise ValueError(f"policies must be a non-empty sequence of policies, got {policies!r}")
@@ -71,7 +72,7 @@ def compare(
             k += 1
         results[label] = evaluate(
             spec, scenario, episodes=episodes, seed=seed, workers=workers, progress=progress,
-            record_trajectories=record_trajectories, label=label, num_envs=num_envs, **env_options,
+            record_trajectories=record_trajectories, label=label, num_envs=num_envs, backend=backend, **env_options,
         )
     return results
 

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from .compare import _cell
-from .evaluation import EvalResult, _finite, evaluate, policy_label, resolve_policy
+from .evaluation import BACKENDS, EvalResult, _finite, evaluate, policy_label, resolve_policy
 from .suites import Suite, get_suite
 
 __all__ = ["run_benchmark", "write_leaderboard", "Leaderboard", "OVERALL_COLUMNS", "DEFAULT_POLICIES", "add_cli"]
@@ -59,6 +59,7 @@ class Leaderboard:
     workers: int
     results: dict[str, dict[str, EvalResult]]
     wall_time: float
+    backend: str = "local"
 
     def overall(self) -> dict[str, dict[str, Any]]:
         """Per policy: the mean over entries of each rate, reach time and effort; entries solved."""
@@ -118,13 +119,15 @@ def run_benchmark(
     workers: int = 1,
     entries: Sequence[str] | None = None,
     progress: bool | None = None,
+    backend: str = "local",
+    num_envs: int = 1,
 ) -> Leaderboard:
     """Run every policy on every (selected) entry of ``suite``; a :class:`Leaderboard`.
 
     Entry ``e`` runs episodes with seeds ``e.seed .. e.seed + episodes - 1``, its shipped
     tubes (checked: digest and :func:`~stt_env.verify`, before any episode) and its env
     options, so a result depends only on the suite version, the policy and ``episodes``
-    (not on ``workers``).
+    (not on ``workers``, ``backend`` or ``num_envs``, passed to :func:`~stt_env.evaluate`).
     """
     suite = get_suite(suite) if isinstance(suite, str) else suite
     selected = suite.select(list(entries) if entries else None)
@@ -135,6 +138,8 @@ def run_benchmark(
         raise ValueError(f"duplicate policies {labels}")
     for p in policies:
         resolve_policy(p)  # a bad name fails before any episode
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; choose one of {sorted(BACKENDS)}")
     t0 = time.perf_counter()
     tube_sets = {e.name: e.tubes() for e in selected}
     bar = _Bar(len(selected) * len(policies), sys.stderr.isatty() if progress is None else bool(progress))
@@ -145,11 +150,12 @@ def run_benchmark(
         for p, label in zip(policies, labels):
             bar.draw(f"{e.name} / {label}")
             results[e.name][label] = evaluate(p, e.scenario, episodes=episodes, seed=e.seed, workers=workers,
-                                              progress=False, label=label, tubes=tubes, **e.env)
+                                              num_envs=num_envs, backend=backend, progress=False, label=label,
+                                              tubes=tubes, **e.env)
             bar.done += 1
         bar.draw("")
     return Leaderboard(suite, [e.name for e in selected], labels, int(episodes), int(workers), results,
-                       time.perf_counter() - t0)
+                       time.perf_counter() - t0, backend)
 
 
 #: Columns of ``scenarios.csv`` before the summary metrics.
@@ -187,7 +193,8 @@ def write_leaderboard(board: Leaderboard, out_dir: str | Path, figure: bool = Tr
     written.append(path)
     payload = {
         "suite": board.suite.name, "suite_digest": board.suite.digest, "episodes": board.episodes,
-        "workers": board.workers, "cpu_count": os.cpu_count(), "wall_time_s": round(board.wall_time, 1),
+        "workers": board.workers, "backend": board.backend, "cpu_count": os.cpu_count(),
+        "wall_time_s": round(board.wall_time, 1),
         "policies": board.policies, "entries": board.entries, "overall": overall, "scenarios": rows,
     }
     path = out / "leaderboard.json"
@@ -231,7 +238,11 @@ def add_cli(sub) -> None:
     p.add_argument("--policies", default=DEFAULT_POLICIES,
                    help=f"comma-separated names or import paths (default {DEFAULT_POLICIES})")
     p.add_argument("--episodes", type=int, default=20, help="episodes per policy and entry (default 20)")
-    p.add_argument("--workers", type=int, default=2, help="worker processes (default 2; results do not depend on it)")
+    p.add_argument("--workers", type=int, default=2,
+                   help="worker processes, or with --backend ray 2 x W Ray tasks (default 2; results do not depend on it)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local (default) or ray (Ray tasks: a running Ray found via RAY_ADDRESS, else a local one "
+                        "with W CPUs; pip install ray)")
     p.add_argument("--scenarios", default=None, help="comma-separated entries to run (default: all)")
     p.add_argument("--out", default=None, help="output directory (default out/benchmark/<suite>)")
     p.add_argument("--no-figure", action="store_true", help="skip heatmap.png")
@@ -264,9 +275,15 @@ def run_cli(args) -> int:
         resolve_policy(p)
     out = Path(args.out or f"out/benchmark/{suite.name}")
     _writable_dir(out)
-    board = run_benchmark(suite, policies, args.episodes, args.workers, names, progress=not args.quiet)
+    if args.backend == "ray":
+        from .ray_backend import import_ray
+
+        import_ray()  # the install hint before the tubes are checked
+    board = run_benchmark(suite, policies, args.episodes, args.workers, names, progress=not args.quiet,
+                          backend=args.backend)
+    where = "Ray tasks" if args.backend == "ray" else f"worker(s) on {os.cpu_count()} cores"
     print(f"{suite.name}: {len(board.entries)} entries x {len(policies)} policies, {args.episodes} episodes each, "
-          f"{args.workers} worker(s) on {os.cpu_count()} cores, {board.wall_time:.0f} s\n")
+          f"{args.workers} {where}, {board.wall_time:.0f} s\n")
     print(board.markdown())
     written = write_leaderboard(board, out, figure=not args.no_figure)
     print(f"\nwrote {len(written)} files to {out}/: " + ", ".join(p.name for p in written))

@@ -8,10 +8,11 @@ of ``workers=1``. With ``num_envs > 1`` a task runs its chunk on the vector env 
 slots (:func:`stt_env.vector_evaluation.run_vector`; same records again).
 
 Ray is imported only here. When Ray is already initialised (``ray.init(address=...)`` by the
-caller, for a cluster) the tasks go there and nothing is started or stopped. Otherwise a local
-instance is started with ``num_cpus=workers``, no dashboard and the workers' logs kept out of
-the driver's output; it stays up for later calls in the same process (a second ``evaluate`` or
-a :func:`stt_env.compare` over several policies pays the start-up once) and stops when the
+caller, for a cluster) the tasks go there and nothing is started or stopped; with
+``RAY_ADDRESS`` set, ``evaluate`` connects there itself. Otherwise a new local instance is
+started with ``num_cpus=workers``, no dashboard and the workers' logs kept out of the
+driver's output; it stays up for later calls in the same process (a second ``evaluate`` or
+a :func:`stt_env.compare.compare` over several policies pays the start-up once) and stops when the
 interpreter exits (Ray's own exit hook) or on ``ray.shutdown()``.
 """
 
@@ -26,7 +27,7 @@ import numpy as np
 from .evaluation import EpisodeRecord, _run_chunk, resolve_policy
 from .scenarios import Scenario
 
-__all__ = ["import_ray", "run_ray", "RAY_HINT"]
+__all__ = ["import_ray", "ensure_ray", "run_ray", "RAY_HINT"]
 
 #: How to get Ray, for the error message.
 RAY_HINT = "pip install ray (or the extra: pip install 'stt_env[ray]')"
@@ -63,16 +64,23 @@ def _ray_chunk(shared: tuple, indices: Sequence[int]) -> list[EpisodeRecord]:
 def ensure_ray(workers: int) -> Any:
     """The ``ray`` module, initialised: the caller's instance or cluster, else a small local one.
 
+    Not initialised: with ``RAY_ADDRESS`` set, ``ray.init()`` connects to that cluster (the
+    route of the command line); otherwise ``ray.init(address="local", num_cpus=workers)``
+    starts a new local instance (never someone else's ``ray start`` cluster on this machine).
     The local one's workers get this process's ``sys.path`` as ``PYTHONPATH``, so a policy
     class from a module the caller can import (a script's directory, a test folder) imports
     in the tasks too, as with the fork pool of the local backend. On a cluster the caller
     ships such code (``ray.init(address=..., runtime_env={"py_modules": [...]})``).
     """
     ray = import_ray()
-    if not ray.is_initialized():
+    if ray.is_initialized():
+        return ray
+    quiet = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
+    if os.environ.get("RAY_ADDRESS"):
+        ray.init(log_to_driver=False, configure_logging=False)
+    else:
         path = os.pathsep.join(os.path.abspath(p) for p in sys.path if p and os.path.isdir(p))
-        ray.init(num_cpus=int(workers), include_dashboard=False, log_to_driver=False, configure_logging=False,
-                 runtime_env={"env_vars": {"PYTHONPATH": path}})
+        ray.init(address="local", num_cpus=int(workers), runtime_env={"env_vars": {"PYTHONPATH": path}}, **quiet)
     return ray
 
 

@@ -148,3 +148,32 @@ def test_a_policy_from_a_module_on_the_callers_path_imports_in_the_tasks(tmp_pat
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "errors 0 [3, 3]" in out.stdout
+
+
+def test_cli_compare_and_benchmark_with_the_ray_backend(cluster, tmp_path, capsys):
+    import csv
+    import json
+
+    from stt_env.cli import main
+
+    out = tmp_path / "cmp"
+    assert main(["compare", "omni4", "--episodes", "2", "--policies", "stt,go_to_goal", "--backend", "ray",
+                 "--workers", "2", "--no-figures", "--quiet", "--out", str(out)]) == 0
+    assert "| stt | 100% |" in capsys.readouterr().out
+    rows = list(csv.DictReader((out / "episodes.csv").open()))
+    local = evaluate("go_to_goal", "omni4", episodes=2)
+    assert [float(r["effort"]) for r in rows if r["policy"] == "go_to_goal"] == [r.effort for r in local.records]
+    lb = tmp_path / "lb"
+    assert main(["benchmark", "--scenarios", "rush4", "--policies", "stt", "--episodes", "2", "--backend", "ray",
+                 "--no-figure", "--quiet", "--out", str(lb)]) == 0
+    data = json.loads((lb / "leaderboard.json").read_text())
+    assert data["backend"] == "ray" and data["overall"]["stt"]["solved"] == 1
+
+
+@pytest.mark.parametrize("command", [["compare", "omni4"], ["benchmark"]])
+def test_cli_rejects_an_unknown_backend(command, capsys):
+    from stt_env.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main([*command, "--backend", "dask"])
+    assert exc.value.code == 2 and "invalid choice: 'dask'" in capsys.readouterr().err
