@@ -96,6 +96,15 @@ def summary_table() -> str:
     return "\n".join(rows)
 
 
+def backends_table() -> str:
+    """The backends of evaluate (stt_env.evaluation.BACKENDS)."""
+    from stt_env.evaluation import BACKENDS
+
+    rows = ["| backend | where the episodes run (`workers`, `num_envs`) |", "| --- | --- |"]
+    rows += [f"| `\"{k}\"` | {_cell(v)} |" for k, v in BACKENDS.items()]
+    return "\n".join(rows)
+
+
 #: Table name -> (page under docs/, renderer).
 TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "options": ("environment.md", options_table),
@@ -103,6 +112,7 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "contacts": ("environment.md", contacts_table),
     "gains": ("controller.md", gains_table),
     "summary": ("evaluation.md", summary_table),
+    "backends": ("evaluation.md", backends_table),
 }
 
 
