@@ -1,34 +1,51 @@
-"""The tube shield measured (issue 12): shielded policies against plain STT on the built-ins.
+"""The tube shield measured (issue 12): shielded policies against plain STT.
 
-For each scenario and policy, seeded episodes under the scenario's default disturbance
-(random model, shipped reference tubes), each policy wrapped by ``stt_env.shield`` with its
-default settings: T-RAS success, tube-violation agent-steps, how much of the policy survives
-(agent-steps in which the shield changed the policy's action, mean change per agent-step,
-mean policy weight), effort and reach time, next to the plain STT controller (``stt``).
-``adversary`` is :class:`stt_env.shielding.TubeAdversary` (full action away from the tube
-centre every step). ``--ablation`` adds the adversary under settings that break the argument.
-Prints one markdown table per scenario.
+For each scenario and policy, seeded episodes on the vector env (``stt_env.evaluate(...,
+num_envs=...)``; the records are those of single-env episodes), each policy wrapped by
+``stt_env.shield`` with its default settings: T-RAS success, tube-violation agent-steps, how
+much of the policy survives (agent-steps in which the shield changed the policy's action, mean
+change per agent-step, mean policy weight), effort and reach time, next to the plain STT
+controller (``stt``).
 
-    .venv/bin/python benchmarks/shield.py                              # 100 episodes each (minutes)
-    .venv/bin/python benchmarks/shield.py --episodes 5 --scenarios omni4
+Scenarios: the built-ins (``--scenarios``, default omni4, omni4_dynamic, drone4; default
+disturbance, random model, shipped reference tubes, seeds ``--seed``..) or the entries of a
+benchmark suite (``--suite standard-v0``: each entry's shipped tubes, env options and frozen
+seed, as the leaderboard runs them). Policies: registry names (``random``, ``go_to_goal``,
+``potential_field``, ``ppo`` when it is registered; a name that is not registered is skipped
+with a note) and ``adversary`` (:class:`stt_env.shielding.TubeAdversary`, full action away
+from the tube centre every step). ``--ablation`` adds the adversary under settings that break
+the argument (docs/shield.md).
+
+Prints one markdown table per scenario and writes ``<name>.json`` (every cell, the episodes
+that failed T-RAS or left a tube, the settings and the run time) and ``<name>.md`` under
+``--out`` (default ``benchmarks/results/shield``; ``<name>`` is ``builtins`` or the suite).
+
+    .venv/bin/python benchmarks/shield.py                                  # built-ins, 100 episodes each
+    .venv/bin/python benchmarks/shield.py --suite standard-v0              # the 14 suite entries
+    .venv/bin/python benchmarks/shield.py --episodes 5 --scenarios omni4 --out /tmp/shield
     .venv/bin/python benchmarks/shield.py --scenarios omni4 --policies adversary --ablation
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
+import os
+import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from stt_env.environment import parallel_env
-from stt_env.evaluation import resolve_policy, run_episode
-from stt_env.scenarios import get_scenario
+from stt_env.evaluation import _finite, evaluate, resolve_policy
+from stt_env.scenarios import Scenario, get_scenario
 from stt_env.shielding import Shield, TubeAdversary
 
 SCENARIOS = ("omni4", "omni4_dynamic", "drone4")
-POLICIES = ("random", "go_to_goal", "potential_field", "adversary")
+POLICIES = ("random", "go_to_goal", "potential_field", "ppo")
 #: Settings that break the argument (docs/shield.md): label -> shield settings.
 ABLATIONS = {
     "no layer (weight 0 only at the face)": {"layer": 0.0, "blend": 0.05, "min_layer": 0.0},
@@ -38,66 +55,121 @@ ABLATIONS = {
 }
 COLUMNS = ("policy", "episodes", "T-RAS", "tube-violation agent-steps", "episodes in tube", "changed steps",
            "mean change / agent-step", "mean weight", "effort / agent", "reach time mean (s)", "errors")
+OUT = Path(__file__).resolve().parent / "results" / "shield"
 
 
-def make(name: str, settings: dict | None):
-    """The policy ``name`` (``stt`` plain, anything else shielded with ``settings``)."""
+@dataclass
+class Task:
+    """One scenario as run here: the scenario, its first seed, env options and tubes (None: shipped)."""
+
+    name: str
+    scenario: Scenario
+    seed: int
+    env: dict = field(default_factory=dict)
+    tubes: Any = None
+    level: int | None = None
+
+
+def registered(name: str) -> bool:
+    """Whether ``name`` is a policy ``resolve_policy`` knows (``adversary`` always is)."""
+    if name == "adversary":
+        return True
+    try:
+        resolve_policy(name)
+    except (KeyError, ValueError):
+        return False
+    return True
+
+
+def counted_policy(name: str, settings: dict | None, made: list):
+    """A policy class for ``evaluate``: ``stt`` plain or ``name`` shielded; every instance lands in ``made``.
+
+    The vector path of ``evaluate`` runs in this process, so the shield statistics of the
+    instances it creates can be summed afterwards (instances never reset have none).
+    """
     if name == "stt":
-        return resolve_policy("stt")()
-    inner = TubeAdversary() if name == "adversary" else resolve_policy(name)()
-    return Shield(inner, **(settings or {}))
+        inner_factory = resolve_policy("stt")
+
+        class Plain:
+            def __init__(self) -> None:
+                self.policy = inner_factory()
+                made.append(self)
+
+            def reset(self, env):
+                self.policy.reset(env)
+
+            def act(self, obs):
+                return self.policy.act(obs)
+
+            def act_batch(self, obs, episode_start=None):
+                return self.policy.act_batch(obs, episode_start)
+
+        return Plain
+    inner = TubeAdversary if name == "adversary" else resolve_policy(name)
+
+    class Shielded(Shield):
+        def __init__(self) -> None:
+            super().__init__(inner(), **(settings or {}))
+            made.append(self)
+
+    return Shielded
 
 
-def run_chunk(scenario_name: str, name: str, settings: dict | None, seeds: list[int]) -> list[dict]:
-    """Episodes of one configuration; one dict per episode."""
-    scenario = get_scenario(scenario_name)
-    env = parallel_env(scenario)
-    out = []
-    for seed in seeds:
-        policy = make(name, settings)
-        rec = run_episode(env, policy, scenario, seed, seed)
-        m = len(scenario.agents)
-        stats = getattr(policy, "stats", None) if isinstance(policy, Shield) else None
-        times = [t for t in rec.reach_time.values() if t is not None]
-        out.append({
-            "tras": rec.tras_success,
-            "violations": int(round(rec.out_of_tube_fraction * rec.steps * m)),
-            "effort": rec.effort,
-            "reach": float(np.mean(times)) if times else np.nan,
-            "error": rec.error,
-            "agent_steps": stats["agent_steps"] if stats else rec.steps * m,
-            "changed": stats["changed"] if stats else 0,
-            "change_sum": stats["change_sum"] if stats else 0.0,
-            "weight_sum": stats["weight_sum"] if stats else 0.0,
-        })
-    env.close()
-    return out
+def divisor_at_most(n: int, k: int) -> int:
+    """The largest divisor of ``n`` not above ``k``: every slot of the vector env runs the same number of episodes.
+
+    (A slot without episodes left is still passed to the policy's ``act_batch``; with equal
+    shares all slots end together and the shield's statistics count only real agent-steps.)
+    """
+    return max(d for d in range(1, max(1, min(n, k)) + 1) if n % d == 0)
 
 
-def measure(pool, scenario: str, name: str, settings: dict | None, episodes: int, seed: int, workers: int) -> dict:
-    seeds = list(range(seed, seed + episodes))
-    chunks = [seeds[i::workers] for i in range(workers) if seeds[i::workers]]
-    if pool is None:
-        rows = [r for c in chunks for r in run_chunk(scenario, name, settings, c)]
-    else:
-        rows = [r for f in [pool.submit(run_chunk, scenario, name, settings, c) for c in chunks] for r in f.result()]
-    steps = sum(r["agent_steps"] for r in rows)
+def measure(task: Task, name: str, settings: dict | None, episodes: int, num_envs: int) -> dict:
+    """Run ``episodes`` episodes of one configuration on ``task``; the table cell and its failures."""
+    made: list = []
+    options = dict(task.env)
+    if task.tubes is not None:
+        options["tubes"] = task.tubes
+    n_envs = divisor_at_most(episodes, num_envs)
+    res = evaluate(counted_policy(name, settings, made), task.scenario, episodes=episodes, seed=task.seed,
+                   num_envs=n_envs, progress=False, label=name, **options)
+    m = len(task.scenario.agents)
+    recs = res.records
     shielded = name != "stt"
+    stats = [p.stats for p in made if isinstance(p, Shield) and getattr(p, "stats", None)]
+    steps = sum(s["agent_steps"] for s in stats)
+    env_steps = sum(r.steps for r in recs) * m
+    violations = [int(round(r.out_of_tube_fraction * r.steps * m)) for r in recs]
+    times = [[t for t in r.reach_time.values() if t is not None] for r in recs]
+    reach = [float(np.mean(t)) for t in times if t]
+    failures = [
+        {"scenario": task.name, "policy": name, "seed": r.seed, "tras": r.tras_success, "violations": v,
+         "started_in_start": r.started_in_start, "collisions": r.collisions, "unsafe_steps": r.unsafe_steps,
+         "reached": r.reached, "error": r.error}
+        for r, v in zip(recs, violations) if not r.tras_success or v or r.error
+    ]
     return {
-        "episodes": len(rows),
-        "tras": sum(r["tras"] for r in rows),
-        "violations": sum(r["violations"] for r in rows),
-        "in_tube": sum(r["violations"] == 0 for r in rows),
-        "changed": sum(r["changed"] for r in rows) / steps if shielded else None,
-        "change": sum(r["change_sum"] for r in rows) / steps if shielded else None,
-        "weight": sum(r["weight_sum"] for r in rows) / steps if shielded else None,
-        "effort": float(np.mean([r["effort"] for r in rows])),
-        "reach": float(np.nanmean([r["reach"] for r in rows])) if any(np.isfinite(r["reach"]) for r in rows) else np.nan,
-        "errors": sum(r["error"] is not None for r in rows),
+        "episodes": len(recs),
+        "seeds": [recs[0].seed, recs[-1].seed],
+        "num_envs": n_envs,
+        "tras": sum(r.tras_success for r in recs),
+        "violations": sum(violations),
+        "in_tube": sum(v == 0 for v in violations),
+        "changed": sum(s["changed"] for s in stats) / steps if shielded and steps else None,
+        "change": sum(s["change_sum"] for s in stats) / steps if shielded and steps else None,
+        "weight": sum(s["weight_sum"] for s in stats) / steps if shielded and steps else None,
+        "pure_stt": sum(s["pure_stt"] for s in stats) / steps if shielded and steps else None,
+        "shield_agent_steps": steps if shielded else None,
+        "env_agent_steps": env_steps,
+        "effort": float(np.mean([r.effort for r in recs])),
+        "reach": float(np.mean(reach)) if reach else math.nan,
+        "errors": sum(r.error is not None for r in recs),
+        "failures": failures,
     }
 
 
 def row(label: str, s: dict) -> str:
+    """One markdown row of :data:`COLUMNS`."""
     def pct(v):
         return "-" if v is None else f"{v:.1%}"
 
@@ -109,38 +181,102 @@ def row(label: str, s: dict) -> str:
             f"{num(s['change'])} | {num(s['weight'])} | {num(s['effort'], '{:.1f}')} | {num(s['reach'])} | {s['errors']} |")
 
 
-def main() -> None:
+def tasks_of(args) -> tuple[str, list[Task]]:
+    """The output name and the scenarios to run."""
+    if args.suite:
+        from stt_env.suites import get_suite
+
+        suite = get_suite(args.suite)
+        names = [s for s in args.scenarios.split(",") if s] if args.scenarios else None
+        return suite.name, [Task(e.name, e.scenario, e.seed, dict(e.env), e.tubes(), e.level)
+                            for e in suite.select(names)]
+    names = [s for s in (args.scenarios or ",".join(SCENARIOS)).split(",") if s]
+    return "builtins", [Task(n, get_scenario(n), args.seed) for n in names]
+
+
+def check_args(args) -> None:
+    """``ValueError`` naming the first bad option value."""
+    for opt in ("episodes", "num_envs"):
+        if getattr(args, opt) < 1:
+            raise ValueError(f"--{opt.replace('_', '-')} must be >= 1, got {getattr(args, opt)}")
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {args.seed}")
+
+
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--episodes", type=int, default=100)
-    ap.add_argument("--scenarios", default=",".join(SCENARIOS))
-    ap.add_argument("--policies", default=",".join(POLICIES), help=f"shielded policies (from {POLICIES} or registry names)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--episodes", type=int, default=100, help="episodes per scenario and policy (default 100)")
+    ap.add_argument("--scenarios", default=None,
+                    help=f"comma-separated built-ins (default {','.join(SCENARIOS)}) or, with --suite, entries (default all)")
+    ap.add_argument("--suite", default=None, help="run the entries of this suite (e.g. standard-v0) instead")
+    ap.add_argument("--policies", default=",".join(POLICIES),
+                    help=f"shielded policies: registry names or 'adversary' (default {','.join(POLICIES)})")
+    ap.add_argument("--seed", type=int, default=0, help="first seed on the built-ins (suite entries use their own)")
+    ap.add_argument("--num-envs", type=int, default=25, help="episodes side by side on the vector env (default 25)")
     ap.add_argument("--no-stt", action="store_true", help="skip the plain STT row")
     ap.add_argument("--ablation", action="store_true", help="also run the adversary under the ABLATIONS settings")
-    args = ap.parse_args()
-    scenarios = [s for s in args.scenarios.split(",") if s]
-    policies = [p for p in args.policies.split(",") if p]
-    pool = ProcessPoolExecutor(args.workers) if args.workers > 1 else None
-    try:
-        for sc in scenarios:
-            t0 = time.perf_counter()
-            print(f"\n{sc}: {args.episodes} episodes per policy, seeds {args.seed}..{args.seed + args.episodes - 1}, "
-                  f"default disturbance, shield defaults\n")
-            print("| " + " | ".join(COLUMNS) + " |")
-            print("|---|" + "---:|" * (len(COLUMNS) - 1))
-            configs = ([] if args.no_stt else [("stt (plain)", "stt", None)])
-            configs += [(f"shield:{p}", p, None) for p in policies]
-            if args.ablation:
-                other = "(drone)" if get_scenario(sc).dynamics == "omni" else "(omni)"
-                configs += [(f"shield:adversary, {k}", "adversary", v) for k, v in ABLATIONS.items() if other not in k]
-            for label, name, settings in configs:
-                print(row(label, measure(pool, sc, name, settings, args.episodes, args.seed, args.workers)), flush=True)
-            print(f"\n({time.perf_counter() - t0:.0f} s)")
-    finally:
-        if pool is not None:
-            pool.shutdown()
+    ap.add_argument("--out", default=str(OUT), help="output directory (default benchmarks/results/shield)")
+    ap.add_argument("--name", default=None, help="output file stem (default builtins or the suite name)")
+    args = ap.parse_args(argv)
+    check_args(args)
+    stem, tasks = tasks_of(args)
+    stem = args.name or stem
+    policies, skipped = [], []
+    for p in (s for s in args.policies.split(",") if s):
+        (policies if registered(p) else skipped).append(p)
+    for p in skipped:
+        print(f"note: policy {p!r} is not registered (baselines.POLICIES); skipped", file=sys.stderr)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t_all = time.perf_counter()
+    cells, md = [], []
+    for task in tasks:
+        t0 = time.perf_counter()
+        sc = task.scenario
+        head = (f"{task.name}: {args.episodes} episodes per policy, seeds {task.seed}..{task.seed + args.episodes - 1}, "
+                f"disturbance {sc.disturbance} ({task.env.get('disturbance', 'random')} model), "
+                f"{'shipped suite' if task.tubes is not None else 'shipped reference'} tubes, shield defaults")
+        lines = [head, "", "| " + " | ".join(COLUMNS) + " |", "|---|" + "---:|" * (len(COLUMNS) - 1)]
+        print("\n" + "\n".join(lines), flush=True)
+        configs = ([] if args.no_stt else [("stt (plain)", "stt", None)])
+        configs += [(f"shield:{p}", p, None) for p in policies]
+        if args.ablation:
+            other = "(drone)" if sc.dynamics == "omni" else "(omni)"
+            configs += [(f"shield:adversary, {k}", "adversary", v) for k, v in ABLATIONS.items() if other not in k]
+        for label, name, settings in configs:
+            t1 = time.perf_counter()
+            s = measure(task, name, settings, args.episodes, args.num_envs)
+            s.update(scenario=task.name, level=task.level, dynamics=sc.dynamics, agents=len(sc.agents),
+                     label=label, policy=name, settings=settings or {}, wall_time_s=round(time.perf_counter() - t1, 1))
+            cells.append(s)
+            lines.append(row(label, s))
+            print(lines[-1], flush=True)
+            for f in s["failures"]:
+                print(f"  FAILED {f}", flush=True)
+        lines += ["", f"({time.perf_counter() - t0:.0f} s)", ""]
+        print(lines[-2], flush=True)
+        md += lines
+    wall = time.perf_counter() - t_all
+    failures = [f for c in cells for f in c["failures"]]
+    payload = {
+        "name": stem, "suite": args.suite, "episodes": args.episodes, "num_envs": args.num_envs,
+        "policies": policies, "skipped_policies": skipped, "ablation": args.ablation,
+        "cpu_count": os.cpu_count(), "wall_time_s": round(wall, 1),
+        "command": " ".join(["python benchmarks/shield.py", *(sys.argv[1:] if argv is None else argv)]),
+        "failures": failures,
+        "cells": [{k: v for k, v in c.items() if k != "failures"} for c in cells],
+    }
+    (out / f"{stem}.json").write_text(json.dumps(_finite(payload), indent=1) + "\n")
+    notes = [f"{len(failures)} episode(s) failed T-RAS or left a tube" + (":" if failures else ".")]
+    notes += [f"- {f['scenario']} / {f['policy']} / seed {f['seed']}: T-RAS {f['tras']}, "
+              f"{f['violations']} violation agent-steps, error {f['error']}" for f in failures]
+    if skipped:
+        notes.append(f"Skipped (not registered): {', '.join(skipped)}.")
+    (out / f"{stem}.md").write_text(f"# shield: {stem}\n\n`{payload['command']}`, {wall:.0f} s on "
+                                    f"{os.cpu_count()} cores\n\n" + "\n".join(md + notes) + "\n")
+    print(f"\nwrote {out / (stem + '.json')} and {stem}.md ({wall:.0f} s)")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
