@@ -548,6 +548,8 @@ def evaluate(
         factory()
     except Exception as exc:  # noqa: BLE001 - a constructor may raise anything
         raise ValueError(f"cannot create policy {policy_label(policy)!r}: {type(exc).__name__}: {exc}") from exc
+    if backend == "ray":
+        _check_picklable(policy, env_fn, "with backend='ray'")  # before a progress bar or a Ray start
     label = label or policy_label(policy)
     episodes, workers, seed = int(episodes), int(workers), int(seed)
     show = sys.stderr.isatty() if progress is None else bool(progress)
@@ -555,7 +557,6 @@ def evaluate(
     if backend == "ray":
         from .ray_backend import run_ray
 
-        _check_picklable(policy, env_fn, "with backend='ray'")
         records = run_ray(policy, scenario, episodes, seed, workers, int(num_envs), record_trajectories, env_fn,
                           env_options, bar)
         return EvalResult(label, scenario.name, records)
