@@ -18,7 +18,8 @@ the argument (docs/shield.md).
 
 Prints one markdown table per scenario and writes ``<name>.json`` (every cell, the episodes
 that failed T-RAS or left a tube, the settings and the run time) and ``<name>.md`` under
-``--out`` (default ``benchmarks/results/shield``; ``<name>`` is ``builtins`` or the suite).
+``--out`` (default ``benchmarks/results/shield``; ``<name>`` is ``builtins`` or the suite);
+``--render FILE.json`` rewrites only the markdown from a results file.
 
     .venv/bin/python benchmarks/shield.py                                  # built-ins, 100 episodes each
     .venv/bin/python benchmarks/shield.py --suite standard-v0              # the 14 suite entries
@@ -181,6 +182,45 @@ def row(label: str, s: dict) -> str:
             f"{num(s['change'])} | {num(s['weight'])} | {num(s['effort'], '{:.1f}')} | {num(s['reach'])} | {s['errors']} |")
 
 
+def combined(cells: list[dict]) -> list[str]:
+    """All cells as one markdown table with a scenario column (the form of docs/shield.md)."""
+    head = ["scenario", *(c for c in COLUMNS if c not in ("episodes", "errors"))]
+    lines = ["| " + " | ".join(head) + " |", "|---|---|" + "---:|" * (len(head) - 2)]
+    for c in cells:
+        cols = row(c["label"], c).split(" | ")
+        del cols[-1], cols[1]  # errors, episodes
+        lines.append(f"| {c['scenario']} " + " | ".join(cols) + " |")
+    return lines
+
+
+def markdown(payload: dict) -> str:
+    """The results file's markdown: one table per scenario, all cells in one table, the failures."""
+    cells = payload["cells"]
+    wall = payload["wall_time_s"]
+    lines = [f"# shield: {payload['name']}", "", f"`{payload['command']}`, {wall:.0f} s on {payload['cpu_count']} "
+             f"cores, vector env with up to {payload['num_envs']} slots", ""]
+    for name in dict.fromkeys(c["scenario"] for c in cells):
+        group = [c for c in cells if c["scenario"] == name]
+        c0 = group[0]
+        what = (f", disturbance {c0['disturbance']} ({c0['model']} model), shipped {c0['tubes']} tubes"
+                if "disturbance" in c0 else "")
+        lines += [f"{name} ({c0['agents']} {c0['dynamics']} agents): {c0['episodes']} episodes per policy, seeds "
+                  f"{c0['seeds'][0]}..{c0['seeds'][1]}{what}, shield defaults "
+                  f"({sum(c['wall_time_s'] for c in group):.0f} s)", "",
+                  "| " + " | ".join(COLUMNS) + " |", "|---|" + "---:|" * (len(COLUMNS) - 1),
+                  *(row(c["label"], c) for c in group), ""]
+    errors = sum(c["errors"] for c in cells)
+    lines += ["## All scenarios", "", f"{payload['episodes']} episodes per cell, {errors} episode errors.", "",
+              *combined(cells), ""]
+    failures = payload["failures"]
+    lines.append(f"{len(failures)} episode(s) failed T-RAS or left a tube" + (":" if failures else "."))
+    lines += [f"- {f['scenario']} / {f['policy']} / seed {f['seed']}: T-RAS {f['tras']}, "
+              f"{f['violations']} violation agent-steps, error {f['error']}" for f in failures]
+    if payload["skipped_policies"]:
+        lines.append(f"Skipped (not registered): {', '.join(payload['skipped_policies'])}.")
+    return "\n".join(lines) + "\n"
+
+
 def tasks_of(args) -> tuple[str, list[Task]]:
     """The output name and the scenarios to run."""
     if args.suite:
@@ -217,7 +257,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ablation", action="store_true", help="also run the adversary under the ABLATIONS settings")
     ap.add_argument("--out", default=str(OUT), help="output directory (default benchmarks/results/shield)")
     ap.add_argument("--name", default=None, help="output file stem (default builtins or the suite name)")
+    ap.add_argument("--render", default=None, metavar="JSON",
+                    help="only rewrite the markdown next to a results JSON of this script")
     args = ap.parse_args(argv)
+    if args.render:
+        path = Path(args.render)
+        path.with_suffix(".md").write_text(markdown(json.loads(path.read_text())))
+        print(f"wrote {path.with_suffix('.md')}")
+        return 0
     check_args(args)
     stem, tasks = tasks_of(args)
     stem = args.name or stem
@@ -229,7 +276,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t_all = time.perf_counter()
-    cells, md = [], []
+    cells = []
     for task in tasks:
         t0 = time.perf_counter()
         sc = task.scenario
@@ -247,15 +294,14 @@ def main(argv: list[str] | None = None) -> int:
             t1 = time.perf_counter()
             s = measure(task, name, settings, args.episodes, args.num_envs)
             s.update(scenario=task.name, level=task.level, dynamics=sc.dynamics, agents=len(sc.agents),
-                     label=label, policy=name, settings=settings or {}, wall_time_s=round(time.perf_counter() - t1, 1))
+                     disturbance=sc.disturbance, model=task.env.get("disturbance", "random"),
+                     tubes="suite" if task.tubes is not None else "reference", label=label, policy=name, settings=settings or {}, wall_time_s=round(time.perf_counter() - t1, 1))
             cells.append(s)
             lines.append(row(label, s))
             print(lines[-1], flush=True)
             for f in s["failures"]:
                 print(f"  FAILED {f}", flush=True)
-        lines += ["", f"({time.perf_counter() - t0:.0f} s)", ""]
-        print(lines[-2], flush=True)
-        md += lines
+        print(f"\n({time.perf_counter() - t0:.0f} s)", flush=True)
     wall = time.perf_counter() - t_all
     failures = [f for c in cells for f in c["failures"]]
     payload = {
@@ -267,13 +313,7 @@ def main(argv: list[str] | None = None) -> int:
         "cells": [{k: v for k, v in c.items() if k != "failures"} for c in cells],
     }
     (out / f"{stem}.json").write_text(json.dumps(_finite(payload), indent=1) + "\n")
-    notes = [f"{len(failures)} episode(s) failed T-RAS or left a tube" + (":" if failures else ".")]
-    notes += [f"- {f['scenario']} / {f['policy']} / seed {f['seed']}: T-RAS {f['tras']}, "
-              f"{f['violations']} violation agent-steps, error {f['error']}" for f in failures]
-    if skipped:
-        notes.append(f"Skipped (not registered): {', '.join(skipped)}.")
-    (out / f"{stem}.md").write_text(f"# shield: {stem}\n\n`{payload['command']}`, {wall:.0f} s on "
-                                    f"{os.cpu_count()} cores\n\n" + "\n".join(md + notes) + "\n")
+    (out / f"{stem}.md").write_text(markdown(payload))
     print(f"\nwrote {out / (stem + '.json')} and {stem}.md ({wall:.0f} s)")
     return 0
 
