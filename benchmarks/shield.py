@@ -214,7 +214,7 @@ def markdown(payload: dict) -> str:
               *combined(cells), ""]
     failures = payload["failures"]
     lines.append(f"{len(failures)} episode(s) failed T-RAS or left a tube" + (":" if failures else "."))
-    lines += [f"- {f['scenario']} / {f['policy']} / seed {f['seed']}: T-RAS {f['tras']}, "
+    lines += [f"- {f['scenario']} / {f.get('label', f['policy'])} / seed {f['seed']}: T-RAS {f['tras']}, "
               f"{f['violations']} violation agent-steps, error {f['error']}" for f in failures]
     if payload["skipped_policies"]:
         lines.append(f"Skipped (not registered): {', '.join(payload['skipped_policies'])}.")
@@ -296,6 +296,8 @@ def main(argv: list[str] | None = None) -> int:
             s.update(scenario=task.name, level=task.level, dynamics=sc.dynamics, agents=len(sc.agents),
                      disturbance=sc.disturbance, model=task.env.get("disturbance", "random"),
                      tubes="suite" if task.tubes is not None else "reference", label=label, policy=name, settings=settings or {}, wall_time_s=round(time.perf_counter() - t1, 1))
+            for f in s["failures"]:
+                f["label"] = label
             cells.append(s)
             lines.append(row(label, s))
             print(lines[-1], flush=True)
