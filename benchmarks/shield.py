@@ -23,7 +23,7 @@ that failed T-RAS or left a tube, the settings and the run time) and ``<name>.md
 
     .venv/bin/python benchmarks/shield.py                                  # built-ins, 100 episodes each
     .venv/bin/python benchmarks/shield.py --suite standard-v0              # the 14 suite entries
-    .venv/bin/python benchmarks/shield.py --episodes 5 --scenarios omni4 --out /tmp/shield
+    .venv/bin/python benchmarks/shield.py --episodes 5 --scenarios omni4 --out out/shield
     .venv/bin/python benchmarks/shield.py --scenarios omni4 --policies adversary --ablation
 """
 
