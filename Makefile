@@ -4,7 +4,14 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test docs bench bench-env train-ppo clean
+# The RL-library recipes live in their own venv, so that .venv (make test) stays light.
+RL_VENV := .venv-rl
+RL_PY := $(RL_VENV)/bin/python
+RL_STAMP := $(RL_VENV)/.installed
+# installed before the rl extra so that pip keeps this build (a CPU wheel where one is on the pip path)
+TORCH := torch==2.13.0
+
+.PHONY: demo test test-rl docs bench bench-env bench-vmas train-ppo clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -17,6 +24,17 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	MPLBACKEND=Agg $(PY) -m pytest
+
+$(RL_STAMP): pyproject.toml
+	test -x $(RL_PY) || $(PYTHON) -m venv $(RL_VENV)
+	$(RL_PY) -m pip install --quiet --upgrade pip
+	$(RL_PY) -m pip install --quiet '$(TORCH)'
+	$(RL_PY) -m pip install --quiet '$(TORCH)' -e '.[test,rl]'
+	touch $(RL_STAMP)
+
+# SB3 + SuperSuit, TorchRL and RLlib recipes (examples/rl_*.py), each trained for a short budget
+test-rl: $(RL_STAMP)
+	MPLBACKEND=Agg $(RL_PY) -m pytest -m rl tests/test_rl_recipes.py
 
 # the docs site: generated tables checked against the code, then a strict MkDocs build into site/
 docs: $(STAMP)
@@ -32,12 +50,20 @@ bench-env: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[bench]'
 	$(PY) benchmarks/env_speed.py
 
+# the same table with VMAS (torch, CPU build) in its own venv, so .venv stays light
+BENCH_VENV := .venv-bench
+bench-vmas:
+	test -x $(BENCH_VENV)/bin/python || $(PYTHON) -m venv $(BENCH_VENV)
+	$(BENCH_VENV)/bin/python -m pip install --quiet '$(TORCH)'
+	$(BENCH_VENV)/bin/python -m pip install --quiet -e '.[bench]' 'vmas>=1.5'
+	$(BENCH_VENV)/bin/python benchmarks/env_speed.py
+
 # the learned baseline (docs/learned.md): PPO on the three built-ins (the shipped weights), the
 # shield-in-the-loop runs and the shaped-reward comparison, then the figure; each run 2 M env steps
 # (5-30 min on 2 cores, depending on load); torch is pinned to the CPU wheel (no CUDA download)
 RESULTS_PPO := benchmarks/results/ppo
 train-ppo: $(STAMP)
-	$(PY) -m pip install --quiet torch==2.13.0
+	$(PY) -m pip install --quiet '$(TORCH)'
 	$(PY) benchmarks/train_ppo.py --scenario omni4
 	$(PY) benchmarks/train_ppo.py --scenario omni4_dynamic
 	$(PY) benchmarks/train_ppo.py --scenario drone4
@@ -49,4 +75,4 @@ train-ppo: $(STAMP)
 	MPLBACKEND=Agg $(PY) benchmarks/plot_ppo.py
 
 clean:
-	rm -rf $(VENV) build site *.egg-info
+	rm -rf $(VENV) $(RL_VENV) $(BENCH_VENV) build site *.egg-info

@@ -30,6 +30,7 @@ nav:
   - Tube shield: shield.md
   - Learned baseline (PPO): learned.md
   - Evaluation: evaluation.md
+  - RL libraries: rl.md
   - CLI: cli.md
   - Benchmark suite: suite.md
   - Benchmarks: benchmarks.md
