@@ -116,11 +116,11 @@ class STTParallelEnv(ParallelEnv):
 
     Rewards
     -------
-    The ``reward`` option (:data:`stt_env.scoring.REWARDS`): ``"shaped"`` (default: progress to
-    the target centre, minus 1 per contact, minus 1 if unsafe, plus 10 at t_c in the target),
-    ``"dense"`` (progress / initial distance, -1/T per contact, unsafe or out-of-tube step, +1 at
-    t_c in the target: parts of comparable size per episode) or ``"sparse"``
-    (+1 at the task's end when T-RAS holds). ``reward_fn(env, agent, info) -> float`` replaces it.
+    The ``reward`` option (:data:`stt_env.scoring.REWARDS`): ``"dense"`` (default: progress /
+    initial distance, -1/T per contact, unsafe or out-of-tube step, +1 at t_c in the target:
+    parts of comparable size per episode), ``"shaped"`` (progress to the target centre, minus 1
+    per contact, minus 1 if unsafe, plus 10 at t_c in the target) or ``"sparse"`` (+1 at the
+    task's end when T-RAS holds). ``reward_fn(env, agent, info) -> float`` replaces it.
 
     Info
     ----

@@ -39,9 +39,9 @@ class EnvOptions:
     obs_tube: bool = field(default=False, metadata=_doc("append the agent's tube bounds at t to its observation"))
     obs_obstacles: bool = field(default=False, metadata=_doc(
         "append, per unsafe box, the vector from the centre to its nearest point and its velocity (zero while inactive)"))
-    reward: str = field(default="shaped", metadata=_doc(
-        "reward: 'shaped' (progress, -1 per contact / unsafe step, +10 at t_c in the target), 'dense' "
-        "(progress / initial distance, -1/T per contact, unsafe and out-of-tube step, +1 at t_c) or 'sparse' "
+    reward: str = field(default="dense", metadata=_doc(
+        "reward: 'dense' (progress / initial distance, -1/T per contact, unsafe and out-of-tube step, +1 at t_c), "
+        "'shaped' (progress, -1 per contact / unsafe step, +10 at t_c in the target) or 'sparse' "
         "(+1 at the task's end when T-RAS holds)"))
     reward_fn: Callable | None = field(default=None, metadata=_doc(
         "parallel_env only: reward_fn(env, agent, info) -> float replaces the default reward"))
@@ -67,8 +67,8 @@ class EnvOptions:
             if not (math.isfinite(stay) and stay >= 0):
                 raise ValueError(f"stay_time must be a finite number >= 0 s, got {self.stay_time!r}")
             object.__setattr__(self, "stay_time", stay)
-        if self.reward not in ("shaped", "dense", "sparse"):
-            raise ValueError(f"reward must be 'shaped', 'dense' or 'sparse', got {self.reward!r}")
+        if self.reward not in ("dense", "shaped", "sparse"):
+            raise ValueError(f"reward must be 'dense', 'shaped' or 'sparse', got {self.reward!r}")
         if self.reward_fn is not None and not callable(self.reward_fn):
             raise TypeError(f"reward_fn must be callable (env, agent, info) -> float, got {type(self.reward_fn).__name__}")
         margin = _number("init_margin", self.init_margin)

@@ -7,14 +7,15 @@ never depends on the other envs of the batch.
 
 Rewards (:data:`REWARDS`, the env option ``reward``), per agent and step:
 
-``"shaped"`` (default, :func:`default_reward`)
+``"dense"`` (default, :func:`dense_reward`): parts of comparable size over an episode:
+    progress / initial distance d0 to the target centre (sums to 1 - d_end / d0: +1 on
+    arrival), ``-1/T`` per step with a contact, ``-1/T`` per unsafe step, ``-1/T`` per step
+    out of the tube (each penalty sums to [-1, 0]; T = the task's steps), and ``+1`` at t_c
+    when in the target.
+``"shaped"`` (:func:`shaped_reward`, the first release's default)
     ``PROGRESS_WEIGHT`` x (decrease of the distance to the target centre, m)
     ``- COLLISION_PENALTY`` if it touched anything ``- UNSAFE_PENALTY`` if unsafe
     ``+ TARGET_BONUS`` at the step reaching t_c when in the target.
-``"dense"`` (:func:`dense_reward`): parts of comparable size over an episode: progress /
-    initial distance d0 to the target centre (sums to 1 - d_end / d0: +1 on arrival), ``-1/T``
-    per step with a contact, ``-1/T`` per unsafe step, ``-1/T`` per step out of the tube (each
-    penalty sums to [-1, 0]; T = the task's steps), and ``+1`` at t_c when in the target.
 ``"sparse"`` (:func:`sparse_reward`): the T-RAS task itself: ``+1`` at the task's last step
     (t_c + stay) when ``tras_satisfied``, else 0.
 """
@@ -29,7 +30,7 @@ from .dynamics import contacts
 from .geometry import last_axis_max, last_axis_norm
 
 __all__ = [
-    "Scorer", "StepScore", "EpisodeStats", "default_reward", "dense_reward", "sparse_reward", "REWARDS",
+    "Scorer", "StepScore", "EpisodeStats", "shaped_reward", "dense_reward", "sparse_reward", "REWARDS",
     "INFO_FIELDS",
     "PROGRESS_WEIGHT", "COLLISION_PENALTY", "UNSAFE_PENALTY", "TARGET_BONUS",
 ]
@@ -266,8 +267,8 @@ class Scorer:
         )
 
 
-def default_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray:
-    """The default shaped reward of a step, (S, M) (see the module docstring)."""
+def shaped_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray:
+    """The shaped reward of a step, (S, M) (see the module docstring)."""
     r = PROGRESS_WEIGHT * score.progress
     r = r - COLLISION_PENALTY * (score.contact != contacts.NONE)
     r = r - UNSAFE_PENALTY * score.unsafe
@@ -288,4 +289,4 @@ def sparse_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray
 
 
 #: Reward name -> function(score, task_steps) -> (S, M) array.
-REWARDS = {"shaped": default_reward, "dense": dense_reward, "sparse": sparse_reward}
+REWARDS = {"dense": dense_reward, "shaped": shaped_reward, "sparse": sparse_reward}

@@ -345,9 +345,10 @@ def test_reach_time_is_first_entry():
     assert not info["b"]["in_target"] and info["b"]["reached"] and info["b"]["reach_time"] == pytest.approx(first)
 
 
-def test_default_reward_and_reward_fn():
+def test_shaped_reward_and_reward_fn():
     sc = one_agent_box_scenario()
-    env = stt_env.parallel_env(sc, tubes=straight_tubes(sc))
+    assert stt_env.parallel_env(sc, tubes=straight_tubes(sc)).options.reward == "dense"  # the default
+    env = stt_env.parallel_env(sc, tubes=straight_tubes(sc), reward="shaped")
     env.reset(seed=0)
     start = env.positions[0].copy()
     _, rew, *_ = env.step({"a": np.array([1.0, 1.0, 0.0], np.float32), "b": np.zeros(3, np.float32)})

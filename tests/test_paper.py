@@ -7,9 +7,9 @@ by the dense per-condition evaluation of ``test_verify``.
 
 from __future__ import annotations
 
+import hashlib
 import json
 from importlib import resources
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,7 +19,9 @@ from stt_env import get_scenario, paper_tubes, verify
 from stt_env.paper import PAPER_TABLES
 from test_verify import check_against_dense, dense_slacks
 
-PUBLISHED = Path("/work/shared/paper/published_tubes.json")
+#: SHA-256 of the published coefficient table (canonical JSON: sorted keys, no spaces), taken
+#: from the paper's source when the table was copied in: the shipped copy must not drift.
+PUBLISHED_SHA256 = "421fca0cc04e189a53b90e3399dce84c5465f79bb97dcaf48877f806c07c83b7"
 TABLES = json.loads(resources.files("stt_env").joinpath("data/paper_tubes.json").read_text())
 
 
@@ -55,9 +57,8 @@ def _endpoint_violations(name: str, r: float = 0.0) -> dict:
 
 
 def test_shipped_table_is_the_published_one():
-    if not PUBLISHED.exists():
-        pytest.skip(f"{PUBLISHED} not present")
-    assert json.loads(PUBLISHED.read_text()) == TABLES
+    canonical = json.dumps(TABLES, sort_keys=True, separators=(",", ":")).encode()
+    assert hashlib.sha256(canonical).hexdigest() == PUBLISHED_SHA256
 
 
 @pytest.mark.parametrize("name", PAPER_TABLES)
