@@ -121,7 +121,7 @@ def _run_demo(args) -> int:
     report = verify(scenario, reference_tubes(scenario))
     print(f"omni4 reference tubes, verified for all t in [0, {scenario.horizon:g}] s: {report.summary().splitlines()[0]}")
     print("(the paper's printed tables: python -m stt_env verify omni4 paper --radius 0)\n")
-    return _comparison(scenario, _policy_list(DEFAULT_POLICIES), args.episodes, 1, 0, args.out,
+    return _comparison(scenario, _policy_list(DEMO_POLICIES), args.episodes, 1, 0, args.out,
                        not args.no_figures, None, num_envs=args.num_envs)
 
 
@@ -176,6 +176,8 @@ def _run_synth(args) -> int:
 
 # -- compare / render / bench (baselines and scoring) -------------------------------------
 DEFAULT_POLICIES = "stt,go_to_goal,potential_field,cbf,random"
+#: The demo adds the learned baselines (weights are shipped for the built-ins).
+DEMO_POLICIES = DEFAULT_POLICIES + ",ppo,ppo_shield_trained"
 
 
 def _policy_list(text: str) -> list[str]:
