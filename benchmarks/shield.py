@@ -44,6 +44,7 @@ import numpy as np
 from stt_env.evaluation import _finite, evaluate, resolve_policy
 from stt_env.scenarios import Scenario, get_scenario
 from stt_env.shielding import Shield, TubeAdversary
+from stt_env.vector import vector_env
 
 SCENARIOS = ("omni4", "omni4_dynamic", "drone4")
 POLICIES = ("random", "go_to_goal", "potential_field", "ppo")
@@ -80,6 +81,20 @@ def registered(name: str) -> bool:
     except (KeyError, ValueError):
         return False
     return True
+
+
+def unavailable(name: str, task: Task) -> str | None:
+    """Why policy ``name`` cannot run on ``task`` (a learned policy without weights for its
+    scenario: the ``FileNotFoundError`` of its ``reset``), or None."""
+    if name in ("stt", "adversary"):
+        return None
+    policy = resolve_policy(name)()
+    venv = vector_env(task.scenario, 1, seed=0, tubes=task.tubes, **task.env)
+    try:
+        policy.reset(venv)
+    except FileNotFoundError as exc:
+        return str(exc)
+    return None
 
 
 def counted_policy(name: str, settings: dict | None, made: list):
@@ -218,6 +233,8 @@ def markdown(payload: dict) -> str:
               f"{f['violations']} violation agent-steps, error {f['error']}" for f in failures]
     if payload["skipped_policies"]:
         lines.append(f"Skipped (not registered): {', '.join(payload['skipped_policies'])}.")
+    if payload.get("skipped_cells"):
+        lines += ["", "Skipped cells (the policy cannot run there):"] + [f"- {c}" for c in payload["skipped_cells"]]
     return "\n".join(lines) + "\n"
 
 
@@ -276,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t_all = time.perf_counter()
-    cells = []
+    cells, skipped_cells = [], []
     for task in tasks:
         t0 = time.perf_counter()
         sc = task.scenario
@@ -286,7 +303,13 @@ def main(argv: list[str] | None = None) -> int:
         lines = [head, "", "| " + " | ".join(COLUMNS) + " |", "|---|" + "---:|" * (len(COLUMNS) - 1)]
         print("\n" + "\n".join(lines), flush=True)
         configs = ([] if args.no_stt else [("stt (plain)", "stt", None)])
-        configs += [(f"shield:{p}", p, None) for p in policies]
+        for p in policies:
+            why = unavailable(p, task)
+            if why is None:
+                configs.append((f"shield:{p}", p, None))
+            else:
+                skipped_cells.append(f"{p} on {task.name}: {why}")
+                print(f"note: {p} skipped on {task.name}: {why}", file=sys.stderr)
         if args.ablation:
             other = "(drone)" if sc.dynamics == "omni" else "(omni)"
             configs += [(f"shield:adversary, {k}", "adversary", v) for k, v in ABLATIONS.items() if other not in k]
@@ -308,7 +331,7 @@ def main(argv: list[str] | None = None) -> int:
     failures = [f for c in cells for f in c["failures"]]
     payload = {
         "name": stem, "suite": args.suite, "episodes": args.episodes, "num_envs": args.num_envs,
-        "policies": policies, "skipped_policies": skipped, "ablation": args.ablation,
+        "policies": policies, "skipped_policies": skipped, "skipped_cells": skipped_cells, "ablation": args.ablation,
         "cpu_count": os.cpu_count(), "wall_time_s": round(wall, 1),
         "command": " ".join(["python benchmarks/shield.py", *(sys.argv[1:] if argv is None else argv)]),
         "failures": failures,

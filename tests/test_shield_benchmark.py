@@ -26,13 +26,13 @@ def bench():
     sys.modules.pop(spec.name, None)
 
 
-def test_builtin_cells_are_evaluates_numbers_and_ppo_is_skipped_with_a_note(bench, tmp_path, capsys):
-    assert "ppo" not in baselines.POLICIES or pytest.skip("ppo is registered here")
+def test_builtin_cells_are_evaluates_numbers_and_unknown_policies_are_skipped_with_a_note(bench, tmp_path, capsys):
+    assert "no_such_policy" not in baselines.POLICIES
     assert bench.main(["--episodes", "2", "--num-envs", "2", "--scenarios", "omni4", "--policies",
-                       "go_to_goal,ppo", "--out", str(tmp_path)]) == 0
-    assert "policy 'ppo' is not registered" in capsys.readouterr().err
+                       "go_to_goal,no_such_policy", "--out", str(tmp_path)]) == 0
+    assert "policy 'no_such_policy' is not registered" in capsys.readouterr().err
     data = json.loads((tmp_path / "builtins.json").read_text())
-    assert data["skipped_policies"] == ["ppo"] and data["failures"] == []
+    assert data["skipped_policies"] == ["no_such_policy"] and data["failures"] == []
     cells = {c["policy"]: c for c in data["cells"]}
     assert sorted(cells) == ["go_to_goal", "stt"]
     sh = cells["go_to_goal"]
@@ -44,7 +44,7 @@ def test_builtin_cells_are_evaluates_numbers_and_ppo_is_skipped_with_a_note(benc
     assert 0 < sh["changed"] <= 1 and 0 < sh["weight"] <= 1 and sh["change"] > 0
     assert cells["stt"]["changed"] is None
     md = (tmp_path / "builtins.md").read_text()
-    assert "| shield:go_to_goal | 2 | 2/2 | 0 | 2/2 |" in md and "Skipped (not registered): ppo." in md
+    assert "| shield:go_to_goal | 2 | 2/2 | 0 | 2/2 |" in md and "Skipped (not registered): no_such_policy." in md
 
 
 def test_a_registered_ppo_is_run_shielded(bench, tmp_path, monkeypatch):
@@ -81,3 +81,14 @@ def test_bad_options_name_the_value_and_write_nothing(bench, tmp_path, args, mat
 def test_slots_divide_the_episodes(bench):
     assert [bench.divisor_at_most(100, k) for k in (1, 7, 25, 30, 200)] == [1, 5, 25, 25, 100]
     assert bench.divisor_at_most(7, 4) == 1
+
+
+def test_a_learned_policy_without_weights_for_an_entry_is_skipped_there(bench, tmp_path, capsys):
+    """ppo ships weights for the built-ins only: on a suite entry its cell is skipped, named."""
+    assert bench.main(["--suite", "standard-v0", "--scenarios", "rush4", "--episodes", "1", "--num-envs", "1",
+                       "--policies", "go_to_goal,ppo", "--no-stt", "--out", str(tmp_path)]) == 0
+    assert "ppo skipped on rush4" in capsys.readouterr().err
+    data = json.loads((tmp_path / "standard-v0.json").read_text())
+    assert [c["policy"] for c in data["cells"]] == ["go_to_goal"] and data["failures"] == []
+    assert len(data["skipped_cells"]) == 1 and "std0_rush4" in data["skipped_cells"][0]
+    assert "Skipped cells" in (tmp_path / "standard-v0.md").read_text()
