@@ -309,3 +309,39 @@ def test_disturbance_none_and_zero_bound_are_nominal_and_bad_input_raises():
         Disturbance("random", -1.0, (1, 1, 3))
     with pytest.raises(RuntimeError, match="reset"):
         Disturbance("random", 0.1, (1, 1, 3)).sample(np.zeros(1))
+
+
+def _separations(p, r):
+    d = p[:, :, None] - p[:, None, :]
+    dist = np.sqrt((d * d).sum(-1)) + np.eye(p.shape[1]) * 1e9
+    return dist.min(axis=(1, 2)) - 2 * r
+
+
+@pytest.mark.parametrize("pinned_by", ["wall", "box", "corner"])
+def test_a_pair_pinned_against_a_face_separates_in_two_rounds(monkeypatch, pinned_by):
+    """A robot held by a face and pushed by another: the push it cannot take goes to its
+    partner, so the overlap ends at once (halving per round, 1 cm would need ~23 rounds)."""
+    sc = get_scenario("omni4")  # box (1, 1)-(2.5, 2), r = 0.1
+    g = contacts.ArenaGeometry(sc)
+    r = g.radius
+    held, pusher = {"wall": ([r, 3.0], [3 * r - 0.01, 3.0]), "box": ([1.0 - r, 1.5], [1.0 - 3 * r + 0.01, 1.5]),
+                    "corner": ([r, r], [r + (2 * r - 0.01) / math.sqrt(2)] * 2)}[pinned_by]
+    far = [[4.0, 4.0], [4.0, 3.0]]
+    p = np.array([[held, pusher] + far])
+    monkeypatch.setattr(contacts, "CONTACT_ITERATIONS", 2)
+    code, partner = np.zeros((1, 4), np.int8), np.full((1, 4), -1, np.int16)
+    q, _ = contacts.resolve(g, p, None, np.zeros(1), code, partner)
+    assert _separations(q, r)[0] >= -contacts.CONTACT_TOLERANCE
+    assert np.all(q >= g.lo - 1e-12) and np.all(q <= g.hi + 1e-12)
+    nearest = np.clip(q[0], g.box_lo[0], g.box_hi[0])  # and out of the box inflated by r
+    assert np.all(np.linalg.norm(q[0] - nearest, axis=-1) >= r - contacts.CONTACT_TOLERANCE)
+    assert code[0, 0] == code[0, 1] == contacts.AGENT and partner[0, 0] == 1 and partner[0, 1] == 0
+
+
+def test_exhausted_rounds_still_end_inside_the_arena(monkeypatch):
+    g = contacts.ArenaGeometry(get_scenario("omni4"))
+    p = np.array([[[0.05, 0.05], [0.1, 0.1], [0.15, 0.12], [0.2, 0.1]]])  # a crowd in a corner, one outside
+    monkeypatch.setattr(contacts, "CONTACT_ITERATIONS", 1)
+    code, partner = np.zeros((1, 4), np.int8), np.full((1, 4), -1, np.int16)
+    q, _ = contacts.resolve(g, p, None, np.zeros(1), code, partner)
+    assert np.all(q >= g.lo - 1e-12) and np.all(q <= g.hi + 1e-12)

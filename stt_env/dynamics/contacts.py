@@ -294,4 +294,10 @@ def resolve(geom: ArenaGeometry, p: np.ndarray, v: np.ndarray | None, t: np.ndar
         live = np.arange(p.shape[0])[live][deepest > CONTACT_TOLERANCE]
         if not live.size:
             break
+    else:  # rounds exhausted (not seen in practice): at least end inside the arena
+        cs, ws = code[live], partner[live]
+        p[live], vs = _into_arena(geom, p[live], None if v is None else v[live], cs, ws)
+        code[live], partner[live] = cs, ws
+        if v is not None:
+            v[live] = vs
     return p, v
