@@ -345,3 +345,26 @@ def test_exhausted_rounds_still_end_inside_the_arena(monkeypatch):
     code, partner = np.zeros((1, 4), np.int8), np.full((1, 4), -1, np.int16)
     q, _ = contacts.resolve(g, p, None, np.zeros(1), code, partner)
     assert np.all(q >= g.lo - 1e-12) and np.all(q <= g.hi + 1e-12)
+
+
+@pytest.mark.parametrize("M, dim", [(1, 2), (2, 3), (4, 2), (7, 3)])
+def test_agent_pairs_match_the_all_pairs_definitions(M, dim):
+    from stt_env.dynamics.pairs import AgentPairs
+
+    pairs = AgentPairs(M, dim)
+    x = np.random.default_rng(M).normal(size=(5, M, dim))
+    assert pairs.size == M * (M - 1) // 2 and np.all(pairs.first < pairs.second)
+    d = pairs.differences(x)
+    np.testing.assert_array_equal(d, x[:, pairs.second] - x[:, pairs.first])
+    rel = pairs.relative_to_others(x)
+    assert rel.shape == (5, M, M - 1, dim)
+    for i in range(M):
+        others = [j for j in range(M) if j != i]
+        np.testing.assert_array_equal(rel[:, i], x[:, others] - x[:, i, None])
+    dist = np.linalg.norm(d, axis=-1)
+    full = np.full((5, M, M), np.inf)
+    full[:, pairs.first, pairs.second] = full[:, pairs.second, pairs.first] = dist
+    np.testing.assert_array_equal(pairs.nearest(dist), full.min(axis=-1))
+    total = pairs.gather(x, -d, d)  # each agent: sum over partners of (x_j - x_i) pushed away
+    for i in range(M):
+        np.testing.assert_allclose(total[:, i], -(x - x[:, i, None]).sum(axis=1), atol=1e-12)

@@ -33,9 +33,8 @@ class AgentPairs:
         self._first_cols = (self.first[:, None] * dim + axes).ravel()
         self._second_cols = (self.second[:, None] * dim + axes).ravel()
         others = np.array([[j for j in range(M) if j != i] for i in range(M)], dtype=int).reshape(M, M - 1)
-        self._own_cols = np.repeat(np.arange(M), M - 1)[:, None] * dim + axes
-        self._other_cols = others.reshape(-1, 1) * dim + axes
-        self._own_cols, self._other_cols = self._own_cols.ravel(), self._other_cols.ravel()
+        self._own_cols = (np.repeat(np.arange(M), M - 1)[:, None] * dim + axes).ravel()
+        self._other_cols = (others.reshape(-1, 1) * dim + axes).ravel()
         index = np.full((M, M), -1, dtype=int)
         index[self.first, self.second] = index[self.second, self.first] = np.arange(self.size)
         self._agent_pairs = index[np.arange(M)[:, None], others]  # (M, M - 1): the pairs of each agent
