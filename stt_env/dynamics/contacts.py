@@ -110,42 +110,52 @@ def _mark(code, partner, mask, new_code, new_partner) -> None:
 
 def _out_of_boxes(geom, p, v, boxes, code, partner, deepest):
     """Push every agent out of each active box in turn (``boxes`` from
-    :meth:`ArenaGeometry.boxes_at`); returns p, v (copies when changed)."""
+    :meth:`ArenaGeometry.boxes_at`); returns p, v (copies when changed). The push is worked
+    out only for the envs with an agent in the box."""
     if not geom.n_boxes:
         return p, v
     lo, hi, active = boxes
     r = geom.radius
     for k in range(geom.n_boxes):
-        lk, hk = lo[:, None, k], hi[:, None, k]  # (S, 1, dim)
+        lk, hk = lo[:, None, k], hi[:, None, k]  # (S or 1, 1, dim)
         q = last_axis_clip(p, lk, hk)
         diff = p - q
         dist = last_axis_norm(diff)  # (S, M)
         overlap = r - dist
         hit = (overlap > CONTACT_TOLERANCE) & active[:, k, None]
-        if not hit.any():
+        rows = np.flatnonzero(hit.any(axis=1))
+        if not rows.size:
             continue
+        ps, q, diff, dist, overlap, hit = p[rows], q[rows], diff[rows], dist[rows], overlap[rows], hit[rows]
+        if lk.shape[0] > 1:  # moving boxes: per-env corners
+            lk, hk = lk[rows], hk[rows]
         outside = dist > 0.0
-        n = np.where(outside[..., None], diff / np.where(outside, dist, 1.0)[..., None], 0.0)
+        n = diff / np.where(outside, dist, np.inf)[..., None]  # zero for a centre inside the box
         new_p = q + n * r
         inside = hit & ~outside
         if inside.any():  # a centre inside the box leaves through the nearest face
-            lk_b, hk_b = np.broadcast_to(lk, p.shape), np.broadcast_to(hk, p.shape)
-            depth = np.concatenate([p - lk_b, hk_b - p], axis=-1)  # (S, M, 2 dim)
+            lk_b, hk_b = np.broadcast_to(lk, ps.shape), np.broadcast_to(hk, ps.shape)
+            depth = np.concatenate([ps - lk_b, hk_b - ps], axis=-1)  # (n, M, 2 dim)
             face = np.argmin(depth, axis=-1)[..., None]
-            axis, to_low = face % p.shape[-1], face < p.shape[-1]
+            axis, to_low = face % ps.shape[-1], face < ps.shape[-1]
             exit_at = np.where(to_low, np.take_along_axis(lk_b, axis, -1) - r, np.take_along_axis(hk_b, axis, -1) + r)
-            p_in, n_in = p.copy(), np.zeros_like(p)
+            p_in, n_in = ps.copy(), np.zeros_like(ps)
             np.put_along_axis(p_in, axis, exit_at, axis=-1)
             np.put_along_axis(n_in, axis, np.where(to_low, -1.0, 1.0), axis=-1)
             new_p = np.where(inside[..., None], p_in, new_p)
             n = np.where(inside[..., None], n_in, n)
             overlap = np.where(inside, r + depth.min(axis=-1), overlap)
-        p = np.where(hit[..., None], new_p, p)
+        p = p.copy()
+        p[rows] = np.where(hit[..., None], new_p, ps)
         if v is not None:
-            vn = np.sum((v - geom.box_vel[k]) * n, axis=-1)
-            v = np.where((hit & (vn < 0.0))[..., None], v - vn[..., None] * n, v)
-        np.maximum(deepest, np.where(hit, overlap, 0.0).max(axis=1), out=deepest)
-        _mark(code, partner, hit, OBSTACLE, k)
+            vs = v[rows]
+            vn = np.sum((vs - geom.box_vel[k]) * n, axis=-1)
+            v = v.copy()
+            v[rows] = np.where((hit & (vn < 0.0))[..., None], vs - vn[..., None] * n, vs)
+        deepest[rows] = np.maximum(deepest[rows], np.where(hit, overlap, 0.0).max(axis=1))
+        cs, ws = code[rows], partner[rows]
+        _mark(cs, ws, hit, OBSTACLE, k)
+        code[rows], partner[rows] = cs, ws
     return p, v
 
 
