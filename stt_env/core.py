@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from .dynamics import get_dynamics, make_disturbance
+from .geometry import last_axis_clip
 from .options import EnvOptions
 from .scoring import REWARDS, EpisodeStats, Scorer, StepScore
 from .tubes import TubeSet
@@ -285,7 +286,7 @@ class BatchCore:
             lo, hi, active = g.boxes_at(self.steps[ids] * self.dt)
             p = pos[:, :, None]  # (n, M, 1, dim) against (n or 1, 1, K, dim)
             on = active[:, None, :, None]
-            nearest = np.where(on, np.minimum(np.maximum(p, lo[:, None]), hi[:, None]) - p, 0.0)
+            nearest = np.where(on, last_axis_clip(p, lo[:, None], hi[:, None]) - p, 0.0)
             obs[..., lay["obstacle_vector"]] = nearest.reshape(n, M, -1)
             moving = np.where(on, g.box_vel, 0.0)  # (n, 1, K, dim)
             obs[..., lay["obstacle_velocity"]] = np.broadcast_to(moving, (n, M) + g.box_vel.shape).reshape(n, M, -1)
