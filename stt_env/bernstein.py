@@ -20,7 +20,10 @@ __all__ = [
     "power_to_bernstein",
     "bernstein_to_power",
     "evaluate",
+    "values",
     "basis",
+    "MAX_DEGREE",
+    "check_degree",
     "binomials",
     "derivative",
     "elevate",
@@ -33,6 +36,20 @@ __all__ = [
 
 #: Relative floating-point allowance subtracted from every proven lower bound.
 ROUNDING = 1e-13
+
+#: Highest polynomial degree accepted anywhere (tubes, synthesis, files). The binomials
+#: C(n, k) stay far below the float range (they overflow past n ~ 1029) and the verifier's
+#: subdivisions stay cheap; shipped and synthesised tubes have degree <= 40 in practice.
+MAX_DEGREE = 200
+
+
+def check_degree(degree: object, what: str = "degree") -> int:
+    """``degree`` as an int in [0, MAX_DEGREE]; ``ValueError`` naming ``what`` otherwise."""
+    if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)):
+        raise ValueError(f"{what} must be an integer in [0, {MAX_DEGREE}], got {degree!r}")
+    if not 0 <= int(degree) <= MAX_DEGREE:
+        raise ValueError(f"{what} must be in [0, {MAX_DEGREE}] (bernstein.MAX_DEGREE), got {degree}")
+    return int(degree)
 
 
 @lru_cache(maxsize=64)
@@ -89,9 +106,42 @@ def basis(n: int, s: np.ndarray | float) -> np.ndarray:
     The terms are non-negative and sum to 1 on [0, 1], so ``basis(n, s) @ b`` evaluates
     a polynomial with an error of at most about ``n * eps * max|b|`` at any degree.
     """
-    s = np.asarray(s, dtype=float)[..., None]
-    k = np.arange(n + 1)
-    return np.array(binomials(n)) * s**k * (1.0 - s) ** (n - k)
+    s = np.asarray(s, dtype=float)
+    up = [np.ones_like(s)]  # s^k and (1-s)^k by repeated products: plain IEEE multiplies,
+    down = [np.ones_like(s)]  # so every element is computed the same way in any batch
+    r = 1.0 - s
+    for _ in range(n):
+        up.append(up[-1] * s)
+        down.append(down[-1] * r)
+    c = binomials(n)
+    return np.stack([c[k] * up[k] * down[n - k] for k in range(n + 1)], axis=-1)
+
+
+def values(b: np.ndarray, s: np.ndarray | float) -> np.ndarray:
+    """p(s) from Bernstein coefficients: the one evaluator of tubes (verifier, env, controller).
+
+    Parameters
+    ----------
+    b : ndarray, shape (..., n+1)
+        Bernstein coefficients on [0, 1].
+    s : float or ndarray
+        Normalised times in [0, 1], broadcastable against ``b.shape[:-1]``.
+
+    Returns
+    -------
+    ndarray, shape ``broadcast(b.shape[:-1], s.shape)``
+
+    The basis terms are non-negative and sum to 1, so the error is about ``(n+2) eps max|b|``
+    at any degree (the power basis loses up to ~2^n of that). The sum runs over k in a fixed
+    order, elementwise: a value never depends on the other entries of a batch.
+    """
+    b = np.asarray(b, dtype=float)
+    n = b.shape[-1] - 1
+    w = basis(n, s)  # s.shape + (n+1,)
+    out = w[..., 0] * b[..., 0]
+    for k in range(1, n + 1):
+        out += w[..., k] * b[..., k]
+    return out
 
 
 def derivative(b: np.ndarray) -> np.ndarray:

@@ -17,11 +17,12 @@ from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 
-from . import bernstein
+from . import bernstein, validate
 
 __all__ = ["Tube", "TubeSet"]
 
 FORMAT = "stt_env.tubes/1"
+MAX_COEFFS = bernstein.MAX_DEGREE + 1
 
 @dataclass(frozen=True, eq=False)
 class Tube:
@@ -39,7 +40,6 @@ class Tube:
     lower: np.ndarray
     upper: np.ndarray
     horizon: float
-    _power: np.ndarray = field(init=False, repr=False)
     _bern: np.ndarray = field(init=False, repr=False)
     _dbern: np.ndarray = field(init=False, repr=False)
 
@@ -50,6 +50,7 @@ class Tube:
             raise ValueError(
                 f"Tube lower and upper must both have shape (dim, degree+1); got {lower.shape} and {upper.shape}"
             )
+        bernstein.check_degree(lower.shape[1] - 1, "Tube degree")
         if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))):
             raise ValueError("Tube coefficients must be finite")
         horizon = float(self.horizon)
@@ -61,7 +62,6 @@ class Tube:
         object.__setattr__(self, "upper", upper)
         object.__setattr__(self, "horizon", horizon)
         bern = np.stack([lower, upper])  # (2, dim, n+1): [lower, upper]
-        object.__setattr__(self, "_power", bernstein.bernstein_to_power(bern))
         object.__setattr__(self, "_bern", bern)
         object.__setattr__(self, "_dbern", bernstein.derivative(bern) / horizon)
 
@@ -78,7 +78,7 @@ class Tube:
         rows = [list(map(float, r)) for r in lower] + [list(map(float, r)) for r in upper]
         if len(lower) != len(upper) or not lower:
             raise ValueError(f"need one lower and one upper list per dimension, got {len(lower)} and {len(upper)}")
-        n = max(len(r) for r in rows) - 1
+        n = bernstein.check_degree(max(len(r) for r in rows) - 1, "Tube degree")
         scale = float(horizon) ** np.arange(n + 1)  # t^k = (T s)^k
         a = np.array([r + [0.0] * (n + 1 - len(r)) for r in rows]) * scale
         b = bernstein.power_to_bernstein(a)
@@ -88,7 +88,8 @@ class Tube:
     def to_power_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
         """Power coefficients in t (lowest first) of the lower and upper boundaries, each (dim, n+1)."""
         scale = self.horizon ** -np.arange(self.degree + 1, dtype=float)
-        return self._power[0] * scale, self._power[1] * scale
+        power = bernstein.bernstein_to_power(self._bern)
+        return power[0] * scale, power[1] * scale
 
     # -- properties -------------------------------------------------------------------
     @property
@@ -155,14 +156,24 @@ class Tube:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "tube") -> "Tube":
-        """Inverse of :meth:`to_dict`; ``ValueError`` naming ``where`` on bad input."""
-        if not isinstance(data, Mapping):
-            raise ValueError(f"{where}: expected an object with keys 'horizon', 'lower', 'upper', got {data!r}")
-        missing = [k for k in ("horizon", "lower", "upper") if k not in data]
-        if missing:
-            raise ValueError(f"{where}: missing key(s) {missing}")
+        """Inverse of :meth:`to_dict`, as strict as scenario JSON: numbers are JSON numbers
+        (never strings or bools), no unknown keys; ``ValueError`` naming ``where`` on bad input."""
+        data = validate.check_keys(data, where, ("horizon", "lower", "upper"))
+        horizon = validate.number(data["horizon"], f"{where}.horizon")
+        sides = []
+        for side in ("lower", "upper"):
+            rows = data[side]
+            if isinstance(rows, (str, bytes, Mapping)) or not isinstance(rows, (Sequence, np.ndarray)) or not len(rows):
+                raise ValueError(f"{where}.{side} must be a list of coefficient lists, got {validate.show(rows)}")
+            for i, row in enumerate(rows):
+                if isinstance(row, Sequence) and not isinstance(row, (str, bytes)) and len(row) > MAX_COEFFS:
+                    raise ValueError(
+                        f"{where}.{side}[{i}] has {len(row)} coefficients, i.e. degree {len(row) - 1}; "
+                        f"the degree must be <= {bernstein.MAX_DEGREE} (bernstein.MAX_DEGREE)"
+                    )
+            sides.append([validate.numbers_list(r, f"{where}.{side}[{i}]") for i, r in enumerate(rows)])
         try:
-            return cls(np.asarray(data["lower"], float), np.asarray(data["upper"], float), data["horizon"])
+            return cls(np.array(sides[0], float), np.array(sides[1], float), horizon)
         except (TypeError, ValueError) as exc:
             raise ValueError(f"{where}: {exc}") from exc
 
@@ -238,30 +249,16 @@ class TubeSet(Mapping[str, Tube]):
         return next(iter(self._tubes.values())).dim
 
     def _stacked(self) -> tuple[np.ndarray, np.ndarray]:
-        """Coefficients of every tube and of its time derivative in the power basis of s = t / t_c,
-        elevated to a common degree n: shapes (n+1, M, 2, dim) and (n, M, 2, dim) (the latter
-        per second), lowest order first."""
+        """Bernstein coefficients (in s = t / t_c) of every tube and of its time derivative
+        (per second), elevated to a common degree n: shapes (M, 2, dim, n+1) and (M, 2, dim, n)."""
         if not self._stack:
             n = max(t.degree for t in self._tubes.values())
             coeffs = np.stack([bernstein.elevate(t._bern, n) for t in self._tubes.values()])
             deriv = bernstein.derivative(coeffs) / self.horizon
-            power = [np.moveaxis(bernstein.bernstein_to_power(c), -1, 0).copy() for c in (coeffs, deriv)]
-            self._stack = tuple(power)
+            if n == 0:  # a constant tube: its derivative is the constant 0
+                deriv = np.zeros(coeffs.shape)
+            self._stack = (coeffs, deriv)
         return self._stack
-
-    def _horner(self, s: np.ndarray, rows, deriv: bool) -> np.ndarray:
-        """Values at normalised times ``s`` broadcast against the selected rows' (..., 2, dim) shape."""
-        coeffs = self._stacked()[deriv]
-        if rows is not None:
-            coeffs = coeffs[:, rows]
-        if coeffs.shape[0] <= 1:  # constant (or the derivative of a constant)
-            c = coeffs[0] if coeffs.shape[0] else np.zeros(coeffs.shape[1:])
-            return c + 0.0 * s
-        # Horner's rule, elementwise in a fixed order: a row's value never depends on other rows
-        v = coeffs[-1] * s
-        for c in coeffs[-2:0:-1]:
-            v = (v + c) * s
-        return v + coeffs[0]
 
     def _rows(self, t: np.ndarray | float, rows: np.ndarray | None, deriv: bool) -> tuple[np.ndarray, np.ndarray]:
         M = len(self._tubes)
@@ -273,7 +270,10 @@ class TubeSet(Mapping[str, Tube]):
             if t_arr.shape != (m,):
                 raise ValueError(f"per-agent times must have shape ({m},), got {t_arr.shape}")
         s = np.clip(t_arr / self.horizon, 0.0, 1.0)[:, None, None]
-        v = self._horner(s, rows, deriv)  # (m, 2, dim)
+        coeffs = self._stacked()[deriv]
+        if rows is not None:
+            coeffs = coeffs[rows]
+        v = bernstein.values(coeffs, s)  # (m, 2, dim)
         if deriv:  # the held boxes do not move
             v = v * ((t_arr >= 0.0) & (t_arr < self.horizon))[:, None, None]
         return v[:, 0], v[:, 1]
@@ -283,23 +283,12 @@ class TubeSet(Mapping[str, Tube]):
 
         Held outside [0, t_c] like :meth:`bounds`; row (b, j) equals ``bounds(t[b], rows)[.][j]``.
         """
-        t = np.asarray(t, dtype=float)
-        s = np.clip(t / self.horizon, 0.0, 1.0)
+        t = np.asarray(t, dtype=float).reshape(-1)
+        s = np.clip(t / self.horizon, 0.0, 1.0)[:, None, None, None]
         coeffs = self._stacked()[False]
         if rows is not None:
-            coeffs = coeffs[:, rows]
-        shape = coeffs.shape[1:]
-        flat = coeffs.reshape(coeffs.shape[0], -1, 1)  # (n+1, m*2*dim, 1) against s (B,): B innermost
-        # Horner's rule as in _horner (the same operations per value), on (m*2*dim, B) columns
-        if flat.shape[0] == 1:  # constant
-            v = flat[0] + 0.0 * s
-        else:
-            v = flat[-1] * s
-            for c in flat[-2:0:-1]:
-                v += c
-                v *= s
-            v += flat[0]
-        v = v.T.reshape((t.size,) + shape)  # (B, m, 2, dim)
+            coeffs = coeffs[rows]
+        v = bernstein.values(coeffs, s)  # (B, m, 2, dim)
         return v[:, :, 0], v[:, :, 1]
 
     def bounds(self, t: np.ndarray | float, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -347,6 +336,7 @@ class TubeSet(Mapping[str, Tube]):
         """Inverse of :meth:`to_dict`; ``ValueError`` naming the key on malformed input."""
         if not isinstance(data, Mapping) or "tubes" not in data or not isinstance(data["tubes"], Mapping):
             raise ValueError("tube set JSON must be an object with a 'tubes' object")
+        data = validate.check_keys(data, "tube set JSON", ("tubes",), ("format", "scenario_digest", "certificate"))
         if data.get("format", FORMAT) != FORMAT:
             raise ValueError(f"tube set JSON has format {data.get('format')!r}, expected {FORMAT!r}")
         tubes = {name: Tube.from_dict(t, f"tubes[{name!r}]") for name, t in data["tubes"].items()}
@@ -392,8 +382,8 @@ class TubeSet(Mapping[str, Tube]):
 
 def _evaluate(coeffs: np.ndarray, s: np.ndarray) -> np.ndarray:
     """Polynomials ``coeffs`` (..., n+1) at ``s`` (scalar or (N,)): shape s.shape + coeffs.shape[:-1]."""
-    b = bernstein.basis(coeffs.shape[-1] - 1, s)  # s.shape + (n+1,)
-    return np.tensordot(b, coeffs, axes=([-1], [-1]))
+    s = np.asarray(s, dtype=float)
+    return bernstein.values(coeffs, s.reshape(s.shape + (1,) * (coeffs.ndim - 1)))
 
 
 def _json_default(obj: Any) -> Any:

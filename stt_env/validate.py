@@ -10,10 +10,13 @@ from __future__ import annotations
 import json
 import math
 import numbers
+import os
+import stat
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-__all__ = ["show", "number", "numbers_list", "integer", "string", "check_keys", "loads_json", "read_json"]
+__all__ = ["show", "number", "numbers_list", "integer", "string", "check_keys", "loads_json", "read_json",
+           "MAX_JSON_BYTES"]
 
 
 def show(value: Any) -> str:
@@ -103,13 +106,35 @@ def loads_json(text: str, where: str) -> Any:
         raise ValueError(f"{where}: {exc}") from None
 
 
+#: Largest JSON file read (bytes): far above any tube or scenario file (the shipped ones are
+#: under 100 kB), far below what exhausts memory.
+MAX_JSON_BYTES = 64 * 2**20
+
+
 def read_json(path: str | Path) -> Any:
-    """The JSON value in file ``path`` (UTF-8); ``OSError``/``ValueError`` naming the file."""
+    """The JSON value in file ``path`` (UTF-8); ``OSError``/``ValueError`` naming the file.
+
+    Only regular files (symlinks to them included) of at most :data:`MAX_JSON_BYTES` are
+    read: a device (``/dev/zero``), a FIFO or a directory is refused before it is opened.
+    """
     if isinstance(path, str) and not path.strip():
         raise ValueError(f"empty file name {path!r}; expected the path of a JSON file")
-    data = Path(path).read_bytes()
+    kind = stat.S_IFMT(os.stat(path).st_mode)
+    if kind != stat.S_IFREG:
+        raise ValueError(f"{path}: not a regular file ({_KINDS.get(kind, 'special file')}); expected a JSON file")
+    with open(path, "rb") as fh:
+        if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):  # replaced between the checks
+            raise ValueError(f"{path}: not a regular file; expected a JSON file")
+        data = fh.read(MAX_JSON_BYTES + 1)
+    if len(data) > MAX_JSON_BYTES:
+        raise ValueError(f"{path}: larger than {MAX_JSON_BYTES} bytes (validate.MAX_JSON_BYTES); not a tube or "
+                         "scenario file")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ValueError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     return loads_json(text, str(path))
+
+
+_KINDS = {stat.S_IFDIR: "a directory", stat.S_IFCHR: "a character device", stat.S_IFBLK: "a block device",
+          stat.S_IFIFO: "a FIFO", stat.S_IFSOCK: "a socket"}

@@ -56,8 +56,8 @@ def test_unknown_scenario(capsys):
     "content, message",
     [
         ("{not json", "not valid JSON"),
-        (json.dumps({"tubes": {"R1": {"lower": [[0, 1]]}}}), "tubes['R1']: missing key(s) ['horizon', 'upper']"),
-        (json.dumps({"tubes": {"R1": 5}}), "tubes['R1']: expected an object"),
+        (json.dumps({"tubes": {"R1": {"lower": [[0, 1]]}}}), "tubes['R1'] is missing key(s) ['horizon', 'upper']"),
+        (json.dumps({"tubes": {"R1": 5}}), "tubes['R1'] must be an object"),
         (json.dumps({"format": "x/9", "tubes": {}}), "format 'x/9'"),
         (json.dumps({"tubes": {"R1": {"horizon": 10, "lower": [[0, "a"]], "upper": [[1, 1]]}}}), "tubes['R1']"),
     ],

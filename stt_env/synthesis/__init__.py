@@ -6,6 +6,7 @@ continuous time; the default) and ``z3`` (the paper's scenario optimisation, eq.
 
 from __future__ import annotations
 
+from ..bernstein import check_degree
 from ..scenarios import Scenario
 from ..tubes import TubeSet
 from .errors import InfeasibleSpecError, SynthesisTimeout
@@ -62,6 +63,8 @@ def synthesize(
         raise ValueError(f"unknown synthesis backend {backend!r}; choose one of {list(BACKENDS)}")
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    if degree is not None:
+        check_degree(degree)  # before any solver: no MILP with a degree no tube can have
     check_connected(scenario)  # a fast proof of infeasibility for walls, before any solver
     if backend == "milp":
         from .milp import synthesize_milp

@@ -91,8 +91,8 @@ def _load_shipped(scenario: Scenario) -> TubeSet | None:
     if not path.is_file():
         return None
     try:
-        data = loads_json(path.read_text(), str(path))
-    except ValueError:
+        data = read_json(path)
+    except (ValueError, OSError):
         data = None
     if not isinstance(data, dict) or data.get("scenario_digest") != scenario.digest():
         return None  # shipped for another definition of the name (e.g. other radius)
@@ -147,7 +147,9 @@ def reference_tubes(scenario: Scenario | str, cache: bool = True) -> TubeSet:
 
 
 def _write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file and rename (no half-written entries)."""
+    """Write ``text`` to ``path`` via a temporary file and rename (no half-written entries);
+    on any failure the temporary file is removed and a warning says why."""
+    tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
@@ -157,5 +159,12 @@ def _write_atomic(path: Path, text: str) -> None:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600: others sharing the cache could not read it
         os.replace(tmp, path)
+        tmp = None
     except OSError as exc:
         warnings.warn(f"could not write tube cache entry {path} ({exc}); continuing without caching", stacklevel=3)
+    finally:
+        if tmp is not None:  # failed (or interrupted) before the rename: leave no debris
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
