@@ -17,6 +17,7 @@ import numpy as np
 from .dynamics import get_dynamics, make_disturbance
 from .geometry import last_axis_clip
 from .options import EnvOptions
+from .scenarios import steps_to
 from .scoring import REWARDS, EpisodeStats, Scorer, StepScore
 from .tubes import TubeSet
 
@@ -50,7 +51,7 @@ class BatchCore:
         self.dt = scenario.dt
         self.horizon_steps = scenario.max_cycles
         self.stay_time = scenario.stay_time if options.stay_time is None else options.stay_time
-        self.task_steps = self.horizon_steps + int(round(self.stay_time / scenario.dt))
+        self.task_steps = max(steps_to(scenario.horizon + self.stay_time, scenario.dt), self.horizon_steps)
         self.max_cycles = options.max_cycles or self.task_steps
         self.tubes = self._load_tubes(options.tubes)
         order = list(self.tubes)

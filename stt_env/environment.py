@@ -13,6 +13,9 @@ imported when an omni environment steps, matplotlib only when rendering.
 
 from __future__ import annotations
 
+import dataclasses
+import math
+import warnings
 from typing import Any, Mapping
 
 import gymnasium
@@ -25,10 +28,12 @@ from .core import BatchCore
 from .options import OPTION_NAMES, EnvOptions
 from .scenarios import SCENARIOS, Scenario, get_scenario
 from .scoring import INFO_FIELDS
+from .tubes import TubeSet
 
 __all__ = [
     "STTParallelEnv", "CheckedAEC", "parallel_env", "env", "raw_env", "OPTIONS", "register_builtins",
-    "resolve_scenario", "check_seed", "check_action", "check_actions",
+    "resolve_scenario", "check_seed", "check_action", "check_actions", "check_task_options", "check_not_masked",
+    "check_control_period", "CoarseControlPeriodWarning",
 ]
 
 #: Keyword options of :func:`parallel_env` (besides ``scenario`` and ``render_mode``).
@@ -44,8 +49,16 @@ def resolve_scenario(scenario: str | Scenario) -> Scenario:
     return scenario
 
 
+class CoarseControlPeriodWarning(UserWarning):
+    """The control period dt is too coarse for the tubes: see :func:`check_control_period`."""
+
+
 def check_seed(seed: Any) -> int | None:
-    """``seed`` as a Python int (numpy integers accepted); ``ValueError`` for bools, floats, negatives."""
+    """``seed`` as a Python int (numpy integers accepted); ``ValueError`` for bools, floats, negatives.
+
+    Any integer >= 0 is a seed (numpy's ``SeedSequence`` takes arbitrarily large ones); every
+    env view accepts and refuses the same seeds.
+    """
     if seed is None:
         return None
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -53,9 +66,60 @@ def check_seed(seed: Any) -> int | None:
     return int(seed)
 
 
+def check_task_options(scenario: Scenario, options: EnvOptions) -> None:
+    """Options that change the task get the scenario's own validation (``ValueError`` naming them).
+
+    A ``stay_time`` other than the scenario's is checked as ``Scenario(stay_time=...)`` would
+    be: the target boxes must stay clear of the (moving) unsafe boxes during the new stay,
+    and ``(t_c + stay_time) / dt`` within the step cap.
+    """
+    if options.stay_time is not None and options.stay_time != scenario.stay_time:
+        try:
+            dataclasses.replace(scenario, stay_time=options.stay_time)
+        except ValueError as exc:
+            raise ValueError(f"stay_time={options.stay_time!r} does not fit scenario {scenario.name!r}: {exc}") from None
+
+
+def check_control_period(scenario: Scenario, tubes: TubeSet) -> float:
+    """Warn (:class:`CoarseControlPeriodWarning`) when ``dt`` is too coarse for the sampled loop.
+
+    A controller acts at t_k = k dt and holds its input in between. A tracking law commands
+    at most the tube's own speed plus a correction, and a tube boundary moves at up to L
+    (its largest slope, m/s): within one held period the boundary and an agent moving the
+    other way close in on each other by up to ``2 L dt``. Unless that stays below half the
+    narrowest width ``w_min`` (m), an agent at the centre at t_k can be outside at t_{k+1}:
+    the check is ``dt <= w_min / (4 L)`` (necessary, not sufficient), on the sampled times.
+    Returns that largest dt (s; inf for tubes that do not move).
+    """
+    times = np.arange(scenario.max_cycles + 1) * scenario.dt
+    times = np.minimum(times, tubes.horizon)
+    width, slope = math.inf, 0.0
+    for name in scenario.agent_names:
+        tube = tubes[name]
+        lo, hi = tube.bounds(times)
+        dlo, dhi = tube.derivative(times)
+        width = min(width, float(np.min(hi - lo)))
+        slope = max(slope, float(np.max(np.abs(dlo))), float(np.max(np.abs(dhi))))
+    limit = math.inf if slope == 0.0 else width / (4.0 * slope)
+    if scenario.dt > limit:
+        warnings.warn(
+            f"dt={scenario.dt:g} s is too coarse for the tubes of {scenario.name!r}: their boundaries move up "
+            f"to {slope:.3g} m/s and the narrowest is {width:.3g} m wide, so within one held-input period a "
+            f"boundary can close in by more than half the width; use dt <= w_min / (4 L) = {limit:.3g} s",
+            CoarseControlPeriodWarning, stacklevel=3,
+        )
+    return limit
+
+
 def check_action(agent: str, action: Any, dim: int) -> np.ndarray:
     """``action`` of ``agent`` as a float array (dim,); ``ValueError`` unless real, finite, shape (dim,)."""
-    arr = np.asarray(action, dtype=object) if isinstance(action, str) else np.asarray(action)
+    check_not_masked(action, f"action for agent {agent!r}")
+    try:
+        arr = np.asarray(action, dtype=object) if isinstance(action, str) else np.asarray(action)
+    except (ValueError, TypeError):  # ragged nesting
+        raise ValueError(
+            f"action for agent {agent!r} must be real numbers with shape ({dim},), got a ragged {action!r}"
+        ) from None
     if arr.dtype.kind not in "fiu":
         raise ValueError(f"action for agent {agent!r} must be real numbers with shape ({dim},), got {action!r}")
     if arr.shape != (dim,):
@@ -64,6 +128,13 @@ def check_action(agent: str, action: Any, dim: int) -> np.ndarray:
     if not np.isfinite(arr).all():
         raise ValueError(f"action for agent {agent!r} is not finite: {arr.tolist()}")
     return arr
+
+
+def check_not_masked(value: Any, what: str) -> None:
+    """``ValueError`` if ``value`` is a numpy masked array: its masked entries hold hidden values
+    that numpy would use silently."""
+    if isinstance(value, np.ma.MaskedArray):
+        raise ValueError(f"{what} is a masked array; its masked entries have no value: pass a plain array")
 
 
 def check_actions(actions: Any, agents: list[str], dim: int) -> np.ndarray:
@@ -82,7 +153,7 @@ def check_actions(actions: Any, agents: list[str], dim: int) -> np.ndarray:
     if missing:
         raise KeyError(f"no action for agent(s) {missing}; step() needs an action for every agent in {agents}")
     values = [actions[n] for n in agents]
-    if all(isinstance(v, np.ndarray) and v.dtype.kind in "fiu" and v.shape == (dim,) for v in values):
+    if all(type(v) is np.ndarray and v.dtype.kind in "fiu" and v.shape == (dim,) for v in values):
         arr = np.array(values, dtype=float)  # the common case in one go
         if np.isfinite(arr).all():
             return arr
@@ -158,7 +229,9 @@ class STTParallelEnv(ParallelEnv):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         opts = EnvOptions.from_kwargs(options)
+        check_task_options(scenario, opts)
         self.core = BatchCore(scenario, 1, opts)
+        check_control_period(scenario, self.core.tubes)
         self.options = opts
         self.scenario = scenario
         self.render_mode = render_mode

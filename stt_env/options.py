@@ -12,9 +12,18 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any, Callable
 
-from .dynamics import DISTURBANCE_MODELS
+import numpy as np
 
-__all__ = ["EnvOptions", "options_table", "OPTION_NAMES"]
+from .dynamics import DISTURBANCE_MODELS
+from .scenarios import max_steps
+
+__all__ = ["EnvOptions", "options_table", "OPTION_NAMES", "MAX_SUBSTEPS", "MAX_RENDER_SIZE"]
+
+#: Most physics substeps per control step (each substep is a full contact resolution).
+MAX_SUBSTEPS = 1000
+
+#: Largest frame side (pixels) of ``render_size``.
+MAX_RENDER_SIZE = 8192
 
 
 def _doc(text: str, default_text: str | None = None) -> dict:
@@ -28,12 +37,14 @@ class EnvOptions:
     tubes: Any = field(default=None, metadata=_doc(
         "TubeSet to score against", "the scenario's reference tubes (shipped or synthesised and cached)"))
     max_cycles: int | None = field(default=None, metadata=_doc(
-        "episode length in steps", "round((t_c + stay_time) / dt)"))
+        "episode length in steps (at most the scenario's step cap, scenarios.max_steps())",
+        "ceil((t_c + stay_time) / dt)"))
     stay_time: float | None = field(default=None, metadata=_doc(
         "extra time (s) after t_c in which agents must stay in their targets; tubes are held at t_c",
         "the scenario's stay_time"))
     substeps: int = field(default=1, metadata=_doc(
-        "physics substeps per control step (both integrations are exact for piecewise-constant inputs)"))
+        "physics substeps per control step, 1 to MAX_SUBSTEPS = 1000 (both integrations are exact for "
+        "piecewise-constant inputs)"))
     disturbance: str = field(default="random", metadata=_doc(
         "disturbance model: " + ", ".join(repr(m) for m in DISTURBANCE_MODELS) + " (bound: Scenario.disturbance)"))
     obs_tube: bool = field(default=False, metadata=_doc("append the agent's tube bounds at t to its observation"))
@@ -49,7 +60,8 @@ class EnvOptions:
         "start positions are uniform in the start box shrunk by this fraction of its half-size"))
     heading_noise: float = field(default=0.0, metadata=_doc(
         "omni: initial headings uniform in [-heading_noise, heading_noise] rad"))
-    render_size: tuple = field(default=(480, 480), metadata=_doc("frame width and height in pixels"))
+    render_size: tuple = field(default=(480, 480), metadata=_doc(
+        "frame width and height in pixels, 16 to MAX_RENDER_SIZE = 8192 each"))
     broadphase: str = field(default="numpy", metadata=_doc(
         "omni: which arenas get exact contact resolution, all ('numpy', faster for every shipped scenario) or those "
         "pymunk's collision detection flags ('pymunk'); the same result"))
@@ -79,18 +91,24 @@ class EnvOptions:
         if not (math.isfinite(noise) and noise >= 0):
             raise ValueError(f"heading_noise must be >= 0 rad, got {self.heading_noise!r}")
         object.__setattr__(self, "heading_noise", noise)
-        object.__setattr__(self, "substeps", _count("substeps", self.substeps))
+        object.__setattr__(self, "substeps", _count("substeps", self.substeps, MAX_SUBSTEPS))
         if self.max_cycles is not None:
-            object.__setattr__(self, "max_cycles", _count("max_cycles", self.max_cycles))
-        try:
-            width, height = (int(v) for v in self.render_size)
-        except (TypeError, ValueError):
-            raise ValueError(f"render_size must be (width, height) in pixels, got {self.render_size!r}") from None
-        if width < 16 or height < 16:
-            raise ValueError(f"render_size must be at least 16 x 16 pixels, got {self.render_size!r}")
+            object.__setattr__(self, "max_cycles", _count("max_cycles", self.max_cycles, max_steps()))
+        size = self.render_size
+        if (isinstance(size, (str, bytes)) or not hasattr(size, "__len__") or len(size) != 2
+                or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in size)):
+            raise ValueError(f"render_size must be (width, height), two integers in pixels, got {size!r}")
+        width, height = (int(v) for v in size)
+        if not (16 <= width <= MAX_RENDER_SIZE and 16 <= height <= MAX_RENDER_SIZE):
+            raise ValueError(
+                f"render_size must be between 16 x 16 and {MAX_RENDER_SIZE} x {MAX_RENDER_SIZE} pixels, got {size!r}"
+            )
         object.__setattr__(self, "render_size", (width, height))
-        object.__setattr__(self, "obs_tube", bool(self.obs_tube))
-        object.__setattr__(self, "obs_obstacles", bool(self.obs_obstacles))
+        for name in ("obs_tube", "obs_obstacles"):
+            value = getattr(self, name)
+            if not isinstance(value, (bool, np.bool_)):
+                raise ValueError(f"{name} must be True or False, got {value!r}")
+            object.__setattr__(self, name, bool(value))
         if self.broadphase not in ("pymunk", "numpy"):
             raise ValueError(f"broadphase must be 'pymunk' or 'numpy', got {self.broadphase!r}")
 
@@ -112,11 +130,13 @@ def _number(name: str, value: Any) -> float:
         raise ValueError(f"{name} must be a number, got {value!r}") from None
 
 
-def _count(name: str, value: Any) -> int:
+def _count(name: str, value: Any, cap: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, float)) and not hasattr(value, "__index__"):
         raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-    if value != value or int(value) != value or value < 1:
+    if value != value or value in (math.inf, -math.inf) or int(value) != value or value < 1:
         raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    if value > cap:
+        raise ValueError(f"{name} must be at most {cap}, got {value!r}")
     return int(value)
 
 

@@ -43,6 +43,7 @@ __all__ = [
     "DYNAMICS_DIM",
     "MAX_STEPS",
     "max_steps",
+    "steps_to",
 ]
 
 #: Output dimension of each dynamics model.
@@ -57,6 +58,13 @@ MAX_STEPS = 1_000_000
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}")
 
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def steps_to(t: float, dt: float) -> int:
+    """Control steps of ``dt`` (s) until time ``t`` (s) is reached: ``ceil(t / dt)``, a quotient
+    within 1e-9 of an integer counting as that integer (10 / 0.02 is 500 steps, 10 / 0.03 is 334)."""
+    q = t / dt
+    return max(int(round(q)) if abs(q - round(q)) <= 1e-9 * max(1.0, q) else math.ceil(q), 0)
 
 
 def max_steps() -> int:
@@ -293,6 +301,14 @@ class Scenario:
         for k, ob in enumerate(self.obstacles):
             if ob.box.dim != n:
                 raise ValueError(f"obstacle {k}: box is {ob.box.dim}-D, arena is {n}-D")
+            reach = max(np.max(np.abs(ob.box.lo_array)), np.max(np.abs(ob.box.hi_array)))
+            speed = float(np.max(np.abs(ob.velocity)))
+            if not (speed <= _FLOAT32_MAX and reach + speed * stay_end <= _FLOAT32_MAX):
+                raise ValueError(
+                    f"obstacle {k}: velocity {show(list(ob.velocity))} m/s carries the box beyond float32 "
+                    f"range (+-{_FLOAT32_MAX:.3g} m) by t = {stay_end:g} s; observations and the verifier's "
+                    "bounds would be inf or NaN"
+                )
             for a in self.agents:
                 for which, t0, t1 in (("start", 0.0, 0.0), ("target", self.horizon, stay_end)):
                     box = getattr(a, which)
@@ -318,8 +334,9 @@ class Scenario:
 
     @property
     def max_cycles(self) -> int:
-        """Environment steps to the horizon: ``round(horizon / dt)``."""
-        return int(round(self.horizon / self.dt))
+        """Environment steps to the horizon: ``ceil(horizon / dt)`` (:func:`steps_to`), so the
+        last one is at or after t_c even when dt does not divide it."""
+        return steps_to(self.horizon, self.dt)
 
     @property
     def end_time(self) -> float:

@@ -33,11 +33,14 @@ import numpy as np
 from gymnasium.utils import seeding
 
 from .core import BatchCore
-from .environment import check_seed, resolve_scenario
+from .environment import check_control_period, check_not_masked, check_seed, check_task_options, resolve_scenario
 from .options import EnvOptions
 from .scenarios import Scenario
 
-__all__ = ["STTVectorEnv", "AgentVectorEnv", "vector_env"]
+__all__ = ["STTVectorEnv", "AgentVectorEnv", "vector_env", "MAX_NUM_ENVS"]
+
+#: Most envs in one vector env (each holds its agents' state, tubes and scores as arrays).
+MAX_NUM_ENVS = 2**20
 
 
 class STTVectorEnv:
@@ -73,7 +76,15 @@ class STTVectorEnv:
             raise ValueError("reward_fn is a parallel_env option; the vector env returns the default reward "
                              "(compute your own from the info arrays)")
         self._seed = check_seed(seed)
-        self.core = BatchCore(scenario, num_envs, opts)
+        check_task_options(scenario, opts)
+        if isinstance(num_envs, (int, np.integer)) and not isinstance(num_envs, bool) and num_envs > MAX_NUM_ENVS:
+            raise ValueError(f"num_envs must be at most {MAX_NUM_ENVS} (vector.MAX_NUM_ENVS), got {num_envs}")
+        try:
+            self.core = BatchCore(scenario, num_envs, opts)
+        except MemoryError:
+            raise MemoryError(f"not enough memory for num_envs={num_envs} envs of {scenario.name!r}; "
+                              "use fewer envs") from None
+        check_control_period(scenario, self.core.tubes)
         self.scenario = scenario
         self.options = opts
         self.tubes = self.core.tubes
@@ -120,7 +131,7 @@ class STTVectorEnv:
             self._seed = None  # the constructor's seed serves the first reset only
         if seed is None:
             seed = int(np.random.SeedSequence().generate_state(1)[0] >> 1)
-        return self.reset_envs(np.arange(self.num_envs), seed + np.arange(self.num_envs))
+        return self.reset_envs(np.arange(self.num_envs), [seed + b for b in range(self.num_envs)])
 
     def reset_envs(self, env_ids, seeds=None) -> tuple[np.ndarray, dict]:
         """Reset envs ``env_ids`` (n,), env ``env_ids[i]`` seeded ``seeds[i]`` (None: continue its generator).
@@ -131,7 +142,8 @@ class STTVectorEnv:
         if seeds is None:
             rngs = [self.core.rng(int(b)) or seeding.np_random(None)[0] for b in env_ids]
         else:
-            rngs = [seeding.np_random(check_seed(s))[0] for s in np.asarray(seeds).reshape(-1).tolist()]
+            flat = list(seeds) if isinstance(seeds, (list, tuple)) else np.asarray(seeds).reshape(-1).tolist()
+            rngs = [seeding.np_random(check_seed(s))[0] for s in flat]
             if len(rngs) != env_ids.size:
                 raise ValueError(f"reset_envs got {env_ids.size} env ids but {len(rngs)} seeds")
         score = self.core.reset(env_ids, rngs)
@@ -142,6 +154,7 @@ class STTVectorEnv:
         """Advance all envs by ``dt`` with ``actions`` (B, M, act_dim); see the module docstring."""
         if not self._ready:
             raise RuntimeError("step() called before reset(); call reset() first")
+        check_not_masked(actions, "actions")
         a = self.core.check_actions(actions, self.possible_agents)
         score = self.core.step(a)
         rewards = self.core.reward(score)

@@ -67,9 +67,9 @@ def test_every_evaluation_agrees_with_the_verifier(degree):
 def test_env_scores_high_degree_tubes_as_the_verifier_evaluates_them():
     high = _elevated(reference_tubes(get_scenario("omni4")), 40)
     env = stt_env.parallel_env("omni4", tubes=high)
-    obs, _ = env.reset(seed=3)
+    env.reset(seed=3)
     for _ in range(env.max_cycles):  # the whole episode: the power basis went wrong late
-        obs, _, _, _, infos = env.step({a: env.action_space(a).sample() for a in env.agents})
+        _, _, _, _, infos = env.step({a: env.action_space(a).sample() for a in env.agents})
         for j, name in enumerate(env.possible_agents):
             lo, hi = _casteljau(high[name], np.array([env.t]))
             p = env.positions[j]

@@ -25,7 +25,7 @@ from pathlib import Path
 
 from ..scenarios import Scenario, get_scenario
 from ..tubes import TubeSet
-from ..validate import loads_json, read_json
+from ..validate import read_json
 from ..verification import verify
 
 __all__ = ["reference_tubes", "cache_dir", "cache_path", "shipped_path", "settings_key"]
