@@ -13,6 +13,7 @@ from .controller import STTController
 from .environment import STTParallelEnv, env, parallel_env, raw_env
 from .evaluation import EvalResult, evaluate
 from .vector import AgentVectorEnv, STTVectorEnv, vector_env
+from . import gym_registry  # registers stt_env/<name>-v0 for gymnasium.make_vec
 from .geometry import Box
 from .paper import paper_tubes
 from .scenarios import (

@@ -26,6 +26,7 @@ actions (B*M, act_dim), rewards and flags (B*M,), row ``b * M + j`` = agent j of
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium
@@ -66,11 +67,15 @@ class STTVectorEnv:
         ``action_space(agent)``, as in PettingZoo).
     """
 
-    metadata = {"autoreset_mode": "same-step"}
+    metadata = {"autoreset_mode": "same-step", "render_modes": ["rgb_array"], "render_fps": 25}
 
     def __init__(self, scenario: str | Scenario = "omni4", num_envs: int = 1, seed: int | None = None,
-                 autoreset: bool = True, **options: Any) -> None:
+                 autoreset: bool = True, render_mode: str | None = None, **options: Any) -> None:
         scenario = resolve_scenario(scenario)
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        if not isinstance(autoreset, (bool, np.bool_)):
+            raise ValueError(f"autoreset must be True or False, got {autoreset!r}")
         opts = EnvOptions.from_kwargs(options)
         if opts.reward_fn is not None:
             raise ValueError("reward_fn is a parallel_env option; the vector env returns the default reward "
@@ -99,6 +104,11 @@ class STTVectorEnv:
         high = c.act_high.astype(np.float32)
         self.single_action_space = gymnasium.spaces.Box(-high, high, dtype=np.float32)
         self._ready = False
+        self.render_mode = render_mode
+        self.render_size = opts.render_size
+        self._history: list[np.ndarray] = []  # positions (B, M, dim) after each step, when rendering
+        self._since = np.zeros(self.num_envs, dtype=np.int64)  # where each env's episode starts in it
+        self._renderers: dict[int, Any] = {}
 
     # -- the Policy-facing interface, as in parallel_env ------------------------------
     def observation_layout(self, agent: str | None = None) -> dict[str, slice]:
@@ -124,7 +134,14 @@ class STTVectorEnv:
 
     # -- API ----------------------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        """Reset every env: env b seeded ``seed + b`` (``seed`` default: the constructor's, else fresh)."""
+        """Reset every env: env b seeded ``seed + b`` (``seed`` default: the constructor's, else fresh).
+
+        ``options`` must be None or empty: restart some envs with :meth:`reset_envs` (or use
+        :class:`AgentVectorEnv`'s ``reset_mask``).
+        """
+        if options:
+            raise ValueError(f"STTVectorEnv.reset takes no options, got {options!r}; restart chosen envs with "
+                             "reset_envs(env_ids, seeds)")
         seed = check_seed(seed)
         if seed is None:
             seed = self._seed
@@ -148,6 +165,8 @@ class STTVectorEnv:
                 raise ValueError(f"reset_envs got {env_ids.size} env ids but {len(rngs)} seeds")
         score = self.core.reset(env_ids, rngs)
         self._ready = True
+        if self.render_mode is not None:
+            self._record(env_ids)
         return self.core.observe(env_ids), score.info_arrays()
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -165,6 +184,8 @@ class STTVectorEnv:
         terminations = np.repeat(terminated[:, None], M, axis=1)
         truncations = np.repeat(truncated[:, None], M, axis=1)
         obs = self.core.observe()
+        if self.render_mode is not None:
+            self._record()
         if self.autoreset and done.any():
             ended = np.flatnonzero(done)
             infos["final_obs"] = obs.copy()
@@ -173,76 +194,363 @@ class STTVectorEnv:
             obs[ended] = new_obs
         return obs, rewards, terminations, truncations, infos
 
+    # -- rendering (render_mode="rgb_array") ----------------------------------------------
+    def _record(self, restarted=None) -> None:
+        """Append the positions after a step, or restart the trails of envs ``restarted``."""
+        if restarted is None:
+            self._history.append(self.core.positions.copy())
+            return
+        self._since[restarted] = len(self._history)
+        self._history.append(self.core.positions.copy())
+        keep = int(self._since.min())
+        if keep > 0:  # drop what no env's trail reaches back to
+            del self._history[:keep]
+            self._since -= keep
+
+    def render(self, env_id: int = 0) -> np.ndarray | None:
+        """Env ``env_id``'s current state as an (H, W, 3) uint8 frame (``render_mode="rgb_array"``),
+        drawn as :meth:`STTParallelEnv.render` draws it (tubes, boxes, agents, trails)."""
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called without a render_mode; pass render_mode at construction")
+            return None
+        if not self._ready:
+            raise RuntimeError("render() called before reset(); call reset() first")
+        if isinstance(env_id, bool) or not isinstance(env_id, (int, np.integer)) or not 0 <= env_id < self.num_envs:
+            raise ValueError(f"env_id must be an integer in [0, {self.num_envs}), got {env_id!r}")
+        b = int(env_id)
+        if b not in self._renderers:
+            from .render import EnvRenderer
+
+            self._renderers[b] = EnvRenderer(_EnvView(self, b))
+        return self._renderers[b].render()
+
     def close(self) -> None:
-        """Nothing to release."""
+        """Release the renderers' figures, if any."""
+        for r in self._renderers.values():
+            r.close()
+        self._renderers = {}
 
     def __repr__(self) -> str:
         return f"STTVectorEnv({self.scenario.name!r}, num_envs={self.num_envs})"
 
 
+class _EnvView:
+    """Env b of a vector env as the renderer reads a parallel env (state, tubes, trail)."""
+
+    def __init__(self, venv: STTVectorEnv, b: int) -> None:
+        self._venv, self._b = venv, b
+        self.scenario, self.render_mode, self.render_size = venv.scenario, venv.render_mode, venv.render_size
+
+    @property
+    def t(self) -> float:
+        return float(self._venv.core.steps[self._b] * self._venv.dt)
+
+    @property
+    def positions(self) -> np.ndarray:
+        return self._venv.core.positions[self._b].copy()
+
+    @property
+    def headings(self) -> np.ndarray | None:
+        h = self._venv.core.headings
+        return None if h is None else h[self._b].copy()
+
+    @property
+    def trail(self) -> list[np.ndarray]:
+        v = self._venv
+        return [p[self._b] for p in v._history[int(v._since[self._b]):]]
+
+    def _tube_bounds(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        lo, hi = self._venv.core.tube_bounds(np.array([float(t)]))
+        return lo[0], hi[0]
+
+
+AutoresetMode = gymnasium.vector.AutoresetMode
+
+#: ``autoreset_mode`` spellings accepted besides the :class:`gymnasium.vector.AutoresetMode` members.
+AUTORESET_MODES = {"same-step": AutoresetMode.SAME_STEP, "next-step": AutoresetMode.NEXT_STEP,
+                   "disabled": AutoresetMode.DISABLED}
+
+
+def autoreset_mode(mode: Any) -> gymnasium.vector.AutoresetMode:
+    """``mode`` as an :class:`gymnasium.vector.AutoresetMode` (a member, its value or a key of
+    :data:`AUTORESET_MODES`); ``ValueError`` naming the choices otherwise."""
+    if isinstance(mode, AutoresetMode):
+        return mode
+    for member in AutoresetMode:
+        if mode == member.value:
+            return member
+    if isinstance(mode, str) and mode in AUTORESET_MODES:
+        return AUTORESET_MODES[mode]
+    raise ValueError(f"autoreset_mode must be one of {list(AUTORESET_MODES)} or a gymnasium.vector.AutoresetMode, "
+                     f"got {mode!r}")
+
+
+class ObsNormalization:
+    """The fixed affine map of an observation Box's finite bounds onto [-1, 1] (float32).
+
+    ``normalized = clip(obs * scale + offset, -1, 1)``; apply it at evaluation time to raw
+    observations (e.g. from ``parallel_env``) exactly as :class:`AgentVectorEnv` does in
+    training. A bound pair with ``high == low`` maps to ``-1 - 2 low`` (a constant field).
+
+    Attributes
+    ----------
+    scale, offset : ndarray, float32, shape (obs_dim,)
+    space : gymnasium.spaces.Box
+        The [-1, 1] Box of normalised observations.
+    """
+
+    def __init__(self, space: gymnasium.spaces.Box) -> None:
+        low, high = space.low.astype(np.float64), space.high.astype(np.float64)
+        span = np.where(high > low, high - low, 1.0)
+        self.scale = (2.0 / span).astype(np.float32)
+        self.offset = (-1.0 - 2.0 * low / span).astype(np.float32)
+        ones = np.ones_like(space.low)
+        self.space = gymnasium.spaces.Box(-ones, ones, dtype=np.float32)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Normalised ``obs`` (..., obs_dim), float32."""
+        return np.clip(np.asarray(obs, np.float32) * self.scale + self.offset, -1.0, 1.0)
+
+    def invert(self, normalized: np.ndarray) -> np.ndarray:
+        """SI observations (float64) from normalised ones (inside the bounds)."""
+        return (np.asarray(normalized, np.float64) - self.offset) / self.scale
+
+
 class AgentVectorEnv(gymnasium.vector.VectorEnv):
     """A Gymnasium vector env over the B x M agents of an :class:`STTVectorEnv` (parameter sharing).
 
-    ``num_envs = B * M``; row ``b * M + j`` is agent j of env b. Autoreset is same-step
-    (``metadata["autoreset_mode"]``); ``infos`` are flat (B*M,) arrays, with ``final_obs``
-    (B*M, obs_dim) and ``_final`` (B*M,) after an episode end. Each row's own T-RAS task ends
-    with its env's episode; an agent's terminations and truncations follow its env. With
-    ``normalize=True`` observations are mapped affinely from their finite bounds onto [-1, 1]
-    (a learner's view; policies that read SI fields, like the STT law, use the vector env).
+    ``num_envs = B * M``; row ``b * M + j`` is agent j of env b. Each row's own T-RAS task ends
+    with its env's episode; an agent's terminations and truncations follow its env.
+
+    Parameters
+    ----------
+    venv : STTVectorEnv
+        With ``autoreset=True`` for ``"same-step"``, ``autoreset=False`` otherwise.
+    normalize : bool
+        Map observations affinely from their finite bounds onto [-1, 1]
+        (:attr:`normalization`, an :class:`ObsNormalization`; a learner's view: policies
+        that read SI fields, like the STT law, use the vector env).
+    autoreset_mode : {"same-step", "next-step", "disabled"} or gymnasium.vector.AutoresetMode
+        ``"same-step"`` (default here, as before and as SB3 and the shipped recipes expect:
+        every step of every row is a real transition): an ended env is reset within the
+        step; ``infos["final_obs"]`` (B*M, obs_dim) with ``infos["_final_obs"]`` (B*M,),
+        and ``infos["final_info"]`` (the ending step's info arrays) with
+        ``infos["_final_info"]``, as Gymnasium's own same-step envs; ``infos["_final"]`` is
+        kept as an alias of ``_final_obs``. Unlike Gymnasium's, the top-level ``infos`` of an
+        ended row describe the ending step (like ``final_info``), not the reset.
+        ``"next-step"`` (Gymnasium's default, needed by its observation wrappers such as
+        ``NormalizeObservation``): a step that ends an episode returns its last observation;
+        the next step resets that env instead of stepping it (its actions are ignored,
+        reward 0, flags False). Episodes are identical to same-step mode's: the idle step
+        draws nothing from the env's generator. ``"disabled"``: ended envs wait for
+        ``reset(options={"reset_mask": ...})``.
     """
 
-    metadata = {"autoreset_mode": gymnasium.vector.AutoresetMode.SAME_STEP}
-
-    def __init__(self, venv: STTVectorEnv, normalize: bool = False) -> None:
-        if not venv.autoreset:
-            raise ValueError("AgentVectorEnv needs an STTVectorEnv with autoreset=True")
+    def __init__(self, venv: STTVectorEnv, normalize: bool = False,
+                 autoreset_mode: Any = AutoresetMode.SAME_STEP) -> None:
+        mode = globals()["autoreset_mode"](autoreset_mode)
+        if not isinstance(venv, STTVectorEnv):
+            raise TypeError(f"AgentVectorEnv wraps an STTVectorEnv, got {type(venv).__name__}")
+        if venv.autoreset != (mode == AutoresetMode.SAME_STEP):
+            need = "autoreset=True" if mode == AutoresetMode.SAME_STEP else "autoreset=False"
+            raise ValueError(f"AgentVectorEnv with autoreset_mode={mode.value!r} needs an STTVectorEnv with {need}")
+        if not isinstance(normalize, (bool, np.bool_)):
+            raise ValueError(f"normalize must be True or False, got {normalize!r}")
         self.venv = venv
+        self.metadata = {"autoreset_mode": mode, "render_modes": list(venv.metadata["render_modes"]),
+                         "render_fps": venv.metadata["render_fps"]}
+        self.render_mode = venv.render_mode
         M = len(venv.possible_agents)
         self.num_envs = venv.num_envs * M
-        space = venv.single_observation_space
         self.normalize = bool(normalize)
-        if self.normalize:  # affine map of the finite bounds onto [-1, 1]
-            low, high = space.low.astype(np.float64), space.high.astype(np.float64)
-            span = np.where(high > low, high - low, 1.0)
-            self._scale, self._offset = (2.0 / span).astype(np.float32), (-1.0 - 2.0 * low / span).astype(np.float32)
-            ones = np.ones_like(space.low)
-            space = gymnasium.spaces.Box(-ones, ones, dtype=np.float32)
+        self.normalization = ObsNormalization(venv.single_observation_space) if self.normalize else None
+        space = self.normalization.space if self.normalize else venv.single_observation_space
         self.single_observation_space = space
         self.single_action_space = venv.single_action_space
         self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, self.num_envs)
         self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, self.num_envs)
         self._shape = (venv.num_envs, M)
+        self._pending = np.zeros(venv.num_envs, bool)  # next-step: envs to reset at the next step
+        self._obs: np.ndarray | None = None
+        self._infos: dict | None = None
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        obs, infos = self.venv.reset(seed=seed)
-        return self._obs(obs), self._flat(infos)
+    @property
+    def autoreset_mode(self) -> gymnasium.vector.AutoresetMode:
+        """The autoreset mode (also ``metadata["autoreset_mode"]``)."""
+        return self.metadata["autoreset_mode"]
+
+    def reset(self, *, seed: int | list | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        """Reset every env, or those of ``options["reset_mask"]``, as Gymnasium's ``VectorEnv.reset``.
+
+        ``seed``: an int k (env b seeded k + b, as :meth:`STTVectorEnv.reset`), None, or a list
+        of ``num_envs`` seeds (int or None), one per row; the M rows of an env must agree.
+        ``options["reset_mask"]``: bool (num_envs,), at least one True, the M rows of an env
+        agreeing; only those envs restart (the others keep their observations and infos).
+        Other option keys are refused (``ValueError``).
+        """
+        B, M = self._shape
+        options = {} if options is None else options
+        if not isinstance(options, dict) or set(options) - {"reset_mask"}:
+            raise ValueError(f"options must be a dict with at most the key 'reset_mask', got {options!r}")
+        seeds = self._env_seeds(seed)
+        mask = options.get("reset_mask")
+        if mask is None:
+            if isinstance(seeds, list):
+                obs, infos = self._restart(np.arange(B), seeds)
+            else:
+                obs, infos = self.venv.reset(seed=seeds)
+            self._pending[:] = False
+            self._obs, self._infos = self._obs_rows(obs), self._flat(infos)
+            return self._obs.copy(), dict(self._infos)
+        envs = self._env_mask(mask)
+        if self._obs is None:
+            raise RuntimeError("reset(options={'reset_mask': ...}) needs a full reset() first")
+        ids = np.flatnonzero(envs)
+        if isinstance(seeds, list):
+            chosen = [seeds[b] for b in ids]
+        elif seeds is not None:
+            chosen = [seeds + int(b) for b in ids]
+        else:
+            chosen = None
+        obs, infos = self._restart(ids, chosen)
+        self._pending[ids] = False
+        rows = (ids[:, None] * M + np.arange(M)).reshape(-1)
+        self._obs[rows] = self._obs_rows(obs)
+        for key, value in self._flat(infos).items():
+            if key in self._infos:
+                self._infos[key][rows] = value
+        return self._obs.copy(), dict(self._infos)
+
+    def _restart(self, ids: np.ndarray, seeds: list | None) -> tuple[np.ndarray, dict]:
+        """Reset envs ``ids``: env ``ids[i]`` seeded ``seeds[i]``, or continuing its generator where
+        that is None (or ``seeds`` is None). Returns (n, M, obs_dim) and (n, M) info arrays in ``ids`` order."""
+        if seeds is None or all(s is None for s in seeds):
+            return self.venv.reset_envs(ids)
+        if all(s is not None for s in seeds):
+            return self.venv.reset_envs(ids, seeds)
+        parts = [self.venv.reset_envs([b]) if s is None else self.venv.reset_envs([b], [s]) for b, s in zip(ids, seeds)]
+        obs = np.concatenate([p[0] for p in parts])
+        return obs, {k: np.concatenate([p[1][k] for p in parts]) for k in parts[0][1]}
+
+    def _env_seeds(self, seed: Any) -> int | list | None:
+        B, M = self._shape
+        if seed is None or not isinstance(seed, (list, tuple, np.ndarray)):
+            return check_seed(seed)
+        seeds = list(seed)
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"reset(seed=[...]) needs {self.num_envs} seeds (one per row), got {len(seeds)}")
+        seeds = [check_seed(s) for s in seeds]
+        out = []
+        for b in range(B):
+            row = seeds[b * M:(b + 1) * M]
+            if any(s != row[0] for s in row):
+                raise ValueError(f"rows {b * M}..{b * M + M - 1} are the agents of env {b} and share its generator; "
+                                 f"their seeds must agree, got {row}")
+            out.append(row[0])
+        return out
+
+    def _env_mask(self, mask: Any) -> np.ndarray:
+        B, M = self._shape
+        arr = np.asarray(mask)
+        if arr.dtype != np.bool_ or arr.shape != (self.num_envs,):
+            raise ValueError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), got "
+                             f"{arr.dtype} {arr.shape}")
+        if not arr.any():
+            raise ValueError("options['reset_mask'] must have at least one True entry")
+        per_env = arr.reshape(B, M)
+        bad = np.flatnonzero(per_env.any(axis=1) != per_env.all(axis=1))
+        if bad.size:
+            b = int(bad[0])
+            raise ValueError(f"options['reset_mask'] rows {b * M}..{b * M + M - 1} are the agents of env {b}; they "
+                             f"must all be True or all False, got {per_env[b].tolist()}")
+        return per_env[:, 0].copy()
 
     def step(self, actions: np.ndarray):
-        a = np.asarray(actions).reshape(*self._shape, -1)
+        if self._obs is None:
+            raise RuntimeError("step() called before reset(); call reset() first")
+        a = np.asarray(actions)
+        check_not_masked(actions, "actions")
+        if a.size != self.num_envs * self.venv.single_action_space.shape[0]:
+            raise ValueError(f"actions must have shape {self.action_space.shape}, got {a.shape}")
+        a = a.reshape(*self._shape, -1)
+        mode = self.autoreset_mode
+        due = np.flatnonzero(self._pending) if mode == AutoresetMode.NEXT_STEP else np.zeros(0, int)
+        if due.size:
+            a = a.copy()
+            a[due] = 0.0  # ignored: these envs are reset instead of stepped
+            saved = [self.venv.core.rng(int(b)).bit_generator.state for b in due]
         obs, rew, term, trunc, infos = self.venv.step(a)
-        return self._obs(obs), rew.reshape(-1), term.reshape(-1), trunc.reshape(-1), self._flat(infos)
+        if due.size:  # undo the idle step's draws, then restart as same-step mode would have
+            for b, state in zip(due, saved):
+                self.venv.core.rng(int(b)).bit_generator.state = state
+            new_obs, new_infos = self.venv.reset_envs(due)
+            obs[due] = new_obs
+            rew[due] = 0.0
+            term[due] = False
+            trunc[due] = False
+            for key, value in new_infos.items():
+                infos[key][due] = value
+        if mode == AutoresetMode.NEXT_STEP:
+            self._pending = term[:, 0] | trunc[:, 0]
+        flat = self._flat(infos)
+        if "final_obs" in flat:  # same-step: Gymnasium's keys
+            flat["_final_obs"] = flat["_final"]
+            flat["final_info"] = {k: v for k, v in flat.items() if not k.startswith(("final_", "_final"))}
+            flat["_final_info"] = flat["_final"]
+        self._obs, self._infos = self._obs_rows(obs), {k: v for k, v in flat.items() if not k.startswith(
+            ("final_", "_final"))}
+        return self._obs.copy(), rew.reshape(-1), term.reshape(-1), trunc.reshape(-1), flat
 
-    def _obs(self, obs: np.ndarray) -> np.ndarray:
+    def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
+        """Raw observations (..., obs_dim) as this env returns them (normalised when ``normalize``)."""
+        return self.normalization(obs) if self.normalize else np.asarray(obs, np.float32)
+
+    def _obs_rows(self, obs: np.ndarray) -> np.ndarray:
         """(B*M, obs_dim) rows, mapped onto [-1, 1] when normalising."""
-        flat = obs.reshape(self.num_envs, -1)
-        if self.normalize:
-            flat = np.clip(flat * self._scale + self._offset, -1.0, 1.0)
-        return flat
+        return self.normalize_obs(obs.reshape(-1, obs.shape[-1]))
 
     def _flat(self, infos: dict) -> dict:
         out = {}
         M = self._shape[1]
         for key, value in infos.items():
             if key == "final_obs":
-                out[key] = self._obs(value)
+                out[key] = self._obs_rows(value)
             elif key == "_final":
                 out[key] = np.repeat(value, M)
             else:
                 out[key] = value.reshape(-1)
         return out
 
+    def render(self) -> "_Frames | None":
+        """``render_mode="rgb_array"``: one frame per row (a lazy sequence; the M rows of an env
+        share its frame, drawn once per step), as Gymnasium's vector ``RecordVideo`` expects."""
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called without a render_mode; pass render_mode at construction")
+            return None
+        return _Frames(self.venv, self._shape[1])
+
     def close_extras(self, **kwargs: Any) -> None:
         self.venv.close()
+
+
+class _Frames(Sequence):
+    """Row i's frame = env i // M's, drawn on first access and shared by its rows."""
+
+    def __init__(self, venv: STTVectorEnv, rows_per_env: int) -> None:
+        self._venv, self._m, self._cache = venv, rows_per_env, {}
+
+    def __len__(self) -> int:
+        return self._venv.num_envs * self._m
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]
+        if not -len(self) <= i < len(self):
+            raise IndexError(f"frame index {i} out of range for {len(self)} rows")
+        b = (i % len(self)) // self._m
+        if b not in self._cache:
+            self._cache[b] = self._venv.render(b)
+        return self._cache[b]
 
 
 def vector_env(scenario: str | Scenario = "omni4", num_envs: int = 1, seed: int | None = None,
