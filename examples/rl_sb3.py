@@ -81,7 +81,8 @@ class SB3AgentVecEnv(VecEnv):
     @staticmethod
     def _rows(infos: dict[str, np.ndarray]) -> list[dict[str, Any]]:
         """The flat (B*M,) info arrays as one dict of Python numbers/bools per row."""
-        keys = [k for k in infos if not k.startswith(("final_", "_final"))]  # not Gymnasium's episode-end keys
+        # Gymnasium's episode-end keys (final_obs, final_info and their masks) are not per-row infos
+        keys = [k for k in infos if not k.startswith(("final_", "_final"))]
         columns = [infos[k].tolist() for k in keys]
         return [dict(zip(keys, row)) for row in zip(*columns)]
 

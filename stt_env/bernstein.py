@@ -48,7 +48,9 @@ def check_degree(degree: object, what: str = "degree") -> int:
     if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)):
         raise ValueError(f"{what} must be an integer in [0, {MAX_DEGREE}], got {degree!r}")
     if not 0 <= int(degree) <= MAX_DEGREE:
-        raise ValueError(f"{what} must be in [0, {MAX_DEGREE}] (bernstein.MAX_DEGREE), got {degree}")
+        raise ValueError(
+            f"{what} must be in [0, {MAX_DEGREE}] (bernstein.MAX_DEGREE), got {degree}"
+        )
     return int(degree)
 
 

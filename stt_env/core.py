@@ -51,7 +51,8 @@ class BatchCore:
         self.dt = scenario.dt
         self.horizon_steps = scenario.max_cycles
         self.stay_time = scenario.stay_time if options.stay_time is None else options.stay_time
-        self.task_steps = max(steps_to(scenario.horizon + self.stay_time, scenario.dt), self.horizon_steps)
+        end = steps_to(scenario.horizon + self.stay_time, scenario.dt)
+        self.task_steps = max(end, self.horizon_steps)
         self.max_cycles = options.max_cycles or self.task_steps
         self.tubes = self._load_tubes(options.tubes)
         order = list(self.tubes)

@@ -32,7 +32,8 @@ from .tubes import TubeSet
 
 __all__ = [
     "STTParallelEnv", "CheckedAEC", "parallel_env", "env", "raw_env", "OPTIONS", "register_builtins",
-    "resolve_scenario", "check_seed", "check_action", "check_actions", "check_task_options", "check_not_masked",
+    "resolve_scenario", "check_seed", "check_action", "check_actions", "check_task_options",
+    "check_not_masked",
     "check_control_period", "CoarseControlPeriodWarning",
 ]
 
@@ -54,7 +55,8 @@ class CoarseControlPeriodWarning(UserWarning):
 
 
 def check_seed(seed: Any) -> int | None:
-    """``seed`` as a Python int (numpy integers accepted); ``ValueError`` for bools, floats, negatives.
+    """``seed`` as a Python int (numpy integers accepted); ``ValueError`` for bools, floats,
+    negatives.
 
     Any integer >= 0 is a seed (numpy's ``SeedSequence`` takes arbitrarily large ones); every
     env view accepts and refuses the same seeds.
@@ -77,7 +79,9 @@ def check_task_options(scenario: Scenario, options: EnvOptions) -> None:
         try:
             dataclasses.replace(scenario, stay_time=options.stay_time)
         except ValueError as exc:
-            raise ValueError(f"stay_time={options.stay_time!r} does not fit scenario {scenario.name!r}: {exc}") from None
+            raise ValueError(
+                f"stay_time={options.stay_time!r} does not fit scenario {scenario.name!r}: {exc}"
+            ) from None
 
 
 def check_control_period(scenario: Scenario, tubes: TubeSet) -> float:
@@ -103,9 +107,10 @@ def check_control_period(scenario: Scenario, tubes: TubeSet) -> float:
     limit = math.inf if slope == 0.0 else width / (4.0 * slope)
     if scenario.dt > limit:
         warnings.warn(
-            f"dt={scenario.dt:g} s is too coarse for the tubes of {scenario.name!r}: their boundaries move up "
-            f"to {slope:.3g} m/s and the narrowest is {width:.3g} m wide, so within one held-input period a "
-            f"boundary can close in by more than half the width; use dt <= w_min / (4 L) = {limit:.3g} s",
+            f"dt={scenario.dt:g} s is too coarse for the tubes of {scenario.name!r}: their "
+            f"boundaries move up to {slope:.3g} m/s and the narrowest is {width:.3g} m wide, so "
+            "within one held-input period a boundary can close in by more than half the width; "
+            f"use dt <= w_min / (4 L) = {limit:.3g} s",
             CoarseControlPeriodWarning, stacklevel=3,
         )
     return limit
@@ -118,7 +123,8 @@ def check_action(agent: str, action: Any, dim: int) -> np.ndarray:
         arr = np.asarray(action, dtype=object) if isinstance(action, str) else np.asarray(action)
     except (ValueError, TypeError):  # ragged nesting
         raise ValueError(
-            f"action for agent {agent!r} must be real numbers with shape ({dim},), got a ragged {action!r}"
+            f"action for agent {agent!r} must be real numbers with shape ({dim},), "
+            f"got a ragged {action!r}"
         ) from None
     if arr.dtype.kind not in "fiu":
         raise ValueError(f"action for agent {agent!r} must be real numbers with shape ({dim},), got {action!r}")
@@ -134,7 +140,9 @@ def check_not_masked(value: Any, what: str) -> None:
     """``ValueError`` if ``value`` is a numpy masked array: its masked entries hold hidden values
     that numpy would use silently."""
     if isinstance(value, np.ma.MaskedArray):
-        raise ValueError(f"{what} is a masked array; its masked entries have no value: pass a plain array")
+        raise ValueError(
+            f"{what} is a masked array; its masked entries have no value: pass a plain array"
+        )
 
 
 def check_actions(actions: Any, agents: list[str], dim: int) -> np.ndarray:

@@ -20,9 +20,15 @@ from gymnasium.envs.registration import registry
 
 from .scenarios import SCENARIOS, Scenario
 from .suites import SUITES, get_suite
-from .vector import AgentVectorEnv, autoreset_mode, vector_env
+from .vector import AgentVectorEnv, vector_env
+from .vector import autoreset_mode as _autoreset_mode
 
-__all__ = ["make_agent_vector_env", "make_suite_entry_vector_env", "register_gymnasium", "suite_entry_ids"]
+__all__ = [
+    "make_agent_vector_env",
+    "make_suite_entry_vector_env",
+    "register_gymnasium",
+    "suite_entry_ids",
+]
 
 
 def make_agent_vector_env(
@@ -40,14 +46,21 @@ def make_agent_vector_env(
     wrappers (``NormalizeObservation``, ...) require; ``"same-step"`` gives the shipped RL
     recipes' convention. ``options`` are :class:`~stt_env.options.EnvOptions`.
     """
-    mode = _mode(autoreset_mode)
-    venv = vector_env(scenario, num_envs, seed=seed, autoreset=mode == gymnasium.vector.AutoresetMode.SAME_STEP,
-                      render_mode=render_mode, **options)
+    mode = _autoreset_mode(autoreset_mode)
+    venv = vector_env(
+        scenario,
+        num_envs,
+        seed=seed,
+        autoreset=mode == gymnasium.vector.AutoresetMode.SAME_STEP,
+        render_mode=render_mode,
+        **options,
+    )
     return AgentVectorEnv(venv, normalize=normalize, autoreset_mode=mode)
 
 
-def make_suite_entry_vector_env(num_envs: int = 1, suite: str = "standard-v0", entry: str = "rush4",
-                                **kwargs: Any) -> AgentVectorEnv:
+def make_suite_entry_vector_env(
+    num_envs: int = 1, suite: str = "standard-v0", entry: str = "rush4", **kwargs: Any
+) -> AgentVectorEnv:
     """:func:`make_agent_vector_env` for a suite entry: its scenario, shipped tubes and env options
     (``kwargs`` may override the options, e.g. ``disturbance``)."""
     found = {e.name: e for e in get_suite(suite).entries}
@@ -59,15 +72,12 @@ def make_suite_entry_vector_env(num_envs: int = 1, suite: str = "standard-v0", e
     return make_agent_vector_env(num_envs, e.scenario, **options)
 
 
-def _mode(mode: Any) -> gymnasium.vector.AutoresetMode:
-    return autoreset_mode(mode)
-
-
 def refuse_single_env(**kwargs: Any) -> None:
     """``gymnasium.make`` entry point: an STT task has several agents, so there is no single env."""
     raise gymnasium.error.Error(
-        "stt_env tasks are multi-agent: use gymnasium.make_vec(id, num_envs=B) (an AgentVectorEnv with one row "
-        "per agent) or stt_env.parallel_env(scenario) (PettingZoo); gymnasium.make has no single-agent view"
+        "stt_env tasks are multi-agent: use gymnasium.make_vec(id, num_envs=B) (an AgentVectorEnv "
+        "with one row per agent) or stt_env.parallel_env(scenario) (PettingZoo); gymnasium.make "
+        "has no single-agent view"
     )
 
 
@@ -85,15 +95,22 @@ def register_gymnasium(names: Any = None, suites: Any = None) -> list[str]:
     for name in SCENARIOS if names is None else names:
         env_id = f"stt_env/{name}-v0"
         if env_id not in registry:
-            gymnasium.register(env_id, entry_point=refuse_single_env,
-                               vector_entry_point=make_agent_vector_env, kwargs={"scenario": name})
+            gymnasium.register(
+                env_id,
+                entry_point=refuse_single_env,
+                vector_entry_point=make_agent_vector_env,
+                kwargs={"scenario": name},
+            )
         ids.append(env_id)
     for suite in SUITES if suites is None else suites:
         for entry, env_id in suite_entry_ids(suite).items():
             if env_id not in registry:
-                gymnasium.register(env_id, entry_point=refuse_single_env,
-                                   vector_entry_point=make_suite_entry_vector_env,
-                                   kwargs={"suite": suite, "entry": entry})
+                gymnasium.register(
+                    env_id,
+                    entry_point=refuse_single_env,
+                    vector_entry_point=make_suite_entry_vector_env,
+                    kwargs={"suite": suite, "entry": entry},
+                )
             ids.append(env_id)
     return ids
 

@@ -43,8 +43,8 @@ class EnvOptions:
         "extra time (s) after t_c in which agents must stay in their targets; tubes are held at t_c",
         "the scenario's stay_time"))
     substeps: int = field(default=1, metadata=_doc(
-        "physics substeps per control step, 1 to MAX_SUBSTEPS = 1000 (both integrations are exact for "
-        "piecewise-constant inputs)"))
+        "physics substeps per control step, 1 to MAX_SUBSTEPS = 1000 (both integrations are "
+        "exact for piecewise-constant inputs)"))
     disturbance: str = field(default="random", metadata=_doc(
         "disturbance model: " + ", ".join(repr(m) for m in DISTURBANCE_MODELS) + " (bound: Scenario.disturbance)"))
     obs_tube: bool = field(default=False, metadata=_doc("append the agent's tube bounds at t to its observation"))
@@ -93,15 +93,22 @@ class EnvOptions:
         object.__setattr__(self, "heading_noise", noise)
         object.__setattr__(self, "substeps", _count("substeps", self.substeps, MAX_SUBSTEPS))
         if self.max_cycles is not None:
-            object.__setattr__(self, "max_cycles", _count("max_cycles", self.max_cycles, max_steps()))
+            cycles = _count("max_cycles", self.max_cycles, max_steps())
+            object.__setattr__(self, "max_cycles", cycles)
         size = self.render_size
-        if (isinstance(size, (str, bytes)) or not hasattr(size, "__len__") or len(size) != 2
-                or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in size)):
-            raise ValueError(f"render_size must be (width, height), two integers in pixels, got {size!r}")
+        ints = hasattr(size, "__len__") and not isinstance(size, (str, bytes)) and len(size) == 2
+        ints = ints and all(
+            isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in size
+        )
+        if not ints:
+            raise ValueError(
+                f"render_size must be (width, height), two integers in pixels, got {size!r}"
+            )
         width, height = (int(v) for v in size)
         if not (16 <= width <= MAX_RENDER_SIZE and 16 <= height <= MAX_RENDER_SIZE):
             raise ValueError(
-                f"render_size must be between 16 x 16 and {MAX_RENDER_SIZE} x {MAX_RENDER_SIZE} pixels, got {size!r}"
+                f"render_size must be between 16 x 16 and {MAX_RENDER_SIZE} x {MAX_RENDER_SIZE} "
+                f"pixels, got {size!r}"
             )
         object.__setattr__(self, "render_size", (width, height))
         for name in ("obs_tube", "obs_obstacles"):

@@ -62,7 +62,7 @@ _FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 def steps_to(t: float, dt: float) -> int:
     """Control steps of ``dt`` (s) until time ``t`` (s) is reached: ``ceil(t / dt)``, a quotient
-    within 1e-9 of an integer counting as that integer (10 / 0.02 is 500 steps, 10 / 0.03 is 334)."""
+    within 1e-9 of an integer counting as that integer (10 / 0.02: 500 steps; 10 / 0.03: 334)."""
     q = t / dt
     return max(int(round(q)) if abs(q - round(q)) <= 1e-9 * max(1.0, q) else math.ceil(q), 0)
 
@@ -305,9 +305,9 @@ class Scenario:
             speed = float(np.max(np.abs(ob.velocity)))
             if not (speed <= _FLOAT32_MAX and reach + speed * stay_end <= _FLOAT32_MAX):
                 raise ValueError(
-                    f"obstacle {k}: velocity {show(list(ob.velocity))} m/s carries the box beyond float32 "
-                    f"range (+-{_FLOAT32_MAX:.3g} m) by t = {stay_end:g} s; observations and the verifier's "
-                    "bounds would be inf or NaN"
+                    f"obstacle {k}: velocity {show(list(ob.velocity))} m/s carries the box beyond "
+                    f"float32 range (+-{_FLOAT32_MAX:.3g} m) by t = {stay_end:g} s; observations "
+                    "and the verifier's bounds would be inf or NaN"
                 )
             for a in self.agents:
                 for which, t0, t1 in (("start", 0.0, 0.0), ("target", self.horizon, stay_end)):

@@ -163,15 +163,21 @@ class Tube:
         sides = []
         for side in ("lower", "upper"):
             rows = data[side]
-            if isinstance(rows, (str, bytes, Mapping)) or not isinstance(rows, (Sequence, np.ndarray)) or not len(rows):
-                raise ValueError(f"{where}.{side} must be a list of coefficient lists, got {validate.show(rows)}")
+            listed = isinstance(rows, (Sequence, np.ndarray)) and not isinstance(rows, (str, bytes))
+            if not listed or not len(rows):
+                raise ValueError(
+                    f"{where}.{side} must be a list of coefficient lists, got {validate.show(rows)}"
+                )
             for i, row in enumerate(rows):
-                if isinstance(row, Sequence) and not isinstance(row, (str, bytes)) and len(row) > MAX_COEFFS:
+                long = isinstance(row, Sequence) and not isinstance(row, (str, bytes))
+                if long and len(row) > MAX_COEFFS:
                     raise ValueError(
-                        f"{where}.{side}[{i}] has {len(row)} coefficients, i.e. degree {len(row) - 1}; "
+                        f"{where}.{side}[{i}] has {len(row)} coefficients, i.e. degree "
+                        f"{len(row) - 1}; "
                         f"the degree must be <= {bernstein.MAX_DEGREE} (bernstein.MAX_DEGREE)"
                     )
-            sides.append([validate.numbers_list(r, f"{where}.{side}[{i}]") for i, r in enumerate(rows)])
+            at = f"{where}.{side}"
+            sides.append([validate.numbers_list(r, f"{at}[{k}]") for k, r in enumerate(rows)])
         try:
             return cls(np.array(sides[0], float), np.array(sides[1], float), horizon)
         except (TypeError, ValueError) as exc:
@@ -336,7 +342,8 @@ class TubeSet(Mapping[str, Tube]):
         """Inverse of :meth:`to_dict`; ``ValueError`` naming the key on malformed input."""
         if not isinstance(data, Mapping) or "tubes" not in data or not isinstance(data["tubes"], Mapping):
             raise ValueError("tube set JSON must be an object with a 'tubes' object")
-        data = validate.check_keys(data, "tube set JSON", ("tubes",), ("format", "scenario_digest", "certificate"))
+        optional = ("format", "scenario_digest", "certificate")
+        data = validate.check_keys(data, "tube set JSON", ("tubes",), optional)
         if data.get("format", FORMAT) != FORMAT:
             raise ValueError(f"tube set JSON has format {data.get('format')!r}, expected {FORMAT!r}")
         tubes = {name: Tube.from_dict(t, f"tubes[{name!r}]") for name, t in data["tubes"].items()}

@@ -15,8 +15,10 @@ import stat
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-__all__ = ["show", "number", "numbers_list", "integer", "string", "check_keys", "loads_json", "read_json",
-           "MAX_JSON_BYTES"]
+__all__ = [
+    "show", "number", "numbers_list", "integer", "string", "check_keys", "loads_json", "read_json",
+    "MAX_JSON_BYTES",
+]
 
 
 def show(value: Any) -> str:
@@ -121,14 +123,17 @@ def read_json(path: str | Path) -> Any:
         raise ValueError(f"empty file name {path!r}; expected the path of a JSON file")
     kind = stat.S_IFMT(os.stat(path).st_mode)
     if kind != stat.S_IFREG:
-        raise ValueError(f"{path}: not a regular file ({_KINDS.get(kind, 'special file')}); expected a JSON file")
+        what = _KINDS.get(kind, "a special file")
+        raise ValueError(f"{path}: not a regular file ({what}); expected a JSON file")
     with open(path, "rb") as fh:
         if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):  # replaced between the checks
             raise ValueError(f"{path}: not a regular file; expected a JSON file")
         data = fh.read(MAX_JSON_BYTES + 1)
     if len(data) > MAX_JSON_BYTES:
-        raise ValueError(f"{path}: larger than {MAX_JSON_BYTES} bytes (validate.MAX_JSON_BYTES); not a tube or "
-                         "scenario file")
+        raise ValueError(
+            f"{path}: larger than {MAX_JSON_BYTES} bytes (validate.MAX_JSON_BYTES); not a tube "
+            "or scenario file"
+        )
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -136,5 +141,7 @@ def read_json(path: str | Path) -> Any:
     return loads_json(text, str(path))
 
 
-_KINDS = {stat.S_IFDIR: "a directory", stat.S_IFCHR: "a character device", stat.S_IFBLK: "a block device",
-          stat.S_IFIFO: "a FIFO", stat.S_IFSOCK: "a socket"}
+_KINDS = {
+    stat.S_IFDIR: "a directory", stat.S_IFCHR: "a character device", stat.S_IFBLK: "a block device",
+    stat.S_IFIFO: "a FIFO", stat.S_IFSOCK: "a socket",
+}

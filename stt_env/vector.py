@@ -34,7 +34,13 @@ import numpy as np
 from gymnasium.utils import seeding
 
 from .core import BatchCore
-from .environment import check_control_period, check_not_masked, check_seed, check_task_options, resolve_scenario
+from .environment import (
+    check_control_period,
+    check_not_masked,
+    check_seed,
+    check_task_options,
+    resolve_scenario,
+)
 from .options import EnvOptions
 from .scenarios import Scenario
 
@@ -69,26 +75,46 @@ class STTVectorEnv:
 
     metadata = {"autoreset_mode": "same-step", "render_modes": ["rgb_array"], "render_fps": 25}
 
-    def __init__(self, scenario: str | Scenario = "omni4", num_envs: int = 1, seed: int | None = None,
-                 autoreset: bool = True, render_mode: str | None = None, **options: Any) -> None:
+    def __init__(
+        self,
+        scenario: str | Scenario = "omni4",
+        num_envs: int = 1,
+        seed: int | None = None,
+        autoreset: bool = True,
+        render_mode: str | None = None,
+        **options: Any,
+    ) -> None:
         scenario = resolve_scenario(scenario)
         if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                f"got {render_mode!r}"
+            )
         if not isinstance(autoreset, (bool, np.bool_)):
             raise ValueError(f"autoreset must be True or False, got {autoreset!r}")
         opts = EnvOptions.from_kwargs(options)
         if opts.reward_fn is not None:
-            raise ValueError("reward_fn is a parallel_env option; the vector env returns the default reward "
-                             "(compute your own from the info arrays)")
+            raise ValueError(
+                "reward_fn is a parallel_env option; the vector env returns the default reward "
+                "(compute your own from the info arrays)"
+            )
         self._seed = check_seed(seed)
         check_task_options(scenario, opts)
-        if isinstance(num_envs, (int, np.integer)) and not isinstance(num_envs, bool) and num_envs > MAX_NUM_ENVS:
-            raise ValueError(f"num_envs must be at most {MAX_NUM_ENVS} (vector.MAX_NUM_ENVS), got {num_envs}")
+        if (
+            isinstance(num_envs, (int, np.integer))
+            and not isinstance(num_envs, bool)
+            and num_envs > MAX_NUM_ENVS
+        ):
+            raise ValueError(
+                f"num_envs must be at most {MAX_NUM_ENVS} (vector.MAX_NUM_ENVS), got {num_envs}"
+            )
         try:
             self.core = BatchCore(scenario, num_envs, opts)
         except MemoryError:
-            raise MemoryError(f"not enough memory for num_envs={num_envs} envs of {scenario.name!r}; "
-                              "use fewer envs") from None
+            raise MemoryError(
+                f"not enough memory for num_envs={num_envs} envs of {scenario.name!r}; "
+                "use fewer envs"
+            ) from None
         check_control_period(scenario, self.core.tubes)
         self.scenario = scenario
         self.options = opts
@@ -100,14 +126,20 @@ class STTVectorEnv:
         self.max_cycles = self.core.max_cycles
         self.autoreset = bool(autoreset)
         c = self.core
-        self.single_observation_space = gymnasium.spaces.Box(c.obs_low, c.obs_high, dtype=np.float32)
+        self.single_observation_space = gymnasium.spaces.Box(
+            c.obs_low, c.obs_high, dtype=np.float32
+        )
         high = c.act_high.astype(np.float32)
         self.single_action_space = gymnasium.spaces.Box(-high, high, dtype=np.float32)
         self._ready = False
         self.render_mode = render_mode
         self.render_size = opts.render_size
-        self._history: list[np.ndarray] = []  # positions (B, M, dim) after each step, when rendering
-        self._since = np.zeros(self.num_envs, dtype=np.int64)  # where each env's episode starts in it
+        self._history: list[
+            np.ndarray
+        ] = []  # positions (B, M, dim) after each step, when rendering
+        self._since = np.zeros(
+            self.num_envs, dtype=np.int64
+        )  # where each env's episode starts in it
         self._renderers: dict[int, Any] = {}
 
     # -- the Policy-facing interface, as in parallel_env ------------------------------
@@ -133,15 +165,19 @@ class STTVectorEnv:
         return self.core.t
 
     # -- API ----------------------------------------------------------------------------
-    def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        """Reset every env: env b seeded ``seed + b`` (``seed`` default: the constructor's, else fresh).
+    def reset(
+        self, seed: int | None = None, options: dict | None = None
+    ) -> tuple[np.ndarray, dict]:
+        """Reset every env: env b seeded ``seed + b`` (default seed: the constructor's, else fresh).
 
         ``options`` must be None or empty: restart some envs with :meth:`reset_envs` (or use
         :class:`AgentVectorEnv`'s ``reset_mask``).
         """
         if options:
-            raise ValueError(f"STTVectorEnv.reset takes no options, got {options!r}; restart chosen envs with "
-                             "reset_envs(env_ids, seeds)")
+            raise ValueError(
+                f"STTVectorEnv.reset takes no options, got {options!r}; restart chosen envs with "
+                "reset_envs(env_ids, seeds)"
+            )
         seed = check_seed(seed)
         if seed is None:
             seed = self._seed
@@ -151,7 +187,8 @@ class STTVectorEnv:
         return self.reset_envs(np.arange(self.num_envs), [seed + b for b in range(self.num_envs)])
 
     def reset_envs(self, env_ids, seeds=None) -> tuple[np.ndarray, dict]:
-        """Reset envs ``env_ids`` (n,), env ``env_ids[i]`` seeded ``seeds[i]`` (None: continue its generator).
+        """Reset envs ``env_ids`` (n,), env ``env_ids[i]`` seeded ``seeds[i]`` (None: continue its
+        generator).
 
         Returns their observations (n, M, obs_dim) and reset infos (dict of (n, M) arrays).
         """
@@ -159,7 +196,11 @@ class STTVectorEnv:
         if seeds is None:
             rngs = [self.core.rng(int(b)) or seeding.np_random(None)[0] for b in env_ids]
         else:
-            flat = list(seeds) if isinstance(seeds, (list, tuple)) else np.asarray(seeds).reshape(-1).tolist()
+            flat = (
+                list(seeds)
+                if isinstance(seeds, (list, tuple))
+                else np.asarray(seeds).reshape(-1).tolist()
+            )
             rngs = [seeding.np_random(check_seed(s))[0] for s in flat]
             if len(rngs) != env_ids.size:
                 raise ValueError(f"reset_envs got {env_ids.size} env ids but {len(rngs)} seeds")
@@ -169,7 +210,9 @@ class STTVectorEnv:
             self._record(env_ids)
         return self.core.observe(env_ids), score.info_arrays()
 
-    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         """Advance all envs by ``dt`` with ``actions`` (B, M, act_dim); see the module docstring."""
         if not self._ready:
             raise RuntimeError("step() called before reset(); call reset() first")
@@ -211,11 +254,17 @@ class STTVectorEnv:
         """Env ``env_id``'s current state as an (H, W, 3) uint8 frame (``render_mode="rgb_array"``),
         drawn as :meth:`STTParallelEnv.render` draws it (tubes, boxes, agents, trails)."""
         if self.render_mode is None:
-            gymnasium.logger.warn("render() called without a render_mode; pass render_mode at construction")
+            gymnasium.logger.warn(
+                "render() called without a render_mode; pass render_mode at construction"
+            )
             return None
         if not self._ready:
             raise RuntimeError("render() called before reset(); call reset() first")
-        if isinstance(env_id, bool) or not isinstance(env_id, (int, np.integer)) or not 0 <= env_id < self.num_envs:
+        if (
+            isinstance(env_id, bool)
+            or not isinstance(env_id, (int, np.integer))
+            or not 0 <= env_id < self.num_envs
+        ):
             raise ValueError(f"env_id must be an integer in [0, {self.num_envs}), got {env_id!r}")
         b = int(env_id)
         if b not in self._renderers:
@@ -239,7 +288,11 @@ class _EnvView:
 
     def __init__(self, venv: STTVectorEnv, b: int) -> None:
         self._venv, self._b = venv, b
-        self.scenario, self.render_mode, self.render_size = venv.scenario, venv.render_mode, venv.render_size
+        self.scenario, self.render_mode, self.render_size = (
+            venv.scenario,
+            venv.render_mode,
+            venv.render_size,
+        )
 
     @property
     def t(self) -> float:
@@ -257,7 +310,7 @@ class _EnvView:
     @property
     def trail(self) -> list[np.ndarray]:
         v = self._venv
-        return [p[self._b] for p in v._history[int(v._since[self._b]):]]
+        return [p[self._b] for p in v._history[int(v._since[self._b]) :]]
 
     def _tube_bounds(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = self._venv.core.tube_bounds(np.array([float(t)]))
@@ -266,9 +319,12 @@ class _EnvView:
 
 AutoresetMode = gymnasium.vector.AutoresetMode
 
-#: ``autoreset_mode`` spellings accepted besides the :class:`gymnasium.vector.AutoresetMode` members.
-AUTORESET_MODES = {"same-step": AutoresetMode.SAME_STEP, "next-step": AutoresetMode.NEXT_STEP,
-                   "disabled": AutoresetMode.DISABLED}
+#: ``autoreset_mode`` spellings accepted besides :class:`gymnasium.vector.AutoresetMode` members.
+AUTORESET_MODES = {
+    "same-step": AutoresetMode.SAME_STEP,
+    "next-step": AutoresetMode.NEXT_STEP,
+    "disabled": AutoresetMode.DISABLED,
+}
 
 
 def autoreset_mode(mode: Any) -> gymnasium.vector.AutoresetMode:
@@ -281,8 +337,11 @@ def autoreset_mode(mode: Any) -> gymnasium.vector.AutoresetMode:
             return member
     if isinstance(mode, str) and mode in AUTORESET_MODES:
         return AUTORESET_MODES[mode]
-    raise ValueError(f"autoreset_mode must be one of {list(AUTORESET_MODES)} or a gymnasium.vector.AutoresetMode, "
-                     f"got {mode!r}")
+    raise ValueError(
+        f"autoreset_mode must be one of {list(AUTORESET_MODES)} or a "
+        "gymnasium.vector.AutoresetMode, "
+        f"got {mode!r}"
+    )
 
 
 class ObsNormalization:
@@ -346,29 +405,45 @@ class AgentVectorEnv(gymnasium.vector.VectorEnv):
         ``reset(options={"reset_mask": ...})``.
     """
 
-    def __init__(self, venv: STTVectorEnv, normalize: bool = False,
-                 autoreset_mode: Any = AutoresetMode.SAME_STEP) -> None:
+    def __init__(
+        self,
+        venv: STTVectorEnv,
+        normalize: bool = False,
+        autoreset_mode: Any = AutoresetMode.SAME_STEP,
+    ) -> None:
         mode = globals()["autoreset_mode"](autoreset_mode)
         if not isinstance(venv, STTVectorEnv):
             raise TypeError(f"AgentVectorEnv wraps an STTVectorEnv, got {type(venv).__name__}")
         if venv.autoreset != (mode == AutoresetMode.SAME_STEP):
             need = "autoreset=True" if mode == AutoresetMode.SAME_STEP else "autoreset=False"
-            raise ValueError(f"AgentVectorEnv with autoreset_mode={mode.value!r} needs an STTVectorEnv with {need}")
+            raise ValueError(
+                f"AgentVectorEnv with autoreset_mode={mode.value!r} needs an STTVectorEnv "
+                f"with {need}"
+            )
         if not isinstance(normalize, (bool, np.bool_)):
             raise ValueError(f"normalize must be True or False, got {normalize!r}")
         self.venv = venv
-        self.metadata = {"autoreset_mode": mode, "render_modes": list(venv.metadata["render_modes"]),
-                         "render_fps": venv.metadata["render_fps"]}
+        self.metadata = {
+            "autoreset_mode": mode,
+            "render_modes": list(venv.metadata["render_modes"]),
+            "render_fps": venv.metadata["render_fps"],
+        }
         self.render_mode = venv.render_mode
         M = len(venv.possible_agents)
         self.num_envs = venv.num_envs * M
         self.normalize = bool(normalize)
-        self.normalization = ObsNormalization(venv.single_observation_space) if self.normalize else None
+        self.normalization = (
+            ObsNormalization(venv.single_observation_space) if self.normalize else None
+        )
         space = self.normalization.space if self.normalize else venv.single_observation_space
         self.single_observation_space = space
         self.single_action_space = venv.single_action_space
-        self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = gymnasium.vector.utils.batch_space(
+            self.single_observation_space, self.num_envs
+        )
+        self.action_space = gymnasium.vector.utils.batch_space(
+            self.single_action_space, self.num_envs
+        )
         self._shape = (venv.num_envs, M)
         self._pending = np.zeros(venv.num_envs, bool)  # next-step: envs to reset at the next step
         self._obs: np.ndarray | None = None
@@ -379,8 +454,10 @@ class AgentVectorEnv(gymnasium.vector.VectorEnv):
         """The autoreset mode (also ``metadata["autoreset_mode"]``)."""
         return self.metadata["autoreset_mode"]
 
-    def reset(self, *, seed: int | list | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        """Reset every env, or those of ``options["reset_mask"]``, as Gymnasium's ``VectorEnv.reset``.
+    def reset(
+        self, *, seed: int | list | None = None, options: dict | None = None
+    ) -> tuple[np.ndarray, dict]:
+        """Reset every env, or those of ``options["reset_mask"]``, as ``VectorEnv.reset`` does.
 
         ``seed``: an int k (env b seeded k + b, as :meth:`STTVectorEnv.reset`), None, or a list
         of ``num_envs`` seeds (int or None), one per row; the M rows of an env must agree.
@@ -391,7 +468,9 @@ class AgentVectorEnv(gymnasium.vector.VectorEnv):
         B, M = self._shape
         options = {} if options is None else options
         if not isinstance(options, dict) or set(options) - {"reset_mask"}:
-            raise ValueError(f"options must be a dict with at most the key 'reset_mask', got {options!r}")
+            raise ValueError(
+                f"options must be a dict with at most the key 'reset_mask', got {options!r}"
+            )
         seeds = self._env_seeds(seed)
         mask = options.get("reset_mask")
         if mask is None:
@@ -423,12 +502,16 @@ class AgentVectorEnv(gymnasium.vector.VectorEnv):
 
     def _restart(self, ids: np.ndarray, seeds: list | None) -> tuple[np.ndarray, dict]:
         """Reset envs ``ids``: env ``ids[i]`` seeded ``seeds[i]``, or continuing its generator where
-        that is None (or ``seeds`` is None). Returns (n, M, obs_dim) and (n, M) info arrays in ``ids`` order."""
+        that is None (or ``seeds`` is None). Returns (n, M, obs_dim) and (n, M) info arrays in
+        ``ids`` order."""
         if seeds is None or all(s is None for s in seeds):
             return self.venv.reset_envs(ids)
         if all(s is not None for s in seeds):
             return self.venv.reset_envs(ids, seeds)
-        parts = [self.venv.reset_envs([b]) if s is None else self.venv.reset_envs([b], [s]) for b, s in zip(ids, seeds)]
+        parts = [
+            self.venv.reset_envs([b]) if s is None else self.venv.reset_envs([b], [s])
+            for b, s in zip(ids, seeds)
+        ]
         obs = np.concatenate([p[0] for p in parts])
         return obs, {k: np.concatenate([p[1][k] for p in parts]) for k in parts[0][1]}
 
@@ -438,14 +521,19 @@ class AgentVectorEnv(gymnasium.vector.VectorEnv):
             return check_seed(seed)
         seeds = list(seed)
         if len(seeds) != self.num_envs:
-            raise ValueError(f"reset(seed=[...]) needs {self.num_envs} seeds (one per row), got {len(seeds)}")
+            raise ValueError(
+                f"reset(seed=[...]) needs {self.num_envs} seeds (one per row), got {len(seeds)}"
+            )
         seeds = [check_seed(s) for s in seeds]
         out = []
         for b in range(B):
-            row = seeds[b * M:(b + 1) * M]
+            row = seeds[b * M : (b + 1) * M]
             if any(s != row[0] for s in row):
-                raise ValueError(f"rows {b * M}..{b * M + M - 1} are the agents of env {b} and share its generator; "
-                                 f"their seeds must agree, got {row}")
+                raise ValueError(
+                    f"rows {b * M}..{b * M + M - 1} are the agents of env {b} and share its "
+                    "generator; "
+                    f"their seeds must agree, got {row}"
+                )
             out.append(row[0])
         return out
 
@@ -453,16 +541,21 @@ class AgentVectorEnv(gymnasium.vector.VectorEnv):
         B, M = self._shape
         arr = np.asarray(mask)
         if arr.dtype != np.bool_ or arr.shape != (self.num_envs,):
-            raise ValueError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), got "
-                             f"{arr.dtype} {arr.shape}")
+            raise ValueError(
+                f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), got "
+                f"{arr.dtype} {arr.shape}"
+            )
         if not arr.any():
             raise ValueError("options['reset_mask'] must have at least one True entry")
         per_env = arr.reshape(B, M)
         bad = np.flatnonzero(per_env.any(axis=1) != per_env.all(axis=1))
         if bad.size:
             b = int(bad[0])
-            raise ValueError(f"options['reset_mask'] rows {b * M}..{b * M + M - 1} are the agents of env {b}; they "
-                             f"must all be True or all False, got {per_env[b].tolist()}")
+            raise ValueError(
+                f"options['reset_mask'] rows {b * M}..{b * M + M - 1} are the agents of env {b}; "
+                "they "
+                f"must all be True or all False, got {per_env[b].tolist()}"
+            )
         return per_env[:, 0].copy()
 
     def step(self, actions: np.ndarray):
@@ -495,14 +588,18 @@ class AgentVectorEnv(gymnasium.vector.VectorEnv):
         flat = self._flat(infos)
         if "final_obs" in flat:  # same-step: Gymnasium's keys
             flat["_final_obs"] = flat["_final"]
-            flat["final_info"] = {k: v for k, v in flat.items() if not k.startswith(("final_", "_final"))}
+            flat["final_info"] = {
+                k: v for k, v in flat.items() if not k.startswith(("final_", "_final"))
+            }
             flat["_final_info"] = flat["_final"]
-        self._obs, self._infos = self._obs_rows(obs), {k: v for k, v in flat.items() if not k.startswith(
-            ("final_", "_final"))}
+        self._obs, self._infos = (
+            self._obs_rows(obs),
+            {k: v for k, v in flat.items() if not k.startswith(("final_", "_final"))},
+        )
         return self._obs.copy(), rew.reshape(-1), term.reshape(-1), trunc.reshape(-1), flat
 
     def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
-        """Raw observations (..., obs_dim) as this env returns them (normalised when ``normalize``)."""
+        """Raw observations (..., obs_dim) as returned here (normalised if ``normalize``)."""
         return self.normalization(obs) if self.normalize else np.asarray(obs, np.float32)
 
     def _obs_rows(self, obs: np.ndarray) -> np.ndarray:
@@ -525,7 +622,9 @@ class AgentVectorEnv(gymnasium.vector.VectorEnv):
         """``render_mode="rgb_array"``: one frame per row (a lazy sequence; the M rows of an env
         share its frame, drawn once per step), as Gymnasium's vector ``RecordVideo`` expects."""
         if self.render_mode is None:
-            gymnasium.logger.warn("render() called without a render_mode; pass render_mode at construction")
+            gymnasium.logger.warn(
+                "render() called without a render_mode; pass render_mode at construction"
+            )
             return None
         return _Frames(self.venv, self._shape[1])
 
@@ -553,7 +652,8 @@ class _Frames(Sequence):
         return self._cache[b]
 
 
-def vector_env(scenario: str | Scenario = "omni4", num_envs: int = 1, seed: int | None = None,
-               **options: Any) -> STTVectorEnv:
+def vector_env(
+    scenario: str | Scenario = "omni4", num_envs: int = 1, seed: int | None = None, **options: Any
+) -> STTVectorEnv:
     """B = ``num_envs`` envs of ``scenario`` as arrays (see :class:`STTVectorEnv`)."""
     return STTVectorEnv(scenario, num_envs, seed, **options)

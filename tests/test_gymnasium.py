@@ -3,6 +3,10 @@ own info keys, every vector wrapper that applies to Box spaces, reset seeds and 
 public normalisation, the registry and rgb_array rendering."""
 
 import importlib.util
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -14,6 +18,7 @@ import stt_env
 from stt_env.gym_registry import make_agent_vector_env, suite_entry_ids
 from stt_env.vector import AgentVectorEnv, ObsNormalization
 
+ROOT = Path(__file__).resolve().parents[1]
 STEPS = 40  # max_cycles of the short episodes below: every run crosses an episode end
 
 # Every wrapper of gymnasium.wrappers.vector that applies to Box observation/action spaces
@@ -22,32 +27,46 @@ STEPS = 40  # max_cycles of the short episodes below: every run crosses an episo
 WRAPPERS = {
     "TransformObservation": lambda e: W.TransformObservation(e, lambda o: 2.0 * o),
     "VectorizeTransformObservation": lambda e: W.VectorizeTransformObservation(
-        e, gymnasium.wrappers.TransformObservation, func=lambda o: o + 1.0, observation_space=None),
+        e, gymnasium.wrappers.TransformObservation, func=lambda o: o + 1.0, observation_space=None
+    ),
     "FlattenObservation": W.FlattenObservation,
-    "ReshapeObservation": lambda e: W.ReshapeObservation(e, (1, e.single_observation_space.shape[0])),
+    "ReshapeObservation": lambda e: W.ReshapeObservation(
+        e, (1, e.single_observation_space.shape[0])
+    ),
     "RescaleObservation": lambda e: W.RescaleObservation(e, -1.0, 1.0),
     "DtypeObservation": lambda e: W.DtypeObservation(e, np.float64),
     "NormalizeObservation": W.NormalizeObservation,
     "TransformAction": lambda e: W.TransformAction(e, lambda a: 0.5 * a),
     "VectorizeTransformAction": lambda e: W.VectorizeTransformAction(
-        e, gymnasium.wrappers.TransformAction, func=lambda a: 0.5 * a, action_space=None),
+        e, gymnasium.wrappers.TransformAction, func=lambda a: 0.5 * a, action_space=None
+    ),
     "ClipAction": W.ClipAction,
     "RescaleAction": lambda e: W.RescaleAction(e, -1.0, 1.0),
     "TransformReward": lambda e: W.TransformReward(e, lambda r: 2.0 * r),
     "VectorizeTransformReward": lambda e: W.VectorizeTransformReward(
-        e, gymnasium.wrappers.TransformReward, func=lambda r: 2.0 * r),
+        e, gymnasium.wrappers.TransformReward, func=lambda r: 2.0 * r
+    ),
     "ClipReward": lambda e: W.ClipReward(e, -0.01, 0.01),
     "NormalizeReward": W.NormalizeReward,
     "RecordEpisodeStatistics": W.RecordEpisodeStatistics,
     "DictInfoToList": W.DictInfoToList,
 }
 #: Gymnasium refuses these on same-step envs (they need next-step or disabled autoreset).
-NEXT_STEP_ONLY = {"TransformObservation", "VectorizeTransformObservation", "FlattenObservation",
-                  "ReshapeObservation", "RescaleObservation", "DtypeObservation", "NormalizeObservation"}
+NEXT_STEP_ONLY = {
+    "TransformObservation",
+    "VectorizeTransformObservation",
+    "FlattenObservation",
+    "ReshapeObservation",
+    "RescaleObservation",
+    "DtypeObservation",
+    "NormalizeObservation",
+}
 
 
 def _agents(mode, num_envs=2, **options):
-    return make_agent_vector_env(num_envs, "omni4", autoreset_mode=mode, max_cycles=STEPS, **options)
+    return make_agent_vector_env(
+        num_envs, "omni4", autoreset_mode=mode, max_cycles=STEPS, **options
+    )
 
 
 @pytest.mark.parametrize("mode", ["next-step", "same-step"])
@@ -70,7 +89,9 @@ def test_every_box_wrapper_runs_a_whole_episode(name, mode):
         if name not in ("TransformObservation", "VectorizeTransformObservation"):
             assert env.observation_space.contains(np.asarray(obs, env.observation_space.dtype))
         if np.any(term | trunc):
-            assert k == STEPS - 1 and np.all(trunc)  # max_cycles < the task: truncated, all rows at once
+            assert k == STEPS - 1 and np.all(
+                trunc
+            )  # max_cycles < the task: truncated, all rows at once
             episodes_done += 1
             if name == "RecordEpisodeStatistics":
                 assert np.all(infos["_episode"]) and np.all(infos["episode"]["l"] == STEPS)
@@ -105,11 +126,20 @@ def test_same_step_mode_uses_gymnasiums_keys():
     for _ in range(STEPS):
         obs, _, _, trunc, infos = env.step(env.action_space.sample())
     assert trunc.all()
-    assert infos["final_obs"].shape == obs.shape and infos["_final_obs"].all() and infos["_final"].all()
-    assert infos["_final_info"].all() and set(infos["final_info"]) >= {"tube_margin", "tras_satisfied"}
+    assert (
+        infos["final_obs"].shape == obs.shape
+        and infos["_final_obs"].all()
+        and infos["_final"].all()
+    )
+    assert infos["_final_info"].all() and set(infos["final_info"]) >= {
+        "tube_margin",
+        "tras_satisfied",
+    }
     np.testing.assert_array_equal(infos["final_info"]["steps"], np.full(env.num_envs, STEPS))
     assert env.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
-    assert AgentVectorEnv(stt_env.vector_env("omni4", 1)).autoreset_mode == AutoresetMode.SAME_STEP  # default
+    assert (
+        AgentVectorEnv(stt_env.vector_env("omni4", 1)).autoreset_mode == AutoresetMode.SAME_STEP
+    )  # default
 
 
 def test_reset_takes_seed_lists_and_reset_masks():
@@ -121,16 +151,19 @@ def test_reset_takes_seed_lists_and_reset_masks():
     for _ in range(3):
         obs, *_ = env.step(np.zeros(env.action_space.shape, np.float32))
     mask = np.zeros(env.num_envs, bool)
-    mask[M:2 * M] = True
+    mask[M : 2 * M] = True
     out, infos = env.reset(seed=[None] * M + [6] * M + [None] * M, options={"reset_mask": mask})
-    np.testing.assert_array_equal(out[M:2 * M], ref[M:2 * M])  # env 1 restarted with seed 6
+    np.testing.assert_array_equal(out[M : 2 * M], ref[M : 2 * M])  # env 1 restarted with seed 6
     np.testing.assert_array_equal(out[:M], obs[:M])  # the others untouched
-    np.testing.assert_array_equal(out[2 * M:], obs[2 * M:])
-    assert np.all(infos["steps"][M:2 * M] == 0) and np.all(infos["steps"][:M] == 3)
+    np.testing.assert_array_equal(out[2 * M :], obs[2 * M :])
+    assert np.all(infos["steps"][M : 2 * M] == 0) and np.all(infos["steps"][:M] == 3)
     for bad, match in [
         ({"reset_mask": np.zeros(env.num_envs, bool)}, "at least one True"),
         ({"reset_mask": np.ones(5, bool)}, r"shape \(12,\)"),
-        ({"reset_mask": np.eye(1, env.num_envs, 1, dtype=bool)[0]}, "must all be True or all False"),
+        (
+            {"reset_mask": np.eye(1, env.num_envs, 1, dtype=bool)[0]},
+            "must all be True or all False",
+        ),
         ({"other": 1}, "at most the key 'reset_mask'"),
     ]:
         with pytest.raises(ValueError, match=match):
@@ -162,9 +195,15 @@ def test_registry_make_vec_for_builtins_and_suite_entries():
         obs, _ = env.reset(seed=0)
         assert env.observation_space.contains(obs)
     ids = suite_entry_ids("standard-v0")
-    assert ids["rush4"] == "stt_env/standard.rush4-v0" and len(ids) == len(stt_env.get_suite("standard-v0").entries)
+    assert ids["rush4"] == "stt_env/standard.rush4-v0" and len(ids) == len(
+        stt_env.get_suite("standard-v0").entries
+    )
     env = gymnasium.make_vec(ids["dock6"], num_envs=1, autoreset_mode="same-step")
-    assert env.venv.stay_time == 3.0 if hasattr(env.venv, "stay_time") else env.venv.core.stay_time == 3.0
+    assert (
+        env.venv.stay_time == 3.0
+        if hasattr(env.venv, "stay_time")
+        else env.venv.core.stay_time == 3.0
+    )
     assert env.autoreset_mode == AutoresetMode.SAME_STEP
     with pytest.raises(gymnasium.error.Error, match="multi-agent: use gymnasium.make_vec"):
         gymnasium.make("stt_env/omni4-v0")
@@ -185,12 +224,58 @@ def test_vector_env_renders_rgb_array_frames():
         stt_env.vector_env("omni4", 1, render_mode="human")
 
 
-@pytest.mark.skipif(importlib.util.find_spec("moviepy") is None, reason="moviepy not installed (RecordVideo needs it)")
+@pytest.mark.skipif(
+    importlib.util.find_spec("moviepy") is None,
+    reason="moviepy not installed (RecordVideo needs it)",
+)
 def test_record_video(tmp_path):
-    env = W.RecordVideo(_agents("next-step", render_mode="rgb_array"), str(tmp_path), record_first_only=True,
-                        episode_trigger=lambda e: True)
+    env = W.RecordVideo(
+        _agents("next-step", render_mode="rgb_array"),
+        str(tmp_path),
+        record_first_only=True,
+        episode_trigger=lambda e: True,
+    )
     env.reset(seed=0)
     for _ in range(STEPS + 1):
         env.step(env.action_space.sample())
     env.close()
     assert any(p.suffix == ".mp4" for p in tmp_path.iterdir())
+
+
+def test_disabled_mode_waits_for_a_masked_reset():
+    env = _agents("disabled")
+    env.reset(seed=2)
+    for _ in range(STEPS):
+        obs, _, _, trunc, infos = env.step(env.action_space.sample())
+    assert trunc.all() and "final_obs" not in infos and np.all(infos["steps"] == STEPS)
+    out, infos = env.reset(options={"reset_mask": np.ones(env.num_envs, bool)})
+    assert np.all(infos["steps"] == 0) and np.all(out[:, env.venv.core.layout["time"]] == 0.0)
+    with pytest.raises(ValueError, match="autoreset=False"):
+        AgentVectorEnv(stt_env.vector_env("omni4", 1), autoreset_mode="next-step")
+    with pytest.raises(ValueError, match="autoreset_mode must be one of"):
+        make_agent_vector_env(1, "omni4", autoreset_mode="sometimes")
+
+
+def test_record_video_example_writes_a_gif(tmp_path):
+    out = tmp_path / "ep.gif"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "examples" / "record_video.py"),
+            "--out",
+            str(out),
+            "--frames",
+            "4",
+            "--stride",
+            "2",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=dict(os.environ, MPLBACKEND="Agg"),
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert (
+        out.read_bytes()[:6] in (b"GIF89a", b"GIF87a") and "4 frames of 480 x 480 px" in proc.stdout
+    )

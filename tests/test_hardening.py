@@ -34,7 +34,11 @@ def _high_degree_file(path, degree: int):
     for tube in data["tubes"].values():
         for side in ("lower", "upper"):
             tube[side] = bernstein.elevate(np.array(tube[side]), min(degree, 60)).tolist()
-            tube[side] = [row + [row[-1]] * (degree - 60) for row in tube[side]] if degree > 60 else tube[side]
+            tube[side] = (
+                [row + [row[-1]] * (degree - 60) for row in tube[side]]
+                if degree > 60
+                else tube[side]
+            )
     path.write_text(json.dumps(data))
     return path
 
@@ -47,7 +51,9 @@ def test_degree_cap_is_a_value_error_everywhere(tmp_path, capsys):
     with pytest.raises(ValueError, match="Tube degree must be in"):
         Tube(np.zeros((2, 1002)), np.ones((2, 1002)), 10.0)
     code, err = _cli(capsys, "verify", "omni4", str(path))
-    assert code == 2 and "degree 1100" in err and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert (
+        code == 2 and "degree 1100" in err and len(err.splitlines()) == 1 and "Traceback" not in err
+    )
     start = time.perf_counter()
     code, err = _cli(capsys, "synth", "omni4", "--degree", "1100", "-o", str(tmp_path / "o.json"))
     assert code == 2 and "degree must be in [0, 200]" in err and len(err.splitlines()) == 1
@@ -74,16 +80,22 @@ def test_stay_time_option_is_checked_like_the_scenario():
     with pytest.raises(ValueError, match="stay interval") as plain:
         dataclasses.replace(sc, stay_time=3.0)
     tubes = reference_tubes(base)  # never reached: the check comes first
-    for make in (lambda: stt_env.parallel_env(sc, stay_time=3.0, tubes=tubes),
-                 lambda: stt_env.vector_env(sc, 2, stay_time=3.0, tubes=tubes)):
-        with pytest.raises(ValueError, match=r"stay_time=3\.0 does not fit scenario 'omni4'") as exc:
+    for make in (
+        lambda: stt_env.parallel_env(sc, stay_time=3.0, tubes=tubes),
+        lambda: stt_env.vector_env(sc, 2, stay_time=3.0, tubes=tubes),
+    ):
+        with pytest.raises(
+            ValueError, match=r"stay_time=3\.0 does not fit scenario 'omni4'"
+        ) as exc:
             make()
         assert str(plain.value) in str(exc.value)
     assert stt_env.parallel_env("omni4_dynamic", stay_time=0.5).stay_time == 0.5  # a stay that fits
 
 
 # -- item 16: episodes end at t_c; coarse control periods are flagged ----------------------
-@pytest.mark.parametrize("dt, steps", [(0.02, 500), (0.03, 334), (0.3, 34), (0.1, 100), (10 / 3, 3)])
+@pytest.mark.parametrize(
+    "dt, steps", [(0.02, 500), (0.03, 334), (0.3, 34), (0.1, 100), (10 / 3, 3)]
+)
 def test_episodes_reach_t_c_when_dt_does_not_divide_it(dt, steps):
     assert steps_to(10.0, dt) == steps
     sc = get_scenario("omni4", dt=dt)
@@ -111,7 +123,9 @@ def test_coarse_control_period_warns_with_the_criterion():
         stt_env.parallel_env("omni4")  # the default dt passes
         stt_env.vector_env("omni4", 2)
     for make in (stt_env.parallel_env, lambda sc, **kw: stt_env.vector_env(sc, 2, **kw)):
-        with pytest.warns(CoarseControlPeriodWarning, match=r"dt=0\.1 s is too coarse.*dt <= w_min / \(4 L\)"):
+        with pytest.warns(
+            CoarseControlPeriodWarning, match=r"dt=0\.1 s is too coarse.*dt <= w_min / \(4 L\)"
+        ):
             make(get_scenario("omni4", dt=0.1), tubes=tubes)
 
 
@@ -166,7 +180,9 @@ def test_bool_options_take_only_bools(option, value):
         stt_env.parallel_env("omni4", **{option: value})
     with pytest.raises(ValueError, match=f"{option} must be True or False"):
         stt_env.vector_env("omni4", 1, **{option: value})
-    assert getattr(stt_env.parallel_env("omni4", **{option: np.bool_(True)}).options, option) is True
+    assert (
+        getattr(stt_env.parallel_env("omni4", **{option: np.bool_(True)}).options, option) is True
+    )
 
 
 # -- item 20: a failed cache write leaves nothing behind --------------------------------------
@@ -214,7 +230,9 @@ def test_unbounded_obstacle_velocity_is_refused(velocity):
     sc = get_scenario("omni4_dynamic")
     ob = sc.obstacles[0]
     with pytest.raises(ValueError, match="velocity"):
-        get_scenario("omni4_dynamic", obstacles=[Obstacle(ob.box, velocity, ob.active), *sc.obstacles[1:]])
+        get_scenario(
+            "omni4_dynamic", obstacles=[Obstacle(ob.box, velocity, ob.active), *sc.obstacles[1:]]
+        )
 
 
 def test_masked_actions_are_refused():
@@ -237,5 +255,7 @@ def test_ragged_action_names_the_agent():
     env.reset(seed=0)
     actions = {a: np.zeros(3, np.float32) for a in env.agents}
     actions["R3"] = [1.0, [2.0, 3.0], 0.0]
-    with pytest.raises(ValueError, match="action for agent 'R3' must be real numbers with shape \\(3,\\)"):
+    with pytest.raises(
+        ValueError, match="action for agent 'R3' must be real numbers with shape \\(3,\\)"
+    ):
         env.step(actions)

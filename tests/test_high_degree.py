@@ -20,7 +20,9 @@ DEGREES = (25, 40, 60, bernstein.MAX_DEGREE)
 def _elevated(tubes: TubeSet, degree: int) -> TubeSet:
     """The same polynomials written with ``degree`` coefficients."""
     out = {
-        name: Tube(bernstein.elevate(t.lower, degree), bernstein.elevate(t.upper, degree), t.horizon)
+        name: Tube(
+            bernstein.elevate(t.lower, degree), bernstein.elevate(t.upper, degree), t.horizon
+        )
         for name, t in tubes.items()
     }
     return TubeSet(out, tubes.scenario_digest)
