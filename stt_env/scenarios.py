@@ -305,9 +305,9 @@ class Scenario:
             speed = float(np.max(np.abs(ob.velocity)))
             if not (speed <= _FLOAT32_MAX and reach + speed * stay_end <= _FLOAT32_MAX):
                 raise ValueError(
-                    f"obstacle {k}: velocity {show(list(ob.velocity))} m/s carries the box beyond "
-                    f"float32 range (+-{_FLOAT32_MAX:.3g} m) by t = {stay_end:g} s; observations "
-                    "and the verifier's bounds would be inf or NaN"
+                    f"obstacle {k}: velocity {show(list(ob.velocity))} m/s overflows float32: it "
+                    f"carries the box beyond +-{_FLOAT32_MAX:.3g} m by t = {stay_end:g} s, where "
+                    "observations and the verifier's bounds would be inf or NaN"
                 )
             for a in self.agents:
                 for which, t0, t1 in (("start", 0.0, 0.0), ("target", self.horizon, stay_end)):

@@ -494,7 +494,9 @@ class AgentVectorEnv(gymnasium.vector.VectorEnv):
         obs, infos = self._restart(ids, chosen)
         self._pending[ids] = False
         rows = (ids[:, None] * M + np.arange(M)).reshape(-1)
+        self._obs = self._obs.copy()  # arrays handed out before stay as they were
         self._obs[rows] = self._obs_rows(obs)
+        self._infos = {k: v.copy() for k, v in self._infos.items()}
         for key, value in self._flat(infos).items():
             if key in self._infos:
                 self._infos[key][rows] = value

@@ -484,11 +484,10 @@ def test_every_info_value_is_a_number_or_a_bool_with_the_same_keys_every_step(na
 
 def test_an_obstacle_speed_that_overflows_float32_bounds_is_refused():
     sc = get_scenario("omni4")
-    fast = Scenario(sc.name, sc.dynamics, sc.arena, sc.horizon, sc.dt, sc.agents,
-                    (Obstacle(Box((1.0, 1.0), (1.5, 1.5)), velocity=(1e300, 0.0), active=(20.0, 30.0)),),
-                    agent_radius=sc.agent_radius)
-    with pytest.raises(ValueError, match="velocity.*overflows float32"):
-        stt_env.parallel_env(fast, tubes=straight_tubes(fast))
+    with pytest.raises(ValueError, match="velocity.*overflows float32"):  # refused by the scenario now
+        Scenario(sc.name, sc.dynamics, sc.arena, sc.horizon, sc.dt, sc.agents,
+                 (Obstacle(Box((1.0, 1.0), (1.5, 1.5)), velocity=(1e300, 0.0), active=(20.0, 30.0)),),
+                 agent_radius=sc.agent_radius)
 
 
 def test_obstacle_observation_gives_the_nearest_point_and_velocity():
