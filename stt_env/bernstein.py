@@ -108,15 +108,29 @@ def basis(n: int, s: np.ndarray | float) -> np.ndarray:
     The terms are non-negative and sum to 1 on [0, 1], so ``basis(n, s) @ b`` evaluates
     a polynomial with an error of at most about ``n * eps * max|b|`` at any degree.
     """
+    return np.moveaxis(_basis_first(n, s), 0, -1)
+
+
+def _basis_first(n: int, s: np.ndarray | float) -> np.ndarray:
+    """:func:`basis` with the k axis first: shape ``(n+1,) + np.shape(s)``."""
     s = np.asarray(s, dtype=float)
-    up = [np.ones_like(s)]  # s^k and (1-s)^k by repeated products: plain IEEE multiplies,
-    down = [np.ones_like(s)]  # so every element is computed the same way in any batch
-    r = 1.0 - s
-    for _ in range(n):
-        up.append(up[-1] * s)
-        down.append(down[-1] * r)
-    c = binomials(n)
-    return np.stack([c[k] * up[k] * down[n - k] for k in range(n + 1)], axis=-1)
+    # s^k and (1-s)^k by running products (plain IEEE multiplies, so every element is computed
+    # the same way in any batch), then C(n,k) s^k (1-s)^(n-k)
+    powers = np.empty((n + 1, 2) + s.shape)
+    powers[0] = 1.0
+    powers[1:, 0] = s
+    powers[1:, 1] = 1.0 - s
+    for k in range(2, n + 1):
+        np.multiply(powers[k - 1], powers[1], out=powers[k])
+    c = _binomial_array(n).reshape((n + 1,) + (1,) * s.ndim)
+    return c * powers[:, 0] * powers[::-1, 1]
+
+
+@lru_cache(maxsize=64)
+def _binomial_array(n: int) -> np.ndarray:
+    out = np.array(binomials(n))
+    out.setflags(write=False)
+    return out
 
 
 def values(b: np.ndarray, s: np.ndarray | float) -> np.ndarray:
@@ -139,10 +153,12 @@ def values(b: np.ndarray, s: np.ndarray | float) -> np.ndarray:
     """
     b = np.asarray(b, dtype=float)
     n = b.shape[-1] - 1
-    w = basis(n, s)  # s.shape + (n+1,)
-    out = w[..., 0] * b[..., 0]
+    w = _basis_first(n, s)  # (n+1,) + s.shape
+    out = w[0] * b[..., 0]
+    term = np.empty_like(out)
     for k in range(1, n + 1):
-        out += w[..., k] * b[..., k]
+        np.multiply(w[k], b[..., k], out=term)
+        out += term
     return out
 
 

@@ -290,11 +290,13 @@ class TubeSet(Mapping[str, Tube]):
         Held outside [0, t_c] like :meth:`bounds`; row (b, j) equals ``bounds(t[b], rows)[.][j]``.
         """
         t = np.asarray(t, dtype=float).reshape(-1)
-        s = np.clip(t / self.horizon, 0.0, 1.0)[:, None, None, None]
+        s = np.clip(t / self.horizon, 0.0, 1.0)
         coeffs = self._stacked()[False]
         if rows is not None:
             coeffs = coeffs[rows]
-        v = bernstein.values(coeffs, s)  # (B, m, 2, dim)
+        shape = coeffs.shape[:-1]  # (m, 2, dim)
+        flat = coeffs.reshape(-1, 1, coeffs.shape[-1])  # (m*2*dim, 1, n+1) against s (B,)
+        v = bernstein.values(flat, s).T.reshape((t.size,) + shape)  # B innermost, then (B, m, 2, dim)
         return v[:, :, 0], v[:, :, 1]
 
     def bounds(self, t: np.ndarray | float, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
