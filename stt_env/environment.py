@@ -212,7 +212,7 @@ class STTParallelEnv(ParallelEnv):
 
     Episode End
     -----------
-    After ``max_cycles`` steps (default ``round((t_c + stay_time) / dt)``, the task's end) all
+    After ``max_cycles`` steps (default ``ceil((t_c + stay_time) / dt)``, the task's end) all
     agents terminate, time being in the observation; a ``max_cycles`` that ends the episode
     before t_c + stay_time truncates them instead. Either empties ``agents``.
 

@@ -103,3 +103,18 @@ def test_synthesised_degree_40_tubes_keep_stt_inside():
     result = evaluate("stt", sc, episodes=4, seed=0, tubes=tubes)
     for r in result.records:
         assert r.error is None and r.tras_success and r.out_of_tube_fraction == 0.0
+
+
+def test_high_degree_values_do_not_depend_on_the_batch():
+    """An env's tube values are the same bits whatever B or the other envs' times are."""
+    high = _elevated(reference_tubes(get_scenario("omni4")), 40)
+    times = np.random.default_rng(1).uniform(-1.0, 11.0, 257)
+    lo, hi = high.bounds_grid(times)
+    for k in (0, 5, 100, 256):
+        lo1, hi1 = high.bounds_grid(times[k : k + 1])
+        assert np.array_equal(lo1[0], lo[k]) and np.array_equal(hi1[0], hi[k])
+        plo, phi = high.bounds(times[k])
+        assert np.array_equal(plo, lo[k]) and np.array_equal(phi, hi[k])
+    rows = np.array([2, 0])
+    lo_r, _ = high.bounds_grid(times, rows)
+    assert np.array_equal(lo_r, lo[:, rows])
