@@ -56,7 +56,7 @@ class CBFSafetyFilter(GoToGoal):
     """Go-to-goal filtered through a decentralised CBF-QP (Wang, Ames, Egerstedt 2017 style).
 
     For the velocity ``v`` of a single integrator and each clearance ``h`` (unsafe boxes
-    inflated by r, arena walls, other agents at 2r; see :mod:`baselines.geometry_terms`)
+    inflated by r, arena walls, other agents at 2r; see :mod:`stt_env.baselines.geometry_terms`)
     with unit normal ``n`` and set velocity ``u``, the filter enforces
     ``n . (v - u) >= -alpha * h + w * |n|_1`` (agents: ``-alpha/2 * h``, each agent taking
     half of the pairwise constraint), plus the per-axis speed limits, with the smallest

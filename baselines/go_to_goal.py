@@ -16,7 +16,7 @@ class GoToGoal(ReactivePolicy):
     ``gain = 1`` the agent covers the remaining distance exactly by t_c; with ``gain > 1``
     it decelerates as it approaches and arrives at t_c. It is saturated (direction kept)
     to a speed every heading can realise, then converted to the model's action (see
-    :mod:`baselines.base`). Works for omni and drone scenarios.
+    :mod:`stt_env.baselines.base`). Works for omni and drone scenarios.
 
     Parameters
     ----------

@@ -1,12 +1,12 @@
 """The learned baseline: an MLP trained with PPO, run in numpy alone (no torch needed).
 
-``LearnedPolicy()`` (registered as ``"ppo"`` in :data:`baselines.POLICIES`) loads, at
+``LearnedPolicy()`` (registered as ``"ppo"`` in :data:`stt_env.baselines.POLICIES`) loads, at
 ``reset(env)``, the shipped weights for ``env.scenario`` (``stt_env/data/policies/ppo_<name>.npz``,
 made by ``benchmarks/train_ppo.py``) or a file given as ``weights=``. Each step it computes the
-portable features of :mod:`baselines.learned_features` from the default observation and the
-env's tubes, runs the network (:class:`baselines.learned_weights.MLPWeights`) and acts with
+portable features of :mod:`stt_env.baselines.learned_features` from the default observation and the
+env's tubes, runs the network (:class:`stt_env.baselines.learned_weights.MLPWeights`) and acts with
 the deterministic command ``tanh(mu)`` mapped to an action by
-:class:`baselines.learned_actions.CommandMap`. It keeps no state between steps, so ``act``
+:class:`stt_env.baselines.learned_actions.CommandMap`. It keeps no state between steps, so ``act``
 and ``act_batch`` give the same actions.
 """
 

@@ -1,9 +1,9 @@
 """The learned policies' output: a command in [-1, 1]^dim turned into the model's action.
 
-The network of :mod:`baselines.learned` outputs a mean ``mu`` (B, M, dim); the deterministic
+The network of :mod:`stt_env.baselines.learned` outputs a mean ``mu`` (B, M, dim); the deterministic
 command is ``u = tanh(mu)`` (training samples ``z ~ N(mu, sigma)`` and executes ``tanh(z)``).
 :class:`CommandMap` maps ``u`` to the env's action, batch-shaped, as the reactive baselines do
-(:mod:`baselines.base`):
+(:mod:`stt_env.baselines.base`):
 
 - omni (action ``[v1, v2, omega]``): ``u`` is a world-frame velocity ``u * v_lim`` with
   ``v_lim = min(v1max, v2max) / sqrt(2)`` per axis (realisable at any heading), rotated into

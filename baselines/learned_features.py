@@ -4,7 +4,7 @@
 ``obs_tube``, no ``obs_obstacles``) into features ``(B, M, F)`` in [-1, 1], using only what a
 policy may read in ``reset(env)``: ``env.scenario``, ``env.tubes`` and
 ``env.observation_layout``. Training (``benchmarks/train_ppo.py``) and inference
-(:class:`baselines.learned.LearnedPolicy`) both call it, so the two cannot drift apart;
+(:class:`stt_env.baselines.learned.LearnedPolicy`) both call it, so the two cannot drift apart;
 :data:`FEATURE_VERSION` is stored with the weights and checked on load.
 
 Per agent j at time t (read from the ``time`` field, t = time * t_c), in this order

@@ -8,7 +8,7 @@ and ``metadata``, a JSON string:
 ``format``           :data:`FORMAT`
 ``scenario``         name of the scenario the policy was trained on
 ``scenario_digest``  :meth:`Scenario.digest` at training time (informative)
-``feature_version``  :data:`baselines.learned_features.FEATURE_VERSION` at training time
+``feature_version``  :data:`stt_env.baselines.learned_features.FEATURE_VERSION` at training time
 ``layer_sizes``      [F, hidden..., dim]
 ``training_steps``   env steps of training (scenario steps, each with M agent transitions)
 ``seed``             the training seed
@@ -22,12 +22,11 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-import stt_env
 
 from .learned_features import FEATURE_VERSION
 
@@ -36,7 +35,7 @@ __all__ = ["MLPWeights", "FORMAT", "WEIGHTS_DIR", "shipped_weights", "REQUIRED_M
 FORMAT = "stt_env.mlp_policy/1"
 REQUIRED_METADATA = ("format", "scenario", "feature_version", "layer_sizes", "training_steps", "seed")
 #: Where the package's trained weights are shipped.
-WEIGHTS_DIR = Path(stt_env.__file__).resolve().parent / "data" / "policies"
+WEIGHTS_DIR = Path(str(resources.files("stt_env").joinpath("data", "policies")))
 
 
 def shipped_weights(scenario_name: str, algorithm: str = "ppo") -> Path:

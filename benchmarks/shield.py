@@ -289,7 +289,7 @@ def main(argv: list[str] | None = None) -> int:
     for p in (s for s in args.policies.split(",") if s):
         (policies if registered(p) else skipped).append(p)
     for p in skipped:
-        print(f"note: policy {p!r} is not registered (baselines.POLICIES); skipped", file=sys.stderr)
+        print(f"note: policy {p!r} is not registered (stt_env.baselines.POLICIES); skipped", file=sys.stderr)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t_all = time.perf_counter()

@@ -5,9 +5,9 @@
 
 Needs torch (``make train-ppo`` installs the CPU wheel). Every agent of every env is one
 row of the batch and all rows share one actor and one critic (independent PPO with
-parameter sharing); the inputs are the portable features of :mod:`baselines.learned_features`
-and the outputs the commands of :mod:`baselines.learned_actions`, exactly what
-:class:`baselines.learned.LearnedPolicy` computes in numpy from the exported ``.npz``.
+parameter sharing); the inputs are the portable features of :mod:`stt_env.baselines.learned_features`
+and the outputs the commands of :mod:`stt_env.baselines.learned_actions`, exactly what
+:class:`stt_env.baselines.learned.LearnedPolicy` computes in numpy from the exported ``.npz``.
 
 Algorithm (clipped PPO with GAE):
 
@@ -49,10 +49,10 @@ if str(ROOT) not in sys.path:  # run as a script from a checkout
     sys.path.insert(0, str(ROOT))
 
 import stt_env  # noqa: E402
-from baselines.learned import LearnedPolicy  # noqa: E402
-from baselines.learned_actions import CommandMap  # noqa: E402
-from baselines.learned_features import FeatureMap  # noqa: E402
-from baselines.learned_weights import WEIGHTS_DIR, MLPWeights  # noqa: E402
+from stt_env.baselines.learned import LearnedPolicy  # noqa: E402
+from stt_env.baselines.learned_actions import CommandMap  # noqa: E402
+from stt_env.baselines.learned_features import FeatureMap  # noqa: E402
+from stt_env.baselines.learned_weights import WEIGHTS_DIR, MLPWeights  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results" / "ppo"
 EVAL_SEED = 1000  # evaluation seeds are disjoint from the training envs' seeds

@@ -14,7 +14,7 @@ Shows RL researchers where the environment's signals go in a training loop:
 
 The policy maps three per-axis features to a world-frame velocity, ``v = w1 * paced goal
 error + w2 * (tube centre - position) + w3 * repulsion from the other agents``, turned
-into the model's action by :class:`baselines.base.ReactivePolicy`. After training the
+into the model's action by :class:`stt_env.baselines.base.ReactivePolicy`. After training the
 learned weights are scored with ``stt_env.evaluate`` next to the STT controller on held-
 out seeds.
 """
@@ -26,7 +26,7 @@ import argparse
 import numpy as np
 
 import stt_env
-from baselines.base import ReactivePolicy, saturate
+from stt_env.baselines.base import ReactivePolicy, saturate
 from stt_env.compare import markdown_table
 
 ENV_OPTIONS = {"obs_tube": True}  # the learner sees its tube bounds

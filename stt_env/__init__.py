@@ -6,6 +6,10 @@ polynomial tubes, a sound continuous-time verifier, tube synthesis, the closed-f
 controller and a PettingZoo benchmark environment. Nothing heavy happens at import.
 """
 
+from . import _checkout
+
+_checkout.install()  # before anything can import stt_env.baselines from a checkout
+
 from .controller import STTController
 # Every public function lives in a module of another name (``stt_env.environment``,
 # ``stt_env.evaluation``, ``stt_env.verification``), so no name hides its module. The env

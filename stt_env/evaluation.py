@@ -242,7 +242,7 @@ def _import_object(path: str) -> Any:
 def resolve_policy(spec: Any) -> Callable[[], Any]:
     """A zero-argument factory that returns a fresh policy for ``spec``.
 
-    ``spec`` is a name from ``baselines.POLICIES`` (``"stt"``, ``"go_to_goal"``, ...),
+    ``spec`` is a name from ``stt_env.baselines.POLICIES`` (``"stt"``, ``"go_to_goal"``, ...),
     an import path ``"pkg.module:Name"`` / ``"path/to/file.py:Name"`` naming a class,
     a factory or a policy instance, or a policy object / plain callable (copied with
     ``copy.deepcopy`` for every episode).
@@ -259,7 +259,7 @@ def resolve_policy(spec: Any) -> Callable[[], Any]:
                 raise ValueError(f"policy import path {spec!r} names a {type(obj).__name__}, not a policy class, "
                                  "factory or instance")
             return resolve_policy(obj)
-        from baselines import POLICIES
+        from .baselines import POLICIES
 
         if spec not in POLICIES:
             raise KeyError(f"unknown policy {spec!r}; known policies: {sorted(POLICIES)} or 'package.module:Name'")

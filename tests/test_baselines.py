@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-import baselines
-from baselines import CBFSafetyFilter, GoToGoal, PotentialField, RandomPolicy, project_halfspaces
+from stt_env import baselines
+from stt_env.baselines import CBFSafetyFilter, GoToGoal, PotentialField, RandomPolicy, project_halfspaces
 from fake_env import FakeEnv, fake_env
 from stt_env.evaluation import evaluate
 from stt_env.policy import Policy

@@ -101,13 +101,13 @@ def test_progress_bar_goes_to_stderr(capsys):
 
 
 def test_policies_by_import_path_and_object():
-    from baselines import GoToGoal
+    from stt_env.baselines import GoToGoal
 
-    by_path = evaluate("baselines.go_to_goal:GoToGoal", corridor(1.0), episodes=1, env_fn=fake_env)
+    by_path = evaluate("stt_env.baselines.go_to_goal:GoToGoal", corridor(1.0), episodes=1, env_fn=fake_env)
     by_obj = evaluate(GoToGoal(), corridor(1.0), episodes=1, env_fn=fake_env)
     by_name = evaluate("go_to_goal", corridor(1.0), episodes=1, env_fn=fake_env)
     assert by_path.records[0].to_dict() == by_obj.records[0].to_dict() == by_name.records[0].to_dict()
-    assert by_path.policy == "baselines.go_to_goal:GoToGoal" and by_obj.policy == "GoToGoal"
+    assert by_path.policy == "stt_env.baselines.go_to_goal:GoToGoal" and by_obj.policy == "GoToGoal"
 
 
 @pytest.mark.parametrize(
@@ -117,7 +117,7 @@ def test_policies_by_import_path_and_object():
         (dict(workers=0), ValueError, "workers"),
         (dict(seed=-1), ValueError, "seed"),
         (dict(policy="no_such_policy"), KeyError, "no_such_policy"),
-        (dict(policy="baselines.go_to_goal:Nope"), ValueError, "Nope"),
+        (dict(policy="stt_env.baselines.go_to_goal:Nope"), ValueError, "Nope"),
         (dict(policy="no_such_module_xyz:P"), ValueError, "no_such_module_xyz"),
         (dict(policy=42), TypeError, "int"),
         (dict(scenario="no_such_scenario"), KeyError, "no_such_scenario"),

@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import baselines
+from stt_env import baselines
 import stt_env
-from baselines.learned import LearnedPolicy
-from baselines.learned_actions import CommandMap
-from baselines.learned_features import FEATURE_VERSION, FeatureMap
-from baselines.learned_weights import FORMAT, WEIGHTS_DIR, MLPWeights, shipped_weights
+from stt_env.baselines.learned import LearnedPolicy
+from stt_env.baselines.learned_actions import CommandMap
+from stt_env.baselines.learned_features import FEATURE_VERSION, FeatureMap
+from stt_env.baselines.learned_weights import FORMAT, WEIGHTS_DIR, MLPWeights, shipped_weights
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILTINS = ["omni4", "omni4_dynamic", "drone4"]

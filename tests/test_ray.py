@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import stt_env
-from baselines import GoToGoal
+from stt_env.baselines import GoToGoal
 from fake_env import fake_env
 from stt_env.compare import compare
 from stt_env.evaluation import evaluate

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-import baselines
+from stt_env import baselines
 from stt_env.evaluation import evaluate
 from stt_env.suites import get_suite
 

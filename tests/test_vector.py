@@ -194,7 +194,7 @@ def test_evaluate_on_the_vector_env_gives_the_single_env_records():
 
 
 def test_any_baseline_runs_on_the_vector_env_as_on_single_envs():
-    from baselines import PotentialField
+    from stt_env.baselines import PotentialField
     from stt_env.policy import PerEnvPolicy
 
     assert_batch_matches_singles("omni4_dynamic", PerEnvPolicy(PotentialField), PotentialField, num_envs=2, seed=8,
