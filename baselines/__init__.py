@@ -1,7 +1,8 @@
 """Baseline policies for the stt_env benchmark, all following :class:`stt_env.policy.Policy`.
 
-``POLICIES`` maps a name to a zero-argument factory; ``"stt"`` is the paper's
-controller (:class:`stt_env.controller.STTController`, imported on first use).
+``POLICIES`` is the policy registry (:data:`stt_env.policy_registry.POLICIES`): name -> class
+or factory, filled from the ``stt_env.policies`` entry points (pyproject.toml); ``"stt"`` is the
+paper's controller (:class:`stt_env.controller.STTController`).
 
 ======================  ===========================================================
 name                    policy
@@ -18,14 +19,14 @@ name                    policy
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from stt_env.policy_registry import POLICIES, make_policy
 
 from .base import ReactivePolicy, saturate
 from .cbf_filter import CBFSafetyFilter, project_halfspaces
 from .go_to_goal import GoToGoal
-from .learned import LearnedPolicy
+from .learned import LearnedPolicy, ppo_shield_trained
 from .potential_field import PotentialField
-from .random_policy import RandomPolicy
+from .random_policy import RandomPolicy, seeded_random
 
 __all__ = [
     "POLICIES",
@@ -38,41 +39,6 @@ __all__ = [
     "ReactivePolicy",
     "saturate",
     "project_halfspaces",
+    "seeded_random",
+    "ppo_shield_trained",
 ]
-
-
-def _stt(**kwargs: Any) -> Any:
-    from stt_env.controller import STTController
-
-    return STTController(**kwargs)
-
-
-def _ppo_shield_trained(**kwargs: Any) -> LearnedPolicy:
-    kwargs.setdefault("algorithm", "ppo-shield")
-    return LearnedPolicy(**kwargs)
-
-
-def _random(**kwargs: Any) -> RandomPolicy:
-    kwargs.setdefault("seed", 0)
-    return RandomPolicy(**kwargs)
-
-
-#: Policy name -> factory (keyword arguments go to the constructor).
-POLICIES: dict[str, Callable[..., Any]] = {
-    "stt": _stt,
-    "go_to_goal": GoToGoal,
-    "potential_field": PotentialField,
-    "cbf": CBFSafetyFilter,
-    "random": _random,
-    "ppo": LearnedPolicy,
-    "ppo_shield_trained": _ppo_shield_trained,
-}
-
-
-def make_policy(name: str, **kwargs: Any) -> Any:
-    """A new policy from :data:`POLICIES`; ``KeyError`` listing the names otherwise."""
-    try:
-        factory = POLICIES[name]
-    except KeyError:
-        raise KeyError(f"unknown policy {name!r}; known policies: {sorted(POLICIES)}") from None
-    return factory(**kwargs)

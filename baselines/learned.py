@@ -21,7 +21,7 @@ from .learned_actions import CommandMap
 from .learned_features import FeatureMap
 from .learned_weights import MLPWeights, shipped_weights
 
-__all__ = ["LearnedPolicy"]
+__all__ = ["LearnedPolicy", "ppo_shield_trained"]
 
 _CACHE: dict[tuple[str, float], MLPWeights] = {}
 
@@ -96,3 +96,9 @@ class LearnedPolicy:
 
     def __repr__(self) -> str:
         return f"LearnedPolicy(weights={str(self.weights_path) if self.weights_path else None!r}, algorithm={self.algorithm!r})"
+
+
+def ppo_shield_trained(**kwargs: Any) -> LearnedPolicy:
+    """The registered ``"ppo_shield_trained"`` policy: the weights trained with the shield in the loop."""
+    kwargs.setdefault("algorithm", "ppo-shield")
+    return LearnedPolicy(**kwargs)

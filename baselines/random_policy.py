@@ -6,7 +6,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["RandomPolicy"]
+__all__ = ["RandomPolicy", "seeded_random"]
 
 
 class RandomPolicy:
@@ -45,3 +45,9 @@ class RandomPolicy:
 
     def __repr__(self) -> str:
         return f"RandomPolicy(seed={self.seed})"
+
+
+def seeded_random(**kwargs: Any) -> RandomPolicy:
+    """The registered ``"random"`` policy: :class:`RandomPolicy` with ``seed=0`` unless given."""
+    kwargs.setdefault("seed", 0)
+    return RandomPolicy(**kwargs)

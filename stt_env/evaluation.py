@@ -15,9 +15,6 @@ code of :mod:`stt_env.dynamics.contacts`: 4 = another agent), ``unsafe``,
 
 from __future__ import annotations
 
-import copy
-import importlib
-import importlib.util
 import json
 import math
 import sys
@@ -30,7 +27,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from .dynamics.contacts import AGENT, NONE
-from .policy import as_policy
+from .policy_registry import policy_label, resolve_policy
 from .scenarios import Scenario, get_scenario
 
 __all__ = ["evaluate", "EvalResult", "EpisodeRecord", "resolve_policy", "policy_label", "SUMMARY_FIELDS", "BACKENDS"]
@@ -205,108 +202,6 @@ def summarize(records: Sequence[EpisodeRecord]) -> dict[str, float]:
         "min_separation": float(min(r.min_separation for r in records)),
         "cost_mean": float(np.mean([r.cost for r in records])),
     }
-
-
-# -- resolving policies -----------------------------------------------------------------
-def _import_object(path: str) -> Any:
-    """``"pkg.module:Name"`` or ``"file.py:Name"`` -> the object."""
-    module_name, _, attr = path.partition(":")
-    if not module_name or not attr:
-        raise ValueError(f"policy import path must look like 'package.module:Name', got {path!r}")
-    if module_name.endswith(".py"):
-        file = Path(module_name)
-        if not file.is_file():
-            raise ValueError(f"policy file {module_name!r} does not exist")
-        spec = importlib.util.spec_from_file_location(f"_stt_policy_{file.stem}", file)
-        module = importlib.util.module_from_spec(spec)
-        try:
-            spec.loader.exec_module(module)
-        except Exception as exc:  # noqa: BLE001 - user code may raise anything at import
-            raise ValueError(f"cannot load policy file {module_name!r}: {type(exc).__name__}: {exc}") from exc
-    else:
-        try:
-            module = importlib.import_module(module_name)
-        except ImportError as exc:
-            raise ValueError(f"cannot import module {module_name!r} for policy {path!r}: {exc}") from exc
-        except Exception as exc:  # noqa: BLE001
-            raise ValueError(f"importing module {module_name!r} failed: {type(exc).__name__}: {exc}") from exc
-    obj = module
-    for part in attr.split("."):
-        try:
-            obj = getattr(obj, part)
-        except AttributeError:
-            raise ValueError(f"module {module_name!r} has no attribute {attr!r} (policy {path!r})") from None
-    return obj
-
-
-def resolve_policy(spec: Any) -> Callable[[], Any]:
-    """A zero-argument factory that returns a fresh policy for ``spec``.
-
-    ``spec`` is a name from ``stt_env.baselines.POLICIES`` (``"stt"``, ``"go_to_goal"``, ...),
-    an import path ``"pkg.module:Name"`` / ``"path/to/file.py:Name"`` naming a class,
-    a factory or a policy instance, or a policy object / plain callable (copied with
-    ``copy.deepcopy`` for every episode).
-    """
-    if isinstance(spec, str):
-        if spec.startswith("shield:"):  # the tube shield around a policy (stt_env.shielding)
-            from .shielding import ShieldedFactory
-            return ShieldedFactory(spec)
-        if ":" in spec:
-            obj = _import_object(spec)
-            if isinstance(obj, type) or (not hasattr(obj, "act") and callable(obj) and _is_factory(obj)):
-                return lambda: as_policy(obj())
-            if isinstance(obj, str) or not (callable(obj) or (hasattr(obj, "act") and hasattr(obj, "reset"))):
-                raise ValueError(f"policy import path {spec!r} names a {type(obj).__name__}, not a policy class, "
-                                 "factory or instance")
-            return resolve_policy(obj)
-        from .baselines import POLICIES
-
-        if spec not in POLICIES:
-            raise KeyError(f"unknown policy {spec!r}; known policies: {sorted(POLICIES)} or 'package.module:Name'")
-        return lambda: as_policy(POLICIES[spec]())
-    if isinstance(spec, type):
-        return lambda: as_policy(spec())
-    if not (callable(spec) or (hasattr(spec, "act") and hasattr(spec, "reset"))):
-        raise TypeError(
-            f"policy must be a name, an import path, a Policy (reset/act) or a callable, got {type(spec).__name__}"
-        )
-    as_policy(spec)
-    return _copier(spec)
-
-
-def _is_factory(fn: Callable) -> bool:
-    """Whether a plain callable takes no required arguments (a factory, not obs -> actions)."""
-    import inspect
-
-    try:
-        sig = inspect.signature(fn)
-    except (TypeError, ValueError):
-        return False
-    return all(p.default is not p.empty or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD) for p in sig.parameters.values())
-
-
-class _copier:
-    """Picklable factory returning a deep copy of a template policy (the template if uncopyable)."""
-
-    def __init__(self, template: Any) -> None:
-        self.template = template
-
-    def __call__(self) -> Any:
-        try:
-            return as_policy(copy.deepcopy(self.template))
-        except (TypeError, copy.Error):
-            return as_policy(self.template)
-
-
-def policy_label(spec: Any) -> str:
-    """A short display name for ``spec``."""
-    if isinstance(spec, str):
-        return spec
-    if isinstance(spec, type):
-        return spec.__name__
-    if callable(spec) and not hasattr(spec, "act") and hasattr(spec, "__name__"):
-        return spec.__name__
-    return getattr(spec, "name", None) or type(spec).__name__
 
 
 # -- rollouts ---------------------------------------------------------------------------

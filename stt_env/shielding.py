@@ -49,6 +49,7 @@ import numpy as np
 
 from .controller import STTController
 from .policy import Actions, Observations, PerEnvPolicy, as_policy
+from .policy_registry import resolve_policy
 
 __all__ = [
     "shield",
@@ -223,7 +224,7 @@ class Shield:
     ----------
     policy : Policy, callable or str
         The wrapped policy (anything :func:`~stt_env.policy.as_policy` accepts; a string is
-        resolved by :func:`stt_env.evaluation.resolve_policy`, e.g. ``"go_to_goal"``).
+        resolved by :func:`stt_env.policy_registry.resolve_policy`, e.g. ``"go_to_goal"``).
     tubes : TubeSet, optional
         Tubes to keep the agents in (default ``env.tubes`` at every :meth:`reset`).
     stt_gains : mapping, optional
@@ -246,8 +247,6 @@ class Shield:
                  **settings: Any) -> None:
         self.settings = _check_settings(settings)
         if isinstance(policy, str):
-            from .evaluation import resolve_policy
-
             policy = resolve_policy(policy)()
         self.policy = as_policy(policy)
         self.tubes = tubes
@@ -453,14 +452,12 @@ PREFIX = "shield:"
 class ShieldedFactory:
     """Picklable zero-argument factory of ``Shield(<inner policy>)`` for ``"shield:<policy>"``.
 
-    The inner spec is anything :func:`stt_env.evaluation.resolve_policy` accepts (a registry
+    The inner spec is anything :func:`stt_env.policy_registry.resolve_policy` accepts (a registry
     name or an import path ``pkg.module:Name``); it is resolved here, so a bad name fails now,
     and again by every call (the factory holds only strings, so it pickles).
     """
 
     def __init__(self, spec: str, **settings: Any) -> None:
-        from .evaluation import resolve_policy
-
         if not spec.startswith(PREFIX) or not spec[len(PREFIX):]:
             raise ValueError(f"a shielded policy is named 'shield:<policy>', got {spec!r}")
         self.spec = spec
@@ -470,8 +467,6 @@ class ShieldedFactory:
         resolve_policy(self.inner)
 
     def __call__(self) -> Shield:
-        from .evaluation import resolve_policy
-
         return Shield(resolve_policy(self.inner)(), **self.settings)
 
 
