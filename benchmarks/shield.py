@@ -41,7 +41,8 @@ from typing import Any
 
 import numpy as np
 
-from stt_env.evaluation import _finite, evaluate, resolve_policy
+from stt_env.evaluation import evaluate, resolve_policy
+from stt_env.results import json_ready
 from stt_env.scenarios import Scenario, get_scenario
 from stt_env.shielding import Shield, TubeAdversary
 from stt_env.vector import vector_env
@@ -337,7 +338,7 @@ def main(argv: list[str] | None = None) -> int:
         "failures": failures,
         "cells": [{k: v for k, v in c.items() if k != "failures"} for c in cells],
     }
-    (out / f"{stem}.json").write_text(json.dumps(_finite(payload), indent=1) + "\n")
+    (out / f"{stem}.json").write_text(json.dumps(json_ready(payload), indent=1) + "\n")
     (out / f"{stem}.md").write_text(markdown(payload))
     print(f"\nwrote {out / (stem + '.json')} and {stem}.md ({wall:.0f} s)")
     return 0

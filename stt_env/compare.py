@@ -11,17 +11,23 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import re
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .evaluation import EvalResult, _finite, evaluate, policy_label
+from . import plot
+from .evaluation import evaluate
+from .policy_registry import policy_label
+from .results import EvalResult, json_ready
 from .scenarios import Scenario, get_scenario
+from .synthesis.reference import NoTubesError, stored_tubes
+from .outputs import replace_outputs
+from .tables import cell
 
-__all__ = ["compare", "markdown_table", "write_outputs", "plot_rates", "plot_episode", "TABLE_COLUMNS"]
+__all__ = ["compare", "markdown_table", "write_outputs", "plot_rates", "plot_episode", "TABLE_COLUMNS",
+           "OUTPUT_PATTERNS"]
 
 #: (summary key, column header, format) of the markdown table.
 TABLE_COLUMNS = (
@@ -77,14 +83,6 @@ def compare(
     return results
 
 
-def _cell(value: Any, fmt: str) -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "-"
-    if isinstance(value, float) and math.isinf(value):
-        return "inf"
-    return fmt.format(value)
-
-
 def markdown_table(results: Mapping[str, EvalResult]) -> str:
     """The summaries as a markdown table, one row per policy."""
     header = "| policy | " + " | ".join(h for _, h, _ in TABLE_COLUMNS) + " |"
@@ -92,12 +90,16 @@ def markdown_table(results: Mapping[str, EvalResult]) -> str:
     rows = []
     for label, res in results.items():
         s = res.summary
-        rows.append(f"| {label} | " + " | ".join(_cell(s[k], f) for k, _, f in TABLE_COLUMNS) + " |")
+        rows.append(f"| {label} | " + " | ".join(cell(s[k], f) for k, _, f in TABLE_COLUMNS) + " |")
     return "\n".join([header, rule, *rows])
 
 
 def _slug(label: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", label).strip("_") or "policy"
+
+
+#: The files :func:`write_outputs` owns in its directory (an earlier run's are replaced).
+OUTPUT_PATTERNS = ("summary.csv", "episodes.csv", "results.json", "rates.png", "trajectories_*.png", "tubes_*.png")
 
 
 def write_outputs(
@@ -107,10 +109,16 @@ def write_outputs(
     """Write CSV, JSON and (optionally) figures for ``results`` into ``out_dir``; the paths written.
 
     ``tubes`` (a TubeSet) is drawn in the trajectory figures; by default the scenario's
-    reference tubes when they can be obtained without error.
+    shipped or cached tubes, if any. The files of an earlier run in ``out_dir``
+    (:data:`OUTPUT_PATTERNS`) that this run does not write are removed, and every file is
+    replaced atomically (:func:`stt_env.outputs.replace_outputs`).
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    return replace_outputs(out_dir, OUTPUT_PATTERNS,
+                           lambda stage: _write_outputs(results, scenario, stage, figures, tubes))
+
+
+def _write_outputs(results: Mapping[str, EvalResult], scenario: Scenario, out: Path, figures: bool,
+                   tubes: Any) -> list[Path]:
     written = []
     summary_csv = out / "summary.csv"
     keys = list(next(iter(results.values())).summary)
@@ -135,7 +143,7 @@ def write_outputs(
     written.append(episodes_csv)
     results_json = out / "results.json"
     payload = {"scenario": scenario.to_dict(), "results": {k: v.to_dict() for k, v in results.items()}}
-    results_json.write_text(json.dumps(_finite(payload), indent=1) + "\n")
+    results_json.write_text(json.dumps(json_ready(payload), indent=1) + "\n")
     written.append(results_json)
     if figures:
         if tubes is None:
@@ -151,12 +159,8 @@ def write_outputs(
 
 def _reference_tubes_or_none(scenario: Scenario) -> Any:
     try:
-        from .synthesis import reference_tubes
-    except ImportError:
-        return None
-    try:
-        return reference_tubes(scenario)
-    except Exception:  # noqa: BLE001 - figures are drawn without tubes then
+        return stored_tubes(scenario)
+    except NoTubesError:  # figures are drawn without tubes then (never a synthesis for a figure)
         return None
 
 
@@ -200,8 +204,6 @@ def plot_episode(
     trajectory : ndarray, shape (steps+1, M, dim)
         Positions (m) at t = k * dt, agent order (NaN once an agent is done).
     """
-    from . import plot
-
     traj = np.asarray(trajectory, dtype=float)
     times = np.arange(traj.shape[0]) * scenario.dt
     paths = {a: traj[:, j] for j, a in enumerate(scenario.agent_names)}

@@ -18,6 +18,7 @@ from .dynamics import get_dynamics, make_disturbance
 from .geometry import last_axis_clip
 from .options import EnvOptions
 from .scoring import REWARDS, EpisodeStats, Scorer, StepScore
+from .synthesis.reference import stored_tubes
 from .tubes import TubeSet
 
 __all__ = ["BatchCore"]
@@ -77,9 +78,7 @@ class BatchCore:
     def _load_tubes(self, tubes) -> TubeSet:
         sc = self.scenario
         if tubes is None:
-            from .synthesis import reference_tubes
-
-            tubes = reference_tubes(sc)
+            tubes = stored_tubes(sc)  # shipped or cached; NoTubesError naming how to get them
         if not isinstance(tubes, TubeSet):
             raise TypeError(f"tubes must be a TubeSet, got {type(tubes).__name__}")
         missing = [a for a in sc.agent_names if a not in tubes]

@@ -18,11 +18,13 @@ from typing import Any, Mapping
 import gymnasium
 import numpy as np
 from gymnasium.utils import seeding
-from pettingzoo import AECEnv, ParallelEnv
-from pettingzoo.utils.wrappers import BaseWrapper
+from pettingzoo import AECEnv, ParallelEnv, aec_registry, parallel_registry, register
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+from pettingzoo.utils.wrappers import BaseWrapper, OrderEnforcingWrapper
 
 from .core import BatchCore
 from .options import OPTION_NAMES, EnvOptions
+from .render import EnvRenderer
 from .scenarios import SCENARIOS, Scenario, get_scenario
 from .scoring import INFO_FIELDS
 
@@ -334,8 +336,6 @@ class STTParallelEnv(ParallelEnv):
         if not self._ready:
             raise RuntimeError("render() called before reset(); call env.reset() first")
         if self._renderer is None:
-            from .render import EnvRenderer
-
             self._renderer = EnvRenderer(self)
         return self._renderer.render()
 
@@ -373,15 +373,11 @@ class CheckedAEC(BaseWrapper):
 
 def raw_env(scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any) -> AECEnv:
     """The AEC version without the order-enforcing wrapper (actions checked on their turn)."""
-    from pettingzoo.utils.conversions import parallel_to_aec_wrapper
-
     return CheckedAEC(parallel_to_aec_wrapper(parallel_env(scenario, render_mode, **options)))
 
 
 def env(scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any) -> AECEnv:
     """The AEC version: ``parallel_to_aec`` of :func:`parallel_env`, order-enforcing, actions checked on their turn."""
-    from pettingzoo.utils.wrappers import OrderEnforcingWrapper
-
     return OrderEnforcingWrapper(raw_env(scenario, render_mode, **options))
 
 
@@ -390,8 +386,6 @@ def register_builtins(names: Any = None) -> list[str]:
 
     Called for the built-ins when this module is imported; returns the registered ids.
     """
-    from pettingzoo import aec_registry, parallel_registry, register
-
     ids = []
     for name in SCENARIOS if names is None else names:
         env_id = f"stt_env/{name}-v0"

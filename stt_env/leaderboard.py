@@ -10,7 +10,7 @@ entry's frozen seed, shipped tubes and env options; :func:`write_leaderboard` wr
 * ``heatmap.png`` -- T-RAS success per policy x entry.
 
 ``stt-env benchmark --suite standard-v0 --policies stt,cbf --episodes 20 --workers 2 --out DIR``
-is the command line (:func:`add_cli`).
+is the command line (:mod:`stt_env.cli.benchmark`).
 """
 
 from __future__ import annotations
@@ -25,11 +25,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
-from .compare import _cell
-from .evaluation import BACKENDS, EvalResult, _finite, evaluate, policy_label, resolve_policy
-from .suites import Suite, get_suite
+import numpy as np
 
-__all__ = ["run_benchmark", "write_leaderboard", "Leaderboard", "OVERALL_COLUMNS", "DEFAULT_POLICIES", "add_cli"]
+from .evaluation import BACKENDS, evaluate
+from .outputs import replace_outputs
+from .policy_registry import policy_label, resolve_policy
+from .results import EvalResult, json_ready
+from .suites import Suite, get_suite
+from .tables import cell
+
+__all__ = ["run_benchmark", "write_leaderboard", "Leaderboard", "OVERALL_COLUMNS", "DEFAULT_POLICIES"]
 
 #: The policies of the default leaderboard (``random`` is left out: it fails everything).
 DEFAULT_POLICIES = "stt,go_to_goal,potential_field,cbf"
@@ -84,7 +89,7 @@ class Leaderboard:
         head = "| policy | " + " | ".join(h for _, h, _ in OVERALL_COLUMNS) + " |"
         lines = [head, "|---|" + "|".join("---:" for _ in OVERALL_COLUMNS) + "|"]
         for p, row in self.overall().items():
-            cells = [_cell(row[k], f) + (f"/{n}" if k == "solved" else "") for k, _, f in OVERALL_COLUMNS]
+            cells = [cell(row[k], f) + (f"/{n}" if k == "solved" else "") for k, _, f in OVERALL_COLUMNS]
             lines.append(f"| {p} | " + " | ".join(cells) + " |")
         lines += ["", "| entry | level | " + " | ".join(self.policies) + " |",
                   "|---|---:|" + "|".join("---:" for _ in self.policies) + "|"]
@@ -163,10 +168,20 @@ ENTRY_COLUMNS = ("suite", "entry", "level", "scenario", "agents", "dynamics", "d
                  "seed", "policy")
 
 
+#: The files :func:`write_leaderboard` owns in its directory (an earlier run's are replaced).
+OUTPUT_PATTERNS = ("scenarios.csv", "overall.csv", "leaderboard.json", "leaderboard.md", "heatmap.png")
+
+
 def write_leaderboard(board: Leaderboard, out_dir: str | Path, figure: bool = True) -> list[Path]:
-    """Write the CSV, JSON, markdown and (optionally) the heat map; the paths written."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    """Write the CSV, JSON, markdown and (optionally) the heat map; the paths written.
+
+    An earlier run's files (:data:`OUTPUT_PATTERNS`) not written again are removed; every file
+    is replaced atomically (:func:`stt_env.outputs.replace_outputs`).
+    """
+    return replace_outputs(out_dir, OUTPUT_PATTERNS, lambda stage: _write_leaderboard(board, stage, figure))
+
+
+def _write_leaderboard(board: Leaderboard, out: Path, figure: bool) -> list[Path]:
     written = []
     keys = list(next(iter(next(iter(board.results.values())).values())).summary)
     rows = []
@@ -198,7 +213,7 @@ def write_leaderboard(board: Leaderboard, out_dir: str | Path, figure: bool = Tr
         "policies": board.policies, "entries": board.entries, "overall": overall, "scenarios": rows,
     }
     path = out / "leaderboard.json"
-    path.write_text(json.dumps(_finite(payload), indent=1) + "\n")
+    path.write_text(json.dumps(json_ready(payload), indent=1) + "\n")
     written.append(path)
     path = out / "leaderboard.md"
     path.write_text(board.markdown() + "\n")
@@ -210,8 +225,7 @@ def write_leaderboard(board: Leaderboard, out_dir: str | Path, figure: bool = Tr
 
 def plot_heatmap(board: Leaderboard, path: str | Path) -> Path:
     """Policy x entry heat map of T-RAS success, saved to ``path`` (PNG)."""
-    import numpy as np
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # optional-heavy: only when a figure is drawn
 
     grid = np.array([[board.results[e][p].summary["tras_success_rate"] for e in board.entries]
                      for p in board.policies])
@@ -228,63 +242,3 @@ def plot_heatmap(board: Leaderboard, path: str | Path) -> Path:
     fig.colorbar(im, ax=ax, fraction=0.03)
     fig.savefig(path, dpi=110)
     return Path(path)
-
-
-# -- command line ------------------------------------------------------------------------
-def add_cli(sub) -> None:
-    """Add the ``benchmark`` subcommand to the ``stt-env`` subparsers."""
-    p = sub.add_parser("benchmark", help="run every policy on every scenario of a suite: leaderboard CSV/JSON/figure")
-    p.add_argument("--suite", default="standard-v0", help="suite name (default standard-v0)")
-    p.add_argument("--policies", default=DEFAULT_POLICIES,
-                   help=f"comma-separated names or import paths (default {DEFAULT_POLICIES})")
-    p.add_argument("--episodes", type=int, default=20, help="episodes per policy and entry (default 20)")
-    p.add_argument("--workers", type=int, default=2,
-                   help="worker processes, or with --backend ray 2 x W Ray tasks (default 2; results do not depend on it)")
-    p.add_argument("--backend", choices=("local", "ray"), default="local",
-                   help="local (default) or ray (Ray tasks: a running Ray found via RAY_ADDRESS, else a local one "
-                        "with W CPUs; pip install ray)")
-    p.add_argument("--scenarios", default=None, help="comma-separated entries to run (default: all)")
-    p.add_argument("--out", default=None, help="output directory (default out/benchmark/<suite>)")
-    p.add_argument("--no-figure", action="store_true", help="skip heatmap.png")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(run=run_cli)
-
-
-def _writable_dir(path: Path) -> None:
-    """``ValueError`` unless ``path`` is (or can be made) a directory we can write into."""
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = path / ".stt_env_write_test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise ValueError(f"--out {str(path)!r} is not writable ({exc.strerror or exc})") from None
-
-
-def run_cli(args) -> int:
-    """``stt-env benchmark``: validate everything, run, print the tables, write the files."""
-    if args.episodes < 1 or args.workers < 1:
-        raise ValueError(f"--episodes and --workers must be >= 1, got {args.episodes} and {args.workers}")
-    suite = get_suite(args.suite)
-    names = [s.strip() for s in args.scenarios.split(",") if s.strip()] if args.scenarios else None
-    suite.select(names)
-    policies = [p.strip() for p in args.policies.split(",") if p.strip()]
-    if not policies:
-        raise ValueError(f"--policies needs at least one name, got {args.policies!r}")
-    for p in policies:
-        resolve_policy(p)
-    out = Path(args.out or f"out/benchmark/{suite.name}")
-    _writable_dir(out)
-    if args.backend == "ray":
-        from .ray_backend import import_ray
-
-        import_ray()  # the install hint before the tubes are checked
-    board = run_benchmark(suite, policies, args.episodes, args.workers, names, progress=not args.quiet,
-                          backend=args.backend)
-    where = "Ray tasks" if args.backend == "ray" else f"worker(s) on {os.cpu_count()} cores"
-    print(f"{suite.name}: {len(board.entries)} entries x {len(policies)} policies, {args.episodes} episodes each, "
-          f"{args.workers} {where}, {board.wall_time:.0f} s\n")
-    print(board.markdown())
-    written = write_leaderboard(board, out, figure=not args.no_figure)
-    print(f"\nwrote {len(written)} files to {out}/: " + ", ".join(p.name for p in written))
-    return 0

@@ -26,7 +26,7 @@ class EnvOptions:
     """Options of the STT environments (see each field's ``doc`` metadata)."""
 
     tubes: Any = field(default=None, metadata=_doc(
-        "TubeSet to score against", "the scenario's reference tubes (shipped or synthesised and cached)"))
+        "TubeSet to score against", "the scenario's shipped or cached tubes (never synthesised here: NoTubesError)"))
     max_cycles: int | None = field(default=None, metadata=_doc(
         "episode length in steps", "round((t_c + stay_time) / dt)"))
     stay_time: float | None = field(default=None, metadata=_doc(

@@ -2,10 +2,10 @@
 
 The episodes are split into contiguous chunks (twice as many as ``workers``, at most one per
 episode); each chunk is one Ray task (``num_cpus=1``) that builds its own env and policy and
-returns its :class:`~stt_env.evaluation.EpisodeRecord` list. Episode ``i`` is reset with
+returns its :class:`~stt_env.results.EpisodeRecord` list (:meth:`stt_env.rollout.RolloutTask.run`). Episode ``i`` is reset with
 ``seed + i`` on a fresh policy wherever it runs, so the records, sorted by index, are those
 of ``workers=1``. With ``num_envs > 1`` a task runs its chunk on the vector env with that many
-slots (:func:`stt_env.vector_evaluation.run_vector`; same records again).
+slots (:func:`stt_env.rollout.run_vector`; same records again).
 
 Ray is imported only here. When Ray is already initialised (``ray.init(address=...)`` by the
 caller, for a cluster) the tasks go there and nothing is started or stopped; with
@@ -19,18 +19,23 @@ interpreter exits (Ray's own exit hook) or on ``ray.shutdown()``.
 from __future__ import annotations
 
 import os
+import socket
 import sys
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Sequence
 
-import numpy as np
+from .results import EpisodeRecord
+from .rollout import RolloutTask
 
-from .evaluation import EpisodeRecord, _run_chunk, resolve_policy
-from .scenarios import Scenario
-
-__all__ = ["import_ray", "ensure_ray", "run_ray", "RAY_HINT"]
+__all__ = ["import_ray", "ensure_ray", "RayBackend", "RayUnavailable", "RAY_HINT"]
 
 #: How to get Ray, for the error message.
 RAY_HINT = "pip install ray (or the extra: pip install 'stt_env[ray]')"
+#: Seconds to wait for a TCP connection to ``RAY_ADDRESS`` before calling ``ray.init``.
+PROBE_TIMEOUT = 5.0
+
+
+class RayUnavailable(ConnectionError):
+    """Ray is installed but cannot start or reach its cluster (one line: where and why)."""
 
 
 def import_ray() -> Any:
@@ -42,23 +47,9 @@ def import_ray() -> Any:
     return ray
 
 
-def _ray_chunk(shared: tuple, indices: Sequence[int]) -> list[EpisodeRecord]:
-    """One Ray task: episodes ``indices`` (contiguous) on one env, or on the vector env with ``num_envs`` slots.
-
-    ``shared`` = ``(spec, scenario, seed, env_fn, env_options, record, num_envs)``, put in the
-    object store once for all tasks.
-    """
-    spec, scenario, seed, env_fn, env_options, record, num_envs = shared
-    if num_envs > 1 and len(indices) > 1:
-        from .vector_evaluation import run_vector
-
-        first = int(indices[0])
-        records = run_vector(resolve_policy(spec), scenario, len(indices), seed + first, num_envs, record,
-                             dict(env_options))
-        for r in records:
-            r.index += first
-        return records
-    return _run_chunk(spec, scenario, indices, seed, env_fn, env_options, record)
+def _ray_chunk(task: RolloutTask, indices: Sequence[int]) -> list[EpisodeRecord]:
+    """One Ray task: :meth:`RolloutTask.run` on a contiguous chunk (the task sits in the object store)."""
+    return task.run(indices)
 
 
 def ensure_ray(workers: int) -> Any:
@@ -76,37 +67,64 @@ def ensure_ray(workers: int) -> Any:
     if ray.is_initialized():
         return ray
     quiet = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
-    if os.environ.get("RAY_ADDRESS"):
-        ray.init(log_to_driver=False, configure_logging=False)
-    else:
-        path = os.pathsep.join(os.path.abspath(p) for p in sys.path if p and os.path.isdir(p))
-        ray.init(address="local", num_cpus=int(workers), runtime_env={"env_vars": {"PYTHONPATH": path}}, **quiet)
+    address = os.environ.get("RAY_ADDRESS", "").strip()
+    try:
+        if address:
+            _probe(address)  # seconds, not Ray's long retries, for an address nobody listens on
+            ray.init(log_to_driver=False, configure_logging=False)
+        else:
+            path = os.pathsep.join(os.path.abspath(p) for p in sys.path if p and os.path.isdir(p))
+            ray.init(address="local", num_cpus=int(workers), runtime_env={"env_vars": {"PYTHONPATH": path}},
+                     **quiet)
+    except RayUnavailable:
+        raise
+    except Exception as exc:  # noqa: BLE001 - Ray raises many types when it cannot start
+        where = f"the cluster at RAY_ADDRESS={address!r}" if address else "a local Ray instance"
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        raise RayUnavailable(f"Ray could not start {where}: {type(exc).__name__}: {first}") from None
     return ray
 
 
-def run_ray(
-    spec: Any, scenario: Scenario, episodes: int, seed: int, workers: int, num_envs: int, record: bool,
-    env_fn: Callable | None, env_options: Mapping[str, Any], progress: Any = None,
-) -> list[EpisodeRecord]:
-    """Records of ``episodes`` episodes run as Ray tasks (see the module), sorted by index."""
-    ray = ensure_ray(workers)
-    task = ray.remote(num_cpus=1)(_ray_chunk)
-    n_chunks = min(episodes, 2 * int(workers))
-    chunks = [[int(i) for i in c] for c in np.array_split(np.arange(episodes), n_chunks) if len(c)]
-    # the arguments common to every task go to the object store once
-    shared = ray.put((spec, scenario, int(seed), env_fn, dict(env_options), bool(record), int(num_envs)))
-    pending = {task.remote(shared, c): len(c) for c in chunks}
-    records: list[EpisodeRecord] = []
+def _probe(address: str, timeout: float = PROBE_TIMEOUT) -> None:
+    """``RayUnavailable`` unless a TCP connection to ``host:port`` of ``address`` opens in ``timeout`` s.
+
+    ``"auto"`` and addresses without a port are left to Ray.
+    """
+    target = address.split("://", 1)[-1]
+    host, sep, port = target.rpartition(":")
+    if not sep or not port.isdigit() or not host:
+        return
     try:
-        while pending:
-            done, _ = ray.wait(list(pending), num_returns=1)
-            for ref in done:
-                records.extend(ray.get(ref))
-                n = pending.pop(ref)
-                if progress is not None:
-                    progress.update(n)
-    finally:
-        for ref in pending:  # an error or an interrupt: do not leave tasks running on the cluster
-            ray.cancel(ref)
-    records.sort(key=lambda r: r.index)
-    return records
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise RayUnavailable(
+            f"cannot reach the Ray cluster at RAY_ADDRESS={address!r} ({exc.strerror or exc}); start it "
+            f"(ray start --head) or unset RAY_ADDRESS for a local Ray") from None
+
+
+class RayBackend:
+    """The chunks as Ray tasks (``num_cpus=1`` each) on :func:`ensure_ray`'s instance or cluster."""
+
+    def __init__(self, workers: int) -> None:
+        self.workers = int(workers)
+
+    def run(self, task: RolloutTask, chunks: Sequence[Sequence[int]], progress: Any = None) -> list[EpisodeRecord]:
+        """Records of every chunk, sorted by index; pending tasks are cancelled on an error or interrupt."""
+        ray = ensure_ray(self.workers)
+        remote = ray.remote(num_cpus=1)(_ray_chunk)
+        shared = ray.put(task)  # the arguments common to every task go to the object store once
+        pending = {remote.remote(shared, [int(i) for i in c]): len(c) for c in chunks}
+        records: list[EpisodeRecord] = []
+        try:
+            while pending:
+                done, _ = ray.wait(list(pending), num_returns=1)
+                for ref in done:
+                    records.extend(ray.get(ref))
+                    n = pending.pop(ref)
+                    if progress is not None:
+                        progress.update(n)
+        finally:
+            for ref in pending:  # an error or an interrupt: do not leave tasks running on the cluster
+                ray.cancel(ref)
+        records.sort(key=lambda r: r.index)
+        return records

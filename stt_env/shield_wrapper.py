@@ -28,6 +28,7 @@ from typing import Any, Mapping
 import numpy as np
 from pettingzoo.utils import BaseParallelWrapper
 
+from .environment import parallel_env
 from .shielding import Shield
 
 __all__ = ["ShieldWrapper", "VectorShieldWrapper", "shield_env"]
@@ -178,7 +179,5 @@ class VectorShieldWrapper:
 def shield_env(env: Any, **kwargs: Any) -> ShieldWrapper:
     """``ShieldWrapper(env, **kwargs)``; ``env`` may also be a scenario name or ``Scenario``."""
     if isinstance(env, str) or not hasattr(env, "step"):
-        from .environment import parallel_env
-
         env = parallel_env(env)
     return ShieldWrapper(env, **kwargs)

@@ -267,7 +267,7 @@ class Shield:
         B = view.num_envs
         # on a vector env, a policy without act_batch runs as one copy per env and episode
         self._batched = self.policy if hasattr(self.policy, "act_batch") else None
-        if B > 1 and self._batched is None:
+        if hasattr(env, "num_envs") and self._batched is None:  # any vector env, B = 1 included
             template = self.policy
             self._batched = PerEnvPolicy(lambda: copy.deepcopy(template))
             self._batched.reset(env)

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import sys
+import time
 from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import resources
@@ -29,7 +31,9 @@ from pathlib import Path
 from typing import Any, Callable
 
 from .scenarios import Scenario, load_scenario
+from .synthesis import synthesize
 from .tubes import TubeSet
+from .verification import verify
 
 __all__ = ["Suite", "SuiteEntry", "SUITES", "FROZEN", "get_suite", "register_suite", "suite_digest", "suite_dir"]
 
@@ -79,8 +83,6 @@ class SuiteEntry:
         """The shipped tubes; with ``check``, ``ValueError`` unless they match the digest and verify."""
         tubes = TubeSet.from_json(self.tubes_path)
         if check:
-            from .verification import verify
-
             if tubes.scenario_digest != self.scenario.digest():
                 raise ValueError(f"shipped tubes {self.tubes_path} are for another scenario digest than "
                                  f"{self.scenario.name!r}; rebuild with python -m stt_env.suites synth")
@@ -194,10 +196,6 @@ def synthesize_suite(name: str, entries: list[str] | None = None, progress: Call
 
     The manifest is read without the freeze check, so a new version can be built.
     """
-    import time
-
-    from .synthesis import synthesize
-
     directory = suite_dir(name) if name in FROZEN else None
     suite = _load(directory, None) if directory is not None else get_suite(name)
     done = set()
@@ -214,8 +212,6 @@ def synthesize_suite(name: str, entries: list[str] | None = None, progress: Call
 
 
 if __name__ == "__main__":  # python -m stt_env.suites synth standard-v0 [entry ...]
-    import sys
-
     if len(sys.argv) < 3 or sys.argv[1] != "synth":
         sys.exit("usage: python -m stt_env.suites synth SUITE [ENTRY ...]")
     synthesize_suite(sys.argv[2], sys.argv[3:] or None)

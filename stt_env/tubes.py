@@ -18,6 +18,7 @@ from typing import Any, Iterator, Mapping, Sequence
 import numpy as np
 
 from . import bernstein
+from .validate import loads_json, read_json
 
 __all__ = ["Tube", "TubeSet"]
 
@@ -365,8 +366,6 @@ class TubeSet(Mapping[str, Tube]):
         ``Path`` is a file name (``OSError`` if it cannot be read). Strict JSON: duplicate
         keys, NaN/Infinity, deep nesting, non-UTF-8 files and an empty name are ``ValueError``.
         """
-        from .validate import loads_json, read_json
-
         if isinstance(text_or_path, str) and text_or_path.lstrip()[:1] in ("{", "["):
             data = loads_json(text_or_path, "tube set")
         else:

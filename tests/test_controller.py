@@ -310,11 +310,12 @@ def test_env_omni_smooth_disturbance():
 
 @pytest.mark.parametrize("dynamics", ["omni", "drone"])
 def test_env_random_scenario(dynamics, tmp_path, monkeypatch):
-    # tubes synthesised on first use (cached under a temporary STT_ENV_CACHE)
+    # tubes synthesised by an explicit call (cached under a temporary STT_ENV_CACHE), handed to the env
     from stt_env.scenarios import random_scenario
 
     monkeypatch.setenv("STT_ENV_CACHE", str(tmp_path))
-    _episode(random_scenario(3, 2, seed=1, dynamics=dynamics), 0)
+    sc = random_scenario(3, 2, seed=1, dynamics=dynamics)
+    _episode(sc, 0, tubes=stt_env.reference_tubes(sc))
 
 
 def test_failed_reset_leaves_the_controller_as_it_was():

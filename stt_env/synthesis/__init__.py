@@ -9,8 +9,10 @@ from __future__ import annotations
 from ..scenarios import Scenario
 from ..tubes import TubeSet
 from .errors import InfeasibleSpecError, SynthesisTimeout
+from .milp import synthesize_milp
 from .precheck import check_connected
 from .reference import reference_tubes
+from .z3_sop import synthesize_z3
 
 __all__ = ["synthesize", "reference_tubes", "InfeasibleSpecError", "SynthesisTimeout", "BACKENDS"]
 
@@ -64,15 +66,11 @@ def synthesize(
         raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     check_connected(scenario)  # a fast proof of infeasibility for walls, before any solver
     if backend == "milp":
-        from .milp import synthesize_milp
-
         return synthesize_milp(
             scenario, degree=degree, segments=segments, time_limit=time_limit, objective=objective,
             progress=progress, **options,
         )
     if backend == "z3":
-        from .z3_sop import synthesize_z3
-
         if segments is not None or objective != "margin":
             raise ValueError(
                 f"segments={segments!r} and objective={objective!r} are milp settings; the z3 backend "

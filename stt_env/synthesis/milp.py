@@ -54,6 +54,7 @@ import time
 from dataclasses import asdict, dataclass, replace
 from typing import Sequence
 
+import highspy
 import numpy as np
 
 from .. import bernstein
@@ -179,8 +180,6 @@ class MilpSettings:
 # -- HiGHS plumbing --------------------------------------------------------------------------
 def _new_highs():
     """A ``highspy.Highs`` without the banner its first construction prints on stdout."""
-    import highspy
-
     try:
         sys.stdout.flush()
         saved = os.dup(1)
@@ -241,8 +240,7 @@ class _Model:
 
     def solve(self, settings: MilpSettings, time_limit: float | None, progress: bool):
         """Maximise ``cost @ x``; returns (status, x or None, HiGHS time in s)."""
-        import highspy
-        import scipy.sparse as sp
+        import scipy.sparse as sp  # heavy (0.2 s): only when a MILP is solved
 
         h = _new_highs()
         h.setOptionValue("output_flag", bool(progress))

@@ -27,8 +27,15 @@ from ..scenarios import Scenario, get_scenario
 from ..tubes import TubeSet
 from ..validate import loads_json, read_json
 from ..verification import verify
+from .milp import DEFAULT_SCHEDULE, JOINT_MAX_AGENTS, TUBE_LIMITS, MilpSettings, synthesize_milp
+from .precheck import check_connected
 
-__all__ = ["reference_tubes", "cache_dir", "cache_path", "shipped_path", "settings_key"]
+__all__ = ["reference_tubes", "stored_tubes", "NoTubesError", "cache_dir", "cache_path", "shipped_path",
+           "settings_key"]
+
+
+class NoTubesError(ValueError):
+    """A scenario has neither shipped nor cached tubes (an env does not synthesise them)."""
 
 
 def cache_dir() -> Path:
@@ -57,8 +64,6 @@ def shipped_path(name: str) -> Path:
 
 def settings_key() -> str:
     """A short hash of everything the default synthesis depends on besides the scenario."""
-    from .milp import DEFAULT_SCHEDULE, JOINT_MAX_AGENTS, TUBE_LIMITS, MilpSettings
-
     blob = json.dumps(
         {"backend": "milp", "settings": asdict(MilpSettings()), "schedule": DEFAULT_SCHEDULE,
          "limits": TUBE_LIMITS, "joint_max": JOINT_MAX_AGENTS},
@@ -103,6 +108,48 @@ def _load_shipped(scenario: Scenario) -> TubeSet | None:
         return None
 
 
+def _scenario_arg(scenario: Scenario | str) -> Scenario:
+    if isinstance(scenario, str):
+        scenario = get_scenario(scenario)
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario must be a Scenario or a registered name, got {type(scenario).__name__}")
+    return scenario
+
+
+def _lookup(scenario: Scenario, cache: bool) -> TubeSet | None:
+    """The shipped tubes, else the cached ones (each checked), else None; never synthesises."""
+    shipped = _load_shipped(scenario)
+    if shipped is not None:
+        return shipped
+    path = cache_path(scenario)
+    if cache and path.exists():
+        try:
+            return _check(scenario, read_json(path), settings_key())
+        except (ValueError, OSError) as exc:
+            warnings.warn(f"corrupt tube cache entry {path} ({exc}); rebuilding it", stacklevel=3)
+    return None
+
+
+def stored_tubes(scenario: Scenario | str) -> TubeSet:
+    """The verified tubes shipped or cached for ``scenario``, without synthesis (what an env uses).
+
+    Raises
+    ------
+    NoTubesError
+        Neither exists; the message names ``reference_tubes`` (synthesise once and cache) and
+        ``stt-env synth``.
+    """
+    scenario = _scenario_arg(scenario)
+    tubes = _lookup(scenario, cache=True)
+    if tubes is None:
+        raise NoTubesError(
+            f"scenario {scenario.name!r} (digest {scenario.digest()}) has no shipped or cached tubes, and an "
+            f"env does not synthesise them: pass tubes=stt_env.reference_tubes(scenario) (synthesises once, "
+            f"then cached under {cache_dir()}) or tubes=stt_env.synthesize(scenario), or run "
+            f"`stt-env synth <scenario.json>` and load the file with TubeSet.from_json")
+    return tubes
+
+
 def reference_tubes(scenario: Scenario | str, cache: bool = True) -> TubeSet:
     """The tubes everyone uses for ``scenario``: shipped, cached, or synthesised and cached.
 
@@ -121,28 +168,18 @@ def reference_tubes(scenario: Scenario | str, cache: bool = True) -> TubeSet:
     Raises
     ------
     InfeasibleSpecError, SynthesisTimeout
-        From :func:`stt_env.synthesis.synthesize` when synthesis is needed and fails.
+        From the default synthesis (``synthesize(scenario)``: the MILP backend with the
+        settings hashed by :func:`settings_key`) when it is needed and fails.
     """
-    from . import synthesize
-
-    if isinstance(scenario, str):
-        scenario = get_scenario(scenario)
-    if not isinstance(scenario, Scenario):
-        raise TypeError(f"scenario must be a Scenario or a registered name, got {type(scenario).__name__}")
-    shipped = _load_shipped(scenario)
-    if shipped is not None:
-        return shipped
-    key = settings_key()
-    path = cache_path(scenario)
-    if cache and path.exists():
-        try:
-            return _check(scenario, read_json(path), key)
-        except (ValueError, OSError) as exc:
-            warnings.warn(f"corrupt tube cache entry {path} ({exc}); rebuilding it", stacklevel=2)
-    tubes = synthesize(scenario)
-    tubes.certificate["cache_key"] = key
+    scenario = _scenario_arg(scenario)
+    tubes = _lookup(scenario, cache)
+    if tubes is not None:
+        return tubes
+    check_connected(scenario)  # what synthesize(scenario) does first, then its default backend
+    tubes = synthesize_milp(scenario)
+    tubes.certificate["cache_key"] = settings_key()
     if cache:
-        _write_atomic(path, tubes.to_json())
+        _write_atomic(cache_path(scenario), tubes.to_json())
     return tubes
 
 
