@@ -28,11 +28,12 @@ class _CheckoutFinder(importlib.abc.MetaPathFinder):
         if fullname != NAME:
             return None
         return importlib.util.spec_from_file_location(
-            fullname, _FOLDER / "__init__.py", submodule_search_locations=[str(_FOLDER)])
+            fullname, _FOLDER / "__init__.py", submodule_search_locations=[str(_FOLDER)]
+        )
 
 
 def install() -> None:
-    """Add the finder when this ``stt_env`` is a checkout's (no ``stt_env/baselines/`` beside it)."""
+    """Add the finder when this ``stt_env`` is a checkout's (no ``stt_env/baselines/`` in it)."""
     if (_PACKAGE / "baselines").is_dir() or not (_FOLDER / "__init__.py").is_file():
         return  # an installed wheel, or no checkout around
     if not any(isinstance(f, _CheckoutFinder) for f in sys.meta_path):

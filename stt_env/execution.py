@@ -26,14 +26,23 @@ import numpy as np
 from .results import EpisodeRecord
 from .rollout import RolloutTask
 
-__all__ = ["Backend", "InProcess", "ProcessPool", "Terminated", "split", "check_picklable"]
+__all__ = [
+    "Backend",
+    "InProcess",
+    "ProcessPool",
+    "Terminated",
+    "sigterm_as_exit",
+    "split",
+    "check_picklable",
+]
 
 
 class Backend(Protocol):
     """Runs the chunks of a task; the records of all chunks, sorted by episode index."""
 
-    def run(self, task: RolloutTask, chunks: Sequence[Sequence[int]], progress: Any = None) -> list[EpisodeRecord]:
-        ...
+    def run(
+        self, task: RolloutTask, chunks: Sequence[Sequence[int]], progress: Any = None
+    ) -> list[EpisodeRecord]: ...
 
 
 def split(episodes: int, parts: int) -> list[list[int]]:
@@ -43,21 +52,24 @@ def split(episodes: int, parts: int) -> list[list[int]]:
 
 
 def check_picklable(task: RolloutTask, where: str) -> None:
-    """``TypeError`` unless the policy and the env_fn of ``task`` pickle (to reach other processes)."""
+    """``TypeError`` unless the policy and the env_fn of ``task`` pickle (for other processes)."""
     for what, obj in (("policy", task.policy), ("env_fn", task.env_fn)):
         try:
             pickle.dumps(obj)
         except Exception as exc:  # noqa: BLE001 - pickling raises several types
             raise TypeError(
                 f"{where} the {what} must be picklable ({type(exc).__name__}: {exc}); define it at "
-                f"module level, pass the policy as 'package.module:Name', or use workers=1 on the local backend"
+                f"module level, pass the policy as 'package.module:Name', or use workers=1 on the "
+                f"local backend"
             ) from None
 
 
 class InProcess:
     """The chunks one after another in this process."""
 
-    def run(self, task: RolloutTask, chunks: Sequence[Sequence[int]], progress: Any = None) -> list[EpisodeRecord]:
+    def run(
+        self, task: RolloutTask, chunks: Sequence[Sequence[int]], progress: Any = None
+    ) -> list[EpisodeRecord]:
         records = [r for c in chunks for r in task.run(c, progress)]
         records.sort(key=lambda r: r.index)
         return records
@@ -72,8 +84,13 @@ class Terminated(SystemExit):
 
 @contextlib.contextmanager
 def sigterm_as_exit() -> Iterator[None]:
-    """Within the block, ``SIGTERM`` raises :class:`Terminated` (main thread only; else a no-op)."""
-    if threading.current_thread() is not threading.main_thread():
+    """Within the block, ``SIGTERM`` raises :class:`Terminated`.
+
+    Only where ``SIGTERM`` has its default action, in the main thread; a handler or ``SIG_IGN``
+    set by the caller is left in place.
+    """
+    in_main = threading.current_thread() is threading.main_thread()
+    if not in_main or signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
         yield
         return
 
@@ -98,7 +115,7 @@ def _run_chunk(task: RolloutTask, chunk: Sequence[int]) -> list[EpisodeRecord]:
 
 
 class ProcessPool:
-    """The chunks in ``workers`` processes; a policy defined in ``__main__`` works where fork exists.
+    """The chunks in ``workers`` processes; a policy defined in ``__main__`` works with fork.
 
     Fork (Linux) lets workers inherit the caller's modules, so a script without an
     ``if __name__ == "__main__":`` guard and policies defined in ``__main__`` or ``python -c``
@@ -108,7 +125,9 @@ class ProcessPool:
     def __init__(self, workers: int) -> None:
         self.workers = int(workers)
 
-    def run(self, task: RolloutTask, chunks: Sequence[Sequence[int]], progress: Any = None) -> list[EpisodeRecord]:
+    def run(
+        self, task: RolloutTask, chunks: Sequence[Sequence[int]], progress: Any = None
+    ) -> list[EpisodeRecord]:
         check_picklable(task, f"with workers={self.workers}")
         method = "fork" if sys.platform.startswith("linux") else "spawn"
         ctx = multiprocessing.get_context(method)

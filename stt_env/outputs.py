@@ -18,9 +18,10 @@ from typing import Callable, Sequence
 __all__ = ["replace_outputs"]
 
 
-def replace_outputs(out_dir: str | Path, patterns: Sequence[str],
-                    write: Callable[[Path], list[Path]]) -> list[Path]:
-    """Run ``write(stage) -> paths written in stage``; the same files' final paths in ``out_dir``."""
+def replace_outputs(
+    out_dir: str | Path, patterns: Sequence[str], write: Callable[[Path], list[Path]]
+) -> list[Path]:
+    """Run ``write(stage) -> paths written in stage``; the files' final paths in ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(prefix=".stt_env-out-", dir=out))
@@ -28,7 +29,9 @@ def replace_outputs(out_dir: str | Path, patterns: Sequence[str],
         staged = [Path(p) for p in write(stage)]
         for p in staged:
             if p.parent.resolve() != stage.resolve():
-                raise ValueError(f"an output {str(p)!r} was written outside the staging directory {str(stage)!r}")
+                raise ValueError(
+                    f"an output {str(p)!r} was written outside the staging directory {str(stage)!r}"
+                )
         names = {p.name for p in staged}
         for pattern in patterns:
             for old in out.glob(pattern):

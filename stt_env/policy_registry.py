@@ -29,8 +29,17 @@ from typing import Any, Callable, Iterator, MutableMapping
 from .policy import as_policy
 
 __all__ = [
-    "POLICIES", "WRAPPERS", "BUILTIN", "BUILTIN_WRAPPERS", "ENTRY_POINT_GROUP", "WRAPPER_GROUP",
-    "register_policy", "make_policy", "resolve_policy", "policy_label", "import_object",
+    "POLICIES",
+    "WRAPPERS",
+    "BUILTIN",
+    "BUILTIN_WRAPPERS",
+    "ENTRY_POINT_GROUP",
+    "WRAPPER_GROUP",
+    "register_policy",
+    "make_policy",
+    "resolve_policy",
+    "policy_label",
+    "import_object",
 ]
 
 #: The entry point group of policies (name -> class or zero-argument factory).
@@ -53,7 +62,7 @@ BUILTIN_WRAPPERS = {"shield": "stt_env.shielding:ShieldedFactory"}
 
 
 def import_object(path: str) -> Any:
-    """``"pkg.module:Name"`` or ``"file.py:Name"`` -> the object; ``ValueError`` saying what failed."""
+    """``"pkg.module:Name"`` or ``"file.py:Name"`` -> the object; ``ValueError`` saying why not."""
     module_name, _, attr = path.partition(":")
     if not module_name or not attr:
         raise ValueError(f"policy import path must look like 'package.module:Name', got {path!r}")
@@ -66,20 +75,28 @@ def import_object(path: str) -> Any:
         try:
             spec.loader.exec_module(module)
         except Exception as exc:  # noqa: BLE001 - user code may raise anything at import
-            raise ValueError(f"cannot load policy file {module_name!r}: {type(exc).__name__}: {exc}") from exc
+            raise ValueError(
+                f"cannot load policy file {module_name!r}: {type(exc).__name__}: {exc}"
+            ) from exc
     else:
         try:
             module = importlib.import_module(module_name)
         except ImportError as exc:
-            raise ValueError(f"cannot import module {module_name!r} for policy {path!r}: {exc}") from exc
+            raise ValueError(
+                f"cannot import module {module_name!r} for policy {path!r}: {exc}"
+            ) from exc
         except Exception as exc:  # noqa: BLE001
-            raise ValueError(f"importing module {module_name!r} failed: {type(exc).__name__}: {exc}") from exc
+            raise ValueError(
+                f"importing module {module_name!r} failed: {type(exc).__name__}: {exc}"
+            ) from exc
     obj = module
     for part in attr.split("."):
         try:
             obj = getattr(obj, part)
         except AttributeError:
-            raise ValueError(f"module {module_name!r} has no attribute {attr!r} (policy {path!r})") from None
+            raise ValueError(
+                f"module {module_name!r} has no attribute {attr!r} (policy {path!r})"
+            ) from None
     return obj
 
 
@@ -100,13 +117,16 @@ class Registry(MutableMapping):
         """Name -> loader of every entry not yet loaded (read once from the metadata)."""
         if self._pending is None:
             pending: dict[str, Callable[[], Any]] = {
-                name: (lambda p=path: import_object(p)) for name, path in self._builtin.items()}
+                name: (lambda p=path: import_object(p)) for name, path in self._builtin.items()
+            }
             for ep in metadata.entry_points(group=self.group):
                 if ep.name in self._builtin:
                     if ep.value.replace(" ", "") != self._builtin[ep.name]:
-                        warnings.warn(f"entry point {ep.name!r} = {ep.value!r} of group {self.group!r} "
-                                      f"clashes with stt_env's own {self._builtin[ep.name]!r}; ignored",
-                                      stacklevel=3)
+                        warnings.warn(
+                            f"entry point {ep.name!r} = {ep.value!r} of group {self.group!r} "
+                            f"clashes with stt_env's own {self._builtin[ep.name]!r}; ignored",
+                            stacklevel=3,
+                        )
                     continue
                 pending.setdefault(ep.name, ep.load)
             for name in self._loaded:
@@ -123,7 +143,9 @@ class Registry(MutableMapping):
         try:
             obj = table[name]()
         except Exception as exc:  # noqa: BLE001 - a plug-in may fail in any way at import
-            raise ValueError(f"cannot load {self.group} entry {name!r}: {type(exc).__name__}: {exc}") from exc
+            raise ValueError(
+                f"cannot load {self.group} entry {name!r}: {type(exc).__name__}: {exc}"
+            ) from exc
         self._loaded[name] = obj
         del table[name]
         return obj
@@ -187,20 +209,31 @@ def resolve_policy(spec: Any) -> Callable[[], Any]:
             return WRAPPERS[prefix](spec)
         if colon:
             obj = import_object(spec)
-            if isinstance(obj, type) or (not hasattr(obj, "act") and callable(obj) and _is_factory(obj)):
+            if isinstance(obj, type) or (
+                not hasattr(obj, "act") and callable(obj) and _is_factory(obj)
+            ):
                 return lambda: as_policy(obj())
-            if isinstance(obj, str) or not (callable(obj) or (hasattr(obj, "act") and hasattr(obj, "reset"))):
-                raise ValueError(f"policy import path {spec!r} names a {type(obj).__name__}, not a policy class, "
-                                 "factory or instance")
+            if isinstance(obj, str) or not (
+                callable(obj) or (hasattr(obj, "act") and hasattr(obj, "reset"))
+            ):
+                raise ValueError(
+                    f"policy import path {spec!r} names a {type(obj).__name__}, "
+                    "not a policy class, "
+                    "factory or instance"
+                )
             return resolve_policy(obj)
         if spec not in POLICIES:
-            raise KeyError(f"unknown policy {spec!r}; known policies: {sorted(POLICIES)} or 'package.module:Name'")
+            raise KeyError(
+                f"unknown policy {spec!r}; known policies: {sorted(POLICIES)} "
+                "or 'package.module:Name'"
+            )
         return lambda: as_policy(POLICIES[spec]())
     if isinstance(spec, type):
         return lambda: as_policy(spec())
     if not (callable(spec) or (hasattr(spec, "act") and hasattr(spec, "reset"))):
         raise TypeError(
-            f"policy must be a name, an import path, a Policy (reset/act) or a callable, got {type(spec).__name__}"
+            "policy must be a name, an import path, a Policy (reset/act) or a callable, "
+            f"got {type(spec).__name__}"
         )
     as_policy(spec)
     return _Copier(spec)
@@ -212,7 +245,10 @@ def _is_factory(fn: Callable) -> bool:
         sig = inspect.signature(fn)
     except (TypeError, ValueError):
         return False
-    return all(p.default is not p.empty or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD) for p in sig.parameters.values())
+    return all(
+        p.default is not p.empty or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
+        for p in sig.parameters.values()
+    )
 
 
 class _Copier:

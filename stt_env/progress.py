@@ -30,6 +30,8 @@ class ProgressBar:
         width = 24
         fill = int(width * self.done / max(self.total, 1))
         elapsed = time.monotonic() - self.start
-        sys.stderr.write(f"\r{self.label:<18} [{'#' * fill}{'.' * (width - fill)}] "
-                         f"{self.done}/{self.total} episodes  {elapsed:5.1f} s")
+        sys.stderr.write(
+            f"\r{self.label:<18} [{'#' * fill}{'.' * (width - fill)}] "
+            f"{self.done}/{self.total} episodes  {elapsed:5.1f} s"
+        )
         sys.stderr.flush()

@@ -1,4 +1,4 @@
-"""What an evaluation produces: one :class:`EpisodeRecord` per episode, an :class:`EvalResult` per policy.
+"""What an evaluation makes: an :class:`EpisodeRecord` per episode, an :class:`EvalResult` per run.
 
 :func:`summarize` turns records into the summary (keys and meanings in :data:`SUMMARY_FIELDS`);
 :func:`json_ready` makes any of it JSON-safe (``inf``/``nan`` as ``None``).
@@ -20,10 +20,12 @@ __all__ = ["EpisodeRecord", "EvalResult", "summarize", "json_ready", "SUMMARY_FI
 SUMMARY_FIELDS = {
     "episodes": "episodes run",
     "errors": "episodes ended by a policy or action error",
-    "tras_success_rate": "episodes where every agent started in S, was in T at t_c, never unsafe, no collision",
+    "tras_success_rate": "episodes where every agent started in S, was in T at t_c, never unsafe, "
+    "no collision",
     "collision_rate": "episodes with at least one inter-agent collision",
     "contact_rate": "episodes where some agent touched anything (agent, wall or unsafe box)",
-    "unsafe_rate": "episodes with at least one unsafe step (within r of, or touching, an active unsafe box)",
+    "unsafe_rate": "episodes with at least one unsafe step "
+    "(within r of, or touching, an active unsafe box)",
     "reach_rate": "agents (over all episodes) that were in their target at some step",
     "reach_time_mean": "mean first time in the target (s), reached agents only",
     "reach_time_p95": "95th percentile of the reach time (s)",
@@ -141,7 +143,8 @@ class EvalResult:
     def __repr__(self) -> str:
         s = self.summary
         return (
-            f"EvalResult(policy={self.policy!r}, scenario={self.scenario!r}, episodes={s['episodes']}, "
+            f"EvalResult(policy={self.policy!r}, scenario={self.scenario!r}, "
+            f"episodes={s['episodes']}, "
             f"tras_success_rate={s['tras_success_rate']:.3g}, errors={s['errors']})"
         )
 
@@ -163,7 +166,9 @@ def summarize(records: Sequence[EpisodeRecord]) -> dict[str, float]:
     if n == 0:
         raise ValueError("cannot summarise zero episodes")
     reach_flags = [bool(v) for r in records for v in r.reached.values()]
-    times = np.array([t for r in records for t in r.reach_time.values() if t is not None], dtype=float)
+    times = np.array(
+        [t for r in records for t in r.reach_time.values() if t is not None], dtype=float
+    )
     return {
         "episodes": n,
         "errors": sum(r.error is not None for r in records),

@@ -1,4 +1,4 @@
-"""The rollout engine: seeded episodes of a policy turned into :class:`~stt_env.results.EpisodeRecord` s.
+"""The rollout engine: seeded episodes of a policy, scored as records (:mod:`stt_env.results`).
 
 Every episode is scored by one :class:`EpisodeAccumulator` fed per-step arrays over agents.
 :func:`run_vector` runs episodes on the vector core (:class:`~stt_env.vector.STTVectorEnv`,
@@ -41,7 +41,9 @@ class EpisodeAccumulator:
         The record being filled (``error`` and ``started_in_start`` are set by the caller).
     """
 
-    def __init__(self, index: int, seed: int, names: Sequence[str], record_positions: bool = False) -> None:
+    def __init__(
+        self, index: int, seed: int, names: Sequence[str], record_positions: bool = False
+    ) -> None:
         self.record = EpisodeRecord(index=index, seed=seed)
         self.names = list(names)
         M = len(self.names)
@@ -98,12 +100,18 @@ class EpisodeAccumulator:
             rec.reach_time[a] = t if math.isfinite(t) else None
         rec.effort = float(np.mean(self.effort))
         rec.out_of_tube_fraction = self.out_of_tube / self.agent_steps if self.agent_steps else 0.0
-        if all(v is not None for v in self.tras):  # the env's own T-RAS verdict (target at t_c and after)
+        if all(
+            v is not None for v in self.tras
+        ):  # the env's own T-RAS verdict (target at t_c and after)
             satisfied = all(self.tras)
         else:  # an env without one: in the target at the last step
             satisfied = bool(np.all(self.in_target))
         rec.tras_success = bool(
-            rec.error is None and rec.started_in_start and satisfied and rec.collisions == 0 and rec.unsafe_steps == 0
+            rec.error is None
+            and rec.started_in_start
+            and satisfied
+            and rec.collisions == 0
+            and rec.unsafe_steps == 0
         )
         if self.positions is not None:
             rec.trajectory = np.stack(self.positions)
@@ -134,10 +142,15 @@ def _info_arrays(infos: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
 
 
 def run_episode(
-    env: Any, policy: Any, scenario: Scenario, index: int, seed: int, record_trajectory: bool = False,
+    env: Any,
+    policy: Any,
+    scenario: Scenario,
+    index: int,
+    seed: int,
+    record_trajectory: bool = False,
     callback: Callable[[Any, int], None] | None = None,
 ) -> EpisodeRecord:
-    """Roll out one episode of ``policy`` on a PettingZoo parallel ``env`` from ``env.reset(seed=seed)``.
+    """One episode of ``policy`` on a PettingZoo parallel ``env`` from ``env.reset(seed=seed)``.
 
     ``callback(env, step)`` is called after the reset (step 0) and after every step
     (e.g. to render frames).
@@ -160,7 +173,8 @@ def run_episode(
     if callback is not None:
         callback(env, 0)
     rec.started_in_start = all(
-        a in obs and scenario.agent(a).start.contains(_position(env, a, obs[a]), tol=1e-9) for a in names
+        a in obs and scenario.agent(a).start.contains(_position(env, a, obs[a]), tol=1e-9)
+        for a in names
     )
     try:
         policy.reset(env)
@@ -186,8 +200,18 @@ def run_episode(
 
 
 # -- the vector core ----------------------------------------------------------------------
-_VECTOR_INFO = ("in_tube", "contact", "unsafe", "effort", "min_separation", "cost", "reached", "reach_time",
-                "in_target", "tras_satisfied")
+_VECTOR_INFO = (
+    "in_tube",
+    "contact",
+    "unsafe",
+    "effort",
+    "min_separation",
+    "cost",
+    "reached",
+    "reach_time",
+    "in_target",
+    "tras_satisfied",
+)
 
 
 class _Slot:
@@ -200,10 +224,17 @@ class _Slot:
 
 
 def run_vector(
-    factory: Callable[[], Any], scenario: Scenario, episodes: int, seed: int, num_envs: int, record: bool,
-    env_options: Mapping[str, Any], progress: Any = None, first_index: int = 0,
+    factory: Callable[[], Any],
+    scenario: Scenario,
+    episodes: int,
+    seed: int,
+    num_envs: int,
+    record: bool,
+    env_options: Mapping[str, Any],
+    progress: Any = None,
+    first_index: int = 0,
 ) -> list[EpisodeRecord]:
-    """Records of episodes ``first_index .. first_index + episodes - 1`` on ``num_envs`` slots (see the module).
+    """Records of episodes ``first_index .. first_index + episodes - 1`` on ``num_envs`` slots.
 
     Episode ``i`` is reset with seed ``seed + i``; the records come back sorted by index.
     """
@@ -240,7 +271,9 @@ def run_vector(
         obs[b] = o[0]
         pos = o[0][:, lay].astype(float)
         slot.acc.add_positions(pos)
-        slot.rec.started_in_start = all(scenario.agents[j].start.contains(pos[j], tol=1e-9) for j in range(M))
+        slot.rec.started_in_start = all(
+            scenario.agents[j].start.contains(pos[j], tol=1e-9) for j in range(M)
+        )
         if native:
             slot.rec.error = shared_error
             starting[b] = True
@@ -289,7 +322,9 @@ def run_vector(
                             continue
                         row = arr[b] if arr.ndim >= 1 and arr.shape[0] == n else arr
                         try:
-                            actions[b] = check_actions({a: row[j] for j, a in enumerate(names)}, names, dim)
+                            actions[b] = check_actions(
+                                {a: row[j] for j, a in enumerate(names)}, names, dim
+                            )
                         except Exception as exc:  # noqa: BLE001 - the policy's fault, as in env.step
                             fail(b, "env.step", exc)
             else:
@@ -305,14 +340,20 @@ def run_vector(
                         fail(b, "env.step", exc)
             for b in failed:
                 finish(b)
-            live = [b for b in live if b not in failed and slots[b] is not None and slots[b].rec.error is None]
+            live = [
+                b
+                for b in live
+                if b not in failed and slots[b] is not None and slots[b].rec.error is None
+            ]
             if not live:
                 continue
             new_obs, rewards, terminations, truncations, infos = venv.step(actions)
             obs[live] = new_obs[live]
             for b in live:
                 slot = slots[b]
-                slot.acc.add_step(rows, {k: infos[k][b] for k in _VECTOR_INFO}, sum(rewards[b].tolist()))
+                slot.acc.add_step(
+                    rows, {k: infos[k][b] for k in _VECTOR_INFO}, sum(rewards[b].tolist())
+                )
                 slot.acc.add_positions(new_obs[b][:, lay])
             for b in live:
                 if terminations[b].any() or truncations[b].any():
@@ -360,13 +401,24 @@ class RolloutTask:
             return []
         factory = resolve_policy(self.policy)
         if self.env_fn is None:
-            return run_vector(factory, self.scenario, len(indices), self.seed, self.num_envs, self.record,
-                              dict(self.env_options), progress, first_index=indices[0])
+            return run_vector(
+                factory,
+                self.scenario,
+                len(indices),
+                self.seed,
+                self.num_envs,
+                self.record,
+                dict(self.env_options),
+                progress,
+                first_index=indices[0],
+            )
         env = self.env_fn(self.scenario, **self.env_options)
         records = []
         try:
             for i in indices:
-                records.append(run_episode(env, factory(), self.scenario, i, self.seed + i, self.record))
+                records.append(
+                    run_episode(env, factory(), self.scenario, i, self.seed + i, self.record)
+                )
                 if progress is not None:
                     progress.update(1)
         finally:

@@ -1,4 +1,4 @@
-"""The command line under stress: SIGTERM with worker processes, Ray that cannot start, re-used --out."""
+"""The command line under stress: SIGTERM with workers, Ray that cannot start, a re-used --out."""
 
 import os
 import signal
@@ -37,15 +37,45 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-@pytest.mark.parametrize("argv", [
-    ["compare", "omni4", "--policies", "stt,go_to_goal", "--episodes", "40", "--workers", "2", "--quiet",
-     "--no-figures"],
-    ["benchmark", "--scenarios", "rush4", "--policies", "stt", "--episodes", "40", "--workers", "2", "--quiet",
-     "--no-figure"],
-], ids=["compare", "benchmark"])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        [
+            "compare",
+            "omni4",
+            "--policies",
+            "stt,go_to_goal",
+            "--episodes",
+            "40",
+            "--workers",
+            "2",
+            "--quiet",
+            "--no-figures",
+        ],
+        [
+            "benchmark",
+            "--scenarios",
+            "rush4",
+            "--policies",
+            "stt",
+            "--episodes",
+            "40",
+            "--workers",
+            "2",
+            "--quiet",
+            "--no-figure",
+        ],
+    ],
+    ids=["compare", "benchmark"],
+)
 def test_sigterm_stops_the_pool_workers_too(argv, tmp_path):
-    proc = subprocess.Popen([sys.executable, "-m", "stt_env", *argv, "--out", str(tmp_path / "out")], env=ENV,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "stt_env", *argv, "--out", str(tmp_path / "out")],
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     workers: list[int] = []
     deadline = time.monotonic() + 120
     while len(workers) < 2 and time.monotonic() < deadline and proc.poll() is None:
@@ -67,13 +97,36 @@ def test_ray_that_cannot_start_is_one_line_and_exit_2(tmp_path):
     pytest.importorskip("ray")
     env = dict(ENV, RAY_ADDRESS="127.0.0.1:1")  # nobody listens on port 1
     t0 = time.monotonic()
-    out = subprocess.run([sys.executable, "-m", "stt_env", "compare", "omni4", "--backend", "ray", "--episodes",
-                          "1", "--policies", "go_to_goal", "--quiet", "--out", str(tmp_path / "o")],
-                         env=env, capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "stt_env",
+            "compare",
+            "omni4",
+            "--backend",
+            "ray",
+            "--episodes",
+            "1",
+            "--policies",
+            "go_to_goal",
+            "--quiet",
+            "--out",
+            str(tmp_path / "o"),
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     elapsed = time.monotonic() - t0
     assert out.returncode == 2, out.stderr
     lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1 and "RAY_ADDRESS='127.0.0.1:1'" in lines[0] and "Traceback" not in out.stderr, lines
+    assert (
+        len(lines) == 1
+        and "RAY_ADDRESS='127.0.0.1:1'" in lines[0]
+        and "Traceback" not in out.stderr
+    ), lines
     assert elapsed < 30, f"took {elapsed:.0f} s"
 
 
@@ -87,9 +140,24 @@ def test_compare_twice_into_one_directory_leaves_only_the_second_run(tmp_path, c
     assert {"trajectories_stt.png", "trajectories_go_to_goal.png", "tubes_stt.png"} <= first
     assert main(["compare", "omni4", "--policies", "cbf", *common]) == 0
     second = {p.name for p in out.iterdir()}
-    assert second == {"notes.txt", "summary.csv", "episodes.csv", "results.json", "rates.png",
-                      "trajectories_cbf.png", "tubes_cbf.png"}
+    assert second == {
+        "notes.txt",
+        "summary.csv",
+        "episodes.csv",
+        "results.json",
+        "rates.png",
+        "trajectories_cbf.png",
+        "tubes_cbf.png",
+    }
     assert main(["compare", "omni4", "--policies", "cbf", "--no-figures", *common]) == 0
-    assert {p.name for p in out.iterdir()} == {"notes.txt", "summary.csv", "episodes.csv", "results.json"}
+    assert {p.name for p in out.iterdir()} == {
+        "notes.txt",
+        "summary.csv",
+        "episodes.csv",
+        "results.json",
+    }
     assert (out / "notes.txt").read_text() == "mine"
-    assert "cbf" in (out / "summary.csv").read_text() and "go_to_goal" not in (out / "summary.csv").read_text()
+    assert (
+        "cbf" in (out / "summary.csv").read_text()
+        and "go_to_goal" not in (out / "summary.csv").read_text()
+    )

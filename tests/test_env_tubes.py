@@ -1,4 +1,4 @@
-"""Tubes are handed to the env: shipped or cached ones are found, a missing set is a clear error, never a MILP."""
+"""Tubes handed to the env: shipped or cached ones are found, else a clear error; never a MILP."""
 
 import dataclasses
 
@@ -26,9 +26,13 @@ def no_synthesis(monkeypatch, tmp_path):
     return tmp_path
 
 
-@pytest.mark.parametrize("make", [stt_env.parallel_env, lambda sc: stt_env.vector_env(sc, num_envs=2)])
+@pytest.mark.parametrize(
+    "make", [stt_env.parallel_env, lambda sc: stt_env.vector_env(sc, num_envs=2)]
+)
 def test_an_env_without_tubes_for_a_custom_scenario_says_how_to_get_them(make, no_synthesis):
-    with pytest.raises(NoTubesError, match=r"omni2_custom.*no shipped or cached tubes.*reference_tubes\(scenario\)"):
+    with pytest.raises(
+        NoTubesError, match=r"omni2_custom.*no shipped or cached tubes.*reference_tubes\(scenario\)"
+    ):
         make(_custom())
 
 
@@ -42,7 +46,9 @@ def test_explicit_synthesis_is_cached_and_then_found_by_the_env(monkeypatch, tmp
     monkeypatch.setenv("STT_ENV_CACHE", str(tmp_path))
     sc = _custom()
     tubes = stt_env.reference_tubes(sc)  # the explicit call: synthesises and caches
-    monkeypatch.setattr(reference, "synthesize_milp", lambda *a, **k: pytest.fail("synthesised twice"))
+    monkeypatch.setattr(
+        reference, "synthesize_milp", lambda *a, **k: pytest.fail("synthesised twice")
+    )
     env = stt_env.parallel_env(sc)
     assert env.tubes == tubes and stt_env.verify(sc, env.tubes).ok
 

@@ -1,6 +1,6 @@
 """The package's layers, read from the imports (ast): downward only, no cycles, no hidden imports.
 
-:data:`LAYERS` is the declared order, bottom first (docs/evaluation.md, "Architecture", draws it). A module
+:data:`LAYERS` is the declared order, bottom first (docs/evaluation.md, "Architecture"). A module
 may import modules of its own layer or of a lower one; the import graph has no cycle; no module
 but ``__main__`` imports the ``stt_env`` facade; imports inside functions are only of
 :data:`LAZY` (optional or slow third-party modules). A new module goes into a layer here.
@@ -14,16 +14,46 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: Bottom first; names are module patterns (fnmatch) under the installed package names.
 LAYERS = (
-    ("base", ["stt_env._checkout", "stt_env.validate", "stt_env.bernstein", "stt_env.geometry", "stt_env.policy",
-              "stt_env.tables", "stt_env.progress", "stt_env.outputs", "stt_env.results"]),
-    ("model", ["stt_env.dynamics", "stt_env.dynamics.*", "stt_env.scenarios", "stt_env.tubes", "stt_env.options",
-               "stt_env.paper"]),
+    (
+        "base",
+        [
+            "stt_env._checkout",
+            "stt_env.validate",
+            "stt_env.bernstein",
+            "stt_env.geometry",
+            "stt_env.policy",
+            "stt_env.tables",
+            "stt_env.progress",
+            "stt_env.outputs",
+            "stt_env.results",
+        ],
+    ),
+    (
+        "model",
+        [
+            "stt_env.dynamics",
+            "stt_env.dynamics.*",
+            "stt_env.scenarios",
+            "stt_env.tubes",
+            "stt_env.options",
+            "stt_env.paper",
+        ],
+    ),
     ("verification", ["stt_env.verification", "stt_env.plot"]),
     ("synthesis", ["stt_env.synthesis", "stt_env.synthesis.*"]),
     ("core", ["stt_env.scoring", "stt_env.core"]),
     ("envs", ["stt_env.render", "stt_env.environment", "stt_env.vector"]),
-    ("policies", ["stt_env.policy_registry", "stt_env.controller", "stt_env.shielding", "stt_env.shield_wrapper",
-                  "stt_env.baselines", "stt_env.baselines.*"]),
+    (
+        "policies",
+        [
+            "stt_env.policy_registry",
+            "stt_env.controller",
+            "stt_env.shielding",
+            "stt_env.shield_wrapper",
+            "stt_env.baselines",
+            "stt_env.baselines.*",
+        ],
+    ),
     ("suites", ["stt_env.suites"]),
     ("rollout", ["stt_env.rollout"]),
     ("execution", ["stt_env.execution", "stt_env.ray_backend"]),
@@ -34,14 +64,26 @@ LAYERS = (
 )
 
 #: Third-party modules that may be imported inside a function: optional, or slow to import.
-LAZY = ("matplotlib", "mpl_toolkits", "ray", "torch", "pymunk", "z3",
-        "scipy.stats", "scipy.ndimage", "scipy.sparse")
+LAZY = (
+    "matplotlib",
+    "mpl_toolkits",
+    "ray",
+    "torch",
+    "pymunk",
+    "z3",
+    "scipy.stats",
+    "scipy.ndimage",
+    "scipy.sparse",
+)
 
 
 def _modules() -> dict[str, tuple[Path, bool]]:
-    """Module name -> (file, is a package), for stt_env/ and baselines/ (installed as stt_env.baselines)."""
+    """Module name -> (file, is a package): stt_env/ and baselines/ (as stt_env.baselines)."""
     out = {}
-    for base, prefix in ((ROOT / "stt_env", ["stt_env"]), (ROOT / "baselines", ["stt_env", "baselines"])):
+    for base, prefix in (
+        (ROOT / "stt_env", ["stt_env"]),
+        (ROOT / "baselines", ["stt_env", "baselines"]),
+    ):
         for f in base.rglob("*.py"):
             parts = prefix + list(f.relative_to(base).with_suffix("").parts)
             pkg = parts[-1] == "__init__"
@@ -61,7 +103,9 @@ def _imports(name: str) -> tuple[set[str], list[tuple[int, str]]]:
 
     def visit(node: ast.AST, in_function: bool) -> None:
         for child in ast.iter_child_nodes(node):
-            nested = in_function or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
+            nested = in_function or isinstance(
+                child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)
+            )
             targets: list[str] = []
             if isinstance(child, ast.Import):
                 targets = [a.name for a in child.names]
@@ -72,7 +116,9 @@ def _imports(name: str) -> tuple[set[str], list[tuple[int, str]]]:
                 else:
                     module = child.module
                 if module == "stt_env" or module.startswith("stt_env."):
-                    subs = [f"{module}.{a.name}" for a in child.names if f"{module}.{a.name}" in MODULES]
+                    subs = [
+                        f"{module}.{a.name}" for a in child.names if f"{module}.{a.name}" in MODULES
+                    ]
                     targets = subs or [module]
                 else:  # "from scipy import stats" imports scipy.stats
                     targets = [f"{module}.{a.name}" for a in child.names]
@@ -88,8 +134,12 @@ def _imports(name: str) -> tuple[set[str], list[tuple[int, str]]]:
 
 
 def _layer(name: str) -> int:
-    hits = [i for i, (_, pats) in enumerate(LAYERS) if any(fnmatch.fnmatchcase(name, p) for p in pats)]
-    assert len(hits) == 1, f"module {name} is in {len(hits)} layers of LAYERS (tests/test_layering.py); put it in one"
+    hits = [
+        i for i, (_, pats) in enumerate(LAYERS) if any(fnmatch.fnmatchcase(name, p) for p in pats)
+    ]
+    assert len(hits) == 1, (
+        f"module {name} is in {len(hits)} layers of LAYERS (tests/test_layering.py); put it in one"
+    )
     return hits[0]
 
 
@@ -105,7 +155,10 @@ def test_imports_point_down_or_sideways_only():
             if name != "stt_env.__main__" and target == "stt_env" and name != "stt_env":
                 bad.append(f"{name} imports the stt_env facade")
             elif target in MODULES and _layer(target) > _layer(name):
-                bad.append(f"{name} ({LAYERS[_layer(name)][0]}) imports {target} ({LAYERS[_layer(target)][0]})")
+                bad.append(
+                    f"{name} ({LAYERS[_layer(name)][0]}) imports {target} "
+                    f"({LAYERS[_layer(target)][0]})"
+                )
     assert bad == []
 
 
@@ -118,7 +171,9 @@ def test_the_import_graph_has_no_cycle():
         state[n] = 1
         for m in graph[n]:
             if state.get(m) == 1:
-                cycles.append(" -> ".join(path[path.index(m):] + [n, m]) if m in path else f"{n} -> {m}")
+                cycles.append(
+                    " -> ".join(path[path.index(m) :] + [n, m]) if m in path else f"{n} -> {m}"
+                )
             elif m not in state:
                 walk(m, path + [n])
         state[n] = 2
@@ -135,7 +190,10 @@ def test_no_imports_inside_functions_but_optional_heavy_ones():
     for name in MODULES:
         for line, target in _imports(name)[1]:
             if not any(target == lazy or target.startswith(lazy + ".") for lazy in LAZY):
-                bad.append(f"{MODULES[name][0].relative_to(ROOT)}:{line} imports {target} inside a function")
+                bad.append(
+                    f"{MODULES[name][0].relative_to(ROOT)}:{line} imports {target} "
+                    "inside a function"
+                )
     assert bad == []
 
 

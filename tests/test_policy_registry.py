@@ -10,8 +10,16 @@ import pytest
 
 from stt_env import baselines
 from stt_env.controller import STTController
-from stt_env.policy_registry import (BUILTIN, BUILTIN_WRAPPERS, ENTRY_POINT_GROUP, POLICIES, WRAPPER_GROUP,
-                                     make_policy, register_policy, resolve_policy)
+from stt_env.policy_registry import (
+    BUILTIN,
+    BUILTIN_WRAPPERS,
+    ENTRY_POINT_GROUP,
+    POLICIES,
+    WRAPPER_GROUP,
+    make_policy,
+    register_policy,
+    resolve_policy,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -46,16 +54,20 @@ def test_register_policy_refuses_a_taken_name_and_bad_names(monkeypatch):
 
 
 def test_a_third_party_entry_point_is_found_by_evaluate(tmp_path):
-    (tmp_path / "thirdparty_policy.py").write_text(textwrap.dedent("""
+    (tmp_path / "thirdparty_policy.py").write_text(
+        textwrap.dedent("""
         from stt_env.baselines import GoToGoal
 
         class Hold(GoToGoal):
             name = "hold"
-    """))
+    """)
+    )
     info = tmp_path / "thirdparty_policy-1.0.dist-info"
     info.mkdir()
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: thirdparty-policy\nVersion: 1.0\n")
-    (info / "entry_points.txt").write_text(f"[{ENTRY_POINT_GROUP}]\nhold = thirdparty_policy:Hold\n")
+    (info / "entry_points.txt").write_text(
+        f"[{ENTRY_POINT_GROUP}]\nhold = thirdparty_policy:Hold\n"
+    )
     code = textwrap.dedent("""
         import stt_env
         from stt_env.policy_registry import POLICIES
@@ -65,7 +77,13 @@ def test_a_third_party_entry_point_is_found_by_evaluate(tmp_path):
         print(type(POLICIES["hold"]()).__module__)
     """)
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), str(ROOT)]), MPLBACKEND="Agg")
-    out = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path, capture_output=True, text=True,
-                         timeout=300)
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        env=env,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "thirdparty_policy"

@@ -30,11 +30,15 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
     parser = argparse.ArgumentParser(
         prog="stt-env",
-        description="Spatiotemporal-tube control: verify and synthesise tubes, score policies against the "
+        description="Spatiotemporal-tube control: verify and synthesise tubes, score policies "
+        "against the "
         "STT controller on multi-agent reach-avoid-stay tasks.",
     )
-    parser.add_argument("--debug", action="store_true",
-                        help="print the traceback of an error before its one-line message (or set STT_ENV_DEBUG=1)")
+    parser.add_argument(
+        "--debug",
+        action="store_true",
+        help="print the traceback of an error before its one-line message (or set STT_ENV_DEBUG=1)",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     for module in SUBCOMMANDS:
         module.add(sub)

@@ -16,11 +16,20 @@ __all__ = ["add", "run"]
 
 def add(sub) -> None:
     """The ``bench`` subparser."""
-    p = sub.add_parser("bench", help="time env steps per policy (built-in), or run the benchmarks/ scripts")
-    p.add_argument("scenario", nargs="?", default="omni4", help="scenario for the built-in timing (default omni4)")
+    p = sub.add_parser(
+        "bench", help="time env steps per policy (built-in), or run the benchmarks/ scripts"
+    )
+    p.add_argument(
+        "scenario",
+        nargs="?",
+        default="omni4",
+        help="scenario for the built-in timing (default omni4)",
+    )
     p.add_argument("--policies", default=DEFAULT_POLICIES, help="comma-separated policies to time")
     p.add_argument("--episodes", type=int, default=1, help="episodes per policy (default 1)")
-    p.add_argument("--scripts", action="store_true", help="run every benchmarks/*.py instead (long)")
+    p.add_argument(
+        "--scripts", action="store_true", help="run every benchmarks/*.py instead (long)"
+    )
     p.set_defaults(run=run)
 
 
@@ -42,8 +51,10 @@ def run(args) -> int:
     for name in names:
         resolve_policy(name)  # a bad name fails before the table starts
     tubes = tubes_for(scenario)
-    print(f"{scenario.name}: {args.episodes} episode(s) of {scenario.max_cycles} steps, "
-          f"{len(scenario.agents)} agents\n")
+    print(
+        f"{scenario.name}: {args.episodes} episode(s) of {scenario.max_cycles} steps, "
+        f"{len(scenario.agents)} agents\n"
+    )
     print("| policy | wall time (s) | env steps/s | T-RAS success |")
     print("|---|---:|---:|---:|")
     for name in names:
@@ -51,5 +62,9 @@ def run(args) -> int:
         res = evaluation.evaluate(name, scenario, episodes=args.episodes, tubes=tubes)
         wall = time.perf_counter() - t0
         steps = sum(r.steps for r in res.records)
-        print(f"| {name} | {wall:.2f} | {steps / wall:,.0f} | {res.summary['tras_success_rate']:.0%} |", flush=True)
+        print(
+            f"| {name} | {wall:.2f} | {steps / wall:,.0f} | "
+            f"{res.summary['tras_success_rate']:.0%} |",
+            flush=True,
+        )
     return 0

@@ -1,4 +1,4 @@
-"""``stt-env benchmark --suite NAME``: every policy on every entry of a suite, the leaderboard files."""
+"""``stt-env benchmark --suite NAME``: every policy on every entry of a suite, the leaderboard."""
 
 from __future__ import annotations
 
@@ -16,14 +16,23 @@ __all__ = ["add", "run"]
 
 def add(sub) -> None:
     """The ``benchmark`` subparser."""
-    p = sub.add_parser("benchmark",
-                       help="run every policy on every scenario of a suite: leaderboard CSV/JSON/figure")
+    p = sub.add_parser(
+        "benchmark",
+        help="run every policy on every scenario of a suite: leaderboard CSV/JSON/figure",
+    )
     p.add_argument("--suite", default="standard-v0", help="suite name (default standard-v0)")
-    p.add_argument("--policies", default=leaderboard.DEFAULT_POLICIES,
-                   help=f"comma-separated names or import paths (default {leaderboard.DEFAULT_POLICIES})")
-    p.add_argument("--episodes", type=int, default=20, help="episodes per policy and entry (default 20)")
+    p.add_argument(
+        "--policies",
+        default=leaderboard.DEFAULT_POLICIES,
+        help=f"comma-separated names or import paths (default {leaderboard.DEFAULT_POLICIES})",
+    )
+    p.add_argument(
+        "--episodes", type=int, default=20, help="episodes per policy and entry (default 20)"
+    )
     add_execution_options(p, workers=2)
-    p.add_argument("--scenarios", default=None, help="comma-separated entries to run (default: all)")
+    p.add_argument(
+        "--scenarios", default=None, help="comma-separated entries to run (default: all)"
+    )
     p.add_argument("--out", default=None, help="output directory (default out/benchmark/<suite>)")
     p.add_argument("--no-figure", action="store_true", help="skip heatmap.png")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -44,7 +53,9 @@ def _writable_dir(path: Path) -> None:
 def run(args) -> int:
     """Validate everything, run, print the tables, write the files."""
     if args.episodes < 1 or args.workers < 1:
-        raise ValueError(f"--episodes and --workers must be >= 1, got {args.episodes} and {args.workers}")
+        raise ValueError(
+            f"--episodes and --workers must be >= 1, got {args.episodes} and {args.workers}"
+        )
     suite = get_suite(args.suite)
     names = [s.strip() for s in args.scenarios.split(",") if s.strip()] if args.scenarios else None
     suite.select(names)
@@ -57,11 +68,21 @@ def run(args) -> int:
     _writable_dir(out)
     if args.backend == "ray":
         import_ray()  # the install hint before the tubes are checked
-    board = leaderboard.run_benchmark(suite, policies, args.episodes, args.workers, names,
-                                      progress=not args.quiet, backend=args.backend)
+    board = leaderboard.run_benchmark(
+        suite,
+        policies,
+        args.episodes,
+        args.workers,
+        names,
+        progress=not args.quiet,
+        backend=args.backend,
+    )
     where = "Ray tasks" if args.backend == "ray" else f"worker(s) on {os.cpu_count()} cores"
-    print(f"{suite.name}: {len(board.entries)} entries x {len(policies)} policies, {args.episodes} episodes "
-          f"each, {args.workers} {where}, {board.wall_time:.0f} s\n")
+    print(
+        f"{suite.name}: {len(board.entries)} entries x {len(policies)} policies, "
+        f"{args.episodes} episodes "
+        f"each, {args.workers} {where}, {board.wall_time:.0f} s\n"
+    )
     print(board.markdown())
     written = leaderboard.write_leaderboard(board, out, figure=not args.no_figure)
     print(f"\nwrote {len(written)} files to {out}/: " + ", ".join(p.name for p in written))

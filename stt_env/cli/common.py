@@ -1,4 +1,4 @@
-"""What the subcommands share: the one-line error, output checks, scenario, tube and policy arguments."""
+"""What the subcommands share: the one-line error, output checks, scenario/tube/policy arguments."""
 
 from __future__ import annotations
 
@@ -8,8 +8,16 @@ from pathlib import Path
 from ..scenarios import get_scenario, load_scenario
 from ..synthesis import reference
 
-__all__ = ["CLIError", "check_output", "scenario_from_arg", "tubes_for", "policy_list", "add_execution_options",
-           "DEFAULT_POLICIES", "DEMO_POLICIES"]
+__all__ = [
+    "CLIError",
+    "check_output",
+    "scenario_from_arg",
+    "tubes_for",
+    "policy_list",
+    "add_execution_options",
+    "DEFAULT_POLICIES",
+    "DEMO_POLICIES",
+]
 
 DEFAULT_POLICIES = "stt,go_to_goal,potential_field,cbf,random"
 #: The demo adds the learned baselines (weights are shipped for the built-ins).
@@ -20,7 +28,9 @@ class CLIError(Exception):
     """An error reported to the user as one line."""
 
 
-def check_output(path: str, option: str, directory: bool = False, make_parents: bool = True) -> None:
+def check_output(
+    path: str, option: str, directory: bool = False, make_parents: bool = True
+) -> None:
     """``CLIError`` now, before any work, when ``path`` cannot be written as a file (as a
     directory when ``directory``); missing parent directories are fine if ``make_parents``."""
     p = Path(path)
@@ -51,7 +61,7 @@ def scenario_from_arg(name: str, **overrides):
 
 
 def tubes_for(scenario):
-    """The tubes the command line hands to the env: shipped, cached, or synthesised once and cached."""
+    """The tubes the command line hands to the env: shipped, cached, or synthesised and cached."""
     return reference.reference_tubes(scenario)
 
 
@@ -65,9 +75,17 @@ def policy_list(text: str) -> list[str]:
 
 def add_execution_options(p, workers: int) -> None:
     """``--workers`` (default ``workers``) and ``--backend``: where the episodes run."""
-    p.add_argument("--workers", type=int, default=workers,
-                   help=f"worker processes, or with --backend ray 2 x W Ray tasks (default {workers}; "
-                        "results do not depend on it)")
-    p.add_argument("--backend", choices=("local", "ray"), default="local",
-                   help="local (default: this process or a process pool) or ray (Ray tasks: a running Ray "
-                        "found via RAY_ADDRESS, else a local one with W CPUs; pip install ray)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=workers,
+        help=f"worker processes, or with --backend ray 2 x W Ray tasks (default {workers}; "
+        "results do not depend on it)",
+    )
+    p.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local (default: this process or a process pool) or ray (Ray tasks: a running Ray "
+        "found via RAY_ADDRESS, else a local one with W CPUs; pip install ray)",
+    )

@@ -13,13 +13,17 @@ __all__ = ["add", "run"]
 
 def add(sub) -> None:
     """The ``render`` subparser."""
-    p = sub.add_parser("render", help="roll out one episode of a policy and save it as an animated GIF")
+    p = sub.add_parser(
+        "render", help="roll out one episode of a policy and save it as an animated GIF"
+    )
     p.add_argument("scenario", help="registered scenario name or a scenario JSON file")
     p.add_argument("--policy", default="stt", help="policy name or import path (default stt)")
     p.add_argument("--out", required=True, help="output file (.gif)")
     p.add_argument("--seed", type=int, default=0, help="episode seed")
     p.add_argument("--fps", type=int, default=25, help="frames per second of the GIF")
-    p.add_argument("--max-frames", type=int, default=125, help="frames drawn (every k-th step; default 125)")
+    p.add_argument(
+        "--max-frames", type=int, default=125, help="frames drawn (every k-th step; default 125)"
+    )
     p.set_defaults(run=run)
 
 
@@ -45,6 +49,9 @@ def run(args) -> int:
     env.close()
     path = save_episode_gif(frames, args.out, fps=args.fps)
     verdict = "T-RAS satisfied" if rec.tras_success else "T-RAS violated"
-    print(f"{scenario.name} / {policy_label(args.policy)}, seed {args.seed}: {verdict}"
-          + (f" ({rec.error})" if rec.error else "") + f"; {len(frames)} frames, wrote {path}")
+    print(
+        f"{scenario.name} / {policy_label(args.policy)}, seed {args.seed}: {verdict}"
+        + (f" ({rec.error})" if rec.error else "")
+        + f"; {len(frames)} frames, wrote {path}"
+    )
     return 0

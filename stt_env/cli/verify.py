@@ -14,11 +14,16 @@ __all__ = ["add", "run"]
 
 def add(sub) -> None:
     """The ``verify`` subparser."""
-    p = sub.add_parser("verify", help="verify a tube set (JSON file, 'paper' or 'shipped') against a scenario")
+    p = sub.add_parser(
+        "verify", help="verify a tube set (JSON file, 'paper' or 'shipped') against a scenario"
+    )
     p.add_argument("scenario", help="registered scenario name or a scenario JSON file")
     p.add_argument(
-        "tubes", nargs="?", default="paper",
-        help="tube set JSON file, 'paper' (the paper's printed tubes, default) or 'shipped' (the built-in's JSON)",
+        "tubes",
+        nargs="?",
+        default="paper",
+        help="tube set JSON file, 'paper' (the paper's printed tubes, default) or 'shipped' "
+        "(the built-in's JSON)",
     )
     p.add_argument("--radius", type=float, default=None, help="override the agent radius (m)")
     p.set_defaults(run=run)
@@ -27,7 +32,9 @@ def add(sub) -> None:
 def tubes_from_arg(scenario, spec: str):
     """A tube set JSON file, ``"paper"`` or ``"shipped"``."""
     if not spec.strip():
-        raise CLIError(f"tubes argument {spec!r} is empty; expected a tube set JSON file, 'paper' or 'shipped'")
+        raise CLIError(
+            f"tubes argument {spec!r} is empty; expected a tube set JSON file, 'paper' or 'shipped'"
+        )
     if spec == "paper":
         return paper_tubes(scenario.name)
     if spec == "shipped":
