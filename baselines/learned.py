@@ -1,12 +1,12 @@
 """The learned baseline: an MLP trained with PPO, run in numpy alone (no torch needed).
 
-``LearnedPolicy()`` (registered as ``"ppo"`` in :data:`baselines.POLICIES`) loads, at
+``LearnedPolicy()`` (registered as ``"ppo"`` in :data:`stt_env.baselines.POLICIES`) loads, at
 ``reset(env)``, the shipped weights for ``env.scenario`` (``stt_env/data/policies/ppo_<name>.npz``,
 made by ``benchmarks/train_ppo.py``) or a file given as ``weights=``. Each step it computes the
-portable features of :mod:`baselines.learned_features` from the default observation and the
-env's tubes, runs the network (:class:`baselines.learned_weights.MLPWeights`) and acts with
+portable features of :mod:`stt_env.baselines.learned_features` from the default observation and the
+env's tubes, runs the network (:class:`stt_env.baselines.learned_weights.MLPWeights`) and acts with
 the deterministic command ``tanh(mu)`` mapped to an action by
-:class:`baselines.learned_actions.CommandMap`. It keeps no state between steps, so ``act``
+:class:`stt_env.baselines.learned_actions.CommandMap`. It keeps no state between steps, so ``act``
 and ``act_batch`` give the same actions.
 """
 
@@ -21,7 +21,7 @@ from .learned_actions import CommandMap
 from .learned_features import FeatureMap
 from .learned_weights import MLPWeights, shipped_weights
 
-__all__ = ["LearnedPolicy"]
+__all__ = ["LearnedPolicy", "ppo_shield_trained"]
 
 _CACHE: dict[tuple[str, float], MLPWeights] = {}
 
@@ -96,3 +96,9 @@ class LearnedPolicy:
 
     def __repr__(self) -> str:
         return f"LearnedPolicy(weights={str(self.weights_path) if self.weights_path else None!r}, algorithm={self.algorithm!r})"
+
+
+def ppo_shield_trained(**kwargs: Any) -> LearnedPolicy:
+    """The registered ``"ppo_shield_trained"`` policy: the weights trained with the shield in the loop."""
+    kwargs.setdefault("algorithm", "ppo-shield")
+    return LearnedPolicy(**kwargs)

@@ -364,12 +364,10 @@ class TubeSet(Mapping[str, Tube]):
         ``Path`` is a file name (``OSError`` if it cannot be read). Strict JSON: duplicate
         keys, NaN/Infinity, deep nesting, non-UTF-8 files and an empty name are ``ValueError``.
         """
-        from .validate import loads_json, read_json
-
         if isinstance(text_or_path, str) and text_or_path.lstrip()[:1] in ("{", "["):
-            data = loads_json(text_or_path, "tube set")
+            data = validate.loads_json(text_or_path, "tube set")
         else:
-            data = read_json(text_or_path)  # names the file; refuses an empty name
+            data = validate.read_json(text_or_path)  # names the file; refuses an empty name
         return cls.from_dict(data)
 
     @classmethod

@@ -10,8 +10,10 @@ from ..bernstein import check_degree
 from ..scenarios import Scenario
 from ..tubes import TubeSet
 from .errors import InfeasibleSpecError, SynthesisTimeout
+from .milp import synthesize_milp
 from .precheck import check_connected
 from .reference import reference_tubes
+from .z3_sop import synthesize_z3
 
 __all__ = ["synthesize", "reference_tubes", "InfeasibleSpecError", "SynthesisTimeout", "BACKENDS"]
 
@@ -67,15 +69,11 @@ def synthesize(
         check_degree(degree)  # before any solver: no MILP with a degree no tube can have
     check_connected(scenario)  # a fast proof of infeasibility for walls, before any solver
     if backend == "milp":
-        from .milp import synthesize_milp
-
         return synthesize_milp(
             scenario, degree=degree, segments=segments, time_limit=time_limit, objective=objective,
             progress=progress, **options,
         )
     if backend == "z3":
-        from .z3_sop import synthesize_z3
-
         if segments is not None or objective != "margin":
             raise ValueError(
                 f"segments={segments!r} and objective={objective!r} are milp settings; the z3 backend "
