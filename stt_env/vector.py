@@ -42,6 +42,7 @@ from .environment import (
     resolve_scenario,
 )
 from .options import EnvOptions
+from .render import EnvRenderer
 from .scenarios import Scenario
 
 __all__ = ["STTVectorEnv", "AgentVectorEnv", "vector_env", "MAX_NUM_ENVS"]
@@ -268,8 +269,6 @@ class STTVectorEnv:
             raise ValueError(f"env_id must be an integer in [0, {self.num_envs}), got {env_id!r}")
         b = int(env_id)
         if b not in self._renderers:
-            from .render import EnvRenderer
-
             self._renderers[b] = EnvRenderer(_EnvView(self, b))
         return self._renderers[b].render()
 

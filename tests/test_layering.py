@@ -54,7 +54,7 @@ LAYERS = (
             "stt_env.baselines.*",
         ],
     ),
-    ("suites", ["stt_env.suites"]),
+    ("suites", ["stt_env.suites", "stt_env.gym_registry"]),
     ("rollout", ["stt_env.rollout"]),
     ("execution", ["stt_env.execution", "stt_env.ray_backend"]),
     ("evaluation", ["stt_env.evaluation"]),
