@@ -4,7 +4,7 @@ State per drone: position p (m) and velocity v (m/s); input u (m/s^2); disturban
 ``w = [w1 (m/s), w2 (m/s^2)]``. Inputs and disturbances are held over a control step and
 integrated exactly in every substep: ``p += (v + w1) h + (u + w2) h^2 / 2``,
 ``v += (u + w2) h``. Each drone is a ball of the scenario's radius. After every substep,
-contacts are resolved inelastically by :func:`stt_env.dynamics.contacts.resolve` (active
+contacts are resolved inelastically (compiled: :mod:`stt_env.kernels.motion`; active
 boxes, then other drones, then the arena; the face z = arena.lo[2] is the floor), which
 also removes the velocity into whatever was hit. Each velocity component is finally
 clipped to the spec's velocity bound, ``sqrt(2 (u_max + d) L_i) + d`` for arena side L_i,
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import last_axis_clip
+from ..kernels.motion import drone_step
 from . import contacts
 from .spec import DYNAMICS
 
@@ -84,15 +84,10 @@ class DroneDynamics:
         B, M = self.num_envs, self.n_agents
         code = np.zeros((B, M), dtype=np.int8)
         partner = np.full((B, M), -1, dtype=np.int16)
-        h = dt / self.substeps
-        acc = action + w[..., 3:]
-        drift = w[..., :3]
-        p, v = self.positions, self.velocities
-        for s in range(self.substeps):
-            dv = acc * h
-            p = p + (v + drift + 0.5 * dv) * h
-            v = v + dv
-            p, v = contacts.resolve(self.geometry, p, v, t + (s + 1) * h, code, partner)
-        self.positions = p
-        self.velocities = last_axis_clip(v, -self.speed_limit, self.speed_limit)
+        action, w = np.ascontiguousarray(action, dtype=float), np.ascontiguousarray(w, dtype=float)
+        p, v = np.empty_like(self.positions), np.empty_like(self.velocities)
+        drone_step(self.positions, self.velocities, action, w, np.ascontiguousarray(t, dtype=float), float(dt),
+                   self.substeps, self.geometry.kernel_args, contacts.CONTACT_ITERATIONS, contacts.CONTACT_TOLERANCE,
+                   self.speed_limit, code, partner, p, v)
+        self.positions, self.velocities = p, v
         return code, partner

@@ -9,8 +9,8 @@ model over the substep, ``R(theta + omega' h / 2) v * sinc(omega' h / 2) + w_xy`
 inputs; the heading is integrated exactly, ``theta += omega' h``, and never takes part in
 contacts.
 
-Contacts. After the free motion of a substep the overlaps are ended exactly in numpy by
-:func:`stt_env.dynamics.contacts.resolve`, each env in its own coordinates, so an env's
+Contacts. After the free motion of a substep the overlaps are ended exactly by the compiled
+:func:`stt_env.kernels.contacts.resolve_env`, each env in its own coordinates, so an env's
 motion is bit-for-bit the same whatever batch it is in. Which envs are resolved is the
 *broadphase*: ``"numpy"`` (the default) resolves all of them; ``"pymunk"`` resolves only
 those that pymunk's collision detection flags. There every robot is a pymunk circle in one
@@ -31,6 +31,8 @@ import math
 
 import numpy as np
 
+from ..kernels.contacts import resolve_envs
+from ..kernels.motion import omni_finish, omni_step, omni_substep
 from . import contacts
 from .spec import DYNAMICS
 
@@ -205,31 +207,26 @@ class OmniDynamics:
         B, M = self.num_envs, self.n_agents
         code = np.zeros((B, M), dtype=np.int8)
         partner = np.full((B, M), -1, dtype=np.int16)
-        h = dt / self.substeps
-        om = action[..., 2] + w[..., 2]
-        half = 0.5 * om * h
-        safe = np.where(half != 0.0, half, 1.0)
-        gain = np.where(half != 0.0, np.sin(safe) / safe, 1.0)  # sinc: exact mean of R over the substep
-        v1, v2 = action[..., 0] * gain, action[..., 1] * gain
-        theta = self.headings
-        start = self.positions
-        p = start
-        for s in range(self.substeps):
-            mid = theta + half
-            c, sn = np.cos(mid), np.sin(mid)
-            vel = np.stack([c * v1 - sn * v2 + w[..., 0], sn * v1 + c * v2 + w[..., 1]], axis=-1)
-            p = p + vel * h
-            theta = theta + om * h
-            t_end = t + (s + 1) * h
-            envs = self._candidates(p, t_end)
-            if isinstance(envs, slice) or envs.size:
-                sub_code, sub_partner = code[envs], partner[envs]
-                q, _ = contacts.resolve(self.geometry, p[envs], None, t_end[envs], sub_code, sub_partner)
-                p[envs] = q
-                code[envs], partner[envs] = sub_code, sub_partner
-        self.headings = theta - (2.0 * math.pi) * np.round(theta / (2.0 * math.pi))
+        action, w = np.ascontiguousarray(action, dtype=float), np.ascontiguousarray(w, dtype=float)
+        t = np.ascontiguousarray(t, dtype=float)
+        start, theta = self.positions, self.headings.copy()
+        p, vel = np.empty_like(start), np.empty_like(start)
+        geom, iters, tol = self.geometry.kernel_args, contacts.CONTACT_ITERATIONS, contacts.CONTACT_TOLERANCE
+        if self.broadphase == "numpy":
+            omni_step(start, theta, action, w, t, float(dt), self.substeps, geom, iters, tol, code, partner, p, vel)
+        else:  # pymunk picks the envs to resolve after each substep's free motion
+            h = dt / self.substeps
+            p[:] = start
+            for s in range(self.substeps):
+                omni_substep(p, theta, action, w, h)
+                t_end = t + (s + 1) * h
+                mask = np.zeros(B, np.bool_)
+                mask[self._candidates(p, t_end)] = True
+                resolve_envs(p, vel, False, t_end, mask, *geom, iters, tol, code, partner)
+            omni_finish(start, p, theta, float(dt), vel)
+        self.headings = theta
         self.positions = p
-        self.velocities = (p - start) / dt
+        self.velocities = vel
         return code, partner
 
     def __getstate__(self) -> dict:

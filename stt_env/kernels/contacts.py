@@ -1,0 +1,274 @@
+"""Compiled contact resolution: the rounds of :mod:`stt_env.dynamics.contacts`, one env at a time.
+
+Every function takes plain arrays: ``p``, ``v`` (S, M, dim) centres (m) and velocities
+(m/s), ``code`` / ``partner`` (S, M) the step's contacts, and the static geometry of
+:class:`~stt_env.dynamics.contacts.ArenaGeometry` (free-space corners ``lo``/``hi`` (dim,),
+radius ``r`` (m), box corners and velocities (K, dim), activity windows (K,) (s)). Each env
+is resolved on its own, with the same floating-point operations in the same order as the
+numpy reference kept in ``tests/oracle_contacts.py``, so an env's contacts never depend on
+the batch. Arrays are changed in place.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["resolve_env", "resolve_envs", "box_corners", "NONE", "WALL", "FLOOR", "OBSTACLE", "AGENT"]
+
+NONE, WALL, FLOOR, OBSTACLE, AGENT = 0, 1, 2, 3, 4
+
+
+@njit(cache=True)
+def box_corners(box_lo, box_hi, box_vel, any_moving, t, k, d):
+    """Corners (lo_d, hi_d) on axis ``d`` of box ``k`` at time ``t`` (s)."""
+    if any_moving:
+        return box_lo[k, d] + box_vel[k, d] * t, box_hi[k, d] + box_vel[k, d] * t
+    return box_lo[k, d], box_hi[k, d]
+
+
+@njit(cache=True)
+def _mark(code, partner, b, i, new_code, new_partner):
+    if new_code > code[b, i]:
+        code[b, i] = new_code
+        partner[b, i] = new_partner
+
+
+@njit(cache=True)
+def _into_arena(p, v, has_v, b, lo, hi, floor, tol, code, partner):
+    """Clamp env ``b``'s centres into [lo, hi] when one is out by more than ``tol``."""
+    M, D = p.shape[1], p.shape[2]
+    any_hit = False
+    for i in range(M):
+        for d in range(D):
+            if p[b, i, d] < lo[d] - tol or p[b, i, d] > hi[d] + tol:
+                any_hit = True
+    if not any_hit:
+        return
+    for i in range(M):
+        hit = False
+        on_floor = False
+        for d in range(D):
+            x = p[b, i, d]
+            below = x < lo[d] - tol
+            above = x > hi[d] + tol
+            hit = hit or below or above
+            if floor and d == 2:
+                on_floor = below
+            p[b, i, d] = min(max(x, lo[d]), hi[d])
+            if has_v:
+                if below:
+                    v[b, i, d] = max(v[b, i, d], 0.0)
+                elif above:
+                    v[b, i, d] = min(v[b, i, d], 0.0)
+        if floor and on_floor:
+            _mark(code, partner, b, i, FLOOR, -1)
+        if hit and not (floor and on_floor):
+            _mark(code, partner, b, i, WALL, -1)
+
+
+@njit(cache=True)
+def _out_of_boxes(p, v, has_v, b, t, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving,
+                  tol, code, partner):
+    """Push env ``b``'s agents out of each active box in turn; returns the deepest overlap (m)."""
+    M, D = p.shape[1], p.shape[2]
+    deepest = 0.0
+    q = np.empty(D)
+    nrm = np.empty(D)
+    for k in range(box_lo.shape[0]):
+        if not (box_on[k] <= t and t <= box_off[k]):
+            continue
+        for i in range(M):
+            ss = 0.0
+            for d in range(D):
+                lk, hk = box_corners(box_lo, box_hi, box_vel, any_moving, t, k, d)
+                q[d] = min(max(p[b, i, d], lk), hk)
+                diff = p[b, i, d] - q[d]
+                ss = diff * diff if d == 0 else ss + diff * diff
+            dist = math.sqrt(ss)
+            overlap = r - dist
+            if not overlap > tol:
+                continue
+            if dist > 0.0:
+                for d in range(D):
+                    nrm[d] = (p[b, i, d] - q[d]) / dist
+                    p[b, i, d] = q[d] + nrm[d] * r
+            else:  # the centre is inside: leave through the nearest face
+                best, face = np.inf, 0
+                for f in range(2 * D):
+                    d = f % D
+                    lk, hk = box_corners(box_lo, box_hi, box_vel, any_moving, t, k, d)
+                    depth = p[b, i, d] - lk if f < D else hk - p[b, i, d]
+                    if depth < best:
+                        best, face = depth, f
+                axis = face % D
+                lk, hk = box_corners(box_lo, box_hi, box_vel, any_moving, t, k, axis)
+                for d in range(D):
+                    nrm[d] = 0.0
+                if face < D:
+                    p[b, i, axis] = lk - r
+                    nrm[axis] = -1.0
+                else:
+                    p[b, i, axis] = hk + r
+                    nrm[axis] = 1.0
+                overlap = r + best
+            if has_v:
+                vn = 0.0
+                for d in range(D):
+                    x = (v[b, i, d] - box_vel[k, d]) * nrm[d]
+                    vn = x if d == 0 else vn + x
+                if vn < 0.0:
+                    for d in range(D):
+                        v[b, i, d] = v[b, i, d] - vn * nrm[d]
+            deepest = max(deepest, overlap)
+            _mark(code, partner, b, i, OBSTACLE, k)
+    return deepest
+
+
+@njit(cache=True)
+def _free_point(x, lo, hi, t, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving, tol, out):
+    """The projection of ``x`` (dim,) onto the free space (arena, then each active box), into ``out``."""
+    D = x.shape[0]
+    for d in range(D):
+        out[d] = min(max(x[d], lo[d]), hi[d])
+    q = np.empty(D)
+    for k in range(box_lo.shape[0]):
+        ss = 0.0
+        for d in range(D):
+            lk, hk = box_corners(box_lo, box_hi, box_vel, any_moving, t, k, d)
+            q[d] = min(max(out[d], lk), hk)
+            diff = out[d] - q[d]
+            ss = diff * diff if d == 0 else ss + diff * diff
+        dist = math.sqrt(ss)
+        active = box_on[k] <= t and t <= box_off[k]
+        if r - dist > tol and dist > 0.0 and active:
+            s = r / dist
+            for d in range(D):
+                out[d] = q[d] + (out[d] - q[d]) * s
+
+
+@njit(cache=True)
+def _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving,
+           tol, code, partner, first, second):
+    """Push env ``b``'s overlapping agents apart, all pairs at once; returns the deepest overlap (m)."""
+    M, D = p.shape[1], p.shape[2]
+    P = first.shape[0]
+    n = np.zeros((P, D))
+    half = np.zeros(P)
+    hit = np.zeros(P, dtype=np.bool_)
+    deepest = 0.0
+    any_hit = False
+    for k in range(P):
+        i, j = first[k], second[k]
+        ss = 0.0
+        for d in range(D):
+            x = p[b, j, d] - p[b, i, d]
+            n[k, d] = x
+            ss = x * x if d == 0 else ss + x * x
+        dist = math.sqrt(ss)
+        overlap = 2.0 * r - dist
+        if overlap > tol:
+            hit[k] = True
+            any_hit = True
+            half[k] = 0.5 * overlap
+            deepest = max(deepest, overlap)
+            if dist > 0.0:
+                for d in range(D):
+                    n[k, d] = n[k, d] / dist
+            else:  # same centre: the first agent to -x, the second to +x
+                for d in range(D):
+                    n[k, d] = 1.0 if d == 0 else 0.0
+    if not any_hit:
+        return 0.0
+    push = np.zeros((M, D))
+    for k in range(P):
+        if hit[k]:
+            for d in range(D):
+                s = half[k] * n[k, d]
+                push[first[k], d] += -s
+                push[second[k], d] += s
+    # the pushes that the arena or a box would undo go to the partners
+    share = np.zeros((M, D))
+    target = np.empty(D)
+    free = np.empty(D)
+    lost_any = False
+    for i in range(M):
+        for d in range(D):
+            target[d] = p[b, i, d] + push[i, d]
+        _free_point(target, lo, hi, t, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving, tol, free)
+        for d in range(D):
+            lost = target[d] - free[d]
+            if lost != 0.0:
+                lost_any = True
+            if push[i, d] != 0.0:
+                share[i, d] = min(max(lost / push[i, d], 0.0), 1.0)
+    extra = np.zeros((M, D))
+    if lost_any:
+        for k in range(P):
+            if hit[k]:
+                fl, sl = 0.0, 0.0
+                for d in range(D):
+                    n2 = n[k, d] * n[k, d]
+                    a, c = n2 * share[first[k], d], n2 * share[second[k], d]
+                    fl = a if d == 0 else fl + a
+                    sl = c if d == 0 else sl + c
+                fl, sl = half[k] * fl, half[k] * sl
+                for d in range(D):
+                    extra[first[k], d] += -sl * n[k, d]
+                    extra[second[k], d] += fl * n[k, d]
+    if has_v:
+        dv = np.zeros((M, D))
+        for k in range(P):
+            if hit[k]:
+                i, j = first[k], second[k]
+                rel = 0.0
+                for d in range(D):
+                    x = (v[b, j, d] - v[b, i, d]) * n[k, d]
+                    rel = x if d == 0 else rel + x
+                if rel < 0.0:
+                    for d in range(D):
+                        s = 0.5 * rel * n[k, d]
+                        dv[i, d] += s
+                        dv[j, d] += -s
+        for i in range(M):
+            for d in range(D):
+                v[b, i, d] = v[b, i, d] + dv[i, d]
+    for i in range(M):
+        for d in range(D):
+            p[b, i, d] = p[b, i, d] + (push[i, d] + extra[i, d])
+    lowest = np.full(M, M)  # each agent's lowest-index partner
+    for k in range(P):
+        if hit[k]:
+            lowest[first[k]] = min(lowest[first[k]], second[k])
+            lowest[second[k]] = min(lowest[second[k]], first[k])
+    for i in range(M):
+        if lowest[i] < M:
+            _mark(code, partner, b, i, AGENT, lowest[i])
+    return deepest
+
+
+@njit(cache=True)
+def resolve_env(p, v, has_v, b, t, lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off,
+                any_moving, first, second, iterations, tol, code, partner):
+    """End every overlap of env ``b`` at time ``t`` (s): rounds of arena, box and agent projection."""
+    for _ in range(iterations):
+        _into_arena(p, v, has_v, b, lo, hi, floor, tol, code, partner)
+        deepest = _out_of_boxes(p, v, has_v, b, t, r, box_lo, box_hi, box_vel, box_on, box_off,
+                                any_moving, tol, code, partner)
+        deepest = max(deepest, _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on,
+                                      box_off, any_moving, tol, code, partner, first, second))
+        if not deepest > tol:
+            return
+    _into_arena(p, v, has_v, b, lo, hi, floor, tol, code, partner)  # rounds exhausted
+
+
+@njit(cache=True)
+def resolve_envs(p, v, has_v, t, mask, lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off,
+                 any_moving, first, second, iterations, tol, code, partner):
+    """:func:`resolve_env` for every env b with ``mask[b]``, at its time ``t[b]`` (S,)."""
+    for b in range(p.shape[0]):
+        if mask[b]:
+            resolve_env(p, v, has_v, b, t[b], lo, hi, r, floor, box_lo, box_hi, box_vel, box_on,
+                        box_off, any_moving, first, second, iterations, tol, code, partner)

@@ -1,0 +1,109 @@
+"""Compiled free motion + contacts of one control step, per env: omni robots and drones.
+
+The integrators of :mod:`stt_env.dynamics.omni` and :mod:`stt_env.dynamics.drone` (see
+their docstrings for the models), with contacts resolved after every substep by
+:func:`stt_env.kernels.contacts.resolve_env`. Shapes: B envs, M agents; positions and
+velocities (B, M, dim) (m, m/s), headings (B, M) (rad), actions (B, M, 3), disturbances
+(B, M, 3) (omni) or (B, M, 6) (drone), times ``t`` (B,) (s) at the step's start; contact
+codes / partners (B, M), updated in place. ``geom`` is the tuple
+:attr:`stt_env.dynamics.contacts.ArenaGeometry.kernel_args`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .contacts import resolve_env
+
+__all__ = ["omni_step", "omni_substep", "omni_finish", "drone_step"]
+
+
+@njit(cache=True)
+def _omni_rates(action, w, h, b, i):
+    """(omega', half-angle, v1 * sinc, v2 * sinc) of robot i of env b for substeps of ``h`` (s)."""
+    om = action[b, i, 2] + w[b, i, 2]
+    half = 0.5 * om * h
+    gain = math.sin(half) / half if half != 0.0 else 1.0  # sinc: exact mean of R over the substep
+    return om, half, action[b, i, 0] * gain, action[b, i, 1] * gain
+
+
+@njit(cache=True)
+def _omni_move(p, theta, action, w, h, b):
+    """One substep of free motion of env b's robots (in place)."""
+    for i in range(p.shape[1]):
+        om, half, v1, v2 = _omni_rates(action, w, h, b, i)
+        mid = theta[b, i] + half
+        c, sn = math.cos(mid), math.sin(mid)
+        p[b, i, 0] = p[b, i, 0] + (c * v1 - sn * v2 + w[b, i, 0]) * h
+        p[b, i, 1] = p[b, i, 1] + (sn * v1 + c * v2 + w[b, i, 1]) * h
+        theta[b, i] = theta[b, i] + om * h
+
+
+@njit(cache=True)
+def _omni_finish(start, p, theta, dt, b, vel):
+    """Wrap env b's headings to [-pi, pi] and set its velocities to displacement / dt."""
+    two_pi = 2.0 * math.pi
+    for i in range(p.shape[1]):
+        theta[b, i] = theta[b, i] - two_pi * np.rint(theta[b, i] / two_pi)
+        for d in range(p.shape[2]):
+            vel[b, i, d] = (p[b, i, d] - start[b, i, d]) / dt
+
+
+@njit(cache=True)
+def omni_step(start, theta, action, w, t, dt, substeps, geom, iterations, tol, code, partner, p, vel):
+    """A control step ``dt`` (s) of every env: ``p`` / ``vel`` (B, M, 2) are written, ``theta``
+    (B, M) is advanced in place, from centres ``start``."""
+    lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second = geom
+    h = dt / substeps
+    for b in range(start.shape[0]):
+        for i in range(start.shape[1]):
+            for d in range(start.shape[2]):
+                p[b, i, d] = start[b, i, d]
+        for s in range(substeps):
+            _omni_move(p, theta, action, w, h, b)
+            resolve_env(p, vel, False, b, t[b] + (s + 1) * h, lo, hi, r, floor, box_lo, box_hi, box_vel,
+                        box_on, box_off, moving, first, second, iterations, tol, code, partner)
+        _omni_finish(start, p, theta, dt, b, vel)
+
+
+@njit(cache=True)
+def omni_substep(p, theta, action, w, h):
+    """Free motion of one substep ``h`` (s) of every env, in place (for an outside broadphase)."""
+    for b in range(p.shape[0]):
+        _omni_move(p, theta, action, w, h, b)
+
+
+@njit(cache=True)
+def omni_finish(start, p, theta, dt, vel):
+    """After :func:`omni_substep`: wrap every heading and write ``vel`` = (p - start) / dt."""
+    for b in range(p.shape[0]):
+        _omni_finish(start, p, theta, dt, b, vel)
+
+
+@njit(cache=True)
+def drone_step(start, start_v, action, w, t, dt, substeps, geom, iterations, tol, speed_limit,
+               code, partner, p, v):
+    """A control step ``dt`` (s) of every env's drones: ``p`` / ``v`` (B, M, 3) are written,
+    velocities finally clipped to ``speed_limit`` (3,) (m/s) per axis."""
+    lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second = geom
+    h = dt / substeps
+    B, M, D = start.shape
+    for b in range(B):
+        for i in range(M):
+            for d in range(D):
+                p[b, i, d] = start[b, i, d]
+                v[b, i, d] = start_v[b, i, d]
+        for s in range(substeps):
+            for i in range(M):
+                for d in range(D):
+                    dv = (action[b, i, d] + w[b, i, D + d]) * h
+                    p[b, i, d] = p[b, i, d] + (v[b, i, d] + w[b, i, d] + 0.5 * dv) * h
+                    v[b, i, d] = v[b, i, d] + dv
+            resolve_env(p, v, True, b, t[b] + (s + 1) * h, lo, hi, r, floor, box_lo, box_hi, box_vel,
+                        box_on, box_off, moving, first, second, iterations, tol, code, partner)
+        for i in range(M):
+            for d in range(D):
+                v[b, i, d] = min(max(v[b, i, d], -speed_limit[d]), speed_limit[d])
