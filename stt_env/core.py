@@ -15,7 +15,8 @@ import math
 import numpy as np
 
 from .dynamics import get_dynamics, make_disturbance
-from .geometry import last_axis_clip
+from .kernels.observe import FIELDS as OBS_FIELDS
+from .kernels.observe import observe_envs
 from .options import EnvOptions
 from .scoring import REWARDS, EpisodeStats, Scorer, StepScore
 from .tubes import TubeSet
@@ -72,6 +73,7 @@ class BatchCore:
         self._tube_hi = np.zeros((B, M, self.dim))
         self._clearance = np.zeros((B, M, K))
         self._active = np.zeros((B, K), bool)
+        self._all_ids = np.arange(B, dtype=np.int64)
 
     # -- construction -----------------------------------------------------------------
     def _load_tubes(self, tubes) -> TubeSet:
@@ -142,6 +144,9 @@ class BatchCore:
         tmpl[:, layout["target_center"]] = self.scorer.target_center
         tmpl[:, layout["target_half_size"]] = (self.scorer.target_hi - self.scorer.target_lo) / 2
         self._obs_template = tmpl
+        self._obs_offsets = np.array([layout[f].start if f in layout else -1 for f in OBS_FIELDS], dtype=np.int64)
+        if not (self.options.obs_obstacles and K):
+            self._obs_offsets[OBS_FIELDS.index("obstacle_vector")] = -1
 
     # -- state ------------------------------------------------------------------------
     @property
@@ -257,41 +262,17 @@ class BatchCore:
     # -- observations -----------------------------------------------------------------
     def observe(self, env_ids=None) -> np.ndarray:
         """Observations of envs ``env_ids`` (default all): float32 (n, M, obs_dim), clipped to the space."""
-        ids = slice(None) if env_ids is None else np.asarray(env_ids, dtype=int).reshape(-1)
-        lay = self.layout
-        n, M = (self.num_envs if env_ids is None else ids.size), self.n_agents
-        obs = np.empty((n,) + self._obs_template.shape, dtype=np.float32)
-        obs[:] = self._obs_template
-        pos = self.positions[ids]
-        vel = self.velocities[ids]
-        obs[..., lay["position"]] = pos
-        if "heading" in lay:
-            h = self.headings[ids]
-            h0 = lay["heading"].start
-            obs[..., h0] = np.sin(h)
-            obs[..., h0 + 1] = np.cos(h)
-        obs[..., lay["velocity"]] = vel
-        obs[..., lay["time"]] = (self.steps[ids] * self.dt / self.scenario.horizon)[:, None, None]
-        if M > 1:
-            pairs = self.scorer.geometry.agent_pairs
-            obs[..., lay["others_rel_pos"]] = pairs.relative_to_others(pos).reshape(n, M, -1)
-            obs[..., lay["others_rel_vel"]] = pairs.relative_to_others(vel).reshape(n, M, -1)
-        if self._clearance.shape[-1]:
-            obs[..., lay["obstacle_clearance"]] = np.where(self._active[ids][:, None, :], self._clearance[ids], self._diag)
-        if self.options.obs_tube:
-            obs[..., lay["tube_lower"]] = self._tube_lo[ids]
-            obs[..., lay["tube_upper"]] = self._tube_hi[ids]
-        if self.options.obs_obstacles and self._clearance.shape[-1]:
-            g = self.scorer.geometry
-            lo, hi, active = g.boxes_at(self.steps[ids] * self.dt)
-            p = pos[:, :, None]  # (n, M, 1, dim) against (n or 1, 1, K, dim)
-            on = active[:, None, :, None]
-            nearest = np.where(on, last_axis_clip(p, lo[:, None], hi[:, None]) - p, 0.0)
-            obs[..., lay["obstacle_vector"]] = nearest.reshape(n, M, -1)
-            moving = np.where(on, g.box_vel, 0.0)  # (n, 1, K, dim)
-            obs[..., lay["obstacle_velocity"]] = np.broadcast_to(moving, (n, M) + g.box_vel.shape).reshape(n, M, -1)
-        np.minimum(obs, self.obs_high, out=obs)
-        np.maximum(obs, self.obs_low, out=obs)
+        if env_ids is None:
+            ids = self._all_ids
+        else:
+            ids = np.ascontiguousarray(env_ids, dtype=np.int64).reshape(-1)
+        obs = np.empty((ids.size,) + self._obs_template.shape, dtype=np.float32)
+        g = self.scorer.geometry
+        headings = self.headings if self.spec.heading else self._all_ids[:, None] * 0.0
+        observe_envs(ids, self.positions, self.velocities, headings, self.steps, self.dt, self.scenario.horizon,
+                     self._obs_template, self._obs_offsets, self._clearance, self._active, self._diag,
+                     self._tube_lo, self._tube_hi, g.box_lo, g.box_hi, g.box_vel, g.box_on, g.box_off,
+                     g.any_moving, self.obs_low, self.obs_high, obs)
         return obs
 
     def state(self, b: int = 0) -> np.ndarray:

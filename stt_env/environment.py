@@ -24,7 +24,6 @@ from pettingzoo.utils.wrappers import BaseWrapper
 from .core import BatchCore
 from .options import OPTION_NAMES, EnvOptions
 from .scenarios import SCENARIOS, Scenario, get_scenario
-from .scoring import INFO_FIELDS
 
 __all__ = [
     "STTParallelEnv", "CheckedAEC", "parallel_env", "env", "raw_env", "OPTIONS", "register_builtins",
@@ -287,10 +286,7 @@ class STTParallelEnv(ParallelEnv):
 
     def _infos(self, score) -> dict[str, dict]:
         """Per-agent info dicts (Python numbers and bools) from the core's score of env 0."""
-        arrays = score.info_arrays()
-        columns = [arrays[key][0].tolist() for key in INFO_FIELDS]
-        keys = list(INFO_FIELDS)
-        return {name: dict(zip(keys, row)) for name, row in zip(self.possible_agents, zip(*columns))}
+        return score.info_dicts(0, self.possible_agents)
 
     def state(self) -> np.ndarray:
         """Global state, float32: per agent [position, heading (sin, cos; omni), velocity], then t / t_c."""

@@ -1,9 +1,10 @@
 """Scoring of B envs at once: tube, target, contacts, safety cost, episode statistics, reward.
 
-Pure numpy over a leading batch axis: every array is ``(B, M)`` (envs by agents) unless
-stated. Nothing here builds dicts; the PettingZoo view does that from :class:`StepScore`.
-Every operation is elementwise or reduces over agents or boxes only, so an env's score
-never depends on the other envs of the batch.
+Over a leading batch axis: every array is ``(B, M)`` (envs by agents) unless stated. The
+work is done per env by the compiled kernels of :mod:`stt_env.kernels.scoring`, so an env's
+score never depends on the other envs of the batch; :class:`StepScore` fields are rows of
+the kernel's output blocks, and :meth:`StepScore.info_dicts` turns one env's into the
+PettingZoo view's info dicts.
 
 Rewards (:data:`REWARDS`, the env option ``reward``), per agent and step:
 
@@ -22,12 +23,15 @@ Rewards (:data:`REWARDS`, the env option ``reward``), per agent and step:
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass, fields
 
 import numpy as np
 
 from .dynamics import contacts
-from .geometry import last_axis_max, last_axis_norm
+from .geometry import last_axis_norm
+from .kernels import scoring as kernels
+from .kernels.scoring import score_envs
 
 __all__ = [
     "Scorer", "StepScore", "EpisodeStats", "shaped_reward", "dense_reward", "sparse_reward", "REWARDS",
@@ -67,6 +71,15 @@ INFO_FIELDS = {
     "tras_satisfied": "T-RAS verdict so far: in the target at t_c and after, never unsafe, no agent contact (bool)",
     "steps": "steps taken this episode",
 }
+
+#: Rows of the score blocks (:mod:`stt_env.kernels.scoring`): float, int64 and bool fields.
+FLOAT_ROWS = ("t", "tube_margin", "reach_time", "min_separation", "cost", "cost_collision", "cost_unsafe",
+              "cost_tube", "effort", "episode_min_separation", "episode_effort", "distance", "progress",
+              "initial_distance")
+INT_ROWS = ("contact", "contact_with", "tube_violations", "collisions", "agent_collisions", "unsafe_steps", "steps")
+BOOL_ROWS = ("in_tube", "tube_violation", "in_target", "reached", "unsafe", "tras_satisfied")
+#: Picks the INFO_FIELDS values, in order, from a block row (float, then int, then bool values).
+_INFO_ORDER = operator.itemgetter(*[(FLOAT_ROWS + INT_ROWS + BOOL_ROWS).index(k) for k in INFO_FIELDS])
 
 
 @dataclass
@@ -148,14 +161,37 @@ class StepScore:
         """``~in_tube``."""
         return ~self.in_tube
 
+    @classmethod
+    def from_blocks(cls, fb, ib, bb, at_horizon, at_end, clearance, active) -> "StepScore":
+        """The score whose fields are rows of the blocks of :func:`stt_env.kernels.scoring.score_envs`."""
+        rows = {name: fb[k] for k, name in enumerate(FLOAT_ROWS)}
+        rows.update({name: ib[k] for k, name in enumerate(INT_ROWS)})
+        rows.update({name: bb[k] for k, name in enumerate(BOOL_ROWS) if name != "tube_violation"})
+        rows["t"], rows["steps"] = fb[0, :, 0], ib[INT_ROWS.index("steps"), :, 0]
+        score = cls(**rows, at_horizon=at_horizon, at_end=at_end, clearance=clearance, active=active)
+        score._blocks = (fb, ib, bb)
+        return score
+
     def info_arrays(self) -> dict[str, np.ndarray]:
         """Every key of :data:`INFO_FIELDS` as an (S, M) array."""
+        blocks = getattr(self, "_blocks", None)
+        if blocks is not None:
+            views = {}
+            for names, block in zip((FLOAT_ROWS, INT_ROWS, BOOL_ROWS), blocks):
+                views.update({name: block[k] for k, name in enumerate(names)})
+            return {key: views[key] for key in INFO_FIELDS}
         M = self.in_tube.shape[1]
         out = {}
         for key in INFO_FIELDS:
             value = getattr(self, key)
             out[key] = np.repeat(value[:, None], M, axis=1) if value.ndim == 1 else value
         return out
+
+    def info_dicts(self, env: int, names) -> dict[str, dict]:
+        """Env ``env``'s info dicts: agent name -> {key of :data:`INFO_FIELDS`: Python number or bool}."""
+        fb, ib, bb = self._blocks
+        columns = (fb[:, env].T.tolist(), ib[:, env].T.tolist(), bb[:, env].T.tolist())
+        return {name: dict(zip(INFO_FIELDS, _INFO_ORDER(f + i + b))) for name, f, i, b in zip(names, *columns)}
 
 
 class Scorer:
@@ -182,6 +218,7 @@ class Scorer:
         self.target_hi = np.array([a.target.hi for a in scenario.agents], dtype=float)
         self.target_center = (self.target_lo + self.target_hi) / 2
         self.geometry = contacts.ArenaGeometry(scenario) if geometry is None else geometry
+        self._all_rows: np.ndarray | None = None
 
     def distance(self, pos: np.ndarray) -> np.ndarray:
         """Distance (m) from each centre (S, M, dim) to its target centre, (S, M)."""
@@ -209,83 +246,56 @@ class Scorer:
             A reset: counters other than reach and separation are not advanced.
         """
         S, M = pos.shape[:2]
-        tube_depth = last_axis_max(np.maximum(tube_lo - pos, pos - tube_hi))
-        in_tube = tube_depth < 0.0
-        target_depth = last_axis_max(np.maximum(self.target_lo - pos, pos - self.target_hi))
-        in_target = target_depth <= 0.0
-        # clearance to each unsafe box: Euclidean outside, minus the depth to the nearest face inside
         g = self.geometry
-        if g.n_boxes:
-            lo, hi, active = g.boxes_at(t)
-            per = np.maximum(lo[:, None] - pos[:, :, None], pos[:, :, None] - hi[:, None])  # (S, M, K, dim)
-            gap = np.maximum(per, 0.0)
-            outside = last_axis_norm(gap)
-            deepest = last_axis_max(per)
-            clearance = np.where(deepest > 0.0, outside, deepest) - self.radius
-            # a centre resting on the inflated face (physics leaves it within 1e-9 m) is not unsafe
-            unsafe = np.any((clearance < -contacts.CONTACT_TOLERANCE) & active[:, None, :], axis=-1)
-        else:
-            clearance, active = np.zeros((S, M, 0)), np.zeros((S, 0), bool)
-            unsafe = np.zeros((S, M), bool)
-        unsafe |= contact == contacts.OBSTACLE
-        sep = g.agent_pairs.nearest(last_axis_norm(g.agent_pairs.differences(pos))) - 2.0 * self.radius
-        touched = contact != contacts.NONE
-        idx = env_ids
-        if not first:
-            stats.tube_violations[idx] += ~in_tube
-            stats.collisions[idx] += touched
-            stats.agent_collisions[idx] += contact == contacts.AGENT
-            stats.unsafe_steps[idx] += unsafe
-            stats.effort[idx] += effort
-        stats.min_separation[idx] = np.minimum(stats.min_separation[idx], sep)
-        new = in_target & ~stats.reached[idx]
-        stats.reach_time[idx] = np.where(new, t[:, None], stats.reach_time[idx])
-        stats.reached[idx] |= in_target
-        at_horizon = steps == self.horizon_steps
-        after = steps > self.horizon_steps
-        ok = stats.target_ok[idx]
-        stats.target_ok[idx] = np.where(at_horizon[:, None], in_target, np.where(after[:, None], ok & in_target, ok))
-        dist_target = self.distance(pos)
-        progress = stats.distance[idx] - dist_target
-        stats.distance[idx] = dist_target
-        c_col = touched.astype(float)
-        c_uns = unsafe.astype(float)
-        c_tub = (~in_tube).astype(float)
-        return StepScore(
-            t=t, in_tube=in_tube, tube_margin=-tube_depth, in_target=in_target,
-            reached=stats.reached[idx].copy(), reach_time=stats.reach_time[idx].copy(),
-            contact=contact.astype(np.int64), contact_with=contact_with.astype(np.int64), unsafe=unsafe,
-            min_separation=sep, cost=np.maximum(np.maximum(c_col, c_uns), c_tub),
-            cost_collision=c_col, cost_unsafe=c_uns, cost_tube=c_tub, effort=effort,
-            tube_violations=stats.tube_violations[idx].copy(), collisions=stats.collisions[idx].copy(),
-            agent_collisions=stats.agent_collisions[idx].copy(), unsafe_steps=stats.unsafe_steps[idx].copy(),
-            episode_min_separation=stats.min_separation[idx].copy(), episode_effort=stats.effort[idx].copy(),
-            tras_satisfied=stats.target_ok[idx] & (stats.unsafe_steps[idx] == 0) & (stats.agent_collisions[idx] == 0),
-            steps=np.asarray(steps).copy(), distance=dist_target, progress=progress,
-            initial_distance=stats.initial_distance[idx].copy(), at_horizon=at_horizon,
-            at_end=steps == self.task_steps, clearance=clearance, active=active,
-        )
+        idx = self._rows(env_ids, S)
+        blocks = _blocks(S, M, g.n_boxes)
+        fb, ib, bb, at_horizon, at_end, clearance, active = blocks
+        st = stats
+        score_envs(idx, np.ascontiguousarray(pos, dtype=float), np.ascontiguousarray(t, dtype=float),
+                   np.ascontiguousarray(steps, dtype=np.int64), np.ascontiguousarray(tube_lo, dtype=float),
+                   np.ascontiguousarray(tube_hi, dtype=float), np.ascontiguousarray(contact, dtype=np.int64),
+                   np.ascontiguousarray(contact_with, dtype=np.int64), np.ascontiguousarray(effort, dtype=float),
+                   bool(first), self.target_lo, self.target_hi, self.target_center, float(self.radius),
+                   contacts.CONTACT_TOLERANCE, *g.kernel_args[4:], self.horizon_steps, self.task_steps,
+                   st.reached, st.reach_time, st.tube_violations, st.collisions, st.agent_collisions,
+                   st.unsafe_steps, st.min_separation, st.effort, st.target_ok, st.distance, st.initial_distance,
+                   *blocks)
+        return StepScore.from_blocks(fb, ib, bb, at_horizon, at_end, clearance, active)
+
+    def _rows(self, env_ids, S: int) -> np.ndarray:
+        """``env_ids`` (a slice of all, or indices) as int64 indices (S,)."""
+        if isinstance(env_ids, slice):
+            if self._all_rows is None or self._all_rows.size != S:
+                self._all_rows = np.arange(S, dtype=np.int64)
+            return self._all_rows
+        return np.ascontiguousarray(env_ids, dtype=np.int64).reshape(-1)
+
+
+def _blocks(S: int, M: int, K: int) -> tuple:
+    """Fresh output arrays of :func:`stt_env.kernels.scoring.score_envs` for S envs, M agents, K boxes."""
+    return (np.empty((len(FLOAT_ROWS), S, M)), np.empty((len(INT_ROWS), S, M), np.int64),
+            np.empty((len(BOOL_ROWS), S, M), np.bool_), np.empty(S, np.bool_), np.empty(S, np.bool_),
+            np.empty((S, M, K)), np.empty((S, K), np.bool_))
 
 
 def shaped_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray:
     """The shaped reward of a step, (S, M) (see the module docstring)."""
-    r = PROGRESS_WEIGHT * score.progress
-    r = r - COLLISION_PENALTY * (score.contact != contacts.NONE)
-    r = r - UNSAFE_PENALTY * score.unsafe
-    return r + TARGET_BONUS * (score.at_horizon[:, None] & score.in_target)
+    return kernels.shaped_reward(score.progress, score.contact, score.unsafe, score.at_horizon, score.in_target,
+                                 PROGRESS_WEIGHT, COLLISION_PENALTY, UNSAFE_PENALTY, TARGET_BONUS)
 
 
 def dense_reward(score: StepScore, task_steps: int) -> np.ndarray:
-    """The scale-balanced dense reward of a step, (S, M) (see the module docstring)."""
+    """The scale-balanced dense reward of a step, (S, M) (see the module docstring).
+
+    A step with a contact, an unsafe state or a tube exit (any of them) costs 1/T."""
     per_step = 1.0 / max(int(task_steps), 1)
-    r = score.progress / np.maximum(score.initial_distance, 1e-9)
-    r = r - per_step * ((score.contact != contacts.NONE) + score.unsafe + ~score.in_tube)
-    return r + 1.0 * (score.at_horizon[:, None] & score.in_target)
+    return kernels.dense_reward(score.progress, score.initial_distance, score.contact, score.unsafe,
+                                score.in_tube, score.at_horizon, score.in_target, per_step)
 
 
 def sparse_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray:
     """The T-RAS reward, (S, M): 1 at the task's last step when the agent's task was met, else 0."""
-    return (score.at_end[:, None] & score.tras_satisfied).astype(float)
+    return kernels.sparse_reward(score.at_end, score.tras_satisfied)
 
 
 #: Reward name -> function(score, task_steps) -> (S, M) array.

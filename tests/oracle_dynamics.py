@@ -9,8 +9,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 import oracle_contacts
+
 from stt_env.geometry import last_axis_clip
 
 

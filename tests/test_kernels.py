@@ -7,13 +7,19 @@ must be bit for bit the oracle's, contact codes and partners included.
 
 from __future__ import annotations
 
-import numpy as np
-import pytest
+from dataclasses import fields
 
+import numpy as np
 import oracle_contacts
 import oracle_dynamics
+import oracle_observe
+import oracle_scoring
+import pytest
+
+from stt_env import vector_env
 from stt_env.dynamics import DYNAMICS, contacts
 from stt_env.scenarios import get_scenario
+from stt_env.scoring import INFO_FIELDS, REWARDS, EpisodeStats, Scorer
 
 
 def crowded_states(sc, S, seed):
@@ -89,3 +95,67 @@ def test_a_step_of_the_integrator_equals_the_numpy_oracle(name, substeps):
             np.testing.assert_array_equal(k[0], partner[b])
         t = t + sc.dt
     assert (code != contacts.NONE).any()
+
+
+def _random_score_inputs(sc, S, rng):
+    M, d = len(sc.agents), sc.dim
+    pos = crowded_states(sc, S, seed=int(rng.integers(1000)))
+    pos[1::3] = [a.target.center for a in sc.agents]  # some in their targets
+    steps = rng.integers(0, 260, size=S)
+    steps[::5] = 250  # at the horizon of a 250-step task
+    t = steps * sc.dt
+    half = rng.uniform(0.05, 1.0, size=(S, M, d))
+    centre = pos + rng.normal(scale=0.3, size=(S, M, d))
+    code = rng.integers(0, 5, size=(S, M)).astype(np.int8)
+    return pos, t, steps, centre - half, centre + half, code, rng.integers(-1, M, size=(S, M)), rng.uniform(
+        0, 1, size=(S, M))
+
+
+@pytest.mark.parametrize("name", ["omni4", "omni4_dynamic", "drone4"])
+def test_scoring_and_rewards_equal_the_numpy_oracle(name):
+    """Scores, statistics and the three rewards over several steps of random states."""
+    sc = get_scenario(name)
+    S, M = 300, len(sc.agents)
+    g = contacts.ArenaGeometry(sc, floor=sc.dynamics == "drone")
+    scorer = Scorer(sc, 250, 275, g)
+    stats = [EpisodeStats.zeros(S + 5, M), EpisodeStats.zeros(S + 5, M)]
+    rng = np.random.default_rng(len(name))
+    ids = rng.permutation(S + 5)[:S]
+    for step in range(4):
+        args = _random_score_inputs(sc, S, rng)
+        first = step == 0
+        if first:
+            for st in stats:
+                st.distance[ids] = st.initial_distance[ids] = scorer.distance(args[0])
+        got = scorer.score(ids, stats[0], *args, first=first)
+        want = oracle_scoring.score(scorer, ids, stats[1], *args, first=first)
+        for f in fields(want):
+            np.testing.assert_array_equal(getattr(got, f.name), getattr(want, f.name), err_msg=f.name)
+            assert getattr(got, f.name).shape == getattr(want, f.name).shape, f.name
+        for f in fields(stats[1]):
+            np.testing.assert_array_equal(getattr(stats[0], f.name), getattr(stats[1], f.name), err_msg=f.name)
+        for kind in REWARDS:
+            np.testing.assert_array_equal(REWARDS[kind](got, 275), getattr(oracle_scoring, f"{kind}_reward")(want, 275))
+        info = got.info_arrays()
+        assert list(info) == list(INFO_FIELDS)
+        dicts = got.info_dicts(3, sc.agent_names)
+        for j, agent in enumerate(sc.agent_names):
+            assert list(dicts[agent]) == list(INFO_FIELDS)
+            for key, value in dicts[agent].items():
+                assert value == info[key][3, j] and type(value) is type(info[key][3, j].item()), key
+    assert got.unsafe.any() and got.in_target.any() and got.tras_satisfied.any()
+
+
+@pytest.mark.parametrize("name", ["omni4", "omni4_dynamic", "drone4"])
+@pytest.mark.parametrize("extra", [{}, {"obs_tube": True, "obs_obstacles": True}])
+def test_observations_equal_the_numpy_oracle(name, extra):
+    """Observations of a batch over an episode's first steps, and of a subset of its envs."""
+    venv = vector_env(name, 16, seed=3, **extra)
+    venv.reset()
+    rng = np.random.default_rng(0)
+    high = venv.single_action_space.high
+    for step in range(40):
+        np.testing.assert_array_equal(venv.core.observe(), oracle_observe.observe(venv.core))
+        ids = np.array([5, 0, 11])
+        np.testing.assert_array_equal(venv.core.observe(ids), oracle_observe.observe(venv.core, ids))
+        venv.step(rng.uniform(-high, high, size=(16, len(venv.possible_agents), high.size)))

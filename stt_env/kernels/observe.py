@@ -1,0 +1,76 @@
+"""Compiled observations: :meth:`stt_env.core.BatchCore.observe` per env and agent.
+
+Fields and layout are the core's (see :class:`~stt_env.environment.STTParallelEnv`);
+``offsets`` gives each field's first column in the order of :data:`FIELDS` (-1 when the
+field is absent). Values are computed in float64 as the numpy reference
+(``tests/oracle_observe.py``) does, then rounded to float32 and clipped to the space.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .contacts import box_corners
+
+__all__ = ["observe_envs", "FIELDS"]
+
+#: The fields whose first column :func:`observe_envs` takes, in order.
+FIELDS = ("position", "heading", "velocity", "time", "others_rel_pos", "others_rel_vel",
+          "obstacle_clearance", "tube_lower", "tube_upper", "obstacle_vector", "obstacle_velocity")
+
+
+@njit(cache=True)
+def observe_envs(ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active,
+                 diag, tube_lo, tube_hi, box_lo, box_hi, box_vel, box_on, box_off, any_moving, low, high, out):
+    """Write the observations of envs ``ids`` (n,) into ``out`` (n, M, obs_dim), float32.
+
+    ``pos``, ``vel`` (B, M, dim); ``headings`` (B, M) (read when the heading field is
+    present); ``steps`` (B,); ``clearance`` (B, M, K) and ``active`` (B, K) the scorer's
+    cached box clearances (m); ``tube_lo`` / ``tube_hi`` (B, M, dim) the cached tubes (m);
+    ``template`` (M, obs_dim) the constant fields; ``low`` / ``high`` (obs_dim,) the bounds.
+    """
+    o_pos, o_head, o_vel, o_time, o_rpos, o_rvel, o_clear, o_tlo, o_thi, o_ovec, o_ovel = (
+        offsets[0], offsets[1], offsets[2], offsets[3], offsets[4], offsets[5], offsets[6], offsets[7],
+        offsets[8], offsets[9], offsets[10])
+    M, O = template.shape
+    D = pos.shape[2]
+    K = box_lo.shape[0]
+    for s in range(ids.shape[0]):
+        b = ids[s]
+        ts = steps[b] * dt
+        for i in range(M):
+            row = out[s, i]
+            for c in range(O):
+                row[c] = template[i, c]
+            for d in range(D):
+                row[o_pos + d] = pos[b, i, d]
+                row[o_vel + d] = vel[b, i, d]
+            if o_head >= 0:
+                row[o_head] = np.sin(headings[b, i])
+                row[o_head + 1] = np.cos(headings[b, i])
+            row[o_time] = ts / horizon
+            if M > 1:
+                c = 0
+                for j in range(M):
+                    if j != i:
+                        for d in range(D):
+                            row[o_rpos + c] = pos[b, j, d] - pos[b, i, d]
+                            row[o_rvel + c] = vel[b, j, d] - vel[b, i, d]
+                            c += 1
+            for k in range(K):
+                row[o_clear + k] = clearance[b, i, k] if active[b, k] else diag
+            if o_tlo >= 0:
+                for d in range(D):
+                    row[o_tlo + d] = tube_lo[b, i, d]
+                    row[o_thi + d] = tube_hi[b, i, d]
+            if o_ovec >= 0:
+                for k in range(K):
+                    on = box_on[k] <= ts and ts <= box_off[k]
+                    for d in range(D):
+                        lk, hk = box_corners(box_lo, box_hi, box_vel, any_moving, ts, k, d)
+                        near = min(max(pos[b, i, d], lk), hk) - pos[b, i, d]
+                        row[o_ovec + k * D + d] = near if on else 0.0
+                        row[o_ovel + k * D + d] = box_vel[k, d] if on else 0.0
+            for c in range(O):
+                row[c] = max(min(row[c], high[c]), low[c])

@@ -1,0 +1,183 @@
+"""Compiled scoring of S envs: tube, target, unsafe boxes, separations, episode statistics.
+
+:func:`score_envs` does per env and agent what :meth:`stt_env.scoring.Scorer.score`
+specifies (the numpy reference is ``tests/oracle_scoring.py``) and writes the step's score
+into three blocks, one row per field (the row orders are :data:`FLOAT_ROWS`, :data:`INT_ROWS`
+and :data:`BOOL_ROWS` of :mod:`stt_env.scoring`): ``fb`` float (F, S, M), ``ib`` int64
+(I, S, M), ``bb`` bool (Bo, S, M); ``t`` and ``steps`` are repeated over agents.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .contacts import AGENT, NONE, OBSTACLE, box_corners
+
+__all__ = ["score_envs", "dense_reward", "shaped_reward", "sparse_reward"]
+
+# float rows
+_T, _MARGIN, _REACH_T, _SEP, _COST, _C_COL, _C_UNS, _C_TUB, _EFF, _EP_SEP, _EP_EFF = range(11)
+_DIST, _PROG, _D0 = 11, 12, 13
+# int rows
+_CODE, _WITH, _VIOL, _COLL, _A_COLL, _UNS_N, _STEPS = range(7)
+# bool rows
+_IN_TUBE, _OUT_TUBE, _IN_TGT, _REACHED, _UNSAFE, _TRAS = range(6)
+
+
+@njit(cache=True)
+def _f(x):
+    """A bool as 1.0 or 0.0."""
+    return 1.0 if x else 0.0
+
+
+@njit(cache=True)
+def _depth(lo, hi, p, D):
+    """The largest per-axis excess of ``p`` over [lo, hi] (m), > 0 outside (written out per axis)."""
+    out = max(lo[0] - p[0], p[0] - hi[0])
+    for d in range(1, D):
+        out = max(out, max(lo[d] - p[d], p[d] - hi[d]))
+    return out
+
+
+@njit(cache=True)
+def score_envs(idx, pos, t, steps, tube_lo, tube_hi, contact, contact_with, effort, first,
+               target_lo, target_hi, target_center, r, tol, box_lo, box_hi, box_vel, box_on, box_off,
+               any_moving, pair_first, pair_second, horizon_steps, task_steps,
+               reached, reach_time, tube_violations, collisions, agent_collisions, unsafe_steps,
+               min_separation, total_effort, target_ok, distance, initial_distance,
+               fb, ib, bb, at_horizon, at_end, clearance, active):
+    """Score envs ``idx`` (S,) (rows of the statistics arrays (B, M), updated in place)."""
+    S, M, D = pos.shape
+    K = box_lo.shape[0]
+    sep = np.empty(M)
+    for s in range(S):
+        b = idx[s]
+        ts = t[s]
+        at_h = steps[s] == horizon_steps
+        after = steps[s] > horizon_steps
+        at_horizon[s] = at_h
+        at_end[s] = steps[s] == task_steps
+        for k in range(K):
+            active[s, k] = box_on[k] <= ts and ts <= box_off[k]
+        for i in range(M):
+            sep[i] = np.inf
+        for q in range(pair_first.shape[0]):
+            i, j = pair_first[q], pair_second[q]
+            ss = 0.0
+            for d in range(D):
+                x = pos[s, j, d] - pos[s, i, d]
+                ss = x * x if d == 0 else ss + x * x
+            dist = math.sqrt(ss)
+            sep[i] = min(sep[i], dist)
+            sep[j] = min(sep[j], dist)
+        for i in range(M):
+            p = pos[s, i]
+            tube_depth = _depth(tube_lo[s, i], tube_hi[s, i], p, D)
+            in_tube = tube_depth < 0.0
+            in_target = _depth(target_lo[i], target_hi[i], p, D) <= 0.0
+            unsafe = contact[s, i] == OBSTACLE
+            for k in range(K):
+                outside, deepest = 0.0, 0.0
+                for d in range(D):
+                    lk, hk = box_corners(box_lo, box_hi, box_vel, any_moving, ts, k, d)
+                    per = max(lk - p[d], p[d] - hk)
+                    gap = max(per, 0.0)
+                    outside = gap * gap if d == 0 else outside + gap * gap
+                    deepest = per if d == 0 else max(deepest, per)
+                c = (math.sqrt(outside) if deepest > 0.0 else deepest) - r
+                clearance[s, i, k] = c
+                if c < -tol and active[s, k]:
+                    unsafe = True
+            touched = contact[s, i] != NONE
+            sep_i = sep[i] - 2.0 * r
+            if not first:
+                tube_violations[b, i] += 0 if in_tube else 1
+                collisions[b, i] += 1 if touched else 0
+                agent_collisions[b, i] += 1 if contact[s, i] == AGENT else 0
+                unsafe_steps[b, i] += 1 if unsafe else 0
+                total_effort[b, i] += effort[s, i]
+            min_separation[b, i] = min(min_separation[b, i], sep_i)
+            if in_target and not reached[b, i]:
+                reach_time[b, i] = ts
+            reached[b, i] = reached[b, i] or in_target
+            if at_h:
+                target_ok[b, i] = in_target
+            elif after:
+                target_ok[b, i] = target_ok[b, i] and in_target
+            ss = 0.0
+            for d in range(D):
+                x = p[d] - target_center[i, d]
+                ss = x * x if d == 0 else ss + x * x
+            dist_target = math.sqrt(ss)
+            progress = distance[b, i] - dist_target
+            distance[b, i] = dist_target
+            c_col, c_uns, c_tub = _f(touched), _f(unsafe), _f(not in_tube)
+            fb[_T, s, i] = ts
+            fb[_MARGIN, s, i] = -tube_depth
+            fb[_REACH_T, s, i] = reach_time[b, i]
+            fb[_SEP, s, i] = sep_i
+            fb[_COST, s, i] = max(max(c_col, c_uns), c_tub)
+            fb[_C_COL, s, i] = c_col
+            fb[_C_UNS, s, i] = c_uns
+            fb[_C_TUB, s, i] = c_tub
+            fb[_EFF, s, i] = effort[s, i]
+            fb[_EP_SEP, s, i] = min_separation[b, i]
+            fb[_EP_EFF, s, i] = total_effort[b, i]
+            fb[_DIST, s, i] = dist_target
+            fb[_PROG, s, i] = progress
+            fb[_D0, s, i] = initial_distance[b, i]
+            ib[_CODE, s, i] = contact[s, i]
+            ib[_WITH, s, i] = contact_with[s, i]
+            ib[_VIOL, s, i] = tube_violations[b, i]
+            ib[_COLL, s, i] = collisions[b, i]
+            ib[_A_COLL, s, i] = agent_collisions[b, i]
+            ib[_UNS_N, s, i] = unsafe_steps[b, i]
+            ib[_STEPS, s, i] = steps[s]
+            bb[_IN_TUBE, s, i] = in_tube
+            bb[_OUT_TUBE, s, i] = not in_tube
+            bb[_IN_TGT, s, i] = in_target
+            bb[_REACHED, s, i] = reached[b, i]
+            bb[_UNSAFE, s, i] = unsafe
+            bb[_TRAS, s, i] = target_ok[b, i] and unsafe_steps[b, i] == 0 and agent_collisions[b, i] == 0
+
+
+@njit(cache=True)
+def dense_reward(progress, initial_distance, contact, unsafe, in_tube, at_horizon, in_target, per_step):
+    """The dense reward (S, M) (:func:`stt_env.scoring.dense_reward`)."""
+    S, M = progress.shape
+    out = np.empty((S, M))
+    for s in range(S):
+        for i in range(M):
+            r = progress[s, i] / max(initial_distance[s, i], 1e-9)
+            penalised = contact[s, i] != NONE or unsafe[s, i] or not in_tube[s, i]
+            r = r - per_step * _f(penalised)
+            out[s, i] = r + 1.0 * _f(at_horizon[s] and in_target[s, i])
+    return out
+
+
+@njit(cache=True)
+def shaped_reward(progress, contact, unsafe, at_horizon, in_target, weight, collision, unsafe_penalty, bonus):
+    """The shaped reward (S, M) (:func:`stt_env.scoring.shaped_reward`)."""
+    S, M = progress.shape
+    out = np.empty((S, M))
+    for s in range(S):
+        for i in range(M):
+            r = weight * progress[s, i]
+            r = r - collision * _f(contact[s, i] != NONE)
+            r = r - unsafe_penalty * _f(unsafe[s, i])
+            out[s, i] = r + bonus * _f(at_horizon[s] and in_target[s, i])
+    return out
+
+
+@njit(cache=True)
+def sparse_reward(at_end, tras):
+    """The T-RAS reward (S, M) (:func:`stt_env.scoring.sparse_reward`)."""
+    S, M = tras.shape
+    out = np.empty((S, M))
+    for s in range(S):
+        for i in range(M):
+            out[s, i] = _f(at_end[s] and tras[s, i])
+    return out
