@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from .dynamics import get_dynamics, make_disturbance
+from .kernels.actions import clip_actions
 from .kernels.observe import FIELDS as OBS_FIELDS
 from .kernels.observe import observe_envs
 from .options import EnvOptions
@@ -74,6 +75,11 @@ class BatchCore:
         self._clearance = np.zeros((B, M, K))
         self._active = np.zeros((B, K), bool)
         self._all_ids = np.arange(B, dtype=np.int64)
+        # the tubes at every step time of an episode (and one past): a step looks its row up
+        # (the same values as tube_bounds, which evaluates each time on its own)
+        k = np.arange(min(max(self.max_cycles, self.task_steps) + 2, 100_000))
+        table_lo, table_hi = self.tube_bounds(k * self.dt)
+        self._tube_table = np.ascontiguousarray(np.stack([table_lo, table_hi], axis=1))  # (steps, 2, M, dim)
 
     # -- construction -----------------------------------------------------------------
     def _load_tubes(self, tubes) -> TubeSet:
@@ -135,7 +141,6 @@ class BatchCore:
         self.obs_high = np.concatenate([f[2] for f in fields]).astype(np.float32)
         self.act_high = spec.action_bound
         self.act_low = -self.act_high
-        self._act_low_tiled, self._act_high_tiled = np.tile(self.act_low, M), np.tile(self.act_high, M)
         per_lo = [lo] + ([-np.ones(2)] if spec.heading else []) + [-vmax]
         per_hi = [hi] + ([np.ones(2)] if spec.heading else []) + [vmax]
         self.state_low = np.concatenate([np.concatenate(per_lo)] * M + [np.zeros(1)]).astype(np.float32)
@@ -223,13 +228,11 @@ class BatchCore:
 
     def step(self, actions: np.ndarray) -> StepScore:
         """Advance every env by ``dt`` with checked ``actions`` (B, M, act_dim); returns the step's score."""
-        flat = actions.reshape(self.num_envs, -1)  # bounds tiled per agent: (B, M * act_dim) against (M * act_dim,)
-        a = np.minimum(np.maximum(flat, self._act_low_tiled), self._act_high_tiled).reshape(actions.shape)
+        a, effort = clip_actions(np.ascontiguousarray(actions, dtype=float), self.act_low, self.act_high, self.dt)
         t0 = self.t
         w = self.disturbance.sample(t0)
         code, partner = self.dynamics.step(a, w, t0, self.dt)
         self.steps += 1
-        effort = np.sum(a * a, axis=-1) * self.dt
         return self._score(slice(None), self.positions, code, partner, effort)
 
     def tube_bounds(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -248,13 +251,24 @@ class BatchCore:
         done = self.steps >= self.task_steps
         return over & done, over & ~done
 
+    def episode_end_of(self, b: int) -> tuple[bool, bool]:
+        """:meth:`episode_end` of env ``b`` alone, as Python bools."""
+        n = int(self.steps[b])
+        over, done = n >= self.max_cycles, n >= self.task_steps
+        return over and done, over and not done
+
     def _score(self, env_ids, pos, code, partner, effort, first: bool = False) -> StepScore:
         """Score envs ``env_ids`` (indices, or a slice for all) whose centres are ``pos`` (n, M, dim);
         caches what observations need."""
-        t = self.steps[env_ids] * self.dt
-        lo, hi = self.tube_bounds(t)
+        steps = self.steps[env_ids]
+        t = steps * self.dt
+        if steps.size and steps.max() < len(self._tube_table):
+            rows = self._tube_table[steps]  # (n, 2, M, dim)
+            lo, hi = rows[:, 0], rows[:, 1]
+        else:
+            lo, hi = self.tube_bounds(t)
         score = self.scorer.score(env_ids, self.stats, pos, t,
-                                  self.steps[env_ids], lo, hi, code, partner, effort, first=first)
+                                  steps, lo, hi, code, partner, effort, first=first)
         self._tube_lo[env_ids], self._tube_hi[env_ids] = lo, hi
         self._clearance[env_ids], self._active[env_ids] = score.clearance, score.active
         return score

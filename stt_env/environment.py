@@ -259,7 +259,7 @@ class STTParallelEnv(ParallelEnv):
         if self.render_mode is not None:
             self._trail.append(self.core.positions[0].copy())
         obs = self._observe()
-        terminated, truncated = (bool(x[0]) for x in self.core.episode_end())
+        terminated, truncated = self.core.episode_end_of(0)
         terminations = dict.fromkeys(names, terminated)
         truncations = dict.fromkeys(names, truncated)
         if terminated or truncated:

@@ -24,7 +24,6 @@ Rewards (:data:`REWARDS`, the env option ``reward``), per agent and step:
 from __future__ import annotations
 
 import operator
-from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -82,116 +81,91 @@ BOOL_ROWS = ("in_tube", "tube_violation", "in_target", "reached", "unsafe", "tra
 _INFO_ORDER = operator.itemgetter(*[(FLOAT_ROWS + INT_ROWS + BOOL_ROWS).index(k) for k in INFO_FIELDS])
 
 
-@dataclass
-class EpisodeStats:
-    """Per-episode counters of B envs, updated by :meth:`Scorer.score`; arrays (B, M) unless stated."""
+#: Rows of the statistics blocks of :class:`EpisodeStats`: float, int64 and bool counters.
+STAT_ROWS = (("reach_time", "min_separation", "effort", "distance", "initial_distance"),
+             ("tube_violations", "collisions", "agent_collisions", "unsafe_steps"),
+             ("reached", "target_ok"))
+_STAT_START = {"reach_time": np.inf, "min_separation": np.inf}
 
-    reached: np.ndarray
-    reach_time: np.ndarray
-    tube_violations: np.ndarray
-    collisions: np.ndarray
-    agent_collisions: np.ndarray
-    unsafe_steps: np.ndarray
-    min_separation: np.ndarray
-    effort: np.ndarray
-    target_ok: np.ndarray
-    distance: np.ndarray  # distance to the target centre at the last step (m)
-    initial_distance: np.ndarray  # at the episode's start (m)
+
+class EpisodeStats:
+    """Per-episode counters of B envs, updated by :meth:`Scorer.score`; arrays (B, M), rows of
+    three blocks ``blocks`` (float, int64, bool; see :data:`STAT_ROWS`).
+
+    ``reached``, ``reach_time`` (s), ``tube_violations``, ``collisions``, ``agent_collisions``,
+    ``unsafe_steps``, ``min_separation`` (m), ``effort``, ``target_ok`` (in the target at t_c
+    and since), ``distance`` (to the target centre at the last step, m), ``initial_distance``
+    (at the episode's start, m).
+    """
+
+    def __init__(self, B: int, M: int) -> None:
+        self.blocks = (np.zeros((5, B, M)), np.zeros((4, B, M), np.int64), np.zeros((2, B, M), np.bool_))
+        for names, block in zip(STAT_ROWS, self.blocks):
+            for name, row in zip(names, block):
+                setattr(self, name, row)
+        self.clear(slice(None))
 
     @classmethod
     def zeros(cls, B: int, M: int) -> "EpisodeStats":
         """Counters for B envs of M agents, all as at a fresh episode."""
-        return cls(
-            reached=np.zeros((B, M), bool), reach_time=np.full((B, M), np.inf),
-            tube_violations=np.zeros((B, M), np.int64), collisions=np.zeros((B, M), np.int64),
-            agent_collisions=np.zeros((B, M), np.int64), unsafe_steps=np.zeros((B, M), np.int64),
-            min_separation=np.full((B, M), np.inf), effort=np.zeros((B, M)),
-            target_ok=np.zeros((B, M), bool), distance=np.zeros((B, M)), initial_distance=np.zeros((B, M)),
-        )
+        return cls(B, M)
 
-    def clear(self, env_ids: np.ndarray) -> None:
+    def clear(self, env_ids) -> None:
         """Start fresh episodes in envs ``env_ids``."""
-        fresh = EpisodeStats.zeros(1, self.reached.shape[1])
-        for f in fields(self):
-            getattr(self, f.name)[env_ids] = getattr(fresh, f.name)[0]
+        for names, block in zip(STAT_ROWS, self.blocks):
+            for name, row in zip(names, block):
+                row[env_ids] = _STAT_START.get(name, 0)
 
 
-@dataclass
 class StepScore:
     """The score of one step (or of a reset) of S envs; arrays (S, M) unless stated.
 
+    The info keys of :data:`INFO_FIELDS` (``t`` and ``steps`` are (S,)) and ``distance``
+    (to the target centre, m), ``progress`` (its decrease, m), ``initial_distance`` (m) are
+    read-only rows of the kernel's blocks (see :mod:`stt_env.kernels.scoring`);
+    ``at_horizon`` and ``at_end`` (S,) mark the step reaching t_c and the task's end;
     ``clearance`` (S, M, K): Euclidean distance (m) from each centre to each unsafe box minus
-    r, negative inside; ``active`` (S, K): which boxes are active at t. The rest are the
-    info keys of :data:`INFO_FIELDS` (``t`` and ``steps`` are (S,)).
+    r, negative inside; ``active`` (S, K): which boxes are active at t.
     """
 
-    t: np.ndarray
-    in_tube: np.ndarray
-    tube_margin: np.ndarray
-    in_target: np.ndarray
-    reached: np.ndarray
-    reach_time: np.ndarray
-    contact: np.ndarray
-    contact_with: np.ndarray
-    unsafe: np.ndarray
-    min_separation: np.ndarray
-    cost: np.ndarray
-    cost_collision: np.ndarray
-    cost_unsafe: np.ndarray
-    cost_tube: np.ndarray
-    effort: np.ndarray
-    tube_violations: np.ndarray
-    collisions: np.ndarray
-    agent_collisions: np.ndarray
-    unsafe_steps: np.ndarray
-    episode_min_separation: np.ndarray
-    episode_effort: np.ndarray
-    tras_satisfied: np.ndarray
-    steps: np.ndarray
-    distance: np.ndarray
-    progress: np.ndarray
-    initial_distance: np.ndarray
-    at_horizon: np.ndarray
-    at_end: np.ndarray
-    clearance: np.ndarray
-    active: np.ndarray
+    __slots__ = ("_fb", "_ib", "_bb", "at_horizon", "at_end", "clearance", "active")
+
+    def __init__(self, fb, ib, bb, at_horizon, at_end, clearance, active) -> None:
+        self._fb, self._ib, self._bb = fb, ib, bb
+        self.at_horizon, self.at_end, self.clearance, self.active = at_horizon, at_end, clearance, active
 
     @property
-    def tube_violation(self) -> np.ndarray:
-        """``~in_tube``."""
-        return ~self.in_tube
+    def t(self) -> np.ndarray:
+        """Time after the step (s), (S,)."""
+        return self._fb[0, :, 0]
 
-    @classmethod
-    def from_blocks(cls, fb, ib, bb, at_horizon, at_end, clearance, active) -> "StepScore":
-        """The score whose fields are rows of the blocks of :func:`stt_env.kernels.scoring.score_envs`."""
-        rows = {name: fb[k] for k, name in enumerate(FLOAT_ROWS)}
-        rows.update({name: ib[k] for k, name in enumerate(INT_ROWS)})
-        rows.update({name: bb[k] for k, name in enumerate(BOOL_ROWS) if name != "tube_violation"})
-        rows["t"], rows["steps"] = fb[0, :, 0], ib[INT_ROWS.index("steps"), :, 0]
-        score = cls(**rows, at_horizon=at_horizon, at_end=at_end, clearance=clearance, active=active)
-        score._blocks = (fb, ib, bb)
-        return score
+    @property
+    def steps(self) -> np.ndarray:
+        """Steps taken, (S,)."""
+        return self._ib[_STEPS_ROW, :, 0]
 
     def info_arrays(self) -> dict[str, np.ndarray]:
-        """Every key of :data:`INFO_FIELDS` as an (S, M) array."""
-        blocks = getattr(self, "_blocks", None)
-        if blocks is not None:
-            views = {}
-            for names, block in zip((FLOAT_ROWS, INT_ROWS, BOOL_ROWS), blocks):
-                views.update({name: block[k] for k, name in enumerate(names)})
-            return {key: views[key] for key in INFO_FIELDS}
-        M = self.in_tube.shape[1]
-        out = {}
-        for key in INFO_FIELDS:
-            value = getattr(self, key)
-            out[key] = np.repeat(value[:, None], M, axis=1) if value.ndim == 1 else value
-        return out
+        """Every key of :data:`INFO_FIELDS` as an (S, M) array (rows of the blocks, no copies)."""
+        rows = {}
+        for names, block in zip((FLOAT_ROWS, INT_ROWS, BOOL_ROWS), (self._fb, self._ib, self._bb)):
+            rows.update(zip(names, block))
+        return {key: rows[key] for key in INFO_FIELDS}
 
     def info_dicts(self, env: int, names) -> dict[str, dict]:
         """Env ``env``'s info dicts: agent name -> {key of :data:`INFO_FIELDS`: Python number or bool}."""
-        fb, ib, bb = self._blocks
-        columns = (fb[:, env].T.tolist(), ib[:, env].T.tolist(), bb[:, env].T.tolist())
+        columns = (self._fb[:, env].T.tolist(), self._ib[:, env].T.tolist(), self._bb[:, env].T.tolist())
         return {name: dict(zip(INFO_FIELDS, _INFO_ORDER(f + i + b))) for name, f, i, b in zip(names, *columns)}
+
+
+def _row(block: str, k: int, name: str) -> property:
+    return property(lambda self: getattr(self, block)[k], doc=INFO_FIELDS.get(name, name))
+
+
+for _block, _names in (("_fb", FLOAT_ROWS), ("_ib", INT_ROWS), ("_bb", BOOL_ROWS)):
+    for _k, _name in enumerate(_names):
+        if _name not in ("t", "steps"):
+            setattr(StepScore, _name, _row(_block, _k, _name))
+_STEPS_ROW = INT_ROWS.index("steps")
 
 
 class Scorer:
@@ -217,6 +191,7 @@ class Scorer:
         self.target_lo = np.array([a.target.lo for a in scenario.agents], dtype=float)
         self.target_hi = np.array([a.target.hi for a in scenario.agents], dtype=float)
         self.target_center = (self.target_lo + self.target_hi) / 2
+        self._targets = np.ascontiguousarray(np.stack([self.target_lo, self.target_hi, self.target_center]))
         self.geometry = contacts.ArenaGeometry(scenario) if geometry is None else geometry
         self._all_rows: np.ndarray | None = None
 
@@ -250,17 +225,18 @@ class Scorer:
         idx = self._rows(env_ids, S)
         blocks = _blocks(S, M, g.n_boxes)
         fb, ib, bb, at_horizon, at_end, clearance, active = blocks
-        st = stats
+        both = tube_lo.base
+        if both is not None and both is tube_hi.base and both.shape == (S, 2) + pos.shape[1:] \
+                and both.flags.c_contiguous and both.dtype == float:
+            tubes = both  # rows [:, 0] and [:, 1] of one (S, 2, M, dim) array, as the core passes them
+        else:
+            tubes = np.stack([tube_lo, tube_hi], axis=1).astype(float)
         score_envs(idx, np.ascontiguousarray(pos, dtype=float), np.ascontiguousarray(t, dtype=float),
-                   np.ascontiguousarray(steps, dtype=np.int64), np.ascontiguousarray(tube_lo, dtype=float),
-                   np.ascontiguousarray(tube_hi, dtype=float), np.ascontiguousarray(contact, dtype=np.int64),
+                   np.ascontiguousarray(steps, dtype=np.int64), tubes, np.ascontiguousarray(contact, dtype=np.int64),
                    np.ascontiguousarray(contact_with, dtype=np.int64), np.ascontiguousarray(effort, dtype=float),
-                   bool(first), self.target_lo, self.target_hi, self.target_center, float(self.radius),
-                   contacts.CONTACT_TOLERANCE, *g.kernel_args[4:], self.horizon_steps, self.task_steps,
-                   st.reached, st.reach_time, st.tube_violations, st.collisions, st.agent_collisions,
-                   st.unsafe_steps, st.min_separation, st.effort, st.target_ok, st.distance, st.initial_distance,
-                   *blocks)
-        return StepScore.from_blocks(fb, ib, bb, at_horizon, at_end, clearance, active)
+                   bool(first), self._targets, float(self.radius), contacts.CONTACT_TOLERANCE, *g.kernel_args[4:],
+                   self.horizon_steps, self.task_steps, *stats.blocks, *blocks)
+        return StepScore(fb, ib, bb, at_horizon, at_end, clearance, active)
 
     def _rows(self, env_ids, S: int) -> np.ndarray:
         """``env_ids`` (a slice of all, or indices) as int64 indices (S,)."""

@@ -6,6 +6,8 @@ the rewards are the former ``dense_reward``, ``shaped_reward`` and ``sparse_rewa
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 
 from stt_env.dynamics import contacts
@@ -16,7 +18,6 @@ from stt_env.scoring import (
     TARGET_BONUS,
     UNSAFE_PENALTY,
     EpisodeStats,
-    StepScore,
 )
 
 
@@ -24,7 +25,7 @@ def score(
     self, env_ids, stats: EpisodeStats, pos: np.ndarray, t: np.ndarray, steps: np.ndarray,
     tube_lo: np.ndarray, tube_hi: np.ndarray, contact: np.ndarray, contact_with: np.ndarray,
     effort: np.ndarray, first: bool = False,
-) -> StepScore:
+) -> SimpleNamespace:
     """Score S envs (rows ``env_ids`` of ``stats``, updated in place) after a step or a reset.
 
     Parameters
@@ -83,7 +84,7 @@ def score(
     c_col = touched.astype(float)
     c_uns = unsafe.astype(float)
     c_tub = (~in_tube).astype(float)
-    return StepScore(
+    return SimpleNamespace(
         t=t, in_tube=in_tube, tube_margin=-tube_depth, in_target=in_target,
         reached=stats.reached[idx].copy(), reach_time=stats.reach_time[idx].copy(),
         contact=contact.astype(np.int64), contact_with=contact_with.astype(np.int64), unsafe=unsafe,
@@ -101,7 +102,7 @@ def score(
 
 
 
-def shaped_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray:
+def shaped_reward(score, task_steps: int | None = None) -> np.ndarray:
     """The shaped reward of a step, (S, M) (see the module docstring)."""
     r = PROGRESS_WEIGHT * score.progress
     r = r - COLLISION_PENALTY * (score.contact != contacts.NONE)
@@ -109,7 +110,7 @@ def shaped_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray
     return r + TARGET_BONUS * (score.at_horizon[:, None] & score.in_target)
 
 
-def dense_reward(score: StepScore, task_steps: int) -> np.ndarray:
+def dense_reward(score, task_steps: int) -> np.ndarray:
     """The scale-balanced dense reward of a step, (S, M) (see the module docstring)."""
     per_step = 1.0 / max(int(task_steps), 1)
     r = score.progress / np.maximum(score.initial_distance, 1e-9)
@@ -117,6 +118,6 @@ def dense_reward(score: StepScore, task_steps: int) -> np.ndarray:
     return r + 1.0 * (score.at_horizon[:, None] & score.in_target)
 
 
-def sparse_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray:
+def sparse_reward(score, task_steps: int | None = None) -> np.ndarray:
     """The T-RAS reward, (S, M): 1 at the task's last step when the agent's task was met, else 0."""
     return (score.at_end[:, None] & score.tras_satisfied).astype(float)

@@ -7,8 +7,6 @@ must be bit for bit the oracle's, contact codes and partners included.
 
 from __future__ import annotations
 
-from dataclasses import fields
-
 import numpy as np
 import oracle_contacts
 import oracle_dynamics
@@ -19,7 +17,7 @@ import pytest
 from stt_env import vector_env
 from stt_env.dynamics import DYNAMICS, contacts
 from stt_env.scenarios import get_scenario
-from stt_env.scoring import INFO_FIELDS, REWARDS, EpisodeStats, Scorer
+from stt_env.scoring import INFO_FIELDS, REWARDS, STAT_ROWS, EpisodeStats, Scorer
 
 
 def crowded_states(sc, S, seed):
@@ -129,11 +127,12 @@ def test_scoring_and_rewards_equal_the_numpy_oracle(name):
                 st.distance[ids] = st.initial_distance[ids] = scorer.distance(args[0])
         got = scorer.score(ids, stats[0], *args, first=first)
         want = oracle_scoring.score(scorer, ids, stats[1], *args, first=first)
-        for f in fields(want):
-            np.testing.assert_array_equal(getattr(got, f.name), getattr(want, f.name), err_msg=f.name)
-            assert getattr(got, f.name).shape == getattr(want, f.name).shape, f.name
-        for f in fields(stats[1]):
-            np.testing.assert_array_equal(getattr(stats[0], f.name), getattr(stats[1], f.name), err_msg=f.name)
+        for key, value in vars(want).items():
+            np.testing.assert_array_equal(getattr(got, key), value, err_msg=key)
+            assert getattr(got, key).shape == value.shape, key
+        np.testing.assert_array_equal(got.tube_violation, ~want.in_tube)
+        for name in sum(STAT_ROWS, ()):
+            np.testing.assert_array_equal(getattr(stats[0], name), getattr(stats[1], name), err_msg=name)
         for kind in REWARDS:
             np.testing.assert_array_equal(REWARDS[kind](got, 275), getattr(oracle_scoring, f"{kind}_reward")(want, 275))
         info = got.info_arrays()
@@ -159,3 +158,31 @@ def test_observations_equal_the_numpy_oracle(name, extra):
         ids = np.array([5, 0, 11])
         np.testing.assert_array_equal(venv.core.observe(ids), oracle_observe.observe(venv.core, ids))
         venv.step(rng.uniform(-high, high, size=(16, len(venv.possible_agents), high.size)))
+
+
+@pytest.mark.parametrize("kind", ["random", "sinusoidal"])
+def test_disturbance_samples_equal_the_numpy_formulas(kind):
+    """The compiled sampler returns the pre-drawn chunk rows / the sinusoid of numpy, env by env,
+    across a chunk boundary and a reset of some envs."""
+    from stt_env.dynamics.disturbance import CHUNK, Disturbance
+
+    d = Disturbance(kind, 0.2, (5, 3, 6))
+    d.reset(range(5), [np.random.default_rng(b) for b in range(5)])
+    streams = [np.random.default_rng(b) for b in range(5)]
+    draws = [None] * 5
+    used = [CHUNK] * 5
+    for step in range(CHUNK + 10):
+        if step == 20:  # envs 1 and 3 start a new episode
+            d.reset([1, 3], [np.random.default_rng(11), np.random.default_rng(13)])
+            streams[1], streams[3] = np.random.default_rng(11), np.random.default_rng(13)
+            used[1] = used[3] = CHUNK
+        t = np.full(5, step * 0.04)
+        w = d.sample(t)
+        for b in range(5):
+            if kind == "random":
+                if used[b] >= CHUNK:
+                    draws[b], used[b] = streams[b].uniform(-0.2, 0.2, size=(CHUNK, 3, 6)), 0
+                np.testing.assert_array_equal(w[b], draws[b][used[b]])
+                used[b] += 1
+            else:
+                np.testing.assert_array_equal(w[b], 0.2 * np.sin(d._omega[b] * t[b] + d._phase[b]))

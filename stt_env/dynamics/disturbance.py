@@ -28,6 +28,8 @@ from typing import Sequence
 
 import numpy as np
 
+from ..kernels.disturbance import sine, take_chunk_rows
+
 __all__ = ["Disturbance", "DISTURBANCE_MODELS", "make_disturbance"]
 
 #: Names accepted by :func:`make_disturbance`.
@@ -70,7 +72,8 @@ class Disturbance:
             self._phase = np.zeros(self.shape)
         if kind == "random":
             self._chunk = np.zeros((B, CHUNK, M, k))
-            self._cursor = np.full(B, CHUNK)
+            self._cursor = np.full(B, CHUNK, dtype=np.int64)
+            self._max_cursor = CHUNK  # the largest entry of _cursor
         self._rows = np.arange(B)
 
     @property
@@ -88,23 +91,24 @@ class Disturbance:
                 self._phase[b] = rng.uniform(0.0, 2.0 * np.pi, size=size)
             elif self.kind == "random":
                 self._cursor[b] = CHUNK  # the next sample draws a fresh chunk
+                self._max_cursor = CHUNK
 
     def sample(self, t: np.ndarray) -> np.ndarray:
         """w at per-env times ``t`` (B,) (s): shape ``(B, M, k)``, components in ``[-bound, bound]``."""
         if self.nominal:
             return self._zero
         if self.kind == "random":
-            for b in np.flatnonzero(self._cursor >= CHUNK).tolist():
-                rng = self._rngs[b]
-                if rng is None:
-                    raise RuntimeError("Disturbance.sample called before reset")
-                self._chunk[b] = rng.uniform(-self.bound, self.bound, size=self._chunk.shape[1:])
-                self._cursor[b] = 0
-            w = self._chunk[self._rows, self._cursor]
-            self._cursor += 1
-            return w
-        t = np.asarray(t, dtype=float)
-        return self.bound * np.sin(self._omega * t[:, None, None] + self._phase)
+            if self._max_cursor >= CHUNK:
+                for b in np.flatnonzero(self._cursor >= CHUNK).tolist():
+                    rng = self._rngs[b]
+                    if rng is None:
+                        raise RuntimeError("Disturbance.sample called before reset")
+                    self._chunk[b] = rng.uniform(-self.bound, self.bound, size=self._chunk.shape[1:])
+                    self._cursor[b] = 0
+                self._max_cursor = int(self._cursor.max())
+            self._max_cursor += 1
+            return take_chunk_rows(self._chunk, self._cursor)
+        return sine(self._omega, self._phase, np.ascontiguousarray(t, dtype=float), self.bound)
 
     def __repr__(self) -> str:
         return f"Disturbance({self.kind!r}, bound={self.bound}, shape={self.shape})"

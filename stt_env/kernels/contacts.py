@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["resolve_env", "resolve_envs", "box_corners", "NONE", "WALL", "FLOOR", "OBSTACLE", "AGENT"]
+__all__ = ["resolve_env", "resolve_envs", "workspace", "box_corners", "NONE", "WALL", "FLOOR", "OBSTACLE", "AGENT"]
 
 NONE, WALL, FLOOR, OBSTACLE, AGENT = 0, 1, 2, 3, 4
 
@@ -71,12 +71,11 @@ def _into_arena(p, v, has_v, b, lo, hi, floor, tol, code, partner):
 
 @njit(cache=True)
 def _out_of_boxes(p, v, has_v, b, t, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving,
-                  tol, code, partner):
+                  tol, code, partner, ws):
     """Push env ``b``'s agents out of each active box in turn; returns the deepest overlap (m)."""
     M, D = p.shape[1], p.shape[2]
     deepest = 0.0
-    q = np.empty(D)
-    nrm = np.empty(D)
+    q, nrm = ws[8], ws[9]
     for k in range(box_lo.shape[0]):
         if not (box_on[k] <= t and t <= box_off[k]):
             continue
@@ -128,12 +127,12 @@ def _out_of_boxes(p, v, has_v, b, t, r, box_lo, box_hi, box_vel, box_on, box_off
 
 
 @njit(cache=True)
-def _free_point(x, lo, hi, t, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving, tol, out):
-    """The projection of ``x`` (dim,) onto the free space (arena, then each active box), into ``out``."""
+def _free_point(x, lo, hi, t, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving, tol, out, q):
+    """The projection of ``x`` (dim,) onto the free space (arena, then each active box), into
+    ``out``; ``q`` (dim,) is scratch."""
     D = x.shape[0]
     for d in range(D):
         out[d] = min(max(x[d], lo[d]), hi[d])
-    q = np.empty(D)
     for k in range(box_lo.shape[0]):
         ss = 0.0
         for d in range(D):
@@ -151,13 +150,12 @@ def _free_point(x, lo, hi, t, r, box_lo, box_hi, box_vel, box_on, box_off, any_m
 
 @njit(cache=True)
 def _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving,
-           tol, code, partner, first, second):
+           tol, code, partner, first, second, ws):
     """Push env ``b``'s overlapping agents apart, all pairs at once; returns the deepest overlap (m)."""
     M, D = p.shape[1], p.shape[2]
     P = first.shape[0]
-    n = np.zeros((P, D))
-    half = np.zeros(P)
-    hit = np.zeros(P, dtype=np.bool_)
+    n, half, hit, push, share, extra, dv, lowest, q, _, target, free = ws
+    hit[:] = False
     deepest = 0.0
     any_hit = False
     for k in range(P):
@@ -182,7 +180,7 @@ def _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_of
                     n[k, d] = 1.0 if d == 0 else 0.0
     if not any_hit:
         return 0.0
-    push = np.zeros((M, D))
+    push[:] = 0.0
     for k in range(P):
         if hit[k]:
             for d in range(D):
@@ -190,21 +188,19 @@ def _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_of
                 push[first[k], d] += -s
                 push[second[k], d] += s
     # the pushes that the arena or a box would undo go to the partners
-    share = np.zeros((M, D))
-    target = np.empty(D)
-    free = np.empty(D)
+    share[:] = 0.0
     lost_any = False
     for i in range(M):
         for d in range(D):
             target[d] = p[b, i, d] + push[i, d]
-        _free_point(target, lo, hi, t, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving, tol, free)
+        _free_point(target, lo, hi, t, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving, tol, free, q)
         for d in range(D):
             lost = target[d] - free[d]
             if lost != 0.0:
                 lost_any = True
             if push[i, d] != 0.0:
                 share[i, d] = min(max(lost / push[i, d], 0.0), 1.0)
-    extra = np.zeros((M, D))
+    extra[:] = 0.0
     if lost_any:
         for k in range(P):
             if hit[k]:
@@ -219,7 +215,7 @@ def _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_of
                     extra[first[k], d] += -sl * n[k, d]
                     extra[second[k], d] += fl * n[k, d]
     if has_v:
-        dv = np.zeros((M, D))
+        dv[:] = 0.0
         for k in range(P):
             if hit[k]:
                 i, j = first[k], second[k]
@@ -238,7 +234,7 @@ def _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_of
     for i in range(M):
         for d in range(D):
             p[b, i, d] = p[b, i, d] + (push[i, d] + extra[i, d])
-    lowest = np.full(M, M)  # each agent's lowest-index partner
+    lowest[:] = M  # each agent's lowest-index partner
     for k in range(P):
         if hit[k]:
             lowest[first[k]] = min(lowest[first[k]], second[k])
@@ -250,15 +246,24 @@ def _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_of
 
 
 @njit(cache=True)
+def workspace(M, D, P):
+    """Scratch arrays of :func:`resolve_env` for M agents in D dimensions with P pairs."""
+    return (np.zeros((P, D)), np.zeros(P), np.zeros(P, np.bool_), np.zeros((M, D)), np.zeros((M, D)),
+            np.zeros((M, D)), np.zeros((M, D)), np.zeros(M, np.int64), np.zeros(D), np.zeros(D), np.zeros(D),
+            np.zeros(D))
+
+
+@njit(cache=True)
 def resolve_env(p, v, has_v, b, t, lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off,
-                any_moving, first, second, iterations, tol, code, partner):
-    """End every overlap of env ``b`` at time ``t`` (s): rounds of arena, box and agent projection."""
+                any_moving, first, second, iterations, tol, code, partner, ws):
+    """End every overlap of env ``b`` at time ``t`` (s): rounds of arena, box and agent projection
+    (``ws`` from :func:`workspace`)."""
     for _ in range(iterations):
         _into_arena(p, v, has_v, b, lo, hi, floor, tol, code, partner)
         deepest = _out_of_boxes(p, v, has_v, b, t, r, box_lo, box_hi, box_vel, box_on, box_off,
-                                any_moving, tol, code, partner)
+                                any_moving, tol, code, partner, ws)
         deepest = max(deepest, _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on,
-                                      box_off, any_moving, tol, code, partner, first, second))
+                                      box_off, any_moving, tol, code, partner, first, second, ws))
         if not deepest > tol:
             return
     _into_arena(p, v, has_v, b, lo, hi, floor, tol, code, partner)  # rounds exhausted
@@ -268,7 +273,8 @@ def resolve_env(p, v, has_v, b, t, lo, hi, r, floor, box_lo, box_hi, box_vel, bo
 def resolve_envs(p, v, has_v, t, mask, lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off,
                  any_moving, first, second, iterations, tol, code, partner):
     """:func:`resolve_env` for every env b with ``mask[b]``, at its time ``t[b]`` (S,)."""
+    ws = workspace(p.shape[1], p.shape[2], first.shape[0])
     for b in range(p.shape[0]):
         if mask[b]:
             resolve_env(p, v, has_v, b, t[b], lo, hi, r, floor, box_lo, box_hi, box_vel, box_on,
-                        box_off, any_moving, first, second, iterations, tol, code, partner)
+                        box_off, any_moving, first, second, iterations, tol, code, partner, ws)

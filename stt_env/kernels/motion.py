@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .contacts import resolve_env
+from .contacts import resolve_env, workspace
 
 __all__ = ["omni_step", "omni_substep", "omni_finish", "drone_step"]
 
@@ -58,6 +58,7 @@ def omni_step(start, theta, action, w, t, dt, substeps, geom, iterations, tol, c
     (B, M) is advanced in place, from centres ``start``."""
     lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second = geom
     h = dt / substeps
+    ws = workspace(start.shape[1], start.shape[2], first.shape[0])
     for b in range(start.shape[0]):
         for i in range(start.shape[1]):
             for d in range(start.shape[2]):
@@ -65,7 +66,7 @@ def omni_step(start, theta, action, w, t, dt, substeps, geom, iterations, tol, c
         for s in range(substeps):
             _omni_move(p, theta, action, w, h, b)
             resolve_env(p, vel, False, b, t[b] + (s + 1) * h, lo, hi, r, floor, box_lo, box_hi, box_vel,
-                        box_on, box_off, moving, first, second, iterations, tol, code, partner)
+                        box_on, box_off, moving, first, second, iterations, tol, code, partner, ws)
         _omni_finish(start, p, theta, dt, b, vel)
 
 
@@ -91,6 +92,7 @@ def drone_step(start, start_v, action, w, t, dt, substeps, geom, iterations, tol
     lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second = geom
     h = dt / substeps
     B, M, D = start.shape
+    ws = workspace(M, D, first.shape[0])
     for b in range(B):
         for i in range(M):
             for d in range(D):
@@ -103,7 +105,7 @@ def drone_step(start, start_v, action, w, t, dt, substeps, geom, iterations, tol
                     p[b, i, d] = p[b, i, d] + (v[b, i, d] + w[b, i, d] + 0.5 * dv) * h
                     v[b, i, d] = v[b, i, d] + dv
             resolve_env(p, v, True, b, t[b] + (s + 1) * h, lo, hi, r, floor, box_lo, box_hi, box_vel,
-                        box_on, box_off, moving, first, second, iterations, tol, code, partner)
+                        box_on, box_off, moving, first, second, iterations, tol, code, partner, ws)
         for i in range(M):
             for d in range(D):
                 v[b, i, d] = min(max(v[b, i, d], -speed_limit[d]), speed_limit[d])

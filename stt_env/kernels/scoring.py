@@ -34,22 +34,22 @@ def _f(x):
 
 
 @njit(cache=True)
-def _depth(lo, hi, p, D):
-    """The largest per-axis excess of ``p`` over [lo, hi] (m), > 0 outside (written out per axis)."""
-    out = max(lo[0] - p[0], p[0] - hi[0])
-    for d in range(1, D):
-        out = max(out, max(lo[d] - p[d], p[d] - hi[d]))
-    return out
+def score_envs(idx, pos, t, steps, tubes, contact, contact_with, effort, first, targets, r, tol,
+               box_lo, box_hi, box_vel, box_on, box_off, any_moving, pair_first, pair_second,
+               horizon_steps, task_steps, sf, si, sb, fb, ib, bb, at_horizon, at_end, clearance, active):
+    """Score envs ``idx`` (S,) after a step (or a reset, ``first``).
 
-
-@njit(cache=True)
-def score_envs(idx, pos, t, steps, tube_lo, tube_hi, contact, contact_with, effort, first,
-               target_lo, target_hi, target_center, r, tol, box_lo, box_hi, box_vel, box_on, box_off,
-               any_moving, pair_first, pair_second, horizon_steps, task_steps,
-               reached, reach_time, tube_violations, collisions, agent_collisions, unsafe_steps,
-               min_separation, total_effort, target_ok, distance, initial_distance,
-               fb, ib, bb, at_horizon, at_end, clearance, active):
-    """Score envs ``idx`` (S,) (rows of the statistics arrays (B, M), updated in place)."""
+    ``pos`` (S, M, dim) centres (m); ``t``, ``steps`` (S,) time (s) and steps after the step;
+    ``tubes`` (S, 2, M, dim) the tubes' lower and upper corners at t; ``contact``,
+    ``contact_with``, ``effort`` (S, M); ``targets`` (3, M, dim) the target boxes' lower and
+    upper corners and centres. The episode statistics are rows ``idx`` of the blocks ``sf``
+    (float), ``si`` (int64) and ``sb`` (bool), (rows, B, M) in the orders of
+    :data:`stt_env.scoring.STAT_ROWS`, updated in place.
+    """
+    reach_time, min_separation, total_effort, distance, initial_distance = sf[0], sf[1], sf[2], sf[3], sf[4]
+    tube_violations, collisions, agent_collisions, unsafe_steps = si[0], si[1], si[2], si[3]
+    reached, target_ok = sb[0], sb[1]
+    target_lo, target_hi, target_center = targets[0], targets[1], targets[2]
     S, M, D = pos.shape
     K = box_lo.shape[0]
     sep = np.empty(M)
@@ -74,16 +74,22 @@ def score_envs(idx, pos, t, steps, tube_lo, tube_hi, contact, contact_with, effo
             sep[i] = min(sep[i], dist)
             sep[j] = min(sep[j], dist)
         for i in range(M):
-            p = pos[s, i]
-            tube_depth = _depth(tube_lo[s, i], tube_hi[s, i], p, D)
+            # the largest per-axis excess over the tube and the target (m), > 0 outside
+            tube_depth, target_depth = 0.0, 0.0
+            for d in range(D):
+                x = pos[s, i, d]
+                e = max(tubes[s, 0, i, d] - x, x - tubes[s, 1, i, d])
+                tube_depth = e if d == 0 else max(tube_depth, e)
+                e = max(target_lo[i, d] - x, x - target_hi[i, d])
+                target_depth = e if d == 0 else max(target_depth, e)
             in_tube = tube_depth < 0.0
-            in_target = _depth(target_lo[i], target_hi[i], p, D) <= 0.0
+            in_target = target_depth <= 0.0
             unsafe = contact[s, i] == OBSTACLE
             for k in range(K):
                 outside, deepest = 0.0, 0.0
                 for d in range(D):
                     lk, hk = box_corners(box_lo, box_hi, box_vel, any_moving, ts, k, d)
-                    per = max(lk - p[d], p[d] - hk)
+                    per = max(lk - pos[s, i, d], pos[s, i, d] - hk)
                     gap = max(per, 0.0)
                     outside = gap * gap if d == 0 else outside + gap * gap
                     deepest = per if d == 0 else max(deepest, per)
@@ -109,7 +115,7 @@ def score_envs(idx, pos, t, steps, tube_lo, tube_hi, contact, contact_with, effo
                 target_ok[b, i] = target_ok[b, i] and in_target
             ss = 0.0
             for d in range(D):
-                x = p[d] - target_center[i, d]
+                x = pos[s, i, d] - target_center[i, d]
                 ss = x * x if d == 0 else ss + x * x
             dist_target = math.sqrt(ss)
             progress = distance[b, i] - dist_target
