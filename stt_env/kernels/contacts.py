@@ -16,27 +16,21 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["resolve_env", "resolve_envs", "workspace", "box_corners", "NONE", "WALL", "FLOOR", "OBSTACLE", "AGENT"]
+__all__ = ["resolve_env", "resolve_envs", "workspace", "in_contact", "box_corners", "NONE", "WALL", "FLOOR", "OBSTACLE", "AGENT"]
 
 NONE, WALL, FLOOR, OBSTACLE, AGENT = 0, 1, 2, 3, 4
 
 
-@njit(cache=True)
-def box_corners(box_lo, box_hi, box_vel, any_moving, t, k, d):
-    """Corners (lo_d, hi_d) on axis ``d`` of box ``k`` at time ``t`` (s)."""
+@njit(cache=True, inline="always")
+def box_corners(lo, hi, vel, any_moving, t):
+    """A box's corners (lo, hi) on one axis at time ``t`` (s), from those at 0 and its velocity
+    (scalars: a helper taking arrays would cost reference counts per call)."""
     if any_moving:
-        return box_lo[k, d] + box_vel[k, d] * t, box_hi[k, d] + box_vel[k, d] * t
-    return box_lo[k, d], box_hi[k, d]
+        return lo + vel * t, hi + vel * t
+    return lo, hi
 
 
-@njit(cache=True)
-def _mark(code, partner, b, i, new_code, new_partner):
-    if new_code > code[b, i]:
-        code[b, i] = new_code
-        partner[b, i] = new_partner
-
-
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _into_arena(p, v, has_v, b, lo, hi, floor, tol, code, partner):
     """Clamp env ``b``'s centres into [lo, hi] when one is out by more than ``tol``."""
     M, D = p.shape[1], p.shape[2]
@@ -63,26 +57,25 @@ def _into_arena(p, v, has_v, b, lo, hi, floor, tol, code, partner):
                     v[b, i, d] = max(v[b, i, d], 0.0)
                 elif above:
                     v[b, i, d] = min(v[b, i, d], 0.0)
-        if floor and on_floor:
-            _mark(code, partner, b, i, FLOOR, -1)
-        if hit and not (floor and on_floor):
-            _mark(code, partner, b, i, WALL, -1)
+        c = FLOOR if floor and on_floor else (WALL if hit else NONE)
+        if c > code[b, i]:  # a higher code wins (written out: a call taking arrays costs refcounts)
+            code[b, i] = c
+            partner[b, i] = -1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _out_of_boxes(p, v, has_v, b, t, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving,
-                  tol, code, partner, ws):
+                  tol, code, partner, q, nrm):
     """Push env ``b``'s agents out of each active box in turn; returns the deepest overlap (m)."""
     M, D = p.shape[1], p.shape[2]
     deepest = 0.0
-    q, nrm = ws[8], ws[9]
     for k in range(box_lo.shape[0]):
         if not (box_on[k] <= t and t <= box_off[k]):
             continue
         for i in range(M):
             ss = 0.0
             for d in range(D):
-                lk, hk = box_corners(box_lo, box_hi, box_vel, any_moving, t, k, d)
+                lk, hk = box_corners(box_lo[k, d], box_hi[k, d], box_vel[k, d], any_moving, t)
                 q[d] = min(max(p[b, i, d], lk), hk)
                 diff = p[b, i, d] - q[d]
                 ss = diff * diff if d == 0 else ss + diff * diff
@@ -98,12 +91,12 @@ def _out_of_boxes(p, v, has_v, b, t, r, box_lo, box_hi, box_vel, box_on, box_off
                 best, face = np.inf, 0
                 for f in range(2 * D):
                     d = f % D
-                    lk, hk = box_corners(box_lo, box_hi, box_vel, any_moving, t, k, d)
+                    lk, hk = box_corners(box_lo[k, d], box_hi[k, d], box_vel[k, d], any_moving, t)
                     depth = p[b, i, d] - lk if f < D else hk - p[b, i, d]
                     if depth < best:
                         best, face = depth, f
                 axis = face % D
-                lk, hk = box_corners(box_lo, box_hi, box_vel, any_moving, t, k, axis)
+                lk, hk = box_corners(box_lo[k, axis], box_hi[k, axis], box_vel[k, axis], any_moving, t)
                 for d in range(D):
                     nrm[d] = 0.0
                 if face < D:
@@ -122,39 +115,19 @@ def _out_of_boxes(p, v, has_v, b, t, r, box_lo, box_hi, box_vel, box_on, box_off
                     for d in range(D):
                         v[b, i, d] = v[b, i, d] - vn * nrm[d]
             deepest = max(deepest, overlap)
-            _mark(code, partner, b, i, OBSTACLE, k)
+            if OBSTACLE > code[b, i]:
+                code[b, i] = OBSTACLE
+                partner[b, i] = k
     return deepest
 
 
-@njit(cache=True)
-def _free_point(x, lo, hi, t, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving, tol, out, q):
-    """The projection of ``x`` (dim,) onto the free space (arena, then each active box), into
-    ``out``; ``q`` (dim,) is scratch."""
-    D = x.shape[0]
-    for d in range(D):
-        out[d] = min(max(x[d], lo[d]), hi[d])
-    for k in range(box_lo.shape[0]):
-        ss = 0.0
-        for d in range(D):
-            lk, hk = box_corners(box_lo, box_hi, box_vel, any_moving, t, k, d)
-            q[d] = min(max(out[d], lk), hk)
-            diff = out[d] - q[d]
-            ss = diff * diff if d == 0 else ss + diff * diff
-        dist = math.sqrt(ss)
-        active = box_on[k] <= t and t <= box_off[k]
-        if r - dist > tol and dist > 0.0 and active:
-            s = r / dist
-            for d in range(D):
-                out[d] = q[d] + (out[d] - q[d]) * s
-
-
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving,
-           tol, code, partner, first, second, ws):
+           tol, code, partner, first, second, n, half, hit, push, share, extra, dv, lowest, q, target,
+           free):
     """Push env ``b``'s overlapping agents apart, all pairs at once; returns the deepest overlap (m)."""
     M, D = p.shape[1], p.shape[2]
     P = first.shape[0]
-    n, half, hit, push, share, extra, dv, lowest, q, _, target, free = ws
     hit[:] = False
     deepest = 0.0
     any_hit = False
@@ -193,7 +166,21 @@ def _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_of
     for i in range(M):
         for d in range(D):
             target[d] = p[b, i, d] + push[i, d]
-        _free_point(target, lo, hi, t, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving, tol, free, q)
+        # the projection of the target onto the free space: the arena, then each active box
+        for d in range(D):
+            free[d] = min(max(target[d], lo[d]), hi[d])
+        for k in range(box_lo.shape[0]):
+            ss = 0.0
+            for d in range(D):
+                lk, hk = box_corners(box_lo[k, d], box_hi[k, d], box_vel[k, d], any_moving, t)
+                q[d] = min(max(free[d], lk), hk)
+                diff = free[d] - q[d]
+                ss = diff * diff if d == 0 else ss + diff * diff
+            dist = math.sqrt(ss)
+            if r - dist > tol and dist > 0.0 and box_on[k] <= t and t <= box_off[k]:
+                s = r / dist
+                for d in range(D):
+                    free[d] = q[d] + (free[d] - q[d]) * s
         for d in range(D):
             lost = target[d] - free[d]
             if lost != 0.0:
@@ -240,9 +227,40 @@ def _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_of
             lowest[first[k]] = min(lowest[first[k]], second[k])
             lowest[second[k]] = min(lowest[second[k]], first[k])
     for i in range(M):
-        if lowest[i] < M:
-            _mark(code, partner, b, i, AGENT, lowest[i])
+        if lowest[i] < M and AGENT > code[b, i]:
+            code[b, i] = AGENT
+            partner[b, i] = lowest[i]
     return deepest
+
+
+@njit(cache=True, inline="always")
+def in_contact(p, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving, first, second, tol):
+    """Whether a round of :func:`resolve_env` would find anything in env ``b`` (an agent out of
+    the arena, in an active box or overlapping another by more than ``tol``); when not, the
+    resolution leaves the env as it is and need not run."""
+    M, D = p.shape[1], p.shape[2]
+    for i in range(M):
+        for d in range(D):
+            if p[b, i, d] < lo[d] - tol or p[b, i, d] > hi[d] + tol:
+                return True
+    for k in range(box_lo.shape[0]):
+        if box_on[k] <= t and t <= box_off[k]:
+            for i in range(M):
+                ss = 0.0
+                for d in range(D):
+                    lk, hk = box_corners(box_lo[k, d], box_hi[k, d], box_vel[k, d], any_moving, t)
+                    diff = p[b, i, d] - min(max(p[b, i, d], lk), hk)
+                    ss = diff * diff if d == 0 else ss + diff * diff
+                if r - math.sqrt(ss) > tol:
+                    return True
+    for k in range(first.shape[0]):
+        ss = 0.0
+        for d in range(D):
+            x = p[b, second[k], d] - p[b, first[k], d]
+            ss = x * x if d == 0 else ss + x * x
+        if 2.0 * r - math.sqrt(ss) > tol:
+            return True
+    return False
 
 
 @njit(cache=True)
@@ -255,15 +273,16 @@ def workspace(M, D, P):
 
 @njit(cache=True)
 def resolve_env(p, v, has_v, b, t, lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off,
-                any_moving, first, second, iterations, tol, code, partner, ws):
+                any_moving, first, second, iterations, tol, code, partner, n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free):
     """End every overlap of env ``b`` at time ``t`` (s): rounds of arena, box and agent projection
-    (``ws`` from :func:`workspace`)."""
+    (the scratch arrays ``n`` ... ``free`` from :func:`workspace`)."""
     for _ in range(iterations):
         _into_arena(p, v, has_v, b, lo, hi, floor, tol, code, partner)
         deepest = _out_of_boxes(p, v, has_v, b, t, r, box_lo, box_hi, box_vel, box_on, box_off,
-                                any_moving, tol, code, partner, ws)
+                                any_moving, tol, code, partner, q, nrm)
         deepest = max(deepest, _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on,
-                                      box_off, any_moving, tol, code, partner, first, second, ws))
+                                      box_off, any_moving, tol, code, partner, first, second, n, half, hit,
+                                      push, share, extra, dv, lowest, q, target, free))
         if not deepest > tol:
             return
     _into_arena(p, v, has_v, b, lo, hi, floor, tol, code, partner)  # rounds exhausted
@@ -273,8 +292,9 @@ def resolve_env(p, v, has_v, b, t, lo, hi, r, floor, box_lo, box_hi, box_vel, bo
 def resolve_envs(p, v, has_v, t, mask, lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off,
                  any_moving, first, second, iterations, tol, code, partner):
     """:func:`resolve_env` for every env b with ``mask[b]``, at its time ``t[b]`` (S,)."""
-    ws = workspace(p.shape[1], p.shape[2], first.shape[0])
+    n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = workspace(p.shape[1], p.shape[2], first.shape[0])
     for b in range(p.shape[0]):
-        if mask[b]:
+        if mask[b] and in_contact(p, b, t[b], lo, hi, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving,
+                                  first, second, tol):
             resolve_env(p, v, has_v, b, t[b], lo, hi, r, floor, box_lo, box_hi, box_vel, box_on,
-                        box_off, any_moving, first, second, iterations, tol, code, partner, ws)
+                        box_off, any_moving, first, second, iterations, tol, code, partner, n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free)

@@ -16,12 +16,12 @@ import math
 import numpy as np
 from numba import njit
 
-from .contacts import resolve_env, workspace
+from .contacts import in_contact, resolve_env, workspace
 
 __all__ = ["omni_step", "omni_substep", "omni_finish", "drone_step"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _omni_rates(action, w, h, b, i):
     """(omega', half-angle, v1 * sinc, v2 * sinc) of robot i of env b for substeps of ``h`` (s)."""
     om = action[b, i, 2] + w[b, i, 2]
@@ -30,7 +30,7 @@ def _omni_rates(action, w, h, b, i):
     return om, half, action[b, i, 0] * gain, action[b, i, 1] * gain
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _omni_move(p, theta, action, w, h, b):
     """One substep of free motion of env b's robots (in place)."""
     for i in range(p.shape[1]):
@@ -42,7 +42,7 @@ def _omni_move(p, theta, action, w, h, b):
         theta[b, i] = theta[b, i] + om * h
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _omni_finish(start, p, theta, dt, b, vel):
     """Wrap env b's headings to [-pi, pi] and set its velocities to displacement / dt."""
     two_pi = 2.0 * math.pi
@@ -58,15 +58,20 @@ def omni_step(start, theta, action, w, t, dt, substeps, geom, iterations, tol, c
     (B, M) is advanced in place, from centres ``start``."""
     lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second = geom
     h = dt / substeps
-    ws = workspace(start.shape[1], start.shape[2], first.shape[0])
+    n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = workspace(
+        start.shape[1], start.shape[2], first.shape[0])
     for b in range(start.shape[0]):
         for i in range(start.shape[1]):
             for d in range(start.shape[2]):
                 p[b, i, d] = start[b, i, d]
         for s in range(substeps):
             _omni_move(p, theta, action, w, h, b)
-            resolve_env(p, vel, False, b, t[b] + (s + 1) * h, lo, hi, r, floor, box_lo, box_hi, box_vel,
-                        box_on, box_off, moving, first, second, iterations, tol, code, partner, ws)
+            te = t[b] + (s + 1) * h
+            if in_contact(p, b, te, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second,
+                          tol):
+                resolve_env(p, vel, False, b, te, lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off,
+                            moving, first, second, iterations, tol, code, partner, n, half, hit, push, share,
+                            extra, dv, lowest, q, nrm, target, free)
         _omni_finish(start, p, theta, dt, b, vel)
 
 
@@ -92,7 +97,8 @@ def drone_step(start, start_v, action, w, t, dt, substeps, geom, iterations, tol
     lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second = geom
     h = dt / substeps
     B, M, D = start.shape
-    ws = workspace(M, D, first.shape[0])
+    n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = workspace(
+        M, D, first.shape[0])
     for b in range(B):
         for i in range(M):
             for d in range(D):
@@ -101,11 +107,15 @@ def drone_step(start, start_v, action, w, t, dt, substeps, geom, iterations, tol
         for s in range(substeps):
             for i in range(M):
                 for d in range(D):
-                    dv = (action[b, i, d] + w[b, i, D + d]) * h
-                    p[b, i, d] = p[b, i, d] + (v[b, i, d] + w[b, i, d] + 0.5 * dv) * h
-                    v[b, i, d] = v[b, i, d] + dv
-            resolve_env(p, v, True, b, t[b] + (s + 1) * h, lo, hi, r, floor, box_lo, box_hi, box_vel,
-                        box_on, box_off, moving, first, second, iterations, tol, code, partner, ws)
+                    du = (action[b, i, d] + w[b, i, D + d]) * h
+                    p[b, i, d] = p[b, i, d] + (v[b, i, d] + w[b, i, d] + 0.5 * du) * h
+                    v[b, i, d] = v[b, i, d] + du
+            te = t[b] + (s + 1) * h
+            if in_contact(p, b, te, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second,
+                          tol):
+                resolve_env(p, v, True, b, te, lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off,
+                            moving, first, second, iterations, tol, code, partner, n, half, hit, push, share,
+                            extra, dv, lowest, q, nrm, target, free)
         for i in range(M):
             for d in range(D):
                 v[b, i, d] = min(max(v[b, i, d], -speed_limit[d]), speed_limit[d])

@@ -68,7 +68,7 @@ def observe_envs(ids, pos, vel, headings, steps, dt, horizon, template, offsets,
                 for k in range(K):
                     on = box_on[k] <= ts and ts <= box_off[k]
                     for d in range(D):
-                        lk, hk = box_corners(box_lo, box_hi, box_vel, any_moving, ts, k, d)
+                        lk, hk = box_corners(box_lo[k, d], box_hi[k, d], box_vel[k, d], any_moving, ts)
                         near = min(max(pos[b, i, d], lk), hk) - pos[b, i, d]
                         row[o_ovec + k * D + d] = near if on else 0.0
                         row[o_ovel + k * D + d] = box_vel[k, d] if on else 0.0

@@ -27,7 +27,7 @@ _CODE, _WITH, _VIOL, _COLL, _A_COLL, _UNS_N, _STEPS = range(7)
 _IN_TUBE, _OUT_TUBE, _IN_TGT, _REACHED, _UNSAFE, _TRAS = range(6)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _f(x):
     """A bool as 1.0 or 0.0."""
     return 1.0 if x else 0.0
@@ -88,7 +88,7 @@ def score_envs(idx, pos, t, steps, tubes, contact, contact_with, effort, first, 
             for k in range(K):
                 outside, deepest = 0.0, 0.0
                 for d in range(D):
-                    lk, hk = box_corners(box_lo, box_hi, box_vel, any_moving, ts, k, d)
+                    lk, hk = box_corners(box_lo[k, d], box_hi[k, d], box_vel[k, d], any_moving, ts)
                     per = max(lk - pos[s, i, d], pos[s, i, d] - hk)
                     gap = max(per, 0.0)
                     outside = gap * gap if d == 0 else outside + gap * gap
