@@ -1,8 +1,10 @@
-"""Environment speed as ratios measured in one run: parallel_env, the vector env, MPE2, bare pymunk.
+"""Environment speed as ratios measured in one run: parallel_env, the vector env, the floor
+kernel, MPE2, VMAS, bare pymunk, crowds; and the start-up costs of the compiled core.
 
 Usage::
 
     .venv/bin/python benchmarks/env_speed.py [--rounds 3] [--seconds 0.6] [--sizes 1 64 1024 4096]
+        [--crowds 4 16 64] [--crowd-envs 256] [--no-startup]
 
 ``make bench-env`` installs the benchmark extra (MPE2) first. Every subject is timed for
 about ``--seconds`` of wall time per round with uniform random actions drawn beforehand
@@ -17,10 +19,20 @@ call is B env steps. Subjects:
   drone4 at the largest B;
 - MPE2 ``simple_spread_v4`` (N = 4, continuous actions), when ``mpe2`` is installed;
 - VMAS ``navigation`` (4 agents, CPU, 1 thread) at B = 1,024, when ``vmas`` is installed;
-- bare pymunk: 4 discs, velocities set, one ``Space.step`` per step (the machine's yardstick).
+- bare pymunk: 4 discs, velocities set, one ``Space.step`` per step (the machine's yardstick);
+- the floor kernel at each B >= 64: one compiled loop doing only the irreducible work of an
+  omni4 env step (integrate, clamp to the arena, pair and box distances, write the
+  observation) -- the most any implementation of this env could reach here;
+- crowds: the vector env on ``random_scenario(M, 2, seed=0)`` with constant tubes (the
+  arena) at ``--crowd-envs`` envs, for each M of ``--crowds`` (rates also per agent).
 
-After the table: the goal ratios (vector omni4 at B = 1,024 over ``parallel_env`` omni4,
-``parallel_env`` omni4 over MPE2, vector over VMAS), the memory per env at the largest B
+Start-up (unless ``--no-startup``): fresh interpreters time ``import stt_env``, building
+``parallel_env("omni4")``, its first ``reset`` and first ``step``, with an empty numba cache
+(the first run after install: every kernel compiles) and then with that cache warm.
+
+After the table: the goal ratios (``parallel_env`` omni4 over MPE2, goal 10x; vector omni4
+at B = 1,024 over VMAS at the same B, goal 30x, and over the floor kernel, goal 0.3), the
+memory per env at the largest B
 (growth of the process's resident memory when the vector env is built, reset and
 stepped), and the time to reset all B envs.
 """
@@ -31,12 +43,18 @@ import argparse
 import math
 import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from typing import Callable
 
 import numpy as np
+from numba import njit
 
 import stt_env
+from stt_env.scenarios import random_scenario
+from stt_env.tubes import Tube, TubeSet
 
 
 def rate(step: Callable[[int], None], per_call: int, seconds: float) -> float:
@@ -127,6 +145,102 @@ def pymunk_subject() -> tuple[Callable[[int], None], int]:
     return step, 1
 
 
+@njit(cache=True)
+def floor_step(p, theta, a, dt, lo, hi, box_lo, box_hi, r, obs):
+    """The irreducible work of a step of B omni envs: p (B, M, 2), theta (B, M) advanced by
+    actions a (B, M, 3) over dt (s), clamped to [lo, hi]; obs (B, M, 6 + 4 (M - 1) + K) gets
+    position, velocity, the other robots' relative positions and velocities, the nearest
+    separation and each box's clearance (m)."""
+    B, M, _ = p.shape
+    K = box_lo.shape[0]
+    for b in range(B):
+        for i in range(M):
+            mid = theta[b, i] + 0.5 * a[b, i, 2] * dt
+            c, s = math.cos(mid), math.sin(mid)
+            vx = c * a[b, i, 0] - s * a[b, i, 1]
+            vy = s * a[b, i, 0] + c * a[b, i, 1]
+            p[b, i, 0] = min(max(p[b, i, 0] + vx * dt, lo[0]), hi[0])
+            p[b, i, 1] = min(max(p[b, i, 1] + vy * dt, lo[1]), hi[1])
+            theta[b, i] += a[b, i, 2] * dt
+            obs[b, i, 0], obs[b, i, 1], obs[b, i, 2], obs[b, i, 3] = p[b, i, 0], p[b, i, 1], vx, vy
+        for i in range(M):
+            col = 4
+            near = np.inf
+            for j in range(M):
+                if j != i:
+                    dx, dy = p[b, j, 0] - p[b, i, 0], p[b, j, 1] - p[b, i, 1]
+                    obs[b, i, col], obs[b, i, col + 1] = dx, dy
+                    obs[b, i, col + 2] = obs[b, j, 2] - obs[b, i, 2]
+                    obs[b, i, col + 3] = obs[b, j, 3] - obs[b, i, 3]
+                    col += 4
+                    near = min(near, math.sqrt(dx * dx + dy * dy))
+            obs[b, i, col] = near - 2.0 * r
+            for k in range(K):
+                gx = p[b, i, 0] - min(max(p[b, i, 0], box_lo[k, 0]), box_hi[k, 0])
+                gy = p[b, i, 1] - min(max(p[b, i, 1], box_lo[k, 1]), box_hi[k, 1])
+                obs[b, i, col + 1 + k] = math.sqrt(gx * gx + gy * gy) - r
+
+
+def floor_subject(B: int) -> tuple[Callable[[int], None], int]:
+    """The floor kernel on B copies of omni4 (uniform random actions drawn beforehand)."""
+    sc = stt_env.get_scenario("omni4")
+    M, K, r = len(sc.agents), len(sc.obstacles), sc.agent_radius
+    rng = np.random.default_rng(0)
+    p = rng.uniform(sc.arena.lo_array + r, sc.arena.hi_array - r, size=(B, M, 2))
+    theta = np.zeros((B, M))
+    high = np.array([2.0, 2.0, math.pi])
+    pool = [rng.uniform(-high, high, size=(B, M, 3)) for _ in range(8)]
+    lo, hi = sc.arena.lo_array + r, sc.arena.hi_array - r
+    box_lo = np.array([o.box.lo for o in sc.obstacles]).reshape(K, 2)
+    box_hi = np.array([o.box.hi for o in sc.obstacles]).reshape(K, 2)
+    obs = np.zeros((B, M, 5 + 4 * (M - 1) + K), dtype=np.float32)
+
+    def step(k: int) -> None:
+        floor_step(p, theta, pool[k & 7], sc.dt, lo, hi, box_lo, box_hi, r, obs)
+
+    return step, B
+
+
+def crowd_subject(M: int, B: int) -> tuple[Callable[[int], None], int]:
+    """The vector env on a random M-robot omni task with constant tubes (the arena)."""
+    sc = random_scenario(M, 2, seed=0)
+    lo, hi = sc.arena.lo_array[:, None], sc.arena.hi_array[:, None]
+    tubes = TubeSet({a: Tube(lo, hi, sc.horizon) for a in sc.agent_names})
+    venv = stt_env.vector_env(sc, B, seed=0, tubes=tubes)
+    high = venv.single_action_space.high
+    rng = np.random.default_rng(0)
+    pool = [rng.uniform(-high, high, size=(B, M, high.size)) for _ in range(4)]
+    venv.reset()
+    return (lambda k: venv.step(pool[k & 3])), B
+
+
+STARTUP = """
+import time
+t0 = time.perf_counter()
+import stt_env
+t1 = time.perf_counter()
+env = stt_env.parallel_env("omni4")
+t2 = time.perf_counter()
+env.reset(seed=0)
+t3 = time.perf_counter()
+env.step({a: env.action_space(a).sample() for a in env.agents})
+t4 = time.perf_counter()
+print(t1 - t0, t2 - t1, t3 - t2, t4 - t3)
+"""
+
+
+def startup() -> dict[str, list[float]]:
+    """Seconds of (import, build, first reset, first step) in fresh interpreters: with an empty
+    numba cache (every kernel compiles), then warm."""
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        for label in ("cold numba cache (first run after install)", "warm numba cache"):
+            res = subprocess.run([sys.executable, "-c", STARTUP], env=env, capture_output=True, text=True, check=True)
+            out[label] = [float(x) for x in res.stdout.split()]
+    return out
+
+
 def resident_mib() -> float:
     """The process's resident memory (MiB), from /proc (0 where unavailable)."""
     try:
@@ -159,7 +273,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--seconds", type=float, default=0.6)
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024, 4096])
+    parser.add_argument("--crowds", type=int, nargs="*", default=[4, 16, 64])
+    parser.add_argument("--crowd-envs", type=int, default=256)
+    parser.add_argument("--no-startup", action="store_true")
     args = parser.parse_args(argv)
+    starts = {} if args.no_startup else startup()  # first: fresh interpreters on a quiet process
     big = max(args.sizes)
     subjects: dict[str, tuple[Callable[[int], None], int]] = {
         "bare pymunk, 4 discs": pymunk_subject(),
@@ -170,8 +288,13 @@ def main(argv: list[str] | None = None) -> None:
         subjects[f"vector_env omni4, B = {B:,}"] = vector_subject("omni4", B)
     for B in args.sizes:
         if B >= 64:
+            subjects[f"floor kernel omni4, B = {B:,}"] = floor_subject(B)
+    for B in args.sizes:
+        if B >= 64:
             subjects[f"vector_env omni4, B = {B:,}, pymunk broadphase"] = vector_subject("omni4", B, "pymunk")
-    subjects[f"vector_env drone4, B = {big:,}"] = vector_subject("drone4", big)
+    subjects[f"vector_env drone4, B = {1024:,}"] = vector_subject("drone4", 1024)
+    for M in args.crowds:
+        subjects[f"crowd, M = {M}, B = {args.crowd_envs:,}"] = crowd_subject(M, args.crowd_envs)
     extra = {"MPE2 simple_spread_v4, N = 4": mpe2_subject(), "VMAS navigation, CPU, B = 1,024": vmas_subject(1024)}
     subjects.update({k: v for k, v in extra.items() if v is not None})
     rates: dict[str, list[float]] = {k: [] for k in subjects}
@@ -182,27 +305,39 @@ def main(argv: list[str] | None = None) -> None:
     med = {k: statistics.median(v) for k, v in rates.items()}
     base = med["parallel_env omni4"]
     print(f"\n{os.cpu_count()} cores; median of {args.rounds} rounds of ~{args.seconds} s per subject\n")
-    print("| subject | env steps/s | x parallel_env omni4 |")
-    print("|---|---:|---:|")
+    print("| subject | env steps/s | agent steps/s | x parallel_env omni4 |")
+    print("|---|---:|---:|---:|")
     for label, value in med.items():
-        print(f"| {label} | {value:,.0f} | {value / base:.2f} |")
+        M = int(label.split("M = ")[1].split(",")[0]) if "M = " in label else 4
+        print(f"| {label} | {value:,.0f} | {value * M:,.0f} | {value / base:.2f} |")
     print()
     vec = med.get("vector_env omni4, B = 1,024")
-    vec_pm = med.get("vector_env omni4, B = 1,024, pymunk broadphase")
+    flo = med.get("floor kernel omni4, B = 1,024")
     mpe = med.get("MPE2 simple_spread_v4, N = 4")
     vmas = med.get("VMAS navigation, CPU, B = 1,024")
-    if vec:
-        line = f"vector_env omni4 B=1,024 / parallel_env omni4: {vec / base:.0f}x (goal 100x)"
-        if vec_pm:
-            line += f"; with the pymunk broadphase {vec_pm / base:.0f}x"
-        print(line)
+
+    def verdict(x: float, goal: float) -> str:
+        return "reached" if x >= goal else "not reached"
+
     if mpe:
-        print(f"parallel_env omni4 / MPE2 simple_spread: {base / mpe:.2f}x (goal 5x)")
+        x = base / mpe
+        print(f"parallel_env omni4 / MPE2 simple_spread: {x:.2f}x (goal 10x: {verdict(x, 10)})")
     if vmas and vec:
-        print(f"vector_env omni4 / VMAS navigation at B=1,024: {vec / vmas:.1f}x (goal 15x)")
+        x = vec / vmas
+        print(f"vector_env omni4 / VMAS navigation at B=1,024: {x:.1f}x (goal 30x: {verdict(x, 30)})")
+    if flo and vec:
+        x = vec / flo
+        print(f"vector_env omni4 / floor kernel at B=1,024: {x:.3f} (goal 0.3: {verdict(x, 0.3)})")
+    if vec:
+        print(f"vector_env omni4 B=1,024 / parallel_env omni4: {vec / base:.0f}x")
     kib, reset_ms = memory_and_reset("omni4", big)
     print(f"memory per env at B={big:,}: {kib:.1f} KiB resident; reset of all {big:,} envs: {reset_ms:.0f} ms "
           f"({reset_ms * 1e3 / big:.1f} us per env)")
+    if starts:
+        print("\n| start-up (s) | import stt_env | parallel_env(\"omni4\") | first reset | first step | total |")
+        print("|---|---:|---:|---:|---:|---:|")
+        for label, times in starts.items():
+            print(f"| {label} | " + " | ".join(f"{x:.2f}" for x in times) + f" | {sum(times):.2f} |")
 
 
 if __name__ == "__main__":

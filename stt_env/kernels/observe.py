@@ -40,37 +40,36 @@ def observe_envs(ids, pos, vel, headings, steps, dt, horizon, template, offsets,
         b = ids[s]
         ts = steps[b] * dt
         for i in range(M):
-            row = out[s, i]
             for c in range(O):
-                row[c] = template[i, c]
+                out[s, i, c] = template[i, c]
             for d in range(D):
-                row[o_pos + d] = pos[b, i, d]
-                row[o_vel + d] = vel[b, i, d]
+                out[s, i, o_pos + d] = pos[b, i, d]
+                out[s, i, o_vel + d] = vel[b, i, d]
             if o_head >= 0:
-                row[o_head] = np.sin(headings[b, i])
-                row[o_head + 1] = np.cos(headings[b, i])
-            row[o_time] = ts / horizon
+                out[s, i, o_head] = np.sin(headings[b, i])
+                out[s, i, o_head + 1] = np.cos(headings[b, i])
+            out[s, i, o_time] = ts / horizon
             if M > 1:
                 c = 0
                 for j in range(M):
                     if j != i:
                         for d in range(D):
-                            row[o_rpos + c] = pos[b, j, d] - pos[b, i, d]
-                            row[o_rvel + c] = vel[b, j, d] - vel[b, i, d]
+                            out[s, i, o_rpos + c] = pos[b, j, d] - pos[b, i, d]
+                            out[s, i, o_rvel + c] = vel[b, j, d] - vel[b, i, d]
                             c += 1
             for k in range(K):
-                row[o_clear + k] = clearance[b, i, k] if active[b, k] else diag
+                out[s, i, o_clear + k] = clearance[b, i, k] if active[b, k] else diag
             if o_tlo >= 0:
                 for d in range(D):
-                    row[o_tlo + d] = tube_lo[b, i, d]
-                    row[o_thi + d] = tube_hi[b, i, d]
+                    out[s, i, o_tlo + d] = tube_lo[b, i, d]
+                    out[s, i, o_thi + d] = tube_hi[b, i, d]
             if o_ovec >= 0:
                 for k in range(K):
                     on = box_on[k] <= ts and ts <= box_off[k]
                     for d in range(D):
                         lk, hk = box_corners(box_lo[k, d], box_hi[k, d], box_vel[k, d], any_moving, ts)
                         near = min(max(pos[b, i, d], lk), hk) - pos[b, i, d]
-                        row[o_ovec + k * D + d] = near if on else 0.0
-                        row[o_ovel + k * D + d] = box_vel[k, d] if on else 0.0
+                        out[s, i, o_ovec + k * D + d] = near if on else 0.0
+                        out[s, i, o_ovel + k * D + d] = box_vel[k, d] if on else 0.0
             for c in range(O):
-                row[c] = max(min(row[c], high[c]), low[c])
+                out[s, i, c] = max(min(out[s, i, c], high[c]), low[c])
