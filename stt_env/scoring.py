@@ -256,7 +256,7 @@ def _blocks(S: int, M: int, K: int) -> tuple:
 
 def shaped_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray:
     """The shaped reward of a step, (S, M) (see the module docstring)."""
-    return kernels.shaped_reward(score.progress, score.contact, score.unsafe, score.at_horizon, score.in_target,
+    return kernels.shaped_reward(score._fb, score._ib, score._bb, score.at_horizon,
                                  PROGRESS_WEIGHT, COLLISION_PENALTY, UNSAFE_PENALTY, TARGET_BONUS)
 
 
@@ -265,13 +265,12 @@ def dense_reward(score: StepScore, task_steps: int) -> np.ndarray:
 
     A step with a contact, an unsafe state or a tube exit (any of them) costs 1/T."""
     per_step = 1.0 / max(int(task_steps), 1)
-    return kernels.dense_reward(score.progress, score.initial_distance, score.contact, score.unsafe,
-                                score.in_tube, score.at_horizon, score.in_target, per_step)
+    return kernels.dense_reward(score._fb, score._ib, score._bb, score.at_horizon, per_step)
 
 
 def sparse_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray:
     """The T-RAS reward, (S, M): 1 at the task's last step when the agent's task was met, else 0."""
-    return kernels.sparse_reward(score.at_end, score.tras_satisfied)
+    return kernels.sparse_reward(score._bb, score.at_end)
 
 
 #: Reward name -> function(score, task_steps) -> (S, M) array.

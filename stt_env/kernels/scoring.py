@@ -151,39 +151,39 @@ def score_envs(idx, pos, t, steps, tubes, contact, contact_with, effort, first, 
 
 
 @njit(cache=True)
-def dense_reward(progress, initial_distance, contact, unsafe, in_tube, at_horizon, in_target, per_step):
-    """The dense reward (S, M) (:func:`stt_env.scoring.dense_reward`)."""
-    S, M = progress.shape
+def dense_reward(fb, ib, bb, at_horizon, per_step):
+    """The dense reward (S, M) (:func:`stt_env.scoring.dense_reward`) from a score's blocks."""
+    S, M = fb.shape[1], fb.shape[2]
     out = np.empty((S, M))
     for s in range(S):
         for i in range(M):
-            r = progress[s, i] / max(initial_distance[s, i], 1e-9)
-            penalised = contact[s, i] != NONE or unsafe[s, i] or not in_tube[s, i]
+            r = fb[_PROG, s, i] / max(fb[_D0, s, i], 1e-9)
+            penalised = ib[_CODE, s, i] != NONE or bb[_UNSAFE, s, i] or not bb[_IN_TUBE, s, i]
             r = r - per_step * _f(penalised)
-            out[s, i] = r + 1.0 * _f(at_horizon[s] and in_target[s, i])
+            out[s, i] = r + 1.0 * _f(at_horizon[s] and bb[_IN_TGT, s, i])
     return out
 
 
 @njit(cache=True)
-def shaped_reward(progress, contact, unsafe, at_horizon, in_target, weight, collision, unsafe_penalty, bonus):
-    """The shaped reward (S, M) (:func:`stt_env.scoring.shaped_reward`)."""
-    S, M = progress.shape
+def shaped_reward(fb, ib, bb, at_horizon, weight, collision, unsafe_penalty, bonus):
+    """The shaped reward (S, M) (:func:`stt_env.scoring.shaped_reward`) from a score's blocks."""
+    S, M = fb.shape[1], fb.shape[2]
     out = np.empty((S, M))
     for s in range(S):
         for i in range(M):
-            r = weight * progress[s, i]
-            r = r - collision * _f(contact[s, i] != NONE)
-            r = r - unsafe_penalty * _f(unsafe[s, i])
-            out[s, i] = r + bonus * _f(at_horizon[s] and in_target[s, i])
+            r = weight * fb[_PROG, s, i]
+            r = r - collision * _f(ib[_CODE, s, i] != NONE)
+            r = r - unsafe_penalty * _f(bb[_UNSAFE, s, i])
+            out[s, i] = r + bonus * _f(at_horizon[s] and bb[_IN_TGT, s, i])
     return out
 
 
 @njit(cache=True)
-def sparse_reward(at_end, tras):
-    """The T-RAS reward (S, M) (:func:`stt_env.scoring.sparse_reward`)."""
-    S, M = tras.shape
+def sparse_reward(bb, at_end):
+    """The T-RAS reward (S, M) (:func:`stt_env.scoring.sparse_reward`) from a score's blocks."""
+    S, M = bb.shape[1], bb.shape[2]
     out = np.empty((S, M))
     for s in range(S):
         for i in range(M):
-            out[s, i] = _f(at_end[s] and tras[s, i])
+            out[s, i] = _f(at_end[s] and bb[_TRAS, s, i])
     return out
