@@ -236,7 +236,8 @@ def startup() -> dict[str, list[float]]:
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
         for label in ("cold numba cache (first run after install)", "warm numba cache"):
-            res = subprocess.run([sys.executable, "-c", STARTUP], env=env, capture_output=True, text=True, check=True)
+            res = subprocess.run([sys.executable, "-c", STARTUP], env=env, capture_output=True,
+                                 text=True, check=True)
             out[label] = [float(x) for x in res.stdout.split()]
     return out
 
@@ -324,7 +325,8 @@ def main(argv: list[str] | None = None) -> None:
         print(f"parallel_env omni4 / MPE2 simple_spread: {x:.2f}x (goal 10x: {verdict(x, 10)})")
     if vmas and vec:
         x = vec / vmas
-        print(f"vector_env omni4 / VMAS navigation at B=1,024: {x:.1f}x (goal 30x: {verdict(x, 30)})")
+        print(f"vector_env omni4 / VMAS navigation at B=1,024: {x:.1f}x "
+              f"(goal 30x: {verdict(x, 30)})")
     if flo and vec:
         x = vec / flo
         print(f"vector_env omni4 / floor kernel at B=1,024: {x:.3f} (goal 0.3: {verdict(x, 0.3)})")
@@ -334,10 +336,12 @@ def main(argv: list[str] | None = None) -> None:
     print(f"memory per env at B={big:,}: {kib:.1f} KiB resident; reset of all {big:,} envs: {reset_ms:.0f} ms "
           f"({reset_ms * 1e3 / big:.1f} us per env)")
     if starts:
-        print("\n| start-up (s) | import stt_env | parallel_env(\"omni4\") | first reset | first step | total |")
+        print("\n| start-up (s) | import stt_env | parallel_env(\"omni4\") | first reset | first step "
+              "| total |")
         print("|---|---:|---:|---:|---:|---:|")
         for label, times in starts.items():
-            print(f"| {label} | " + " | ".join(f"{x:.2f}" for x in times) + f" | {sum(times):.2f} |")
+            cells = " | ".join(f"{x:.2f}" for x in times)
+            print(f"| {label} | {cells} | {sum(times):.2f} |")
 
 
 if __name__ == "__main__":

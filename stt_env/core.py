@@ -79,7 +79,8 @@ class BatchCore:
         # (the same values as tube_bounds, which evaluates each time on its own)
         k = np.arange(min(max(self.max_cycles, self.task_steps) + 2, 100_000))
         table_lo, table_hi = self.tube_bounds(k * self.dt)
-        self._tube_table = np.ascontiguousarray(np.stack([table_lo, table_hi], axis=1))  # (steps, 2, M, dim)
+        # (steps, 2, M, dim)
+        self._tube_table = np.ascontiguousarray(np.stack([table_lo, table_hi], axis=1))
 
     # -- construction -----------------------------------------------------------------
     def _load_tubes(self, tubes) -> TubeSet:
@@ -149,7 +150,8 @@ class BatchCore:
         tmpl[:, layout["target_center"]] = self.scorer.target_center
         tmpl[:, layout["target_half_size"]] = (self.scorer.target_hi - self.scorer.target_lo) / 2
         self._obs_template = tmpl
-        self._obs_offsets = np.array([layout[f].start if f in layout else -1 for f in OBS_FIELDS], dtype=np.int64)
+        starts = [layout[f].start if f in layout else -1 for f in OBS_FIELDS]
+        self._obs_offsets = np.array(starts, dtype=np.int64)
         if not (self.options.obs_obstacles and K):
             self._obs_offsets[OBS_FIELDS.index("obstacle_vector")] = -1
 
@@ -228,7 +230,8 @@ class BatchCore:
 
     def step(self, actions: np.ndarray) -> StepScore:
         """Advance every env by ``dt`` with checked ``actions`` (B, M, act_dim); returns the step's score."""
-        a, effort = clip_actions(np.ascontiguousarray(actions, dtype=float), self.act_low, self.act_high, self.dt)
+        a, effort = clip_actions(np.ascontiguousarray(actions, dtype=float), self.act_low, self.act_high,
+                                 self.dt)
         t0 = self.t
         w = self.disturbance.sample(t0)
         code, partner = self.dynamics.step(a, w, t0, self.dt)
@@ -283,10 +286,10 @@ class BatchCore:
         obs = np.empty((ids.size,) + self._obs_template.shape, dtype=np.float32)
         g = self.scorer.geometry
         headings = self.headings if self.spec.heading else self._all_ids[:, None] * 0.0
-        observe_envs(ids, self.positions, self.velocities, headings, self.steps, self.dt, self.scenario.horizon,
-                     self._obs_template, self._obs_offsets, self._clearance, self._active, self._diag,
-                     self._tube_lo, self._tube_hi, g.box_lo, g.box_hi, g.box_vel, g.box_on, g.box_off,
-                     g.any_moving, self.obs_low, self.obs_high, obs)
+        observe_envs(ids, self.positions, self.velocities, headings, self.steps, self.dt,
+                     self.scenario.horizon, self._obs_template, self._obs_offsets, self._clearance,
+                     self._active, self._diag, self._tube_lo, self._tube_hi, g.box_lo, g.box_hi,
+                     g.box_vel, g.box_on, g.box_off, g.any_moving, self.obs_low, self.obs_high, obs)
         return obs
 
     def state(self, b: int = 0) -> np.ndarray:

@@ -72,13 +72,15 @@ INFO_FIELDS = {
 }
 
 #: Rows of the score blocks (:mod:`stt_env.kernels.scoring`): float, int64 and bool fields.
-FLOAT_ROWS = ("t", "tube_margin", "reach_time", "min_separation", "cost", "cost_collision", "cost_unsafe",
-              "cost_tube", "effort", "episode_min_separation", "episode_effort", "distance", "progress",
-              "initial_distance")
-INT_ROWS = ("contact", "contact_with", "tube_violations", "collisions", "agent_collisions", "unsafe_steps", "steps")
+FLOAT_ROWS = ("t", "tube_margin", "reach_time", "min_separation", "cost", "cost_collision",
+              "cost_unsafe", "cost_tube", "effort", "episode_min_separation", "episode_effort",
+              "distance", "progress", "initial_distance")
+INT_ROWS = ("contact", "contact_with", "tube_violations", "collisions", "agent_collisions",
+            "unsafe_steps", "steps")
 BOOL_ROWS = ("in_tube", "tube_violation", "in_target", "reached", "unsafe", "tras_satisfied")
 #: Picks the INFO_FIELDS values, in order, from a block row (float, then int, then bool values).
-_INFO_ORDER = operator.itemgetter(*[(FLOAT_ROWS + INT_ROWS + BOOL_ROWS).index(k) for k in INFO_FIELDS])
+_INFO_ORDER = operator.itemgetter(
+    *[(FLOAT_ROWS + INT_ROWS + BOOL_ROWS).index(k) for k in INFO_FIELDS])
 
 
 #: Rows of the statistics blocks of :class:`EpisodeStats`: float, int64 and bool counters.
@@ -99,7 +101,8 @@ class EpisodeStats:
     """
 
     def __init__(self, B: int, M: int) -> None:
-        self.blocks = (np.zeros((5, B, M)), np.zeros((4, B, M), np.int64), np.zeros((2, B, M), np.bool_))
+        self.blocks = (np.zeros((5, B, M)), np.zeros((4, B, M), np.int64),
+                       np.zeros((2, B, M), np.bool_))
         for names, block in zip(STAT_ROWS, self.blocks):
             for name, row in zip(names, block):
                 setattr(self, name, row)
@@ -132,7 +135,8 @@ class StepScore:
 
     def __init__(self, fb, ib, bb, at_horizon, at_end, clearance, active) -> None:
         self._fb, self._ib, self._bb = fb, ib, bb
-        self.at_horizon, self.at_end, self.clearance, self.active = at_horizon, at_end, clearance, active
+        self.at_horizon, self.at_end = at_horizon, at_end
+        self.clearance, self.active = clearance, active
 
     @property
     def t(self) -> np.ndarray:
@@ -152,9 +156,10 @@ class StepScore:
         return {key: rows[key] for key in INFO_FIELDS}
 
     def info_dicts(self, env: int, names) -> dict[str, dict]:
-        """Env ``env``'s info dicts: agent name -> {key of :data:`INFO_FIELDS`: Python number or bool}."""
-        columns = (self._fb[:, env].T.tolist(), self._ib[:, env].T.tolist(), self._bb[:, env].T.tolist())
-        return {name: dict(zip(INFO_FIELDS, _INFO_ORDER(f + i + b))) for name, f, i, b in zip(names, *columns)}
+        """Env ``env``'s info dicts: agent name -> {INFO_FIELDS key: Python number or bool}."""
+        fb, ib, bb = (block[:, env].T.tolist() for block in (self._fb, self._ib, self._bb))
+        return {name: dict(zip(INFO_FIELDS, _INFO_ORDER(f + i + b)))
+                for name, f, i, b in zip(names, fb, ib, bb)}
 
 
 def _row(block: str, k: int, name: str) -> property:
@@ -191,7 +196,8 @@ class Scorer:
         self.target_lo = np.array([a.target.lo for a in scenario.agents], dtype=float)
         self.target_hi = np.array([a.target.hi for a in scenario.agents], dtype=float)
         self.target_center = (self.target_lo + self.target_hi) / 2
-        self._targets = np.ascontiguousarray(np.stack([self.target_lo, self.target_hi, self.target_center]))
+        targets = np.stack([self.target_lo, self.target_hi, self.target_center])
+        self._targets = np.ascontiguousarray(targets)  # (3, M, dim)
         self.geometry = contacts.ArenaGeometry(scenario) if geometry is None else geometry
         self._all_rows: np.ndarray | None = None
 
@@ -228,14 +234,14 @@ class Scorer:
         both = tube_lo.base
         if both is not None and both is tube_hi.base and both.shape == (S, 2) + pos.shape[1:] \
                 and both.flags.c_contiguous and both.dtype == float:
-            tubes = both  # rows [:, 0] and [:, 1] of one (S, 2, M, dim) array, as the core passes them
+            tubes = both  # rows [:, 0] and [:, 1] of one (S, 2, M, dim) array: the core's
         else:
             tubes = np.stack([tube_lo, tube_hi], axis=1).astype(float)
-        score_envs(idx, np.ascontiguousarray(pos, dtype=float), np.ascontiguousarray(t, dtype=float),
-                   np.ascontiguousarray(steps, dtype=np.int64), tubes, np.ascontiguousarray(contact, dtype=np.int64),
-                   np.ascontiguousarray(contact_with, dtype=np.int64), np.ascontiguousarray(effort, dtype=float),
-                   bool(first), self._targets, float(self.radius), contacts.CONTACT_TOLERANCE, *g.kernel_args[4:],
-                   self.horizon_steps, self.task_steps, *stats.blocks, *blocks)
+        c = np.ascontiguousarray
+        score_envs(idx, c(pos, dtype=float), c(t, dtype=float), c(steps, dtype=np.int64), tubes,
+                   c(contact, dtype=np.int64), c(contact_with, dtype=np.int64), c(effort, dtype=float),
+                   bool(first), self._targets, float(self.radius), contacts.CONTACT_TOLERANCE,
+                   *g.kernel_args[4:], self.horizon_steps, self.task_steps, *stats.blocks, *blocks)
         return StepScore(fb, ib, bb, at_horizon, at_end, clearance, active)
 
     def _rows(self, env_ids, S: int) -> np.ndarray:

@@ -40,7 +40,14 @@ def _out_of_boxes(geom, p, v, boxes, code, partner, deepest):
         rows = np.flatnonzero(hit.any(axis=1))
         if not rows.size:
             continue
-        ps, q, diff, dist, overlap, hit = p[rows], q[rows], diff[rows], dist[rows], overlap[rows], hit[rows]
+        ps, q, diff, dist, overlap, hit = (
+            p[rows],
+            q[rows],
+            diff[rows],
+            dist[rows],
+            overlap[rows],
+            hit[rows],
+        )
         if lk.shape[0] > 1:  # moving boxes: per-env corners
             lk, hk = lk[rows], hk[rows]
         outside = dist > 0.0
@@ -52,7 +59,11 @@ def _out_of_boxes(geom, p, v, boxes, code, partner, deepest):
             depth = np.concatenate([ps - lk_b, hk_b - ps], axis=-1)  # (n, M, 2 dim)
             face = np.argmin(depth, axis=-1)[..., None]
             axis, to_low = face % ps.shape[-1], face < ps.shape[-1]
-            exit_at = np.where(to_low, np.take_along_axis(lk_b, axis, -1) - r, np.take_along_axis(hk_b, axis, -1) + r)
+            exit_at = np.where(
+                to_low,
+                np.take_along_axis(lk_b, axis, -1) - r,
+                np.take_along_axis(hk_b, axis, -1) + r,
+            )
             p_in, n_in = ps.copy(), np.zeros_like(ps)
             np.put_along_axis(p_in, axis, exit_at, axis=-1)
             np.put_along_axis(n_in, axis, np.where(to_low, -1.0, 1.0), axis=-1)
@@ -82,7 +93,9 @@ def _apart(geom, p, v, boxes, code, partner, deepest):
     dist = last_axis_norm(d)
     overlap = 2.0 * geom.radius - dist
     hit = overlap > CONTACT_TOLERANCE
-    rows = np.flatnonzero(hit.any(axis=1))  # the envs with an overlap: the rest is done on them only
+    rows = np.flatnonzero(
+        hit.any(axis=1)
+    )  # the envs with an overlap: the rest is done on them only
     if not rows.size:
         return p, v
     d, dist, overlap, hit, ps = d[rows], dist[rows], overlap[rows], hit[rows], p[rows]
@@ -93,7 +106,9 @@ def _apart(geom, p, v, boxes, code, partner, deepest):
     half = np.where(hit, 0.5 * overlap, 0.0)  # each agent of a pair moves by half the overlap
     shift = half[..., None] * n  # the second agent moves by +shift, the first by -shift
     push = pairs.gather(ps, -shift, shift)
-    boxes = tuple(x[rows] if x.shape[0] > 1 else x for x in boxes)  # static corners stay (1, K, dim)
+    boxes = tuple(
+        x[rows] if x.shape[0] > 1 else x for x in boxes
+    )  # static corners stay (1, K, dim)
     push = push + _transfer_pinned(geom, ps, push, half, n, boxes)
     p = p.copy()
     p[rows] = ps + push
@@ -135,15 +150,21 @@ def _transfer_pinned(geom, p, push, half, n, boxes):
         dist = last_axis_norm(diff)
         inside = (r - dist > CONTACT_TOLERANCE) & (dist > 0.0) & active[:, k, None]
         if inside.any():
-            free = np.where(inside[..., None], q + diff * (r / np.where(inside, dist, 1.0))[..., None], free)
+            free = np.where(
+                inside[..., None], q + diff * (r / np.where(inside, dist, 1.0))[..., None], free
+            )
     lost = target - free  # (S, M, dim), zero for free agents
     if not lost.any():
         return np.zeros_like(p)
     moved = push != 0.0
-    share = np.where(moved, np.clip(lost / np.where(moved, push, 1.0), 0.0, 1.0), 0.0)  # per axis, in [0, 1]
+    share = np.where(
+        moved, np.clip(lost / np.where(moved, push, 1.0), 0.0, 1.0), 0.0
+    )  # per axis, in [0, 1]
     n2 = n * n
     first_share, second_share = geom.agent_pairs.members(share)
-    first_lost = half * np.sum(n2 * first_share, axis=-1)  # normal length of the first agent's lost push
+    first_lost = half * np.sum(
+        n2 * first_share, axis=-1
+    )  # normal length of the first agent's lost push
     second_lost = half * np.sum(n2 * second_share, axis=-1)
     return geom.agent_pairs.gather(p, -second_lost[..., None] * n, first_lost[..., None] * n)
 
@@ -168,7 +189,9 @@ def _into_arena(geom, p, v, code, partner):
         v = v.copy()
         for k in range(v.shape[-1]):
             vk = v[..., k]
-            v[..., k] = np.where(below[k], np.maximum(vk, 0.0), np.where(above[k], np.minimum(vk, 0.0), vk))
+            v[..., k] = np.where(
+                below[k], np.maximum(vk, 0.0), np.where(above[k], np.minimum(vk, 0.0), vk)
+            )
     if geom.floor:
         floor = below[2]
         _mark(code, partner, floor, FLOOR, -1)
@@ -178,8 +201,14 @@ def _into_arena(geom, p, v, code, partner):
     return p, v
 
 
-def resolve(geom: ArenaGeometry, p: np.ndarray, v: np.ndarray | None, t: np.ndarray,
-            code: np.ndarray, partner: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+def resolve(
+    geom: ArenaGeometry,
+    p: np.ndarray,
+    v: np.ndarray | None,
+    t: np.ndarray,
+    code: np.ndarray,
+    partner: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray | None]:
     """End every overlap of S envs: rounds of box, agent and arena projection.
 
     Parameters

@@ -32,7 +32,9 @@ def observe(self, env_ids=None) -> np.ndarray:
         obs[..., lay["others_rel_pos"]] = pairs.relative_to_others(pos).reshape(n, M, -1)
         obs[..., lay["others_rel_vel"]] = pairs.relative_to_others(vel).reshape(n, M, -1)
     if self._clearance.shape[-1]:
-        obs[..., lay["obstacle_clearance"]] = np.where(self._active[ids][:, None, :], self._clearance[ids], self._diag)
+        obs[..., lay["obstacle_clearance"]] = np.where(
+            self._active[ids][:, None, :], self._clearance[ids], self._diag
+        )
     if self.options.obs_tube:
         obs[..., lay["tube_lower"]] = self._tube_lo[ids]
         obs[..., lay["tube_upper"]] = self._tube_hi[ids]
@@ -44,7 +46,9 @@ def observe(self, env_ids=None) -> np.ndarray:
         nearest = np.where(on, last_axis_clip(p, lo[:, None], hi[:, None]) - p, 0.0)
         obs[..., lay["obstacle_vector"]] = nearest.reshape(n, M, -1)
         moving = np.where(on, g.box_vel, 0.0)  # (n, 1, K, dim)
-        obs[..., lay["obstacle_velocity"]] = np.broadcast_to(moving, (n, M) + g.box_vel.shape).reshape(n, M, -1)
+        obs[..., lay["obstacle_velocity"]] = np.broadcast_to(
+            moving, (n, M) + g.box_vel.shape
+        ).reshape(n, M, -1)
     np.minimum(obs, self.obs_high, out=obs)
     np.maximum(obs, self.obs_low, out=obs)
     return obs

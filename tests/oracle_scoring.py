@@ -22,9 +22,18 @@ from stt_env.scoring import (
 
 
 def score(
-    self, env_ids, stats: EpisodeStats, pos: np.ndarray, t: np.ndarray, steps: np.ndarray,
-    tube_lo: np.ndarray, tube_hi: np.ndarray, contact: np.ndarray, contact_with: np.ndarray,
-    effort: np.ndarray, first: bool = False,
+    self,
+    env_ids,
+    stats: EpisodeStats,
+    pos: np.ndarray,
+    t: np.ndarray,
+    steps: np.ndarray,
+    tube_lo: np.ndarray,
+    tube_hi: np.ndarray,
+    contact: np.ndarray,
+    contact_with: np.ndarray,
+    effort: np.ndarray,
+    first: bool = False,
 ) -> SimpleNamespace:
     """Score S envs (rows ``env_ids`` of ``stats``, updated in place) after a step or a reset.
 
@@ -50,7 +59,9 @@ def score(
     g = self.geometry
     if g.n_boxes:
         lo, hi, active = g.boxes_at(t)
-        per = np.maximum(lo[:, None] - pos[:, :, None], pos[:, :, None] - hi[:, None])  # (S, M, K, dim)
+        per = np.maximum(
+            lo[:, None] - pos[:, :, None], pos[:, :, None] - hi[:, None]
+        )  # (S, M, K, dim)
         gap = np.maximum(per, 0.0)
         outside = last_axis_norm(gap)
         deepest = last_axis_max(per)
@@ -77,7 +88,9 @@ def score(
     at_horizon = steps == self.horizon_steps
     after = steps > self.horizon_steps
     ok = stats.target_ok[idx]
-    stats.target_ok[idx] = np.where(at_horizon[:, None], in_target, np.where(after[:, None], ok & in_target, ok))
+    stats.target_ok[idx] = np.where(
+        at_horizon[:, None], in_target, np.where(after[:, None], ok & in_target, ok)
+    )
     dist_target = self.distance(pos)
     progress = stats.distance[idx] - dist_target
     stats.distance[idx] = dist_target
@@ -85,21 +98,39 @@ def score(
     c_uns = unsafe.astype(float)
     c_tub = (~in_tube).astype(float)
     return SimpleNamespace(
-        t=t, in_tube=in_tube, tube_margin=-tube_depth, in_target=in_target,
-        reached=stats.reached[idx].copy(), reach_time=stats.reach_time[idx].copy(),
-        contact=contact.astype(np.int64), contact_with=contact_with.astype(np.int64), unsafe=unsafe,
-        min_separation=sep, cost=np.maximum(np.maximum(c_col, c_uns), c_tub),
-        cost_collision=c_col, cost_unsafe=c_uns, cost_tube=c_tub, effort=effort,
-        tube_violations=stats.tube_violations[idx].copy(), collisions=stats.collisions[idx].copy(),
-        agent_collisions=stats.agent_collisions[idx].copy(), unsafe_steps=stats.unsafe_steps[idx].copy(),
-        episode_min_separation=stats.min_separation[idx].copy(), episode_effort=stats.effort[idx].copy(),
-        tras_satisfied=stats.target_ok[idx] & (stats.unsafe_steps[idx] == 0) & (stats.agent_collisions[idx] == 0),
-        steps=np.asarray(steps).copy(), distance=dist_target, progress=progress,
-        initial_distance=stats.initial_distance[idx].copy(), at_horizon=at_horizon,
-        at_end=steps == self.task_steps, clearance=clearance, active=active,
+        t=t,
+        in_tube=in_tube,
+        tube_margin=-tube_depth,
+        in_target=in_target,
+        reached=stats.reached[idx].copy(),
+        reach_time=stats.reach_time[idx].copy(),
+        contact=contact.astype(np.int64),
+        contact_with=contact_with.astype(np.int64),
+        unsafe=unsafe,
+        min_separation=sep,
+        cost=np.maximum(np.maximum(c_col, c_uns), c_tub),
+        cost_collision=c_col,
+        cost_unsafe=c_uns,
+        cost_tube=c_tub,
+        effort=effort,
+        tube_violations=stats.tube_violations[idx].copy(),
+        collisions=stats.collisions[idx].copy(),
+        agent_collisions=stats.agent_collisions[idx].copy(),
+        unsafe_steps=stats.unsafe_steps[idx].copy(),
+        episode_min_separation=stats.min_separation[idx].copy(),
+        episode_effort=stats.effort[idx].copy(),
+        tras_satisfied=stats.target_ok[idx]
+        & (stats.unsafe_steps[idx] == 0)
+        & (stats.agent_collisions[idx] == 0),
+        steps=np.asarray(steps).copy(),
+        distance=dist_target,
+        progress=progress,
+        initial_distance=stats.initial_distance[idx].copy(),
+        at_horizon=at_horizon,
+        at_end=steps == self.task_steps,
+        clearance=clearance,
+        active=active,
     )
-
-
 
 
 def shaped_reward(score, task_steps: int | None = None) -> np.ndarray:

@@ -49,7 +49,9 @@ def test_resolve_equals_the_numpy_oracle(name, with_v):
     assert code.any() and (code == contacts.AGENT).any()  # the states do collide
     for b in range(S):  # the oracle env by env: its arena clamp is all-or-nothing over a batch
         c2, k2 = np.zeros((1, p.shape[1]), np.int8), np.full((1, p.shape[1]), -1, np.int16)
-        q2, w2 = oracle_contacts.resolve(g, p[b:b + 1], None if v is None else v[b:b + 1].copy(), t[b:b + 1], c2, k2)
+        q2, w2 = oracle_contacts.resolve(
+            g, p[b : b + 1], None if v is None else v[b : b + 1].copy(), t[b : b + 1], c2, k2
+        )
         np.testing.assert_array_equal(code[b], c2[0])
         np.testing.assert_array_equal(partner[b], k2[0])
         np.testing.assert_array_equal(q1[b], q2[0])
@@ -82,11 +84,14 @@ def test_a_step_of_the_integrator_equals_the_numpy_oracle(name, substeps):
         for b in range(S):
             sl = slice(b, b + 1)
             if spec.heading:
-                q, th, vel, c, k = oracle_dynamics.omni_step(dyn, before[0][sl], before[1][sl], a[sl], w[sl], t[sl],
-                                                             sc.dt)
+                q, th, vel, c, k = oracle_dynamics.omni_step(
+                    dyn, before[0][sl], before[1][sl], a[sl], w[sl], t[sl], sc.dt
+                )
                 np.testing.assert_array_equal(th[0], dyn.headings[b])
             else:
-                q, vel, c, k = oracle_dynamics.drone_step(dyn, before[0][sl], before[1][sl], a[sl], w[sl], t[sl], sc.dt)
+                q, vel, c, k = oracle_dynamics.drone_step(
+                    dyn, before[0][sl], before[1][sl], a[sl], w[sl], t[sl], sc.dt
+                )
             np.testing.assert_array_equal(q[0], dyn.positions[b])
             np.testing.assert_array_equal(vel[0], dyn.velocities[b])
             np.testing.assert_array_equal(c[0], code[b])
@@ -105,8 +110,16 @@ def _random_score_inputs(sc, S, rng):
     half = rng.uniform(0.05, 1.0, size=(S, M, d))
     centre = pos + rng.normal(scale=0.3, size=(S, M, d))
     code = rng.integers(0, 5, size=(S, M)).astype(np.int8)
-    return pos, t, steps, centre - half, centre + half, code, rng.integers(-1, M, size=(S, M)), rng.uniform(
-        0, 1, size=(S, M))
+    return (
+        pos,
+        t,
+        steps,
+        centre - half,
+        centre + half,
+        code,
+        rng.integers(-1, M, size=(S, M)),
+        rng.uniform(0, 1, size=(S, M)),
+    )
 
 
 @pytest.mark.parametrize("name", ["omni4", "omni4_dynamic", "drone4"])
@@ -132,9 +145,13 @@ def test_scoring_and_rewards_equal_the_numpy_oracle(name):
             assert getattr(got, key).shape == value.shape, key
         np.testing.assert_array_equal(got.tube_violation, ~want.in_tube)
         for name in sum(STAT_ROWS, ()):
-            np.testing.assert_array_equal(getattr(stats[0], name), getattr(stats[1], name), err_msg=name)
+            np.testing.assert_array_equal(
+                getattr(stats[0], name), getattr(stats[1], name), err_msg=name
+            )
         for kind in REWARDS:
-            np.testing.assert_array_equal(REWARDS[kind](got, 275), getattr(oracle_scoring, f"{kind}_reward")(want, 275))
+            np.testing.assert_array_equal(
+                REWARDS[kind](got, 275), getattr(oracle_scoring, f"{kind}_reward")(want, 275)
+            )
         info = got.info_arrays()
         assert list(info) == list(INFO_FIELDS)
         dicts = got.info_dicts(3, sc.agent_names)
@@ -156,7 +173,9 @@ def test_observations_equal_the_numpy_oracle(name, extra):
     for step in range(40):
         np.testing.assert_array_equal(venv.core.observe(), oracle_observe.observe(venv.core))
         ids = np.array([5, 0, 11])
-        np.testing.assert_array_equal(venv.core.observe(ids), oracle_observe.observe(venv.core, ids))
+        np.testing.assert_array_equal(
+            venv.core.observe(ids), oracle_observe.observe(venv.core, ids)
+        )
         venv.step(rng.uniform(-high, high, size=(16, len(venv.possible_agents), high.size)))
 
 

@@ -91,9 +91,10 @@ class ArenaGeometry:
         #: The agent pairs (i, j), i < j, and their index tables.
         self.agent_pairs = AgentPairs(len(scenario.agents), d)
         #: The geometry as the compiled kernels take it (:mod:`stt_env.kernels.contacts`).
-        self.kernel_args = (self.lo, self.hi, float(r), bool(floor), self.box_lo, self.box_hi, self.box_vel,
-                            self.box_on, self.box_off, self.any_moving,
-                            self.agent_pairs.first.astype(np.int64), self.agent_pairs.second.astype(np.int64))
+        pairs = self.agent_pairs
+        self.kernel_args = (self.lo, self.hi, float(r), bool(floor), self.box_lo, self.box_hi,
+                            self.box_vel, self.box_on, self.box_off, self.any_moving,
+                            pairs.first.astype(np.int64), pairs.second.astype(np.int64))
 
     def boxes_at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Corners (S or 1, K, dim) and activity (S, K) of the unsafe boxes at per-env times ``t`` (S,)."""
@@ -133,7 +134,7 @@ def resolve(geom: ArenaGeometry, p: np.ndarray, v: np.ndarray | None, t: np.ndar
     t = np.ascontiguousarray(t, dtype=float).reshape(-1)
     c = np.ascontiguousarray(code, dtype=np.int8)
     w = np.ascontiguousarray(partner, dtype=np.int16)
-    resolve_envs(p, v, has_v, t, np.ones(p.shape[0], np.bool_), *geom.kernel_args,
+    resolve_envs(p, v, has_v, t, np.ones(p.shape[0], np.bool_), geom.kernel_args,
                  CONTACT_ITERATIONS, CONTACT_TOLERANCE, c, w)
     code[...], partner[...] = c, w
     return p, (v if has_v else None)

@@ -85,9 +85,10 @@ class DroneDynamics:
         code = np.zeros((B, M), dtype=np.int8)
         partner = np.full((B, M), -1, dtype=np.int16)
         action, w = np.ascontiguousarray(action, dtype=float), np.ascontiguousarray(w, dtype=float)
+        t = np.ascontiguousarray(t, dtype=float)
         p, v = np.empty_like(self.positions), np.empty_like(self.velocities)
-        drone_step(self.positions, self.velocities, action, w, np.ascontiguousarray(t, dtype=float), float(dt),
-                   self.substeps, self.geometry.kernel_args, contacts.CONTACT_ITERATIONS, contacts.CONTACT_TOLERANCE,
+        drone_step(self.positions, self.velocities, action, w, t, float(dt), self.substeps,
+                   self.geometry.kernel_args, contacts.CONTACT_ITERATIONS, contacts.CONTACT_TOLERANCE,
                    self.speed_limit, code, partner, p, v)
         self.positions, self.velocities = p, v
         return code, partner

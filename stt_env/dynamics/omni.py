@@ -211,9 +211,11 @@ class OmniDynamics:
         t = np.ascontiguousarray(t, dtype=float)
         start, theta = self.positions, self.headings.copy()
         p, vel = np.empty_like(start), np.empty_like(start)
-        geom, iters, tol = self.geometry.kernel_args, contacts.CONTACT_ITERATIONS, contacts.CONTACT_TOLERANCE
+        geom, iters = self.geometry.kernel_args, contacts.CONTACT_ITERATIONS
+        tol = contacts.CONTACT_TOLERANCE
         if self.broadphase == "numpy":
-            omni_step(start, theta, action, w, t, float(dt), self.substeps, geom, iters, tol, code, partner, p, vel)
+            omni_step(start, theta, action, w, t, float(dt), self.substeps, geom, iters, tol, code,
+                      partner, p, vel)
         else:  # pymunk picks the envs to resolve after each substep's free motion
             h = dt / self.substeps
             p[:] = start
@@ -222,7 +224,7 @@ class OmniDynamics:
                 t_end = t + (s + 1) * h
                 mask = np.zeros(B, np.bool_)
                 mask[self._candidates(p, t_end)] = True
-                resolve_envs(p, vel, False, t_end, mask, *geom, iters, tol, code, partner)
+                resolve_envs(p, vel, False, t_end, mask, geom, iters, tol, code, partner)
             omni_finish(start, p, theta, float(dt), vel)
         self.headings = theta
         self.positions = p

@@ -16,7 +16,18 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["resolve_env", "resolve_envs", "workspace", "in_contact", "box_corners", "NONE", "WALL", "FLOOR", "OBSTACLE", "AGENT"]
+__all__ = [
+    "resolve_env",
+    "resolve_envs",
+    "workspace",
+    "in_contact",
+    "box_corners",
+    "NONE",
+    "WALL",
+    "FLOOR",
+    "OBSTACLE",
+    "AGENT",
+]
 
 NONE, WALL, FLOOR, OBSTACLE, AGENT = 0, 1, 2, 3, 4
 
@@ -28,6 +39,14 @@ def box_corners(lo, hi, vel, any_moving, t):
     if any_moving:
         return lo + vel * t, hi + vel * t
     return lo, hi
+
+
+@njit(cache=True, inline="always")
+def _zero(a):
+    """Zero a 2-D scratch array in place (loops: a slice would make a view, with refcounts)."""
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            a[i, j] = 0.0
 
 
 @njit(cache=True, inline="always")
@@ -64,8 +83,25 @@ def _into_arena(p, v, has_v, b, lo, hi, floor, tol, code, partner):
 
 
 @njit(cache=True, inline="always")
-def _out_of_boxes(p, v, has_v, b, t, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving,
-                  tol, code, partner, q, nrm):
+def _out_of_boxes(
+    p,
+    v,
+    has_v,
+    b,
+    t,
+    r,
+    box_lo,
+    box_hi,
+    box_vel,
+    box_on,
+    box_off,
+    any_moving,
+    tol,
+    code,
+    partner,
+    q,
+    nrm,
+):
     """Push env ``b``'s agents out of each active box in turn; returns the deepest overlap (m)."""
     M, D = p.shape[1], p.shape[2]
     deepest = 0.0
@@ -96,7 +132,9 @@ def _out_of_boxes(p, v, has_v, b, t, r, box_lo, box_hi, box_vel, box_on, box_off
                     if depth < best:
                         best, face = depth, f
                 axis = face % D
-                lk, hk = box_corners(box_lo[k, axis], box_hi[k, axis], box_vel[k, axis], any_moving, t)
+                lk, hk = box_corners(
+                    box_lo[k, axis], box_hi[k, axis], box_vel[k, axis], any_moving, t
+                )
                 for d in range(D):
                     nrm[d] = 0.0
                 if face < D:
@@ -122,13 +160,43 @@ def _out_of_boxes(p, v, has_v, b, t, r, box_lo, box_hi, box_vel, box_on, box_off
 
 
 @njit(cache=True, inline="always")
-def _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving,
-           tol, code, partner, first, second, n, half, hit, push, share, extra, dv, lowest, q, target,
-           free):
+def _apart(
+    p,
+    v,
+    has_v,
+    b,
+    t,
+    lo,
+    hi,
+    r,
+    box_lo,
+    box_hi,
+    box_vel,
+    box_on,
+    box_off,
+    any_moving,
+    tol,
+    code,
+    partner,
+    first,
+    second,
+    n,
+    half,
+    hit,
+    push,
+    share,
+    extra,
+    dv,
+    lowest,
+    q,
+    target,
+    free,
+):
     """Push env ``b``'s overlapping agents apart, all pairs at once; returns the deepest overlap (m)."""
     M, D = p.shape[1], p.shape[2]
     P = first.shape[0]
-    hit[:] = False
+    for k in range(P):
+        hit[k] = False
     deepest = 0.0
     any_hit = False
     for k in range(P):
@@ -153,7 +221,7 @@ def _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_of
                     n[k, d] = 1.0 if d == 0 else 0.0
     if not any_hit:
         return 0.0
-    push[:] = 0.0
+    _zero(push)
     for k in range(P):
         if hit[k]:
             for d in range(D):
@@ -161,7 +229,7 @@ def _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_of
                 push[first[k], d] += -s
                 push[second[k], d] += s
     # the pushes that the arena or a box would undo go to the partners
-    share[:] = 0.0
+    _zero(share)
     lost_any = False
     for i in range(M):
         for d in range(D):
@@ -187,7 +255,7 @@ def _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_of
                 lost_any = True
             if push[i, d] != 0.0:
                 share[i, d] = min(max(lost / push[i, d], 0.0), 1.0)
-    extra[:] = 0.0
+    _zero(extra)
     if lost_any:
         for k in range(P):
             if hit[k]:
@@ -202,7 +270,7 @@ def _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_of
                     extra[first[k], d] += -sl * n[k, d]
                     extra[second[k], d] += fl * n[k, d]
     if has_v:
-        dv[:] = 0.0
+        _zero(dv)
         for k in range(P):
             if hit[k]:
                 i, j = first[k], second[k]
@@ -221,7 +289,8 @@ def _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_of
     for i in range(M):
         for d in range(D):
             p[b, i, d] = p[b, i, d] + (push[i, d] + extra[i, d])
-    lowest[:] = M  # each agent's lowest-index partner
+    for i in range(M):  # each agent's lowest-index partner
+        lowest[i] = M
     for k in range(P):
         if hit[k]:
             lowest[first[k]] = min(lowest[first[k]], second[k])
@@ -234,7 +303,9 @@ def _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_of
 
 
 @njit(cache=True, inline="always")
-def in_contact(p, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving, first, second, tol):
+def in_contact(
+    p, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving, first, second, tol
+):
     """Whether a round of :func:`resolve_env` would find anything in env ``b`` (an agent out of
     the arena, in an active box or overlapping another by more than ``tol``); when not, the
     resolution leaves the env as it is and need not run."""
@@ -266,35 +337,158 @@ def in_contact(p, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_off, any
 @njit(cache=True)
 def workspace(M, D, P):
     """Scratch arrays of :func:`resolve_env` for M agents in D dimensions with P pairs."""
-    return (np.zeros((P, D)), np.zeros(P), np.zeros(P, np.bool_), np.zeros((M, D)), np.zeros((M, D)),
-            np.zeros((M, D)), np.zeros((M, D)), np.zeros(M, np.int64), np.zeros(D), np.zeros(D), np.zeros(D),
-            np.zeros(D))
+    return (
+        np.zeros((P, D)),
+        np.zeros(P),
+        np.zeros(P, np.bool_),
+        np.zeros((M, D)),
+        np.zeros((M, D)),
+        np.zeros((M, D)),
+        np.zeros((M, D)),
+        np.zeros(M, np.int64),
+        np.zeros(D),
+        np.zeros(D),
+        np.zeros(D),
+        np.zeros(D),
+    )
 
 
-@njit(cache=True)
-def resolve_env(p, v, has_v, b, t, lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off,
-                any_moving, first, second, iterations, tol, code, partner, n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free):
+@njit(cache=True, inline="always")
+def resolve_env(
+    p,
+    v,
+    has_v,
+    b,
+    t,
+    geom,
+    iterations,
+    tol,
+    code,
+    partner,
+    n,
+    half,
+    hit,
+    push,
+    share,
+    extra,
+    dv,
+    lowest,
+    q,
+    nrm,
+    target,
+    free,
+):
     """End every overlap of env ``b`` at time ``t`` (s): rounds of arena, box and agent projection
-    (the scratch arrays ``n`` ... ``free`` from :func:`workspace`)."""
+    (``geom``: :attr:`~stt_env.dynamics.contacts.ArenaGeometry.kernel_args`; the scratch arrays
+    ``n`` ... ``free`` from :func:`workspace`)."""
+    lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, any_moving, first, second = geom
     for _ in range(iterations):
         _into_arena(p, v, has_v, b, lo, hi, floor, tol, code, partner)
-        deepest = _out_of_boxes(p, v, has_v, b, t, r, box_lo, box_hi, box_vel, box_on, box_off,
-                                any_moving, tol, code, partner, q, nrm)
-        deepest = max(deepest, _apart(p, v, has_v, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on,
-                                      box_off, any_moving, tol, code, partner, first, second, n, half, hit,
-                                      push, share, extra, dv, lowest, q, target, free))
+        deepest = _out_of_boxes(
+            p,
+            v,
+            has_v,
+            b,
+            t,
+            r,
+            box_lo,
+            box_hi,
+            box_vel,
+            box_on,
+            box_off,
+            any_moving,
+            tol,
+            code,
+            partner,
+            q,
+            nrm,
+        )
+        deepest = max(
+            deepest,
+            _apart(
+                p,
+                v,
+                has_v,
+                b,
+                t,
+                lo,
+                hi,
+                r,
+                box_lo,
+                box_hi,
+                box_vel,
+                box_on,
+                box_off,
+                any_moving,
+                tol,
+                code,
+                partner,
+                first,
+                second,
+                n,
+                half,
+                hit,
+                push,
+                share,
+                extra,
+                dv,
+                lowest,
+                q,
+                target,
+                free,
+            ),
+        )
         if not deepest > tol:
             return
     _into_arena(p, v, has_v, b, lo, hi, floor, tol, code, partner)  # rounds exhausted
 
 
 @njit(cache=True)
-def resolve_envs(p, v, has_v, t, mask, lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off,
-                 any_moving, first, second, iterations, tol, code, partner):
+def resolve_envs(p, v, has_v, t, mask, geom, iterations, tol, code, partner):
     """:func:`resolve_env` for every env b with ``mask[b]``, at its time ``t[b]`` (S,)."""
-    n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = workspace(p.shape[1], p.shape[2], first.shape[0])
+    lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, any_moving, first, second = geom
+    n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = workspace(
+        p.shape[1], p.shape[2], first.shape[0]
+    )
     for b in range(p.shape[0]):
-        if mask[b] and in_contact(p, b, t[b], lo, hi, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving,
-                                  first, second, tol):
-            resolve_env(p, v, has_v, b, t[b], lo, hi, r, floor, box_lo, box_hi, box_vel, box_on,
-                        box_off, any_moving, first, second, iterations, tol, code, partner, n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free)
+        if mask[b] and in_contact(
+            p,
+            b,
+            t[b],
+            lo,
+            hi,
+            r,
+            box_lo,
+            box_hi,
+            box_vel,
+            box_on,
+            box_off,
+            any_moving,
+            first,
+            second,
+            tol,
+        ):
+            resolve_env(
+                p,
+                v,
+                has_v,
+                b,
+                t[b],
+                geom,
+                iterations,
+                tol,
+                code,
+                partner,
+                n,
+                half,
+                hit,
+                push,
+                share,
+                extra,
+                dv,
+                lowest,
+                q,
+                nrm,
+                target,
+                free,
+            )

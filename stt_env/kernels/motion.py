@@ -53,13 +53,16 @@ def _omni_finish(start, p, theta, dt, b, vel):
 
 
 @njit(cache=True)
-def omni_step(start, theta, action, w, t, dt, substeps, geom, iterations, tol, code, partner, p, vel):
+def omni_step(
+    start, theta, action, w, t, dt, substeps, geom, iterations, tol, code, partner, p, vel
+):
     """A control step ``dt`` (s) of every env: ``p`` / ``vel`` (B, M, 2) are written, ``theta``
     (B, M) is advanced in place, from centres ``start``."""
     lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second = geom
     h = dt / substeps
     n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = workspace(
-        start.shape[1], start.shape[2], first.shape[0])
+        start.shape[1], start.shape[2], first.shape[0]
+    )
     for b in range(start.shape[0]):
         for i in range(start.shape[1]):
             for d in range(start.shape[2]):
@@ -67,11 +70,47 @@ def omni_step(start, theta, action, w, t, dt, substeps, geom, iterations, tol, c
         for s in range(substeps):
             _omni_move(p, theta, action, w, h, b)
             te = t[b] + (s + 1) * h
-            if in_contact(p, b, te, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second,
-                          tol):
-                resolve_env(p, vel, False, b, te, lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off,
-                            moving, first, second, iterations, tol, code, partner, n, half, hit, push, share,
-                            extra, dv, lowest, q, nrm, target, free)
+            if in_contact(
+                p,
+                b,
+                te,
+                lo,
+                hi,
+                r,
+                box_lo,
+                box_hi,
+                box_vel,
+                box_on,
+                box_off,
+                moving,
+                first,
+                second,
+                tol,
+            ):
+                resolve_env(
+                    p,
+                    vel,
+                    False,
+                    b,
+                    te,
+                    geom,
+                    iterations,
+                    tol,
+                    code,
+                    partner,
+                    n,
+                    half,
+                    hit,
+                    push,
+                    share,
+                    extra,
+                    dv,
+                    lowest,
+                    q,
+                    nrm,
+                    target,
+                    free,
+                )
         _omni_finish(start, p, theta, dt, b, vel)
 
 
@@ -90,15 +129,31 @@ def omni_finish(start, p, theta, dt, vel):
 
 
 @njit(cache=True)
-def drone_step(start, start_v, action, w, t, dt, substeps, geom, iterations, tol, speed_limit,
-               code, partner, p, v):
+def drone_step(
+    start,
+    start_v,
+    action,
+    w,
+    t,
+    dt,
+    substeps,
+    geom,
+    iterations,
+    tol,
+    speed_limit,
+    code,
+    partner,
+    p,
+    v,
+):
     """A control step ``dt`` (s) of every env's drones: ``p`` / ``v`` (B, M, 3) are written,
     velocities finally clipped to ``speed_limit`` (3,) (m/s) per axis."""
     lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second = geom
     h = dt / substeps
     B, M, D = start.shape
     n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = workspace(
-        M, D, first.shape[0])
+        M, D, first.shape[0]
+    )
     for b in range(B):
         for i in range(M):
             for d in range(D):
@@ -111,11 +166,47 @@ def drone_step(start, start_v, action, w, t, dt, substeps, geom, iterations, tol
                     p[b, i, d] = p[b, i, d] + (v[b, i, d] + w[b, i, d] + 0.5 * du) * h
                     v[b, i, d] = v[b, i, d] + du
             te = t[b] + (s + 1) * h
-            if in_contact(p, b, te, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second,
-                          tol):
-                resolve_env(p, v, True, b, te, lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off,
-                            moving, first, second, iterations, tol, code, partner, n, half, hit, push, share,
-                            extra, dv, lowest, q, nrm, target, free)
+            if in_contact(
+                p,
+                b,
+                te,
+                lo,
+                hi,
+                r,
+                box_lo,
+                box_hi,
+                box_vel,
+                box_on,
+                box_off,
+                moving,
+                first,
+                second,
+                tol,
+            ):
+                resolve_env(
+                    p,
+                    v,
+                    True,
+                    b,
+                    te,
+                    geom,
+                    iterations,
+                    tol,
+                    code,
+                    partner,
+                    n,
+                    half,
+                    hit,
+                    push,
+                    share,
+                    extra,
+                    dv,
+                    lowest,
+                    q,
+                    nrm,
+                    target,
+                    free,
+                )
         for i in range(M):
             for d in range(D):
                 v[b, i, d] = min(max(v[b, i, d], -speed_limit[d]), speed_limit[d])

@@ -16,13 +16,47 @@ from .contacts import box_corners
 __all__ = ["observe_envs", "FIELDS"]
 
 #: The fields whose first column :func:`observe_envs` takes, in order.
-FIELDS = ("position", "heading", "velocity", "time", "others_rel_pos", "others_rel_vel",
-          "obstacle_clearance", "tube_lower", "tube_upper", "obstacle_vector", "obstacle_velocity")
+FIELDS = (
+    "position",
+    "heading",
+    "velocity",
+    "time",
+    "others_rel_pos",
+    "others_rel_vel",
+    "obstacle_clearance",
+    "tube_lower",
+    "tube_upper",
+    "obstacle_vector",
+    "obstacle_velocity",
+)
 
 
 @njit(cache=True)
-def observe_envs(ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active,
-                 diag, tube_lo, tube_hi, box_lo, box_hi, box_vel, box_on, box_off, any_moving, low, high, out):
+def observe_envs(
+    ids,
+    pos,
+    vel,
+    headings,
+    steps,
+    dt,
+    horizon,
+    template,
+    offsets,
+    clearance,
+    active,
+    diag,
+    tube_lo,
+    tube_hi,
+    box_lo,
+    box_hi,
+    box_vel,
+    box_on,
+    box_off,
+    any_moving,
+    low,
+    high,
+    out,
+):
     """Write the observations of envs ``ids`` (n,) into ``out`` (n, M, obs_dim), float32.
 
     ``pos``, ``vel`` (B, M, dim); ``headings`` (B, M) (read when the heading field is
@@ -31,8 +65,18 @@ def observe_envs(ids, pos, vel, headings, steps, dt, horizon, template, offsets,
     ``template`` (M, obs_dim) the constant fields; ``low`` / ``high`` (obs_dim,) the bounds.
     """
     o_pos, o_head, o_vel, o_time, o_rpos, o_rvel, o_clear, o_tlo, o_thi, o_ovec, o_ovel = (
-        offsets[0], offsets[1], offsets[2], offsets[3], offsets[4], offsets[5], offsets[6], offsets[7],
-        offsets[8], offsets[9], offsets[10])
+        offsets[0],
+        offsets[1],
+        offsets[2],
+        offsets[3],
+        offsets[4],
+        offsets[5],
+        offsets[6],
+        offsets[7],
+        offsets[8],
+        offsets[9],
+        offsets[10],
+    )
     M, O = template.shape
     D = pos.shape[2]
     K = box_lo.shape[0]
@@ -67,7 +111,9 @@ def observe_envs(ids, pos, vel, headings, steps, dt, horizon, template, offsets,
                 for k in range(K):
                     on = box_on[k] <= ts and ts <= box_off[k]
                     for d in range(D):
-                        lk, hk = box_corners(box_lo[k, d], box_hi[k, d], box_vel[k, d], any_moving, ts)
+                        lk, hk = box_corners(
+                            box_lo[k, d], box_hi[k, d], box_vel[k, d], any_moving, ts
+                        )
                         near = min(max(pos[b, i, d], lk), hk) - pos[b, i, d]
                         out[s, i, o_ovec + k * D + d] = near if on else 0.0
                         out[s, i, o_ovel + k * D + d] = box_vel[k, d] if on else 0.0

@@ -34,9 +34,40 @@ def _f(x):
 
 
 @njit(cache=True)
-def score_envs(idx, pos, t, steps, tubes, contact, contact_with, effort, first, targets, r, tol,
-               box_lo, box_hi, box_vel, box_on, box_off, any_moving, pair_first, pair_second,
-               horizon_steps, task_steps, sf, si, sb, fb, ib, bb, at_horizon, at_end, clearance, active):
+def score_envs(
+    idx,
+    pos,
+    t,
+    steps,
+    tubes,
+    contact,
+    contact_with,
+    effort,
+    first,
+    targets,
+    r,
+    tol,
+    box_lo,
+    box_hi,
+    box_vel,
+    box_on,
+    box_off,
+    any_moving,
+    pair_first,
+    pair_second,
+    horizon_steps,
+    task_steps,
+    sf,
+    si,
+    sb,
+    fb,
+    ib,
+    bb,
+    at_horizon,
+    at_end,
+    clearance,
+    active,
+):
     """Score envs ``idx`` (S,) after a step (or a reset, ``first``).
 
     ``pos`` (S, M, dim) centres (m); ``t``, ``steps`` (S,) time (s) and steps after the step;
@@ -46,7 +77,13 @@ def score_envs(idx, pos, t, steps, tubes, contact, contact_with, effort, first, 
     (float), ``si`` (int64) and ``sb`` (bool), (rows, B, M) in the orders of
     :data:`stt_env.scoring.STAT_ROWS`, updated in place.
     """
-    reach_time, min_separation, total_effort, distance, initial_distance = sf[0], sf[1], sf[2], sf[3], sf[4]
+    reach_time, min_separation, total_effort, distance, initial_distance = (
+        sf[0],
+        sf[1],
+        sf[2],
+        sf[3],
+        sf[4],
+    )
     tube_violations, collisions, agent_collisions, unsafe_steps = si[0], si[1], si[2], si[3]
     reached, target_ok = sb[0], sb[1]
     target_lo, target_hi, target_center = targets[0], targets[1], targets[2]
@@ -147,7 +184,9 @@ def score_envs(idx, pos, t, steps, tubes, contact, contact_with, effort, first, 
             bb[_IN_TGT, s, i] = in_target
             bb[_REACHED, s, i] = reached[b, i]
             bb[_UNSAFE, s, i] = unsafe
-            bb[_TRAS, s, i] = target_ok[b, i] and unsafe_steps[b, i] == 0 and agent_collisions[b, i] == 0
+            bb[_TRAS, s, i] = (
+                target_ok[b, i] and unsafe_steps[b, i] == 0 and agent_collisions[b, i] == 0
+            )
 
 
 @njit(cache=True)
