@@ -79,6 +79,7 @@ INT_ROWS = ("contact", "contact_with", "tube_violations", "collisions", "agent_c
             "unsafe_steps", "steps")
 BOOL_ROWS = ("in_tube", "tube_violation", "in_target", "reached", "unsafe", "tras_satisfied")
 #: Picks the INFO_FIELDS values, in order, from a block row (float, then int, then bool values).
+_INFO_KEYS = tuple(INFO_FIELDS)
 _INFO_ORDER = operator.itemgetter(
     *[(FLOAT_ROWS + INT_ROWS + BOOL_ROWS).index(k) for k in INFO_FIELDS])
 
@@ -157,9 +158,9 @@ class StepScore:
 
     def info_dicts(self, env: int, names) -> dict[str, dict]:
         """Env ``env``'s info dicts: agent name -> {INFO_FIELDS key: Python number or bool}."""
-        fb, ib, bb = (block[:, env].T.tolist() for block in (self._fb, self._ib, self._bb))
-        return {name: dict(zip(INFO_FIELDS, _INFO_ORDER(f + i + b)))
-                for name, f, i, b in zip(names, fb, ib, bb)}
+        fb, ib, bb = self._fb[:, env].T.tolist(), self._ib[:, env].T.tolist(), self._bb[:, env].T.tolist()
+        keys, order = _INFO_KEYS, _INFO_ORDER
+        return {name: dict(zip(keys, order(f + i + b))) for name, f, i, b in zip(names, fb, ib, bb)}
 
 
 def _row(block: str, k: int, name: str) -> property:

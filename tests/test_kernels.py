@@ -205,3 +205,30 @@ def test_disturbance_samples_equal_the_numpy_formulas(kind):
                 used[b] += 1
             else:
                 np.testing.assert_array_equal(w[b], 0.2 * np.sin(d._omega[b] * t[b] + d._phase[b]))
+
+
+@pytest.mark.parametrize("M", [16, 32])
+def test_the_sweep_broadphase_of_crowds_equals_the_all_pairs_oracle(M):
+    """From SWEEP_MIN_PAIRS pairs on, candidate pairs come from a sort and sweep on x: a
+    crowd packed into a corner resolves exactly as the numpy all-pairs oracle does."""
+    from stt_env.kernels.contacts import SWEEP_MIN_PAIRS
+    from stt_env.scenarios import random_scenario
+
+    assert M * (M - 1) // 2 >= SWEEP_MIN_PAIRS
+    sc = random_scenario(M, 2, seed=M)
+    g = contacts.ArenaGeometry(sc)
+    rng = np.random.default_rng(M)
+    S = 12
+    side = 2.5 * sc.agent_radius * np.sqrt(M)  # about one robot per (2.5 r)^2: many overlaps
+    p = sc.arena.lo_array + rng.uniform(0, side, size=(S, M, 2))
+    p[1::3] += sc.obstacles[0].box.lo_array - sc.arena.lo_array  # and some around a box
+    t = np.zeros(S)
+    code, partner = np.zeros((S, M), np.int8), np.full((S, M), -1, np.int16)
+    q, _ = contacts.resolve(g, p, None, t, code, partner)
+    assert (code == contacts.AGENT).sum() > S * M // 4
+    for b in range(S):
+        c2, k2 = np.zeros((1, M), np.int8), np.full((1, M), -1, np.int16)
+        q2, _ = oracle_contacts.resolve(g, p[b : b + 1], None, t[b : b + 1], c2, k2)
+        np.testing.assert_array_equal(q[b], q2[0])
+        np.testing.assert_array_equal(code[b], c2[0])
+        np.testing.assert_array_equal(partner[b], k2[0])

@@ -30,6 +30,9 @@ __all__ = [
 ]
 
 NONE, WALL, FLOOR, OBSTACLE, AGENT = 0, 1, 2, 3, 4
+#: From this many agent pairs (M = 16) on, pairs are found by sort and sweep on x (the same
+#: result: pairs further apart than 2r in x cannot touch) instead of testing all M (M - 1) / 2.
+SWEEP_MIN_PAIRS = 120
 
 
 @njit(cache=True, inline="always")
@@ -160,6 +163,30 @@ def _out_of_boxes(
 
 
 @njit(cache=True, inline="always")
+def _pair(p, b, k, i, j, r, tol, n, half, hit):
+    """Pair k = (i, j), i < j, of env b: its overlap 2r - distance (m); when deeper than ``tol``,
+    marks ``hit[k]`` and sets ``half[k]`` and the unit normal ``n[k]`` from i to j."""
+    D = p.shape[2]
+    ss = 0.0
+    for d in range(D):
+        x = p[b, j, d] - p[b, i, d]
+        n[k, d] = x
+        ss = x * x if d == 0 else ss + x * x
+    dist = math.sqrt(ss)
+    overlap = 2.0 * r - dist
+    if overlap > tol:
+        hit[k] = True
+        half[k] = 0.5 * overlap
+        if dist > 0.0:
+            for d in range(D):
+                n[k, d] = n[k, d] / dist
+        else:  # same centre: the first agent to -x, the second to +x
+            for d in range(D):
+                n[k, d] = 1.0 if d == 0 else 0.0
+    return overlap
+
+
+@njit(cache=True, inline="always")
 def _apart(
     p,
     v,
@@ -199,26 +226,25 @@ def _apart(
         hit[k] = False
     deepest = 0.0
     any_hit = False
-    for k in range(P):
-        i, j = first[k], second[k]
-        ss = 0.0
-        for d in range(D):
-            x = p[b, j, d] - p[b, i, d]
-            n[k, d] = x
-            ss = x * x if d == 0 else ss + x * x
-        dist = math.sqrt(ss)
-        overlap = 2.0 * r - dist
-        if overlap > tol:
-            hit[k] = True
-            any_hit = True
-            half[k] = 0.5 * overlap
-            deepest = max(deepest, overlap)
-            if dist > 0.0:
-                for d in range(D):
-                    n[k, d] = n[k, d] / dist
-            else:  # same centre: the first agent to -x, the second to +x
-                for d in range(D):
-                    n[k, d] = 1.0 if d == 0 else 0.0
+    if P >= SWEEP_MIN_PAIRS:  # sort and sweep on x: only pairs closer than 2r in x can touch
+        order = np.argsort(p[b, :, 0])
+        for a in range(M):
+            for c in range(a + 1, M):
+                ia, jc = order[a], order[c]
+                if p[b, jc, 0] - p[b, ia, 0] >= 2.0 * r:
+                    break
+                i, j = min(ia, jc), max(ia, jc)
+                k = i * (2 * M - i - 1) // 2 + (j - i - 1)
+                overlap = _pair(p, b, k, i, j, r, tol, n, half, hit)
+                if overlap > tol:
+                    any_hit = True
+                    deepest = max(deepest, overlap)
+    else:
+        for k in range(P):
+            overlap = _pair(p, b, k, first[k], second[k], r, tol, n, half, hit)
+            if overlap > tol:
+                any_hit = True
+                deepest = max(deepest, overlap)
     if not any_hit:
         return 0.0
     _zero(push)
@@ -303,6 +329,16 @@ def _apart(
 
 
 @njit(cache=True, inline="always")
+def _overlap(p, b, i, j, r):
+    """2r minus the distance (m) between agents i < j of env b."""
+    ss = 0.0
+    for d in range(p.shape[2]):
+        x = p[b, j, d] - p[b, i, d]
+        ss = x * x if d == 0 else ss + x * x
+    return 2.0 * r - math.sqrt(ss)
+
+
+@njit(cache=True, inline="always")
 def in_contact(
     p, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving, first, second, tol
 ):
@@ -324,12 +360,18 @@ def in_contact(
                     ss = diff * diff if d == 0 else ss + diff * diff
                 if r - math.sqrt(ss) > tol:
                     return True
+    if first.shape[0] >= SWEEP_MIN_PAIRS:  # sort and sweep on x, as in _apart
+        order = np.argsort(p[b, :, 0])
+        for a in range(M):
+            for c in range(a + 1, M):
+                ia, jc = order[a], order[c]
+                if p[b, jc, 0] - p[b, ia, 0] >= 2.0 * r:
+                    break
+                if _overlap(p, b, min(ia, jc), max(ia, jc), r) > tol:
+                    return True
+        return False
     for k in range(first.shape[0]):
-        ss = 0.0
-        for d in range(D):
-            x = p[b, second[k], d] - p[b, first[k], d]
-            ss = x * x if d == 0 else ss + x * x
-        if 2.0 * r - math.sqrt(ss) > tol:
+        if _overlap(p, b, first[k], second[k], r) > tol:
             return True
     return False
 
