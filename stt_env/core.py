@@ -15,7 +15,9 @@ import math
 import numpy as np
 
 from .dynamics import get_dynamics, make_disturbance
-from .geometry import last_axis_clip
+from .kernels.actions import clip_actions
+from .kernels.observe import FIELDS as OBS_FIELDS
+from .kernels.observe import observe_envs
 from .options import EnvOptions
 from .scenarios import steps_to
 from .scoring import REWARDS, EpisodeStats, Scorer, StepScore
@@ -75,6 +77,13 @@ class BatchCore:
         self._tube_hi = np.zeros((B, M, self.dim))
         self._clearance = np.zeros((B, M, K))
         self._active = np.zeros((B, K), bool)
+        self._all_ids = np.arange(B, dtype=np.int64)
+        # the tubes at every step time of an episode (and one past): a step looks its row up
+        # (the same values as tube_bounds, which evaluates each time on its own)
+        k = np.arange(min(max(self.max_cycles, self.task_steps) + 2, 100_000))
+        table_lo, table_hi = self.tube_bounds(k * self.dt)
+        # (steps, 2, M, dim)
+        self._tube_table = np.ascontiguousarray(np.stack([table_lo, table_hi], axis=1))
 
     # -- construction -----------------------------------------------------------------
     def _load_tubes(self, tubes) -> TubeSet:
@@ -134,7 +143,6 @@ class BatchCore:
         self.obs_high = np.concatenate([f[2] for f in fields]).astype(np.float32)
         self.act_high = spec.action_bound
         self.act_low = -self.act_high
-        self._act_low_tiled, self._act_high_tiled = np.tile(self.act_low, M), np.tile(self.act_high, M)
         per_lo = [lo] + ([-np.ones(2)] if spec.heading else []) + [-vmax]
         per_hi = [hi] + ([np.ones(2)] if spec.heading else []) + [vmax]
         self.state_low = np.concatenate([np.concatenate(per_lo)] * M + [np.zeros(1)]).astype(np.float32)
@@ -143,6 +151,10 @@ class BatchCore:
         tmpl[:, layout["target_center"]] = self.scorer.target_center
         tmpl[:, layout["target_half_size"]] = (self.scorer.target_hi - self.scorer.target_lo) / 2
         self._obs_template = tmpl
+        starts = [layout[f].start if f in layout else -1 for f in OBS_FIELDS]
+        self._obs_offsets = np.array(starts, dtype=np.int64)
+        if not (self.options.obs_obstacles and K):
+            self._obs_offsets[OBS_FIELDS.index("obstacle_vector")] = -1
 
     # -- state ------------------------------------------------------------------------
     @property
@@ -219,13 +231,12 @@ class BatchCore:
 
     def step(self, actions: np.ndarray) -> StepScore:
         """Advance every env by ``dt`` with checked ``actions`` (B, M, act_dim); returns the step's score."""
-        flat = actions.reshape(self.num_envs, -1)  # bounds tiled per agent: (B, M * act_dim) against (M * act_dim,)
-        a = np.minimum(np.maximum(flat, self._act_low_tiled), self._act_high_tiled).reshape(actions.shape)
+        a, effort = clip_actions(np.ascontiguousarray(actions, dtype=float), self.act_low, self.act_high,
+                                 self.dt)
         t0 = self.t
         w = self.disturbance.sample(t0)
         code, partner = self.dynamics.step(a, w, t0, self.dt)
         self.steps += 1
-        effort = np.sum(a * a, axis=-1) * self.dt
         return self._score(slice(None), self.positions, code, partner, effort)
 
     def tube_bounds(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -244,13 +255,24 @@ class BatchCore:
         done = self.steps >= self.task_steps
         return over & done, over & ~done
 
+    def episode_end_of(self, b: int) -> tuple[bool, bool]:
+        """:meth:`episode_end` of env ``b`` alone, as Python bools."""
+        n = int(self.steps[b])
+        over, done = n >= self.max_cycles, n >= self.task_steps
+        return over and done, over and not done
+
     def _score(self, env_ids, pos, code, partner, effort, first: bool = False) -> StepScore:
         """Score envs ``env_ids`` (indices, or a slice for all) whose centres are ``pos`` (n, M, dim);
         caches what observations need."""
-        t = self.steps[env_ids] * self.dt
-        lo, hi = self.tube_bounds(t)
+        steps = self.steps[env_ids]
+        t = steps * self.dt
+        if steps.size and steps.max() < len(self._tube_table):
+            rows = self._tube_table[steps]  # (n, 2, M, dim)
+            lo, hi = rows[:, 0], rows[:, 1]
+        else:
+            lo, hi = self.tube_bounds(t)
         score = self.scorer.score(env_ids, self.stats, pos, t,
-                                  self.steps[env_ids], lo, hi, code, partner, effort, first=first)
+                                  steps, lo, hi, code, partner, effort, first=first)
         self._tube_lo[env_ids], self._tube_hi[env_ids] = lo, hi
         self._clearance[env_ids], self._active[env_ids] = score.clearance, score.active
         return score
@@ -258,41 +280,17 @@ class BatchCore:
     # -- observations -----------------------------------------------------------------
     def observe(self, env_ids=None) -> np.ndarray:
         """Observations of envs ``env_ids`` (default all): float32 (n, M, obs_dim), clipped to the space."""
-        ids = slice(None) if env_ids is None else np.asarray(env_ids, dtype=int).reshape(-1)
-        lay = self.layout
-        n, M = (self.num_envs if env_ids is None else ids.size), self.n_agents
-        obs = np.empty((n,) + self._obs_template.shape, dtype=np.float32)
-        obs[:] = self._obs_template
-        pos = self.positions[ids]
-        vel = self.velocities[ids]
-        obs[..., lay["position"]] = pos
-        if "heading" in lay:
-            h = self.headings[ids]
-            h0 = lay["heading"].start
-            obs[..., h0] = np.sin(h)
-            obs[..., h0 + 1] = np.cos(h)
-        obs[..., lay["velocity"]] = vel
-        obs[..., lay["time"]] = (self.steps[ids] * self.dt / self.scenario.horizon)[:, None, None]
-        if M > 1:
-            pairs = self.scorer.geometry.agent_pairs
-            obs[..., lay["others_rel_pos"]] = pairs.relative_to_others(pos).reshape(n, M, -1)
-            obs[..., lay["others_rel_vel"]] = pairs.relative_to_others(vel).reshape(n, M, -1)
-        if self._clearance.shape[-1]:
-            obs[..., lay["obstacle_clearance"]] = np.where(self._active[ids][:, None, :], self._clearance[ids], self._diag)
-        if self.options.obs_tube:
-            obs[..., lay["tube_lower"]] = self._tube_lo[ids]
-            obs[..., lay["tube_upper"]] = self._tube_hi[ids]
-        if self.options.obs_obstacles and self._clearance.shape[-1]:
-            g = self.scorer.geometry
-            lo, hi, active = g.boxes_at(self.steps[ids] * self.dt)
-            p = pos[:, :, None]  # (n, M, 1, dim) against (n or 1, 1, K, dim)
-            on = active[:, None, :, None]
-            nearest = np.where(on, last_axis_clip(p, lo[:, None], hi[:, None]) - p, 0.0)
-            obs[..., lay["obstacle_vector"]] = nearest.reshape(n, M, -1)
-            moving = np.where(on, g.box_vel, 0.0)  # (n, 1, K, dim)
-            obs[..., lay["obstacle_velocity"]] = np.broadcast_to(moving, (n, M) + g.box_vel.shape).reshape(n, M, -1)
-        np.minimum(obs, self.obs_high, out=obs)
-        np.maximum(obs, self.obs_low, out=obs)
+        if env_ids is None:
+            ids = self._all_ids
+        else:
+            ids = np.ascontiguousarray(env_ids, dtype=np.int64).reshape(-1)
+        obs = np.empty((ids.size,) + self._obs_template.shape, dtype=np.float32)
+        g = self.scorer.geometry
+        headings = self.headings if self.spec.heading else self._all_ids[:, None] * 0.0
+        observe_envs(ids, self.positions, self.velocities, headings, self.steps, self.dt,
+                     self.scenario.horizon, self._obs_template, self._obs_offsets, self._clearance,
+                     self._active, self._diag, self._tube_lo, self._tube_hi, g.box_lo, g.box_hi,
+                     g.box_vel, g.box_on, g.box_off, g.any_moving, self.obs_low, self.obs_high, obs)
         return obs
 
     def state(self, b: int = 0) -> np.ndarray:

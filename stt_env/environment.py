@@ -29,7 +29,6 @@ from .core import BatchCore
 from .options import OPTION_NAMES, EnvOptions
 from .render import EnvRenderer
 from .scenarios import SCENARIOS, Scenario, get_scenario
-from .scoring import INFO_FIELDS
 from .tubes import TubeSet
 
 __all__ = [
@@ -345,7 +344,7 @@ class STTParallelEnv(ParallelEnv):
         if self.render_mode is not None:
             self._trail.append(self.core.positions[0].copy())
         obs = self._observe()
-        terminated, truncated = (bool(x[0]) for x in self.core.episode_end())
+        terminated, truncated = self.core.episode_end_of(0)
         terminations = dict.fromkeys(names, terminated)
         truncations = dict.fromkeys(names, truncated)
         if terminated or truncated:
@@ -372,10 +371,7 @@ class STTParallelEnv(ParallelEnv):
 
     def _infos(self, score) -> dict[str, dict]:
         """Per-agent info dicts (Python numbers and bools) from the core's score of env 0."""
-        arrays = score.info_arrays()
-        columns = [arrays[key][0].tolist() for key in INFO_FIELDS]
-        keys = list(INFO_FIELDS)
-        return {name: dict(zip(keys, row)) for name, row in zip(self.possible_agents, zip(*columns))}
+        return score.info_dicts(0, self.possible_agents)
 
     def state(self) -> np.ndarray:
         """Global state, float32: per agent [position, heading (sin, cos; omni), velocity], then t / t_c."""

@@ -1,9 +1,10 @@
 """Scoring of B envs at once: tube, target, contacts, safety cost, episode statistics, reward.
 
-Pure numpy over a leading batch axis: every array is ``(B, M)`` (envs by agents) unless
-stated. Nothing here builds dicts; the PettingZoo view does that from :class:`StepScore`.
-Every operation is elementwise or reduces over agents or boxes only, so an env's score
-never depends on the other envs of the batch.
+Over a leading batch axis: every array is ``(B, M)`` (envs by agents) unless stated. The
+work is done per env by the compiled kernels of :mod:`stt_env.kernels.scoring`, so an env's
+score never depends on the other envs of the batch; :class:`StepScore` fields are rows of
+the kernel's output blocks, and :meth:`StepScore.info_dicts` turns one env's into the
+PettingZoo view's info dicts.
 
 Rewards (:data:`REWARDS`, the env option ``reward``), per agent and step:
 
@@ -22,12 +23,14 @@ Rewards (:data:`REWARDS`, the env option ``reward``), per agent and step:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+import operator
 
 import numpy as np
 
 from .dynamics import contacts
-from .geometry import last_axis_max, last_axis_norm
+from .geometry import last_axis_norm
+from .kernels import scoring as kernels
+from .kernels.scoring import score_envs
 
 __all__ = [
     "Scorer", "StepScore", "EpisodeStats", "shaped_reward", "dense_reward", "sparse_reward", "REWARDS",
@@ -68,94 +71,107 @@ INFO_FIELDS = {
     "steps": "steps taken this episode",
 }
 
+#: Rows of the score blocks (:mod:`stt_env.kernels.scoring`): float, int64 and bool fields.
+FLOAT_ROWS = ("t", "tube_margin", "reach_time", "min_separation", "cost", "cost_collision",
+              "cost_unsafe", "cost_tube", "effort", "episode_min_separation", "episode_effort",
+              "distance", "progress", "initial_distance")
+INT_ROWS = ("contact", "contact_with", "tube_violations", "collisions", "agent_collisions",
+            "unsafe_steps", "steps")
+BOOL_ROWS = ("in_tube", "tube_violation", "in_target", "reached", "unsafe", "tras_satisfied")
+#: Picks the INFO_FIELDS values, in order, from a block row (float, then int, then bool values).
+_INFO_KEYS = tuple(INFO_FIELDS)
+_INFO_ORDER = operator.itemgetter(
+    *[(FLOAT_ROWS + INT_ROWS + BOOL_ROWS).index(k) for k in INFO_FIELDS])
 
-@dataclass
+
+#: Rows of the statistics blocks of :class:`EpisodeStats`: float, int64 and bool counters.
+STAT_ROWS = (("reach_time", "min_separation", "effort", "distance", "initial_distance"),
+             ("tube_violations", "collisions", "agent_collisions", "unsafe_steps"),
+             ("reached", "target_ok"))
+_STAT_START = {"reach_time": np.inf, "min_separation": np.inf}
+
+
 class EpisodeStats:
-    """Per-episode counters of B envs, updated by :meth:`Scorer.score`; arrays (B, M) unless stated."""
+    """Per-episode counters of B envs, updated by :meth:`Scorer.score`; arrays (B, M), rows of
+    three blocks ``blocks`` (float, int64, bool; see :data:`STAT_ROWS`).
 
-    reached: np.ndarray
-    reach_time: np.ndarray
-    tube_violations: np.ndarray
-    collisions: np.ndarray
-    agent_collisions: np.ndarray
-    unsafe_steps: np.ndarray
-    min_separation: np.ndarray
-    effort: np.ndarray
-    target_ok: np.ndarray
-    distance: np.ndarray  # distance to the target centre at the last step (m)
-    initial_distance: np.ndarray  # at the episode's start (m)
+    ``reached``, ``reach_time`` (s), ``tube_violations``, ``collisions``, ``agent_collisions``,
+    ``unsafe_steps``, ``min_separation`` (m), ``effort``, ``target_ok`` (in the target at t_c
+    and since), ``distance`` (to the target centre at the last step, m), ``initial_distance``
+    (at the episode's start, m).
+    """
+
+    def __init__(self, B: int, M: int) -> None:
+        self.blocks = (np.zeros((5, B, M)), np.zeros((4, B, M), np.int64),
+                       np.zeros((2, B, M), np.bool_))
+        for names, block in zip(STAT_ROWS, self.blocks):
+            for name, row in zip(names, block):
+                setattr(self, name, row)
+        self.clear(slice(None))
 
     @classmethod
     def zeros(cls, B: int, M: int) -> "EpisodeStats":
         """Counters for B envs of M agents, all as at a fresh episode."""
-        return cls(
-            reached=np.zeros((B, M), bool), reach_time=np.full((B, M), np.inf),
-            tube_violations=np.zeros((B, M), np.int64), collisions=np.zeros((B, M), np.int64),
-            agent_collisions=np.zeros((B, M), np.int64), unsafe_steps=np.zeros((B, M), np.int64),
-            min_separation=np.full((B, M), np.inf), effort=np.zeros((B, M)),
-            target_ok=np.zeros((B, M), bool), distance=np.zeros((B, M)), initial_distance=np.zeros((B, M)),
-        )
+        return cls(B, M)
 
-    def clear(self, env_ids: np.ndarray) -> None:
+    def clear(self, env_ids) -> None:
         """Start fresh episodes in envs ``env_ids``."""
-        fresh = EpisodeStats.zeros(1, self.reached.shape[1])
-        for f in fields(self):
-            getattr(self, f.name)[env_ids] = getattr(fresh, f.name)[0]
+        for names, block in zip(STAT_ROWS, self.blocks):
+            for name, row in zip(names, block):
+                row[env_ids] = _STAT_START.get(name, 0)
 
 
-@dataclass
 class StepScore:
     """The score of one step (or of a reset) of S envs; arrays (S, M) unless stated.
 
+    The info keys of :data:`INFO_FIELDS` (``t`` and ``steps`` are (S,)) and ``distance``
+    (to the target centre, m), ``progress`` (its decrease, m), ``initial_distance`` (m) are
+    read-only rows of the kernel's blocks (see :mod:`stt_env.kernels.scoring`);
+    ``at_horizon`` and ``at_end`` (S,) mark the step reaching t_c and the task's end;
     ``clearance`` (S, M, K): Euclidean distance (m) from each centre to each unsafe box minus
-    r, negative inside; ``active`` (S, K): which boxes are active at t. The rest are the
-    info keys of :data:`INFO_FIELDS` (``t`` and ``steps`` are (S,)).
+    r, negative inside; ``active`` (S, K): which boxes are active at t.
     """
 
-    t: np.ndarray
-    in_tube: np.ndarray
-    tube_margin: np.ndarray
-    in_target: np.ndarray
-    reached: np.ndarray
-    reach_time: np.ndarray
-    contact: np.ndarray
-    contact_with: np.ndarray
-    unsafe: np.ndarray
-    min_separation: np.ndarray
-    cost: np.ndarray
-    cost_collision: np.ndarray
-    cost_unsafe: np.ndarray
-    cost_tube: np.ndarray
-    effort: np.ndarray
-    tube_violations: np.ndarray
-    collisions: np.ndarray
-    agent_collisions: np.ndarray
-    unsafe_steps: np.ndarray
-    episode_min_separation: np.ndarray
-    episode_effort: np.ndarray
-    tras_satisfied: np.ndarray
-    steps: np.ndarray
-    distance: np.ndarray
-    progress: np.ndarray
-    initial_distance: np.ndarray
-    at_horizon: np.ndarray
-    at_end: np.ndarray
-    clearance: np.ndarray
-    active: np.ndarray
+    __slots__ = ("_fb", "_ib", "_bb", "at_horizon", "at_end", "clearance", "active")
+
+    def __init__(self, fb, ib, bb, at_horizon, at_end, clearance, active) -> None:
+        self._fb, self._ib, self._bb = fb, ib, bb
+        self.at_horizon, self.at_end = at_horizon, at_end
+        self.clearance, self.active = clearance, active
 
     @property
-    def tube_violation(self) -> np.ndarray:
-        """``~in_tube``."""
-        return ~self.in_tube
+    def t(self) -> np.ndarray:
+        """Time after the step (s), (S,)."""
+        return self._fb[0, :, 0]
+
+    @property
+    def steps(self) -> np.ndarray:
+        """Steps taken, (S,)."""
+        return self._ib[_STEPS_ROW, :, 0]
 
     def info_arrays(self) -> dict[str, np.ndarray]:
-        """Every key of :data:`INFO_FIELDS` as an (S, M) array."""
-        M = self.in_tube.shape[1]
-        out = {}
-        for key in INFO_FIELDS:
-            value = getattr(self, key)
-            out[key] = np.repeat(value[:, None], M, axis=1) if value.ndim == 1 else value
-        return out
+        """Every key of :data:`INFO_FIELDS` as an (S, M) array (rows of the blocks, no copies)."""
+        rows = {}
+        for names, block in zip((FLOAT_ROWS, INT_ROWS, BOOL_ROWS), (self._fb, self._ib, self._bb)):
+            rows.update(zip(names, block))
+        return {key: rows[key] for key in INFO_FIELDS}
+
+    def info_dicts(self, env: int, names) -> dict[str, dict]:
+        """Env ``env``'s info dicts: agent name -> {INFO_FIELDS key: Python number or bool}."""
+        fb, ib, bb = self._fb[:, env].T.tolist(), self._ib[:, env].T.tolist(), self._bb[:, env].T.tolist()
+        keys, order = _INFO_KEYS, _INFO_ORDER
+        return {name: dict(zip(keys, order(f + i + b))) for name, f, i, b in zip(names, fb, ib, bb)}
+
+
+def _row(block: str, k: int, name: str) -> property:
+    return property(lambda self: getattr(self, block)[k], doc=INFO_FIELDS.get(name, name))
+
+
+for _block, _names in (("_fb", FLOAT_ROWS), ("_ib", INT_ROWS), ("_bb", BOOL_ROWS)):
+    for _k, _name in enumerate(_names):
+        if _name not in ("t", "steps"):
+            setattr(StepScore, _name, _row(_block, _k, _name))
+_STEPS_ROW = INT_ROWS.index("steps")
 
 
 class Scorer:
@@ -181,7 +197,10 @@ class Scorer:
         self.target_lo = np.array([a.target.lo for a in scenario.agents], dtype=float)
         self.target_hi = np.array([a.target.hi for a in scenario.agents], dtype=float)
         self.target_center = (self.target_lo + self.target_hi) / 2
+        targets = np.stack([self.target_lo, self.target_hi, self.target_center])
+        self._targets = np.ascontiguousarray(targets)  # (3, M, dim)
         self.geometry = contacts.ArenaGeometry(scenario) if geometry is None else geometry
+        self._all_rows: np.ndarray | None = None
 
     def distance(self, pos: np.ndarray) -> np.ndarray:
         """Distance (m) from each centre (S, M, dim) to its target centre, (S, M)."""
@@ -209,83 +228,56 @@ class Scorer:
             A reset: counters other than reach and separation are not advanced.
         """
         S, M = pos.shape[:2]
-        tube_depth = last_axis_max(np.maximum(tube_lo - pos, pos - tube_hi))
-        in_tube = tube_depth < 0.0
-        target_depth = last_axis_max(np.maximum(self.target_lo - pos, pos - self.target_hi))
-        in_target = target_depth <= 0.0
-        # clearance to each unsafe box: Euclidean outside, minus the depth to the nearest face inside
         g = self.geometry
-        if g.n_boxes:
-            lo, hi, active = g.boxes_at(t)
-            per = np.maximum(lo[:, None] - pos[:, :, None], pos[:, :, None] - hi[:, None])  # (S, M, K, dim)
-            gap = np.maximum(per, 0.0)
-            outside = last_axis_norm(gap)
-            deepest = last_axis_max(per)
-            clearance = np.where(deepest > 0.0, outside, deepest) - self.radius
-            # a centre resting on the inflated face (physics leaves it within 1e-9 m) is not unsafe
-            unsafe = np.any((clearance < -contacts.CONTACT_TOLERANCE) & active[:, None, :], axis=-1)
+        idx = self._rows(env_ids, S)
+        blocks = _blocks(S, M, g.n_boxes)
+        fb, ib, bb, at_horizon, at_end, clearance, active = blocks
+        both = tube_lo.base
+        if both is not None and both is tube_hi.base and both.shape == (S, 2) + pos.shape[1:] \
+                and both.flags.c_contiguous and both.dtype == float:
+            tubes = both  # rows [:, 0] and [:, 1] of one (S, 2, M, dim) array: the core's
         else:
-            clearance, active = np.zeros((S, M, 0)), np.zeros((S, 0), bool)
-            unsafe = np.zeros((S, M), bool)
-        unsafe |= contact == contacts.OBSTACLE
-        sep = g.agent_pairs.nearest(last_axis_norm(g.agent_pairs.differences(pos))) - 2.0 * self.radius
-        touched = contact != contacts.NONE
-        idx = env_ids
-        if not first:
-            stats.tube_violations[idx] += ~in_tube
-            stats.collisions[idx] += touched
-            stats.agent_collisions[idx] += contact == contacts.AGENT
-            stats.unsafe_steps[idx] += unsafe
-            stats.effort[idx] += effort
-        stats.min_separation[idx] = np.minimum(stats.min_separation[idx], sep)
-        new = in_target & ~stats.reached[idx]
-        stats.reach_time[idx] = np.where(new, t[:, None], stats.reach_time[idx])
-        stats.reached[idx] |= in_target
-        at_horizon = steps == self.horizon_steps
-        after = steps > self.horizon_steps
-        ok = stats.target_ok[idx]
-        stats.target_ok[idx] = np.where(at_horizon[:, None], in_target, np.where(after[:, None], ok & in_target, ok))
-        dist_target = self.distance(pos)
-        progress = stats.distance[idx] - dist_target
-        stats.distance[idx] = dist_target
-        c_col = touched.astype(float)
-        c_uns = unsafe.astype(float)
-        c_tub = (~in_tube).astype(float)
-        return StepScore(
-            t=t, in_tube=in_tube, tube_margin=-tube_depth, in_target=in_target,
-            reached=stats.reached[idx].copy(), reach_time=stats.reach_time[idx].copy(),
-            contact=contact.astype(np.int64), contact_with=contact_with.astype(np.int64), unsafe=unsafe,
-            min_separation=sep, cost=np.maximum(np.maximum(c_col, c_uns), c_tub),
-            cost_collision=c_col, cost_unsafe=c_uns, cost_tube=c_tub, effort=effort,
-            tube_violations=stats.tube_violations[idx].copy(), collisions=stats.collisions[idx].copy(),
-            agent_collisions=stats.agent_collisions[idx].copy(), unsafe_steps=stats.unsafe_steps[idx].copy(),
-            episode_min_separation=stats.min_separation[idx].copy(), episode_effort=stats.effort[idx].copy(),
-            tras_satisfied=stats.target_ok[idx] & (stats.unsafe_steps[idx] == 0) & (stats.agent_collisions[idx] == 0),
-            steps=np.asarray(steps).copy(), distance=dist_target, progress=progress,
-            initial_distance=stats.initial_distance[idx].copy(), at_horizon=at_horizon,
-            at_end=steps == self.task_steps, clearance=clearance, active=active,
-        )
+            tubes = np.stack([tube_lo, tube_hi], axis=1).astype(float)
+        c = np.ascontiguousarray
+        score_envs(idx, c(pos, dtype=float), c(t, dtype=float), c(steps, dtype=np.int64), tubes,
+                   c(contact, dtype=np.int64), c(contact_with, dtype=np.int64), c(effort, dtype=float),
+                   bool(first), self._targets, float(self.radius), contacts.CONTACT_TOLERANCE,
+                   *g.kernel_args[4:], self.horizon_steps, self.task_steps, *stats.blocks, *blocks)
+        return StepScore(fb, ib, bb, at_horizon, at_end, clearance, active)
+
+    def _rows(self, env_ids, S: int) -> np.ndarray:
+        """``env_ids`` (a slice of all, or indices) as int64 indices (S,)."""
+        if isinstance(env_ids, slice):
+            if self._all_rows is None or self._all_rows.size != S:
+                self._all_rows = np.arange(S, dtype=np.int64)
+            return self._all_rows
+        return np.ascontiguousarray(env_ids, dtype=np.int64).reshape(-1)
+
+
+def _blocks(S: int, M: int, K: int) -> tuple:
+    """Fresh output arrays of :func:`stt_env.kernels.scoring.score_envs` for S envs, M agents, K boxes."""
+    return (np.empty((len(FLOAT_ROWS), S, M)), np.empty((len(INT_ROWS), S, M), np.int64),
+            np.empty((len(BOOL_ROWS), S, M), np.bool_), np.empty(S, np.bool_), np.empty(S, np.bool_),
+            np.empty((S, M, K)), np.empty((S, K), np.bool_))
 
 
 def shaped_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray:
     """The shaped reward of a step, (S, M) (see the module docstring)."""
-    r = PROGRESS_WEIGHT * score.progress
-    r = r - COLLISION_PENALTY * (score.contact != contacts.NONE)
-    r = r - UNSAFE_PENALTY * score.unsafe
-    return r + TARGET_BONUS * (score.at_horizon[:, None] & score.in_target)
+    return kernels.shaped_reward(score._fb, score._ib, score._bb, score.at_horizon,
+                                 PROGRESS_WEIGHT, COLLISION_PENALTY, UNSAFE_PENALTY, TARGET_BONUS)
 
 
 def dense_reward(score: StepScore, task_steps: int) -> np.ndarray:
-    """The scale-balanced dense reward of a step, (S, M) (see the module docstring)."""
+    """The scale-balanced dense reward of a step, (S, M) (see the module docstring).
+
+    A step with a contact, an unsafe state or a tube exit (any of them) costs 1/T."""
     per_step = 1.0 / max(int(task_steps), 1)
-    r = score.progress / np.maximum(score.initial_distance, 1e-9)
-    r = r - per_step * ((score.contact != contacts.NONE) + score.unsafe + ~score.in_tube)
-    return r + 1.0 * (score.at_horizon[:, None] & score.in_target)
+    return kernels.dense_reward(score._fb, score._ib, score._bb, score.at_horizon, per_step)
 
 
 def sparse_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray:
     """The T-RAS reward, (S, M): 1 at the task's last step when the agent's task was met, else 0."""
-    return (score.at_end[:, None] & score.tras_satisfied).astype(float)
+    return kernels.sparse_reward(score._bb, score.at_end)
 
 
 #: Reward name -> function(score, task_steps) -> (S, M) array.

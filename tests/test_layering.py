@@ -26,6 +26,8 @@ LAYERS = (
             "stt_env.progress",
             "stt_env.outputs",
             "stt_env.results",
+            "stt_env.kernels",
+            "stt_env.kernels.*",
         ],
     ),
     (

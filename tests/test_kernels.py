@@ -1,0 +1,234 @@
+"""The compiled kernels against the numpy oracles they replaced (tests/oracle_*.py).
+
+Random states are crowded on purpose (agents overlapping each other, boxes and walls,
+centres inside boxes, coincident centres), so every branch of the resolver runs; results
+must be bit for bit the oracle's, contact codes and partners included.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import oracle_contacts
+import oracle_dynamics
+import oracle_observe
+import oracle_scoring
+import pytest
+
+from stt_env import vector_env
+from stt_env.dynamics import DYNAMICS, contacts
+from stt_env.scenarios import get_scenario
+from stt_env.scoring import INFO_FIELDS, REWARDS, STAT_ROWS, EpisodeStats, Scorer
+
+
+def crowded_states(sc, S, seed):
+    """(S, M, dim) centres: half spread over the arena (beyond it by 2r), half bunched near a box."""
+    rng = np.random.default_rng(seed)
+    M, d, r = len(sc.agents), sc.dim, sc.agent_radius
+    lo, hi = sc.arena.lo_array - 2 * r, sc.arena.hi_array + 2 * r
+    p = rng.uniform(lo, hi, size=(S, M, d))
+    if sc.obstacles:
+        box = sc.obstacles[0].box
+        near = rng.uniform(box.lo_array - 3 * r, box.lo_array + 3 * r, size=(S, M, d))
+        p[::2] = near[::2]
+    p[3::7, 1] = p[3::7, 0]  # coincident centres
+    return p
+
+
+@pytest.mark.parametrize("name", ["omni4", "omni4_dynamic", "drone4"])
+@pytest.mark.parametrize("with_v", [False, True])
+def test_resolve_equals_the_numpy_oracle(name, with_v):
+    sc = get_scenario(name)
+    g = contacts.ArenaGeometry(sc, floor=sc.dynamics == "drone")
+    S = 400
+    p = crowded_states(sc, S, seed=len(name) + with_v)
+    rng = np.random.default_rng(1)
+    v = rng.normal(size=p.shape) if with_v else None
+    t = rng.uniform(0, sc.horizon + 2, size=S)
+    code, partner = np.zeros((S, p.shape[1]), np.int8), np.full((S, p.shape[1]), -1, np.int16)
+    q1, w1 = contacts.resolve(g, p, None if v is None else v.copy(), t, code, partner)
+    assert code.any() and (code == contacts.AGENT).any()  # the states do collide
+    for b in range(S):  # the oracle env by env: its arena clamp is all-or-nothing over a batch
+        c2, k2 = np.zeros((1, p.shape[1]), np.int8), np.full((1, p.shape[1]), -1, np.int16)
+        q2, w2 = oracle_contacts.resolve(
+            g, p[b : b + 1], None if v is None else v[b : b + 1].copy(), t[b : b + 1], c2, k2
+        )
+        np.testing.assert_array_equal(code[b], c2[0])
+        np.testing.assert_array_equal(partner[b], k2[0])
+        np.testing.assert_array_equal(q1[b], q2[0])
+        if with_v:
+            np.testing.assert_array_equal(w1[b], w2[0])
+
+
+@pytest.mark.parametrize("name", ["omni4", "omni4_dynamic", "drone4"])
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_a_step_of_the_integrator_equals_the_numpy_oracle(name, substeps):
+    """Each env of a batch, from crowded states under large random inputs, stepped by the
+    compiled integrator and (alone) by the numpy oracle: the same states and contacts."""
+    sc = get_scenario(name)
+    S = 60
+    spec = DYNAMICS[sc.dynamics]
+    dyn = spec.make(sc, S, substeps)
+    rng = np.random.default_rng(substeps)
+    p = crowded_states(sc, S, seed=substeps)
+    p = np.clip(p, sc.arena.lo_array, sc.arena.hi_array)
+    M = p.shape[1]
+    extra = rng.uniform(-4, 4, size=(S, M)) if spec.heading else rng.normal(size=p.shape)
+    dyn.reset(np.arange(S), p, extra)
+    t = rng.uniform(0, sc.horizon + 2, size=S)
+    for _ in range(3):
+        a = rng.uniform(-spec.action_bound, spec.action_bound, size=(S, M, spec.action_dim)) * 3
+        a = np.clip(a, -spec.action_bound, spec.action_bound)
+        w = rng.uniform(-0.3, 0.3, size=(S, M, spec.disturbance_dim))
+        before = (dyn.positions.copy(), (dyn.headings if spec.heading else dyn.velocities).copy())
+        code, partner = dyn.step(a, w, t, sc.dt)
+        for b in range(S):
+            sl = slice(b, b + 1)
+            if spec.heading:
+                q, th, vel, c, k = oracle_dynamics.omni_step(
+                    dyn, before[0][sl], before[1][sl], a[sl], w[sl], t[sl], sc.dt
+                )
+                np.testing.assert_array_equal(th[0], dyn.headings[b])
+            else:
+                q, vel, c, k = oracle_dynamics.drone_step(
+                    dyn, before[0][sl], before[1][sl], a[sl], w[sl], t[sl], sc.dt
+                )
+            np.testing.assert_array_equal(q[0], dyn.positions[b])
+            np.testing.assert_array_equal(vel[0], dyn.velocities[b])
+            np.testing.assert_array_equal(c[0], code[b])
+            np.testing.assert_array_equal(k[0], partner[b])
+        t = t + sc.dt
+    assert (code != contacts.NONE).any()
+
+
+def _random_score_inputs(sc, S, rng):
+    M, d = len(sc.agents), sc.dim
+    pos = crowded_states(sc, S, seed=int(rng.integers(1000)))
+    pos[1::3] = [a.target.center for a in sc.agents]  # some in their targets
+    steps = rng.integers(0, 260, size=S)
+    steps[::5] = 250  # at the horizon of a 250-step task
+    t = steps * sc.dt
+    half = rng.uniform(0.05, 1.0, size=(S, M, d))
+    centre = pos + rng.normal(scale=0.3, size=(S, M, d))
+    code = rng.integers(0, 5, size=(S, M)).astype(np.int8)
+    return (
+        pos,
+        t,
+        steps,
+        centre - half,
+        centre + half,
+        code,
+        rng.integers(-1, M, size=(S, M)),
+        rng.uniform(0, 1, size=(S, M)),
+    )
+
+
+@pytest.mark.parametrize("name", ["omni4", "omni4_dynamic", "drone4"])
+def test_scoring_and_rewards_equal_the_numpy_oracle(name):
+    """Scores, statistics and the three rewards over several steps of random states."""
+    sc = get_scenario(name)
+    S, M = 300, len(sc.agents)
+    g = contacts.ArenaGeometry(sc, floor=sc.dynamics == "drone")
+    scorer = Scorer(sc, 250, 275, g)
+    stats = [EpisodeStats.zeros(S + 5, M), EpisodeStats.zeros(S + 5, M)]
+    rng = np.random.default_rng(len(name))
+    ids = rng.permutation(S + 5)[:S]
+    for step in range(4):
+        args = _random_score_inputs(sc, S, rng)
+        first = step == 0
+        if first:
+            for st in stats:
+                st.distance[ids] = st.initial_distance[ids] = scorer.distance(args[0])
+        got = scorer.score(ids, stats[0], *args, first=first)
+        want = oracle_scoring.score(scorer, ids, stats[1], *args, first=first)
+        for key, value in vars(want).items():
+            np.testing.assert_array_equal(getattr(got, key), value, err_msg=key)
+            assert getattr(got, key).shape == value.shape, key
+        np.testing.assert_array_equal(got.tube_violation, ~want.in_tube)
+        for name in sum(STAT_ROWS, ()):
+            np.testing.assert_array_equal(
+                getattr(stats[0], name), getattr(stats[1], name), err_msg=name
+            )
+        for kind in REWARDS:
+            np.testing.assert_array_equal(
+                REWARDS[kind](got, 275), getattr(oracle_scoring, f"{kind}_reward")(want, 275)
+            )
+        info = got.info_arrays()
+        assert list(info) == list(INFO_FIELDS)
+        dicts = got.info_dicts(3, sc.agent_names)
+        for j, agent in enumerate(sc.agent_names):
+            assert list(dicts[agent]) == list(INFO_FIELDS)
+            for key, value in dicts[agent].items():
+                assert value == info[key][3, j] and type(value) is type(info[key][3, j].item()), key
+    assert got.unsafe.any() and got.in_target.any() and got.tras_satisfied.any()
+
+
+@pytest.mark.parametrize("name", ["omni4", "omni4_dynamic", "drone4"])
+@pytest.mark.parametrize("extra", [{}, {"obs_tube": True, "obs_obstacles": True}])
+def test_observations_equal_the_numpy_oracle(name, extra):
+    """Observations of a batch over an episode's first steps, and of a subset of its envs."""
+    venv = vector_env(name, 16, seed=3, **extra)
+    venv.reset()
+    rng = np.random.default_rng(0)
+    high = venv.single_action_space.high
+    for step in range(40):
+        np.testing.assert_array_equal(venv.core.observe(), oracle_observe.observe(venv.core))
+        ids = np.array([5, 0, 11])
+        np.testing.assert_array_equal(
+            venv.core.observe(ids), oracle_observe.observe(venv.core, ids)
+        )
+        venv.step(rng.uniform(-high, high, size=(16, len(venv.possible_agents), high.size)))
+
+
+@pytest.mark.parametrize("kind", ["random", "sinusoidal"])
+def test_disturbance_samples_equal_the_numpy_formulas(kind):
+    """The compiled sampler returns the pre-drawn chunk rows / the sinusoid of numpy, env by env,
+    across a chunk boundary and a reset of some envs."""
+    from stt_env.dynamics.disturbance import CHUNK, Disturbance
+
+    d = Disturbance(kind, 0.2, (5, 3, 6))
+    d.reset(range(5), [np.random.default_rng(b) for b in range(5)])
+    streams = [np.random.default_rng(b) for b in range(5)]
+    draws = [None] * 5
+    used = [CHUNK] * 5
+    for step in range(CHUNK + 10):
+        if step == 20:  # envs 1 and 3 start a new episode
+            d.reset([1, 3], [np.random.default_rng(11), np.random.default_rng(13)])
+            streams[1], streams[3] = np.random.default_rng(11), np.random.default_rng(13)
+            used[1] = used[3] = CHUNK
+        t = np.full(5, step * 0.04)
+        w = d.sample(t)
+        for b in range(5):
+            if kind == "random":
+                if used[b] >= CHUNK:
+                    draws[b], used[b] = streams[b].uniform(-0.2, 0.2, size=(CHUNK, 3, 6)), 0
+                np.testing.assert_array_equal(w[b], draws[b][used[b]])
+                used[b] += 1
+            else:
+                np.testing.assert_array_equal(w[b], 0.2 * np.sin(d._omega[b] * t[b] + d._phase[b]))
+
+
+@pytest.mark.parametrize("M", [16, 32])
+def test_the_sweep_broadphase_of_crowds_equals_the_all_pairs_oracle(M):
+    """From SWEEP_MIN_PAIRS pairs on, candidate pairs come from a sort and sweep on x: a
+    crowd packed into a corner resolves exactly as the numpy all-pairs oracle does."""
+    from stt_env.kernels.contacts import SWEEP_MIN_PAIRS
+    from stt_env.scenarios import random_scenario
+
+    assert M * (M - 1) // 2 >= SWEEP_MIN_PAIRS
+    sc = random_scenario(M, 2, seed=M)
+    g = contacts.ArenaGeometry(sc)
+    rng = np.random.default_rng(M)
+    S = 12
+    side = 2.5 * sc.agent_radius * np.sqrt(M)  # about one robot per (2.5 r)^2: many overlaps
+    p = sc.arena.lo_array + rng.uniform(0, side, size=(S, M, 2))
+    p[1::3] += sc.obstacles[0].box.lo_array - sc.arena.lo_array  # and some around a box
+    t = np.zeros(S)
+    code, partner = np.zeros((S, M), np.int8), np.full((S, M), -1, np.int16)
+    q, _ = contacts.resolve(g, p, None, t, code, partner)
+    assert (code == contacts.AGENT).sum() > S * M // 4
+    for b in range(S):
+        c2, k2 = np.zeros((1, M), np.int8), np.full((1, M), -1, np.int16)
+        q2, _ = oracle_contacts.resolve(g, p[b : b + 1], None, t[b : b + 1], c2, k2)
+        np.testing.assert_array_equal(q[b], q2[0])
+        np.testing.assert_array_equal(code[b], c2[0])
+        np.testing.assert_array_equal(partner[b], k2[0])
