@@ -64,40 +64,18 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from . import stt_law
+from .dynamics import DYNAMICS, get_dynamics
 from .policy import Actions, Observations
-from .dynamics import get_dynamics
 from .tubes import TubeSet
 
 __all__ = ["STTController", "DEFAULT_GAINS", "GAIN_DOC"]
 
-#: Documented default gains per dynamics (read-only). Units: kappa_1 m^2/s (omni) or
-#: m^2/s (drone, r_2 in m/s); kappa_theta rad^2/s; kappa_2 m^2/s^3; mu 1/s; q, p_min m/s.
+#: Documented default gains per dynamics (read-only), from each model's spec
+#: (:attr:`DynamicsSpec.stt`). Units: kappa_1 m^2/s; kappa_theta rad^2/s; kappa_2 m^2/s^3;
+#: mu, mu_w 1/s; q, p_min m/s; q_w, p_min_w rad/s.
 DEFAULT_GAINS: Mapping[str, Mapping[str, float | None]] = MappingProxyType(
-    {
-        "omni": MappingProxyType(
-            {
-                "kappa_1": 0.5,
-                "kappa_theta": 1.0,
-                "theta_max": math.pi / 3,
-                "max_loop_gain": 0.5,
-                "feedforward": 0.0,
-            }
-        ),
-        "drone": MappingProxyType(
-            {
-                "kappa_1": 0.5,
-                "kappa_2": 5.0,
-                "mu": 1.0,
-                "q": 0.3,
-                "p_ratio": 2.0,
-                "p_min": 0.5,
-                "max_loop_gain": 0.15,
-                "max_loop_gain_2": 0.5,
-                "feedforward": 1.0,
-                "r2_cap": 1.0,
-            }
-        ),
-    }
+    {name: spec.stt.gains for name, spec in DYNAMICS.items()}
 )
 
 #: One line per gain, for the README and error messages.
@@ -114,24 +92,17 @@ GAIN_DOC: Mapping[str, str] = MappingProxyType(
         "max_loop_gain": "cap rho on the stage-1 small-signal rate per step (None: paper's constant kappa)",
         "max_loop_gain_2": "cap rho_2 on the stage-2 small-signal rate per step (None: constant kappa_2)",
         "feedforward": "weight in [0, 1] of the tube-centre velocity added to r_2 (0: the paper's law)",
-        "r2_cap": "drone: abs(r_2 - feedforward) <= r2_cap sqrt(u_max gamma_d(t)) (None: uncapped)",
+        "r2_cap": "second order: abs(r_2 - feedforward) <= r2_cap sqrt(a_max gamma_d(t)) (None: uncapped)",
+        "kappa_w": "turn-rate funnel gain > 0 (torque = -kappa_w eps xi)",
+        "mu_w": "turn-rate funnel decay rate >= 0 (1/s)",
+        "q_w": "turn-rate funnel final half-width > 0 (rad/s)",
+        "p_min_w": "turn-rate funnel smallest initial half-width >= q_w (rad/s)",
+        "max_loop_gain_w": "cap on the turn-rate funnel's small-signal rate per step (None: constant kappa_w)",
     }
 )
 
 
-def _barrier(e: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Transformed error of eq. (11)/(12) with the boundary clip.
-
-    ``e`` (any shape) is clipped to (-1 + delta, 1 - delta) (NaN counts as clipped and is
-    read as 0). Returns ``eps = ln((1+e)/(1-e))``, ``1 / (1 - e^2)`` and the boolean mask of
-    clipped entries, all shaped like ``e``.
-    """
-    bad = ~np.isfinite(e)
-    e = np.where(bad, 0.0, e)
-    clipped = bad | (np.abs(e) > 1.0 - delta)
-    e = np.clip(e, -1.0 + delta, 1.0 - delta)
-    eps = np.log1p(e) - np.log1p(-e)
-    return eps, 1.0 / (1.0 - e * e), clipped
+_barrier = stt_law.barrier
 
 
 def _validate_gains(gains: Mapping[str, Any], where: str) -> dict[str, float | None]:
@@ -148,7 +119,7 @@ def _validate_gains(gains: Mapping[str, Any], where: str) -> dict[str, float | N
             v = float(value)
         except (TypeError, ValueError):
             raise TypeError(f"{where}: gain {key!r} must be a number, got {value!r}") from None
-        nonneg = key in ("mu", "feedforward")
+        nonneg = key in ("mu", "mu_w", "feedforward")
         if not (math.isfinite(v) and (v >= 0 if nonneg else v > 0)):
             raise ValueError(f"{where}: gain {key!r} must be finite and {'>= 0' if nonneg else '> 0'}, got {value!r}")
         if key == "theta_max" and not v < math.pi / 2:
@@ -268,8 +239,9 @@ class STTController:
                 )
         self.gains = {n: {**DEFAULT_GAINS[dynamics], **self._global, **self._per_agent.get(n, {})} for n in names}
         for n, g in self.gains.items():
-            if get_dynamics(dynamics).order == 2 and g["p_min"] < g["q"]:
-                raise ValueError(f"agent {n!r}: p_min={g['p_min']} must be >= q={g['q']}")
+            for lo_key, q_key in (("p_min", "q"), ("p_min_w", "q_w")):
+                if lo_key in g and g[lo_key] < g[q_key]:
+                    raise ValueError(f"agent {n!r}: {lo_key}={g[lo_key]} must be >= {q_key}={g[q_key]}")
 
         self._dynamics = dynamics
         self._names = names
@@ -284,12 +256,15 @@ class STTController:
         order = list(self._tubes)
         self._tube_rows = np.array([order.index(n) for n in names])  # agent index -> tube-set row
         self._layout = {n: env.observation_layout(n) for n in names}
-        need = ["position", "time", "heading" if get_dynamics(dynamics).heading else "velocity"]
+        stages = get_dynamics(dynamics).stt
+        need = ["position", "time"]
+        need += ["heading"] * stages.heading_tube + ["velocity"] * stages.velocity_funnel
+        need += ["turn_rate"] * stages.turn_rate_funnel
         for n in names:
             absent = [f for f in need if f not in self._layout[n]]
             if absent:
                 raise KeyError(f"observation layout of agent {n!r} lacks field(s) {absent}; it has {sorted(self._layout[n])}")
-        sizes = {"position": self._dim, "velocity": self._dim, "heading": 2, "time": 1}
+        sizes = {"position": self._dim, "velocity": self._dim, "heading": 2, "time": 1, "turn_rate": 1}
         for n in names:
             for f in need:
                 sl = self._layout[n][f]
@@ -318,10 +293,15 @@ class STTController:
 
         self._g = {k: per_agent(k) for k in DEFAULT_GAINS[dynamics]}
         self._spec = get_dynamics(dynamics)
+        self._stages = stages
+        bound = self._spec.accel_bound
+        self._accel = None if bound is None or "r2_cap" not in self._g else np.asarray(bound[: self._dim], float)
         B = int(getattr(env, "num_envs", 1))
         self._num_envs = B
-        self._p = np.full((B, len(names), self._dim), np.nan)  # drone funnel p, set at first sight
-        self._quarter = np.full((B, len(names)), -1)  # omni heading-tube centre k (k pi/2), set at first sight
+        self._p = np.full((B, len(names), self._dim), np.nan)  # velocity funnel p, set at first sight
+        self._p_w = np.full((B, len(names)), np.nan)  # turn-rate funnel p, set at first sight
+        self._quarter = np.full((B, len(names)), -1)  # heading-tube centre k (k pi/2), set at first sight
+        self.last: dict[str, np.ndarray] = {}
         self._reset_stats(len(names))
         self._ready = True
 
@@ -382,6 +362,7 @@ class STTController:
         if episode_start is not None:
             start = np.asarray(episode_start, dtype=bool).reshape(B)
             self._p[start] = np.nan
+            self._p_w[start] = np.nan
             self._quarter[start] = -1
         lay = self._layout[self._names[0]] if self._same_layout else None
         if lay is None:
@@ -397,62 +378,63 @@ class STTController:
         return self._law(fields, idx, env).reshape(B, M, -1)
 
     def _law(self, fields: dict[str, np.ndarray], idx: np.ndarray, env: np.ndarray) -> np.ndarray:
-        """Actions (N, act_dim) for N rows: agent ``idx`` (N,) of env ``env`` (N,), with their fields."""
+        """Actions (N, act_dim) for N rows: agent ``idx`` (N,) of env ``env`` (N,), with their fields.
+
+        The model's cascade (:attr:`DynamicsSpec.stt`) from the kernel :mod:`stt_env.stt_law`;
+        its intermediate values are kept in :attr:`last` (rows as given): ``t`` (s), ``lo``,
+        ``hi``, ``dlo``, ``dhi`` (tube and its slope), ``r2`` (m/s), and where the cascade has
+        them ``quarter``, ``dev`` (rad), ``omega_ref`` (rad/s), ``gamma_v`` (m/s), ``gamma_w``.
+        """
+        st, g, dt, delta = self._stages, self._g, self._dt, self.delta
         t_obs = fields["time"] * self._horizon
         t = np.clip(t_obs, 0.0, self._horizon)  # (N,): after t_c the tube is held at its t_c value
         rows = self._tube_rows[idx]
         lo, hi = self._tubes.bounds(t, rows)  # (N, dim)
         x = fields["position"]
         clips = np.zeros(idx.size, dtype=int)
+        last = {"t": t, "lo": lo, "hi": hi}
 
         # stage 1, eq. (11), per dimension
-        width = hi - lo
-        e1 = (2.0 * x - (hi + lo)) / width
-        eps1, inv1, c1 = self._barrier_rows(e1)
-        clips += c1
-        k1 = self._g["kappa_1"][idx, None]
-        rho = self._g["max_loop_gain"][idx, None]
-        k1 = np.minimum(k1, rho * width**2 / (16.0 * self._dt))
-        r2 = -k1 * eps1 * 4.0 / width * inv1
-        second_order = self._spec.order == 2
-        if second_order:  # stoppable speed relative to the tube (see r2_cap)
-            cap = self._g["r2_cap"][idx, None] * np.sqrt(self._high[idx] * width)
-            self._r2_caps += int(np.count_nonzero(np.abs(r2) > cap))
-            r2 = np.clip(r2, -cap, cap)
-        ff = self._g["feedforward"][idx, None]
+        cap = None if self._accel is None else g["r2_cap"][idx, None]
+        r2, c1, capped = stt_law.stage1(x, lo, hi, g["kappa_1"][idx, None], g["max_loop_gain"][idx, None], dt,
+                                        delta, r2_cap=cap, accel=self._accel)
+        clips += np.count_nonzero(c1, axis=1)
+        self._r2_caps += int(np.count_nonzero(capped))
+        ff = g["feedforward"][idx, None]
+        dlo, dhi = self._tubes.derivative(t_obs, rows)
         if np.any(ff > 0):  # tube-centre velocity; zero once the tube is held after t_c
-            dlo, dhi = self._tubes.derivative(t_obs, rows)
             r2 = r2 + ff * 0.5 * (dlo + dhi)
+        last.update(dlo=dlo, dhi=dhi, r2=r2)
 
-        if self._spec.heading:
+        u = r2  # the position channel's command (world frame)
+        if st.velocity_funnel:
+            err = fields["velocity"] - r2
+            g2 = self._funnel(self._p, "", idx, env, t[:, None], err)
+            u, c2 = stt_law.funnel_stage(err, g2, g["kappa_2"][idx, None], g["max_loop_gain_2"][idx, None], dt, delta)
+            clips += np.count_nonzero(c2, axis=1)
+            last["gamma_v"] = g2
+        if st.heading_tube:
             theta = np.arctan2(fields["heading"][:, 0], fields["heading"][:, 1])
             quarter = self._quarter[env, idx]
             if np.any(quarter < 0):  # first sight: centre the heading tube on the nearest quarter turn
-                new = quarter < 0
-                quarter = np.where(new, np.mod(np.round(theta / (np.pi / 2)), 4).astype(int), quarter)
+                quarter = np.where(quarter < 0, stt_law.first_sight_quarter(theta), quarter)
                 self._quarter[env, idx] = quarter
-            centre = quarter * (np.pi / 2)
-            dev = np.mod(theta - centre + np.pi, 2 * np.pi) - np.pi  # wrapped to [-pi, pi)
-            tmax = self._g["theta_max"][idx]
-            eth = dev / tmax  # tube centre +- theta_max: gamma_d = 2 theta_max
-            epst, invt, ct = self._barrier_rows(eth[:, None])
+            dev = stt_law.heading_deviation(theta, quarter)
+            omega, ct = stt_law.heading_stage(dev, g["theta_max"][idx], g["kappa_theta"][idx], delta)
             clips += ct
-            omega = -self._g["kappa_theta"][idx] * epst[:, 0] * 4.0 / (2.0 * tmax) * invt[:, 0]
+            last.update(quarter=quarter, dev=dev, omega_ref=omega)
+            turn = omega
+            if st.turn_rate_funnel:
+                err_w = fields["turn_rate"][:, 0] - omega
+                gw = self._funnel(self._p_w, "_w", idx, env, t, err_w)
+                turn, cw = stt_law.funnel_stage(err_w, gw, g["kappa_w"][idx], g["max_loop_gain_w"][idx], dt, delta)
+                clips += cw
+                last["gamma_w"] = gw
             # body-frame command: the world-frame law turned by the fixed quarter turn -centre
-            c, s = np.cos(centre), np.sin(centre)
-            v1 = c * r2[:, 0] + s * r2[:, 1]
-            v2 = -s * r2[:, 0] + c * r2[:, 1]
-            raw = np.stack([v1, v2, omega], axis=1)
+            raw = np.concatenate([stt_law.quarter_turn(quarter, u), turn[:, None]], axis=1)
         else:
-            v = fields["velocity"]
-            g2 = self._funnel(idx, env, t, v - r2)
-            e2 = (v - r2) / g2
-            eps2, inv2, c2 = self._barrier_rows(e2)
-            clips += c2
-            k2 = self._g["kappa_2"][idx, None]
-            rho2 = self._g["max_loop_gain_2"][idx, None]
-            k2 = np.minimum(k2, rho2 * g2**2 / (8.0 * self._dt))
-            raw = -k2 * eps2 * 4.0 / g2 * inv2
+            raw = u
+        self.last = last
 
         if not np.isfinite(raw).all():  # only reachable with extreme user gains
             raw = np.nan_to_num(raw, nan=0.0, posinf=np.finfo(float).max, neginf=-np.finfo(float).max)
@@ -491,17 +473,20 @@ class STTController:
                 raise ValueError(f"observation field {k!r} is not finite: {v.tolist()}")
         return res
 
-    def _funnel(self, idx: np.ndarray, env: np.ndarray, t: np.ndarray, err: np.ndarray) -> np.ndarray:
-        """Drone velocity funnel gamma_2(t) (m/s), shape (N, dim); fixes p at first sight."""
-        mu = self._g["mu"][idx, None]
-        q = self._g["q"][idx, None]
-        decay = np.exp(-mu * t[:, None])
-        p = self._p[env, idx]
+    def _funnel(self, store: np.ndarray, suffix: str, idx: np.ndarray, env: np.ndarray, t: np.ndarray,
+                err: np.ndarray) -> np.ndarray:
+        """A funnel's half-width at ``t`` for rows (idx, env), fixing p in ``store`` at first sight.
+
+        ``suffix`` selects the gains (``""``: mu, q, p_min of the velocity funnel; ``"_w"``: the
+        turn-rate funnel); ``err`` is the stage's error, shaped like the result.
+        """
+        g = self._g
+        shape = (slice(None),) + (None,) * (err.ndim - 1)
+        mu, q = g["mu" + suffix][idx][shape], g["q" + suffix][idx][shape]
+        p = store[env, idx]
         new = np.isnan(p)
         if np.any(new):
-            need = np.maximum(self._g["p_ratio"][idx, None] * np.abs(err), self._g["p_min"][idx, None])
-            # gamma_2(t0) = need  <=>  p = q + (need - q) / exp(-mu t0)
-            p_new = q + (need - q) / decay
+            p_new = stt_law.funnel_start(err, g["p_ratio"][idx][shape], g["p_min" + suffix][idx][shape], q, mu, t)
             p = np.where(new, p_new, p)
-            self._p[env, idx] = p
-        return (p - q) * decay + q
+            store[env, idx] = p
+        return stt_law.funnel_width(p, q, mu, t)

@@ -13,28 +13,29 @@ on the layer the closed loop *is* the paper's, so the paper's Lyapunov bound on 
 transformed error applies there and the tube can never be left; inside, the policy may do
 anything bounded.
 
-The barriers protected, per dynamics:
+The barriers protected follow the model's STT cascade (:attr:`DynamicsSpec.stt`); each action
+component belongs to a channel (:attr:`DynamicsSpec.action_channels`):
 
-- **omni** (``[v1, v2, omega]``): the position tube drives the weight of ``v1, v2``; the
-  heading tube of the STT law (centre c = the quarter turn nearest the first heading) drives
-  the weight of ``omega``, with its own, narrower zone ``heading_limit`` (rad): the position
-  argument needs cos(theta - c) bounded away from 0 (Assumption 2), and with saturated inputs
-  the cross-coupling sin(theta - c) v_j must stay small.
-- **drone** (``[ux, uy, uz]``, the cascade's acceleration): one weight for all components, the
-  minimum of the position-tube weight and the weight of the cascade's velocity funnel
-  |v - r_2| < gamma_2(t) (the STT law's own r_2 and funnel, mirrored here): a drone moving
-  fast towards its tube face is far out in the funnel, so the STT law takes over before the
-  position alone would show it.
+- **position channel**: the position tube's weight; with a velocity funnel (second-order
+  models) the minimum of that and the weight of the cascade's funnel |v - r_2| < gamma_2(t)
+  (the STT law's own r_2 and funnel, read from the law): an agent moving fast towards its
+  tube face is far out in the funnel, so the STT law takes over before the position alone
+  would show it; the position layer then also holds the braking distance.
+- **heading channel** (models with a heading tube, e.g. omni's ``omega``): the heading tube
+  of the STT law (centre c = the quarter turn nearest the first heading) with its own,
+  narrower zone ``heading_limit`` (rad): the position argument needs cos(theta - c) bounded
+  away from 0 (Assumption 2), and with saturated inputs the cross-coupling sin(theta - c) v_j
+  must stay small; with a turn-rate funnel, the minimum with that funnel's weight.
 
-Everything that decides the weight is a pure array function over leading axes
-(:func:`tube_distance`, :func:`layer_weight`, :func:`blend_actions`, :func:`drone_reference`,
-:func:`drone_funnel`), so a batched path can call them with ``(B, M, ...)`` arrays.
+The shield reads the law's intermediate values (:attr:`STTController.last`, computed by the
+kernel :mod:`stt_env.stt_law`) and decides the weight with pure array functions over leading
+axes (:func:`tube_distance`, :func:`layer_weight`, :func:`blend_actions`).
 
 Sampled data. The STT law is continuous-time; the environment holds an action for dt. The
 position layer is therefore at least ``min_layer`` metres wide: by default the distance an
 agent can cover in one step relative to its tube face (``"auto"``: dt times the largest
 output speed the action bounds allow plus the disturbance bound plus the tube's own slope;
-drones: dt times the observed speed plus that), so an agent whose weight was positive at
+second-order models: dt times the observed speed plus that), so an agent whose weight was positive at
 the start of a step is still inside its tube at its end. Where the tube is narrower than
 that the shield is the STT law.
 """
@@ -48,6 +49,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .controller import STTController
+from .dynamics import get_dynamics
 from .policy import Actions, Observations, PerEnvPolicy, as_policy
 
 __all__ = [
@@ -58,8 +60,6 @@ __all__ = [
     "tube_distance",
     "layer_weight",
     "blend_actions",
-    "drone_reference",
-    "drone_funnel",
     "ShieldedFactory",
     "TubeAdversary",
 ]
@@ -69,11 +69,11 @@ SHIELD_SETTINGS: Mapping[str, tuple[Any, str]] = {
     "layer": (0.3, "pure-STT boundary layer: |e_i| >= 1 - layer, a fraction of the tube half-width in [0, 1)"),
     "blend": (0.3, "smooth transition inside the layer, a fraction of the half-width > 0; layer + blend <= 1"),
     "min_layer": ("auto", "smallest layer width (m) >= 0, or 'auto' = the one-step reach (see the module docstring)"),
-    "heading_limit": (math.pi / 8, "omni: |theta - c| (rad) from which omega is the STT law's, in (0, theta_max)"),
-    "heading_blend": (math.pi / 16, "omni: width (rad) of the heading transition, in (0, heading_limit]"),
-    "funnel_layer": (0.3, "drone: pure-STT layer of the velocity funnel, |v - r_2| >= (1 - funnel_layer) gamma_2"),
-    "funnel_blend": (0.3, "drone: transition of the funnel weight, fraction > 0; funnel_layer + funnel_blend <= 1"),
-    "braking": (0.5, "drone: the position layer also holds the braking distance v_rel^2 / (2 braking u_max), braking in (0, 1]"),
+    "heading_limit": (math.pi / 8, "heading tube: |theta - c| (rad) from which omega is the STT law's, in (0, theta_max)"),
+    "heading_blend": (math.pi / 16, "heading tube: width (rad) of the heading transition, in (0, heading_limit]"),
+    "funnel_layer": (0.3, "second order: pure-STT layer of the velocity funnel, |v - r_2| >= (1 - funnel_layer) gamma_2"),
+    "funnel_blend": (0.3, "second order: transition of the funnel weight, fraction > 0; funnel_layer + funnel_blend <= 1"),
+    "braking": (0.5, "second order: the position layer also holds the braking distance v_rel^2 / (2 braking u_max), braking in (0, 1]"),
     "tol": (1e-6, "an action component counts as changed when it moved by more than tol (action units) >= 0"),
 }
 
@@ -136,30 +136,6 @@ def blend_actions(policy_action: np.ndarray, stt_action: np.ndarray, weight: np.
     w = np.where(np.isfinite(a_pi), w, 0.0)
     a_pi = np.where(np.isfinite(a_pi), a_pi, 0.0)
     return np.clip(w * a_pi + (1.0 - w) * a_stt, low, high)
-
-
-def drone_reference(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, dlo: np.ndarray, dhi: np.ndarray,
-                    gains: Mapping[str, np.ndarray], dt: float, u_max: np.ndarray, delta: float) -> np.ndarray:
-    """The STT cascade's velocity reference r_2 (m/s), shape ``(..., M, dim)``.
-
-    Stage 1 of :class:`~stt_env.controller.STTController` for drones, as arrays:
-    ``r_2 = clip(-kappa_1(t) eps_1 xi_1, +-r2_cap sqrt(u_max gamma_d)) + f (dlo + dhi) / 2``
-    with ``kappa_1(t) = min(kappa_1, rho gamma_d^2 / (16 dt))``. ``gains`` maps ``kappa_1``,
-    ``max_loop_gain``, ``r2_cap``, ``feedforward`` to arrays broadcastable to ``(..., M, 1)``
-    (``inf`` for an uncapped ``None``).
-    """
-    width = hi - lo
-    e = np.clip((2.0 * x - (hi + lo)) / width, -1.0 + delta, 1.0 - delta)
-    eps = np.log1p(e) - np.log1p(-e)
-    k1 = np.minimum(gains["kappa_1"], gains["max_loop_gain"] * width**2 / (16.0 * dt))
-    r2 = -k1 * eps * 4.0 / width / (1.0 - e * e)
-    cap = gains["r2_cap"] * np.sqrt(u_max * width)
-    return np.clip(r2, -cap, cap) + gains["feedforward"] * 0.5 * (dlo + dhi)
-
-
-def drone_funnel(p: np.ndarray, q: np.ndarray, mu: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Velocity funnel half-width gamma_2(t) = (p - q) exp(-mu t) + q (m/s), broadcasting."""
-    return (p - q) * np.exp(-mu * t) + q
 
 
 # -- settings ------------------------------------------------------------------------------
@@ -273,14 +249,11 @@ class Shield:
             self._batched = PerEnvPolicy(lambda: copy.deepcopy(template))
             self._batched.reset(env)
         scenario = env.scenario
-        self._dynamics = scenario.dynamics
+        spec = get_dynamics(scenario.dynamics)
+        self._stages = spec.stt
+        self._channels = np.array([c == "heading" for c in spec.action_channels])
         self._names = list(scenario.agent_names)
         self._index = {n: j for j, n in enumerate(self._names)}
-        tubes = view.tubes
-        order = list(tubes)
-        self._tubes = tubes
-        self._rows = np.array([order.index(n) for n in self._names])
-        self._horizon = float(tubes[self._names[0]].horizon)
         self._dt = float(scenario.dt)
         self._dist = float(getattr(scenario, "disturbance", 0.0))
         self._layout = {n: env.observation_layout(n) for n in self._names}
@@ -289,19 +262,15 @@ class Shield:
         self._high = np.stack([np.asarray(s.high, dtype=float) for s in spaces])
         self._dtype = spaces[0].dtype
         gains = self.stt.gains
-        if self._dynamics == "omni":
+        if self._stages.heading_tube:
             tmax = np.array([gains[n]["theta_max"] for n in self._names])
             if np.any(self.settings["heading_limit"] >= tmax):
                 raise ValueError(f"shield: heading_limit={self.settings['heading_limit']!r} must be below the STT "
                                  f"heading tube half-width theta_max={float(tmax.min())!r}")
-            self._quarter = np.full((B, len(self._names)), -1)
-            # largest world speed per axis: |(R(theta) v)_i| <= |v|
-            self._speed = np.linalg.norm(self._high[:, :2], axis=1)
-        else:
-            keys = ("kappa_1", "max_loop_gain", "r2_cap", "feedforward", "q", "mu", "p_ratio", "p_min")
-            self._g = {k: np.array([np.inf if gains[n][k] is None else gains[n][k] for n in self._names])[:, None]
-                       for k in keys}
-            self._p = np.full((B, len(self._names), scenario.dim), np.nan)
+        if self._stages.velocity_funnel:
+            self._accel = np.asarray(spec.accel_bound[: scenario.dim], dtype=float)
+        else:  # largest world speed per axis of a velocity input: |(R(theta) v)_i| <= |v|
+            self._speed = np.linalg.norm(self._high[:, : scenario.dim], axis=1)
         m, k = len(self._names), self._low.shape[1]
         self.last_weights = np.full((m, k), np.nan)
         self.stats = {"steps": 0, "agent_steps": 0, "changed": 0, "change_sum": 0.0, "pure_stt": 0,
@@ -344,12 +313,6 @@ class Shield:
             raise RuntimeError("Shield.act_batch called before reset(env)")
         obs = np.asarray(observations, dtype=float)
         B, M = obs.shape[:2]
-        if episode_start is not None:
-            start = np.asarray(episode_start, dtype=bool).reshape(B)
-            if self._dynamics == "omni":
-                self._quarter[start] = -1
-            else:
-                self._p[start] = np.nan
         stt = self.stt.act_batch(observations, episode_start).reshape(B * M, -1).astype(float)
         pol = np.asarray(self._batched.act_batch(observations, episode_start), dtype=float).reshape(B * M, -1)
         idx, env = np.tile(np.arange(M), B), np.repeat(np.arange(B), M)
@@ -364,7 +327,7 @@ class Shield:
     # -- weights -----------------------------------------------------------------------------
     def _fields(self, rows: np.ndarray, agents: list[str]) -> dict[str, np.ndarray]:
         """The observation fields the shield reads, from rows (N, obs_dim) of ``agents``."""
-        keys = ("position", "time", "heading" if self._dynamics == "omni" else "velocity")
+        keys = self.stt._fields
         lay = self._layout[agents[0]]
         if all(self._layout[a] == lay for a in set(agents)):
             return {k: rows[:, lay[k]] for k in keys}
@@ -373,8 +336,8 @@ class Shield:
     def weights(self, observations: Observations, agents: list[str] | None = None) -> np.ndarray:
         """Per-component weights of the policy, shape ``(m, act_dim)`` for ``agents`` (single env).
 
-        Updates the first-sight state (omni heading-tube centre, drone funnel p) like the
-        STT law does, so call it once per step, after the STT law's ``act``.
+        Reads the STT law's intermediate values of its last ``act`` (same agents, same order),
+        so call it once per step, after the STT law's ``act``.
         """
         agents = list(observations) if agents is None else agents
         idx = np.array([self._index[a] for a in agents])
@@ -382,52 +345,43 @@ class Shield:
         return self._weights(f, idx, np.zeros(idx.size, dtype=int))
 
     def _weights(self, f: dict[str, np.ndarray], idx: np.ndarray, env: np.ndarray) -> np.ndarray:
-        """Weights (N, act_dim) for rows: agent ``idx`` (N,) of env ``env`` (N,) with fields ``f``."""
-        t_obs = f["time"][:, 0] * self._horizon
-        t = np.clip(t_obs, 0.0, self._horizon)
-        rows = self._rows[idx]
-        lo, hi = self._tubes.bounds(t, rows)
-        dlo, dhi = self._tubes.derivative(t_obs, rows)
+        """Weights (N, act_dim) for rows: agent ``idx`` (N,) of env ``env`` (N,) with fields ``f``.
+
+        The tube, r_2, the funnels and the heading deviation are the STT law's of the same rows
+        (:attr:`STTController.last`, set by the ``act`` just before).
+        """
+        law = self.stt.last
+        lo, hi, dlo, dhi = law["lo"], law["hi"], law["dlo"], law["dhi"]
         x = f["position"]
         d, h = tube_distance(x, lo, hi)
         slope = np.maximum(np.abs(dlo), np.abs(dhi))
         s = self.settings
         auto = s["min_layer"] == "auto"
-        if self._dynamics == "omni":
-            reach = self._dt * (self._speed[idx, None] + self._dist + slope)
+        dt, dist = self._dt, self._dist
+        if self._stages.velocity_funnel:
+            v, a_max = f["velocity"], self._accel
+            # a second-order agent needs room to stop: the distance to each face less the braking
+            # distance of the velocity towards it (relative to the face), at a fraction of a_max
+            brake = 2.0 * s["braking"] * np.maximum(a_max - dist, 1e-9)
+            d = np.minimum(hi - x - np.maximum(v - dhi, 0.0) ** 2 / brake, x - lo - np.maximum(dlo - v, 0.0) ** 2 / brake)
+            reach = dt * (np.abs(v) + dist + slope) + 0.5 * dt**2 * (a_max + dist)
             w_pos = layer_weight(d, h, s["layer"], s["blend"], reach if auto else s["min_layer"])
-            theta = np.arctan2(f["heading"][:, 0], f["heading"][:, 1])
-            quarter = self._quarter[env, idx]
-            new = quarter < 0
-            if np.any(new):
-                quarter = np.where(new, np.mod(np.round(theta / (np.pi / 2)), 4).astype(int), quarter)
-                self._quarter[env, idx] = quarter
-            dev = np.abs(np.mod(theta - quarter * (np.pi / 2) + np.pi, 2 * np.pi) - np.pi)
-            limit, width = s["heading_limit"], s["heading_blend"]
-            w_head = smoothstep((limit - dev) / width)
-            return np.stack([w_pos, w_pos, w_head], axis=1)
-        v = f["velocity"]
-        u_max = self._high[idx]
-        # a second-order agent needs room to stop: the distance to each face less the braking
-        # distance of the velocity towards it (relative to the face), at a fraction of u_max
-        brake = 2.0 * s["braking"] * np.maximum(u_max - self._dist, 1e-9)
-        d = np.minimum(hi - x - np.maximum(v - dhi, 0.0) ** 2 / brake, x - lo - np.maximum(dlo - v, 0.0) ** 2 / brake)
-        reach = self._dt * (np.abs(v) + self._dist + slope) + 0.5 * self._dt**2 * (u_max + self._dist)
-        w_pos = layer_weight(d, h, s["layer"], s["blend"], reach if auto else s["min_layer"])
-        g = {k: val[idx] for k, val in self._g.items()}
-        r2 = drone_reference(x, lo, hi, dlo, dhi, g, self._dt, u_max, self.stt.delta)
-        p = self._p[env, idx]
-        new = np.isnan(p)
-        if np.any(new):  # the STT law's rule at first sight, so that gamma_2 is the law's funnel
-            need = np.maximum(g["p_ratio"] * np.abs(v - r2), g["p_min"])
-            p = np.where(new, g["q"] + (need - g["q"]) / np.exp(-g["mu"] * t[:, None]), p)
-            self._p[env, idx] = p
-        gamma2 = drone_funnel(p, g["q"], g["mu"], t[:, None])
-        reach_v = self._dt * (u_max + self._dist)
-        w_fun = layer_weight(gamma2 - np.abs(v - r2), gamma2, s["funnel_layer"], s["funnel_blend"],
-                             reach_v if auto else 0.0)
-        w = np.minimum(w_pos, w_fun)
-        return np.repeat(w[:, None], self._low.shape[1], axis=1)
+            gamma2 = law["gamma_v"]
+            w_fun = layer_weight(gamma2 - np.abs(v - law["r2"]), gamma2, s["funnel_layer"], s["funnel_blend"],
+                                 dt * (a_max + dist) if auto else 0.0)
+            w_pos = np.minimum(w_pos, w_fun)
+        else:
+            reach = dt * (self._speed[idx, None] + dist + slope)
+            w_pos = layer_weight(d, h, s["layer"], s["blend"], reach if auto else s["min_layer"])
+        w = np.repeat(w_pos[:, None], self._low.shape[1], axis=1)
+        if self._stages.heading_tube:
+            w_head = smoothstep((s["heading_limit"] - np.abs(law["dev"])) / s["heading_blend"])
+            if self._stages.turn_rate_funnel:
+                gw = law["gamma_w"][:, None]
+                err = np.abs(f["turn_rate"] - law["omega_ref"][:, None])
+                w_head = np.minimum(w_head, layer_weight(gw - err, gw, s["funnel_layer"], s["funnel_blend"]))
+            w[:, self._channels] = w_head[:, None]
+        return w
 
     def _count(self, pol: np.ndarray, out: np.ndarray, w: np.ndarray) -> None:
         diff = out - pol
@@ -480,8 +434,8 @@ class TubeAdversary:
 
     Per dimension the world-frame command points from the tube centre towards the agent (the
     nearer faces), at the action bound; omni robots also turn at full omega, so the heading
-    leaves any tube unless something stops it. Reads ``position``, ``time`` and (omni)
-    ``heading`` and the env's tubes.
+    leaves any tube unless something stops it. Reads ``position``, ``time`` and (models with a
+    heading) ``heading`` and the env's tubes.
     """
 
     def reset(self, env: Any) -> None:
@@ -490,7 +444,6 @@ class TubeAdversary:
         self._layout = {n: env.observation_layout(n) for n in names}
         self._high = {n: np.asarray(env.action_space(n).high, dtype=float) for n in names}
         self._tubes, self._horizon = env.tubes, float(env.scenario.horizon)
-        self._omni = env.scenario.dynamics == "omni"
 
     def act(self, observations: Observations) -> Actions:
         """The outward action of every observed agent (float32)."""
@@ -500,7 +453,7 @@ class TubeAdversary:
             x = np.asarray(o[lay["position"]], dtype=float)
             lo, hi = self._tubes[n].bounds(min(float(o[lay["time"]][0]) * self._horizon, self._horizon))
             d = np.where(x >= 0.5 * (lo + hi), 1.0, -1.0) * high[: len(x)]
-            if self._omni:
+            if "heading" in lay:  # body-frame input: turn the world direction, turn at full rate
                 s, c = (float(v) for v in o[lay["heading"]])
                 d = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], high[2]])
             out[n] = np.clip(d, -high, high).astype(np.float32)

@@ -15,14 +15,13 @@ from stt_env.scenarios import get_scenario
 from stt_env.shield_wrapper import ShieldWrapper, shield_env
 
 from env_fixtures import assert_batch_matches_singles
+from stt_env.stt_law import funnel_width
 from stt_env.shielding import (
     SHIELD_SETTINGS,
     Shield,
     ShieldedFactory,
     TubeAdversary,
     blend_actions,
-    drone_funnel,
-    drone_reference,
     layer_weight,
     smoothstep,
     tube_distance,
@@ -92,7 +91,7 @@ def test_blend_works_over_leading_axes():
     a_pi[0, 0, 0] = np.nan
     out = blend_actions(a_pi, a_stt, np.ones((B, M)), low, high)
     assert np.isfinite(out).all() and out[0, 0, 0] == a_stt[0, 0, 0]
-    assert drone_funnel(np.full((B, M, 1), 2.0), 0.5, 1.0, np.zeros((B, M, 1))).shape == (B, M, 1)
+    assert funnel_width(np.full((B, M, 1), 2.0), 0.5, 1.0, np.zeros((B, M, 1))).shape == (B, M, 1)
 
 
 # -- settings -------------------------------------------------------------------------------
@@ -160,24 +159,35 @@ def test_without_the_layer_the_adversary_leaves_the_tube():
     assert rec.out_of_tube_fraction > 0
 
 
-def test_drone_funnel_mirror_reproduces_the_stt_action():
-    # the shield's r_2 and gamma_2 are the STT law's: u = sat(-kappa_2(t) eps_2 xi_2) from them
+def test_the_shield_reads_the_laws_r2_and_funnel_which_reproduce_the_stt_action():
+    # the law's r_2 (eq. 11 with cap and feed-forward) and gamma_2, recomputed here from the
+    # paper's formulas, give u = sat(-kappa_2(t) eps_2 xi_2): the value the STT law returns
     env, obs, sh, lay = started("drone4", "random", 3, "D1")
+    g, dt, delta = sh.stt.gains["D1"], env.scenario.dt, sh.stt.delta
+    p = None
     for _ in range(60):
         actions = sh.act(obs)
-        g = sh.stt.gains["D1"]
-        o = {a: obs[a] for a in obs}
-        t = float(o["D1"][lay["time"]][0]) * env.scenario.horizon
-        x, v = (np.asarray(o["D1"][lay[k]], float) for k in ("position", "velocity"))
-        lo, hi = env.tubes.bounds(np.array([t]), np.array([0]))
-        dlo, dhi = env.tubes.derivative(np.array([t]), np.array([0]))
-        gains = {k: np.inf if g[k] is None else g[k] for k in ("kappa_1", "max_loop_gain", "r2_cap", "feedforward")}
-        r2 = drone_reference(x[None], lo, hi, dlo, dhi, gains, env.scenario.dt, np.full(3, 5.0), sh.stt.delta)[0]
-        g2 = drone_funnel(sh._p[0, 0], g["q"], g["mu"], t)  # env 0, agent D1: the funnel p fixed at first sight
-        e2 = np.clip((v - r2) / g2, -1 + sh.stt.delta, 1 - sh.stt.delta)
-        k2 = np.minimum(g["kappa_2"], g["max_loop_gain_2"] * g2**2 / (8 * env.scenario.dt))
+        o = obs["D1"]
+        expected = sh.stt.act({"D1": o})["D1"]
+        law = sh.stt.last
+        t = float(o[lay["time"]][0]) * env.scenario.horizon
+        x, v = (np.asarray(o[lay[k]], float) for k in ("position", "velocity"))
+        lo, hi = (b[0] for b in env.tubes.bounds(np.array([t]), np.array([0])))
+        dlo, dhi = (b[0] for b in env.tubes.derivative(np.array([t]), np.array([0])))
+        w = hi - lo
+        e1 = np.clip((2 * x - hi - lo) / w, -1 + delta, 1 - delta)
+        k1 = np.minimum(g["kappa_1"], g["max_loop_gain"] * w**2 / (16 * dt))
+        r2 = -k1 * (np.log1p(e1) - np.log1p(-e1)) * 4 / w / (1 - e1**2)
+        cap = g["r2_cap"] * np.sqrt(5.0 * w)
+        r2 = np.clip(r2, -cap, cap) + g["feedforward"] * 0.5 * (dlo + dhi)
+        np.testing.assert_allclose(law["r2"][0], r2, rtol=1e-12, atol=1e-12)
+        if p is None:  # the funnel's p from the first sight: gamma_2(0) = max(p_ratio |v - r_2|, p_min)
+            p = np.maximum(g["p_ratio"] * np.abs(v - r2), g["p_min"])
+        g2 = (p - g["q"]) * np.exp(-g["mu"] * t) + g["q"]
+        np.testing.assert_allclose(law["gamma_v"][0], g2, rtol=1e-12)
+        e2 = np.clip((v - r2) / g2, -1 + delta, 1 - delta)
+        k2 = np.minimum(g["kappa_2"], g["max_loop_gain_2"] * g2**2 / (8 * dt))
         u = np.clip(-k2 * (np.log1p(e2) - np.log1p(-e2)) * 4 / g2 / (1 - e2**2), -5, 5)
-        expected = sh.stt.act({"D1": o["D1"]})["D1"]
         assert np.allclose(u, expected, atol=1e-4), (u, expected)
         obs, *_ = env.step(actions)
 

@@ -1,11 +1,14 @@
 """One :class:`DynamicsSpec` per agent model: everything the package needs to know about it.
 
-``scenarios`` (output dimension), ``environment``/``core`` (action space, observation
-fields, integrator, velocity bound), ``controller`` (which STT law), ``synthesis`` (tube
-speed limits) and ``baselines`` (how a world velocity becomes an action) read the spec
-instead of branching on a model name. Adding a model is one integrator module plus one
-entry in :data:`DYNAMICS`. Specs import nothing heavy: the integrator is imported when
-:meth:`DynamicsSpec.make` is called.
+The protocol. ``scenarios`` (output dimension), ``core`` (action space, observed state
+fields and their bounds, integrator, velocity bound), ``controller`` and ``shielding``
+(the STT cascade's stages and default gains, :class:`STTStages`; the guaranteed
+acceleration), ``synthesis`` (tube limits) and ``baselines`` (:meth:`DynamicsSpec.cruise_speed`
+and :meth:`DynamicsSpec.command_from_velocity`: how a world velocity becomes an action)
+read the spec instead of branching on a model name. The integrator (``integrator``) has
+``reset_episode``, ``step``, ``observed(ids)`` and the ``positions``/``velocities`` arrays.
+Adding a model is one integrator module plus one entry in :data:`DYNAMICS`. Specs import
+nothing heavy: the integrator is imported when :meth:`DynamicsSpec.make` is called.
 """
 
 from __future__ import annotations
@@ -18,7 +21,32 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["DynamicsSpec", "DYNAMICS", "get_dynamics"]
+__all__ = ["DynamicsSpec", "STTStages", "DYNAMICS", "get_dynamics"]
+
+
+@dataclass(frozen=True)
+class STTStages:
+    """The stages of a model's STT cascade (the paper's N-stage law, section IV).
+
+    Stage 1 is always the position tube -> a world-frame velocity reference r_2.
+
+    Attributes
+    ----------
+    heading_tube : bool
+        A constant heading tube ``c +- theta_max`` (c the quarter turn nearest the first heading)
+        gives a turn-rate reference; world-frame commands are turned by R(-c) into the body frame.
+    velocity_funnel : bool
+        A funnel on ``v - r_2`` (m/s) turns r_2 into the position channel's input (else r_2 is it).
+    turn_rate_funnel : bool
+        A funnel on ``omega - omega_ref`` (rad/s) turns the turn-rate reference into the input.
+    gains : mapping
+        Default gains (see :data:`stt_env.controller.GAIN_DOC`).
+    """
+
+    heading_tube: bool
+    velocity_funnel: bool
+    turn_rate_funnel: bool
+    gains: Mapping[str, float | None]
 
 
 @dataclass(frozen=True)
@@ -49,6 +77,19 @@ class DynamicsSpec:
         ``rest_start``/``rest_end`` (zero boundary velocity at 0 / t_c).
     options : tuple of str
         Environment options the integrator takes (e.g. ``broadphase``).
+    state_fields : tuple of str
+        Observed state fields after ``position``, in order: ``heading`` (sin, cos),
+        ``velocity`` (dim, m/s, world frame), ``turn_rate`` (1, rad/s).
+    stt : STTStages
+        The STT cascade for this model.
+    accel_bound : tuple of float or None
+        Per axis, the world-frame acceleration (m/s^2) the action can always produce for
+        second-order models (used by the r_2 cap and the shield's braking distance); None
+        for first-order ones.
+    turn_rate_bound : float
+        Bound (rad/s) on an observed ``turn_rate``.
+    physics : mapping
+        Model constants documented with the model (e.g. parameter ranges), read by its integrator.
     """
 
     name: str
@@ -61,6 +102,11 @@ class DynamicsSpec:
     integrator: str
     tube_limits: Mapping[str, Any] = field(default_factory=dict)
     options: tuple[str, ...] = ()
+    state_fields: tuple[str, ...] = ("velocity",)
+    stt: STTStages | None = None
+    accel_bound: tuple[float, ...] | None = None
+    turn_rate_bound: float = 0.0
+    physics: Mapping[str, Any] = field(default_factory=dict)
 
     def __reduce__(self):  # pickled by name: the registry's spec comes back
         return (get_dynamics, (self.name,))
@@ -85,6 +131,63 @@ class DynamicsSpec:
         # a double integrator accelerating across the arena: sqrt(2 (u_max + d) L_i) + d
         return np.sqrt(2.0 * (np.asarray(self.action_high) + d) * scenario.arena.size) + d
 
+    @property
+    def action_channels(self) -> tuple[str, ...]:
+        """Per action component, the STT channel it belongs to: ``"position"`` or ``"heading"``."""
+        if self.stt.heading_tube:
+            return ("position",) * (self.action_dim - 1) + ("heading",)
+        return ("position",) * self.action_dim
+
+    def state_bounds(self, scenario: Any) -> list[tuple[str, np.ndarray, np.ndarray]]:
+        """``(field, low, high)`` of every state field in :attr:`state_fields` order."""
+        vmax = self.velocity_bound(scenario)
+        known = {
+            "heading": (-np.ones(2), np.ones(2)),
+            "velocity": (-vmax, vmax),
+            "turn_rate": (np.array([-self.turn_rate_bound]), np.array([self.turn_rate_bound])),
+        }
+        return [(f, *known[f]) for f in self.state_fields]
+
+    def cruise_speed(self, high: np.ndarray) -> np.ndarray:
+        """Per-axis world speed (m/s), shape (dim,), that the actions ``|a| <= high`` always realise.
+
+        First order with heading: ``min(v1max, v2max) / sqrt(2)`` (any heading); otherwise the
+        documented cruise speed ``physics["cruise_speed"]``.
+        """
+        if self.order == 1 and self.heading:
+            return np.full(self.dim, float(np.min(np.asarray(high, float)[: self.dim])) / np.sqrt(2.0))
+        return np.full(self.dim, float(self.physics["cruise_speed"]))
+
+    def command_from_velocity(self, v_world: np.ndarray, fields: Mapping[str, np.ndarray], high: np.ndarray,
+                              gain: float) -> np.ndarray:
+        """The action realising world velocity ``v_world`` (..., dim) (m/s), within ``+-high``.
+
+        ``fields`` holds the observed ``heading`` (..., 2) (sin, cos), ``velocity`` (..., dim) and
+        ``turn_rate`` (..., 1) the model observes. First order: the body-frame velocity (heading
+        models: ``R(theta)^T v``, omega = 0). Second order: a velocity loop, acceleration
+        ``gain (v_world - v)`` (1/s), times ``physics["nominal_mass"]`` for force inputs, turned
+        into the body frame for heading models, with the turn rate damped to 0. The vector is
+        scaled uniformly (direction kept) into the bounds, shape (..., act_dim).
+        """
+        v = np.asarray(v_world, dtype=float)
+        high = np.asarray(high, dtype=float)
+        if self.order == 1:
+            cmd = v
+        else:
+            cmd = gain * (v - np.asarray(fields["velocity"], dtype=float)) * self.physics.get("nominal_mass", 1.0)
+        if self.heading:
+            h = np.asarray(fields["heading"], dtype=float)
+            s, c = h[..., 0], h[..., 1]
+            body = np.stack([c * cmd[..., 0] + s * cmd[..., 1], -s * cmd[..., 0] + c * cmd[..., 1]], axis=-1)
+            lin = _scale_into(body, high[..., :2])
+            if self.order == 1:
+                turn = np.zeros(lin.shape[:-1] + (1,))
+            else:
+                rate = np.asarray(fields["turn_rate"], dtype=float)
+                turn = np.clip(-gain * rate * self.physics.get("nominal_moment", 1.0), -high[..., 2:], high[..., 2:])
+            return np.concatenate([lin, turn], axis=-1)
+        return _scale_into(cmd, high)
+
     def make(self, scenario: Any, num_envs: int, substeps: int, **options: Any) -> Any:
         """The batch integrator for ``num_envs`` copies of ``scenario``; ``options`` of the model
         (:attr:`options`) that are not in ``options`` keep their defaults, others are dropped."""
@@ -92,6 +195,20 @@ class DynamicsSpec:
         mine = {k: v for k, v in options.items() if k in self.options}
         return getattr(importlib.import_module(module), cls)(scenario, num_envs, substeps, **mine)
 
+
+def _scale_into(vec: np.ndarray, bound: np.ndarray) -> np.ndarray:
+    """``vec`` (..., k) scaled by the largest factor in (0, 1] that puts it within ``+-bound``."""
+    ratio = np.max(np.abs(vec) / bound, axis=-1, keepdims=True)
+    return vec / np.maximum(ratio, 1.0)
+
+
+_OMNI_GAINS = MappingProxyType({
+    "kappa_1": 0.5, "kappa_theta": 1.0, "theta_max": math.pi / 3, "max_loop_gain": 0.5, "feedforward": 0.0,
+})
+_DRONE_GAINS = MappingProxyType({
+    "kappa_1": 0.5, "kappa_2": 5.0, "mu": 1.0, "q": 0.3, "p_ratio": 2.0, "p_min": 0.5, "max_loop_gain": 0.15,
+    "max_loop_gain_2": 0.5, "feedforward": 1.0, "r2_cap": 1.0,
+})
 
 #: The agent models by name.
 DYNAMICS: Mapping[str, DynamicsSpec] = MappingProxyType(
@@ -107,6 +224,8 @@ DYNAMICS: Mapping[str, DynamicsSpec] = MappingProxyType(
             integrator="stt_env.dynamics.omni:OmniDynamics",
             tube_limits=MappingProxyType({"speed": 1.0, "accel": None, "rest_start": False, "rest_end": False}),
             options=("broadphase",),
+            state_fields=("heading", "velocity"),
+            stt=STTStages(heading_tube=True, velocity_funnel=False, turn_rate_funnel=False, gains=_OMNI_GAINS),
         ),
         "drone": DynamicsSpec(
             name="drone",
@@ -118,6 +237,10 @@ DYNAMICS: Mapping[str, DynamicsSpec] = MappingProxyType(
             order=2,
             integrator="stt_env.dynamics.drone:DroneDynamics",
             tube_limits=MappingProxyType({"speed": 1.0, "accel": 0.5, "rest_start": True, "rest_end": True}),
+            state_fields=("velocity",),
+            stt=STTStages(heading_tube=False, velocity_funnel=True, turn_rate_funnel=False, gains=_DRONE_GAINS),
+            accel_bound=(5.0, 5.0, 5.0),
+            physics=MappingProxyType({"cruise_speed": 2.0}),
         ),
     }
 )
