@@ -1,15 +1,17 @@
 """Shared machinery of the reactive baselines: reading observations, producing actions.
 
 Every baseline in this package decides a *desired world-frame velocity* per agent and
-lets :class:`ReactivePolicy` turn it into an action of the environment's model:
+lets :class:`ReactivePolicy` turn it into an action of the environment's model through the
+model's spec (:meth:`~stt_env.dynamics.DynamicsSpec.command_from_velocity`):
 
-- omni (``xdot = R(theta) v + w``, action ``[v1, v2, omega]``): the body-frame input is
-  ``R(theta)^T v_world``, using the observed heading; ``omega = 0``. The vector is
-  scaled down uniformly (direction kept) until every component is within the bounds.
-- drone (double integrator, action ``[ux, uy, uz]`` in m/s^2): a proportional velocity
-  loop ``u = k_v (v_world - v)``, scaled uniformly into the acceleration bounds. With the
-  go-to-goal reference ``v_world = g (c - y) / T_rem`` this is a PD law on position and
-  velocity with position gain ``k_v g / T_rem`` and velocity gain ``k_v``.
+- velocity input (omni, ``xdot = R(theta) v + w``, action ``[v1, v2, omega]``): the body-frame
+  input ``R(theta)^T v_world`` from the observed heading, ``omega = 0``;
+- acceleration or force input (drone, rigid): a proportional velocity loop
+  ``u = k_v (v_world - v)`` (times the model's nominal mass for forces, in the body frame for
+  heading models). With the go-to-goal reference ``v_world = g (c - y) / T_rem`` this is a PD
+  law on position and velocity with position gain ``k_v g / T_rem`` and velocity gain ``k_v``.
+
+The vector is scaled down uniformly (direction kept) until every component is within the bounds.
 
 Observations are read by field name through ``env.observation_layout(agent)``, so the
 baselines depend only on the documented observation fields, never on their order.
@@ -63,6 +65,7 @@ class ReactivePolicy:
     def reset(self, env: Any) -> None:
         """Read the scenario, the observation layout and the action bounds of ``env``."""
         self.scenario = env.scenario
+        self._spec = DYNAMICS[self.scenario.dynamics]
         default = DEFAULT_BOUNDS[self.scenario.dynamics]
         self._layout, self._bounds = {}, {}
         for agent in self.scenario.agent_names:
@@ -98,26 +101,15 @@ class ReactivePolicy:
         return float(self.field(agent, obs, "time")[0]) * self.scenario.horizon
 
     def speed_limit(self, agent: str) -> np.ndarray:
-        """Per-axis world-frame speed (m/s) that is always realisable, shape (dim,).
-
-        omni: a world velocity with ``|v|_inf <= min(v1max, v2max) / sqrt(2)`` maps to a
-        body input within bounds at any heading; drone: 2 m/s per axis (a cruise speed).
-        """
-        if DYNAMICS[self.scenario.dynamics].order == 1:
-            return np.full(2, float(np.min(self._bounds[agent][:2])) / np.sqrt(2.0))
-        return np.full(3, 2.0)
+        """Per-axis world-frame speed (m/s) that is always realisable, shape (dim,) (the spec's
+        :meth:`~stt_env.dynamics.DynamicsSpec.cruise_speed`)."""
+        return self._spec.cruise_speed(self._bounds[agent])
 
     def action_from_velocity(self, agent: str, obs: np.ndarray, v_world: np.ndarray) -> np.ndarray:
         """The action realising world velocity ``v_world`` (m/s, shape (dim,)) for ``agent``."""
-        bound = self._bounds[agent]
         v_world = np.nan_to_num(np.asarray(v_world, dtype=float))
-        if DYNAMICS[self.scenario.dynamics].heading:
-            s, c = self.field(agent, obs, "heading")
-            body = np.array([c * v_world[0] + s * v_world[1], -s * v_world[0] + c * v_world[1]])
-            action = np.concatenate([saturate(body, bound[:2]), [0.0]])
-        else:
-            accel = self.velocity_gain * (v_world - self.field(agent, obs, "velocity"))
-            action = saturate(accel, bound)
+        fields = {f: self.field(agent, obs, f) for f in self._spec.state_fields}
+        action = self._spec.command_from_velocity(v_world, fields, self._bounds[agent], self.velocity_gain)
         return action.astype(np.float32)
 
     def __repr__(self) -> str:

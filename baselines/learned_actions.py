@@ -5,12 +5,12 @@ command is ``u = tanh(mu)`` (training samples ``z ~ N(mu, sigma)`` and executes 
 :class:`CommandMap` maps ``u`` to the env's action, batch-shaped, as the reactive baselines do
 (:mod:`baselines.base`):
 
-- omni (action ``[v1, v2, omega]``): ``u`` is a world-frame velocity ``u * v_lim`` with
-  ``v_lim = min(v1max, v2max) / sqrt(2)`` per axis (realisable at any heading), rotated into
-  the body frame with the observed heading; ``omega = 0``.
-- drone (action ``[ux, uy, uz]`` in m/s^2): ``u`` is a world-frame velocity ``u * 2 m/s``
-  tracked by the loop ``a = k_v (v_ref - v)``, scaled uniformly (direction kept) into the
-  acceleration bounds.
+``u`` is a world-frame velocity ``u * v_lim`` with ``v_lim`` the model's cruise speed
+(:meth:`~stt_env.dynamics.DynamicsSpec.cruise_speed`: omni ``min(v1max, v2max) / sqrt(2)``
+per axis, realisable at any heading; drone 2 m/s), turned into the action by the model's
+:meth:`~stt_env.dynamics.DynamicsSpec.command_from_velocity` (omni: rotated into the body
+frame with the observed heading, ``omega = 0``; second order: the loop
+``a = k_v (v_ref - v)``), scaled uniformly (direction kept) into the bounds.
 
 A world-velocity command keeps what is learned independent of the heading and of the
 model's order; every action is within the action space.
@@ -26,7 +26,7 @@ from stt_env.dynamics import DYNAMICS
 
 __all__ = ["CommandMap", "DRONE_CRUISE_SPEED", "DRONE_VELOCITY_GAIN"]
 
-DRONE_CRUISE_SPEED = 2.0  # m/s per axis at |u_i| = 1
+DRONE_CRUISE_SPEED = DYNAMICS["drone"].physics["cruise_speed"]  # m/s per axis at |u_i| = 1
 DRONE_VELOCITY_GAIN = 3.0  # 1/s
 
 
@@ -47,12 +47,9 @@ class CommandMap:
         self.high = spec.action_bound if high is None else np.asarray(high, dtype=float).reshape(spec.action_dim)
         if not np.all(np.isfinite(self.high) & (self.high > 0)):
             raise ValueError(f"action bounds must be finite and > 0, got {self.high.tolist()}")
-        self.dim, self.heading, self.order = int(scenario.dim), bool(spec.heading), int(spec.order)
+        self.spec, self.dim = spec, int(scenario.dim)
         self.layout = dict(layout)
-        if self.heading:
-            self.speed = float(np.min(self.high[:2])) / np.sqrt(2.0)
-        else:
-            self.speed = DRONE_CRUISE_SPEED
+        self.speed = spec.cruise_speed(self.high)
 
     def __call__(self, command: np.ndarray, obs: np.ndarray) -> np.ndarray:
         """Actions for ``command`` (B, M, dim), clipped to [-1, 1], given observations (B, M, obs_dim).
@@ -62,17 +59,6 @@ class CommandMap:
         ndarray, shape (B, M, act_dim), float32, within ``[-high, high]``.
         """
         u = np.clip(np.asarray(command, dtype=np.float64), -1.0, 1.0)
-        v_world = u * self.speed
-        if self.heading:
-            h = obs[..., self.layout["heading"]].astype(np.float64)
-            s, c = h[..., 0], h[..., 1]
-            vx, vy = v_world[..., 0], v_world[..., 1]
-            body = np.stack([c * vx + s * vy, -s * vx + c * vy], axis=-1)
-            body = np.clip(body, -self.high[:2], self.high[:2])  # a no-op up to rounding
-            action = np.concatenate([body, np.zeros(body.shape[:-1] + (1,))], axis=-1)
-        else:
-            vel = obs[..., self.layout["velocity"]].astype(np.float64)
-            accel = DRONE_VELOCITY_GAIN * (v_world - vel)
-            ratio = np.max(np.abs(accel) / self.high, axis=-1, keepdims=True)
-            action = accel / np.maximum(ratio, 1.0)
+        fields = {f: obs[..., self.layout[f]].astype(np.float64) for f in self.spec.state_fields}
+        action = self.spec.command_from_velocity(u * self.speed, fields, self.high, DRONE_VELOCITY_GAIN)
         return action.astype(np.float32)

@@ -20,6 +20,7 @@ feature                size    value (each clipped to [-1, 1])
 ``time``               1       2 t / (t_c + stay) - 1
 ``velocity``           dim     world velocity / v_ref
 ``heading``            2       (sin, cos) of the heading (models with a heading only)
+``turn_rate``          1       turn rate / the model's bound (models observing it only)
 ``others_rel_pos``     (M-1)d  other agents' positions minus own / arena size
 ``others_proximity``   M-1     1 - (distance - 2 r) / 1 m: 1 at contact, 0 beyond 1 m of gap
 ``others_rel_vel``     (M-1)d  relative velocities / (2 v_ref)
@@ -77,8 +78,8 @@ class FeatureMap:
     def __init__(self, scenario: Any, tubes: Any, layout: dict[str, slice]) -> None:
         missing = [f for f in REQUIRED_FIELDS if f not in layout]
         spec = DYNAMICS[scenario.dynamics]
-        if spec.heading and "heading" not in layout:
-            missing.append("heading")
+        self.state_extra = [f for f in spec.state_fields if f != "velocity"]  # e.g. heading, turn_rate
+        missing += [f for f in self.state_extra if f not in layout]
         if missing:
             raise KeyError(f"the learned features need observation field(s) {missing}; "
                            f"the env provides {sorted(layout)}")
@@ -87,7 +88,7 @@ class FeatureMap:
                              f"{list(scenario.agent_names)}")
         self.scenario, self.tubes, self.layout = scenario, tubes, dict(layout)
         self.dim, self.M = int(scenario.dim), len(scenario.agent_names)
-        self.heading = bool(spec.heading)
+        self.turn_scale = max(float(spec.turn_rate_bound), 1e-9)
         self.size = scenario.arena.size.astype(float)
         self.v_ref = np.asarray(spec.velocity_bound(scenario), dtype=float)
         self.radius = float(scenario.agent_radius)
@@ -112,8 +113,7 @@ class FeatureMap:
         d, m, k = self.dim, self.M - 1, self.K
         out = [("goal", d), ("tube_offset", d), ("tube_velocity", d), ("tube_half_width", d), ("time", 1),
                ("velocity", d)]
-        if self.heading:
-            out.append(("heading", 2))
+        out += [(f, 2 if f == "heading" else 1) for f in self.state_extra]
         out += [("others_rel_pos", m * d), ("others_proximity", m), ("others_rel_vel", m * d),
                 ("obstacle_vector", k * d), ("obstacle_clearance", k)]
         return out
@@ -154,8 +154,8 @@ class FeatureMap:
             np.broadcast_to((2.0 * t / self.end_time - 1.0)[:, None, None], (B, self.M, 1)),
             vel / self.v_ref,
         ]
-        if self.heading:
-            parts.append(self._field(obs, "heading"))
+        for f in self.state_extra:  # heading (sin, cos) as it is; turn rate over its bound
+            parts.append(self._field(obs, f) / (1.0 if f == "heading" else self.turn_scale))
         m = self.M - 1
         rel = self._field(obs, "others_rel_pos").reshape(B, self.M, m, d)
         gap = np.linalg.norm(rel, axis=-1) - 2.0 * self.radius

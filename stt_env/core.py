@@ -97,11 +97,9 @@ class BatchCore:
         lo, hi, size = sc.arena.lo_array, sc.arena.hi_array, sc.arena.size
         vmax = spec.velocity_bound(sc)
         t_max = max(1.0, self.max_cycles * self.dt / sc.horizon)
-        fields: list[tuple[str, np.ndarray, np.ndarray]] = [("position", lo, hi)]
-        if spec.heading:
-            fields.append(("heading", -np.ones(2), np.ones(2)))
+        state = spec.state_bounds(sc)  # the model's observed state fields (heading, velocity, ...)
+        fields: list[tuple[str, np.ndarray, np.ndarray]] = [("position", lo, hi), *state]
         fields += [
-            ("velocity", -vmax, vmax),
             ("target_center", lo, hi),
             ("target_half_size", np.zeros(dim), size / 2),
             ("time", np.zeros(1), np.array([t_max])),
@@ -134,8 +132,8 @@ class BatchCore:
         self.act_high = spec.action_bound
         self.act_low = -self.act_high
         self._act_low_tiled, self._act_high_tiled = np.tile(self.act_low, M), np.tile(self.act_high, M)
-        per_lo = [lo] + ([-np.ones(2)] if spec.heading else []) + [-vmax]
-        per_hi = [hi] + ([np.ones(2)] if spec.heading else []) + [vmax]
+        per_lo = [lo] + [f[1] for f in state]
+        per_hi = [hi] + [f[2] for f in state]
         self.state_low = np.concatenate([np.concatenate(per_lo)] * M + [np.zeros(1)]).astype(np.float32)
         self.state_high = np.concatenate([np.concatenate(per_hi)] * M + [np.array([t_max])]).astype(np.float32)
         tmpl = np.zeros((M, len(self.obs_low)), dtype=np.float32)
@@ -173,17 +171,11 @@ class BatchCore:
         env_ids = np.asarray(env_ids, dtype=int).reshape(-1)
         M = self.n_agents
         pos = np.empty((env_ids.size, M, self.dim))
-        headings = np.zeros((env_ids.size, M))
-        noise = self.options.heading_noise
         for i, (b, rng) in enumerate(zip(env_ids.tolist(), rngs)):
             self._rngs[b] = rng
             pos[i] = rng.uniform(self._start_lo, self._start_hi)
-            if self.spec.heading and noise:
-                headings[i] = rng.uniform(-noise, noise, size=M)
-        if self.spec.heading:
-            self.dynamics.reset(env_ids, pos, headings)
-        else:
-            self.dynamics.reset(env_ids, pos)
+        # the model draws the rest of its initial state (e.g. headings) from each env's generator
+        self.dynamics.reset_episode(env_ids, pos, rngs, self.options.heading_noise)
         self.disturbance.reset(env_ids, rngs)
         self.steps[env_ids] = 0
         self.stats.clear(env_ids)
@@ -265,11 +257,8 @@ class BatchCore:
         pos = self.positions[ids]
         vel = self.velocities[ids]
         obs[..., lay["position"]] = pos
-        if "heading" in lay:
-            h = self.headings[ids]
-            h0 = lay["heading"].start
-            obs[..., h0] = np.sin(h)
-            obs[..., h0 + 1] = np.cos(h)
+        for name, value in self.dynamics.observed(ids).items():  # the model's other state fields
+            obs[..., lay[name]] = value
         obs[..., lay["velocity"]] = vel
         obs[..., lay["time"]] = (self.steps[ids] * self.dt / self.scenario.horizon)[:, None, None]
         if M > 1:
@@ -295,12 +284,10 @@ class BatchCore:
         return obs
 
     def state(self, b: int = 0) -> np.ndarray:
-        """Global state of env ``b``, float32: per agent [position, heading (sin, cos), velocity], then t / t_c."""
+        """Global state of env ``b``, float32: per agent [position, the model's state fields], then t / t_c."""
+        extra = self.dynamics.observed(np.array([b]))
         parts = [self.positions[b]]
-        if self.spec.heading:
-            h = self.headings[b]
-            parts.append(np.stack([np.sin(h), np.cos(h)], axis=1))
-        parts.append(self.velocities[b])
+        parts += [self.velocities[b] if f == "velocity" else extra[f][0] for f in self.spec.state_fields]
         per = np.concatenate(parts, axis=1).ravel()
         out = np.concatenate([per, [self.steps[b] * self.dt / self.scenario.horizon]]).astype(np.float32)
         return np.clip(out, self.state_low, self.state_high)

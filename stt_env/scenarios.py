@@ -540,7 +540,8 @@ def random_scenario(
 
     The arena is a grid of 1 m cells, large enough for every start, target and obstacle
     cell; starts and targets are 0.5 m boxes in distinct cells, obstacles boxes of
-    0.4-0.9 m in other cells. Horizon 10 s (omni) or 20 s (drone, 4 m tall arena).
+    0.4-0.9 m in other cells. Horizon 10 s for planar models, 20 s for 3-D ones (the model's
+    ``dim``; 4 m tall arena, boxes as walls to climb over).
     Same arguments, same scenario.
     """
     if not isinstance(dynamics, str) or dynamics not in DYNAMICS_DIM:
@@ -553,7 +554,7 @@ def random_scenario(
     side = max(3, int(math.ceil(math.sqrt(cells_needed * 2.0))))
     cells = rng.permutation(side * side)[:cells_needed]
     coords = np.stack([cells % side, cells // side], axis=1).astype(float)
-    drone = dynamics == "drone"
+    drone = DYNAMICS[dynamics].dim == 3  # a 3-D model flies over the boxes
     height = 4.0
 
     def cell_box(c, size, margin):

@@ -74,6 +74,14 @@ class DroneDynamics:
         self.positions[env_ids], self.velocities[env_ids] = p, v
         self._ready[env_ids] = True
 
+    def reset_episode(self, env_ids: np.ndarray, positions: np.ndarray, rngs: list, heading_noise: float) -> None:
+        """Start episodes at ``positions`` (n, M, 3), at rest; drones have no heading (no draw)."""
+        self.reset(env_ids, positions)
+
+    def observed(self, ids) -> dict[str, np.ndarray]:
+        """Observed state fields besides position and velocity: none."""
+        return {}
+
     def step(self, action: np.ndarray, w: np.ndarray, t: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Advance every env by ``dt`` (s) from its time ``t`` (B,) with ``action`` (B, M, 3), ``w`` (B, M, 6).
 

@@ -185,6 +185,21 @@ class OmniDynamics:
         self.positions[env_ids], self.headings[env_ids], self.velocities[env_ids] = p, h, 0.0
         self._ready[env_ids] = True
 
+    def reset_episode(self, env_ids: np.ndarray, positions: np.ndarray, rngs: list, heading_noise: float) -> None:
+        """Start episodes: positions (n, M, 2) given, headings uniform in ``+-heading_noise`` (rad)
+        from each env's generator ``rngs[i]`` (0 and no draw when the noise is 0)."""
+        env_ids = np.asarray(env_ids, dtype=int).reshape(-1)
+        h = np.zeros((env_ids.size, self.n_agents))
+        if heading_noise:
+            for i, rng in enumerate(rngs):
+                h[i] = rng.uniform(-heading_noise, heading_noise, size=self.n_agents)
+        self.reset(env_ids, positions, h)
+
+    def observed(self, ids) -> dict[str, np.ndarray]:
+        """Observed state fields besides position and velocity for envs ``ids``: heading (n, M, 2)."""
+        h = self.headings[ids]
+        return {"heading": np.stack([np.sin(h), np.cos(h)], axis=-1)}
+
     def step(self, action: np.ndarray, w: np.ndarray, t: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Advance every env by ``dt`` (s) from its time ``t`` (B,).
 
