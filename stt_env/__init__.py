@@ -9,7 +9,7 @@ controller and a PettingZoo benchmark environment. Nothing heavy happens at impo
 from .controller import STTController
 # Every public function lives in a module of another name (``stt_env.environment``,
 # ``stt_env.evaluation``, ``stt_env.verification``), so no name hides its module. The env
-# imports pettingzoo/gymnasium; pymunk and matplotlib only when an env is built or rendered.
+# imports pettingzoo/gymnasium; pymunk only when a rigid env is built, matplotlib when rendered.
 from .environment import STTParallelEnv, env, parallel_env, raw_env
 from .evaluation import EvalResult, evaluate
 from .vector import AgentVectorEnv, STTVectorEnv, vector_env

@@ -8,7 +8,7 @@ scenarios are registered with PettingZoo's registry as ``stt_env/<name>-v0``
 
 The env only turns the core's arrays into PettingZoo's dicts: the core steps the dynamics
 and scores the step (:mod:`stt_env.scoring`); :mod:`stt_env.render` draws. pymunk is
-imported when an omni environment steps, matplotlib only when rendering.
+imported only when a rigid-body environment is built, matplotlib only when rendering.
 """
 
 from __future__ import annotations

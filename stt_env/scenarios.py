@@ -162,8 +162,10 @@ class Scenario:
     ----------
     name : str
         Identifier.
-    dynamics : {"omni", "drone"}
-        ``"omni"``: 2-D omnidirectional robots (pymunk); ``"drone"``: 3-D double integrators.
+    dynamics : {"omni", "drone", "rigid"}
+        ``"omni"``: 2-D omnidirectional kinematic robots (exact numpy contacts); ``"drone"``:
+        3-D double integrators (numpy contacts); ``"rigid"``: 2-D force/torque rigid bodies
+        simulated by pymunk (mass, friction, damping drawn per episode).
     arena : Box
         The output space Y (metres); its faces are walls.
     horizon : float
@@ -520,6 +522,16 @@ def omni4_dynamic(agent_radius: float = 0.1, **overrides) -> Scenario:
     )
 
 
+def omni4_rigid(agent_radius: float = 0.1, **overrides) -> Scenario:
+    """omni4 on pymunk rigid-body robots (``dynamics="rigid"``: force/torque inputs, random mass)."""
+    return omni4(agent_radius, **{"name": "omni4_rigid", "dynamics": "rigid", **overrides})
+
+
+def omni4_dynamic_rigid(agent_radius: float = 0.1, **overrides) -> Scenario:
+    """omni4_dynamic on pymunk rigid-body robots; the sweeping box is a kinematic body."""
+    return omni4_dynamic(agent_radius, **{"name": "omni4_dynamic_rigid", "dynamics": "rigid", **overrides})
+
+
 def drone4(agent_radius: float = 0.05, **overrides) -> Scenario:
     """The paper's four drones crossing over a wall in a 3 x 3 x 15 m arena, t_c = 20 s."""
     return _build(
@@ -600,6 +612,8 @@ SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "omni4": omni4,
     "omni4_dynamic": omni4_dynamic,
     "drone4": drone4,
+    "omni4_rigid": omni4_rigid,
+    "omni4_dynamic_rigid": omni4_dynamic_rigid,
 }
 
 

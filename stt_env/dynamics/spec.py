@@ -128,8 +128,10 @@ class DynamicsSpec:
             speed = math.hypot(*self.action_high[: self.dim]) + d
             speed += max((float(np.max(np.abs(o.velocity))) for o in scenario.obstacles), default=0.0)
             return np.full(self.dim, speed)
-        # a double integrator accelerating across the arena: sqrt(2 (u_max + d) L_i) + d
-        return np.sqrt(2.0 * (np.asarray(self.action_high) + d) * scenario.arena.size) + d
+        # a double integrator accelerating across the arena: sqrt(2 (a_max + d) L_i) + d, with
+        # a_max the action bound of an acceleration input or the documented ``max_accel``
+        accel = np.asarray(self.physics.get("max_accel", self.action_high))
+        return np.sqrt(2.0 * (accel + d) * scenario.arena.size) + d
 
     @property
     def action_channels(self) -> tuple[str, ...]:
@@ -210,6 +212,26 @@ _DRONE_GAINS = MappingProxyType({
     "max_loop_gain_2": 0.5, "feedforward": 1.0, "r2_cap": 1.0,
 })
 
+_RIGID_GAINS = MappingProxyType({
+    "kappa_1": 0.5, "max_loop_gain": 0.15, "feedforward": 1.0, "r2_cap": 1.0,
+    "kappa_theta": 1.0, "theta_max": math.pi / 3,
+    "kappa_2": 5.0, "mu": 1.0, "q": 0.3, "p_ratio": 2.0, "p_min": 0.5, "max_loop_gain_2": 0.5,
+    "kappa_w": 1.0, "mu_w": 1.0, "q_w": 0.5, "p_min_w": 1.0, "max_loop_gain_w": 0.004,
+})
+
+#: The rigid model's documented physics: each drawn parameter uniform in (low, high) per robot
+#: and episode (mass kg; moment = 0.5 m r^2 * moment_factor; damping 1/s; motor_limit a
+#: fraction of the action bound), and the constants other layers may read.
+_RIGID_PHYSICS = MappingProxyType({
+    "mass": (0.5, 4.0), "moment_factor": (0.8, 1.2), "linear_damping": (0.0, 0.5),
+    "angular_damping": (0.0, 0.5), "friction": (0.3, 0.9), "elasticity": (0.0, 0.2),
+    "motor_limit": (0.8, 1.0),
+    "nominal_mass": 1.0,  # kg, for the baselines' velocity loop (command_from_velocity)
+    "nominal_moment": 0.005,  # kg m^2 (a 1 kg disc of radius 0.1 m)
+    "cruise_speed": 0.5,  # m/s per axis
+    "max_accel": 29.0,  # m/s^2: sqrt(2) * 10 N / 0.5 kg, for the velocity observation bound
+})
+
 #: The agent models by name.
 DYNAMICS: Mapping[str, DynamicsSpec] = MappingProxyType(
     {
@@ -241,6 +263,23 @@ DYNAMICS: Mapping[str, DynamicsSpec] = MappingProxyType(
             stt=STTStages(heading_tube=False, velocity_funnel=True, turn_rate_funnel=False, gains=_DRONE_GAINS),
             accel_bound=(5.0, 5.0, 5.0),
             physics=MappingProxyType({"cruise_speed": 2.0}),
+        ),
+        "rigid": DynamicsSpec(
+            name="rigid",
+            dim=2,
+            action_names=("F1 (N, body frame)", "F2 (N, body frame)", "tau (N m)"),
+            action_high=(10.0, 10.0, 0.2),
+            disturbance_dim=3,
+            heading=True,
+            order=2,
+            integrator="stt_env.dynamics.rigid:RigidDynamics",
+            tube_limits=MappingProxyType({"speed": 1.0, "accel": 0.8, "rest_start": True, "rest_end": True}),
+            state_fields=("heading", "velocity", "turn_rate"),
+            stt=STTStages(heading_tube=True, velocity_funnel=True, turn_rate_funnel=True, gains=_RIGID_GAINS),
+            # 0.8 (smallest motor) * 10 N / 4 kg (largest mass) * cos(pi/3) (heading tube edge)
+            accel_bound=(1.0, 1.0),
+            turn_rate_bound=4 * math.pi,
+            physics=_RIGID_PHYSICS,
         ),
     }
 )
