@@ -39,6 +39,7 @@ FORMAT = "stt_env.suite/1"
 #: SHA-256 (see :func:`suite_digest`) of each shipped suite's files: the version freeze.
 FROZEN = {
     "standard-v0": "384fc53fcd826f1a60a68106f6f610016047b0e104f3c3986fedbbf6ed739edf",
+    "rigid-v0": "41081db27ea0a95450808b791ad829e7e6d7a3788e733be4a2b24511d1945c0d",
 }
 
 #: Environment options a suite entry may carry.

@@ -170,7 +170,9 @@ def test_a_scenario_name_with_a_path_is_refused(tmp_path, capsys):
 def test_debug_prints_the_traceback_first(capsys, monkeypatch):
     assert main(["--debug", "verify", "omni9"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("Traceback") and err.rstrip().endswith("registered: ['drone4', 'omni4', 'omni4_dynamic']")
+    from stt_env.scenarios import SCENARIOS
+
+    assert err.startswith("Traceback") and err.rstrip().endswith(f"registered: {sorted(SCENARIOS)}")
     monkeypatch.setenv("STT_ENV_DEBUG", "1")
     assert main(["verify", "omni9"]) == 2
     assert capsys.readouterr().err.startswith("Traceback")

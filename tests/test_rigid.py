@@ -108,3 +108,17 @@ def test_robots_driven_into_walls_at_full_force_stay_in_the_arena_and_barely_ove
         assert np.all(p >= sc.arena.lo_array + sc.agent_radius - allowed), (k, p)
         gaps = [np.linalg.norm(p[i] - p[j]) - 2 * sc.agent_radius for i in range(4) for j in range(i)]
         assert min(gaps) > -allowed, (k, gaps)
+
+
+def test_the_rigid_v0_suite_is_frozen_and_stt_keeps_its_robots_in_their_tubes():
+    import stt_env
+    from stt_env.evaluation import run_episode
+    from stt_env.suites import FROZEN, get_suite, suite_digest, suite_dir
+
+    suite = get_suite("rigid-v0")
+    assert suite_digest(suite_dir("rigid-v0")) == FROZEN["rigid-v0"]
+    assert len(suite.entries) >= 2 and all(e.scenario.dynamics == "rigid" for e in suite.entries)
+    for e in suite.entries:
+        env = stt_env.parallel_env(e.scenario, tubes=e.tubes(), **e.env)
+        rec = run_episode(env, stt_env.STTController(), e.scenario, 0, e.seed)
+        assert rec.tras_success and rec.out_of_tube_fraction == 0, (e.name, rec)

@@ -41,7 +41,7 @@ except ImportError as exc:  # pragma: no cover - exercised with sys.modules["pym
         f"'drone' models do not: {exc}"
     ) from exc
 
-__all__ = ["RigidDynamics", "COLLISION_SLOP", "PHYSICS_SUBSTEPS", "PARAMETERS"]
+__all__ = ["RigidDynamics", "COLLISION_SLOP", "PHYSICS_SUBSTEPS", "PARAMETERS", "PHYSICS"]
 
 SPEC = DYNAMICS["rigid"]
 #: pymunk's allowed overlap (m): the default 0.1 m lets 0.1 m robots overlap by 2-3 cm.
@@ -51,6 +51,9 @@ PHYSICS_SUBSTEPS = 4
 #: The drawn parameters, in draw order, each uniform in ``SPEC.physics[name]`` (low, high).
 PARAMETERS = ("mass", "moment_factor", "linear_damping", "angular_damping", "friction", "elasticity",
               "motor_limit")
+#: The ranges drawn from (default: the spec's documented ``physics``); a what-if study may
+#: replace this mapping (benchmarks/rigid.py widens the mass range), the spec stays as it is.
+PHYSICS = dict(SPEC.physics)
 _WALL = 1.0  # thickness (m) of the static wall boxes outside the arena
 
 
@@ -106,7 +109,7 @@ class RigidDynamics:
         """Start episodes: positions (n, M, 2) given; headings uniform in ``+-heading_noise`` and
         then the physical parameters drawn from each env's generator ``rngs[i]``; at rest."""
         env_ids = np.asarray(env_ids, dtype=int).reshape(-1)
-        M, ranges = self.n_agents, SPEC.physics
+        M, ranges = self.n_agents, PHYSICS
         for i, (b, rng) in enumerate(zip(env_ids.tolist(), rngs)):
             h = rng.uniform(-heading_noise, heading_noise, size=M) if heading_noise else np.zeros(M)
             for k in PARAMETERS:

@@ -1,0 +1,88 @@
+"""STT, the shield and the baselines on the pymunk rigid-body robots (docs/rigid.md).
+
+    PYTHONPATH=. python benchmarks/rigid.py [--episodes 100] [--out benchmarks/results/rigid]
+
+Tables (printed, and written as JSON + Markdown under ``--out``):
+
+1. STT on ``omni4_rigid`` and ``omni4_dynamic_rigid`` with the documented parameter ranges
+   (mass 0.5-4 kg = 0.5x-4x the nominal 1 kg, the other parameters over their ranges).
+2. The disturbance sweep (``disturbance`` in m/s^2, rad/s^2) and the mass-range sweep (what
+   if the robots were lighter/heavier than the spec documents) on ``omni4_rigid``.
+3. ``shield:TubeAdversary`` (full push out of the tube, full torque) on both scenarios.
+4. The baselines on ``omni4_rigid``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+import stt_env
+from stt_env.dynamics import rigid
+from stt_env.scenarios import get_scenario
+from stt_env.shielding import TubeAdversary
+
+
+def row(label, policy, scenario, episodes, **extra):
+    t0 = time.time()
+    res = stt_env.evaluate(policy, scenario, episodes=episodes, seed=0, progress=False)
+    recs = res.records
+    s = res.summary()
+    out = {
+        "case": label, "episodes": episodes, "tras_success": s["tras_success_rate"],
+        "episodes_out_of_tube": int(sum(r.out_of_tube_fraction > 0 for r in recs)),
+        "out_of_tube_fraction": s["out_of_tube_fraction"], "collision_rate": s["collision_rate"],
+        "unsafe_rate": s["unsafe_rate"], "seconds": round(time.time() - t0, 1), **extra,
+    }
+    print(json.dumps(out), flush=True)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--sweep-episodes", type=int, default=50)
+    ap.add_argument("--out", default="benchmarks/results/rigid")
+    args = ap.parse_args()
+    n, ns = args.episodes, args.sweep_episodes
+    tables: dict[str, list] = {"stt": [], "disturbance": [], "mass": [], "shield": [], "baselines": []}
+    for name in ("omni4_rigid", "omni4_dynamic_rigid"):
+        tables["stt"].append(row(name, "stt", name, n, scenario_name=name))
+    for d in (0.05, 0.5, 1.0, 2.0, 4.0):
+        sc = get_scenario("omni4_rigid", disturbance=d)
+        tables["disturbance"].append(row(f"d={d}", "stt", sc, ns, disturbance=d))
+    default = dict(rigid.PHYSICS)
+    try:
+        for lo, hi in ((0.5, 4.0), (0.25, 8.0), (0.1, 16.0)):
+            rigid.PHYSICS["mass"] = (lo, hi)
+            tables["mass"].append(row(f"mass {lo}-{hi} kg", "stt", "omni4_rigid", ns, mass=[lo, hi]))
+    finally:
+        rigid.PHYSICS.clear()
+        rigid.PHYSICS.update(default)
+    for name in ("omni4_rigid", "omni4_dynamic_rigid"):
+        tables["shield"].append(row(f"shield:TubeAdversary {name}", stt_env.shield(TubeAdversary()), name, n,
+                                    scenario_name=name))
+    for pol in ("go_to_goal", "potential_field", "cbf", "random", "shield:go_to_goal"):
+        tables["baselines"].append(row(pol, pol, "omni4_rigid", ns))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "rigid.json").write_text(json.dumps(tables, indent=1) + "\n")
+    lines = []
+    for key, rows in tables.items():
+        lines += [f"### {key}", "", "| case | episodes | T-RAS | episodes out of tube | out-of-tube share | "
+                  "collision rate | s |", "|---|---|---|---|---|---|---|"]
+        lines += [f"| {r['case']} | {r['episodes']} | {100 * r['tras_success']:.0f} % | {r['episodes_out_of_tube']} "
+                  f"| {100 * r['out_of_tube_fraction']:.2f} % | {100 * r['collision_rate']:.0f} % | {r['seconds']} |"
+                  for r in rows]
+        lines.append("")
+    (out / "rigid.md").write_text("\n".join(lines))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    np.seterr(all="ignore")
+    main()
