@@ -19,6 +19,9 @@ call is B env steps. Subjects:
 - VMAS ``navigation`` (4 agents, CPU, 1 thread) at B = 1,024, when ``vmas`` is installed;
 - bare pymunk: 4 discs, velocities set, one ``Space.step`` per step (the machine's yardstick).
 
+``--rigid`` prints only the pymunk rigid-body model (``omni4_rigid``) against the kinematic
+omni4 at each ``--sizes`` B.
+
 After the table: the goal ratios (vector omni4 at B = 1,024 over ``parallel_env`` omni4,
 ``parallel_env`` omni4 over MPE2, vector over VMAS), the memory per env at the largest B
 (growth of the process's resident memory when the vector env is built, reset and
@@ -154,12 +157,35 @@ def memory_and_reset(name: str, B: int) -> tuple[float, float]:
     return grown, statistics.median(times) * 1e3
 
 
+def rigid_table(sizes: list[int], rounds: int, seconds: float) -> None:
+    """The pymunk rigid-body model against the kinematic omni model, vector env at each B
+    (``--rigid``): same task (omni4 / omni4_rigid), same random actions scaled to each bound."""
+    subjects = {}
+    for B in sizes:
+        subjects[f"omni4 (kinematic, numpy), B = {B:,}"] = vector_subject("omni4", B)
+        subjects[f"omni4_rigid (pymunk), B = {B:,}"] = vector_subject("omni4_rigid", B)
+    rates: dict[str, list[float]] = {k: [] for k in subjects}
+    for _ in range(rounds):
+        for label, (step, per_call) in subjects.items():
+            rates[label].append(rate(step, per_call, seconds))
+    med = {k: statistics.median(v) for k, v in rates.items()}
+    print(f"\n{os.cpu_count()} cores; median of {rounds} rounds of ~{seconds} s per subject\n")
+    print("| B | kinematic omni4 env steps/s | rigid omni4 env steps/s | rigid / kinematic |")
+    print("|---:|---:|---:|---:|")
+    for B in sizes:
+        kin, rig = med[f"omni4 (kinematic, numpy), B = {B:,}"], med[f"omni4_rigid (pymunk), B = {B:,}"]
+        print(f"| {B:,} | {kin:,.0f} | {rig:,.0f} | {rig / kin:.3f} |")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--seconds", type=float, default=0.6)
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024, 4096])
+    parser.add_argument("--rigid", action="store_true", help="only the rigid vs kinematic table")
     args = parser.parse_args(argv)
+    if args.rigid:
+        return rigid_table(args.sizes, args.rounds, args.seconds)
     big = max(args.sizes)
     subjects: dict[str, tuple[Callable[[int], None], int]] = {
         "bare pymunk, 4 discs": pymunk_subject(),

@@ -6,10 +6,13 @@ Tables (printed, and written as JSON + Markdown under ``--out``):
 
 1. STT on ``omni4_rigid`` and ``omni4_dynamic_rigid`` with the documented parameter ranges
    (mass 0.5-4 kg = 0.5x-4x the nominal 1 kg, the other parameters over their ranges).
+   Then ``shield:TubeAdversary`` on omni4_rigid (same episodes).
 2. The disturbance sweep (``disturbance`` in m/s^2, rad/s^2) and the mass-range sweep (what
    if the robots were lighter/heavier than the spec documents) on ``omni4_rigid``.
-3. ``shield:TubeAdversary`` (full push out of the tube, full torque) on both scenarios.
+3. ``shield:TubeAdversary`` (full push out of the tube, full torque) on omni4_dynamic_rigid.
 4. The baselines on ``omni4_rigid``.
+
+``--episodes`` (100) for tables 1 and the omni4_rigid shield, ``--sweep-episodes`` (20) for the rest.
 """
 
 from __future__ import annotations
@@ -45,32 +48,42 @@ def row(label, policy, scenario, episodes, **extra):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=100)
-    ap.add_argument("--sweep-episodes", type=int, default=50)
+    ap.add_argument("--sweep-episodes", type=int, default=20)
     ap.add_argument("--out", default="benchmarks/results/rigid")
     args = ap.parse_args()
     n, ns = args.episodes, args.sweep_episodes
     tables: dict[str, list] = {"stt": [], "disturbance": [], "mass": [], "shield": [], "baselines": []}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    def save() -> None:  # after every row: a partial run keeps what it measured
+        (out / "rigid.json").write_text(json.dumps(tables, indent=1) + "\n")
+
     for name in ("omni4_rigid", "omni4_dynamic_rigid"):
         tables["stt"].append(row(name, "stt", name, n, scenario_name=name))
-    for d in (0.05, 0.5, 1.0, 2.0, 4.0):
+        save()
+    tables["shield"].append(row("shield:TubeAdversary omni4_rigid", stt_env.shield(TubeAdversary()), "omni4_rigid",
+                                n, scenario_name="omni4_rigid"))
+    save()
+    for d in (0.5, 1.0, 2.0, 4.0):
         sc = get_scenario("omni4_rigid", disturbance=d)
         tables["disturbance"].append(row(f"d={d}", "stt", sc, ns, disturbance=d))
+        save()
     default = dict(rigid.PHYSICS)
     try:
-        for lo, hi in ((0.5, 4.0), (0.25, 8.0), (0.1, 16.0)):
+        for lo, hi in ((0.25, 8.0), (0.1, 16.0)):
             rigid.PHYSICS["mass"] = (lo, hi)
             tables["mass"].append(row(f"mass {lo}-{hi} kg", "stt", "omni4_rigid", ns, mass=[lo, hi]))
+            save()
     finally:
         rigid.PHYSICS.clear()
         rigid.PHYSICS.update(default)
-    for name in ("omni4_rigid", "omni4_dynamic_rigid"):
-        tables["shield"].append(row(f"shield:TubeAdversary {name}", stt_env.shield(TubeAdversary()), name, n,
-                                    scenario_name=name))
-    for pol in ("go_to_goal", "potential_field", "cbf", "random", "shield:go_to_goal"):
+    tables["shield"].append(row("shield:TubeAdversary omni4_dynamic_rigid", stt_env.shield(TubeAdversary()),
+                                "omni4_dynamic_rigid", ns, scenario_name="omni4_dynamic_rigid"))
+    save()
+    for pol in ("go_to_goal", "potential_field", "cbf", "shield:go_to_goal"):
         tables["baselines"].append(row(pol, pol, "omni4_rigid", ns))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "rigid.json").write_text(json.dumps(tables, indent=1) + "\n")
+        save()
     lines = []
     for key, rows in tables.items():
         lines += [f"### {key}", "", "| case | episodes | T-RAS | episodes out of tube | out-of-tube share | "

@@ -121,12 +121,15 @@ def layer_weight(distance: np.ndarray, half_width: np.ndarray, layer: float, ble
 
 def blend_actions(policy_action: np.ndarray, stt_action: np.ndarray, weight: np.ndarray,
                   low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """``clip(w a_pi + (1 - w) a_STT, low, high)`` over leading axes.
+    """``clip(w clip(a_pi) + (1 - w) a_STT, low, high)`` over leading axes.
 
     ``policy_action``, ``stt_action``: ``(..., M, act_dim)``; ``weight``: ``(..., M)`` (one per
     agent) or ``(..., M, act_dim)`` (one per component); ``low``/``high`` broadcast to the
-    actions. A non-finite policy action counts as 0 where its weight is 0 and is replaced by
-    the STT action otherwise (the shield never returns NaN).
+    actions. The policy's action is saturated to the bounds *before* the blend (the env would
+    saturate it anyway): an unbounded one (``1e6 v``) would otherwise outweigh the STT action
+    at any weight > 0 (measured: 15/100 drone4 episodes at disturbance 0.5 left the tube). A
+    non-finite policy action counts as 0 where its weight is 0 and is replaced by the STT
+    action otherwise (the shield never returns NaN).
     """
     a_pi = np.asarray(policy_action, dtype=float)
     a_stt = np.asarray(stt_action, dtype=float)
@@ -134,7 +137,7 @@ def blend_actions(policy_action: np.ndarray, stt_action: np.ndarray, weight: np.
     if w.ndim == a_pi.ndim - 1:
         w = w[..., None]
     w = np.where(np.isfinite(a_pi), w, 0.0)
-    a_pi = np.where(np.isfinite(a_pi), a_pi, 0.0)
+    a_pi = np.clip(np.where(np.isfinite(a_pi), a_pi, 0.0), low, high)
     return np.clip(w * a_pi + (1.0 - w) * a_stt, low, high)
 
 

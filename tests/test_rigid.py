@@ -122,3 +122,22 @@ def test_the_rigid_v0_suite_is_frozen_and_stt_keeps_its_robots_in_their_tubes():
         env = stt_env.parallel_env(e.scenario, tubes=e.tubes(), **e.env)
         rec = run_episode(env, stt_env.STTController(), e.scenario, 0, e.seed)
         assert rec.tras_success and rec.out_of_tube_fraction == 0, (e.name, rec)
+
+
+def test_learned_features_and_command_map_work_on_the_rigid_model():
+    import stt_env
+    from baselines.learned_actions import CommandMap
+    from baselines.learned_features import FeatureMap
+
+    venv = stt_env.vector_env("omni4_rigid", 2, seed=0)
+    obs, _ = venv.reset()
+    lay = venv.observation_layout()
+    feats = FeatureMap(venv.scenario, venv.tubes, lay)
+    cmd = CommandMap(venv.scenario, lay)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        f = feats(obs)
+        assert f.shape == (2, 4, feats.size_out) and np.all(np.abs(f) <= 1) and "turn_rate" in dict(feats.names())
+        a = cmd(rng.uniform(-1, 1, (2, 4, 2)), obs)
+        assert a.shape == (2, 4, 3) and np.all(np.abs(a) <= DYNAMICS["rigid"].action_bound + 1e-6)
+        obs, *_ = venv.step(a)

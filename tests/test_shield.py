@@ -316,3 +316,24 @@ def test_vector_shield_wrapper_keeps_random_actions_in_the_tubes():
         assert infos["shield_weight"].shape == (4, 4) and infos["shield_intervened"].any()
     with pytest.raises(ValueError, match="not finite"):
         venv.step(np.full((4, 4, 3), np.nan))
+
+
+def test_an_unbounded_hostile_policy_is_saturated_before_the_blend_at_large_disturbance():
+    # drone4 at disturbance 0.5, a policy pushing along its velocity at 1e6 (unbounded): before
+    # the fix its output outweighed the STT action at any weight > 0 (seed 6 left the tube)
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).parent.parent / "benchmarks" / "shield_disturbance.py"
+    spec = importlib.util.spec_from_file_location("shield_disturbance", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    sc = get_scenario("drone4", disturbance=0.5)
+    env = stt_env.parallel_env(sc)
+    for seed in (6, 9):
+        stt = run_episode(env, stt_env.STTController(), sc, seed, seed).out_of_tube_fraction
+        for hostile in (bench.VelocityPusher(), bench.NeighbourPusher()):
+            assert run_episode(env, stt_env.shield(hostile), sc, seed, seed).out_of_tube_fraction <= stt, (seed, hostile)
+    low, high = -np.ones(3), np.ones(3)
+    assert np.array_equal(blend_actions(np.full((1, 3), 1e6), np.zeros((1, 3)), np.full(1, 0.01), low, high),
+                          np.full((1, 3), 0.01))
