@@ -28,6 +28,7 @@ nav:
   - Environment: environment.md
   - Controller: controller.md
   - Tube shield: shield.md
+  - Rigid-body robots: rigid.md
   - Learned baseline (PPO): learned.md
   - Evaluation: evaluation.md
   - RL libraries: rl.md

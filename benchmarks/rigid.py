@@ -34,7 +34,7 @@ def row(label, policy, scenario, episodes, **extra):
     t0 = time.time()
     res = stt_env.evaluate(policy, scenario, episodes=episodes, seed=0, progress=False)
     recs = res.records
-    s = res.summary()
+    s = res.summary
     out = {
         "case": label, "episodes": episodes, "tras_success": s["tras_success_rate"],
         "episodes_out_of_tube": int(sum(r.out_of_tube_fraction > 0 for r in recs)),
@@ -65,13 +65,13 @@ def main() -> None:
     tables["shield"].append(row("shield:TubeAdversary omni4_rigid", stt_env.shield(TubeAdversary()), "omni4_rigid",
                                 n, scenario_name="omni4_rigid"))
     save()
-    for d in (0.5, 1.0, 2.0, 4.0):
+    for d in (0.5, 1.0, 2.0, 4.0, 8.0):
         sc = get_scenario("omni4_rigid", disturbance=d)
         tables["disturbance"].append(row(f"d={d}", "stt", sc, ns, disturbance=d))
         save()
     default = dict(rigid.PHYSICS)
     try:
-        for lo, hi in ((0.25, 8.0), (0.1, 16.0)):
+        for lo, hi in ((0.25, 8.0), (0.1, 16.0), (0.05, 32.0)):
             rigid.PHYSICS["mass"] = (lo, hi)
             tables["mass"].append(row(f"mass {lo}-{hi} kg", "stt", "omni4_rigid", ns, mass=[lo, hi]))
             save()

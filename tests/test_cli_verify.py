@@ -49,7 +49,9 @@ def _error(capsys, *argv) -> str:
 
 
 def test_unknown_scenario(capsys):
-    assert "unknown scenario 'omni9'; registered: ['drone4', 'omni4', 'omni4_dynamic']" in _error(capsys, "omni9")
+    from stt_env.scenarios import SCENARIOS
+
+    assert f"unknown scenario 'omni9'; registered: {sorted(SCENARIOS)}" in _error(capsys, "omni9")
 
 
 @pytest.mark.parametrize(

@@ -10,7 +10,7 @@ from stt_env.scenarios import SCENARIOS, omni4, omni4_dynamic, drone4
 
 
 def test_registry_lists_every_builtin():
-    assert set(SCENARIOS) == {"omni4", "omni4_dynamic", "drone4"}
+    assert set(SCENARIOS) == {"omni4", "omni4_dynamic", "drone4", "omni4_rigid", "omni4_dynamic_rigid"}
     for name in SCENARIOS:
         assert get_scenario(name).name == name
 
