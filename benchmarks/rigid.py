@@ -45,12 +45,31 @@ def row(label, policy, scenario, episodes, **extra):
     return out
 
 
+def confirm(d: float, lo: float, hi: float, episodes: int) -> None:
+    """The sweep's largest holding disturbance and mass range again, and the shield on
+    omni4_dynamic_rigid, on ``episodes`` seeds."""
+    row("shield:TubeAdversary omni4_dynamic_rigid", stt_env.shield(TubeAdversary()), "omni4_dynamic_rigid", episodes)
+    row(f"d={d}", "stt", get_scenario("omni4_rigid", disturbance=d), episodes, disturbance=d)
+    default = dict(rigid.PHYSICS)
+    try:
+        rigid.PHYSICS["mass"] = (lo, hi)
+        row(f"mass {lo}-{hi} kg", "stt", "omni4_rigid", episodes, mass=[lo, hi])
+    finally:
+        rigid.PHYSICS.clear()
+        rigid.PHYSICS.update(default)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--sweep-episodes", type=int, default=20)
     ap.add_argument("--out", default="benchmarks/results/rigid")
+    ap.add_argument("--confirm", nargs=3, type=float, metavar=("D", "M_LO", "M_HI"),
+                    help="only: STT on omni4_rigid at disturbance D and at mass M_LO-M_HI kg, and the "
+                         "shield on omni4_dynamic_rigid, --episodes each")
     args = ap.parse_args()
+    if args.confirm:
+        return confirm(*args.confirm, args.episodes)
     n, ns = args.episodes, args.sweep_episodes
     tables: dict[str, list] = {"stt": [], "disturbance": [], "mass": [], "shield": [], "baselines": []}
     out = Path(args.out)
