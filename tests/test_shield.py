@@ -87,7 +87,9 @@ def test_blend_works_over_leading_axes():
     assert np.array_equal(blend_actions(a_pi, a_stt, np.ones((B, M)), low, high), np.clip(a_pi, low, high))
     assert np.array_equal(blend_actions(a_pi, a_stt, np.zeros((B, M)), low, high), a_stt)
     wk = rng.uniform(0, 1, (B, M, k))
-    assert np.allclose(blend_actions(a_pi, a_stt, wk, low, high), np.clip(wk * a_pi + (1 - wk) * a_stt, low, high))
+    # the policy's action is saturated before the blend
+    expected = np.clip(wk * np.clip(a_pi, low, high) + (1 - wk) * a_stt, low, high)
+    assert np.allclose(blend_actions(a_pi, a_stt, wk, low, high), expected)
     a_pi[0, 0, 0] = np.nan
     out = blend_actions(a_pi, a_stt, np.ones((B, M)), low, high)
     assert np.isfinite(out).all() and out[0, 0, 0] == a_stt[0, 0, 0]
