@@ -20,10 +20,24 @@ from stt_env.verification import verify
 
 ENTRIES = (
     # name, built-in, level, env options, seed, what it tests
-    ("rigid4", "omni4_rigid", 1, {"disturbance": "random"}, 3000,
-     "omni4 on force/torque rigid bodies with mass 0.5-4 kg, damping and friction drawn per episode"),
-    ("rigid4_dynamic", "omni4_dynamic_rigid", 2, {"disturbance": "random"}, 3100,
-     "omni4_dynamic on rigid bodies: the sweeping box is a kinematic pymunk body the robots can hit"),
+    (
+        "rigid4",
+        "omni4_rigid",
+        1,
+        {"disturbance": "random"},
+        3000,
+        "omni4 on force/torque rigid bodies with mass 0.5-4 kg, damping and friction drawn "
+        "per episode",
+    ),
+    (
+        "rigid4_dynamic",
+        "omni4_dynamic_rigid",
+        2,
+        {"disturbance": "random"},
+        3100,
+        "omni4_dynamic on rigid bodies: the sweeping box is a kinematic pymunk body the robots "
+        "can hit",
+    ),
 )
 
 
@@ -40,11 +54,24 @@ def main() -> None:
             raise SystemExit(f"tubes of {sc.name} fail verification")
         save_scenario(sc, out / f"{sc.name}.json")
         tubes.to_json(out / f"{sc.name}.tubes.json")
-        entries.append({"name": name, "level": level, "scenario": f"{sc.name}.json", "tubes": f"{sc.name}.tubes.json",
-                        "scenario_digest": sc.digest(), "env": env, "seed": seed, "tests": tests})
-    manifest = {"format": "stt_env.suite/1", "name": "rigid-v0",
-                "description": "omni4 and omni4_dynamic on pymunk rigid-body robots (dynamics 'rigid')",
-                "entries": entries}
+        entries.append(
+            {
+                "name": name,
+                "level": level,
+                "scenario": f"{sc.name}.json",
+                "tubes": f"{sc.name}.tubes.json",
+                "scenario_digest": sc.digest(),
+                "env": env,
+                "seed": seed,
+                "tests": tests,
+            }
+        )
+    manifest = {
+        "format": "stt_env.suite/1",
+        "name": "rigid-v0",
+        "description": "omni4 and omni4_dynamic on pymunk rigid-body robots (dynamics 'rigid')",
+        "entries": entries,
+    }
     (out / "suite.json").write_text(json.dumps(manifest, indent=1) + "\n")
 
 

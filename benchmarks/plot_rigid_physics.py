@@ -1,6 +1,6 @@
 """The physics figure of docs/rigid.md: head-on, push and corner scenes, kinematic vs rigid.
 
-    PYTHONPATH=. MPLBACKEND=Agg python benchmarks/plot_rigid_physics.py [--out docs/img/rigid_physics.png]
+    PYTHONPATH=. MPLBACKEND=Agg python benchmarks/plot_rigid_physics.py [--out PNG]
 
 Left: the kinematic ``omni`` model (velocity inputs, exact numpy contacts: frictionless,
 massless). Right: the pymunk ``rigid`` model (force inputs) in two variants per scene, so
@@ -25,13 +25,24 @@ PARK = [[0.3, 4.7], [4.7, 4.7], [0.3, 0.3], [4.7, 0.3]]  # unused robots sit in 
 
 SCENES = {
     # name: positions (4, 2), world velocity command per robot (4, 2) (m/s), rigid variants
-    "head-on, 5 cm offset": ([[1.5, 2.5], [3.5, 2.55], PARK[2], PARK[3]], [[0.8, 0], [-0.8, 0], [0, 0], [0, 0]],
-                             [("friction 0", {"friction": 0.0}), ("friction 0.9", {"friction": 0.9})]),
-    "push a standing robot": ([[1.5, 2.5], [2.0, 2.5], PARK[2], PARK[3]], [[0.8, 0], [0, 0], [0, 0], [0, 0]],
-                              [("pushed 0.5 kg", {"mass": [2.0, 0.5, 1, 1]}),
-                               ("pushed 4 kg", {"mass": [2.0, 4.0, 1, 1]})]),
-    "corner jam": ([[1.2, 1.0], [1.0, 1.3], [1.5, 1.4], [1.3, 1.7]], [[-0.7, -0.7]] * 4,
-                   [("friction 0", {"friction": 0.0}), ("friction 0.9", {"friction": 0.9})]),
+    "head-on, 5 cm offset": (
+        [[1.5, 2.5], [3.5, 2.55], PARK[2], PARK[3]],
+        [[0.8, 0], [-0.8, 0], [0, 0], [0, 0]],
+        [("friction 0", {"friction": 0.0}), ("friction 0.9", {"friction": 0.9})],
+    ),
+    "push a standing robot": (
+        [[1.5, 2.5], [2.0, 2.5], PARK[2], PARK[3]],
+        [[0.8, 0], [0, 0], [0, 0], [0, 0]],
+        [
+            ("pushed 0.5 kg", {"mass": [2.0, 0.5, 1, 1]}),
+            ("pushed 4 kg", {"mass": [2.0, 4.0, 1, 1]}),
+        ],
+    ),
+    "corner jam": (
+        [[1.2, 1.0], [1.0, 1.3], [1.5, 1.4], [1.3, 1.7]],
+        [[-0.7, -0.7]] * 4,
+        [("friction 0", {"friction": 0.0}), ("friction 0.9", {"friction": 0.9})],
+    ),
 }
 
 
@@ -51,8 +62,15 @@ def rigid(pos, cmd, params):
     sc = get_scenario("omni4_rigid", obstacles=())
     dyn = RigidDynamics(sc, 1, 1)
     dyn.reset_episode(np.array([0]), np.asarray(pos, float)[None], [np.random.default_rng(0)], 0.0)
-    base = {"mass": 1.0, "moment_factor": 1.0, "linear_damping": 0.5, "angular_damping": 0.5, "friction": 0.5,
-            "elasticity": 0.0, "motor_limit": 1.0}
+    base = {
+        "mass": 1.0,
+        "moment_factor": 1.0,
+        "linear_damping": 0.5,
+        "angular_damping": 0.5,
+        "friction": 0.5,
+        "elasticity": 0.0,
+        "motor_limit": 1.0,
+    }
     for k, v in {**base, **params}.items():
         dyn.params[k][0] = v
     dyn.params["moment"][0] = 0.5 * dyn.params["mass"][0] * sc.agent_radius**2
@@ -72,15 +90,25 @@ def rigid(pos, cmd, params):
     return np.array(path)
 
 
-LIMITS = {"head-on, 5 cm offset": ((0.8, 4.2), (2.0, 3.1)), "push a standing robot": ((1.0, 4.6), (2.0, 3.1)),
-          "corner jam": ((-0.05, 1.8), (-0.05, 1.9))}
+LIMITS = {
+    "head-on, 5 cm offset": ((0.8, 4.2), (2.0, 3.1)),
+    "push a standing robot": ((1.0, 4.6), (2.0, 3.1)),
+    "corner jam": ((-0.05, 1.8), (-0.05, 1.9)),
+}
 
 
 def draw(ax, path, style, label=None):
     for j in range(path.shape[1]):
         if np.ptp(path[:, j], axis=0).max() < 1e-9:  # a parked robot
             continue
-        ax.plot(path[:, j, 0], path[:, j, 1], style, color=f"C{j}", lw=1.4, label=label if j == 0 else None)
+        ax.plot(
+            path[:, j, 0],
+            path[:, j, 1],
+            style,
+            color=f"C{j}",
+            lw=1.4,
+            label=label if j == 0 else None,
+        )
         ax.plot(path[::25, j, 0], path[::25, j, 1], ".", color=f"C{j}", ms=4)
         ax.add_patch(plt.Circle(path[-1, j], 0.1, fill=False, color=f"C{j}", ls=style))
 

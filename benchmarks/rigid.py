@@ -12,7 +12,8 @@ Tables (printed, and written as JSON + Markdown under ``--out``):
 3. ``shield:TubeAdversary`` (full push out of the tube, full torque) on omni4_dynamic_rigid.
 4. The baselines on ``omni4_rigid``.
 
-``--episodes`` (100) for tables 1 and the omni4_rigid shield, ``--sweep-episodes`` (20) for the rest.
+``--episodes`` (100) for tables 1 and the omni4_rigid shield, ``--sweep-episodes`` (20) for
+the rest.
 """
 
 from __future__ import annotations
@@ -36,10 +37,15 @@ def row(label, policy, scenario, episodes, **extra):
     recs = res.records
     s = res.summary
     out = {
-        "case": label, "episodes": episodes, "tras_success": s["tras_success_rate"],
+        "case": label,
+        "episodes": episodes,
+        "tras_success": s["tras_success_rate"],
         "episodes_out_of_tube": int(sum(r.out_of_tube_fraction > 0 for r in recs)),
-        "out_of_tube_fraction": s["out_of_tube_fraction"], "collision_rate": s["collision_rate"],
-        "unsafe_rate": s["unsafe_rate"], "seconds": round(time.time() - t0, 1), **extra,
+        "out_of_tube_fraction": s["out_of_tube_fraction"],
+        "collision_rate": s["collision_rate"],
+        "unsafe_rate": s["unsafe_rate"],
+        "seconds": round(time.time() - t0, 1),
+        **extra,
     }
     print(json.dumps(out), flush=True)
     return out
@@ -48,7 +54,12 @@ def row(label, policy, scenario, episodes, **extra):
 def confirm(d: float, lo: float, hi: float, episodes: int) -> None:
     """The sweep's largest holding disturbance and mass range again, and the shield on
     omni4_dynamic_rigid, on ``episodes`` seeds."""
-    row("shield:TubeAdversary omni4_dynamic_rigid", stt_env.shield(TubeAdversary()), "omni4_dynamic_rigid", episodes)
+    row(
+        "shield:TubeAdversary omni4_dynamic_rigid",
+        stt_env.shield(TubeAdversary()),
+        "omni4_dynamic_rigid",
+        episodes,
+    )
     row(f"d={d}", "stt", get_scenario("omni4_rigid", disturbance=d), episodes, disturbance=d)
     default = dict(rigid.PHYSICS)
     try:
@@ -64,14 +75,25 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--sweep-episodes", type=int, default=20)
     ap.add_argument("--out", default="benchmarks/results/rigid")
-    ap.add_argument("--confirm", nargs=3, type=float, metavar=("D", "M_LO", "M_HI"),
-                    help="only: STT on omni4_rigid at disturbance D and at mass M_LO-M_HI kg, and the "
-                         "shield on omni4_dynamic_rigid, --episodes each")
+    ap.add_argument(
+        "--confirm",
+        nargs=3,
+        type=float,
+        metavar=("D", "M_LO", "M_HI"),
+        help="only: STT on omni4_rigid at disturbance D and at mass M_LO-M_HI kg, and the "
+        "shield on omni4_dynamic_rigid, --episodes each",
+    )
     args = ap.parse_args()
     if args.confirm:
         return confirm(*args.confirm, args.episodes)
     n, ns = args.episodes, args.sweep_episodes
-    tables: dict[str, list] = {"stt": [], "disturbance": [], "mass": [], "shield": [], "baselines": []}
+    tables: dict[str, list] = {
+        "stt": [],
+        "disturbance": [],
+        "mass": [],
+        "shield": [],
+        "baselines": [],
+    }
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
 
@@ -81,8 +103,15 @@ def main() -> None:
     for name in ("omni4_rigid", "omni4_dynamic_rigid"):
         tables["stt"].append(row(name, "stt", name, n, scenario_name=name))
         save()
-    tables["shield"].append(row("shield:TubeAdversary omni4_rigid", stt_env.shield(TubeAdversary()), "omni4_rigid",
-                                n, scenario_name="omni4_rigid"))
+    tables["shield"].append(
+        row(
+            "shield:TubeAdversary omni4_rigid",
+            stt_env.shield(TubeAdversary()),
+            "omni4_rigid",
+            n,
+            scenario_name="omni4_rigid",
+        )
+    )
     save()
     for d in (0.5, 1.0, 2.0, 4.0, 8.0):
         sc = get_scenario("omni4_rigid", disturbance=d)
@@ -92,24 +121,41 @@ def main() -> None:
     try:
         for lo, hi in ((0.25, 8.0), (0.1, 16.0), (0.05, 32.0)):
             rigid.PHYSICS["mass"] = (lo, hi)
-            tables["mass"].append(row(f"mass {lo}-{hi} kg", "stt", "omni4_rigid", ns, mass=[lo, hi]))
+            tables["mass"].append(
+                row(f"mass {lo}-{hi} kg", "stt", "omni4_rigid", ns, mass=[lo, hi])
+            )
             save()
     finally:
         rigid.PHYSICS.clear()
         rigid.PHYSICS.update(default)
-    tables["shield"].append(row("shield:TubeAdversary omni4_dynamic_rigid", stt_env.shield(TubeAdversary()),
-                                "omni4_dynamic_rigid", ns, scenario_name="omni4_dynamic_rigid"))
+    tables["shield"].append(
+        row(
+            "shield:TubeAdversary omni4_dynamic_rigid",
+            stt_env.shield(TubeAdversary()),
+            "omni4_dynamic_rigid",
+            ns,
+            scenario_name="omni4_dynamic_rigid",
+        )
+    )
     save()
     for pol in ("go_to_goal", "potential_field", "cbf", "shield:go_to_goal"):
         tables["baselines"].append(row(pol, pol, "omni4_rigid", ns))
         save()
     lines = []
     for key, rows in tables.items():
-        lines += [f"### {key}", "", "| case | episodes | T-RAS | episodes out of tube | out-of-tube share | "
-                  "collision rate | s |", "|---|---|---|---|---|---|---|"]
-        lines += [f"| {r['case']} | {r['episodes']} | {100 * r['tras_success']:.0f} % | {r['episodes_out_of_tube']} "
-                  f"| {100 * r['out_of_tube_fraction']:.2f} % | {100 * r['collision_rate']:.0f} % | {r['seconds']} |"
-                  for r in rows]
+        lines += [
+            f"### {key}",
+            "",
+            "| case | episodes | T-RAS | episodes out of tube | out-of-tube share | "
+            "collision rate | s |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {r['case']} | {r['episodes']} | {100 * r['tras_success']:.0f} % "
+            f"| {r['episodes_out_of_tube']} | {100 * r['out_of_tube_fraction']:.2f} % "
+            f"| {100 * r['collision_rate']:.0f} % | {r['seconds']} |"
+            for r in rows
+        ]
         lines.append("")
     (out / "rigid.md").write_text("\n".join(lines))
     print("\n".join(lines))

@@ -49,14 +49,20 @@ def main() -> None:
     args = ap.parse_args()
     sc = get_scenario("drone4", disturbance=args.disturbance)
     env = stt_env.parallel_env(sc)
-    cases = {"stt": stt_env.STTController, "shield:velocity x1e6": lambda: stt_env.shield(VelocityPusher()),
-             "shield:neighbour x1e6": lambda: stt_env.shield(NeighbourPusher())}
+    cases = {
+        "stt": stt_env.STTController,
+        "shield:velocity x1e6": lambda: stt_env.shield(VelocityPusher()),
+        "shield:neighbour x1e6": lambda: stt_env.shield(NeighbourPusher()),
+    }
     out = {k: {} for k in cases}
     for seed in range(args.episodes):
         for label, make in cases.items():
             out[label][seed] = run_episode(env, make(), sc, seed, seed).out_of_tube_fraction
     print(f"drone4, disturbance {args.disturbance}, seeds 0..{args.episodes - 1}\n")
-    print("| policy | episodes out of tube | seeds | largest out-of-tube share | seeds worse than STT |")
+    print(
+        "| policy | episodes out of tube | seeds | largest out-of-tube share "
+        "| seeds worse than STT |"
+    )
     print("|---|---:|---|---:|---|")
     for label, fr in out.items():
         bad = [s for s, f in fr.items() if f > 0]

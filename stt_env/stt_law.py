@@ -42,9 +42,17 @@ def barrier(e: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray, np.nda
     return eps, 1.0 / (1.0 - e * e), clipped
 
 
-def stage1(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, kappa: np.ndarray, rho: np.ndarray, dt: float,
-           delta: float, r2_cap: np.ndarray | None = None,
-           accel: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def stage1(
+    x: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    kappa: np.ndarray,
+    rho: np.ndarray,
+    dt: float,
+    delta: float,
+    r2_cap: np.ndarray | None = None,
+    accel: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Stage 1 (eq. 11): the position tube ``[lo, hi]`` -> the reference r_2, shape ``(..., dim)``.
 
     ``r_2 = -kappa(t) eps xi`` with ``kappa(t) = min(kappa, rho gamma_d^2 / (16 dt))`` and, when
@@ -74,8 +82,9 @@ def heading_deviation(theta: np.ndarray, quarter: np.ndarray) -> np.ndarray:
     return np.mod(theta - quarter * (np.pi / 2) + np.pi, 2 * np.pi) - np.pi
 
 
-def heading_stage(dev: np.ndarray, theta_max: np.ndarray, kappa: np.ndarray,
-                  delta: float) -> tuple[np.ndarray, np.ndarray]:
+def heading_stage(
+    dev: np.ndarray, theta_max: np.ndarray, kappa: np.ndarray, delta: float
+) -> tuple[np.ndarray, np.ndarray]:
     """The constant heading tube ``c +- theta_max``: turn-rate reference (rad/s) and clip mask.
 
     ``dev`` = theta - c (rad, any shape); ``omega = -kappa eps xi`` with gamma_d = 2 theta_max.
@@ -88,12 +97,21 @@ def quarter_turn(quarter: np.ndarray, vec: np.ndarray) -> np.ndarray:
     """``R(-k pi/2) vec`` for world vectors ``vec`` (..., 2) and centres ``quarter`` (...)."""
     centre = quarter * (np.pi / 2)
     c, s = np.cos(centre), np.sin(centre)
-    return np.stack([c * vec[..., 0] + s * vec[..., 1], -s * vec[..., 0] + c * vec[..., 1]], axis=-1)
+    return np.stack(
+        [c * vec[..., 0] + s * vec[..., 1], -s * vec[..., 0] + c * vec[..., 1]], axis=-1
+    )
 
 
-def funnel_start(err: np.ndarray, p_ratio: np.ndarray, p_min: np.ndarray, q: np.ndarray, mu: np.ndarray,
-                 t: np.ndarray) -> np.ndarray:
-    """The funnel's p fixed at first sight (time ``t``): ``gamma(t) = max(p_ratio |err|, p_min)``."""
+def funnel_start(
+    err: np.ndarray,
+    p_ratio: np.ndarray,
+    p_min: np.ndarray,
+    q: np.ndarray,
+    mu: np.ndarray,
+    t: np.ndarray,
+) -> np.ndarray:
+    """The funnel's p fixed at first sight (time ``t``): ``gamma(t) = max(p_ratio |err|, p_min)``.
+    """
     need = np.maximum(p_ratio * np.abs(err), p_min)
     return q + (need - q) / np.exp(-mu * t)
 
@@ -103,8 +121,9 @@ def funnel_width(p: np.ndarray, q: np.ndarray, mu: np.ndarray, t: np.ndarray) ->
     return (p - q) * np.exp(-mu * t) + q
 
 
-def funnel_stage(err: np.ndarray, gamma: np.ndarray, kappa: np.ndarray, rho: np.ndarray, dt: float,
-                 delta: float) -> tuple[np.ndarray, np.ndarray]:
+def funnel_stage(
+    err: np.ndarray, gamma: np.ndarray, kappa: np.ndarray, rho: np.ndarray, dt: float, delta: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Stage k >= 2 (eq. 12): the funnel ``|err| < gamma`` -> the next command, and the clip mask.
 
     ``u = -kappa(t) eps xi`` with ``kappa(t) = min(kappa, rho gamma^2 / (8 dt))``.

@@ -46,11 +46,18 @@ def test_every_model_has_a_spec_the_protocol_can_read(case):
     model, name = case
     spec, sc = DYNAMICS[model], get_scenario(name)
     assert spec.dim == sc.dim and spec.action_dim == len(spec.action_names)
-    assert set(spec.state_fields) <= {"heading", "velocity", "turn_rate"} and "velocity" in spec.state_fields
+    assert (
+        set(spec.state_fields) <= {"heading", "velocity", "turn_rate"}
+        and "velocity" in spec.state_fields
+    )
     assert len(spec.action_channels) == spec.action_dim
     cruise = spec.cruise_speed(spec.action_bound)
     assert cruise.shape == (spec.dim,) and np.all(cruise > 0)
-    fields = {"heading": np.array([[0.3, 0.95]]), "velocity": np.zeros((1, spec.dim)), "turn_rate": np.zeros((1, 1))}
+    fields = {
+        "heading": np.array([[0.3, 0.95]]),
+        "velocity": np.zeros((1, spec.dim)),
+        "turn_rate": np.zeros((1, 1)),
+    }
     a = spec.command_from_velocity(np.full((1, spec.dim), 100.0), fields, spec.action_bound, 3.0)
     assert a.shape == (1, spec.action_dim) and np.all(np.abs(a) <= spec.action_bound + 1e-12)
 
@@ -60,7 +67,9 @@ def test_pettingzoo_parallel_api(case):
 
 
 def test_pettingzoo_seed_test(case):
-    parallel_seed_test(functools.partial(stt_env.parallel_env, case[1], max_cycles=20), num_cycles=10)
+    parallel_seed_test(
+        functools.partial(stt_env.parallel_env, case[1], max_cycles=20), num_cycles=10
+    )
 
 
 def test_sub_env_b_seeded_k_is_parallel_env_seeded_k_plus_b(case):
@@ -73,7 +82,9 @@ def test_sub_env_b_seeded_k_is_parallel_env_seeded_k_plus_b(case):
     high = venv.single_action_space.high
     for step in range(60):
         for b, env in enumerate(envs):
-            np.testing.assert_array_equal(np.stack([single[b][a] for a in env.possible_agents]), obs[b])
+            np.testing.assert_array_equal(
+                np.stack([single[b][a] for a in env.possible_agents]), obs[b]
+            )
         a = rng.uniform(-high, high, size=(B, len(venv.possible_agents), high.size))
         obs, rew, *_ = venv.step(a)
         for b, env in enumerate(envs):
@@ -90,7 +101,12 @@ def test_observations_stay_inside_the_space_under_random_play(case):
         for a, o in obs.items():
             assert env.observation_space(a).contains(o), (a, o)
         acts = {a: rng.uniform(-1.5, 1.5) * env.action_space(a).high for a in env.agents}
-        obs, *_ = env.step({a: np.clip(v, env.action_space(a).low, env.action_space(a).high) for a, v in acts.items()})
+        obs, *_ = env.step(
+            {
+                a: np.clip(v, env.action_space(a).low, env.action_space(a).high)
+                for a, v in acts.items()
+            }
+        )
         if not env.agents:
             break
 

@@ -1,4 +1,4 @@
-"""The pymunk rigid-body model: optional pymunk, physics that mass and friction change, no tunnelling."""
+"""The pymunk rigid-body model: optional pymunk, mass and friction matter, no tunnelling."""
 
 from __future__ import annotations
 
@@ -33,7 +33,9 @@ def test_without_pymunk_exactly_the_rigid_model_fails_with_a_clear_message():
         except ImportError as exc:
             print("RIGID-FAILS:", exc)
     """)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True
+    )
     assert "RIGID-FAILS:" in out.stdout, out.stdout + out.stderr
     assert "'rigid' dynamics model needs pymunk" in out.stdout
 
@@ -42,10 +44,14 @@ def _robots(n_agents_pos, headings=None, seed=0, **params):
     """A 1-env RigidDynamics of omni4_rigid (no boxes) with robots at ``n_agents_pos`` (4, 2)."""
     sc = get_scenario("omni4_rigid", obstacles=())
     dyn = RigidDynamics(sc, 1, 1)
-    dyn.reset_episode(np.array([0]), np.asarray(n_agents_pos, float)[None], [np.random.default_rng(seed)], 0.0)
+    dyn.reset_episode(
+        np.array([0]), np.asarray(n_agents_pos, float)[None], [np.random.default_rng(seed)], 0.0
+    )
     for k, v in params.items():
         dyn.params[k][0] = v
-    dyn.params["moment"][0] = 0.5 * dyn.params["mass"][0] * sc.agent_radius**2 * dyn.params["moment_factor"][0]
+    dyn.params["moment"][0] = (
+        0.5 * dyn.params["mass"][0] * sc.agent_radius**2 * dyn.params["moment_factor"][0]
+    )
     dyn._build_space(0)
     return sc, dyn
 
@@ -97,7 +103,9 @@ def test_friction_decides_whether_offset_head_on_robots_slide_past():
 
 
 def test_robots_driven_into_walls_at_full_force_stay_in_the_arena_and_barely_overlap():
-    sc, dyn = _robots([[0.3, 0.3], [0.6, 0.3], [0.3, 0.6], [0.6, 0.6]], mass=0.5, linear_damping=0.0)
+    sc, dyn = _robots(
+        [[0.3, 0.3], [0.6, 0.3], [0.3, 0.6], [0.6, 0.6]], mass=0.5, linear_damping=0.0
+    )
     # pymunk has no continuous collision detection: the impact at ~3 m/s overlaps by one
     # step's travel (h = 5 ms), the resting contacts by about the slop
     high = DYNAMICS["rigid"].action_bound
@@ -106,7 +114,9 @@ def test_robots_driven_into_walls_at_full_force_stay_in_the_arena_and_barely_ove
         p = dyn.positions[0]
         allowed = 1.2e-2 if k < 30 else 4e-3
         assert np.all(p >= sc.arena.lo_array + sc.agent_radius - allowed), (k, p)
-        gaps = [np.linalg.norm(p[i] - p[j]) - 2 * sc.agent_radius for i in range(4) for j in range(i)]
+        gaps = [
+            np.linalg.norm(p[i] - p[j]) - 2 * sc.agent_radius for i in range(4) for j in range(i)
+        ]
         assert min(gaps) > -allowed, (k, gaps)
 
 
@@ -137,7 +147,11 @@ def test_learned_features_and_command_map_work_on_the_rigid_model():
     rng = np.random.default_rng(0)
     for _ in range(30):
         f = feats(obs)
-        assert f.shape == (2, 4, feats.size_out) and np.all(np.abs(f) <= 1) and "turn_rate" in dict(feats.names())
+        assert (
+            f.shape == (2, 4, feats.size_out)
+            and np.all(np.abs(f) <= 1)
+            and "turn_rate" in dict(feats.names())
+        )
         a = cmd(rng.uniform(-1, 1, (2, 4, 2)), obs)
         assert a.shape == (2, 4, 3) and np.all(np.abs(a) <= DYNAMICS["rigid"].action_bound + 1e-6)
         obs, *_ = venv.step(a)

@@ -37,7 +37,8 @@ try:
     import pymunk.batch
 except ImportError as exc:  # pragma: no cover - exercised with sys.modules["pymunk"] = None
     raise ImportError(
-        "the 'rigid' dynamics model needs pymunk (pip install 'pymunk>=7'); the kinematic 'omni' and the "
+        "the 'rigid' dynamics model needs pymunk (pip install 'pymunk>=7'); "
+        "the kinematic 'omni' and the "
         f"'drone' models do not: {exc}"
     ) from exc
 
@@ -49,8 +50,15 @@ COLLISION_SLOP = 1e-3
 #: pymunk steps per env substep (h = dt / (substeps * PHYSICS_SUBSTEPS)).
 PHYSICS_SUBSTEPS = 4
 #: The drawn parameters, in draw order, each uniform in ``SPEC.physics[name]`` (low, high).
-PARAMETERS = ("mass", "moment_factor", "linear_damping", "angular_damping", "friction", "elasticity",
-              "motor_limit")
+PARAMETERS = (
+    "mass",
+    "moment_factor",
+    "linear_damping",
+    "angular_damping",
+    "friction",
+    "elasticity",
+    "motor_limit",
+)
 #: The ranges drawn from (default: the spec's documented ``physics``); a what-if study may
 #: replace this mapping (benchmarks/rigid.py widens the mass range), the spec stays as it is.
 PHYSICS = dict(SPEC.physics)
@@ -82,7 +90,9 @@ class RigidDynamics:
 
     def __init__(self, scenario, num_envs: int = 1, substeps: int = 1) -> None:
         if scenario.dynamics != "rigid":
-            raise ValueError(f"RigidDynamics needs a 'rigid' scenario, got dynamics={scenario.dynamics!r}")
+            raise ValueError(
+                f"RigidDynamics needs a 'rigid' scenario, got dynamics={scenario.dynamics!r}"
+            )
         if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
         self.scenario = scenario
@@ -97,7 +107,9 @@ class RigidDynamics:
         self.params = {k: np.zeros((B, M)) for k in (*PARAMETERS, "moment")}
         self.speed_limit = SPEC.velocity_bound(scenario)
         self.turn_limit = float(SPEC.turn_rate_bound)
-        self._spaces: list = [None] * B  # per env: its Space, robots, boxes, walls and id -> contact table
+        self._spaces: list = [
+            None
+        ] * B  # per env: its Space, robots, boxes, walls and id -> contact table
         self._robots: list = [None] * B
         self._boxes: list = [None] * B
         self._walls: list = [None] * B
@@ -105,7 +117,9 @@ class RigidDynamics:
         self._ready = np.zeros(B, dtype=bool)
 
     # -- state ------------------------------------------------------------------------
-    def reset_episode(self, env_ids: np.ndarray, positions: np.ndarray, rngs: list, heading_noise: float) -> None:
+    def reset_episode(
+        self, env_ids: np.ndarray, positions: np.ndarray, rngs: list, heading_noise: float
+    ) -> None:
         """Start episodes: positions (n, M, 2) given; headings uniform in ``+-heading_noise`` and
         then the physical parameters drawn from each env's generator ``rngs[i]``; at rest."""
         env_ids = np.asarray(env_ids, dtype=int).reshape(-1)
@@ -114,8 +128,12 @@ class RigidDynamics:
             h = rng.uniform(-heading_noise, heading_noise, size=M) if heading_noise else np.zeros(M)
             for k in PARAMETERS:
                 self.params[k][b] = rng.uniform(*ranges[k], size=M)
-            self.params["moment"][b] = 0.5 * self.params["mass"][b] * self.scenario.agent_radius**2 * \
-                self.params["moment_factor"][b]
+            self.params["moment"][b] = (
+                0.5
+                * self.params["mass"][b]
+                * self.scenario.agent_radius**2
+                * self.params["moment_factor"][b]
+            )
             self.positions[b] = np.asarray(positions[i], dtype=float)
             self.headings[b] = h
             self.velocities[b] = 0.0
@@ -124,9 +142,13 @@ class RigidDynamics:
             self._ready[b] = True
 
     def observed(self, ids) -> dict[str, np.ndarray]:
-        """Observed state fields besides position and velocity: heading (n, M, 2), turn_rate (n, M, 1)."""
+        """Observed state fields besides position and velocity: heading (n, M, 2) and
+        turn_rate (n, M, 1)."""
         h = self.headings[ids]
-        return {"heading": np.stack([np.sin(h), np.cos(h)], axis=-1), "turn_rate": self.turn_rates[ids][..., None]}
+        return {
+            "heading": np.stack([np.sin(h), np.cos(h)], axis=-1),
+            "turn_rate": self.turn_rates[ids][..., None],
+        }
 
     def _build_space(self, b: int) -> None:
         """Env ``b``'s Space: its robots (in agent order), walls, boxes."""
@@ -145,8 +167,12 @@ class RigidDynamics:
             robots.append(body)
         lo, hi, w = sc.arena.lo, sc.arena.hi, _WALL
         walls = pymunk.Body(body_type=pymunk.Body.STATIC)
-        rects = [(lo[0] - w, lo[1] - w, lo[0], hi[1] + w), (hi[0], lo[1] - w, hi[0] + w, hi[1] + w),
-                 (lo[0] - w, lo[1] - w, hi[0] + w, lo[1]), (lo[0] - w, hi[1], hi[0] + w, hi[1] + w)]
+        rects = [
+            (lo[0] - w, lo[1] - w, lo[0], hi[1] + w),
+            (hi[0], lo[1] - w, hi[0] + w, hi[1] + w),
+            (lo[0] - w, lo[1] - w, hi[0] + w, lo[1]),
+            (lo[0] - w, hi[1], hi[0] + w, hi[1] + w),
+        ]
         shapes = [_box(walls, (x0, y0), (x1, y1)) for x0, y0, x1, y1 in rects]
         space.add(walls, *shapes)
         boxes = []
@@ -160,7 +186,12 @@ class RigidDynamics:
             shape.sensor = not (o.active[0] <= 0.0 <= o.active[1])
             space.add(body, shape)
             boxes.append((body, shape, centre, o))
-        self._spaces[b], self._robots[b], self._boxes[b], self._walls[b] = space, robots, boxes, walls
+        self._spaces[b], self._robots[b], self._boxes[b], self._walls[b] = (
+            space,
+            robots,
+            boxes,
+            walls,
+        )
         self._kinds[b] = self._kind_table(b)
 
     def _kind_table(self, b: int) -> dict:
@@ -170,7 +201,9 @@ class RigidDynamics:
         kinds.update({r.id: (contacts.AGENT, j) for j, r in enumerate(self._robots[b])})
         return kinds
 
-    def step(self, action: np.ndarray, w: np.ndarray, t: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def step(
+        self, action: np.ndarray, w: np.ndarray, t: np.ndarray, dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Advance every env by ``dt`` (s) from its time ``t`` (B,).
 
         ``action`` (B, M, 3): body force ``[F1, F2]`` (N) and torque (N m), within the bounds;
@@ -178,7 +211,10 @@ class RigidDynamics:
         contact codes and partners, each (B, M) (see :mod:`stt_env.dynamics.contacts`).
         """
         if not self._ready.all():
-            raise RuntimeError(f"RigidDynamics.step called before reset() of env(s) {np.flatnonzero(~self._ready).tolist()}")
+            raise RuntimeError(
+                "RigidDynamics.step called before reset() of env(s) "
+                f"{np.flatnonzero(~self._ready).tolist()}"
+            )
         B, M = self.num_envs, self.n_agents
         code = np.zeros((B, M), dtype=np.int8)
         partner = np.full((B, M), -1, dtype=np.int16)
@@ -215,7 +251,9 @@ class RigidDynamics:
         vmax, wmax = self.speed_limit, self.turn_limit
         for j, body in enumerate(robots):
             v = np.asarray(body.velocity)
-            if np.any(np.abs(v) > vmax) or abs(body.angular_velocity) > wmax:  # only after a hard impact
+            if (
+                np.any(np.abs(v) > vmax) or abs(body.angular_velocity) > wmax
+            ):  # only after a hard impact
                 body.velocity = tuple(np.clip(v, -vmax, vmax))
                 body.angular_velocity = float(np.clip(body.angular_velocity, -wmax, wmax))
             self.positions[b, j] = body.position
@@ -230,7 +268,9 @@ class RigidDynamics:
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
-        self._kinds = [None if s is None else self._kind_table(b) for b, s in enumerate(self._spaces)]
+        self._kinds = [
+            None if s is None else self._kind_table(b) for b, s in enumerate(self._spaces)
+        ]
 
 
 def _contacts(space, kinds: dict, code: np.ndarray, partner: np.ndarray) -> None:
