@@ -35,6 +35,9 @@ at B = 1,024 over VMAS at the same B, goal 30x, and over the floor kernel, goal 
 memory per env at the largest B
 (growth of the process's resident memory when the vector env is built, reset and
 stepped), and the time to reset all B envs.
+
+``--rigid`` prints only the pymunk rigid-body model (``omni4_rigid``) against the kinematic
+omni4 at each ``--sizes`` B.
 """
 
 from __future__ import annotations
@@ -269,6 +272,26 @@ def memory_and_reset(name: str, B: int) -> tuple[float, float]:
     return grown, statistics.median(times) * 1e3
 
 
+def rigid_table(sizes: list[int], rounds: int, seconds: float) -> None:
+    """The pymunk rigid-body model against the kinematic omni model, vector env at each B
+    (``--rigid``): same task (omni4 / omni4_rigid), same random actions scaled to each bound."""
+    subjects = {}
+    for B in sizes:
+        subjects[f"omni4 (kinematic, numpy), B = {B:,}"] = vector_subject("omni4", B)
+        subjects[f"omni4_rigid (pymunk), B = {B:,}"] = vector_subject("omni4_rigid", B)
+    rates: dict[str, list[float]] = {k: [] for k in subjects}
+    for _ in range(rounds):
+        for label, (step, per_call) in subjects.items():
+            rates[label].append(rate(step, per_call, seconds))
+    med = {k: statistics.median(v) for k, v in rates.items()}
+    print(f"\n{os.cpu_count()} cores; median of {rounds} rounds of ~{seconds} s per subject\n")
+    print("| B | kinematic omni4 env steps/s | rigid omni4 env steps/s | rigid / kinematic |")
+    print("|---:|---:|---:|---:|")
+    for B in sizes:
+        kin, rig = med[f"omni4 (kinematic, numpy), B = {B:,}"], med[f"omni4_rigid (pymunk), B = {B:,}"]
+        print(f"| {B:,} | {kin:,.0f} | {rig:,.0f} | {rig / kin:.3f} |")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=3)
@@ -277,7 +300,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--crowds", type=int, nargs="*", default=[4, 16, 64])
     parser.add_argument("--crowd-envs", type=int, default=256)
     parser.add_argument("--no-startup", action="store_true")
+    parser.add_argument("--rigid", action="store_true", help="only the rigid vs kinematic table")
     args = parser.parse_args(argv)
+    if args.rigid:
+        return rigid_table(args.sizes, args.rounds, args.seconds)
     starts = {} if args.no_startup else startup()  # first: fresh interpreters on a quiet process
     big = max(args.sizes)
     subjects: dict[str, tuple[Callable[[int], None], int]] = {

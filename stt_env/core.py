@@ -107,11 +107,9 @@ class BatchCore:
         lo, hi, size = sc.arena.lo_array, sc.arena.hi_array, sc.arena.size
         vmax = spec.velocity_bound(sc)
         t_max = max(1.0, self.max_cycles * self.dt / sc.horizon)
-        fields: list[tuple[str, np.ndarray, np.ndarray]] = [("position", lo, hi)]
-        if spec.heading:
-            fields.append(("heading", -np.ones(2), np.ones(2)))
+        state = spec.state_bounds(sc)  # the model's observed state fields (heading, velocity, ...)
+        fields: list[tuple[str, np.ndarray, np.ndarray]] = [("position", lo, hi), *state]
         fields += [
-            ("velocity", -vmax, vmax),
             ("target_center", lo, hi),
             ("target_half_size", np.zeros(dim), size / 2),
             ("time", np.zeros(1), np.array([t_max])),
@@ -143,8 +141,8 @@ class BatchCore:
         self.obs_high = np.concatenate([f[2] for f in fields]).astype(np.float32)
         self.act_high = spec.action_bound
         self.act_low = -self.act_high
-        per_lo = [lo] + ([-np.ones(2)] if spec.heading else []) + [-vmax]
-        per_hi = [hi] + ([np.ones(2)] if spec.heading else []) + [vmax]
+        per_lo = [lo] + [f[1] for f in state]
+        per_hi = [hi] + [f[2] for f in state]
         self.state_low = np.concatenate([np.concatenate(per_lo)] * M + [np.zeros(1)]).astype(np.float32)
         self.state_high = np.concatenate([np.concatenate(per_hi)] * M + [np.array([t_max])]).astype(np.float32)
         tmpl = np.zeros((M, len(self.obs_low)), dtype=np.float32)
@@ -155,6 +153,9 @@ class BatchCore:
         self._obs_offsets = np.array(starts, dtype=np.int64)
         if not (self.options.obs_obstacles and K):
             self._obs_offsets[OBS_FIELDS.index("obstacle_vector")] = -1
+        # the model's state fields besides those the observation kernel computes (e.g. turn_rate)
+        self._extra_fields = [f for f, _, _ in state if f not in OBS_FIELDS]
+        self._no_headings = np.zeros((self.num_envs, M))
 
     # -- state ------------------------------------------------------------------------
     @property
@@ -186,17 +187,11 @@ class BatchCore:
         env_ids = np.asarray(env_ids, dtype=int).reshape(-1)
         M = self.n_agents
         pos = np.empty((env_ids.size, M, self.dim))
-        headings = np.zeros((env_ids.size, M))
-        noise = self.options.heading_noise
         for i, (b, rng) in enumerate(zip(env_ids.tolist(), rngs)):
             self._rngs[b] = rng
             pos[i] = rng.uniform(self._start_lo, self._start_hi)
-            if self.spec.heading and noise:
-                headings[i] = rng.uniform(-noise, noise, size=M)
-        if self.spec.heading:
-            self.dynamics.reset(env_ids, pos, headings)
-        else:
-            self.dynamics.reset(env_ids, pos)
+        # the model draws the rest of its initial state (e.g. headings) from each env's generator
+        self.dynamics.reset_episode(env_ids, pos, rngs, self.options.heading_noise)
         self.disturbance.reset(env_ids, rngs)
         self.steps[env_ids] = 0
         self.stats.clear(env_ids)
@@ -286,20 +281,23 @@ class BatchCore:
             ids = np.ascontiguousarray(env_ids, dtype=np.int64).reshape(-1)
         obs = np.empty((ids.size,) + self._obs_template.shape, dtype=np.float32)
         g = self.scorer.geometry
-        headings = self.headings if self.spec.heading else self._all_ids[:, None] * 0.0
+        headings = self.headings if "heading" in self.layout else self._no_headings
         observe_envs(ids, self.positions, self.velocities, headings, self.steps, self.dt,
                      self.scenario.horizon, self._obs_template, self._obs_offsets, self._clearance,
                      self._active, self._diag, self._tube_lo, self._tube_hi, g.box_lo, g.box_hi,
                      g.box_vel, g.box_on, g.box_off, g.any_moving, self.obs_low, self.obs_high, obs)
+        if self._extra_fields:  # the model's observed fields the kernel does not write
+            values = self.dynamics.observed(ids)
+            for name in self._extra_fields:
+                part = self.layout[name]
+                np.clip(values[name], self.obs_low[part], self.obs_high[part], out=obs[..., part])
         return obs
 
     def state(self, b: int = 0) -> np.ndarray:
-        """Global state of env ``b``, float32: per agent [position, heading (sin, cos), velocity], then t / t_c."""
+        """Global state of env ``b``, float32: per agent [position, the model's state fields], then t / t_c."""
+        extra = self.dynamics.observed(np.array([b]))
         parts = [self.positions[b]]
-        if self.spec.heading:
-            h = self.headings[b]
-            parts.append(np.stack([np.sin(h), np.cos(h)], axis=1))
-        parts.append(self.velocities[b])
+        parts += [self.velocities[b] if f == "velocity" else extra[f][0] for f in self.spec.state_fields]
         per = np.concatenate(parts, axis=1).ravel()
         out = np.concatenate([per, [self.steps[b] * self.dt / self.scenario.horizon]]).astype(np.float32)
         return np.clip(out, self.state_low, self.state_high)

@@ -170,8 +170,10 @@ class Scenario:
     ----------
     name : str
         Identifier.
-    dynamics : {"omni", "drone"}
-        ``"omni"``: 2-D omnidirectional robots (pymunk); ``"drone"``: 3-D double integrators.
+    dynamics : {"omni", "drone", "rigid"}
+        ``"omni"``: 2-D omnidirectional kinematic robots (exact numpy contacts); ``"drone"``:
+        3-D double integrators (numpy contacts); ``"rigid"``: 2-D force/torque rigid bodies
+        simulated by pymunk (mass, friction, damping drawn per episode).
     arena : Box
         The output space Y (metres); its faces are walls.
     horizon : float
@@ -537,6 +539,16 @@ def omni4_dynamic(agent_radius: float = 0.1, **overrides) -> Scenario:
     )
 
 
+def omni4_rigid(agent_radius: float = 0.1, **overrides) -> Scenario:
+    """omni4 on pymunk rigid-body robots (``dynamics="rigid"``: force/torque inputs, random mass)."""
+    return omni4(agent_radius, **{"name": "omni4_rigid", "dynamics": "rigid", **overrides})
+
+
+def omni4_dynamic_rigid(agent_radius: float = 0.1, **overrides) -> Scenario:
+    """omni4_dynamic on pymunk rigid-body robots; the sweeping box is a kinematic body."""
+    return omni4_dynamic(agent_radius, **{"name": "omni4_dynamic_rigid", "dynamics": "rigid", **overrides})
+
+
 def drone4(agent_radius: float = 0.05, **overrides) -> Scenario:
     """The paper's four drones crossing over a wall in a 3 x 3 x 15 m arena, t_c = 20 s."""
     return _build(
@@ -557,7 +569,8 @@ def random_scenario(
 
     The arena is a grid of 1 m cells, large enough for every start, target and obstacle
     cell; starts and targets are 0.5 m boxes in distinct cells, obstacles boxes of
-    0.4-0.9 m in other cells. Horizon 10 s (omni) or 20 s (drone, 4 m tall arena).
+    0.4-0.9 m in other cells. Horizon 10 s for planar models, 20 s for 3-D ones (the model's
+    ``dim``; 4 m tall arena, boxes as walls to climb over).
     Same arguments, same scenario.
     """
     if not isinstance(dynamics, str) or dynamics not in DYNAMICS_DIM:
@@ -570,7 +583,7 @@ def random_scenario(
     side = max(3, int(math.ceil(math.sqrt(cells_needed * 2.0))))
     cells = rng.permutation(side * side)[:cells_needed]
     coords = np.stack([cells % side, cells // side], axis=1).astype(float)
-    drone = dynamics == "drone"
+    drone = DYNAMICS[dynamics].dim == 3  # a 3-D model flies over the boxes
     height = 4.0
 
     def cell_box(c, size, margin):
@@ -616,6 +629,8 @@ SCENARIOS: dict[str, Callable[..., Scenario]] = {
     "omni4": omni4,
     "omni4_dynamic": omni4_dynamic,
     "drone4": drone4,
+    "omni4_rigid": omni4_rigid,
+    "omni4_dynamic_rigid": omni4_dynamic_rigid,
 }
 
 

@@ -52,6 +52,7 @@ LAYERS = (
             "stt_env.controller",
             "stt_env.shielding",
             "stt_env.shield_wrapper",
+            "stt_env.stt_law",
             "stt_env.baselines",
             "stt_env.baselines.*",
         ],

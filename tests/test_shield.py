@@ -15,14 +15,13 @@ from stt_env.scenarios import get_scenario
 from stt_env.shield_wrapper import ShieldWrapper, shield_env
 
 from env_fixtures import assert_batch_matches_singles
+from stt_env.stt_law import funnel_width
 from stt_env.shielding import (
     SHIELD_SETTINGS,
     Shield,
     ShieldedFactory,
     TubeAdversary,
     blend_actions,
-    drone_funnel,
-    drone_reference,
     layer_weight,
     smoothstep,
     tube_distance,
@@ -88,11 +87,13 @@ def test_blend_works_over_leading_axes():
     assert np.array_equal(blend_actions(a_pi, a_stt, np.ones((B, M)), low, high), np.clip(a_pi, low, high))
     assert np.array_equal(blend_actions(a_pi, a_stt, np.zeros((B, M)), low, high), a_stt)
     wk = rng.uniform(0, 1, (B, M, k))
-    assert np.allclose(blend_actions(a_pi, a_stt, wk, low, high), np.clip(wk * a_pi + (1 - wk) * a_stt, low, high))
+    # the policy's action is saturated before the blend
+    expected = np.clip(wk * np.clip(a_pi, low, high) + (1 - wk) * a_stt, low, high)
+    assert np.allclose(blend_actions(a_pi, a_stt, wk, low, high), expected)
     a_pi[0, 0, 0] = np.nan
     out = blend_actions(a_pi, a_stt, np.ones((B, M)), low, high)
     assert np.isfinite(out).all() and out[0, 0, 0] == a_stt[0, 0, 0]
-    assert drone_funnel(np.full((B, M, 1), 2.0), 0.5, 1.0, np.zeros((B, M, 1))).shape == (B, M, 1)
+    assert funnel_width(np.full((B, M, 1), 2.0), 0.5, 1.0, np.zeros((B, M, 1))).shape == (B, M, 1)
 
 
 # -- settings -------------------------------------------------------------------------------
@@ -160,24 +161,35 @@ def test_without_the_layer_the_adversary_leaves_the_tube():
     assert rec.out_of_tube_fraction > 0
 
 
-def test_drone_funnel_mirror_reproduces_the_stt_action():
-    # the shield's r_2 and gamma_2 are the STT law's: u = sat(-kappa_2(t) eps_2 xi_2) from them
+def test_the_shield_reads_the_laws_r2_and_funnel_which_reproduce_the_stt_action():
+    # the law's r_2 (eq. 11 with cap and feed-forward) and gamma_2, recomputed here from the
+    # paper's formulas, give u = sat(-kappa_2(t) eps_2 xi_2): the value the STT law returns
     env, obs, sh, lay = started("drone4", "random", 3, "D1")
+    g, dt, delta = sh.stt.gains["D1"], env.scenario.dt, sh.stt.delta
+    p = None
     for _ in range(60):
         actions = sh.act(obs)
-        g = sh.stt.gains["D1"]
-        o = {a: obs[a] for a in obs}
-        t = float(o["D1"][lay["time"]][0]) * env.scenario.horizon
-        x, v = (np.asarray(o["D1"][lay[k]], float) for k in ("position", "velocity"))
-        lo, hi = env.tubes.bounds(np.array([t]), np.array([0]))
-        dlo, dhi = env.tubes.derivative(np.array([t]), np.array([0]))
-        gains = {k: np.inf if g[k] is None else g[k] for k in ("kappa_1", "max_loop_gain", "r2_cap", "feedforward")}
-        r2 = drone_reference(x[None], lo, hi, dlo, dhi, gains, env.scenario.dt, np.full(3, 5.0), sh.stt.delta)[0]
-        g2 = drone_funnel(sh._p[0, 0], g["q"], g["mu"], t)  # env 0, agent D1: the funnel p fixed at first sight
-        e2 = np.clip((v - r2) / g2, -1 + sh.stt.delta, 1 - sh.stt.delta)
-        k2 = np.minimum(g["kappa_2"], g["max_loop_gain_2"] * g2**2 / (8 * env.scenario.dt))
+        o = obs["D1"]
+        expected = sh.stt.act({"D1": o})["D1"]
+        law = sh.stt.last
+        t = float(o[lay["time"]][0]) * env.scenario.horizon
+        x, v = (np.asarray(o[lay[k]], float) for k in ("position", "velocity"))
+        lo, hi = (b[0] for b in env.tubes.bounds(np.array([t]), np.array([0])))
+        dlo, dhi = (b[0] for b in env.tubes.derivative(np.array([t]), np.array([0])))
+        w = hi - lo
+        e1 = np.clip((2 * x - hi - lo) / w, -1 + delta, 1 - delta)
+        k1 = np.minimum(g["kappa_1"], g["max_loop_gain"] * w**2 / (16 * dt))
+        r2 = -k1 * (np.log1p(e1) - np.log1p(-e1)) * 4 / w / (1 - e1**2)
+        cap = g["r2_cap"] * np.sqrt(5.0 * w)
+        r2 = np.clip(r2, -cap, cap) + g["feedforward"] * 0.5 * (dlo + dhi)
+        np.testing.assert_allclose(law["r2"][0], r2, rtol=1e-12, atol=1e-12)
+        if p is None:  # the funnel's p from the first sight: gamma_2(0) = max(p_ratio |v - r_2|, p_min)
+            p = np.maximum(g["p_ratio"] * np.abs(v - r2), g["p_min"])
+        g2 = (p - g["q"]) * np.exp(-g["mu"] * t) + g["q"]
+        np.testing.assert_allclose(law["gamma_v"][0], g2, rtol=1e-12)
+        e2 = np.clip((v - r2) / g2, -1 + delta, 1 - delta)
+        k2 = np.minimum(g["kappa_2"], g["max_loop_gain_2"] * g2**2 / (8 * dt))
         u = np.clip(-k2 * (np.log1p(e2) - np.log1p(-e2)) * 4 / g2 / (1 - e2**2), -5, 5)
-        expected = sh.stt.act({"D1": o["D1"]})["D1"]
         assert np.allclose(u, expected, atol=1e-4), (u, expected)
         obs, *_ = env.step(actions)
 
@@ -306,3 +318,24 @@ def test_vector_shield_wrapper_keeps_random_actions_in_the_tubes():
         assert infos["shield_weight"].shape == (4, 4) and infos["shield_intervened"].any()
     with pytest.raises(ValueError, match="not finite"):
         venv.step(np.full((4, 4, 3), np.nan))
+
+
+def test_an_unbounded_hostile_policy_is_saturated_before_the_blend_at_large_disturbance():
+    # drone4 at disturbance 0.5, a policy pushing along its velocity at 1e6 (unbounded): before
+    # the fix its output outweighed the STT action at any weight > 0 (seed 6 left the tube)
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).parent.parent / "benchmarks" / "shield_disturbance.py"
+    spec = importlib.util.spec_from_file_location("shield_disturbance", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    sc = get_scenario("drone4", disturbance=0.5)
+    env = stt_env.parallel_env(sc)
+    for seed in (6, 9):
+        stt = run_episode(env, stt_env.STTController(), sc, seed, seed).out_of_tube_fraction
+        for hostile in (bench.VelocityPusher(), bench.NeighbourPusher()):
+            assert run_episode(env, stt_env.shield(hostile), sc, seed, seed).out_of_tube_fraction <= stt, (seed, hostile)
+    low, high = -np.ones(3), np.ones(3)
+    assert np.array_equal(blend_actions(np.full((1, 3), 1e6), np.zeros((1, 3)), np.full(1, 0.01), low, high),
+                          np.full((1, 3), 0.01))
