@@ -25,7 +25,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from . import bernstein
+from . import bernstein, stl
 from .dynamics.spec import DYNAMICS
 from .geometry import Box
 from .validate import check_keys, integer, number, numbers_list, read_json, show, string
@@ -75,14 +75,20 @@ def max_steps() -> int:
 
 @dataclass(frozen=True)
 class AgentSpec:
-    """One agent's task: start box S^(j) and target box T^(j) for its centre (metres)."""
+    """One agent's task: start box S^(j) and target box T^(j) for its centre (metres).
+
+    ``spec``: further STL clauses (:mod:`stt_env.stl`) that must hold too; empty = the
+    T-RAS task alone (in the target at t_c and during the stay).
+    """
 
     name: str
     start: Box
     target: Box
+    spec: tuple[stl.Clause, ...] = ()
 
     def __post_init__(self) -> None:
         string(self.name, "AgentSpec.name")
+        object.__setattr__(self, "spec", stl.clauses.as_spec(self.spec, self.name))
         if self.start.dim != self.target.dim:
             raise ValueError(
                 f"agent {self.name!r}: start is {self.start.dim}-D but target is {self.target.dim}-D"
@@ -290,6 +296,10 @@ class Scenario:
                             f"they must be separated by more than 0 and at least 2r={2 * r} m along some axis"
                         )
         stay_end = self.end_time
+        for a in self.agents:
+            if a.spec:
+                stl.clauses.check_in_scenario(a.spec, a.name, self.arena, r, self.min_width, self.obstacles,
+                                              stay_end)
         for k, ob in enumerate(self.obstacles):
             if ob.box.dim != n:
                 raise ValueError(f"obstacle {k}: box is {ob.box.dim}-D, arena is {n}-D")
@@ -348,7 +358,7 @@ class Scenario:
             "agent_radius": self.agent_radius,
             "min_width": self.min_width,
             "disturbance": self.disturbance,
-            "agents": [{"name": a.name, "start": a.start.to_dict(), "target": a.target.to_dict()} for a in self.agents],
+            "agents": [_agent_dict(a) for a in self.agents],
             "obstacles": [
                 {
                     **o.box.to_dict(),
@@ -380,9 +390,11 @@ class Scenario:
         agents = []
         for i, a in enumerate(_json_list(data["agents"], "agents")):
             where = f"agents[{i}]"
-            a = check_keys(a, where, ("name", "start", "target"))
-            agents.append(AgentSpec(string(a["name"], f"{where}.name"), Box.from_dict(a["start"], f"{where}.start"),
-                                    Box.from_dict(a["target"], f"{where}.target")))
+            a = check_keys(a, where, ("name", "start", "target"), ("spec",))
+            name = string(a["name"], f"{where}.name")
+            spec = stl.parse_spec(a["spec"], name) if "spec" in a else ()
+            agents.append(AgentSpec(name, Box.from_dict(a["start"], f"{where}.start"),
+                                    Box.from_dict(a["target"], f"{where}.target"), spec))
         obstacles = []
         for i, o in enumerate(_json_list(data.get("obstacles", []), "obstacles")):
             where = f"obstacles[{i}]"
@@ -407,6 +419,13 @@ class Scenario:
             obstacles=tuple(obstacles),
             **kwargs,
         )
+
+
+def _agent_dict(a: AgentSpec) -> dict:
+    out = {"name": a.name, "start": a.start.to_dict(), "target": a.target.to_dict()}
+    if a.spec:  # only when present: digests of T-RAS tasks are unchanged
+        out["spec"] = stl.spec_to_json(a.spec)
+    return out
 
 
 def _json_list(value, key: str) -> list:

@@ -15,6 +15,7 @@ width      gamma_U(t) - gamma_L(t) - min_width, per dimension
 obstacle   max over dimensions and sides of the gap between the tube and the unsafe box
            inflated by r, while the box is active (moving boxes included)
 collision  max over dimensions and sides of the gap between two tubes, minus 2r
+spec       an agent's STL clause (:mod:`stt_env.stl.tube_check`), from its witnesses
 =========  ============================================================================
 
 Each slack is a polynomial, or a maximum of polynomials, in t; its minimum over the
@@ -31,6 +32,8 @@ import numpy as np
 
 from . import bernstein
 from .scenarios import Scenario
+from .stl.clauses import kind_of
+from .stl.tube_check import check_spec
 from .tubes import Tube, TubeSet
 
 __all__ = ["Violation", "VerificationReport", "verify", "DEFAULT_TOL"]
@@ -38,7 +41,7 @@ __all__ = ["Violation", "VerificationReport", "verify", "DEFAULT_TOL"]
 #: Default tolerance (metres): conditions count as met when no slack is below -DEFAULT_TOL.
 DEFAULT_TOL = 1e-9
 
-KINDS = ("start", "target", "arena", "width", "obstacle", "collision")
+KINDS = ("start", "target", "arena", "width", "obstacle", "collision", "spec")
 
 
 @dataclass(frozen=True)
@@ -61,7 +64,8 @@ class Violation:
     obstacle : int or None
         Index of the unsafe box in ``scenario.obstacles`` for kind obstacle.
     side : str
-        Which side or bound: "lower"/"upper" for per-dimension kinds, "" otherwise.
+        Which side or bound: "lower"/"upper" for per-dimension kinds, the clause (``spec[i] reach``)
+        for kind spec, "" otherwise.
     """
 
     kind: str
@@ -248,6 +252,12 @@ def verify(scenario: Scenario, tubes: TubeSet | dict[str, Tube], tol: float = DE
                 held = ob.clearance(lo[j, :, -1], hi[j, :, -1], T, scenario.end_time)
                 if held is not None:
                     col.add(held[0] - r, held[1] - r, "obstacle", who, None, held[2], obstacle=k)
+
+        if spec.spec:  # STL clauses, from the certificate's witnesses where recorded
+            recorded = (tubes.certificate.get("stl") or {}).get(spec.name)
+            checks = check_spec(spec.spec, tubes[spec.name], r, scenario.end_time, tol, recorded)
+            for i, (clause, chk) in enumerate(zip(spec.spec, checks)):
+                col.add(chk.lower, chk.value, "spec", who, None, chk.time, side=f"spec[{i}] {kind_of(clause)}")
 
     for j in range(len(names)):
         for k in range(j + 1, len(names)):

@@ -58,6 +58,7 @@ import numpy as np
 
 from .. import bernstein
 from ..scenarios import Scenario
+from ..stl import encoding as stl_encoding
 from ..tubes import Tube, TubeSet
 from ..verification import verify
 from ..dynamics.spec import DYNAMICS
@@ -330,6 +331,8 @@ class _Problem:
             win = ob.window(T)
             if win is not None:
                 cuts.update(w for w in win if 0.0 < w < T)
+        for agent in scenario.agents:  # STL clause windows and witness candidates
+            cuts.update(stl_encoding.cut_times(agent.spec, T))
         cuts = sorted(cuts)
         merged = [cuts[0]]
         for c in cuts[1:]:
@@ -403,6 +406,7 @@ class _Encoder:
         self.mats = [prob.seg_matrix(s) for s in range(len(prob.segments))]
         for j in self.free:
             self._obstacles(j)
+            stl_encoding.encode_agent(self, j, _Conflict)
         for a, j in enumerate(self.free):
             for k in self.free[a + 1 :]:
                 self._pair(j, k)
