@@ -106,6 +106,8 @@ class VerificationReport:
         The smallest slack of each kind checked (metres). Tubes that start exactly on
         their start box have ``margin == 0``; ``margins["obstacle"]`` and
         ``margins["collision"]`` (see :attr:`clearance`) say how much room they keep.
+    witnesses : dict of str to list of dict
+        Per agent with STL clauses, the witness of each clause (:mod:`stt_env.stl.tube_check`).
     """
 
     ok: bool
@@ -115,6 +117,7 @@ class VerificationReport:
     tol: float
     checked: int
     margins: dict[str, float] = field(default_factory=dict)
+    witnesses: dict[str, list[dict]] = field(default_factory=dict)
 
     @property
     def clearance(self) -> float:
@@ -216,6 +219,7 @@ def verify(scenario: Scenario, tubes: TubeSet | dict[str, Tube], tol: float = DE
     lo = np.stack([bernstein.elevate(tubes[a].lower, degree) for a in names])
     hi = np.stack([bernstein.elevate(tubes[a].upper, degree) for a in names])
     col = _Collector(tol, T)
+    witnesses: dict[str, list[dict]] = {}
     arena_lo, arena_hi = scenario.arena.lo_array + r, scenario.arena.hi_array - r
 
     for j, spec in enumerate(scenario.agents):
@@ -256,6 +260,7 @@ def verify(scenario: Scenario, tubes: TubeSet | dict[str, Tube], tol: float = DE
         if spec.spec:  # STL clauses, from the certificate's witnesses where recorded
             recorded = (tubes.certificate.get("stl") or {}).get(spec.name)
             checks = check_spec(spec.spec, tubes[spec.name], r, scenario.end_time, tol, recorded)
+            witnesses[spec.name] = [chk.witness for chk in checks]
             for i, (clause, chk) in enumerate(zip(spec.spec, checks)):
                 col.add(chk.lower, chk.value, "spec", who, None, chk.time, side=f"spec[{i}] {kind_of(clause)}")
 
@@ -277,4 +282,5 @@ def verify(scenario: Scenario, tubes: TubeSet | dict[str, Tube], tol: float = DE
         tol=tol,
         checked=len(col.records),
         margins=margins,
+        witnesses=witnesses,
     )

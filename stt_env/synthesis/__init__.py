@@ -10,6 +10,7 @@ from ..scenarios import Scenario
 from ..tubes import TubeSet
 from .errors import InfeasibleSpecError, SynthesisTimeout
 from .precheck import check_connected
+from .stl_precheck import check_spec_reachable
 from .reference import reference_tubes
 
 __all__ = ["synthesize", "reference_tubes", "InfeasibleSpecError", "SynthesisTimeout", "BACKENDS"]
@@ -63,6 +64,11 @@ def synthesize(
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
     check_connected(scenario)  # a fast proof of infeasibility for walls, before any solver
+    stl_agents = [a.name for a in scenario.agents if a.spec]
+    if stl_agents and backend == "z3":
+        raise ValueError(f"the z3 backend is T-RAS only; agents {stl_agents} of {scenario.name!r} carry STL "
+                         "clauses (spec): use backend='milp'")
+    check_spec_reachable(scenario, options.get("speed_limit"))  # STL windows too early to reach
     if backend == "milp":
         from .milp import synthesize_milp
 

@@ -964,4 +964,5 @@ def _certificate(sc, tubeset, settings, tried, clock, att, report, strategy, deg
         "lipschitz": lips,
         "lipschitz_bound": {sc.agents[j].name: v for j, v in (att.lip_bounds or {}).items()},
         "verification": report.to_dict(),  # a returned set always verifies: one summary line
+        **({"stl": report.witnesses} if report.witnesses else {}),  # STL witness per agent and clause
     }
