@@ -37,9 +37,17 @@ class GoToGoal(ReactivePolicy):
         self.gain, self.min_time = float(gain), float(min_time)
 
     def goal_velocity(self, agent: str, obs: np.ndarray) -> np.ndarray:
-        """The paced, saturated velocity towards the target centre (m/s), shape (dim,)."""
-        error = self.field(agent, obs, "target_center") - self.field(agent, obs, "position")
-        remaining = max(self.scenario.horizon - self.time(agent, obs), self.min_time)
+        """The paced, saturated velocity towards the target centre (m/s), shape (dim,).
+
+        With STL clauses (an observed ``goal_center``) it heads for the active goal instead,
+        paced to arrive by the start of the goal's window."""
+        if "goal_center" in self._layout[agent]:
+            goal = self.field(agent, obs, "goal_center")
+            deadline = float(self.field(agent, obs, "goal_window")[0]) * self.scenario.horizon
+        else:
+            goal, deadline = self.field(agent, obs, "target_center"), self.scenario.horizon
+        error = goal - self.field(agent, obs, "position")
+        remaining = max(deadline - self.time(agent, obs), self.min_time)
         return saturate(self.gain * error / remaining, self.speed_limit(agent))
 
     def desired_velocity(self, agent: str, obs: np.ndarray) -> np.ndarray:

@@ -18,6 +18,7 @@ from .dynamics import get_dynamics, make_disturbance
 from .geometry import last_axis_clip
 from .options import EnvOptions
 from .scoring import REWARDS, EpisodeStats, Scorer, StepScore
+from .stl.monitor import SpecMonitor
 from .tubes import TubeSet
 
 __all__ = ["BatchCore"]
@@ -59,6 +60,7 @@ class BatchCore:
         self.disturbance = make_disturbance(options.disturbance, scenario.disturbance, B, M, self.spec.disturbance_dim)
         self.scorer = Scorer(scenario, self.horizon_steps, self.task_steps, self.dynamics.geometry)
         self.stats = EpisodeStats.zeros(B, M)
+        self.monitor = SpecMonitor(scenario, B, scenario.horizon + self.stay_time)
         self.steps = np.zeros(B, dtype=np.int64)
         self._rngs: list = [None] * B
         a = scenario.agents
@@ -109,6 +111,9 @@ class BatchCore:
             ("others_rel_vel", np.tile(-2 * vmax, M - 1), np.tile(2 * vmax, M - 1)),
             ("obstacle_clearance", np.full(K, -self._diag), np.full(K, self._diag)),
         ]
+        if self.monitor.has_spec:  # the active goal of STL agents (stt_env.stl.monitor)
+            fields += [("goal_center", lo, hi), ("goal_half_size", np.zeros(dim), size / 2),
+                       ("goal_window", np.zeros(2), np.full(2, t_max))]
         if self.options.obs_tube:
             tubes = [self.tubes[a] for a in sc.agent_names]
             tlo = np.minimum(lo, min(min(t.lower.min(), t.upper.min()) for t in tubes))
@@ -187,6 +192,7 @@ class BatchCore:
         self.disturbance.reset(env_ids, rngs)
         self.steps[env_ids] = 0
         self.stats.clear(env_ids)
+        self.monitor.reset(env_ids)
         self.stats.distance[env_ids] = self.stats.initial_distance[env_ids] = self.scorer.distance(pos)
         none = np.zeros((env_ids.size, M), dtype=np.int64)
         return self._score(env_ids, pos, none, none - 1, np.zeros((env_ids.size, M)), first=True)
@@ -250,6 +256,10 @@ class BatchCore:
         lo, hi = self.tube_bounds(t)
         score = self.scorer.score(env_ids, self.stats, pos, t,
                                   self.steps[env_ids], lo, hi, code, partner, effort, first=first)
+        sat, score.spec_robustness, progress, base = self.monitor.update(env_ids, pos, t)
+        score.spec_satisfied = sat & (score.unsafe_steps == 0) & (score.agent_collisions == 0)
+        if self.monitor.has_spec:  # progress towards the active goal, not the target
+            score.progress, score.initial_distance = progress, base
         self._tube_lo[env_ids], self._tube_hi[env_ids] = lo, hi
         self._clearance[env_ids], self._active[env_ids] = score.clearance, score.active
         return score
@@ -278,6 +288,11 @@ class BatchCore:
             obs[..., lay["others_rel_vel"]] = pairs.relative_to_others(vel).reshape(n, M, -1)
         if self._clearance.shape[-1]:
             obs[..., lay["obstacle_clearance"]] = np.where(self._active[ids][:, None, :], self._clearance[ids], self._diag)
+        if "goal_center" in lay:
+            mon = self.monitor
+            obs[..., lay["goal_center"]] = (mon.goal_lo[ids] + mon.goal_hi[ids]) / 2
+            obs[..., lay["goal_half_size"]] = (mon.goal_hi[ids] - mon.goal_lo[ids]) / 2
+            obs[..., lay["goal_window"]] = mon.goal_window[ids] / self.scenario.horizon
         if self.options.obs_tube:
             obs[..., lay["tube_lower"]] = self._tube_lo[ids]
             obs[..., lay["tube_upper"]] = self._tube_hi[ids]

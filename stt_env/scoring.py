@@ -65,6 +65,9 @@ INFO_FIELDS = {
     "episode_min_separation": "smallest min_separation so far this episode (m)",
     "episode_effort": "sum of effort so far this episode",
     "tras_satisfied": "T-RAS verdict so far: in the target at t_c and after, never unsafe, no agent contact (bool)",
+    "spec_satisfied": "STL verdict so far (stt_env.stl.monitor): the T-RAS part and every spec clause on the "
+                      "samples seen, never unsafe, no agent contact (bool; equals tras_satisfied without a spec)",
+    "spec_robustness": "STL space robustness so far (m) of the T-RAS part and the spec clauses; -inf before t_c",
     "steps": "steps taken this episode",
 }
 
@@ -142,6 +145,8 @@ class StepScore:
     at_end: np.ndarray
     clearance: np.ndarray
     active: np.ndarray
+    spec_satisfied: np.ndarray | None = None  # set by the core's STL monitor
+    spec_robustness: np.ndarray | None = None
 
     @property
     def tube_violation(self) -> np.ndarray:

@@ -251,8 +251,8 @@ def test_delayed_tube_breaks_an_instant_reach(synthesised):
     inside = check_clause(instant, tube, R, sc.end_time).value
     late = _shifted(tube, 0.05)
     moved = abs(late.bounds(t_star)[0] - tube.bounds(t_star)[0]).max()
-    if moved > inside:  # the tube moves more than its depth in the box in 50 ms
-        assert check_clause(instant, late, R, sc.end_time).lower < -1e-9
+    assert moved > inside  # the tube moves more than its depth in the box in 50 ms
+    assert check_clause(instant, late, R, sc.end_time).lower < -1e-9
 
 
 def test_z3_refuses_stl():
@@ -300,3 +300,99 @@ def test_baseline_rollouts_agree_with_rtamt(synthesised, policy):
 def test_copy_of_spec_agent_is_equal():
     sc = _scenario(KIND_SPECS["either"])
     assert copy.deepcopy(sc) == sc
+
+
+# -- the environment's monitor ----------------------------------------------------------------------
+def _episode(sc, ts, policy: str, seed: int = 1):
+    from baselines import make_policy
+
+    from stt_env import parallel_env
+
+    env = parallel_env(sc, tubes=ts)
+    pol = make_policy(policy, seed=0) if policy == "random" else make_policy(policy)
+    obs, infos = env.reset(seed=seed)
+    pol.reset(env)
+    traj, steps = [env.positions.copy()], [(obs, infos)]
+    while env.agents:
+        obs, _, _, _, infos = env.step(pol.act(obs))
+        traj.append(env.positions.copy())
+        steps.append((obs, infos))
+    return env, np.array(traj), steps
+
+
+@pytest.mark.parametrize("kind", ["reach_stay", "until", "either", "stay_union"])
+@pytest.mark.parametrize("policy", ["stt", "go_to_goal", "random"])
+def test_env_infos_equal_the_offline_semantics_every_step(synthesised, kind, policy):
+    sc, ts = synthesised[kind]
+    env, traj, steps = _episode(sc, ts, policy)
+    clauses = stl.agent_clauses(sc, "A")
+    t = np.arange(traj.shape[0]) * sc.dt
+    for k in (1, len(steps) // 3, len(steps) // 2, len(steps) - 1):  # "so far" = the prefix's semantics
+        info = steps[k][1]["A"]
+        assert info["spec_robustness"] == pytest.approx(stl.robustness(clauses, t[: k + 1], traj[: k + 1, 0]),
+                                                        abs=1e-12)
+        safe = info["unsafe_steps"] == 0 and info["agent_collisions"] == 0
+        assert info["spec_satisfied"] == (safe and stl.verdict(clauses, t[: k + 1], traj[: k + 1, 0]))
+    final = steps[-1][1]["A"]
+    assert final["spec_satisfied"] == (final["tras_satisfied"] and stl.verdict(sc.agents[0].spec, t, traj[:, 0]))
+    if policy == "stt":
+        assert final["spec_satisfied"] and final["tube_violations"] == 0
+    _agree(sc.agents[0].spec, t, traj[:, 0], sc.dt)
+
+
+@pytest.mark.parametrize("policy", ["go_to_goal", "random"])
+def test_tras_scenarios_keep_tras_satisfied_equal_to_spec_satisfied(policy):
+    from stt_env.scenarios import get_scenario
+    from stt_env.synthesis import reference_tubes
+
+    sc = get_scenario("omni4")
+    _, _, steps = _episode(sc, reference_tubes(sc), policy)
+    for obs, infos in steps:
+        for info in infos.values():
+            assert info["spec_satisfied"] == info["tras_satisfied"]
+
+
+def test_goal_fields_follow_the_earliest_unmet_goal(synthesised):
+    sc, ts = synthesised["until"]
+    env, traj, steps = _episode(sc, ts, "stt")
+    lay = env.observation_layout("A")
+    key, target = sc.agents[0].spec[0].key, sc.agents[0].target
+    first = steps[0][0]["A"]
+    assert np.allclose(first[lay["goal_center"]], key.center)  # the key comes first
+    assert np.allclose(first[lay["goal_half_size"]], key.half_size)
+    last = steps[-1][0]["A"]
+    assert np.allclose(last[lay["goal_center"]], target.center)  # then the target
+    assert np.allclose(last[lay["goal_window"]], [1.0, 1.0])
+    sc0, ts0 = synthesised["reach"]
+    env0, _, steps0 = _episode(sc0, ts0, "go_to_goal")
+    lay0 = env0.observation_layout("A")
+    assert np.allclose(steps0[0][0]["A"][lay0["goal_window"]], np.array([3.0, 5.0]) / sc0.horizon)
+    assert np.allclose(steps0[0][0]["B"][lay0["goal_center"]], sc0.agents[1].target.center)  # no spec: target
+
+
+def test_tras_scenarios_have_no_goal_fields():
+    from stt_env import parallel_env
+
+    assert "goal_center" not in parallel_env("omni4").observation_layout("R1")
+
+
+def test_dense_reward_progress_uses_the_active_goal(synthesised):
+    from stt_env import parallel_env
+
+    sc, ts = synthesised["reach"]
+    env = parallel_env(sc, tubes=ts)
+    env.reset(seed=0)
+    start = env.positions[0].copy()
+    goal = sc.agents[0].spec[0].boxes[0].center  # the reach box, not the target
+    world = (goal - start) / np.linalg.norm(goal - start)
+    th = float(env.headings[0])
+    body = np.array([[np.cos(th), np.sin(th)], [-np.sin(th), np.cos(th)]]) @ world
+    _, rew, _, _, infos = env.step({"A": np.array([*body, 0.0], np.float32), "B": np.zeros(3, np.float32)})
+    end = env.positions[0]
+    info = infos["A"]
+    steps = sc.max_cycles
+    penalty = (info["contact"] != 0) + info["unsafe"] + (not info["in_tube"])
+    d0, d1 = np.linalg.norm(goal - start), np.linalg.norm(goal - end)
+    assert rew["A"] == pytest.approx((d0 - d1) / d0 - penalty / steps, rel=1e-6)
+    t0, t1 = (np.linalg.norm(sc.agents[0].target.center - p) for p in (start, end))
+    assert (d0 - d1) / d0 != pytest.approx((t0 - t1) / t0, rel=1e-3)

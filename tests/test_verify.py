@@ -151,7 +151,7 @@ def test_radius_shifts_slacks_exactly():
 def test_report_helpers():
     rep = verify(_scenario([AgentSpec("a", SW, NE)], [Obstacle(Box((2.8, 0.0), (3.2, 6.0)))]), {"a": _diag()})
     kinds = rep.by_kind()
-    assert set(kinds) == {"start", "target", "arena", "width", "obstacle", "collision"}
+    assert set(kinds) == {"start", "target", "arena", "width", "obstacle", "collision", "spec"}
     assert len(kinds["obstacle"]) == 1 and not kinds["collision"]
     assert rep.worst == rep.violations[0] and rep.worst.amount == pytest.approx(-rep.margin)
     assert "obstacle  a        obstacle 0 at t=5.0000 s by 0.4 m" in str(rep)
