@@ -33,4 +33,5 @@ nav:
   - RL libraries: rl.md
   - CLI: cli.md
   - Benchmark suite: suite.md
+  - STL tasks: stl.md
   - Benchmarks: benchmarks.md

@@ -76,7 +76,7 @@ BAD = [
     ({"reach": B((2, 0.2), (3, 1.2))}, "spec[1].within", "missing"),
     ({"go": B((2, 0.2), (3, 1.2))}, "spec[1]", "none of the keys"),
     ({"reach": B((2.0, 2.0), (2.5, 2.5)), "within": [1, 3]}, "spec[1].reach", "unsafe box 0"),
-    ({"reach": B((4.5, 4.5), (5.0, 5.0)), "within": [1, 3]}, "spec[1].reach", "arena shrunk"),
+    ({"reach": B((4.95, 4.5), (5.0, 5.0)), "within": [1, 3]}, "spec[1].reach", "outside the arena"),
     ({"stay": B((1.0, 1.0), (1.05, 2.0)), "during": [1, 3]}, "spec[1].stay", "min_width"),
     ({"either": [{"either": [{"either": [{"either": [KIND_SPECS["reach"][0]]}]}]}]}, "spec[1].either", "deeper"),
     ({"avoid": [B((2, 0.2), (3, 1.2))], "during": [0, 1]}, "spec[1].avoid", "one box"),

@@ -351,12 +351,13 @@ def check_in_scenario(clauses: Sequence[Clause], agent: str, arena: Box, r: floa
         for name, box in _named_boxes(c):
             if isinstance(c, AvoidUntil) and name == "avoid":
                 continue
-            if not free.contains_box(box):
-                raise SpecError(f"agent {agent!r}: {path}.{name} box {box} is not inside the arena shrunk by "
+            part = free.intersection(box)
+            if part is None:
+                raise SpecError(f"agent {agent!r}: {path}.{name} box {box} is outside the arena shrunk by "
                                 f"the radius r={r}: {free}")
-            if any(box.size < min_width):
+            if any(part.size < min_width):
                 raise SpecError(f"agent {agent!r}: {path}.{name} box {box} is narrower than "
-                                f"min_width={min_width} m")
+                                f"min_width={min_width} m (inside the arena shrunk by r={r})")
             for k, wall in walls:
                 if wall.contains_box(box):
                     raise SpecError(f"agent {agent!r}: {path}.{name} box {box} lies inside unsafe box {k} "

@@ -42,7 +42,9 @@ REACH_CANDIDATES = 5
 #: Candidate witness times of an until's key: T / UNTIL_CANDIDATES, 2 T / ..., T.
 UNTIL_CANDIDATES = 8
 
-#: Pieces of a stay window over a union of boxes, each in one box.
+#: A stay window over a union of boxes is cut into pieces of at most this long (s), at
+#: least :data:`STAY_PIECES` of them, each with the tube inside one box.
+STAY_PIECE_TIME = 0.5
 STAY_PIECES = 8
 
 #: Safety buffer (m) on every row, as in the MILP backend.
@@ -63,7 +65,9 @@ def until_times(horizon: float) -> np.ndarray:
 def stay_pieces(c: Stay) -> np.ndarray:
     """Piece boundaries (s) of a stay window: the window itself for one box."""
     a, b = c.window
-    return np.array([a, b]) if len(c.boxes) == 1 or b <= a else np.linspace(a, b, STAY_PIECES + 1)
+    if len(c.boxes) == 1 or b <= a:
+        return np.array([a, b])
+    return np.linspace(a, b, max(STAY_PIECES, int(np.ceil((b - a) / STAY_PIECE_TIME - 1e-9))) + 1)
 
 
 def cut_times(clauses: Sequence[Clause], horizon: float) -> set[float]:
