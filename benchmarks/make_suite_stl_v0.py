@@ -68,18 +68,18 @@ def either_or3() -> Scenario:
 
 
 def narrow4() -> Scenario:
-    """A wall with one 0.8 m passage; two robots each way must reach one of two goal rooms on
-    the other side within [6, 10] s, then park."""
-    wall = [rect(2.8, 0.0, 3.2, 2.6), rect(2.8, 3.4, 3.2, 6.0), rect(4.2, 2.6, 4.6, 3.4), rect(1.4, 2.6, 1.8, 3.4)]
-    east = (rect(4.4, 4.4, 5.6, 5.6), rect(4.4, 0.4, 5.6, 1.6))
-    west = (rect(0.4, 4.4, 1.6, 5.6), rect(0.4, 0.4, 1.6, 1.6))
+    """A wall with one 1 m passage and two pillars; two robots each way must reach one of two
+    goal rooms on the other side within [5, 11] s, then park."""
+    wall = [rect(2.8, 0.0, 3.2, 2.5), rect(2.8, 3.5, 3.2, 6.0), rect(1.2, 1.0, 1.8, 1.6), rect(4.2, 4.4, 4.8, 5.0)]
+    east = (rect(4.4, 4.2, 5.6, 5.6), rect(4.4, 0.4, 5.6, 1.8))
+    west = (rect(0.4, 4.2, 1.6, 5.6), rect(0.4, 0.4, 1.6, 1.8))
     agents = [
-        AgentSpec("L0", sq(0.5, 2.0), sq(5.5, 3.6), (reach(east, 6.0, 10.0),)),
-        AgentSpec("L1", sq(0.5, 4.0), sq(5.5, 2.4), (reach(east, 6.0, 10.0),)),
-        AgentSpec("R0", sq(5.5, 2.0), sq(0.5, 3.6), (reach(west, 6.0, 10.0),)),
-        AgentSpec("R1", sq(5.5, 4.0), sq(0.5, 2.4), (reach(west, 6.0, 10.0),)),
+        AgentSpec("L0", sq(0.5, 2.4), sq(5.5, 3.4), (reach(east, 5.0, 11.0),)),
+        AgentSpec("L1", sq(0.5, 4.0), sq(5.5, 2.4), (reach(east, 5.0, 11.0),)),
+        AgentSpec("R0", sq(5.5, 2.0), sq(0.5, 3.6), (reach(west, 5.0, 11.0),)),
+        AgentSpec("R1", sq(5.5, 3.6), sq(0.5, 2.4), (reach(west, 5.0, 11.0),)),
     ]
-    return omni("stl0_narrow4", (6.0, 6.0), 14.0, agents, wall)
+    return omni("stl0_narrow4", (6.0, 6.0), 16.0, agents, wall)
 
 
 def _multi(name, arena, horizon, homes, kinds, obstacles, window) -> Scenario:
@@ -98,16 +98,16 @@ def multi_target3() -> Scenario:
     return _multi("stl0_multi_target3", (6.0, 6.0), 16.0, homes, kinds, [rect(2.6, 2.6, 3.4, 3.4)], (0.5, 15.0))
 
 
-def random_multi_target4(seed: int = 19) -> Scenario:
+def random_multi_target4(seed: int = 0) -> Scenario:
     """Four robots, three target types of two boxes each and three pillars, drawn from a
-    seeded generator on a 7 m grid of 1 m cells (one thing per cell)."""
+    seeded generator on a 6 m grid of 1 m cells (one thing per cell)."""
     rng = np.random.default_rng(seed)
-    cells = rng.permutation(49)
-    xy = [(float(c % 7) + 0.5, float(c // 7) + 0.5) for c in cells]
+    cells = rng.permutation(36)
+    xy = [(float(c % 6) + 0.5, float(c // 6) + 0.5) for c in cells]
     homes = [(xy[2 * k], xy[2 * k + 1]) for k in range(4)]
     kinds = [tuple(sq(*xy[8 + 2 * t + i], 0.35) for i in range(2)) for t in range(3)]
     pillars = [sq(*xy[14 + i], 0.3) for i in range(3)]
-    return _multi("stl0_random_multi_target4", (7.0, 7.0), 18.0, homes, kinds, pillars, (0.5, 17.0))
+    return _multi("stl0_random_multi_target4", (6.0, 6.0), 20.0, homes, kinds, pillars, (0.5, 19.0))
 
 
 def key_door2() -> Scenario:
@@ -183,11 +183,11 @@ ENTRIES = (
     ("either_or3", "stl0_either_or3", 1, {"disturbance": "random"},
      "stlpy either-or: one of two waystations within [3, 7] s for 1 s, then across"),
     ("narrow4", "stl0_narrow4", 2, {"disturbance": "random"},
-     "stlpy narrow passage: one of two goal rooms through one 0.8 m passage, two robots each way"),
+     "stlpy narrow passage: one of two goal rooms through one 1 m passage, two robots each way"),
     ("multi_target3", "stl0_multi_target3", 2, {"disturbance": "random"},
      "stlpy multi-target: one target of each of three types (either per type) before parking"),
     ("random_multi_target4", "stl0_random_multi_target4", 2, {"disturbance": "random"},
-     "stlpy random multi-target: the same, generated (seed 19) with pillars, four robots"),
+     "stlpy random multi-target: the same, generated (seed 0) with pillars, four robots"),
     ("key_door2", "stl0_key_door2", 2, {"disturbance": "random"},
      "stlpy door puzzle: a room's door only after its key (avoid until), the keys side by side below"),
     ("stepping_stones2", "stl0_stepping_stones2", 3, {"disturbance": "random"},

@@ -6,18 +6,22 @@ window ends (and each reach candidate's end of stay) to the cuts, so a window is
 run of segments. Every clause becomes a tree of linear requirements, compiled with big-M:
 
 * reach B within [a, b] stay_for d: one binary per (candidate witness time, box); the
-  candidates are :data:`REACH_CANDIDATES` evenly spaced times of [a, b]; the chosen one
-  puts the tube in its box at that time (d = 0: one point, exact) or on the segments of
-  [t, t + d];
-* stay B during [a, b]: on each segment of the window the tube is in one box of B (one
-  binary per box and segment when B is a union);
+  candidates are evenly spaced times of [a, b] (at least :data:`REACH_CANDIDATES`, at most
+  :data:`REACH_SPACING` s apart); the chosen one puts the tube in its box at that instant
+  (d = 0: one basis row, exact) or on the segments of [t, t + d];
+* stay B during [a, b]: on each segment of the window the tube is in B; for a union, the
+  window is cut into pieces (:func:`stay_pieces`) and on each the tube is in one box (one
+  binary per box and piece);
 * avoid B during [a, b]: on each segment, one face of B inflated by r separates the tube
   (one binary per face, as for the scenario's obstacles);
-* avoid B until K: one binary per candidate witness time (every segment end); the chosen
-  one puts the tube in K there and requires "B avoided" on every segment before it, a
-  per-segment binary shared by all candidates;
-* either: one binary per branch, at least one set.
+* avoid B until K: one binary per candidate key time (:func:`until_times`: T / 8, 2 T / 8,
+  ..., T); the chosen one puts the tube in K then and requires "B avoided" on every segment
+  before it, a per-segment binary shared by all candidates;
+* either: one binary per branch, at least one set; requirements under a branch are
+  enforced with big-M on its binary.
 
+The witness candidates depend on the clause and T only, never on the segments, so
+:mod:`stt_env.stl.tube_check` tries the same times first.
 Times after T (the tube held at its box at T) are constraints on the last coefficients.
 In the polish LP (``enc.xref`` set) every choice is fixed to the option the reference
 solution meets with the most slack, so no binaries are added.
@@ -36,8 +40,10 @@ from .clauses import Avoid, AvoidUntil, Clause, Either, Reach, Stay, walk
 
 __all__ = ["cut_times", "encode_agent", "reach_times", "until_times", "stay_pieces"]
 
-#: Candidate witness times per reach window (evenly spaced, both ends included).
+#: Candidate witness times per reach window: evenly spaced, both ends included, at least
+#: this many and at most :data:`REACH_SPACING` seconds apart.
 REACH_CANDIDATES = 5
+REACH_SPACING = 1.0
 
 #: Candidate witness times of an until's key: T / UNTIL_CANDIDATES, 2 T / ..., T.
 UNTIL_CANDIDATES = 8
@@ -54,7 +60,9 @@ BUFFER = 1e-5
 def reach_times(c: Reach) -> np.ndarray:
     """The candidate witness times (s) of a reach clause."""
     a, b = c.window
-    return np.array([a]) if b - a <= 0 else np.linspace(a, b, REACH_CANDIDATES)
+    if b - a <= 0:
+        return np.array([a])
+    return np.linspace(a, b, max(REACH_CANDIDATES, int(np.ceil((b - a) / REACH_SPACING - 1e-9)) + 1))
 
 
 def until_times(horizon: float) -> np.ndarray:
