@@ -38,21 +38,41 @@ def reach(box, a, b, stay=0.0):
 
 
 def omni(name, arena, horizon, agents, obstacles=(), r=0.1):
-    return Scenario(name=name, dynamics="omni", arena=Box((0.0, 0.0), arena), horizon=horizon, dt=DT,
-                    agents=tuple(agents), obstacles=tuple(Obstacle(b) for b in obstacles), agent_radius=r,
-                    min_width=MIN_WIDTH, disturbance=OMNI_W)
+    return Scenario(
+        name=name,
+        dynamics="omni",
+        arena=Box((0.0, 0.0), arena),
+        horizon=horizon,
+        dt=DT,
+        agents=tuple(agents),
+        obstacles=tuple(Obstacle(b) for b in obstacles),
+        agent_radius=r,
+        min_width=MIN_WIDTH,
+        disturbance=OMNI_W,
+    )
 
 
 def reach_avoid4() -> Scenario:
     """Four robots cross diagonally around a pillar, arrive by [6, 8.5] s and stay 1.5 s; each
     keeps off a puddle on its way during [0, 6] s."""
     corners = [(0.5, 0.5), (5.5, 0.5), (5.5, 5.5), (0.5, 5.5)]
-    puddles = [rect(3.6, 1.0, 4.6, 2.0), rect(4.0, 3.6, 5.0, 4.6), rect(1.4, 4.0, 2.4, 5.0), rect(1.0, 1.4, 2.0, 2.4)]
+    puddles = [
+        rect(3.6, 1.0, 4.6, 2.0),
+        rect(4.0, 3.6, 5.0, 4.6),
+        rect(1.4, 4.0, 2.4, 5.0),
+        rect(1.0, 1.4, 2.0, 2.4),
+    ]
     agents = []
     for k in range(4):
         goal = sq(*corners[(k + 2) % 4])
-        agents.append(AgentSpec(f"A{k}", sq(*corners[k]), goal,
-                                (reach(goal, 6.0, 8.5, 1.5), stl.Avoid(puddles[k], (0.0, 6.0)))))
+        agents.append(
+            AgentSpec(
+                f"A{k}",
+                sq(*corners[k]),
+                goal,
+                (reach(goal, 6.0, 8.5, 1.5), stl.Avoid(puddles[k], (0.0, 6.0))),
+            )
+        )
     return omni("stl0_reach_avoid4", (6.0, 6.0), 10.0, agents, [rect(2.5, 2.5, 3.5, 3.5)])
 
 
@@ -61,16 +81,27 @@ def either_or3() -> Scenario:
     pillar) within [3, 7] s and stays there 1 s."""
     north, south = rect(2.4, 4.3, 3.6, 5.5), rect(2.4, 0.5, 3.6, 1.7)
     ys = (1.2, 3.0, 4.8)
-    agents = [AgentSpec(f"E{k}", sq(0.5, y), sq(5.5, ys[2 - k]),
-                        (stl.Either((reach(north, 3.0, 7.0, 1.0), reach(south, 3.0, 7.0, 1.0))),))
-              for k, y in enumerate(ys)]
+    agents = [
+        AgentSpec(
+            f"E{k}",
+            sq(0.5, y),
+            sq(5.5, ys[2 - k]),
+            (stl.Either((reach(north, 3.0, 7.0, 1.0), reach(south, 3.0, 7.0, 1.0))),),
+        )
+        for k, y in enumerate(ys)
+    ]
     return omni("stl0_either_or3", (6.0, 6.0), 12.0, agents, [rect(2.4, 2.2, 3.6, 3.8)])
 
 
 def narrow4() -> Scenario:
     """A wall with one 1 m passage and two pillars; two robots each way must reach one of two
     goal rooms on the other side within [5, 11] s, then park."""
-    wall = [rect(2.8, 0.0, 3.2, 2.5), rect(2.8, 3.5, 3.2, 6.0), rect(1.2, 1.0, 1.8, 1.6), rect(4.2, 4.4, 4.8, 5.0)]
+    wall = [
+        rect(2.8, 0.0, 3.2, 2.5),
+        rect(2.8, 3.5, 3.2, 6.0),
+        rect(1.2, 1.0, 1.8, 1.6),
+        rect(4.2, 4.4, 4.8, 5.0),
+    ]
     east = (rect(4.4, 4.2, 5.6, 5.6), rect(4.4, 0.4, 5.6, 1.8))
     west = (rect(0.4, 4.2, 1.6, 5.6), rect(0.4, 0.4, 1.6, 1.8))
     agents = [
@@ -92,10 +123,21 @@ def _multi(name, arena, horizon, homes, kinds, obstacles, window) -> Scenario:
 
 def multi_target3() -> Scenario:
     """Three robots each visit one target of each of three types (two targets per type)."""
-    kinds = [(sq(1.5, 5.0, 0.4), sq(4.5, 1.0, 0.4)), (sq(4.8, 4.8, 0.4), sq(1.2, 1.2, 0.4)),
-             (sq(3.0, 5.2, 0.4), sq(3.0, 0.8, 0.4))]
+    kinds = [
+        (sq(1.5, 5.0, 0.4), sq(4.5, 1.0, 0.4)),
+        (sq(4.8, 4.8, 0.4), sq(1.2, 1.2, 0.4)),
+        (sq(3.0, 5.2, 0.4), sq(3.0, 0.8, 0.4)),
+    ]
     homes = [((0.5, 3.0), (0.6, 4.2)), ((5.5, 3.0), (5.4, 1.8)), ((2.0, 3.0), (4.0, 3.0))]
-    return _multi("stl0_multi_target3", (6.0, 6.0), 16.0, homes, kinds, [rect(2.6, 2.6, 3.4, 3.4)], (0.5, 15.0))
+    return _multi(
+        "stl0_multi_target3",
+        (6.0, 6.0),
+        16.0,
+        homes,
+        kinds,
+        [rect(2.6, 2.6, 3.4, 3.4)],
+        (0.5, 15.0),
+    )
 
 
 def random_multi_target4(seed: int = 0) -> Scenario:
@@ -114,15 +156,29 @@ def key_door2() -> Scenario:
     """Two rooms at the top, each behind a door in its wall right above its robot; a robot may
     pass its door only after fetching its key from the bottom middle, and must be home in its
     room within [9, 13] s and at t_c."""
-    walls = [rect(0.0, 3.4, 0.8, 3.6), rect(1.6, 3.4, 2.6, 3.6), rect(2.4, 3.6, 2.6, 6.0),
-             rect(3.4, 3.4, 4.4, 3.6), rect(5.2, 3.4, 6.0, 3.6), rect(3.4, 3.6, 3.6, 6.0)]
+    walls = [
+        rect(0.0, 3.4, 0.8, 3.6),
+        rect(1.6, 3.4, 2.6, 3.6),
+        rect(2.4, 3.6, 2.6, 6.0),
+        rect(3.4, 3.4, 4.4, 3.6),
+        rect(5.2, 3.4, 6.0, 3.6),
+        rect(3.4, 3.6, 3.6, 6.0),
+    ]
     doors = (rect(0.8, 3.3, 1.6, 3.7), rect(4.4, 3.3, 5.2, 3.7))
     keys = (rect(2.0, 0.3, 2.8, 1.1), rect(3.2, 0.3, 4.0, 1.1))
     agents = [
-        AgentSpec("K0", sq(1.0, 2.2), sq(1.2, 5.2), (stl.AvoidUntil(doors[0], keys[0]),
-                                                      reach(rect(0.3, 4.2, 2.1, 5.7), 9.0, 13.0))),
-        AgentSpec("K1", sq(5.0, 2.2), sq(4.8, 5.2), (stl.AvoidUntil(doors[1], keys[1]),
-                                                      reach(rect(3.9, 4.2, 5.7, 5.7), 9.0, 13.0))),
+        AgentSpec(
+            "K0",
+            sq(1.0, 2.2),
+            sq(1.2, 5.2),
+            (stl.AvoidUntil(doors[0], keys[0]), reach(rect(0.3, 4.2, 2.1, 5.7), 9.0, 13.0)),
+        ),
+        AgentSpec(
+            "K1",
+            sq(5.0, 2.2),
+            sq(4.8, 5.2),
+            (stl.AvoidUntil(doors[1], keys[1]), reach(rect(3.9, 4.2, 5.7, 5.7), 9.0, 13.0)),
+        ),
     ]
     return omni("stl0_key_door2", (6.0, 6.0), 14.0, agents, walls)
 
@@ -143,6 +199,7 @@ def stepping_stones2() -> Scenario:
 def drone_sequence4() -> Scenario:
     """Four drones visit a high waypoint within [5, 9] s, then a low one over the far side of
     a wall within [11, 15] s and hover there 1 s, then land at their targets by 20 s."""
+
     def b3(c, h=0.2):
         return Box(tuple(v - h for v in c), tuple(v + h for v in c))
 
@@ -152,11 +209,26 @@ def drone_sequence4() -> Scenario:
     for k, (x, y) in enumerate(starts):
         high = Box((1.5, y - 0.4, 1.6), (2.5, y + 0.4, 2.4))
         low = b3((3.0, 4.0 - y, 0.9), 0.3)
-        agents.append(AgentSpec(f"D{k}", b3((x, y, 0.25), 0.15), b3((3.6, 4.0 - y, 0.25), 0.15),
-                                (reach(high, 5.0, 9.0), reach(low, 11.0, 15.0, 1.0))))
-    return Scenario(name="stl0_drone_sequence4", dynamics="drone", arena=Box((0.0, 0.0, 0.0), (4.0, 4.0, 3.0)),
-                    horizon=20.0, dt=DT, agents=tuple(agents), obstacles=(wall,), agent_radius=0.1,
-                    min_width=MIN_WIDTH, disturbance=DRONE_W)
+        agents.append(
+            AgentSpec(
+                f"D{k}",
+                b3((x, y, 0.25), 0.15),
+                b3((3.6, 4.0 - y, 0.25), 0.15),
+                (reach(high, 5.0, 9.0), reach(low, 11.0, 15.0, 1.0)),
+            )
+        )
+    return Scenario(
+        name="stl0_drone_sequence4",
+        dynamics="drone",
+        arena=Box((0.0, 0.0, 0.0), (4.0, 4.0, 3.0)),
+        horizon=20.0,
+        dt=DT,
+        agents=tuple(agents),
+        obstacles=(wall,),
+        agent_radius=0.1,
+        min_width=MIN_WIDTH,
+        disturbance=DRONE_W,
+    )
 
 
 def patrol8() -> Scenario:
@@ -166,54 +238,132 @@ def patrol8() -> Scenario:
     agents = []
     for k in range(4):
         y = 1.5 + 1.6 * k
-        agents.append(AgentSpec(f"E{k}", sq(0.5, y), sq(7.5, 8.0 - y),
-                                (reach(sq(2.0, y, 0.35), 2.0, 6.0), stl.Avoid(plaza, (5.0, 8.0)))))
-        agents.append(AgentSpec(f"N{k}", sq(y, 0.5), sq(8.0 - y, 7.5), (reach(sq(y, 2.0, 0.35), 2.0, 6.0),)))
+        agents.append(
+            AgentSpec(
+                f"E{k}",
+                sq(0.5, y),
+                sq(7.5, 8.0 - y),
+                (reach(sq(2.0, y, 0.35), 2.0, 6.0), stl.Avoid(plaza, (5.0, 8.0))),
+            )
+        )
+        agents.append(
+            AgentSpec(f"N{k}", sq(y, 0.5), sq(8.0 - y, 7.5), (reach(sq(y, 2.0, 0.35), 2.0, 6.0),))
+        )
     return omni("stl0_patrol8", (8.0, 8.0), 14.0, agents)
 
 
-BUILDERS = (reach_avoid4, either_or3, narrow4, multi_target3, random_multi_target4, key_door2,
-            stepping_stones2, drone_sequence4, patrol8)
+BUILDERS = (
+    reach_avoid4,
+    either_or3,
+    narrow4,
+    multi_target3,
+    random_multi_target4,
+    key_door2,
+    stepping_stones2,
+    drone_sequence4,
+    patrol8,
+)
 
 #: (entry, builder, level, env options, what it tests); entry k has episode seeds 5000 + 100 k + i.
 ENTRIES = (
-    ("reach_avoid4", "stl0_reach_avoid4", 1, {"disturbance": "random"},
-     "stlpy reach-avoid: reach the opposite corner in [6, 8.5] s and stay 1.5 s, off a private puddle "
-     "during [0, 6] s, around a pillar"),
-    ("either_or3", "stl0_either_or3", 1, {"disturbance": "random"},
-     "stlpy either-or: one of two waystations within [3, 7] s for 1 s, then across"),
-    ("narrow4", "stl0_narrow4", 2, {"disturbance": "random"},
-     "stlpy narrow passage: one of two goal rooms through one 1 m passage, two robots each way"),
-    ("multi_target3", "stl0_multi_target3", 2, {"disturbance": "random"},
-     "stlpy multi-target: one target of each of three types (either per type) before parking"),
-    ("random_multi_target4", "stl0_random_multi_target4", 2, {"disturbance": "random"},
-     "stlpy random multi-target: the same, generated (seed 0) with pillars, four robots"),
-    ("key_door2", "stl0_key_door2", 2, {"disturbance": "random"},
-     "stlpy door puzzle: a room's door only after its key (avoid until), the keys side by side below"),
-    ("stepping_stones2", "stl0_stepping_stones2", 3, {"disturbance": "random"},
-     "stlpy stepping stones: always inside a union of 13 overlapping stones, two robots crossing"),
-    ("drone_sequence4", "stl0_drone_sequence4", 3, {"disturbance": "random"},
-     "sequence with windows: four drones visit a high then a low waypoint (hover 1 s) over a wall"),
-    ("patrol8", "stl0_patrol8", 3, {"disturbance": "random"},
-     "eight robots: checkpoints in windows, a plaza closed in [5, 8] s for four of them"),
+    (
+        "reach_avoid4",
+        "stl0_reach_avoid4",
+        1,
+        {"disturbance": "random"},
+        (
+            "stlpy reach-avoid: reach the opposite corner in [6, 8.5] s and stay 1.5 s, off a private puddle "
+            "during [0, 6] s, around a pillar"
+        ),
+    ),
+    (
+        "either_or3",
+        "stl0_either_or3",
+        1,
+        {"disturbance": "random"},
+        "stlpy either-or: one of two waystations within [3, 7] s for 1 s, then across",
+    ),
+    (
+        "narrow4",
+        "stl0_narrow4",
+        2,
+        {"disturbance": "random"},
+        "stlpy narrow passage: one of two goal rooms through one 1 m passage, two robots each way",
+    ),
+    (
+        "multi_target3",
+        "stl0_multi_target3",
+        2,
+        {"disturbance": "random"},
+        "stlpy multi-target: one target of each of three types (either per type) before parking",
+    ),
+    (
+        "random_multi_target4",
+        "stl0_random_multi_target4",
+        2,
+        {"disturbance": "random"},
+        "stlpy random multi-target: the same, generated (seed 0) with pillars, four robots",
+    ),
+    (
+        "key_door2",
+        "stl0_key_door2",
+        2,
+        {"disturbance": "random"},
+        "stlpy door puzzle: a room's door only after its key (avoid until), the keys side by side below",
+    ),
+    (
+        "stepping_stones2",
+        "stl0_stepping_stones2",
+        3,
+        {"disturbance": "random"},
+        "stlpy stepping stones: always inside a union of 13 overlapping stones, two robots crossing",
+    ),
+    (
+        "drone_sequence4",
+        "stl0_drone_sequence4",
+        3,
+        {"disturbance": "random"},
+        "sequence with windows: four drones visit a high then a low waypoint (hover 1 s) over a wall",
+    ),
+    (
+        "patrol8",
+        "stl0_patrol8",
+        3,
+        {"disturbance": "random"},
+        "eight robots: checkpoints in windows, a plaza closed in [5, 8] s for four of them",
+    ),
 )
 
 
 def manifest(by_name: dict[str, Scenario]) -> dict:
     entries = []
     for k, (name, scenario, level, env, tests) in enumerate(ENTRIES):
-        entries.append({"name": name, "level": level, "scenario": f"{scenario}.json",
-                        "tubes": f"{scenario}.tubes.json", "scenario_digest": by_name[scenario].digest(),
-                        "env": env, "seed": 5000 + 100 * k, "tests": tests})
-    return {"format": "stt_env.suite/1", "name": "stl-v0",
-            "description": "9 STL tasks (issue 19): multi-agent versions of stlpy's seven benchmarks, a drone "
-                           "sequence and an eight-robot patrol; disturbance 10 % of the action bound",
-            "entries": entries}
+        entries.append(
+            {
+                "name": name,
+                "level": level,
+                "scenario": f"{scenario}.json",
+                "tubes": f"{scenario}.tubes.json",
+                "scenario_digest": by_name[scenario].digest(),
+                "env": env,
+                "seed": 5000 + 100 * k,
+                "tests": tests,
+            }
+        )
+    return {
+        "format": "stt_env.suite/1",
+        "name": "stl-v0",
+        "description": "9 STL tasks (issue 19): multi-agent versions of stlpy's seven benchmarks, a drone "
+        "sequence and an eight-robot patrol; disturbance 10 % of the action bound",
+        "entries": entries,
+    }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "stt_env/data/suites/stl-v0"))
+    ap.add_argument(
+        "--out", default=str(Path(__file__).resolve().parents[1] / "stt_env/data/suites/stl-v0")
+    )
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -35,28 +35,50 @@ def spec_success(entry, rec) -> bool:
     keep = ~np.isnan(traj).any(axis=(1, 2))
     traj = traj[keep]
     t = np.arange(traj.shape[0]) * sc.dt
-    return all(stl.verdict(stl.agent_clauses(sc, a.name), t, traj[:, j]) for j, a in enumerate(sc.agents))
+    return all(
+        stl.verdict(stl.agent_clauses(sc, a.name), t, traj[:, j]) for j, a in enumerate(sc.agents)
+    )
 
 
 def run(entries, policies, episodes: int) -> list[dict]:
     rows = []
     for e in entries:
         tubes = e.tubes()
-        row = {"entry": e.name, "agents": len(e.scenario.agents), "dynamics": e.scenario.dynamics,
-               "level": e.level}
+        row = {
+            "entry": e.name,
+            "agents": len(e.scenario.agents),
+            "dynamics": e.scenario.dynamics,
+            "level": e.level,
+        }
         for p in policies:
             t0 = time.perf_counter()
-            res = evaluate(p, e.scenario, episodes=episodes, seed=e.seed, num_envs=episodes,
-                           record_trajectories=True, tubes=tubes, progress=False, **e.env)
+            res = evaluate(
+                p,
+                e.scenario,
+                episodes=episodes,
+                seed=e.seed,
+                num_envs=episodes,
+                record_trajectories=True,
+                tubes=tubes,
+                progress=False,
+                **e.env,
+            )
             ok = [spec_success(e, r) for r in res.records]
-            row[p] = {"spec_success_rate": float(np.mean(ok)),
-                      "tras_success_rate": float(res.summary["tras_success_rate"]),
-                      "tube_violation_episodes": int(sum(r.out_of_tube_fraction > 0 for r in res.records)),
-                      "errors": int(sum(r.error is not None for r in res.records)),
-                      "seconds": round(time.perf_counter() - t0, 1)}
-            print(f"{e.name:<22} {p:<16} spec {row[p]['spec_success_rate']:6.1%}  "
-                  f"T-RAS {row[p]['tras_success_rate']:6.1%}  out-of-tube episodes "
-                  f"{row[p]['tube_violation_episodes']:3d}  ({row[p]['seconds']} s)", flush=True)
+            row[p] = {
+                "spec_success_rate": float(np.mean(ok)),
+                "tras_success_rate": float(res.summary["tras_success_rate"]),
+                "tube_violation_episodes": int(
+                    sum(r.out_of_tube_fraction > 0 for r in res.records)
+                ),
+                "errors": int(sum(r.error is not None for r in res.records)),
+                "seconds": round(time.perf_counter() - t0, 1),
+            }
+            print(
+                f"{e.name:<22} {p:<16} spec {row[p]['spec_success_rate']:6.1%}  "
+                f"T-RAS {row[p]['tras_success_rate']:6.1%}  out-of-tube episodes "
+                f"{row[p]['tube_violation_episodes']:3d}  ({row[p]['seconds']} s)",
+                flush=True,
+            )
         rows.append(row)
     return rows
 
@@ -67,7 +89,9 @@ def table(rows, policies) -> str:
     lines = [head, sep]
     for r in rows:
         cells = [f"{r[p]['spec_success_rate']:.0%}" for p in policies]
-        lines.append(f"| {r['entry']} | {r['agents']} | {r['dynamics']} | " + " | ".join(cells) + " |")
+        lines.append(
+            f"| {r['entry']} | {r['agents']} | {r['dynamics']} | " + " | ".join(cells) + " |"
+        )
     return "\n".join(lines)
 
 
@@ -77,7 +101,9 @@ def main() -> None:
     ap.add_argument("--policies", nargs="*", default=list(POLICIES))
     ap.add_argument("--entries", nargs="*", default=None)
     ap.add_argument("--json", default=None, help="write the rows here")
-    ap.add_argument("--figure", default=None, help="draw the key_door2 tubes with their clause windows here")
+    ap.add_argument(
+        "--figure", default=None, help="draw the key_door2 tubes with their clause windows here"
+    )
     args = ap.parse_args()
     suite = get_suite("stl-v0")
     entries = suite.select(args.entries)
@@ -87,16 +113,28 @@ def main() -> None:
 
         e = suite.entry("key_door2")
         tubes = e.tubes()
-        res = evaluate("stt", e.scenario, episodes=1, seed=e.seed, record_trajectories=True, tubes=tubes, **e.env)
+        res = evaluate(
+            "stt",
+            e.scenario,
+            episodes=1,
+            seed=e.seed,
+            record_trajectories=True,
+            tubes=tubes,
+            **e.env,
+        )
         wit = verify(e.scenario, tubes).witnesses
-        plot_spec_tubes(e.scenario, tubes, "K0", res.records[0].trajectory[:, 0], args.figure, wit["K0"])
+        plot_spec_tubes(
+            e.scenario, tubes, "K0", res.records[0].trajectory[:, 0], args.figure, wit["K0"]
+        )
     t0 = time.perf_counter()
     rows = run(entries, args.policies, args.episodes)
     print(f"\n{args.episodes} episodes per cell, {time.perf_counter() - t0:.0f} s\n")
     print(table(rows, args.policies))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps({"episodes": args.episodes, "rows": rows}, indent=1) + "\n")
+        Path(args.json).write_text(
+            json.dumps({"episodes": args.episodes, "rows": rows}, indent=1) + "\n"
+        )
 
 
 if __name__ == "__main__":

@@ -15,37 +15,67 @@ from stt_env.geometry import Box
 from stt_env.scenarios import Scenario
 from stt_env.stl.rtamt_text import rtamt_formula, variables
 from stt_env.stl.tube_check import check_clause
-from stt_env.tubes import Tube, TubeSet
+from stt_env.tubes import Tube
 from stt_env.verification import verify
 
-B = lambda lo, hi: {"lo": list(lo), "hi": list(hi)}  # noqa: E731
+B = lambda lo, hi: {"lo": list(lo), "hi": list(hi)}
 
 #: One spec per clause kind (2-D, 5 m arena, 10 s), all feasible from the start box below.
 KIND_SPECS = {
     "reach": [{"reach": B((2.0, 0.2), (3.0, 1.2)), "within": [3.0, 5.0]}],
     "reach_stay": [{"reach": B((2.0, 0.2), (3.0, 1.2)), "within": [3.0, 5.0], "stay_for": 1.0}],
     "stay": [{"stay": B((1.5, 0.1), (4.0, 2.0)), "during": [4.0, 6.0]}],
-    "stay_union": [{"stay": [B((0.1, 0.1), (1.5, 1.5)), B((1.3, 0.1), (3.0, 1.5))], "during": [0.0, 6.0]}],
+    "stay_union": [
+        {"stay": [B((0.1, 0.1), (1.5, 1.5)), B((1.3, 0.1), (3.0, 1.5))], "during": [0.0, 6.0]}
+    ],
     "avoid": [{"avoid": B((1.5, 0.0), (3.0, 2.5)), "during": [0.0, 10.0]}],
     "until": [{"avoid": B((3.4, 3.4), (4.9, 4.9)), "until": B((3.8, 0.3), (4.6, 1.2))}],
-    "either": [{"either": [{"stay": B((3.5, 0.2), (4.8, 1.5)), "during": [6.0, 7.0]},
-                           {"stay": B((0.2, 3.5), (1.5, 4.8)), "during": [6.0, 7.0]}]}],
+    "either": [
+        {
+            "either": [
+                {"stay": B((3.5, 0.2), (4.8, 1.5)), "during": [6.0, 7.0]},
+                {"stay": B((0.2, 3.5), (1.5, 4.8)), "during": [6.0, 7.0]},
+            ]
+        }
+    ],
 }
 
 
 def _scenario(spec, n_agents: int = 1, **kw) -> Scenario:
-    agents = [{"name": "A", "start": B((0.2, 0.2), (0.7, 0.7)), "target": B((4.0, 4.0), (4.6, 4.6)), "spec": spec}]
+    agents = [
+        {
+            "name": "A",
+            "start": B((0.2, 0.2), (0.7, 0.7)),
+            "target": B((4.0, 4.0), (4.6, 4.6)),
+            "spec": spec,
+        }
+    ]
     if n_agents > 1:
-        agents.append({"name": "B", "start": B((4.2, 0.2), (4.7, 0.7)), "target": B((0.3, 4.0), (0.9, 4.6))})
-    data = {"name": "stl_test", "dynamics": "omni", "arena": B((0, 0), (5, 5)), "horizon": 10.0, "dt": 0.02,
-            "agent_radius": 0.1, "disturbance": 0.02, "agents": agents, **kw}
+        agents.append(
+            {"name": "B", "start": B((4.2, 0.2), (4.7, 0.7)), "target": B((0.3, 4.0), (0.9, 4.6))}
+        )
+    data = {
+        "name": "stl_test",
+        "dynamics": "omni",
+        "arena": B((0, 0), (5, 5)),
+        "horizon": 10.0,
+        "dt": 0.02,
+        "agent_radius": 0.1,
+        "disturbance": 0.02,
+        "agents": agents,
+        **kw,
+    }
     return Scenario.from_dict(data)
 
 
 # -- the language ------------------------------------------------------------------------------
 def test_spec_round_trips_and_digest_of_tras_unchanged():
-    sc = _scenario(KIND_SPECS["reach_stay"] + KIND_SPECS["until"] + KIND_SPECS["either"]
-                   + KIND_SPECS["stay_union"])
+    sc = _scenario(
+        KIND_SPECS["reach_stay"]
+        + KIND_SPECS["until"]
+        + KIND_SPECS["either"]
+        + KIND_SPECS["stay_union"]
+    )
     again = Scenario.from_dict(json.loads(json.dumps(sc.to_dict())))
     assert again == sc and again.digest() == sc.digest()
     data = sc.to_dict()
@@ -68,7 +98,11 @@ BAD = [
     ({"reach": B((2, 0.2), (3, 1.2)), "within": [5, 3]}, "spec[1].within", "b < a"),
     ({"reach": B((2, 0.2), (3, 1.2)), "within": [-1, 3]}, "spec[1].within", "before 0"),
     ({"reach": B((2, 0.2), (3, 1.2)), "within": [1, 3], "soon": 1}, "spec[1].soon", "unknown key"),
-    ({"reach": B((2, 0.2), (3, 1.2)), "within": [1, 3], "stay_for": -1}, "spec[1].stay_for", ">= 0"),
+    (
+        {"reach": B((2, 0.2), (3, 1.2)), "within": [1, 3], "stay_for": -1},
+        "spec[1].stay_for",
+        ">= 0",
+    ),
     ({"either": []}, "spec[1].either", "non-empty"),
     ({"stay": B((2, 0.2, 0), (3, 1.2, 1)), "during": [1, 3]}, "spec[1].stay", "3-D"),
     ({"avoid": B((2, 0.2), (3, 1.2))}, "spec[1].during", "missing"),
@@ -78,7 +112,11 @@ BAD = [
     ({"reach": B((2.0, 2.0), (2.5, 2.5)), "within": [1, 3]}, "spec[1].reach", "unsafe box 0"),
     ({"reach": B((4.95, 4.5), (5.0, 5.0)), "within": [1, 3]}, "spec[1].reach", "outside the arena"),
     ({"stay": B((1.0, 1.0), (1.05, 2.0)), "during": [1, 3]}, "spec[1].stay", "min_width"),
-    ({"either": [{"either": [{"either": [{"either": [KIND_SPECS["reach"][0]]}]}]}]}, "spec[1].either", "deeper"),
+    (
+        {"either": [{"either": [{"either": [{"either": [KIND_SPECS["reach"][0]]}]}]}]},
+        "spec[1].either",
+        "deeper",
+    ),
     ({"avoid": [B((2, 0.2), (3, 1.2))], "during": [0, 1]}, "spec[1].avoid", "one box"),
     ({"reach": B((2, 0.2), (3, 1.2)), "within": [1, "3"]}, "spec[1].within[1]", "number"),
 ]
@@ -136,7 +174,9 @@ def test_semantics_equal_rtamt_on_random_walks(kind):
     signs = []
     for seed in range(25):
         rng = np.random.default_rng(seed)
-        y = np.clip(np.cumsum(rng.normal(0, 0.25, (101, 2)), axis=0) + rng.uniform(0.3, 4.7, 2), 0, 5)
+        y = np.clip(
+            np.cumsum(rng.normal(0, 0.25, (101, 2)), axis=0) + rng.uniform(0.3, 4.7, 2), 0, 5
+        )
         signs.append(_agree(clauses, t, y, dt) > 0)
     assert not all(signs)  # random walks break the clause at least once
 
@@ -149,7 +189,7 @@ def _moving_tube(x0: float, v: float, T: float = 10.0, y=(0.2, 0.8), w: float = 
     return Tube(np.array(lower), np.array(upper), T)
 
 
-# the tube [0.5 t, 0.5 t + 0.4] is inside [2, 3] for t in [4, 5.2] and clear of it (by r = 0.1) before 3.4
+# the tube [0.5 t, 0.5 t + 0.4] is inside [2, 3] for t in [4, 5.2], clear of it (by r = 0.1) before 3.4
 TUBE = _moving_tube(0.0, 0.5)
 BOX = Box((2.0, 0.0), (3.0, 1.0))
 R = 0.1
@@ -193,7 +233,9 @@ def test_door_entered_before_its_key_is_caught():
     assert not _holds(stl.AvoidUntil(BOX, key))  # the door [2, 3] comes first
     early_key = Box((0.9, 0.0), (1.8, 1.0))  # in it over [1.8, 2.8], before the door
     assert _holds(stl.AvoidUntil(BOX, early_key))
-    assert not _holds(stl.AvoidUntil(Box((0.8, 0.0), (0.85, 1.0)), early_key))  # met at t = 1.0 < 1.8
+    assert not _holds(
+        stl.AvoidUntil(Box((0.8, 0.0), (0.85, 1.0)), early_key)
+    )  # met at t = 1.0 < 1.8
 
 
 def test_either_needs_one_branch():
@@ -302,10 +344,9 @@ def test_copy_of_spec_agent_is_equal():
     assert copy.deepcopy(sc) == sc
 
 
-# -- the environment's monitor ----------------------------------------------------------------------
+# -- the environment's monitor -------------------------------------------------------------------
 def _episode(sc, ts, policy: str, seed: int = 1):
     from baselines import make_policy
-
     from stt_env import parallel_env
 
     env = parallel_env(sc, tubes=ts)
@@ -324,17 +365,27 @@ def _episode(sc, ts, policy: str, seed: int = 1):
 @pytest.mark.parametrize("policy", ["stt", "go_to_goal", "random"])
 def test_env_infos_equal_the_offline_semantics_every_step(synthesised, kind, policy):
     sc, ts = synthesised[kind]
-    env, traj, steps = _episode(sc, ts, policy)
+    _env, traj, steps = _episode(sc, ts, policy)
     clauses = stl.agent_clauses(sc, "A")
     t = np.arange(traj.shape[0]) * sc.dt
-    for k in (1, len(steps) // 3, len(steps) // 2, len(steps) - 1):  # "so far" = the prefix's semantics
+    for k in (
+        1,
+        len(steps) // 3,
+        len(steps) // 2,
+        len(steps) - 1,
+    ):  # "so far" = the prefix's semantics
         info = steps[k][1]["A"]
-        assert info["spec_robustness"] == pytest.approx(stl.robustness(clauses, t[: k + 1], traj[: k + 1, 0]),
-                                                        abs=1e-12)
+        assert info["spec_robustness"] == pytest.approx(
+            stl.robustness(clauses, t[: k + 1], traj[: k + 1, 0]), abs=1e-12
+        )
         safe = info["unsafe_steps"] == 0 and info["agent_collisions"] == 0
-        assert info["spec_satisfied"] == (safe and stl.verdict(clauses, t[: k + 1], traj[: k + 1, 0]))
+        assert info["spec_satisfied"] == (
+            safe and stl.verdict(clauses, t[: k + 1], traj[: k + 1, 0])
+        )
     final = steps[-1][1]["A"]
-    assert final["spec_satisfied"] == (final["tras_satisfied"] and stl.verdict(sc.agents[0].spec, t, traj[:, 0]))
+    assert final["spec_satisfied"] == (
+        final["tras_satisfied"] and stl.verdict(sc.agents[0].spec, t, traj[:, 0])
+    )
     if policy == "stt":
         assert final["spec_satisfied"] and final["tube_violations"] == 0
     _agree(sc.agents[0].spec, t, traj[:, 0], sc.dt)
@@ -354,7 +405,7 @@ def test_tras_scenarios_keep_tras_satisfied_equal_to_spec_satisfied(policy):
 
 def test_goal_fields_follow_the_earliest_unmet_goal(synthesised):
     sc, ts = synthesised["until"]
-    env, traj, steps = _episode(sc, ts, "stt")
+    env, _traj, steps = _episode(sc, ts, "stt")
     lay = env.observation_layout("A")
     key, target = sc.agents[0].spec[0].key, sc.agents[0].target
     first = steps[0][0]["A"]
@@ -367,7 +418,9 @@ def test_goal_fields_follow_the_earliest_unmet_goal(synthesised):
     env0, _, steps0 = _episode(sc0, ts0, "go_to_goal")
     lay0 = env0.observation_layout("A")
     assert np.allclose(steps0[0][0]["A"][lay0["goal_window"]], np.array([3.0, 5.0]) / sc0.horizon)
-    assert np.allclose(steps0[0][0]["B"][lay0["goal_center"]], sc0.agents[1].target.center)  # no spec: target
+    assert np.allclose(
+        steps0[0][0]["B"][lay0["goal_center"]], sc0.agents[1].target.center
+    )  # no spec: target
 
 
 def test_tras_scenarios_have_no_goal_fields():
@@ -387,7 +440,9 @@ def test_dense_reward_progress_uses_the_active_goal(synthesised):
     world = (goal - start) / np.linalg.norm(goal - start)
     th = float(env.headings[0])
     body = np.array([[np.cos(th), np.sin(th)], [-np.sin(th), np.cos(th)]]) @ world
-    _, rew, _, _, infos = env.step({"A": np.array([*body, 0.0], np.float32), "B": np.zeros(3, np.float32)})
+    _, rew, _, _, infos = env.step(
+        {"A": np.array([*body, 0.0], np.float32), "B": np.zeros(3, np.float32)}
+    )
     end = env.positions[0]
     info = infos["A"]
     steps = sc.max_cycles

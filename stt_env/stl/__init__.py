@@ -26,9 +26,22 @@ from .clauses import (
 from .semantics import clause_robustness, robustness, verdict
 
 __all__ = [
-    "Reach", "Stay", "Avoid", "AvoidUntil", "Either", "Clause", "SpecError", "MAX_DEPTH",
-    "parse_spec", "spec_to_json", "spec_horizon", "tras_clauses", "agent_clauses",
-    "robustness", "verdict", "clause_robustness",
+    "MAX_DEPTH",
+    "Avoid",
+    "AvoidUntil",
+    "Clause",
+    "Either",
+    "Reach",
+    "SpecError",
+    "Stay",
+    "agent_clauses",
+    "clause_robustness",
+    "parse_spec",
+    "robustness",
+    "spec_horizon",
+    "spec_to_json",
+    "tras_clauses",
+    "verdict",
 ]
 
 

@@ -23,16 +23,34 @@ it during [t_c, t_c + stay_time]. An agent with both keeps that pair and adds it
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any, Iterator, Sequence, Union
+from typing import Any
 
 from ..geometry import Box
 from ..validate import number, show
 
 __all__ = [
-    "Reach", "Stay", "Avoid", "AvoidUntil", "Either", "Clause", "MAX_DEPTH", "KINDS",
-    "parse_spec", "spec_to_json", "clause_horizon", "spec_horizon", "tras_clauses", "walk",
-    "SpecError", "as_spec", "kind_of", "check_dims", "check_in_scenario", "clause_to_json",
+    "KINDS",
+    "MAX_DEPTH",
+    "Avoid",
+    "AvoidUntil",
+    "Clause",
+    "Either",
+    "Reach",
+    "SpecError",
+    "Stay",
+    "as_spec",
+    "check_dims",
+    "check_in_scenario",
+    "clause_horizon",
+    "clause_to_json",
+    "kind_of",
+    "parse_spec",
+    "spec_horizon",
+    "spec_to_json",
+    "tras_clauses",
+    "walk",
 ]
 
 #: Deepest nesting of ``either`` accepted (an ``either`` inside an ``either`` is depth 2).
@@ -139,19 +157,21 @@ class AvoidUntil:
 class Either:
     """At least one of ``clauses`` holds."""
 
-    clauses: tuple["Clause", ...]
+    clauses: tuple[Clause, ...]
 
     def __post_init__(self) -> None:
         cl = tuple(self.clauses) if isinstance(self.clauses, (list, tuple)) else None
         if not cl:
-            raise SpecError(f"Either.clauses must be a non-empty list of clauses, got {self.clauses!r}")
+            raise SpecError(
+                f"Either.clauses must be a non-empty list of clauses, got {self.clauses!r}"
+            )
         bad = [c for c in cl if not isinstance(c, CLAUSE_TYPES)]
         if bad:
             raise SpecError(f"Either.clauses holds a non-clause {bad[0]!r}")
         object.__setattr__(self, "clauses", cl)
 
 
-Clause = Union[Reach, Stay, Avoid, AvoidUntil, Either]
+Clause = Reach | Stay | Avoid | AvoidUntil | Either
 CLAUSE_TYPES = (Reach, Stay, Avoid, AvoidUntil, Either)
 
 
@@ -165,30 +185,43 @@ _FORMS = {  # first key -> (required keys, optional keys)
 
 def _parse(data: Any, where: str, depth: int) -> Clause:
     if not isinstance(data, dict):
-        raise SpecError(f"{where} must be a clause object with one of the keys {list(KINDS[:3])} "
-                        f"or 'either', got {show(data)}")
+        raise SpecError(
+            f"{where} must be a clause object with one of the keys {list(KINDS[:3])} "
+            f"or 'either', got {show(data)}"
+        )
     if "avoid" in data:
         second = "until" if "until" in data else "during"
         required, optional = ("avoid", second), ()
     else:
         kind = next((k for k in _FORMS if k in data), None)
         if kind is None:
-            raise SpecError(f"{where} has none of the keys ['reach', 'stay', 'avoid', 'either']: "
-                            f"got keys {sorted(map(str, data))}")
+            raise SpecError(
+                f"{where} has none of the keys ['reach', 'stay', 'avoid', 'either']: "
+                f"got keys {sorted(map(str, data))}"
+            )
         required, optional = _FORMS[kind]
     for key in required:
         if key not in data:
-            raise SpecError(f"{where}.{key} is missing (a {required[0]!r} clause needs {list(required)})")
+            raise SpecError(
+                f"{where}.{key} is missing (a {required[0]!r} clause needs {list(required)})"
+            )
     unknown = sorted(str(k) for k in data if k not in required + optional)
     if unknown:
-        raise SpecError(f"{where}.{unknown[0]}: unknown key for a {required[0]!r} clause "
-                        f"(known keys: {list(required + optional)})")
+        raise SpecError(
+            f"{where}.{unknown[0]}: unknown key for a {required[0]!r} clause "
+            f"(known keys: {list(required + optional)})"
+        )
     try:
         if required[0] == "reach":
-            return Reach(_boxes(data["reach"], f"{where}.reach"), _window(data["within"], f"{where}.within"),
-                         _stay_for(data.get("stay_for", 0.0), f"{where}.stay_for"))
+            return Reach(
+                _boxes(data["reach"], f"{where}.reach"),
+                _window(data["within"], f"{where}.within"),
+                _stay_for(data.get("stay_for", 0.0), f"{where}.stay_for"),
+            )
         if required[0] == "stay":
-            return Stay(_boxes(data["stay"], f"{where}.stay"), _window(data["during"], f"{where}.during"))
+            return Stay(
+                _boxes(data["stay"], f"{where}.stay"), _window(data["during"], f"{where}.during")
+            )
         if required[0] == "avoid":
             box = _single(data["avoid"], f"{where}.avoid")
             if second == "until":
@@ -240,7 +273,7 @@ def parse_spec(data: Any, agent: str, dim: int | None = None) -> tuple[Clause, .
 
 
 def as_spec(value: Any, agent: str) -> tuple[Clause, ...]:
-    """``value`` (a sequence of clauses) as a tuple; :class:`SpecError` naming the first non-clause."""
+    """``value`` (a sequence of clauses) as a tuple; :class:`SpecError` naming a non-clause."""
     if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__iter__"):
         raise SpecError(f"agent {agent!r}: spec must be a list of clauses, got {value!r}")
     out = tuple(value)
@@ -255,7 +288,9 @@ def check_dims(clauses: Sequence[Clause], agent: str, dim: int) -> None:
     for path, clause in walk(clauses):
         for key, box in _named_boxes(clause):
             if box.dim != dim:
-                raise SpecError(f"agent {agent!r}: {path}.{key} is {box.dim}-D but the arena is {dim}-D")
+                raise SpecError(
+                    f"agent {agent!r}: {path}.{key} is {box.dim}-D but the arena is {dim}-D"
+                )
 
 
 def _named_boxes(clause: Clause) -> Iterator[tuple[str, Box]]:
@@ -272,7 +307,9 @@ def _named_boxes(clause: Clause) -> Iterator[tuple[str, Box]]:
 
 def kind_of(clause: Clause) -> str:
     """The clause's kind: reach, stay, avoid, until or either."""
-    return {Reach: "reach", Stay: "stay", Avoid: "avoid", AvoidUntil: "until", Either: "either"}[type(clause)]
+    return {Reach: "reach", Stay: "stay", Avoid: "avoid", AvoidUntil: "until", Either: "either"}[
+        type(clause)
+    ]
 
 
 def walk(clauses: Sequence[Clause], prefix: str = "spec") -> Iterator[tuple[str, Clause]]:
@@ -331,21 +368,33 @@ def tras_clauses(target: Box, t_c: float, stay_time: float = 0.0) -> tuple[Claus
     return (Reach((target,), (t_c, t_c)), Stay((target,), (t_c, t_c + stay_time)))
 
 
-def check_in_scenario(clauses: Sequence[Clause], agent: str, arena: Box, r: float, min_width: float,
-                      obstacles: Sequence[Any], end: float) -> None:
+def check_in_scenario(
+    clauses: Sequence[Clause],
+    agent: str,
+    arena: Box,
+    r: float,
+    min_width: float,
+    obstacles: Sequence[Any],
+    end: float,
+) -> None:
     """:class:`SpecError` for a spec that no agent of this scenario can meet, named by clause
     and key: a box of the wrong dimension, a time after the task's ``end`` (s), a reach or stay
     box outside the arena shrunk by ``r`` or narrower than ``min_width``, or a reach box inside a
     static unsafe box (``obstacles``: :class:`~stt_env.scenarios.Obstacle`) active all the time."""
     check_dims(clauses, agent, arena.dim)
     free = arena.inflated(-r)
-    walls = [(k, ob.box.inflated(r)) for k, ob in enumerate(obstacles)
-             if not ob.moving and ob.active[0] <= 0.0 and ob.active[1] >= end]
+    walls = [
+        (k, ob.box.inflated(r))
+        for k, ob in enumerate(obstacles)
+        if not ob.moving and ob.active[0] <= 0.0 and ob.active[1] >= end
+    ]
     for path, c in walk(clauses):
         key = {Reach: "within", Stay: "during", Avoid: "during"}.get(type(c))
         if key and clause_horizon(c) > end + 1e-9:
-            raise SpecError(f"agent {agent!r}: {path}.{key} needs t up to {clause_horizon(c):g} s but the task "
-                            f"ends at {end:g} s (horizon + stay_time)")
+            raise SpecError(
+                f"agent {agent!r}: {path}.{key} needs t up to {clause_horizon(c):g} s but the task "
+                f"ends at {end:g} s (horizon + stay_time)"
+            )
         if not isinstance(c, (Reach, Stay, AvoidUntil)):
             continue
         for name, box in _named_boxes(c):
@@ -353,13 +402,18 @@ def check_in_scenario(clauses: Sequence[Clause], agent: str, arena: Box, r: floa
                 continue
             part = free.intersection(box)
             if part is None:
-                raise SpecError(f"agent {agent!r}: {path}.{name} box {box} is outside the arena shrunk by "
-                                f"the radius r={r}: {free}")
+                raise SpecError(
+                    f"agent {agent!r}: {path}.{name} box {box} is outside the arena shrunk by "
+                    f"the radius r={r}: {free}"
+                )
             if any(part.size < min_width):
-                raise SpecError(f"agent {agent!r}: {path}.{name} box {box} is narrower than "
-                                f"min_width={min_width} m (inside the arena shrunk by r={r})")
+                raise SpecError(
+                    f"agent {agent!r}: {path}.{name} box {box} is narrower than "
+                    f"min_width={min_width} m (inside the arena shrunk by r={r})"
+                )
             for k, wall in walls:
                 if wall.contains_box(box):
-                    raise SpecError(f"agent {agent!r}: {path}.{name} box {box} lies inside unsafe box {k} "
-                                    f"(static, always active, inflated by r={r}): it can never be reached")
-
+                    raise SpecError(
+                        f"agent {agent!r}: {path}.{name} box {box} lies inside unsafe box {k} "
+                        f"(static, always active, inflated by r={r}): it can never be reached"
+                    )

@@ -29,16 +29,17 @@ solution meets with the most slack, so no binaries are added.
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 
 from .. import bernstein
 from ..geometry import Box
-from .clauses import Avoid, AvoidUntil, Clause, Either, Reach, Stay, walk
+from .clauses import Avoid, AvoidUntil, Clause, Reach, Stay, walk
 
-__all__ = ["cut_times", "encode_agent", "reach_times", "until_times", "stay_pieces"]
+__all__ = ["cut_times", "encode_agent", "reach_times", "stay_pieces", "until_times"]
 
 #: Candidate witness times per reach window: evenly spaced, both ends included, at least
 #: this many and at most :data:`REACH_SPACING` seconds apart.
@@ -62,7 +63,9 @@ def reach_times(c: Reach) -> np.ndarray:
     a, b = c.window
     if b - a <= 0:
         return np.array([a])
-    return np.linspace(a, b, max(REACH_CANDIDATES, int(np.ceil((b - a) / REACH_SPACING - 1e-9)) + 1))
+    return np.linspace(
+        a, b, max(REACH_CANDIDATES, int(np.ceil((b - a) / REACH_SPACING - 1e-9)) + 1)
+    )
 
 
 def until_times(horizon: float) -> np.ndarray:
@@ -177,8 +180,12 @@ class _Compiler:
                 mdl.add_rows(node.idx, node.val, -np.inf, node.rhs)
                 return
             big = np.maximum(node.hi - node.rhs, 0.0)
-            mdl.add_rows(np.hstack([node.idx, np.full((Q, 1), z)]), np.hstack([node.val, big[:, None]]),
-                         -np.inf, node.rhs + big)
+            mdl.add_rows(
+                np.hstack([node.idx, np.full((Q, 1), z)]),
+                np.hstack([node.val, big[:, None]]),
+                -np.inf,
+                node.rhs + big,
+            )
         elif isinstance(node, _And):
             for c in node.items:
                 self.compile(c, z)
@@ -203,7 +210,9 @@ class _Compiler:
             if z is None:
                 mdl.add_rows(w[None, :], np.ones((1, len(w))), 1.0, np.inf)
             else:
-                mdl.add_rows(np.append(w, z)[None, :], np.append(np.ones(len(w)), -1.0)[None, :], 0.0, np.inf)
+                mdl.add_rows(
+                    np.append(w, z)[None, :], np.append(np.ones(len(w)), -1.0)[None, :], 0.0, np.inf
+                )
             for c, col in zip(node.items, w):
                 self.compile(c, int(col))
 
@@ -258,16 +267,21 @@ class _Builder:
 
     def clause(self, c: Clause):
         if isinstance(c, Reach):
-            return _Or([self.inside(box, t, t + c.stay_for) for t in reach_times(c) for box in c.boxes])
+            return _Or(
+                [self.inside(box, t, t + c.stay_for) for t in reach_times(c) for box in c.boxes]
+            )
         if isinstance(c, Stay):
             cuts = stay_pieces(c)
-            pieces = [(cuts[0], cuts[-1])] if len(cuts) == 2 else list(zip(cuts[:-1], cuts[1:]))
+            pieces = [(cuts[0], cuts[-1])] if len(cuts) == 2 else list(itertools.pairwise(cuts))
             return _And([_Or([self.inside(box, a, b) for box in c.boxes]) for a, b in pieces])
         if isinstance(c, Avoid):
             return _And([self.clear_piece(c.box, S) for S in self._pieces(*c.window)])
         if isinstance(c, AvoidUntil):
             eps = 1e-7 * self.T
-            clear = [_Shared(self.clear_piece(c.box, self.enc.mats[s])) for s in range(len(self.segments))]
+            clear = [
+                _Shared(self.clear_piece(c.box, self.enc.mats[s]))
+                for s in range(len(self.segments))
+            ]
             options = []
             for t in until_times(self.T):
                 before = [clear[s] for s, (_, sb) in enumerate(self.segments) if sb <= t + eps]
@@ -286,5 +300,8 @@ def encode_agent(enc, j: int, conflict: type[Exception]) -> None:
     for i, c in enumerate(spec.spec):
         node = _simplify(builder.clause(c))
         if node is FALSE:
-            raise conflict(f"agent {spec.name!r}: spec[{i}] cannot hold within the tube's speed and arena bounds")
+            raise conflict(
+                f"agent {spec.name!r}: spec[{i}] cannot hold within the tube's speed and "
+                "arena bounds"
+            )
         compiler.compile(node, None)

@@ -10,11 +10,23 @@ from .clauses import Avoid, AvoidUntil, Either, Reach, Stay, walk
 
 __all__ = ["plot_spec_tubes"]
 
-_COLOURS = {"reach": "tab:green", "stay": "tab:blue", "avoid": "tab:red", "until": "tab:purple"}
+_COLOURS = {
+    "reach": "tab:green",
+    "stay": "tab:blue",
+    "avoid": "tab:red",
+    "until": "tab:purple",
+    "key": "tab:orange",
+}
 
 
-def plot_spec_tubes(scenario, tubes, agent: str, trajectory: np.ndarray | None = None, path: Any = None,
-                    witnesses: list | None = None):
+def plot_spec_tubes(
+    scenario,
+    tubes,
+    agent: str,
+    trajectory: np.ndarray | None = None,
+    path: Any = None,
+    witnesses: list | None = None,
+):
     """Per dimension, agent ``agent``'s tube bounds (m) against time (s), each clause's box
     drawn as a band over its window (reach: its window; the witness time as a line),
     optionally a sampled ``trajectory`` (K, dim) at t = k dt; saved to ``path`` if given.
@@ -39,12 +51,23 @@ def plot_spec_tubes(scenario, tubes, agent: str, trajectory: np.ndarray | None =
             if isinstance(c, Either):
                 continue
             kind, boxes, (a, b) = _band(c, end)
-            for box in boxes:
-                label = kind if kind not in seen else None
-                seen.add(kind)
-                ax.fill_between([a, b], box.lo[i], box.hi[i], color=_COLOURS[kind], alpha=0.25, lw=0,
-                                label=label, hatch="//" if kind in ("avoid", "until") else None)
-            top = path_.count("[") == 1 and witnesses[int(path_[5:path_.index("]")])]
+            bands = [(kind, box) for box in boxes] + (
+                [("key", c.key)] if isinstance(c, AvoidUntil) else []
+            )
+            for what, box in bands:
+                label = {"until": "until: door"}.get(what, what) if what not in seen else None
+                seen.add(what)
+                ax.fill_between(
+                    [a, b],
+                    box.lo[i],
+                    box.hi[i],
+                    color=_COLOURS[what],
+                    alpha=0.25,
+                    lw=0,
+                    label=label,
+                    hatch="//" if what in ("avoid", "until") else None,
+                )
+            top = path_.count("[") == 1 and witnesses[int(path_[5 : path_.index("]")])]
             if top and "time" in top:
                 ax.axvline(top["time"], color=_COLOURS[kind], lw=0.8, ls="--")
         ax.axvline(scenario.horizon, color="k", lw=0.6, ls=":")
@@ -52,7 +75,9 @@ def plot_spec_tubes(scenario, tubes, agent: str, trajectory: np.ndarray | None =
         ax.set_ylim(scenario.arena.lo[i], scenario.arena.hi[i])
     axes[0, 0].legend(loc="upper left", fontsize=7, ncol=5)
     axes[-1, 0].set_xlabel("t (s)")
-    axes[0, 0].set_title(f"{scenario.name}: agent {agent}, tube and clause windows (dashed: witness times)")
+    axes[0, 0].set_title(
+        f"{scenario.name}: agent {agent}, tube and clause windows (dashed: witness times)"
+    )
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=110)

@@ -30,7 +30,9 @@ __all__ = ["SpecMonitor"]
 
 def _depth(boxes, pos: np.ndarray) -> np.ndarray:
     """(2, S): signed depth of ``pos`` (S, dim) in the union of ``boxes``, and its +-1 code."""
-    d = np.max([np.min(np.minimum(pos - b.lo_array, b.hi_array - pos), axis=-1) for b in boxes], axis=0)
+    d = np.max(
+        [np.min(np.minimum(pos - b.lo_array, b.hi_array - pos), axis=-1) for b in boxes], axis=0
+    )
     return np.stack([d, np.where(d >= 0, 1.0, -1.0)])
 
 
@@ -97,7 +99,9 @@ class _Always(_State):
         c = self.clause
         s = _depth(c.boxes, pos) if isinstance(c, Stay) else -_depth((c.box,), pos)
         inside = window_mask(t, *c.window)
-        self.value[:, ids] = np.where(inside[None], np.minimum(self.value[:, ids], s), self.value[:, ids])
+        self.value[:, ids] = np.where(
+            inside[None], np.minimum(self.value[:, ids], s), self.value[:, ids]
+        )
         self.done[ids] = t >= c.window[1] - 1e-9 * max(1.0, c.window[1])
 
 
@@ -135,7 +139,8 @@ class _Either(_State):
             ch.update(ids, pos, t)
         self.value[:, ids] = np.max([ch.value[:, ids] for ch in self.children], axis=0)
         self.done[ids] = np.any([ch.met(ids) for ch in self.children], axis=0) | np.all(
-            [ch.done[ids] for ch in self.children], axis=0)
+            [ch.done[ids] for ch in self.children], axis=0
+        )
 
     def met(self, ids) -> np.ndarray:
         return np.any([ch.met(ids) for ch in self.children], axis=0)
@@ -194,10 +199,16 @@ class SpecMonitor:
         self.states = [[_make(c, self.B, self.dt) for c in a.spec] for a in scenario.agents]
         self.goals = []  # per agent: [(state or None, boxes, window)], in goal order, target last
         for j, a in enumerate(scenario.agents):
-            keys = [(s, _goal_boxes(c), _goal_window(c, self.end)) for s, c in zip(self.states[j], a.spec)
-                    if isinstance(c, AvoidUntil)]
-            rest = [(s, _goal_boxes(c), _goal_window(c, self.end)) for s, c in zip(self.states[j], a.spec)
-                    if not isinstance(c, AvoidUntil) and _goal_boxes(c) is not None]
+            keys = [
+                (s, _goal_boxes(c), _goal_window(c, self.end))
+                for s, c in zip(self.states[j], a.spec)
+                if isinstance(c, AvoidUntil)
+            ]
+            rest = [
+                (s, _goal_boxes(c), _goal_window(c, self.end))
+                for s, c in zip(self.states[j], a.spec)
+                if not isinstance(c, AvoidUntil) and _goal_boxes(c) is not None
+            ]
             rest.sort(key=lambda g: g[2][1])
             self.goals.append(keys + rest + [(None, (a.target,), (self.t_c, self.end))])
         self.goal_lo = np.zeros((self.B, M, scenario.dim))
@@ -215,7 +226,9 @@ class SpecMonitor:
                 s.reset(ids)
         self.goal_index[ids] = -1
 
-    def update(self, ids, pos: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def update(
+        self, ids, pos: np.ndarray, t: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Add the samples ``pos`` (S, M, dim) at times ``t`` (S,) of envs ``ids``.
 
         Returns ``(verdict, robustness, progress, base)``, each (S, M): the spec's verdict and
@@ -229,7 +242,9 @@ class SpecMonitor:
         started = window_mask(t, self.t_c, self.end)[None, :, None]
         prev = self.tras[:, ids]
         first = np.isneginf(prev) & started
-        self.tras[:, ids] = np.where(first, tras_now, np.where(started, np.minimum(prev, tras_now), prev))
+        self.tras[:, ids] = np.where(
+            first, tras_now, np.where(started, np.minimum(prev, tras_now), prev)
+        )
         rob, flag = self.tras[0, ids].copy(), self.tras[1, ids].copy()
         for j, states in enumerate(self.states):
             for s in states:
@@ -252,15 +267,23 @@ class SpecMonitor:
                 if not rows.any():
                     continue
                 centres = np.array([b.center for b in boxes])  # the nearest box of the goal
-                near = np.argmin(np.linalg.norm(pos[rows, j, None] - centres[None], axis=-1), axis=1)
+                near = np.argmin(
+                    np.linalg.norm(pos[rows, j, None] - centres[None], axis=-1), axis=1
+                )
                 lo[rows] = np.array([boxes[k].lo for k in near])
                 hi[rows] = np.array([boxes[k].hi for k in near])
                 win[rows] = window
             dist = np.linalg.norm(pos[:, j] - (lo + hi) / 2, axis=-1)
-            switched = (pick != self.goal_index[ids, j]) | np.any(lo != self.goal_lo[ids, j], axis=-1)
+            switched = (pick != self.goal_index[ids, j]) | np.any(
+                lo != self.goal_lo[ids, j], axis=-1
+            )
             base = np.where(switched, np.maximum(dist, 1e-9), self.goal_initial[ids, j])
             progress[:, j] = np.where(switched, 0.0, self.goal_distance[ids, j] - dist)
             bases[:, j] = base
-            self.goal_index[ids, j], self.goal_initial[ids, j], self.goal_distance[ids, j] = pick, base, dist
+            self.goal_index[ids, j], self.goal_initial[ids, j], self.goal_distance[ids, j] = (
+                pick,
+                base,
+                dist,
+            )
             self.goal_lo[ids, j], self.goal_hi[ids, j], self.goal_window[ids, j] = lo, hi, win
         return progress, bases

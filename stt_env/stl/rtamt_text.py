@@ -12,7 +12,7 @@ with ``in B`` the conjunction ``x_i >= lo_i and x_i <= hi_i`` (``or`` over a uni
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 from ..geometry import Box
 from .clauses import Avoid, AvoidUntil, Clause, Either, Reach, Stay
@@ -30,8 +30,14 @@ def _num(v: float) -> str:
 
 
 def _box(box: Box) -> str:
-    return "(" + " and ".join(f"(x{i} >= {_num(lo)}) and (x{i} <= {_num(hi)})"
-                              for i, (lo, hi) in enumerate(zip(box.lo, box.hi))) + ")"
+    return (
+        "("
+        + " and ".join(
+            f"(x{i} >= {_num(lo)}) and (x{i} <= {_num(hi)})"
+            for i, (lo, hi) in enumerate(zip(box.lo, box.hi))
+        )
+        + ")"
+    )
 
 
 def _union(boxes: Sequence[Box]) -> str:

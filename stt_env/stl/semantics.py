@@ -24,18 +24,18 @@ in the box); it equals ``robustness >= 0`` except on a face, where robustness is
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from ..geometry import Box
 from .clauses import Avoid, AvoidUntil, Clause, Either, Reach, Stay
 
-__all__ = ["inside", "robustness", "verdict", "clause_robustness", "window_mask"]
+__all__ = ["clause_robustness", "inside", "robustness", "verdict", "window_mask"]
 
 
 def inside(boxes: Sequence[Box], y: np.ndarray) -> np.ndarray:
-    """Signed depth (m) of points ``y`` (K, n) in the union of ``boxes``: shape (K,), >= 0 inside."""
+    """Signed depth (m) of points ``y`` (K, n) in the union of ``boxes``: (K,), >= 0 inside."""
     y = np.asarray(y, dtype=float)
     depth = [np.min(np.minimum(y - b.lo_array, b.hi_array - y), axis=-1) for b in boxes]
     return np.max(depth, axis=0)
@@ -76,12 +76,14 @@ def _check(t, y) -> tuple[np.ndarray, np.ndarray]:
     t = np.asarray(t, dtype=float)
     y = np.asarray(y, dtype=float)
     if t.ndim != 1 or y.ndim != 2 or y.shape[0] != t.shape[0] or t.size == 0:
-        raise ValueError(f"expected times (K,) and a trajectory (K, n) with K >= 1, got {t.shape} and {y.shape}")
+        raise ValueError(
+            f"expected times (K,) and a trajectory (K, n) with K >= 1, got {t.shape} and {y.shape}"
+        )
     return t, y
 
 
 def clause_robustness(clauses: Sequence[Clause], t, y) -> np.ndarray:
-    """Robustness (m) of each clause on the trajectory ``y`` (K, n) at times ``t`` (K,): shape (C,)."""
+    """Robustness (m) of each clause on the trajectory ``y`` (K, n) at times ``t`` (K,): (C,)."""
     t, y = _check(t, y)
     return np.array([_eval(c, t, y, False) for c in clauses], dtype=float)
 

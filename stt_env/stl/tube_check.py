@@ -22,18 +22,19 @@ search over a grid of candidate times; either way only the proof at the witness 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from .. import bernstein
 from ..geometry import Box
 from ..tubes import Tube
-from .clauses import Avoid, AvoidUntil, Clause, Either, Reach, Stay
+from .clauses import Avoid, AvoidUntil, Clause, Reach, Stay
 from .encoding import reach_times, stay_pieces, until_times
 
-__all__ = ["ClauseCheck", "check_clause", "check_spec", "GRID"]
+__all__ = ["GRID", "ClauseCheck", "check_clause", "check_spec"]
 
 #: Candidate witness times tried per window when none is recorded.
 GRID = 64
@@ -76,7 +77,9 @@ def _at(c: np.ndarray, T: float, t: float) -> np.ndarray:
     return bernstein.evaluate(c, min(max(t / T, 0.0), 1.0))
 
 
-def _min_of_max(c: np.ndarray, T: float, t0: float, t1: float, tol: float) -> tuple[float, float, float]:
+def _min_of_max(
+    c: np.ndarray, T: float, t0: float, t1: float, tol: float
+) -> tuple[float, float, float]:
     """(lower, value, time) of min over t in [t0, t1] of max_k p_k(t); held after T."""
     out = []
     if t1 > T:  # the held box: constant polynomials
@@ -96,7 +99,9 @@ def _min_of_max(c: np.ndarray, T: float, t0: float, t1: float, tol: float) -> tu
     return min(out, key=lambda o: o[1])
 
 
-def _min_rows(c: np.ndarray, T: float, t0: float, t1: float, tol: float) -> tuple[float, float, float]:
+def _min_rows(
+    c: np.ndarray, T: float, t0: float, t1: float, tol: float
+) -> tuple[float, float, float]:
     """(lower, value, time) of min over t in [t0, t1] of min_k p_k(t)."""
     res = [_min_of_max(c[k : k + 1], T, t0, t1, tol) for k in range(c.shape[0])]
     lower = min(r[0] for r in res)
@@ -133,7 +138,9 @@ class _Checker:
         return _min_rows(_inside_rows(self.tube, box, self.degree), self.T, t0, t1, self.tol)
 
     def clear(self, box: Box, t0: float, t1: float):
-        return _min_of_max(_clear_rows(self.tube, box, self.r, self.degree), self.T, t0, t1, self.tol)
+        return _min_of_max(
+            _clear_rows(self.tube, box, self.r, self.degree), self.T, t0, t1, self.tol
+        )
 
     def candidates(self, a: float, b: float, stay: float, boxes, recorded, first) -> list[float]:
         """Witness candidates: the recorded one, the encoding's ``first`` times, then a grid of
@@ -143,7 +150,9 @@ class _Checker:
         for times in (np.asarray(first, dtype=float), grid):
             depth = _sampled_inside(self.tube, boxes, times).max(axis=0)
             if stay > 0:  # a crude look at the end of the stay too
-                depth = np.minimum(depth, _sampled_inside(self.tube, boxes, times + stay).max(axis=0))
+                depth = np.minimum(
+                    depth, _sampled_inside(self.tube, boxes, times + stay).max(axis=0)
+                )
             out += [float(times[k]) for k in np.argsort(-depth, kind="stable")]
         return list(dict.fromkeys(out))
 
@@ -220,7 +229,9 @@ class _Checker:
         best = None
         for i in branches:
             sub = self.check(c.clauses[i], recorded.get("witness") if recorded else None)
-            cand = ClauseCheck(sub.lower, sub.value, sub.time, {"branch": i, "witness": sub.witness})
+            cand = ClauseCheck(
+                sub.lower, sub.value, sub.time, {"branch": i, "witness": sub.witness}
+            )
             if best is None or cand.lower > best.lower:
                 best = cand
             if best.lower >= -self.tol:
@@ -228,16 +239,27 @@ class _Checker:
         return best
 
 
-def check_clause(clause: Clause, tube: Tube, r: float, end: float, tol: float = 1e-9,
-                 recorded: Any = None) -> ClauseCheck:
+def check_clause(
+    clause: Clause, tube: Tube, r: float, end: float, tol: float = 1e-9, recorded: Any = None
+) -> ClauseCheck:
     """Check one clause on ``tube`` for all t; ``end`` (s) is the end of the task, ``r`` (m)
     the agent radius, ``recorded`` a witness from a certificate (tried first)."""
     return _Checker(tube, r, end, tol).check(clause, recorded)
 
 
-def check_spec(clauses: Sequence[Clause], tube: Tube, r: float, end: float, tol: float = 1e-9,
-               recorded: Sequence[Any] | None = None) -> list[ClauseCheck]:
+def check_spec(
+    clauses: Sequence[Clause],
+    tube: Tube,
+    r: float,
+    end: float,
+    tol: float = 1e-9,
+    recorded: Sequence[Any] | None = None,
+) -> list[ClauseCheck]:
     """:func:`check_clause` for each clause of a spec; ``recorded`` one witness per clause."""
-    rec = list(recorded) if isinstance(recorded, (list, tuple)) and len(recorded) == len(clauses) else None
+    rec = (
+        list(recorded)
+        if isinstance(recorded, (list, tuple)) and len(recorded) == len(clauses)
+        else None
+    )
     checker = _Checker(tube, r, end, tol)
     return [checker.check(c, rec[i] if rec else None) for i, c in enumerate(clauses)]

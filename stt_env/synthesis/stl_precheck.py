@@ -20,7 +20,10 @@ __all__ = ["check_spec_reachable"]
 
 
 def _earliest(start: Box, box: Box, speed: float) -> float:
-    need = max(0.0, float(max((box.lo_array - start.lo_array).max(), (start.hi_array - box.hi_array).max())))
+    need = max(
+        0.0,
+        float(max((box.lo_array - start.lo_array).max(), (start.hi_array - box.hi_array).max())),
+    )
     return need / speed
 
 
@@ -30,8 +33,11 @@ def check_spec_reachable(scenario: Scenario, speed: float | None = None) -> None
     speed = float(speed if speed is not None else DYNAMICS[scenario.dynamics].tube_limits["speed"])
     r, w = scenario.agent_radius, scenario.min_width
     grow = r + w / 2 - 1e-9 * max(1.0, float(max(scenario.arena.size)))
-    walls = [ob.box.inflated(grow) for ob in scenario.obstacles
-             if not ob.moving and ob.active[0] <= 0.0 and ob.active[1] >= scenario.horizon]
+    walls = [
+        ob.box.inflated(grow)
+        for ob in scenario.obstacles
+        if not ob.moving and ob.active[0] <= 0.0 and ob.active[1] >= scenario.horizon
+    ]
     region = scenario.arena.inflated(-grow)
     conflicts, details = [], []
 
@@ -43,17 +49,27 @@ def check_spec_reachable(scenario: Scenario, speed: float | None = None) -> None
             boxes, deadline = (c.key,), scenario.horizon
         elif isinstance(c, Either):
             reasons = [why(agent, sub) for sub in c.clauses]
-            return None if any(x is None for x in reasons) else "every branch: " + "; ".join(reasons)
+            return (
+                None if any(x is None for x in reasons) else "every branch: " + "; ".join(reasons)
+            )
         if boxes is None:
             return None
-        shut = [not connected(region, walls, agent.start, b) for b in boxes] if walls else [False] * len(boxes)
+        shut = (
+            [not connected(region, walls, agent.start, b) for b in boxes]
+            if walls
+            else [False] * len(boxes)
+        )
         if all(shut):
-            return f"static unsafe boxes separate its start box {agent.start} from {list(map(str, boxes))}"
+            return (f"static unsafe boxes separate its start box {agent.start} from "
+                    f"{list(map(str, boxes))}")
         times = [_earliest(agent.start, b, speed) for b, s in zip(boxes, shut) if not s]
         if min(times) > deadline + 1e-9:
-            return (f"its tube needs at least {min(times):.4g} s to get inside {kind_of(c)} box(es) "
-                    f"{[str(b) for b, s in zip(boxes, shut) if not s]} at the tube speed cap {speed:g} m/s "
-                    f"from its start box {agent.start}, but the clause needs it by {deadline:g} s")
+            return (
+                f"its tube needs at least {min(times):.4g} s to get inside {kind_of(c)} box(es) "
+                f"{[str(b) for b, s in zip(boxes, shut) if not s]} at the tube speed cap "
+                f"{speed:g} m/s "
+                f"from its start box {agent.start}, but the clause needs it by {deadline:g} s"
+            )
         return None
 
     for agent in scenario.agents:
@@ -65,6 +81,7 @@ def check_spec_reachable(scenario: Scenario, speed: float | None = None) -> None
     if conflicts:
         raise InfeasibleSpecError(
             f"no tubes for scenario {scenario.name!r} (geometric check, before any solver): "
-            + "; ".join(details) + ". Widen the window, move the box or raise the speed cap.",
+            + "; ".join(details)
+            + ". Widen the window, move the box or raise the speed cap.",
             conflicts=conflicts,
         )
