@@ -4,9 +4,11 @@ An episode succeeds when no policy or env error happened, every agent started in
 start box, was never unsafe, touched no other agent, and every agent's whole task (its
 T-RAS pair and its spec, :func:`stt_env.stl.agent_clauses`) holds on its sampled
 trajectory (:func:`stt_env.stl.verdict`, the env's ``spec_satisfied`` at the last step).
-Episodes run with the entry's env options and seeds ``entry.seed + i`` on the vector env.
+Episodes run with the entry's env options and seeds ``entry.seed + i`` on the vector env;
+STT runs 100 per entry (the issue's bar), each reactive baseline 20 (the CBF's per-step QPs
+make 100 an hour on a loaded machine).
 
-    python benchmarks/stl_suite.py [--episodes 100] [--policies stt go_to_goal ...] [--entries ...]
+    python benchmarks/stl_suite.py [--episodes 100] [--baseline-episodes 20] [--policies ...] [--entries ...]
         [--json benchmarks/results/stl-v0/leaderboard.json] [--figure docs/img/stl_key_door2.png]
 """
 
@@ -40,7 +42,7 @@ def spec_success(entry, rec) -> bool:
     )
 
 
-def run(entries, policies, episodes: int) -> list[dict]:
+def run(entries, policies, episodes: int, baseline_episodes: int) -> list[dict]:
     rows = []
     for e in entries:
         tubes = e.tubes()
@@ -52,12 +54,13 @@ def run(entries, policies, episodes: int) -> list[dict]:
         }
         for p in policies:
             t0 = time.perf_counter()
+            n = episodes if p == "stt" else baseline_episodes
             res = evaluate(
                 p,
                 e.scenario,
-                episodes=episodes,
+                episodes=n,
                 seed=e.seed,
-                num_envs=episodes,
+                num_envs=n,
                 record_trajectories=True,
                 tubes=tubes,
                 progress=False,
@@ -65,6 +68,7 @@ def run(entries, policies, episodes: int) -> list[dict]:
             )
             ok = [spec_success(e, r) for r in res.records]
             row[p] = {
+                "episodes": n,
                 "spec_success_rate": float(np.mean(ok)),
                 "tras_success_rate": float(res.summary["tras_success_rate"]),
                 "tube_violation_episodes": int(
@@ -97,7 +101,8 @@ def table(rows, policies) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--episodes", type=int, default=100, help="STT episodes per entry")
+    ap.add_argument("--baseline-episodes", type=int, default=20, help="per entry, each baseline")
     ap.add_argument("--policies", nargs="*", default=list(POLICIES))
     ap.add_argument("--entries", nargs="*", default=None)
     ap.add_argument("--json", default=None, help="write the rows here")
@@ -127,13 +132,15 @@ def main() -> None:
             e.scenario, tubes, "K0", res.records[0].trajectory[:, 0], args.figure, wit["K0"]
         )
     t0 = time.perf_counter()
-    rows = run(entries, args.policies, args.episodes)
-    print(f"\n{args.episodes} episodes per cell, {time.perf_counter() - t0:.0f} s\n")
+    rows = run(entries, args.policies, args.episodes, args.baseline_episodes)
+    print(f"\nSTT {args.episodes}, baselines {args.baseline_episodes} episodes per entry, "
+          f"{time.perf_counter() - t0:.0f} s\n")
     print(table(rows, args.policies))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(
-            json.dumps({"episodes": args.episodes, "rows": rows}, indent=1) + "\n"
+            json.dumps({"episodes": args.episodes, "baseline_episodes": args.baseline_episodes,
+                        "rows": rows}, indent=1) + "\n"
         )
 
 

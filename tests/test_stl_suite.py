@@ -103,3 +103,19 @@ def test_figure_of_tubes_and_clause_windows(tmp_path):
     out = tmp_path / "fig.png"
     plot_spec_tubes(e.scenario, tubes, "K0", path=out, witnesses=tubes.certificate["stl"]["K0"])
     assert out.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("entry", ["key_door2", "stepping_stones2"])
+def test_the_shield_works_on_stl_tubes_unchanged(entry):
+    """go-to-goal breaks these specs alone; shielded by the STT law on the STL tubes it meets them."""
+    e = SUITE.entry(entry)
+    tubes = e.tubes(check=False)
+    for policy, expect in (("go_to_goal", False), ("shield:go_to_goal", True)):
+        res = evaluate(policy, e.scenario, episodes=2, seed=e.seed, num_envs=2,
+                       record_trajectories=True, tubes=tubes, **e.env)
+        for rec in res.records:
+            t = np.arange(rec.trajectory.shape[0]) * e.scenario.dt
+            ok = rec.collisions == 0 and rec.unsafe_steps == 0 and all(
+                stl.verdict(stl.agent_clauses(e.scenario, a.name), t, rec.trajectory[:, j])
+                for j, a in enumerate(e.scenario.agents))
+            assert ok == expect, (policy, rec.seed)

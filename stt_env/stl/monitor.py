@@ -234,7 +234,7 @@ class SpecMonitor:
         Returns ``(verdict, robustness, progress, base)``, each (S, M): the spec's verdict and
         robustness (m) so far (T-RAS part and clauses), the step's progress (m) towards the
         active goal's centre (0 on the step the goal switches) and the goal's distance (m)
-        when it became active.
+        when it became active (both None for a scenario without a spec).
         """
         t = np.asarray(t, dtype=float)
         d = np.minimum(pos - self.target_lo, self.target_hi - pos).min(axis=-1)  # (S, M)
@@ -251,6 +251,8 @@ class SpecMonitor:
                 s.update(ids, pos[:, j], t)
                 rob[:, j] = np.minimum(rob[:, j], s.value[0, ids])
                 flag[:, j] = np.minimum(flag[:, j], s.value[1, ids])
+        if not self.has_spec:  # T-RAS only: the goal is the target, progress is the scorer's
+            return flag > 0, rob, None, None
         return (flag > 0, rob) + self._goals(ids, pos, t)
 
     def _goals(self, ids, pos, t) -> np.ndarray:
