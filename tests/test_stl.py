@@ -313,6 +313,19 @@ def test_unreachable_window_named_before_any_solve():
     assert exc.value.conflicts == ["A spec[0]"]
 
 
+def test_walled_off_either_named_before_any_solve():
+    from stt_env.synthesis import InfeasibleSpecError, synthesize
+
+    ring = [B((1.6, 1.6), (3.4, 1.8)), B((1.6, 3.2), (3.4, 3.4)), B((1.6, 1.6), (1.8, 3.4)),
+            B((3.2, 1.6), (3.4, 3.4))]  # a closed room around [1.8, 3.2]^2
+    inside = {"reach": B((2.2, 2.2), (2.8, 2.8)), "within": [2.0, 8.0]}
+    far = {"reach": B((4.0, 0.2), (4.8, 1.0)), "within": [0.5, 1.0]}
+    sc = _scenario([{"either": [inside, far]}], obstacles=ring)
+    with pytest.raises(InfeasibleSpecError, match=r"spec\[0\] either: every branch: static unsafe") as exc:
+        synthesize(sc)
+    assert exc.value.conflicts == ["A spec[0]"]
+
+
 @pytest.mark.parametrize("kind", sorted(KIND_SPECS))
 def test_stt_rollouts_satisfy_the_spec_and_agree_with_rtamt(synthesised, kind):
     from stt_env.evaluation import evaluate
