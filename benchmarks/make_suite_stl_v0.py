@@ -198,7 +198,7 @@ def stepping_stones2() -> Scenario:
 
 def drone_sequence4() -> Scenario:
     """Four drones visit a high waypoint within [5, 9] s, then a low one over the far side of
-    a wall within [11, 15] s and hover there 1 s, then land at their targets by 20 s."""
+    a wall within [11, 15] s and hover there 1 s, then settle at their targets by 20 s."""
 
     def b3(c, h=0.2):
         return Box(tuple(v - h for v in c), tuple(v + h for v in c))
@@ -212,8 +212,8 @@ def drone_sequence4() -> Scenario:
         agents.append(
             AgentSpec(
                 f"D{k}",
-                b3((x, y, 0.25), 0.15),
-                b3((3.6, 4.0 - y, 0.25), 0.15),
+                b3((x, y, 0.5), 0.3),  # wide and 0.1 m clear of the floor plane z = r: room to
+                b3((3.6, 4.0 - y, 0.4), 0.15),  # absorb the 0.5 m/s position disturbance at t = 0
                 (reach(high, 5.0, 9.0), reach(low, 11.0, 15.0, 1.0)),
             )
         )

@@ -39,7 +39,7 @@ FORMAT = "stt_env.suite/1"
 #: SHA-256 (see :func:`suite_digest`) of each shipped suite's files: the version freeze.
 FROZEN = {
     "standard-v0": "384fc53fcd826f1a60a68106f6f610016047b0e104f3c3986fedbbf6ed739edf",
-    "stl-v0": "cce8ee830290a276b6cadfbb03a63a67e612c44703f2f124e5c6b76c7f77cb3b",  # STL tasks (docs/stl.md)
+    "stl-v0": "fbf5c402398ee9ddf779b8d134bf6f6c65ffff48e060d885f81a1bb2feeeb88f",  # STL tasks (docs/stl.md)
 }
 
 #: Environment options a suite entry may carry.
