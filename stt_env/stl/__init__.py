@@ -3,8 +3,10 @@
 One concept per module: :mod:`~stt_env.stl.clauses` (the language: frozen clauses, JSON,
 validation), :mod:`~stt_env.stl.semantics` (verdict and robustness of a sampled
 trajectory), :mod:`~stt_env.stl.tube_check` (what a tube must satisfy, over continuous
-time), :mod:`~stt_env.stl.encoding` (the MILP encoding) and :mod:`~stt_env.stl.monitor`
-(the environment's per-step monitor).
+time), :mod:`~stt_env.stl.encoding` (the MILP encoding), :mod:`~stt_env.stl.monitor`
+(the environment's per-step monitor), :mod:`~stt_env.stl.rtamt_text` (the spec as rtamt
+text, the tests' oracle) and :mod:`~stt_env.stl.figure` (tubes against clause windows).
+See docs/stl.md.
 """
 
 from __future__ import annotations
