@@ -21,6 +21,7 @@ from .kernels.observe import observe_envs
 from .options import EnvOptions
 from .scenarios import steps_to
 from .scoring import REWARDS, EpisodeStats, Scorer, StepScore
+from .stl.monitor import SpecMonitor
 from .synthesis.reference import stored_tubes
 from .tubes import TubeSet
 
@@ -64,6 +65,7 @@ class BatchCore:
         self.disturbance = make_disturbance(options.disturbance, scenario.disturbance, B, M, self.spec.disturbance_dim)
         self.scorer = Scorer(scenario, self.horizon_steps, self.task_steps, self.dynamics.geometry)
         self.stats = EpisodeStats.zeros(B, M)
+        self.monitor = SpecMonitor(scenario, B, scenario.horizon + self.stay_time)
         self.steps = np.zeros(B, dtype=np.int64)
         self._rngs: list = [None] * B
         a = scenario.agents
@@ -117,6 +119,9 @@ class BatchCore:
             ("others_rel_vel", np.tile(-2 * vmax, M - 1), np.tile(2 * vmax, M - 1)),
             ("obstacle_clearance", np.full(K, -self._diag), np.full(K, self._diag)),
         ]
+        if self.monitor.has_spec:  # the active goal of STL agents (stt_env.stl.monitor)
+            fields += [("goal_center", lo, hi), ("goal_half_size", np.zeros(dim), size / 2),
+                       ("goal_window", np.zeros(2), np.full(2, t_max))]
         if self.options.obs_tube:
             tubes = [self.tubes[a] for a in sc.agent_names]
             tlo = np.minimum(lo, min(min(t.lower.min(), t.upper.min()) for t in tubes))
@@ -195,6 +200,7 @@ class BatchCore:
         self.disturbance.reset(env_ids, rngs)
         self.steps[env_ids] = 0
         self.stats.clear(env_ids)
+        self.monitor.reset(env_ids)
         self.stats.distance[env_ids] = self.stats.initial_distance[env_ids] = self.scorer.distance(pos)
         none = np.zeros((env_ids.size, M), dtype=np.int64)
         return self._score(env_ids, pos, none, none - 1, np.zeros((env_ids.size, M)), first=True)
@@ -268,6 +274,11 @@ class BatchCore:
             lo, hi = self.tube_bounds(t)
         score = self.scorer.score(env_ids, self.stats, pos, t,
                                   steps, lo, hi, code, partner, effort, first=first)
+        # the monitor's rows of the score's blocks (scoring.MONITOR_ROWS), written in place
+        sat, score.spec_robustness[...], progress, base = self.monitor.update(env_ids, pos, t)
+        score.spec_satisfied[...] = sat & (score.unsafe_steps == 0) & (score.agent_collisions == 0)
+        if self.monitor.has_spec:  # progress towards the active goal, not the target
+            score.progress[...], score.initial_distance[...] = progress, base
         self._tube_lo[env_ids], self._tube_hi[env_ids] = lo, hi
         self._clearance[env_ids], self._active[env_ids] = score.clearance, score.active
         return score
@@ -291,6 +302,14 @@ class BatchCore:
             for name in self._extra_fields:
                 part = self.layout[name]
                 np.clip(values[name], self.obs_low[part], self.obs_high[part], out=obs[..., part])
+        if "goal_center" in self.layout:  # the active goal of STL agents (stt_env.stl.monitor)
+            mon, lay = self.monitor, self.layout
+            goal = {"goal_center": (mon.goal_lo[ids] + mon.goal_hi[ids]) / 2,
+                    "goal_half_size": (mon.goal_hi[ids] - mon.goal_lo[ids]) / 2,
+                    "goal_window": mon.goal_window[ids] / self.scenario.horizon}
+            for name, value in goal.items():
+                part = lay[name]
+                np.clip(value, self.obs_low[part], self.obs_high[part], out=obs[..., part])
         return obs
 
     def state(self, b: int = 0) -> np.ndarray:

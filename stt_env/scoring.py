@@ -68,16 +68,22 @@ INFO_FIELDS = {
     "episode_min_separation": "smallest min_separation so far this episode (m)",
     "episode_effort": "sum of effort so far this episode",
     "tras_satisfied": "T-RAS verdict so far: in the target at t_c and after, never unsafe, no agent contact (bool)",
+    "spec_satisfied": "STL verdict so far (stt_env.stl.monitor): the T-RAS part and every spec clause on the "
+                      "samples seen, never unsafe, no agent contact (bool; equals tras_satisfied without a spec)",
+    "spec_robustness": "STL space robustness so far (m) of the T-RAS part and the spec clauses; -inf before t_c",
     "steps": "steps taken this episode",
 }
 
 #: Rows of the score blocks (:mod:`stt_env.kernels.scoring`): float, int64 and bool fields.
 FLOAT_ROWS = ("t", "tube_margin", "reach_time", "min_separation", "cost", "cost_collision",
               "cost_unsafe", "cost_tube", "effort", "episode_min_separation", "episode_effort",
-              "distance", "progress", "initial_distance")
+              "distance", "progress", "initial_distance", "spec_robustness")
 INT_ROWS = ("contact", "contact_with", "tube_violations", "collisions", "agent_collisions",
             "unsafe_steps", "steps")
-BOOL_ROWS = ("in_tube", "tube_violation", "in_target", "reached", "unsafe", "tras_satisfied")
+BOOL_ROWS = ("in_tube", "tube_violation", "in_target", "reached", "unsafe", "tras_satisfied",
+             "spec_satisfied")
+#: Rows the scoring kernel leaves to the core's STL monitor (stt_env.stl.monitor), last in their blocks.
+MONITOR_ROWS = ("spec_robustness", "spec_satisfied")
 #: Picks the INFO_FIELDS values, in order, from a block row (float, then int, then bool values).
 _INFO_KEYS = tuple(INFO_FIELDS)
 _INFO_ORDER = operator.itemgetter(

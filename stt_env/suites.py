@@ -44,6 +44,7 @@ FORMAT = "stt_env.suite/1"
 FROZEN = {
     "standard-v0": "384fc53fcd826f1a60a68106f6f610016047b0e104f3c3986fedbbf6ed739edf",
     "rigid-v0": "41081db27ea0a95450808b791ad829e7e6d7a3788e733be4a2b24511d1945c0d",
+    "stl-v0": "fbf5c402398ee9ddf779b8d134bf6f6c65ffff48e060d885f81a1bb2feeeb88f",  # STL tasks (docs/stl.md)
 }
 
 #: Environment options a suite entry may carry.

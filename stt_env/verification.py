@@ -15,6 +15,7 @@ width      gamma_U(t) - gamma_L(t) - min_width, per dimension
 obstacle   max over dimensions and sides of the gap between the tube and the unsafe box
            inflated by r, while the box is active (moving boxes included)
 collision  max over dimensions and sides of the gap between two tubes, minus 2r
+spec       an agent's STL clause (:mod:`stt_env.stl.tube_check`), from its witnesses
 =========  ============================================================================
 
 Each slack is a polynomial, or a maximum of polynomials, in t; its minimum over the
@@ -31,6 +32,8 @@ import numpy as np
 
 from . import bernstein
 from .scenarios import Scenario
+from .stl.clauses import kind_of
+from .stl.tube_check import check_spec
 from .tubes import Tube, TubeSet
 
 __all__ = ["Violation", "VerificationReport", "verify", "DEFAULT_TOL"]
@@ -38,7 +41,7 @@ __all__ = ["Violation", "VerificationReport", "verify", "DEFAULT_TOL"]
 #: Default tolerance (metres): conditions count as met when no slack is below -DEFAULT_TOL.
 DEFAULT_TOL = 1e-9
 
-KINDS = ("start", "target", "arena", "width", "obstacle", "collision")
+KINDS = ("start", "target", "arena", "width", "obstacle", "collision", "spec")
 
 
 @dataclass(frozen=True)
@@ -61,7 +64,8 @@ class Violation:
     obstacle : int or None
         Index of the unsafe box in ``scenario.obstacles`` for kind obstacle.
     side : str
-        Which side or bound: "lower"/"upper" for per-dimension kinds, "" otherwise.
+        Which side or bound: "lower"/"upper" for per-dimension kinds, the clause (``spec[i] reach``)
+        for kind spec, "" otherwise.
     """
 
     kind: str
@@ -102,6 +106,8 @@ class VerificationReport:
         The smallest slack of each kind checked (metres). Tubes that start exactly on
         their start box have ``margin == 0``; ``margins["obstacle"]`` and
         ``margins["collision"]`` (see :attr:`clearance`) say how much room they keep.
+    witnesses : dict of str to list of dict
+        Per agent with STL clauses, the witness of each clause (:mod:`stt_env.stl.tube_check`).
     """
 
     ok: bool
@@ -111,6 +117,7 @@ class VerificationReport:
     tol: float
     checked: int
     margins: dict[str, float] = field(default_factory=dict)
+    witnesses: dict[str, list[dict]] = field(default_factory=dict)
 
     @property
     def clearance(self) -> float:
@@ -212,6 +219,7 @@ def verify(scenario: Scenario, tubes: TubeSet | dict[str, Tube], tol: float = DE
     lo = np.stack([bernstein.elevate(tubes[a].lower, degree) for a in names])
     hi = np.stack([bernstein.elevate(tubes[a].upper, degree) for a in names])
     col = _Collector(tol, T)
+    witnesses: dict[str, list[dict]] = {}
     arena_lo, arena_hi = scenario.arena.lo_array + r, scenario.arena.hi_array - r
 
     for j, spec in enumerate(scenario.agents):
@@ -249,6 +257,13 @@ def verify(scenario: Scenario, tubes: TubeSet | dict[str, Tube], tol: float = DE
                 if held is not None:
                     col.add(held[0] - r, held[1] - r, "obstacle", who, None, held[2], obstacle=k)
 
+        if spec.spec:  # STL clauses, from the certificate's witnesses where recorded
+            recorded = (tubes.certificate.get("stl") or {}).get(spec.name)
+            checks = check_spec(spec.spec, tubes[spec.name], r, scenario.end_time, tol, recorded)
+            witnesses[spec.name] = [chk.witness for chk in checks]
+            for i, (clause, chk) in enumerate(zip(spec.spec, checks)):
+                col.add(chk.lower, chk.value, "spec", who, None, chk.time, side=f"spec[{i}] {kind_of(clause)}")
+
     for j in range(len(names)):
         for k in range(j + 1, len(names)):
             pair = np.concatenate([lo[k] - hi[j] - 2 * r, lo[j] - hi[k] - 2 * r])
@@ -267,4 +282,5 @@ def verify(scenario: Scenario, tubes: TubeSet | dict[str, Tube], tol: float = DE
         tol=tol,
         checked=len(col.records),
         margins=margins,
+        witnesses=witnesses,
     )

@@ -39,6 +39,8 @@ LAYERS = (
             "stt_env.tubes",
             "stt_env.options",
             "stt_env.paper",
+            "stt_env.stl",
+            "stt_env.stl.*",
         ],
     ),
     ("verification", ["stt_env.verification", "stt_env.plot"]),

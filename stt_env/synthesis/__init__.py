@@ -12,6 +12,7 @@ from ..tubes import TubeSet
 from .errors import InfeasibleSpecError, SynthesisTimeout
 from .milp import synthesize_milp
 from .precheck import check_connected
+from .stl_precheck import check_spec_reachable
 from .reference import reference_tubes
 from .z3_sop import synthesize_z3
 
@@ -68,6 +69,11 @@ def synthesize(
     if degree is not None:
         check_degree(degree)  # before any solver: no MILP with a degree no tube can have
     check_connected(scenario)  # a fast proof of infeasibility for walls, before any solver
+    stl_agents = [a.name for a in scenario.agents if a.spec]
+    if stl_agents and backend == "z3":
+        raise ValueError(f"the z3 backend is T-RAS only; agents {stl_agents} of {scenario.name!r} carry STL "
+                         "clauses (spec): use backend='milp'")
+    check_spec_reachable(scenario, options.get("speed_limit"))  # STL windows too early to reach
     if backend == "milp":
         return synthesize_milp(
             scenario, degree=degree, segments=segments, time_limit=time_limit, objective=objective,
