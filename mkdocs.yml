@@ -31,6 +31,7 @@ nav:
   - Rigid-body robots: rigid.md
   - Learned baseline (PPO): learned.md
   - Evaluation: evaluation.md
+  - Names: names.md
   - RL libraries: rl.md
   - CLI: cli.md
   - Benchmark suite: suite.md

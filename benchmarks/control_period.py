@@ -44,9 +44,9 @@ def measure(name: str, episodes: int, seed: int) -> dict:
         rows.append(
             {
                 "dt": dt,
-                "steps": sc.max_cycles,
+                "steps": sc.horizon_steps,
                 "tras": s["tras_success_rate"],
-                "out_of_tube": s["out_of_tube_fraction"],
+                "out_of_tube": s["out_of_tube_step_share"],
                 "warned": warned,
             }
         )

@@ -47,7 +47,7 @@ def stt_levels(episodes: int) -> dict[str, dict[str, float]]:
     out = {}
     for s in SCENARIOS:
         summary = stt_env.evaluate("stt", s, episodes=episodes, seed=1000, num_envs=episodes).summary
-        out[s] = {"tras": summary["tras_success_rate"], "tube": summary["out_of_tube_fraction"]}
+        out[s] = {"tras": summary["tras_success_rate"], "tube": summary["out_of_tube_step_share"]}
     return out
 
 
@@ -60,8 +60,8 @@ def results_table() -> str:
         meta = summary["metadata"]
         for label, ev in summary.get("evaluation", {}).items():
             rows.append(f"| {summary['name']} | {meta['training_steps']:,} | {meta['wall_s'] / 60:.0f} | {label} "
-                        f"| {ev['tras_success_rate']:.0%} | {ev['out_of_tube_fraction']:.1%} | {ev['collision_rate']:.0%} "
-                        f"| {ev['unsafe_rate']:.0%} | {ev['reach_rate']:.0%} | {ev['reach_time_mean']:.2f} |")
+                        f"| {ev['tras_success_rate']:.0%} | {ev['out_of_tube_step_share']:.1%} | {ev['collision_rate']:.0%} "
+                        f"| {ev['unsafe_rate']:.0%} | {ev['reach_agent_share']:.0%} | {ev['reach_time_mean']:.2f} |")
     return "\n".join(rows)
 
 
@@ -88,11 +88,11 @@ def main(argv=None) -> None:
             if not c:
                 continue
             steps = [x / 1e6 for x in c["env_steps"]]
-            top.plot(steps, [100 * v for v in c["tras_success"]], style, color=color, label=label)
-            top.plot(steps, [100 * v for v in c["tras_success_agent"]], style, color=color, lw=0.8, alpha=0.5)
-            bottom.plot(steps, [100 * v for v in c["tube_violation_rate"]], style, color=color)
+            top.plot(steps, [100 * v for v in c["tras_success_rate"]], style, color=color, label=label)
+            top.plot(steps, [100 * v for v in c["tras_agent_share"]], style, color=color, lw=0.8, alpha=0.5)
+            bottom.plot(steps, [100 * v for v in c["tube_violation_step_share"]], style, color=color)
             if "shield" in suffix:
-                shield.plot(steps, [100 * v for v in c["shield_intervention_rate"]], style, color=color)
+                shield.plot(steps, [100 * v for v in c["shield_intervention_step_share"]], style, color=color)
         for ax, key in ((top, "tras"), (bottom, "tube")):
             ax.axhline(100 * stt[s][key], color="0.5", lw=4, alpha=0.35, zorder=0, label="STT controller (measured)")
         top.set_title(s)

@@ -156,7 +156,7 @@ def measure(task: Task, name: str, settings: dict | None, episodes: int, num_env
     stats = [p.stats for p in made if isinstance(p, Shield) and getattr(p, "stats", None)]
     steps = sum(s["agent_steps"] for s in stats)
     env_steps = sum(r.steps for r in recs) * m
-    violations = [int(round(r.out_of_tube_fraction * r.steps * m)) for r in recs]
+    violations = [int(round(r.out_of_tube_step_share * r.steps * m)) for r in recs]
     times = [[t for t in r.reach_time.values() if t is not None] for r in recs]
     reach = [float(np.mean(t)) for t in times if t]
     failures = [

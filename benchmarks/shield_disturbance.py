@@ -57,7 +57,7 @@ def main() -> None:
     out = {k: {} for k in cases}
     for seed in range(args.episodes):
         for label, make in cases.items():
-            out[label][seed] = run_episode(env, make(), sc, seed, seed).out_of_tube_fraction
+            out[label][seed] = run_episode(env, make(), sc, seed, seed).out_of_tube_step_share
     print(f"drone4, disturbance {args.disturbance}, seeds 0..{args.episodes - 1}\n")
     print(
         "| policy | episodes out of tube | seeds | largest out-of-tube share "

@@ -72,7 +72,7 @@ def run(entries, policies, episodes: int, baseline_episodes: int) -> list[dict]:
                 "spec_success_rate": float(np.mean(ok)),
                 "tras_success_rate": float(res.summary["tras_success_rate"]),
                 "tube_violation_episodes": int(
-                    sum(r.out_of_tube_fraction > 0 for r in res.records)
+                    sum(r.out_of_tube_step_share > 0 for r in res.records)
                 ),
                 "errors": int(sum(r.error is not None for r in res.records)),
                 "seconds": round(time.perf_counter() - t0, 1),

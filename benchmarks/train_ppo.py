@@ -174,9 +174,9 @@ def train(args) -> dict:
     tag = ("_shield" + (f"_pen{args.intervention_penalty:g}" if args.intervention_penalty else "")) if args.shield else ""
     name = args.name or f"{args.scenario}_{args.reward}{tag}_s{args.seed}"
     csv_path = RESULTS / f"{name}.csv"
-    columns = ["update", "env_steps", "agent_steps", "wall_s", "episodes", "tras_success", "tras_success_agent",
-               "tube_violation_rate",
-               "episodes_with_violation", "mean_return", "shield_intervention_rate", "policy_loss", "value_loss",
+    columns = ["update", "env_steps", "agent_steps", "wall_s", "episodes", "tras_success_rate", "tras_agent_share",
+               "tube_violation_step_share",
+               "violation_agent_share", "mean_return", "shield_intervention_step_share", "policy_loss", "value_loss",
                "entropy", "std"]
     fh = open(csv_path, "w", newline="")
     writer = csv.DictWriter(fh, columns)
@@ -236,19 +236,19 @@ def train(args) -> dict:
             n = max(window["episodes"], 1)
             row = {"update": update, "env_steps": update * B * T, "agent_steps": update * N * T,
                    "wall_s": round(time.time() - start, 1), "episodes": window["env_episodes"],
-                   "tras_success": window["env_tras"] / max(window["env_episodes"], 1),
-                   "tras_success_agent": window["tras"] / n,
-                   "tube_violation_rate": window["viol_steps"] / max(window["steps"], 1),
-                   "episodes_with_violation": window["viol_eps"] / n, "mean_return": window["ret"] / n,
-                   "shield_intervention_rate": window["interv"] / max(window["agent_steps"], 1),
+                   "tras_success_rate": window["env_tras"] / max(window["env_episodes"], 1),
+                   "tras_agent_share": window["tras"] / n,
+                   "tube_violation_step_share": window["viol_steps"] / max(window["steps"], 1),
+                   "violation_agent_share": window["viol_eps"] / n, "mean_return": window["ret"] / n,
+                   "shield_intervention_step_share": window["interv"] / max(window["agent_steps"], 1),
                    "policy_loss": losses[0], "value_loss": losses[1], "entropy": losses[2],
                    "std": agent.log_std.exp().mean().item()}
             if window["episodes"]:
                 writer.writerow(row)
                 fh.flush()
                 rows.append(row)
-                print(f"[{name}] env steps {row['env_steps']:>9d}  {row['wall_s']:7.1f} s  T-RAS {row['tras_success']:6.1%}"
-                      f"  out-of-tube steps {row['tube_violation_rate']:6.1%}  return {row['mean_return']:8.3f}"
+                print(f"[{name}] env steps {row['env_steps']:>9d}  {row['wall_s']:7.1f} s  T-RAS {row['tras_success_rate']:6.1%}"
+                      f"  out-of-tube steps {row['tube_violation_step_share']:6.1%}  return {row['mean_return']:8.3f}"
                       f"  std {row['std']:.3f}", flush=True)
             window = dict.fromkeys(window, 0)
             window["ret"] = 0.0

@@ -96,6 +96,28 @@ def summary_table() -> str:
     return "\n".join(rows)
 
 
+def names_table() -> str:
+    """The naming rule (stt_env.names.NAMES); a summary form lists every key of that form."""
+    from stt_env.names import NAMES, summary_kind
+    from stt_env.results import SUMMARY_FIELDS
+
+    rows = ["| form of key | one value per | keys |", "| --- | --- | --- |"]
+    for form, over, examples, suffixes in NAMES:
+        if suffixes is not None:  # a summary form: every key of SUMMARY_FIELDS that has it
+            examples = [k for k in SUMMARY_FIELDS if summary_kind(k) in suffixes]
+        rows.append(f"| {form} | {_cell(over)} | " + ", ".join(f"`{k}`" for k in examples) + " |")
+    return "\n".join(rows)
+
+
+def deprecated_table() -> str:
+    """Old summary keys and their names now (stt_env.names.DEPRECATED_SUMMARY_KEYS)."""
+    from stt_env.names import DEPRECATED_SUMMARY_KEYS
+
+    rows = ["| old key (warns) | key now |", "| --- | --- |"]
+    rows += [f"| `{old}` | `{new}` |" for old, new in DEPRECATED_SUMMARY_KEYS.items()]
+    return "\n".join(rows)
+
+
 def backends_table() -> str:
     """The backends of evaluate (stt_env.evaluation.BACKENDS)."""
     from stt_env.evaluation import BACKENDS
@@ -113,6 +135,8 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "gains": ("controller.md", gains_table),
     "summary": ("evaluation.md", summary_table),
     "backends": ("evaluation.md", backends_table),
+    "names": ("names.md", names_table),
+    "deprecated": ("names.md", deprecated_table),
 }
 
 

@@ -74,7 +74,7 @@ def main(argv=None) -> None:
     print(markdown_table(results))
     mine = results["tube_follower"].records[0]
     print(f"\ntube_follower, episode 0 (seed {mine.seed}): T-RAS {'ok' if mine.tras_success else 'violated'}, "
-          f"{mine.out_of_tube_fraction:.1%} of agent-steps outside the tube, reach times {mine.reach_time}")
+          f"{mine.out_of_tube_step_share:.1%} of agent-steps outside the tube, reach times {mine.reach_time}")
 
 
 if __name__ == "__main__":

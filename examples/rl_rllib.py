@@ -58,7 +58,7 @@ class TRASMetrics(RLlibCallback):
 
     def on_episode_end(self, *, episode, metrics_logger=None, **kwargs) -> None:
         infos = episode.get_infos(-1)  # agent -> the info dict of the episode's last step
-        metrics_logger.log_value("tras_satisfied_rate", float(np.mean([bool(i["tras_satisfied"]) for i in infos.values()])),
+        metrics_logger.log_value("tras_agent_share", float(np.mean([bool(i["tras_satisfied"]) for i in infos.values()])),
                                  reduce="mean")
         complete = all(set(INFO_FIELDS) <= set(i) for i in infos.values())
         metrics_logger.log_value("infos_complete", float(complete), reduce="min")
@@ -115,8 +115,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         runners = result.get("env_runners", {})
         line = (f"iteration {i}: env steps {int(runners.get('num_env_steps_sampled_lifetime', 0))}, "
                 f"episode return mean {runners.get('episode_return_mean', float('nan')):.2f}")
-        if "tras_satisfied_rate" in runners:
-            line += (f", T-RAS satisfied {runners['tras_satisfied_rate']:.2f}, infos complete "
+        if "tras_agent_share" in runners:
+            line += (f", T-RAS satisfied {runners['tras_agent_share']:.2f}, infos complete "
                      f"{bool(runners['infos_complete'])}, episode steps {runners['episode_steps']:.0f}")
         print(line)
     return out

@@ -20,6 +20,7 @@ import numpy as np
 from . import plot
 from .evaluation import evaluate
 from .policy_registry import policy_label
+from .names import share_label
 from .results import EvalResult, json_ready
 from .scenarios import Scenario, get_scenario
 from .synthesis.reference import NoTubesError, stored_tubes
@@ -35,17 +36,20 @@ TABLE_COLUMNS = (
     ("collision_rate", "collision", "{:.0%}"),
     ("contact_rate", "contact", "{:.0%}"),
     ("unsafe_rate", "unsafe", "{:.0%}"),
-    ("reach_rate", "reach", "{:.0%}"),
+    ("reach_agent_share", "reach", "{:.0%}"),
     ("reach_time_mean", "reach time mean (s)", "{:.2f}"),
     ("reach_time_p95", "reach time p95 (s)", "{:.2f}"),
-    ("out_of_tube_fraction", "out of tube", "{:.1%}"),
+    ("out_of_tube_step_share", "out of tube", "{:.1%}"),
     ("effort_mean", "effort", "{:.1f}"),
     ("min_separation", "min sep. (m)", "{:.3f}"),
     ("errors", "errors", "{:d}"),
 )
 
-#: Rates drawn in the bar chart.
-RATE_KEYS = ("tras_success_rate", "reach_rate", "collision_rate", "unsafe_rate", "out_of_tube_fraction")
+#: Shares drawn in the bar chart (of episodes, agents or agent-steps: stt_env.names).
+RATE_KEYS = (
+    "tras_success_rate", "reach_agent_share", "collision_rate", "unsafe_rate",
+    "out_of_tube_step_share",
+)
 
 
 def compare(
@@ -133,7 +137,7 @@ def _write_outputs(results: Mapping[str, EvalResult], scenario: Scenario, out: P
     with episodes_csv.open("w", newline="") as fh:
         w = csv.writer(fh)
         scalar = ["index", "seed", "tras_success", "started_in_start", "collisions", "contacts", "unsafe_steps",
-                  "out_of_tube_fraction", "effort", "min_separation", "cost", "reward", "steps"]
+                  "out_of_tube_step_share", "effort", "min_separation", "cost", "reward", "steps"]
         w.writerow(["policy", *scalar, *(f"reached_{a}" for a in names), *(f"reach_time_{a}" for a in names), "error"])
         for label, res in results.items():
             for r in res.records:
@@ -178,9 +182,9 @@ def plot_rates(results: Mapping[str, EvalResult], path: str | Path) -> Path:
     for k, label in enumerate(labels):
         s = results[label].summary
         ax.bar(x + (k - (len(labels) - 1) / 2) * width, [s[key] for key in RATE_KEYS], width, label=label)
-    ax.set_xticks(x, [key.replace("_rate", "").replace("_", " ") for key in RATE_KEYS])
+    ax.set_xticks(x, [share_label(key) for key in RATE_KEYS])
     ax.set_ylim(0, 1.3)
-    ax.set_ylabel("fraction")
+    ax.set_ylabel("share")
     n = next(iter(results.values())).summary["episodes"]
     ax.set_title(f"{next(iter(results.values())).scenario}: {n} episodes per policy")
     ax.legend(fontsize=8, ncol=min(len(labels), 5), loc="upper center")

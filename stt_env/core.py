@@ -53,7 +53,7 @@ class BatchCore:
         self.n_agents = M = len(scenario.agents)
         self.dim = scenario.dim
         self.dt = scenario.dt
-        self.horizon_steps = scenario.max_cycles
+        self.horizon_steps = scenario.horizon_steps
         self.stay_time = scenario.stay_time if options.stay_time is None else options.stay_time
         end = steps_to(scenario.horizon + self.stay_time, scenario.dt)
         self.task_steps = max(end, self.horizon_steps)

@@ -96,8 +96,8 @@ def check_control_period(scenario: Scenario, tubes: TubeSet) -> float:
     the check is ``dt <= w_min / (4 L)`` (necessary, not sufficient), on the sampled times.
     Returns that largest dt (s; inf for tubes that do not move).
     """
-    if scenario.max_cycles <= 4096:
-        times = np.minimum(np.arange(scenario.max_cycles + 1) * scenario.dt, tubes.horizon)
+    if scenario.horizon_steps <= 4096:
+        times = np.minimum(np.arange(scenario.horizon_steps + 1) * scenario.dt, tubes.horizon)
     else:  # long episodes: a fine uniform grid stands for the samples
         times = np.linspace(0.0, tubes.horizon, 4097)
     width, slope = math.inf, 0.0

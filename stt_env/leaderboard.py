@@ -45,10 +45,10 @@ OVERALL_COLUMNS = (
     ("solved", "entries at 100%", "{}"),
     ("collision_rate", "collision", "{:.1%}"),
     ("unsafe_rate", "unsafe", "{:.1%}"),
-    ("reach_rate", "reach", "{:.1%}"),
+    ("reach_agent_share", "reach", "{:.1%}"),
     ("reach_time_mean", "reach time (s)", "{:.2f}"),
     ("effort_mean", "effort", "{:.1f}"),
-    ("out_of_tube_fraction", "out of tube", "{:.1%}"),
+    ("out_of_tube_step_share", "out of tube", "{:.1%}"),
     ("errors", "errors", "{:d}"),
 )
 
@@ -72,8 +72,8 @@ class Leaderboard:
         for p in self.policies:
             sums = [self.results[e][p].summary for e in self.entries]
             row: dict[str, Any] = {}
-            for key in ("tras_success_rate", "collision_rate", "unsafe_rate", "reach_rate", "effort_mean",
-                        "out_of_tube_fraction"):
+            for key in ("tras_success_rate", "collision_rate", "unsafe_rate", "reach_agent_share", "effort_mean",
+                        "out_of_tube_step_share"):
                 row[key] = sum(s[key] for s in sums) / len(sums)
             times = [s["reach_time_mean"] for s in sums if s["reach_time_mean"] is not None
                      and math.isfinite(s["reach_time_mean"])]

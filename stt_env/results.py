@@ -1,20 +1,27 @@
 """What an evaluation makes: an :class:`EpisodeRecord` per episode, an :class:`EvalResult` per run.
 
-:func:`summarize` turns records into the summary (keys and meanings in :data:`SUMMARY_FIELDS`);
-:func:`json_ready` makes any of it JSON-safe (``inf``/``nan`` as ``None``).
+:func:`summarize` turns records into the summary (keys and meanings in :data:`SUMMARY_FIELDS`,
+named by the rule of :mod:`stt_env.names`: ``*_rate`` share of episodes, ``*_agent_share`` of
+agents, ``*_step_share`` of agent-steps); :func:`json_ready` makes any of it JSON-safe
+(``inf``/``nan`` as ``None``).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["EpisodeRecord", "EvalResult", "summarize", "json_ready", "SUMMARY_FIELDS"]
+from .names import DEPRECATED_SUMMARY_KEYS
+
+__all__ = [
+    "EpisodeRecord", "EvalResult", "Summary", "summarize", "json_ready", "SUMMARY_FIELDS"
+]
 
 #: Summary keys in table order, with their meaning.
 SUMMARY_FIELDS = {
@@ -26,10 +33,10 @@ SUMMARY_FIELDS = {
     "contact_rate": "episodes where some agent touched anything (agent, wall or unsafe box)",
     "unsafe_rate": "episodes with at least one unsafe step "
     "(within r of, or touching, an active unsafe box)",
-    "reach_rate": "agents (over all episodes) that were in their target at some step",
+    "reach_agent_share": "agents (over all episodes) that were in their target at some step",
     "reach_time_mean": "mean first time in the target (s), reached agents only",
     "reach_time_p95": "95th percentile of the reach time (s)",
-    "out_of_tube_fraction": "agent-steps outside the reference tube",
+    "out_of_tube_step_share": "agent-steps outside the reference tube",
     "effort_mean": "mean per agent of sum |u|^2 dt per episode",
     "min_separation": "smallest min_separation reported in any episode (m)",
     "cost_mean": "mean per episode of the summed safety cost",
@@ -59,8 +66,9 @@ class EpisodeRecord:
         ``info["reached"]`` of each agent at its last step.
     reach_time : dict of str to float or None
         First time in the target (s), ``None`` when never reached.
-    out_of_tube_fraction : float
-        Fraction of agent-steps with ``info["in_tube"]`` false.
+    out_of_tube_step_share : float
+        Share of the episode's agent-steps with ``info["in_tube"]`` false (``out_of_tube_fraction``
+        is a deprecated alias that warns).
     effort : float
         Sum over steps of ``info["effort"]``, averaged over agents.
     min_separation : float
@@ -85,7 +93,7 @@ class EpisodeRecord:
     unsafe_steps: int = 0
     reached: dict = field(default_factory=dict)
     reach_time: dict = field(default_factory=dict)
-    out_of_tube_fraction: float = 0.0
+    out_of_tube_step_share: float = 0.0
     effort: float = 0.0
     min_separation: float = math.inf
     cost: float = 0.0
@@ -93,6 +101,12 @@ class EpisodeRecord:
     steps: int = 0
     error: str | None = None
     trajectory: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def out_of_tube_fraction(self) -> float:
+        """Deprecated alias of :attr:`out_of_tube_step_share` (warns)."""
+        _deprecated("EpisodeRecord.out_of_tube_fraction", "out_of_tube_step_share")
+        return self.out_of_tube_step_share
 
     def to_dict(self) -> dict:
         """JSON-ready dict (without the trajectory)."""
@@ -120,7 +134,7 @@ class EvalResult:
     records: list[EpisodeRecord]
 
     @property
-    def summary(self) -> dict[str, float]:
+    def summary(self) -> Summary:
         """Aggregate metrics; keys and meanings in :data:`SUMMARY_FIELDS`."""
         return summarize(self.records)
 
@@ -160,7 +174,32 @@ def json_ready(obj: Any) -> Any:
     return obj
 
 
-def summarize(records: Sequence[EpisodeRecord]) -> dict[str, float]:
+def _deprecated(old: str, new: str) -> None:
+    warnings.warn(f"{old} is deprecated: it is {new} (stt_env.names)", DeprecationWarning,
+                  stacklevel=3)
+
+
+class Summary(dict):
+    """The summary: a dict of the :data:`SUMMARY_FIELDS` keys. An old key of
+    :data:`stt_env.names.DEPRECATED_SUMMARY_KEYS` still reads (``s[old]``, ``s.get(old)``,
+    ``old in s`` is false) with a ``DeprecationWarning``; it is never stored or written."""
+
+    def __missing__(self, key):
+        new = DEPRECATED_SUMMARY_KEYS.get(key)
+        if new is None:
+            raise KeyError(key)
+        _deprecated(f"summary key {key!r}", repr(new))
+        return self[new]
+
+    def get(self, key, default=None):
+        """``self[key]`` (old keys warn), ``default`` when absent."""
+        try:
+            return self[key]
+        except KeyError:
+            return default
+
+
+def summarize(records: Sequence[EpisodeRecord]) -> Summary:
     """The summary of a list of records (see :data:`SUMMARY_FIELDS`)."""
     n = len(records)
     if n == 0:
@@ -169,18 +208,18 @@ def summarize(records: Sequence[EpisodeRecord]) -> dict[str, float]:
     times = np.array(
         [t for r in records for t in r.reach_time.values() if t is not None], dtype=float
     )
-    return {
+    return Summary({
         "episodes": n,
         "errors": sum(r.error is not None for r in records),
         "tras_success_rate": float(np.mean([r.tras_success for r in records])),
         "collision_rate": float(np.mean([r.collisions > 0 for r in records])),
         "contact_rate": float(np.mean([r.contacts > 0 for r in records])),
         "unsafe_rate": float(np.mean([r.unsafe_steps > 0 for r in records])),
-        "reach_rate": float(np.mean(reach_flags)) if reach_flags else 0.0,
+        "reach_agent_share": float(np.mean(reach_flags)) if reach_flags else 0.0,
         "reach_time_mean": float(times.mean()) if times.size else math.nan,
         "reach_time_p95": float(np.percentile(times, 95)) if times.size else math.nan,
-        "out_of_tube_fraction": float(np.mean([r.out_of_tube_fraction for r in records])),
+        "out_of_tube_step_share": float(np.mean([r.out_of_tube_step_share for r in records])),
         "effort_mean": float(np.mean([r.effort for r in records])),
         "min_separation": float(min(r.min_separation for r in records)),
         "cost_mean": float(np.mean([r.cost for r in records])),
-    }
+    })

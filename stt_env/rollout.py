@@ -99,7 +99,7 @@ class EpisodeAccumulator:
             t = float(self.reach_time[j])
             rec.reach_time[a] = t if math.isfinite(t) else None
         rec.effort = float(np.mean(self.effort))
-        rec.out_of_tube_fraction = self.out_of_tube / self.agent_steps if self.agent_steps else 0.0
+        rec.out_of_tube_step_share = self.out_of_tube / self.agent_steps if self.agent_steps else 0.0
         if all(
             v is not None for v in self.tras
         ):  # the env's own T-RAS verdict (target at t_c and after)
@@ -180,7 +180,7 @@ def run_episode(
         policy.reset(env)
     except Exception as exc:  # noqa: BLE001 - any policy failure is this episode's result
         rec.error = f"policy.reset: {type(exc).__name__}: {exc}"
-    cap = int(getattr(env, "max_cycles", scenario.max_cycles)) + 1
+    cap = int(getattr(env, "max_cycles", scenario.horizon_steps)) + 1
     while rec.error is None and env.agents and rec.steps < cap:
         try:
             actions = policy.act(obs)

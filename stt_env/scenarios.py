@@ -19,6 +19,7 @@ import json
 import math
 import os
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
@@ -345,10 +346,23 @@ class Scenario:
         return [a.name for a in self.agents]
 
     @property
-    def max_cycles(self) -> int:
+    def horizon_steps(self) -> int:
         """Environment steps to the horizon: ``ceil(horizon / dt)`` (:func:`steps_to`), so the
-        last one is at or after t_c even when dt does not divide it."""
+        last one is at or after t_c even when dt does not divide it. Not the env's
+        ``max_cycles`` (the episode length, t_c plus the stay by default)."""
         return steps_to(self.horizon, self.dt)
+
+    @property
+    def max_cycles(self) -> int:
+        """Deprecated alias of :attr:`horizon_steps` (warns); the env's ``max_cycles`` is the
+        episode length, a different number."""
+        warnings.warn(
+            "Scenario.max_cycles is deprecated: it is Scenario.horizon_steps (steps to t_c); "
+            "the env's max_cycles is the episode length (t_c plus the stay)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return self.horizon_steps
 
     @property
     def end_time(self) -> float:

@@ -131,7 +131,7 @@ class FakeEnv:
                 cost_collision=float(collision), cost_unsafe=float(unsafe),
                 effort=float(np.sum(np.asarray(actions[a.name], float) ** 2)) * sc.dt)
             rewards[a.name] = -float(np.linalg.norm(a.target.center - self.pos[j])) * sc.dt - cost
-        done = self.steps >= sc.max_cycles
+        done = self.steps >= sc.horizon_steps
         terms = {a: False for a in self.agents}
         truncs = {a: done for a in self.agents}
         if done:

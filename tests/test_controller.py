@@ -87,7 +87,7 @@ def rollout(scenario, tubes, controller, seed=0, disturbance=None, start=None, s
     bound = scenario.disturbance if disturbance is None else disturbance
     worst = np.inf
     actions = []
-    for k in range(scenario.max_cycles if steps is None else steps):
+    for k in range(scenario.horizon_steps if steps is None else steps):
         t = k * dt
         act = controller.act(env.observe(x, second, t))
         a = np.stack([act[n] for n in scenario.agent_names]).astype(float)
@@ -281,7 +281,7 @@ def _episode(name, seed, stay_time=0.0, **options):
             assert i["contact"] == 0 and not i["unsafe"], (a, i["t"], i["contact"], i["contact_with"])
             if i["t"] >= env.scenario.horizon - 1e-9:
                 assert i["in_target"], (a, i["t"])
-    assert steps == env.scenario.max_cycles + round(stay_time / env.scenario.dt)
+    assert steps == env.scenario.horizon_steps + round(stay_time / env.scenario.dt)
     for a, i in info.items():
         assert i["tras_satisfied"], (a, i)
     return ctl

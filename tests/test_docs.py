@@ -58,7 +58,7 @@ def test_a_stale_table_is_detected(tmp_path, monkeypatch):
     stale = page.replace("| `broadphase` |", "| `broadphase_old` |")
     assert stale != page
     (tmp_path / "environment.md").write_text(stale, encoding="utf-8")
-    for other in ("controller.md", "evaluation.md"):
+    for other in sorted(set(g.pages()) - {"environment.md"}):
         shutil.copy(DOCS / other, tmp_path / other)
     monkeypatch.setattr(g, "DOCS", tmp_path)
     problems = g.check()

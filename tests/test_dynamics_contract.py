@@ -116,14 +116,14 @@ def test_stt_keeps_every_agent_in_its_tube(case, seed):
     _, name = case
     sc = get_scenario(name)
     rec = run_episode(stt_env.parallel_env(sc), stt_env.STTController(), sc, seed, seed)
-    assert rec.out_of_tube_fraction == 0 and rec.tras_success, rec
+    assert rec.out_of_tube_step_share == 0 and rec.tras_success, rec
 
 
 def test_a_shielded_hostile_policy_stays_in_its_tube(case):
     _, name = case
     sc = get_scenario(name)
     rec = run_episode(stt_env.parallel_env(sc), stt_env.shield(TubeAdversary()), sc, 1, 1)
-    assert rec.out_of_tube_fraction == 0, rec
+    assert rec.out_of_tube_step_share == 0, rec
 
 
 def test_pickled_envs_continue_identically(case):

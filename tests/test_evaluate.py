@@ -45,7 +45,7 @@ def test_go_to_goal_solves_an_open_task_and_random_does_not():
     ok = evaluate("go_to_goal", corridor(), episodes=3, seed=5, env_fn=fake_env)
     assert [r.seed for r in ok.records] == [5, 6, 7]
     assert ok.summary["tras_success_rate"] == 1.0
-    assert ok.summary["reach_rate"] == 1.0
+    assert ok.summary["reach_agent_share"] == 1.0
     assert all(r.started_in_start and r.error is None for r in ok.records)
     assert all(0 < t <= 4.0 + 1e-9 for r in ok.records for t in r.reach_time.values())
     bad = evaluate("random", corridor(), episodes=2, env_fn=fake_env)
@@ -146,7 +146,7 @@ def test_real_env_stt_satisfies_tras_and_go_to_goal_does_not():
     stt = evaluate("stt", "omni4", episodes=1, seed=3)
     ggl = evaluate("go_to_goal", "omni4", episodes=1, seed=3)
     s, g = stt.summary, ggl.summary
-    assert s["tras_success_rate"] == 1.0 and s["out_of_tube_fraction"] == 0.0 and s["min_separation"] > 0
+    assert s["tras_success_rate"] == 1.0 and s["out_of_tube_step_share"] == 0.0 and s["min_separation"] > 0
     assert g["tras_success_rate"] == 0.0 and g["unsafe_rate"] == 1.0
     assert stt.records[0].steps == 500 and all(stt.records[0].reached.values())
 

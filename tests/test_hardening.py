@@ -99,8 +99,8 @@ def test_stay_time_option_is_checked_like_the_scenario():
 def test_episodes_reach_t_c_when_dt_does_not_divide_it(dt, steps):
     assert steps_to(10.0, dt) == steps
     sc = get_scenario("omni4", dt=dt)
-    assert sc.max_cycles == steps and sc.max_cycles * dt >= sc.horizon - 1e-9
-    assert (sc.max_cycles - 1) * dt < sc.horizon
+    assert sc.horizon_steps == steps and sc.horizon_steps * dt >= sc.horizon - 1e-9
+    assert (sc.horizon_steps - 1) * dt < sc.horizon
     tubes = reference_tubes(get_scenario("omni4"))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", CoarseControlPeriodWarning)

@@ -89,7 +89,7 @@ def test_controller_and_shield_act_alike_on_any_degree(policy):
     ]
     for a, b in zip(*(r.records for r in runs)):
         assert a.error is None and b.error is None
-        assert b.tras_success and b.out_of_tube_fraction == 0.0
+        assert b.tras_success and b.out_of_tube_step_share == 0.0
         np.testing.assert_allclose(b.trajectory, a.trajectory, rtol=0, atol=1e-7)
 
 
@@ -102,7 +102,7 @@ def test_synthesised_degree_40_tubes_keep_stt_inside():
     assert next(iter(tubes.values())).degree == 40 and verify(sc, tubes).ok
     result = evaluate("stt", sc, episodes=4, seed=0, tubes=tubes)
     for r in result.records:
-        assert r.error is None and r.tras_success and r.out_of_tube_fraction == 0.0
+        assert r.error is None and r.tras_success and r.out_of_tube_step_share == 0.0
 
 
 def test_high_degree_values_do_not_depend_on_the_batch():

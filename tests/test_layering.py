@@ -25,6 +25,7 @@ LAYERS = (
             "stt_env.tables",
             "stt_env.progress",
             "stt_env.outputs",
+            "stt_env.names",
             "stt_env.results",
             "stt_env.kernels",
             "stt_env.kernels.*",

@@ -214,7 +214,7 @@ def test_act_before_reset_raises():
 def test_shielded_ppo_resolves_and_evaluates_in_tube():
     res = stt_env.evaluate("shield:ppo", "omni4", episodes=2, seed=1000, num_envs=2)
     s = res.summary
-    assert s["errors"] == 0 and s["out_of_tube_fraction"] == 0.0
+    assert s["errors"] == 0 and s["out_of_tube_step_share"] == 0.0
 
 
 def _load_trainer():
@@ -256,9 +256,9 @@ def test_cli_compare_runs_ppo_next_to_stt_with_default_options(tmp_path, capsys)
     text = capsys.readouterr().out
     assert "| stt | 100% |" in text and "| ppo |" in text and "| shield:ppo | 100% |" in text
     rows = {r["policy"]: r for r in csv.DictReader((tmp_path / "cmp" / "summary.csv").open())}
-    assert float(rows["ppo"]["errors"]) == 0 and float(rows["shield:ppo"]["out_of_tube_fraction"]) == 0.0
+    assert float(rows["ppo"]["errors"]) == 0 and float(rows["shield:ppo"]["out_of_tube_step_share"]) == 0.0
 
 
 def test_shield_trained_weights_solve_omni4_without_the_shield():
     s = stt_env.evaluate("ppo_shield_trained", "omni4", episodes=4, seed=1000, num_envs=4).summary
-    assert s["errors"] == 0 and s["tras_success_rate"] == 1.0 and s["out_of_tube_fraction"] == 0.0
+    assert s["errors"] == 0 and s["tras_success_rate"] == 1.0 and s["out_of_tube_step_share"] == 0.0

@@ -131,7 +131,7 @@ def test_the_rigid_v0_suite_is_frozen_and_stt_keeps_its_robots_in_their_tubes():
     for e in suite.entries:
         env = stt_env.parallel_env(e.scenario, tubes=e.tubes(), **e.env)
         rec = run_episode(env, stt_env.STTController(), e.scenario, 0, e.seed)
-        assert rec.tras_success and rec.out_of_tube_fraction == 0, (e.name, rec)
+        assert rec.tras_success and rec.out_of_tube_step_share == 0, (e.name, rec)
 
 
 def test_learned_features_and_command_map_work_on_the_rigid_model():

@@ -195,5 +195,5 @@ def test_rllib_ppo_maps_every_agent_to_one_module(sent_actions, capsys):
         assert runners["num_env_steps_sampled_lifetime"] == i * OMNI4_STEPS
         assert runners["infos_complete"] == 1.0  # every ended episode's last infos had every key
         assert runners["episode_steps"] == OMNI4_STEPS  # ... and were that episode's, not a reset's
-        assert 0.0 <= runners["tras_satisfied_rate"] <= 1.0
+        assert 0.0 <= runners["tras_agent_share"] <= 1.0
     assert assert_in_action_box(sent_actions) >= 2 * OMNI4_STEPS

@@ -232,7 +232,7 @@ def test_absurd_step_counts_are_refused_and_the_cap_can_be_raised(monkeypatch):
     with pytest.raises(ValueError, match="control steps"):
         get_scenario("omni4", horizon=10.0, dt=5e-6)
     monkeypatch.setenv("STT_ENV_MAX_STEPS", "3000000")
-    assert get_scenario("omni4", horizon=10.0, dt=5e-6).max_cycles == 2_000_000
+    assert get_scenario("omni4", horizon=10.0, dt=5e-6).horizon_steps == 2_000_000
     monkeypatch.setenv("STT_ENV_MAX_STEPS", "lots")
     with pytest.raises(ValueError, match="STT_ENV_MAX_STEPS must be a positive integer, got 'lots'"):
         get_scenario("omni4")

@@ -144,21 +144,21 @@ def test_shielded_random_stays_in_tube_and_reaches(name):
     # drone4 seed 7: D3 left its tube by 0.3 mm at t = 0.4 s before the layer held the braking distance
     for seed in [0, 1, 2, 3, 4] + ([7] if name == "drone4" else []):
         rec, sh = episode(name, stt_env.evaluation.resolve_policy("random")(), seed)
-        assert rec.error is None and rec.out_of_tube_fraction == 0.0 and rec.tras_success, (seed, rec)
+        assert rec.error is None and rec.out_of_tube_step_share == 0.0 and rec.tras_success, (seed, rec)
         assert 0 < sh.stats["changed"] <= sh.stats["agent_steps"]
 
 
 @pytest.mark.parametrize("name", ["omni4", "omni4_dynamic", "drone4"])
 def test_an_adversary_pushing_out_of_the_tube_is_held_in(name):
     rec, sh = episode(name, TubeAdversary(), 0)
-    assert rec.error is None and rec.out_of_tube_fraction == 0.0 and rec.tras_success
+    assert rec.error is None and rec.out_of_tube_step_share == 0.0 and rec.tras_success
     assert sh.stats["changed"] / sh.stats["agent_steps"] > 0.5
 
 
 def test_without_the_layer_the_adversary_leaves_the_tube():
     # what breaks the guarantee: no boundary layer (weight 0 only at the face) under sampling
     rec, _ = episode("omni4", TubeAdversary(), 0, layer=0.0, blend=0.05, min_layer=0.0)
-    assert rec.out_of_tube_fraction > 0
+    assert rec.out_of_tube_step_share > 0
 
 
 def test_the_shield_reads_the_laws_r2_and_funnel_which_reproduce_the_stt_action():
@@ -216,7 +216,7 @@ def test_shield_prefix_resolves_and_pickles():
     with pytest.raises(ValueError, match="shield:<policy>"):
         resolve_policy("shield:")
     res = stt_env.evaluate("shield:potential_field", "omni4", episodes=1)
-    assert res.summary["tras_success_rate"] == 1.0 and res.summary["out_of_tube_fraction"] == 0.0
+    assert res.summary["tras_success_rate"] == 1.0 and res.summary["out_of_tube_step_share"] == 0.0
 
 
 def test_cli_compare_takes_a_shielded_policy(capsys, tmp_path):
@@ -333,9 +333,9 @@ def test_an_unbounded_hostile_policy_is_saturated_before_the_blend_at_large_dist
     sc = get_scenario("drone4", disturbance=0.5)
     env = stt_env.parallel_env(sc)
     for seed in (6, 9):
-        stt = run_episode(env, stt_env.STTController(), sc, seed, seed).out_of_tube_fraction
+        stt = run_episode(env, stt_env.STTController(), sc, seed, seed).out_of_tube_step_share
         for hostile in (bench.VelocityPusher(), bench.NeighbourPusher()):
-            assert run_episode(env, stt_env.shield(hostile), sc, seed, seed).out_of_tube_fraction <= stt, (seed, hostile)
+            assert run_episode(env, stt_env.shield(hostile), sc, seed, seed).out_of_tube_step_share <= stt, (seed, hostile)
     low, high = -np.ones(3), np.ones(3)
     assert np.array_equal(blend_actions(np.full((1, 3), 1e6), np.zeros((1, 3)), np.full(1, 0.01), low, high),
                           np.full((1, 3), 0.01))

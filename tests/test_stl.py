@@ -458,7 +458,7 @@ def test_dense_reward_progress_uses_the_active_goal(synthesised):
     )
     end = env.positions[0]
     info = infos["A"]
-    steps = sc.max_cycles
+    steps = sc.horizon_steps
     penalty = (info["contact"] != 0) + info["unsafe"] + (not info["in_tube"])
     d0, d1 = np.linalg.norm(goal - start), np.linalg.norm(goal - end)
     assert rew["A"] == pytest.approx((d0 - d1) / d0 - penalty / steps, rel=1e-6)

@@ -86,7 +86,7 @@ def test_stt_satisfies_the_spec_on_a_few_seeds(entry):
         **e.env,
     )
     for rec in res.records:
-        assert rec.error is None and rec.out_of_tube_fraction == 0 and rec.tras_success
+        assert rec.error is None and rec.out_of_tube_step_share == 0 and rec.tras_success
         t = np.arange(rec.trajectory.shape[0]) * e.scenario.dt
         for j, a in enumerate(e.scenario.agents):
             assert stl.verdict(stl.agent_clauses(e.scenario, a.name), t, rec.trajectory[:, j]), (

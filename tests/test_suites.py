@@ -102,7 +102,7 @@ def test_a_tiny_benchmark_writes_csv_json_and_figure(tmp_path, capsys):
     rows = list(csv.DictReader((out / "scenarios.csv").open()))
     assert [(r["entry"], r["policy"]) for r in rows] == [("rush4", "stt"), ("rush4", "go_to_goal")]
     for col in ("suite", "level", "scenario", "seed", "model", "tras_success_rate", "collision_rate", "unsafe_rate",
-                "reach_time_mean", "effort_mean", "out_of_tube_fraction"):
+                "reach_time_mean", "effort_mean", "out_of_tube_step_share"):
         assert col in rows[0]
     assert rows[0]["seed"] == "1000" and float(rows[0]["tras_success_rate"]) == 1.0
     overall = list(csv.DictReader((out / "overall.csv").open()))
@@ -148,7 +148,7 @@ def test_unwritable_out_file_in_the_way(tmp_path, capsys):
 def test_stt_satisfies_every_entry(entry):
     e = SUITE.entry(entry)
     res = evaluate("stt", e.scenario, episodes=2, seed=e.seed, tubes=e.tubes(), **e.env)
-    assert res.summary["tras_success_rate"] == 1.0 and res.summary["out_of_tube_fraction"] == 0.0
+    assert res.summary["tras_success_rate"] == 1.0 and res.summary["out_of_tube_step_share"] == 0.0
 
 
 def test_stale_or_broken_shipped_tubes_are_refused(tmp_path):

@@ -52,7 +52,7 @@ def run(args) -> int:
         resolve_policy(name)  # a bad name fails before the table starts
     tubes = tubes_for(scenario)
     print(
-        f"{scenario.name}: {args.episodes} episode(s) of {scenario.max_cycles} steps, "
+        f"{scenario.name}: {args.episodes} episode(s) of {scenario.horizon_steps} steps, "
         f"{len(scenario.agents)} agents\n"
     )
     print("| policy | wall time (s) | env steps/s | T-RAS success |")
