@@ -44,9 +44,9 @@ def measure(name: str, episodes: int, seed: int) -> dict:
         rows.append(
             {
                 "dt": dt,
-                "steps": sc.horizon_steps,
-                "tras": s["tras_success_rate"],
-                "out_of_tube": s["out_of_tube_step_share"],
+                "horizon_steps": sc.horizon_steps,
+                "tras_success_rate": s["tras_success_rate"],
+                "out_of_tube_step_share": s["out_of_tube_step_share"],
                 "warned": warned,
             }
         )
@@ -66,8 +66,8 @@ def table(result: dict) -> str:
     ]
     for r in result["rows"]:
         lines.append(
-            f"| {r['dt']:g} | {r['steps']} | {r['tras']:.0%} | {r['out_of_tube']:.2%} | "
-            f"{'yes' if r['warned'] else 'no'} |"
+            f"| {r['dt']:g} | {r['horizon_steps']} | {r['tras_success_rate']:.0%} "
+            f"| {r['out_of_tube_step_share']:.2%} | {'yes' if r['warned'] else 'no'} |"
         )
     return "\n".join(lines)
 
@@ -82,7 +82,11 @@ def plot(results: list[dict], path: Path) -> None:
     for res, colour in zip(results, ("tab:blue", "tab:orange", "tab:green")):
         dts = [r["dt"] for r in res["rows"]]
         ax.plot(
-            dts, [100 * r["tras"] for r in res["rows"]], "o-", color=colour, label=res["scenario"]
+            dts,
+            [100 * r["tras_success_rate"] for r in res["rows"]],
+            "o-",
+            color=colour,
+            label=res["scenario"],
         )
         ax.axvline(res["limit"], color=colour, ls="--", lw=1)
     ax.set_xscale("log")

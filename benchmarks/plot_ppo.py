@@ -5,7 +5,7 @@
 Reads the curves ``benchmarks/results/ppo/<scenario>_dense_s0.csv`` (and the shielded and
 shaped-reward omni4 runs when present) written by ``benchmarks/train_ppo.py``. Top row: T-RAS
 success of the finished episodes (every agent's task met; thin line: share of agent-episodes
-meeting their own task) vs env steps; bottom row: fraction of agent-steps out of the
+meeting their own task) vs env steps; bottom row: share of agent-steps out of the
 tube; third row, for the shielded runs: agent-steps in which the shield changed the policy's
 action. The STT controller's level is measured here with :func:`stt_env.evaluate` (``--episodes``
 episodes per scenario, seeds 1000...), not assumed. Also prints the markdown table of the runs'
@@ -43,11 +43,11 @@ def read_curve(path: Path) -> dict[str, list[float]]:
 
 
 def stt_levels(episodes: int) -> dict[str, dict[str, float]]:
-    """T-RAS success and out-of-tube fraction of the STT controller per scenario (measured)."""
+    """T-RAS success (of episodes) and out-of-tube share (of agent-steps) of the STT controller per scenario (measured)."""
     out = {}
     for s in SCENARIOS:
         summary = stt_env.evaluate("stt", s, episodes=episodes, seed=1000, num_envs=episodes).summary
-        out[s] = {"tras": summary["tras_success_rate"], "tube": summary["out_of_tube_step_share"]}
+        out[s] = {key: summary[key] for key in ("tras_success_rate", "out_of_tube_step_share")}
     return out
 
 
@@ -93,7 +93,7 @@ def main(argv=None) -> None:
             bottom.plot(steps, [100 * v for v in c["tube_violation_step_share"]], style, color=color)
             if "shield" in suffix:
                 shield.plot(steps, [100 * v for v in c["shield_intervention_step_share"]], style, color=color)
-        for ax, key in ((top, "tras"), (bottom, "tube")):
+        for ax, key in ((top, "tras_success_rate"), (bottom, "out_of_tube_step_share")):
             ax.axhline(100 * stt[s][key], color="0.5", lw=4, alpha=0.35, zorder=0, label="STT controller (measured)")
         top.set_title(s)
         top.set_ylim(-3, 103)

@@ -160,7 +160,7 @@ def measure(task: Task, name: str, settings: dict | None, episodes: int, num_env
     times = [[t for t in r.reach_time.values() if t is not None] for r in recs]
     reach = [float(np.mean(t)) for t in times if t]
     failures = [
-        {"scenario": task.name, "policy": name, "seed": r.seed, "tras": r.tras_success, "violations": v,
+        {"scenario": task.name, "policy": name, "seed": r.seed, "tras_success": r.tras_success, "violation_steps": v,
          "started_in_start": r.started_in_start, "collisions": r.collisions, "unsafe_steps": r.unsafe_steps,
          "reached": r.reached, "error": r.error}
         for r, v in zip(recs, violations) if not r.tras_success or v or r.error
@@ -169,17 +169,17 @@ def measure(task: Task, name: str, settings: dict | None, episodes: int, num_env
         "episodes": len(recs),
         "seeds": [recs[0].seed, recs[-1].seed],
         "num_envs": n_envs,
-        "tras": sum(r.tras_success for r in recs),
-        "violations": sum(violations),
-        "in_tube": sum(v == 0 for v in violations),
-        "changed": sum(s["changed"] for s in stats) / steps if shielded and steps else None,
-        "change": sum(s["change_sum"] for s in stats) / steps if shielded and steps else None,
-        "weight": sum(s["weight_sum"] for s in stats) / steps if shielded and steps else None,
-        "pure_stt": sum(s["pure_stt"] for s in stats) / steps if shielded and steps else None,
+        "tras_episodes": sum(r.tras_success for r in recs),
+        "violation_steps": sum(violations),
+        "in_tube_episodes": sum(v == 0 for v in violations),
+        "changed_step_share": sum(s["changed"] for s in stats) / steps if shielded and steps else None,
+        "change_mean": sum(s["change_sum"] for s in stats) / steps if shielded and steps else None,
+        "weight_mean": sum(s["weight_sum"] for s in stats) / steps if shielded and steps else None,
+        "pure_stt_step_share": sum(s["pure_stt"] for s in stats) / steps if shielded and steps else None,
         "shield_agent_steps": steps if shielded else None,
         "env_agent_steps": env_steps,
-        "effort": float(np.mean([r.effort for r in recs])),
-        "reach": float(np.mean(reach)) if reach else math.nan,
+        "effort_mean": float(np.mean([r.effort for r in recs])),
+        "reach_time_mean": float(np.mean(reach)) if reach else math.nan,
         "errors": sum(r.error is not None for r in recs),
         "failures": failures,
     }
@@ -194,8 +194,8 @@ def row(label: str, s: dict) -> str:
         return "-" if v is None or (isinstance(v, float) and np.isnan(v)) else f.format(v)
 
     n = s["episodes"]
-    return (f"| {label} | {n} | {s['tras']}/{n} | {s['violations']} | {s['in_tube']}/{n} | {pct(s['changed'])} | "
-            f"{num(s['change'])} | {num(s['weight'])} | {num(s['effort'], '{:.1f}')} | {num(s['reach'])} | {s['errors']} |")
+    return (f"| {label} | {n} | {s['tras_episodes']}/{n} | {s['violation_steps']} | {s['in_tube_episodes']}/{n} | {pct(s['changed_step_share'])} | "
+            f"{num(s['change_mean'])} | {num(s['weight_mean'])} | {num(s['effort_mean'], '{:.1f}')} | {num(s['reach_time_mean'])} | {s['errors']} |")
 
 
 def combined(cells: list[dict]) -> list[str]:
@@ -230,8 +230,8 @@ def markdown(payload: dict) -> str:
               *combined(cells), ""]
     failures = payload["failures"]
     lines.append(f"{len(failures)} episode(s) failed T-RAS or left a tube" + (":" if failures else "."))
-    lines += [f"- {f['scenario']} / {f.get('label', f['policy'])} / seed {f['seed']}: T-RAS {f['tras']}, "
-              f"{f['violations']} violation agent-steps, error {f['error']}" for f in failures]
+    lines += [f"- {f['scenario']} / {f.get('label', f['policy'])} / seed {f['seed']}: T-RAS {f['tras_success']}, "
+              f"{f['violation_steps']} violation agent-steps, error {f['error']}" for f in failures]
     if payload["skipped_policies"]:
         lines.append(f"Skipped (not registered): {', '.join(payload['skipped_policies'])}.")
     if payload.get("skipped_cells"):

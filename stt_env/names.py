@@ -9,13 +9,14 @@ denominator (:data:`SUMMARY_SUFFIXES`). :data:`NAMES` is the table of docs/evalu
 from __future__ import annotations
 
 __all__ = [
-    "SUMMARY_SUFFIXES",
-    "SUMMARY_PLAIN",
     "DEPRECATED_SUMMARY_KEYS",
     "NAMES",
-    "summary_kind",
+    "SHARE_OF",
+    "SUMMARY_PLAIN",
+    "SUMMARY_SUFFIXES",
     "check_info_key",
     "share_label",
+    "summary_kind",
 ]
 
 #: Suffix of a summary key -> what its value is (shares in [0, 1]).
@@ -47,21 +48,41 @@ DEPRECATED_SUMMARY_KEYS = {
 #: The rule, one row per form of key: (form, one value per, example keys, summary suffixes).
 #: ``suffixes`` is None for info forms; a summary form's keys are those of its suffixes.
 NAMES = (
-    ("info: any key of INFO_FIELDS", "agent and step (`infos[agent]`; the vector env: (B, M))",
-     ("in_tube", "contact", "cost"), None),
-    ("info: `*_satisfied`", "agent and step: the agent's verdict so far this episode (bool)",
-     ("tras_satisfied", "spec_satisfied"), None),
-    ("info: plural count, `episode_*`", "agent and step: its steps, sum or extreme so far this "
-     "episode", ("collisions", "unsafe_steps", "episode_min_separation"), None),
+    (
+        "info: any key of INFO_FIELDS",
+        "agent and step (`infos[agent]`; the vector env: (B, M))",
+        ("in_tube", "contact", "cost"),
+        None,
+    ),
+    (
+        "info: `*_satisfied`",
+        "agent and step: the agent's verdict so far this episode (bool)",
+        ("tras_satisfied", "spec_satisfied"),
+        None,
+    ),
+    (
+        "info: plural count, `episode_*`",
+        "agent and step: its steps, sum or extreme so far this episode",
+        ("collisions", "unsafe_steps", "episode_min_separation"),
+        None,
+    ),
     ("summary: `*_rate`", "run: " + SUMMARY_SUFFIXES["_rate"], (), ("_rate",)),
-    ("summary: `*_agent_share`", "run: " + SUMMARY_SUFFIXES["_agent_share"], (),
-     ("_agent_share",)),
+    ("summary: `*_agent_share`", "run: " + SUMMARY_SUFFIXES["_agent_share"], (), ("_agent_share",)),
     ("summary: `*_step_share`", "run: " + SUMMARY_SUFFIXES["_step_share"], (), ("_step_share",)),
-    ("summary: `*_mean`, `*_p95`", "run: mean or 95th percentile (over what the meaning says)",
-     (), ("_mean", "_p95")),
-    ("summary: no suffix", "run: a count of episodes, or an info key's extreme over the run",
-     (), ("",)),
+    (
+        "summary: `*_mean`, `*_p95`",
+        "run: mean or 95th percentile (over what the meaning says)",
+        (),
+        ("_mean", "_p95"),
+    ),
+    (
+        "summary: no suffix",
+        "run: a count of episodes, or an info key's extreme over the run",
+        (),
+        ("",),
+    ),
 )
+
 
 def summary_kind(key: str) -> str:
     """The suffix of :data:`SUMMARY_SUFFIXES` that ``key`` ends in, or ``""`` for a key of

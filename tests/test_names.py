@@ -35,8 +35,9 @@ def _gen_tables():
 
 @pytest.fixture(scope="module")
 def run():
-    return stt_env.evaluate("go_to_goal", "omni4", episodes=2, seed=3, max_cycles=40,
-                            progress=False)
+    return stt_env.evaluate(
+        "go_to_goal", "omni4", episodes=2, seed=3, max_cycles=40, progress=False
+    )
 
 
 def test_every_summary_key_follows_the_rule(run):
@@ -50,10 +51,24 @@ def test_every_summary_key_follows_the_rule(run):
 def test_shares_are_counted_over_what_their_suffix_says():
     # two episodes of two agents, 10 steps each: the three denominators differ
     recs = [
-        EpisodeRecord(0, 0, tras_success=True, reached={"a": True, "b": True},
-                      reach_time={"a": 1.0, "b": 2.0}, out_of_tube_step_share=0.0, steps=10),
-        EpisodeRecord(1, 1, collisions=3, reached={"a": True, "b": False},
-                      reach_time={"a": 1.0, "b": None}, out_of_tube_step_share=0.5, steps=10),
+        EpisodeRecord(
+            0,
+            0,
+            tras_success=True,
+            reached={"a": True, "b": True},
+            reach_time={"a": 1.0, "b": 2.0},
+            out_of_tube_step_share=0.0,
+            steps=10,
+        ),
+        EpisodeRecord(
+            1,
+            1,
+            collisions=3,
+            reached={"a": True, "b": False},
+            reach_time={"a": 1.0, "b": None},
+            out_of_tube_step_share=0.5,
+            steps=10,
+        ),
     ]
     s = summarize(recs)
     assert s["tras_success_rate"] == 0.5 and s["collision_rate"] == 0.5  # of 2 episodes
@@ -85,8 +100,11 @@ def test_every_info_key_is_in_info_fields_documented_and_per_agent():
     venv = stt_env.vector_env("omni4", 2, max_cycles=3)
     _, vinfos = venv.reset(seed=0)
     assert set(INFO_FIELDS) <= set(vinfos)
-    assert all(vinfos[k].shape == (2, len(env.possible_agents)) for k in INFO_FIELDS
-               if k not in ("t", "steps"))
+    assert all(
+        vinfos[k].shape == (2, len(env.possible_agents))
+        for k in INFO_FIELDS
+        if k not in ("t", "steps")
+    )
     for key in INFO_FIELDS:
         check_info_key(key)
     info_doc = (DOCS / "environment.md").read_text(encoding="utf-8")
@@ -104,8 +122,9 @@ def test_the_documented_table_is_the_rule():
     listed = re.findall(r"`([a-z_0-9]+)`", "\n".join(r.split(" | ")[2] for r in rows))
     summary_rows = [r for r in rows if r.startswith("| summary")]
     in_summary = re.findall(r"`([a-z_0-9]+)`", "\n".join(r.split(" | ")[2] for r in summary_rows))
-    assert sorted(in_summary) == sorted(SUMMARY_FIELDS)  # each summary key under its one form
-    assert set(listed) - set(in_summary) <= set(INFO_FIELDS)  # info examples are real info keys
+    # each summary key under its one form; the info examples are real info keys
+    assert sorted(in_summary) == sorted(SUMMARY_FIELDS)
+    assert set(listed) - set(in_summary) <= set(INFO_FIELDS)
     for suffix in SUMMARY_SUFFIXES:
         assert f"`*{suffix}`" in table, suffix
     for old, new in DEPRECATED_SUMMARY_KEYS.items():
@@ -140,12 +159,18 @@ def test_horizon_steps_is_not_the_episode_length():
         assert sc.max_cycles == sc.horizon_steps
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        sc.horizon_steps  # the new name does not warn
+        assert sc.horizon_steps == 500  # the new name does not warn
 
 
 def test_shipped_results_use_the_new_names():
-    old = [*DEPRECATED_SUMMARY_KEYS, "tras_success_agent", "tube_violation_rate",
-           "shield_intervention_rate", "episodes_with_violation", "tras_satisfied_rate"]
+    old = [
+        *DEPRECATED_SUMMARY_KEYS,
+        "tras_success_agent",
+        "tube_violation_rate",
+        "shield_intervention_rate",
+        "episodes_with_violation",
+        "tras_satisfied_rate",
+    ]
     pattern = re.compile(r"\b(" + "|".join(old) + r")\b")
     for path in (ROOT / "benchmarks").rglob("*"):
         if path.suffix in (".json", ".jsonl", ".csv", ".md", ".py"):

@@ -39,10 +39,10 @@ def test_builtin_cells_are_evaluates_numbers_and_unknown_policies_are_skipped_wi
     # the shield saw every agent-step of the episodes, and the cell is evaluate's single-env result
     assert sh["shield_agent_steps"] == sh["env_agent_steps"] == 2 * 500 * 4
     ref = evaluate("shield:go_to_goal", "omni4", episodes=2, seed=0)
-    assert sh["tras"] == 2 and sh["violations"] == 0
-    assert sh["effort"] == pytest.approx(ref.summary["effort_mean"], rel=1e-12)
-    assert 0 < sh["changed"] <= 1 and 0 < sh["weight"] <= 1 and sh["change"] > 0
-    assert cells["stt"]["changed"] is None
+    assert sh["tras_episodes"] == 2 and sh["violation_steps"] == 0
+    assert sh["effort_mean"] == pytest.approx(ref.summary["effort_mean"], rel=1e-12)
+    assert 0 < sh["changed_step_share"] <= 1 and 0 < sh["weight_mean"] <= 1 and sh["change_mean"] > 0
+    assert cells["stt"]["changed_step_share"] is None
     md = (tmp_path / "builtins.md").read_text()
     assert "| shield:go_to_goal | 2 | 2/2 | 0 | 2/2 |" in md and "Skipped (not registered): no_such_policy." in md
 
@@ -62,9 +62,9 @@ def test_a_suite_entry_runs_with_its_tubes_options_and_seed(bench, tmp_path):
     entry = get_suite("standard-v0").entry("rush4")
     for cell in data["cells"]:
         assert cell["scenario"] == "rush4" and cell["seeds"] == [entry.seed, entry.seed + 1]
-        assert cell["tras"] == 2 and cell["violations"] == 0
+        assert cell["tras_episodes"] == 2 and cell["violation_steps"] == 0
     ref = evaluate("shield:random", entry.scenario, episodes=2, seed=entry.seed, tubes=entry.tubes(), **entry.env)
-    assert data["cells"][1]["effort"] == pytest.approx(ref.summary["effort_mean"], rel=1e-12)
+    assert data["cells"][1]["effort_mean"] == pytest.approx(ref.summary["effort_mean"], rel=1e-12)
 
 
 @pytest.mark.parametrize("args, match", [
