@@ -40,7 +40,7 @@ def row(label, policy, scenario, episodes, **extra):
         "case": label,
         "episodes": episodes,
         "tras_success_rate": s["tras_success_rate"],
-        "episodes_out_of_tube": int(sum(r.out_of_tube_step_share > 0 for r in recs)),
+        "out_of_tube_episodes": int(sum(r.out_of_tube_step_share > 0 for r in recs)),
         "out_of_tube_step_share": s["out_of_tube_step_share"],
         "collision_rate": s["collision_rate"],
         "unsafe_rate": s["unsafe_rate"],
@@ -152,7 +152,7 @@ def main() -> None:
         ]
         lines += [
             f"| {r['case']} | {r['episodes']} | {100 * r['tras_success_rate']:.0f} % "
-            f"| {r['episodes_out_of_tube']} | {100 * r['out_of_tube_step_share']:.2f} % "
+            f"| {r['out_of_tube_episodes']} | {100 * r['out_of_tube_step_share']:.2f} % "
             f"| {100 * r['collision_rate']:.0f} % | {r['seconds']} |"
             for r in rows
         ]

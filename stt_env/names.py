@@ -9,6 +9,7 @@ denominator (:data:`SUMMARY_SUFFIXES`). :data:`NAMES` is the table of docs/evalu
 from __future__ import annotations
 
 __all__ = [
+    "COUNT_SUFFIXES",
     "DEPRECATED_SUMMARY_KEYS",
     "NAMES",
     "SHARE_OF",
@@ -31,6 +32,9 @@ SUMMARY_SUFFIXES = {
 
 #: Suffix of a share -> what it is a share of (plot labels).
 SHARE_OF = {"_rate": "episodes", "_agent_share": "agents", "_step_share": "agent-steps"}
+
+#: Suffix of a count in the benchmark scripts' tables -> what it counts (a number, not a share).
+COUNT_SUFFIXES = {"_episodes": "episodes", "_steps": "agent-steps"}
 
 #: Summary keys without a suffix: counts of episodes, or the extreme of an info key over the run.
 SUMMARY_PLAIN = {
@@ -80,6 +84,12 @@ NAMES = (
         "run: a count of episodes, or an info key's extreme over the run",
         (),
         ("",),
+    ),
+    (
+        "benchmark tables: `*_episodes`, `*_steps`",
+        "run: a count of episodes or of agent-steps (benchmarks/ scripts' JSON)",
+        ("tras_episodes", "in_tube_episodes", "violation_steps", "out_of_tube_episodes"),
+        None,
     ),
 )
 

@@ -9,6 +9,7 @@ import pytest
 
 import stt_env
 from stt_env.names import (
+    COUNT_SUFFIXES,
     DEPRECATED_SUMMARY_KEYS,
     NAMES,
     SUMMARY_PLAIN,
@@ -22,6 +23,7 @@ from stt_env.scoring import INFO_FIELDS
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
+RESULTS = ROOT / "benchmarks" / "results"
 
 
 def _gen_tables():
@@ -119,12 +121,21 @@ def test_the_documented_table_is_the_rule():
     assert table in page and g.deprecated_table() in page
     rows = table.splitlines()[2:]
     assert len(rows) == len(NAMES)
-    listed = re.findall(r"`([a-z_0-9]+)`", "\n".join(r.split(" | ")[2] for r in rows))
-    summary_rows = [r for r in rows if r.startswith("| summary")]
-    in_summary = re.findall(r"`([a-z_0-9]+)`", "\n".join(r.split(" | ")[2] for r in summary_rows))
+
+    def keys(kind):
+        cells = [r.split(" | ")[2] for r in rows if r.startswith(f"| {kind}")]
+        return re.findall(r"`([a-z_0-9]+)`", "\n".join(cells))
+
     # each summary key under its one form; the info examples are real info keys
-    assert sorted(in_summary) == sorted(SUMMARY_FIELDS)
-    assert set(listed) - set(in_summary) <= set(INFO_FIELDS)
+    assert sorted(keys("summary")) == sorted(SUMMARY_FIELDS)
+    assert keys("info") and set(keys("info")) <= set(INFO_FIELDS)
+    # the benchmark examples are keys of the shipped results, and end in a count suffix
+    shipped = "\n".join(p.read_text(encoding="utf-8") for p in RESULTS.rglob("*.json"))
+    for key in keys("benchmark"):
+        assert f'"{key}":' in shipped and key.endswith(tuple(COUNT_SUFFIXES)), key
+    assert len(keys("summary")) + len(keys("info")) + len(keys("benchmark")) == len(
+        re.findall(r"`([a-z_0-9]+)`", "\n".join(r.split(" | ")[2] for r in rows))
+    )
     for suffix in SUMMARY_SUFFIXES:
         assert f"`*{suffix}`" in table, suffix
     for old, new in DEPRECATED_SUMMARY_KEYS.items():
