@@ -10,7 +10,8 @@ CPUs, the env runs in the driver process (``num_env_runners=0``) and so does the
 (``num_learners=0``). Every agent id (``R1``, ``R2``, ...) maps to the one module
 ``"shared"`` of the MultiRLModule (parameter sharing). A callback reads the last step's infos
 of each ended episode (``episode.get_infos(-1)``: agent -> info dict, the env's own keys)
-and logs the T-RAS success rate ``tras_satisfied`` next to RLlib's returns.
+and logs ``tras_agent_share`` (the share of agents whose ``tras_satisfied`` holds) next to
+RLlib's returns.
 
 One omni4 episode is 500 env steps; ``--batch`` env steps are sampled per iteration. The default
 run takes about 20 s on 2 cores, starting Ray included.
