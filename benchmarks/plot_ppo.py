@@ -43,7 +43,8 @@ def read_curve(path: Path) -> dict[str, list[float]]:
 
 
 def stt_levels(episodes: int) -> dict[str, dict[str, float]]:
-    """T-RAS success (of episodes) and out-of-tube share (of agent-steps) of the STT controller per scenario (measured)."""
+    """T-RAS success (of episodes) and out-of-tube share (of agent-steps) of the STT controller
+    per scenario (measured)."""
     out = {}
     for s in SCENARIOS:
         summary = stt_env.evaluate("stt", s, episodes=episodes, seed=1000, num_envs=episodes).summary
