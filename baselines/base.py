@@ -55,7 +55,9 @@ class ReactivePolicy:
 
     def __init__(self, velocity_gain: float = 3.0) -> None:
         if not np.isfinite(velocity_gain) or velocity_gain <= 0:
-            raise ValueError(f"velocity_gain must be a positive number (1/s), got {velocity_gain!r}")
+            raise ValueError(
+                f"velocity_gain must be a positive number (1/s), got {velocity_gain!r}"
+            )
         self.velocity_gain = float(velocity_gain)
         self.scenario: Any = None
         self._layout: dict[str, dict[str, slice]] = {}
@@ -78,8 +80,10 @@ class ReactivePolicy:
         """One action per observed agent (float32, within the action bounds)."""
         if self.scenario is None:
             raise RuntimeError(f"{type(self).__name__}.act called before reset(env)")
-        return {agent: self.action_from_velocity(agent, obs, self.desired_velocity(agent, obs))
-                for agent, obs in observations.items()}
+        return {
+            agent: self.action_from_velocity(agent, obs, self.desired_velocity(agent, obs))
+            for agent, obs in observations.items()
+        }
 
     # -- for subclasses ---------------------------------------------------------------
     def desired_velocity(self, agent: str, obs: np.ndarray) -> np.ndarray:
@@ -109,7 +113,9 @@ class ReactivePolicy:
         """The action realising world velocity ``v_world`` (m/s, shape (dim,)) for ``agent``."""
         v_world = np.nan_to_num(np.asarray(v_world, dtype=float))
         fields = {f: self.field(agent, obs, f) for f in self._spec.state_fields}
-        action = self._spec.command_from_velocity(v_world, fields, self._bounds[agent], self.velocity_gain)
+        action = self._spec.command_from_velocity(
+            v_world, fields, self._bounds[agent], self.velocity_gain
+        )
         return action.astype(np.float32)
 
     def __repr__(self) -> str:

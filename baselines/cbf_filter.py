@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .go_to_goal import GoToGoal
 from .geometry_terms import clearances
+from .go_to_goal import GoToGoal
 
 __all__ = ["CBFSafetyFilter", "project_halfspaces"]
 
@@ -77,7 +77,11 @@ class CBFSafetyFilter(GoToGoal):
     """
 
     def __init__(
-        self, alpha: float = 2.0, margin: float = 0.02, gain: float = 1.5, min_time: float = 0.5,
+        self,
+        alpha: float = 2.0,
+        margin: float = 0.02,
+        gain: float = 1.5,
+        min_time: float = 0.5,
         velocity_gain: float = 3.0,
     ) -> None:
         super().__init__(gain=gain, min_time=min_time, velocity_gain=velocity_gain)
@@ -90,7 +94,9 @@ class CBFSafetyFilter(GoToGoal):
     def desired_velocity(self, agent: str, obs: np.ndarray) -> np.ndarray:
         v_nom = self.goal_velocity(agent, obs)
         terms = clearances(
-            self.scenario, self.field(agent, obs, "position"), self.time(agent, obs),
+            self.scenario,
+            self.field(agent, obs, "position"),
+            self.time(agent, obs),
             self.field(agent, obs, "others_rel_pos"),
         )
         w = self.scenario.disturbance

@@ -40,7 +40,9 @@ def _box_term(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[float, np.
     return -float(depth[k]), n
 
 
-def clearances(scenario: Any, position: np.ndarray, t: float, others_rel_pos: np.ndarray) -> list[Clearance]:
+def clearances(
+    scenario: Any, position: np.ndarray, t: float, others_rel_pos: np.ndarray
+) -> list[Clearance]:
     """All avoidance terms of one agent.
 
     Parameters

@@ -28,7 +28,9 @@ class GoToGoal(ReactivePolicy):
         Drone velocity-loop gain (1/s).
     """
 
-    def __init__(self, gain: float = 1.5, min_time: float = 0.5, velocity_gain: float = 3.0) -> None:
+    def __init__(
+        self, gain: float = 1.5, min_time: float = 0.5, velocity_gain: float = 3.0
+    ) -> None:
         super().__init__(velocity_gain)
         if not np.isfinite(gain) or gain <= 0:
             raise ValueError(f"gain must be a positive number, got {gain!r}")

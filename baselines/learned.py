@@ -75,7 +75,9 @@ class LearnedPolicy:
         self.net = _load(path, scenario, self.features.size_out, int(scenario.dim))
         self.scenario, self.names = scenario, names
 
-    def act_batch(self, observations: np.ndarray, episode_start: np.ndarray | None = None) -> np.ndarray:
+    def act_batch(
+        self, observations: np.ndarray, episode_start: np.ndarray | None = None
+    ) -> np.ndarray:
         """Actions (B, M, act_dim) float32 for observations (B, M, obs_dim); ``episode_start`` is unused."""
         if self.net is None:
             raise RuntimeError("LearnedPolicy.act_batch called before reset(env)")

@@ -44,7 +44,11 @@ class CommandMap:
 
     def __init__(self, scenario: Any, layout: dict[str, slice], high: Any = None) -> None:
         spec = DYNAMICS[scenario.dynamics]
-        self.high = spec.action_bound if high is None else np.asarray(high, dtype=float).reshape(spec.action_dim)
+        self.high = (
+            spec.action_bound
+            if high is None
+            else np.asarray(high, dtype=float).reshape(spec.action_dim)
+        )
         if not np.all(np.isfinite(self.high) & (self.high > 0)):
             raise ValueError(f"action bounds must be finite and > 0, got {self.high.tolist()}")
         self.spec, self.dim = spec, int(scenario.dim)
@@ -60,5 +64,7 @@ class CommandMap:
         """
         u = np.clip(np.asarray(command, dtype=np.float64), -1.0, 1.0)
         fields = {f: obs[..., self.layout[f]].astype(np.float64) for f in self.spec.state_fields}
-        action = self.spec.command_from_velocity(u * self.speed, fields, self.high, DRONE_VELOCITY_GAIN)
+        action = self.spec.command_from_velocity(
+            u * self.speed, fields, self.high, DRONE_VELOCITY_GAIN
+        )
         return action.astype(np.float32)

@@ -47,8 +47,15 @@ __all__ = ["FeatureMap", "FEATURE_VERSION", "REQUIRED_FIELDS"]
 FEATURE_VERSION = 1
 
 #: Observation fields the features read (all in the default observation).
-REQUIRED_FIELDS = ("position", "velocity", "target_center", "time", "others_rel_pos", "others_rel_vel",
-                   "obstacle_clearance")
+REQUIRED_FIELDS = (
+    "position",
+    "velocity",
+    "target_center",
+    "time",
+    "others_rel_pos",
+    "others_rel_vel",
+    "obstacle_clearance",
+)
 
 PROXIMITY_RANGE = 1.0  # m of gap over which others_proximity falls from 1 to 0
 OBSTACLE_SCALE = 1.0  # m
@@ -78,14 +85,20 @@ class FeatureMap:
     def __init__(self, scenario: Any, tubes: Any, layout: dict[str, slice]) -> None:
         missing = [f for f in REQUIRED_FIELDS if f not in layout]
         spec = DYNAMICS[scenario.dynamics]
-        self.state_extra = [f for f in spec.state_fields if f != "velocity"]  # e.g. heading, turn_rate
+        self.state_extra = [
+            f for f in spec.state_fields if f != "velocity"
+        ]  # e.g. heading, turn_rate
         missing += [f for f in self.state_extra if f not in layout]
         if missing:
-            raise KeyError(f"the learned features need observation field(s) {missing}; "
-                           f"the env provides {sorted(layout)}")
+            raise KeyError(
+                f"the learned features need observation field(s) {missing}; "
+                f"the env provides {sorted(layout)}"
+            )
         if list(tubes) != list(scenario.agent_names):
-            raise ValueError(f"tubes are for agents {list(tubes)}, the scenario {scenario.name!r} has "
-                             f"{list(scenario.agent_names)}")
+            raise ValueError(
+                f"tubes are for agents {list(tubes)}, the scenario {scenario.name!r} has "
+                f"{list(scenario.agent_names)}"
+            )
         self.scenario, self.tubes, self.layout = scenario, tubes, dict(layout)
         self.dim, self.M = int(scenario.dim), len(scenario.agent_names)
         self.turn_scale = max(float(spec.turn_rate_bound), 1e-9)
@@ -101,7 +114,9 @@ class FeatureMap:
         self._box_hi = np.array([o.box.hi for o in obstacles], float).reshape(shape)
         self._box_vel = np.array([o.velocity for o in obstacles], float).reshape(shape)
         self._box_on = np.array([o.active for o in obstacles], float).reshape(self.K, 2)
-        self._others = np.array([[k for k in range(self.M) if k != j] for j in range(self.M)], int).reshape(self.M, -1)
+        self._others = np.array(
+            [[k for k in range(self.M) if k != j] for j in range(self.M)], int
+        ).reshape(self.M, -1)
 
     @property
     def size_out(self) -> int:
@@ -111,11 +126,22 @@ class FeatureMap:
     def names(self) -> list[tuple[str, int]]:
         """(feature name, size) in output order."""
         d, m, k = self.dim, self.M - 1, self.K
-        out = [("goal", d), ("tube_offset", d), ("tube_velocity", d), ("tube_half_width", d), ("time", 1),
-               ("velocity", d)]
+        out = [
+            ("goal", d),
+            ("tube_offset", d),
+            ("tube_velocity", d),
+            ("tube_half_width", d),
+            ("time", 1),
+            ("velocity", d),
+        ]
         out += [(f, 2 if f == "heading" else 1) for f in self.state_extra]
-        out += [("others_rel_pos", m * d), ("others_proximity", m), ("others_rel_vel", m * d),
-                ("obstacle_vector", k * d), ("obstacle_clearance", k)]
+        out += [
+            ("others_rel_pos", m * d),
+            ("others_proximity", m),
+            ("others_rel_vel", m * d),
+            ("obstacle_vector", k * d),
+            ("obstacle_clearance", k),
+        ]
         return out
 
     def _field(self, obs: np.ndarray, name: str) -> np.ndarray:
@@ -137,12 +163,16 @@ class FeatureMap:
         obs = np.asarray(obs)
         width = max(s.stop for s in self.layout.values())
         if obs.ndim != 3 or obs.shape[1] != self.M or obs.shape[2] != width:
-            raise ValueError(f"observations must have shape (B, {self.M}, {width}) for scenario "
-                             f"{self.scenario.name!r}, got {obs.shape}")
+            raise ValueError(
+                f"observations must have shape (B, {self.M}, {width}) for scenario "
+                f"{self.scenario.name!r}, got {obs.shape}"
+            )
         B, d = obs.shape[0], self.dim
         pos = self._field(obs, "position")  # (B, M, d) m
         vel = self._field(obs, "velocity")
-        t = self._field(obs, "time")[:, 0, 0] * self.horizon  # (B,) s; every agent of an env shares it
+        t = (
+            self._field(obs, "time")[:, 0, 0] * self.horizon
+        )  # (B,) s; every agent of an env shares it
         lo, hi = self.tubes.bounds_grid(t)  # (B, M, d)
         lo1, hi1 = self.tubes.bounds_grid(t + self.dt)
         centre, half = (lo + hi) / 2.0, np.maximum((hi - lo) / 2.0, 1e-9)
@@ -166,12 +196,19 @@ class FeatureMap:
         ]
         if self.K:
             shift = self._box_vel[None] * t[:, None, None]  # (B, K, d)
-            blo, bhi = (self._box_lo[None] + shift)[:, None], (self._box_hi[None] + shift)[:, None]  # (B, 1, K, d)
-            on = ((self._box_on[:, 0] <= t[:, None]) & (t[:, None] <= self._box_on[:, 1]))[:, None, :, None]
+            blo, bhi = (
+                (self._box_lo[None] + shift)[:, None],
+                (self._box_hi[None] + shift)[:, None],
+            )  # (B, 1, K, d)
+            on = ((self._box_on[:, 0] <= t[:, None]) & (t[:, None] <= self._box_on[:, 1]))[
+                :, None, :, None
+            ]
             p = pos[:, :, None]  # (B, M, 1, d)
             nearest = np.where(on, np.clip(p, blo, bhi) - p, 0.0)
             norm = np.linalg.norm(nearest, axis=-1, keepdims=True) / OBSTACLE_SCALE
-            parts.append((nearest / OBSTACLE_SCALE / np.maximum(norm, 1.0)).reshape(B, self.M, self.K * d))
+            parts.append(
+                (nearest / OBSTACLE_SCALE / np.maximum(norm, 1.0)).reshape(B, self.M, self.K * d)
+            )
         else:
             parts.append(np.zeros((B, self.M, 0)))
         parts.append(self._field(obs, "obstacle_clearance") / OBSTACLE_SCALE)

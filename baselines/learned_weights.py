@@ -33,7 +33,14 @@ from .learned_features import FEATURE_VERSION
 __all__ = ["MLPWeights", "FORMAT", "WEIGHTS_DIR", "shipped_weights", "REQUIRED_METADATA"]
 
 FORMAT = "stt_env.mlp_policy/1"
-REQUIRED_METADATA = ("format", "scenario", "feature_version", "layer_sizes", "training_steps", "seed")
+REQUIRED_METADATA = (
+    "format",
+    "scenario",
+    "feature_version",
+    "layer_sizes",
+    "training_steps",
+    "seed",
+)
 #: Where the package's trained weights are shipped.
 WEIGHTS_DIR = Path(str(resources.files("stt_env").joinpath("data", "policies")))
 
@@ -42,7 +49,7 @@ def shipped_weights(scenario_name: str, algorithm: str = "ppo") -> Path:
     """Path of the shipped weights for ``scenario_name``; ``FileNotFoundError`` naming it if none."""
     path = WEIGHTS_DIR / f"{algorithm}_{scenario_name}.npz"
     if not path.is_file():
-        have = sorted(p.stem[len(algorithm) + 1:] for p in WEIGHTS_DIR.glob(f"{algorithm}_*.npz"))
+        have = sorted(p.stem[len(algorithm) + 1 :] for p in WEIGHTS_DIR.glob(f"{algorithm}_*.npz"))
         raise FileNotFoundError(
             f"no {algorithm} weights are shipped for scenario {scenario_name!r} (shipped: {have}); "
             f"train them with benchmarks/train_ppo.py --scenario {scenario_name} and pass weights=<file.npz>"
@@ -90,17 +97,28 @@ class MLPWeights:
     def check(self, where: str = "MLP weights") -> None:
         """``ValueError`` naming ``where`` and the problem if the arrays are inconsistent or not finite."""
         if not self.weights or len(self.weights) != len(self.biases):
-            raise ValueError(f"{where}: need one bias per weight matrix, got {len(self.weights)} and {len(self.biases)}")
+            raise ValueError(
+                f"{where}: need one bias per weight matrix, got {len(self.weights)} and {len(self.biases)}"
+            )
         for k, (w, b) in enumerate(zip(self.weights, self.biases)):
             if w.ndim != 2 or b.ndim != 1 or b.shape != (w.shape[1],):
-                raise ValueError(f"{where}: layer {k} has W{k} {w.shape} and b{k} {b.shape}; expected (in, out) and (out,)")
+                raise ValueError(
+                    f"{where}: layer {k} has W{k} {w.shape} and b{k} {b.shape}; expected (in, out) and (out,)"
+                )
             if k and w.shape[0] != self.weights[k - 1].shape[1]:
-                raise ValueError(f"{where}: W{k} takes {w.shape[0]} inputs but layer {k - 1} gives {self.weights[k - 1].shape[1]}")
+                raise ValueError(
+                    f"{where}: W{k} takes {w.shape[0]} inputs but layer {k - 1} gives {self.weights[k - 1].shape[1]}"
+                )
             if not (np.isfinite(w).all() and np.isfinite(b).all()):
                 raise ValueError(f"{where}: layer {k} has non-finite parameters")
-        if self.log_std.shape != (self.weights[-1].shape[1],) or not np.isfinite(self.log_std).all():
-            raise ValueError(f"{where}: log_std must be finite with shape ({self.weights[-1].shape[1]},), "
-                             f"got {self.log_std.shape}")
+        if (
+            self.log_std.shape != (self.weights[-1].shape[1],)
+            or not np.isfinite(self.log_std).all()
+        ):
+            raise ValueError(
+                f"{where}: log_std must be finite with shape ({self.weights[-1].shape[1]},), "
+                f"got {self.log_std.shape}"
+            )
 
     def mean(self, features: np.ndarray) -> np.ndarray:
         """The action mean ``mu``, shape (..., dim), of features (..., F) (float64)."""
@@ -125,12 +143,22 @@ class MLPWeights:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         with open(path, "wb") as fh:  # savez would append .npz to a name without it
-            np.savez(fh, log_std=self.log_std, metadata=np.array(json.dumps(self.metadata, sort_keys=True)), **arrays)
+            np.savez(
+                fh,
+                log_std=self.log_std,
+                metadata=np.array(json.dumps(self.metadata, sort_keys=True)),
+                **arrays,
+            )
         return path
 
     @classmethod
-    def load(cls, path: str | Path, scenario: Any = None, features: int | None = None,
-             action_dim: int | None = None) -> "MLPWeights":
+    def load(
+        cls,
+        path: str | Path,
+        scenario: Any = None,
+        features: int | None = None,
+        action_dim: int | None = None,
+    ) -> "MLPWeights":
         """Read and check a weights file.
 
         Parameters
@@ -156,7 +184,9 @@ class MLPWeights:
             with np.load(path, allow_pickle=False) as data:
                 arrays = {k: data[k] for k in data.files}
         except Exception as exc:  # noqa: BLE001 - zip, pickle and format errors all mean 'not ours'
-            raise ValueError(f"{where} is not a readable .npz ({type(exc).__name__}: {exc})") from None
+            raise ValueError(
+                f"{where} is not a readable .npz ({type(exc).__name__}: {exc})"
+            ) from None
         if "metadata" not in arrays:
             raise ValueError(f"{where} has no 'metadata' entry; it has {sorted(arrays)}")
         try:
@@ -164,15 +194,19 @@ class MLPWeights:
         except ValueError:
             raise ValueError(f"{where}: 'metadata' is not JSON") from None
         if not isinstance(meta, dict):
-            raise ValueError(f"{where}: 'metadata' must be a JSON object, got {type(meta).__name__}")
+            raise ValueError(
+                f"{where}: 'metadata' must be a JSON object, got {type(meta).__name__}"
+            )
         missing = [k for k in REQUIRED_METADATA if k not in meta]
         if missing:
             raise ValueError(f"{where}: metadata lacks {missing}")
         if meta["format"] != FORMAT:
             raise ValueError(f"{where} has format {meta['format']!r}, expected {FORMAT!r}")
         if meta["feature_version"] != FEATURE_VERSION:
-            raise ValueError(f"{where} was trained on feature version {meta['feature_version']!r}, this code computes "
-                             f"version {FEATURE_VERSION}; retrain it")
+            raise ValueError(
+                f"{where} was trained on feature version {meta['feature_version']!r}, this code computes "
+                f"version {FEATURE_VERSION}; retrain it"
+            )
         n = sum(1 for k in arrays if k.startswith("W"))
         try:
             weights = [arrays[f"W{k}"] for k in range(n)]
@@ -185,17 +219,27 @@ class MLPWeights:
         except ValueError as exc:
             raise ValueError(f"{where}: {exc}") from None
         if list(meta["layer_sizes"]) != out.layer_sizes:
-            raise ValueError(f"{where}: metadata layer_sizes {meta['layer_sizes']} differ from the arrays' {out.layer_sizes}")
+            raise ValueError(
+                f"{where}: metadata layer_sizes {meta['layer_sizes']} differ from the arrays' {out.layer_sizes}"
+            )
         out.source = path.name
         return out.require(scenario, features, action_dim)
 
-    def require(self, scenario: Any = None, features: int | None = None, action_dim: int | None = None) -> "MLPWeights":
+    def require(
+        self, scenario: Any = None, features: int | None = None, action_dim: int | None = None
+    ) -> "MLPWeights":
         """``self`` if trained for ``scenario`` (by name) with these input / output sizes; ``ValueError`` otherwise."""
         where = f"weights file {self.source!r}" if self.source else "MLP weights"
         if scenario is not None and self.metadata.get("scenario") != scenario.name:
-            raise ValueError(f"{where} was trained on scenario {self.metadata.get('scenario')!r}, not {scenario.name!r}")
+            raise ValueError(
+                f"{where} was trained on scenario {self.metadata.get('scenario')!r}, not {scenario.name!r}"
+            )
         if features is not None and self.layer_sizes[0] != features:
-            raise ValueError(f"{where} takes {self.layer_sizes[0]} features, the scenario gives {features}")
+            raise ValueError(
+                f"{where} takes {self.layer_sizes[0]} features, the scenario gives {features}"
+            )
         if action_dim is not None and self.layer_sizes[-1] != action_dim:
-            raise ValueError(f"{where} outputs {self.layer_sizes[-1]} commands, the scenario needs {action_dim}")
+            raise ValueError(
+                f"{where} outputs {self.layer_sizes[-1]} commands, the scenario needs {action_dim}"
+            )
         return self

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .base import saturate
 from .geometry_terms import clearances
 from .go_to_goal import GoToGoal
-from .base import saturate
 
 __all__ = ["PotentialField"]
 
@@ -44,15 +44,27 @@ class PotentialField(GoToGoal):
         velocity_gain: float = 3.0,
     ) -> None:
         super().__init__(gain=gain, min_time=min_time, velocity_gain=velocity_gain)
-        for name, value in (("repulsion", repulsion), ("agent_repulsion", agent_repulsion), ("influence", influence)):
+        for name, value in (
+            ("repulsion", repulsion),
+            ("agent_repulsion", agent_repulsion),
+            ("influence", influence),
+        ):
             if not np.isfinite(value) or value < 0 or (name == "influence" and value == 0):
-                raise ValueError(f"{name} must be a {'positive' if name == 'influence' else 'non-negative'} number, got {value!r}")
-        self.repulsion, self.agent_repulsion, self.influence = float(repulsion), float(agent_repulsion), float(influence)
+                raise ValueError(
+                    f"{name} must be a {'positive' if name == 'influence' else 'non-negative'} number, got {value!r}"
+                )
+        self.repulsion, self.agent_repulsion, self.influence = (
+            float(repulsion),
+            float(agent_repulsion),
+            float(influence),
+        )
 
     def desired_velocity(self, agent: str, obs: np.ndarray) -> np.ndarray:
         v = self.goal_velocity(agent, obs)
         terms = clearances(
-            self.scenario, self.field(agent, obs, "position"), self.time(agent, obs),
+            self.scenario,
+            self.field(agent, obs, "position"),
+            self.time(agent, obs),
             self.field(agent, obs, "others_rel_pos"),
         )
         for term in terms:

@@ -43,7 +43,9 @@ class Tally:
     saturations: int = 0
     clips: int = 0
     effort: list = field(default_factory=list)  # per agent and episode, sum |u|^2 dt
-    first_violation: list = field(default_factory=list)  # time (s) of each episode's first violation
+    first_violation: list = field(
+        default_factory=list
+    )  # time (s) of each episode's first violation
     seconds: float = 0.0
 
 
@@ -112,7 +114,9 @@ def sweep_table(rows: list[tuple[float, Tally]]) -> str:
             f"| {first} | {np.mean(t.effort):.2f} |"
         )
     ok = [b for b, t in rows if t.in_tube == t.episodes]
-    largest = max((b for b in ok if all(x in ok for x in [c for c, _ in rows if c <= b])), default=None)
+    largest = max(
+        (b for b in ok if all(x in ok for x in [c for c, _ in rows if c <= b])), default=None
+    )
     lines.append("")
     lines.append(
         f"Largest bound with zero tube violations in every episode: {largest:g}"
@@ -125,14 +129,33 @@ def sweep_table(rows: list[tuple[float, Tally]]) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--episodes", type=int, default=100, help="episodes per scenario (default 100)")
-    ap.add_argument("--sweep-episodes", type=int, default=None, help="episodes per sweep bound (default --episodes)")
+    ap.add_argument(
+        "--sweep-episodes",
+        type=int,
+        default=None,
+        help="episodes per sweep bound (default --episodes)",
+    )
     ap.add_argument("--seed", type=int, default=0, help="first seed")
-    ap.add_argument("--scenarios", default=",".join(SCENARIOS), help="comma-separated scenario names")
-    ap.add_argument("--bounds", default=",".join(map(str, BOUNDS)), help="omni4 sweep bounds, comma-separated")
-    ap.add_argument("--model", default="random", help="disturbance model: random, sinusoidal or none")
-    ap.add_argument("--sweep-scenario", default="omni4", help="scenario of the disturbance sweep (default omni4)")
-    ap.add_argument("--init-margin", type=float, default=None,
-                    help="env init_margin: starts uniform in the start box shrunk by this fraction of its half-size")
+    ap.add_argument(
+        "--scenarios", default=",".join(SCENARIOS), help="comma-separated scenario names"
+    )
+    ap.add_argument(
+        "--bounds", default=",".join(map(str, BOUNDS)), help="omni4 sweep bounds, comma-separated"
+    )
+    ap.add_argument(
+        "--model", default="random", help="disturbance model: random, sinusoidal or none"
+    )
+    ap.add_argument(
+        "--sweep-scenario",
+        default="omni4",
+        help="scenario of the disturbance sweep (default omni4)",
+    )
+    ap.add_argument(
+        "--init-margin",
+        type=float,
+        default=None,
+        help="env init_margin: starts uniform in the start box shrunk by this fraction of its half-size",
+    )
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
@@ -148,8 +171,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"# {name}: {t.episodes} episodes in {t.seconds:.1f} s", file=sys.stderr)
     starts = "" if args.init_margin is None else f", init_margin={args.init_margin:g}"
     if rows:
-        print(f"### STT controller acceptance (default disturbance bound, {args.model} model, seeds "
-              f"{args.seed}..{args.seed + args.episodes - 1}{starts})\n")
+        print(
+            f"### STT controller acceptance (default disturbance bound, {args.model} model, seeds "
+            f"{args.seed}..{args.seed + args.episodes - 1}{starts})\n"
+        )
         print(acceptance_table(rows))
 
     if sweep_n > 0 and args.bounds:
@@ -160,8 +185,10 @@ def main(argv: list[str] | None = None) -> int:
             t = run(get_scenario(name, disturbance=b), sweep_n, args.seed, tubes=tubes, **options)
             srows.append((b, t))
             print(f"# {name} bound {b}: {t.seconds:.1f} s", file=sys.stderr)
-        print(f"\n### Disturbance sweep on {name} ({sweep_n} episodes per bound, {args.model} model, "
-              f"{name}'s reference tubes)\n")
+        print(
+            f"\n### Disturbance sweep on {name} ({sweep_n} episodes per bound, {args.model} model, "
+            f"{name}'s reference tubes)\n"
+        )
         print(sweep_table(srows))
     return 0
 

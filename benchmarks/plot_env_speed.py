@@ -30,8 +30,14 @@ def read_table(path: str) -> list[tuple[str, float]]:
 def main(argv: list[str] | None = None) -> None:
     src, out = (argv or sys.argv[1:])[:2]
     rows = read_table(src)
-    colours = ["tab:red" if s.startswith(("MPE2", "VMAS", "bare")) else
-               "tab:grey" if s.startswith("floor") else "tab:blue" for s, _ in rows]
+    colours = [
+        "tab:red"
+        if s.startswith(("MPE2", "VMAS", "bare"))
+        else "tab:grey"
+        if s.startswith("floor")
+        else "tab:blue"
+        for s, _ in rows
+    ]
     fig, ax = plt.subplots(figsize=(8, 0.32 * len(rows) + 1.2))
     ax.barh([s for s, _ in rows][::-1], [v for _, v in rows][::-1], color=colours[::-1])
     ax.set_xscale("log")

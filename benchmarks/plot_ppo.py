@@ -30,9 +30,12 @@ RESULTS = ROOT / "benchmarks" / "results" / "ppo"
 OUT = ROOT / "docs" / "img" / "ppo_learning_curve.png"
 SCENARIOS = ("omni4", "omni4_dynamic", "drone4")
 #: (file suffix, label, line style) of the runs drawn per scenario; the extra omni4 runs when present.
-RUNS = (("dense_s0", "PPO (dense reward)", "-", "C0"), ("dense_shield_s0", "PPO + shield in the loop", "--", "C1"),
-        ("dense_shield_pen0.002_s0", "PPO + shield + intervention penalty", "-.", "C2"),
-        ("shaped_s0", "PPO (shaped reward)", ":", "C3"))
+RUNS = (
+    ("dense_s0", "PPO (dense reward)", "-", "C0"),
+    ("dense_shield_s0", "PPO + shield in the loop", "--", "C1"),
+    ("dense_shield_pen0.002_s0", "PPO + shield + intervention penalty", "-.", "C2"),
+    ("shaped_s0", "PPO (shaped reward)", ":", "C3"),
+)
 
 
 def read_curve(path: Path) -> dict[str, list[float]]:
@@ -47,28 +50,36 @@ def stt_levels(episodes: int) -> dict[str, dict[str, float]]:
     per scenario (measured)."""
     out = {}
     for s in SCENARIOS:
-        summary = stt_env.evaluate("stt", s, episodes=episodes, seed=1000, num_envs=episodes).summary
+        summary = stt_env.evaluate(
+            "stt", s, episodes=episodes, seed=1000, num_envs=episodes
+        ).summary
         out[s] = {key: summary[key] for key in ("tras_success_rate", "out_of_tube_step_share")}
     return out
 
 
 def results_table() -> str:
     """Markdown table of the runs' JSON summaries: budget, wall time, evaluation of the exported policy."""
-    rows = ["| run | env steps | wall (min) | policy | T-RAS | out of tube | collision | unsafe | reach | reach time (s) |",
-            "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|"]
+    rows = [
+        "| run | env steps | wall (min) | policy | T-RAS | out of tube | collision | unsafe | reach | reach time (s) |",
+        "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|",
+    ]
     for path in sorted(RESULTS.glob("*_s0.json")):
         summary = json.loads(path.read_text())
         meta = summary["metadata"]
         for label, ev in summary.get("evaluation", {}).items():
-            rows.append(f"| {summary['name']} | {meta['training_steps']:,} | {meta['wall_s'] / 60:.0f} | {label} "
-                        f"| {ev['tras_success_rate']:.0%} | {ev['out_of_tube_step_share']:.1%} | {ev['collision_rate']:.0%} "
-                        f"| {ev['unsafe_rate']:.0%} | {ev['reach_agent_share']:.0%} | {ev['reach_time_mean']:.2f} |")
+            rows.append(
+                f"| {summary['name']} | {meta['training_steps']:,} | {meta['wall_s'] / 60:.0f} | {label} "
+                f"| {ev['tras_success_rate']:.0%} | {ev['out_of_tube_step_share']:.1%} | {ev['collision_rate']:.0%} "
+                f"| {ev['unsafe_rate']:.0%} | {ev['reach_agent_share']:.0%} | {ev['reach_time_mean']:.2f} |"
+            )
     return "\n".join(rows)
 
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--episodes", type=int, default=20, help="STT episodes per scenario for its reference line")
+    p.add_argument(
+        "--episodes", type=int, default=20, help="STT episodes per scenario for its reference line"
+    )
     p.add_argument("--out", default=str(OUT))
     args = p.parse_args(argv)
     import matplotlib
@@ -78,7 +89,9 @@ def main(argv=None) -> None:
 
     stt = stt_levels(args.episodes)
     (RESULTS / "stt_reference.json").write_text(json.dumps(stt, indent=1) + "\n")
-    fig, axes = plt.subplots(3, len(SCENARIOS), figsize=(4.2 * len(SCENARIOS), 8.6), sharex="col", squeeze=False)
+    fig, axes = plt.subplots(
+        3, len(SCENARIOS), figsize=(4.2 * len(SCENARIOS), 8.6), sharex="col", squeeze=False
+    )
     for col, s in enumerate(SCENARIOS):
         top, bottom, shield = axes[0, col], axes[1, col], axes[2, col]
         for suffix, label, style, color in RUNS:
@@ -89,13 +102,36 @@ def main(argv=None) -> None:
             if not c:
                 continue
             steps = [x / 1e6 for x in c["env_steps"]]
-            top.plot(steps, [100 * v for v in c["tras_success_rate"]], style, color=color, label=label)
-            top.plot(steps, [100 * v for v in c["tras_agent_share"]], style, color=color, lw=0.8, alpha=0.5)
-            bottom.plot(steps, [100 * v for v in c["tube_violation_step_share"]], style, color=color)
+            top.plot(
+                steps, [100 * v for v in c["tras_success_rate"]], style, color=color, label=label
+            )
+            top.plot(
+                steps,
+                [100 * v for v in c["tras_agent_share"]],
+                style,
+                color=color,
+                lw=0.8,
+                alpha=0.5,
+            )
+            bottom.plot(
+                steps, [100 * v for v in c["tube_violation_step_share"]], style, color=color
+            )
             if "shield" in suffix:
-                shield.plot(steps, [100 * v for v in c["shield_intervention_step_share"]], style, color=color)
+                shield.plot(
+                    steps,
+                    [100 * v for v in c["shield_intervention_step_share"]],
+                    style,
+                    color=color,
+                )
         for ax, key in ((top, "tras_success_rate"), (bottom, "out_of_tube_step_share")):
-            ax.axhline(100 * stt[s][key], color="0.5", lw=4, alpha=0.35, zorder=0, label="STT controller (measured)")
+            ax.axhline(
+                100 * stt[s][key],
+                color="0.5",
+                lw=4,
+                alpha=0.35,
+                zorder=0,
+                label="STT controller (measured)",
+            )
         top.set_title(s)
         top.set_ylim(-3, 103)
         bottom.set_ylim(-3, 103)

@@ -56,8 +56,19 @@ ABLATIONS = {
     "no heading zone (omni)": {"heading_limit": 1.0, "heading_blend": 0.05},
     "no velocity funnel (drone)": {"funnel_layer": 0.0, "funnel_blend": 1e-6},
 }
-COLUMNS = ("policy", "episodes", "T-RAS", "tube-violation agent-steps", "episodes in tube", "changed steps",
-           "mean change / agent-step", "mean weight", "effort / agent", "reach time mean (s)", "errors")
+COLUMNS = (
+    "policy",
+    "episodes",
+    "T-RAS",
+    "tube-violation agent-steps",
+    "episodes in tube",
+    "changed steps",
+    "mean change / agent-step",
+    "mean weight",
+    "effort / agent",
+    "reach time mean (s)",
+    "errors",
+)
 OUT = Path(__file__).resolve().parent / "results" / "shield"
 
 
@@ -148,8 +159,16 @@ def measure(task: Task, name: str, settings: dict | None, episodes: int, num_env
     if task.tubes is not None:
         options["tubes"] = task.tubes
     n_envs = divisor_at_most(episodes, num_envs)
-    res = evaluate(counted_policy(name, settings, made), task.scenario, episodes=episodes, seed=task.seed,
-                   num_envs=n_envs, progress=False, label=name, **options)
+    res = evaluate(
+        counted_policy(name, settings, made),
+        task.scenario,
+        episodes=episodes,
+        seed=task.seed,
+        num_envs=n_envs,
+        progress=False,
+        label=name,
+        **options,
+    )
     m = len(task.scenario.agents)
     recs = res.records
     shielded = name != "stt"
@@ -160,10 +179,20 @@ def measure(task: Task, name: str, settings: dict | None, episodes: int, num_env
     times = [[t for t in r.reach_time.values() if t is not None] for r in recs]
     reach = [float(np.mean(t)) for t in times if t]
     failures = [
-        {"scenario": task.name, "policy": name, "seed": r.seed, "tras_success": r.tras_success, "violation_steps": v,
-         "started_in_start": r.started_in_start, "collisions": r.collisions, "unsafe_steps": r.unsafe_steps,
-         "reached": r.reached, "error": r.error}
-        for r, v in zip(recs, violations) if not r.tras_success or v or r.error
+        {
+            "scenario": task.name,
+            "policy": name,
+            "seed": r.seed,
+            "tras_success": r.tras_success,
+            "violation_steps": v,
+            "started_in_start": r.started_in_start,
+            "collisions": r.collisions,
+            "unsafe_steps": r.unsafe_steps,
+            "reached": r.reached,
+            "error": r.error,
+        }
+        for r, v in zip(recs, violations)
+        if not r.tras_success or v or r.error
     ]
     return {
         "episodes": len(recs),
@@ -172,10 +201,14 @@ def measure(task: Task, name: str, settings: dict | None, episodes: int, num_env
         "tras_episodes": sum(r.tras_success for r in recs),
         "violation_steps": sum(violations),
         "in_tube_episodes": sum(v == 0 for v in violations),
-        "changed_step_share": sum(s["changed"] for s in stats) / steps if shielded and steps else None,
+        "changed_step_share": sum(s["changed"] for s in stats) / steps
+        if shielded and steps
+        else None,
         "change_mean": sum(s["change_sum"] for s in stats) / steps if shielded and steps else None,
         "weight_mean": sum(s["weight_sum"] for s in stats) / steps if shielded and steps else None,
-        "pure_stt_step_share": sum(s["pure_stt"] for s in stats) / steps if shielded and steps else None,
+        "pure_stt_step_share": sum(s["pure_stt"] for s in stats) / steps
+        if shielded and steps
+        else None,
         "shield_agent_steps": steps if shielded else None,
         "env_agent_steps": env_steps,
         "effort_mean": float(np.mean([r.effort for r in recs])),
@@ -187,6 +220,7 @@ def measure(task: Task, name: str, settings: dict | None, episodes: int, num_env
 
 def row(label: str, s: dict) -> str:
     """One markdown row of :data:`COLUMNS`."""
+
     def pct(v):
         return "-" if v is None else f"{v:.1%}"
 
@@ -194,8 +228,10 @@ def row(label: str, s: dict) -> str:
         return "-" if v is None or (isinstance(v, float) and np.isnan(v)) else f.format(v)
 
     n = s["episodes"]
-    return (f"| {label} | {n} | {s['tras_episodes']}/{n} | {s['violation_steps']} | {s['in_tube_episodes']}/{n} | {pct(s['changed_step_share'])} | "
-            f"{num(s['change_mean'])} | {num(s['weight_mean'])} | {num(s['effort_mean'], '{:.1f}')} | {num(s['reach_time_mean'])} | {s['errors']} |")
+    return (
+        f"| {label} | {n} | {s['tras_episodes']}/{n} | {s['violation_steps']} | {s['in_tube_episodes']}/{n} | {pct(s['changed_step_share'])} | "
+        f"{num(s['change_mean'])} | {num(s['weight_mean'])} | {num(s['effort_mean'], '{:.1f}')} | {num(s['reach_time_mean'])} | {s['errors']} |"
+    )
 
 
 def combined(cells: list[dict]) -> list[str]:
@@ -213,29 +249,55 @@ def markdown(payload: dict) -> str:
     """The results file's markdown: one table per scenario, all cells in one table, the failures."""
     cells = payload["cells"]
     wall = payload["wall_time_s"]
-    lines = [f"# shield: {payload['name']}", "", f"`{payload['command']}`, {wall:.0f} s on {payload['cpu_count']} "
-             f"cores, vector env with up to {payload['num_envs']} slots", ""]
+    lines = [
+        f"# shield: {payload['name']}",
+        "",
+        f"`{payload['command']}`, {wall:.0f} s on {payload['cpu_count']} "
+        f"cores, vector env with up to {payload['num_envs']} slots",
+        "",
+    ]
     for name in dict.fromkeys(c["scenario"] for c in cells):
         group = [c for c in cells if c["scenario"] == name]
         c0 = group[0]
-        what = (f", disturbance {c0['disturbance']} ({c0['model']} model), shipped {c0['tubes']} tubes"
-                if "disturbance" in c0 else "")
-        lines += [f"{name} ({c0['agents']} {c0['dynamics']} agents): {c0['episodes']} episodes per policy, seeds "
-                  f"{c0['seeds'][0]}..{c0['seeds'][1]}{what}, shield defaults "
-                  f"({sum(c['wall_time_s'] for c in group):.0f} s)", "",
-                  "| " + " | ".join(COLUMNS) + " |", "|---|" + "---:|" * (len(COLUMNS) - 1),
-                  *(row(c["label"], c) for c in group), ""]
+        what = (
+            f", disturbance {c0['disturbance']} ({c0['model']} model), shipped {c0['tubes']} tubes"
+            if "disturbance" in c0
+            else ""
+        )
+        lines += [
+            f"{name} ({c0['agents']} {c0['dynamics']} agents): {c0['episodes']} episodes per policy, seeds "
+            f"{c0['seeds'][0]}..{c0['seeds'][1]}{what}, shield defaults "
+            f"({sum(c['wall_time_s'] for c in group):.0f} s)",
+            "",
+            "| " + " | ".join(COLUMNS) + " |",
+            "|---|" + "---:|" * (len(COLUMNS) - 1),
+            *(row(c["label"], c) for c in group),
+            "",
+        ]
     errors = sum(c["errors"] for c in cells)
-    lines += ["## All scenarios", "", f"{payload['episodes']} episodes per cell, {errors} episode errors.", "",
-              *combined(cells), ""]
+    lines += [
+        "## All scenarios",
+        "",
+        f"{payload['episodes']} episodes per cell, {errors} episode errors.",
+        "",
+        *combined(cells),
+        "",
+    ]
     failures = payload["failures"]
-    lines.append(f"{len(failures)} episode(s) failed T-RAS or left a tube" + (":" if failures else "."))
-    lines += [f"- {f['scenario']} / {f.get('label', f['policy'])} / seed {f['seed']}: T-RAS {f['tras_success']}, "
-              f"{f['violation_steps']} violation agent-steps, error {f['error']}" for f in failures]
+    lines.append(
+        f"{len(failures)} episode(s) failed T-RAS or left a tube" + (":" if failures else ".")
+    )
+    lines += [
+        f"- {f['scenario']} / {f.get('label', f['policy'])} / seed {f['seed']}: T-RAS {f['tras_success']}, "
+        f"{f['violation_steps']} violation agent-steps, error {f['error']}"
+        for f in failures
+    ]
     if payload["skipped_policies"]:
         lines.append(f"Skipped (not registered): {', '.join(payload['skipped_policies'])}.")
     if payload.get("skipped_cells"):
-        lines += ["", "Skipped cells (the policy cannot run there):"] + [f"- {c}" for c in payload["skipped_cells"]]
+        lines += ["", "Skipped cells (the policy cannot run there):"] + [
+            f"- {c}" for c in payload["skipped_cells"]
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -246,8 +308,10 @@ def tasks_of(args) -> tuple[str, list[Task]]:
 
         suite = get_suite(args.suite)
         names = [s for s in args.scenarios.split(",") if s] if args.scenarios else None
-        return suite.name, [Task(e.name, e.scenario, e.seed, dict(e.env), e.tubes(), e.level)
-                            for e in suite.select(names)]
+        return suite.name, [
+            Task(e.name, e.scenario, e.seed, dict(e.env), e.tubes(), e.level)
+            for e in suite.select(names)
+        ]
     names = [s for s in (args.scenarios or ",".join(SCENARIOS)).split(",") if s]
     return "builtins", [Task(n, get_scenario(n), args.seed) for n in names]
 
@@ -263,20 +327,52 @@ def check_args(args) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--episodes", type=int, default=100, help="episodes per scenario and policy (default 100)")
-    ap.add_argument("--scenarios", default=None,
-                    help=f"comma-separated built-ins (default {','.join(SCENARIOS)}) or, with --suite, entries (default all)")
-    ap.add_argument("--suite", default=None, help="run the entries of this suite (e.g. standard-v0) instead")
-    ap.add_argument("--policies", default=",".join(POLICIES),
-                    help=f"shielded policies: registry names or 'adversary' (default {','.join(POLICIES)})")
-    ap.add_argument("--seed", type=int, default=0, help="first seed on the built-ins (suite entries use their own)")
-    ap.add_argument("--num-envs", type=int, default=25, help="episodes side by side on the vector env (default 25)")
+    ap.add_argument(
+        "--episodes", type=int, default=100, help="episodes per scenario and policy (default 100)"
+    )
+    ap.add_argument(
+        "--scenarios",
+        default=None,
+        help=f"comma-separated built-ins (default {','.join(SCENARIOS)}) or, with --suite, entries (default all)",
+    )
+    ap.add_argument(
+        "--suite", default=None, help="run the entries of this suite (e.g. standard-v0) instead"
+    )
+    ap.add_argument(
+        "--policies",
+        default=",".join(POLICIES),
+        help=f"shielded policies: registry names or 'adversary' (default {','.join(POLICIES)})",
+    )
+    ap.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="first seed on the built-ins (suite entries use their own)",
+    )
+    ap.add_argument(
+        "--num-envs",
+        type=int,
+        default=25,
+        help="episodes side by side on the vector env (default 25)",
+    )
     ap.add_argument("--no-stt", action="store_true", help="skip the plain STT row")
-    ap.add_argument("--ablation", action="store_true", help="also run the adversary under the ABLATIONS settings")
-    ap.add_argument("--out", default=str(OUT), help="output directory (default benchmarks/results/shield)")
-    ap.add_argument("--name", default=None, help="output file stem (default builtins or the suite name)")
-    ap.add_argument("--render", default=None, metavar="JSON",
-                    help="only rewrite the markdown next to a results JSON of this script")
+    ap.add_argument(
+        "--ablation",
+        action="store_true",
+        help="also run the adversary under the ABLATIONS settings",
+    )
+    ap.add_argument(
+        "--out", default=str(OUT), help="output directory (default benchmarks/results/shield)"
+    )
+    ap.add_argument(
+        "--name", default=None, help="output file stem (default builtins or the suite name)"
+    )
+    ap.add_argument(
+        "--render",
+        default=None,
+        metavar="JSON",
+        help="only rewrite the markdown next to a results JSON of this script",
+    )
     args = ap.parse_args(argv)
     if args.render:
         path = Path(args.render)
@@ -290,7 +386,10 @@ def main(argv: list[str] | None = None) -> int:
     for p in (s for s in args.policies.split(",") if s):
         (policies if registered(p) else skipped).append(p)
     for p in skipped:
-        print(f"note: policy {p!r} is not registered (stt_env.baselines.POLICIES); skipped", file=sys.stderr)
+        print(
+            f"note: policy {p!r} is not registered (stt_env.baselines.POLICIES); skipped",
+            file=sys.stderr,
+        )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t_all = time.perf_counter()
@@ -298,12 +397,19 @@ def main(argv: list[str] | None = None) -> int:
     for task in tasks:
         t0 = time.perf_counter()
         sc = task.scenario
-        head = (f"{task.name}: {args.episodes} episodes per policy, seeds {task.seed}..{task.seed + args.episodes - 1}, "
-                f"disturbance {sc.disturbance} ({task.env.get('disturbance', 'random')} model), "
-                f"{'shipped suite' if task.tubes is not None else 'shipped reference'} tubes, shield defaults")
-        lines = [head, "", "| " + " | ".join(COLUMNS) + " |", "|---|" + "---:|" * (len(COLUMNS) - 1)]
+        head = (
+            f"{task.name}: {args.episodes} episodes per policy, seeds {task.seed}..{task.seed + args.episodes - 1}, "
+            f"disturbance {sc.disturbance} ({task.env.get('disturbance', 'random')} model), "
+            f"{'shipped suite' if task.tubes is not None else 'shipped reference'} tubes, shield defaults"
+        )
+        lines = [
+            head,
+            "",
+            "| " + " | ".join(COLUMNS) + " |",
+            "|---|" + "---:|" * (len(COLUMNS) - 1),
+        ]
         print("\n" + "\n".join(lines), flush=True)
-        configs = ([] if args.no_stt else [("stt (plain)", "stt", None)])
+        configs = [] if args.no_stt else [("stt (plain)", "stt", None)]
         for p in policies:
             why = unavailable(p, task)
             if why is None:
@@ -313,13 +419,27 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"note: {p} skipped on {task.name}: {why}", file=sys.stderr)
         if args.ablation:
             other = "(drone)" if sc.dynamics == "omni" else "(omni)"
-            configs += [(f"shield:adversary, {k}", "adversary", v) for k, v in ABLATIONS.items() if other not in k]
+            configs += [
+                (f"shield:adversary, {k}", "adversary", v)
+                for k, v in ABLATIONS.items()
+                if other not in k
+            ]
         for label, name, settings in configs:
             t1 = time.perf_counter()
             s = measure(task, name, settings, args.episodes, args.num_envs)
-            s.update(scenario=task.name, level=task.level, dynamics=sc.dynamics, agents=len(sc.agents),
-                     disturbance=sc.disturbance, model=task.env.get("disturbance", "random"),
-                     tubes="suite" if task.tubes is not None else "reference", label=label, policy=name, settings=settings or {}, wall_time_s=round(time.perf_counter() - t1, 1))
+            s.update(
+                scenario=task.name,
+                level=task.level,
+                dynamics=sc.dynamics,
+                agents=len(sc.agents),
+                disturbance=sc.disturbance,
+                model=task.env.get("disturbance", "random"),
+                tubes="suite" if task.tubes is not None else "reference",
+                label=label,
+                policy=name,
+                settings=settings or {},
+                wall_time_s=round(time.perf_counter() - t1, 1),
+            )
             for f in s["failures"]:
                 f["label"] = label
             cells.append(s)
@@ -331,10 +451,19 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.perf_counter() - t_all
     failures = [f for c in cells for f in c["failures"]]
     payload = {
-        "name": stem, "suite": args.suite, "episodes": args.episodes, "num_envs": args.num_envs,
-        "policies": policies, "skipped_policies": skipped, "skipped_cells": skipped_cells, "ablation": args.ablation,
-        "cpu_count": os.cpu_count(), "wall_time_s": round(wall, 1),
-        "command": " ".join(["python benchmarks/shield.py", *(sys.argv[1:] if argv is None else argv)]),
+        "name": stem,
+        "suite": args.suite,
+        "episodes": args.episodes,
+        "num_envs": args.num_envs,
+        "policies": policies,
+        "skipped_policies": skipped,
+        "skipped_cells": skipped_cells,
+        "ablation": args.ablation,
+        "cpu_count": os.cpu_count(),
+        "wall_time_s": round(wall, 1),
+        "command": " ".join(
+            ["python benchmarks/shield.py", *(sys.argv[1:] if argv is None else argv)]
+        ),
         "failures": failures,
         "cells": [{k: v for k, v in c.items() if k != "failures"} for c in cells],
     }

@@ -133,14 +133,23 @@ def main() -> None:
         )
     t0 = time.perf_counter()
     rows = run(entries, args.policies, args.episodes, args.baseline_episodes)
-    print(f"\nSTT {args.episodes}, baselines {args.baseline_episodes} episodes per entry, "
-          f"{time.perf_counter() - t0:.0f} s\n")
+    print(
+        f"\nSTT {args.episodes}, baselines {args.baseline_episodes} episodes per entry, "
+        f"{time.perf_counter() - t0:.0f} s\n"
+    )
     print(table(rows, args.policies))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(
-            json.dumps({"episodes": args.episodes, "baseline_episodes": args.baseline_episodes,
-                        "rows": rows}, indent=1) + "\n"
+            json.dumps(
+                {
+                    "episodes": args.episodes,
+                    "baseline_episodes": args.baseline_episodes,
+                    "rows": rows,
+                },
+                indent=1,
+            )
+            + "\n"
         )
 
 

@@ -48,11 +48,12 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # run as a script from a checkout
     sys.path.insert(0, str(ROOT))
 
-import stt_env  # noqa: E402
 from stt_env.baselines.learned import LearnedPolicy  # noqa: E402
 from stt_env.baselines.learned_actions import CommandMap  # noqa: E402
 from stt_env.baselines.learned_features import FeatureMap  # noqa: E402
 from stt_env.baselines.learned_weights import WEIGHTS_DIR, MLPWeights  # noqa: E402
+
+import stt_env  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results" / "ppo"
 EVAL_SEED = 1000  # evaluation seeds are disjoint from the training envs' seeds
@@ -101,9 +102,12 @@ def make_agent(features: int, dim: int, hidden: tuple[int, ...] = (64, 64), log_
 def export_weights(agent, metadata: dict) -> MLPWeights:
     """The actor as :class:`MLPWeights` (``W_k = weight_k^T``), for the numpy policy."""
     linears = [m for m in agent.actor if isinstance(m, nn.Linear)]
-    return MLPWeights([m.weight.detach().double().numpy().T.copy() for m in linears],
-                      [m.bias.detach().double().numpy().copy() for m in linears],
-                      agent.log_std.detach().double().numpy().copy(), metadata)
+    return MLPWeights(
+        [m.weight.detach().double().numpy().T.copy() for m in linears],
+        [m.bias.detach().double().numpy().copy() for m in linears],
+        agent.log_std.detach().double().numpy().copy(),
+        metadata,
+    )
 
 
 class RunningStd:
@@ -116,7 +120,7 @@ class RunningStd:
         m, v, n = float(np.mean(x)), float(np.var(x)), x.size
         delta, total = m - self.mean, self.count + n
         self.mean += delta * n / total
-        self.var = (self.var * self.count + v * n + delta ** 2 * self.count * n / total) / total
+        self.var = (self.var * self.count + v * n + delta**2 * self.count * n / total) / total
         self.count = total
 
     @property
@@ -139,16 +143,22 @@ def gae(rewards, values, next_values, dones, gamma: float, lam: float):
 
 def train(args) -> dict:
     if torch is None:
-        raise SystemExit("train_ppo.py needs torch: .venv/bin/pip install torch==2.13.0 (or make train-ppo)")
+        raise SystemExit(
+            "train_ppo.py needs torch: .venv/bin/pip install torch==2.13.0 (or make train-ppo)"
+        )
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
-    venv = stt_env.vector_env(args.scenario, num_envs=args.num_envs, seed=args.seed, reward=args.reward)
+    venv = stt_env.vector_env(
+        args.scenario, num_envs=args.num_envs, seed=args.seed, reward=args.reward
+    )
     env = venv
     if args.shield:
         from stt_env.shield_wrapper import VectorShieldWrapper
 
-        env = VectorShieldWrapper(venv, learn_from="raw", intervention_penalty=args.intervention_penalty)
+        env = VectorShieldWrapper(
+            venv, learn_from="raw", intervention_penalty=args.intervention_penalty
+        )
     sc = venv.scenario
     layout = venv.observation_layout()
     fmap = FeatureMap(sc, venv.tubes, layout)
@@ -167,17 +177,44 @@ def train(args) -> dict:
     obs, _ = env.reset(seed=args.seed)
     x = fmap(obs).reshape(N, F)
     ep_ret = np.zeros(N)
-    window = {"env_episodes": 0, "env_tras": 0, "episodes": 0, "tras": 0, "viol_steps": 0, "steps": 0, "viol_eps": 0, "ret": 0.0, "interv": 0,
-              "agent_steps": 0}
+    window = {
+        "env_episodes": 0,
+        "env_tras": 0,
+        "episodes": 0,
+        "tras": 0,
+        "viol_steps": 0,
+        "steps": 0,
+        "viol_eps": 0,
+        "ret": 0.0,
+        "interv": 0,
+        "agent_steps": 0,
+    }
     rows, start = [], time.time()
     RESULTS.mkdir(parents=True, exist_ok=True)
-    tag = ("_shield" + (f"_pen{args.intervention_penalty:g}" if args.intervention_penalty else "")) if args.shield else ""
+    tag = (
+        ("_shield" + (f"_pen{args.intervention_penalty:g}" if args.intervention_penalty else ""))
+        if args.shield
+        else ""
+    )
     name = args.name or f"{args.scenario}_{args.reward}{tag}_s{args.seed}"
     csv_path = RESULTS / f"{name}.csv"
-    columns = ["update", "env_steps", "agent_steps", "wall_s", "episodes", "tras_success_rate", "tras_agent_share",
-               "tube_violation_step_share",
-               "violation_agent_share", "mean_return", "shield_intervention_step_share", "policy_loss", "value_loss",
-               "entropy", "std"]
+    columns = [
+        "update",
+        "env_steps",
+        "agent_steps",
+        "wall_s",
+        "episodes",
+        "tras_success_rate",
+        "tras_agent_share",
+        "tube_violation_step_share",
+        "violation_agent_share",
+        "mean_return",
+        "shield_intervention_step_share",
+        "policy_loss",
+        "value_loss",
+        "entropy",
+        "std",
+    ]
     fh = open(csv_path, "w", newline="")
     writer = csv.DictWriter(fh, columns)
     writer.writeheader()
@@ -217,9 +254,15 @@ def train(args) -> dict:
                         vf = agent.value(torch.as_tensor(xf)).numpy()
                     buf_r[t] += args.gamma * vf * (trunc & ~term)
                 ended = np.flatnonzero(done)
-                flat = {k: np.asarray(infos[k]).reshape(N)[ended]
-                        for k in ("tras_satisfied", "tube_violations", "steps")}
-                env_ok = np.asarray(infos["tras_satisfied"]).reshape(B, M)[done.reshape(B, M)[:, 0]].all(axis=1)
+                flat = {
+                    k: np.asarray(infos[k]).reshape(N)[ended]
+                    for k in ("tras_satisfied", "tube_violations", "steps")
+                }
+                env_ok = (
+                    np.asarray(infos["tras_satisfied"])
+                    .reshape(B, M)[done.reshape(B, M)[:, 0]]
+                    .all(axis=1)
+                )
                 window["env_episodes"] += env_ok.size
                 window["env_tras"] += int(env_ok.sum())
                 window["episodes"] += ended.size
@@ -230,41 +273,82 @@ def train(args) -> dict:
                 window["ret"] += float(ep_ret[ended].sum())
                 ep_ret[ended] = 0.0
         adv, ret = gae(buf_r, buf_v, buf_nv, buf_d, args.gamma, args.lam)
-        losses = _update(agent, optim, buf_x.reshape(T * N, F), buf_z.reshape(T * N, dim),
-                         buf_logp.reshape(-1), adv.reshape(-1), ret.reshape(-1), args, rng)
+        losses = _update(
+            agent,
+            optim,
+            buf_x.reshape(T * N, F),
+            buf_z.reshape(T * N, dim),
+            buf_logp.reshape(-1),
+            adv.reshape(-1),
+            ret.reshape(-1),
+            args,
+            rng,
+        )
         if window["episodes"] or update == updates:
             n = max(window["episodes"], 1)
-            row = {"update": update, "env_steps": update * B * T, "agent_steps": update * N * T,
-                   "wall_s": round(time.time() - start, 1), "episodes": window["env_episodes"],
-                   "tras_success_rate": window["env_tras"] / max(window["env_episodes"], 1),
-                   "tras_agent_share": window["tras"] / n,
-                   "tube_violation_step_share": window["viol_steps"] / max(window["steps"], 1),
-                   "violation_agent_share": window["viol_eps"] / n, "mean_return": window["ret"] / n,
-                   "shield_intervention_step_share": window["interv"] / max(window["agent_steps"], 1),
-                   "policy_loss": losses[0], "value_loss": losses[1], "entropy": losses[2],
-                   "std": agent.log_std.exp().mean().item()}
+            row = {
+                "update": update,
+                "env_steps": update * B * T,
+                "agent_steps": update * N * T,
+                "wall_s": round(time.time() - start, 1),
+                "episodes": window["env_episodes"],
+                "tras_success_rate": window["env_tras"] / max(window["env_episodes"], 1),
+                "tras_agent_share": window["tras"] / n,
+                "tube_violation_step_share": window["viol_steps"] / max(window["steps"], 1),
+                "violation_agent_share": window["viol_eps"] / n,
+                "mean_return": window["ret"] / n,
+                "shield_intervention_step_share": window["interv"] / max(window["agent_steps"], 1),
+                "policy_loss": losses[0],
+                "value_loss": losses[1],
+                "entropy": losses[2],
+                "std": agent.log_std.exp().mean().item(),
+            }
             if window["episodes"]:
                 writer.writerow(row)
                 fh.flush()
                 rows.append(row)
-                print(f"[{name}] env steps {row['env_steps']:>9d}  {row['wall_s']:7.1f} s  T-RAS {row['tras_success_rate']:6.1%}"
-                      f"  out-of-tube steps {row['tube_violation_step_share']:6.1%}  return {row['mean_return']:8.3f}"
-                      f"  std {row['std']:.3f}", flush=True)
+                print(
+                    f"[{name}] env steps {row['env_steps']:>9d}  {row['wall_s']:7.1f} s  T-RAS {row['tras_success_rate']:6.1%}"
+                    f"  out-of-tube steps {row['tube_violation_step_share']:6.1%}  return {row['mean_return']:8.3f}"
+                    f"  std {row['std']:.3f}",
+                    flush=True,
+                )
             window = dict.fromkeys(window, 0)
             window["ret"] = 0.0
     fh.close()
     wall = time.time() - start
-    meta = {"format": "stt_env.mlp_policy/1", "algorithm": "ppo", "scenario": sc.name,
-            "scenario_digest": sc.digest(), "training_steps": updates * B * T, "agent_steps": updates * N * T,
-            "seed": args.seed, "reward": args.reward, "shield": bool(args.shield),
-            "intervention_penalty": args.intervention_penalty, "num_envs": B,
-            "rollout": T, "wall_s": round(wall, 1)}
-    out = Path(args.out) if args.out else (None if args.no_export else WEIGHTS_DIR / f"ppo_{sc.name}.npz")
-    summary = {"name": name, "args": vars(args), "metadata": meta, "curve": str(csv_path.relative_to(ROOT)),
-               "final": rows[-1] if rows else None}
+    meta = {
+        "format": "stt_env.mlp_policy/1",
+        "algorithm": "ppo",
+        "scenario": sc.name,
+        "scenario_digest": sc.digest(),
+        "training_steps": updates * B * T,
+        "agent_steps": updates * N * T,
+        "seed": args.seed,
+        "reward": args.reward,
+        "shield": bool(args.shield),
+        "intervention_penalty": args.intervention_penalty,
+        "num_envs": B,
+        "rollout": T,
+        "wall_s": round(wall, 1),
+    }
+    out = (
+        Path(args.out)
+        if args.out
+        else (None if args.no_export else WEIGHTS_DIR / f"ppo_{sc.name}.npz")
+    )
+    summary = {
+        "name": name,
+        "args": vars(args),
+        "metadata": meta,
+        "curve": str(csv_path.relative_to(ROOT)),
+        "final": rows[-1] if rows else None,
+    }
     if out is not None:
         weights = export_weights(agent, meta).save(out)
-        summary["weights"] = str(weights.relative_to(ROOT)) if weights.is_relative_to(ROOT) else weights.name
+        summary["weights"] = (
+            str(weights.relative_to(ROOT)) if weights.is_relative_to(ROOT) else weights.name
+        )
         if args.eval_episodes:
             summary["evaluation"] = evaluate_weights(weights, sc.name, args.eval_episodes)
     (RESULTS / f"{name}.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
@@ -282,7 +366,7 @@ def _update(agent, optim, x, z, logp_old, adv, ret, args, rng) -> tuple[float, f
     for _ in range(args.epochs):
         order = torch.as_tensor(rng.permutation(n))
         for k in range(args.minibatches):
-            idx = order[k * size:(k + 1) * size]
+            idx = order[k * size : (k + 1) * size]
             d = agent.dist(x[idx])
             logp = d.log_prob(z[idx]).sum(-1)
             ratio = (logp - logp_old[idx]).exp()
@@ -304,9 +388,18 @@ def evaluate_weights(path: Path, scenario: str, episodes: int) -> dict:
     from stt_env.shielding import Shield
 
     out = {}
-    for label, policy in (("ppo", LearnedPolicy(path)), ("shield:ppo", Shield(LearnedPolicy(path)))):
-        res = stt_env.evaluate(policy, scenario, episodes=episodes, seed=EVAL_SEED,
-                               num_envs=min(episodes, 100), label=label)
+    for label, policy in (
+        ("ppo", LearnedPolicy(path)),
+        ("shield:ppo", Shield(LearnedPolicy(path))),
+    ):
+        res = stt_env.evaluate(
+            policy,
+            scenario,
+            episodes=episodes,
+            seed=EVAL_SEED,
+            num_envs=min(episodes, 100),
+            label=label,
+        )
         out[label] = res.summary
     return out
 
@@ -314,13 +407,26 @@ def evaluate_weights(path: Path, scenario: str, episodes: int) -> dict:
 def parse(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenario", default="omni4")
-    p.add_argument("--env-steps", type=int, default=2_000_000, help="training budget in env steps (B per vector step)")
+    p.add_argument(
+        "--env-steps",
+        type=int,
+        default=2_000_000,
+        help="training budget in env steps (B per vector step)",
+    )
     p.add_argument("--num-envs", type=int, default=64)
     p.add_argument("--rollout", type=int, default=125, help="vector steps per update")
     p.add_argument("--reward", default="dense", choices=("dense", "shaped", "sparse"))
-    p.add_argument("--shield", action="store_true", help="train with the tube shield in the loop (learn_from='raw')")
-    p.add_argument("--intervention-penalty", type=float, default=0.0,
-                   help="with --shield: reward minus this times the norm of the shield's action change")
+    p.add_argument(
+        "--shield",
+        action="store_true",
+        help="train with the tube shield in the loop (learn_from='raw')",
+    )
+    p.add_argument(
+        "--intervention-penalty",
+        type=float,
+        default=0.0,
+        help="with --shield: reward minus this times the norm of the shield's action change",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--lr", type=float, default=3e-4)
     p.add_argument("--gamma", type=float, default=0.999)
@@ -335,15 +441,23 @@ def parse(argv=None):
     p.add_argument("--init-log-std", type=float, default=-0.5)
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--name", default=None, help="run name for the result files")
-    p.add_argument("--out", default=None, help="weights file (default stt_env/data/policies/ppo_<scenario>.npz)")
-    p.add_argument("--no-export", action="store_true", help="do not write weights (comparison runs)")
+    p.add_argument(
+        "--out",
+        default=None,
+        help="weights file (default stt_env/data/policies/ppo_<scenario>.npz)",
+    )
+    p.add_argument(
+        "--no-export", action="store_true", help="do not write weights (comparison runs)"
+    )
     p.add_argument("--eval-episodes", type=int, default=100)
     args = p.parse_args(argv)
     for key in ("env_steps", "num_envs", "rollout", "epochs", "minibatches", "threads"):
         if getattr(args, key) < 1:
             p.error(f"--{key.replace('_', '-')} must be >= 1, got {getattr(args, key)}")
     if args.intervention_penalty and not args.shield or not args.intervention_penalty >= 0:
-        p.error(f"--intervention-penalty must be >= 0 and needs --shield, got {args.intervention_penalty}")
+        p.error(
+            f"--intervention-penalty must be >= 0 and needs --shield, got {args.intervention_penalty}"
+        )
     if not 0 < args.gamma <= 1 or not 0 <= args.lam <= 1:
         p.error(f"--gamma must be in (0, 1] and --lam in [0, 1], got {args.gamma} and {args.lam}")
     return args

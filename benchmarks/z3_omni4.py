@@ -19,7 +19,13 @@ from stt_env.scenarios import get_scenario
 from stt_env.synthesis import InfeasibleSpecError, SynthesisTimeout
 from stt_env.synthesis.z3_sop import synthesize_z3
 
-DEFAULT_CASES = ("0.25:full:auto", "0.25:faces:auto", "0.25:full:paper", "0.15:full:auto", "0.085:faces:auto")
+DEFAULT_CASES = (
+    "0.25:full:auto",
+    "0.25:faces:auto",
+    "0.25:full:paper",
+    "0.15:full:auto",
+    "0.085:faces:auto",
+)
 PAPER_DEGREES = {"R1": 2, "R2": 2, "R3": 2, "R4": 3}
 
 
@@ -50,12 +56,18 @@ def main() -> None:
         t0 = time.perf_counter()
         try:
             ts = synthesize_z3(
-                scenario, degree=_degree(deg_text), epsilon=float(eps_text), sampling=sampling,
-                time_limit=args.time_limit, require_verified=False,
+                scenario,
+                degree=_degree(deg_text),
+                epsilon=float(eps_text),
+                sampling=sampling,
+                time_limit=args.time_limit,
+                require_verified=False,
             )
         except (InfeasibleSpecError, SynthesisTimeout) as exc:
-            print(f"{scenario.name:<9} {deg_text:<7} {sampling:<8} {type(exc).__name__}: {str(exc).splitlines()[0]}"
-                  f" after {time.perf_counter() - t0:.1f} s")
+            print(
+                f"{scenario.name:<9} {deg_text:<7} {sampling:<8} {type(exc).__name__}: {str(exc).splitlines()[0]}"
+                f" after {time.perf_counter() - t0:.1f} s"
+            )
             continue
         wall = time.perf_counter() - t0
         c = ts.certificate
@@ -66,8 +78,12 @@ def main() -> None:
             f"{scenario.name:<9} {str(deg):<7} {sampling:<8} {samples:>14} {c['epsilon']:>7.3f} {c['eta']:>8.4f} "
             f"{lip:>15} {str(c['theorem_3_2']):>7} {str(c['verified']):>6} {c['verification']['margin']:>7.3f} {wall:>8.1f}"
         )
-    print("\npaper (i7-7700): omni4, degrees 2/2/2/3, epsilon 0.002, eta* -0.05, L 7.817, Thm 3.2 holds, 208 s")
-    print("L is max{L_L, L_U, L_L+L_U, L_L+1, L_U+1}; Thm 3.2 holds when eta* + L epsilon <= 0 (estimated L).")
+    print(
+        "\npaper (i7-7700): omni4, degrees 2/2/2/3, epsilon 0.002, eta* -0.05, L 7.817, Thm 3.2 holds, 208 s"
+    )
+    print(
+        "L is max{L_L, L_U, L_L+L_U, L_L+1, L_U+1}; Thm 3.2 holds when eta* + L epsilon <= 0 (estimated L)."
+    )
 
 
 if __name__ == "__main__":

@@ -60,9 +60,14 @@ def contacts_table() -> str:
 
     missing = sorted(set(CONTACT_NAMES.values()) - set(CONTACT_MEANINGS))
     if missing:
-        raise KeyError(f"docs/gen_tables.py: no meaning for contact name(s) {missing}; add them to CONTACT_MEANINGS")
+        raise KeyError(
+            f"docs/gen_tables.py: no meaning for contact name(s) {missing}; add them to CONTACT_MEANINGS"
+        )
     rows = ["| code | name | meaning |", "| --- | --- | --- |"]
-    rows += [f"| {code} | `{name}` | {CONTACT_MEANINGS[name]} |" for code, name in sorted(CONTACT_NAMES.items())]
+    rows += [
+        f"| {code} | `{name}` | {CONTACT_MEANINGS[name]} |"
+        for code, name in sorted(CONTACT_NAMES.items())
+    ]
     return "\n".join(rows)
 
 
@@ -80,9 +85,14 @@ def gains_table() -> str:
     from stt_env.controller import DEFAULT_GAINS, GAIN_DOC
 
     models = list(DEFAULT_GAINS)
-    rows = ["| gain | " + " | ".join(models) + " | meaning |", "| --- |" + " --- |" * len(models) + " --- |"]
+    rows = [
+        "| gain | " + " | ".join(models) + " | meaning |",
+        "| --- |" + " --- |" * len(models) + " --- |",
+    ]
     for name, doc in GAIN_DOC.items():
-        values = [_gain(DEFAULT_GAINS[m][name]) if name in DEFAULT_GAINS[m] else "-" for m in models]
+        values = [
+            _gain(DEFAULT_GAINS[m][name]) if name in DEFAULT_GAINS[m] else "-" for m in models
+        ]
         rows.append(f"| `{name}` | " + " | ".join(values) + f" | {_cell(doc)} |")
     return "\n".join(rows)
 
@@ -123,7 +133,7 @@ def backends_table() -> str:
     from stt_env.evaluation import BACKENDS
 
     rows = ["| backend | where the episodes run (`workers`, `num_envs`) |", "| --- | --- |"]
-    rows += [f"| `\"{k}\"` | {_cell(v)} |" for k, v in BACKENDS.items()]
+    rows += [f'| `"{k}"` | {_cell(v)} |' for k, v in BACKENDS.items()]
     return "\n".join(rows)
 
 
@@ -149,7 +159,9 @@ def render_page(text: str, names) -> str:
     for name in names:
         pat = _pattern(name)
         if len(pat.findall(text)) != 1:
-            raise ValueError(f"expected exactly one '<!-- BEGIN {name} -->' ... '<!-- END {name} -->' block")
+            raise ValueError(
+                f"expected exactly one '<!-- BEGIN {name} -->' ... '<!-- END {name} -->' block"
+            )
         table = TABLES[name][1]()
         text = pat.sub(lambda m: m.group(1) + "\n" + table + "\n\n" + m.group(3), text)
     return text
@@ -179,7 +191,9 @@ def check() -> list[str]:
             continue
         if expected != text:
             stale = [n for n in names if render_page(text, [n]) != text]
-            problems.append(f"docs/{page}: table(s) {stale} differ from the code; run python docs/gen_tables.py")
+            problems.append(
+                f"docs/{page}: table(s) {stale} differ from the code; run python docs/gen_tables.py"
+            )
     return problems
 
 
@@ -198,7 +212,9 @@ def write() -> list[str]:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--check", action="store_true", help="do not write; exit 1 if a table is stale")
+    parser.add_argument(
+        "--check", action="store_true", help="do not write; exit 1 if a table is stale"
+    )
     args = parser.parse_args(argv)
     if args.check:
         problems = check()

@@ -33,8 +33,10 @@ def rollout(name: str, seed: int):
         for a in paths:
             paths[a].append(obs[a][pos[a]])
     violations = {a: i["tube_violations"] for a, i in info.items()}
-    print(f"{name} seed {seed}: tube-violation steps per agent {violations}, controller stats "
-          f"saturations={ctl.stats['saturations']} boundary_clips={ctl.stats['boundary_clips']}")
+    print(
+        f"{name} seed {seed}: tube-violation steps per agent {violations}, controller stats "
+        f"saturations={ctl.stats['saturations']} boundary_clips={ctl.stats['boundary_clips']}"
+    )
     return env, np.array(times), {a: np.array(p, dtype=float) for a, p in paths.items()}
 
 
@@ -48,9 +50,16 @@ def main(argv=None) -> list[Path]:
     written = []
     for name in args.scenarios.split(","):
         env, times, paths = rollout(name, args.seed)
-        fig = plot_tubes(env.tubes, paths, times, title=f"{name}: STT controller, reference tubes (seed {args.seed})")
+        fig = plot_tubes(
+            env.tubes,
+            paths,
+            times,
+            title=f"{name}: STT controller, reference tubes (seed {args.seed})",
+        )
         written.append(save(fig, out / f"{name}_tubes.png"))
-        fig = plot_tubes(env.tubes, paths, times, title=f"{name} (seed {args.seed})", normalised=True)
+        fig = plot_tubes(
+            env.tubes, paths, times, title=f"{name} (seed {args.seed})", normalised=True
+        )
         written.append(save(fig, out / f"{name}_tubes_normalised.png"))
         fig = plot_spatial(env.scenario, env.tubes, paths, times)
         written.append(save(fig, out / f"{name}_spatial.png"))

@@ -40,7 +40,9 @@ class TubeFollower:
         self.layout = {a: env.observation_layout(a) for a in env.possible_agents}
         self.high = {a: env.action_space(a).high for a in env.possible_agents}
         if "tube_lower" not in self.layout[env.possible_agents[0]]:
-            raise ValueError("TubeFollower needs the tube in the observation: make the env with obs_tube=True")
+            raise ValueError(
+                "TubeFollower needs the tube in the observation: make the env with obs_tube=True"
+            )
 
     def act(self, observations):
         actions = {}
@@ -48,7 +50,9 @@ class TubeFollower:
             f = {k: obs[s].astype(float) for k, s in self.layout[agent].items()}
             centre = (f["tube_lower"] + f["tube_upper"]) / 2
             v = self.gain * (centre - f["position"])  # desired world-frame velocity (m/s)
-            if self.scenario.dynamics == "omni":  # xdot = R(theta) v_body: rotate into the body frame
+            if (
+                self.scenario.dynamics == "omni"
+            ):  # xdot = R(theta) v_body: rotate into the body frame
                 s, c = f["heading"]
                 body = np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1]])
                 u = np.concatenate([body, [0.0]])
@@ -68,13 +72,19 @@ def main(argv=None) -> None:
     results = {}
     for label, policy in (("stt", "stt"), ("tube_follower", TubeFollower())):
         results[label] = stt_env.evaluate(
-            policy, args.scenario, episodes=args.episodes, workers=args.workers, label=label,
+            policy,
+            args.scenario,
+            episodes=args.episodes,
+            workers=args.workers,
+            label=label,
             obs_tube=True,  # an environment option: append tube_lower / tube_upper to observations
         )
     print(markdown_table(results))
     mine = results["tube_follower"].records[0]
-    print(f"\ntube_follower, episode 0 (seed {mine.seed}): T-RAS {'ok' if mine.tras_success else 'violated'}, "
-          f"{mine.out_of_tube_step_share:.1%} of agent-steps outside the tube, reach times {mine.reach_time}")
+    print(
+        f"\ntube_follower, episode 0 (seed {mine.seed}): T-RAS {'ok' if mine.tras_success else 'violated'}, "
+        f"{mine.out_of_tube_step_share:.1%} of agent-steps outside the tube, reach times {mine.reach_time}"
+    )
 
 
 if __name__ == "__main__":

@@ -31,7 +31,10 @@ def main(argv=None) -> None:
         observations, rewards, terminations, truncations, infos = env.step(actions)
 
     print(f"{args.scenario}: {env.max_cycles} steps of {env.scenario.dt} s, t = {env.t:.2f} s")
-    for agent, info in infos.items():  # every value a number or a bool; the episode's verdict is tras_satisfied
+    for (
+        agent,
+        info,
+    ) in infos.items():  # every value a number or a bool; the episode's verdict is tras_satisfied
         print(f"\n{agent} last-step info:\n  " + json.dumps(info))
 
 

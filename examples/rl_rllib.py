@@ -40,7 +40,9 @@ from stt_env.scoring import INFO_FIELDS  # noqa: E402
 
 ENV_NAME = "stt_env_parallel"
 POLICY = "shared"
-MODEL = DefaultModelConfig(fcnet_hiddens=[64, 64], fcnet_activation="tanh")  # the policy and value MLPs
+MODEL = DefaultModelConfig(
+    fcnet_hiddens=[64, 64], fcnet_activation="tanh"
+)  # the policy and value MLPs
 
 
 def env_creator(env_config: dict) -> ParallelPettingZooEnv:
@@ -59,11 +61,16 @@ class TRASMetrics(RLlibCallback):
 
     def on_episode_end(self, *, episode, metrics_logger=None, **kwargs) -> None:
         infos = episode.get_infos(-1)  # agent -> the info dict of the episode's last step
-        metrics_logger.log_value("tras_agent_share", float(np.mean([bool(i["tras_satisfied"]) for i in infos.values()])),
-                                 reduce="mean")
+        metrics_logger.log_value(
+            "tras_agent_share",
+            float(np.mean([bool(i["tras_satisfied"]) for i in infos.values()])),
+            reduce="mean",
+        )
         complete = all(set(INFO_FIELDS) <= set(i) for i in infos.values())
         metrics_logger.log_value("infos_complete", float(complete), reduce="min")
-        metrics_logger.log_value("episode_steps", float(max(i["steps"] for i in infos.values())), reduce="mean")
+        metrics_logger.log_value(
+            "episode_steps", float(max(i["steps"] for i in infos.values())), reduce="mean"
+        )
 
 
 def make_config(scenario: str = "omni4", batch: int = 500, seed: int = 0) -> PPOConfig:
@@ -72,16 +79,27 @@ def make_config(scenario: str = "omni4", batch: int = 500, seed: int = 0) -> PPO
         PPOConfig()
         .environment(ENV_NAME, env_config={"scenario": scenario})
         .multi_agent(policies={POLICY}, policy_mapping_fn=shared_policy)
-        .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={POLICY: RLModuleSpec(model_config=MODEL)}))
+        .rl_module(
+            rl_module_spec=MultiRLModuleSpec(
+                rl_module_specs={POLICY: RLModuleSpec(model_config=MODEL)}
+            )
+        )
         .env_runners(num_env_runners=0, num_envs_per_env_runner=1)
         .learners(num_learners=0)
-        .training(train_batch_size_per_learner=batch, minibatch_size=min(batch, 250), num_epochs=2, lr=3e-4)
+        .training(
+            train_batch_size_per_learner=batch,
+            minibatch_size=min(batch, 250),
+            num_epochs=2,
+            lr=3e-4,
+        )
         .callbacks(TRASMetrics)
         .debugging(seed=seed)
     )
 
 
-def train(scenario: str = "omni4", iterations: int = 2, batch: int = 500, seed: int = 0) -> dict[str, Any]:
+def train(
+    scenario: str = "omni4", iterations: int = 2, batch: int = 500, seed: int = 0
+) -> dict[str, Any]:
     """Build the algorithm, run ``iterations`` training iterations, stop it; returns the results."""
     started = not ray.is_initialized()
     if started:
@@ -98,27 +116,41 @@ def train(scenario: str = "omni4", iterations: int = 2, batch: int = 500, seed: 
         algo.stop()
         if started:
             ray.shutdown()
-    return {"agents": agents, "modules": modules, "mapping": mapping, "results": results, "n_params": n_params}
+    return {
+        "agents": agents,
+        "modules": modules,
+        "mapping": mapping,
+        "results": results,
+        "n_params": n_params,
+    }
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="omni4")
     parser.add_argument("--iterations", type=int, default=2)
-    parser.add_argument("--batch", type=int, default=500, help="env steps sampled per training iteration")
+    parser.add_argument(
+        "--batch", type=int, default=500, help="env steps sampled per training iteration"
+    )
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
 
     out = train(args.scenario, args.iterations, args.batch, args.seed)
-    print(f"{args.scenario}: modules {out['modules']} ({out['n_params']} parameters), "
-          f"policy mapping {out['mapping']}")
+    print(
+        f"{args.scenario}: modules {out['modules']} ({out['n_params']} parameters), "
+        f"policy mapping {out['mapping']}"
+    )
     for i, result in enumerate(out["results"], 1):
         runners = result.get("env_runners", {})
-        line = (f"iteration {i}: env steps {int(runners.get('num_env_steps_sampled_lifetime', 0))}, "
-                f"episode return mean {runners.get('episode_return_mean', float('nan')):.2f}")
+        line = (
+            f"iteration {i}: env steps {int(runners.get('num_env_steps_sampled_lifetime', 0))}, "
+            f"episode return mean {runners.get('episode_return_mean', float('nan')):.2f}"
+        )
         if "tras_agent_share" in runners:
-            line += (f", T-RAS satisfied {runners['tras_agent_share']:.2f}, infos complete "
-                     f"{bool(runners['infos_complete'])}, episode steps {runners['episode_steps']:.0f}")
+            line += (
+                f", T-RAS satisfied {runners['tras_agent_share']:.2f}, infos complete "
+                f"{bool(runners['infos_complete'])}, episode steps {runners['episode_steps']:.0f}"
+            )
         print(line)
     return out
 

@@ -51,7 +51,9 @@ class SB3AgentVecEnv(VecEnv):
 
     def __init__(self, venv: AgentVectorEnv) -> None:
         if not isinstance(venv, AgentVectorEnv):
-            raise TypeError(f"SB3AgentVecEnv wraps an stt_env AgentVectorEnv, got {type(venv).__name__}")
+            raise TypeError(
+                f"SB3AgentVecEnv wraps an stt_env AgentVectorEnv, got {type(venv).__name__}"
+            )
         self.venv = venv
         self._actions: np.ndarray | None = None
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
@@ -95,10 +97,16 @@ class SB3AgentVecEnv(VecEnv):
         return [value] * n
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        raise NotImplementedError("the rows of an AgentVectorEnv share one env: set attributes on it directly")
+        raise NotImplementedError(
+            "the rows of an AgentVectorEnv share one env: set attributes on it directly"
+        )
 
-    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
-        raise NotImplementedError("the rows of an AgentVectorEnv share one env: call its methods directly")
+    def env_method(
+        self, method_name: str, *method_args, indices=None, **method_kwargs
+    ) -> list[Any]:
+        raise NotImplementedError(
+            "the rows of an AgentVectorEnv share one env: call its methods directly"
+        )
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
         return [False] * len(self._get_indices(indices))
@@ -133,27 +141,47 @@ class InfoProbe(BaseCallback):
 def make_vec_env(path: str, scenario: str, num_envs: int, seed: int) -> VecEnv:
     """SB3's vector env of ``num_envs`` copies of ``scenario``, one row per agent, under a VecMonitor."""
     if path == "vector":
-        venv = SB3AgentVecEnv(AgentVectorEnv(stt_env.vector_env(scenario, num_envs, seed=seed), normalize=True))
+        venv = SB3AgentVecEnv(
+            AgentVectorEnv(stt_env.vector_env(scenario, num_envs, seed=seed), normalize=True)
+        )
     elif path == "supersuit":
         import supersuit as ss
 
         agents = ss.pettingzoo_env_to_vec_env_v1(stt_env.parallel_env(scenario))
         venv = ss.concat_vec_envs_v1(agents, num_envs, num_cpus=0, base_class="stable_baselines3")
-        venv.venv.reset(seed=seed)  # env b seeded seed + b; SuperSuit's envs have no seed() for SB3 to call
+        venv.venv.reset(
+            seed=seed
+        )  # env b seeded seed + b; SuperSuit's envs have no seed() for SB3 to call
     else:
         raise ValueError(f"path must be 'vector' or 'supersuit', got {path!r}")
     return VecMonitor(venv, info_keywords=EPISODE_KEYWORDS)
 
 
-def train(scenario: str = "omni4", path: str = "vector", num_envs: int = 2, steps: int = 8192,
-          seed: int = 0, n_steps: int = 256) -> dict[str, Any]:
+def train(
+    scenario: str = "omni4",
+    path: str = "vector",
+    num_envs: int = 2,
+    steps: int = 8192,
+    seed: int = 0,
+    n_steps: int = 256,
+) -> dict[str, Any]:
     """PPO for ``steps`` agent-steps; returns the model, the vec env and what the probe recorded."""
     venv = make_vec_env(path, scenario, num_envs, seed)
     rows = venv.num_envs
     if path == "supersuit":
-        set_random_seed(seed)  # torch and numpy; PPO(seed=...) would call the missing seed() of SuperSuit's envs
-    model = PPO("MlpPolicy", venv, n_steps=n_steps, batch_size=min(rows * n_steps, 512), n_epochs=4,
-                seed=seed if path == "vector" else None, device="cpu", verbose=0)
+        set_random_seed(
+            seed
+        )  # torch and numpy; PPO(seed=...) would call the missing seed() of SuperSuit's envs
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=n_steps,
+        batch_size=min(rows * n_steps, 512),
+        n_epochs=4,
+        seed=seed if path == "vector" else None,
+        device="cpu",
+        verbose=0,
+    )
     probe = InfoProbe(venv.action_space.low, venv.action_space.high)
     model.learn(total_timesteps=steps, callback=probe)
     episodes = list(model.ep_info_buffer)
@@ -166,20 +194,28 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--scenario", default="omni4")
     parser.add_argument("--path", choices=["vector", "supersuit"], default="vector")
     parser.add_argument("--num-envs", type=int, default=2, help="envs B; SB3 sees B x M agent rows")
-    parser.add_argument("--steps", type=int, default=8192, help="agent-steps of training (SB3 timesteps)")
+    parser.add_argument(
+        "--steps", type=int, default=8192, help="agent-steps of training (SB3 timesteps)"
+    )
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
 
     out = train(args.scenario, args.path, args.num_envs, args.steps, args.seed)
     model, probe, episodes = out["model"], out["probe"], out["episodes"]
-    print(f"{args.scenario} via {args.path}: PPO, one policy over {out['rows']} agent rows, "
-          f"{model.num_timesteps} agent-steps")
-    print(f"info keys SB3 saw: {len(probe.info_keys)} (tras_satisfied: {'tras_satisfied' in probe.info_keys}); "
-          f"actions sent in bounds: {probe.actions_in_bounds}")
+    print(
+        f"{args.scenario} via {args.path}: PPO, one policy over {out['rows']} agent rows, "
+        f"{model.num_timesteps} agent-steps"
+    )
+    print(
+        f"info keys SB3 saw: {len(probe.info_keys)} (tras_satisfied: {'tras_satisfied' in probe.info_keys}); "
+        f"actions sent in bounds: {probe.actions_in_bounds}"
+    )
     if episodes:
         ret = np.mean([e["r"] for e in episodes])
         tras = sum(bool(e["tras_satisfied"]) for e in episodes)
-        print(f"agent-episodes ended: {len(episodes)}, mean return {ret:.2f}, T-RAS satisfied {tras}/{len(episodes)}")
+        print(
+            f"agent-episodes ended: {len(episodes)}, mean return {ret:.2f}, T-RAS satisfied {tras}/{len(episodes)}"
+        )
     else:
         print("agent-episodes ended: 0 (raise --steps to reach an episode end)")
     return out

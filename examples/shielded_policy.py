@@ -63,8 +63,16 @@ def figure(scenario, tubes, positions, times, weights, sh, title):
     for t in np.linspace(0.0, scenario.horizon, 6):
         lo, hi = tubes.bounds(t)
         for j in range(len(names)):
-            ax_xy.add_patch(Rectangle(lo[j, ax], *(hi[j, ax] - lo[j, ax]), fill=False, color=colors[j], lw=0.6,
-                                      alpha=0.6))
+            ax_xy.add_patch(
+                Rectangle(
+                    lo[j, ax],
+                    *(hi[j, ax] - lo[j, ax]),
+                    fill=False,
+                    color=colors[j],
+                    lw=0.6,
+                    alpha=0.6,
+                )
+            )
     lines = None
     for j, n in enumerate(names):
         p = positions[:, j][:, ax]
@@ -83,11 +91,15 @@ def figure(scenario, tubes, positions, times, weights, sh, title):
     ax_xy.set_title(f"paths in their tubes (x-{'xyz'[ax[1]]}; tube boxes at 6 times)")
     # middle: normalised error per agent and dimension
     tt = np.minimum(times, scenario.horizon)
-    lo, hi = (np.stack(side, axis=1) for side in zip(*(tubes[n].bounds(tt) for n in names)))  # (N, M, dim)
+    lo, hi = (
+        np.stack(side, axis=1) for side in zip(*(tubes[n].bounds(tt) for n in names))
+    )  # (N, M, dim)
     e = (2 * positions - (hi + lo)) / (hi - lo)
     inner = 1 - sh.settings["layer"]
     full = inner - sh.settings["blend"]
-    ax_e.axhspan(inner, 1, color="tab:red", alpha=0.15, label="layer: pure STT (wider where min_layer binds)")
+    ax_e.axhspan(
+        inner, 1, color="tab:red", alpha=0.15, label="layer: pure STT (wider where min_layer binds)"
+    )
     ax_e.axhspan(-1, -inner, color="tab:red", alpha=0.15)
     ax_e.axhspan(full, inner, color="tab:orange", alpha=0.08, label="blend")
     ax_e.axhspan(-inner, -full, color="tab:orange", alpha=0.08)
@@ -105,13 +117,22 @@ def figure(scenario, tubes, positions, times, weights, sh, title):
     # right: blend factor over time
     tw = times[1:]
     for j, n in enumerate(names):
-        ax_w.plot(tw, lam[:, j], color=colors[j], lw=1.2, label=f"{n} position" if scenario.dynamics == "omni" else n)
+        ax_w.plot(
+            tw,
+            lam[:, j],
+            color=colors[j],
+            lw=1.2,
+            label=f"{n} position" if scenario.dynamics == "omni" else n,
+        )
         if scenario.dynamics == "omni":
             ax_w.plot(tw, weights[:, j, 2], "--", color=colors[j], lw=0.8, alpha=0.7)
     ax_w.set_ylim(-0.05, 1.05)
     ax_w.set_xlabel("t (s)")
     ax_w.set_ylabel("lambda")
-    ax_w.set_title("blend factor (1 policy, 0 STT)" + ("; dashed: heading" if scenario.dynamics == "omni" else ""))
+    ax_w.set_title(
+        "blend factor (1 policy, 0 STT)"
+        + ("; dashed: heading" if scenario.dynamics == "omni" else "")
+    )
     ax_w.legend(fontsize=7, loc="lower left")
     fig.suptitle(title)
     return fig
@@ -121,24 +142,37 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out/shield", help="output directory")
     parser.add_argument("--scenario", default="omni4")
-    parser.add_argument("--policy", default="go_to_goal", help="policy to shield (registry name or import path)")
+    parser.add_argument(
+        "--policy", default="go_to_goal", help="policy to shield (registry name or import path)"
+    )
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
 
-    scenario, tubes, positions, times, weights, sh, infos = rollout(args.scenario, args.policy, args.seed)
+    scenario, tubes, positions, times, weights, sh, infos = rollout(
+        args.scenario, args.policy, args.seed
+    )
     ep = {a: infos[a] for a in scenario.agent_names}  # the last step's info: the episode's counters
     ok = all(e["tras_satisfied"] for e in ep.values())
     violations = sum(e["tube_violations"] for e in ep.values())
     st = sh.stats
-    print(f"{scenario.name} / shield:{args.policy}, seed {args.seed}: {'T-RAS satisfied' if ok else 'T-RAS violated'}, "
-          f"{violations} tube violations; the shield changed {st['changed'] / st['agent_steps']:.0%} of the "
-          f"agent-steps, mean policy weight {st['weight_sum'] / st['agent_steps']:.2f}")
+    print(
+        f"{scenario.name} / shield:{args.policy}, seed {args.seed}: {'T-RAS satisfied' if ok else 'T-RAS violated'}, "
+        f"{violations} tube violations; the shield changed {st['changed'] / st['agent_steps']:.0%} of the "
+        f"agent-steps, mean policy weight {st['weight_sum'] / st['agent_steps']:.2f}"
+    )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"shield_{scenario.name}_{args.policy.replace(':', '_')}.png"
-    fig = figure(scenario, tubes, positions, times, weights, sh,
-                 f"{scenario.name}: shield({args.policy}), seed {args.seed}: "
-                 f"{'T-RAS satisfied' if ok else 'T-RAS violated'}, {violations} tube violations")
+    fig = figure(
+        scenario,
+        tubes,
+        positions,
+        times,
+        weights,
+        sh,
+        f"{scenario.name}: shield({args.policy}), seed {args.seed}: "
+        f"{'T-RAS satisfied' if ok else 'T-RAS violated'}, {violations} tube violations",
+    )
     fig.savefig(path, dpi=110)
     print(f"wrote {path}")
 

@@ -24,9 +24,9 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+from stt_env.baselines.base import ReactivePolicy, saturate
 
 import stt_env
-from stt_env.baselines.base import ReactivePolicy, saturate
 from stt_env.compare import markdown_table
 
 ENV_OPTIONS = {"obs_tube": True}  # the learner sees its tube bounds
@@ -51,7 +51,9 @@ class LinearPolicy(ReactivePolicy):
         position = self.field(agent, obs, "position")
         remaining = max(self.scenario.horizon - self.time(agent, obs), 0.5)
         goal = (self.field(agent, obs, "target_center") - position) / remaining
-        tube = (self.field(agent, obs, "tube_lower") + self.field(agent, obs, "tube_upper")) / 2 - position
+        tube = (
+            self.field(agent, obs, "tube_lower") + self.field(agent, obs, "tube_upper")
+        ) / 2 - position
         rel = self.field(agent, obs, "others_rel_pos").reshape(-1, self.scenario.dim)
         d2 = np.maximum(np.einsum("ij,ij->i", rel, rel), 1e-4)
         repulsion = -(rel / d2[:, None]).sum(axis=0)
@@ -92,8 +94,10 @@ def train(scenario: str, iterations: int, population: int, elite: int, lam: floa
         mean, std = candidates[order].mean(axis=0), candidates[order].std(axis=0) + 0.05
         best = order[0]
         _, cost, out = episode_objective(env, LinearPolicy(mean), seed=episode, lam=lam)
-        print(f"iteration {it + 1}/{iterations}: best objective {scores[best]:8.1f}, "
-              f"mean weights {np.round(mean, 3).tolist()}, its cost {cost:.0f}, out of tube {out:.1%}")
+        print(
+            f"iteration {it + 1}/{iterations}: best objective {scores[best]:8.1f}, "
+            f"mean weights {np.round(mean, 3).tolist()}, its cost {cost:.0f}, out of tube {out:.1%}"
+        )
     return mean
 
 
@@ -103,16 +107,22 @@ def main(argv=None) -> None:
     parser.add_argument("--iterations", type=int, default=5)
     parser.add_argument("--population", type=int, default=10)
     parser.add_argument("--elite", type=int, default=3)
-    parser.add_argument("--lam", type=float, default=1.0, help="Lagrange multiplier on the safety cost")
+    parser.add_argument(
+        "--lam", type=float, default=1.0, help="Lagrange multiplier on the safety cost"
+    )
     parser.add_argument("--episodes", type=int, default=5, help="evaluation episodes")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     if not 1 <= args.elite <= args.population:
         parser.error(f"--elite must be in [1, --population={args.population}], got {args.elite}")
 
-    weights = train(args.scenario, args.iterations, args.population, args.elite, args.lam, args.seed)
+    weights = train(
+        args.scenario, args.iterations, args.population, args.elite, args.lam, args.seed
+    )
     results = {
-        name: stt_env.evaluate(policy, args.scenario, episodes=args.episodes, seed=EVAL_SEED, label=name, **ENV_OPTIONS)
+        name: stt_env.evaluate(
+            policy, args.scenario, episodes=args.episodes, seed=EVAL_SEED, label=name, **ENV_OPTIONS
+        )
         for name, policy in (("stt", "stt"), ("cem_linear", LinearPolicy(weights)))
     }
     print(f"\nheld-out evaluation, seeds {EVAL_SEED}..{EVAL_SEED + args.episodes - 1}:\n")

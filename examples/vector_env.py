@@ -36,16 +36,22 @@ def main(argv: list[str] | None = None) -> None:
     t0, steps = time.perf_counter(), 0
     for episode in range(args.episodes):
         for _ in range(venv.max_cycles):
-            obs, rewards, terminations, truncations, infos = venv.step(ctl.act_batch(obs, episode_start=start))
+            obs, rewards, terminations, truncations, infos = venv.step(
+                ctl.act_batch(obs, episode_start=start)
+            )
             steps += 1
             in_tube &= infos["in_tube"].all(axis=1)
             start = terminations[:, 0] | truncations[:, 0]  # these envs were reset within the step
         tras = infos["tras_satisfied"].all(axis=1)  # the last step's verdict of the ended episodes
-        print(f"episode {episode + 1}: {int(in_tube.sum())}/{venv.num_envs} envs in tube every step, "
-              f"{int(tras.sum())}/{venv.num_envs} T-RAS satisfied")
+        print(
+            f"episode {episode + 1}: {int(in_tube.sum())}/{venv.num_envs} envs in tube every step, "
+            f"{int(tras.sum())}/{venv.num_envs} T-RAS satisfied"
+        )
         in_tube[:] = True
     rate = steps * venv.num_envs / (time.perf_counter() - t0)
-    print(f"{args.scenario}: {steps} steps of {venv.num_envs} envs, {rate:,.0f} env steps/s (controller included)")
+    print(
+        f"{args.scenario}: {steps} steps of {venv.num_envs} envs, {rate:,.0f} env steps/s (controller included)"
+    )
 
 
 if __name__ == "__main__":

@@ -10,14 +10,14 @@ from . import _checkout
 
 _checkout.install()  # before anything can import stt_env.baselines from a checkout
 
+from . import gym_registry  # noqa: F401 - registers stt_env/<name>-v0 for gymnasium.make_vec
 from .controller import STTController
+
 # Every public function lives in a module of another name (``stt_env.environment``,
 # ``stt_env.evaluation``, ``stt_env.verification``), so no name hides its module. The env
 # imports pettingzoo/gymnasium; pymunk only when a rigid env is built, matplotlib when rendered.
 from .environment import STTParallelEnv, env, parallel_env, raw_env
 from .evaluation import EvalResult, evaluate
-from .vector import AgentVectorEnv, STTVectorEnv, vector_env
-from . import gym_registry  # registers stt_env/<name>-v0 for gymnasium.make_vec
 from .geometry import Box
 from .paper import paper_tubes
 from .scenarios import (
@@ -35,6 +35,7 @@ from .shielding import Shield, shield
 from .suites import SUITES, get_suite, register_suite
 from .synthesis import InfeasibleSpecError, SynthesisTimeout, reference_tubes, synthesize
 from .tubes import Tube, TubeSet
+from .vector import AgentVectorEnv, STTVectorEnv, vector_env
 from .verification import VerificationReport, Violation, verify
 
 __version__ = "0.1.0"
@@ -74,4 +75,5 @@ __all__ = [
     "EvalResult",
     "shield",
     "Shield",
+    "STTController",
 ]

@@ -279,7 +279,9 @@ def min_of_max(coeffs: np.ndarray, tol: float = 1e-10, max_pieces: int = 200_000
         heapq.heappop(heap)
         pieces += 1
         if pieces > max_pieces:
-            raise RuntimeError(f"min_of_max: no enclosure of width {tol} within {max_pieces} pieces")
+            raise RuntimeError(
+                f"min_of_max: no enclosure of width {tol} within {max_pieces} pieces"
+            )
         mid = 0.5 * (a + b)
         lc, rc = split(cc, 0.5)
         mid_val = float(np.max(lc[:, -1]))

@@ -19,16 +19,23 @@ import numpy as np
 
 from . import plot
 from .evaluation import evaluate
-from .policy_registry import policy_label
 from .names import share_label
+from .outputs import replace_outputs
+from .policy_registry import policy_label
 from .results import EvalResult, json_ready
 from .scenarios import Scenario, get_scenario
 from .synthesis.reference import NoTubesError, stored_tubes
-from .outputs import replace_outputs
 from .tables import cell
 
-__all__ = ["compare", "markdown_table", "write_outputs", "plot_rates", "plot_episode", "TABLE_COLUMNS",
-           "OUTPUT_PATTERNS"]
+__all__ = [
+    "compare",
+    "markdown_table",
+    "write_outputs",
+    "plot_rates",
+    "plot_episode",
+    "TABLE_COLUMNS",
+    "OUTPUT_PATTERNS",
+]
 
 #: (summary key, column header, format) of the markdown table.
 TABLE_COLUMNS = (
@@ -47,7 +54,10 @@ TABLE_COLUMNS = (
 
 #: Shares drawn in the bar chart (of episodes, agents or agent-steps: stt_env.names).
 RATE_KEYS = (
-    "tras_success_rate", "reach_agent_share", "collision_rate", "unsafe_rate",
+    "tras_success_rate",
+    "reach_agent_share",
+    "collision_rate",
+    "unsafe_rate",
     "out_of_tube_step_share",
 )
 
@@ -81,8 +91,17 @@ def compare(
             label = f"{policy_label(spec)}#{k}"
             k += 1
         results[label] = evaluate(
-            spec, scenario, episodes=episodes, seed=seed, workers=workers, progress=progress,
-            record_trajectories=record_trajectories, label=label, num_envs=num_envs, backend=backend, **env_options,
+            spec,
+            scenario,
+            episodes=episodes,
+            seed=seed,
+            workers=workers,
+            progress=progress,
+            record_trajectories=record_trajectories,
+            label=label,
+            num_envs=num_envs,
+            backend=backend,
+            **env_options,
         )
     return results
 
@@ -103,11 +122,21 @@ def _slug(label: str) -> str:
 
 
 #: The files :func:`write_outputs` owns in its directory (an earlier run's are replaced).
-OUTPUT_PATTERNS = ("summary.csv", "episodes.csv", "results.json", "rates.png", "trajectories_*.png", "tubes_*.png")
+OUTPUT_PATTERNS = (
+    "summary.csv",
+    "episodes.csv",
+    "results.json",
+    "rates.png",
+    "trajectories_*.png",
+    "tubes_*.png",
+)
 
 
 def write_outputs(
-    results: Mapping[str, EvalResult], scenario: Scenario, out_dir: str | Path, figures: bool = True,
+    results: Mapping[str, EvalResult],
+    scenario: Scenario,
+    out_dir: str | Path,
+    figures: bool = True,
     tubes: Any = None,
 ) -> list[Path]:
     """Write CSV, JSON and (optionally) figures for ``results`` into ``out_dir``; the paths written.
@@ -117,12 +146,16 @@ def write_outputs(
     (:data:`OUTPUT_PATTERNS`) that this run does not write are removed, and every file is
     replaced atomically (:func:`stt_env.outputs.replace_outputs`).
     """
-    return replace_outputs(out_dir, OUTPUT_PATTERNS,
-                           lambda stage: _write_outputs(results, scenario, stage, figures, tubes))
+    return replace_outputs(
+        out_dir,
+        OUTPUT_PATTERNS,
+        lambda stage: _write_outputs(results, scenario, stage, figures, tubes),
+    )
 
 
-def _write_outputs(results: Mapping[str, EvalResult], scenario: Scenario, out: Path, figures: bool,
-                   tubes: Any) -> list[Path]:
+def _write_outputs(
+    results: Mapping[str, EvalResult], scenario: Scenario, out: Path, figures: bool, tubes: Any
+) -> list[Path]:
     written = []
     summary_csv = out / "summary.csv"
     keys = list(next(iter(results.values())).summary)
@@ -136,17 +169,48 @@ def _write_outputs(results: Mapping[str, EvalResult], scenario: Scenario, out: P
     names = scenario.agent_names
     with episodes_csv.open("w", newline="") as fh:
         w = csv.writer(fh)
-        scalar = ["index", "seed", "tras_success", "started_in_start", "collisions", "contacts", "unsafe_steps",
-                  "out_of_tube_step_share", "effort", "min_separation", "cost", "reward", "steps"]
-        w.writerow(["policy", *scalar, *(f"reached_{a}" for a in names), *(f"reach_time_{a}" for a in names), "error"])
+        scalar = [
+            "index",
+            "seed",
+            "tras_success",
+            "started_in_start",
+            "collisions",
+            "contacts",
+            "unsafe_steps",
+            "out_of_tube_step_share",
+            "effort",
+            "min_separation",
+            "cost",
+            "reward",
+            "steps",
+        ]
+        w.writerow(
+            [
+                "policy",
+                *scalar,
+                *(f"reached_{a}" for a in names),
+                *(f"reach_time_{a}" for a in names),
+                "error",
+            ]
+        )
         for label, res in results.items():
             for r in res.records:
                 d = r.to_dict()
-                w.writerow([label, *(d[k] for k in scalar), *(r.reached.get(a) for a in names),
-                            *("" if r.reach_time.get(a) is None else r.reach_time[a] for a in names), r.error or ""])
+                w.writerow(
+                    [
+                        label,
+                        *(d[k] for k in scalar),
+                        *(r.reached.get(a) for a in names),
+                        *("" if r.reach_time.get(a) is None else r.reach_time[a] for a in names),
+                        r.error or "",
+                    ]
+                )
     written.append(episodes_csv)
     results_json = out / "results.json"
-    payload = {"scenario": scenario.to_dict(), "results": {k: v.to_dict() for k, v in results.items()}}
+    payload = {
+        "scenario": scenario.to_dict(),
+        "results": {k: v.to_dict() for k, v in results.items()},
+    }
     results_json.write_text(json.dumps(json_ready(payload), indent=1) + "\n")
     written.append(results_json)
     if figures:
@@ -156,8 +220,16 @@ def _write_outputs(results: Mapping[str, EvalResult], scenario: Scenario, out: P
         for label, res in results.items():
             rec = next((r for r in res.records if r.trajectory is not None), None)
             if rec is not None:
-                written.extend(plot_episode(scenario, rec.trajectory, out, _slug(label), tubes=tubes,
-                                            title=f"{scenario.name}: {label}, seed {rec.seed}"))
+                written.extend(
+                    plot_episode(
+                        scenario,
+                        rec.trajectory,
+                        out,
+                        _slug(label),
+                        tubes=tubes,
+                        title=f"{scenario.name}: {label}, seed {rec.seed}",
+                    )
+                )
     return written
 
 
@@ -181,7 +253,12 @@ def plot_rates(results: Mapping[str, EvalResult], path: str | Path) -> Path:
     fig, ax = plt.subplots(figsize=(8, 3.6), constrained_layout=True)
     for k, label in enumerate(labels):
         s = results[label].summary
-        ax.bar(x + (k - (len(labels) - 1) / 2) * width, [s[key] for key in RATE_KEYS], width, label=label)
+        ax.bar(
+            x + (k - (len(labels) - 1) / 2) * width,
+            [s[key] for key in RATE_KEYS],
+            width,
+            label=label,
+        )
     ax.set_xticks(x, [share_label(key) for key in RATE_KEYS])
     ax.set_ylim(0, 1.3)
     ax.set_ylabel("share")
@@ -194,7 +271,11 @@ def plot_rates(results: Mapping[str, EvalResult], path: str | Path) -> Path:
 
 
 def plot_episode(
-    scenario: Scenario, trajectory: np.ndarray, out_dir: str | Path, stem: str, tubes: Any = None,
+    scenario: Scenario,
+    trajectory: np.ndarray,
+    out_dir: str | Path,
+    stem: str,
+    tubes: Any = None,
     title: str | None = None,
 ) -> list[Path]:
     """Figures of one episode with :mod:`stt_env.plot`; the paths written.
@@ -212,7 +293,14 @@ def plot_episode(
     times = np.arange(traj.shape[0]) * scenario.dt
     paths = {a: traj[:, j] for j, a in enumerate(scenario.agent_names)}
     out = Path(out_dir)
-    written = [plot.save(plot.plot_spatial(scenario, tubes, paths, times, title=title), out / f"trajectories_{stem}.png")]
+    written = [
+        plot.save(
+            plot.plot_spatial(scenario, tubes, paths, times, title=title),
+            out / f"trajectories_{stem}.png",
+        )
+    ]
     if tubes is not None:
-        written.append(plot.save(plot.plot_tubes(tubes, paths, times, title=title), out / f"tubes_{stem}.png"))
+        written.append(
+            plot.save(plot.plot_tubes(tubes, paths, times, title=title), out / f"tubes_{stem}.png")
+        )
     return written

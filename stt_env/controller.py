@@ -107,7 +107,9 @@ _barrier = stt_law.barrier
 
 def _validate_gains(gains: Mapping[str, Any], where: str) -> dict[str, float | None]:
     if not isinstance(gains, Mapping):
-        raise TypeError(f"{where} must be a mapping of gain name -> value, got {type(gains).__name__}")
+        raise TypeError(
+            f"{where} must be a mapping of gain name -> value, got {type(gains).__name__}"
+        )
     out: dict[str, float | None] = {}
     for key, value in gains.items():
         if key not in GAIN_DOC:
@@ -121,13 +123,19 @@ def _validate_gains(gains: Mapping[str, Any], where: str) -> dict[str, float | N
             raise TypeError(f"{where}: gain {key!r} must be a number, got {value!r}") from None
         nonneg = key in ("mu", "mu_w", "feedforward")
         if not (math.isfinite(v) and (v >= 0 if nonneg else v > 0)):
-            raise ValueError(f"{where}: gain {key!r} must be finite and {'>= 0' if nonneg else '> 0'}, got {value!r}")
+            raise ValueError(
+                f"{where}: gain {key!r} must be finite and {'>= 0' if nonneg else '> 0'}, got {value!r}"
+            )
         if key == "theta_max" and not v < math.pi / 2:
-            raise ValueError(f"{where}: theta_max must be in (0, pi/2) rad for cos(theta) > 0, got {value!r}")
+            raise ValueError(
+                f"{where}: theta_max must be in (0, pi/2) rad for cos(theta) > 0, got {value!r}"
+            )
         if key == "feedforward" and not v <= 1:
             raise ValueError(f"{where}: feedforward must be in [0, 1], got {value!r}")
         if key == "p_ratio" and not v > 1:
-            raise ValueError(f"{where}: p_ratio must be > 1 so that p exceeds |v(0) - r_2(0)|, got {value!r}")
+            raise ValueError(
+                f"{where}: p_ratio must be > 1 so that p exceeds |v(0) - r_2(0)|, got {value!r}"
+            )
         out[key] = v
     return out
 
@@ -173,7 +181,9 @@ class STTController:
                 )
         self._global = _validate_gains({k: v for k, v in gains.items() if k in GAIN_DOC}, "gains")
         self._per_agent = {
-            str(k): _validate_gains(v, f"gains[{k!r}]") for k, v in gains.items() if k not in GAIN_DOC
+            str(k): _validate_gains(v, f"gains[{k!r}]")
+            for k, v in gains.items()
+            if k not in GAIN_DOC
         }
         delta = float(delta)
         if not (0 < delta < 0.5):
@@ -184,7 +194,7 @@ class STTController:
         self._ready = False
 
     def __repr__(self) -> str:
-        return f"STTController(gains={ {**self._global, **self._per_agent} !r})"
+        return f"STTController(gains={ {**self._global, **self._per_agent}!r})"
 
     @property
     def stats(self) -> dict[str, Any]:
@@ -196,7 +206,10 @@ class STTController:
             "saturations": int(sat.sum()),
             "boundary_clips": int(clip.sum()),
             "r2_caps": self._r2_caps,
-            "per_agent": {n: {"saturations": int(sat[j]), "boundary_clips": int(clip[j])} for j, n in enumerate(names)},
+            "per_agent": {
+                n: {"saturations": int(sat[j]), "boundary_clips": int(clip[j])}
+                for j, n in enumerate(names)
+            },
         }
 
     def _reset_stats(self, m: int) -> None:
@@ -224,11 +237,15 @@ class STTController:
         tubes = env.tubes
         dynamics = scenario.dynamics
         if dynamics not in DEFAULT_GAINS:
-            raise ValueError(f"STTController supports dynamics {sorted(DEFAULT_GAINS)}, got {dynamics!r}")
+            raise ValueError(
+                f"STTController supports dynamics {sorted(DEFAULT_GAINS)}, got {dynamics!r}"
+            )
         names = list(scenario.agent_names)
         unknown = sorted(set(self._per_agent) - set(names))
         if unknown:
-            raise KeyError(f"gains given for unknown agent(s) {unknown}; scenario {scenario.name!r} has {names}")
+            raise KeyError(
+                f"gains given for unknown agent(s) {unknown}; scenario {scenario.name!r} has {names}"
+            )
         missing = [n for n in names if n not in tubes]
         if missing:
             raise KeyError(f"env.tubes has no tube for agent(s) {missing}")
@@ -237,11 +254,16 @@ class STTController:
                 raise KeyError(
                     f"gain {key!r} does not apply to {dynamics!r} dynamics; its gains: {sorted(DEFAULT_GAINS[dynamics])}"
                 )
-        self.gains = {n: {**DEFAULT_GAINS[dynamics], **self._global, **self._per_agent.get(n, {})} for n in names}
+        self.gains = {
+            n: {**DEFAULT_GAINS[dynamics], **self._global, **self._per_agent.get(n, {})}
+            for n in names
+        }
         for n, g in self.gains.items():
             for lo_key, q_key in (("p_min", "q"), ("p_min_w", "q_w")):
                 if lo_key in g and g[lo_key] < g[q_key]:
-                    raise ValueError(f"agent {n!r}: {lo_key}={g[lo_key]} must be >= {q_key}={g[q_key]}")
+                    raise ValueError(
+                        f"agent {n!r}: {lo_key}={g[lo_key]} must be >= {q_key}={g[q_key]}"
+                    )
 
         self._dynamics = dynamics
         self._names = names
@@ -251,7 +273,9 @@ class STTController:
         self._horizon = float(tubes[names[0]].horizon)
         for n in names:
             if tubes[n].dim != self._dim:
-                raise ValueError(f"tube of agent {n!r} is {tubes[n].dim}-D, scenario is {self._dim}-D")
+                raise ValueError(
+                    f"tube of agent {n!r} is {tubes[n].dim}-D, scenario is {self._dim}-D"
+                )
         self._tubes = tubes if isinstance(tubes, TubeSet) else TubeSet(tubes)
         order = list(self._tubes)
         self._tube_rows = np.array([order.index(n) for n in names])  # agent index -> tube-set row
@@ -263,8 +287,16 @@ class STTController:
         for n in names:
             absent = [f for f in need if f not in self._layout[n]]
             if absent:
-                raise KeyError(f"observation layout of agent {n!r} lacks field(s) {absent}; it has {sorted(self._layout[n])}")
-        sizes = {"position": self._dim, "velocity": self._dim, "heading": 2, "time": 1, "turn_rate": 1}
+                raise KeyError(
+                    f"observation layout of agent {n!r} lacks field(s) {absent}; it has {sorted(self._layout[n])}"
+                )
+        sizes = {
+            "position": self._dim,
+            "velocity": self._dim,
+            "heading": 2,
+            "time": 1,
+            "turn_rate": 1,
+        }
         for n in names:
             for f in need:
                 sl = self._layout[n][f]
@@ -286,21 +318,33 @@ class STTController:
         self._act_dtype = spaces[0].dtype
         expected = get_dynamics(dynamics).action_dim
         if self._act_dim != expected:
-            raise ValueError(f"{dynamics} action space must have {expected} components, got {self._act_dim}")
+            raise ValueError(
+                f"{dynamics} action space must have {expected} components, got {self._act_dim}"
+            )
 
         def per_agent(key: str) -> np.ndarray:
-            return np.array([np.inf if self.gains[n][key] is None else self.gains[n][key] for n in names], float)
+            return np.array(
+                [np.inf if self.gains[n][key] is None else self.gains[n][key] for n in names], float
+            )
 
         self._g = {k: per_agent(k) for k in DEFAULT_GAINS[dynamics]}
         self._spec = get_dynamics(dynamics)
         self._stages = stages
         bound = self._spec.accel_bound
-        self._accel = None if bound is None or "r2_cap" not in self._g else np.asarray(bound[: self._dim], float)
+        self._accel = (
+            None
+            if bound is None or "r2_cap" not in self._g
+            else np.asarray(bound[: self._dim], float)
+        )
         B = int(getattr(env, "num_envs", 1))
         self._num_envs = B
-        self._p = np.full((B, len(names), self._dim), np.nan)  # velocity funnel p, set at first sight
+        self._p = np.full(
+            (B, len(names), self._dim), np.nan
+        )  # velocity funnel p, set at first sight
         self._p_w = np.full((B, len(names)), np.nan)  # turn-rate funnel p, set at first sight
-        self._quarter = np.full((B, len(names)), -1)  # heading-tube centre k (k pi/2), set at first sight
+        self._quarter = np.full(
+            (B, len(names)), -1
+        )  # heading-tube centre k (k pi/2), set at first sight
         self.last: dict[str, np.ndarray] = {}
         self._reset_stats(len(names))
         self._ready = True
@@ -324,7 +368,9 @@ class STTController:
         if not self._ready:
             raise RuntimeError("STTController.act called before reset(env)")
         if not isinstance(observations, Mapping):
-            raise TypeError(f"observations must be a dict of agent name -> array, got {type(observations).__name__}")
+            raise TypeError(
+                f"observations must be a dict of agent name -> array, got {type(observations).__name__}"
+            )
         agents = list(observations)
         unknown = [a for a in agents if a not in self._index]
         if unknown:
@@ -336,7 +382,9 @@ class STTController:
         act = self._law(fields, idx, np.zeros(idx.size, dtype=int))
         return {a: act[i] for i, a in enumerate(agents)}
 
-    def act_batch(self, observations: np.ndarray, episode_start: np.ndarray | None = None) -> np.ndarray:
+    def act_batch(
+        self, observations: np.ndarray, episode_start: np.ndarray | None = None
+    ) -> np.ndarray:
         """The law for every agent of a batch of envs (after ``reset`` on a vector env).
 
         Parameters
@@ -396,8 +444,17 @@ class STTController:
 
         # stage 1, eq. (11), per dimension
         cap = None if self._accel is None else g["r2_cap"][idx, None]
-        r2, c1, capped = stt_law.stage1(x, lo, hi, g["kappa_1"][idx, None], g["max_loop_gain"][idx, None], dt,
-                                        delta, r2_cap=cap, accel=self._accel)
+        r2, c1, capped = stt_law.stage1(
+            x,
+            lo,
+            hi,
+            g["kappa_1"][idx, None],
+            g["max_loop_gain"][idx, None],
+            dt,
+            delta,
+            r2_cap=cap,
+            accel=self._accel,
+        )
         clips += np.count_nonzero(c1, axis=1)
         self._r2_caps += int(np.count_nonzero(capped))
         ff = g["feedforward"][idx, None]
@@ -410,24 +467,32 @@ class STTController:
         if st.velocity_funnel:
             err = fields["velocity"] - r2
             g2 = self._funnel(self._p, "", idx, env, t[:, None], err)
-            u, c2 = stt_law.funnel_stage(err, g2, g["kappa_2"][idx, None], g["max_loop_gain_2"][idx, None], dt, delta)
+            u, c2 = stt_law.funnel_stage(
+                err, g2, g["kappa_2"][idx, None], g["max_loop_gain_2"][idx, None], dt, delta
+            )
             clips += np.count_nonzero(c2, axis=1)
             last["gamma_v"] = g2
         if st.heading_tube:
             theta = np.arctan2(fields["heading"][:, 0], fields["heading"][:, 1])
             quarter = self._quarter[env, idx]
-            if np.any(quarter < 0):  # first sight: centre the heading tube on the nearest quarter turn
+            if np.any(
+                quarter < 0
+            ):  # first sight: centre the heading tube on the nearest quarter turn
                 quarter = np.where(quarter < 0, stt_law.first_sight_quarter(theta), quarter)
                 self._quarter[env, idx] = quarter
             dev = stt_law.heading_deviation(theta, quarter)
-            omega, ct = stt_law.heading_stage(dev, g["theta_max"][idx], g["kappa_theta"][idx], delta)
+            omega, ct = stt_law.heading_stage(
+                dev, g["theta_max"][idx], g["kappa_theta"][idx], delta
+            )
             clips += ct
             last.update(quarter=quarter, dev=dev, omega_ref=omega)
             turn = omega
             if st.turn_rate_funnel:
                 err_w = fields["turn_rate"][:, 0] - omega
                 gw = self._funnel(self._p_w, "_w", idx, env, t, err_w)
-                turn, cw = stt_law.funnel_stage(err_w, gw, g["kappa_w"][idx], g["max_loop_gain_w"][idx], dt, delta)
+                turn, cw = stt_law.funnel_stage(
+                    err_w, gw, g["kappa_w"][idx], g["max_loop_gain_w"][idx], dt, delta
+                )
                 clips += cw
                 last["gamma_w"] = gw
             # body-frame command: the world-frame law turned by the fixed quarter turn -centre
@@ -437,7 +502,9 @@ class STTController:
         self.last = last
 
         if not np.isfinite(raw).all():  # only reachable with extreme user gains
-            raw = np.nan_to_num(raw, nan=0.0, posinf=np.finfo(float).max, neginf=-np.finfo(float).max)
+            raw = np.nan_to_num(
+                raw, nan=0.0, posinf=np.finfo(float).max, neginf=-np.finfo(float).max
+            )
         low, high = self._low[idx], self._high[idx]
         act = np.clip(raw, low, high)
         sat = np.count_nonzero((raw < low) | (raw > high), axis=1)
@@ -463,7 +530,9 @@ class STTController:
                     f"observation of agent {a!r} has shape {ob.shape}; "
                     f"expected a flat array of at least {self._need[a]} entries"
                 )
-            rows.append(ob if self._same_layout else np.concatenate([ob[self._layout[a][k]] for k in names]))
+            rows.append(
+                ob if self._same_layout else np.concatenate([ob[self._layout[a][k]] for k in names])
+            )
         obs = np.stack(rows)
         lay = self._layout[agents[0]] if self._same_layout else self._packed
         res = {k: obs[:, lay[k]] for k in names}
@@ -473,8 +542,15 @@ class STTController:
                 raise ValueError(f"observation field {k!r} is not finite: {v.tolist()}")
         return res
 
-    def _funnel(self, store: np.ndarray, suffix: str, idx: np.ndarray, env: np.ndarray, t: np.ndarray,
-                err: np.ndarray) -> np.ndarray:
+    def _funnel(
+        self,
+        store: np.ndarray,
+        suffix: str,
+        idx: np.ndarray,
+        env: np.ndarray,
+        t: np.ndarray,
+        err: np.ndarray,
+    ) -> np.ndarray:
         """A funnel's half-width at ``t`` for rows (idx, env), fixing p in ``store`` at first sight.
 
         ``suffix`` selects the gains (``""``: mu, q, p_min of the velocity funnel; ``"_w"``: the
@@ -486,7 +562,9 @@ class STTController:
         p = store[env, idx]
         new = np.isnan(p)
         if np.any(new):
-            p_new = stt_law.funnel_start(err, g["p_ratio"][idx][shape], g["p_min" + suffix][idx][shape], q, mu, t)
+            p_new = stt_law.funnel_start(
+                err, g["p_ratio"][idx][shape], g["p_min" + suffix][idx][shape], q, mu, t
+            )
             p = np.where(new, p_new, p)
             store[env, idx] = p
         return stt_law.funnel_width(p, q, mu, t)

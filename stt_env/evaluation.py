@@ -32,14 +32,24 @@ from .results import SUMMARY_FIELDS, EpisodeRecord, EvalResult, summarize
 from .rollout import RolloutTask, run_episode
 from .scenarios import Scenario, get_scenario
 
-__all__ = ["evaluate", "EvalResult", "EpisodeRecord", "resolve_policy", "policy_label", "summarize",
-           "run_episode", "make_backend", "SUMMARY_FIELDS", "BACKENDS"]
+__all__ = [
+    "evaluate",
+    "EvalResult",
+    "EpisodeRecord",
+    "resolve_policy",
+    "policy_label",
+    "summarize",
+    "run_episode",
+    "make_backend",
+    "SUMMARY_FIELDS",
+    "BACKENDS",
+]
 
 #: Where :func:`evaluate` runs the episodes, with the meaning of ``workers`` there.
 BACKENDS = {
     "local": "this process (workers=1, or num_envs>1 on the vector env) or a pool of workers processes",
     "ray": "Ray tasks, 2 x workers chunks of episodes (each on the vector env with num_envs>1), on the "
-           "cluster the caller connected to with ray.init(address=...) or a local Ray with num_cpus=workers",
+    "cluster the caller connected to with ray.init(address=...) or a local Ray with num_cpus=workers",
 }
 
 
@@ -123,27 +133,43 @@ def evaluate(
     if not isinstance(backend, str) or backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; choose one of {sorted(BACKENDS)}")
     if num_envs > 1 and env_fn is not None:
-        raise ValueError(f"num_envs={num_envs} runs on the vector env, which has no env_fn: use num_envs=1 with env_fn")
+        raise ValueError(
+            f"num_envs={num_envs} runs on the vector env, which has no env_fn: use num_envs=1 with env_fn"
+        )
     if num_envs > 1 and workers > 1 and backend == "local":
-        raise ValueError(f"num_envs={num_envs} runs on the vector env in this process: use it with workers=1 "
-                         f"(or with backend='ray', where each task runs its episodes on the vector env)")
+        raise ValueError(
+            f"num_envs={num_envs} runs on the vector env in this process: use it with workers=1 "
+            f"(or with backend='ray', where each task runs its episodes on the vector env)"
+        )
     if backend == "ray":
         import_ray()  # ImportError naming the install command, before anything runs
     scenario = get_scenario(scenario) if isinstance(scenario, str) else scenario
     if not isinstance(scenario, Scenario):
-        raise TypeError(f"scenario must be a Scenario or a registered name, got {type(scenario).__name__}")
-    factory = resolve_policy(policy)  # fail fast on a bad spec or constructor, before any process starts
+        raise TypeError(
+            f"scenario must be a Scenario or a registered name, got {type(scenario).__name__}"
+        )
+    factory = resolve_policy(
+        policy
+    )  # fail fast on a bad spec or constructor, before any process starts
     try:
         factory()
     except Exception as exc:  # noqa: BLE001 - a constructor may raise anything
-        raise ValueError(f"cannot create policy {policy_label(policy)!r}: {type(exc).__name__}: {exc}") from exc
+        raise ValueError(
+            f"cannot create policy {policy_label(policy)!r}: {type(exc).__name__}: {exc}"
+        ) from exc
     episodes, workers, seed = int(episodes), int(workers), int(seed)
-    task = RolloutTask(policy, scenario, seed, env_fn, dict(env_options), bool(record_trajectories), int(num_envs))
+    task = RolloutTask(
+        policy, scenario, seed, env_fn, dict(env_options), bool(record_trajectories), int(num_envs)
+    )
     if backend == "ray":
         check_picklable(task, "with backend='ray'")  # before a progress bar or a Ray start
     label = label or policy_label(policy)
     show = sys.stderr.isatty() if progress is None else bool(progress)
     bar = ProgressBar(episodes, label, show)
-    chunks = [list(range(episodes))] if backend == "local" and workers == 1 else split(episodes, 2 * workers)
+    chunks = (
+        [list(range(episodes))]
+        if backend == "local" and workers == 1
+        else split(episodes, 2 * workers)
+    )
     records = make_backend(backend, workers).run(task, chunks, bar)
     return EvalResult(label, scenario.name, records)

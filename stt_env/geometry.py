@@ -82,7 +82,9 @@ class Box:
         lo = _as_floats(self.lo, "lo")
         hi = _as_floats(self.hi, "hi")
         if len(lo) != len(hi):
-            raise ValueError(f"Box corners differ in dimension: lo={lo} ({len(lo)}), hi={hi} ({len(hi)})")
+            raise ValueError(
+                f"Box corners differ in dimension: lo={lo} ({len(lo)}), hi={hi} ({len(hi)})"
+            )
         bad = [i for i in range(len(lo)) if not lo[i] < hi[i]]
         if bad:
             i = bad[0]
@@ -146,7 +148,8 @@ class Box:
         """Whether ``other`` lies inside this box (up to ``tol``)."""
         self._check_dim(other)
         return bool(
-            np.all(other.lo_array >= self.lo_array - tol) and np.all(other.hi_array <= self.hi_array + tol)
+            np.all(other.lo_array >= self.lo_array - tol)
+            and np.all(other.hi_array <= self.hi_array + tol)
         )
 
     def contains(self, point: Sequence[float] | np.ndarray, tol: float = 0.0) -> np.ndarray | bool:
@@ -181,7 +184,9 @@ class Box:
     def euclidean_distance(self, point: Sequence[float] | np.ndarray) -> np.ndarray | float:
         """Euclidean distance from points to the box (0 inside). Shapes as ``signed_distance``."""
         p = np.asarray(point, dtype=float)
-        d = np.linalg.norm(np.maximum(0.0, np.maximum(self.lo_array - p, p - self.hi_array)), axis=-1)
+        d = np.linalg.norm(
+            np.maximum(0.0, np.maximum(self.lo_array - p, p - self.hi_array)), axis=-1
+        )
         return float(d) if np.ndim(d) == 0 else d
 
     def _check_dim(self, other: "Box") -> None:
@@ -221,7 +226,9 @@ def connected(region: Box, blocks: Sequence[Box], a: Box, b: Box) -> bool:
     axes = []
     for i in range(region.dim):
         cuts = {region.lo[i], region.hi[i]}
-        cuts.update(v for box in blocks for v in (box.lo[i], box.hi[i]) if region.lo[i] < v < region.hi[i])
+        cuts.update(
+            v for box in blocks for v in (box.lo[i], box.hi[i]) if region.lo[i] < v < region.hi[i]
+        )
         axes.append(np.array(sorted(cuts)))
     mids = np.meshgrid(*[(x[1:] + x[:-1]) / 2 for x in axes], indexing="ij")
     pts = np.stack(mids, axis=-1)
@@ -231,9 +238,13 @@ def connected(region: Box, blocks: Sequence[Box], a: Box, b: Box) -> bool:
     labels, _ = scipy.ndimage.label(free, structure=np.ones((3,) * region.dim))
 
     def touching(box: Box) -> set[int]:
-        sel = tuple(slice(int(np.searchsorted(x, lo, "left")) - 1 if lo > x[0] else 0,
-                          int(np.searchsorted(x, hi, "right")))
-                    for x, lo, hi in zip(axes, box.lo, box.hi))
+        sel = tuple(
+            slice(
+                int(np.searchsorted(x, lo, "left")) - 1 if lo > x[0] else 0,
+                int(np.searchsorted(x, hi, "right")),
+            )
+            for x, lo, hi in zip(axes, box.lo, box.hi)
+        )
         return set(np.unique(labels[sel]).tolist()) - {0}
 
     return bool(touching(a) & touching(b))

@@ -34,7 +34,13 @@ from .results import EvalResult, json_ready
 from .suites import Suite, get_suite
 from .tables import cell
 
-__all__ = ["run_benchmark", "write_leaderboard", "Leaderboard", "OVERALL_COLUMNS", "DEFAULT_POLICIES"]
+__all__ = [
+    "run_benchmark",
+    "write_leaderboard",
+    "Leaderboard",
+    "OVERALL_COLUMNS",
+    "DEFAULT_POLICIES",
+]
 
 #: The policies of the default leaderboard (``random`` is left out: it fails everything).
 DEFAULT_POLICIES = "stt,go_to_goal,potential_field,cbf"
@@ -72,11 +78,20 @@ class Leaderboard:
         for p in self.policies:
             sums = [self.results[e][p].summary for e in self.entries]
             row: dict[str, Any] = {}
-            for key in ("tras_success_rate", "collision_rate", "unsafe_rate", "reach_agent_share", "effort_mean",
-                        "out_of_tube_step_share"):
+            for key in (
+                "tras_success_rate",
+                "collision_rate",
+                "unsafe_rate",
+                "reach_agent_share",
+                "effort_mean",
+                "out_of_tube_step_share",
+            ):
                 row[key] = sum(s[key] for s in sums) / len(sums)
-            times = [s["reach_time_mean"] for s in sums if s["reach_time_mean"] is not None
-                     and math.isfinite(s["reach_time_mean"])]
+            times = [
+                s["reach_time_mean"]
+                for s in sums
+                if s["reach_time_mean"] is not None and math.isfinite(s["reach_time_mean"])
+            ]
             row["reach_time_mean"] = sum(times) / len(times) if times else None
             row["solved"] = sum(s["tras_success_rate"] == 1.0 for s in sums)
             row["errors"] = int(sum(s["errors"] for s in sums))
@@ -89,14 +104,24 @@ class Leaderboard:
         head = "| policy | " + " | ".join(h for _, h, _ in OVERALL_COLUMNS) + " |"
         lines = [head, "|---|" + "|".join("---:" for _ in OVERALL_COLUMNS) + "|"]
         for p, row in self.overall().items():
-            cells = [cell(row[k], f) + (f"/{n}" if k == "solved" else "") for k, _, f in OVERALL_COLUMNS]
+            cells = [
+                cell(row[k], f) + (f"/{n}" if k == "solved" else "") for k, _, f in OVERALL_COLUMNS
+            ]
             lines.append(f"| {p} | " + " | ".join(cells) + " |")
-        lines += ["", "| entry | level | " + " | ".join(self.policies) + " |",
-                  "|---|---:|" + "|".join("---:" for _ in self.policies) + "|"]
+        lines += [
+            "",
+            "| entry | level | " + " | ".join(self.policies) + " |",
+            "|---|---:|" + "|".join("---:" for _ in self.policies) + "|",
+        ]
         for e in self.entries:
             level = self.suite.entry(e).level
-            lines.append(f"| {e} | {level} | " + " | ".join(
-                f"{self.results[e][p].summary['tras_success_rate']:.0%}" for p in self.policies) + " |")
+            lines.append(
+                f"| {e} | {level} | "
+                + " | ".join(
+                    f"{self.results[e][p].summary['tras_success_rate']:.0%}" for p in self.policies
+                )
+                + " |"
+            )
         return "\n".join(lines)
 
 
@@ -110,8 +135,10 @@ class _Bar:
         if not self.enabled:
             return
         fill = int(24 * self.done / max(self.total, 1))
-        sys.stderr.write(f"\r[{'#' * fill}{'.' * (24 - fill)}] {self.done}/{self.total} runs "
-                         f"{time.monotonic() - self.start:6.0f} s  {what:<32}")
+        sys.stderr.write(
+            f"\r[{'#' * fill}{'.' * (24 - fill)}] {self.done}/{self.total} runs "
+            f"{time.monotonic() - self.start:6.0f} s  {what:<32}"
+        )
         if self.done >= self.total:
             sys.stderr.write("\n")
         sys.stderr.flush()
@@ -147,29 +174,66 @@ def run_benchmark(
         raise ValueError(f"unknown backend {backend!r}; choose one of {sorted(BACKENDS)}")
     t0 = time.perf_counter()
     tube_sets = {e.name: e.tubes() for e in selected}
-    bar = _Bar(len(selected) * len(policies), sys.stderr.isatty() if progress is None else bool(progress))
+    bar = _Bar(
+        len(selected) * len(policies), sys.stderr.isatty() if progress is None else bool(progress)
+    )
     results: dict[str, dict[str, EvalResult]] = {}
     for e in selected:
         tubes = tube_sets[e.name]
         results[e.name] = {}
         for p, label in zip(policies, labels):
             bar.draw(f"{e.name} / {label}")
-            results[e.name][label] = evaluate(p, e.scenario, episodes=episodes, seed=e.seed, workers=workers,
-                                              num_envs=num_envs, backend=backend, progress=False, label=label,
-                                              tubes=tubes, **e.env)
+            results[e.name][label] = evaluate(
+                p,
+                e.scenario,
+                episodes=episodes,
+                seed=e.seed,
+                workers=workers,
+                num_envs=num_envs,
+                backend=backend,
+                progress=False,
+                label=label,
+                tubes=tubes,
+                **e.env,
+            )
             bar.done += 1
         bar.draw("")
-    return Leaderboard(suite, [e.name for e in selected], labels, int(episodes), int(workers), results,
-                       time.perf_counter() - t0, backend)
+    return Leaderboard(
+        suite,
+        [e.name for e in selected],
+        labels,
+        int(episodes),
+        int(workers),
+        results,
+        time.perf_counter() - t0,
+        backend,
+    )
 
 
 #: Columns of ``scenarios.csv`` before the summary metrics.
-ENTRY_COLUMNS = ("suite", "entry", "level", "scenario", "agents", "dynamics", "disturbance", "model", "stay_time",
-                 "seed", "policy")
+ENTRY_COLUMNS = (
+    "suite",
+    "entry",
+    "level",
+    "scenario",
+    "agents",
+    "dynamics",
+    "disturbance",
+    "model",
+    "stay_time",
+    "seed",
+    "policy",
+)
 
 
 #: The files :func:`write_leaderboard` owns in its directory (an earlier run's are replaced).
-OUTPUT_PATTERNS = ("scenarios.csv", "overall.csv", "leaderboard.json", "leaderboard.md", "heatmap.png")
+OUTPUT_PATTERNS = (
+    "scenarios.csv",
+    "overall.csv",
+    "leaderboard.json",
+    "leaderboard.md",
+    "heatmap.png",
+)
 
 
 def write_leaderboard(board: Leaderboard, out_dir: str | Path, figure: bool = True) -> list[Path]:
@@ -178,7 +242,9 @@ def write_leaderboard(board: Leaderboard, out_dir: str | Path, figure: bool = Tr
     An earlier run's files (:data:`OUTPUT_PATTERNS`) not written again are removed; every file
     is replaced atomically (:func:`stt_env.outputs.replace_outputs`).
     """
-    return replace_outputs(out_dir, OUTPUT_PATTERNS, lambda stage: _write_leaderboard(board, stage, figure))
+    return replace_outputs(
+        out_dir, OUTPUT_PATTERNS, lambda stage: _write_leaderboard(board, stage, figure)
+    )
 
 
 def _write_leaderboard(board: Leaderboard, out: Path, figure: bool) -> list[Path]:
@@ -188,9 +254,19 @@ def _write_leaderboard(board: Leaderboard, out: Path, figure: bool) -> list[Path
     for name in board.entries:
         e = board.suite.entry(name)
         for p in board.policies:
-            meta = [board.suite.name, name, e.level, e.scenario.name, len(e.scenario.agents), e.scenario.dynamics,
-                    e.scenario.disturbance, e.env.get("disturbance", "random"), e.env.get("stay_time", 0.0),
-                    e.seed, p]
+            meta = [
+                board.suite.name,
+                name,
+                e.level,
+                e.scenario.name,
+                len(e.scenario.agents),
+                e.scenario.dynamics,
+                e.scenario.disturbance,
+                e.env.get("disturbance", "random"),
+                e.env.get("stay_time", 0.0),
+                e.seed,
+                p,
+            ]
             rows.append(dict(zip(ENTRY_COLUMNS, meta)) | board.results[name][p].summary)
     path = out / "scenarios.csv"
     with path.open("w", newline="") as fh:
@@ -204,13 +280,26 @@ def _write_leaderboard(board: Leaderboard, out: Path, figure: bool) -> list[Path
         w = csv.writer(fh)
         w.writerow(["policy", *(k for k, _, _ in OVERALL_COLUMNS), "entries"])
         for p, row in overall.items():
-            w.writerow([p, *("" if row[k] is None else row[k] for k, _, _ in OVERALL_COLUMNS), len(board.entries)])
+            w.writerow(
+                [
+                    p,
+                    *("" if row[k] is None else row[k] for k, _, _ in OVERALL_COLUMNS),
+                    len(board.entries),
+                ]
+            )
     written.append(path)
     payload = {
-        "suite": board.suite.name, "suite_digest": board.suite.digest, "episodes": board.episodes,
-        "workers": board.workers, "backend": board.backend, "cpu_count": os.cpu_count(),
+        "suite": board.suite.name,
+        "suite_digest": board.suite.digest,
+        "episodes": board.episodes,
+        "workers": board.workers,
+        "backend": board.backend,
+        "cpu_count": os.cpu_count(),
         "wall_time_s": round(board.wall_time, 1),
-        "policies": board.policies, "entries": board.entries, "overall": overall, "scenarios": rows,
+        "policies": board.policies,
+        "entries": board.entries,
+        "overall": overall,
+        "scenarios": rows,
     }
     path = out / "leaderboard.json"
     path.write_text(json.dumps(json_ready(payload), indent=1) + "\n")
@@ -227,10 +316,16 @@ def plot_heatmap(board: Leaderboard, path: str | Path) -> Path:
     """Policy x entry heat map of T-RAS success, saved to ``path`` (PNG)."""
     from matplotlib.figure import Figure  # optional-heavy: only when a figure is drawn
 
-    grid = np.array([[board.results[e][p].summary["tras_success_rate"] for e in board.entries]
-                     for p in board.policies])
-    fig = Figure(figsize=(1.0 + 0.62 * len(board.entries), 1.2 + 0.45 * len(board.policies)),
-                 constrained_layout=True)
+    grid = np.array(
+        [
+            [board.results[e][p].summary["tras_success_rate"] for e in board.entries]
+            for p in board.policies
+        ]
+    )
+    fig = Figure(
+        figsize=(1.0 + 0.62 * len(board.entries), 1.2 + 0.45 * len(board.policies)),
+        constrained_layout=True,
+    )
     ax = fig.subplots()
     im = ax.imshow(grid, vmin=0.0, vmax=1.0, cmap="RdYlGn", aspect="auto")
     ax.set_xticks(range(len(board.entries)), board.entries, rotation=45, ha="right", fontsize=8)
@@ -238,7 +333,9 @@ def plot_heatmap(board: Leaderboard, path: str | Path) -> Path:
     for i in range(grid.shape[0]):
         for j in range(grid.shape[1]):
             ax.text(j, i, f"{grid[i, j]:.0%}", ha="center", va="center", fontsize=7)
-    ax.set_title(f"{board.suite.name}: T-RAS success, {board.episodes} episodes per cell", fontsize=10)
+    ax.set_title(
+        f"{board.suite.name}: T-RAS success, {board.episodes} episodes per cell", fontsize=10
+    )
     fig.colorbar(im, ax=ax, fraction=0.03)
     fig.savefig(path, dpi=110)
     return Path(path)

@@ -34,42 +34,93 @@ def _doc(text: str, default_text: str | None = None) -> dict:
 class EnvOptions:
     """Options of the STT environments (see each field's ``doc`` metadata)."""
 
-    tubes: Any = field(default=None, metadata=_doc(
-        "TubeSet to score against", "the scenario's shipped or cached tubes (never synthesised here: NoTubesError)"))
-    max_cycles: int | None = field(default=None, metadata=_doc(
-        "episode length in steps (at most the scenario's step cap, scenarios.max_steps())",
-        "ceil((t_c + stay_time) / dt)"))
-    stay_time: float | None = field(default=None, metadata=_doc(
-        "extra time (s) after t_c in which agents must stay in their targets; tubes are held at t_c",
-        "the scenario's stay_time"))
-    substeps: int = field(default=1, metadata=_doc(
-        "physics substeps per control step, 1 to MAX_SUBSTEPS = 1000 (both integrations are "
-        "exact for piecewise-constant inputs)"))
-    disturbance: str = field(default="random", metadata=_doc(
-        "disturbance model: " + ", ".join(repr(m) for m in DISTURBANCE_MODELS) + " (bound: Scenario.disturbance)"))
-    obs_tube: bool = field(default=False, metadata=_doc("append the agent's tube bounds at t to its observation"))
-    obs_obstacles: bool = field(default=False, metadata=_doc(
-        "append, per unsafe box, the vector from the centre to its nearest point and its velocity (zero while inactive)"))
-    reward: str = field(default="dense", metadata=_doc(
-        "reward: 'dense' (progress / initial distance, -1/T per contact, unsafe and out-of-tube step, +1 at t_c), "
-        "'shaped' (progress, -1 per contact / unsafe step, +10 at t_c in the target) or 'sparse' "
-        "(+1 at the task's end when T-RAS holds)"))
-    reward_fn: Callable | None = field(default=None, metadata=_doc(
-        "parallel_env only: reward_fn(env, agent, info) -> float replaces the default reward"))
-    init_margin: float = field(default=0.1, metadata=_doc(
-        "start positions are uniform in the start box shrunk by this fraction of its half-size"))
-    heading_noise: float = field(default=0.0, metadata=_doc(
-        "omni: initial headings uniform in [-heading_noise, heading_noise] rad"))
-    render_size: tuple = field(default=(480, 480), metadata=_doc(
-        "frame width and height in pixels, 16 to MAX_RENDER_SIZE = 8192 each"))
-    broadphase: str = field(default="numpy", metadata=_doc(
-        "omni: which arenas get exact contact resolution, all ('numpy', faster for every shipped scenario) or those "
-        "pymunk's collision detection flags ('pymunk'); the same result"))
+    tubes: Any = field(
+        default=None,
+        metadata=_doc(
+            "TubeSet to score against",
+            "the scenario's shipped or cached tubes (never synthesised here: NoTubesError)",
+        ),
+    )
+    max_cycles: int | None = field(
+        default=None,
+        metadata=_doc(
+            "episode length in steps (at most the scenario's step cap, scenarios.max_steps())",
+            "ceil((t_c + stay_time) / dt)",
+        ),
+    )
+    stay_time: float | None = field(
+        default=None,
+        metadata=_doc(
+            "extra time (s) after t_c in which agents must stay in their targets; tubes are held at t_c",
+            "the scenario's stay_time",
+        ),
+    )
+    substeps: int = field(
+        default=1,
+        metadata=_doc(
+            "physics substeps per control step, 1 to MAX_SUBSTEPS = 1000 (both integrations are "
+            "exact for piecewise-constant inputs)"
+        ),
+    )
+    disturbance: str = field(
+        default="random",
+        metadata=_doc(
+            "disturbance model: "
+            + ", ".join(repr(m) for m in DISTURBANCE_MODELS)
+            + " (bound: Scenario.disturbance)"
+        ),
+    )
+    obs_tube: bool = field(
+        default=False, metadata=_doc("append the agent's tube bounds at t to its observation")
+    )
+    obs_obstacles: bool = field(
+        default=False,
+        metadata=_doc(
+            "append, per unsafe box, the vector from the centre to its nearest point and its velocity (zero while inactive)"
+        ),
+    )
+    reward: str = field(
+        default="dense",
+        metadata=_doc(
+            "reward: 'dense' (progress / initial distance, -1/T per contact, unsafe and out-of-tube step, +1 at t_c), "
+            "'shaped' (progress, -1 per contact / unsafe step, +10 at t_c in the target) or 'sparse' "
+            "(+1 at the task's end when T-RAS holds)"
+        ),
+    )
+    reward_fn: Callable | None = field(
+        default=None,
+        metadata=_doc(
+            "parallel_env only: reward_fn(env, agent, info) -> float replaces the default reward"
+        ),
+    )
+    init_margin: float = field(
+        default=0.1,
+        metadata=_doc(
+            "start positions are uniform in the start box shrunk by this fraction of its half-size"
+        ),
+    )
+    heading_noise: float = field(
+        default=0.0,
+        metadata=_doc("omni: initial headings uniform in [-heading_noise, heading_noise] rad"),
+    )
+    render_size: tuple = field(
+        default=(480, 480),
+        metadata=_doc("frame width and height in pixels, 16 to MAX_RENDER_SIZE = 8192 each"),
+    )
+    broadphase: str = field(
+        default="numpy",
+        metadata=_doc(
+            "omni: which arenas get exact contact resolution, all ('numpy', faster for every shipped scenario) or those "
+            "pymunk's collision detection flags ('pymunk'); the same result"
+        ),
+    )
 
     def __post_init__(self) -> None:
         if not isinstance(self.disturbance, str) or self.disturbance not in DISTURBANCE_MODELS:
             hint = ""
-            if isinstance(self.disturbance, (int, float)) and not isinstance(self.disturbance, bool):
+            if isinstance(self.disturbance, (int, float)) and not isinstance(
+                self.disturbance, bool
+            ):
                 hint = f"; to change the bound use get_scenario(name, disturbance={self.disturbance!r})"
             raise ValueError(
                 f"disturbance must be a model name, one of {list(DISTURBANCE_MODELS)}, got {self.disturbance!r}{hint}"
@@ -77,12 +128,16 @@ class EnvOptions:
         if self.stay_time is not None:
             stay = _number("stay_time", self.stay_time)
             if not (math.isfinite(stay) and stay >= 0):
-                raise ValueError(f"stay_time must be a finite number >= 0 s, got {self.stay_time!r}")
+                raise ValueError(
+                    f"stay_time must be a finite number >= 0 s, got {self.stay_time!r}"
+                )
             object.__setattr__(self, "stay_time", stay)
         if self.reward not in ("dense", "shaped", "sparse"):
             raise ValueError(f"reward must be 'dense', 'shaped' or 'sparse', got {self.reward!r}")
         if self.reward_fn is not None and not callable(self.reward_fn):
-            raise TypeError(f"reward_fn must be callable (env, agent, info) -> float, got {type(self.reward_fn).__name__}")
+            raise TypeError(
+                f"reward_fn must be callable (env, agent, info) -> float, got {type(self.reward_fn).__name__}"
+            )
         margin = _number("init_margin", self.init_margin)
         if not (0.0 <= margin < 1.0):
             raise ValueError(f"init_margin must be in [0, 1), got {self.init_margin!r}")
@@ -129,7 +184,11 @@ class EnvOptions:
 
 
 def _number(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) and not hasattr(value, "__float__"):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        and not hasattr(value, "__float__")
+    ):
         raise ValueError(f"{name} must be a number, got {value!r}")
     try:
         return float(value)
@@ -138,7 +197,11 @@ def _number(name: str, value: Any) -> float:
 
 
 def _count(name: str, value: Any, cap: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) and not hasattr(value, "__index__"):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        and not hasattr(value, "__index__")
+    ):
         raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
     if value != value or value in (math.inf, -math.inf) or int(value) != value or value < 1:
         raise ValueError(f"{name} must be an integer >= 1, got {value!r}")

@@ -22,7 +22,14 @@ from .tubes import TubeSet
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-__all__ = ["tube_series", "check_trajectories", "normalised_error", "plot_tubes", "plot_spatial", "save"]
+__all__ = [
+    "tube_series",
+    "check_trajectories",
+    "normalised_error",
+    "plot_tubes",
+    "plot_spatial",
+    "save",
+]
 
 AXES = ("x", "y", "z")
 
@@ -47,7 +54,9 @@ def check_trajectories(
     trajectories = {} if trajectories is None else dict(trajectories)
     unknown = [a for a in trajectories if a not in tubes]
     if unknown:
-        raise KeyError(f"trajectories for agent(s) {unknown} without a tube; tubes exist for {list(tubes)}")
+        raise KeyError(
+            f"trajectories for agent(s) {unknown} without a tube; tubes exist for {list(tubes)}"
+        )
     if times is None:
         lengths = {np.shape(v)[0] for v in trajectories.values()} or {501}
         if len(lengths) != 1:
@@ -115,7 +124,9 @@ def plot_tubes(
         lo, hi = bands[name]
         for i in range(dim):
             ax = axes[i, c]
-            ax.fill_between(grid, lo[:, i], hi[:, i], color=colors[c], alpha=0.25, lw=0, label="tube")
+            ax.fill_between(
+                grid, lo[:, i], hi[:, i], color=colors[c], alpha=0.25, lw=0, label="tube"
+            )
             ax.plot(grid, lo[:, i], color=colors[c], lw=0.8)
             ax.plot(grid, hi[:, i], color=colors[c], lw=0.8)
             if name in trajectories:
@@ -135,7 +146,9 @@ def plot_tubes(
     return fig
 
 
-def normalised_error(tubes: TubeSet, trajectories: Mapping[str, np.ndarray], times: np.ndarray) -> dict[str, np.ndarray]:
+def normalised_error(
+    tubes: TubeSet, trajectories: Mapping[str, np.ndarray], times: np.ndarray
+) -> dict[str, np.ndarray]:
     """Per agent e = (2x - gamma_s) / gamma_d at ``times``, shape (T, dim); |e| < 1 inside the tube."""
     out = {}
     for a, p in trajectories.items():
@@ -216,7 +229,9 @@ def plot_spatial(
         trajectories = {a: np.asarray(v, float) for a, v in (trajectories or {}).items()}
         unknown = [a for a in trajectories if a not in scenario.agent_names]
         if unknown:
-            raise KeyError(f"trajectories for unknown agent(s) {unknown}; scenario has {scenario.agent_names}")
+            raise KeyError(
+                f"trajectories for unknown agent(s) {unknown}; scenario has {scenario.agent_names}"
+            )
     if int(snapshots) < 0:
         raise ValueError(f"snapshots must be >= 0, got {snapshots}")
     snap_t = np.linspace(0.0, scenario.horizon, int(snapshots)) if snapshots else np.zeros(0)
@@ -227,7 +242,13 @@ def plot_spatial(
         fig = Figure(figsize=(6.6, 7.2), layout="constrained")
         ax = fig.add_subplot()
         _draw_plane(ax, scenario, tubes, trajectories, times, snap_t, colors, (0, 1))
-        fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncols=4, fontsize=8, frameon=False)
+        fig.legend(
+            *ax.get_legend_handles_labels(),
+            loc="outside lower center",
+            ncols=4,
+            fontsize=8,
+            frameon=False,
+        )
     else:
         fig = Figure(figsize=(16.0, 5.6), layout="constrained")
         gs = fig.add_gridspec(1, 3, width_ratios=(1.35, 1.0, 0.75), wspace=0.08)
@@ -236,8 +257,16 @@ def plot_spatial(
         for k, axes in enumerate(((0, 1), (0, 2))):
             ax = fig.add_subplot(gs[1 + k])
             _draw_plane(ax, scenario, tubes, trajectories, times, snap_t, colors, axes)
-            ax.set_title("top view (x-y)" if axes == (0, 1) else "side view (x-z, z clipped)", fontsize=10)
-        fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncols=8, fontsize=8, frameon=False)
+            ax.set_title(
+                "top view (x-y)" if axes == (0, 1) else "side view (x-z, z clipped)", fontsize=10
+            )
+        fig.legend(
+            *ax.get_legend_handles_labels(),
+            loc="outside lower center",
+            ncols=8,
+            fontsize=8,
+            frameon=False,
+        )
     fig.suptitle(title)
     return fig
 
@@ -263,7 +292,9 @@ def _draw_plane(ax, scenario, tubes, trajectories, times, snap_t, colors, axes) 
     i, j = axes
     arena = scenario.arena
     _rect(ax, arena.lo, arena.hi, axes, fill=False, ec="k", lw=1.5)
-    unsafe_label = "unsafe"  # on the first box drawn (obstacle 0 may be inactive at the first snapshot)
+    unsafe_label = (
+        "unsafe"  # on the first box drawn (obstacle 0 may be inactive at the first snapshot)
+    )
     for ob in scenario.obstacles:
         ob_times = snap_t if (ob.moving and len(snap_t)) else [max(0.0, ob.active[0])]
         for n, t in enumerate(ob_times):
@@ -271,23 +302,71 @@ def _draw_plane(ax, scenario, tubes, trajectories, times, snap_t, colors, axes) 
                 continue
             box = ob.box_at(t)
             alpha = 0.6 if not ob.moving else 0.15 + 0.5 * n / max(len(ob_times) - 1, 1)
-            _rect(ax, box.lo, box.hi, axes, fc="tab:red", ec="darkred", alpha=alpha, lw=0.8, label=unsafe_label)
+            _rect(
+                ax,
+                box.lo,
+                box.hi,
+                axes,
+                fc="tab:red",
+                ec="darkred",
+                alpha=alpha,
+                lw=0.8,
+                label=unsafe_label,
+            )
             unsafe_label = None
             if ob.moving:
-                ax.annotate(f"t={t:g} s", box.center[[i, j]], fontsize=7, ha="center", va="center", color="darkred")
+                ax.annotate(
+                    f"t={t:g} s",
+                    box.center[[i, j]],
+                    fontsize=7,
+                    ha="center",
+                    va="center",
+                    color="darkred",
+                )
     for name in scenario.agent_names:
         a = scenario.agent(name)
         col = colors[name]
         first = name == scenario.agent_names[0]
-        _rect(ax, a.start.lo, a.start.hi, axes, fill=False, ec=col, lw=1.4, ls="-",
-              label="start box (outline)" if first else None)
-        _rect(ax, a.target.lo, a.target.hi, axes, fc=col, ec=col, alpha=0.3, lw=1.2, ls="--",
-              label="target box (filled)" if first else None)
+        _rect(
+            ax,
+            a.start.lo,
+            a.start.hi,
+            axes,
+            fill=False,
+            ec=col,
+            lw=1.4,
+            ls="-",
+            label="start box (outline)" if first else None,
+        )
+        _rect(
+            ax,
+            a.target.lo,
+            a.target.hi,
+            axes,
+            fc=col,
+            ec=col,
+            alpha=0.3,
+            lw=1.2,
+            ls="--",
+            label="target box (filled)" if first else None,
+        )
         if tubes is not None and len(snap_t):
             lo, hi = tubes[name].bounds(snap_t)
             for n in range(len(snap_t)):
-                _rect(ax, lo[n], hi[n], axes, fill=False, ec=col, lw=0.8, alpha=0.8, ls=":",
-                      label=f"tube at t = {', '.join(f'{t:g}' for t in snap_t)} s" if first and n == 0 else None)
+                _rect(
+                    ax,
+                    lo[n],
+                    hi[n],
+                    axes,
+                    fill=False,
+                    ec=col,
+                    lw=0.8,
+                    alpha=0.8,
+                    ls=":",
+                    label=f"tube at t = {', '.join(f'{t:g}' for t in snap_t)} s"
+                    if first and n == 0
+                    else None,
+                )
         if name in trajectories:
             p = trajectories[name]
             ax.plot(p[:, i], p[:, j], color=col, lw=1.6, label=name)
@@ -297,8 +376,16 @@ def _draw_plane(ax, scenario, tubes, trajectories, times, snap_t, colors, axes) 
                 ax.plot(seen[-1, i], seen[-1, j], "s", color=col, ms=4)
             if times is not None and len(snap_t) and len(times) == len(p):
                 at = [np.interp(snap_t, times, p[:, k]) for k in (i, j)]
-                ax.plot(at[0], at[1], "o", mfc="white", mec=col, ms=4, lw=0,
-                        label="agent at those times" if name == scenario.agent_names[0] else None)
+                ax.plot(
+                    at[0],
+                    at[1],
+                    "o",
+                    mfc="white",
+                    mec=col,
+                    ms=4,
+                    lw=0,
+                    label="agent at those times" if name == scenario.agent_names[0] else None,
+                )
     pad = 0.02 * float(max(arena.size[i], arena.size[j]))
     ax.set_xlim(arena.lo[i] - pad, arena.hi[i] + pad)
     top = _flown_top(scenario, trajectories) if j == 2 else float(arena.hi[j])
@@ -312,8 +399,18 @@ def _draw_plane(ax, scenario, tubes, trajectories, times, snap_t, colors, axes) 
 def _box_faces(lo, hi):
     x0, y0, z0 = lo
     x1, y1, z1 = hi
-    v = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
-                  [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]])
+    v = np.array(
+        [
+            [x0, y0, z0],
+            [x1, y0, z0],
+            [x1, y1, z0],
+            [x0, y1, z0],
+            [x0, y0, z1],
+            [x1, y0, z1],
+            [x1, y1, z1],
+            [x0, y1, z1],
+        ]
+    )
     idx = [[0, 1, 2, 3], [4, 5, 6, 7], [0, 1, 5, 4], [2, 3, 7, 6], [1, 2, 6, 5], [0, 3, 7, 4]]
     return [v[f] for f in idx]
 
@@ -325,12 +422,22 @@ def _draw_3d(ax, scenario, trajectories, colors) -> None:
     top = _flown_top(scenario, trajectories)
     for ob in scenario.obstacles:
         box = ob.box_at(max(0.0, ob.active[0]))
-        ax.add_collection3d(Poly3DCollection(_box_faces(box.lo, box.hi), fc="tab:red", ec="darkred", alpha=0.25, lw=0.5))
+        ax.add_collection3d(
+            Poly3DCollection(
+                _box_faces(box.lo, box.hi), fc="tab:red", ec="darkred", alpha=0.25, lw=0.5
+            )
+        )
     for name in scenario.agent_names:
         a = scenario.agent(name)
         col = colors[name]
-        ax.add_collection3d(Poly3DCollection(_box_faces(a.start.lo, a.start.hi), fc=col, alpha=0.15, ec=col, lw=0.5))
-        ax.add_collection3d(Poly3DCollection(_box_faces(a.target.lo, a.target.hi), fc=col, alpha=0.45, ec=col, lw=0.5))
+        ax.add_collection3d(
+            Poly3DCollection(_box_faces(a.start.lo, a.start.hi), fc=col, alpha=0.15, ec=col, lw=0.5)
+        )
+        ax.add_collection3d(
+            Poly3DCollection(
+                _box_faces(a.target.lo, a.target.hi), fc=col, alpha=0.45, ec=col, lw=0.5
+            )
+        )
         if name in trajectories:
             p = trajectories[name]
             ax.plot(p[:, 0], p[:, 1], p[:, 2], color=col, lw=1.6, label=name)

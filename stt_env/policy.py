@@ -84,10 +84,16 @@ class PerEnvPolicy:
         self.names = list(venv.possible_agents)
         self._policies = [None] * int(venv.num_envs)
 
-    def act_batch(self, observations: np.ndarray, episode_start: np.ndarray | None = None) -> np.ndarray:
+    def act_batch(
+        self, observations: np.ndarray, episode_start: np.ndarray | None = None
+    ) -> np.ndarray:
         """Actions (B, M, act_dim) float32 from each env's copy (new copies where ``episode_start``)."""
         B = len(self._policies)
-        start = np.zeros(B, bool) if episode_start is None else np.asarray(episode_start, bool).reshape(B)
+        start = (
+            np.zeros(B, bool)
+            if episode_start is None
+            else np.asarray(episode_start, bool).reshape(B)
+        )
         out = []
         for b in range(B):
             if self._policies[b] is None or start[b]:

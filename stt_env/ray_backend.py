@@ -43,7 +43,9 @@ def import_ray() -> Any:
     try:
         import ray
     except ImportError as exc:
-        raise ImportError(f"backend='ray' needs Ray, which is not installed: {RAY_HINT} ({exc})") from None
+        raise ImportError(
+            f"backend='ray' needs Ray, which is not installed: {RAY_HINT} ({exc})"
+        ) from None
     return ray
 
 
@@ -74,14 +76,20 @@ def ensure_ray(workers: int) -> Any:
             ray.init(log_to_driver=False, configure_logging=False)
         else:
             path = os.pathsep.join(os.path.abspath(p) for p in sys.path if p and os.path.isdir(p))
-            ray.init(address="local", num_cpus=int(workers), runtime_env={"env_vars": {"PYTHONPATH": path}},
-                     **quiet)
+            ray.init(
+                address="local",
+                num_cpus=int(workers),
+                runtime_env={"env_vars": {"PYTHONPATH": path}},
+                **quiet,
+            )
     except RayUnavailable:
         raise
     except Exception as exc:  # noqa: BLE001 - Ray raises many types when it cannot start
         where = f"the cluster at RAY_ADDRESS={address!r}" if address else "a local Ray instance"
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-        raise RayUnavailable(f"Ray could not start {where}: {type(exc).__name__}: {first}") from None
+        raise RayUnavailable(
+            f"Ray could not start {where}: {type(exc).__name__}: {first}"
+        ) from None
     return ray
 
 
@@ -99,7 +107,8 @@ def _probe(address: str, timeout: float = PROBE_TIMEOUT) -> None:
     except OSError as exc:
         raise RayUnavailable(
             f"cannot reach the Ray cluster at RAY_ADDRESS={address!r} ({exc.strerror or exc}); start it "
-            f"(ray start --head) or unset RAY_ADDRESS for a local Ray") from None
+            f"(ray start --head) or unset RAY_ADDRESS for a local Ray"
+        ) from None
 
 
 class RayBackend:
@@ -108,7 +117,9 @@ class RayBackend:
     def __init__(self, workers: int) -> None:
         self.workers = int(workers)
 
-    def run(self, task: RolloutTask, chunks: Sequence[Sequence[int]], progress: Any = None) -> list[EpisodeRecord]:
+    def run(
+        self, task: RolloutTask, chunks: Sequence[Sequence[int]], progress: Any = None
+    ) -> list[EpisodeRecord]:
         """Records of every chunk, sorted by index; pending tasks are cancelled on an error or interrupt."""
         ray = ensure_ray(self.workers)
         remote = ray.remote(num_cpus=1)(_ray_chunk)
@@ -124,7 +135,9 @@ class RayBackend:
                     if progress is not None:
                         progress.update(n)
         finally:
-            for ref in pending:  # an error or an interrupt: do not leave tasks running on the cluster
+            for (
+                ref
+            ) in pending:  # an error or an interrupt: do not leave tasks running on the cluster
                 ray.cancel(ref)
         records.sort(key=lambda r: r.index)
         return records

@@ -20,7 +20,16 @@ import numpy as np
 __all__ = ["EnvRenderer", "save_episode_gif", "AGENT_COLORS"]
 
 #: Colours cycled over agents.
-AGENT_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22")
+AGENT_COLORS = (
+    "#1f77b4",
+    "#ff7f0e",
+    "#2ca02c",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#17becf",
+    "#bcbd22",
+)
 _UNSAFE = "#d62728"
 _DPI = 100
 
@@ -47,7 +56,14 @@ class EnvRenderer:
             self._plt = plt
             self.fig = plt.figure(figsize=figsize, dpi=_DPI)
             self.canvas = self.fig.canvas
-            self._interactive = matplotlib.get_backend().lower() not in ("agg", "pdf", "ps", "svg", "cairo", "template")
+            self._interactive = matplotlib.get_backend().lower() not in (
+                "agg",
+                "pdf",
+                "ps",
+                "svg",
+                "cairo",
+                "template",
+            )
             if self._interactive:
                 plt.ion()
                 plt.show(block=False)
@@ -101,7 +117,9 @@ class EnvRenderer:
         self._tubes, self._discs, self._ticks, self._trails, self._labels = [], [], [], [], []
         for j, a in enumerate(sc.agents):
             color = AGENT_COLORS[j % len(AGENT_COLORS)]
-            ax.add_patch(Rectangle(a.target.lo, *a.target.size, fc=color, alpha=0.2, ec=color, lw=1))
+            ax.add_patch(
+                Rectangle(a.target.lo, *a.target.size, fc=color, alpha=0.2, ec=color, lw=1)
+            )
             tube = Rectangle((0, 0), 1, 1, fill=False, ec=color, ls="--", lw=1)
             ax.add_patch(tube)
             self._tubes.append(tube)
@@ -113,7 +131,9 @@ class EnvRenderer:
             (tick,) = ax.plot([], [], color="black", lw=1, zorder=6)
             self._ticks.append(tick)
             self._labels.append(
-                ax.annotate(a.name, (0, 0), xytext=(4, 4), textcoords="offset points", fontsize=7, zorder=7)
+                ax.annotate(
+                    a.name, (0, 0), xytext=(4, 4), textcoords="offset points", fontsize=7, zorder=7
+                )
             )
         pad = 0.03 * float(np.max(sc.arena.size))
         ax.set_xlim(lo[0] - pad, hi[0] + pad)
@@ -158,13 +178,16 @@ class EnvRenderer:
         sc = env.scenario
         _wire_box(ax, sc.arena.lo_array, sc.arena.hi_array, color="black", lw=0.8, alpha=0.5)
         self._obstacles = [
-            (ob, _wire_box(ax, ob.box.lo_array, ob.box.hi_array, color=_UNSAFE, lw=1.5)) for ob in sc.obstacles
+            (ob, _wire_box(ax, ob.box.lo_array, ob.box.hi_array, color=_UNSAFE, lw=1.5))
+            for ob in sc.obstacles
         ]
         self._tubes, self._trails, self._balls = [], [], []
         for j, a in enumerate(sc.agents):
             color = AGENT_COLORS[j % len(AGENT_COLORS)]
             _wire_box(ax, a.target.lo_array, a.target.hi_array, color=color, lw=1)
-            self._tubes.append(_wire_box(ax, a.target.lo_array, a.target.hi_array, color=color, lw=0.8, ls="--"))
+            self._tubes.append(
+                _wire_box(ax, a.target.lo_array, a.target.hi_array, color=color, lw=0.8, ls="--")
+            )
             (trail,) = ax.plot([], [], [], color=color, lw=1)
             self._trails.append(trail)
             (ball,) = ax.plot([], [], [], "o", color=color, markersize=6, markeredgecolor="black")
@@ -205,7 +228,9 @@ class EnvRenderer:
 
 def _box_edges(lo: np.ndarray, hi: np.ndarray) -> list[np.ndarray]:
     """The 12 edges of the box [lo, hi] (3-D), each a (2, 3) array."""
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    corners = np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    )
     return [
         np.stack([corners[i], corners[j]])
         for i in range(8)
@@ -278,7 +303,9 @@ def save_episode_gif(frames: Sequence[np.ndarray], path: str | Path, fps: float 
 
     if suffix == ".mp4":
         if not animation.writers.is_available("ffmpeg"):
-            raise RuntimeError(f"cannot write {path}: no ffmpeg writer is available; save a .gif instead")
+            raise RuntimeError(
+                f"cannot write {path}: no ffmpeg writer is available; save a .gif instead"
+            )
         writer = animation.FFMpegWriter(fps=fps)
     else:
         writer = animation.PillowWriter(fps=fps)

@@ -19,9 +19,7 @@ import numpy as np
 
 from .names import DEPRECATED_SUMMARY_KEYS
 
-__all__ = [
-    "EpisodeRecord", "EvalResult", "Summary", "summarize", "json_ready", "SUMMARY_FIELDS"
-]
+__all__ = ["EpisodeRecord", "EvalResult", "Summary", "summarize", "json_ready", "SUMMARY_FIELDS"]
 
 #: Summary keys in table order, with their meaning.
 SUMMARY_FIELDS = {
@@ -175,8 +173,9 @@ def json_ready(obj: Any) -> Any:
 
 
 def _deprecated(old: str, new: str) -> None:
-    warnings.warn(f"{old} is deprecated: it is {new} (stt_env.names)", DeprecationWarning,
-                  stacklevel=3)
+    warnings.warn(
+        f"{old} is deprecated: it is {new} (stt_env.names)", DeprecationWarning, stacklevel=3
+    )
 
 
 class Summary(dict):
@@ -208,18 +207,20 @@ def summarize(records: Sequence[EpisodeRecord]) -> Summary:
     times = np.array(
         [t for r in records for t in r.reach_time.values() if t is not None], dtype=float
     )
-    return Summary({
-        "episodes": n,
-        "errors": sum(r.error is not None for r in records),
-        "tras_success_rate": float(np.mean([r.tras_success for r in records])),
-        "collision_rate": float(np.mean([r.collisions > 0 for r in records])),
-        "contact_rate": float(np.mean([r.contacts > 0 for r in records])),
-        "unsafe_rate": float(np.mean([r.unsafe_steps > 0 for r in records])),
-        "reach_agent_share": float(np.mean(reach_flags)) if reach_flags else 0.0,
-        "reach_time_mean": float(times.mean()) if times.size else math.nan,
-        "reach_time_p95": float(np.percentile(times, 95)) if times.size else math.nan,
-        "out_of_tube_step_share": float(np.mean([r.out_of_tube_step_share for r in records])),
-        "effort_mean": float(np.mean([r.effort for r in records])),
-        "min_separation": float(min(r.min_separation for r in records)),
-        "cost_mean": float(np.mean([r.cost for r in records])),
-    })
+    return Summary(
+        {
+            "episodes": n,
+            "errors": sum(r.error is not None for r in records),
+            "tras_success_rate": float(np.mean([r.tras_success for r in records])),
+            "collision_rate": float(np.mean([r.collisions > 0 for r in records])),
+            "contact_rate": float(np.mean([r.contacts > 0 for r in records])),
+            "unsafe_rate": float(np.mean([r.unsafe_steps > 0 for r in records])),
+            "reach_agent_share": float(np.mean(reach_flags)) if reach_flags else 0.0,
+            "reach_time_mean": float(times.mean()) if times.size else math.nan,
+            "reach_time_p95": float(np.percentile(times, 95)) if times.size else math.nan,
+            "out_of_tube_step_share": float(np.mean([r.out_of_tube_step_share for r in records])),
+            "effort_mean": float(np.mean([r.effort for r in records])),
+            "min_separation": float(min(r.min_separation for r in records)),
+            "cost_mean": float(np.mean([r.cost for r in records])),
+        }
+    )

@@ -99,7 +99,9 @@ class EpisodeAccumulator:
             t = float(self.reach_time[j])
             rec.reach_time[a] = t if math.isfinite(t) else None
         rec.effort = float(np.mean(self.effort))
-        rec.out_of_tube_step_share = self.out_of_tube / self.agent_steps if self.agent_steps else 0.0
+        rec.out_of_tube_step_share = (
+            self.out_of_tube / self.agent_steps if self.agent_steps else 0.0
+        )
         if all(
             v is not None for v in self.tras
         ):  # the env's own T-RAS verdict (target at t_c and after)

@@ -46,7 +46,9 @@ class _Pending:
     def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         return {a: self.actions[a] for a in observations}
 
-    def act_batch(self, observations: np.ndarray, episode_start: np.ndarray | None = None) -> np.ndarray:
+    def act_batch(
+        self, observations: np.ndarray, episode_start: np.ndarray | None = None
+    ) -> np.ndarray:
         return self.actions
 
 
@@ -68,14 +70,22 @@ class ShieldWrapper(BaseParallelWrapper):
         Shield settings (:data:`stt_env.shielding.SHIELD_SETTINGS`), ``stt_gains``.
     """
 
-    def __init__(self, env: Any, tubes: Any = None, learn_from: str = "shielded",
-                 intervention_penalty: float = 0.0, **settings: Any) -> None:
+    def __init__(
+        self,
+        env: Any,
+        tubes: Any = None,
+        learn_from: str = "shielded",
+        intervention_penalty: float = 0.0,
+        **settings: Any,
+    ) -> None:
         super().__init__(env)
         if learn_from not in ("shielded", "raw"):
             raise ValueError(f"learn_from must be 'shielded' or 'raw', got {learn_from!r}")
         penalty = float(intervention_penalty)
         if not (np.isfinite(penalty) and penalty >= 0):
-            raise ValueError(f"intervention_penalty must be finite and >= 0, got {intervention_penalty!r}")
+            raise ValueError(
+                f"intervention_penalty must be finite and >= 0, got {intervention_penalty!r}"
+            )
         self.learn_from = learn_from
         self.intervention_penalty = penalty
         self._pending = _Pending()
@@ -96,12 +106,16 @@ class ShieldWrapper(BaseParallelWrapper):
         raw = {}
         for agent, action in actions.items():
             if agent not in self._obs:
-                raise KeyError(f"action for agent {agent!r}, which has no current observation "
-                               f"(agents: {sorted(self._obs)})")
+                raise KeyError(
+                    f"action for agent {agent!r}, which has no current observation "
+                    f"(agents: {sorted(self._obs)})"
+                )
             shape = self.env.action_space(agent).shape
             a = np.asarray(action, dtype=float)
             if a.shape != shape or not np.isfinite(a).all():
-                raise ValueError(f"action of agent {agent!r} must be a finite array of shape {shape}, got {action!r}")
+                raise ValueError(
+                    f"action of agent {agent!r} must be a finite array of shape {shape}, got {action!r}"
+                )
             raw[agent] = a
         self._pending.actions = raw
         shielded = self.shield.act({a: self._obs[a] for a in raw})
@@ -111,9 +125,15 @@ class ShieldWrapper(BaseParallelWrapper):
             if agent not in infos:
                 continue
             bounds = self.env.action_space(agent)
-            change = float(np.linalg.norm(shielded[agent] - np.clip(raw[agent], bounds.low, bounds.high)))
+            change = float(
+                np.linalg.norm(shielded[agent] - np.clip(raw[agent], bounds.low, bounds.high))
+            )
             info = infos[agent]
-            info["action"] = shielded[agent] if self.learn_from == "shielded" else raw[agent].astype(bounds.dtype)
+            info["action"] = (
+                shielded[agent]
+                if self.learn_from == "shielded"
+                else raw[agent].astype(bounds.dtype)
+            )
             info["shield_weight"] = float(np.min(weights[self._row[agent]]))
             info["shield_intervened"] = change > self.shield.settings["tol"]
             info["shield_change"] = change
@@ -129,13 +149,21 @@ class VectorShieldWrapper:
     Parameters are those of :class:`ShieldWrapper`; ``venv`` must autoreset (the default).
     """
 
-    def __init__(self, venv: Any, tubes: Any = None, learn_from: str = "shielded",
-                 intervention_penalty: float = 0.0, **settings: Any) -> None:
+    def __init__(
+        self,
+        venv: Any,
+        tubes: Any = None,
+        learn_from: str = "shielded",
+        intervention_penalty: float = 0.0,
+        **settings: Any,
+    ) -> None:
         if learn_from not in ("shielded", "raw"):
             raise ValueError(f"learn_from must be 'shielded' or 'raw', got {learn_from!r}")
         penalty = float(intervention_penalty)
         if not (np.isfinite(penalty) and penalty >= 0):
-            raise ValueError(f"intervention_penalty must be finite and >= 0, got {intervention_penalty!r}")
+            raise ValueError(
+                f"intervention_penalty must be finite and >= 0, got {intervention_penalty!r}"
+            )
         if not getattr(venv, "autoreset", False):
             raise ValueError("VectorShieldWrapper needs a vector env with autoreset=True")
         self.venv = venv
@@ -151,7 +179,9 @@ class VectorShieldWrapper:
             raise AttributeError(name)
         return getattr(self.venv, name)
 
-    def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+    def reset(
+        self, seed: int | None = None, options: dict | None = None
+    ) -> tuple[np.ndarray, dict]:
         obs, infos = self.venv.reset(seed=seed, options=options)
         self.shield.reset(self.venv)
         self._obs, self._start = obs, np.ones(self.venv.num_envs, dtype=bool)
@@ -160,7 +190,9 @@ class VectorShieldWrapper:
     def step(self, actions: np.ndarray):
         if self._obs is None:
             raise RuntimeError("VectorShieldWrapper.step called before reset()")
-        raw = self.venv.core.check_actions(actions, self.venv.possible_agents)  # before any state changes
+        raw = self.venv.core.check_actions(
+            actions, self.venv.possible_agents
+        )  # before any state changes
         self._pending.actions = raw
         shielded = self.shield.act_batch(self._obs, episode_start=self._start)
         obs, rewards, terminations, truncations, infos = self.venv.step(shielded)

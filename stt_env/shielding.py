@@ -67,15 +67,42 @@ __all__ = [
 
 #: Settings of :func:`shield`, their defaults and meaning (units in brackets).
 SHIELD_SETTINGS: Mapping[str, tuple[Any, str]] = {
-    "layer": (0.3, "pure-STT boundary layer: |e_i| >= 1 - layer, a fraction of the tube half-width in [0, 1)"),
-    "blend": (0.3, "smooth transition inside the layer, a fraction of the half-width > 0; layer + blend <= 1"),
-    "min_layer": ("auto", "smallest layer width (m) >= 0, or 'auto' = the one-step reach (see the module docstring)"),
-    "heading_limit": (math.pi / 8, "heading tube: |theta - c| (rad) from which omega is the STT law's, in (0, theta_max)"),
-    "heading_blend": (math.pi / 16, "heading tube: width (rad) of the heading transition, in (0, heading_limit]"),
-    "funnel_layer": (0.3, "second order: pure-STT layer of the velocity funnel, |v - r_2| >= (1 - funnel_layer) gamma_2"),
-    "funnel_blend": (0.3, "second order: transition of the funnel weight, fraction > 0; funnel_layer + funnel_blend <= 1"),
-    "braking": (0.5, "second order: the position layer also holds the braking distance v_rel^2 / (2 braking u_max), braking in (0, 1]"),
-    "tol": (1e-6, "an action component counts as changed when it moved by more than tol (action units) >= 0"),
+    "layer": (
+        0.3,
+        "pure-STT boundary layer: |e_i| >= 1 - layer, a fraction of the tube half-width in [0, 1)",
+    ),
+    "blend": (
+        0.3,
+        "smooth transition inside the layer, a fraction of the half-width > 0; layer + blend <= 1",
+    ),
+    "min_layer": (
+        "auto",
+        "smallest layer width (m) >= 0, or 'auto' = the one-step reach (see the module docstring)",
+    ),
+    "heading_limit": (
+        math.pi / 8,
+        "heading tube: |theta - c| (rad) from which omega is the STT law's, in (0, theta_max)",
+    ),
+    "heading_blend": (
+        math.pi / 16,
+        "heading tube: width (rad) of the heading transition, in (0, heading_limit]",
+    ),
+    "funnel_layer": (
+        0.3,
+        "second order: pure-STT layer of the velocity funnel, |v - r_2| >= (1 - funnel_layer) gamma_2",
+    ),
+    "funnel_blend": (
+        0.3,
+        "second order: transition of the funnel weight, fraction > 0; funnel_layer + funnel_blend <= 1",
+    ),
+    "braking": (
+        0.5,
+        "second order: the position layer also holds the braking distance v_rel^2 / (2 braking u_max), braking in (0, 1]",
+    ),
+    "tol": (
+        1e-6,
+        "an action component counts as changed when it moved by more than tol (action units) >= 0",
+    ),
 }
 
 
@@ -96,8 +123,13 @@ def tube_distance(x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.nda
     return np.minimum(x - lo, hi - x), 0.5 * (hi - lo)
 
 
-def layer_weight(distance: np.ndarray, half_width: np.ndarray, layer: float, blend: float,
-                 min_layer: np.ndarray | float = 0.0) -> np.ndarray:
+def layer_weight(
+    distance: np.ndarray,
+    half_width: np.ndarray,
+    layer: float,
+    blend: float,
+    min_layer: np.ndarray | float = 0.0,
+) -> np.ndarray:
     """The policy's weight lambda from the distances to a barrier's faces, shape ``(...)``.
 
     Per component (last axis) the layer is ``L = max(layer * h, min_layer)`` wide and the
@@ -120,8 +152,13 @@ def layer_weight(distance: np.ndarray, half_width: np.ndarray, layer: float, ble
     return np.min(smoothstep(np.where(np.isfinite(z), z, 0.0)), axis=-1)
 
 
-def blend_actions(policy_action: np.ndarray, stt_action: np.ndarray, weight: np.ndarray,
-                  low: np.ndarray, high: np.ndarray) -> np.ndarray:
+def blend_actions(
+    policy_action: np.ndarray,
+    stt_action: np.ndarray,
+    weight: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+) -> np.ndarray:
     """``clip(w clip(a_pi) + (1 - w) a_STT, low, high)`` over leading axes.
 
     ``policy_action``, ``stt_action``: ``(..., M, act_dim)``; ``weight``: ``(..., M)`` (one per
@@ -152,7 +189,9 @@ def _check_settings(settings: Mapping[str, Any]) -> dict[str, Any]:
     for key, value in out.items():
         if key == "min_layer" and isinstance(value, str):
             if value != "auto":
-                raise ValueError(f"shield: min_layer must be a number of metres >= 0 or 'auto', got {value!r}")
+                raise ValueError(
+                    f"shield: min_layer must be a number of metres >= 0 or 'auto', got {value!r}"
+                )
             continue
         try:
             v = float(value)
@@ -163,18 +202,28 @@ def _check_settings(settings: Mapping[str, Any]) -> dict[str, Any]:
         out[key] = v
     for layer, blend in (("layer", "blend"), ("funnel_layer", "funnel_blend")):
         if not out[layer] < 1:
-            raise ValueError(f"shield: {layer} must be < 1 (a fraction of the half-width), got {out[layer]!r}")
+            raise ValueError(
+                f"shield: {layer} must be < 1 (a fraction of the half-width), got {out[layer]!r}"
+            )
         if not out[blend] > 0:
-            raise ValueError(f"shield: {blend} must be > 0 (the blend is smooth), got {out[blend]!r}")
+            raise ValueError(
+                f"shield: {blend} must be > 0 (the blend is smooth), got {out[blend]!r}"
+            )
         if out[layer] + out[blend] > 1 + 1e-12:
-            raise ValueError(f"shield: {layer} + {blend} must be <= 1, got {out[layer]!r} + {out[blend]!r}")
+            raise ValueError(
+                f"shield: {layer} + {blend} must be <= 1, got {out[layer]!r} + {out[blend]!r}"
+            )
     if not 0 < out["braking"] <= 1:
-        raise ValueError(f"shield: braking must be in (0, 1] (a fraction of the acceleration bound), got {out['braking']!r}")
+        raise ValueError(
+            f"shield: braking must be in (0, 1] (a fraction of the acceleration bound), got {out['braking']!r}"
+        )
     if not out["heading_limit"] > 0:
         raise ValueError(f"shield: heading_limit must be > 0 rad, got {out['heading_limit']!r}")
     if not 0 < out["heading_blend"] <= out["heading_limit"]:
-        raise ValueError(f"shield: heading_blend must be in (0, heading_limit={out['heading_limit']!r}], "
-                         f"got {out['heading_blend']!r}")
+        raise ValueError(
+            f"shield: heading_blend must be in (0, heading_limit={out['heading_limit']!r}], "
+            f"got {out['heading_blend']!r}"
+        )
     return out
 
 
@@ -222,8 +271,13 @@ class Shield:
         The weights of the last :meth:`act`, agent order (NaN for agents not observed).
     """
 
-    def __init__(self, policy: Any, tubes: Any = None, stt_gains: Mapping[str, Any] | None = None,
-                 **settings: Any) -> None:
+    def __init__(
+        self,
+        policy: Any,
+        tubes: Any = None,
+        stt_gains: Mapping[str, Any] | None = None,
+        **settings: Any,
+    ) -> None:
         self.settings = _check_settings(settings)
         if isinstance(policy, str):
             policy = resolve_policy(policy)()
@@ -243,7 +297,6 @@ class Shield:
         view = _EnvView(env, self.tubes)
         self.stt.reset(view)
         self.policy.reset(env)
-        B = view.num_envs
         # on a vector env, a policy without act_batch runs as one copy per env and episode
         self._batched = self.policy if hasattr(self.policy, "act_batch") else None
         if hasattr(env, "num_envs") and self._batched is None:  # any vector env, B = 1 included
@@ -267,16 +320,24 @@ class Shield:
         if self._stages.heading_tube:
             tmax = np.array([gains[n]["theta_max"] for n in self._names])
             if np.any(self.settings["heading_limit"] >= tmax):
-                raise ValueError(f"shield: heading_limit={self.settings['heading_limit']!r} must be below the STT "
-                                 f"heading tube half-width theta_max={float(tmax.min())!r}")
+                raise ValueError(
+                    f"shield: heading_limit={self.settings['heading_limit']!r} must be below the STT "
+                    f"heading tube half-width theta_max={float(tmax.min())!r}"
+                )
         if self._stages.velocity_funnel:
             self._accel = np.asarray(spec.accel_bound[: scenario.dim], dtype=float)
         else:  # largest world speed per axis of a velocity input: |(R(theta) v)_i| <= |v|
             self._speed = np.linalg.norm(self._high[:, : scenario.dim], axis=1)
         m, k = len(self._names), self._low.shape[1]
         self.last_weights = np.full((m, k), np.nan)
-        self.stats = {"steps": 0, "agent_steps": 0, "changed": 0, "change_sum": 0.0, "pure_stt": 0,
-                      "weight_sum": 0.0}
+        self.stats = {
+            "steps": 0,
+            "agent_steps": 0,
+            "changed": 0,
+            "change_sum": 0.0,
+            "pure_stt": 0,
+            "weight_sum": 0.0,
+        }
         self._ready = True
 
     def act(self, observations: Observations) -> Actions:
@@ -293,9 +354,13 @@ class Shield:
             raise KeyError(f"the shielded policy returned no action for agent(s) {missing}")
         idx = np.array([self._index[a] for a in agents])
         low, high = self._low[idx], self._high[idx]
-        pol = np.stack([np.broadcast_to(np.asarray(a_pol[a], dtype=float), low.shape[1:]) for a in agents])
+        pol = np.stack(
+            [np.broadcast_to(np.asarray(a_pol[a], dtype=float), low.shape[1:]) for a in agents]
+        )
         stt = np.stack([np.asarray(a_stt[a], dtype=float) for a in agents])
-        f = self._fields(np.stack([np.asarray(observations[a], dtype=float) for a in agents]), agents)
+        f = self._fields(
+            np.stack([np.asarray(observations[a], dtype=float) for a in agents]), agents
+        )
         w = self._weights(f, idx, np.zeros(idx.size, dtype=int))
         out = blend_actions(pol, stt, w, low, high)
         self._count(np.clip(np.nan_to_num(pol), low, high), out, w)
@@ -304,7 +369,9 @@ class Shield:
         out = out.astype(self._dtype)
         return {a: out[i] for i, a in enumerate(agents)}
 
-    def act_batch(self, observations: np.ndarray, episode_start: np.ndarray | None = None) -> np.ndarray:
+    def act_batch(
+        self, observations: np.ndarray, episode_start: np.ndarray | None = None
+    ) -> np.ndarray:
         """The shielded actions of every agent of a vector env, (B, M, act_dim) float32.
 
         ``observations`` (B, M, obs_dim); ``episode_start`` (B,) marks envs whose episode
@@ -316,7 +383,9 @@ class Shield:
         obs = np.asarray(observations, dtype=float)
         B, M = obs.shape[:2]
         stt = self.stt.act_batch(observations, episode_start).reshape(B * M, -1).astype(float)
-        pol = np.asarray(self._batched.act_batch(observations, episode_start), dtype=float).reshape(B * M, -1)
+        pol = np.asarray(self._batched.act_batch(observations, episode_start), dtype=float).reshape(
+            B * M, -1
+        )
         idx, env = np.tile(np.arange(M), B), np.repeat(np.arange(B), M)
         f = self._fields(obs.reshape(B * M, -1), [self._names[0]] * (B * M))
         w = self._weights(f, idx, env)
@@ -343,7 +412,9 @@ class Shield:
         """
         agents = list(observations) if agents is None else agents
         idx = np.array([self._index[a] for a in agents])
-        f = self._fields(np.stack([np.asarray(observations[a], dtype=float) for a in agents]), agents)
+        f = self._fields(
+            np.stack([np.asarray(observations[a], dtype=float) for a in agents]), agents
+        )
         return self._weights(f, idx, np.zeros(idx.size, dtype=int))
 
     def _weights(self, f: dict[str, np.ndarray], idx: np.ndarray, env: np.ndarray) -> np.ndarray:
@@ -365,12 +436,20 @@ class Shield:
             # a second-order agent needs room to stop: the distance to each face less the braking
             # distance of the velocity towards it (relative to the face), at a fraction of a_max
             brake = 2.0 * s["braking"] * np.maximum(a_max - dist, 1e-9)
-            d = np.minimum(hi - x - np.maximum(v - dhi, 0.0) ** 2 / brake, x - lo - np.maximum(dlo - v, 0.0) ** 2 / brake)
+            d = np.minimum(
+                hi - x - np.maximum(v - dhi, 0.0) ** 2 / brake,
+                x - lo - np.maximum(dlo - v, 0.0) ** 2 / brake,
+            )
             reach = dt * (np.abs(v) + dist + slope) + 0.5 * dt**2 * (a_max + dist)
             w_pos = layer_weight(d, h, s["layer"], s["blend"], reach if auto else s["min_layer"])
             gamma2 = law["gamma_v"]
-            w_fun = layer_weight(gamma2 - np.abs(v - law["r2"]), gamma2, s["funnel_layer"], s["funnel_blend"],
-                                 dt * (a_max + dist) if auto else 0.0)
+            w_fun = layer_weight(
+                gamma2 - np.abs(v - law["r2"]),
+                gamma2,
+                s["funnel_layer"],
+                s["funnel_blend"],
+                dt * (a_max + dist) if auto else 0.0,
+            )
             w_pos = np.minimum(w_pos, w_fun)
         else:
             reach = dt * (self._speed[idx, None] + dist + slope)
@@ -381,7 +460,9 @@ class Shield:
             if self._stages.turn_rate_funnel:
                 gw = law["gamma_w"][:, None]
                 err = np.abs(f["turn_rate"] - law["omega_ref"][:, None])
-                w_head = np.minimum(w_head, layer_weight(gw - err, gw, s["funnel_layer"], s["funnel_blend"]))
+                w_head = np.minimum(
+                    w_head, layer_weight(gw - err, gw, s["funnel_layer"], s["funnel_blend"])
+                )
             w[:, self._channels] = w_head[:, None]
         return w
 
@@ -415,12 +496,12 @@ class ShieldedFactory:
     """
 
     def __init__(self, spec: str, **settings: Any) -> None:
-        if not spec.startswith(PREFIX) or not spec[len(PREFIX):]:
+        if not spec.startswith(PREFIX) or not spec[len(PREFIX) :]:
             raise ValueError(f"a shielded policy is named 'shield:<policy>', got {spec!r}")
         self.spec = spec
         _check_settings(settings)
         self.settings = dict(settings)
-        self.inner = spec[len(PREFIX):]
+        self.inner = spec[len(PREFIX) :]
         resolve_policy(self.inner)
 
     def __call__(self) -> Shield:
@@ -449,7 +530,9 @@ class TubeAdversary:
         for n, o in observations.items():
             lay, high = self._layout[n], self._high[n]
             x = np.asarray(o[lay["position"]], dtype=float)
-            lo, hi = self._tubes[n].bounds(min(float(o[lay["time"]][0]) * self._horizon, self._horizon))
+            lo, hi = self._tubes[n].bounds(
+                min(float(o[lay["time"]][0]) * self._horizon, self._horizon)
+            )
             d = np.where(x >= 0.5 * (lo + hi), 1.0, -1.0) * high[: len(x)]
             if "heading" in lay:  # body-frame input: turn the world direction, turn at full rate
                 s, c = (float(v) for v in o[lay["heading"]])

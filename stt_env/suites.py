@@ -35,7 +35,16 @@ from .synthesis import synthesize
 from .tubes import TubeSet
 from .verification import verify
 
-__all__ = ["Suite", "SuiteEntry", "SUITES", "FROZEN", "get_suite", "register_suite", "suite_digest", "suite_dir"]
+__all__ = [
+    "Suite",
+    "SuiteEntry",
+    "SUITES",
+    "FROZEN",
+    "get_suite",
+    "register_suite",
+    "suite_digest",
+    "suite_dir",
+]
 
 #: Manifest format tag.
 FORMAT = "stt_env.suite/1"
@@ -86,11 +95,15 @@ class SuiteEntry:
         tubes = TubeSet.from_json(self.tubes_path)
         if check:
             if tubes.scenario_digest != self.scenario.digest():
-                raise ValueError(f"shipped tubes {self.tubes_path} are for another scenario digest than "
-                                 f"{self.scenario.name!r}; rebuild with python -m stt_env.suites synth")
+                raise ValueError(
+                    f"shipped tubes {self.tubes_path} are for another scenario digest than "
+                    f"{self.scenario.name!r}; rebuild with python -m stt_env.suites synth"
+                )
             report = verify(self.scenario, tubes)
             if not report.ok:
-                raise ValueError(f"shipped tubes {self.tubes_path} fail verification: {report.summary().splitlines()[0]}")
+                raise ValueError(
+                    f"shipped tubes {self.tubes_path} fail verification: {report.summary().splitlines()[0]}"
+                )
         return tubes
 
 
@@ -108,7 +121,9 @@ class Suite:
         for e in self.entries:
             if e.name == name:
                 return e
-        raise KeyError(f"suite {self.name!r} has no entry {name!r}; entries: {[e.name for e in self.entries]}")
+        raise KeyError(
+            f"suite {self.name!r} has no entry {name!r}; entries: {[e.name for e in self.entries]}"
+        )
 
     def select(self, names: list[str] | None) -> tuple[SuiteEntry, ...]:
         """The entries called ``names`` in that order (all when None)."""
@@ -148,18 +163,34 @@ def _load(directory: Path, frozen: str | None) -> Suite:
         where = f"{directory / 'suite.json'}: entries[{k}]"
         unknown = sorted(set(e.get("env", {})) - set(ENTRY_ENV_OPTIONS))
         if unknown:
-            raise ValueError(f"{where}.env: unknown option(s) {unknown}; allowed {list(ENTRY_ENV_OPTIONS)}")
+            raise ValueError(
+                f"{where}.env: unknown option(s) {unknown}; allowed {list(ENTRY_ENV_OPTIONS)}"
+            )
         if e["name"] in seen:
             raise ValueError(f"{where}: duplicate entry name {e['name']!r}")
         seen.add(e["name"])
         scenario = load_scenario(directory / e["scenario"])
         if scenario.digest() != e["scenario_digest"]:
-            raise ValueError(f"{where}: scenario digest {scenario.digest()} != {e['scenario_digest']}")
-        entries.append(SuiteEntry(
-            name=e["name"], level=int(e["level"]), scenario=scenario, env=dict(e.get("env", {})),
-            seed=int(e["seed"]), tests=e["tests"], tubes_path=directory / e["tubes"],
-        ))
-    return Suite(name=data["name"], description=data.get("description", ""), entries=tuple(entries), digest=digest)
+            raise ValueError(
+                f"{where}: scenario digest {scenario.digest()} != {e['scenario_digest']}"
+            )
+        entries.append(
+            SuiteEntry(
+                name=e["name"],
+                level=int(e["level"]),
+                scenario=scenario,
+                env=dict(e.get("env", {})),
+                seed=int(e["seed"]),
+                tests=e["tests"],
+                tubes_path=directory / e["tubes"],
+            )
+        )
+    return Suite(
+        name=data["name"],
+        description=data.get("description", ""),
+        entries=tuple(entries),
+        digest=digest,
+    )
 
 
 def _shipped(name: str) -> Callable[[], Suite]:
@@ -193,7 +224,9 @@ def get_suite(name: str) -> Suite:
     return _cached(name)
 
 
-def synthesize_suite(name: str, entries: list[str] | None = None, progress: Callable[[str], Any] = print) -> None:
+def synthesize_suite(
+    name: str, entries: list[str] | None = None, progress: Callable[[str], Any] = print
+) -> None:
     """(Re)write the shipped tubes of a suite's scenarios with the default MILP synthesis.
 
     The manifest is read without the freeze check, so a new version can be built.
@@ -209,8 +242,10 @@ def synthesize_suite(name: str, entries: list[str] | None = None, progress: Call
         tubes = synthesize(e.scenario)
         tubes.to_json(e.tubes_path)
         c = tubes.certificate
-        progress(f"{e.scenario.name}: {len(e.scenario.agents)} agents, {time.perf_counter() - t0:.1f} s, "
-                 f"margin {c['margin']:.4f} m, templates {sorted(set(map(tuple, c.get('templates', {}).values())))}")
+        progress(
+            f"{e.scenario.name}: {len(e.scenario.agents)} agents, {time.perf_counter() - t0:.1f} s, "
+            f"margin {c['margin']:.4f} m, templates {sorted(set(map(tuple, c.get('templates', {}).values())))}"
+        )
 
 
 if __name__ == "__main__":  # python -m stt_env.suites synth standard-v0 [entry ...]

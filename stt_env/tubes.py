@@ -24,6 +24,7 @@ __all__ = ["Tube", "TubeSet"]
 FORMAT = "stt_env.tubes/1"
 MAX_COEFFS = bernstein.MAX_DEGREE + 1
 
+
 @dataclass(frozen=True, eq=False)
 class Tube:
     """One agent's tube ``[gamma_L(t), gamma_U(t)]`` in every dimension, t in [0, horizon].
@@ -77,7 +78,9 @@ class Tube:
         """
         rows = [list(map(float, r)) for r in lower] + [list(map(float, r)) for r in upper]
         if len(lower) != len(upper) or not lower:
-            raise ValueError(f"need one lower and one upper list per dimension, got {len(lower)} and {len(upper)}")
+            raise ValueError(
+                f"need one lower and one upper list per dimension, got {len(lower)} and {len(upper)}"
+            )
         n = bernstein.check_degree(max(len(r) for r in rows) - 1, "Tube degree")
         scale = float(horizon) ** np.arange(n + 1)  # t^k = (T s)^k
         a = np.array([r + [0.0] * (n + 1 - len(r)) for r in rows]) * scale
@@ -188,7 +191,9 @@ class Tube:
             isinstance(other, Tube)
             and self.horizon == other.horizon
             and self.lower.shape == other.lower.shape
-            and bool(np.array_equal(self.lower, other.lower) and np.array_equal(self.upper, other.upper))
+            and bool(
+                np.array_equal(self.lower, other.lower) and np.array_equal(self.upper, other.upper)
+            )
         )
 
     __hash__ = None  # type: ignore[assignment]
@@ -219,7 +224,9 @@ class TubeSet(Mapping[str, Tube]):
         horizons = {t.horizon for t in self._tubes.values()}
         dims = {t.dim for t in self._tubes.values()}
         if len(horizons) != 1 or len(dims) != 1:
-            raise ValueError(f"tubes in a TubeSet must share horizon and dimension; got {horizons} and {dims}")
+            raise ValueError(
+                f"tubes in a TubeSet must share horizon and dimension; got {horizons} and {dims}"
+            )
         self.scenario_digest = scenario_digest
         self.certificate: dict[str, Any] = dict(certificate or {})
         self._stack: tuple[np.ndarray, np.ndarray] = ()
@@ -228,7 +235,9 @@ class TubeSet(Mapping[str, Tube]):
         try:
             return self._tubes[name]
         except KeyError:
-            raise KeyError(f"no tube for agent {name!r}; tubes exist for {list(self._tubes)}") from None
+            raise KeyError(
+                f"no tube for agent {name!r}; tubes exist for {list(self._tubes)}"
+            ) from None
 
     def __iter__(self) -> Iterator[str]:
         return iter(self._tubes)
@@ -237,12 +246,18 @@ class TubeSet(Mapping[str, Tube]):
         return len(self._tubes)
 
     def __eq__(self, other: object) -> bool:
-        return isinstance(other, TubeSet) and list(self) == list(other) and all(self[k] == other[k] for k in self)
+        return (
+            isinstance(other, TubeSet)
+            and list(self) == list(other)
+            and all(self[k] == other[k] for k in self)
+        )
 
     __hash__ = None  # type: ignore[assignment]
 
     def __repr__(self) -> str:
-        return f"TubeSet({list(self._tubes)}, horizon={self.horizon}, digest={self.scenario_digest})"
+        return (
+            f"TubeSet({list(self._tubes)}, horizon={self.horizon}, digest={self.scenario_digest})"
+        )
 
     @property
     def horizon(self) -> float:
@@ -266,7 +281,9 @@ class TubeSet(Mapping[str, Tube]):
             self._stack = (coeffs, deriv)
         return self._stack
 
-    def _rows(self, t: np.ndarray | float, rows: np.ndarray | None, deriv: bool) -> tuple[np.ndarray, np.ndarray]:
+    def _rows(
+        self, t: np.ndarray | float, rows: np.ndarray | None, deriv: bool
+    ) -> tuple[np.ndarray, np.ndarray]:
         M = len(self._tubes)
         if isinstance(t, (float, int)) or np.ndim(t) == 0:
             t_arr = np.full(M if rows is None else len(rows), float(t))
@@ -284,7 +301,9 @@ class TubeSet(Mapping[str, Tube]):
             v = v * ((t_arr >= 0.0) & (t_arr < self.horizon))[:, None, None]
         return v[:, 0], v[:, 1]
 
-    def bounds_grid(self, t: np.ndarray, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def bounds_grid(
+        self, t: np.ndarray, rows: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Bounds of the selected tubes (m,) at each of the times ``t`` (B,) (s): lower, upper (B, m, dim).
 
         Held outside [0, t_c] like :meth:`bounds`; row (b, j) equals ``bounds(t[b], rows)[.][j]``.
@@ -296,10 +315,14 @@ class TubeSet(Mapping[str, Tube]):
             coeffs = coeffs[rows]
         shape = coeffs.shape[:-1]  # (m, 2, dim)
         flat = coeffs.reshape(-1, 1, coeffs.shape[-1])  # (m*2*dim, 1, n+1) against s (B,)
-        v = bernstein.values(flat, s).T.reshape((t.size,) + shape)  # B innermost, then (B, m, 2, dim)
+        v = bernstein.values(flat, s).T.reshape(
+            (t.size,) + shape
+        )  # B innermost, then (B, m, 2, dim)
         return v[:, :, 0], v[:, :, 1]
 
-    def bounds(self, t: np.ndarray | float, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def bounds(
+        self, t: np.ndarray | float, rows: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Every tube's lower and upper bounds at time ``t``, vectorised over agents.
 
         Parameters
@@ -317,7 +340,9 @@ class TubeSet(Mapping[str, Tube]):
         """
         return self._rows(t, rows, deriv=False)
 
-    def derivative(self, t: np.ndarray | float, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def derivative(
+        self, t: np.ndarray | float, rows: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Time derivatives (m/s) of the bounds of :meth:`bounds` (right derivative); zero
         outside [0, t_c), where the tubes are held."""
         return self._rows(t, rows, deriv=True)
@@ -342,18 +367,28 @@ class TubeSet(Mapping[str, Tube]):
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "TubeSet":
         """Inverse of :meth:`to_dict`; ``ValueError`` naming the key on malformed input."""
-        if not isinstance(data, Mapping) or "tubes" not in data or not isinstance(data["tubes"], Mapping):
+        if (
+            not isinstance(data, Mapping)
+            or "tubes" not in data
+            or not isinstance(data["tubes"], Mapping)
+        ):
             raise ValueError("tube set JSON must be an object with a 'tubes' object")
         optional = ("format", "scenario_digest", "certificate")
         data = validate.check_keys(data, "tube set JSON", ("tubes",), optional)
         if data.get("format", FORMAT) != FORMAT:
-            raise ValueError(f"tube set JSON has format {data.get('format')!r}, expected {FORMAT!r}")
+            raise ValueError(
+                f"tube set JSON has format {data.get('format')!r}, expected {FORMAT!r}"
+            )
         tubes = {name: Tube.from_dict(t, f"tubes[{name!r}]") for name, t in data["tubes"].items()}
         digest, certificate = data.get("scenario_digest"), data.get("certificate")
         if digest is not None and not isinstance(digest, str):
-            raise ValueError(f"tube set JSON key 'scenario_digest' must be a string or null, got {digest!r}")
+            raise ValueError(
+                f"tube set JSON key 'scenario_digest' must be a string or null, got {digest!r}"
+            )
         if certificate is not None and not isinstance(certificate, Mapping):
-            raise ValueError(f"tube set JSON key 'certificate' must be an object, got {certificate!r}")
+            raise ValueError(
+                f"tube set JSON key 'certificate' must be an object, got {certificate!r}"
+            )
         return cls(tubes, digest, certificate)
 
     @classmethod
@@ -371,7 +406,9 @@ class TubeSet(Mapping[str, Tube]):
         return cls.from_dict(data)
 
     @classmethod
-    def from_power_table(cls, table: Mapping[str, Any], names: Sequence[str] | None = None) -> "TubeSet":
+    def from_power_table(
+        cls, table: Mapping[str, Any], names: Sequence[str] | None = None
+    ) -> "TubeSet":
         """A TubeSet from a printed table ``{"horizon": T, "tubes": {name: {"lower", "upper"}}}``.
 
         ``names`` renames the agents in order (e.g. the paper's R1..R4 to a scenario's names).
@@ -381,7 +418,9 @@ class TubeSet(Mapping[str, Tube]):
         if names is not None and len(names) != len(items):
             raise ValueError(f"{len(names)} names for {len(items)} tubes")
         tubes = {
-            (names[k] if names is not None else name): Tube.from_power_coefficients(t["lower"], t["upper"], horizon)
+            (names[k] if names is not None else name): Tube.from_power_coefficients(
+                t["lower"], t["upper"], horizon
+            )
             for k, (name, t) in enumerate(items)
         }
         return cls(tubes)

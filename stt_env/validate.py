@@ -16,7 +16,14 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 __all__ = [
-    "show", "number", "numbers_list", "integer", "string", "check_keys", "loads_json", "read_json",
+    "show",
+    "number",
+    "numbers_list",
+    "integer",
+    "string",
+    "check_keys",
+    "loads_json",
+    "read_json",
     "MAX_JSON_BYTES",
 ]
 
@@ -79,7 +86,9 @@ def check_keys(obj: Any, where: str, required: Iterable[str], optional: Iterable
         raise ValueError(f"{where} is missing key(s) {missing}")
     unknown = sorted(str(k) for k in obj if k not in required and k not in optional)
     if unknown:
-        raise ValueError(f"{where} has unknown key(s) {unknown}; known keys: {sorted(required + optional)}")
+        raise ValueError(
+            f"{where} has unknown key(s) {unknown}; known keys: {sorted(required + optional)}"
+        )
     return dict(obj)
 
 
@@ -142,6 +151,9 @@ def read_json(path: str | Path) -> Any:
 
 
 _KINDS = {
-    stat.S_IFDIR: "a directory", stat.S_IFCHR: "a character device", stat.S_IFBLK: "a block device",
-    stat.S_IFIFO: "a FIFO", stat.S_IFSOCK: "a socket",
+    stat.S_IFDIR: "a directory",
+    stat.S_IFCHR: "a character device",
+    stat.S_IFBLK: "a block device",
+    stat.S_IFIFO: "a FIFO",
+    stat.S_IFSOCK: "a socket",
 }

@@ -26,7 +26,6 @@ interval is enclosed by Bernstein branch-and-bound (:func:`stt_env.bernstein.min
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Iterable
 
 import numpy as np
 
@@ -122,7 +121,10 @@ class VerificationReport:
     @property
     def clearance(self) -> float:
         """The smallest obstacle or collision slack (metres); inf when there is none."""
-        return min((self.margins[k] for k in ("obstacle", "collision") if k in self.margins), default=float("inf"))
+        return min(
+            (self.margins[k] for k in ("obstacle", "collision") if k in self.margins),
+            default=float("inf"),
+        )
 
     def by_kind(self) -> dict[str, list[Violation]]:
         """Violations grouped by kind (every kind present as a key)."""
@@ -161,10 +163,32 @@ class _Collector:
     horizon: float
     records: list[tuple[float, float, Violation]] = field(default_factory=list)  # (lower, value, v)
 
-    def add(self, lower: float, value: float, kind: str, agents: tuple[str, ...], dim, time, obstacle=None, side=""):
-        self.records.append((lower, value, Violation(kind, agents, dim, float(time), -float(value), obstacle, side)))
+    def add(
+        self,
+        lower: float,
+        value: float,
+        kind: str,
+        agents: tuple[str, ...],
+        dim,
+        time,
+        obstacle=None,
+        side="",
+    ):
+        self.records.append(
+            (lower, value, Violation(kind, agents, dim, float(time), -float(value), obstacle, side))
+        )
 
-    def minimum(self, coeffs: np.ndarray, t0: float, t1: float, kind, agents, dim=None, obstacle=None, side=""):
+    def minimum(
+        self,
+        coeffs: np.ndarray,
+        t0: float,
+        t1: float,
+        kind,
+        agents,
+        dim=None,
+        obstacle=None,
+        side="",
+    ):
         """Record the minimum over t in [t0, t1] of max_k p_k, ``coeffs`` (K, n+1) on [t0, t1]."""
         res = bernstein.min_of_max(coeffs, tol=self.tol / 10)
         self.add(res.lower, res.value, kind, agents, dim, t0 + res.s * (t1 - t0), obstacle, side)
@@ -182,14 +206,20 @@ def _check_inputs(scenario: Scenario, tubes: TubeSet) -> None:
     missing = [a for a in scenario.agent_names if a not in tubes]
     extra = [a for a in tubes if a not in scenario.agent_names]
     if missing or extra:
-        raise ValueError(f"tube set does not match scenario {scenario.name!r}: missing {missing}, extra {extra}")
+        raise ValueError(
+            f"tube set does not match scenario {scenario.name!r}: missing {missing}, extra {extra}"
+        )
     if tubes.dim != scenario.dim:
         raise ValueError(f"tubes are {tubes.dim}-D, scenario {scenario.name!r} is {scenario.dim}-D")
     if abs(tubes.horizon - scenario.horizon) > 1e-12:
-        raise ValueError(f"tube horizon {tubes.horizon} s differs from scenario horizon {scenario.horizon} s")
+        raise ValueError(
+            f"tube horizon {tubes.horizon} s differs from scenario horizon {scenario.horizon} s"
+        )
 
 
-def verify(scenario: Scenario, tubes: TubeSet | dict[str, Tube], tol: float = DEFAULT_TOL) -> VerificationReport:
+def verify(
+    scenario: Scenario, tubes: TubeSet | dict[str, Tube], tol: float = DEFAULT_TOL
+) -> VerificationReport:
     """Check every STT condition for all t in [0, t_c + stay_time].
 
     Parameters
@@ -241,8 +271,8 @@ def verify(scenario: Scenario, tubes: TubeSet | dict[str, Tube], tol: float = DE
             t0, t1 = win
             olo, ohi, vel = ob.box.lo_array - r, ob.box.hi_array + r, np.asarray(ob.velocity)
             if t1 - t0 <= 0.0:  # a single instant
-                l, h = tubes[spec.name].bounds(t0)
-                v = float(np.max(np.maximum(olo + vel * t0 - h, l - ohi - vel * t0)))
+                low, high = tubes[spec.name].bounds(t0)
+                v = float(np.max(np.maximum(olo + vel * t0 - high, low - ohi - vel * t0)))
                 col.add(v, v, "obstacle", who, None, t0, obstacle=k)
                 continue
             sub_lo = _window(lo[j], T, t0, t1)
@@ -262,7 +292,15 @@ def verify(scenario: Scenario, tubes: TubeSet | dict[str, Tube], tol: float = DE
             checks = check_spec(spec.spec, tubes[spec.name], r, scenario.end_time, tol, recorded)
             witnesses[spec.name] = [chk.witness for chk in checks]
             for i, (clause, chk) in enumerate(zip(spec.spec, checks)):
-                col.add(chk.lower, chk.value, "spec", who, None, chk.time, side=f"spec[{i}] {kind_of(clause)}")
+                col.add(
+                    chk.lower,
+                    chk.value,
+                    "spec",
+                    who,
+                    None,
+                    chk.time,
+                    side=f"spec[{i}] {kind_of(clause)}",
+                )
 
     for j in range(len(names)):
         for k in range(j + 1, len(names)):

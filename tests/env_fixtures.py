@@ -43,8 +43,9 @@ def tracking_actions(env, obs: dict, gain: float = 3.0) -> dict:
     return out
 
 
-def assert_batch_matches_singles(name, batched, make_single, num_envs=3, seed=0, steps=40, on_step=None,
-                                 **options):
+def assert_batch_matches_singles(
+    name, batched, make_single, num_envs=3, seed=0, steps=40, on_step=None, **options
+):
     """Run ``batched.act_batch`` on a vector env and ``make_single().act`` on each sub-env's own
     parallel env (seeded seed + b); assert the actions agree exactly at every step.
 

@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
+from stt_env.scenarios import get_scenario
 from stt_env.synthesis import reference_tubes
 from stt_env.tubes import Tube, TubeSet
-from stt_env.scenarios import get_scenario
 
 
 class FakeEnv:
@@ -31,9 +31,19 @@ class FakeEnv:
         self.agents = []
         sc = self.scenario
         n, m, k = sc.dim, len(sc.agents), len(sc.obstacles)
-        fields = [("position", n)] + ([("heading", 2)] if sc.dynamics == "omni" else []) + [
-            ("velocity", n), ("target_center", n), ("target_half_size", n), ("time", 1),
-            ("others_rel_pos", (m - 1) * n), ("others_rel_vel", (m - 1) * n), ("obstacle_clearance", k)]
+        fields = (
+            [("position", n)]
+            + ([("heading", 2)] if sc.dynamics == "omni" else [])
+            + [
+                ("velocity", n),
+                ("target_center", n),
+                ("target_half_size", n),
+                ("time", 1),
+                ("others_rel_pos", (m - 1) * n),
+                ("others_rel_vel", (m - 1) * n),
+                ("obstacle_clearance", k),
+            ]
+        )
         self._layout, start = {}, 0
         for name, size in fields:
             self._layout[name] = slice(start, start + size)
@@ -56,11 +66,15 @@ class FakeEnv:
         sc = self.scenario
         self.agents = list(self.possible_agents)
         self.t, self.steps = 0.0, 0
-        self.pos = np.stack([self.rng.uniform(a.start.lo_array, a.start.hi_array) for a in sc.agents])
+        self.pos = np.stack(
+            [self.rng.uniform(a.start.lo_array, a.start.hi_array) for a in sc.agents]
+        )
         self.vel = np.zeros_like(self.pos)
         self.theta = self.rng.uniform(-np.pi, np.pi, len(sc.agents))
         self.reach = [None] * len(sc.agents)
-        self.ep = [dict(collisions=0, unsafe_steps=0, effort=0.0, tube_violations=0) for _ in sc.agents]
+        self.ep = [
+            dict(collisions=0, unsafe_steps=0, effort=0.0, tube_violations=0) for _ in sc.agents
+        ]
         return self._obs(), {a: {} for a in self.agents}
 
     def _obs(self):
@@ -78,8 +92,10 @@ class FakeEnv:
             others = [i for i in range(len(sc.agents)) if i != j]
             o[L["others_rel_pos"]] = (self.pos[others] - self.pos[j]).ravel()
             o[L["others_rel_vel"]] = (self.vel[others] - self.vel[j]).ravel()
-            o[L["obstacle_clearance"]] = [ob.box_at(self.t).euclidean_distance(self.pos[j]) - sc.agent_radius
-                                          for ob in sc.obstacles]
+            o[L["obstacle_clearance"]] = [
+                ob.box_at(self.t).euclidean_distance(self.pos[j]) - sc.agent_radius
+                for ob in sc.obstacles
+            ]
             out[a.name] = o
         return out
 
@@ -91,7 +107,9 @@ class FakeEnv:
         for j, a in enumerate(self.possible_agents):
             u = np.asarray(actions[a], dtype=float)
             if u.shape != self._action_space.shape or not np.all(np.isfinite(u)):
-                raise ValueError(f"action for {a!r} must be finite with shape {self._action_space.shape}, got {u!r}")
+                raise ValueError(
+                    f"action for {a!r} must be finite with shape {self._action_space.shape}, got {u!r}"
+                )
             u = np.clip(u, self._action_space.low, self._action_space.high)
             w = self.rng.uniform(-sc.disturbance, sc.disturbance, sc.dim)
             if sc.dynamics == "omni":
@@ -113,7 +131,9 @@ class FakeEnv:
             sep = float(d.min() - 2 * r) if len(d) > 1 else np.inf
             collision = sep < 0
             unsafe = (not free.contains(self.pos[j])) or any(
-                ob.is_active(self.t) and ob.box_at(self.t).inflated(r).contains(self.pos[j]) for ob in sc.obstacles)
+                ob.is_active(self.t) and ob.box_at(self.t).inflated(r).contains(self.pos[j])
+                for ob in sc.obstacles
+            )
             lo, hi = self.tubes[a.name].bounds(min(self.t, sc.horizon))
             in_tube = bool(np.all((lo < self.pos[j]) & (self.pos[j] < hi)))
             in_target = bool(a.target.contains(self.pos[j]))
@@ -125,11 +145,23 @@ class FakeEnv:
             ep["tube_violations"] += not in_tube
             cost = float(collision) + float(unsafe)
             infos[a.name] = dict(
-                t=self.t, in_tube=in_tube, tube_margin=0.0, tube_violation=0.0, tube_violations=ep["tube_violations"],
-                in_target=in_target, reached=self.reach[j] is not None, reach_time=self.reach[j],
-                contact=4 if collision else 0, contact_with=-1, unsafe=unsafe, min_separation=sep, cost=cost,
-                cost_collision=float(collision), cost_unsafe=float(unsafe),
-                effort=float(np.sum(np.asarray(actions[a.name], float) ** 2)) * sc.dt)
+                t=self.t,
+                in_tube=in_tube,
+                tube_margin=0.0,
+                tube_violation=0.0,
+                tube_violations=ep["tube_violations"],
+                in_target=in_target,
+                reached=self.reach[j] is not None,
+                reach_time=self.reach[j],
+                contact=4 if collision else 0,
+                contact_with=-1,
+                unsafe=unsafe,
+                min_separation=sep,
+                cost=cost,
+                cost_collision=float(collision),
+                cost_unsafe=float(unsafe),
+                effort=float(np.sum(np.asarray(actions[a.name], float) ** 2)) * sc.dt,
+            )
             rewards[a.name] = -float(np.linalg.norm(a.target.center - self.pos[j])) * sc.dt - cost
         done = self.steps >= sc.horizon_steps
         terms = {a: False for a in self.agents}

@@ -4,11 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from fake_env import FakeEnv, fake_env
 from scipy.optimize import minimize
+from stt_env.baselines import (
+    CBFSafetyFilter,
+    GoToGoal,
+    PotentialField,
+    RandomPolicy,
+    project_halfspaces,
+)
 
 from stt_env import baselines
-from stt_env.baselines import CBFSafetyFilter, GoToGoal, PotentialField, RandomPolicy, project_halfspaces
-from fake_env import FakeEnv, fake_env
 from stt_env.evaluation import evaluate
 from stt_env.policy import Policy
 
@@ -58,7 +64,9 @@ def test_go_to_goal_heads_for_the_target_at_any_heading_and_is_paced():
         cos = v @ error / np.linalg.norm(v) / np.linalg.norm(error)
         assert cos > 1 - 1e-6  # straight at the centre
         # paced: remaining distance / remaining time (below the speed limit on omni4 at t = 0)
-        assert np.linalg.norm(v) == pytest.approx(np.linalg.norm(error) / env.scenario.horizon, rel=1e-5)
+        assert np.linalg.norm(v) == pytest.approx(
+            np.linalg.norm(error) / env.scenario.horizon, rel=1e-5
+        )
 
 
 def test_drone_go_to_goal_accelerates_towards_the_target():
@@ -101,7 +109,9 @@ def test_random_policy_is_reseeded_on_reset():
         RandomPolicy(1).act(obs)
 
 
-@pytest.mark.parametrize("bad", [dict(gain=0.0), dict(min_time=-1.0), dict(velocity_gain=float("nan"))])
+@pytest.mark.parametrize(
+    "bad", [dict(gain=0.0), dict(min_time=-1.0), dict(velocity_gain=float("nan"))]
+)
 def test_bad_parameters_raise(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         GoToGoal(**bad)
@@ -117,9 +127,14 @@ def test_hildreth_projection_matches_a_generic_qp_solver():
         v_nom = rng.normal(size=n) * 3
         v, converged = project_halfspaces(v_nom, a, b, sweeps=5000, tol=1e-13)
         assert converged and np.all(a @ v >= b - 1e-7)
-        ref = minimize(lambda x: np.sum((x - v_nom) ** 2), feasible, jac=lambda x: 2 * (x - v_nom),
-                       constraints=[{"type": "ineq", "fun": lambda x: a @ x - b, "jac": lambda x: a}],
-                       method="SLSQP", options={"ftol": 1e-12, "maxiter": 500})
+        ref = minimize(
+            lambda x: np.sum((x - v_nom) ** 2),
+            feasible,
+            jac=lambda x: 2 * (x - v_nom),
+            constraints=[{"type": "ineq", "fun": lambda x: a @ x - b, "jac": lambda x: a}],
+            method="SLSQP",
+            options={"ftol": 1e-12, "maxiter": 500},
+        )
         assert np.sum((v - v_nom) ** 2) <= ref.fun + 1e-6
 
 

@@ -48,7 +48,9 @@ def test_elevate_keeps_the_polynomial(degree, target):
     b = B.power_to_bernstein(_random_power(20 + degree, degree, k=2))
     e = B.elevate(b, target)
     assert e.shape == (2, target + 1)
-    np.testing.assert_allclose(B.evaluate(e[:, None, :], S), B.evaluate(b[:, None, :], S), atol=1e-12)
+    np.testing.assert_allclose(
+        B.evaluate(e[:, None, :], S), B.evaluate(b[:, None, :], S), atol=1e-12
+    )
 
 
 def test_elevate_refuses_lower_degree():
@@ -61,13 +63,17 @@ def test_split_gives_the_two_halves(s):
     a = _random_power(3, 5, k=2)
     left, right = B.split(B.power_to_bernstein(a), s)
     u = S
-    np.testing.assert_allclose(B.evaluate(left[:, None, :], u), P.polyval(s * u, a.T).reshape(2, -1), atol=1e-11)
+    np.testing.assert_allclose(
+        B.evaluate(left[:, None, :], u), P.polyval(s * u, a.T).reshape(2, -1), atol=1e-11
+    )
     np.testing.assert_allclose(
         B.evaluate(right[:, None, :], u), P.polyval(s + (1 - s) * u, a.T).reshape(2, -1), atol=1e-11
     )
 
 
-@pytest.mark.parametrize("n, lo, hi", [(0, 0.2, 0.4), (3, 0.0, 1.0), (3, 0.0, 0.3), (4, 0.25, 1.0), (6, 0.31, 0.62)])
+@pytest.mark.parametrize(
+    "n, lo, hi", [(0, 0.2, 0.4), (3, 0.0, 1.0), (3, 0.0, 0.3), (4, 0.25, 1.0), (6, 0.31, 0.62)]
+)
 def test_subdivision_matrix_restricts_to_subinterval(n, lo, hi):
     a = _random_power(30 + n, n)[0]
     m = B.subdivision_matrix(n, lo, hi)
@@ -87,7 +93,9 @@ def test_subdivision_matrix_rejects_bad_interval(lo, hi):
 def test_linear():
     c = B.linear(np.array([1.0, -2.0]), np.array([0.5, 3.0]), 4)
     assert c.shape == (2, 5)
-    np.testing.assert_allclose(B.evaluate(c[:, None, :], S), np.array([1 + 0.5 * S, -2 + 3 * S]), atol=1e-14)
+    np.testing.assert_allclose(
+        B.evaluate(c[:, None, :], S), np.array([1 + 0.5 * S, -2 + 3 * S]), atol=1e-14
+    )
     np.testing.assert_allclose(B.linear(2.0, 1.0, 0), [2.0])
 
 
@@ -113,7 +121,9 @@ def test_min_of_max_encloses_the_true_minimum(k, n, scale, tol, seed):
     assert res.lower <= dense + 1e-12 * scale
     # value is attained at s, and the enclosure has the requested width
     assert 0.0 <= res.s <= 1.0
-    assert res.value == pytest.approx(float(np.max(B.evaluate(c, res.s))), abs=1e-12 * max(scale, 1.0))
+    assert res.value == pytest.approx(
+        float(np.max(B.evaluate(c, res.s))), abs=1e-12 * max(scale, 1.0)
+    )
     assert res.value - res.lower <= max(tol, 4e-13 * max(1.0, scale)) + 1e-15
 
 

@@ -58,10 +58,16 @@ def test_unknown_scenario(capsys):
     "content, message",
     [
         ("{not json", "not valid JSON"),
-        (json.dumps({"tubes": {"R1": {"lower": [[0, 1]]}}}), "tubes['R1'] is missing key(s) ['horizon', 'upper']"),
+        (
+            json.dumps({"tubes": {"R1": {"lower": [[0, 1]]}}}),
+            "tubes['R1'] is missing key(s) ['horizon', 'upper']",
+        ),
         (json.dumps({"tubes": {"R1": 5}}), "tubes['R1'] must be an object"),
         (json.dumps({"format": "x/9", "tubes": {}}), "format 'x/9'"),
-        (json.dumps({"tubes": {"R1": {"horizon": 10, "lower": [[0, "a"]], "upper": [[1, 1]]}}}), "tubes['R1']"),
+        (
+            json.dumps({"tubes": {"R1": {"horizon": 10, "lower": [[0, "a"]], "upper": [[1, 1]]}}}),
+            "tubes['R1']",
+        ),
     ],
 )
 def test_malformed_tube_json(capsys, tmp_path, content, message):
@@ -72,21 +78,38 @@ def test_malformed_tube_json(capsys, tmp_path, content, message):
 
 def test_other_bad_inputs(capsys, tmp_path):
     paper_tubes("drone4").to_json(tmp_path / "drone.json")
-    assert "does not match scenario 'omni4'" in _error(capsys, "omni4", str(tmp_path / "drone.json"))
+    assert "does not match scenario 'omni4'" in _error(
+        capsys, "omni4", str(tmp_path / "drone.json")
+    )
     assert "No such file" in _error(capsys, "omni4", str(tmp_path / "missing.json"))
     assert "prints tubes only for ['omni4', 'drone4']" in _error(capsys, "omni4_dynamic", "paper")
     assert "agent_radius" in _error(capsys, "omni4", "--radius", "-1")
     save_scenario(get_scenario("omni4"), tmp_path / "mine.json")
     text = (tmp_path / "mine.json").read_text().replace('"name": "omni4"', '"name": "mine"')
     (tmp_path / "mine.json").write_text(text)
-    assert "no shipped tubes for scenario 'mine'" in _error(capsys, str(tmp_path / "mine.json"), "shipped")
+    assert "no shipped tubes for scenario 'mine'" in _error(
+        capsys, str(tmp_path / "mine.json"), "shipped"
+    )
 
 
 def test_module_entry_point_exit_codes():
-    ok = subprocess.run([sys.executable, "-m", "stt_env", "verify", "omni4", "shipped"], capture_output=True, text=True)
+    ok = subprocess.run(
+        [sys.executable, "-m", "stt_env", "verify", "omni4", "shipped"],
+        capture_output=True,
+        text=True,
+    )
     assert ok.returncode == 0, ok.stderr
-    bad = subprocess.run([sys.executable, "-m", "stt_env", "verify", "omni4", "paper", "--radius", "0"],
-                         capture_output=True, text=True)
+    bad = subprocess.run(
+        [sys.executable, "-m", "stt_env", "verify", "omni4", "paper", "--radius", "0"],
+        capture_output=True,
+        text=True,
+    )
     assert bad.returncode == 1 and "margin -0.031 m" in bad.stdout
-    err = subprocess.run([sys.executable, "-m", "stt_env", "verify", "nope"], capture_output=True, text=True)
-    assert err.returncode == 2 and err.stderr.count("\n") == 1 and "unknown scenario 'nope'" in err.stderr
+    err = subprocess.run(
+        [sys.executable, "-m", "stt_env", "verify", "nope"], capture_output=True, text=True
+    )
+    assert (
+        err.returncode == 2
+        and err.stderr.count("\n") == 1
+        and "unknown scenario 'nope'" in err.stderr
+    )

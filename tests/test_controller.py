@@ -11,9 +11,9 @@ import math
 
 import numpy as np
 import pytest
-import stt_env
 from gymnasium.spaces import Box as GymBox
 
+import stt_env
 from stt_env.controller import DEFAULT_GAINS, STTController
 from stt_env.policy import Policy
 from stt_env.scenarios import get_scenario
@@ -28,7 +28,11 @@ class _Env:
         self.scenario, self.tubes = scenario, tubes
         d = scenario.dim
         self.omni = scenario.dynamics == "omni"
-        fields = [("position", d), ("heading" if self.omni else "velocity", 2 if self.omni else d), ("time", 1)]
+        fields = [
+            ("position", d),
+            ("heading" if self.omni else "velocity", 2 if self.omni else d),
+            ("time", 1),
+        ]
         self.layout, start = {}, 0
         for name, size in fields:
             self.layout[name] = slice(start, start + size)
@@ -67,7 +71,12 @@ def smooth_tubes(scenario, narrow=0.05):
     for a in scenario.agents:
         A, B = a.start.center, a.target.center
         centre = A[:, None] + (B - A)[:, None] * step[None, :]
-        half = np.stack([np.array([h0, narrow, narrow, narrow, h1]) for h0, h1 in zip(a.start.half_size, a.target.half_size)])
+        half = np.stack(
+            [
+                np.array([h0, narrow, narrow, narrow, h1])
+                for h0, h1 in zip(a.start.half_size, a.target.half_size)
+            ]
+        )
         tubes[a.name] = Tube(centre - half, centre + half, scenario.horizon)
     return TubeSet(tubes, scenario.digest())
 
@@ -95,7 +104,9 @@ def rollout(scenario, tubes, controller, seed=0, disturbance=None, start=None, s
         if env.omni:
             w = rng.uniform(-bound, bound, size=(m, 3))
             c, s = np.cos(second), np.sin(second)
-            x = x + dt * (np.stack([c * a[:, 0] - s * a[:, 1], s * a[:, 0] + c * a[:, 1]], 1) + w[:, :2])
+            x = x + dt * (
+                np.stack([c * a[:, 0] - s * a[:, 1], s * a[:, 0] + c * a[:, 1]], 1) + w[:, :2]
+            )
             second = second + dt * (a[:, 2] + w[:, 2])
         else:
             w = rng.uniform(-bound, bound, size=(2, m, d))
@@ -111,7 +122,9 @@ def rollout(scenario, tubes, controller, seed=0, disturbance=None, start=None, s
 def test_agents_stay_in_tight_tubes_under_disturbance(name, seed):
     sc = get_scenario(name)
     tubes = smooth_tubes(sc)
-    assert min(float(np.min(t.width(np.linspace(0, sc.horizon, 201)))) for t in tubes.values()) < 0.15
+    assert (
+        min(float(np.min(t.width(np.linspace(0, sc.horizon, 201)))) for t in tubes.values()) < 0.15
+    )
     ctl = STTController()
     worst, actions, x = rollout(sc, tubes, ctl, seed=seed)
     assert worst > 0.0, f"left the tube (normalised margin {worst:.3g})"
@@ -172,7 +185,11 @@ def test_drone_recovers_outside_without_nan():
     ctl = STTController()
     worst, actions, _ = rollout(sc, tubes, ctl, start=np.full((4, 3), 1.5), steps=300)
     assert np.all(np.isfinite(actions)) and np.all(np.abs(actions) <= 5.0)
-    assert ctl.stats["boundary_clips"] > 0 and ctl.stats["saturations"] > 0 and ctl.stats["r2_caps"] > 0
+    assert (
+        ctl.stats["boundary_clips"] > 0
+        and ctl.stats["saturations"] > 0
+        and ctl.stats["r2_caps"] > 0
+    )
 
 
 def test_act_reads_only_its_observation_and_is_vectorised():
@@ -277,8 +294,15 @@ def _episode(name, seed, stay_time=0.0, **options):
         obs, _, _, _, info = env.step(ctl.act(obs))
         steps += 1
         for a, i in info.items():
-            assert i["in_tube"], f"{name} seed {seed}: {a} left its tube at t={i['t']:.2f} s (margin {i['tube_margin']:.3g})"
-            assert i["contact"] == 0 and not i["unsafe"], (a, i["t"], i["contact"], i["contact_with"])
+            assert i["in_tube"], (
+                f"{name} seed {seed}: {a} left its tube at t={i['t']:.2f} s (margin {i['tube_margin']:.3g})"
+            )
+            assert i["contact"] == 0 and not i["unsafe"], (
+                a,
+                i["t"],
+                i["contact"],
+                i["contact_with"],
+            )
             if i["t"] >= env.scenario.horizon - 1e-9:
                 assert i["in_target"], (a, i["t"])
     assert steps == env.scenario.horizon_steps + round(stay_time / env.scenario.dt)

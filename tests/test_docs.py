@@ -27,7 +27,7 @@ def _gen_tables():
 
 def _nav_pages() -> list[str]:
     text = (ROOT / "mkdocs.yml").read_text(encoding="utf-8")
-    nav = text[text.index("\nnav:"):]
+    nav = text[text.index("\nnav:") :]
     return re.findall(r"^\s*-\s*[^:\n]+:\s*(\S+\.md)\s*$", nav, re.M)
 
 
@@ -44,8 +44,13 @@ def test_each_table_is_rendered_from_its_source():
     from stt_env.options import OPTION_NAMES
     from stt_env.scoring import INFO_FIELDS
 
-    for name, keys in (("options", OPTION_NAMES), ("info", INFO_FIELDS), ("gains", GAIN_DOC),
-                       ("summary", SUMMARY_FIELDS), ("contacts", CONTACT_NAMES.values())):
+    for name, keys in (
+        ("options", OPTION_NAMES),
+        ("info", INFO_FIELDS),
+        ("gains", GAIN_DOC),
+        ("summary", SUMMARY_FIELDS),
+        ("contacts", CONTACT_NAMES.values()),
+    ):
         table = g.TABLES[name][1]()
         for key in keys:
             assert f"`{key}`" in table, (name, key)
@@ -88,8 +93,16 @@ def test_every_nav_page_exists_and_every_page_is_in_the_nav():
     for page in nav:
         assert (DOCS / page).is_file(), page
     assert sorted(nav) == sorted(p.name for p in DOCS.glob("*.md"))
-    for required in ("scenarios.md", "verification.md", "synthesis.md", "environment.md", "controller.md",
-                     "evaluation.md", "cli.md", "benchmarks.md"):
+    for required in (
+        "scenarios.md",
+        "verification.md",
+        "synthesis.md",
+        "environment.md",
+        "controller.md",
+        "evaluation.md",
+        "cli.md",
+        "benchmarks.md",
+    ):
         assert required in nav
 
 
@@ -100,9 +113,22 @@ def test_benchmarks_page_has_the_env_speed_placeholder():
 def test_mkdocs_build_strict(tmp_path):
     pytest.importorskip("mkdocs")
     result = subprocess.run(
-        [sys.executable, "-m", "mkdocs", "build", "--strict", "--quiet", "-f", str(ROOT / "mkdocs.yml"),
-         "-d", str(tmp_path / "site")],
-        cwd=ROOT, capture_output=True, text=True, timeout=300,
+        [
+            sys.executable,
+            "-m",
+            "mkdocs",
+            "build",
+            "--strict",
+            "--quiet",
+            "-f",
+            str(ROOT / "mkdocs.yml"),
+            "-d",
+            str(tmp_path / "site"),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert result.returncode == 0, result.stdout + result.stderr
     assert (tmp_path / "site" / "environment" / "index.html").exists()

@@ -19,15 +19,37 @@ def omni_scenario(obstacles=(), n=1):
     agents = [AgentSpec("a", Box((0.2, 0.2), (0.6, 0.6)), Box((3.2, 3.2), (3.8, 3.8)))]
     if n > 1:
         agents.append(AgentSpec("b", Box((3.2, 0.2), (3.8, 0.6)), Box((0.2, 3.2), (0.6, 3.8))))
-    return Scenario("t", "omni", Box((0.0, 0.0), (4.0, 4.0)), 10.0, 0.02, tuple(agents), tuple(obstacles), agent_radius=0.1)
+    return Scenario(
+        "t",
+        "omni",
+        Box((0.0, 0.0), (4.0, 4.0)),
+        10.0,
+        0.02,
+        tuple(agents),
+        tuple(obstacles),
+        agent_radius=0.1,
+    )
 
 
 def drone_scenario(obstacles=(), n=1):
-    agents = [AgentSpec("a", Box((0.2, 0.2, 0.2), (0.6, 0.6, 0.6)), Box((3.2, 3.2, 0.2), (3.8, 3.8, 0.6)))]
+    agents = [
+        AgentSpec("a", Box((0.2, 0.2, 0.2), (0.6, 0.6, 0.6)), Box((3.2, 3.2, 0.2), (3.8, 3.8, 0.6)))
+    ]
     if n > 1:
-        agents.append(AgentSpec("b", Box((3.2, 0.2, 0.2), (3.8, 0.6, 0.6)), Box((0.2, 3.2, 0.2), (0.6, 3.8, 0.6))))
+        agents.append(
+            AgentSpec(
+                "b", Box((3.2, 0.2, 0.2), (3.8, 0.6, 0.6)), Box((0.2, 3.2, 0.2), (0.6, 3.8, 0.6))
+            )
+        )
     return Scenario(
-        "d", "drone", Box((0.0, 0.0, 0.0), (4.0, 4.0, 4.0)), 10.0, 0.02, tuple(agents), tuple(obstacles), agent_radius=0.1
+        "d",
+        "drone",
+        Box((0.0, 0.0, 0.0), (4.0, 4.0, 4.0)),
+        10.0,
+        0.02,
+        tuple(agents),
+        tuple(obstacles),
+        agent_radius=0.1,
     )
 
 
@@ -46,11 +68,20 @@ class One:
         self.dyn.reset([0], np.asarray(positions)[None], *args)
 
     def step(self, action, w, t, dt):
-        code, partner = self.dyn.step(np.asarray(action)[None], np.asarray(w)[None], np.array([t]), dt)
+        code, partner = self.dyn.step(
+            np.asarray(action)[None], np.asarray(w)[None], np.array([t]), dt
+        )
         out = []
         for c, k in zip(code[0].tolist(), partner[0].tolist()):
-            out.append({contacts.NONE: None, contacts.WALL: "wall", contacts.FLOOR: "floor",
-                        contacts.OBSTACLE: f"obstacle:{k}", contacts.AGENT: self.names[k]}[c])
+            out.append(
+                {
+                    contacts.NONE: None,
+                    contacts.WALL: "wall",
+                    contacts.FLOOR: "floor",
+                    contacts.OBSTACLE: f"obstacle:{k}",
+                    contacts.AGENT: self.names[k],
+                }[c]
+            )
         return out
 
     positions = property(lambda self: self.dyn.positions[0])
@@ -79,12 +110,20 @@ def test_omni_nominal_arc_is_exact(substeps):
         dyn.step(np.array([[v[0], v[1], om]]), w, 0.0, dt)
     T = 50 * dt
     th = th0 + om * T
+
     # integral of R(theta(s)) v ds with theta(s) = th0 + om s
     def R(a):
         return np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
 
-    integral = (np.array([[math.sin(th) - math.sin(th0), math.cos(th) - math.cos(th0)],
-                          [-(math.cos(th) - math.cos(th0)), math.sin(th) - math.sin(th0)]]) / om) @ v
+    integral = (
+        np.array(
+            [
+                [math.sin(th) - math.sin(th0), math.cos(th) - math.cos(th0)],
+                [-(math.cos(th) - math.cos(th0)), math.sin(th) - math.sin(th0)],
+            ]
+        )
+        / om
+    ) @ v
     np.testing.assert_allclose(dyn.positions[0], p0 + integral, atol=1e-9)
     assert dyn.headings[0] == pytest.approx(math.remainder(th, 2 * math.pi))
     np.testing.assert_allclose(R(th) @ v, R(dyn.headings[0]) @ v)
@@ -103,12 +142,18 @@ def test_omni_walls_and_boxes_hold_and_are_reported():
     sc = omni_scenario([Obstacle(Box((2.0, 1.0), (3.0, 3.0)))])
     dyn = OmniOne(sc, substeps=2)
     dyn.reset(np.array([[1.0, 2.0]]), np.array([0.0]))
-    labels = [dyn.step(np.array([[-2.0, 0.3, 0.0]]), np.zeros((1, 3)), 0.0, 0.02)[0] for _ in range(60)]
+    labels = [
+        dyn.step(np.array([[-2.0, 0.3, 0.0]]), np.zeros((1, 3)), 0.0, 0.02)[0] for _ in range(60)
+    ]
     assert labels[-1] == "wall" and labels[0] is None
-    assert dyn.positions[0, 0] == pytest.approx(0.1, abs=1e-9)  # slides along the wall at distance r
+    assert dyn.positions[0, 0] == pytest.approx(
+        0.1, abs=1e-9
+    )  # slides along the wall at distance r
     worst = 0.0
     for k in range(150):  # push into the box while turning
-        label = dyn.step(np.array([[2.0, 0.5 * math.sin(k / 10), 0.0]]), np.zeros((1, 3)), 0.0, 0.02)[0]
+        label = dyn.step(
+            np.array([[2.0, 0.5 * math.sin(k / 10), 0.0]]), np.zeros((1, 3)), 0.0, 0.02
+        )[0]
         worst = max(worst, 0.1 - sc.obstacles[0].box.euclidean_distance(dyn.positions[0]))
     assert label == "obstacle:0"
     assert worst < 1e-9  # overlaps with the r-inflated box are projected out exactly
@@ -120,14 +165,18 @@ def test_omni_agents_do_not_pass_through_each_other(offset):
     dyn.reset(np.array([[1.0, 2.0], [3.0, 2.0 + offset]]), np.zeros(2))
     seen = set()
     for _ in range(100):
-        labels = dyn.step(np.array([[2.0, 0.0, 0.0], [-2.0, 0.0, 0.0]]), np.zeros((2, 3)), 0.0, 0.02)
+        labels = dyn.step(
+            np.array([[2.0, 0.0, 0.0], [-2.0, 0.0, 0.0]]), np.zeros((2, 3)), 0.0, 0.02
+        )
         seen.update(labels)
         gap = np.linalg.norm(dyn.positions[0] - dyn.positions[1]) - 0.2
         assert gap > -1e-9  # overlaps are projected out exactly
     assert {"a", "b"} <= seen
     if offset == 0.0:  # head-on: they stay pressed together, touching
         assert labels == ["b", "a"] and gap == pytest.approx(0.0, abs=1e-9)
-        assert dyn.positions[0, 0] == pytest.approx(2.0 - 0.1) and dyn.positions[1, 0] == pytest.approx(2.0 + 0.1)
+        assert dyn.positions[0, 0] == pytest.approx(2.0 - 0.1) and dyn.positions[
+            1, 0
+        ] == pytest.approx(2.0 + 0.1)
     else:  # off-centre: they slide round each other
         assert dyn.positions[0, 0] > dyn.positions[1, 0]
 
@@ -204,7 +253,11 @@ def test_drone_double_integrator_is_exact():
         dyn.step(u, w, 0.0, 0.02)
     T = 0.5
     acc = u + w[:, 3:]
-    np.testing.assert_allclose(dyn.positions, p0 + (np.array([[0.1, 0.0, 0.2]]) + w[:, :3]) * T + 0.5 * acc * T**2, atol=1e-12)
+    np.testing.assert_allclose(
+        dyn.positions,
+        p0 + (np.array([[0.1, 0.0, 0.2]]) + w[:, :3]) * T + 0.5 * acc * T**2,
+        atol=1e-12,
+    )
     np.testing.assert_allclose(dyn.velocities, np.array([[0.1, 0.0, 0.2]]) + acc * T, atol=1e-12)
 
 
@@ -213,8 +266,14 @@ def test_drone_floor_walls_boxes_and_spheres():
     dyn = DroneOne(sc)
     dyn.reset(np.array([[1.0, 1.0, 0.5], [3.0, 1.0, 0.5]]))
     for _ in range(40):
-        labels = dyn.step(np.array([[0.0, 0.0, -5.0], [0.0, 0.0, 0.0]]), np.zeros((2, 6)), 0.0, 0.02)
-    assert labels[0] == "floor" and dyn.positions[0, 2] == pytest.approx(0.1) and dyn.velocities[0, 2] == 0.0
+        labels = dyn.step(
+            np.array([[0.0, 0.0, -5.0], [0.0, 0.0, 0.0]]), np.zeros((2, 6)), 0.0, 0.02
+        )
+    assert (
+        labels[0] == "floor"
+        and dyn.positions[0, 2] == pytest.approx(0.1)
+        and dyn.velocities[0, 2] == 0.0
+    )
     for _ in range(60):
         labels = dyn.step(np.array([[5.0, 0.0, 0.0], [0.0, 0.0, 0.0]]), np.zeros((2, 6)), 0.0, 0.02)
     assert labels[0] == "obstacle:0"
@@ -224,7 +283,9 @@ def test_drone_floor_walls_boxes_and_spheres():
     assert labels[1] == "wall" and dyn.positions[1, 0] == pytest.approx(3.9)
     dyn.reset(np.array([[1.0, 3.0, 3.0], [1.5, 3.0, 3.0]]))
     for _ in range(30):
-        labels = dyn.step(np.array([[3.0, 0.0, 0.0], [-3.0, 0.0, 0.0]]), np.zeros((2, 6)), 0.0, 0.02)
+        labels = dyn.step(
+            np.array([[3.0, 0.0, 0.0], [-3.0, 0.0, 0.0]]), np.zeros((2, 6)), 0.0, 0.02
+        )
         assert np.linalg.norm(dyn.positions[0] - dyn.positions[1]) >= 0.2 - 1e-9
     assert labels == ["b", "a"]
 
@@ -264,7 +325,9 @@ def test_every_spec_builds_its_integrator():
     for name, scenario in (("drone", get_scenario("drone4")), ("omni", get_scenario("omni4"))):
         spec = DYNAMICS[name]
         dyn = spec.make(scenario, 3, 2, broadphase="numpy")
-        assert type(dyn).spec is spec and dyn.positions.shape == (3, 4, spec.dim) and dyn.substeps == 2
+        assert (
+            type(dyn).spec is spec and dyn.positions.shape == (3, 4, spec.dim) and dyn.substeps == 2
+        )
 
 
 # -- disturbances -----------------------------------------------------------------------
@@ -324,8 +387,11 @@ def test_a_pair_pinned_against_a_face_separates_in_two_rounds(monkeypatch, pinne
     sc = get_scenario("omni4")  # box (1, 1)-(2.5, 2), r = 0.1
     g = contacts.ArenaGeometry(sc)
     r = g.radius
-    held, pusher = {"wall": ([r, 3.0], [3 * r - 0.01, 3.0]), "box": ([1.0 - r, 1.5], [1.0 - 3 * r + 0.01, 1.5]),
-                    "corner": ([r, r], [r + (2 * r - 0.01) / math.sqrt(2)] * 2)}[pinned_by]
+    held, pusher = {
+        "wall": ([r, 3.0], [3 * r - 0.01, 3.0]),
+        "box": ([1.0 - r, 1.5], [1.0 - 3 * r + 0.01, 1.5]),
+        "corner": ([r, r], [r + (2 * r - 0.01) / math.sqrt(2)] * 2),
+    }[pinned_by]
     far = [[4.0, 4.0], [4.0, 3.0]]
     p = np.array([[held, pusher] + far])
     monkeypatch.setattr(contacts, "CONTACT_ITERATIONS", 2)
@@ -340,7 +406,9 @@ def test_a_pair_pinned_against_a_face_separates_in_two_rounds(monkeypatch, pinne
 
 def test_exhausted_rounds_still_end_inside_the_arena(monkeypatch):
     g = contacts.ArenaGeometry(get_scenario("omni4"))
-    p = np.array([[[0.05, 0.05], [0.1, 0.1], [0.15, 0.12], [0.2, 0.1]]])  # a crowd in a corner, one outside
+    p = np.array(
+        [[[0.05, 0.05], [0.1, 0.1], [0.15, 0.12], [0.2, 0.1]]]
+    )  # a crowd in a corner, one outside
     monkeypatch.setattr(contacts, "CONTACT_ITERATIONS", 1)
     code, partner = np.zeros((1, 4), np.int8), np.full((1, 4), -1, np.int16)
     q, _ = contacts.resolve(g, p, None, np.zeros(1), code, partner)

@@ -8,12 +8,12 @@ import tracemalloc
 
 import numpy as np
 import pytest
+from env_fixtures import straight_tubes, tracking_actions
 
 import stt_env
-from stt_env.scenarios import AgentSpec, Obstacle, Scenario, get_scenario
-from stt_env.geometry import Box
-from env_fixtures import straight_tubes, tracking_actions
 from stt_env.dynamics.contacts import contact_label
+from stt_env.geometry import Box
+from stt_env.scenarios import AgentSpec, Obstacle, Scenario, get_scenario
 from stt_env.scoring import INFO_FIELDS
 
 INFO_KEYS = set(INFO_FIELDS)
@@ -29,11 +29,20 @@ def zeros(env):
 
 
 def random_actions(env, rng):
-    return {a: rng.uniform(env.action_space(a).low, env.action_space(a).high).astype(np.float32) for a in env.agents}
+    return {
+        a: rng.uniform(env.action_space(a).low, env.action_space(a).high).astype(np.float32)
+        for a in env.agents
+    }
 
 
 def snapshot(env):
-    return env.state().copy(), env.t, list(env.agents), int(env.core.steps[0]), str(env.np_random.bit_generator.state)
+    return (
+        env.state().copy(),
+        env.t,
+        list(env.agents),
+        int(env.core.steps[0]),
+        str(env.np_random.bit_generator.state),
+    )
 
 
 # -- determinism ----------------------------------------------------------------------
@@ -90,14 +99,26 @@ def test_step_before_reset_and_after_end():
     [
         (lambda acts: acts.pop("R2"), KeyError, "R2"),
         (lambda acts: acts.__setitem__("R9", np.zeros(3)), KeyError, "R9"),
-        (lambda acts: acts.__setitem__("R3", np.array([0.0, np.nan, 0.0])), ValueError, "R3.*not finite"),
-        (lambda acts: acts.__setitem__("R1", np.array([np.inf, 0.0, 0.0])), ValueError, "R1.*not finite"),
+        (
+            lambda acts: acts.__setitem__("R3", np.array([0.0, np.nan, 0.0])),
+            ValueError,
+            "R3.*not finite",
+        ),
+        (
+            lambda acts: acts.__setitem__("R1", np.array([np.inf, 0.0, 0.0])),
+            ValueError,
+            "R1.*not finite",
+        ),
         (lambda acts: acts.__setitem__("R4", np.zeros(2)), ValueError, r"R4.*shape \(2,\)"),
         (lambda acts: acts.__setitem__("R4", np.zeros((1, 3))), ValueError, r"R4.*shape \(1, 3\)"),
         (lambda acts: acts.__setitem__("R2", "fast"), ValueError, "R2"),
         (lambda acts: acts.__setitem__("R2", "123"), ValueError, "R2.*real"),
         (lambda acts: acts.__setitem__("R2", np.array([1 + 2j, 0, 0])), ValueError, "R2.*real"),
-        (lambda acts: acts.__setitem__("R1", np.array([True, False, True])), ValueError, "R1.*real"),
+        (
+            lambda acts: acts.__setitem__("R1", np.array([True, False, True])),
+            ValueError,
+            "R1.*real",
+        ),
         (lambda acts: acts.__setitem__("R1", [0.0, None, 1.0]), ValueError, "R1.*real"),
     ],
 )
@@ -182,7 +203,9 @@ def test_tubes_must_cover_agents_and_match_scenario():
 def test_episode_runs_to_horizon_and_summarises():
     env = stt_env.parallel_env("omni4", disturbance="none")
     obs, infos = env.reset(seed=0)
-    assert set(infos) == set(env.possible_agents) and all(INFO_KEYS <= set(i) for i in infos.values())
+    assert set(infos) == set(env.possible_agents) and all(
+        INFO_KEYS <= set(i) for i in infos.values()
+    )
     assert env.max_cycles == round(env.scenario.horizon / env.scenario.dt) == 500
     steps = 0
     while env.agents:
@@ -205,7 +228,9 @@ def test_stay_time_extends_the_episode():
     env = stt_env.parallel_env("omni4", stay_time=1.0)
     assert env.max_cycles == 550
     env.reset(seed=0)
-    assert env.observation_space("R1").high[env.observation_layout()["time"]][0] == pytest.approx(1.1)
+    assert env.observation_space("R1").high[env.observation_layout()["time"]][0] == pytest.approx(
+        1.1
+    )
 
 
 def test_initial_positions_strictly_inside_start_boxes():
@@ -214,7 +239,10 @@ def test_initial_positions_strictly_inside_start_boxes():
         env.reset(seed=seed)
         for j, a in enumerate(env.scenario.agents):
             p = env.positions[j]
-            inner = Box(tuple(a.start.lo_array + 0.1 * a.start.half_size), tuple(a.start.hi_array - 0.1 * a.start.half_size))
+            inner = Box(
+                tuple(a.start.lo_array + 0.1 * a.start.half_size),
+                tuple(a.start.hi_array - 0.1 * a.start.half_size),
+            )
             assert inner.contains(p)
         assert np.all(env.headings == 0.0)
     env = stt_env.parallel_env("omni4", heading_noise=0.3)
@@ -226,9 +254,14 @@ def test_tracking_rollout_stays_in_tube_and_satisfies_tras():
     """A nominal proportional tracker in a clear straight tube: in tube every step, T-RAS met."""
     arena = Box((0.0, 0.0), (4.0, 4.0))
     sc = Scenario(
-        "lane", "omni", arena, horizon=4.0, dt=0.02,
+        "lane",
+        "omni",
+        arena,
+        horizon=4.0,
+        dt=0.02,
         agents=(AgentSpec("a", Box((0.2, 0.2), (0.8, 0.8)), Box((3.0, 3.0), (3.8, 3.8))),),
-        agent_radius=0.1, disturbance=0.0,
+        agent_radius=0.1,
+        disturbance=0.0,
     )
     env = stt_env.parallel_env(sc, tubes=straight_tubes(sc, half_width=0.35))
     obs, infos = env.reset(seed=0)
@@ -237,7 +270,12 @@ def test_tracking_rollout_stays_in_tube_and_satisfies_tras():
         obs, rew, _, _, info = env.step(tracking_actions(env, obs))
         assert info["a"]["in_tube"] and info["a"]["cost"] == 0.0
     ep = info["a"]
-    assert ep["tras_satisfied"] and ep["reached"] and ep["tube_violations"] == 0 and ep["collisions"] == 0
+    assert (
+        ep["tras_satisfied"]
+        and ep["reached"]
+        and ep["tube_violations"] == 0
+        and ep["collisions"] == 0
+    )
     assert 0 < ep["reach_time"] <= 4.0
 
 
@@ -272,13 +310,23 @@ def test_observation_fields_are_the_physical_quantities():
     o = obs["R2"]
     pos, vel = env.positions, env.velocities
     np.testing.assert_allclose(o[lay["position"]], pos[1], atol=1e-5)
-    np.testing.assert_allclose(o[lay["heading"]], [np.sin(env.headings[1]), np.cos(env.headings[1])], atol=1e-6)
+    np.testing.assert_allclose(
+        o[lay["heading"]], [np.sin(env.headings[1]), np.cos(env.headings[1])], atol=1e-6
+    )
     np.testing.assert_allclose(o[lay["velocity"]], vel[1], atol=1e-5)
-    np.testing.assert_allclose(o[lay["target_center"]], env.scenario.agents[1].target.center, atol=1e-6)
-    np.testing.assert_allclose(o[lay["target_half_size"]], env.scenario.agents[1].target.half_size, atol=1e-6)
+    np.testing.assert_allclose(
+        o[lay["target_center"]], env.scenario.agents[1].target.center, atol=1e-6
+    )
+    np.testing.assert_allclose(
+        o[lay["target_half_size"]], env.scenario.agents[1].target.half_size, atol=1e-6
+    )
     assert o[lay["time"]][0] == pytest.approx(env.t / 10.0)
-    np.testing.assert_allclose(o[lay["others_rel_pos"]], (pos[[0, 2, 3]] - pos[1]).ravel(), atol=1e-5)
-    np.testing.assert_allclose(o[lay["others_rel_vel"]], (vel[[0, 2, 3]] - vel[1]).ravel(), atol=1e-5)
+    np.testing.assert_allclose(
+        o[lay["others_rel_pos"]], (pos[[0, 2, 3]] - pos[1]).ravel(), atol=1e-5
+    )
+    np.testing.assert_allclose(
+        o[lay["others_rel_vel"]], (vel[[0, 2, 3]] - vel[1]).ravel(), atol=1e-5
+    )
     r = env.scenario.agent_radius
     for k, ob in enumerate(env.scenario.obstacles):
         expect = ob.box_at(env.t).euclidean_distance(pos[1]) - r
@@ -288,20 +336,27 @@ def test_observation_fields_are_the_physical_quantities():
 def push(env, agent_dir, steps):
     """Drive agents with constant world-frame velocities (headings stay 0)."""
     for _ in range(steps):
-        out = env.step({a: np.array([*agent_dir.get(a, (0.0, 0.0)), 0.0], np.float32) for a in env.agents})
+        out = env.step(
+            {a: np.array([*agent_dir.get(a, (0.0, 0.0)), 0.0], np.float32) for a in env.agents}
+        )
     return out
 
 
 def one_agent_box_scenario():
     arena = Box((0.0, 0.0), (4.0, 2.0))
     return Scenario(
-        "poke", "omni", arena, horizon=4.0, dt=0.02,
+        "poke",
+        "omni",
+        arena,
+        horizon=4.0,
+        dt=0.02,
         agents=(
             AgentSpec("a", Box((0.2, 0.2), (0.6, 0.6)), Box((3.2, 1.2), (3.8, 1.8))),
             AgentSpec("b", Box((0.2, 1.2), (0.6, 1.6)), Box((3.2, 0.2), (3.8, 0.6))),
         ),
         obstacles=(Obstacle(Box((2.0, 0.0), (2.5, 0.8))),),
-        agent_radius=0.1, disturbance=0.0,
+        agent_radius=0.1,
+        disturbance=0.0,
     )
 
 
@@ -342,16 +397,24 @@ def test_reach_time_is_first_entry():
             first = info["b"]["t"]
     assert info["b"]["reached"] and info["b"]["reach_time"] == pytest.approx(first)
     *_, info = push(env, {"b": (0.0, 2.0)}, 30)  # leave again: reach_time stays
-    assert not info["b"]["in_target"] and info["b"]["reached"] and info["b"]["reach_time"] == pytest.approx(first)
+    assert (
+        not info["b"]["in_target"]
+        and info["b"]["reached"]
+        and info["b"]["reach_time"] == pytest.approx(first)
+    )
 
 
 def test_shaped_reward_and_reward_fn():
     sc = one_agent_box_scenario()
-    assert stt_env.parallel_env(sc, tubes=straight_tubes(sc)).options.reward == "dense"  # the default
+    assert (
+        stt_env.parallel_env(sc, tubes=straight_tubes(sc)).options.reward == "dense"
+    )  # the default
     env = stt_env.parallel_env(sc, tubes=straight_tubes(sc), reward="shaped")
     env.reset(seed=0)
     start = env.positions[0].copy()
-    _, rew, *_ = env.step({"a": np.array([1.0, 1.0, 0.0], np.float32), "b": np.zeros(3, np.float32)})
+    _, rew, *_ = env.step(
+        {"a": np.array([1.0, 1.0, 0.0], np.float32), "b": np.zeros(3, np.float32)}
+    )
     centre = sc.agents[0].target.center
     expect = np.linalg.norm(start - centre) - np.linalg.norm(env.positions[0] - centre)
     assert rew["a"] == pytest.approx(expect) and rew["b"] == pytest.approx(0.0)
@@ -405,10 +468,15 @@ def test_active_window_switches_unsafe_and_clearance():
     """A box that turns unsafe at t = 0.1 s where an agent stands: safe before, unsafe after."""
     arena = Box((0.0, 0.0), (4.0, 4.0))
     sc = Scenario(
-        "window", "omni", arena, horizon=2.0, dt=0.02,
+        "window",
+        "omni",
+        arena,
+        horizon=2.0,
+        dt=0.02,
         agents=(AgentSpec("a", Box((1.0, 1.0), (1.4, 1.4)), Box((3.0, 3.0), (3.6, 3.6))),),
         obstacles=(Obstacle(Box((0.9, 0.9), (1.6, 1.6)), active=(0.1, math.inf)),),
-        agent_radius=0.1, disturbance=0.0,
+        agent_radius=0.1,
+        disturbance=0.0,
     )
     env = stt_env.parallel_env(sc, tubes=straight_tubes(sc))
     obs, info = env.reset(seed=0)
@@ -423,7 +491,9 @@ def test_active_window_switches_unsafe_and_clearance():
     # robot in the step ending at t = 0.1 s and pushes it out at once
     assert seen[4] == (0.1, True, "obstacle:0") and seen[5] == (0.12, False, None)
     assert env.positions[0].min() <= 0.9 - 0.1 + 1e-9 or env.positions[0].max() >= 1.6 + 0.1 - 1e-9
-    assert obs["a"][k][0] == pytest.approx(sc.obstacles[0].box.euclidean_distance(env.positions[0]) - 0.1, abs=1e-6)
+    assert obs["a"][k][0] == pytest.approx(
+        sc.obstacles[0].box.euclidean_distance(env.positions[0]) - 0.1, abs=1e-6
+    )
 
 
 @pytest.mark.parametrize("dynamics", ["omni", "drone"])
@@ -460,7 +530,9 @@ def test_random_play_stays_physical_and_in_spaces(dynamics):
         for ob in sc.obstacles:
             worst_box = max(worst_box, r - ob.box.euclidean_distance(p).min())
     assert worst_pair < 1e-6 and worst_box < 1e-6  # contacts end every overlap
-    assert set(sc.agent_names) & touched, f"agents should crowd into each other, touched only {touched}"
+    assert set(sc.agent_names) & touched, (
+        f"agents should crowd into each other, touched only {touched}"
+    )
 
 
 @pytest.mark.parametrize("name", ["omni4", "omni4_dynamic", "drone4"])
@@ -484,10 +556,19 @@ def test_every_info_value_is_a_number_or_a_bool_with_the_same_keys_every_step(na
 
 def test_an_obstacle_speed_that_overflows_float32_bounds_is_refused():
     sc = get_scenario("omni4")
-    with pytest.raises(ValueError, match="velocity.*overflows float32"):  # refused by the scenario now
-        Scenario(sc.name, sc.dynamics, sc.arena, sc.horizon, sc.dt, sc.agents,
-                 (Obstacle(Box((1.0, 1.0), (1.5, 1.5)), velocity=(1e300, 0.0), active=(20.0, 30.0)),),
-                 agent_radius=sc.agent_radius)
+    with pytest.raises(
+        ValueError, match="velocity.*overflows float32"
+    ):  # refused by the scenario now
+        Scenario(
+            sc.name,
+            sc.dynamics,
+            sc.arena,
+            sc.horizon,
+            sc.dt,
+            sc.agents,
+            (Obstacle(Box((1.0, 1.0), (1.5, 1.5)), velocity=(1e300, 0.0), active=(20.0, 30.0)),),
+            agent_radius=sc.agent_radius,
+        )
 
 
 def test_obstacle_observation_gives_the_nearest_point_and_velocity():
@@ -521,8 +602,10 @@ def test_reward_options_dense_is_scale_balanced_and_sparse_is_the_task(name):
         for policy in ("stt", "random"):
             env = stt_env.parallel_env(name, reward=reward)
             obs, _ = env.reset(seed=3)
-            d0 = {a: np.linalg.norm(env.positions[j] - env.scenario.agents[j].target.center)
-                  for j, a in enumerate(env.possible_agents)}
+            d0 = {
+                a: np.linalg.norm(env.positions[j] - env.scenario.agents[j].target.center)
+                for j, a in enumerate(env.possible_agents)
+            }
             ctl = STTController()
             ctl.reset(env)
             rng = np.random.default_rng(0)

@@ -64,7 +64,9 @@ def test_state():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         state_test(
-            parallel_to_aec(stt_env.parallel_env("omni4", **SHORT)), stt_env.parallel_env("omni4", **SHORT), num_cycles=20
+            parallel_to_aec(stt_env.parallel_env("omni4", **SHORT)),
+            stt_env.parallel_env("omni4", **SHORT),
+            num_cycles=20,
         )
 
 
@@ -102,9 +104,16 @@ def test_spaces_are_finite_float32_and_shared_layout():
         M, K, dim = len(env.possible_agents), len(env.scenario.obstacles), env.scenario.dim
         sizes = {k: s.stop - s.start for k, s in layout.items()}
         expected = {
-            "position": dim, "velocity": dim, "target_center": dim, "target_half_size": dim, "time": 1,
-            "others_rel_pos": (M - 1) * dim, "others_rel_vel": (M - 1) * dim, "obstacle_clearance": K,
-            "tube_lower": dim, "tube_upper": dim,
+            "position": dim,
+            "velocity": dim,
+            "target_center": dim,
+            "target_half_size": dim,
+            "time": 1,
+            "others_rel_pos": (M - 1) * dim,
+            "others_rel_vel": (M - 1) * dim,
+            "obstacle_clearance": K,
+            "tube_lower": dim,
+            "tube_upper": dim,
         }
         if env.scenario.dynamics == "omni":
             expected["heading"] = 2
@@ -118,7 +127,9 @@ def test_pettingzoo_seed_test():
     # the library's check (one step in 1.27); tests/test_env.py compares 200 steps
     from pettingzoo.test import parallel_seed_test
 
-    parallel_seed_test(functools.partial(stt_env.parallel_env, "omni4_dynamic", max_cycles=20), num_cycles=10)
+    parallel_seed_test(
+        functools.partial(stt_env.parallel_env, "omni4_dynamic", max_cycles=20), num_cycles=10
+    )
 
 
 def test_numpy_integer_seeds_are_seeds_and_bools_are_not():
@@ -140,5 +151,7 @@ def test_aec_rejects_a_bad_action_on_its_turn_and_keeps_going():
     assert aec.agent_selection == first  # nothing was buffered: the same agent still has the turn
     for _ in range(4 * 3):
         agent = aec.agent_selection
-        aec.step(None if aec.terminations[agent] or aec.truncations[agent] else np.zeros(3, np.float32))
+        aec.step(
+            None if aec.terminations[agent] or aec.truncations[agent] else np.zeros(3, np.float32)
+        )
     assert all(aec.truncations.values())

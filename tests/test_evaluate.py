@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 import pytest
-
 from fake_env import FakeEnv, fake_env
+
 from stt_env.evaluation import EvalResult, evaluate, resolve_policy, summarize
 from stt_env.geometry import Box
 from stt_env.scenarios import AgentSpec, Scenario
@@ -17,9 +17,14 @@ from stt_env.scenarios import AgentSpec, Scenario
 def corridor(horizon: float = 4.0) -> Scenario:
     """One omni robot, no obstacles: go-to-goal must solve it."""
     return Scenario(
-        name="corridor", dynamics="omni", arena=Box((0, 0), (3, 1)), horizon=horizon, dt=0.05,
+        name="corridor",
+        dynamics="omni",
+        arena=Box((0, 0), (3, 1)),
+        horizon=horizon,
+        dt=0.05,
         agents=(AgentSpec("a", Box((0.2, 0.3), (0.6, 0.7)), Box((2.4, 0.3), (2.8, 0.7))),),
-        agent_radius=0.1, disturbance=0.05,
+        agent_radius=0.1,
+        disturbance=0.05,
     )
 
 
@@ -103,10 +108,14 @@ def test_progress_bar_goes_to_stderr(capsys):
 def test_policies_by_import_path_and_object():
     from stt_env.baselines import GoToGoal
 
-    by_path = evaluate("stt_env.baselines.go_to_goal:GoToGoal", corridor(1.0), episodes=1, env_fn=fake_env)
+    by_path = evaluate(
+        "stt_env.baselines.go_to_goal:GoToGoal", corridor(1.0), episodes=1, env_fn=fake_env
+    )
     by_obj = evaluate(GoToGoal(), corridor(1.0), episodes=1, env_fn=fake_env)
     by_name = evaluate("go_to_goal", corridor(1.0), episodes=1, env_fn=fake_env)
-    assert by_path.records[0].to_dict() == by_obj.records[0].to_dict() == by_name.records[0].to_dict()
+    assert (
+        by_path.records[0].to_dict() == by_obj.records[0].to_dict() == by_name.records[0].to_dict()
+    )
     assert by_path.policy == "stt_env.baselines.go_to_goal:GoToGoal" and by_obj.policy == "GoToGoal"
 
 
@@ -146,7 +155,11 @@ def test_real_env_stt_satisfies_tras_and_go_to_goal_does_not():
     stt = evaluate("stt", "omni4", episodes=1, seed=3)
     ggl = evaluate("go_to_goal", "omni4", episodes=1, seed=3)
     s, g = stt.summary, ggl.summary
-    assert s["tras_success_rate"] == 1.0 and s["out_of_tube_step_share"] == 0.0 and s["min_separation"] > 0
+    assert (
+        s["tras_success_rate"] == 1.0
+        and s["out_of_tube_step_share"] == 0.0
+        and s["min_separation"] > 0
+    )
     assert g["tras_success_rate"] == 0.0 and g["unsafe_rate"] == 1.0
     assert stt.records[0].steps == 500 and all(stt.records[0].reached.values())
 
@@ -159,8 +172,13 @@ def test_real_env_workers_give_identical_records():
 
 
 def test_real_env_rejected_action_is_recorded():
-    res = evaluate(lambda obs: {a: np.full(3, np.nan, np.float32) for a in obs}, "omni4", episodes=1)
-    assert res.records[0].error.startswith("env.step (step 0): ValueError") and res.summary["errors"] == 1
+    res = evaluate(
+        lambda obs: {a: np.full(3, np.nan, np.float32) for a in obs}, "omni4", episodes=1
+    )
+    assert (
+        res.records[0].error.startswith("env.step (step 0): ValueError")
+        and res.summary["errors"] == 1
+    )
 
 
 def test_worker_processes_from_a_script_without_a_main_guard(tmp_path):

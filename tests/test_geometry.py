@@ -122,7 +122,15 @@ def test_connected_through_gaps_and_corners_but_not_through_walls():
     assert connected(region, [], a, b)
     assert not connected(region, [Box((2, -1), (3, 6))], a, b)  # a wall
     assert connected(region, [Box((2, -1), (3, 4))], a, b)  # a wall with a gap at the top
-    assert not connected(region, [Box((2, -1), (3, 2.5)), Box((2, 2.5), (3, 6))], a, b)  # two touching halves
-    assert connected(region, [Box((2, -1), (3, 2.5)), Box((3, 2.5), (4, 6))], a, b)  # they meet at a corner only
-    assert not connected(Box((0, 0, 0), (5, 5, 5)), [Box((2, -1, -1), (3, 6, 6))], Box((0, 0, 0), (1, 1, 1)),
-                         Box((4, 4, 4), (5, 5, 5)))
+    assert not connected(
+        region, [Box((2, -1), (3, 2.5)), Box((2, 2.5), (3, 6))], a, b
+    )  # two touching halves
+    assert connected(
+        region, [Box((2, -1), (3, 2.5)), Box((3, 2.5), (4, 6))], a, b
+    )  # they meet at a corner only
+    assert not connected(
+        Box((0, 0, 0), (5, 5, 5)),
+        [Box((2, -1, -1), (3, 6, 6))],
+        Box((0, 0, 0), (1, 1, 1)),
+        Box((4, 4, 4), (5, 5, 5)),
+    )

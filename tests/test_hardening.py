@@ -14,8 +14,8 @@ import pytest
 import stt_env
 from stt_env import bernstein, get_scenario, validate
 from stt_env.cli import main
-from stt_env.geometry import Box
 from stt_env.environment import CoarseControlPeriodWarning, check_control_period
+from stt_env.geometry import Box
 from stt_env.options import MAX_RENDER_SIZE, MAX_SUBSTEPS
 from stt_env.scenarios import Obstacle, max_steps, steps_to
 from stt_env.synthesis import reference, reference_tubes, synthesize

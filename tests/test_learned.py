@@ -10,13 +10,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from stt_env import baselines
-import stt_env
 from stt_env.baselines.learned import LearnedPolicy
 from stt_env.baselines.learned_actions import CommandMap
 from stt_env.baselines.learned_features import FEATURE_VERSION, FeatureMap
 from stt_env.baselines.learned_weights import FORMAT, WEIGHTS_DIR, MLPWeights, shipped_weights
+
+import stt_env
+from stt_env import baselines
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILTINS = ["omni4", "omni4_dynamic", "drone4"]
@@ -25,9 +25,12 @@ BUILTINS = ["omni4", "omni4_dynamic", "drone4"]
 def _random_weights(features: int, dim: int, scenario: str = "omni4", seed: int = 0) -> MLPWeights:
     rng = np.random.default_rng(seed)
     sizes = [features, 8, dim]
-    return MLPWeights([rng.normal(0, 1, (a, b)) for a, b in zip(sizes[:-1], sizes[1:])],
-                      [rng.normal(0, 1, b) for b in sizes[1:]], np.zeros(dim),
-                      {"scenario": scenario, "training_steps": 0, "seed": seed, "algorithm": "test"})
+    return MLPWeights(
+        [rng.normal(0, 1, (a, b)) for a, b in zip(sizes[:-1], sizes[1:])],
+        [rng.normal(0, 1, b) for b in sizes[1:]],
+        np.zeros(dim),
+        {"scenario": scenario, "training_steps": 0, "seed": seed, "algorithm": "test"},
+    )
 
 
 def _rollout_obs(scenario: str, steps: int = 40, num_envs: int = 3):
@@ -38,7 +41,9 @@ def _rollout_obs(scenario: str, steps: int = 40, num_envs: int = 3):
     seen = [obs]
     high = venv.single_action_space.high
     for _ in range(steps):
-        obs, *_ = venv.step(rng.uniform(-high, high, (num_envs, len(venv.possible_agents), high.size)))
+        obs, *_ = venv.step(
+            rng.uniform(-high, high, (num_envs, len(venv.possible_agents), high.size))
+        )
         seen.append(obs)
     return venv, np.concatenate(seen)
 
@@ -50,7 +55,11 @@ def test_shipped_weights_load_with_their_metadata(scenario, algorithm):
     net = MLPWeights.load(shipped_weights(scenario, algorithm), sc)
     meta = net.metadata
     assert meta["shield"] == (algorithm == "ppo-shield")
-    assert meta["scenario"] == scenario and meta["format"] == FORMAT and meta["feature_version"] == FEATURE_VERSION
+    assert (
+        meta["scenario"] == scenario
+        and meta["format"] == FORMAT
+        and meta["feature_version"] == FEATURE_VERSION
+    )
     assert meta["training_steps"] > 0 and isinstance(meta["seed"], int)
     venv = stt_env.vector_env(scenario, num_envs=1)
     assert net.layer_sizes[0] == FeatureMap(sc, venv.tubes, venv.observation_layout()).size_out
@@ -63,7 +72,9 @@ def test_ppo_is_registered_and_package_data_ships_the_weights():
     text = (ROOT / "pyproject.toml").read_text()
     assert '"data/policies/*.npz"' in text
     for algorithm in ("ppo", "ppo-shield"):
-        assert {p.name for p in WEIGHTS_DIR.glob(f"{algorithm}_*.npz")} == {f"{algorithm}_{s}.npz" for s in BUILTINS}
+        assert {p.name for p in WEIGHTS_DIR.glob(f"{algorithm}_*.npz")} == {
+            f"{algorithm}_{s}.npz" for s in BUILTINS
+        }
 
 
 @pytest.mark.parametrize("scenario", BUILTINS)
@@ -95,7 +106,9 @@ def test_act_batch_equals_per_env_act(scenario):
     names = venv.possible_agents
     for b in range(obs.shape[0]):
         single = policy.act(dict(zip(names, obs[b])))
-        np.testing.assert_allclose(np.stack([single[n] for n in names]), batch[b], rtol=0, atol=1e-6)
+        np.testing.assert_allclose(
+            np.stack([single[n] for n in names]), batch[b], rtol=0, atol=1e-6
+        )
 
 
 @pytest.mark.parametrize("scenario", BUILTINS)
@@ -109,7 +122,7 @@ def test_features_are_bounded_and_shaped_as_named(scenario):
     # agents start inside their tubes: the tube offset is strictly inside (-0.5, 0.5)
     first = fmap(venv.reset(seed=0)[0])
     start = 2 * venv.scenario.dim
-    offsets = first[..., venv.scenario.dim:start]
+    offsets = first[..., venv.scenario.dim : start]
     assert np.all(np.abs(offsets) < 0.5)
     # a row's features depend on that row only: a batch of one gives the same values
     np.testing.assert_array_equal(fmap(obs[3:4]), x[3:4])
@@ -155,7 +168,10 @@ class _Renamed:
 def test_missing_weights_name_the_scenario(tmp_path):
     with pytest.raises(FileNotFoundError, match="scenario 'omni4_unshipped'"):
         shipped_weights("omni4_unshipped")
-    with pytest.raises(FileNotFoundError, match="scenario 'omni4_unshipped'.*train_ppo.py --scenario omni4_unshipped"):
+    with pytest.raises(
+        FileNotFoundError,
+        match="scenario 'omni4_unshipped'.*train_ppo.py --scenario omni4_unshipped",
+    ):
         LearnedPolicy().reset(_Renamed("omni4_unshipped"))
     with pytest.raises(FileNotFoundError, match="no weights file"):
         LearnedPolicy(tmp_path / "none.npz").reset(stt_env.vector_env("omni4", num_envs=1))
@@ -242,7 +258,9 @@ def test_exported_npz_reproduces_the_torch_actor(tmp_path):
     with torch.no_grad():
         command = torch.tanh(agent.actor(torch.as_tensor(x))).numpy()
     np.testing.assert_allclose(np.tanh(policy.net.mean(x)), command, atol=1e-5)
-    expected = CommandMap(venv.scenario, venv.observation_layout(), venv.single_action_space.high)(command, obs)
+    expected = CommandMap(venv.scenario, venv.observation_layout(), venv.single_action_space.high)(
+        command, obs
+    )
     np.testing.assert_allclose(policy.act_batch(obs), expected, atol=1e-5)
     assert np.abs(command).max() > 0.1  # the comparison is not between zeros
 
@@ -250,13 +268,27 @@ def test_exported_npz_reproduces_the_torch_actor(tmp_path):
 def test_cli_compare_runs_ppo_next_to_stt_with_default_options(tmp_path, capsys):
     from stt_env.cli import main
 
-    code = main(["compare", "omni4", "--episodes", "1", "--policies", "stt,ppo,shield:ppo", "--out",
-                 str(tmp_path / "cmp"), "--quiet"])
+    code = main(
+        [
+            "compare",
+            "omni4",
+            "--episodes",
+            "1",
+            "--policies",
+            "stt,ppo,shield:ppo",
+            "--out",
+            str(tmp_path / "cmp"),
+            "--quiet",
+        ]
+    )
     assert code == 0
     text = capsys.readouterr().out
     assert "| stt | 100% |" in text and "| ppo |" in text and "| shield:ppo | 100% |" in text
     rows = {r["policy"]: r for r in csv.DictReader((tmp_path / "cmp" / "summary.csv").open())}
-    assert float(rows["ppo"]["errors"]) == 0 and float(rows["shield:ppo"]["out_of_tube_step_share"]) == 0.0
+    assert (
+        float(rows["ppo"]["errors"]) == 0
+        and float(rows["shield:ppo"]["out_of_tube_step_share"]) == 0.0
+    )
 
 
 def test_shield_trained_weights_solve_omni4_without_the_shield():

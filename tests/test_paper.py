@@ -14,10 +14,10 @@ from importlib import resources
 import numpy as np
 import pytest
 from numpy.polynomial import polynomial as P
+from test_verify import check_against_dense, dense_slacks
 
 from stt_env import get_scenario, paper_tubes, verify
 from stt_env.paper import PAPER_TABLES
-from test_verify import check_against_dense, dense_slacks
 
 #: SHA-256 of the published coefficient table (canonical JSON: sorted keys, no spaces), taken
 #: from the paper's source when the table was copied in: the shipped copy must not drift.
@@ -35,7 +35,9 @@ def _keys(report) -> set:
 
 
 def _amounts(report) -> dict:
-    return {(v.kind, "/".join(v.agents), v.dim, v.side): (v.time, v.amount) for v in report.violations}
+    return {
+        (v.kind, "/".join(v.agents), v.dim, v.side): (v.time, v.amount) for v in report.violations
+    }
 
 
 def _endpoint_violations(name: str, r: float = 0.0) -> dict:
@@ -90,7 +92,8 @@ OMNI4_R0 = {
     ("target", "R2", 1, "upper"): 0.004,
     ("target", "R2", 0, "lower"): 0.003,
     ("target", "R3", 0, "upper"): 0.002,
-    ("arena", "R3", 1, "upper"): 0.0105**2 / (4 * 0.0211),  # y upper peaks above 5 m at t = 0.2488 s
+    ("arena", "R3", 1, "upper"): 0.0105**2
+    / (4 * 0.0211),  # y upper peaks above 5 m at t = 0.2488 s
 }
 
 
@@ -115,7 +118,9 @@ def test_omni4_point_agents():
     t_peak = -b / (2 * c)
     # a smooth minimum fixes its time only to ~sqrt(tol / curvature)
     assert got[("arena", "R3", 1, "upper")][0] == pytest.approx(t_peak, abs=2e-4)
-    assert P.polyval(t_peak, [a, b, c]) - 5.0 == pytest.approx(OMNI4_R0[("arena", "R3", 1, "upper")], abs=1e-12)
+    assert P.polyval(t_peak, [a, b, c]) - 5.0 == pytest.approx(
+        OMNI4_R0[("arena", "R3", 1, "upper")], abs=1e-12
+    )
     check_against_dense(scn, tubes, rep)
 
 
@@ -149,10 +154,14 @@ def test_drone4_point_agents():
     tubes = paper_tubes("drone4")
     rep = verify(scn, tubes)
     assert not rep.ok and rep.checked == 94
-    expected = set(DRONE4_R0_TARGET) | set(DRONE4_R0_ARENA) | {
-        ("arena", "D3", 1, "upper"),
-        ("collision", "D2/D4", None, ""),
-    }
+    expected = (
+        set(DRONE4_R0_TARGET)
+        | set(DRONE4_R0_ARENA)
+        | {
+            ("arena", "D3", 1, "upper"),
+            ("collision", "D2/D4", None, ""),
+        }
+    )
     assert _keys(rep) == expected
     got = _amounts(rep)
     for key, amount in {**DRONE4_R0_TARGET, **DRONE4_R0_ARENA}.items():
@@ -184,7 +193,10 @@ def test_omni4_with_builtin_radius():
     assert len(rep.violations) == 36
     got = _amounts(rep)
     # two pairs of discs collide; the tubes' clearance is below 2r = 0.2 m
-    assert {k for k in got if k[0] == "collision"} == {("collision", "R3/R4", None, ""), ("collision", "R1/R4", None, "")}
+    assert {k for k in got if k[0] == "collision"} == {
+        ("collision", "R3/R4", None, ""),
+        ("collision", "R1/R4", None, ""),
+    }
     assert got[("collision", "R3/R4", None, "")] == pytest.approx((8.3108, 0.150799), abs=1e-4)
     assert got[("collision", "R1/R4", None, "")] == pytest.approx((1.0399, 0.108186), abs=1e-4)
     assert rep.worst.kind == "collision" and rep.margin == pytest.approx(-0.150799, abs=1e-6)
@@ -206,10 +218,14 @@ def test_drone4_with_builtin_radius():
     rep = verify(scn, tubes)
     assert len(rep.violations) == 50
     got = _amounts(rep)
-    assert got[("collision", "D2/D4", None, "")] == pytest.approx((7.0503, 0.009096 + 0.1), abs=1e-4)
+    assert got[("collision", "D2/D4", None, "")] == pytest.approx(
+        (7.0503, 0.009096 + 0.1), abs=1e-4
+    )
     # drone 1 clears the wall by only 4.85 mm, less than its 5 cm radius
     (ob,) = [v for v in rep.violations if v.kind == "obstacle"]
     assert ob.agents == ("D1",) and ob.obstacle == 0
-    assert ob.time == pytest.approx(2.7449, abs=1e-3) and ob.amount == pytest.approx(0.0014768, abs=1e-6)
+    assert ob.time == pytest.approx(2.7449, abs=1e-3) and ob.amount == pytest.approx(
+        0.0014768, abs=1e-6
+    )
     assert rep.worst.kind == "collision"
     check_against_dense(scn, tubes, rep)

@@ -11,7 +11,14 @@ import numpy as np
 import pytest
 
 from stt_env.paper import paper_tubes
-from stt_env.plot import check_trajectories, normalised_error, plot_spatial, plot_tubes, save, tube_series
+from stt_env.plot import (
+    check_trajectories,
+    normalised_error,
+    plot_spatial,
+    plot_tubes,
+    save,
+    tube_series,
+)
 from stt_env.scenarios import get_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -84,7 +91,9 @@ def test_bad_inputs_raise_named_errors(tmp_path):
 
 def test_example_plot_tubes_writes_pngs(tmp_path, monkeypatch):
     pytest.importorskip("stt_env.environment")
-    monkeypatch.setattr(sys, "argv", ["plot_tubes.py", str(tmp_path), "--scenarios", "omni4,drone4"])
+    monkeypatch.setattr(
+        sys, "argv", ["plot_tubes.py", str(tmp_path), "--scenarios", "omni4,drone4"]
+    )
     runpy.run_path(str(ROOT / "examples" / "plot_tubes.py"), run_name="__main__")
     for name in ("omni4", "drone4"):
         for kind in ("tubes", "tubes_normalised", "spatial"):

@@ -18,7 +18,9 @@ def test_every_builtin_ships_tubes_that_verify_and_match_its_digest(name):
     assert path.is_file(), f"missing shipped tubes {path}; run `python -m stt_env synth {name}`"
     tubes = TubeSet.from_json(path)
     scenario = get_scenario(name)
-    assert tubes.scenario_digest == scenario.digest(), f"{path} is stale; run `python -m stt_env synth {name}`"
+    assert tubes.scenario_digest == scenario.digest(), (
+        f"{path} is stale; run `python -m stt_env synth {name}`"
+    )
     report = verify(scenario, tubes)
     assert report.ok, report.summary()
     cert = tubes.certificate
@@ -81,7 +83,9 @@ def _not_utf8(path):
     path.write_bytes(b'{"tubes": "\xe9"}')
 
 
-@pytest.mark.parametrize("corrupt", [_corrupt_json, _wrong_digest, _unsafe_tubes, _deeply_nested, _not_utf8])
+@pytest.mark.parametrize(
+    "corrupt", [_corrupt_json, _wrong_digest, _unsafe_tubes, _deeply_nested, _not_utf8]
+)
 def test_corrupt_cache_entries_are_reported_and_rebuilt(corrupt, tmp_path, monkeypatch):
     monkeypatch.setenv("STT_ENV_CACHE", str(tmp_path))
     sc = _small()

@@ -96,10 +96,18 @@ def test_import_and_env_do_not_import_matplotlib(broadphase, pymunk_loaded):
         "e.step({a: [0.0, 0.0, 0.0] for a in e.agents}); "
         "print('matplotlib' in sys.modules, 'pymunk' in sys.modules)"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.split()
     assert out == ["False", pymunk_loaded]  # pymunk only for its broadphase
     out = subprocess.run(
-        [sys.executable, "-c", "import sys, stt_env; print('pymunk' in sys.modules or 'matplotlib' in sys.modules)"],
-        capture_output=True, text=True, check=True,
+        [
+            sys.executable,
+            "-c",
+            "import sys, stt_env; print('pymunk' in sys.modules or 'matplotlib' in sys.modules)",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
     ).stdout.strip()
     assert out == "False"

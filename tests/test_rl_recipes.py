@@ -30,7 +30,9 @@ OMNI4_STEPS = stt_env.parallel_env("omni4").max_cycles  # one omni4 episode, in 
 
 def load_example(name: str):
     """The example script as a module (its ``main`` is what running the script calls)."""
-    spec = importlib.util.spec_from_file_location(f"example_{name}", ROOT / "examples" / f"{name}.py")
+    spec = importlib.util.spec_from_file_location(
+        f"example_{name}", ROOT / "examples" / f"{name}.py"
+    )
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # pickling and dataclasses look modules up by name
     spec.loader.exec_module(module)
@@ -59,14 +61,20 @@ def sent_actions(monkeypatch):
 def assert_in_action_box(sent: list[np.ndarray], scenario: str = "omni4") -> int:
     """All sent actions inside the scenario's action box; returns how many step() calls sent them."""
     assert sent, "no action reached the env"
-    box = stt_env.parallel_env(scenario).action_space(stt_env.parallel_env(scenario).possible_agents[0])
+    box = stt_env.parallel_env(scenario).action_space(
+        stt_env.parallel_env(scenario).possible_agents[0]
+    )
     rows = np.concatenate(sent)
     assert np.isfinite(rows).all()
-    assert (rows >= box.low).all() and (rows <= box.high).all(), (rows.min(axis=0), rows.max(axis=0))
+    assert (rows >= box.low).all() and (rows <= box.high).all(), (
+        rows.min(axis=0),
+        rows.max(axis=0),
+    )
     return len(sent)
 
 
 # -- Stable-Baselines3 ------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def sb3():
@@ -76,7 +84,9 @@ def sb3():
 
 def test_sb3_adapter_rows_are_the_agent_vector_env(sb3):
     """Row b*M+j of the SB3 view is agent j of env b, seeded as SB3's seed() asks; infos per row."""
-    ref_obs, ref_infos = AgentVectorEnv(stt_env.vector_env("omni4", 2), normalize=True).reset(seed=7)
+    ref_obs, ref_infos = AgentVectorEnv(stt_env.vector_env("omni4", 2), normalize=True).reset(
+        seed=7
+    )
     venv = sb3.SB3AgentVecEnv(AgentVectorEnv(stt_env.vector_env("omni4", 2), normalize=True))
     venv.seed(7)
     obs = venv.reset()
@@ -99,15 +109,21 @@ def test_sb3_ppo_on_the_vector_env_keeps_each_episode_verdict(sb3, sent_actions,
     assert set(INFO_FIELDS) <= probe.info_keys and probe.actions_in_bounds
     # 4096 agent-steps over 8 rows = 512 steps each: every row ended exactly one 500-step episode
     assert len(probe.final_infos) == 8
-    space = stt_env.vector.AgentVectorEnv(stt_env.vector_env("omni4", 1), normalize=True).single_observation_space
+    space = stt_env.vector.AgentVectorEnv(
+        stt_env.vector_env("omni4", 1), normalize=True
+    ).single_observation_space
     for info in probe.final_infos:
-        assert info["steps"] == OMNI4_STEPS and info["t"] == pytest.approx(10.0)  # the ended episode's info
+        assert info["steps"] == OMNI4_STEPS and info["t"] == pytest.approx(
+            10.0
+        )  # the ended episode's info
         assert info["TimeLimit.truncated"] is False  # the task's end terminates
         assert space.contains(info["terminal_observation"])
     # VecMonitor's episode records carry the ended episode's verdict, as the final info had it
     episodes = out["episodes"]
     assert len(episodes) == 8 and all(e["l"] == OMNI4_STEPS for e in episodes)
-    assert sorted(e["tras_satisfied"] for e in episodes) == sorted(i["tras_satisfied"] for i in probe.final_infos)
+    assert sorted(e["tras_satisfied"] for e in episodes) == sorted(
+        i["tras_satisfied"] for i in probe.final_infos
+    )
     assert assert_in_action_box(sent_actions) == 4096 // 8
 
 
@@ -119,7 +135,9 @@ def test_sb3_ppo_through_supersuit_runs_with_the_info_contract(sb3, sent_actions
     probe = out["probe"]
     assert set(INFO_FIELDS) <= probe.info_keys and probe.actions_in_bounds
     episodes = out["episodes"]
-    assert len(episodes) == 8 and all(e["l"] == OMNI4_STEPS and np.isfinite(e["r"]) for e in episodes)
+    assert len(episodes) == 8 and all(
+        e["l"] == OMNI4_STEPS and np.isfinite(e["r"]) for e in episodes
+    )
     # SuperSuit merges the next episode's reset info over the final step's (docs/rl.md): the
     # terminal observation survives, the verdict SB3 sees is the reset's
     assert len(probe.final_infos) == 8
@@ -129,6 +147,7 @@ def test_sb3_ppo_through_supersuit_runs_with_the_info_contract(sb3, sent_actions
 
 
 # -- TorchRL ----------------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def trl():
@@ -144,7 +163,9 @@ def test_torchrl_wrapper_passes_check_env_specs_with_one_group(trl, scenario):
 
     agents = stt_env.parallel_env(scenario).possible_agents
     # stt_env's agent names are not name_<int>: TorchRL's default grouping is one group per agent
-    assert PettingZooWrapper(env=stt_env.parallel_env(scenario)).group_map == {a: [a] for a in agents}
+    assert PettingZooWrapper(env=stt_env.parallel_env(scenario)).group_map == {
+        a: [a] for a in agents
+    }
     env = trl.make_env(scenario, seed=0)
     assert env.group_map == {"agents": agents}
     check_env_specs(env)
@@ -153,7 +174,10 @@ def test_torchrl_wrapper_passes_check_env_specs_with_one_group(trl, scenario):
     assert all(info_spec[k].shape == (len(agents),) for k in INFO_FIELDS)
     td = env.reset()
     obs = td["agents", "observation"]
-    assert obs.shape == (len(agents), stt_env.parallel_env(scenario).observation_space(agents[0]).shape[0])
+    assert obs.shape == (
+        len(agents),
+        stt_env.parallel_env(scenario).observation_space(agents[0]).shape[0],
+    )
     assert obs.abs().max() <= 1.0 + 1e-6  # ObservationNorm maps the bounds onto [-1, 1]
 
 
@@ -170,17 +194,30 @@ def test_torchrl_ppo_shares_one_policy_and_sees_the_infos(trl, sent_actions, cap
     for module, n_out in ((policy, 2 * 3), (critic, 1)):
         mlps = [m for m in module.modules() if isinstance(m, MultiAgentMLP)]
         assert len(mlps) == 1 and mlps[0].share_params and mlps[0].n_agents == 4
-        single = MultiAgentMLP(n_agent_inputs=24, n_agent_outputs=n_out, n_agents=1, centralized=False,
-                               share_params=True, depth=2, num_cells=64, activation_class=torch.nn.Tanh)
-        assert sum(p.numel() for p in module.parameters()) == sum(p.numel() for p in single.parameters())
+        single = MultiAgentMLP(
+            n_agent_inputs=24,
+            n_agent_outputs=n_out,
+            n_agents=1,
+            centralized=False,
+            share_params=True,
+            depth=2,
+            num_cells=64,
+            activation_class=torch.nn.Tanh,
+        )
+        assert sum(p.numel() for p in module.parameters()) == sum(
+            p.numel() for p in single.parameters()
+        )
     assert out["info_keys"] == set(INFO_FIELDS) and out["actions_in_bounds"]
     # two batches of one episode each: two episode ends, each with a verdict per agent
     assert len(out["episodes"]) == 2 and all(len(tras) == 4 for _, tras in out["episodes"])
     assert len(out["log"]) == 2 and all(np.isfinite(row["loss_critic"]) for row in out["log"])
-    assert assert_in_action_box(sent_actions) >= 2 * OMNI4_STEPS  # (and check_env_specs' short rollout)
+    assert (
+        assert_in_action_box(sent_actions) >= 2 * OMNI4_STEPS
+    )  # (and check_env_specs' short rollout)
 
 
 # -- RLlib ------------------------------------------------------------------------------------
+
 
 def test_rllib_ppo_maps_every_agent_to_one_module(sent_actions, capsys):
     pytest.importorskip("ray.rllib")

@@ -37,17 +37,25 @@ def test_make_test_rl_installs_a_torch_the_rl_extra_keeps():
     torch = _requirement(_project()["project"]["optional-dependencies"]["rl"], "torch")
     assert torch.specifier.contains(version) and torch.specifier.contains(f"{version}+cpu")
     major, minor = (int(x) for x in version.split(".")[:2])
-    assert not torch.specifier.contains(f"{major}.{minor + 1}.0"), "the extra must not let pip pick a newer torch"
+    assert not torch.specifier.contains(f"{major}.{minor + 1}.0"), (
+        "the extra must not let pip pick a newer torch"
+    )
     # the venv of make test-rl is its own, installed torch first, then the extra with the tests
-    recipe = makefile[makefile.index("$(RL_STAMP): pyproject.toml"):makefile.index("test-rl: $(RL_STAMP)")]
+    recipe = makefile[
+        makefile.index("$(RL_STAMP): pyproject.toml") : makefile.index("test-rl: $(RL_STAMP)")
+    ]
     assert recipe.index("'$(TORCH)'\n") < recipe.index("-e '.[test,rl]'")
-    assert "RL_VENV := .venv-rl" in makefile and ".venv-rl/" in (ROOT / ".gitignore").read_text(encoding="utf-8")
+    assert "RL_VENV := .venv-rl" in makefile and ".venv-rl/" in (ROOT / ".gitignore").read_text(
+        encoding="utf-8"
+    )
 
 
 def test_rllib_gymnasium_pin_is_inside_the_core_requirement():
     gymnasium = _requirement(_project()["project"]["dependencies"], "gymnasium")
     assert gymnasium.specifier.contains(RAY_GYMNASIUM_PIN)
-    assert not gymnasium.specifier.contains("1.0.0")  # stt_env.vector needs gymnasium.vector.AutoresetMode
+    assert not gymnasium.specifier.contains(
+        "1.0.0"
+    )  # stt_env.vector needs gymnasium.vector.AutoresetMode
 
 
 def test_the_rl_marker_is_registered():

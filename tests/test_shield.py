@@ -7,15 +7,13 @@ import pickle
 
 import numpy as np
 import pytest
+from env_fixtures import assert_batch_matches_singles
 from pettingzoo.test import parallel_api_test
 
 import stt_env
 from stt_env.evaluation import resolve_policy, run_episode
 from stt_env.scenarios import get_scenario
 from stt_env.shield_wrapper import ShieldWrapper, shield_env
-
-from env_fixtures import assert_batch_matches_singles
-from stt_env.stt_law import funnel_width
 from stt_env.shielding import (
     SHIELD_SETTINGS,
     Shield,
@@ -26,6 +24,7 @@ from stt_env.shielding import (
     smoothstep,
     tube_distance,
 )
+from stt_env.stt_law import funnel_width
 
 
 def started(name, policy, seed, agent):
@@ -50,7 +49,10 @@ def test_smoothstep_is_a_c1_step():
     z = np.array([-1.0, 0.0, 0.5, 1.0, 2.0])
     assert smoothstep(z).tolist() == [0.0, 0.0, 0.5, 1.0, 1.0]
     h = 1e-6
-    assert abs((smoothstep(h) - smoothstep(0.0)) / h) < 1e-5 and abs((smoothstep(1.0) - smoothstep(1 - h)) / h) < 1e-5
+    assert (
+        abs((smoothstep(h) - smoothstep(0.0)) / h) < 1e-5
+        and abs((smoothstep(1.0) - smoothstep(1 - h)) / h) < 1e-5
+    )
 
 
 def test_weight_is_one_deep_inside_and_zero_in_the_layer():
@@ -68,7 +70,9 @@ def test_weight_is_one_deep_inside_and_zero_in_the_layer():
     half = e >= 0
     assert np.all(np.diff(w[half]) <= 0)  # monotone towards the face
     # min_layer (m) widens the layer where the tube is narrow
-    assert layer_weight(np.array([[0.05]]), np.array([[0.1]]), 0.0, 0.5, min_layer=0.06).item() == 0.0
+    assert (
+        layer_weight(np.array([[0.05]]), np.array([[0.1]]), 0.0, 0.5, min_layer=0.06).item() == 0.0
+    )
     assert layer_weight(np.array([[-0.01]]), np.array([[0.1]]), 0.0, 0.5).item() == 0.0  # outside
 
 
@@ -84,7 +88,9 @@ def test_blend_works_over_leading_axes():
         assert np.array_equal(w[b], layer_weight(*tube_distance(x[b], lo[b], hi[b]), 0.3, 0.3))
     a_pi, a_stt = rng.uniform(-3, 3, (B, M, k)), rng.uniform(-1, 1, (B, M, k))
     low, high = -np.ones(k) * 2, np.ones(k) * 2
-    assert np.array_equal(blend_actions(a_pi, a_stt, np.ones((B, M)), low, high), np.clip(a_pi, low, high))
+    assert np.array_equal(
+        blend_actions(a_pi, a_stt, np.ones((B, M)), low, high), np.clip(a_pi, low, high)
+    )
     assert np.array_equal(blend_actions(a_pi, a_stt, np.zeros((B, M)), low, high), a_stt)
     wk = rng.uniform(0, 1, (B, M, k))
     # the policy's action is saturated before the blend
@@ -97,18 +103,21 @@ def test_blend_works_over_leading_axes():
 
 
 # -- settings -------------------------------------------------------------------------------
-@pytest.mark.parametrize("settings, text", [
-    ({"layer": 1.5}, "layer must be < 1"),
-    ({"layer": -0.1}, "-0.1"),
-    ({"blend": 0.0}, "blend must be > 0"),
-    ({"layer": 0.6, "blend": 0.6}, "layer + blend must be <= 1, got 0.6 + 0.6"),
-    ({"min_layer": "wide"}, "'wide'"),
-    ({"min_layer": math.nan}, "nan"),
-    ({"heading_blend": 1.0}, "heading_blend must be in (0, heading_limit"),
-    ({"funnel_blend": 0.0}, "funnel_blend must be > 0"),
-    ({"tol": "x"}, "tol must be a number, got 'x'"),
-    ({"braking": 1.5}, "braking must be in (0, 1]"),
-])
+@pytest.mark.parametrize(
+    "settings, text",
+    [
+        ({"layer": 1.5}, "layer must be < 1"),
+        ({"layer": -0.1}, "-0.1"),
+        ({"blend": 0.0}, "blend must be > 0"),
+        ({"layer": 0.6, "blend": 0.6}, "layer + blend must be <= 1, got 0.6 + 0.6"),
+        ({"min_layer": "wide"}, "'wide'"),
+        ({"min_layer": math.nan}, "nan"),
+        ({"heading_blend": 1.0}, "heading_blend must be in (0, heading_limit"),
+        ({"funnel_blend": 0.0}, "funnel_blend must be > 0"),
+        ({"tol": "x"}, "tol must be a number, got 'x'"),
+        ({"braking": 1.5}, "braking must be in (0, 1]"),
+    ],
+)
 def test_bad_settings_raise_value_error_naming_the_value(settings, text):
     with pytest.raises(ValueError) as exc:
         stt_env.shield("random", **settings)
@@ -144,7 +153,10 @@ def test_shielded_random_stays_in_tube_and_reaches(name):
     # drone4 seed 7: D3 left its tube by 0.3 mm at t = 0.4 s before the layer held the braking distance
     for seed in [0, 1, 2, 3, 4] + ([7] if name == "drone4" else []):
         rec, sh = episode(name, stt_env.evaluation.resolve_policy("random")(), seed)
-        assert rec.error is None and rec.out_of_tube_step_share == 0.0 and rec.tras_success, (seed, rec)
+        assert rec.error is None and rec.out_of_tube_step_share == 0.0 and rec.tras_success, (
+            seed,
+            rec,
+        )
         assert 0 < sh.stats["changed"] <= sh.stats["agent_steps"]
 
 
@@ -183,7 +195,9 @@ def test_the_shield_reads_the_laws_r2_and_funnel_which_reproduce_the_stt_action(
         cap = g["r2_cap"] * np.sqrt(5.0 * w)
         r2 = np.clip(r2, -cap, cap) + g["feedforward"] * 0.5 * (dlo + dhi)
         np.testing.assert_allclose(law["r2"][0], r2, rtol=1e-12, atol=1e-12)
-        if p is None:  # the funnel's p from the first sight: gamma_2(0) = max(p_ratio |v - r_2|, p_min)
+        if (
+            p is None
+        ):  # the funnel's p from the first sight: gamma_2(0) = max(p_ratio |v - r_2|, p_min)
             p = np.maximum(g["p_ratio"] * np.abs(v - r2), g["p_min"])
         g2 = (p - g["q"]) * np.exp(-g["mu"] * t) + g["q"]
         np.testing.assert_allclose(law["gamma_v"][0], g2, rtol=1e-12)
@@ -222,9 +236,28 @@ def test_shield_prefix_resolves_and_pickles():
 def test_cli_compare_takes_a_shielded_policy(capsys, tmp_path):
     from stt_env.cli import main
 
-    assert main(["compare", "omni4", "--episodes", "1", "--policies", "shield:go_to_goal", "--no-figures",
-                 "--quiet", "--out", str(tmp_path)]) == 0
-    row = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("| shield:go_to_goal"))
+    assert (
+        main(
+            [
+                "compare",
+                "omni4",
+                "--episodes",
+                "1",
+                "--policies",
+                "shield:go_to_goal",
+                "--no-figures",
+                "--quiet",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
+    row = next(
+        line
+        for line in capsys.readouterr().out.splitlines()
+        if line.startswith("| shield:go_to_goal")
+    )
     assert "| shield:go_to_goal | 100% |" in row and "| 0.0% |" in row
 
 
@@ -262,7 +295,9 @@ def test_wrapper_reports_the_shielded_action_and_rejects_bad_input():
     obs, _ = env.reset(seed=0)
     actions = {a: np.full(3, 5.0, np.float32) for a in env.agents}
     _, _, _, _, infos = env.step(actions)
-    assert infos["D1"]["shield_intervened"] and not np.array_equal(infos["D1"]["action"], actions["D1"])
+    assert infos["D1"]["shield_intervened"] and not np.array_equal(
+        infos["D1"]["action"], actions["D1"]
+    )
     with pytest.raises(ValueError, match="agent 'D1'"):
         env.step({"D1": np.array([np.nan, 0, 0])})
     with pytest.raises(KeyError, match="'X'"):
@@ -280,8 +315,14 @@ def test_example_writes_the_shield_figure(tmp_path):
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    proc = subprocess.run([sys.executable, str(root / "examples" / "shielded_policy.py"), "--out", str(tmp_path)],
-                          cwd=root, env=dict(os.environ, MPLBACKEND="Agg"), capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, str(root / "examples" / "shielded_policy.py"), "--out", str(tmp_path)],
+        cwd=root,
+        env=dict(os.environ, MPLBACKEND="Agg"),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "T-RAS satisfied, 0 tube violations" in proc.stdout
     assert (tmp_path / "shield_omni4_go_to_goal.png").read_bytes()[:4] == b"\x89PNG"
@@ -295,7 +336,9 @@ def test_shield_on_the_vector_env_equals_the_single_env_path(name, policy):
     def in_tube(infos):
         assert infos["in_tube"].all()
 
-    assert_batch_matches_singles(name, shield(policy), lambda: shield(policy), seed=2, on_step=in_tube)
+    assert_batch_matches_singles(
+        name, shield(policy), lambda: shield(policy), seed=2, on_step=in_tube
+    )
     one = stt_env.evaluate(f"shield:{policy}", name, episodes=2, seed=5)
     many = stt_env.evaluate(f"shield:{policy}", name, episodes=2, seed=5, num_envs=2)
     assert [r.to_dict() for r in one.records] == [r.to_dict() for r in many.records]
@@ -304,8 +347,9 @@ def test_shield_on_the_vector_env_equals_the_single_env_path(name, policy):
 def test_vector_shield_wrapper_keeps_random_actions_in_the_tubes():
     from stt_env.shield_wrapper import VectorShieldWrapper
 
-    venv = VectorShieldWrapper(stt_env.vector_env("omni4_dynamic", 4, seed=3), learn_from="raw",
-                               intervention_penalty=0.1)
+    venv = VectorShieldWrapper(
+        stt_env.vector_env("omni4_dynamic", 4, seed=3), learn_from="raw", intervention_penalty=0.1
+    )
     obs, _ = venv.reset()
     rng = np.random.default_rng(0)
     high = venv.single_action_space.high
@@ -335,7 +379,12 @@ def test_an_unbounded_hostile_policy_is_saturated_before_the_blend_at_large_dist
     for seed in (6, 9):
         stt = run_episode(env, stt_env.STTController(), sc, seed, seed).out_of_tube_step_share
         for hostile in (bench.VelocityPusher(), bench.NeighbourPusher()):
-            assert run_episode(env, stt_env.shield(hostile), sc, seed, seed).out_of_tube_step_share <= stt, (seed, hostile)
+            assert (
+                run_episode(env, stt_env.shield(hostile), sc, seed, seed).out_of_tube_step_share
+                <= stt
+            ), (seed, hostile)
     low, high = -np.ones(3), np.ones(3)
-    assert np.array_equal(blend_actions(np.full((1, 3), 1e6), np.zeros((1, 3)), np.full(1, 0.01), low, high),
-                          np.full((1, 3), 0.01))
+    assert np.array_equal(
+        blend_actions(np.full((1, 3), 1e6), np.zeros((1, 3)), np.full(1, 0.01), low, high),
+        np.full((1, 3), 0.01),
+    )

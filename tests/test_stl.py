@@ -18,7 +18,9 @@ from stt_env.stl.tube_check import check_clause
 from stt_env.tubes import Tube
 from stt_env.verification import verify
 
-B = lambda lo, hi: {"lo": list(lo), "hi": list(hi)}
+def B(lo, hi):
+    """A box as scenario JSON."""
+    return {"lo": list(lo), "hi": list(hi)}
 
 #: One spec per clause kind (2-D, 5 m arena, 10 s), all feasible from the start box below.
 KIND_SPECS = {
@@ -316,12 +318,18 @@ def test_unreachable_window_named_before_any_solve():
 def test_walled_off_either_named_before_any_solve():
     from stt_env.synthesis import InfeasibleSpecError, synthesize
 
-    ring = [B((1.6, 1.6), (3.4, 1.8)), B((1.6, 3.2), (3.4, 3.4)), B((1.6, 1.6), (1.8, 3.4)),
-            B((3.2, 1.6), (3.4, 3.4))]  # a closed room around [1.8, 3.2]^2
+    ring = [
+        B((1.6, 1.6), (3.4, 1.8)),
+        B((1.6, 3.2), (3.4, 3.4)),
+        B((1.6, 1.6), (1.8, 3.4)),
+        B((3.2, 1.6), (3.4, 3.4)),
+    ]  # a closed room around [1.8, 3.2]^2
     inside = {"reach": B((2.2, 2.2), (2.8, 2.8)), "within": [2.0, 8.0]}
     far = {"reach": B((4.0, 0.2), (4.8, 1.0)), "within": [0.5, 1.0]}
     sc = _scenario([{"either": [inside, far]}], obstacles=ring)
-    with pytest.raises(InfeasibleSpecError, match=r"spec\[0\] either: every branch: static unsafe") as exc:
+    with pytest.raises(
+        InfeasibleSpecError, match=r"spec\[0\] either: every branch: static unsafe"
+    ) as exc:
         synthesize(sc)
     assert exc.value.conflicts == ["A spec[0]"]
 

@@ -111,11 +111,24 @@ def test_the_shield_works_on_stl_tubes_unchanged(entry):
     e = SUITE.entry(entry)
     tubes = e.tubes(check=False)
     for policy, expect in (("go_to_goal", False), ("shield:go_to_goal", True)):
-        res = evaluate(policy, e.scenario, episodes=2, seed=e.seed, num_envs=2,
-                       record_trajectories=True, tubes=tubes, **e.env)
+        res = evaluate(
+            policy,
+            e.scenario,
+            episodes=2,
+            seed=e.seed,
+            num_envs=2,
+            record_trajectories=True,
+            tubes=tubes,
+            **e.env,
+        )
         for rec in res.records:
             t = np.arange(rec.trajectory.shape[0]) * e.scenario.dt
-            ok = rec.collisions == 0 and rec.unsafe_steps == 0 and all(
-                stl.verdict(stl.agent_clauses(e.scenario, a.name), t, rec.trajectory[:, j])
-                for j, a in enumerate(e.scenario.agents))
+            ok = (
+                rec.collisions == 0
+                and rec.unsafe_steps == 0
+                and all(
+                    stl.verdict(stl.agent_clauses(e.scenario, a.name), t, rec.trajectory[:, j])
+                    for j, a in enumerate(e.scenario.agents)
+                )
+            )
             assert ok == expect, (policy, rec.seed)

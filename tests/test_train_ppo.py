@@ -24,7 +24,9 @@ def test_gae_with_lambda_one_is_the_discounted_return_cut_at_episode_ends():
     r, v, nv = rng.normal(size=(3, T, N))
     d = np.zeros((T, N))
     d[2, 0] = d[5, 1] = 1.0  # episode ends after steps 2 (row 0) and 5 (row 1)
-    nv[:-1] = np.where(d[:-1] > 0, nv[:-1], v[1:])  # as in a rollout: V(s_{t+1}) is the next step's value
+    nv[:-1] = np.where(
+        d[:-1] > 0, nv[:-1], v[1:]
+    )  # as in a rollout: V(s_{t+1}) is the next step's value
     adv, ret = g.gae(r, v, nv, d, gamma, 1.0)
     for n in range(N):
         for t in range(T):

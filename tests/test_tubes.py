@@ -68,7 +68,9 @@ def test_power_coefficients_round_trip(tube):
     np.testing.assert_allclose(hi, _padded(UPPER, 3), atol=1e-12)
     # the stored Bernstein coefficients are the power form converted on s = t / T
     scale = T ** np.arange(4)
-    np.testing.assert_allclose(tube.lower, B.power_to_bernstein(_padded(LOWER, 3) * scale), atol=1e-12)
+    np.testing.assert_allclose(
+        tube.lower, B.power_to_bernstein(_padded(LOWER, 3) * scale), atol=1e-12
+    )
 
 
 def test_contains(tube):
@@ -137,7 +139,12 @@ def _tube_set(seed: int = 0) -> TubeSet:
     return TubeSet(
         {f"a{k}": _random_tube(seed + k, dim=3, degree=5, horizon=20.0) for k in range(3)},
         scenario_digest="0123abcd",
-        certificate={"backend": "test", "degree": 5, "solve_time": 0.1 + 0.2, "nested": {"ok": True}},
+        certificate={
+            "backend": "test",
+            "degree": 5,
+            "solve_time": 0.1 + 0.2,
+            "nested": {"ok": True},
+        },
     )
 
 
@@ -159,7 +166,9 @@ def test_json_round_trip_is_bit_exact(tmp_path):
 
 
 def test_json_certificate_with_numpy_values():
-    ts = TubeSet({"a": _random_tube(1)}, certificate={"margin": np.float64(0.25), "widths": np.ones(2)})
+    ts = TubeSet(
+        {"a": _random_tube(1)}, certificate={"margin": np.float64(0.25), "widths": np.ones(2)}
+    )
     back = TubeSet.from_json(ts.to_json())
     assert back.certificate == {"margin": 0.25, "widths": [1.0, 1.0]}
 
@@ -188,21 +197,45 @@ def _bad(mutate):
         ("[1, 2]", "'tubes' object"),
         (_bad(lambda d: d.pop("tubes")), "'tubes' object"),
         (_bad(lambda d: d.update(format="other/2")), "format 'other/2'"),
-        (_bad(lambda d: d["tubes"]["a1"].pop("horizon")), r"tubes\['a1'\] is missing key\(s\) \['horizon'\]"),
-        (_bad(lambda d: d["tubes"]["a2"].pop("upper")), r"tubes\['a2'\] is missing key\(s\) \['upper'\]"),
+        (
+            _bad(lambda d: d["tubes"]["a1"].pop("horizon")),
+            r"tubes\['a1'\] is missing key\(s\) \['horizon'\]",
+        ),
+        (
+            _bad(lambda d: d["tubes"]["a2"].pop("upper")),
+            r"tubes\['a2'\] is missing key\(s\) \['upper'\]",
+        ),
         (_bad(lambda d: d["tubes"].update(a0=3)), r"tubes\['a0'\] must be an object"),
         # as strict as scenario JSON (issue 21 item 19): no strings or bools for numbers, no unknown keys
-        (_bad(lambda d: d["tubes"]["a0"].update(horizon="10")), r"tubes\['a0'\]\.horizon must be a number"),
-        (_bad(lambda d: d["tubes"]["a0"].update(horizon=True)), r"tubes\['a0'\]\.horizon must be a number"),
-        (_bad(lambda d: d["tubes"]["a0"]["lower"][0].__setitem__(0, "4.5")), r"tubes\['a0'\]\.lower\[0\]\[0\]"),
-        (_bad(lambda d: d["tubes"]["a0"]["upper"][1].__setitem__(1, False)), r"tubes\['a0'\]\.upper\[1\]\[1\]"),
-        (_bad(lambda d: d["tubes"]["a0"].update(colour=1)), r"tubes\['a0'\] has unknown key\(s\) \['colour'\]"),
+        (
+            _bad(lambda d: d["tubes"]["a0"].update(horizon="10")),
+            r"tubes\['a0'\]\.horizon must be a number",
+        ),
+        (
+            _bad(lambda d: d["tubes"]["a0"].update(horizon=True)),
+            r"tubes\['a0'\]\.horizon must be a number",
+        ),
+        (
+            _bad(lambda d: d["tubes"]["a0"]["lower"][0].__setitem__(0, "4.5")),
+            r"tubes\['a0'\]\.lower\[0\]\[0\]",
+        ),
+        (
+            _bad(lambda d: d["tubes"]["a0"]["upper"][1].__setitem__(1, False)),
+            r"tubes\['a0'\]\.upper\[1\]\[1\]",
+        ),
+        (
+            _bad(lambda d: d["tubes"]["a0"].update(colour=1)),
+            r"tubes\['a0'\] has unknown key\(s\) \['colour'\]",
+        ),
         (_bad(lambda d: d.update(extra=1)), r"unknown key\(s\) \['extra'\]"),
         # degree caps (item 13): a clear ValueError, not OverflowError, and before any work
         (_bad(lambda d: d["tubes"]["a0"].update(lower=[[0.0] * 1100] * 2)), r"degree 1099.*<= 200"),
         (_bad(lambda d: d["tubes"]["a0"].update(lower=[[1, 2], [3]])), r"tubes\['a0'\]"),
         (_bad(lambda d: d["tubes"]["a0"].update(lower="abc")), r"tubes\['a0'\]"),
-        (_bad(lambda d: d["tubes"]["a0"].update(horizon=-1)), r"tubes\['a0'\]: Tube.horizon must be > 0"),
+        (
+            _bad(lambda d: d["tubes"]["a0"].update(horizon=-1)),
+            r"tubes\['a0'\]: Tube.horizon must be > 0",
+        ),
         (_bad(lambda d: d["tubes"]["a0"].update(horizon=None)), r"tubes\['a0'\]"),
         (_bad(lambda d: d["tubes"]["a0"].update(horizon=5.0)), "share horizon"),
         (_bad(lambda d: d.update(tubes={})), "at least one tube"),
@@ -266,7 +299,9 @@ def _exact_bernstein(coeffs, s):
     from math import comb
 
     n, s = len(coeffs) - 1, Fraction(s)
-    return float(sum(Fraction(b) * comb(n, k) * s**k * (1 - s) ** (n - k) for k, b in enumerate(coeffs)))
+    return float(
+        sum(Fraction(b) * comb(n, k) * s**k * (1 - s) ** (n - k) for k, b in enumerate(coeffs))
+    )
 
 
 @pytest.mark.parametrize("degree", [3, 10, 16, 24])
@@ -280,7 +315,9 @@ def test_high_degree_evaluation_is_accurate(degree):
     for k, tk in enumerate(t):
         for i in range(2):
             assert got_lo[k, i] == pytest.approx(_exact_bernstein(lo[i], tk / 10.0), abs=1e-11)
-            assert got_hi[k, i] == pytest.approx(_exact_bernstein(lo[i] + 1.0, tk / 10.0), abs=1e-11)
+            assert got_hi[k, i] == pytest.approx(
+                _exact_bernstein(lo[i] + 1.0, tk / 10.0), abs=1e-11
+            )
     d = B.derivative(lo) / 10.0
     dlo, _ = tube.derivative(t)
     for k, tk in enumerate(t):
@@ -304,10 +341,17 @@ def test_from_json_is_strict_and_names_the_problem(tmp_path):
 def test_bounds_grid_rows_equal_bounds_bit_for_bit(constant):
     """The batch evaluation (B times at once, any B) gives exactly the per-time values."""
     if constant:
-        ts = TubeSet({"a": Tube([[0.0], [1.0]], [[1.0], [2.0]], 5.0), "b": Tube([[2.0], [3.0]], [[2.5], [3.5]], 5.0)})
+        ts = TubeSet(
+            {
+                "a": Tube([[0.0], [1.0]], [[1.0], [2.0]], 5.0),
+                "b": Tube([[2.0], [3.0]], [[2.5], [3.5]], 5.0),
+            }
+        )
     else:
         ts = _tube_set()
-    times = np.concatenate([[-2.0, 0.0], np.random.default_rng(0).uniform(0.0, ts.horizon, 50), [ts.horizon, 40.0]])
+    times = np.concatenate(
+        [[-2.0, 0.0], np.random.default_rng(0).uniform(0.0, ts.horizon, 50), [ts.horizon, 40.0]]
+    )
     rows = np.arange(len(ts))[::-1]
     for sel in (None, rows):
         lo, hi = ts.bounds_grid(times, sel)

@@ -8,12 +8,11 @@ import pickle
 import gymnasium
 import numpy as np
 import pytest
+from env_fixtures import assert_batch_matches_singles
 
 import stt_env
 from stt_env.controller import STTController
 from stt_env.vector import AgentVectorEnv
-
-from env_fixtures import assert_batch_matches_singles
 
 BUILTINS = ["omni4", "omni4_dynamic", "drone4"]
 
@@ -27,7 +26,9 @@ def crowding_actions(venv, rng):
     pull = 3.0 * (venv.scenario.arena.center - core.positions)
     if core.headings is not None:  # world -> body frame
         c, s = np.cos(core.headings), np.sin(core.headings)
-        pull = np.stack([c * pull[..., 0] + s * pull[..., 1], -s * pull[..., 0] + c * pull[..., 1]], axis=-1)
+        pull = np.stack(
+            [c * pull[..., 0] + s * pull[..., 1], -s * pull[..., 0] + c * pull[..., 1]], axis=-1
+        )
     a[..., : pull.shape[-1]] += pull
     return a
 
@@ -48,10 +49,14 @@ def test_sub_env_b_seeded_k_is_parallel_env_seeded_k_plus_b(name):
         actions = crowding_actions(venv, rng)
         obs, rew, term, trunc, infos = venv.step(actions)
         for b, env in enumerate(envs):
-            o, r, te, tr, i = env.step({a: actions[b, j] for j, a in enumerate(env.possible_agents)})
+            o, r, te, tr, i = env.step(
+                {a: actions[b, j] for j, a in enumerate(env.possible_agents)}
+            )
             if tr[env.possible_agents[0]] or te[env.possible_agents[0]]:
                 assert infos["_final"][b]
-                np.testing.assert_array_equal(np.stack([o[a] for a in env.possible_agents]), infos["final_obs"][b])
+                np.testing.assert_array_equal(
+                    np.stack([o[a] for a in env.possible_agents]), infos["final_obs"][b]
+                )
                 o, _ = env.reset()  # continues its generator, as the autoreset does
             np.testing.assert_array_equal(np.stack([o[a] for a in env.possible_agents]), obs[b])
             np.testing.assert_array_equal([r[a] for a in env.possible_agents], rew[b])
@@ -60,7 +65,11 @@ def test_sub_env_b_seeded_k_is_parallel_env_seeded_k_plus_b(name):
             for key, values in infos.items():
                 if key in ("final_obs", "_final"):
                     continue
-                assert [i[a][key] for a in env.possible_agents] == values[b].tolist(), (key, step, b)
+                assert [i[a][key] for a in env.possible_agents] == values[b].tolist(), (
+                    key,
+                    step,
+                    b,
+                )
         contacts += int(np.count_nonzero(infos["contact"]))
         agent_contacts += int(np.count_nonzero(infos["contact"] == 4))
     assert contacts > 200 and agent_contacts > 5, (contacts, agent_contacts)
@@ -78,7 +87,9 @@ def test_stt_controller_keeps_every_agent_in_its_tube_on_256_envs(name):
     for _ in range(venv.max_cycles):
         obs, rew, term, trunc, infos = venv.step(ctl.act_batch(obs, episode_start=start))
         start = term[:, 0]
-        assert infos["in_tube"].all(), f"{np.count_nonzero(~infos['in_tube'])} agent-steps out of tube"
+        assert infos["in_tube"].all(), (
+            f"{np.count_nonzero(~infos['in_tube'])} agent-steps out of tube"
+        )
         assert not infos["contact"].any() and not infos["unsafe"].any()
         tras = infos["tras_satisfied"]
     assert term.all() and not trunc.any() and tras.all()  # the task's end is a termination
@@ -176,12 +187,18 @@ def test_agent_vector_env_is_a_gymnasium_vector_env():
     obs, infos = venv.reset(seed=0)
     assert obs.shape == (12, venv.single_observation_space.shape[0]) and obs.dtype == np.float32
     assert venv.observation_space.contains(obs)
-    assert np.all(np.isfinite(venv.single_observation_space.low)) and np.all(np.isfinite(venv.single_observation_space.high))
+    assert np.all(np.isfinite(venv.single_observation_space.low)) and np.all(
+        np.isfinite(venv.single_observation_space.high)
+    )
     for step in range(4):
         obs, rew, term, trunc, infos = venv.step(venv.action_space.sample())
-        assert rew.shape == term.shape == trunc.shape == (12,) and infos["tube_margin"].shape == (12,)
+        assert rew.shape == term.shape == trunc.shape == (12,) and infos["tube_margin"].shape == (
+            12,
+        )
     assert trunc.all() and infos["_final"].all() and infos["final_obs"].shape == obs.shape
-    assert np.all(infos["steps"] == 4) and np.all(obs[:, venv.venv.core.layout["time"]] == 0.0)  # new episodes
+    assert np.all(infos["steps"] == 4) and np.all(
+        obs[:, venv.venv.core.layout["time"]] == 0.0
+    )  # new episodes
 
 
 def test_evaluate_on_the_vector_env_gives_the_single_env_records():
@@ -195,10 +212,17 @@ def test_evaluate_on_the_vector_env_gives_the_single_env_records():
 
 def test_any_baseline_runs_on_the_vector_env_as_on_single_envs():
     from stt_env.baselines import PotentialField
+
     from stt_env.policy import PerEnvPolicy
 
-    assert_batch_matches_singles("omni4_dynamic", PerEnvPolicy(PotentialField), PotentialField, num_envs=2, seed=8,
-                                 disturbance="none")
+    assert_batch_matches_singles(
+        "omni4_dynamic",
+        PerEnvPolicy(PotentialField),
+        PotentialField,
+        num_envs=2,
+        seed=8,
+        disturbance="none",
+    )
 
 
 def test_agent_vector_env_can_normalise_observations_to_unit_bounds():
@@ -207,7 +231,9 @@ def test_agent_vector_env_can_normalise_observations_to_unit_bounds():
     o_raw, _ = raw.reset(seed=1)
     o_unit, _ = unit.reset(seed=1)
     space = raw.single_observation_space
-    assert np.all(unit.single_observation_space.low == -1) and np.all(unit.single_observation_space.high == 1)
+    assert np.all(unit.single_observation_space.low == -1) and np.all(
+        unit.single_observation_space.high == 1
+    )
     assert unit.observation_space.contains(o_unit)
     expected = 2 * (o_raw.astype(float) - space.low) / (space.high - space.low) - 1
     np.testing.assert_allclose(o_unit, expected, atol=1e-5)

@@ -25,7 +25,9 @@ NE = Box((4.5, 4.5), (5.5, 5.5))
 
 
 def _scenario(agents, obstacles=(), r=0.0, min_width=0.1) -> Scenario:
-    return Scenario("test", "omni", ARENA, T, 0.02, tuple(agents), tuple(obstacles), r, min_width, 0.0)
+    return Scenario(
+        "test", "omni", ARENA, T, 0.02, tuple(agents), tuple(obstacles), r, min_width, 0.0
+    )
 
 
 def _line(lo0, hi0, lo1, hi1, horizon=T) -> Tube:
@@ -35,7 +37,9 @@ def _line(lo0, hi0, lo1, hi1, horizon=T) -> Tube:
 
 def _diag() -> Tube:
     """Centre (1,1) -> (5,5) at 0.4 m/s per axis, half-width 0.2."""
-    return _line(np.array([0.8, 0.8]), np.array([1.2, 1.2]), np.array([4.8, 4.8]), np.array([5.2, 5.2]))
+    return _line(
+        np.array([0.8, 0.8]), np.array([1.2, 1.2]), np.array([4.8, 4.8]), np.array([5.2, 5.2])
+    )
 
 
 # -- exact cases ------------------------------------------------------------------------
@@ -50,7 +54,9 @@ def test_clean_tube_passes_with_exact_margin():
 
 
 def test_start_and_target_violations():
-    shifted = _line(np.array([0.4, 0.8]), np.array([0.8, 1.2]), np.array([4.4, 4.8]), np.array([4.8, 5.2]))
+    shifted = _line(
+        np.array([0.4, 0.8]), np.array([0.8, 1.2]), np.array([4.4, 4.8]), np.array([4.8, 5.2])
+    )
     rep = verify(_scenario([AgentSpec("a", SW, NE)]), {"a": shifted})
     got = {(v.kind, v.dim, v.side): (v.time, v.amount) for v in rep.violations}
     assert set(got) == {("start", 0, "lower"), ("target", 0, "lower")}
@@ -109,7 +115,9 @@ def test_moving_obstacle_with_active_window(active, expect):
         assert rep.ok, rep.summary()
     else:
         (v,) = obs
-        assert v.time == pytest.approx(expect[0], abs=1e-4) and v.amount == pytest.approx(expect[1], abs=1e-9)
+        assert v.time == pytest.approx(expect[0], abs=1e-4) and v.amount == pytest.approx(
+            expect[1], abs=1e-9
+        )
 
 
 def test_moving_obstacle_against_a_constant_tube():
@@ -125,11 +133,15 @@ def test_moving_obstacle_against_a_constant_tube():
 @pytest.mark.parametrize("r", [0.0, 0.05])
 def test_collision_of_crossing_tubes(r):
     a = _diag()
-    b = _line(np.array([4.8, 0.6]), np.array([5.2, 1.4]), np.array([0.8, 4.6]), np.array([1.2, 5.4]))
+    b = _line(
+        np.array([4.8, 0.6]), np.array([5.2, 1.4]), np.array([0.8, 4.6]), np.array([1.2, 5.4])
+    )
     rep = verify(_scenario([AgentSpec("a", SW, NE), AgentSpec("b", SE, NW)], r=r), {"a": a, "b": b})
     (v,) = [v for v in rep.violations if v.kind == "collision"]
     assert v.agents == ("a", "b") and v.dim is None
-    assert v.time == pytest.approx(5.0, abs=1e-4) and v.amount == pytest.approx(0.4 + 2 * r, abs=1e-9)
+    assert v.time == pytest.approx(5.0, abs=1e-4) and v.amount == pytest.approx(
+        0.4 + 2 * r, abs=1e-9
+    )
     assert rep.checked == 2 * 14 + 1
 
 
@@ -138,18 +150,24 @@ def test_radius_shifts_slacks_exactly():
     c = 0.0937
     b = (4.0 - 100.0 * c) / 10.0
     t_star, dip = -b / (2 * c), 0.8 - b * b / (4 * c)
-    tube = {"a": Tube.from_power_coefficients([[0.8, b, c], [0.8, 0.4]], [[1.2, b, c], [1.2, 0.4]], T)}
+    tube = {
+        "a": Tube.from_power_coefficients([[0.8, b, c], [0.8, 0.4]], [[1.2, b, c], [1.2, 0.4]], T)
+    }
     s0 = _scenario([AgentSpec("a", SW, NE)])
     rep0, rep1 = verify(s0, tube), verify(dataclasses.replace(s0, agent_radius=0.05), tube)
     assert rep0.ok and rep0.margin == pytest.approx(dip, abs=1e-10)
     assert (rep0.worst.kind, rep0.worst.dim, rep0.worst.side) == ("arena", 0, "lower")
     (v,) = rep1.violations  # the centre must keep r = 0.05 m from the wall
     assert (v.kind, v.dim, v.side) == ("arena", 0, "lower")
-    assert v.amount == pytest.approx(0.05 - dip, abs=1e-10) and v.time == pytest.approx(t_star, abs=1e-4)
+    assert v.amount == pytest.approx(0.05 - dip, abs=1e-10) and v.time == pytest.approx(
+        t_star, abs=1e-4
+    )
 
 
 def test_report_helpers():
-    rep = verify(_scenario([AgentSpec("a", SW, NE)], [Obstacle(Box((2.8, 0.0), (3.2, 6.0)))]), {"a": _diag()})
+    rep = verify(
+        _scenario([AgentSpec("a", SW, NE)], [Obstacle(Box((2.8, 0.0), (3.2, 6.0)))]), {"a": _diag()}
+    )
     kinds = rep.by_kind()
     assert set(kinds) == {"start", "target", "arena", "width", "obstacle", "collision", "spec"}
     assert len(kinds["obstacle"]) == 1 and not kinds["collision"]
@@ -164,7 +182,14 @@ def test_bad_inputs_raise():
     with pytest.raises(ValueError, match=r"missing \['a'\], extra \['b'\]"):
         verify(s, {"b": _diag()})
     with pytest.raises(ValueError, match="horizon 5.0 s differs"):
-        verify(s, {"a": _line(np.array([0.8, 0.8]), np.array([1.2, 1.2]), np.ones(2), np.ones(2) * 2, 5.0)})
+        verify(
+            s,
+            {
+                "a": _line(
+                    np.array([0.8, 0.8]), np.array([1.2, 1.2]), np.ones(2), np.ones(2) * 2, 5.0
+                )
+            },
+        )
     with pytest.raises(ValueError, match="tubes are 3-D"):
         verify(s, {"a": Tube(np.zeros((3, 2)), np.ones((3, 2)), T)})
 
@@ -200,7 +225,10 @@ def dense_slacks(scn: Scenario, tubes: TubeSet, extra_times=()) -> dict:
             lw, hw = tubes[a.name].bounds(tw)
             shift = tw[:, None] * np.asarray(ob.velocity)[None, :]
             blo, bhi = ob.box.lo_array + shift - r, ob.box.hi_array + shift + r
-            out[("obstacle", who, None, "", k)] = (tw, np.max(np.maximum(blo - hw, lw - bhi), axis=1))
+            out[("obstacle", who, None, "", k)] = (
+                tw,
+                np.max(np.maximum(blo - hw, lw - bhi), axis=1),
+            )
     names = scn.agent_names
     for j in range(len(names)):
         for k in range(j + 1, len(names)):
@@ -265,7 +293,9 @@ def cases(draw):
         agents.append(AgentSpec(f"a{j}", s, g))
     obstacles = []
     for _ in range(draw(st.integers(0, 3))):
-        lo = [rng.uniform(0.0, 5.0), rng.uniform(1.8, 3.0)] + ([rng.uniform(0.0, 3.0)] if dim == 3 else [])
+        lo = [rng.uniform(0.0, 5.0), rng.uniform(1.8, 3.0)] + (
+            [rng.uniform(0.0, 3.0)] if dim == 3 else []
+        )
         size = rng.uniform(0.3, 1.2, size=dim)
         vel = [rng.uniform(-0.5, 0.5), rng.uniform(-0.05, 0.05)] + ([0.0] if dim == 3 else [])
         kind = draw(st.sampled_from(["static", "moving", "window", "instant"]))
@@ -277,10 +307,22 @@ def cases(draw):
             active = (a, a + rng.uniform(0.01, horizon))
         elif kind == "instant":
             active = (horizon, horizon + 1.0)
-        obstacles.append(Obstacle(Box(tuple(lo), tuple(np.add(lo, size))), velocity=tuple(vel), active=active))
+        obstacles.append(
+            Obstacle(Box(tuple(lo), tuple(np.add(lo, size))), velocity=tuple(vel), active=active)
+        )
     arena = Box((0.0,) * dim, (6.0,) * dim)
-    scn = Scenario("prop", "omni" if dim == 2 else "drone", arena, horizon, 0.02, tuple(agents),
-                   tuple(obstacles), r, float(rng.uniform(0.05, 0.3)), 0.0)
+    scn = Scenario(
+        "prop",
+        "omni" if dim == 2 else "drone",
+        arena,
+        horizon,
+        0.02,
+        tuple(agents),
+        tuple(obstacles),
+        r,
+        float(rng.uniform(0.05, 0.3)),
+        0.0,
+    )
 
     tubes = {}
     for a in agents:
@@ -292,8 +334,12 @@ def cases(draw):
         else:  # straight from start to target, shrunk a little, plus noise
             u = np.linspace(0.0, 1.0, n + 1)
             shrink = 0.0 if mode == "exact" else 0.05
-            lo = np.outer(a.start.lo_array + shrink, 1 - u) + np.outer(a.target.lo_array + shrink, u)
-            hi = np.outer(a.start.hi_array - shrink, 1 - u) + np.outer(a.target.hi_array - shrink, u)
+            lo = np.outer(a.start.lo_array + shrink, 1 - u) + np.outer(
+                a.target.lo_array + shrink, u
+            )
+            hi = np.outer(a.start.hi_array - shrink, 1 - u) + np.outer(
+                a.target.hi_array - shrink, u
+            )
             noise = draw(st.sampled_from([0.0, 0.02, 0.3])) if mode == "near" else 0.0
             lo[:, 1:-1] += rng.normal(0.0, noise, size=(dim, n - 1))
             hi[:, 1:-1] += rng.normal(0.0, noise, size=(dim, n - 1))
@@ -323,11 +369,18 @@ def _seeded_case(seed: int):
     """A deterministic case of the generator's 'near' family (no hypothesis needed)."""
     rng = np.random.default_rng(seed)
     agents = [
-        AgentSpec(f"a{j}", Box((2.0 * j + 0.5, 0.3), (2.0 * j + 1.0, 0.8)), Box((2.0 * j + 0.5, 5.2), (2.0 * j + 1.0, 5.7)))
+        AgentSpec(
+            f"a{j}",
+            Box((2.0 * j + 0.5, 0.3), (2.0 * j + 1.0, 0.8)),
+            Box((2.0 * j + 0.5, 5.2), (2.0 * j + 1.0, 5.7)),
+        )
         for j in range(3)
     ]
-    ob = Obstacle(Box((rng.uniform(0, 5), 2.5), (rng.uniform(5.1, 6.5), 3.0)), velocity=(rng.uniform(-0.3, 0.3), 0.0),
-                  active=(rng.uniform(0, 5), rng.uniform(5.5, 12)))
+    ob = Obstacle(
+        Box((rng.uniform(0, 5), 2.5), (rng.uniform(5.1, 6.5), 3.0)),
+        velocity=(rng.uniform(-0.3, 0.3), 0.0),
+        active=(rng.uniform(0, 5), rng.uniform(5.5, 12)),
+    )
     scn = _scenario(agents, [ob] if seed % 2 else [], r=0.05)
     tubes = {}
     for a in agents:
@@ -360,19 +413,29 @@ def test_report_to_dict_is_json_ready_and_consistent():
 
     rep = verify(get_scenario("drone4", agent_radius=0.0), paper_tubes("drone4"))
     d = json.loads(json.dumps(rep.to_dict()))
-    assert d == {"ok": False, "margin": rep.margin, "checked": rep.checked, "violations": len(rep.violations),
-                 "tol": rep.tol, "summary": rep.summary()}
+    assert d == {
+        "ok": False,
+        "margin": rep.margin,
+        "checked": rep.checked,
+        "violations": len(rep.violations),
+        "tol": rep.tol,
+        "summary": rep.summary(),
+    }
 
 
 def test_the_tube_held_at_t_c_is_checked_against_boxes_during_the_stay():
     """Issue 13: verify() covers [0, t_c + stay_time]; a box that switches on after t_c
     over where a tube ended is an obstacle violation (the target violation is separate)."""
     late = Obstacle(Box((3.5, 4.6), (4.3, 5.4)), active=(10.5, 20.0))
-    short = _line(np.array([0.8, 0.8]), np.array([1.2, 1.2]), np.array([3.8, 4.8]), np.array([4.2, 5.2]))
+    short = _line(
+        np.array([0.8, 0.8]), np.array([1.2, 1.2]), np.array([3.8, 4.8]), np.array([4.2, 5.2])
+    )
     sc = _scenario([AgentSpec("a", SW, NE)], [late])
     assert {v.kind for v in verify(sc, {"a": short}).violations} == {"target"}
     rep = verify(dataclasses.replace(sc, stay_time=2.0), {"a": short})
     hits = [v for v in rep.violations if v.kind == "obstacle"]
     assert len(hits) == 1 and hits[0].obstacle == 0 and 10.5 <= hits[0].time <= 12.0
     assert hits[0].amount == pytest.approx(0.5, abs=1e-9)
-    assert verify(dataclasses.replace(sc, stay_time=2.0), {"a": _diag()}).ok  # ends inside the clear target
+    assert verify(
+        dataclasses.replace(sc, stay_time=2.0), {"a": _diag()}
+    ).ok  # ends inside the clear target

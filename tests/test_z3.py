@@ -13,7 +13,12 @@ from stt_env.geometry import Box
 from stt_env.paper import paper_tubes
 from stt_env.scenarios import AgentSpec, Obstacle, Scenario, get_scenario
 from stt_env.synthesis import InfeasibleSpecError, SynthesisTimeout, synthesize
-from stt_env.synthesis.lipschitz import combined_lipschitz, estimate_lipschitz, exact_lipschitz, theorem_3_2
+from stt_env.synthesis.lipschitz import (
+    combined_lipschitz,
+    estimate_lipschitz,
+    exact_lipschitz,
+    theorem_3_2,
+)
 from stt_env.synthesis.z3_sop import sample_scenario, synthesize_z3
 from stt_env.tubes import Tube, TubeSet
 from stt_env.verification import verify
@@ -84,7 +89,9 @@ def test_swap2_certificate_is_consistent(swap_tubes):
     assert c["epsilon"] == max(c["epsilon_time"], c["epsilon_unsafe"])
     est, exact = c["lipschitz"]["estimated"], c["lipschitz"]["exact"]
     # Theorem 3.2 recomputed from the recorded fields
-    big_l = max(est["lower"], est["upper"], est["lower"] + est["upper"], est["lower"] + 1, est["upper"] + 1)
+    big_l = max(
+        est["lower"], est["upper"], est["lower"] + est["upper"], est["lower"] + 1, est["upper"] + 1
+    )
     assert est["L"] == pytest.approx(big_l)
     assert c["theorem_3_2_value"] == pytest.approx(c["eta"] + big_l * c["epsilon"])
     assert c["theorem_3_2"] == (c["eta"] + big_l * c["epsilon"] <= 0)
@@ -105,7 +112,9 @@ def test_sampled_constraints_hold_with_margin_eta(swap_tubes):
     """At every unsafe sample some side of the tube clears the point by at least -eta*."""
     sc = swap2()
     eta = swap_tubes.certificate["eta"]
-    samples = sample_scenario(sc, swap_tubes.certificate["epsilon"], swap_tubes.certificate["sampling"])
+    samples = sample_scenario(
+        sc, swap_tubes.certificate["epsilon"], swap_tubes.certificate["sampling"]
+    )
     pts = samples.unsafe_array()
     for name in sc.agent_names:
         lo, hi = swap_tubes[name].bounds(pts[:, 0])
@@ -129,7 +138,9 @@ def test_unverified_result_is_refused_unless_asked_for():
 
 
 # -- errors ----------------------------------------------------------------------------------
-@pytest.mark.parametrize("degree", [0, -1, 2.5, "2", True, 99, {"A": 2}, {"A": 2, "B": 0}, {"A": 2, "B": 2, "C": 2}])
+@pytest.mark.parametrize(
+    "degree", [0, -1, 2.5, "2", True, 99, {"A": 2}, {"A": 2, "B": 0}, {"A": 2, "B": 2, "C": 2}]
+)
 def test_bad_degree_raises_value_error(degree):
     with pytest.raises(ValueError, match="degree"):
         synthesize_z3(swap2(), degree=degree)
@@ -199,7 +210,12 @@ def test_samples_cover_the_augmented_unsafe_set_within_epsilon(mode):
 def test_unsafe_samples_only_while_active_and_where_the_box_is():
     sc = get_scenario("omni4", agent_radius=0.1)
     sc = Scenario(
-        sc.name, sc.dynamics, sc.arena, sc.horizon, sc.dt, sc.agents,
+        sc.name,
+        sc.dynamics,
+        sc.arena,
+        sc.horizon,
+        sc.dt,
+        sc.agents,
         (Obstacle(Box((2.0, 2.0), (2.5, 2.5)), velocity=(0.1, 0.0), active=(2.0, 6.0)),),
         agent_radius=0.1,
     )
@@ -222,7 +238,9 @@ def test_lipschitz_estimates_match_exact_constants_of_the_paper_tubes():
     for name, tube in tubes.items():
         for side in ("lower", "upper"):
             # never below the largest slope actually observed
-            assert all(e >= m - 1e-12 for e, m in zip(est.per_agent[name][side], est.max_slope[name][side]))
+            assert all(
+                e >= m - 1e-12 for e, m in zip(est.per_agent[name][side], est.max_slope[name][side])
+            )
             assert max(est.max_slope[name][side]) <= tube.lipschitz(side) + 1e-9
     # R1's lower boundary is constant in y: its fit is degenerate and falls back, saying so
     assert any(f.startswith("R1 lower dim 1") for f in est.fallbacks)
@@ -267,9 +285,13 @@ def test_lipschitz_pairs_stay_inside_the_horizon_for_a_large_alpha():
     assert max(est.max_slope["a"]["lower"]) <= tube.lipschitz() + 1e-9
 
 
-@pytest.mark.parametrize("active", [(3.0, 6.0), (10.0, 20.0)])  # t_on > 0; an instant at t_c: one whole slice
+@pytest.mark.parametrize(
+    "active", [(3.0, 6.0), (10.0, 20.0)]
+)  # t_on > 0; an instant at t_c: one whole slice
 def test_max_samples_counts_the_activation_slice_of_face_sampling(active):
-    sc = dataclasses.replace(get_scenario("omni4"), obstacles=(Obstacle(Box((1.0, 1.0), (2.5, 2.0)), active=active),))
+    sc = dataclasses.replace(
+        get_scenario("omni4"), obstacles=(Obstacle(Box((1.0, 1.0), (2.5, 2.0)), active=active),)
+    )
     n = len(sample_scenario(sc, 0.25, "faces").unsafe)
     assert len(sample_scenario(sc, 0.25, "faces", max_samples=n).unsafe) == n
     with pytest.raises(ValueError, match="max_samples"):
