@@ -528,6 +528,10 @@ def drone4(agent_radius: float = 0.05, **overrides) -> Scenario:
     )
 
 
+#: Horizon of :func:`random_scenario` per metre of its longest trip (s per m/s of tube speed).
+HORIZON_FACTOR = 2.5
+
+
 def random_scenario(
     n_agents: int,
     n_obstacles: int,
@@ -540,8 +544,17 @@ def random_scenario(
 
     The arena is a grid of 1 m cells, large enough for every start, target and obstacle
     cell; starts and targets are 0.5 m boxes in distinct cells, obstacles boxes of
-    0.4-0.9 m in other cells. Horizon 10 s (omni) or 20 s (drone, 4 m tall arena).
+    0.4-0.9 m in other cells (drone: walls 0.8-1.5 m tall in a 4 m tall arena).
     Same arguments, same scenario.
+
+    Feasible by construction, alone: the horizon grows with the trips,
+    ``t_c = max(T0, HORIZON_FACTOR * (L + 1 m) / v)`` with ``T0`` = 10 s (omni) or 20 s
+    (drone), ``L`` the longest per-axis distance (m) between an agent's start and target
+    centres, ``v`` the tube speed cap of the dynamics (m/s, ``tube_limits["speed"]``).
+    A tube moving at ``v / HORIZON_FACTOR`` on average covers the trip plus a 1 m detour
+    round an obstacle cell, so every agent alone has room to reach its target (the drone's
+    rest-to-rest degree-5 tubes reach only 0.6 of ``v t_c``); agents share the arena and
+    may wait for each other within that slack.
     """
     if not isinstance(dynamics, str) or dynamics not in DYNAMICS_DIM:
         raise ValueError(f"dynamics must be one of {sorted(DYNAMICS_DIM)}, got {show(dynamics)}")
@@ -579,11 +592,14 @@ def random_scenario(
         AgentSpec(name, _centre_box(s, arena, agent_radius), _centre_box(g, arena, agent_radius))
         for name, s, g in tasks
     )
+    trip = max(float(np.max(np.abs(a.target.center - a.start.center))) for a in agents)
+    speed = float(DYNAMICS[dynamics].tube_limits["speed"])
+    horizon = max(20.0 if drone else 10.0, math.ceil(HORIZON_FACTOR * (trip + 1.0) / speed))
     base = Scenario(
         name=f"random_{dynamics}_{n_agents}a_{n_obstacles}o_s{seed}",
         dynamics=dynamics,
         arena=arena,
-        horizon=20.0 if drone else 10.0,
+        horizon=float(horizon),
         dt=0.02,
         agents=agents,
         obstacles=tuple(obstacles),

@@ -52,6 +52,7 @@ import os
 import sys
 import time
 from dataclasses import asdict, dataclass, replace
+from functools import cached_property
 from typing import Sequence
 
 import numpy as np
@@ -62,8 +63,9 @@ from ..tubes import Tube, TubeSet
 from ..verification import verify
 from ..dynamics.spec import DYNAMICS
 from .errors import InfeasibleSpecError, SynthesisTimeout
+from .lazy import Hulls, straight_tube
 
-__all__ = ["synthesize_milp", "MilpSettings", "TUBE_LIMITS", "DEFAULT_SCHEDULE", "OBJECTIVES", "STRATEGIES"]
+__all__ = ["synthesize_milp", "infeasible_alone", "MilpSettings", "TUBE_LIMITS", "DEFAULT_SCHEDULE", "OBJECTIVES", "STRATEGIES"]
 
 #: Caps on the tube boundaries' speed (m/s) and acceleration (m/s^2, None = no cap) per
 #: dynamics, read from each model's :class:`~stt_env.dynamics.DynamicsSpec`. Omni robots take velocity inputs up to 2 m/s per
@@ -89,6 +91,13 @@ STRATEGIES = ("auto", "joint", "prioritised")
 #: prioritised planning first (on the built-ins it is 5x faster and within 1% of the
 #: joint optimum), with the joint MILP as fallback.
 JOINT_MAX_AGENTS = 1
+
+#: Lazy constraint generation: after this many rounds the solve encodes every disjunction.
+LAZY_ROUNDS = 30
+
+#: Polish LP, lazily: it starts with the disjunctions the MILP's solution meets with less
+#: than this slack (m) beyond its margin.
+POLISH_SLACK = 0.25
 
 #: Safety buffer (metres) added to every inequality so that HiGHS's feasibility
 #: tolerances (1e-7 primal, 1e-7 integrality times big-M <= 1e-5) cannot make a returned
@@ -135,6 +144,10 @@ class MilpSettings:
         best solution found by then is used (status "feasible"); None = no limit.
     seed : int
         HiGHS random seed (the solve is single-threaded and deterministic).
+    lazy : bool
+        Lazy constraint generation (:mod:`stt_env.synthesis.lazy`): each solve starts with
+        the disjunctions a straight tube breaks and adds only those its solution breaks,
+        re-solving until none is; False encodes every disjunction up front.
     """
 
     objective: str = "margin"
@@ -151,6 +164,7 @@ class MilpSettings:
     mip_rel_gap: float = 1e-2
     max_nodes: int | None = 2000
     seed: int = 0
+    lazy: bool = True
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -345,9 +359,17 @@ class _Problem:
                    bool(rest_end))
 
     def seg_matrix(self, s: int) -> np.ndarray:
-        a, b = self.segments[s]
-        T = self.scenario.horizon
-        return bernstein.subdivision_matrix(self.degree, a / T, min(b / T, 1.0))
+        return self.mats[s]
+
+    @cached_property
+    def hulls(self) -> Hulls:
+        """Per-segment boxes for lazy constraint generation (:mod:`stt_env.synthesis.lazy`)."""
+        return Hulls(self.scenario, self.segments)
+
+    @cached_property
+    def mats(self) -> list[np.ndarray]:
+        """Subdivision matrices of every segment at the template's degree."""
+        return self.hulls.mats(self.degree)
 
     def width_cap(self, j: int) -> np.ndarray:
         spec = self.scenario.agents[j]
@@ -368,11 +390,15 @@ class _Encoder:
         fixed: dict[int, Tube],
         reserved: Sequence[int] = (),
         reference: tuple[dict[int, Tube], float] | None = None,
+        active: set | None = None,
     ):
         """``reference = (tubes, margin)``: polish mode. Every disjunction keeps only the
         face the reference solution meets with most slack (no binaries: an LP), the margin
-        may not drop below the reference's, and the objective gains the width reward."""
+        may not drop below the reference's, and the objective gains the width reward.
+        ``active``: encode only these disjunctions (:data:`stt_env.synthesis.lazy.Key` s;
+        None = all of them), the rest left to lazy constraint generation."""
         self.p = prob
+        self.active = active
         self.reference = reference
         self.sc = prob.scenario
         self.free = list(free)
@@ -400,7 +426,7 @@ class _Encoder:
             for j in self.free:
                 t = reference[0][j]
                 self.xref[self.var[j]] = np.stack([bernstein.elevate(t.lower, d), bernstein.elevate(t.upper, d)])
-        self.mats = [prob.seg_matrix(s) for s in range(len(prob.segments))]
+        self.mats = prob.mats
         for j in self.free:
             self._obstacles(j)
         for a, j in enumerate(self.free):
@@ -480,6 +506,9 @@ class _Encoder:
             mdl.add_rows(np.stack([hi_i, lo_i], 1), [1.0, -1.0], wmin, np.broadcast_to(cap[:, None], free.shape)[free])
 
     # -- disjunctions -----------------------------------------------------------------------
+    def _wanted(self, kind: str, j: int, k: int, s: int) -> bool:
+        return self.active is None or (kind, j, k, s) in self.active
+
     def _seg_range(self, j: int, side: int, i: int, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return S @ self.lb[j][side, i], S @ self.ub[j][side, i]
 
@@ -540,7 +569,7 @@ class _Encoder:
                 continue  # an instant at 0 or t_c: covered by the start/target boxes
             vel = np.asarray(ob.velocity)
             for s, (a, b) in enumerate(self.p.segments):
-                if b <= win[0] or a >= win[1]:
+                if b <= win[0] or a >= win[1] or not self._wanted("ob", j, k, s):
                     continue
                 S = self.mats[s]
                 lo = bernstein.linear(ob.box.lo_array + vel * a, vel * (b - a), d)
@@ -555,6 +584,8 @@ class _Encoder:
         two_r = 2 * sc.agent_radius
         vj, vk = self.var[j], self.var[k]
         for s in range(len(self.p.segments)):
+            if not self._wanted("pair", min(j, k), max(j, k), s):
+                continue
             S = self.mats[s]
             faces = []
             for i in range(sc.dim):
@@ -575,6 +606,8 @@ class _Encoder:
         hi_k = bernstein.elevate(tube.upper, D)
         E = bernstein.elevate(np.eye(d + 1), D).T  # (D+1, d+1): degree-d coefficients -> degree D
         for s, (a, b) in enumerate(self.p.segments):
+            if not self._wanted("fix", j, k, s):
+                continue
             S_D = self.mats[s] if D == d else bernstein.subdivision_matrix(D, a / T, min(b / T, 1.0))
             S = S_D @ E  # nonnegative, rows sum to 1: still a convex-hull map of agent j's coefficients
             self._disjunction(
@@ -589,6 +622,8 @@ class _Encoder:
         d = self.p.degree
         spec = self.sc.agents[k]
         for s, box in ((0, spec.start), (len(self.p.segments) - 1, spec.target)):
+            if not self._wanted("res", j, k, s):
+                continue
             S = self.mats[s]
             lo = np.repeat(box.lo_array[:, None], d + 1, 1)
             hi = np.repeat(box.hi_array[:, None], d + 1, 1)
@@ -626,6 +661,7 @@ class _Attempt:
     polished: bool = False
     templates: dict[str, list[int]] | None = None
     stopped_at: _Problem | None = None  # prioritised, no tube set: the template the last agent stopped at
+    rounds: int = 1  # lazy constraint generation: solves until no disjunction was broken
 
 
 class _Clock:
@@ -644,17 +680,46 @@ class _Clock:
         return time.perf_counter() - self.start
 
 
-def _solve(prob: _Problem, free, fixed, clock: _Clock, progress: bool, reserved=()) -> _Attempt:
-    if clock.expired():
-        return _Attempt("timeout", reason="time limit reached before the solve")
-    try:
-        enc = _Encoder(prob, free, fixed, reserved)
-    except _Conflict as exc:
-        return _Attempt("conflict", reason=str(exc))
-    status, x, _ = enc.model.solve(prob.settings, clock.remaining(), progress)
-    att = _Attempt(status, binaries=enc.model.n_integer, rows=enc.model.n_rows)
-    if x is not None and status in ("optimal", "feasible", "timeout"):
+def _seed(prob: _Problem, free, fixed: dict[int, Tube], reserved) -> set:
+    """The disjunctions that straight start-to-target tubes break: a first active set."""
+    straight = {j: straight_tube(prob.scenario, j) for j in free}
+    return prob.hulls.broken(straight, prob.settings.margin_cap, fixed, reserved)
+
+
+def _solve(prob: _Problem, free, fixed, clock: _Clock, progress: bool, reserved=(),
+           reference: tuple[dict[int, Tube], float] | None = None) -> _Attempt:
+    """Solve for the ``free`` agents with lazy constraint generation (``settings.lazy``):
+    encode the disjunctions a straight tube breaks, solve, add every disjunction the
+    solution breaks (:meth:`Hulls.broken`), re-solve, until none is broken."""
+    free = list(free)
+    lazy = prob.settings.lazy
+    if not lazy:
+        active = None
+    elif reference is None:
+        active = _seed(prob, free, fixed, reserved)
+    else:  # polish: what the reference meets with under POLISH_SLACK to spare
+        active = prob.hulls.broken(reference[0], reference[1] + POLISH_SLACK, fixed, reserved)
+    binaries = rows = 0
+    for rnd in range(1, LAZY_ROUNDS + 1):
+        if clock.expired():
+            return _Attempt("timeout", reason="time limit reached before the solve", binaries=binaries, rows=rows)
+        try:
+            enc = _Encoder(prob, free, fixed, reserved, reference=reference,
+                           active=active if rnd < LAZY_ROUNDS else None)
+        except _Conflict as exc:
+            return _Attempt("conflict", reason=str(exc), binaries=binaries, rows=rows)
+        status, x, _ = enc.model.solve(prob.settings, clock.remaining(), progress)
+        binaries, rows = binaries + enc.model.n_integer, rows + enc.model.n_rows
+        att = _Attempt(status, binaries=binaries, rows=rows, rounds=rnd)
+        if x is None or status not in ("optimal", "feasible", "timeout"):
+            return att
         att.tubes, att.margin, att.lip_bounds = enc.tubes(x), enc.margin(x), enc.lipschitz_bounds(x)
+        if enc.active is None or status == "timeout":
+            return att
+        broken = prob.hulls.broken(att.tubes, att.margin, fixed, reserved, skip=active)
+        if not broken:
+            return att
+        active |= broken
     return att
 
 
@@ -666,15 +731,11 @@ def _polish(prob: _Problem, att: _Attempt, clock: _Clock) -> _Attempt:
     """The LP over all agents with ``att``'s disjunct choices fixed and the width reward on."""
     if prob.settings.width_weight == 0.0 or att.tubes is None or clock.expired():
         return att
-    try:
-        enc = _Encoder(prob, range(len(prob.scenario.agents)), {}, reference=(att.tubes, att.margin))
-    except _Conflict:
+    lp = _solve(prob, range(len(prob.scenario.agents)), {}, clock, False, reference=(att.tubes, att.margin))
+    if lp.status != "optimal" or lp.tubes is None:
         return att
-    status, x, _ = enc.model.solve(prob.settings, clock.remaining(), False)
-    if status != "optimal" or x is None:
-        return att
-    return _Attempt(att.status, enc.tubes(x), enc.margin(x), enc.lipschitz_bounds(x), binaries=att.binaries,
-                    rows=att.rows, polished=True, templates=att.templates)
+    return _Attempt(att.status, lp.tubes, lp.margin, lp.lip_bounds, binaries=att.binaries,
+                    rows=att.rows, polished=True, templates=att.templates, rounds=att.rounds)
 
 
 def _travel(spec) -> float:
@@ -725,6 +786,29 @@ def _prioritised(probs: Sequence[_Problem], clock: _Clock, progress: bool, resta
 
 
 # -- diagnosis ------------------------------------------------------------------------------
+def infeasible_alone(scenario: Scenario, time_limit: float | None = None, **options) -> dict[str, str]:
+    """The agents that have no tube even alone, each with the reason; {} if every agent alone
+    has one (a necessary condition of feasibility, cheap: one small MILP per agent and
+    template, escalating along :data:`DEFAULT_SCHEDULE`).
+
+    ``TimeoutError`` when ``time_limit`` (s) runs out first; ``**options``: :class:`MilpSettings` fields.
+    """
+    settings = MilpSettings(**options)
+    clock = _Clock(time_limit)
+    probs = [_Problem.build(scenario, d, S, settings) for d, S in DEFAULT_SCHEDULE]
+    out: dict[str, str] = {}
+    for j, spec in enumerate(scenario.agents):
+        for prob in probs:
+            att = _solve(prob, [j], {}, clock, False)
+            if att.status == "timeout":
+                raise TimeoutError(f"infeasible_alone({scenario.name!r}) ran out of {time_limit} s")
+            if att.status in ("optimal", "feasible"):
+                out.pop(spec.name, None)
+                break
+            out[spec.name] = att.reason or f"agent {spec.name!r}: {att.status} alone"
+    return out
+
+
 def _diagnose_alone(prob: _Problem, clock: _Clock) -> tuple[list[str], list[str], list[int]] | None:
     """Each agent alone (without, then with each unsafe box): (conflicts, details, agents
     feasible alone), or None at the time limit. An agent infeasible alone is a proof that
