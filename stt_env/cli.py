@@ -140,8 +140,22 @@ def _add_synth(sub) -> None:
     p.add_argument("--time-limit", type=float, default=None, help="wall-clock limit in seconds")
     p.add_argument("--output", "-o", default=None, help="output JSON (default: the shipped file for a built-in, "
                                                         "else <name>.tubes.json)")
-    p.add_argument("--progress", action="store_true", help="print solver progress")
+    p.add_argument("--progress", action="store_true",
+                   help="print solver progress (milp: per agent its template, lazy rounds and the best margin)")
     p.set_defaults(run=_run_synth)
+
+
+def _write_whole(path: str, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename: Ctrl-C or an error
+    leaves either the old file or the new one, never half of it."""
+    tmp = f"{path}.{os.getpid()}.tmp"
+    try:
+        with open(tmp, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
 
 
 def _run_synth(args) -> int:
@@ -164,7 +178,7 @@ def _run_synth(args) -> int:
             scenario, backend=args.backend, degree=args.degree, segments=args.segments,
             time_limit=args.time_limit, objective=args.objective, progress=args.progress,
         )
-        tubes.to_json(out)
+        _write_whole(str(out), tubes.to_json())
         cert = tubes.certificate
         print(
             f"{scenario.name}: {cert.get('backend', args.backend)} in {cert.get('solve_time', float('nan')):.3f} s, "

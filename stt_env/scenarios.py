@@ -40,6 +40,7 @@ __all__ = [
     "load_scenario",
     "save_scenario",
     "random_scenario",
+    "HORIZON_FACTOR",
     "DYNAMICS_DIM",
     "MAX_STEPS",
     "max_steps",

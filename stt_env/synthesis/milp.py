@@ -95,6 +95,12 @@ JOINT_MAX_AGENTS = 1
 #: Lazy constraint generation: after this many rounds the solve encodes every disjunction.
 LAZY_ROUNDS = 30
 
+#: Lazy constraint generation adds, with the broken disjunctions, those the solution meets
+#: with less than LAZY_SLACK (m) to spare (they would likely break next); the first active
+#: set: what a straight tube meets with less than SEED_SLACK (m) to spare.
+LAZY_SLACK = float(os.environ.get("LS", 0.0))
+SEED_SLACK = float(os.environ.get("SS", 0.0))
+
 #: Polish LP, lazily: it starts with the disjunctions the MILP's solution meets with less
 #: than this slack (m) beyond its margin.
 POLISH_SLACK = 0.25
@@ -148,6 +154,10 @@ class MilpSettings:
         Lazy constraint generation (:mod:`stt_env.synthesis.lazy`): each solve starts with
         the disjunctions a straight tube breaks and adds only those its solution breaks,
         re-solving until none is; False encodes every disjunction up front.
+    corridor : float or None
+        Prioritised planning tries each template first with the agent's tube kept inside
+        the box round its start and target grown by ``corridor`` (m), then without; None:
+        never (the corridor shrinks big-M and drops the boxes and tubes far from the trip).
     """
 
     objective: str = "margin"
@@ -165,6 +175,7 @@ class MilpSettings:
     max_nodes: int | None = 2000
     seed: int = 0
     lazy: bool = True
+    corridor: float | None = 1.0
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -184,7 +195,7 @@ class MilpSettings:
             v = getattr(self, name)
             if v is not None and not isinstance(v, bool):
                 raise ValueError(f"{name} must be None, True or False, got {v!r}")
-        for name in ("speed_limit", "accel_limit", "width_cap"):
+        for name in ("speed_limit", "accel_limit", "width_cap", "corridor"):
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be None or a finite number > 0, got {v!r}")
@@ -335,6 +346,7 @@ class _Problem:
     accel: float | None
     rest_start: bool
     rest_end: bool
+    corridor: float | None = None  # metres round start and target boxes each tube keeps to
 
     @classmethod
     def build(cls, scenario: Scenario, degree: int, n_segments: int, settings: MilpSettings) -> "_Problem":
@@ -445,6 +457,9 @@ class _Encoder:
         wmin = sc.min_width + BUFFER
         a_lo, a_hi = sc.arena.lo_array + r + BUFFER, sc.arena.hi_array - r - BUFFER
         S_lo, S_hi = spec.start.lo_array, spec.start.hi_array
+        if p.corridor is not None:  # the box round start and target grown by the corridor
+            a_lo = np.maximum(a_lo, np.minimum(S_lo, spec.target.lo_array) - p.corridor)
+            a_hi = np.minimum(a_hi, np.maximum(S_hi, spec.target.hi_array) + p.corridor)
         G_lo, G_hi = spec.target.lo_array + BUFFER, spec.target.hi_array - BUFFER
         delta = p.speed * T / max(d, 1)  # largest change between consecutive coefficients
         k = np.arange(d + 1)
@@ -662,6 +677,7 @@ class _Attempt:
     templates: dict[str, list[int]] | None = None
     stopped_at: _Problem | None = None  # prioritised, no tube set: the template the last agent stopped at
     rounds: int = 1  # lazy constraint generation: solves until no disjunction was broken
+    corridors: dict[str, float] | None = None  # prioritised: agents solved inside a corridor (m)
 
 
 class _Clock:
@@ -683,7 +699,7 @@ class _Clock:
 def _seed(prob: _Problem, free, fixed: dict[int, Tube], reserved) -> set:
     """The disjunctions that straight start-to-target tubes break: a first active set."""
     straight = {j: straight_tube(prob.scenario, j) for j in free}
-    return prob.hulls.broken(straight, prob.settings.margin_cap, fixed, reserved)
+    return prob.hulls.broken(straight, prob.settings.margin_cap + SEED_SLACK, fixed, reserved)
 
 
 def _solve(prob: _Problem, free, fixed, clock: _Clock, progress: bool, reserved=(),
@@ -719,7 +735,7 @@ def _solve(prob: _Problem, free, fixed, clock: _Clock, progress: bool, reserved=
         broken = prob.hulls.broken(att.tubes, att.margin, fixed, reserved, skip=active)
         if not broken:
             return att
-        active |= broken
+        active |= broken | prob.hulls.broken(att.tubes, att.margin + LAZY_SLACK, fixed, reserved, skip=active)
     return att
 
 
@@ -735,7 +751,8 @@ def _polish(prob: _Problem, att: _Attempt, clock: _Clock) -> _Attempt:
     if lp.status != "optimal" or lp.tubes is None:
         return att
     return _Attempt(att.status, lp.tubes, lp.margin, lp.lip_bounds, binaries=att.binaries,
-                    rows=att.rows, polished=True, templates=att.templates, rounds=att.rounds)
+                    rows=att.rows, polished=True, templates=att.templates, rounds=att.rounds,
+                    corridors=att.corridors)
 
 
 def _travel(spec) -> float:
@@ -748,18 +765,24 @@ def _prioritised(probs: Sequence[_Problem], clock: _Clock, progress: bool, resta
     sc = probs[0].scenario
     order = sorted(range(len(sc.agents)), key=lambda j: (-_travel(sc.agents[j]), j))
     last = _Attempt("infeasible")
-    for _ in range(restarts + 1):
+    for attempt in range(restarts + 1):
         fixed: dict[int, Tube] = {}
         margin, lips, binaries, rows, templates, status = math.inf, {}, 0, 0, {}, "optimal"
+        corridors: dict[str, float] = {}
         failed = None
         for pos, j in enumerate(order):
             for prob in probs:
                 att = _solve(prob, [j], fixed, clock, False, reserved=order[pos + 1 :])
                 binaries, rows = binaries + att.binaries, rows + att.rows
                 if progress:
-                    print(f"milp:   agent {sc.agents[j].name!r} ({pos + 1}/{len(order)}), degree {prob.degree}, "
-                          f"{len(prob.segments)} segments: {att.status}, {att.binaries} binaries"
-                          + (f", margin {att.margin:.4g} m" if att.tubes else ""), flush=True)
+                    best = min(margin, att.margin) if att.tubes else margin
+                    print(f"milp:   agent {sc.agents[j].name!r} ({pos + 1}/{len(order)} agents, order {attempt + 1}), "
+                          f"degree {prob.degree}, {len(prob.segments)} segments"
+                          + (f", corridor {prob.corridor:g} m" if prob.corridor is not None else "")
+                          + f": {att.status} after {att.rounds} lazy round(s), {att.binaries} binaries"
+                          + (f", margin {att.margin:.4g} m" if att.tubes else "")
+                          + (f", best margin so far {best:.4g} m" if math.isfinite(best) else "")
+                          + f", {clock.elapsed():.1f} s", flush=True)
                 if att.status in ("optimal", "feasible", "timeout"):
                     break
             if att.status not in ("optimal", "feasible") or att.tubes is None:
@@ -772,10 +795,13 @@ def _prioritised(probs: Sequence[_Problem], clock: _Clock, progress: bool, resta
             if att.status == "feasible":
                 status = "feasible"
             templates[sc.agents[j].name] = [prob.degree, len(prob.segments)]
+            if prob.corridor is not None:
+                corridors[sc.agents[j].name] = prob.corridor
             margin = min(margin, att.margin)
             lips.update(att.lip_bounds or {})
         if failed is None:
-            return _Attempt(status, fixed, margin, lips, binaries=binaries, rows=rows, templates=templates)
+            return _Attempt(status, fixed, margin, lips, binaries=binaries, rows=rows, templates=templates,
+                            corridors=corridors)
         if failed == 0:
             break
         if progress:
@@ -953,7 +979,9 @@ def synthesize_milp(
     best: TubeSet | None = None
     probs = [_Problem.build(scenario, d, S, settings) for d, S in schedule]
     # prioritised planning escalates per agent through all templates; the joint MILP per template
-    plan = [("prioritised", probs)] if "prioritised" in strategies else []
+    # each agent tries a template in its corridor first (small big-M, far boxes drop out), then free
+    levels = [q for p in probs for q in ((replace(p, corridor=settings.corridor), p) if settings.corridor else (p,))]
+    plan = [("prioritised", levels)] if "prioritised" in strategies else []
     plan += [("joint", [p]) for p in probs] if "joint" in strategies else []
     for strat, levels in plan:
         t0 = time.perf_counter()
@@ -1037,6 +1065,7 @@ def _certificate(sc, tubeset, settings, tried, clock, att, report, strategy, deg
                      "rest_start": prob.rest_start, "rest_end": prob.rest_end, "buffer": BUFFER},
         "strategy": strategy,
         "templates": att.templates or {name: [degree, len(prob.segments)] for name in tubeset},
+        "corridors": dict(att.corridors or {}),
         "status": att.status,
         "tried": list(tried),
         "solve_time": round(clock.elapsed(), 4),
