@@ -1,17 +1,24 @@
-"""Tube synthesis benchmark: prints a markdown table (backend, scenario, size, time, margin, verified).
+"""Tube synthesis benchmark: prints markdown tables (scenario, agents, time, margin, verified).
 
 Usage::
 
-    .venv/bin/python benchmarks/synthesis.py            # MILP cases (median of 3) + one z3 omni4 run
-    .venv/bin/python benchmarks/synthesis.py --no-z3 --runs 1
+    .venv/bin/python benchmarks/synthesis.py                    # built-ins, scale rows, z3 omni4
+    .venv/bin/python benchmarks/synthesis.py --no-z3 --runs 1 --plot docs/img/synthesis_scale.png
+    .venv/bin/python benchmarks/synthesis.py --feasibility 100  # random-task feasibility rates only
 
-MILP cases: omni4, drone4, omni4_dynamic and ``random_scenario(n, n // 2, seed)`` for
-n = 4, 8, 16. Time is the wall-clock time of ``synthesize`` (model building, HiGHS,
-polish, verification and the exact Lipschitz constants included), the median of
-``--runs``. Margin: the MILP's guaranteed clearance m (metres, capped at 0.05); for z3
-it is -eta*, the paper's SOP margin (positive = clearance at the samples). The z3
-backend is the paper's method and slow: it runs once (the paper reports 208 s on an
-i7-7700 for omni4).
+Built-in rows: omni4, drone4, omni4_dynamic, each with the default MILP (lazy constraint
+generation, corridor-first prioritised planning) and with the reference encoding of the
+same run (``lazy=False, corridor=None``: every disjunction up front), median of ``--runs``.
+Scale rows: ``random_scenario(n, n // 2, seed, dynamics)`` for omni and drone at n = 4,
+16, 32, 64, 128 (one run each above 16 agents; ``--max-agents`` caps n). Time is the
+wall-clock time of ``synthesize`` (model building, HiGHS, polish, verification and the
+exact Lipschitz constants included). Margin: the MILP's guaranteed clearance (m, capped at
+0.05); for z3 it is -eta*, the paper's SOP margin. ``--time-limit`` bounds each scale row
+(a row that runs out says so).
+
+``--feasibility N``: for N seeds at 4, 16 and 64 agents (omni and drone), the share of
+random tasks in which every agent alone has a tube (:func:`~stt_env.synthesis.milp.infeasible_alone`,
+after the geometric check), and for 4 agents the share that full synthesis solves.
 """
 
 from __future__ import annotations
@@ -22,55 +29,146 @@ import time
 
 from stt_env.scenarios import get_scenario, random_scenario
 from stt_env.synthesis import InfeasibleSpecError, SynthesisTimeout, synthesize
+from stt_env.synthesis.milp import infeasible_alone
+from stt_env.synthesis.precheck import check_connected
 from stt_env.verification import verify
 
-
-def _cases(seed: int):
-    yield "omni4", get_scenario("omni4")
-    yield "drone4", get_scenario("drone4")
-    yield "omni4_dynamic", get_scenario("omni4_dynamic")
-    for n in (4, 8, 16):
-        yield f"random {n} agents (seed {seed})", random_scenario(n, n // 2, seed)
+SIZES = (4, 16, 32, 64, 128)
+REFERENCE = {"lazy": False, "corridor": None}
 
 
-def _run(scenario, backend: str, time_limit: float | None):
+def _run(scenario, backend: str = "milp", time_limit: float | None = None, **options):
     t0 = time.perf_counter()
-    tubes = synthesize(scenario, backend=backend, time_limit=time_limit)
+    tubes = synthesize(scenario, backend=backend, time_limit=time_limit, **options)
     elapsed = time.perf_counter() - t0
     cert = tubes.certificate
     margin = cert["margin"] if backend == "milp" else -float(cert["eta"])
     return elapsed, margin, verify(scenario, tubes).ok, cert
 
 
+def _median(scenario, runs: int, **options):
+    times, result = [], None
+    for _ in range(max(1, runs)):
+        elapsed, margin, ok, cert = _run(scenario, **options)
+        times.append(elapsed)
+        result = (margin, ok, cert)
+    return statistics.median(times), *result
+
+
+def _template(cert) -> str:
+    s = cert["settings"]
+    return f"degree {s['degree']}, {s['segments']} segments, {cert['strategy']}"
+
+
+def builtins(runs: int) -> None:
+    print("| scenario | agents | time (s) | reference encoding (s) | speed-up | margin (m) | verified | template |")
+    print("|---|---:|---:|---:|---:|---:|---|---|")
+    for name in ("omni4", "drone4", "omni4_dynamic"):
+        sc = get_scenario(name)
+        t, margin, ok, cert = _median(sc, runs)
+        t_ref, *_ = _median(sc, runs, **REFERENCE)
+        print(f"| {name} | {len(sc.agents)} | {t:.3f} | {t_ref:.3f} | {t_ref / t:.2f}x | {margin:.4f} | {ok} | "
+              f"{_template(cert)} |", flush=True)
+
+
+def scale(runs: int, seed: int, max_agents: int, time_limit: float | None) -> list[tuple[str, int, float]]:
+    print("| dynamics | agents | obstacles | horizon (s) | time (s) | margin (m) | verified | template |")
+    print("|---|---:|---:|---:|---:|---:|---|---|")
+    points = []
+    for n in (n for n in SIZES if n <= max_agents):
+        for dyn in ("omni", "drone"):
+            sc = random_scenario(n, n // 2, seed, dynamics=dyn)
+            head = f"| {dyn} | {n} | {n // 2} | {sc.horizon:g} |"
+            try:
+                t, margin, ok, cert = _median(sc, runs if n <= 16 else 1, time_limit=time_limit)
+            except SynthesisTimeout:
+                print(f"{head} > {time_limit:g} (time limit) | - | - | - |", flush=True)
+                continue
+            except InfeasibleSpecError as exc:
+                print(f"{head} - | - | infeasible: {str(exc)[:80]} | - |", flush=True)
+                continue
+            points.append((dyn, n, t))
+            print(f"{head} {t:.2f} | {margin:.4f} | {ok} | {_template(cert)} |", flush=True)
+    return points
+
+
+def feasibility(seeds: int) -> None:
+    print("| dynamics | agents | seeds | every agent alone has a tube | full synthesis solves | time (s) |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for n in (4, 16, 64):
+        for dyn in ("omni", "drone"):
+            t0 = time.perf_counter()
+            alone = solved = 0
+            for seed in range(seeds):
+                sc = random_scenario(n, n // 2, seed, dynamics=dyn)
+                try:
+                    check_connected(sc)
+                except InfeasibleSpecError:
+                    continue
+                if infeasible_alone(sc):
+                    continue
+                alone += 1
+                if n == 4:
+                    try:
+                        synthesize(sc)
+                        solved += 1
+                    except (InfeasibleSpecError, SynthesisTimeout):
+                        pass
+            full = f"{solved}/{seeds}" if n == 4 else "-"
+            print(f"| {dyn} | {n} | {seeds} | {alone}/{seeds} | {full} | {time.perf_counter() - t0:.0f} |",
+                  flush=True)
+
+
+def plot(points, path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    for dyn, marker in (("omni", "o"), ("drone", "s")):
+        xs = [n for d, n, _ in points if d == dyn]
+        ys = [t for d, _, t in points if d == dyn]
+        ax.plot(xs, ys, marker=marker, label=dyn)
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("agents (random_scenario(n, n // 2, seed))")
+    ax.set_ylabel("synthesis time (s)")
+    ax.set_title("MILP synthesis, lazy constraints, 2-core machine")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=3, help="MILP runs per case (median reported)")
+    parser.add_argument("--runs", type=int, default=3, help="runs per built-in and small case (median reported)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random scenarios")
+    parser.add_argument("--max-agents", type=int, default=128, help="largest random task")
+    parser.add_argument("--time-limit", type=float, default=None, help="limit per scale row (s)")
     parser.add_argument("--no-z3", action="store_true", help="skip the z3 omni4 run")
     parser.add_argument("--z3-time-limit", type=float, default=1800.0, help="time limit of the z3 run (s)")
+    parser.add_argument("--feasibility", type=int, default=0, metavar="N",
+                        help="only the feasibility rates of random tasks over N seeds")
+    parser.add_argument("--plot", default=None, help="write the time-vs-agents plot (PNG) here")
     args = parser.parse_args()
 
-    print("| backend | scenario | agents | obstacles | solve time (s) | margin (m) | verified | template |")
-    print("|---|---|---:|---:|---:|---:|---|---|")
-    for label, sc in _cases(args.seed):
-        times, result = [], None
-        for _ in range(max(1, args.runs)):
-            elapsed, margin, ok, cert = _run(sc, "milp", None)
-            times.append(elapsed)
-            result = (margin, ok, cert)
-        margin, ok, cert = result
-        s = cert["settings"]
-        template = f"degree {s['degree']}, {s['segments']} segments, {cert['strategy']}"
-        print(f"| milp | {label} | {len(sc.agents)} | {len(sc.obstacles)} | {statistics.median(times):.3f} | "
-              f"{margin:.4f} | {ok} | {template} |", flush=True)
+    if args.feasibility:
+        feasibility(args.feasibility)
+        return
+    builtins(args.runs)
+    print()
+    points = scale(args.runs, args.seed, args.max_agents, args.time_limit)
+    if args.plot:
+        plot(points, args.plot)
     if not args.no_z3:
         sc = get_scenario("omni4")
         try:
             elapsed, margin, ok, cert = _run(sc, "z3", args.z3_time_limit)
-            print(f"| z3 | omni4 (1 run; paper: 208 s) | 4 | 1 | {elapsed:.1f} | {margin:.4f} | {ok} | "
-                  f"degree {cert.get('degree')} |", flush=True)
+            print(f"\nz3 omni4 (1 run; paper: 208 s): {elapsed:.1f} s, margin {margin:.4f}, verified {ok}")
         except (InfeasibleSpecError, SynthesisTimeout, ImportError) as exc:
-            print(f"| z3 | omni4 (1 run) | 4 | 1 | - | - | {type(exc).__name__}: {str(exc)[:80]} | |", flush=True)
+            print(f"\nz3 omni4: {type(exc).__name__}: {str(exc)[:80]}")
 
 
 if __name__ == "__main__":

@@ -822,6 +822,7 @@ def infeasible_alone(scenario: Scenario, time_limit: float | None = None, **opti
     settings = MilpSettings(**options)
     clock = _Clock(time_limit)
     probs = [_Problem.build(scenario, d, S, settings) for d, S in DEFAULT_SCHEDULE]
+    probs = [q for p in probs for q in ((replace(p, corridor=settings.corridor), p) if settings.corridor else (p,))]
     out: dict[str, str] = {}
     for j, spec in enumerate(scenario.agents):
         for prob in probs:
