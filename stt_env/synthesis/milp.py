@@ -95,12 +95,6 @@ JOINT_MAX_AGENTS = 1
 #: Lazy constraint generation: after this many rounds the solve encodes every disjunction.
 LAZY_ROUNDS = 30
 
-#: Lazy constraint generation adds, with the broken disjunctions, those the solution meets
-#: with less than LAZY_SLACK (m) to spare (they would likely break next); the first active
-#: set: what a straight tube meets with less than SEED_SLACK (m) to spare.
-LAZY_SLACK = float(os.environ.get("LS", 0.0))
-SEED_SLACK = float(os.environ.get("SS", 0.0))
-
 #: Polish LP, lazily: it starts with the disjunctions the MILP's solution meets with less
 #: than this slack (m) beyond its margin.
 POLISH_SLACK = 0.25
@@ -699,7 +693,7 @@ class _Clock:
 def _seed(prob: _Problem, free, fixed: dict[int, Tube], reserved) -> set:
     """The disjunctions that straight start-to-target tubes break: a first active set."""
     straight = {j: straight_tube(prob.scenario, j) for j in free}
-    return prob.hulls.broken(straight, prob.settings.margin_cap + SEED_SLACK, fixed, reserved)
+    return prob.hulls.broken(straight, prob.settings.margin_cap, fixed, reserved)
 
 
 def _solve(prob: _Problem, free, fixed, clock: _Clock, progress: bool, reserved=(),
@@ -735,7 +729,7 @@ def _solve(prob: _Problem, free, fixed, clock: _Clock, progress: bool, reserved=
         broken = prob.hulls.broken(att.tubes, att.margin, fixed, reserved, skip=active)
         if not broken:
             return att
-        active |= broken | prob.hulls.broken(att.tubes, att.margin + LAZY_SLACK, fixed, reserved, skip=active)
+        active |= broken
     return att
 
 

@@ -57,11 +57,11 @@ def shipped_path(name: str) -> Path:
 
 def settings_key() -> str:
     """A short hash of everything the default synthesis depends on besides the scenario."""
-    from .milp import DEFAULT_SCHEDULE, JOINT_MAX_AGENTS, TUBE_LIMITS, MilpSettings
+    from .milp import DEFAULT_SCHEDULE, JOINT_MAX_AGENTS, LAZY_ROUNDS, POLISH_SLACK, TUBE_LIMITS, MilpSettings
 
     blob = json.dumps(
         {"backend": "milp", "settings": asdict(MilpSettings()), "schedule": DEFAULT_SCHEDULE,
-         "limits": TUBE_LIMITS, "joint_max": JOINT_MAX_AGENTS},
+         "limits": TUBE_LIMITS, "joint_max": JOINT_MAX_AGENTS, "lazy": [LAZY_ROUNDS, POLISH_SLACK]},
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:12]
