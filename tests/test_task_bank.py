@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+
 import pytest
 
 import stt_env.task_bank as tb
@@ -77,3 +79,64 @@ def test_tampered_tubes_are_refused_when_drawn(cache):
 def test_bad_specs_are_named(kwargs, match):
     with pytest.raises(ValueError, match=match):
         BankSpec(**kwargs)
+
+
+# -- a fresh task each episode ----------------------------------------------------------------
+@pytest.fixture
+def bank(cache):
+    return build_bank(BankSpec(size=3, n_agents=3, n_obstacles=1), workers=2)
+
+
+def test_bank_env_draws_the_seeds_task_with_its_tubes_in_the_observation(bank):
+    from stt_env.bank_env import BankParallelEnv
+
+    env = BankParallelEnv(bank, obs_tube=True)
+    seen = set()
+    for k in range(12):
+        obs, _ = env.reset(seed=k)
+        sc, tubes = bank.draw(k)
+        assert env.scenario == sc and env.task_index == bank.index(k)
+        seen.add(sc.name)
+        layout = env.env.observation_layout()
+        for j, a in enumerate(sc.agent_names):
+            lo, hi = tubes[a].bounds(0.0)
+            np.testing.assert_allclose(obs[a][layout["tube_lower"]], lo, atol=1e-5)
+            np.testing.assert_allclose(obs[a][layout["tube_upper"]], hi, atol=1e-5)
+            assert env.observation_space(a).contains(obs[a])
+    assert len(seen) == 3
+    # same seed, same task and same first observation
+    first, _ = env.reset(seed=5)
+    again, _ = BankParallelEnv(bank, obs_tube=True).reset(seed=5)
+    for a in first:
+        np.testing.assert_array_equal(first[a], again[a])
+
+
+def test_bank_env_passes_the_pettingzoo_parallel_api_test(bank):
+    from pettingzoo.test import parallel_api_test
+
+    from stt_env.bank_env import BankParallelEnv
+
+    parallel_api_test(BankParallelEnv(bank), num_cycles=50)
+
+
+def test_stt_follows_the_drawn_task_in_its_tube(bank):
+    from stt_env import STTController
+    from stt_env.bank_env import BankParallelEnv
+
+    env = BankParallelEnv(bank)
+    obs, _ = env.reset(seed=7)
+    ctl = STTController()
+    ctl.reset(env.env)
+    while env.agents:
+        obs, _, _, _, info = env.step(ctl.act(obs))
+        assert all(i["in_tube"] and not i["unsafe"] for i in info.values()), info
+    assert all(i["tras_satisfied"] for i in info.values())
+
+
+def test_bank_env_refuses_tubes_and_non_banks(bank):
+    from stt_env.bank_env import BankParallelEnv
+
+    with pytest.raises(TypeError, match="tubes="):
+        BankParallelEnv(bank, tubes=bank[0][1])
+    with pytest.raises(TypeError, match="TaskBank"):
+        BankParallelEnv("omni4")
