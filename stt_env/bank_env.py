@@ -2,8 +2,8 @@
 
 ``reset(seed=k)`` draws ``bank.draw(k)`` (the same task for the same seed) and resets an
 :class:`~stt_env.environment.STTParallelEnv` of that task and its bank tubes with seed
-``k``; without a seed the next seed comes from the env's own generator (seeded randomly the
-first time). Tubes are in the observation exactly as in the single-task env (``obs_tube``
+``k``; without a seed the next seed comes from the env's own generator, seeded by the last
+seeded reset (randomly if there was none), so the same seed starts the same sequence of tasks. Tubes are in the observation exactly as in the single-task env (``obs_tube``
 and the other options are passed through). The observation and action spaces are those of
 the bank's first task, fixed at construction; every drawn task must have the same spaces
 (same agent count, arena and obstacle count: true of a bank built from one
@@ -22,6 +22,9 @@ from .environment import STTParallelEnv, check_seed
 from .task_bank import TaskBank
 
 __all__ = ["BankParallelEnv"]
+
+#: Second word of the generator that picks the seeds of unseeded resets after ``reset(seed=k)``.
+SEED_STREAM = 0xBA4C
 
 #: Envs kept built (one per recently drawn task).
 CACHED_ENVS = 64
@@ -103,6 +106,8 @@ class BankParallelEnv(ParallelEnv):
             if self.np_random is None:
                 self.np_random = np.random.default_rng()
             seed = int(self.np_random.integers(2**31))
+        else:  # later unseeded resets continue from here: the same tasks after the same seed
+            self.np_random = np.random.default_rng((seed, SEED_STREAM))
         self.task_index = self.bank.index(seed)
         self.env = self._env(self.task_index)
         return self.env.reset(seed=seed, options=options)

@@ -109,6 +109,11 @@ def test_bank_env_draws_the_seeds_task_with_its_tubes_in_the_observation(bank):
     again, _ = BankParallelEnv(bank, obs_tube=True).reset(seed=5)
     for a in first:
         np.testing.assert_array_equal(first[a], again[a])
+    # unseeded resets continue from the last seed: the same sequence of tasks
+    one, two = BankParallelEnv(bank), BankParallelEnv(bank)
+    one.reset(seed=3)
+    two.reset(seed=3)
+    assert [(one.reset(), one.task_index)[1] for _ in range(6)] == [(two.reset(), two.task_index)[1] for _ in range(6)]
 
 
 def test_bank_env_passes_the_pettingzoo_parallel_api_test(bank):
