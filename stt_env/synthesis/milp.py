@@ -63,6 +63,7 @@ from ..tubes import Tube, TubeSet
 from ..verification import verify
 from ..dynamics.spec import DYNAMICS
 from .errors import InfeasibleSpecError, SynthesisTimeout
+from .input_bound import inward_speed
 from .lazy import Hulls, straight_tube
 
 __all__ = ["synthesize_milp", "infeasible_alone", "MilpSettings", "TUBE_LIMITS", "DEFAULT_SCHEDULE", "OBJECTIVES", "STRATEGIES"]
@@ -152,6 +153,13 @@ class MilpSettings:
         Prioritised planning tries each template first with the agent's tube kept inside
         the box round its start and target grown by ``corridor`` (m), then without; None:
         never (the corridor shrinks big-M and drops the boxes and tubes far from the trip).
+    input_bound : bool
+        Certify that the STT law can follow the tubes inside the action bounds under the
+        disturbance bound (:mod:`stt_env.synthesis.input_bound`: every boundary moves inward
+        slower than ``v_in``; first-order models only); recorded in the certificate.
+    heading_error : float
+        The heading error (rad, < pi/4) the input bound assumes (the controller's
+        ``theta_max`` must not exceed it).
     """
 
     objective: str = "margin"
@@ -170,6 +178,8 @@ class MilpSettings:
     seed: int = 0
     lazy: bool = True
     corridor: float | None = 1.0
+    input_bound: bool = False
+    heading_error: float = math.pi / 12
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -180,6 +190,8 @@ class MilpSettings:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        if not isinstance(self.input_bound, bool):
+            raise ValueError(f"input_bound must be True or False, got {self.input_bound!r}")
         if self.margin_floor > self.margin_cap:
             raise ValueError(f"margin_floor={self.margin_floor} exceeds margin_cap={self.margin_cap}")
         if self.max_nodes is not None and (isinstance(self.max_nodes, bool) or not isinstance(self.max_nodes, int)
@@ -341,6 +353,7 @@ class _Problem:
     rest_start: bool
     rest_end: bool
     corridor: float | None = None  # metres round start and target boxes each tube keeps to
+    inward: float | None = None  # input bound: largest inward boundary speed (m/s), None = off
 
     @classmethod
     def build(cls, scenario: Scenario, degree: int, n_segments: int, settings: MilpSettings) -> "_Problem":
@@ -361,8 +374,9 @@ class _Problem:
         accel = settings.accel_limit if settings.accel_limit is not None else limits["accel"]
         rest = settings.rest_start if settings.rest_start is not None else limits["rest_start"]
         rest_end = settings.rest_end if settings.rest_end is not None else limits["rest_end"]
+        inward = inward_speed(scenario, settings.heading_error)["v_in"] if settings.input_bound else None
         return cls(scenario, degree, list(zip(merged[:-1], merged[1:])), settings, float(speed), accel, bool(rest),
-                   bool(rest_end))
+                   bool(rest_end), inward=inward)
 
     def seg_matrix(self, s: int) -> np.ndarray:
         return self.mats[s]
@@ -498,6 +512,11 @@ class _Encoder:
             L = np.full(a.size, lip)
             mdl.add_rows(np.stack([b, a, L], 1), [c, -c, -1.0], -np.inf, 0.0)
             mdl.add_rows(np.stack([b, a, L], 1), [-c, c, -1.0], -np.inf, 0.0)
+            if p.inward is not None:  # input bound: lower boundaries rise, upper ones fall, slower than v_in
+                lo_a, lo_b = idx[0, :, :-1].reshape(-1), idx[0, :, 1:].reshape(-1)
+                mdl.add_rows(np.stack([lo_b, lo_a], 1), [c, -c], -np.inf, p.inward - BUFFER)
+                up_a, up_b = idx[1, :, :-1].reshape(-1), idx[1, :, 1:].reshape(-1)
+                mdl.add_rows(np.stack([up_b, up_a], 1), [c, -c], -p.inward + BUFFER, np.inf)
         if d >= 2 and p.accel is not None:
             c = d * (d - 1) / T**2
             mdl.add_rows(
@@ -1061,6 +1080,7 @@ def _certificate(sc, tubeset, settings, tried, clock, att, report, strategy, deg
         "strategy": strategy,
         "templates": att.templates or {name: [degree, len(prob.segments)] for name in tubeset},
         "corridors": dict(att.corridors or {}),
+        "input_bound": inward_speed(sc, settings.heading_error) if settings.input_bound else None,
         "status": att.status,
         "tried": list(tried),
         "solve_time": round(clock.elapsed(), 4),
