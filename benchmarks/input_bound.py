@@ -47,33 +47,44 @@ def _episodes(sc, tubes, episodes: int, model: str) -> dict:
 
 def _row(model: str, w: float, episodes: int) -> None:
     sc = get_scenario("omni4", disturbance=w)
-    for label, opts in (("input bound", {"input_bound": True, "heading_error": HEADING}), ("plain", {})):
+    for label, opts in (
+        ("input bound", {"input_bound": True, "heading_error": HEADING}),
+        ("plain", {}),
+    ):
         try:
             tubes = synthesize(sc, **opts)
         except InfeasibleSpecError as exc:
-            print(f"| {model} | {w:g} | {label} | - | infeasible: {str(exc)[:60]} | | | |", flush=True)
+            print(
+                f"| {model} | {w:g} | {label} | - | infeasible: {str(exc)[:60]} | | | |", flush=True
+            )
             continue
         v_in = (tubes.certificate.get("input_bound") or {}).get("v_in")
         r = _episodes(sc, tubes, episodes, model)
-        print(f"| {model} | {w:g} | {label} | {'-' if v_in is None else f'{v_in:.3f}'} | {100 * r['sat']:.2f} % | "
-              f"{r['out']} / {r['steps']} | {r['bad_eps']} / {episodes} | {r['tras']} / {episodes} |",
-              flush=True)
+        print(
+            f"| {model} | {w:g} | {label} | {'-' if v_in is None else f'{v_in:.3f}'} | {100 * r['sat']:.2f} % | "
+            f"{r['out']} / {r['steps']} | {r['bad_eps']} / {episodes} | {r['tras']} / {episodes} |",
+            flush=True,
+        )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=10)
-    parser.add_argument("--disturbances", default="0.05,0.5,0.8,0.85", help="comma-separated w (m/s)")
-    parser.add_argument("--models", default="random,sinusoidal", help="disturbance models (env option)")
+    parser.add_argument(
+        "--disturbances", default="0.05,0.5,0.8,0.85", help="comma-separated w (m/s)"
+    )
+    parser.add_argument(
+        "--models", default="random,sinusoidal", help="disturbance models (env option)"
+    )
     args = parser.parse_args()
-    print("| disturbance | w (m/s) | tubes | v_in (m/s) | saturated agent-steps | out-of-tube agent-steps | episodes with a "
-          "violation | T-RAS |")
+    print(
+        "| disturbance | w (m/s) | tubes | v_in (m/s) | saturated agent-steps | out-of-tube agent-steps | episodes with a "
+        "violation | T-RAS |"
+    )
     print("|---|---:|---|---:|---:|---:|---:|---:|")
     for model in args.models.split(","):
         for w in (float(x) for x in args.disturbances.split(",")):
             _row(model, w, args.episodes)
-
-
 
 
 if __name__ == "__main__":

@@ -38,11 +38,15 @@ def main() -> None:
         for k in range(100):
             again.draw(k)
         draw = (time.perf_counter() - t0) / 100
-    print("| tasks | workers | build (s) | tasks/s | skipped | load (s) | draw + verify (ms) | 10,000 tasks, "
-          "extrapolated (min) |")
+    print(
+        "| tasks | workers | build (s) | tasks/s | skipped | load (s) | draw + verify (ms) | 10,000 tasks, "
+        "extrapolated (min) |"
+    )
     print("|---:|---:|---:|---:|---:|---:|---:|---:|")
-    print(f"| {len(bank)} | {args.workers} | {build:.1f} | {len(bank) / build:.2f} | {len(bank.skipped)} | "
-          f"{load:.2f} | {1000 * draw:.1f} | {10_000 / (len(bank) / build) / 60:.0f} |")
+    print(
+        f"| {len(bank)} | {args.workers} | {build:.1f} | {len(bank) / build:.2f} | {len(bank.skipped)} | "
+        f"{load:.2f} | {1000 * draw:.1f} | {10_000 / (len(bank) / build) / 60:.0f} |"
+    )
 
 
 if __name__ == "__main__":

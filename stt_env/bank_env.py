@@ -1,10 +1,11 @@
-"""A PettingZoo parallel env that plays a fresh verified task of a :class:`~stt_env.task_bank.TaskBank` each episode.
+"""A PettingZoo parallel env playing a fresh verified task of a task bank every episode.
 
 ``reset(seed=k)`` draws ``bank.draw(k)`` (the same task for the same seed) and resets an
 :class:`~stt_env.environment.STTParallelEnv` of that task and its bank tubes with seed
 ``k``; without a seed the next seed comes from the env's own generator, seeded by the last
-seeded reset (randomly if there was none), so the same seed starts the same sequence of tasks. Tubes are in the observation exactly as in the single-task env (``obs_tube``
-and the other options are passed through). The observation and action spaces are those of
+seeded reset (randomly if there was none), so the same seed starts the same sequence of
+tasks. Tubes are in the observation exactly as in the single-task env (``obs_tube`` and the
+other options are passed through). The observation and action spaces are those of
 the bank's first task, fixed at construction; every drawn task must have the same spaces
 (same agent count, arena and obstacle count: true of a bank built from one
 :class:`~stt_env.task_bank.BankSpec`), else ``ValueError``.
@@ -48,7 +49,9 @@ class BankParallelEnv(ParallelEnv):
         if not isinstance(bank, TaskBank):
             raise TypeError(f"bank must be a TaskBank, got {type(bank).__name__}")
         if "tubes" in options:
-            raise TypeError("BankParallelEnv takes each task's tubes from the bank; do not pass tubes=")
+            raise TypeError(
+                "BankParallelEnv takes each task's tubes from the bank; do not pass tubes="
+            )
         self.bank = bank
         self.render_mode = render_mode
         self._options = dict(options)
@@ -74,10 +77,17 @@ class BankParallelEnv(ParallelEnv):
 
     def _same_spaces(self, i: int, env: STTParallelEnv) -> None:
         if list(env.possible_agents) != self.possible_agents:
-            raise ValueError(f"bank task {i} has agents {env.possible_agents}, not {self.possible_agents}")
+            raise ValueError(
+                f"bank task {i} has agents {env.possible_agents}, not {self.possible_agents}"
+            )
         for a in self.possible_agents:
-            if env.observation_spaces[a] != self.observation_spaces[a] or env.action_spaces[a] != self.action_spaces[a]:
-                raise ValueError(f"bank task {i} ({env.scenario.name}) has other spaces than task 0")
+            if (
+                env.observation_spaces[a] != self.observation_spaces[a]
+                or env.action_spaces[a] != self.action_spaces[a]
+            ):
+                raise ValueError(
+                    f"bank task {i} ({env.scenario.name}) has other spaces than task 0"
+                )
 
     def observation_space(self, agent: str) -> gymnasium.spaces.Box:
         return self.observation_spaces[agent]

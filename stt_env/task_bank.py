@@ -1,4 +1,4 @@
-"""A bank of random tasks with verified tubes: built once in parallel, cached on disk, drawn by seed.
+"""A bank of random tasks with verified tubes: built in parallel, cached on disk, drawn by seed.
 
 Task ``i`` of a bank is ``random_scenario(n_agents, n_obstacles, first_seed + s_i, dynamics)``
 with its MILP tubes (default settings), where ``s_0 < s_1 < ...`` are the seeds whose
@@ -40,7 +40,7 @@ VERSION = 1
 
 @dataclass(frozen=True)
 class BankSpec:
-    """What a bank holds: ``size`` tasks of ``random_scenario(n_agents, n_obstacles, seed, dynamics)``.
+    """What a bank holds: ``size`` tasks ``random_scenario(n_agents, n_obstacles, seed, dynamics)``.
 
     Attributes
     ----------
@@ -69,13 +69,17 @@ class BankSpec:
         integer(self.n_obstacles, "BankSpec.n_obstacles", 0)
         integer(self.first_seed, "BankSpec.first_seed", 0)
         if self.dynamics not in DYNAMICS_DIM:
-            raise ValueError(f"BankSpec.dynamics must be one of {sorted(DYNAMICS_DIM)}, got {self.dynamics!r}")
+            raise ValueError(
+                f"BankSpec.dynamics must be one of {sorted(DYNAMICS_DIM)}, got {self.dynamics!r}"
+            )
         if not (isinstance(self.time_limit, (int, float)) and self.time_limit > 0):
             raise ValueError(f"BankSpec.time_limit must be a number > 0 s, got {self.time_limit!r}")
 
     def digest(self) -> str:
         """Hash of the spec, the synthesis settings key and :data:`VERSION` (16 hex digits)."""
-        blob = json.dumps({"spec": asdict(self), "settings": settings_key(), "version": VERSION}, sort_keys=True)
+        blob = json.dumps(
+            {"spec": asdict(self), "settings": settings_key(), "version": VERSION}, sort_keys=True
+        )
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
     def task(self, seed: int) -> Scenario:
@@ -96,7 +100,9 @@ def _synthesise(args: tuple[BankSpec, int]) -> tuple[int, dict | None, str]:
 class TaskBank:
     """Verified tasks drawn by seed (see the module docstring). Build with :func:`build_bank`."""
 
-    def __init__(self, spec: BankSpec, tasks: list[dict], skipped: dict[int, str], build_time: float) -> None:
+    def __init__(
+        self, spec: BankSpec, tasks: list[dict], skipped: dict[int, str], build_time: float
+    ) -> None:
         if len(tasks) != spec.size:
             raise ValueError(f"a bank of {spec} needs {spec.size} tasks, got {len(tasks)}")
         self.spec = spec
@@ -118,11 +124,15 @@ class TaskBank:
             sc = Scenario.from_dict(entry["scenario"])
             tubes = TubeSet.from_dict(entry["tubes"])
             if tubes.scenario_digest != sc.digest():
-                raise ValueError(f"bank task {i}: tubes are for scenario digest {tubes.scenario_digest!r}, "
-                                 f"not {sc.digest()!r}")
+                raise ValueError(
+                    f"bank task {i}: tubes are for scenario digest {tubes.scenario_digest!r}, "
+                    f"not {sc.digest()!r}"
+                )
             report = verify(sc, tubes)
             if not report.ok:
-                raise ValueError(f"bank task {i} fails verification: {report.summary().splitlines()[0]}")
+                raise ValueError(
+                    f"bank task {i} fails verification: {report.summary().splitlines()[0]}"
+                )
             self._checked[i] = (sc, tubes)
         return self._checked[i]
 
@@ -136,26 +146,46 @@ class TaskBank:
         return self[self.index(seed)]
 
     def to_dict(self) -> dict:
-        return {"version": VERSION, "digest": self.spec.digest(), "spec": asdict(self.spec), "tasks": self._tasks,
-                "skipped": {str(k): v for k, v in self.skipped.items()}, "build_time": self.build_time}
+        return {
+            "version": VERSION,
+            "digest": self.spec.digest(),
+            "spec": asdict(self.spec),
+            "tasks": self._tasks,
+            "skipped": {str(k): v for k, v in self.skipped.items()},
+            "build_time": self.build_time,
+        }
 
     @classmethod
     def from_dict(cls, data: dict, spec: BankSpec) -> "TaskBank":
-        if not isinstance(data, dict) or data.get("digest") != spec.digest() or data.get("version") != VERSION:
+        if (
+            not isinstance(data, dict)
+            or data.get("digest") != spec.digest()
+            or data.get("version") != VERSION
+        ):
             raise ValueError(f"not a version-{VERSION} bank with digest {spec.digest()!r}")
         tasks = data.get("tasks")
-        if not isinstance(tasks, list) or not all(isinstance(t, dict) and {"scenario", "tubes"} <= set(t)
-                                                  for t in tasks):
+        if not isinstance(tasks, list) or not all(
+            isinstance(t, dict) and {"scenario", "tubes"} <= set(t) for t in tasks
+        ):
             raise ValueError("bank 'tasks' must be a list of {scenario, tubes} objects")
-        return cls(spec, tasks, {int(k): v for k, v in data.get("skipped", {}).items()}, data.get("build_time", 0.0))
+        return cls(
+            spec,
+            tasks,
+            {int(k): v for k, v in data.get("skipped", {}).items()},
+            data.get("build_time", 0.0),
+        )
 
 
 def bank_path(spec: BankSpec) -> Path:
     """Where the bank of ``spec`` is cached."""
-    return cache_dir() / "banks" / f"{spec.dynamics}{spec.n_agents}a-{spec.size}-{spec.digest()}.json"
+    return (
+        cache_dir() / "banks" / f"{spec.dynamics}{spec.n_agents}a-{spec.size}-{spec.digest()}.json"
+    )
 
 
-def build_bank(spec: BankSpec, workers: int = 1, cache: bool = True, progress: bool = False) -> TaskBank:
+def build_bank(
+    spec: BankSpec, workers: int = 1, cache: bool = True, progress: bool = False
+) -> TaskBank:
     """The bank of ``spec``: read from the cache, else synthesised on ``workers`` processes
     (1 = in this process) and cached.
 
@@ -178,20 +208,28 @@ def build_bank(spec: BankSpec, workers: int = 1, cache: bool = True, progress: b
         while len(tasks) < spec.size:
             need = spec.size - len(tasks)
             if len(skipped) > spec.size:
-                raise RuntimeError(f"{len(skipped)} of the candidate tasks failed; first: "
-                                   f"{next(iter(skipped.items()))}")
+                raise RuntimeError(
+                    f"{len(skipped)} of the candidate tasks failed; first: "
+                    f"{next(iter(skipped.items()))}"
+                )
             batch = [(spec, s) for s in range(next_seed, next_seed + need)]
             next_seed += need
-            results = (pool.map(_synthesise, batch, chunksize=max(1, need // (8 * workers))) if pool
-                       else map(_synthesise, batch))
+            results = (
+                pool.map(_synthesise, batch, chunksize=max(1, need // (8 * workers)))
+                if pool
+                else map(_synthesise, batch)
+            )
             for seed, entry, why in results:
                 if entry is None:
                     skipped[seed] = why
                 else:
                     tasks[seed] = entry
                 if progress and (len(tasks) + len(skipped)) % 100 == 0:
-                    print(f"bank: {len(tasks)}/{spec.size} tasks, {len(skipped)} skipped, "
-                          f"{time.perf_counter() - t0:.0f} s", flush=True)
+                    print(
+                        f"bank: {len(tasks)}/{spec.size} tasks, {len(skipped)} skipped, "
+                        f"{time.perf_counter() - t0:.0f} s",
+                        flush=True,
+                    )
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)

@@ -27,7 +27,9 @@ def test_input_bound_tubes_move_inward_slower_than_v_in_and_say_so():
     # without it the same task's tubes are faster than that (the bound binds)
     plain = synthesize(sc)
     assert plain.certificate["input_bound"] is None
-    fastest = max(max(plain[n].derivative(t)[0].max(), -plain[n].derivative(t)[1].min()) for n in plain)
+    fastest = max(
+        max(plain[n].derivative(t)[0].max(), -plain[n].derivative(t)[1].min()) for n in plain
+    )
     assert fastest > v_in
 
 

@@ -13,7 +13,15 @@ import pytest
 import stt_env.synthesis.milp as milp
 from stt_env.cli import main
 from stt_env.geometry import Box
-from stt_env.scenarios import DYNAMICS, HORIZON_FACTOR, AgentSpec, Obstacle, Scenario, random_scenario, save_scenario
+from stt_env.scenarios import (
+    DYNAMICS,
+    HORIZON_FACTOR,
+    AgentSpec,
+    Obstacle,
+    Scenario,
+    random_scenario,
+    save_scenario,
+)
 from stt_env.synthesis import SynthesisTimeout, synthesize
 from stt_env.synthesis.lazy import Hulls, straight_tube
 from stt_env.synthesis.milp import infeasible_alone
@@ -23,15 +31,26 @@ from stt_env.verification import verify
 
 def _two(start_b, target_b, obstacles=(), min_width=0.1) -> Scenario:
     return Scenario(
-        name="two", dynamics="omni", arena=Box((0.0, 0.0), (5.0, 5.0)), horizon=10.0, dt=0.02,
-        agents=(AgentSpec("A", Box((0.2, 2.2), (0.7, 2.7)), Box((4.2, 2.2), (4.7, 2.7))),
-                AgentSpec("B", Box(*start_b), Box(*target_b))),
-        obstacles=tuple(obstacles), agent_radius=0.1, min_width=min_width, disturbance=0.05,
+        name="two",
+        dynamics="omni",
+        arena=Box((0.0, 0.0), (5.0, 5.0)),
+        horizon=10.0,
+        dt=0.02,
+        agents=(
+            AgentSpec("A", Box((0.2, 2.2), (0.7, 2.7)), Box((4.2, 2.2), (4.7, 2.7))),
+            AgentSpec("B", Box(*start_b), Box(*target_b)),
+        ),
+        obstacles=tuple(obstacles),
+        agent_radius=0.1,
+        min_width=min_width,
+        disturbance=0.05,
     )
 
 
 def test_hulls_find_the_crossing_pair_and_the_box_on_the_way():
-    crossing = _two(((2.2, 0.2), (2.7, 0.7)), ((2.2, 4.2), (2.7, 4.7)), [Obstacle(Box((3.0, 2.0), (3.5, 2.9)))])
+    crossing = _two(
+        ((2.2, 0.2), (2.7, 0.7)), ((2.2, 4.2), (2.7, 4.7)), [Obstacle(Box((3.0, 2.0), (3.5, 2.9)))]
+    )
     hulls = Hulls(crossing, [(t, t + 1.0) for t in range(10)])
     tubes = {0: straight_tube(crossing, 0), 1: straight_tube(crossing, 1)}
     broken = hulls.broken(tubes, 0.0)
@@ -56,7 +75,10 @@ def test_lazy_and_full_encodings_both_verify(dynamics):
     for tubes in (lazy, full):
         assert verify(sc, tubes).ok
         assert tubes.certificate["margin"] > 0
-    assert lazy.certificate["settings"]["lazy"] is True and full.certificate["settings"]["lazy"] is False
+    assert (
+        lazy.certificate["settings"]["lazy"] is True
+        and full.certificate["settings"]["lazy"] is False
+    )
 
 
 @pytest.mark.parametrize("n", [4, 16, 64])
@@ -66,7 +88,9 @@ def test_random_horizon_follows_the_stated_rule(n, dynamics):
     for seed in range(5):
         sc = random_scenario(n, n // 2, seed, dynamics=dynamics)
         trip = max(float(np.max(np.abs(a.target.center - a.start.center))) for a in sc.agents)
-        assert sc.horizon == max(20.0 if dynamics == "drone" else 10.0, math.ceil(HORIZON_FACTOR * (trip + 1) / speed))
+        assert sc.horizon == max(
+            20.0 if dynamics == "drone" else 10.0, math.ceil(HORIZON_FACTOR * (trip + 1) / speed)
+        )
         assert sc.horizon * speed >= 2 * trip  # room for twice the longest trip at the speed cap
 
 

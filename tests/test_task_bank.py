@@ -73,8 +73,11 @@ def test_tampered_tubes_are_refused_when_drawn(cache):
 
 @pytest.mark.parametrize(
     "kwargs, match",
-    [({"size": 0}, "BankSpec.size"), ({"size": 2, "dynamics": "car"}, "'car'"),
-     ({"size": 2, "time_limit": -1}, "time_limit")],
+    [
+        ({"size": 0}, "BankSpec.size"),
+        ({"size": 2, "dynamics": "car"}, "'car'"),
+        ({"size": 2, "time_limit": -1}, "time_limit"),
+    ],
 )
 def test_bad_specs_are_named(kwargs, match):
     with pytest.raises(ValueError, match=match):
@@ -113,7 +116,9 @@ def test_bank_env_draws_the_seeds_task_with_its_tubes_in_the_observation(bank):
     one, two = BankParallelEnv(bank), BankParallelEnv(bank)
     one.reset(seed=3)
     two.reset(seed=3)
-    assert [(one.reset(), one.task_index)[1] for _ in range(6)] == [(two.reset(), two.task_index)[1] for _ in range(6)]
+    assert [(one.reset(), one.task_index)[1] for _ in range(6)] == [
+        (two.reset(), two.task_index)[1] for _ in range(6)
+    ]
 
 
 def test_bank_env_passes_the_pettingzoo_parallel_api_test(bank):

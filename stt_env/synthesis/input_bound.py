@@ -30,9 +30,11 @@ from .errors import InfeasibleSpecError
 __all__ = ["inward_speed", "CONDITION"]
 
 #: The condition as recorded in the certificate.
-CONDITION = ("gamma_L_i'(t) <= v_in and gamma_U_i'(t) >= -v_in for all t and i, on the Bernstein derivative "
-             "coefficients; v_in = U (cos phi_max - sin phi_max) - w (first-order model, |u_i| <= U, "
-             "|w_i| <= w, heading error <= phi_max)")
+CONDITION = (
+    "gamma_L_i'(t) <= v_in and gamma_U_i'(t) >= -v_in for all t and i, on the Bernstein derivative "
+    "coefficients; v_in = U (cos phi_max - sin phi_max) - w (first-order model, |u_i| <= U, "
+    "|w_i| <= w, heading error <= phi_max)"
+)
 
 
 def inward_speed(scenario: Scenario, heading_error: float) -> dict:
@@ -44,8 +46,10 @@ def inward_speed(scenario: Scenario, heading_error: float) -> dict:
     """
     spec = DYNAMICS[scenario.dynamics]
     if spec.order != 1:
-        raise ValueError(f"input_bound needs a first-order model; {scenario.dynamics!r} has order {spec.order} "
-                         "(its input depends on the velocity funnel, not on the tube alone)")
+        raise ValueError(
+            f"input_bound needs a first-order model; {scenario.dynamics!r} has order {spec.order} "
+            "(its input depends on the velocity funnel, not on the tube alone)"
+        )
     if not (isinstance(heading_error, (int, float)) and 0 <= heading_error < math.pi / 4):
         raise ValueError(f"heading_error must be in [0, pi/4) rad, got {heading_error!r}")
     phi = float(heading_error) if spec.heading else 0.0
@@ -54,9 +58,16 @@ def inward_speed(scenario: Scenario, heading_error: float) -> dict:
     v_in = U * (math.cos(phi) - math.sin(phi)) - w
     if v_in <= 0:
         raise InfeasibleSpecError(
-            f"input bound: the inputs of {scenario.dynamics!r} (|u_i| <= {U:g} m/s, heading error {phi:.4g} rad) "
+            f"input bound: the inputs of {scenario.dynamics!r} (|u_i| <= {U:g} m/s, heading error "
+            f"{phi:.4g} rad) "
             f"cannot beat the disturbance bound {w:g} m/s of scenario {scenario.name!r}: "
             f"v_in = {U:g} (cos {phi:.4g} - sin {phi:.4g}) - {w:g} = {v_in:.4g} m/s <= 0",
             conflicts=["input bound"],
         )
-    return {"condition": CONDITION, "v_in": v_in, "action_bound": U, "disturbance": w, "heading_error": phi}
+    return {
+        "condition": CONDITION,
+        "v_in": v_in,
+        "action_bound": U,
+        "disturbance": w,
+        "heading_error": phi,
+    }

@@ -69,8 +69,10 @@ class Hulls:
         """Subdivision matrices of ``degree`` for every segment."""
         if degree not in self._mats:
             T = self.sc.horizon
-            self._mats[degree] = [bernstein.subdivision_matrix(degree, a / T, min(b / T, 1.0))
-                                  for a, b in self.segments]
+            self._mats[degree] = [
+                bernstein.subdivision_matrix(degree, a / T, min(b / T, 1.0))
+                for a, b in self.segments
+            ]
         return self._mats[degree]
 
     def of(self, tube: Tube) -> tuple[np.ndarray, np.ndarray]:
@@ -104,7 +106,7 @@ class Hulls:
                     out.add(key)
 
         def apart(lo, hi, olo, ohi, clear) -> np.ndarray:
-            """(K, S) True where box (lo, hi) (S, n) clears boxes (olo, ohi) (K, S, n) by ``clear``."""
+            """(K, S): True where box (lo, hi) (S, n) clears (olo, ohi) (K, S, n) by ``clear``."""
             return np.any((hi[None] + clear <= olo) | (ohi + clear <= lo[None]), axis=2)
 
         fixed = fixed or {}
@@ -118,13 +120,16 @@ class Hulls:
             shi = np.full_like(slo, -np.inf)
             for a, k in enumerate(res):
                 slo[a, 0], shi[a, 0] = sc.agents[k].start.lo_array, sc.agents[k].start.hi_array
-                slo[a, last], shi[a, last] = sc.agents[k].target.lo_array, sc.agents[k].target.hi_array
+                slo[a, last], shi[a, last] = (
+                    sc.agents[k].target.lo_array,
+                    sc.agents[k].target.hi_array,
+                )
         for pos, j in enumerate(free):
             lo, hi = boxes[j]
             if len(sc.obstacles):
                 ok = apart(lo, hi, self.ob_lo, self.ob_hi, r + from_milp)
                 add("ob", j, range(len(sc.obstacles)), self.ob_live & ~ok)
-            later = free[pos + 1:]
+            later = free[pos + 1 :]
             if later:
                 plo = np.stack([boxes[k][0] for k in later])
                 phi = np.stack([boxes[k][1] for k in later])
