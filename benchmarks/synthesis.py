@@ -92,10 +92,10 @@ def scale(runs: int, seed: int, max_agents: int, time_limit: float | None) -> li
     return points
 
 
-def feasibility(seeds: int) -> None:
+def feasibility(seeds: int, sizes=(4, 16, 64)) -> None:
     print("| dynamics | agents | seeds | every agent alone has a tube | full synthesis solves | time (s) |")
     print("|---|---:|---:|---:|---:|---:|")
-    for n in (4, 16, 64):
+    for n in sizes:
         for dyn in ("omni", "drone"):
             t0 = time.perf_counter()
             alone = solved = 0
@@ -151,11 +151,12 @@ def main() -> None:
     parser.add_argument("--z3-time-limit", type=float, default=1800.0, help="time limit of the z3 run (s)")
     parser.add_argument("--feasibility", type=int, default=0, metavar="N",
                         help="only the feasibility rates of random tasks over N seeds")
+    parser.add_argument("--feasibility-sizes", default="4,16,64", help="agent counts of --feasibility")
     parser.add_argument("--plot", default=None, help="write the time-vs-agents plot (PNG) here")
     args = parser.parse_args()
 
     if args.feasibility:
-        feasibility(args.feasibility)
+        feasibility(args.feasibility, [int(n) for n in args.feasibility_sizes.split(",")])
         return
     builtins(args.runs)
     print()
