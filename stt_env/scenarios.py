@@ -529,6 +529,9 @@ def drone4(agent_radius: float = 0.05, **overrides) -> Scenario:
     )
 
 
+#: Minimum tube width (m) of :func:`random_scenario` tasks.
+RANDOM_MIN_WIDTH = 0.1
+
 #: Horizon of :func:`random_scenario` per metre of its longest trip (s per m/s of tube speed).
 HORIZON_FACTOR = 2.5
 
@@ -544,12 +547,15 @@ def random_scenario(
     """A seeded random task for scale tests.
 
     The arena is a grid of 1 m cells, large enough for every start, target and obstacle
-    cell; starts and targets are 0.5 m boxes in distinct cells, obstacles boxes of
-    0.4-0.9 m in other cells (drone: walls 0.8-1.5 m tall in a 4 m tall arena).
-    Same arguments, same scenario.
+    cell; starts and targets are 0.5 m boxes in distinct cells, obstacles boxes in other
+    cells keeping ``lane = r + min_width / 2 + 0.01`` m from their cell's edges (0.34-0.68 m
+    for r = 0.1; drone: walls 0.8-1.5 m tall in a 4 m tall arena). Same arguments, same
+    scenario.
 
-    Feasible by construction, alone: the horizon grows with the trips,
-    ``t_c = max(T0, HORIZON_FACTOR * (L + 1 m) / v)`` with ``T0`` = 10 s (omni) or 20 s
+    Feasible by construction, alone: lanes ``2 lane`` wide run along every cell edge, so a
+    tube (``2 r + min_width`` wide with the agent) can pass between any two obstacles and
+    the arena walls, and every start is joined to every target; the horizon grows with the
+    trips, ``t_c = max(T0, HORIZON_FACTOR * (L + 1 m) / v)`` with ``T0`` = 10 s (omni) or 20 s
     (drone), ``L`` the longest per-axis distance (m) between an agent's start and target
     centres, ``v`` the tube speed cap of the dynamics (m/s, ``tube_limits["speed"]``).
     A tube moving at ``v / HORIZON_FACTOR`` on average covers the trip plus a 1 m detour
@@ -580,15 +586,21 @@ def random_scenario(
     tasks = []
     for j in range(n_agents):
         tasks.append((f"a{j}", cell_box(coords[2 * j], 0.5, 0.2), cell_box(coords[2 * j + 1], 0.5, 0.2)))
+    arena = Box((0.0,) * (3 if drone else 2), (float(side),) * 2 + ((height,) if drone else ()))
+    agent_radius = _check_radius(agent_radius, arena)
+    # every obstacle keeps `lane` from its cell's edges: lanes 2 * lane wide run along all
+    # cell edges, room for a tube (2r + min_width) between any two obstacles and the walls
+    lane = agent_radius + RANDOM_MIN_WIDTH / 2 + 0.01
+    if 2 * lane >= 1.0:
+        raise ValueError(f"random_scenario: agent_radius={agent_radius} m leaves no lanes between obstacles "
+                         f"in 1 m cells (needs 2 r + {RANDOM_MIN_WIDTH} m + 0.02 m < 1 m)")
     obstacles = []
     for k in range(n_obstacles):
-        size = rng.uniform(0.4, 0.9)
-        b = cell_box(coords[2 * n_agents + k], size, 0.05)
+        size = rng.uniform(0.5, 1.0) * (1.0 - 2 * lane)
+        b = cell_box(coords[2 * n_agents + k], size, lane)
         if drone:  # walls the drones must climb over
             b = Box(b.lo[:2] + (0.0,), b.hi[:2] + (rng.uniform(0.8, 1.5),))
         obstacles.append(Obstacle(b))
-    arena = Box((0.0,) * (3 if drone else 2), (float(side),) * 2 + ((height,) if drone else ()))
-    agent_radius = _check_radius(agent_radius, arena)
     agents = tuple(
         AgentSpec(name, _centre_box(s, arena, agent_radius), _centre_box(g, arena, agent_radius))
         for name, s, g in tasks
@@ -605,7 +617,7 @@ def random_scenario(
         agents=agents,
         obstacles=tuple(obstacles),
         agent_radius=agent_radius,
-        min_width=0.1,
+        min_width=RANDOM_MIN_WIDTH,
         disturbance=0.05,
     )
     return _replace(base, overrides)
