@@ -71,11 +71,11 @@ def builtins(runs: int) -> None:
               f"{_template(cert)} |", flush=True)
 
 
-def scale(runs: int, seed: int, max_agents: int, time_limit: float | None) -> list[tuple[str, int, float]]:
+def scale(runs: int, seed: int, max_agents: int, time_limit: float | None, sizes=SIZES):
     print("| dynamics | agents | obstacles | horizon (s) | time (s) | margin (m) | verified | template |")
     print("|---|---:|---:|---:|---:|---:|---|---|")
     points = []
-    for n in (n for n in SIZES if n <= max_agents):
+    for n in (n for n in sizes if n <= max_agents):
         for dyn in ("omni", "drone"):
             sc = random_scenario(n, n // 2, seed, dynamics=dyn)
             head = f"| {dyn} | {n} | {n // 2} | {sc.horizon:g} |"
@@ -146,6 +146,8 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=3, help="runs per built-in and small case (median reported)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random scenarios")
     parser.add_argument("--max-agents", type=int, default=128, help="largest random task")
+    parser.add_argument("--sizes", default=",".join(map(str, SIZES)), help="agent counts of the scale rows")
+    parser.add_argument("--no-builtins", action="store_true", help="skip the built-in rows")
     parser.add_argument("--time-limit", type=float, default=None, help="limit per scale row (s)")
     parser.add_argument("--no-z3", action="store_true", help="skip the z3 omni4 run")
     parser.add_argument("--z3-time-limit", type=float, default=1800.0, help="time limit of the z3 run (s)")
@@ -158,9 +160,11 @@ def main() -> None:
     if args.feasibility:
         feasibility(args.feasibility, [int(n) for n in args.feasibility_sizes.split(",")])
         return
-    builtins(args.runs)
-    print()
-    points = scale(args.runs, args.seed, args.max_agents, args.time_limit)
+    if not args.no_builtins:
+        builtins(args.runs)
+        print()
+    sizes = [int(n) for n in args.sizes.split(",")]
+    points = scale(args.runs, args.seed, args.max_agents, args.time_limit, sizes)
     if args.plot:
         plot(points, args.plot)
     if not args.no_z3:
