@@ -340,6 +340,10 @@ class _Conflict(Exception):
     """A condition that no coefficient choice can meet (found while building)."""
 
 
+class _OutOfTime(Exception):
+    """The time limit ran out while a model was being built."""
+
+
 @dataclass
 class _Problem:
     """Shared data of one template: scenario, degree, segments, limits."""
@@ -411,6 +415,7 @@ class _Encoder:
         reserved: Sequence[int] = (),
         reference: tuple[dict[int, Tube], float] | None = None,
         active: set | None = None,
+        clock: "_Clock | None" = None,
     ):
         """``reference = (tubes, margin)``: polish mode. Every disjunction keeps only the
         face the reference solution meets with most slack (no binaries: an LP), the margin
@@ -419,6 +424,7 @@ class _Encoder:
         None = all of them), the rest left to lazy constraint generation."""
         self.p = prob
         self.active = active
+        self.clock = clock
         self.reference = reference
         self.sc = prob.scenario
         self.free = list(free)
@@ -543,6 +549,8 @@ class _Encoder:
     def _disjunction(self, faces: list[tuple], what: str) -> None:
         """At least one face holds. A face ``(idx (Q,K), val (Q,K), lo (Q,), hi (Q,), rhs (Q,))``
         means ``expr_q + m <= rhs_q`` for every q, with ``expr_q`` known to lie in [lo_q, hi_q]."""
+        if self.clock is not None and self.clock.expired():
+            raise _OutOfTime
         live = []
         for idx, val, lo, hi, rhs in faces:
             # rows whose expression is a constant (start boxes) are exact: no solver-tolerance buffer
@@ -734,9 +742,12 @@ def _solve(prob: _Problem, free, fixed, clock: _Clock, progress: bool, reserved=
             return _Attempt("timeout", reason="time limit reached before the solve", binaries=binaries, rows=rows)
         try:
             enc = _Encoder(prob, free, fixed, reserved, reference=reference,
-                           active=active if rnd < LAZY_ROUNDS else None)
+                           active=active if rnd < LAZY_ROUNDS else None, clock=clock)
         except _Conflict as exc:
             return _Attempt("conflict", reason=str(exc), binaries=binaries, rows=rows)
+        except _OutOfTime:
+            return _Attempt("timeout", reason="time limit reached while building the model",
+                            binaries=binaries, rows=rows)
         status, x, _ = enc.model.solve(prob.settings, clock.remaining(), progress)
         binaries, rows = binaries + enc.model.n_integer, rows + enc.model.n_rows
         att = _Attempt(status, binaries=binaries, rows=rows, rounds=rnd)
