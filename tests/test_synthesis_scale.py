@@ -160,3 +160,11 @@ def test_cli_synth_ctrl_c_leaves_no_half_written_file(tmp_path, monkeypatch, cap
     monkeypatch.setattr(os, "replace", replace_interrupted)
     assert main(["synth", str(sc), "-o", str(out)]) == 130
     assert out.read_text() == "old" and not list(tmp_path.glob("*.tmp"))
+
+
+def test_time_limit_stops_building_a_huge_joint_model():
+    sc = random_scenario(96, 48, seed=0, dynamics="drone")
+    prob = milp._Problem.build(sc, 5, 8, milp.MilpSettings())
+    t0 = time.perf_counter()
+    att = milp._solve(prob, range(96), {}, milp._Clock(1.0), False)
+    assert att.status == "timeout" and time.perf_counter() - t0 < 1.0 + 3.0
