@@ -41,6 +41,7 @@ __all__ = [
     "load_scenario",
     "save_scenario",
     "random_scenario",
+    "HORIZON_FACTOR",
     "DYNAMICS_DIM",
     "MAX_STEPS",
     "max_steps",
@@ -590,6 +591,13 @@ def drone4(agent_radius: float = 0.05, **overrides) -> Scenario:
     )
 
 
+#: Minimum tube width (m) of :func:`random_scenario` tasks.
+RANDOM_MIN_WIDTH = 0.1
+
+#: Horizon of :func:`random_scenario` per metre of its longest trip (s per m/s of tube speed).
+HORIZON_FACTOR = 2.5
+
+
 def random_scenario(
     n_agents: int,
     n_obstacles: int,
@@ -601,10 +609,21 @@ def random_scenario(
     """A seeded random task for scale tests.
 
     The arena is a grid of 1 m cells, large enough for every start, target and obstacle
-    cell; starts and targets are 0.5 m boxes in distinct cells, obstacles boxes of
-    0.4-0.9 m in other cells. Horizon 10 s for planar models, 20 s for 3-D ones (the model's
-    ``dim``; 4 m tall arena, boxes as walls to climb over).
-    Same arguments, same scenario.
+    cell; starts and targets are 0.5 m boxes in distinct cells, obstacles boxes in other
+    cells keeping ``lane = r + min_width / 2 + 0.01`` m from their cell's edges (0.34-0.68 m
+    for r = 0.1; 3-D models: walls 0.8-1.5 m tall in a 4 m tall arena). Same arguments, same
+    scenario.
+
+    Feasible by construction, alone: lanes ``2 lane`` wide run along every cell edge, so a
+    tube (``2 r + min_width`` wide with the agent) can pass between any two obstacles and
+    the arena walls, and every start is joined to every target; the horizon grows with the
+    trips, ``t_c = max(T0, HORIZON_FACTOR * (L + 1 m) / v)`` with ``T0`` = 10 s for planar models or
+    20 s for 3-D ones, ``L`` the longest per-axis distance (m) between an agent's start and target
+    centres, ``v`` the tube speed cap of the dynamics (m/s, ``tube_limits["speed"]``).
+    A tube moving at ``v / HORIZON_FACTOR`` on average covers the trip plus a 1 m detour
+    round an obstacle cell, so every agent alone has room to reach its target (the drone's
+    rest-to-rest degree-5 tubes reach only 0.6 of ``v t_c``); agents share the arena and
+    may wait for each other within that slack.
     """
     if not isinstance(dynamics, str) or dynamics not in DYNAMICS_DIM:
         raise ValueError(f"dynamics must be one of {sorted(DYNAMICS_DIM)}, got {show(dynamics)}")
@@ -629,29 +648,38 @@ def random_scenario(
     tasks = []
     for j in range(n_agents):
         tasks.append((f"a{j}", cell_box(coords[2 * j], 0.5, 0.2), cell_box(coords[2 * j + 1], 0.5, 0.2)))
+    arena = Box((0.0,) * (3 if drone else 2), (float(side),) * 2 + ((height,) if drone else ()))
+    agent_radius = _check_radius(agent_radius, arena)
+    # every obstacle keeps `lane` from its cell's edges: lanes 2 * lane wide run along all
+    # cell edges, room for a tube (2r + min_width) between any two obstacles and the walls
+    lane = agent_radius + RANDOM_MIN_WIDTH / 2 + 0.01
+    if 2 * lane >= 1.0:
+        raise ValueError(f"random_scenario: agent_radius={agent_radius} m leaves no lanes between obstacles "
+                         f"in 1 m cells (needs 2 r + {RANDOM_MIN_WIDTH} m + 0.02 m < 1 m)")
     obstacles = []
     for k in range(n_obstacles):
-        size = rng.uniform(0.4, 0.9)
-        b = cell_box(coords[2 * n_agents + k], size, 0.05)
+        size = rng.uniform(0.5, 1.0) * (1.0 - 2 * lane)
+        b = cell_box(coords[2 * n_agents + k], size, lane)
         if drone:  # walls the drones must climb over
             b = Box(b.lo[:2] + (0.0,), b.hi[:2] + (rng.uniform(0.8, 1.5),))
         obstacles.append(Obstacle(b))
-    arena = Box((0.0,) * (3 if drone else 2), (float(side),) * 2 + ((height,) if drone else ()))
-    agent_radius = _check_radius(agent_radius, arena)
     agents = tuple(
         AgentSpec(name, _centre_box(s, arena, agent_radius), _centre_box(g, arena, agent_radius))
         for name, s, g in tasks
     )
+    trip = max(float(np.max(np.abs(a.target.center - a.start.center))) for a in agents)
+    speed = float(DYNAMICS[dynamics].tube_limits["speed"])
+    horizon = max(20.0 if drone else 10.0, math.ceil(HORIZON_FACTOR * (trip + 1.0) / speed))
     base = Scenario(
         name=f"random_{dynamics}_{n_agents}a_{n_obstacles}o_s{seed}",
         dynamics=dynamics,
         arena=arena,
-        horizon=20.0 if drone else 10.0,
+        horizon=float(horizon),
         dt=0.02,
         agents=agents,
         obstacles=tuple(obstacles),
         agent_radius=agent_radius,
-        min_width=0.1,
+        min_width=RANDOM_MIN_WIDTH,
         disturbance=0.05,
     )
     return _replace(base, overrides)

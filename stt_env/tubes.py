@@ -358,10 +358,11 @@ class TubeSet(Mapping[str, Tube]):
         }
 
     def to_json(self, path: str | Path | None = None) -> str:
-        """The set as JSON text; also written to ``path`` when given."""
+        """The set as JSON text; also written to ``path`` when given (atomically: an interrupted
+        write leaves the old file or the new one, never half of it)."""
         text = json.dumps(self.to_dict(), indent=1, default=_json_default) + "\n"
         if path is not None:
-            Path(path).write_text(text)
+            validate.write_text_atomic(path, text)
         return text
 
     @classmethod

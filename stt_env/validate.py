@@ -12,6 +12,7 @@ import math
 import numbers
 import os
 import stat
+import tempfile
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
@@ -157,3 +158,25 @@ _KINDS = {
     stat.S_IFIFO: "a FIFO",
     stat.S_IFSOCK: "a socket",
 }
+
+
+def write_text_atomic(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in its folder and a rename: an error
+    or Ctrl-C leaves the old file or the new one, never half of it, and no temporary file.
+    The file gets the usual ``0o666 & ~umask`` mode (``mkstemp`` alone would make it 0600)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+        tmp = None
+    finally:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass

@@ -45,9 +45,9 @@ LAYERS = (
         ],
     ),
     ("verification", ["stt_env.verification", "stt_env.plot"]),
-    ("synthesis", ["stt_env.synthesis", "stt_env.synthesis.*"]),
+    ("synthesis", ["stt_env.synthesis", "stt_env.synthesis.*", "stt_env.task_bank"]),
     ("core", ["stt_env.scoring", "stt_env.core"]),
-    ("envs", ["stt_env.render", "stt_env.environment", "stt_env.vector"]),
+    ("envs", ["stt_env.render", "stt_env.environment", "stt_env.vector", "stt_env.bank_env"]),
     (
         "policies",
         [

@@ -39,7 +39,11 @@ def add(sub) -> None:
         default=None,
         help="output JSON (default: the shipped file for a built-in, else <name>.tubes.json)",
     )
-    p.add_argument("--progress", action="store_true", help="print solver progress")
+    p.add_argument(
+        "--progress",
+        action="store_true",
+        help="print solver progress (milp: per agent its template, lazy rounds and the best margin)",
+    )
     p.set_defaults(run=run)
 
 
@@ -67,7 +71,7 @@ def run(args) -> int:
             objective=args.objective,
             progress=args.progress,
         )
-        tubes.to_json(out)
+        tubes.to_json(out)  # atomic: Ctrl-C leaves no half-written file
         cert = tubes.certificate
         print(
             f"{scenario.name}: {cert.get('backend', args.backend)} in "

@@ -52,6 +52,7 @@ import os
 import sys
 import time
 from dataclasses import asdict, dataclass, replace
+from functools import cached_property
 from typing import Sequence
 
 import highspy
@@ -64,8 +65,10 @@ from ..tubes import Tube, TubeSet
 from ..verification import verify
 from ..dynamics.spec import DYNAMICS
 from .errors import InfeasibleSpecError, SynthesisTimeout
+from .input_bound import inward_speed
+from .lazy import Hulls, straight_tube
 
-__all__ = ["synthesize_milp", "MilpSettings", "TUBE_LIMITS", "DEFAULT_SCHEDULE", "OBJECTIVES", "STRATEGIES"]
+__all__ = ["synthesize_milp", "infeasible_alone", "MilpSettings", "TUBE_LIMITS", "DEFAULT_SCHEDULE", "OBJECTIVES", "STRATEGIES"]
 
 #: Caps on the tube boundaries' speed (m/s) and acceleration (m/s^2, None = no cap) per
 #: dynamics, read from each model's :class:`~stt_env.dynamics.DynamicsSpec`. Omni robots take velocity inputs up to 2 m/s per
@@ -91,6 +94,13 @@ STRATEGIES = ("auto", "joint", "prioritised")
 #: prioritised planning first (on the built-ins it is 5x faster and within 1% of the
 #: joint optimum), with the joint MILP as fallback.
 JOINT_MAX_AGENTS = 1
+
+#: Lazy constraint generation: after this many rounds the solve encodes every disjunction.
+LAZY_ROUNDS = 30
+
+#: Polish LP, lazily: it starts with the disjunctions the MILP's solution meets with less
+#: than this slack (m) beyond its margin.
+POLISH_SLACK = 0.25
 
 #: Safety buffer (metres) added to every inequality so that HiGHS's feasibility
 #: tolerances (1e-7 primal, 1e-7 integrality times big-M <= 1e-5) cannot make a returned
@@ -137,6 +147,21 @@ class MilpSettings:
         best solution found by then is used (status "feasible"); None = no limit.
     seed : int
         HiGHS random seed (the solve is single-threaded and deterministic).
+    lazy : bool
+        Lazy constraint generation (:mod:`stt_env.synthesis.lazy`): each solve starts with
+        the disjunctions a straight tube breaks and adds only those its solution breaks,
+        re-solving until none is; False encodes every disjunction up front.
+    corridor : float or None
+        Prioritised planning tries each template first with the agent's tube kept inside
+        the box round its start and target grown by ``corridor`` (m), then without; None:
+        never (the corridor shrinks big-M and drops the boxes and tubes far from the trip).
+    input_bound : bool
+        Certify that the STT law can follow the tubes inside the action bounds under the
+        disturbance bound (:mod:`stt_env.synthesis.input_bound`: every boundary moves inward
+        slower than ``v_in``; first-order models only); recorded in the certificate.
+    heading_error : float
+        The heading error (rad, < pi/4) the input bound assumes (the controller's
+        ``theta_max`` must not exceed it).
     """
 
     objective: str = "margin"
@@ -153,6 +178,10 @@ class MilpSettings:
     mip_rel_gap: float = 1e-2
     max_nodes: int | None = 2000
     seed: int = 0
+    lazy: bool = True
+    corridor: float | None = 1.0
+    input_bound: bool = False
+    heading_error: float = math.pi / 12
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -163,6 +192,8 @@ class MilpSettings:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        if not isinstance(self.input_bound, bool):
+            raise ValueError(f"input_bound must be True or False, got {self.input_bound!r}")
         if self.margin_floor > self.margin_cap:
             raise ValueError(f"margin_floor={self.margin_floor} exceeds margin_cap={self.margin_cap}")
         if self.max_nodes is not None and (isinstance(self.max_nodes, bool) or not isinstance(self.max_nodes, int)
@@ -172,7 +203,7 @@ class MilpSettings:
             v = getattr(self, name)
             if v is not None and not isinstance(v, bool):
                 raise ValueError(f"{name} must be None, True or False, got {v!r}")
-        for name in ("speed_limit", "accel_limit", "width_cap"):
+        for name in ("speed_limit", "accel_limit", "width_cap", "corridor"):
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be None or a finite number > 0, got {v!r}")
@@ -308,6 +339,10 @@ class _Conflict(Exception):
     """A condition that no coefficient choice can meet (found while building)."""
 
 
+class _OutOfTime(Exception):
+    """The time limit ran out while a model was being built."""
+
+
 @dataclass
 class _Problem:
     """Shared data of one template: scenario, degree, segments, limits."""
@@ -320,6 +355,8 @@ class _Problem:
     accel: float | None
     rest_start: bool
     rest_end: bool
+    corridor: float | None = None  # metres round start and target boxes each tube keeps to
+    inward: float | None = None  # input bound: largest inward boundary speed (m/s), None = off
 
     @classmethod
     def build(cls, scenario: Scenario, degree: int, n_segments: int, settings: MilpSettings) -> "_Problem":
@@ -342,13 +379,22 @@ class _Problem:
         accel = settings.accel_limit if settings.accel_limit is not None else limits["accel"]
         rest = settings.rest_start if settings.rest_start is not None else limits["rest_start"]
         rest_end = settings.rest_end if settings.rest_end is not None else limits["rest_end"]
+        inward = inward_speed(scenario, settings.heading_error)["v_in"] if settings.input_bound else None
         return cls(scenario, degree, list(zip(merged[:-1], merged[1:])), settings, float(speed), accel, bool(rest),
-                   bool(rest_end))
+                   bool(rest_end), inward=inward)
 
     def seg_matrix(self, s: int) -> np.ndarray:
-        a, b = self.segments[s]
-        T = self.scenario.horizon
-        return bernstein.subdivision_matrix(self.degree, a / T, min(b / T, 1.0))
+        return self.mats[s]
+
+    @cached_property
+    def hulls(self) -> Hulls:
+        """Per-segment boxes for lazy constraint generation (:mod:`stt_env.synthesis.lazy`)."""
+        return Hulls(self.scenario, self.segments)
+
+    @cached_property
+    def mats(self) -> list[np.ndarray]:
+        """Subdivision matrices of every segment at the template's degree."""
+        return self.hulls.mats(self.degree)
 
     def width_cap(self, j: int) -> np.ndarray:
         spec = self.scenario.agents[j]
@@ -369,11 +415,17 @@ class _Encoder:
         fixed: dict[int, Tube],
         reserved: Sequence[int] = (),
         reference: tuple[dict[int, Tube], float] | None = None,
+        active: set | None = None,
+        clock: "_Clock | None" = None,
     ):
         """``reference = (tubes, margin)``: polish mode. Every disjunction keeps only the
         face the reference solution meets with most slack (no binaries: an LP), the margin
-        may not drop below the reference's, and the objective gains the width reward."""
+        may not drop below the reference's, and the objective gains the width reward.
+        ``active``: encode only these disjunctions (:data:`stt_env.synthesis.lazy.Key` s;
+        None = all of them), the rest left to lazy constraint generation."""
         self.p = prob
+        self.active = active
+        self.clock = clock
         self.reference = reference
         self.sc = prob.scenario
         self.free = list(free)
@@ -401,7 +453,7 @@ class _Encoder:
             for j in self.free:
                 t = reference[0][j]
                 self.xref[self.var[j]] = np.stack([bernstein.elevate(t.lower, d), bernstein.elevate(t.upper, d)])
-        self.mats = [prob.seg_matrix(s) for s in range(len(prob.segments))]
+        self.mats = prob.mats
         for j in self.free:
             self._obstacles(j)
             stl_encoding.encode_agent(self, j, _Conflict)
@@ -421,6 +473,9 @@ class _Encoder:
         wmin = sc.min_width + BUFFER
         a_lo, a_hi = sc.arena.lo_array + r + BUFFER, sc.arena.hi_array - r - BUFFER
         S_lo, S_hi = spec.start.lo_array, spec.start.hi_array
+        if p.corridor is not None:  # the box round start and target grown by the corridor
+            a_lo = np.maximum(a_lo, np.minimum(S_lo, spec.target.lo_array) - p.corridor)
+            a_hi = np.minimum(a_hi, np.maximum(S_hi, spec.target.hi_array) + p.corridor)
         G_lo, G_hi = spec.target.lo_array + BUFFER, spec.target.hi_array - BUFFER
         delta = p.speed * T / max(d, 1)  # largest change between consecutive coefficients
         k = np.arange(d + 1)
@@ -465,6 +520,11 @@ class _Encoder:
             L = np.full(a.size, lip)
             mdl.add_rows(np.stack([b, a, L], 1), [c, -c, -1.0], -np.inf, 0.0)
             mdl.add_rows(np.stack([b, a, L], 1), [-c, c, -1.0], -np.inf, 0.0)
+            if p.inward is not None:  # input bound: lower boundaries rise, upper ones fall, slower than v_in
+                lo_a, lo_b = idx[0, :, :-1].reshape(-1), idx[0, :, 1:].reshape(-1)
+                mdl.add_rows(np.stack([lo_b, lo_a], 1), [c, -c], -np.inf, p.inward - BUFFER)
+                up_a, up_b = idx[1, :, :-1].reshape(-1), idx[1, :, 1:].reshape(-1)
+                mdl.add_rows(np.stack([up_b, up_a], 1), [c, -c], -p.inward + BUFFER, np.inf)
         if d >= 2 and p.accel is not None:
             c = d * (d - 1) / T**2
             mdl.add_rows(
@@ -482,12 +542,17 @@ class _Encoder:
             mdl.add_rows(np.stack([hi_i, lo_i], 1), [1.0, -1.0], wmin, np.broadcast_to(cap[:, None], free.shape)[free])
 
     # -- disjunctions -----------------------------------------------------------------------
+    def _wanted(self, kind: str, j: int, k: int, s: int) -> bool:
+        return self.active is None or (kind, j, k, s) in self.active
+
     def _seg_range(self, j: int, side: int, i: int, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return S @ self.lb[j][side, i], S @ self.ub[j][side, i]
 
     def _disjunction(self, faces: list[tuple], what: str) -> None:
         """At least one face holds. A face ``(idx (Q,K), val (Q,K), lo (Q,), hi (Q,), rhs (Q,))``
         means ``expr_q + m <= rhs_q`` for every q, with ``expr_q`` known to lie in [lo_q, hi_q]."""
+        if self.clock is not None and self.clock.expired():
+            raise _OutOfTime
         live = []
         for idx, val, lo, hi, rhs in faces:
             # rows whose expression is a constant (start boxes) are exact: no solver-tolerance buffer
@@ -542,7 +607,7 @@ class _Encoder:
                 continue  # an instant at 0 or t_c: covered by the start/target boxes
             vel = np.asarray(ob.velocity)
             for s, (a, b) in enumerate(self.p.segments):
-                if b <= win[0] or a >= win[1]:
+                if b <= win[0] or a >= win[1] or not self._wanted("ob", j, k, s):
                     continue
                 S = self.mats[s]
                 lo = bernstein.linear(ob.box.lo_array + vel * a, vel * (b - a), d)
@@ -557,6 +622,8 @@ class _Encoder:
         two_r = 2 * sc.agent_radius
         vj, vk = self.var[j], self.var[k]
         for s in range(len(self.p.segments)):
+            if not self._wanted("pair", min(j, k), max(j, k), s):
+                continue
             S = self.mats[s]
             faces = []
             for i in range(sc.dim):
@@ -577,6 +644,8 @@ class _Encoder:
         hi_k = bernstein.elevate(tube.upper, D)
         E = bernstein.elevate(np.eye(d + 1), D).T  # (D+1, d+1): degree-d coefficients -> degree D
         for s, (a, b) in enumerate(self.p.segments):
+            if not self._wanted("fix", j, k, s):
+                continue
             S_D = self.mats[s] if D == d else bernstein.subdivision_matrix(D, a / T, min(b / T, 1.0))
             S = S_D @ E  # nonnegative, rows sum to 1: still a convex-hull map of agent j's coefficients
             self._disjunction(
@@ -591,6 +660,8 @@ class _Encoder:
         d = self.p.degree
         spec = self.sc.agents[k]
         for s, box in ((0, spec.start), (len(self.p.segments) - 1, spec.target)):
+            if not self._wanted("res", j, k, s):
+                continue
             S = self.mats[s]
             lo = np.repeat(box.lo_array[:, None], d + 1, 1)
             hi = np.repeat(box.hi_array[:, None], d + 1, 1)
@@ -628,6 +699,8 @@ class _Attempt:
     polished: bool = False
     templates: dict[str, list[int]] | None = None
     stopped_at: _Problem | None = None  # prioritised, no tube set: the template the last agent stopped at
+    rounds: int = 1  # lazy constraint generation: solves until no disjunction was broken
+    corridors: dict[str, float] | None = None  # prioritised: agents solved inside a corridor (m)
 
 
 class _Clock:
@@ -646,17 +719,49 @@ class _Clock:
         return time.perf_counter() - self.start
 
 
-def _solve(prob: _Problem, free, fixed, clock: _Clock, progress: bool, reserved=()) -> _Attempt:
-    if clock.expired():
-        return _Attempt("timeout", reason="time limit reached before the solve")
-    try:
-        enc = _Encoder(prob, free, fixed, reserved)
-    except _Conflict as exc:
-        return _Attempt("conflict", reason=str(exc))
-    status, x, _ = enc.model.solve(prob.settings, clock.remaining(), progress)
-    att = _Attempt(status, binaries=enc.model.n_integer, rows=enc.model.n_rows)
-    if x is not None and status in ("optimal", "feasible", "timeout"):
+def _seed(prob: _Problem, free, fixed: dict[int, Tube], reserved) -> set:
+    """The disjunctions that straight start-to-target tubes break: a first active set."""
+    straight = {j: straight_tube(prob.scenario, j) for j in free}
+    return prob.hulls.broken(straight, prob.settings.margin_cap, fixed, reserved)
+
+
+def _solve(prob: _Problem, free, fixed, clock: _Clock, progress: bool, reserved=(),
+           reference: tuple[dict[int, Tube], float] | None = None) -> _Attempt:
+    """Solve for the ``free`` agents with lazy constraint generation (``settings.lazy``):
+    encode the disjunctions a straight tube breaks, solve, add every disjunction the
+    solution breaks (:meth:`Hulls.broken`), re-solve, until none is broken."""
+    free = list(free)
+    lazy = prob.settings.lazy
+    if not lazy:
+        active = None
+    elif reference is None:
+        active = _seed(prob, free, fixed, reserved)
+    else:  # polish: what the reference meets with under POLISH_SLACK to spare
+        active = prob.hulls.broken(reference[0], reference[1] + POLISH_SLACK, fixed, reserved)
+    binaries = rows = 0
+    for rnd in range(1, LAZY_ROUNDS + 1):
+        if clock.expired():
+            return _Attempt("timeout", reason="time limit reached before the solve", binaries=binaries, rows=rows)
+        try:
+            enc = _Encoder(prob, free, fixed, reserved, reference=reference,
+                           active=active if rnd < LAZY_ROUNDS else None, clock=clock)
+        except _Conflict as exc:
+            return _Attempt("conflict", reason=str(exc), binaries=binaries, rows=rows)
+        except _OutOfTime:
+            return _Attempt("timeout", reason="time limit reached while building the model",
+                            binaries=binaries, rows=rows)
+        status, x, _ = enc.model.solve(prob.settings, clock.remaining(), progress)
+        binaries, rows = binaries + enc.model.n_integer, rows + enc.model.n_rows
+        att = _Attempt(status, binaries=binaries, rows=rows, rounds=rnd)
+        if x is None or status not in ("optimal", "feasible", "timeout"):
+            return att
         att.tubes, att.margin, att.lip_bounds = enc.tubes(x), enc.margin(x), enc.lipschitz_bounds(x)
+        if enc.active is None or status == "timeout":
+            return att
+        broken = prob.hulls.broken(att.tubes, att.margin, fixed, reserved, skip=active)
+        if not broken:
+            return att
+        active |= broken
     return att
 
 
@@ -668,15 +773,12 @@ def _polish(prob: _Problem, att: _Attempt, clock: _Clock) -> _Attempt:
     """The LP over all agents with ``att``'s disjunct choices fixed and the width reward on."""
     if prob.settings.width_weight == 0.0 or att.tubes is None or clock.expired():
         return att
-    try:
-        enc = _Encoder(prob, range(len(prob.scenario.agents)), {}, reference=(att.tubes, att.margin))
-    except _Conflict:
+    lp = _solve(prob, range(len(prob.scenario.agents)), {}, clock, False, reference=(att.tubes, att.margin))
+    if lp.status != "optimal" or lp.tubes is None:
         return att
-    status, x, _ = enc.model.solve(prob.settings, clock.remaining(), False)
-    if status != "optimal" or x is None:
-        return att
-    return _Attempt(att.status, enc.tubes(x), enc.margin(x), enc.lipschitz_bounds(x), binaries=att.binaries,
-                    rows=att.rows, polished=True, templates=att.templates)
+    return _Attempt(att.status, lp.tubes, lp.margin, lp.lip_bounds, binaries=att.binaries,
+                    rows=att.rows, polished=True, templates=att.templates, rounds=att.rounds,
+                    corridors=att.corridors)
 
 
 def _travel(spec) -> float:
@@ -689,18 +791,24 @@ def _prioritised(probs: Sequence[_Problem], clock: _Clock, progress: bool, resta
     sc = probs[0].scenario
     order = sorted(range(len(sc.agents)), key=lambda j: (-_travel(sc.agents[j]), j))
     last = _Attempt("infeasible")
-    for _ in range(restarts + 1):
+    for attempt in range(restarts + 1):
         fixed: dict[int, Tube] = {}
         margin, lips, binaries, rows, templates, status = math.inf, {}, 0, 0, {}, "optimal"
+        corridors: dict[str, float] = {}
         failed = None
         for pos, j in enumerate(order):
             for prob in probs:
                 att = _solve(prob, [j], fixed, clock, False, reserved=order[pos + 1 :])
                 binaries, rows = binaries + att.binaries, rows + att.rows
                 if progress:
-                    print(f"milp:   agent {sc.agents[j].name!r} ({pos + 1}/{len(order)}), degree {prob.degree}, "
-                          f"{len(prob.segments)} segments: {att.status}, {att.binaries} binaries"
-                          + (f", margin {att.margin:.4g} m" if att.tubes else ""), flush=True)
+                    best = min(margin, att.margin) if att.tubes else margin
+                    print(f"milp:   agent {sc.agents[j].name!r} ({pos + 1}/{len(order)} agents, order {attempt + 1}), "
+                          f"degree {prob.degree}, {len(prob.segments)} segments"
+                          + (f", corridor {prob.corridor:g} m" if prob.corridor is not None else "")
+                          + f": {att.status} after {att.rounds} lazy round(s), {att.binaries} binaries"
+                          + (f", margin {att.margin:.4g} m" if att.tubes else "")
+                          + (f", best margin so far {best:.4g} m" if math.isfinite(best) else "")
+                          + f", {clock.elapsed():.1f} s", flush=True)
                 if att.status in ("optimal", "feasible", "timeout"):
                     break
             if att.status not in ("optimal", "feasible") or att.tubes is None:
@@ -713,10 +821,13 @@ def _prioritised(probs: Sequence[_Problem], clock: _Clock, progress: bool, resta
             if att.status == "feasible":
                 status = "feasible"
             templates[sc.agents[j].name] = [prob.degree, len(prob.segments)]
+            if prob.corridor is not None:
+                corridors[sc.agents[j].name] = prob.corridor
             margin = min(margin, att.margin)
             lips.update(att.lip_bounds or {})
         if failed is None:
-            return _Attempt(status, fixed, margin, lips, binaries=binaries, rows=rows, templates=templates)
+            return _Attempt(status, fixed, margin, lips, binaries=binaries, rows=rows, templates=templates,
+                            corridors=corridors)
         if failed == 0:
             break
         if progress:
@@ -727,6 +838,30 @@ def _prioritised(probs: Sequence[_Problem], clock: _Clock, progress: bool, resta
 
 
 # -- diagnosis ------------------------------------------------------------------------------
+def infeasible_alone(scenario: Scenario, time_limit: float | None = None, **options) -> dict[str, str]:
+    """The agents that have no tube even alone, each with the reason; {} if every agent alone
+    has one (a necessary condition of feasibility, cheap: one small MILP per agent and
+    template, escalating along :data:`DEFAULT_SCHEDULE`).
+
+    ``TimeoutError`` when ``time_limit`` (s) runs out first; ``**options``: :class:`MilpSettings` fields.
+    """
+    settings = MilpSettings(**options)
+    clock = _Clock(time_limit)
+    probs = [_Problem.build(scenario, d, S, settings) for d, S in DEFAULT_SCHEDULE]
+    probs = [q for p in probs for q in ((replace(p, corridor=settings.corridor), p) if settings.corridor else (p,))]
+    out: dict[str, str] = {}
+    for j, spec in enumerate(scenario.agents):
+        for prob in probs:
+            att = _solve(prob, [j], {}, clock, False)
+            if att.status == "timeout":
+                raise TimeoutError(f"infeasible_alone({scenario.name!r}) ran out of {time_limit} s")
+            if att.status in ("optimal", "feasible"):
+                out.pop(spec.name, None)
+                break
+            out[spec.name] = att.reason or f"agent {spec.name!r}: {att.status} alone"
+    return out
+
+
 def _diagnose_alone(prob: _Problem, clock: _Clock) -> tuple[list[str], list[str], list[int]] | None:
     """Each agent alone (without, then with each unsafe box): (conflicts, details, agents
     feasible alone), or None at the time limit. An agent infeasible alone is a proof that
@@ -871,7 +1006,9 @@ def synthesize_milp(
     best: TubeSet | None = None
     probs = [_Problem.build(scenario, d, S, settings) for d, S in schedule]
     # prioritised planning escalates per agent through all templates; the joint MILP per template
-    plan = [("prioritised", probs)] if "prioritised" in strategies else []
+    # each agent tries a template in its corridor first (small big-M, far boxes drop out), then free
+    levels = [q for p in probs for q in ((replace(p, corridor=settings.corridor), p) if settings.corridor else (p,))]
+    plan = [("prioritised", levels)] if "prioritised" in strategies else []
     plan += [("joint", [p]) for p in probs] if "joint" in strategies else []
     for strat, levels in plan:
         t0 = time.perf_counter()
@@ -955,6 +1092,8 @@ def _certificate(sc, tubeset, settings, tried, clock, att, report, strategy, deg
                      "rest_start": prob.rest_start, "rest_end": prob.rest_end, "buffer": BUFFER},
         "strategy": strategy,
         "templates": att.templates or {name: [degree, len(prob.segments)] for name in tubeset},
+        "corridors": dict(att.corridors or {}),
+        "input_bound": inward_speed(sc, settings.heading_error) if settings.input_bound else None,
         "status": att.status,
         "tried": list(tried),
         "solve_time": round(clock.elapsed(), 4),

@@ -18,7 +18,6 @@ import hashlib
 import json
 import os
 import re
-import tempfile
 import warnings
 from dataclasses import asdict
 from importlib import resources
@@ -26,9 +25,17 @@ from pathlib import Path
 
 from ..scenarios import Scenario, get_scenario
 from ..tubes import TubeSet
-from ..validate import read_json
+from ..validate import read_json, write_text_atomic
 from ..verification import verify
-from .milp import DEFAULT_SCHEDULE, JOINT_MAX_AGENTS, TUBE_LIMITS, MilpSettings, synthesize_milp
+from .milp import (
+    DEFAULT_SCHEDULE,
+    JOINT_MAX_AGENTS,
+    LAZY_ROUNDS,
+    POLISH_SLACK,
+    TUBE_LIMITS,
+    MilpSettings,
+    synthesize_milp,
+)
 from .precheck import check_connected
 
 __all__ = ["reference_tubes", "stored_tubes", "NoTubesError", "cache_dir", "cache_path", "shipped_path",
@@ -67,7 +74,7 @@ def settings_key() -> str:
     """A short hash of everything the default synthesis depends on besides the scenario."""
     blob = json.dumps(
         {"backend": "milp", "settings": asdict(MilpSettings()), "schedule": DEFAULT_SCHEDULE,
-         "limits": TUBE_LIMITS, "joint_max": JOINT_MAX_AGENTS},
+         "limits": TUBE_LIMITS, "joint_max": JOINT_MAX_AGENTS, "lazy": [LAZY_ROUNDS, POLISH_SLACK]},
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:12]
@@ -185,24 +192,13 @@ def reference_tubes(scenario: Scenario | str, cache: bool = True) -> TubeSet:
 
 
 def _write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file and rename (no half-written entries);
-    on any failure the temporary file is removed and a warning says why."""
-    tmp = None
+    """Write a cache entry atomically (:func:`~stt_env.validate.write_text_atomic`); on failure
+    a warning says why and synthesis goes on without caching."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600: others sharing the cache could not read it
-        os.replace(tmp, path)
-        tmp = None
+        write_text_atomic(path, text)
     except OSError as exc:
-        warnings.warn(f"could not write tube cache entry {path} ({exc}); continuing without caching", stacklevel=3)
-    finally:
-        if tmp is not None:  # failed (or interrupted) before the rename: leave no debris
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
+        warnings.warn(
+            f"could not write tube cache entry {path} ({exc}); continuing without caching",
+            stacklevel=3,
+        )
