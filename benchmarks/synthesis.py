@@ -61,18 +61,25 @@ def _template(cert) -> str:
 
 
 def builtins(runs: int) -> None:
-    print("| scenario | agents | time (s) | reference encoding (s) | speed-up | margin (m) | verified | template |")
+    print(
+        "| scenario | agents | time (s) | reference encoding (s) | speed-up | margin (m) | verified | template |"
+    )
     print("|---|---:|---:|---:|---:|---:|---|---|")
     for name in ("omni4", "drone4", "omni4_dynamic"):
         sc = get_scenario(name)
         t, margin, ok, cert = _median(sc, runs)
         t_ref, *_ = _median(sc, runs, **REFERENCE)
-        print(f"| {name} | {len(sc.agents)} | {t:.3f} | {t_ref:.3f} | {t_ref / t:.2f}x | {margin:.4f} | {ok} | "
-              f"{_template(cert)} |", flush=True)
+        print(
+            f"| {name} | {len(sc.agents)} | {t:.3f} | {t_ref:.3f} | {t_ref / t:.2f}x | {margin:.4f} | {ok} | "
+            f"{_template(cert)} |",
+            flush=True,
+        )
 
 
 def scale(runs: int, seed: int, max_agents: int, time_limit: float | None, sizes=SIZES):
-    print("| dynamics | agents | obstacles | horizon (s) | time (s) | margin (m) | verified | template |")
+    print(
+        "| dynamics | agents | obstacles | horizon (s) | time (s) | margin (m) | verified | template |"
+    )
     print("|---|---:|---:|---:|---:|---:|---|---|")
     points = []
     for n in (n for n in sizes if n <= max_agents):
@@ -93,7 +100,9 @@ def scale(runs: int, seed: int, max_agents: int, time_limit: float | None, sizes
 
 
 def feasibility(seeds: int, sizes=(4, 16, 64)) -> None:
-    print("| dynamics | agents | seeds | every agent alone has a tube | full synthesis solves | time (s) |")
+    print(
+        "| dynamics | agents | seeds | every agent alone has a tube | full synthesis solves | time (s) |"
+    )
     print("|---|---:|---:|---:|---:|---:|")
     for n in sizes:
         for dyn in ("omni", "drone"):
@@ -115,8 +124,10 @@ def feasibility(seeds: int, sizes=(4, 16, 64)) -> None:
                     except (InfeasibleSpecError, SynthesisTimeout):
                         pass
             full = f"{solved}/{seeds}" if n == 4 else "-"
-            print(f"| {dyn} | {n} | {seeds} | {alone}/{seeds} | {full} | {time.perf_counter() - t0:.0f} |",
-                  flush=True)
+            print(
+                f"| {dyn} | {n} | {seeds} | {alone}/{seeds} | {full} | {time.perf_counter() - t0:.0f} |",
+                flush=True,
+            )
 
 
 def plot(points, path: str) -> None:
@@ -143,17 +154,30 @@ def plot(points, path: str) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=3, help="runs per built-in and small case (median reported)")
+    parser.add_argument(
+        "--runs", type=int, default=3, help="runs per built-in and small case (median reported)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the random scenarios")
     parser.add_argument("--max-agents", type=int, default=128, help="largest random task")
-    parser.add_argument("--sizes", default=",".join(map(str, SIZES)), help="agent counts of the scale rows")
+    parser.add_argument(
+        "--sizes", default=",".join(map(str, SIZES)), help="agent counts of the scale rows"
+    )
     parser.add_argument("--no-builtins", action="store_true", help="skip the built-in rows")
     parser.add_argument("--time-limit", type=float, default=None, help="limit per scale row (s)")
     parser.add_argument("--no-z3", action="store_true", help="skip the z3 omni4 run")
-    parser.add_argument("--z3-time-limit", type=float, default=1800.0, help="time limit of the z3 run (s)")
-    parser.add_argument("--feasibility", type=int, default=0, metavar="N",
-                        help="only the feasibility rates of random tasks over N seeds")
-    parser.add_argument("--feasibility-sizes", default="4,16,64", help="agent counts of --feasibility")
+    parser.add_argument(
+        "--z3-time-limit", type=float, default=1800.0, help="time limit of the z3 run (s)"
+    )
+    parser.add_argument(
+        "--feasibility",
+        type=int,
+        default=0,
+        metavar="N",
+        help="only the feasibility rates of random tasks over N seeds",
+    )
+    parser.add_argument(
+        "--feasibility-sizes", default="4,16,64", help="agent counts of --feasibility"
+    )
     parser.add_argument("--plot", default=None, help="write the time-vs-agents plot (PNG) here")
     args = parser.parse_args()
 
@@ -171,7 +195,9 @@ def main() -> None:
         sc = get_scenario("omni4")
         try:
             elapsed, margin, ok, cert = _run(sc, "z3", args.z3_time_limit)
-            print(f"\nz3 omni4 (1 run; paper: 208 s): {elapsed:.1f} s, margin {margin:.4f}, verified {ok}")
+            print(
+                f"\nz3 omni4 (1 run; paper: 208 s): {elapsed:.1f} s, margin {margin:.4f}, verified {ok}"
+            )
         except (InfeasibleSpecError, SynthesisTimeout, ImportError) as exc:
             print(f"\nz3 omni4: {type(exc).__name__}: {str(exc)[:80]}")
 

@@ -20,9 +20,9 @@ import math
 import os
 import re
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
 
@@ -125,14 +125,22 @@ class Obstacle:
 
     def __post_init__(self) -> None:
         n = self.box.dim
-        vel = (0.0,) * n if self.velocity is None else numbers_list(self.velocity, "Obstacle.velocity", n)
+        vel = (
+            (0.0,) * n
+            if self.velocity is None
+            else numbers_list(self.velocity, "Obstacle.velocity", n)
+        )
         act = self.active
         if isinstance(act, (str, bytes, dict)) or not hasattr(act, "__len__") or len(act) != 2:
-            raise ValueError(f"Obstacle.active must be [t_on, t_off] (s; t_off null = never off), got {show(act)}")
+            raise ValueError(
+                f"Obstacle.active must be [t_on, t_off] (s; t_off null = never off), got {show(act)}"
+            )
         t_on = number(act[0], "Obstacle.active[0]")
         t_off = math.inf if act[1] is None else number(act[1], "Obstacle.active[1]", finite=False)
         if math.isnan(t_off) or not 0 <= t_on < t_off:
-            raise ValueError(f"Obstacle.active must be [t_on, t_off] with 0 <= t_on < t_off (s), got {show(list(act))}")
+            raise ValueError(
+                f"Obstacle.active must be [t_on, t_off] with 0 <= t_on < t_off (s), got {show(list(act))}"
+            )
         act = (t_on, t_off)
         object.__setattr__(self, "velocity", vel)
         object.__setattr__(self, "active", act)
@@ -164,8 +172,12 @@ class Obstacle:
         a, b = win
         vel = np.asarray(self.velocity)
         lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
-        below = bernstein.linear(self.box.lo_array + vel * a - hi, vel * (b - a), 1)  # box above [lo, hi]
-        above = bernstein.linear(lo - self.box.hi_array - vel * a, -vel * (b - a), 1)  # box below it
+        below = bernstein.linear(
+            self.box.lo_array + vel * a - hi, vel * (b - a), 1
+        )  # box above [lo, hi]
+        above = bernstein.linear(
+            lo - self.box.hi_array - vel * a, -vel * (b - a), 1
+        )  # box below it
         res = bernstein.min_of_max(np.concatenate([below, above]))
         return res.lower, res.value, a + res.s * (b - a)
 
@@ -242,7 +254,9 @@ class Scenario:
     def _validate(self) -> None:
         n = self.dim
         if not isinstance(self.dynamics, str) or self.dynamics not in DYNAMICS_DIM:
-            raise ValueError(f"Scenario.dynamics must be one of {sorted(DYNAMICS_DIM)}, got {show(self.dynamics)}")
+            raise ValueError(
+                f"Scenario.dynamics must be one of {sorted(DYNAMICS_DIM)}, got {show(self.dynamics)}"
+            )
         if n != DYNAMICS_DIM[self.dynamics]:
             raise ValueError(
                 f"Scenario.arena is {n}-D but dynamics {self.dynamics!r} needs {DYNAMICS_DIM[self.dynamics]}-D"
@@ -266,8 +280,11 @@ class Scenario:
                 f"= {steps:.3g} control steps, more than the cap of {cap}; lengthen dt, shorten the horizon, "
                 "or set STT_ENV_MAX_STEPS to allow more"
             )
-        extent = max(np.max(np.abs(self.arena.lo_array)), np.max(np.abs(self.arena.hi_array)),
-                     math.hypot(*self.arena.size))
+        extent = max(
+            np.max(np.abs(self.arena.lo_array)),
+            np.max(np.abs(self.arena.hi_array)),
+            math.hypot(*self.arena.size),
+        )
         if not extent <= _FLOAT32_MAX:
             raise ValueError(
                 f"Scenario.arena {self.arena} does not fit in float32 (observations): its coordinates and "
@@ -283,12 +300,16 @@ class Scenario:
         try:
             free = self.arena.inflated(-r)
         except ValueError:
-            raise ValueError(f"Scenario.agent_radius={r} leaves no room in arena {self.arena}") from None
+            raise ValueError(
+                f"Scenario.agent_radius={r} leaves no room in arena {self.arena}"
+            ) from None
         for a in self.agents:
             for which in ("start", "target"):
                 box = getattr(a, which)
                 if box.dim != n:
-                    raise ValueError(f"agent {a.name!r}: {which} box is {box.dim}-D, arena is {n}-D")
+                    raise ValueError(
+                        f"agent {a.name!r}: {which} box is {box.dim}-D, arena is {n}-D"
+                    )
                 if not free.contains_box(box):
                     raise ValueError(
                         f"agent {a.name!r}: {which} box {box} is outside the arena shrunk by the radius "
@@ -310,8 +331,9 @@ class Scenario:
         stay_end = self.end_time
         for a in self.agents:
             if a.spec:
-                stl.clauses.check_in_scenario(a.spec, a.name, self.arena, r, self.min_width, self.obstacles,
-                                              stay_end)
+                stl.clauses.check_in_scenario(
+                    a.spec, a.name, self.arena, r, self.min_width, self.obstacles, stay_end
+                )
         for k, ob in enumerate(self.obstacles):
             if ob.box.dim != n:
                 raise ValueError(f"obstacle {k}: box is {ob.box.dim}-D, arena is {n}-D")
@@ -427,19 +449,33 @@ class Scenario:
             a = check_keys(a, where, ("name", "start", "target"), ("spec",))
             name = string(a["name"], f"{where}.name")
             spec = stl.parse_spec(a["spec"], name) if "spec" in a else ()
-            agents.append(AgentSpec(name, Box.from_dict(a["start"], f"{where}.start"),
-                                    Box.from_dict(a["target"], f"{where}.target"), spec))
+            agents.append(
+                AgentSpec(
+                    name,
+                    Box.from_dict(a["start"], f"{where}.start"),
+                    Box.from_dict(a["target"], f"{where}.target"),
+                    spec,
+                )
+            )
         obstacles = []
         for i, o in enumerate(_json_list(data.get("obstacles", []), "obstacles")):
             where = f"obstacles[{i}]"
             o = check_keys(o, where, ("lo", "hi"), ("velocity", "active"))
             box = Box.from_dict({"lo": o["lo"], "hi": o["hi"]}, where)
-            velocity = numbers_list(o["velocity"], f"{where}.velocity", box.dim) if "velocity" in o else None
+            velocity = (
+                numbers_list(o["velocity"], f"{where}.velocity", box.dim)
+                if "velocity" in o
+                else None
+            )
             active = o.get("active", [0.0, None])
             if not isinstance(active, list) or len(active) != 2:
-                raise ValueError(f"{where}.active must be [t_on, t_off or null] (s), got {show(active)}")
-            active = (number(active[0], f"{where}.active[0]"),
-                      math.inf if active[1] is None else number(active[1], f"{where}.active[1]"))
+                raise ValueError(
+                    f"{where}.active must be [t_on, t_off or null] (s), got {show(active)}"
+                )
+            active = (
+                number(active[0], f"{where}.active[0]"),
+                math.inf if active[1] is None else number(active[1], f"{where}.active[1]"),
+            )
             try:
                 obstacles.append(Obstacle(box, velocity=velocity, active=active))
             except ValueError as exc:
@@ -492,10 +528,26 @@ def _centre_box(paper_box: Box, arena: Box, r: float) -> Box:
     return box
 
 
-def _build(name, dynamics, arena, horizon, dt, tasks, obstacles, agent_radius, min_width, disturbance, overrides):
+def _build(
+    name,
+    dynamics,
+    arena,
+    horizon,
+    dt,
+    tasks,
+    obstacles,
+    agent_radius,
+    min_width,
+    disturbance,
+    overrides,
+):
     agent_radius = _check_radius(agent_radius, arena)
     agents = tuple(
-        AgentSpec(agent_name, _centre_box(Box(*s), arena, agent_radius), _centre_box(Box(*g), arena, agent_radius))
+        AgentSpec(
+            agent_name,
+            _centre_box(Box(*s), arena, agent_radius),
+            _centre_box(Box(*g), arena, agent_radius),
+        )
         for agent_name, s, g in tasks
     )
     base = Scenario(
@@ -522,7 +574,9 @@ def _check_radius(r, arena: Box) -> float:
     if not (math.isfinite(r) and r >= 0):
         raise ValueError(f"agent_radius must be finite and >= 0 m, got {r}")
     if np.any(2 * r >= arena.size):
-        raise ValueError(f"agent_radius={r} m leaves no room in arena {arena} (needs 2r < every side)")
+        raise ValueError(
+            f"agent_radius={r} m leaves no room in arena {arena} (needs 2r < every side)"
+        )
     return r
 
 
@@ -556,8 +610,17 @@ DRONE4_WALL = Box((1.0, 0.0, 0.0), (2.0, 3.0, 3.0))
 def omni4(agent_radius: float = 0.1, **overrides) -> Scenario:
     """The paper's four omnidirectional robots in a 5 m x 5 m arena, t_c = 10 s."""
     return _build(
-        "omni4", "omni", Box((0.0, 0.0), (5.0, 5.0)), 10.0, 0.02, OMNI4_TASKS,
-        (Obstacle(OMNI4_UNSAFE),), agent_radius, 0.1, 0.05, overrides,
+        "omni4",
+        "omni",
+        Box((0.0, 0.0), (5.0, 5.0)),
+        10.0,
+        0.02,
+        OMNI4_TASKS,
+        (Obstacle(OMNI4_UNSAFE),),
+        agent_radius,
+        0.1,
+        0.05,
+        overrides,
     )
 
 
@@ -568,8 +631,17 @@ def omni4_dynamic(agent_radius: float = 0.1, **overrides) -> Scenario:
     """
     sweeper = Obstacle(Box((0.0, 3.3), (0.6, 3.9)), velocity=(0.4, 0.0))
     return _build(
-        "omni4_dynamic", "omni", Box((0.0, 0.0), (5.0, 5.0)), 10.0, 0.02, OMNI4_TASKS,
-        (Obstacle(OMNI4_UNSAFE), sweeper), agent_radius, 0.1, 0.05, overrides,
+        "omni4_dynamic",
+        "omni",
+        Box((0.0, 0.0), (5.0, 5.0)),
+        10.0,
+        0.02,
+        OMNI4_TASKS,
+        (Obstacle(OMNI4_UNSAFE), sweeper),
+        agent_radius,
+        0.1,
+        0.05,
+        overrides,
     )
 
 
@@ -580,14 +652,25 @@ def omni4_rigid(agent_radius: float = 0.1, **overrides) -> Scenario:
 
 def omni4_dynamic_rigid(agent_radius: float = 0.1, **overrides) -> Scenario:
     """omni4_dynamic on pymunk rigid-body robots; the sweeping box is a kinematic body."""
-    return omni4_dynamic(agent_radius, **{"name": "omni4_dynamic_rigid", "dynamics": "rigid", **overrides})
+    return omni4_dynamic(
+        agent_radius, **{"name": "omni4_dynamic_rigid", "dynamics": "rigid", **overrides}
+    )
 
 
 def drone4(agent_radius: float = 0.05, **overrides) -> Scenario:
     """The paper's four drones crossing over a wall in a 3 x 3 x 15 m arena, t_c = 20 s."""
     return _build(
-        "drone4", "drone", Box((0.0, 0.0, 0.0), (3.0, 3.0, 15.0)), 20.0, 0.02, DRONE4_TASKS,
-        (Obstacle(DRONE4_WALL),), agent_radius, 0.1, 0.05, overrides,
+        "drone4",
+        "drone",
+        Box((0.0, 0.0, 0.0), (3.0, 3.0, 15.0)),
+        20.0,
+        0.02,
+        DRONE4_TASKS,
+        (Obstacle(DRONE4_WALL),),
+        agent_radius,
+        0.1,
+        0.05,
+        overrides,
     )
 
 
@@ -647,15 +730,19 @@ def random_scenario(
 
     tasks = []
     for j in range(n_agents):
-        tasks.append((f"a{j}", cell_box(coords[2 * j], 0.5, 0.2), cell_box(coords[2 * j + 1], 0.5, 0.2)))
+        tasks.append(
+            (f"a{j}", cell_box(coords[2 * j], 0.5, 0.2), cell_box(coords[2 * j + 1], 0.5, 0.2))
+        )
     arena = Box((0.0,) * (3 if drone else 2), (float(side),) * 2 + ((height,) if drone else ()))
     agent_radius = _check_radius(agent_radius, arena)
     # every obstacle keeps `lane` from its cell's edges: lanes 2 * lane wide run along all
     # cell edges, room for a tube (2r + min_width) between any two obstacles and the walls
     lane = agent_radius + RANDOM_MIN_WIDTH / 2 + 0.01
     if 2 * lane >= 1.0:
-        raise ValueError(f"random_scenario: agent_radius={agent_radius} m leaves no lanes between obstacles "
-                         f"in 1 m cells (needs 2 r + {RANDOM_MIN_WIDTH} m + 0.02 m < 1 m)")
+        raise ValueError(
+            f"random_scenario: agent_radius={agent_radius} m leaves no lanes between obstacles "
+            f"in 1 m cells (needs 2 r + {RANDOM_MIN_WIDTH} m + 0.02 m < 1 m)"
+        )
     obstacles = []
     for k in range(n_obstacles):
         size = rng.uniform(0.5, 1.0) * (1.0 - 2 * lane)

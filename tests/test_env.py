@@ -432,7 +432,7 @@ def test_shaped_reward_and_reward_fn():
 
 def test_nominal_system_is_exact_and_disturbance_is_bounded():
     sc = get_scenario("omni4", disturbance=0.0)
-    env = stt_env.parallel_env(sc)
+    env = stt_env.parallel_env(sc, tubes=stt_env.reference_tubes(get_scenario("omni4")))
     env.reset(seed=0)
     p0 = env.positions
     for _ in range(20):

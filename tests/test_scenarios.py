@@ -5,12 +5,26 @@ import math
 import pytest
 
 import stt_env
-from stt_env import Box, Obstacle, Scenario, get_scenario, load_scenario, random_scenario, save_scenario
-from stt_env.scenarios import SCENARIOS, omni4, omni4_dynamic, drone4
+from stt_env import (
+    Box,
+    Obstacle,
+    Scenario,
+    get_scenario,
+    load_scenario,
+    random_scenario,
+    save_scenario,
+)
+from stt_env.scenarios import SCENARIOS
 
 
 def test_registry_lists_every_builtin():
-    assert set(SCENARIOS) == {"omni4", "omni4_dynamic", "drone4", "omni4_rigid", "omni4_dynamic_rigid"}
+    assert set(SCENARIOS) == {
+        "omni4",
+        "omni4_dynamic",
+        "drone4",
+        "omni4_rigid",
+        "omni4_dynamic_rigid",
+    }
     for name in SCENARIOS:
         assert get_scenario(name).name == name
 
@@ -68,9 +82,17 @@ def test_validation_errors_name_the_field():
     with pytest.raises(ValueError, match="start box .* meets unsafe box 0"):
         dataclasses.replace(s, obstacles=(Obstacle(Box((4.4, 0.0), (5.0, 1.0))),))
     with pytest.raises(ValueError, match="R3.*target box .* meets unsafe box 0"):
-        dataclasses.replace(s, obstacles=(Obstacle(Box((0.0, 1.5), (1.0, 2.45)), active=(5.0, 20.0)),))
+        dataclasses.replace(
+            s, obstacles=(Obstacle(Box((0.0, 1.5), (1.0, 2.45)), active=(5.0, 20.0)),)
+        )
     with pytest.raises(ValueError, match="start boxes of agents 'R1' and 'R2'"):
-        dataclasses.replace(s, agents=(s.agents[0], dataclasses.replace(s.agents[1], start=Box((4.5, 0.6), (4.9, 1.0)))))
+        dataclasses.replace(
+            s,
+            agents=(
+                s.agents[0],
+                dataclasses.replace(s.agents[1], start=Box((4.5, 0.6), (4.9, 1.0))),
+            ),
+        )
     with pytest.raises(ValueError, match="dynamics"):
         dataclasses.replace(s, dynamics="drone")
     with pytest.raises(TypeError, match="colour"):
@@ -85,7 +107,9 @@ def test_moving_obstacle_is_checked_where_it_is_at_t_c():
     assert mover.box_at(10.0).lo[0] == pytest.approx(4.0)
     # a box that drifts onto R2's target by t_c is rejected
     with pytest.raises(ValueError, match="target box"):
-        dataclasses.replace(s, obstacles=(Obstacle(Box((0.0, 0.0), (0.5, 0.5)), velocity=(0.45, 0.0)),))
+        dataclasses.replace(
+            s, obstacles=(Obstacle(Box((0.0, 0.0), (0.5, 0.5)), velocity=(0.45, 0.0)),)
+        )
 
 
 @pytest.mark.parametrize("n", [4, 8, 16])
@@ -163,15 +187,24 @@ def _load_mutated(tmp_path, mutate):
 @pytest.mark.parametrize(
     "mutate, message",
     [
-        (lambda d: d["obstacles"][1].update(velocty=d["obstacles"][1].pop("velocity")),
-         r"obstacles\[1\] has unknown key\(s\) \['velocty'\]"),
-        (lambda d: d["obstacles"][1].update(actve=d["obstacles"][1].pop("active")),
-         r"obstacles\[1\] has unknown key\(s\) \['actve'\]"),
+        (
+            lambda d: d["obstacles"][1].update(velocty=d["obstacles"][1].pop("velocity")),
+            r"obstacles\[1\] has unknown key\(s\) \['velocty'\]",
+        ),
+        (
+            lambda d: d["obstacles"][1].update(actve=d["obstacles"][1].pop("active")),
+            r"obstacles\[1\] has unknown key\(s\) \['actve'\]",
+        ),
         (lambda d: d["agents"][2].update(nmae="x"), r"agents\[2\] has unknown key\(s\) \['nmae'\]"),
-        (lambda d: d["agents"][0]["target"].update(mid=[0, 0]), r"agents\[0\].target has unknown key\(s\) \['mid'\]"),
+        (
+            lambda d: d["agents"][0]["target"].update(mid=[0, 0]),
+            r"agents\[0\].target has unknown key\(s\) \['mid'\]",
+        ),
     ],
 )
-def test_unknown_keys_inside_agents_and_obstacles_are_rejected_with_their_path(tmp_path, mutate, message):
+def test_unknown_keys_inside_agents_and_obstacles_are_rejected_with_their_path(
+    tmp_path, mutate, message
+):
     with pytest.raises(ValueError, match=message):
         _load_mutated(tmp_path, mutate)
 
@@ -185,14 +218,32 @@ def test_unknown_keys_inside_agents_and_obstacles_are_rejected_with_their_path(t
         (lambda d: d.update(name=None), r"name must be a non-empty string, got null"),
         (lambda d: d.update(name=5), r"name must be a non-empty string, got 5"),
         (lambda d: d.update(name=["omni4"]), r'name must be a non-empty string, got \["omni4"\]'),
-        (lambda d: d["agents"][1].update(name=7), r"agents\[1\].name must be a non-empty string, got 7"),
+        (
+            lambda d: d["agents"][1].update(name=7),
+            r"agents\[1\].name must be a non-empty string, got 7",
+        ),
         (lambda d: d.update(agent_radius="0.1"), r'agent_radius must be a number, got "0.1"'),
-        (lambda d: d["obstacles"][1].update(active=["0", None]), r'obstacles\[1\].active\[0\] must be a number, got "0"'),
-        (lambda d: d["obstacles"][1].update(active=[None, None]), r"obstacles\[1\].active\[0\] must be a number, got null"),
-        (lambda d: d["obstacles"][1].update(velocity=0.3), r"obstacles\[1\].velocity must be a list of numbers, got 0.3"),
-        (lambda d: d["obstacles"][1].update(velocity=[0.3]), r"obstacles\[1\].velocity must have 2 entries"),
+        (
+            lambda d: d["obstacles"][1].update(active=["0", None]),
+            r'obstacles\[1\].active\[0\] must be a number, got "0"',
+        ),
+        (
+            lambda d: d["obstacles"][1].update(active=[None, None]),
+            r"obstacles\[1\].active\[0\] must be a number, got null",
+        ),
+        (
+            lambda d: d["obstacles"][1].update(velocity=0.3),
+            r"obstacles\[1\].velocity must be a list of numbers, got 0.3",
+        ),
+        (
+            lambda d: d["obstacles"][1].update(velocity=[0.3]),
+            r"obstacles\[1\].velocity must have 2 entries",
+        ),
         (lambda d: d.update(obstacles=None), r"'obstacles' must be a list, got null"),
-        (lambda d: d.update(dynamics=["omni"]), r'dynamics must be a non-empty string, got \["omni"\]'),
+        (
+            lambda d: d.update(dynamics=["omni"]),
+            r'dynamics must be a non-empty string, got \["omni"\]',
+        ),
     ],
 )
 def test_json_values_must_have_their_json_type(tmp_path, mutate, message):
@@ -227,14 +278,18 @@ def test_scenario_names_are_safe_file_names(name):
 
 def test_absurd_step_counts_are_refused_and_the_cap_can_be_raised(monkeypatch):
     for overrides in (dict(horizon=1e6, dt=1e-3), dict(horizon=1e300), dict(dt=1e-300)):
-        with pytest.raises(ValueError, match=r"control steps, more than the cap of 1000000.*STT_ENV_MAX_STEPS"):
+        with pytest.raises(
+            ValueError, match=r"control steps, more than the cap of 1000000.*STT_ENV_MAX_STEPS"
+        ):
             get_scenario("omni4", **overrides)
     with pytest.raises(ValueError, match="control steps"):
         get_scenario("omni4", horizon=10.0, dt=5e-6)
     monkeypatch.setenv("STT_ENV_MAX_STEPS", "3000000")
     assert get_scenario("omni4", horizon=10.0, dt=5e-6).horizon_steps == 2_000_000
     monkeypatch.setenv("STT_ENV_MAX_STEPS", "lots")
-    with pytest.raises(ValueError, match="STT_ENV_MAX_STEPS must be a positive integer, got 'lots'"):
+    with pytest.raises(
+        ValueError, match="STT_ENV_MAX_STEPS must be a positive integer, got 'lots'"
+    ):
         get_scenario("omni4")
 
 
@@ -247,8 +302,12 @@ def test_an_arena_that_overflows_float32_is_refused():
 
 @pytest.mark.parametrize(
     "args, message",
-    [((2.5, 1, 0), "n_agents must be an integer, got 2.5"), ((True, 1, 0), "n_agents must be an integer, got true"),
-     ((2, 1.0, 0), "n_obstacles must be an integer"), ((2, 1, "0"), 'seed must be an integer, got "0"')],
+    [
+        ((2.5, 1, 0), "n_agents must be an integer, got 2.5"),
+        ((True, 1, 0), "n_agents must be an integer, got true"),
+        ((2, 1.0, 0), "n_obstacles must be an integer"),
+        ((2, 1, "0"), 'seed must be an integer, got "0"'),
+    ],
 )
 def test_random_scenario_checks_its_counts(args, message):
     with pytest.raises(ValueError, match=message):
@@ -260,22 +319,32 @@ def test_stay_time_is_a_validated_json_field_left_out_of_the_digest_when_zero(tm
     assert s.stay_time == 0.0 and "stay_time" not in s.to_dict()
     assert get_scenario("omni4", stay_time=0).digest() == s.digest()
     stay = get_scenario("omni4", stay_time=2.5)
-    assert stay.to_dict()["stay_time"] == 2.5 and stay.digest() != s.digest() and stay.end_time == 12.5
+    assert (
+        stay.to_dict()["stay_time"] == 2.5 and stay.digest() != s.digest() and stay.end_time == 12.5
+    )
     save_scenario(stay, tmp_path / "stay.json")
     assert load_scenario(tmp_path / "stay.json") == stay
-    for bad, message in ((-1.0, "stay_time must be >= 0"), ("1", 'stay_time must be a number, got "1"'),
-                         (math.inf, "stay_time must be finite")):
+    for bad, message in (
+        (-1.0, "stay_time must be >= 0"),
+        ("1", 'stay_time must be a number, got "1"'),
+        (math.inf, "stay_time must be finite"),
+    ):
         with pytest.raises(ValueError, match=message):
             get_scenario("omni4", stay_time=bad)
 
 
 @pytest.mark.parametrize(
     "late_box",
-    [Obstacle(Box((0.0, 0.0), (0.6, 0.6)), active=(10.5, math.inf)),  # switches on after t_c
-     Obstacle(Box((6.0, 0.0), (6.5, 0.5)), velocity=(-0.5, 0.0))],  # arrives after t_c
+    [
+        Obstacle(Box((0.0, 0.0), (0.6, 0.6)), active=(10.5, math.inf)),  # switches on after t_c
+        Obstacle(Box((6.0, 0.0), (6.5, 0.5)), velocity=(-0.5, 0.0)),
+    ],  # arrives after t_c
 )
 def test_a_box_hitting_a_target_during_the_stay_is_refused(late_box):
     base = get_scenario("omni4")
     sc = dataclasses.replace(base, obstacles=base.obstacles + (late_box,))  # fine without a stay
-    with pytest.raises(ValueError, match=r"agent 'R1': target box .* meets unsafe box 1 .*stay interval \[10, 12\] s"):
+    with pytest.raises(
+        ValueError,
+        match=r"agent 'R1': target box .* meets unsafe box 1 .*stay interval \[10, 12\] s",
+    ):
         dataclasses.replace(sc, stay_time=2.0)

@@ -375,7 +375,7 @@ def test_an_unbounded_hostile_policy_is_saturated_before_the_blend_at_large_dist
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
     sc = get_scenario("drone4", disturbance=0.5)
-    env = stt_env.parallel_env(sc)
+    env = stt_env.parallel_env(sc, tubes=stt_env.reference_tubes(get_scenario("drone4")))
     for seed in (6, 9):
         stt = run_episode(env, stt_env.STTController(), sc, seed, seed).out_of_tube_step_share
         for hostile in (bench.VelocityPusher(), bench.NeighbourPusher()):

@@ -18,9 +18,11 @@ from stt_env.stl.tube_check import check_clause
 from stt_env.tubes import Tube
 from stt_env.verification import verify
 
+
 def B(lo, hi):
     """A box as scenario JSON."""
     return {"lo": list(lo), "hi": list(hi)}
+
 
 #: One spec per clause kind (2-D, 5 m arena, 10 s), all feasible from the start box below.
 KIND_SPECS = {

@@ -23,11 +23,18 @@ from stt_env import (
 )
 
 
-def _scenario(agents, arena=((0.0, 0.0), (4.0, 3.0)), obstacles=(), radius=0.1, horizon=10.0, name="t"):
+def _scenario(
+    agents, arena=((0.0, 0.0), (4.0, 3.0)), obstacles=(), radius=0.1, horizon=10.0, name="t"
+):
     return Scenario(
-        name=name, dynamics="omni", arena=Box(*arena), horizon=horizon, dt=0.02,
+        name=name,
+        dynamics="omni",
+        arena=Box(*arena),
+        horizon=horizon,
+        dt=0.02,
         agents=tuple(AgentSpec(n, Box(*s), Box(*g)) for n, s, g in agents),
-        obstacles=tuple(obstacles), agent_radius=radius,
+        obstacles=tuple(obstacles),
+        agent_radius=radius,
     )
 
 
@@ -87,8 +94,10 @@ def test_random_scenarios_synthesise_and_verify(args):
 def test_moving_and_windowed_obstacles_are_avoided_for_all_t():
     # a box moving across the straight path, and a static one only unsafe in [3, 6] s
     sc = _scenario(
-        [("A", ((0.2, 1.2), (0.7, 1.7)), ((3.3, 1.2), (3.8, 1.7))),
-         ("B", ((0.2, 2.3), (0.6, 2.8)), ((3.3, 2.3), (3.8, 2.8)))],
+        [
+            ("A", ((0.2, 1.2), (0.7, 1.7)), ((3.3, 1.2), (3.8, 1.7))),
+            ("B", ((0.2, 2.3), (0.6, 2.8)), ((3.3, 2.3), (3.8, 2.8))),
+        ],
         obstacles=[
             Obstacle(Box((1.5, -0.6), (2.1, 0.0)), velocity=(0.0, 0.5)),
             Obstacle(Box((2.6, 2.0), (3.2, 3.0)), active=(3.0, 6.0)),
@@ -121,9 +130,12 @@ def test_boxes_at_the_limits_of_validity_are_feasible():
     # start and target exactly min_width wide, start boxes exactly 2r apart, a start box
     # exactly r from an unsafe box: all allowed by Scenario, all must synthesise
     sc = _scenario(
-        [("A", ((0.25, 0.25), (0.375, 0.375)), ((3.25, 2.25), (3.375, 2.375))),
-         ("B", ((0.25, 0.625), (0.5, 0.875)), ((3.25, 0.25), (3.75, 0.75)))],
-        obstacles=[Obstacle(Box((0.5, 0.0), (1.0, 0.5)))], radius=0.125,
+        [
+            ("A", ((0.25, 0.25), (0.375, 0.375)), ((3.25, 2.25), (3.375, 2.375))),
+            ("B", ((0.25, 0.625), (0.5, 0.875)), ((3.25, 0.25), (3.75, 0.75))),
+        ],
+        obstacles=[Obstacle(Box((0.5, 0.0), (1.0, 0.5)))],
+        radius=0.125,
     )
     sc = dataclasses.replace(sc, min_width=0.125)
     a, b = sc.agents
@@ -157,9 +169,12 @@ def test_explicit_template_and_round_trip():
 def test_both_strategies_let_two_agents_pass_in_a_corridor(strategy):
     # 1.2 m of height: just room for two 0.1 m tubes, 2r apart, r from the walls
     sc = _scenario(
-        [("A", ((0.2, 0.3), (0.4, 0.6)), ((3.6, 0.3), (3.8, 0.6))),
-         ("B", ((3.6, 0.3), (3.8, 0.6)), ((0.2, 0.3), (0.4, 0.6)))],
-        arena=((0.0, 0.0), (4.0, 1.2)), radius=0.2,
+        [
+            ("A", ((0.2, 0.3), (0.4, 0.6)), ((3.6, 0.3), (3.8, 0.6))),
+            ("B", ((3.6, 0.3), (3.8, 0.6)), ((0.2, 0.3), (0.4, 0.6))),
+        ],
+        arena=((0.0, 0.0), (4.0, 1.2)),
+        radius=0.2,
     )
     tubes = synthesize(sc, strategy=strategy)
     assert verify(sc, tubes).ok and tubes.certificate["strategy"] == strategy
@@ -167,21 +182,29 @@ def test_both_strategies_let_two_agents_pass_in_a_corridor(strategy):
 
 
 def test_smooth_objective_trades_margin_for_lipschitz():
-    sc = _scenario([("A", ((0.2, 0.2), (0.7, 0.7)), ((3.2, 2.2), (3.7, 2.7)))],
-                   obstacles=[Obstacle(Box((1.5, 0.9), (2.5, 2.0)))])
+    sc = _scenario(
+        [("A", ((0.2, 0.2), (0.7, 0.7)), ((3.2, 2.2), (3.7, 2.7)))],
+        obstacles=[Obstacle(Box((1.5, 0.9), (2.5, 2.0)))],
+    )
     margin = synthesize(sc)
     smooth = synthesize(sc, objective="smooth")
     assert verify(sc, smooth).ok
     assert smooth.certificate["margin"] >= smooth.certificate["settings"]["margin_floor"] - 1e-9
-    assert smooth.certificate["lipschitz_bound"]["A"] <= margin.certificate["lipschitz_bound"]["A"] + 1e-2
+    assert (
+        smooth.certificate["lipschitz_bound"]["A"]
+        <= margin.certificate["lipschitz_bound"]["A"] + 1e-2
+    )
 
 
 def test_two_agents_swapping_in_a_too_narrow_corridor_is_infeasible():
     # passing needs r + 0.1 + 2r + 0.1 + r = 1.0 m of height; the corridor has 0.9 m
     sc = _scenario(
-        [("A", ((0.2, 0.3), (0.4, 0.6)), ((3.6, 0.3), (3.8, 0.6))),
-         ("B", ((3.6, 0.3), (3.8, 0.6)), ((0.2, 0.3), (0.4, 0.6)))],
-        arena=((0.0, 0.0), (4.0, 0.9)), radius=0.2,
+        [
+            ("A", ((0.2, 0.3), (0.4, 0.6)), ((3.6, 0.3), (3.8, 0.6))),
+            ("B", ((3.6, 0.3), (3.8, 0.6)), ((0.2, 0.3), (0.4, 0.6))),
+        ],
+        arena=((0.0, 0.0), (4.0, 0.9)),
+        radius=0.2,
     )
     with pytest.raises(InfeasibleSpecError) as info:
         synthesize(sc)
@@ -192,16 +215,20 @@ def test_two_agents_swapping_in_a_too_narrow_corridor_is_infeasible():
 
 
 def test_unreachable_target_names_the_agent_and_the_speed_cap():
-    sc = _scenario([("far", ((0.2, 0.2), (0.7, 0.7)), ((28.0, 0.2), (28.5, 0.7)))],
-                   arena=((0.0, 0.0), (30.0, 1.0)))
+    sc = _scenario(
+        [("far", ((0.2, 0.2), (0.7, 0.7)), ((28.0, 0.2), (28.5, 0.7)))],
+        arena=((0.0, 0.0), (30.0, 1.0)),
+    )
     with pytest.raises(InfeasibleSpecError, match="'far'.*speed cap") as info:
         synthesize(sc, degree=5, segments=4)
     assert info.value.conflicts == ["far"]
 
 
 def test_wall_across_the_arena_names_the_obstacle():
-    sc = _scenario([("A", ((0.2, 1.0), (0.7, 1.5)), ((3.2, 1.0), (3.7, 1.5)))],
-                   obstacles=[Obstacle(Box((1.9, -1.0), (2.1, 10.0)))])
+    sc = _scenario(
+        [("A", ((0.2, 1.0), (0.7, 1.5)), ((3.2, 1.0), (3.7, 1.5)))],
+        obstacles=[Obstacle(Box((1.9, -1.0), (2.1, 10.0)))],
+    )
     with pytest.raises(InfeasibleSpecError) as info:
         synthesize(sc, degree=5, segments=4)
     assert info.value.conflicts == ["A vs unsafe boxes [0]"]
@@ -250,7 +277,10 @@ def test_synth_cli_writes_verified_tubes(tmp_path, capsys):
     assert main(["synth", "omni4", "--output", str(out)]) == 0
     assert "verified True" in capsys.readouterr().out
     tubes = TubeSet.from_json(out)
-    assert tubes.scenario_digest == get_scenario("omni4").digest() and verify(get_scenario("omni4"), tubes).ok
+    assert (
+        tubes.scenario_digest == get_scenario("omni4").digest()
+        and verify(get_scenario("omni4"), tubes).ok
+    )
     assert main(["synth"]) == 2  # neither a name nor --all
     assert "either a scenario or --all" in capsys.readouterr().err
     assert main(["synth", "omni4", "--objective", "fast"]) == 2
@@ -262,8 +292,10 @@ def test_a_fixed_tube_of_higher_degree_is_a_sound_moving_obstacle():
     from stt_env.synthesis import milp
 
     sc = _scenario(
-        [("A", ((0.2, 1.2), (0.6, 1.6)), ((3.4, 1.2), (3.8, 1.6))),
-         ("B", ((3.4, 1.3), (3.8, 1.7)), ((0.2, 1.3), (0.6, 1.7)))],
+        [
+            ("A", ((0.2, 1.2), (0.6, 1.6)), ((3.4, 1.2), (3.8, 1.6))),
+            ("B", ((3.4, 1.3), (3.8, 1.7)), ((0.2, 1.3), (0.6, 1.7))),
+        ],
         arena=((0.0, 0.0), (4.0, 3.0)),
     )
     settings = milp.MilpSettings()
@@ -302,16 +334,22 @@ def test_a_prioritised_timeout_records_the_template_it_stopped_at():
 # -- issue 13: impossible tasks are reported fast, the stay interval is synthesised ------
 def test_a_wall_across_the_arena_stops_a_multi_agent_task_before_any_solver():
     base = get_scenario("omni4")
-    sc = dataclasses.replace(base, obstacles=base.obstacles + (Obstacle(Box((2.3, 0.0), (2.7, 5.0))),))
-    with pytest.raises(InfeasibleSpecError, match=r"geometric check.*agent 'R1'.*unsafe box\(es\) \[1\]") as info:
+    sc = dataclasses.replace(
+        base, obstacles=base.obstacles + (Obstacle(Box((2.3, 0.0), (2.7, 5.0))),)
+    )
+    with pytest.raises(
+        InfeasibleSpecError, match=r"geometric check.*agent 'R1'.*unsafe box\(es\) \[1\]"
+    ) as info:
         synthesize(sc, time_limit=10.0)  # before: the joint MILPs ran into the time limit
     assert info.value.conflicts == [f"{a} vs unsafe boxes [1]" for a in ("R1", "R2", "R3", "R4")]
     assert info.value.tried == []  # no solver ran
 
 
 def test_a_wall_of_two_touching_boxes_names_both_and_a_gap_lets_it_through():
-    agents = [("A", ((0.2, 1.0), (0.7, 1.5)), ((3.2, 1.0), (3.7, 1.5))),
-              ("B", ((0.2, 2.0), (0.7, 2.5)), ((0.2, 0.2), (0.7, 0.7)))]  # B stays on the left
+    agents = [
+        ("A", ((0.2, 1.0), (0.7, 1.5)), ((3.2, 1.0), (3.7, 1.5))),
+        ("B", ((0.2, 2.0), (0.7, 2.5)), ((0.2, 0.2), (0.7, 0.7))),
+    ]  # B stays on the left
     wall = [Obstacle(Box((1.9, -1.0), (2.1, 1.6))), Obstacle(Box((1.9, 1.6), (2.1, 10.0)))]
     with pytest.raises(InfeasibleSpecError, match="geometric check") as info:
         synthesize(_scenario(agents, obstacles=wall))
@@ -325,8 +363,13 @@ def test_a_wall_of_two_touching_boxes_names_both_and_a_gap_lets_it_through():
 def test_an_agent_infeasible_alone_is_reported_without_the_joint_milp():
     # a wall across the arena that moves: not a static wall, so the MILP has to prove it
     wall = Obstacle(Box((1.9, -1.0), (2.1, 10.0)), velocity=(0.01, 0.0))
-    sc = _scenario([("A", ((0.2, 1.0), (0.7, 1.5)), ((3.2, 1.0), (3.7, 1.5))),
-                    ("B", ((0.2, 2.0), (0.7, 2.5)), ((0.2, 0.2), (0.7, 0.7)))], obstacles=[wall])
+    sc = _scenario(
+        [
+            ("A", ((0.2, 1.0), (0.7, 1.5)), ((3.2, 1.0), (3.7, 1.5))),
+            ("B", ((0.2, 2.0), (0.7, 2.5)), ((0.2, 0.2), (0.7, 0.7))),
+        ],
+        obstacles=[wall],
+    )
     with pytest.raises(InfeasibleSpecError, match="even alone, agent 'A' cannot avoid") as info:
         synthesize(sc, degree=5, segments=4)
     assert info.value.conflicts == ["A vs unsafe boxes [0]"]
@@ -338,7 +381,9 @@ def test_tubes_are_held_in_targets_that_stay_clear_during_the_stay():
     # their targets and verify() checks the held boxes over [0, t_c + stay]
     sweep = Obstacle(Box((-1.0, 1.2), (-0.5, 1.8)), velocity=(1.0, 0.0), active=(10.2, 15.0))
     sc = dataclasses.replace(
-        _scenario([("A", ((0.2, 0.2), (0.7, 0.7)), ((3.2, 2.2), (3.7, 2.7)))], obstacles=[sweep]), stay_time=3.0)
+        _scenario([("A", ((0.2, 0.2), (0.7, 0.7)), ((3.2, 2.2), (3.7, 2.7)))], obstacles=[sweep]),
+        stay_time=3.0,
+    )
     tubes = synthesize(sc, degree=5, segments=8)
     report = verify(sc, tubes)
     assert report.ok and tubes.certificate["verification"]["checked"] == report.checked

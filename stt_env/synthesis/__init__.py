@@ -12,8 +12,8 @@ from ..tubes import TubeSet
 from .errors import InfeasibleSpecError, SynthesisTimeout
 from .milp import synthesize_milp
 from .precheck import check_connected
-from .stl_precheck import check_spec_reachable
 from .reference import reference_tubes
+from .stl_precheck import check_spec_reachable
 from .z3_sop import synthesize_z3
 
 __all__ = ["synthesize", "reference_tubes", "InfeasibleSpecError", "SynthesisTimeout", "BACKENDS"]
@@ -71,13 +71,20 @@ def synthesize(
     check_connected(scenario)  # a fast proof of infeasibility for walls, before any solver
     stl_agents = [a.name for a in scenario.agents if a.spec]
     if stl_agents and backend == "z3":
-        raise ValueError(f"the z3 backend is T-RAS only; agents {stl_agents} of {scenario.name!r} carry STL "
-                         "clauses (spec): use backend='milp'")
+        raise ValueError(
+            f"the z3 backend is T-RAS only; agents {stl_agents} of {scenario.name!r} carry STL "
+            "clauses (spec): use backend='milp'"
+        )
     check_spec_reachable(scenario, options.get("speed_limit"))  # STL windows too early to reach
     if backend == "milp":
         return synthesize_milp(
-            scenario, degree=degree, segments=segments, time_limit=time_limit, objective=objective,
-            progress=progress, **options,
+            scenario,
+            degree=degree,
+            segments=segments,
+            time_limit=time_limit,
+            objective=objective,
+            progress=progress,
+            **options,
         )
     if backend == "z3":
         if segments is not None or objective != "margin":
@@ -86,5 +93,7 @@ def synthesize(
                 "has neither (it samples time with epsilon and minimises eta)"
             )
 
-        return synthesize_z3(scenario, degree=degree, time_limit=time_limit, progress=progress, **options)
+        return synthesize_z3(
+            scenario, degree=degree, time_limit=time_limit, progress=progress, **options
+        )
     raise ValueError(f"unknown synthesis backend {backend!r}; choose one of {list(BACKENDS)}")

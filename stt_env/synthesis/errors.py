@@ -18,7 +18,9 @@ class InfeasibleSpecError(ValueError):
         The template settings (degree, segments, ...) that were tried.
     """
 
-    def __init__(self, message: str, conflicts: list[str] | None = None, tried: list[dict] | None = None) -> None:
+    def __init__(
+        self, message: str, conflicts: list[str] | None = None, tried: list[dict] | None = None
+    ) -> None:
         super().__init__(message)
         self.conflicts = list(conflicts or [])
         self.tried = list(tried or [])

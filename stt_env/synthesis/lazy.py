@@ -48,10 +48,10 @@ class Hulls:
         self.segments = list(segments)
         self._mats: dict[int, list[np.ndarray]] = {}
         T = scenario.horizon
-        S, n, O = len(self.segments), scenario.dim, len(scenario.obstacles)
-        self.ob_lo = np.full((O, S, n), np.inf)  # empty box where inactive
-        self.ob_hi = np.full((O, S, n), -np.inf)
-        self.ob_live = np.zeros((O, S), dtype=bool)
+        S, n, K = len(self.segments), scenario.dim, len(scenario.obstacles)
+        self.ob_lo = np.full((K, S, n), np.inf)  # empty box where inactive
+        self.ob_hi = np.full((K, S, n), -np.inf)
+        self.ob_live = np.zeros((K, S), dtype=bool)
         for k, ob in enumerate(scenario.obstacles):
             win = ob.window(T)
             if win is None or win[1] - win[0] <= 0.0:

@@ -27,7 +27,13 @@ import numpy as np
 
 from ..tubes import Tube, TubeSet
 
-__all__ = ["LipschitzEstimate", "estimate_lipschitz", "exact_lipschitz", "combined_lipschitz", "theorem_3_2"]
+__all__ = [
+    "LipschitzEstimate",
+    "estimate_lipschitz",
+    "exact_lipschitz",
+    "combined_lipschitz",
+    "theorem_3_2",
+]
 
 BOUNDARIES = ("lower", "upper")
 
@@ -86,9 +92,15 @@ def _fit_location(psi: np.ndarray, spread_factor: float) -> tuple[float, str | N
         except (ValueError, RuntimeError, FloatingPointError) as exc:
             return top, f"weibull_max.fit failed ({exc}); using the largest slope"
     if not (math.isfinite(nll) and np.isfinite([c, loc, scale]).all() and c > 0 and scale > 0):
-        return top, f"fit did not converge (c={c:.3g}, loc={loc:.6g}, scale={scale:.3g}); using the largest slope"
+        return (
+            top,
+            f"fit did not converge (c={c:.3g}, loc={loc:.6g}, scale={scale:.3g}); using the largest slope",
+        )
     if loc < top - 1e-12 * max(1.0, abs(top)):
-        return top, f"fitted location {loc:.6g} is below the largest slope {top:.6g}; using the largest slope"
+        return (
+            top,
+            f"fitted location {loc:.6g} is below the largest slope {top:.6g}; using the largest slope",
+        )
     if loc > top + spread_factor * spread:
         return top, (
             f"fitted location {loc:.6g} is more than {spread_factor:g} spreads above the largest slope "
@@ -173,7 +185,13 @@ def estimate_lipschitz(
         per_agent=per_agent,
         max_slope=max_slope,
         fallbacks=fallbacks,
-        settings={"alpha": alpha, "pairs": pairs, "batches": batches, "seed": seed, "spread_factor": spread_factor},
+        settings={
+            "alpha": alpha,
+            "pairs": pairs,
+            "batches": batches,
+            "seed": seed,
+            "spread_factor": spread_factor,
+        },
     )
 
 

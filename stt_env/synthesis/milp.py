@@ -59,16 +59,24 @@ import highspy
 import numpy as np
 
 from .. import bernstein
+from ..dynamics.spec import DYNAMICS
 from ..scenarios import Scenario
 from ..stl import encoding as stl_encoding
 from ..tubes import Tube, TubeSet
 from ..verification import verify
-from ..dynamics.spec import DYNAMICS
 from .errors import InfeasibleSpecError, SynthesisTimeout
 from .input_bound import inward_speed
 from .lazy import Hulls, straight_tube
 
-__all__ = ["synthesize_milp", "infeasible_alone", "MilpSettings", "TUBE_LIMITS", "DEFAULT_SCHEDULE", "OBJECTIVES", "STRATEGIES"]
+__all__ = [
+    "synthesize_milp",
+    "infeasible_alone",
+    "MilpSettings",
+    "TUBE_LIMITS",
+    "DEFAULT_SCHEDULE",
+    "OBJECTIVES",
+    "STRATEGIES",
+]
 
 #: Caps on the tube boundaries' speed (m/s) and acceleration (m/s^2, None = no cap) per
 #: dynamics, read from each model's :class:`~stt_env.dynamics.DynamicsSpec`. Omni robots take velocity inputs up to 2 m/s per
@@ -80,7 +88,9 @@ __all__ = ["synthesize_milp", "infeasible_alone", "MilpSettings", "TUBE_LIMITS",
 #: boundary already moving would leave a drone on it no time to accelerate) and end at rest
 #: (zero boundary velocity at t_c, so a drone can *stay* in its target after t_c instead of
 #: having to brake out of a tube that arrives moving).
-TUBE_LIMITS: dict[str, dict[str, float | bool | None]] = {name: dict(spec.tube_limits) for name, spec in DYNAMICS.items()}
+TUBE_LIMITS: dict[str, dict[str, float | bool | None]] = {
+    name: dict(spec.tube_limits) for name, spec in DYNAMICS.items()
+}
 
 #: (degree, segments) templates tried in order when neither is given.
 #: (7, 8) comes before (7, 12): drone tubes at rest at both ends fix two coefficients at
@@ -195,9 +205,14 @@ class MilpSettings:
         if not isinstance(self.input_bound, bool):
             raise ValueError(f"input_bound must be True or False, got {self.input_bound!r}")
         if self.margin_floor > self.margin_cap:
-            raise ValueError(f"margin_floor={self.margin_floor} exceeds margin_cap={self.margin_cap}")
-        if self.max_nodes is not None and (isinstance(self.max_nodes, bool) or not isinstance(self.max_nodes, int)
-                                           or self.max_nodes < 1):
+            raise ValueError(
+                f"margin_floor={self.margin_floor} exceeds margin_cap={self.margin_cap}"
+            )
+        if self.max_nodes is not None and (
+            isinstance(self.max_nodes, bool)
+            or not isinstance(self.max_nodes, int)
+            or self.max_nodes < 1
+        ):
             raise ValueError(f"max_nodes must be None or an integer >= 1, got {self.max_nodes!r}")
         for name in ("rest_start", "rest_end"):
             v = getattr(self, name)
@@ -294,7 +309,10 @@ class _Model:
         if self.rows:
             offsets = np.cumsum([0] + [i.shape[0] for i, *_ in self.rows[:-1]])
             r_ids = np.concatenate(
-                [off + np.repeat(np.arange(i.shape[0]), i.shape[1]) for off, (i, *_) in zip(offsets, self.rows)]
+                [
+                    off + np.repeat(np.arange(i.shape[0]), i.shape[1])
+                    for off, (i, *_) in zip(offsets, self.rows)
+                ]
             )
             cols = np.concatenate([i.ravel() for i, *_ in self.rows])
             vals = np.concatenate([v.ravel() for _, v, *_ in self.rows])
@@ -309,7 +327,10 @@ class _Model:
             lp.a_matrix_.value_ = A.data
         integer = np.concatenate(self.integer)
         if integer.any():
-            lp.integrality_ = [highspy.HighsVarType.kInteger if b else highspy.HighsVarType.kContinuous for b in integer]
+            lp.integrality_ = [
+                highspy.HighsVarType.kInteger if b else highspy.HighsVarType.kContinuous
+                for b in integer
+            ]
         lp.sense_ = highspy.ObjSense.kMaximize
         h.passModel(lp)
         t0 = time.perf_counter()
@@ -359,7 +380,9 @@ class _Problem:
     inward: float | None = None  # input bound: largest inward boundary speed (m/s), None = off
 
     @classmethod
-    def build(cls, scenario: Scenario, degree: int, n_segments: int, settings: MilpSettings) -> "_Problem":
+    def build(
+        cls, scenario: Scenario, degree: int, n_segments: int, settings: MilpSettings
+    ) -> "_Problem":
         T = scenario.horizon
         cuts = set(np.linspace(0.0, T, n_segments + 1).tolist())
         for ob in scenario.obstacles:
@@ -379,9 +402,20 @@ class _Problem:
         accel = settings.accel_limit if settings.accel_limit is not None else limits["accel"]
         rest = settings.rest_start if settings.rest_start is not None else limits["rest_start"]
         rest_end = settings.rest_end if settings.rest_end is not None else limits["rest_end"]
-        inward = inward_speed(scenario, settings.heading_error)["v_in"] if settings.input_bound else None
-        return cls(scenario, degree, list(zip(merged[:-1], merged[1:])), settings, float(speed), accel, bool(rest),
-                   bool(rest_end), inward=inward)
+        inward = (
+            inward_speed(scenario, settings.heading_error)["v_in"] if settings.input_bound else None
+        )
+        return cls(
+            scenario,
+            degree,
+            list(zip(merged[:-1], merged[1:])),
+            settings,
+            float(speed),
+            accel,
+            bool(rest),
+            bool(rest_end),
+            inward=inward,
+        )
 
     def seg_matrix(self, s: int) -> np.ndarray:
         return self.mats[s]
@@ -432,7 +466,7 @@ class _Encoder:
         self.fixed = fixed
         self.reserved = list(reserved)
         self.model = _Model()
-        d, n, T = prob.degree, self.sc.dim, self.sc.horizon
+        d = prob.degree
         cap = prob.settings.margin_cap
         smooth = prob.settings.objective == "smooth"
         m_lo = prob.settings.margin_floor if smooth else 0.0
@@ -452,7 +486,9 @@ class _Encoder:
             self.xref[self.m] = reference[1]
             for j in self.free:
                 t = reference[0][j]
-                self.xref[self.var[j]] = np.stack([bernstein.elevate(t.lower, d), bernstein.elevate(t.upper, d)])
+                self.xref[self.var[j]] = np.stack(
+                    [bernstein.elevate(t.lower, d), bernstein.elevate(t.upper, d)]
+                )
         self.mats = prob.mats
         for j in self.free:
             self._obstacles(j)
@@ -481,14 +517,24 @@ class _Encoder:
         k = np.arange(d + 1)
         lb = np.empty((2, n, d + 1))
         ub = np.empty((2, n, d + 1))
-        for side, (s0, glo, ghi) in enumerate(((S_lo, G_lo, G_hi - wmin), (S_hi, G_lo + wmin, G_hi))):
+        for side, (s0, glo, ghi) in enumerate(
+            ((S_lo, G_lo, G_hi - wmin), (S_hi, G_lo + wmin, G_hi))
+        ):
             base_lo = a_lo + (wmin if side else 0.0)
             base_hi = a_hi - (0.0 if side else wmin)
             lb[side] = np.maximum.reduce(
-                [np.broadcast_to(base_lo[:, None], (n, d + 1)), s0[:, None] - k * delta, glo[:, None] - (d - k) * delta]
+                [
+                    np.broadcast_to(base_lo[:, None], (n, d + 1)),
+                    s0[:, None] - k * delta,
+                    glo[:, None] - (d - k) * delta,
+                ]
             )
             ub[side] = np.minimum.reduce(
-                [np.broadcast_to(base_hi[:, None], (n, d + 1)), s0[:, None] + k * delta, ghi[:, None] + (d - k) * delta]
+                [
+                    np.broadcast_to(base_hi[:, None], (n, d + 1)),
+                    s0[:, None] + k * delta,
+                    ghi[:, None] + (d - k) * delta,
+                ]
             )
             lb[side, :, 0] = ub[side, :, 0] = s0
             if p.rest_start and d >= 1:
@@ -509,9 +555,13 @@ class _Encoder:
         cost = np.concatenate([np.full(n * (d + 1), -wc), np.full(n * (d + 1), wc)])
         idx = mdl.add_vars(lb.ravel(), ub.ravel(), cost=cost).reshape(2, n, d + 1)
         if p.rest_end and d >= 2:  # zero end velocity: the last two coefficients coincide
-            mdl.add_rows(np.stack([idx[..., d].ravel(), idx[..., d - 1].ravel()], 1), [1.0, -1.0], 0.0, 0.0)
+            mdl.add_rows(
+                np.stack([idx[..., d].ravel(), idx[..., d - 1].ravel()], 1), [1.0, -1.0], 0.0, 0.0
+            )
         self.var[j], self.lb[j], self.ub[j] = idx, lb, ub
-        lip = int(mdl.add_vars([0.0], [p.speed], cost=-1.0 if smooth else -p.settings.smooth_weight)[0])
+        lip = int(
+            mdl.add_vars([0.0], [p.speed], cost=-1.0 if smooth else -p.settings.smooth_weight)[0]
+        )
         self.lip[j] = lip
         if d >= 1:
             c = d / T
@@ -520,7 +570,9 @@ class _Encoder:
             L = np.full(a.size, lip)
             mdl.add_rows(np.stack([b, a, L], 1), [c, -c, -1.0], -np.inf, 0.0)
             mdl.add_rows(np.stack([b, a, L], 1), [-c, c, -1.0], -np.inf, 0.0)
-            if p.inward is not None:  # input bound: lower boundaries rise, upper ones fall, slower than v_in
+            if (
+                p.inward is not None
+            ):  # input bound: lower boundaries rise, upper ones fall, slower than v_in
                 lo_a, lo_b = idx[0, :, :-1].reshape(-1), idx[0, :, 1:].reshape(-1)
                 mdl.add_rows(np.stack([lo_b, lo_a], 1), [c, -c], -np.inf, p.inward - BUFFER)
                 up_a, up_b = idx[1, :, :-1].reshape(-1), idx[1, :, 1:].reshape(-1)
@@ -529,17 +581,26 @@ class _Encoder:
             c = d * (d - 1) / T**2
             mdl.add_rows(
                 np.stack([idx[..., 2:].ravel(), idx[..., 1:-1].ravel(), idx[..., :-2].ravel()], 1),
-                [c, -2 * c, c], -p.accel, p.accel,
+                [c, -2 * c, c],
+                -p.accel,
+                p.accel,
             )
         cap = p.width_cap(j)
-        free = np.ones((n, d + 1), dtype=bool)  # coefficients fixed to the start/target box are exempt
+        free = np.ones(
+            (n, d + 1), dtype=bool
+        )  # coefficients fixed to the start/target box are exempt
         free[:, 0] = False
         if p.rest_start and d >= 1:
             free[:, 1] = False
         free[tight, d] = False
         lo_i, hi_i = idx[0][free], idx[1][free]
         if lo_i.size:
-            mdl.add_rows(np.stack([hi_i, lo_i], 1), [1.0, -1.0], wmin, np.broadcast_to(cap[:, None], free.shape)[free])
+            mdl.add_rows(
+                np.stack([hi_i, lo_i], 1),
+                [1.0, -1.0],
+                wmin,
+                np.broadcast_to(cap[:, None], free.shape)[free],
+            )
 
     # -- disjunctions -----------------------------------------------------------------------
     def _wanted(self, kind: str, j: int, k: int, s: int) -> bool:
@@ -566,12 +627,20 @@ class _Encoder:
             raise _Conflict(what)
         mdl = self.model
         if self.xref is not None:  # polish: the face the reference meets with most slack
-            excess = [np.max(np.sum(val * self.xref[idx], axis=1) + self.xref[self.m] - rhs) for idx, val, _, rhs in live]
+            excess = [
+                np.max(np.sum(val * self.xref[idx], axis=1) + self.xref[self.m] - rhs)
+                for idx, val, _, rhs in live
+            ]
             live = [live[int(np.argmin(excess))]]
         if len(live) == 1:
             idx, val, hi, rhs = live[0]
             Q = idx.shape[0]
-            mdl.add_rows(np.hstack([idx, np.full((Q, 1), self.m)]), np.hstack([val, np.ones((Q, 1))]), -np.inf, rhs)
+            mdl.add_rows(
+                np.hstack([idx, np.full((Q, 1), self.m)]),
+                np.hstack([val, np.ones((Q, 1))]),
+                -np.inf,
+                rhs,
+            )
             return
         z = mdl.add_vars(np.zeros(len(live)), np.ones(len(live)), integer=True)
         mdl.add_rows(z[None, :], np.ones((1, len(live))), 1.0, np.inf)
@@ -581,10 +650,13 @@ class _Encoder:
             mdl.add_rows(
                 np.hstack([idx, np.full((Q, 1), self.m), np.full((Q, 1), zf)]),
                 np.hstack([val, np.ones((Q, 1)), big[:, None]]),
-                -np.inf, rhs + big,
+                -np.inf,
+                rhs + big,
             )
 
-    def _agent_faces(self, j: int, S: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray, clear: float):
+    def _agent_faces(
+        self, j: int, S: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray, clear: float
+    ):
         """Faces 'agent j's tube is ``clear`` away from the box with coefficient rows
         ``box_lo``/``box_hi`` (n, d+1) on the segment', per dimension and side."""
         faces = []
@@ -631,11 +703,24 @@ class _Encoder:
                     # upper_a + 2r + m <= lower_b
                     lo_u, hi_u = self._seg_range(a, 1, i, S)
                     lo_l, hi_l = self._seg_range(b, 0, i, S)
-                    cols = np.hstack([np.broadcast_to(va[1, i], S.shape), np.broadcast_to(vb[0, i], S.shape)])
-                    faces.append((cols, np.hstack([S, -S]), lo_u - hi_l, hi_u - lo_l, np.full(S.shape[0], -two_r - BUFFER)))
+                    cols = np.hstack(
+                        [np.broadcast_to(va[1, i], S.shape), np.broadcast_to(vb[0, i], S.shape)]
+                    )
+                    faces.append(
+                        (
+                            cols,
+                            np.hstack([S, -S]),
+                            lo_u - hi_l,
+                            hi_u - lo_l,
+                            np.full(S.shape[0], -two_r - BUFFER),
+                        )
+                    )
             a0, b0 = self.p.segments[s]
-            self._disjunction(faces, f"agents {sc.agents[j].name!r} and {sc.agents[k].name!r} cannot keep 2r apart "
-                                     f"during t in [{a0:.4g}, {b0:.4g}] s")
+            self._disjunction(
+                faces,
+                f"agents {sc.agents[j].name!r} and {sc.agents[k].name!r} cannot keep 2r apart "
+                f"during t in [{a0:.4g}, {b0:.4g}] s",
+            )
 
     def _pair_fixed(self, j: int, k: int, tube: Tube) -> None:
         d, T = self.p.degree, self.sc.horizon
@@ -646,8 +731,12 @@ class _Encoder:
         for s, (a, b) in enumerate(self.p.segments):
             if not self._wanted("fix", j, k, s):
                 continue
-            S_D = self.mats[s] if D == d else bernstein.subdivision_matrix(D, a / T, min(b / T, 1.0))
-            S = S_D @ E  # nonnegative, rows sum to 1: still a convex-hull map of agent j's coefficients
+            S_D = (
+                self.mats[s] if D == d else bernstein.subdivision_matrix(D, a / T, min(b / T, 1.0))
+            )
+            S = (
+                S_D @ E
+            )  # nonnegative, rows sum to 1: still a convex-hull map of agent j's coefficients
             self._disjunction(
                 self._agent_faces(j, S, lo_k @ S_D.T, hi_k @ S_D.T, 2 * self.sc.agent_radius),
                 f"agent {self.sc.agents[j].name!r} cannot keep 2r from the fixed tube of "
@@ -698,7 +787,9 @@ class _Attempt:
     rows: int = 0
     polished: bool = False
     templates: dict[str, list[int]] | None = None
-    stopped_at: _Problem | None = None  # prioritised, no tube set: the template the last agent stopped at
+    stopped_at: _Problem | None = (
+        None  # prioritised, no tube set: the template the last agent stopped at
+    )
     rounds: int = 1  # lazy constraint generation: solves until no disjunction was broken
     corridors: dict[str, float] | None = None  # prioritised: agents solved inside a corridor (m)
 
@@ -725,8 +816,15 @@ def _seed(prob: _Problem, free, fixed: dict[int, Tube], reserved) -> set:
     return prob.hulls.broken(straight, prob.settings.margin_cap, fixed, reserved)
 
 
-def _solve(prob: _Problem, free, fixed, clock: _Clock, progress: bool, reserved=(),
-           reference: tuple[dict[int, Tube], float] | None = None) -> _Attempt:
+def _solve(
+    prob: _Problem,
+    free,
+    fixed,
+    clock: _Clock,
+    progress: bool,
+    reserved=(),
+    reference: tuple[dict[int, Tube], float] | None = None,
+) -> _Attempt:
     """Solve for the ``free`` agents with lazy constraint generation (``settings.lazy``):
     encode the disjunctions a straight tube breaks, solve, add every disjunction the
     solution breaks (:meth:`Hulls.broken`), re-solve, until none is broken."""
@@ -741,15 +839,31 @@ def _solve(prob: _Problem, free, fixed, clock: _Clock, progress: bool, reserved=
     binaries = rows = 0
     for rnd in range(1, LAZY_ROUNDS + 1):
         if clock.expired():
-            return _Attempt("timeout", reason="time limit reached before the solve", binaries=binaries, rows=rows)
+            return _Attempt(
+                "timeout",
+                reason="time limit reached before the solve",
+                binaries=binaries,
+                rows=rows,
+            )
         try:
-            enc = _Encoder(prob, free, fixed, reserved, reference=reference,
-                           active=active if rnd < LAZY_ROUNDS else None, clock=clock)
+            enc = _Encoder(
+                prob,
+                free,
+                fixed,
+                reserved,
+                reference=reference,
+                active=active if rnd < LAZY_ROUNDS else None,
+                clock=clock,
+            )
         except _Conflict as exc:
             return _Attempt("conflict", reason=str(exc), binaries=binaries, rows=rows)
         except _OutOfTime:
-            return _Attempt("timeout", reason="time limit reached while building the model",
-                            binaries=binaries, rows=rows)
+            return _Attempt(
+                "timeout",
+                reason="time limit reached while building the model",
+                binaries=binaries,
+                rows=rows,
+            )
         status, x, _ = enc.model.solve(prob.settings, clock.remaining(), progress)
         binaries, rows = binaries + enc.model.n_integer, rows + enc.model.n_rows
         att = _Attempt(status, binaries=binaries, rows=rows, rounds=rnd)
@@ -773,19 +887,32 @@ def _polish(prob: _Problem, att: _Attempt, clock: _Clock) -> _Attempt:
     """The LP over all agents with ``att``'s disjunct choices fixed and the width reward on."""
     if prob.settings.width_weight == 0.0 or att.tubes is None or clock.expired():
         return att
-    lp = _solve(prob, range(len(prob.scenario.agents)), {}, clock, False, reference=(att.tubes, att.margin))
+    lp = _solve(
+        prob, range(len(prob.scenario.agents)), {}, clock, False, reference=(att.tubes, att.margin)
+    )
     if lp.status != "optimal" or lp.tubes is None:
         return att
-    return _Attempt(att.status, lp.tubes, lp.margin, lp.lip_bounds, binaries=att.binaries,
-                    rows=att.rows, polished=True, templates=att.templates, rounds=att.rounds,
-                    corridors=att.corridors)
+    return _Attempt(
+        att.status,
+        lp.tubes,
+        lp.margin,
+        lp.lip_bounds,
+        binaries=att.binaries,
+        rows=att.rows,
+        polished=True,
+        templates=att.templates,
+        rounds=att.rounds,
+        corridors=att.corridors,
+    )
 
 
 def _travel(spec) -> float:
     return float(np.linalg.norm(spec.target.center - spec.start.center))
 
 
-def _prioritised(probs: Sequence[_Problem], clock: _Clock, progress: bool, restarts: int = 3) -> _Attempt:
+def _prioritised(
+    probs: Sequence[_Problem], clock: _Clock, progress: bool, restarts: int = 3
+) -> _Attempt:
     """Agents one at a time (longest travel first), each escalating through the templates
     ``probs`` until it fits among the tubes already fixed; a failing agent moves to the front."""
     sc = probs[0].scenario
@@ -802,13 +929,16 @@ def _prioritised(probs: Sequence[_Problem], clock: _Clock, progress: bool, resta
                 binaries, rows = binaries + att.binaries, rows + att.rows
                 if progress:
                     best = min(margin, att.margin) if att.tubes else margin
-                    print(f"milp:   agent {sc.agents[j].name!r} ({pos + 1}/{len(order)} agents, order {attempt + 1}), "
-                          f"degree {prob.degree}, {len(prob.segments)} segments"
-                          + (f", corridor {prob.corridor:g} m" if prob.corridor is not None else "")
-                          + f": {att.status} after {att.rounds} lazy round(s), {att.binaries} binaries"
-                          + (f", margin {att.margin:.4g} m" if att.tubes else "")
-                          + (f", best margin so far {best:.4g} m" if math.isfinite(best) else "")
-                          + f", {clock.elapsed():.1f} s", flush=True)
+                    print(
+                        f"milp:   agent {sc.agents[j].name!r} ({pos + 1}/{len(order)} agents, order {attempt + 1}), "
+                        f"degree {prob.degree}, {len(prob.segments)} segments"
+                        + (f", corridor {prob.corridor:g} m" if prob.corridor is not None else "")
+                        + f": {att.status} after {att.rounds} lazy round(s), {att.binaries} binaries"
+                        + (f", margin {att.margin:.4g} m" if att.tubes else "")
+                        + (f", best margin so far {best:.4g} m" if math.isfinite(best) else "")
+                        + f", {clock.elapsed():.1f} s",
+                        flush=True,
+                    )
                 if att.status in ("optimal", "feasible", "timeout"):
                     break
             if att.status not in ("optimal", "feasible") or att.tubes is None:
@@ -826,19 +956,32 @@ def _prioritised(probs: Sequence[_Problem], clock: _Clock, progress: bool, resta
             margin = min(margin, att.margin)
             lips.update(att.lip_bounds or {})
         if failed is None:
-            return _Attempt(status, fixed, margin, lips, binaries=binaries, rows=rows, templates=templates,
-                            corridors=corridors)
+            return _Attempt(
+                status,
+                fixed,
+                margin,
+                lips,
+                binaries=binaries,
+                rows=rows,
+                templates=templates,
+                corridors=corridors,
+            )
         if failed == 0:
             break
         if progress:
-            print(f"milp: prioritised planning: agent {sc.agents[order[failed]].name!r} failed "
-                  f"({last.status}); moving it to the front", flush=True)
+            print(
+                f"milp: prioritised planning: agent {sc.agents[order[failed]].name!r} failed "
+                f"({last.status}); moving it to the front",
+                flush=True,
+            )
         order = [order[failed]] + order[:failed] + order[failed + 1 :]
     return last
 
 
 # -- diagnosis ------------------------------------------------------------------------------
-def infeasible_alone(scenario: Scenario, time_limit: float | None = None, **options) -> dict[str, str]:
+def infeasible_alone(
+    scenario: Scenario, time_limit: float | None = None, **options
+) -> dict[str, str]:
     """The agents that have no tube even alone, each with the reason; {} if every agent alone
     has one (a necessary condition of feasibility, cheap: one small MILP per agent and
     template, escalating along :data:`DEFAULT_SCHEDULE`).
@@ -848,7 +991,11 @@ def infeasible_alone(scenario: Scenario, time_limit: float | None = None, **opti
     settings = MilpSettings(**options)
     clock = _Clock(time_limit)
     probs = [_Problem.build(scenario, d, S, settings) for d, S in DEFAULT_SCHEDULE]
-    probs = [q for p in probs for q in ((replace(p, corridor=settings.corridor), p) if settings.corridor else (p,))]
+    probs = [
+        q
+        for p in probs
+        for q in ((replace(p, corridor=settings.corridor), p) if settings.corridor else (p,))
+    ]
     out: dict[str, str] = {}
     for j, spec in enumerate(scenario.agents):
         for prob in probs:
@@ -880,15 +1027,24 @@ def _diagnose_alone(prob: _Problem, clock: _Clock) -> tuple[list[str], list[str]
         bare = _solve(replace(prob, scenario=replace(sc, obstacles=())), [j], {}, clock, False)
         if bare.status not in ("optimal", "feasible"):
             conflicts.append(spec.name)
-            details.append(bare.reason or f"agent {spec.name!r} cannot reach its target even without unsafe boxes")
+            details.append(
+                bare.reason
+                or f"agent {spec.name!r} cannot reach its target even without unsafe boxes"
+            )
             continue
         hit = []
         for k, ob in enumerate(sc.obstacles):
-            one = _solve(replace(prob, scenario=replace(sc, obstacles=(ob,))), [j], {}, clock, False)
+            one = _solve(
+                replace(prob, scenario=replace(sc, obstacles=(ob,))), [j], {}, clock, False
+            )
             if one.status not in ("optimal", "feasible"):
                 hit.append(k)
-        conflicts.append(f"{spec.name} vs unsafe boxes {hit if hit else list(range(len(sc.obstacles)))}")
-        details.append(att.reason or f"agent {spec.name!r} cannot avoid unsafe box(es) {hit or 'together'}")
+        conflicts.append(
+            f"{spec.name} vs unsafe boxes {hit if hit else list(range(len(sc.obstacles)))}"
+        )
+        details.append(
+            att.reason or f"agent {spec.name!r} cannot avoid unsafe box(es) {hit or 'together'}"
+        )
     return conflicts, details, alone_ok
 
 
@@ -908,11 +1064,17 @@ def _diagnose(prob: _Problem, clock: _Clock) -> tuple[list[str], str]:
                 return conflicts, "diagnosis stopped at the time limit"
             if att.status not in ("optimal", "feasible"):
                 conflicts.append(f"{sc.agents[j].name}/{sc.agents[k].name}")
-                details.append(att.reason or f"agents {sc.agents[j].name!r} and {sc.agents[k].name!r} "
-                                             "cannot pass each other")
+                details.append(
+                    att.reason
+                    or f"agents {sc.agents[j].name!r} and {sc.agents[k].name!r} "
+                    "cannot pass each other"
+                )
     if conflicts:
         return conflicts, "; ".join(details)
-    return [], "every agent and every pair is feasible on its own; three or more agents conflict together"
+    return (
+        [],
+        "every agent and every pair is feasible on its own; three or more agents conflict together",
+    )
 
 
 # -- entry point ----------------------------------------------------------------------------
@@ -940,7 +1102,9 @@ def _highest_needed(levels: Sequence[_Problem], templates: dict[str, list[int]])
 
 
 def _tubeset(sc: Scenario, tubes: dict[int, Tube]) -> TubeSet:
-    return TubeSet({sc.agents[j].name: tubes[j] for j in range(len(sc.agents))}, scenario_digest=sc.digest())
+    return TubeSet(
+        {sc.agents[j].name: tubes[j] for j in range(len(sc.agents))}, scenario_digest=sc.digest()
+    )
 
 
 def synthesize_milp(
@@ -1007,21 +1171,39 @@ def synthesize_milp(
     probs = [_Problem.build(scenario, d, S, settings) for d, S in schedule]
     # prioritised planning escalates per agent through all templates; the joint MILP per template
     # each agent tries a template in its corridor first (small big-M, far boxes drop out), then free
-    levels = [q for p in probs for q in ((replace(p, corridor=settings.corridor), p) if settings.corridor else (p,))]
+    levels = [
+        q
+        for p in probs
+        for q in ((replace(p, corridor=settings.corridor), p) if settings.corridor else (p,))
+    ]
     plan = [("prioritised", levels)] if "prioritised" in strategies else []
     plan += [("joint", [p]) for p in probs] if "joint" in strategies else []
     for strat, levels in plan:
         t0 = time.perf_counter()
-        att = _prioritised(levels, clock, progress) if strat == "prioritised" else _joint(levels[0], clock, progress)
+        att = (
+            _prioritised(levels, clock, progress)
+            if strat == "prioritised"
+            else _joint(levels[0], clock, progress)
+        )
         top = levels[-1] if strat == "prioritised" else levels[0]
         if att.tubes is not None and att.templates:
             top = _highest_needed(levels, att.templates)
         elif att.stopped_at is not None:
             top = att.stopped_at
-        label = (f"templates (degree, segments) {[(p.degree, len(p.segments)) for p in levels]} per agent"
-                 if strat == "prioritised" else f"degree {top.degree}, {len(top.segments)} segments")
-        record = {"degree": top.degree, "segments": len(top.segments), "strategy": strat, "status": att.status,
-                  "binaries": att.binaries, "rows": att.rows, "time": round(time.perf_counter() - t0, 4)}
+        label = (
+            f"templates (degree, segments) {[(p.degree, len(p.segments)) for p in levels]} per agent"
+            if strat == "prioritised"
+            else f"degree {top.degree}, {len(top.segments)} segments"
+        )
+        record = {
+            "degree": top.degree,
+            "segments": len(top.segments),
+            "strategy": strat,
+            "status": att.status,
+            "binaries": att.binaries,
+            "rows": att.rows,
+            "time": round(time.perf_counter() - t0, 4),
+        }
         if att.templates:
             record["templates"] = att.templates
         tubeset = report = None
@@ -1044,12 +1226,16 @@ def synthesize_milp(
             record["reason"] = att.reason
         tried.append(record)
         if progress:
-            print(f"milp: {strat}, {label}: "
-                  f"{record['status']} in {record['time']:.3f} s ({att.binaries} binaries, {att.rows} rows)"
-                  + (f", margin {att.margin:.4g} m" if att.tubes else ""), flush=True)
+            print(
+                f"milp: {strat}, {label}: "
+                f"{record['status']} in {record['time']:.3f} s ({att.binaries} binaries, {att.rows} rows)"
+                + (f", margin {att.margin:.4g} m" if att.tubes else ""),
+                flush=True,
+            )
         if report is not None and report.ok:
-            tubeset.certificate = _certificate(scenario, tubeset, settings, tried, clock, att, report, strat,
-                                               top.degree, top)
+            tubeset.certificate = _certificate(
+                scenario, tubeset, settings, tried, clock, att, report, strat, top.degree, top
+            )
             if att.status in ("optimal", "feasible"):
                 return tubeset
             best = tubeset  # a verified incumbent at the time limit
@@ -1057,25 +1243,33 @@ def synthesize_milp(
             raise SynthesisTimeout(
                 f"MILP synthesis of {scenario.name!r} hit the time limit of {time_limit} s after trying "
                 f"{[(t['degree'], t['segments'], t['strategy']) for t in tried]}; "
-                + ("the best verified tube set is in .best" if best is not None else "no verified tube set found"),
+                + (
+                    "the best verified tube set is in .best"
+                    if best is not None
+                    else "no verified tube set found"
+                ),
                 best=best,
             )
         if strat == "prioritised" and "joint" in strategies:
             # an agent with no tubes even alone is a proof: no joint MILP can do better
             alone = _diagnose_alone(probs[-1], clock)
             if alone is not None and alone[0]:
-                raise _infeasible(scenario, probs[-1], alone[0], "even alone, " + "; ".join(alone[1]), tried)
+                raise _infeasible(
+                    scenario, probs[-1], alone[0], "even alone, " + "; ".join(alone[1]), tried
+                )
     prob = probs[-1]
     conflicts, detail = _diagnose(prob, clock)
     raise _infeasible(scenario, prob, conflicts, detail, tried)
 
 
-def _infeasible(scenario: Scenario, prob: _Problem, conflicts: list[str], detail: str,
-                tried: list[dict]) -> InfeasibleSpecError:
+def _infeasible(
+    scenario: Scenario, prob: _Problem, conflicts: list[str], detail: str, tried: list[dict]
+) -> InfeasibleSpecError:
     return InfeasibleSpecError(
         f"no tubes for scenario {scenario.name!r}: {detail}. Tried (degree, segments, strategy): "
         f"{[(t['degree'], t['segments'], t['strategy'], t['status']) for t in tried]} with tube speed cap "
-        f"{prob.speed} m/s" + (f", acceleration cap {prob.accel} m/s^2" if prob.accel is not None else "")
+        f"{prob.speed} m/s"
+        + (f", acceleration cap {prob.accel} m/s^2" if prob.accel is not None else "")
         + ". Raise the degree/segments, relax the caps, lengthen the horizon or move the boxes.",
         conflicts=conflicts,
         tried=tried,
@@ -1087,9 +1281,16 @@ def _certificate(sc, tubeset, settings, tried, clock, att, report, strategy, deg
     return {
         "backend": "milp",
         "solver": f"HiGHS {_new_highs().version()}",
-        "settings": {**asdict(settings), "degree": degree, "segments": len(prob.segments),
-                     "speed_limit": prob.speed, "accel_limit": prob.accel,
-                     "rest_start": prob.rest_start, "rest_end": prob.rest_end, "buffer": BUFFER},
+        "settings": {
+            **asdict(settings),
+            "degree": degree,
+            "segments": len(prob.segments),
+            "speed_limit": prob.speed,
+            "accel_limit": prob.accel,
+            "rest_start": prob.rest_start,
+            "rest_end": prob.rest_end,
+            "buffer": BUFFER,
+        },
         "strategy": strategy,
         "templates": att.templates or {name: [degree, len(prob.segments)] for name in tubeset},
         "corridors": dict(att.corridors or {}),
@@ -1101,5 +1302,7 @@ def _certificate(sc, tubeset, settings, tried, clock, att, report, strategy, deg
         "lipschitz": lips,
         "lipschitz_bound": {sc.agents[j].name: v for j, v in (att.lip_bounds or {}).items()},
         "verification": report.to_dict(),  # a returned set always verifies: one summary line
-        **({"stl": report.witnesses} if report.witnesses else {}),  # STL witness per agent and clause
+        **(
+            {"stl": report.witnesses} if report.witnesses else {}
+        ),  # STL witness per agent and clause
     }

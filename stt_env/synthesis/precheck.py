@@ -23,9 +23,14 @@ NAME_LIMIT = 30
 def check_connected(scenario: Scenario) -> None:
     """``InfeasibleSpecError`` naming each agent whose start and target are separated, and the boxes that do it."""
     r, w = scenario.agent_radius, scenario.min_width
-    grow = r + w / 2 - 1e-9 * max(1.0, float(max(scenario.arena.size)))  # a hair less: exact touching still passes
-    walls = {k: ob.box.inflated(grow) for k, ob in enumerate(scenario.obstacles)
-             if not ob.moving and ob.active[0] <= 0.0 and ob.active[1] >= scenario.horizon}
+    grow = (
+        r + w / 2 - 1e-9 * max(1.0, float(max(scenario.arena.size)))
+    )  # a hair less: exact touching still passes
+    walls = {
+        k: ob.box.inflated(grow)
+        for k, ob in enumerate(scenario.obstacles)
+        if not ob.moving and ob.active[0] <= 0.0 and ob.active[1] >= scenario.horizon
+    }
     if not walls:
         return
     region = scenario.arena.inflated(-grow)
@@ -33,8 +38,14 @@ def check_connected(scenario: Scenario) -> None:
     for spec in scenario.agents:
         if connected(region, list(walls.values()), spec.start, spec.target):
             continue
-        blocking = [k for k in walls if len(walls) <= NAME_LIMIT
-                    and connected(region, [b for kk, b in walls.items() if kk != k], spec.start, spec.target)]
+        blocking = [
+            k
+            for k in walls
+            if len(walls) <= NAME_LIMIT
+            and connected(
+                region, [b for kk, b in walls.items() if kk != k], spec.start, spec.target
+            )
+        ]
         blocking = blocking or sorted(walls)
         conflicts.append(f"{spec.name} vs unsafe boxes {blocking}")
         details.append(
@@ -44,7 +55,8 @@ def check_connected(scenario: Scenario) -> None:
         )
     if conflicts:
         raise InfeasibleSpecError(
-            f"no tubes for scenario {scenario.name!r} (geometric check, before any solver): " + "; ".join(details)
+            f"no tubes for scenario {scenario.name!r} (geometric check, before any solver): "
+            + "; ".join(details)
             + ". Move or shrink the boxes, or open a passage.",
             conflicts=conflicts,
         )

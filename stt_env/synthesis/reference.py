@@ -38,8 +38,15 @@ from .milp import (
 )
 from .precheck import check_connected
 
-__all__ = ["reference_tubes", "stored_tubes", "NoTubesError", "cache_dir", "cache_path", "shipped_path",
-           "settings_key"]
+__all__ = [
+    "reference_tubes",
+    "stored_tubes",
+    "NoTubesError",
+    "cache_dir",
+    "cache_path",
+    "shipped_path",
+    "settings_key",
+]
 
 
 class NoTubesError(ValueError):
@@ -65,7 +72,9 @@ def shipped_path(name: str) -> Path:
     data = resources.files("stt_env").joinpath("data")
     builtin = Path(str(data.joinpath("tubes", f"{name}.json")))
     if not builtin.is_file():
-        for suite in sorted(Path(str(data.joinpath("suites"))).glob(f"*/{glob.escape(name)}.tubes.json")):
+        for suite in sorted(
+            Path(str(data.joinpath("suites"))).glob(f"*/{glob.escape(name)}.tubes.json")
+        ):
             return suite
     return builtin
 
@@ -73,8 +82,14 @@ def shipped_path(name: str) -> Path:
 def settings_key() -> str:
     """A short hash of everything the default synthesis depends on besides the scenario."""
     blob = json.dumps(
-        {"backend": "milp", "settings": asdict(MilpSettings()), "schedule": DEFAULT_SCHEDULE,
-         "limits": TUBE_LIMITS, "joint_max": JOINT_MAX_AGENTS, "lazy": [LAZY_ROUNDS, POLISH_SLACK]},
+        {
+            "backend": "milp",
+            "settings": asdict(MilpSettings()),
+            "schedule": DEFAULT_SCHEDULE,
+            "limits": TUBE_LIMITS,
+            "joint_max": JOINT_MAX_AGENTS,
+            "lazy": [LAZY_ROUNDS, POLISH_SLACK],
+        },
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:12]
@@ -112,7 +127,9 @@ def _load_shipped(scenario: Scenario) -> TubeSet | None:
     try:
         return _check(scenario, data, None)
     except ValueError as exc:
-        warnings.warn(f"shipped tubes {path} are unusable ({exc}); synthesising instead", stacklevel=3)
+        warnings.warn(
+            f"shipped tubes {path} are unusable ({exc}); synthesising instead", stacklevel=3
+        )
         return None
 
 
@@ -120,7 +137,9 @@ def _scenario_arg(scenario: Scenario | str) -> Scenario:
     if isinstance(scenario, str):
         scenario = get_scenario(scenario)
     if not isinstance(scenario, Scenario):
-        raise TypeError(f"scenario must be a Scenario or a registered name, got {type(scenario).__name__}")
+        raise TypeError(
+            f"scenario must be a Scenario or a registered name, got {type(scenario).__name__}"
+        )
     return scenario
 
 
@@ -154,7 +173,8 @@ def stored_tubes(scenario: Scenario | str) -> TubeSet:
             f"scenario {scenario.name!r} (digest {scenario.digest()}) has no shipped or cached tubes, and an "
             f"env does not synthesise them: pass tubes=stt_env.reference_tubes(scenario) (synthesises once, "
             f"then cached under {cache_dir()}) or tubes=stt_env.synthesize(scenario), or run "
-            f"`stt-env synth <scenario.json>` and load the file with TubeSet.from_json")
+            f"`stt-env synth <scenario.json>` and load the file with TubeSet.from_json"
+        )
     return tubes
 
 

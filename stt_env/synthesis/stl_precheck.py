@@ -60,8 +60,10 @@ def check_spec_reachable(scenario: Scenario, speed: float | None = None) -> None
             else [False] * len(boxes)
         )
         if all(shut):
-            return (f"static unsafe boxes separate its start box {agent.start} from "
-                    f"{list(map(str, boxes))}")
+            return (
+                f"static unsafe boxes separate its start box {agent.start} from "
+                f"{list(map(str, boxes))}"
+            )
         times = [_earliest(agent.start, b, speed) for b, s in zip(boxes, shut) if not s]
         if min(times) > deadline + 1e-9:
             return (

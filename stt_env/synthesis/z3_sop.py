@@ -137,7 +137,10 @@ def _endpoints(lo: Fraction, hi: Fraction, step: float) -> tuple[list[Fraction],
 
 
 def sample_scenario(
-    scenario: Scenario, epsilon: float = DEFAULT_EPSILON, sampling: str = "full", max_samples: int | None = None
+    scenario: Scenario,
+    epsilon: float = DEFAULT_EPSILON,
+    sampling: str = "full",
+    max_samples: int | None = None,
 ) -> SampleSet:
     """Samples of time and of the augmented unsafe set covering them with radius ``epsilon``.
 
@@ -184,16 +187,26 @@ def sample_scenario(
         if sampling == "full":
             step = 2 * epsilon / math.sqrt(1 + sum((1 + v) ** 2 for v in av))
         else:
-            step = 2 * epsilon / math.sqrt(
-                1 + max(av[a] ** 2 + sum((1 + av[b]) ** 2 for b in range(n) if b != a) for a in range(n))
+            step = (
+                2
+                * epsilon
+                / math.sqrt(
+                    1
+                    + max(
+                        av[a] ** 2 + sum((1 + av[b]) ** 2 for b in range(n) if b != a)
+                        for a in range(n)
+                    )
+                )
             )
         axes = [_endpoints(lo[a], hi[a], step) for a in range(n)]
         h = [float(ax[1]) for ax in axes]
         if max_samples is not None:
             sizes = [len(ax[0]) for ax in axes]
             n_t = 1 if t1 == t0 else max(1, math.ceil(float(t1 - t0) / step - 1e-12))
-            per_t = math.prod(sizes) if sampling == "full" or t1 == t0 else sum(
-                2 * math.prod(sizes[b] for b in range(n) if b != a) for a in range(n)
+            per_t = (
+                math.prod(sizes)
+                if sampling == "full" or t1 == t0
+                else sum(2 * math.prod(sizes[b] for b in range(n) if b != a) for a in range(n))
             )
             # faces: plus the whole box at t_on > 0 (the slice below)
             extra = math.prod(sizes) if sampling == "faces" and t1 != t0 and t0 > 0 else 0
@@ -212,7 +225,8 @@ def sample_scenario(
             for t in tw:
                 unsafe += [(t, at(t, y), k) for y in product(*(ax[0] for ax in axes))]
             eps_unsafe = max(
-                eps_unsafe, math.sqrt((hw / 2) ** 2 + sum((h[a] / 2 + av[a] * hw / 2) ** 2 for a in range(n)))
+                eps_unsafe,
+                math.sqrt((hw / 2) ** 2 + sum((h[a] / 2 + av[a] * hw / 2) ** 2 for a in range(n))),
             )
             continue
         for a in range(n):
@@ -270,7 +284,7 @@ class _SOP:
         import z3
 
         sc = self.scenario
-        n, r, T = sc.dim, Fraction(sc.agent_radius), Fraction(sc.horizon)
+        n, r = sc.dim, Fraction(sc.agent_radius)
         # a private context per SOP: no state shared between calls, same inputs -> same model
         ctx = self.ctx = z3.Context()
         opt = z3.Optimize(ctx=ctx)
@@ -287,7 +301,9 @@ class _SOP:
                 ):
                     mid = [z3.Real(f"c_{spec.name}_{i}_{side}_{k}", ctx) for k in range(1, deg)]
                     self.free += mid
-                    self.coef[j, i, side] = [_q(Fraction(s_val), ctx)] + mid + [_q(Fraction(t_val), ctx)]
+                    self.coef[j, i, side] = (
+                        [_q(Fraction(s_val), ctx)] + mid + [_q(Fraction(t_val), ctx)]
+                    )
                     self.coef[j, i, side + "const"] = (Fraction(s_val), Fraction(t_val))
                 e = z3.Real(f"eta_{spec.name}_{i}", ctx)
                 eta_ij[j, i] = e
@@ -320,8 +336,14 @@ class _SOP:
                     atoms = []
                     for i in range(n):
                         e = eta_ij[j, i]
-                        atoms.append(self.gamma(j, i, "U", t) - self.gamma(k, i, "L", t) - e <= _q(-2 * r, ctx))
-                        atoms.append(self.gamma(k, i, "U", t) - self.gamma(j, i, "L", t) - e <= _q(-2 * r, ctx))
+                        atoms.append(
+                            self.gamma(j, i, "U", t) - self.gamma(k, i, "L", t) - e
+                            <= _q(-2 * r, ctx)
+                        )
+                        atoms.append(
+                            self.gamma(k, i, "U", t) - self.gamma(j, i, "L", t) - e
+                            <= _q(-2 * r, ctx)
+                        )
                     opt.add(z3.Or(atoms))
                     cnt["collision"] += 1
         for t, y, _k in self.samples.unsafe:
@@ -329,8 +351,12 @@ class _SOP:
                 atoms = []
                 for i in range(n):
                     e = eta_ij[j, i]
-                    atoms.append(self.shifted(j, i, "L", t, e) >= _q(y[i], ctx))  # gamma_L >= y_i - eta_i
-                    atoms.append(self.shifted(j, i, "U", t, e) <= _q(y[i], ctx))  # gamma_U <= y_i + eta_i
+                    atoms.append(
+                        self.shifted(j, i, "L", t, e) >= _q(y[i], ctx)
+                    )  # gamma_L >= y_i - eta_i
+                    atoms.append(
+                        self.shifted(j, i, "U", t, e) <= _q(y[i], ctx)
+                    )  # gamma_U <= y_i + eta_i
                 opt.add(z3.Or(atoms))
                 cnt["unsafe"] += 1
         self.counts = cnt
@@ -347,7 +373,9 @@ class _SOP:
             s0, s1 = self.coef[j, i, side + "const"]
             const = b[0] * s0 + b[-1] * s1
             terms = [_q(bk, self.ctx) * c for bk, c in zip(b[1:-1], coeffs[1:-1]) if bk != 0]
-            self._cache[key] = z3.Sum([_q(const, self.ctx)] + terms) if terms else _q(const, self.ctx)
+            self._cache[key] = (
+                z3.Sum([_q(const, self.ctx)] + terms) if terms else _q(const, self.ctx)
+            )
         return self._cache[key]
 
     def shifted(self, j: int, i: int, side: str, t: Fraction, e):
@@ -382,7 +410,9 @@ def _model_value(model, term) -> float:
 # ---------------------------------------------------------------------------------------
 # conflicts (for error messages)
 # ---------------------------------------------------------------------------------------
-def _conflicts(scenario: Scenario, tubes: Mapping[str, Tube], samples: SampleSet, limit: int = 8) -> list[str]:
+def _conflicts(
+    scenario: Scenario, tubes: Mapping[str, Tube], samples: SampleSet, limit: int = 8
+) -> list[str]:
     """The sampled separation constraints violated by ``tubes``, grouped by agents/obstacle."""
     names = scenario.agent_names
     r = scenario.agent_radius
@@ -411,9 +441,13 @@ def _conflicts(scenario: Scenario, tubes: Mapping[str, Tube], samples: SampleSet
     out = []
     for key, (amount, t) in sorted(found.items(), key=lambda kv: kv[1][0])[:limit]:
         if key[0] == "pair":
-            out.append(f"agents {key[1]}/{key[2]}: {-amount:.3g} m short of 2r separation at t={t:.3g} s")
+            out.append(
+                f"agents {key[1]}/{key[2]}: {-amount:.3g} m short of 2r separation at t={t:.3g} s"
+            )
         else:
-            out.append(f"agent {key[1]} / obstacle {key[2]}: {-amount:.3g} m short of r clearance at t={t:.3g} s")
+            out.append(
+                f"agent {key[1]} / obstacle {key[2]}: {-amount:.3g} m short of r clearance at t={t:.3g} s"
+            )
     return out
 
 
@@ -424,7 +458,11 @@ def _degree_plan(scenario: Scenario, degree) -> list[dict[str, int]]:
     names = scenario.agent_names
 
     def check(d, where: str) -> int:
-        if isinstance(d, bool) or not isinstance(d, (int, np.integer)) or not 1 <= int(d) <= MAX_DEGREE:
+        if (
+            isinstance(d, bool)
+            or not isinstance(d, (int, np.integer))
+            or not 1 <= int(d) <= MAX_DEGREE
+        ):
             raise ValueError(f"{where} must be an integer in [1, {MAX_DEGREE}], got {d!r}")
         return int(d)
 
@@ -528,7 +566,9 @@ def synthesize_z3(
     except ValueError as exc:
         if "max_samples" not in str(exc):
             raise
-        raise ValueError(f"{exc} (max_constraints={max_constraints} disjunctions for {m} agents)") from None
+        raise ValueError(
+            f"{exc} (max_constraints={max_constraints} disjunctions for {m} agents)"
+        ) from None
     n_disj = len(samples.unsafe) * m + len(samples.times) * m * (m - 1) // 2
     if n_disj > max_constraints:
         raise ValueError(
@@ -564,13 +604,19 @@ def synthesize_z3(
             remaining = deadline - time.perf_counter()
             if remaining <= 0:
                 raise SynthesisTimeout(
-                    f"time limit {time_limit} s ran out before solving degree {deg_label}", best=None
+                    f"time limit {time_limit} s ran out before solving degree {deg_label}",
+                    best=None,
                 )
             sop.opt.set("timeout", max(1, int(remaining * 1000)))
         t_solve = time.perf_counter()
         status = sop.opt.check()
         solve_time = time.perf_counter() - t_solve
-        entry = {"degree": deg_label, "epsilon": samples.epsilon, "build_time": build_time, "solve_time": solve_time}
+        entry = {
+            "degree": deg_label,
+            "epsilon": samples.epsilon,
+            "build_time": build_time,
+            "solve_time": solve_time,
+        }
         if status == z3.unknown:
             reason = sop.opt.reason_unknown()
             entry["status"] = f"unknown ({reason})"
@@ -600,12 +646,25 @@ def synthesize_z3(
         entry["status"] = "verified" if report.ok else "verify failed"
         entry["margin"] = report.margin
         tried.append(entry)
-        say(f"degree {deg_label}: verify {'OK' if report.ok else 'FAILED'}, margin {report.margin:+.4g} m")
+        say(
+            f"degree {deg_label}: verify {'OK' if report.ok else 'FAILED'}, margin {report.margin:+.4g} m"
+        )
         if not report.ok and require_verified:
             break  # a sampling gap, not a template limit (Remark 3.3): a smaller epsilon is the remedy
         cert = _certificate(
-            scenario, tubes, samples, degrees, eta, report, build_time, solve_time, time.perf_counter() - start,
-            tried, arena, delta, lipschitz_seed,
+            scenario,
+            tubes,
+            samples,
+            degrees,
+            eta,
+            report,
+            build_time,
+            solve_time,
+            time.perf_counter() - start,
+            tried,
+            arena,
+            delta,
+            lipschitz_seed,
         )
         say(
             f"L est {cert['lipschitz']['estimated']['L']:.4g}, exact {cert['lipschitz']['exact']['L']:.4g}; "
@@ -654,12 +713,26 @@ def _best_effort(scenario: Scenario, sop: _SOP) -> TubeSet | None:
     if not report.ok:
         return None
     return TubeSet(
-        tubes, scenario.digest(), {"backend": "z3", "partial": True, "verified": True, "verification": report.to_dict()}
+        tubes,
+        scenario.digest(),
+        {"backend": "z3", "partial": True, "verified": True, "verification": report.to_dict()},
     )
 
 
 def _certificate(
-    scenario, tubes, samples, degrees, eta, report, build_time, solve_time, total, tried, arena, delta, seed
+    scenario,
+    tubes,
+    samples,
+    degrees,
+    eta,
+    report,
+    build_time,
+    solve_time,
+    total,
+    tried,
+    arena,
+    delta,
+    seed,
 ) -> dict:
     import z3
 
@@ -686,8 +759,13 @@ def _certificate(
         "eta": eta,
         "delta": float(delta),
         "lipschitz": {
-            "estimated": {"lower": est.lower, "upper": est.upper, "L": combined_lipschitz(est.lower, est.upper),
-                          "fallbacks": est.fallbacks, "settings": est.settings},
+            "estimated": {
+                "lower": est.lower,
+                "upper": est.upper,
+                "L": combined_lipschitz(est.lower, est.upper),
+                "fallbacks": est.fallbacks,
+                "settings": est.settings,
+            },
             "exact": {"lower": exact[0], "upper": exact[1], "L": combined_lipschitz(*exact)},
         },
         "theorem_3_2": ok_est,
