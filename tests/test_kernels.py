@@ -232,3 +232,38 @@ def test_the_sweep_broadphase_of_crowds_equals_the_all_pairs_oracle(M):
         np.testing.assert_array_equal(q[b], q2[0])
         np.testing.assert_array_equal(code[b], c2[0])
         np.testing.assert_array_equal(partner[b], k2[0])
+
+
+@pytest.mark.parametrize("name", ["omni4", "drone4"])
+def test_the_tras_monitor_equals_the_numpy_oracle(name):
+    import copy
+
+    import oracle_monitor
+
+    from stt_env.kernels.monitor import tras_update
+    from stt_env.stl.monitor import SpecMonitor
+
+    sc = get_scenario(name)
+    S, M = 64, len(sc.agents)
+    mon = SpecMonitor(sc, S)
+    mon.reset(slice(None))
+    ref = copy.deepcopy(mon)
+    rng = np.random.default_rng(3)
+    lo, hi = mon.target_lo.min(axis=0) - 0.5, mon.target_hi.max(axis=0) + 0.5
+    dt, eps = sc.dt, 1e-9 * max(1.0, abs(mon.end))
+    times = np.arange(int(round(mon.end / dt)) + 3) * dt  # before, on and after the stay window
+    seen_in, seen_out = False, False
+    for k, tk in enumerate(times):
+        ids = np.sort(rng.choice(S, size=S // 2, replace=False)) if k % 3 else np.arange(S)
+        pos = rng.uniform(lo, hi, size=(ids.size, M, sc.dim))
+        pos[::5] = mon.target_lo + (mon.target_hi - mon.target_lo) * rng.uniform(size=(M, sc.dim))
+        t = np.full(ids.size, tk)
+        got = tras_update(ids, pos, t, mon.target_lo, mon.target_hi, mon.t_c - eps,
+                          mon.end + eps, mon.tras)
+        want = oracle_monitor.tras_update(ref, ids, pos, t)
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_array_equal(got[1], want[1])
+        np.testing.assert_array_equal(mon.tras, ref.tras)
+        seen_in |= bool((got[1] > 0).any())
+        seen_out |= bool((got[1] < 0).any())
+    assert seen_in and seen_out and np.isfinite(mon.tras).any() and np.isneginf(mon.tras).any()

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..kernels.monitor import tras_update
 from .clauses import Avoid, AvoidUntil, Clause, Either, Reach, Stay
 from .semantics import window_mask
 
@@ -217,6 +218,7 @@ class SpecMonitor:
         self.goal_index = np.zeros((self.B, M), np.int64)
         self.goal_distance = np.zeros((self.B, M))
         self.goal_initial = np.ones((self.B, M))
+        self._all_rows = np.arange(self.B, dtype=np.int64)
 
     def reset(self, ids) -> None:
         """Fresh episodes in envs ``ids`` (before their first :meth:`update`)."""
@@ -237,15 +239,10 @@ class SpecMonitor:
         when it became active (both None for a scenario without a spec).
         """
         t = np.asarray(t, dtype=float)
-        d = np.minimum(pos - self.target_lo, self.target_hi - pos).min(axis=-1)  # (S, M)
-        tras_now = np.stack([d, np.where(d >= 0, 1.0, -1.0)])
-        started = window_mask(t, self.t_c, self.end)[None, :, None]
-        prev = self.tras[:, ids]
-        first = np.isneginf(prev) & started
-        self.tras[:, ids] = np.where(
-            first, tras_now, np.where(started, np.minimum(prev, tras_now), prev)
-        )
-        rob, flag = self.tras[0, ids].copy(), self.tras[1, ids].copy()
+        rows = self._rows(ids)
+        eps = 1e-9 * max(1.0, abs(self.end))  # window_mask's tolerance
+        rob, flag = tras_update(rows, np.ascontiguousarray(pos, dtype=float), t, self.target_lo,
+                                self.target_hi, self.t_c - eps, self.end + eps, self.tras)
         for j, states in enumerate(self.states):
             for s in states:
                 s.update(ids, pos[:, j], t)
@@ -254,6 +251,12 @@ class SpecMonitor:
         if not self.has_spec:  # T-RAS only: the goal is the target, progress is the scorer's
             return flag > 0, rob, None, None
         return (flag > 0, rob) + self._goals(ids, pos, t)
+
+    def _rows(self, ids) -> np.ndarray:
+        """``ids`` (a slice of all envs, or indices) as int64 indices (S,)."""
+        if isinstance(ids, slice):
+            return self._all_rows if ids == slice(None) else self._all_rows[ids]
+        return np.ascontiguousarray(ids, dtype=np.int64).reshape(-1)
 
     def _goals(self, ids, pos, t) -> np.ndarray:
         S, M = pos.shape[:2]
