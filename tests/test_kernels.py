@@ -7,17 +7,22 @@ must be bit for bit the oracle's, contact codes and partners included.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import oracle_contacts
 import oracle_dynamics
+import oracle_monitor
 import oracle_observe
 import oracle_scoring
 import pytest
 
 from stt_env import vector_env
 from stt_env.dynamics import DYNAMICS, contacts
+from stt_env.kernels.monitor import tras_update
 from stt_env.scenarios import get_scenario
 from stt_env.scoring import INFO_FIELDS, REWARDS, STAT_ROWS, EpisodeStats, Scorer
+from stt_env.stl.monitor import SpecMonitor
 
 
 def crowded_states(sc, S, seed):
@@ -236,13 +241,6 @@ def test_the_sweep_broadphase_of_crowds_equals_the_all_pairs_oracle(M):
 
 @pytest.mark.parametrize("name", ["omni4", "drone4"])
 def test_the_tras_monitor_equals_the_numpy_oracle(name):
-    import copy
-
-    import oracle_monitor
-
-    from stt_env.kernels.monitor import tras_update
-    from stt_env.stl.monitor import SpecMonitor
-
     sc = get_scenario(name)
     S, M = 64, len(sc.agents)
     mon = SpecMonitor(sc, S)
@@ -251,7 +249,7 @@ def test_the_tras_monitor_equals_the_numpy_oracle(name):
     rng = np.random.default_rng(3)
     lo, hi = mon.target_lo.min(axis=0) - 0.5, mon.target_hi.max(axis=0) + 0.5
     dt, eps = sc.dt, 1e-9 * max(1.0, abs(mon.end))
-    times = np.arange(int(round(mon.end / dt)) + 3) * dt  # before, on and after the stay window
+    times = np.arange(round(mon.end / dt) + 3) * dt  # before, on and after the stay window
     seen_in, seen_out = False, False
     for k, tk in enumerate(times):
         ids = np.sort(rng.choice(S, size=S // 2, replace=False)) if k % 3 else np.arange(S)
