@@ -19,8 +19,9 @@ import pytest
 
 from stt_env import vector_env
 from stt_env.dynamics import DYNAMICS, contacts
+from stt_env.kernels.contacts import SWEEP_MIN_PAIRS
 from stt_env.kernels.monitor import tras_update
-from stt_env.scenarios import get_scenario
+from stt_env.scenarios import get_scenario, random_scenario
 from stt_env.scoring import INFO_FIELDS, REWARDS, STAT_ROWS, EpisodeStats, Scorer
 from stt_env.stl.monitor import SpecMonitor
 
@@ -216,9 +217,6 @@ def test_disturbance_samples_equal_the_numpy_formulas(kind):
 def test_the_sweep_broadphase_of_crowds_equals_the_all_pairs_oracle(M):
     """From SWEEP_MIN_PAIRS pairs on, candidate pairs come from a sort and sweep on x: a
     crowd packed into a corner resolves exactly as the numpy all-pairs oracle does."""
-    from stt_env.kernels.contacts import SWEEP_MIN_PAIRS
-    from stt_env.scenarios import random_scenario
-
     assert M * (M - 1) // 2 >= SWEEP_MIN_PAIRS
     sc = random_scenario(M, 2, seed=M)
     g = contacts.ArenaGeometry(sc)
@@ -265,3 +263,32 @@ def test_the_tras_monitor_equals_the_numpy_oracle(name):
         seen_in |= bool((got[1] > 0).any())
         seen_out |= bool((got[1] < 0).any())
     assert seen_in and seen_out and np.isfinite(mon.tras).any() and np.isneginf(mon.tras).any()
+
+
+@pytest.mark.parametrize("M", [16, 32, 64])
+def test_crowd_separations_by_sweep_equal_the_all_pairs_oracle(M):
+    """From SWEEP_MIN_PAIRS pairs on, each agent's nearest neighbour comes from a sort and
+    sweep on x: separations (near and far, coincident x included) and every other score
+    field equal the numpy all-pairs oracle's."""
+    assert M * (M - 1) // 2 >= SWEEP_MIN_PAIRS
+    sc = random_scenario(M, 2, seed=M)
+    S = 40
+    scorer = Scorer(sc, 250, 275)
+    stats = [EpisodeStats.zeros(S, M), EpisodeStats.zeros(S, M)]
+    rng = np.random.default_rng(M)
+    ids = rng.permutation(S)
+    for step in range(3):
+        args = list(_random_score_inputs(sc, S, rng))
+        pos = args[0]
+        side = 2.5 * sc.agent_radius * np.sqrt(M)  # a packed crowd in a corner
+        pos[::4] = sc.arena.lo_array + rng.uniform(0, side, size=(len(pos[::4]), M, 2))
+        pos[2::4, :, 0] = pos[2::4, :1, 0]  # every agent on one vertical line: equal x
+        pos[3::8, 1] = pos[3::8, 0]  # coincident centres
+        got = scorer.score(ids, stats[0], *args, first=step == 0)
+        want = oracle_scoring.score(scorer, ids, stats[1], *args, first=step == 0)
+        for key, value in vars(want).items():
+            np.testing.assert_array_equal(getattr(got, key), value, err_msg=key)
+        for name in sum(STAT_ROWS, ()):
+            np.testing.assert_array_equal(getattr(stats[0], name), getattr(stats[1], name))
+    sep = got.min_separation + 2 * sc.agent_radius
+    assert (sep == 0).any() and (sep > 4 * sc.agent_radius).any()

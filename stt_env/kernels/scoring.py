@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .contacts import AGENT, NONE, OBSTACLE, box_corners
+from .contacts import AGENT, NONE, OBSTACLE, SWEEP_MIN_PAIRS, box_corners
 
 __all__ = ["score_envs", "dense_reward", "shaped_reward", "sparse_reward"]
 
@@ -31,6 +31,42 @@ _IN_TUBE, _OUT_TUBE, _IN_TGT, _REACHED, _UNSAFE, _TRAS = range(6)
 def _f(x):
     """A bool as 1.0 or 0.0."""
     return 1.0 if x else 0.0
+
+
+@njit(cache=True, inline="always")
+def _distance(pos, s, i, j):
+    """Distance (m) between the centres of agents i and j of env row s."""
+    ss = 0.0
+    for d in range(pos.shape[2]):
+        x = pos[s, j, d] - pos[s, i, d]
+        ss = x * x if d == 0 else ss + x * x
+    return math.sqrt(ss)
+
+
+@njit(cache=True)
+def _nearest_by_sweep(pos, s, sep):
+    """``sep`` (M,): each agent's distance (m) to its nearest neighbour in env row s, the values
+    of the all-pairs loop: agents sorted on x, each scans outwards until the x gap alone
+    exceeds its best distance (the margin covers the rounding of the distance, which is never
+    below the x gap by more than a few ulps, so every pruned pair is farther)."""
+    M = pos.shape[1]
+    order = np.argsort(pos[s, :, 0])
+    for a in range(M):
+        i = order[a]
+        for c in range(a + 1, M):
+            j = order[c]
+            if pos[s, j, 0] - pos[s, i, 0] > sep[i] * _PRUNE:
+                break
+            sep[i] = min(sep[i], _distance(pos, s, i, j))
+        for c in range(a - 1, -1, -1):
+            j = order[c]
+            if pos[s, i, 0] - pos[s, j, 0] > sep[i] * _PRUNE:
+                break
+            sep[i] = min(sep[i], _distance(pos, s, i, j))
+
+
+#: Relative margin of the sweep's pruning test (far above the distance's rounding error).
+_PRUNE = 1.0 + 1e-12
 
 
 @njit(cache=True)
@@ -101,15 +137,14 @@ def score_envs(
             active[s, k] = box_on[k] <= ts and ts <= box_off[k]
         for i in range(M):
             sep[i] = np.inf
-        for q in range(pair_first.shape[0]):
-            i, j = pair_first[q], pair_second[q]
-            ss = 0.0
-            for d in range(D):
-                x = pos[s, j, d] - pos[s, i, d]
-                ss = x * x if d == 0 else ss + x * x
-            dist = math.sqrt(ss)
-            sep[i] = min(sep[i], dist)
-            sep[j] = min(sep[j], dist)
+        if pair_first.shape[0] >= SWEEP_MIN_PAIRS:
+            _nearest_by_sweep(pos, s, sep)
+        else:
+            for q in range(pair_first.shape[0]):
+                i, j = pair_first[q], pair_second[q]
+                dist = _distance(pos, s, i, j)
+                sep[i] = min(sep[i], dist)
+                sep[j] = min(sep[j], dist)
         for i in range(M):
             # the largest per-axis excess over the tube and the target (m), > 0 outside
             tube_depth, target_depth = 0.0, 0.0
