@@ -272,13 +272,12 @@ class BatchCore:
             lo, hi = rows[:, 0], rows[:, 1]
         else:
             lo, hi = self.tube_bounds(t)
-        score = self.scorer.score(env_ids, self.stats, pos, t,
-                                  steps, lo, hi, code, partner, effort, first=first)
-        # the monitor's rows of the score's blocks (scoring.MONITOR_ROWS), written in place
-        sat, score.spec_robustness[...], progress, base = self.monitor.update(env_ids, pos, t)
-        score.spec_satisfied[...] = sat & (score.unsafe_steps == 0) & (score.agent_collisions == 0)
-        if self.monitor.has_spec:  # progress towards the active goal, not the target
-            score.progress[...], score.initial_distance[...] = progress, base
+        # the kernel writes the monitor's T-RAS part (scoring.MONITOR_ROWS), the monitor its clauses
+        score = self.scorer.score(env_ids, self.stats, pos, t, steps, lo, hi, code, partner,
+                                  effort, first=first, tras=self.monitor.tras_args())
+        if self.monitor.has_spec:  # the clauses, and progress towards the active goal
+            score.progress[...], score.initial_distance[...] = self.monitor.update(
+                env_ids, pos, t, score.spec_robustness, score.spec_satisfied)
         self._tube_lo[env_ids], self._tube_hi[env_ids] = lo, hi
         self._clearance[env_ids], self._active[env_ids] = score.clearance, score.active
         return score

@@ -82,7 +82,8 @@ INT_ROWS = ("contact", "contact_with", "tube_violations", "collisions", "agent_c
             "unsafe_steps", "steps")
 BOOL_ROWS = ("in_tube", "tube_violation", "in_target", "reached", "unsafe", "tras_satisfied",
              "spec_satisfied")
-#: Rows the scoring kernel leaves to the core's STL monitor (stt_env.stl.monitor), last in their blocks.
+#: Rows of the core's STL monitor (stt_env.stl.monitor), last in their blocks: the scoring kernel
+#: writes the T-RAS part (``Scorer.score(..., tras=...)``), the monitor adds the spec clauses.
 MONITOR_ROWS = ("spec_robustness", "spec_satisfied")
 #: Picks the INFO_FIELDS values, in order, from a block row (float, then int, then bool values).
 _INFO_KEYS = tuple(INFO_FIELDS)
@@ -216,7 +217,7 @@ class Scorer:
     def score(
         self, env_ids, stats: EpisodeStats, pos: np.ndarray, t: np.ndarray, steps: np.ndarray,
         tube_lo: np.ndarray, tube_hi: np.ndarray, contact: np.ndarray, contact_with: np.ndarray,
-        effort: np.ndarray, first: bool = False,
+        effort: np.ndarray, first: bool = False, tras=None,
     ) -> StepScore:
         """Score S envs (rows ``env_ids`` of ``stats``, updated in place) after a step or a reset.
 
@@ -232,6 +233,10 @@ class Scorer:
             |u|^2 dt of the step.
         first : bool
             A reset: counters other than reach and separation are not advanced.
+        tras : (ndarray, float, float), optional
+            The STL monitor's T-RAS state (2, B, M) and its window (s)
+            (:meth:`stt_env.stl.monitor.SpecMonitor.tras_args`): updated in place and the
+            :data:`MONITOR_ROWS` written from it (else those rows are left unwritten).
         """
         S, M = pos.shape[:2]
         g = self.geometry
@@ -248,7 +253,8 @@ class Scorer:
         score_envs(idx, c(pos, dtype=float), c(t, dtype=float), c(steps, dtype=np.int64), tubes,
                    c(contact, dtype=np.int64), c(contact_with, dtype=np.int64), c(effort, dtype=float),
                    bool(first), self._targets, float(self.radius), contacts.CONTACT_TOLERANCE,
-                   *g.kernel_args[4:], self.horizon_steps, self.task_steps, *stats.blocks, *blocks)
+                   *g.kernel_args[4:], self.horizon_steps, self.task_steps, *stats.blocks, *blocks,
+                   *(_NO_TRAS if tras is None else tras))
         return StepScore(fb, ib, bb, at_horizon, at_end, clearance, active)
 
     def _rows(self, env_ids, S: int) -> np.ndarray:
@@ -258,6 +264,9 @@ class Scorer:
                 self._all_rows = np.arange(S, dtype=np.int64)
             return self._all_rows
         return np.ascontiguousarray(env_ids, dtype=np.int64).reshape(-1)
+
+
+_NO_TRAS = (np.zeros((0, 0, 0)), 0.0, 0.0)
 
 
 def _blocks(S: int, M: int, K: int) -> tuple:

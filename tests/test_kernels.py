@@ -20,7 +20,6 @@ import pytest
 from stt_env import vector_env
 from stt_env.dynamics import DYNAMICS, contacts
 from stt_env.kernels.contacts import SWEEP_MIN_PAIRS
-from stt_env.kernels.monitor import tras_update
 from stt_env.scenarios import get_scenario, random_scenario
 from stt_env.scoring import INFO_FIELDS, REWARDS, STAT_ROWS, EpisodeStats, Scorer
 from stt_env.stl.monitor import SpecMonitor
@@ -238,31 +237,35 @@ def test_the_sweep_broadphase_of_crowds_equals_the_all_pairs_oracle(M):
 
 
 @pytest.mark.parametrize("name", ["omni4", "drone4"])
-def test_the_tras_monitor_equals_the_numpy_oracle(name):
+def test_the_monitor_rows_of_the_scoring_kernel_equal_the_numpy_monitor(name):
+    """The T-RAS part of the STL monitor, updated by the scoring kernel, equals the monitor's
+    numpy form step by step (envs at their own times, before, in and after the stay window);
+    the verdict is that part's with no unsafe step and no agent collision so far."""
     sc = get_scenario(name)
     S, M = 64, len(sc.agents)
     mon = SpecMonitor(sc, S)
     mon.reset(slice(None))
     ref = copy.deepcopy(mon)
+    scorer = Scorer(sc, round(mon.t_c / sc.dt), round(mon.end / sc.dt))
+    stats = EpisodeStats.zeros(S, M)
     rng = np.random.default_rng(3)
-    lo, hi = mon.target_lo.min(axis=0) - 0.5, mon.target_hi.max(axis=0) + 0.5
-    dt, eps = sc.dt, 1e-9 * max(1.0, abs(mon.end))
-    times = np.arange(round(mon.end / dt) + 3) * dt  # before, on and after the stay window
-    seen_in, seen_out = False, False
-    for k, tk in enumerate(times):
+    end = round(mon.end / sc.dt)
+    seen = set()
+    for k in range(end + 3):
         ids = np.sort(rng.choice(S, size=S // 2, replace=False)) if k % 3 else np.arange(S)
-        pos = rng.uniform(lo, hi, size=(ids.size, M, sc.dim))
-        pos[::5] = mon.target_lo + (mon.target_hi - mon.target_lo) * rng.uniform(size=(M, sc.dim))
-        t = np.full(ids.size, tk)
-        got = tras_update(ids, pos, t, mon.target_lo, mon.target_hi, mon.t_c - eps,
-                          mon.end + eps, mon.tras)
-        want = oracle_monitor.tras_update(ref, ids, pos, t)
-        np.testing.assert_array_equal(got[0], want[0])
-        np.testing.assert_array_equal(got[1], want[1])
+        args = list(_random_score_inputs(sc, ids.size, rng))
+        args[2] = np.clip(end - 2 + rng.integers(-3, 4, size=ids.size), 0, None)  # steps
+        args[1] = args[2] * sc.dt
+        args[5][::4] = contacts.NONE  # some envs stay clean
+        got = scorer.score(ids, stats, *args, first=k == 0, tras=mon.tras_args())
+        rob, flag = oracle_monitor.tras_update(ref, ids, args[0], args[1])
+        safe = (got.unsafe_steps == 0) & (got.agent_collisions == 0)
+        np.testing.assert_array_equal(got.spec_robustness, rob)
+        np.testing.assert_array_equal(got.spec_satisfied, (flag > 0) & safe)
         np.testing.assert_array_equal(mon.tras, ref.tras)
-        seen_in |= bool((got[1] > 0).any())
-        seen_out |= bool((got[1] < 0).any())
-    assert seen_in and seen_out and np.isfinite(mon.tras).any() and np.isneginf(mon.tras).any()
+        seen |= {(bool(x), bool(y)) for x, y in zip(flag.ravel() > 0, safe.ravel())}
+        seen.add(bool(np.isneginf(rob).any()))
+    assert seen >= {(True, True), (True, False), (False, True), True}
 
 
 @pytest.mark.parametrize("M", [16, 32, 64])

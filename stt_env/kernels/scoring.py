@@ -20,11 +20,11 @@ __all__ = ["score_envs", "dense_reward", "shaped_reward", "sparse_reward"]
 
 # float rows
 _T, _MARGIN, _REACH_T, _SEP, _COST, _C_COL, _C_UNS, _C_TUB, _EFF, _EP_SEP, _EP_EFF = range(11)
-_DIST, _PROG, _D0 = 11, 12, 13
+_DIST, _PROG, _D0, _ROB = 11, 12, 13, 14
 # int rows
 _CODE, _WITH, _VIOL, _COLL, _A_COLL, _UNS_N, _STEPS = range(7)
 # bool rows
-_IN_TUBE, _OUT_TUBE, _IN_TGT, _REACHED, _UNSAFE, _TRAS = range(6)
+_IN_TUBE, _OUT_TUBE, _IN_TGT, _REACHED, _UNSAFE, _TRAS, _SAT = range(7)
 
 
 @njit(cache=True, inline="always")
@@ -103,6 +103,9 @@ def score_envs(
     at_end,
     clearance,
     active,
+    tras,
+    tras_from,
+    tras_to,
 ):
     """Score envs ``idx`` (S,) after a step (or a reset, ``first``).
 
@@ -112,6 +115,13 @@ def score_envs(
     upper corners and centres. The episode statistics are rows ``idx`` of the blocks ``sf``
     (float), ``si`` (int64) and ``sb`` (bool), (rows, B, M) in the orders of
     :data:`stt_env.scoring.STAT_ROWS`, updated in place.
+
+    ``tras`` (2, B, M) is the STL monitor's T-RAS part (:class:`stt_env.stl.monitor.SpecMonitor`,
+    its numpy form ``tests/oracle_monitor.py``): the running minimum of the signed depth (m) in
+    the target and of its +-1 code over the samples with ``tras_from <= t <= tras_to`` (s),
+    -inf before the first; updated in place, and the monitor rows (spec robustness, spec
+    verdict with the safety counters) written from it. An empty ``tras`` (0, 0, 0) leaves
+    those rows unwritten.
     """
     reach_time, min_separation, total_effort, distance, initial_distance = (
         sf[0],
@@ -219,9 +229,16 @@ def score_envs(
             bb[_IN_TGT, s, i] = in_target
             bb[_REACHED, s, i] = reached[b, i]
             bb[_UNSAFE, s, i] = unsafe
-            bb[_TRAS, s, i] = (
-                target_ok[b, i] and unsafe_steps[b, i] == 0 and agent_collisions[b, i] == 0
-            )
+            safe = unsafe_steps[b, i] == 0 and agent_collisions[b, i] == 0
+            bb[_TRAS, s, i] = target_ok[b, i] and safe
+            if tras.shape[0] != 0:
+                if tras_from <= ts and ts <= tras_to:
+                    d = -target_depth  # the monitor's depth in the target, exactly
+                    code = 1.0 if d >= 0 else -1.0
+                    tras[0, b, i] = d if tras[0, b, i] == -np.inf else min(tras[0, b, i], d)
+                    tras[1, b, i] = code if tras[1, b, i] == -np.inf else min(tras[1, b, i], code)
+                fb[_ROB, s, i] = tras[0, b, i]
+                bb[_SAT, s, i] = tras[1, b, i] > 0 and safe
 
 
 @njit(cache=True)

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels.monitor import tras_update
 from .clauses import Avoid, AvoidUntil, Clause, Either, Reach, Stay
 from .semantics import window_mask
 
@@ -218,7 +217,6 @@ class SpecMonitor:
         self.goal_index = np.zeros((self.B, M), np.int64)
         self.goal_distance = np.zeros((self.B, M))
         self.goal_initial = np.ones((self.B, M))
-        self._all_rows = np.arange(self.B, dtype=np.int64)
 
     def reset(self, ids) -> None:
         """Fresh episodes in envs ``ids`` (before their first :meth:`update`)."""
@@ -228,35 +226,34 @@ class SpecMonitor:
                 s.reset(ids)
         self.goal_index[ids] = -1
 
-    def update(
-        self, ids, pos: np.ndarray, t: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Add the samples ``pos`` (S, M, dim) at times ``t`` (S,) of envs ``ids``.
+    def tras_args(self) -> tuple[np.ndarray, float, float]:
+        """The T-RAS state (2, B, M) (running depth in the target (m) and its +-1 code, -inf
+        before the stay window) and that window (s, with :func:`window_mask`'s tolerance): the
+        ``tras`` argument of :meth:`stt_env.scoring.Scorer.score`, whose kernel updates it."""
+        eps = 1e-9 * max(1.0, abs(self.end))
+        return self.tras, self.t_c - eps, self.end + eps
 
-        Returns ``(verdict, robustness, progress, base)``, each (S, M): the spec's verdict and
-        robustness (m) so far (T-RAS part and clauses), the step's progress (m) towards the
-        active goal's centre (0 on the step the goal switches) and the goal's distance (m)
-        when it became active (both None for a scenario without a spec).
+    def update(
+        self, ids, pos: np.ndarray, t: np.ndarray, robustness: np.ndarray, satisfied: np.ndarray
+    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """Add the samples ``pos`` (S, M, dim) at times ``t`` (S,) of envs ``ids`` to the spec
+        clauses, after the scoring kernel has added them to the T-RAS part.
+
+        ``robustness`` and ``satisfied`` (S, M), the T-RAS part's robustness (m) and verdict
+        so far, become the whole spec's (in place). Returns ``(progress, base)``, each (S, M):
+        the step's progress (m) towards the active goal's centre (0 on the step the goal
+        switches) and the goal's distance (m) when it became active (both None for a scenario
+        without a spec, whose values are the T-RAS part's).
         """
+        if not self.has_spec:
+            return None, None
         t = np.asarray(t, dtype=float)
-        rows = self._rows(ids)
-        eps = 1e-9 * max(1.0, abs(self.end))  # window_mask's tolerance
-        rob, flag = tras_update(rows, np.ascontiguousarray(pos, dtype=float), t, self.target_lo,
-                                self.target_hi, self.t_c - eps, self.end + eps, self.tras)
         for j, states in enumerate(self.states):
             for s in states:
                 s.update(ids, pos[:, j], t)
-                rob[:, j] = np.minimum(rob[:, j], s.value[0, ids])
-                flag[:, j] = np.minimum(flag[:, j], s.value[1, ids])
-        if not self.has_spec:  # T-RAS only: the goal is the target, progress is the scorer's
-            return flag > 0, rob, None, None
-        return (flag > 0, rob) + self._goals(ids, pos, t)
-
-    def _rows(self, ids) -> np.ndarray:
-        """``ids`` (a slice of all envs, or indices) as int64 indices (S,)."""
-        if isinstance(ids, slice):
-            return self._all_rows if ids == slice(None) else self._all_rows[ids]
-        return np.ascontiguousarray(ids, dtype=np.int64).reshape(-1)
+                robustness[:, j] = np.minimum(robustness[:, j], s.value[0, ids])
+                satisfied[:, j] &= s.value[1, ids] > 0
+        return self._goals(ids, pos, t)
 
     def _goals(self, ids, pos, t) -> np.ndarray:
         S, M = pos.shape[:2]
