@@ -4,7 +4,9 @@
 specifies (the numpy reference is ``tests/oracle_scoring.py``) and writes the step's score
 into three blocks, one row per field (the row orders are :data:`FLOAT_ROWS`, :data:`INT_ROWS`
 and :data:`BOOL_ROWS` of :mod:`stt_env.scoring`): ``fb`` float (F, S, M), ``ib`` int64
-(I, S, M), ``bb`` bool (Bo, S, M); ``t`` and ``steps`` are repeated over agents.
+(I, S, M), ``bb`` bool (Bo, S, M); ``t`` and ``steps`` are repeated over agents. It also
+advances the T-RAS part of the STL monitor and writes its rows (the last float and bool rows).
+From ``SWEEP_MIN_PAIRS`` pairs on, separations come from a sort and sweep on x.
 """
 
 from __future__ import annotations
