@@ -236,7 +236,7 @@ class Scorer:
         tras : (ndarray, float, float), optional
             The STL monitor's T-RAS state (2, B, M) and its window (s)
             (:meth:`stt_env.stl.monitor.SpecMonitor.tras_args`): updated in place and the
-            :data:`MONITOR_ROWS` written from it (else those rows are left unwritten).
+            :data:`MONITOR_ROWS` written from it (else those rows are -inf and False).
         """
         S, M = pos.shape[:2]
         g = self.geometry

@@ -122,8 +122,8 @@ def score_envs(
     its numpy form ``tests/oracle_monitor.py``): the running minimum of the signed depth (m) in
     the target and of its +-1 code over the samples with ``tras_from <= t <= tras_to`` (s),
     -inf before the first; updated in place, and the monitor rows (spec robustness, spec
-    verdict with the safety counters) written from it. An empty ``tras`` (0, 0, 0) leaves
-    those rows unwritten.
+    verdict with the safety counters) written from it. An empty ``tras`` (0, 0, 0) (no
+    monitor) writes them as for no sample seen: -inf and False.
     """
     reach_time, min_separation, total_effort, distance, initial_distance = (
         sf[0],
@@ -241,6 +241,9 @@ def score_envs(
                     tras[1, b, i] = code if tras[1, b, i] == -np.inf else min(tras[1, b, i], code)
                 fb[_ROB, s, i] = tras[0, b, i]
                 bb[_SAT, s, i] = tras[1, b, i] > 0 and safe
+            else:  # no monitor: no sample seen
+                fb[_ROB, s, i] = -np.inf
+                bb[_SAT, s, i] = False
 
 
 @njit(cache=True)
