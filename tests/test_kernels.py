@@ -7,17 +7,22 @@ must be bit for bit the oracle's, contact codes and partners included.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import oracle_contacts
 import oracle_dynamics
+import oracle_monitor
 import oracle_observe
 import oracle_scoring
 import pytest
 
 from stt_env import vector_env
 from stt_env.dynamics import DYNAMICS, contacts
-from stt_env.scenarios import get_scenario
+from stt_env.kernels.contacts import SWEEP_MIN_PAIRS
+from stt_env.scenarios import get_scenario, random_scenario
 from stt_env.scoring import INFO_FIELDS, REWARDS, STAT_ROWS, EpisodeStats, Scorer
+from stt_env.stl.monitor import SpecMonitor
 
 
 def crowded_states(sc, S, seed):
@@ -211,9 +216,6 @@ def test_disturbance_samples_equal_the_numpy_formulas(kind):
 def test_the_sweep_broadphase_of_crowds_equals_the_all_pairs_oracle(M):
     """From SWEEP_MIN_PAIRS pairs on, candidate pairs come from a sort and sweep on x: a
     crowd packed into a corner resolves exactly as the numpy all-pairs oracle does."""
-    from stt_env.kernels.contacts import SWEEP_MIN_PAIRS
-    from stt_env.scenarios import random_scenario
-
     assert M * (M - 1) // 2 >= SWEEP_MIN_PAIRS
     sc = random_scenario(M, 2, seed=M)
     g = contacts.ArenaGeometry(sc)
@@ -232,3 +234,64 @@ def test_the_sweep_broadphase_of_crowds_equals_the_all_pairs_oracle(M):
         np.testing.assert_array_equal(q[b], q2[0])
         np.testing.assert_array_equal(code[b], c2[0])
         np.testing.assert_array_equal(partner[b], k2[0])
+
+
+@pytest.mark.parametrize("name", ["omni4", "drone4"])
+def test_the_monitor_rows_of_the_scoring_kernel_equal_the_numpy_monitor(name):
+    """The T-RAS part of the STL monitor, updated by the scoring kernel, equals the monitor's
+    numpy form step by step (envs at their own times, before, in and after the stay window);
+    the verdict is that part's with no unsafe step and no agent collision so far."""
+    sc = get_scenario(name)
+    S, M = 64, len(sc.agents)
+    mon = SpecMonitor(sc, S)
+    mon.reset(slice(None))
+    ref = copy.deepcopy(mon)
+    scorer = Scorer(sc, round(mon.t_c / sc.dt), round(mon.end / sc.dt))
+    stats = EpisodeStats.zeros(S, M)
+    rng = np.random.default_rng(3)
+    end = round(mon.end / sc.dt)
+    seen = set()
+    for k in range(end + 3):
+        ids = np.sort(rng.choice(S, size=S // 2, replace=False)) if k % 3 else np.arange(S)
+        args = list(_random_score_inputs(sc, ids.size, rng))
+        args[2] = np.clip(end - 2 + rng.integers(-3, 4, size=ids.size), 0, None)  # steps
+        args[1] = args[2] * sc.dt
+        args[5][::4] = contacts.NONE  # some envs stay clean
+        got = scorer.score(ids, stats, *args, first=k == 0, tras=mon.tras_args())
+        rob, flag = oracle_monitor.tras_update(ref, ids, args[0], args[1])
+        safe = (got.unsafe_steps == 0) & (got.agent_collisions == 0)
+        np.testing.assert_array_equal(got.spec_robustness, rob)
+        np.testing.assert_array_equal(got.spec_satisfied, (flag > 0) & safe)
+        np.testing.assert_array_equal(mon.tras, ref.tras)
+        seen |= {(bool(x), bool(y)) for x, y in zip(flag.ravel() > 0, safe.ravel())}
+        seen.add(bool(np.isneginf(rob).any()))
+    assert seen >= {(True, True), (True, False), (False, True), True}
+
+
+@pytest.mark.parametrize("M", [16, 32, 64])
+def test_crowd_separations_by_sweep_equal_the_all_pairs_oracle(M):
+    """From SWEEP_MIN_PAIRS pairs on, each agent's nearest neighbour comes from a sort and
+    sweep on x: separations (near and far, coincident x included) and every other score
+    field equal the numpy all-pairs oracle's."""
+    assert M * (M - 1) // 2 >= SWEEP_MIN_PAIRS
+    sc = random_scenario(M, 2, seed=M)
+    S = 40
+    scorer = Scorer(sc, 250, 275)
+    stats = [EpisodeStats.zeros(S, M), EpisodeStats.zeros(S, M)]
+    rng = np.random.default_rng(M)
+    ids = rng.permutation(S)
+    for step in range(3):
+        args = list(_random_score_inputs(sc, S, rng))
+        pos = args[0]
+        side = 2.5 * sc.agent_radius * np.sqrt(M)  # a packed crowd in a corner
+        pos[::4] = sc.arena.lo_array + rng.uniform(0, side, size=(len(pos[::4]), M, 2))
+        pos[2::4, :, 0] = pos[2::4, :1, 0]  # every agent on one vertical line: equal x
+        pos[3::8, 1] = pos[3::8, 0]  # coincident centres
+        got = scorer.score(ids, stats[0], *args, first=step == 0)
+        want = oracle_scoring.score(scorer, ids, stats[1], *args, first=step == 0)
+        for key, value in vars(want).items():
+            np.testing.assert_array_equal(getattr(got, key), value, err_msg=key)
+        for name in sum(STAT_ROWS, ()):
+            np.testing.assert_array_equal(getattr(stats[0], name), getattr(stats[1], name))
+    sep = got.min_separation + 2 * sc.agent_radius
+    assert (sep == 0).any() and (sep > 4 * sc.agent_radius).any()

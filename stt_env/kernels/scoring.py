@@ -4,7 +4,9 @@
 specifies (the numpy reference is ``tests/oracle_scoring.py``) and writes the step's score
 into three blocks, one row per field (the row orders are :data:`FLOAT_ROWS`, :data:`INT_ROWS`
 and :data:`BOOL_ROWS` of :mod:`stt_env.scoring`): ``fb`` float (F, S, M), ``ib`` int64
-(I, S, M), ``bb`` bool (Bo, S, M); ``t`` and ``steps`` are repeated over agents.
+(I, S, M), ``bb`` bool (Bo, S, M); ``t`` and ``steps`` are repeated over agents. It also
+advances the T-RAS part of the STL monitor and writes its rows (the last float and bool rows).
+From ``SWEEP_MIN_PAIRS`` pairs on, separations come from a sort and sweep on x.
 """
 
 from __future__ import annotations
@@ -14,23 +16,59 @@ import math
 import numpy as np
 from numba import njit
 
-from .contacts import AGENT, NONE, OBSTACLE, box_corners
+from .contacts import AGENT, NONE, OBSTACLE, SWEEP_MIN_PAIRS, box_corners
 
 __all__ = ["score_envs", "dense_reward", "shaped_reward", "sparse_reward"]
 
 # float rows
 _T, _MARGIN, _REACH_T, _SEP, _COST, _C_COL, _C_UNS, _C_TUB, _EFF, _EP_SEP, _EP_EFF = range(11)
-_DIST, _PROG, _D0 = 11, 12, 13
+_DIST, _PROG, _D0, _ROB = 11, 12, 13, 14
 # int rows
 _CODE, _WITH, _VIOL, _COLL, _A_COLL, _UNS_N, _STEPS = range(7)
 # bool rows
-_IN_TUBE, _OUT_TUBE, _IN_TGT, _REACHED, _UNSAFE, _TRAS = range(6)
+_IN_TUBE, _OUT_TUBE, _IN_TGT, _REACHED, _UNSAFE, _TRAS, _SAT = range(7)
 
 
 @njit(cache=True, inline="always")
 def _f(x):
     """A bool as 1.0 or 0.0."""
     return 1.0 if x else 0.0
+
+
+@njit(cache=True, inline="always")
+def _distance(pos, s, i, j):
+    """Distance (m) between the centres of agents i and j of env row s."""
+    ss = 0.0
+    for d in range(pos.shape[2]):
+        x = pos[s, j, d] - pos[s, i, d]
+        ss = x * x if d == 0 else ss + x * x
+    return math.sqrt(ss)
+
+
+@njit(cache=True)
+def _nearest_by_sweep(pos, s, sep):
+    """``sep`` (M,): each agent's distance (m) to its nearest neighbour in env row s, the values
+    of the all-pairs loop: agents sorted on x, each scans outwards until the x gap alone
+    exceeds its best distance (the margin covers the rounding of the distance, which is never
+    below the x gap by more than a few ulps, so every pruned pair is farther)."""
+    M = pos.shape[1]
+    order = np.argsort(pos[s, :, 0])
+    for a in range(M):
+        i = order[a]
+        for c in range(a + 1, M):
+            j = order[c]
+            if pos[s, j, 0] - pos[s, i, 0] > sep[i] * _PRUNE:
+                break
+            sep[i] = min(sep[i], _distance(pos, s, i, j))
+        for c in range(a - 1, -1, -1):
+            j = order[c]
+            if pos[s, i, 0] - pos[s, j, 0] > sep[i] * _PRUNE:
+                break
+            sep[i] = min(sep[i], _distance(pos, s, i, j))
+
+
+#: Relative margin of the sweep's pruning test (far above the distance's rounding error).
+_PRUNE = 1.0 + 1e-12
 
 
 @njit(cache=True)
@@ -67,6 +105,9 @@ def score_envs(
     at_end,
     clearance,
     active,
+    tras,
+    tras_from,
+    tras_to,
 ):
     """Score envs ``idx`` (S,) after a step (or a reset, ``first``).
 
@@ -76,6 +117,13 @@ def score_envs(
     upper corners and centres. The episode statistics are rows ``idx`` of the blocks ``sf``
     (float), ``si`` (int64) and ``sb`` (bool), (rows, B, M) in the orders of
     :data:`stt_env.scoring.STAT_ROWS`, updated in place.
+
+    ``tras`` (2, B, M) is the STL monitor's T-RAS part (:class:`stt_env.stl.monitor.SpecMonitor`,
+    its numpy form ``tests/oracle_monitor.py``): the running minimum of the signed depth (m) in
+    the target and of its +-1 code over the samples with ``tras_from <= t <= tras_to`` (s),
+    -inf before the first; updated in place, and the monitor rows (spec robustness, spec
+    verdict with the safety counters) written from it. An empty ``tras`` (0, 0, 0) (no
+    monitor) writes them as for no sample seen: -inf and False.
     """
     reach_time, min_separation, total_effort, distance, initial_distance = (
         sf[0],
@@ -101,15 +149,14 @@ def score_envs(
             active[s, k] = box_on[k] <= ts and ts <= box_off[k]
         for i in range(M):
             sep[i] = np.inf
-        for q in range(pair_first.shape[0]):
-            i, j = pair_first[q], pair_second[q]
-            ss = 0.0
-            for d in range(D):
-                x = pos[s, j, d] - pos[s, i, d]
-                ss = x * x if d == 0 else ss + x * x
-            dist = math.sqrt(ss)
-            sep[i] = min(sep[i], dist)
-            sep[j] = min(sep[j], dist)
+        if pair_first.shape[0] >= SWEEP_MIN_PAIRS:
+            _nearest_by_sweep(pos, s, sep)
+        else:
+            for q in range(pair_first.shape[0]):
+                i, j = pair_first[q], pair_second[q]
+                dist = _distance(pos, s, i, j)
+                sep[i] = min(sep[i], dist)
+                sep[j] = min(sep[j], dist)
         for i in range(M):
             # the largest per-axis excess over the tube and the target (m), > 0 outside
             tube_depth, target_depth = 0.0, 0.0
@@ -184,9 +231,19 @@ def score_envs(
             bb[_IN_TGT, s, i] = in_target
             bb[_REACHED, s, i] = reached[b, i]
             bb[_UNSAFE, s, i] = unsafe
-            bb[_TRAS, s, i] = (
-                target_ok[b, i] and unsafe_steps[b, i] == 0 and agent_collisions[b, i] == 0
-            )
+            safe = unsafe_steps[b, i] == 0 and agent_collisions[b, i] == 0
+            bb[_TRAS, s, i] = target_ok[b, i] and safe
+            if tras.shape[0] != 0:
+                if tras_from <= ts and ts <= tras_to:
+                    d = -target_depth  # the monitor's depth in the target, exactly
+                    code = 1.0 if d >= 0 else -1.0
+                    tras[0, b, i] = d if tras[0, b, i] == -np.inf else min(tras[0, b, i], d)
+                    tras[1, b, i] = code if tras[1, b, i] == -np.inf else min(tras[1, b, i], code)
+                fb[_ROB, s, i] = tras[0, b, i]
+                bb[_SAT, s, i] = tras[1, b, i] > 0 and safe
+            else:  # no monitor: no sample seen
+                fb[_ROB, s, i] = -np.inf
+                bb[_SAT, s, i] = False
 
 
 @njit(cache=True)

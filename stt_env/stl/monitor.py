@@ -226,34 +226,34 @@ class SpecMonitor:
                 s.reset(ids)
         self.goal_index[ids] = -1
 
-    def update(
-        self, ids, pos: np.ndarray, t: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Add the samples ``pos`` (S, M, dim) at times ``t`` (S,) of envs ``ids``.
+    def tras_args(self) -> tuple[np.ndarray, float, float]:
+        """The T-RAS state (2, B, M) (running depth in the target (m) and its +-1 code, -inf
+        before the stay window) and that window (s, with :func:`window_mask`'s tolerance): the
+        ``tras`` argument of :meth:`stt_env.scoring.Scorer.score`, whose kernel updates it."""
+        eps = 1e-9 * max(1.0, abs(self.end))
+        return self.tras, self.t_c - eps, self.end + eps
 
-        Returns ``(verdict, robustness, progress, base)``, each (S, M): the spec's verdict and
-        robustness (m) so far (T-RAS part and clauses), the step's progress (m) towards the
-        active goal's centre (0 on the step the goal switches) and the goal's distance (m)
-        when it became active (both None for a scenario without a spec).
+    def update(
+        self, ids, pos: np.ndarray, t: np.ndarray, robustness: np.ndarray, satisfied: np.ndarray
+    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """Add the samples ``pos`` (S, M, dim) at times ``t`` (S,) of envs ``ids`` to the spec
+        clauses, after the scoring kernel has added them to the T-RAS part.
+
+        ``robustness`` and ``satisfied`` (S, M), the T-RAS part's robustness (m) and verdict
+        so far, become the whole spec's (in place). Returns ``(progress, base)``, each (S, M):
+        the step's progress (m) towards the active goal's centre (0 on the step the goal
+        switches) and the goal's distance (m) when it became active (both None for a scenario
+        without a spec, whose values are the T-RAS part's).
         """
+        if not self.has_spec:
+            return None, None
         t = np.asarray(t, dtype=float)
-        d = np.minimum(pos - self.target_lo, self.target_hi - pos).min(axis=-1)  # (S, M)
-        tras_now = np.stack([d, np.where(d >= 0, 1.0, -1.0)])
-        started = window_mask(t, self.t_c, self.end)[None, :, None]
-        prev = self.tras[:, ids]
-        first = np.isneginf(prev) & started
-        self.tras[:, ids] = np.where(
-            first, tras_now, np.where(started, np.minimum(prev, tras_now), prev)
-        )
-        rob, flag = self.tras[0, ids].copy(), self.tras[1, ids].copy()
         for j, states in enumerate(self.states):
             for s in states:
                 s.update(ids, pos[:, j], t)
-                rob[:, j] = np.minimum(rob[:, j], s.value[0, ids])
-                flag[:, j] = np.minimum(flag[:, j], s.value[1, ids])
-        if not self.has_spec:  # T-RAS only: the goal is the target, progress is the scorer's
-            return flag > 0, rob, None, None
-        return (flag > 0, rob) + self._goals(ids, pos, t)
+                robustness[:, j] = np.minimum(robustness[:, j], s.value[0, ids])
+                satisfied[:, j] &= s.value[1, ids] > 0
+        return self._goals(ids, pos, t)
 
     def _goals(self, ids, pos, t) -> np.ndarray:
         S, M = pos.shape[:2]
