@@ -11,7 +11,7 @@ RL_STAMP := $(RL_VENV)/.installed
 # installed before the rl extra so that pip keeps this build (a CPU wheel where one is on the pip path)
 TORCH := torch==2.13.0
 
-.PHONY: demo test test-rl docs bench bench-env bench-vmas train-ppo clean
+.PHONY: demo test lint test-rl docs bench bench-env bench-vmas train-ppo clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -76,3 +76,8 @@ train-ppo: $(STAMP)
 
 clean:
 	rm -rf $(VENV) $(RL_VENV) $(BENCH_VENV) build site *.egg-info
+
+# ruff (configured in pyproject.toml): the lint rules and the formatter's check; CI runs it
+lint: $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .

@@ -75,8 +75,13 @@ def rate(step: Callable[[int], None], per_call: int, seconds: float) -> float:
 def parallel_subject(name: str) -> tuple[Callable[[int], None], int]:
     env = stt_env.parallel_env(name)
     rng = np.random.default_rng(0)
-    pool = [{a: rng.uniform(env.action_space(a).low, env.action_space(a).high).astype(np.float32)
-             for a in env.possible_agents} for _ in range(256)]
+    pool = [
+        {
+            a: rng.uniform(env.action_space(a).low, env.action_space(a).high).astype(np.float32)
+            for a in env.possible_agents
+        }
+        for _ in range(256)
+    ]
     env.reset(seed=0)
 
     def step(k: int) -> None:
@@ -87,12 +92,16 @@ def parallel_subject(name: str) -> tuple[Callable[[int], None], int]:
     return step, 1
 
 
-def vector_subject(name: str, B: int, broadphase: str = "numpy") -> tuple[Callable[[int], None], int]:
+def vector_subject(
+    name: str, B: int, broadphase: str = "numpy"
+) -> tuple[Callable[[int], None], int]:
     venv = stt_env.vector_env(name, B, seed=0, broadphase=broadphase)
     high = venv.single_action_space.high
     rng = np.random.default_rng(0)
-    pool = [rng.uniform(-high, high, size=(B, len(venv.possible_agents), high.size)).astype(np.float32)
-            for _ in range(8)]
+    pool = [
+        rng.uniform(-high, high, size=(B, len(venv.possible_agents), high.size)).astype(np.float32)
+        for _ in range(8)
+    ]
     venv.reset()
     return (lambda k: venv.step(pool[k & 7])), B
 
@@ -105,8 +114,13 @@ def mpe2_subject() -> tuple[Callable[[int], None], int] | None:
     env = simple_spread_v4.parallel_env(N=4, continuous_actions=True, max_cycles=25)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
-    pool = [{a: rng.uniform(env.action_space(a).low, env.action_space(a).high).astype(np.float32)
-             for a in env.possible_agents} for _ in range(256)]
+    pool = [
+        {
+            a: rng.uniform(env.action_space(a).low, env.action_space(a).high).astype(np.float32)
+            for a in env.possible_agents
+        }
+        for _ in range(256)
+    ]
 
     def step(k: int) -> None:
         if not env.agents:
@@ -123,7 +137,9 @@ def vmas_subject(B: int) -> tuple[Callable[[int], None], int] | None:
     except ImportError:
         return None
     torch.set_num_threads(1)
-    env = vmas.make_env("navigation", num_envs=B, device="cpu", continuous_actions=True, n_agents=4, seed=0)
+    env = vmas.make_env(
+        "navigation", num_envs=B, device="cpu", continuous_actions=True, n_agents=4, seed=0
+    )
     env.reset()
     actions = [env.get_random_action(agent) for agent in env.agents]
     return (lambda k: env.step(actions)), B
@@ -239,8 +255,9 @@ def startup() -> dict[str, list[float]]:
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
         for label in ("cold numba cache (first run after install)", "warm numba cache"):
-            res = subprocess.run([sys.executable, "-c", STARTUP], env=env, capture_output=True,
-                                 text=True, check=True)
+            res = subprocess.run(
+                [sys.executable, "-c", STARTUP], env=env, capture_output=True, text=True, check=True
+            )
             out[label] = [float(x) for x in res.stdout.split()]
     return out
 
@@ -260,7 +277,9 @@ def memory_and_reset(name: str, B: int) -> tuple[float, float]:
     venv = stt_env.vector_env(name, B, seed=0)
     venv.reset()
     high = venv.single_action_space.high
-    a = np.random.default_rng(0).uniform(-high, high, size=(B, len(venv.possible_agents), high.size))
+    a = np.random.default_rng(0).uniform(
+        -high, high, size=(B, len(venv.possible_agents), high.size)
+    )
     for _ in range(3):
         venv.step(a)
     grown = (resident_mib() - before) * 1024 / B
@@ -288,7 +307,10 @@ def rigid_table(sizes: list[int], rounds: int, seconds: float) -> None:
     print("| B | kinematic omni4 env steps/s | rigid omni4 env steps/s | rigid / kinematic |")
     print("|---:|---:|---:|---:|")
     for B in sizes:
-        kin, rig = med[f"omni4 (kinematic, numpy), B = {B:,}"], med[f"omni4_rigid (pymunk), B = {B:,}"]
+        kin, rig = (
+            med[f"omni4 (kinematic, numpy), B = {B:,}"],
+            med[f"omni4_rigid (pymunk), B = {B:,}"],
+        )
         print(f"| {B:,} | {kin:,.0f} | {rig:,.0f} | {rig / kin:.3f} |")
 
 
@@ -318,11 +340,16 @@ def main(argv: list[str] | None = None) -> None:
             subjects[f"floor kernel omni4, B = {B:,}"] = floor_subject(B)
     for B in args.sizes:
         if B >= 64:
-            subjects[f"vector_env omni4, B = {B:,}, pymunk broadphase"] = vector_subject("omni4", B, "pymunk")
+            subjects[f"vector_env omni4, B = {B:,}, pymunk broadphase"] = vector_subject(
+                "omni4", B, "pymunk"
+            )
     subjects[f"vector_env drone4, B = {1024:,}"] = vector_subject("drone4", 1024)
     for M in args.crowds:
         subjects[f"crowd, M = {M}, B = {args.crowd_envs:,}"] = crowd_subject(M, args.crowd_envs)
-    extra = {"MPE2 simple_spread_v4, N = 4": mpe2_subject(), "VMAS navigation, CPU, B = 1,024": vmas_subject(1024)}
+    extra = {
+        "MPE2 simple_spread_v4, N = 4": mpe2_subject(),
+        "VMAS navigation, CPU, B = 1,024": vmas_subject(1024),
+    }
     subjects.update({k: v for k, v in extra.items() if v is not None})
     rates: dict[str, list[float]] = {k: [] for k in subjects}
     for r in range(args.rounds):
@@ -331,7 +358,9 @@ def main(argv: list[str] | None = None) -> None:
         print(f"round {r + 1}/{args.rounds} done", flush=True)
     med = {k: statistics.median(v) for k, v in rates.items()}
     base = med["parallel_env omni4"]
-    print(f"\n{os.cpu_count()} cores; median of {args.rounds} rounds of ~{args.seconds} s per subject\n")
+    print(
+        f"\n{os.cpu_count()} cores; median of {args.rounds} rounds of ~{args.seconds} s per subject\n"
+    )
     print("| subject | env steps/s | agent steps/s | x parallel_env omni4 |")
     print("|---|---:|---:|---:|")
     for label, value in med.items():
@@ -351,19 +380,24 @@ def main(argv: list[str] | None = None) -> None:
         print(f"parallel_env omni4 / MPE2 simple_spread: {x:.2f}x (goal 10x: {verdict(x, 10)})")
     if vmas and vec:
         x = vec / vmas
-        print(f"vector_env omni4 / VMAS navigation at B=1,024: {x:.1f}x "
-              f"(goal 30x: {verdict(x, 30)})")
+        print(
+            f"vector_env omni4 / VMAS navigation at B=1,024: {x:.1f}x (goal 30x: {verdict(x, 30)})"
+        )
     if flo and vec:
         x = vec / flo
         print(f"vector_env omni4 / floor kernel at B=1,024: {x:.3f} (goal 0.3: {verdict(x, 0.3)})")
     if vec:
         print(f"vector_env omni4 B=1,024 / parallel_env omni4: {vec / base:.0f}x")
     kib, reset_ms = memory_and_reset("omni4", big)
-    print(f"memory per env at B={big:,}: {kib:.1f} KiB resident; reset of all {big:,} envs: {reset_ms:.0f} ms "
-          f"({reset_ms * 1e3 / big:.1f} us per env)")
+    print(
+        f"memory per env at B={big:,}: {kib:.1f} KiB resident; reset of all {big:,} envs: {reset_ms:.0f} ms "
+        f"({reset_ms * 1e3 / big:.1f} us per env)"
+    )
     if starts:
-        print("\n| start-up (s) | import stt_env | parallel_env(\"omni4\") | first reset | first step "
-              "| total |")
+        print(
+            '\n| start-up (s) | import stt_env | parallel_env("omni4") | first reset | first step '
+            "| total |"
+        )
         print("|---|---:|---:|---:|---:|---:|")
         for label, times in starts.items():
             cells = " | ".join(f"{x:.2f}" for x in times)

@@ -44,7 +44,11 @@ class BatchCore:
     """
 
     def __init__(self, scenario, num_envs: int, options: EnvOptions) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        if (
+            isinstance(num_envs, bool)
+            or not isinstance(num_envs, (int, np.integer))
+            or num_envs < 1
+        ):
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         self.scenario = scenario
         self.options = options
@@ -62,7 +66,9 @@ class BatchCore:
         order = list(self.tubes)
         self._tube_rows = np.array([order.index(a) for a in scenario.agent_names])
         self.dynamics = self.spec.make(scenario, B, options.substeps, broadphase=options.broadphase)
-        self.disturbance = make_disturbance(options.disturbance, scenario.disturbance, B, M, self.spec.disturbance_dim)
+        self.disturbance = make_disturbance(
+            options.disturbance, scenario.disturbance, B, M, self.spec.disturbance_dim
+        )
         self.scorer = Scorer(scenario, self.horizon_steps, self.task_steps, self.dynamics.geometry)
         self.stats = EpisodeStats.zeros(B, M)
         self.monitor = SpecMonitor(scenario, B, scenario.horizon + self.stay_time)
@@ -100,7 +106,9 @@ class BatchCore:
         if tubes.dim != sc.dim:
             raise ValueError(f"tubes are {tubes.dim}-D but scenario {sc.name!r} is {sc.dim}-D")
         if not math.isclose(tubes.horizon, sc.horizon, rel_tol=1e-9):
-            raise ValueError(f"tubes have horizon {tubes.horizon} s but scenario {sc.name!r} has t_c={sc.horizon} s")
+            raise ValueError(
+                f"tubes have horizon {tubes.horizon} s but scenario {sc.name!r} has t_c={sc.horizon} s"
+            )
         return tubes
 
     def _build_spaces(self) -> None:
@@ -120,8 +128,11 @@ class BatchCore:
             ("obstacle_clearance", np.full(K, -self._diag), np.full(K, self._diag)),
         ]
         if self.monitor.has_spec:  # the active goal of STL agents (stt_env.stl.monitor)
-            fields += [("goal_center", lo, hi), ("goal_half_size", np.zeros(dim), size / 2),
-                       ("goal_window", np.zeros(2), np.full(2, t_max))]
+            fields += [
+                ("goal_center", lo, hi),
+                ("goal_half_size", np.zeros(dim), size / 2),
+                ("goal_window", np.zeros(2), np.full(2, t_max)),
+            ]
         if self.options.obs_tube:
             tubes = [self.tubes[a] for a in sc.agent_names]
             tlo = np.minimum(lo, min(min(t.lower.min(), t.upper.min()) for t in tubes))
@@ -129,8 +140,10 @@ class BatchCore:
             fields += [("tube_lower", tlo, thi), ("tube_upper", tlo, thi)]
         if self.options.obs_obstacles:
             vbox = max((float(np.max(np.abs(o.velocity))) for o in sc.obstacles), default=0.0)
-            fields += [("obstacle_vector", np.tile(-size, K), np.tile(size, K)),
-                       ("obstacle_velocity", np.full(K * dim, -vbox), np.full(K * dim, vbox))]
+            fields += [
+                ("obstacle_vector", np.tile(-size, K), np.tile(size, K)),
+                ("obstacle_velocity", np.full(K * dim, -vbox), np.full(K * dim, vbox)),
+            ]
         layout, start = {}, 0
         for name, a, _ in fields:
             layout[name] = slice(start, start + len(a))
@@ -138,18 +151,27 @@ class BatchCore:
         self.layout = layout
         for name, a, b in fields:  # finite float32 bounds, as Gymnasium spaces need
             with np.errstate(over="ignore"):
-                finite = np.isfinite(np.asarray(a, np.float32)).all() and np.isfinite(np.asarray(b, np.float32)).all()
+                finite = (
+                    np.isfinite(np.asarray(a, np.float32)).all()
+                    and np.isfinite(np.asarray(b, np.float32)).all()
+                )
             if not finite:
-                raise ValueError(f"scenario {sc.name!r}: the bound of observation field {name!r} ({np.max(np.abs(b)):.3g}) "
-                                 "overflows float32; use smaller arena sizes or obstacle velocities")
+                raise ValueError(
+                    f"scenario {sc.name!r}: the bound of observation field {name!r} ({np.max(np.abs(b)):.3g}) "
+                    "overflows float32; use smaller arena sizes or obstacle velocities"
+                )
         self.obs_low = np.concatenate([f[1] for f in fields]).astype(np.float32)
         self.obs_high = np.concatenate([f[2] for f in fields]).astype(np.float32)
         self.act_high = spec.action_bound
         self.act_low = -self.act_high
         per_lo = [lo] + [f[1] for f in state]
         per_hi = [hi] + [f[2] for f in state]
-        self.state_low = np.concatenate([np.concatenate(per_lo)] * M + [np.zeros(1)]).astype(np.float32)
-        self.state_high = np.concatenate([np.concatenate(per_hi)] * M + [np.array([t_max])]).astype(np.float32)
+        self.state_low = np.concatenate([np.concatenate(per_lo)] * M + [np.zeros(1)]).astype(
+            np.float32
+        )
+        self.state_high = np.concatenate([np.concatenate(per_hi)] * M + [np.array([t_max])]).astype(
+            np.float32
+        )
         tmpl = np.zeros((M, len(self.obs_low)), dtype=np.float32)
         tmpl[:, layout["target_center"]] = self.scorer.target_center
         tmpl[:, layout["target_half_size"]] = (self.scorer.target_hi - self.scorer.target_lo) / 2
@@ -201,7 +223,9 @@ class BatchCore:
         self.steps[env_ids] = 0
         self.stats.clear(env_ids)
         self.monitor.reset(env_ids)
-        self.stats.distance[env_ids] = self.stats.initial_distance[env_ids] = self.scorer.distance(pos)
+        self.stats.distance[env_ids] = self.stats.initial_distance[env_ids] = self.scorer.distance(
+            pos
+        )
         none = np.zeros((env_ids.size, M), dtype=np.int64)
         return self._score(env_ids, pos, none, none - 1, np.zeros((env_ids.size, M)), first=True)
 
@@ -215,12 +239,18 @@ class BatchCore:
         try:
             arr = np.asarray(actions)
         except (ValueError, TypeError):  # ragged nesting
-            raise ValueError(f"actions must be an array of real numbers of shape {(B, M, A)}, got a ragged "
-                             f"{type(actions).__name__}") from None
+            raise ValueError(
+                f"actions must be an array of real numbers of shape {(B, M, A)}, got a ragged "
+                f"{type(actions).__name__}"
+            ) from None
         if arr.dtype.kind not in "fiu":
-            raise ValueError(f"actions must be real numbers, got an array of dtype {arr.dtype} ({arr.dtype.kind!r})")
+            raise ValueError(
+                f"actions must be real numbers, got an array of dtype {arr.dtype} ({arr.dtype.kind!r})"
+            )
         if arr.shape != (B, M, A):
-            raise ValueError(f"actions must have shape (num_envs, agents, action_dim) = {(B, M, A)}, got {arr.shape}")
+            raise ValueError(
+                f"actions must have shape (num_envs, agents, action_dim) = {(B, M, A)}, got {arr.shape}"
+            )
         arr = arr.astype(float)
         if not np.isfinite(arr).all():
             finite = np.isfinite(arr).all(axis=-1)
@@ -232,8 +262,9 @@ class BatchCore:
 
     def step(self, actions: np.ndarray) -> StepScore:
         """Advance every env by ``dt`` with checked ``actions`` (B, M, act_dim); returns the step's score."""
-        a, effort = clip_actions(np.ascontiguousarray(actions, dtype=float), self.act_low, self.act_high,
-                                 self.dt)
+        a, effort = clip_actions(
+            np.ascontiguousarray(actions, dtype=float), self.act_low, self.act_high, self.dt
+        )
         t0 = self.t
         w = self.disturbance.sample(t0)
         code, partner = self.dynamics.step(a, w, t0, self.dt)
@@ -273,11 +304,24 @@ class BatchCore:
         else:
             lo, hi = self.tube_bounds(t)
         # the kernel writes the monitor's T-RAS part (scoring.MONITOR_ROWS), the monitor its clauses
-        score = self.scorer.score(env_ids, self.stats, pos, t, steps, lo, hi, code, partner,
-                                  effort, first=first, tras=self.monitor.tras_args())
+        score = self.scorer.score(
+            env_ids,
+            self.stats,
+            pos,
+            t,
+            steps,
+            lo,
+            hi,
+            code,
+            partner,
+            effort,
+            first=first,
+            tras=self.monitor.tras_args(),
+        )
         if self.monitor.has_spec:  # the clauses, and progress towards the active goal
             score.progress[...], score.initial_distance[...] = self.monitor.update(
-                env_ids, pos, t, score.spec_robustness, score.spec_satisfied)
+                env_ids, pos, t, score.spec_robustness, score.spec_satisfied
+            )
         self._tube_lo[env_ids], self._tube_hi[env_ids] = lo, hi
         self._clearance[env_ids], self._active[env_ids] = score.clearance, score.active
         return score
@@ -292,10 +336,31 @@ class BatchCore:
         obs = np.empty((ids.size,) + self._obs_template.shape, dtype=np.float32)
         g = self.scorer.geometry
         headings = self.headings if "heading" in self.layout else self._no_headings
-        observe_envs(ids, self.positions, self.velocities, headings, self.steps, self.dt,
-                     self.scenario.horizon, self._obs_template, self._obs_offsets, self._clearance,
-                     self._active, self._diag, self._tube_lo, self._tube_hi, g.box_lo, g.box_hi,
-                     g.box_vel, g.box_on, g.box_off, g.any_moving, self.obs_low, self.obs_high, obs)
+        observe_envs(
+            ids,
+            self.positions,
+            self.velocities,
+            headings,
+            self.steps,
+            self.dt,
+            self.scenario.horizon,
+            self._obs_template,
+            self._obs_offsets,
+            self._clearance,
+            self._active,
+            self._diag,
+            self._tube_lo,
+            self._tube_hi,
+            g.box_lo,
+            g.box_hi,
+            g.box_vel,
+            g.box_on,
+            g.box_off,
+            g.any_moving,
+            self.obs_low,
+            self.obs_high,
+            obs,
+        )
         if self._extra_fields:  # the model's observed fields the kernel does not write
             values = self.dynamics.observed(ids)
             for name in self._extra_fields:
@@ -303,9 +368,11 @@ class BatchCore:
                 np.clip(values[name], self.obs_low[part], self.obs_high[part], out=obs[..., part])
         if "goal_center" in self.layout:  # the active goal of STL agents (stt_env.stl.monitor)
             mon, lay = self.monitor, self.layout
-            goal = {"goal_center": (mon.goal_lo[ids] + mon.goal_hi[ids]) / 2,
-                    "goal_half_size": (mon.goal_hi[ids] - mon.goal_lo[ids]) / 2,
-                    "goal_window": mon.goal_window[ids] / self.scenario.horizon}
+            goal = {
+                "goal_center": (mon.goal_lo[ids] + mon.goal_hi[ids]) / 2,
+                "goal_half_size": (mon.goal_hi[ids] - mon.goal_lo[ids]) / 2,
+                "goal_window": mon.goal_window[ids] / self.scenario.horizon,
+            }
             for name, value in goal.items():
                 part = lay[name]
                 np.clip(value, self.obs_low[part], self.obs_high[part], out=obs[..., part])
@@ -315,7 +382,11 @@ class BatchCore:
         """Global state of env ``b``, float32: per agent [position, the model's state fields], then t / t_c."""
         extra = self.dynamics.observed(np.array([b]))
         parts = [self.positions[b]]
-        parts += [self.velocities[b] if f == "velocity" else extra[f][0] for f in self.spec.state_fields]
+        parts += [
+            self.velocities[b] if f == "velocity" else extra[f][0] for f in self.spec.state_fields
+        ]
         per = np.concatenate(parts, axis=1).ravel()
-        out = np.concatenate([per, [self.steps[b] * self.dt / self.scenario.horizon]]).astype(np.float32)
+        out = np.concatenate([per, [self.steps[b] * self.dt / self.scenario.horizon]]).astype(
+            np.float32
+        )
         return np.clip(out, self.state_low, self.state_high)

@@ -32,10 +32,21 @@ from .scenarios import SCENARIOS, Scenario, get_scenario
 from .tubes import TubeSet
 
 __all__ = [
-    "STTParallelEnv", "CheckedAEC", "parallel_env", "env", "raw_env", "OPTIONS", "register_builtins",
-    "resolve_scenario", "check_seed", "check_action", "check_actions", "check_task_options",
+    "STTParallelEnv",
+    "CheckedAEC",
+    "parallel_env",
+    "env",
+    "raw_env",
+    "OPTIONS",
+    "register_builtins",
+    "resolve_scenario",
+    "check_seed",
+    "check_action",
+    "check_actions",
+    "check_task_options",
     "check_not_masked",
-    "check_control_period", "CoarseControlPeriodWarning",
+    "check_control_period",
+    "CoarseControlPeriodWarning",
 ]
 
 #: Keyword options of :func:`parallel_env` (besides ``scenario`` and ``render_mode``).
@@ -47,7 +58,9 @@ def resolve_scenario(scenario: str | Scenario) -> Scenario:
     if isinstance(scenario, str):
         return get_scenario(scenario)
     if not isinstance(scenario, Scenario):
-        raise TypeError(f"scenario must be a registered name or a Scenario, got {type(scenario).__name__}")
+        raise TypeError(
+            f"scenario must be a registered name or a Scenario, got {type(scenario).__name__}"
+        )
     return scenario
 
 
@@ -114,7 +127,8 @@ def check_control_period(scenario: Scenario, tubes: TubeSet) -> float:
             f"boundaries move up to {slope:.3g} m/s and the narrowest is {width:.3g} m wide, so "
             "within one held-input period a boundary can close in by more than half the width; "
             f"use dt <= w_min / (4 L) = {limit:.3g} s",
-            CoarseControlPeriodWarning, stacklevel=3,
+            CoarseControlPeriodWarning,
+            stacklevel=3,
         )
     return limit
 
@@ -130,7 +144,9 @@ def check_action(agent: str, action: Any, dim: int) -> np.ndarray:
             f"got a ragged {action!r}"
         ) from None
     if arr.dtype.kind not in "fiu":
-        raise ValueError(f"action for agent {agent!r} must be real numbers with shape ({dim},), got {action!r}")
+        raise ValueError(
+            f"action for agent {agent!r} must be real numbers with shape ({dim},), got {action!r}"
+        )
     if arr.shape != (dim,):
         raise ValueError(f"action for agent {agent!r} has shape {arr.shape}, expected ({dim},)")
     arr = arr.astype(float)
@@ -162,7 +178,9 @@ def check_actions(actions: Any, agents: list[str], dim: int) -> np.ndarray:
         raise KeyError(f"actions for unknown agent(s) {unknown}; agents are {agents}")
     missing = [k for k in agents if k not in actions]
     if missing:
-        raise KeyError(f"no action for agent(s) {missing}; step() needs an action for every agent in {agents}")
+        raise KeyError(
+            f"no action for agent(s) {missing}; step() needs an action for every agent in {agents}"
+        )
     values = [actions[n] for n in agents]
     if all(type(v) is np.ndarray and v.dtype.kind in "fiu" and v.shape == (dim,) for v in values):
         arr = np.array(values, dtype=float)  # the common case in one go
@@ -235,10 +253,14 @@ class STTParallelEnv(ParallelEnv):
         "is_parallelizable": True,
     }
 
-    def __init__(self, scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any) -> None:
+    def __init__(
+        self, scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any
+    ) -> None:
         scenario = resolve_scenario(scenario)
         if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
         opts = EnvOptions.from_kwargs(options)
         check_task_options(scenario, opts)
         self.core = BatchCore(scenario, 1, opts)
@@ -321,7 +343,9 @@ class STTParallelEnv(ParallelEnv):
 
     def step(
         self, actions: Mapping[str, Any]
-    ) -> tuple[dict[str, np.ndarray], dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict]]:
+    ) -> tuple[
+        dict[str, np.ndarray], dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict]
+    ]:
         """Advance every agent by one control period ``dt`` (s).
 
         Raises
@@ -362,7 +386,9 @@ class STTParallelEnv(ParallelEnv):
         if not self._ready:
             raise RuntimeError("step() called before reset(); call env.reset() first")
         if not self.agents:
-            raise RuntimeError("step() called after the episode ended (agents is empty); call env.reset()")
+            raise RuntimeError(
+                "step() called after the episode ended (agents is empty); call env.reset()"
+            )
         return check_actions(actions, self.agents, self.core.spec.action_dim)
 
     # -- observations and info ----------------------------------------------------------
@@ -410,7 +436,9 @@ class STTParallelEnv(ParallelEnv):
     def render(self) -> np.ndarray | None:
         """Draw the current state: an H x W x 3 uint8 frame ("rgb_array") or a window ("human")."""
         if self.render_mode is None:
-            gymnasium.logger.warn("render() called without a render_mode; pass render_mode at construction")
+            gymnasium.logger.warn(
+                "render() called without a render_mode; pass render_mode at construction"
+            )
             return None
         if not self._ready:
             raise RuntimeError("render() called before reset(); call env.reset() first")
@@ -428,7 +456,9 @@ class STTParallelEnv(ParallelEnv):
         return f"STTParallelEnv({self.scenario.name!r}, dynamics={self.scenario.dynamics!r}, agents={self.possible_agents})"
 
 
-def parallel_env(scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any) -> STTParallelEnv:
+def parallel_env(
+    scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any
+) -> STTParallelEnv:
     """The native PettingZoo parallel environment for ``scenario`` (see :class:`STTParallelEnv`).
 
     Unknown options raise ``TypeError`` naming them.
@@ -450,12 +480,16 @@ class CheckedAEC(BaseWrapper):
         super().step(action)
 
 
-def raw_env(scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any) -> AECEnv:
+def raw_env(
+    scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any
+) -> AECEnv:
     """The AEC version without the order-enforcing wrapper (actions checked on their turn)."""
     return CheckedAEC(parallel_to_aec_wrapper(parallel_env(scenario, render_mode, **options)))
 
 
-def env(scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any) -> AECEnv:
+def env(
+    scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any
+) -> AECEnv:
     """The AEC version: ``parallel_to_aec`` of :func:`parallel_env`, order-enforcing, actions checked on their turn."""
     return OrderEnforcingWrapper(raw_env(scenario, render_mode, **options))
 
@@ -469,9 +503,16 @@ def register_builtins(names: Any = None) -> list[str]:
     for name in SCENARIOS if names is None else names:
         env_id = f"stt_env/{name}-v0"
         if env_id not in parallel_registry:
-            register("parallel", env_id, entry_point="stt_env.environment:parallel_env", kwargs={"scenario": name})
+            register(
+                "parallel",
+                env_id,
+                entry_point="stt_env.environment:parallel_env",
+                kwargs={"scenario": name},
+            )
         if env_id not in aec_registry:
-            register("aec", env_id, entry_point="stt_env.environment:env", kwargs={"scenario": name})
+            register(
+                "aec", env_id, entry_point="stt_env.environment:env", kwargs={"scenario": name}
+            )
         ids.append(env_id)
     return ids
 

@@ -33,9 +33,18 @@ from .kernels import scoring as kernels
 from .kernels.scoring import score_envs
 
 __all__ = [
-    "Scorer", "StepScore", "EpisodeStats", "shaped_reward", "dense_reward", "sparse_reward", "REWARDS",
+    "Scorer",
+    "StepScore",
+    "EpisodeStats",
+    "shaped_reward",
+    "dense_reward",
+    "sparse_reward",
+    "REWARDS",
     "INFO_FIELDS",
-    "PROGRESS_WEIGHT", "COLLISION_PENALTY", "UNSAFE_PENALTY", "TARGET_BONUS",
+    "PROGRESS_WEIGHT",
+    "COLLISION_PENALTY",
+    "UNSAFE_PENALTY",
+    "TARGET_BONUS",
 ]
 
 PROGRESS_WEIGHT = 1.0  # per metre of progress to the target centre
@@ -69,32 +78,63 @@ INFO_FIELDS = {
     "episode_effort": "sum of effort so far this episode",
     "tras_satisfied": "T-RAS verdict so far: in the target at t_c and after, never unsafe, no agent contact (bool)",
     "spec_satisfied": "STL verdict so far (stt_env.stl.monitor): the T-RAS part and every spec clause on the "
-                      "samples seen, never unsafe, no agent contact (bool; equals tras_satisfied without a spec)",
+    "samples seen, never unsafe, no agent contact (bool; equals tras_satisfied without a spec)",
     "spec_robustness": "STL space robustness so far (m) of the T-RAS part and the spec clauses; -inf before t_c",
     "steps": "steps taken this episode",
 }
 
 #: Rows of the score blocks (:mod:`stt_env.kernels.scoring`): float, int64 and bool fields.
-FLOAT_ROWS = ("t", "tube_margin", "reach_time", "min_separation", "cost", "cost_collision",
-              "cost_unsafe", "cost_tube", "effort", "episode_min_separation", "episode_effort",
-              "distance", "progress", "initial_distance", "spec_robustness")
-INT_ROWS = ("contact", "contact_with", "tube_violations", "collisions", "agent_collisions",
-            "unsafe_steps", "steps")
-BOOL_ROWS = ("in_tube", "tube_violation", "in_target", "reached", "unsafe", "tras_satisfied",
-             "spec_satisfied")
+FLOAT_ROWS = (
+    "t",
+    "tube_margin",
+    "reach_time",
+    "min_separation",
+    "cost",
+    "cost_collision",
+    "cost_unsafe",
+    "cost_tube",
+    "effort",
+    "episode_min_separation",
+    "episode_effort",
+    "distance",
+    "progress",
+    "initial_distance",
+    "spec_robustness",
+)
+INT_ROWS = (
+    "contact",
+    "contact_with",
+    "tube_violations",
+    "collisions",
+    "agent_collisions",
+    "unsafe_steps",
+    "steps",
+)
+BOOL_ROWS = (
+    "in_tube",
+    "tube_violation",
+    "in_target",
+    "reached",
+    "unsafe",
+    "tras_satisfied",
+    "spec_satisfied",
+)
 #: Rows of the core's STL monitor (stt_env.stl.monitor), last in their blocks: the scoring kernel
 #: writes the T-RAS part (``Scorer.score(..., tras=...)``), the monitor adds the spec clauses.
 MONITOR_ROWS = ("spec_robustness", "spec_satisfied")
 #: Picks the INFO_FIELDS values, in order, from a block row (float, then int, then bool values).
 _INFO_KEYS = tuple(INFO_FIELDS)
 _INFO_ORDER = operator.itemgetter(
-    *[(FLOAT_ROWS + INT_ROWS + BOOL_ROWS).index(k) for k in INFO_FIELDS])
+    *[(FLOAT_ROWS + INT_ROWS + BOOL_ROWS).index(k) for k in INFO_FIELDS]
+)
 
 
 #: Rows of the statistics blocks of :class:`EpisodeStats`: float, int64 and bool counters.
-STAT_ROWS = (("reach_time", "min_separation", "effort", "distance", "initial_distance"),
-             ("tube_violations", "collisions", "agent_collisions", "unsafe_steps"),
-             ("reached", "target_ok"))
+STAT_ROWS = (
+    ("reach_time", "min_separation", "effort", "distance", "initial_distance"),
+    ("tube_violations", "collisions", "agent_collisions", "unsafe_steps"),
+    ("reached", "target_ok"),
+)
 _STAT_START = {"reach_time": np.inf, "min_separation": np.inf}
 
 
@@ -109,8 +149,11 @@ class EpisodeStats:
     """
 
     def __init__(self, B: int, M: int) -> None:
-        self.blocks = (np.zeros((5, B, M)), np.zeros((4, B, M), np.int64),
-                       np.zeros((2, B, M), np.bool_))
+        self.blocks = (
+            np.zeros((5, B, M)),
+            np.zeros((4, B, M), np.int64),
+            np.zeros((2, B, M), np.bool_),
+        )
         for names, block in zip(STAT_ROWS, self.blocks):
             for name, row in zip(names, block):
                 setattr(self, name, row)
@@ -165,7 +208,11 @@ class StepScore:
 
     def info_dicts(self, env: int, names) -> dict[str, dict]:
         """Env ``env``'s info dicts: agent name -> {INFO_FIELDS key: Python number or bool}."""
-        fb, ib, bb = self._fb[:, env].T.tolist(), self._ib[:, env].T.tolist(), self._bb[:, env].T.tolist()
+        fb, ib, bb = (
+            self._fb[:, env].T.tolist(),
+            self._ib[:, env].T.tolist(),
+            self._bb[:, env].T.tolist(),
+        )
         keys, order = _INFO_KEYS, _INFO_ORDER
         return {name: dict(zip(keys, order(f + i + b))) for name, f, i, b in zip(names, fb, ib, bb)}
 
@@ -195,8 +242,13 @@ class Scorer:
         The scenario's boxes and arena, e.g. the integrator's (default: built here).
     """
 
-    def __init__(self, scenario, horizon_steps: int, task_steps: int | None = None,
-                 geometry: contacts.ArenaGeometry | None = None) -> None:
+    def __init__(
+        self,
+        scenario,
+        horizon_steps: int,
+        task_steps: int | None = None,
+        geometry: contacts.ArenaGeometry | None = None,
+    ) -> None:
         self.scenario = scenario
         self.horizon_steps = int(horizon_steps)
         self.task_steps = self.horizon_steps if task_steps is None else int(task_steps)
@@ -215,9 +267,19 @@ class Scorer:
         return last_axis_norm(d)
 
     def score(
-        self, env_ids, stats: EpisodeStats, pos: np.ndarray, t: np.ndarray, steps: np.ndarray,
-        tube_lo: np.ndarray, tube_hi: np.ndarray, contact: np.ndarray, contact_with: np.ndarray,
-        effort: np.ndarray, first: bool = False, tras=None,
+        self,
+        env_ids,
+        stats: EpisodeStats,
+        pos: np.ndarray,
+        t: np.ndarray,
+        steps: np.ndarray,
+        tube_lo: np.ndarray,
+        tube_hi: np.ndarray,
+        contact: np.ndarray,
+        contact_with: np.ndarray,
+        effort: np.ndarray,
+        first: bool = False,
+        tras=None,
     ) -> StepScore:
         """Score S envs (rows ``env_ids`` of ``stats``, updated in place) after a step or a reset.
 
@@ -244,17 +306,37 @@ class Scorer:
         blocks = _blocks(S, M, g.n_boxes)
         fb, ib, bb, at_horizon, at_end, clearance, active = blocks
         both = tube_lo.base
-        if both is not None and both is tube_hi.base and both.shape == (S, 2) + pos.shape[1:] \
-                and both.flags.c_contiguous and both.dtype == float:
+        if (
+            both is not None
+            and both is tube_hi.base
+            and both.shape == (S, 2) + pos.shape[1:]
+            and both.flags.c_contiguous
+            and both.dtype == float
+        ):
             tubes = both  # rows [:, 0] and [:, 1] of one (S, 2, M, dim) array: the core's
         else:
             tubes = np.stack([tube_lo, tube_hi], axis=1).astype(float)
         c = np.ascontiguousarray
-        score_envs(idx, c(pos, dtype=float), c(t, dtype=float), c(steps, dtype=np.int64), tubes,
-                   c(contact, dtype=np.int64), c(contact_with, dtype=np.int64), c(effort, dtype=float),
-                   bool(first), self._targets, float(self.radius), contacts.CONTACT_TOLERANCE,
-                   *g.kernel_args[4:], self.horizon_steps, self.task_steps, *stats.blocks, *blocks,
-                   *(_NO_TRAS if tras is None else tras))
+        score_envs(
+            idx,
+            c(pos, dtype=float),
+            c(t, dtype=float),
+            c(steps, dtype=np.int64),
+            tubes,
+            c(contact, dtype=np.int64),
+            c(contact_with, dtype=np.int64),
+            c(effort, dtype=float),
+            bool(first),
+            self._targets,
+            float(self.radius),
+            contacts.CONTACT_TOLERANCE,
+            *g.kernel_args[4:],
+            self.horizon_steps,
+            self.task_steps,
+            *stats.blocks,
+            *blocks,
+            *(_NO_TRAS if tras is None else tras),
+        )
         return StepScore(fb, ib, bb, at_horizon, at_end, clearance, active)
 
     def _rows(self, env_ids, S: int) -> np.ndarray:
@@ -271,15 +353,29 @@ _NO_TRAS = (np.zeros((0, 0, 0)), 0.0, 0.0)
 
 def _blocks(S: int, M: int, K: int) -> tuple:
     """Fresh output arrays of :func:`stt_env.kernels.scoring.score_envs` for S envs, M agents, K boxes."""
-    return (np.empty((len(FLOAT_ROWS), S, M)), np.empty((len(INT_ROWS), S, M), np.int64),
-            np.empty((len(BOOL_ROWS), S, M), np.bool_), np.empty(S, np.bool_), np.empty(S, np.bool_),
-            np.empty((S, M, K)), np.empty((S, K), np.bool_))
+    return (
+        np.empty((len(FLOAT_ROWS), S, M)),
+        np.empty((len(INT_ROWS), S, M), np.int64),
+        np.empty((len(BOOL_ROWS), S, M), np.bool_),
+        np.empty(S, np.bool_),
+        np.empty(S, np.bool_),
+        np.empty((S, M, K)),
+        np.empty((S, K), np.bool_),
+    )
 
 
 def shaped_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray:
     """The shaped reward of a step, (S, M) (see the module docstring)."""
-    return kernels.shaped_reward(score._fb, score._ib, score._bb, score.at_horizon,
-                                 PROGRESS_WEIGHT, COLLISION_PENALTY, UNSAFE_PENALTY, TARGET_BONUS)
+    return kernels.shaped_reward(
+        score._fb,
+        score._ib,
+        score._bb,
+        score.at_horizon,
+        PROGRESS_WEIGHT,
+        COLLISION_PENALTY,
+        UNSAFE_PENALTY,
+        TARGET_BONUS,
+    )
 
 
 def dense_reward(score: StepScore, task_steps: int) -> np.ndarray:

@@ -15,4 +15,11 @@ from __future__ import annotations
 from .disturbance import DISTURBANCE_MODELS, Disturbance, make_disturbance
 from .spec import DYNAMICS, DynamicsSpec, get_dynamics
 
-__all__ = ["DYNAMICS", "DynamicsSpec", "get_dynamics", "Disturbance", "DISTURBANCE_MODELS", "make_disturbance"]
+__all__ = [
+    "DYNAMICS",
+    "DynamicsSpec",
+    "get_dynamics",
+    "Disturbance",
+    "DISTURBANCE_MODELS",
+    "make_disturbance",
+]

@@ -38,8 +38,17 @@ from ..kernels.contacts import resolve_envs
 from .pairs import AgentPairs
 
 __all__ = [
-    "NONE", "WALL", "FLOOR", "OBSTACLE", "AGENT", "CONTACT_NAMES", "CONTACT_ITERATIONS",
-    "CONTACT_TOLERANCE", "ArenaGeometry", "resolve", "contact_label",
+    "NONE",
+    "WALL",
+    "FLOOR",
+    "OBSTACLE",
+    "AGENT",
+    "CONTACT_NAMES",
+    "CONTACT_ITERATIONS",
+    "CONTACT_TOLERANCE",
+    "ArenaGeometry",
+    "resolve",
+    "contact_label",
 ]
 
 NONE, WALL, FLOOR, OBSTACLE, AGENT = 0, 1, 2, 3, 4
@@ -92,9 +101,20 @@ class ArenaGeometry:
         self.agent_pairs = AgentPairs(len(scenario.agents), d)
         #: The geometry as the compiled kernels take it (:mod:`stt_env.kernels.contacts`).
         pairs = self.agent_pairs
-        self.kernel_args = (self.lo, self.hi, float(r), bool(floor), self.box_lo, self.box_hi,
-                            self.box_vel, self.box_on, self.box_off, self.any_moving,
-                            pairs.first.astype(np.int64), pairs.second.astype(np.int64))
+        self.kernel_args = (
+            self.lo,
+            self.hi,
+            float(r),
+            bool(floor),
+            self.box_lo,
+            self.box_hi,
+            self.box_vel,
+            self.box_on,
+            self.box_off,
+            self.any_moving,
+            pairs.first.astype(np.int64),
+            pairs.second.astype(np.int64),
+        )
 
     def boxes_at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Corners (S or 1, K, dim) and activity (S, K) of the unsafe boxes at per-env times ``t`` (S,)."""
@@ -106,8 +126,14 @@ class ArenaGeometry:
         return self.box_lo[None], self.box_hi[None], active  # (1, K, dim): broadcast over envs
 
 
-def resolve(geom: ArenaGeometry, p: np.ndarray, v: np.ndarray | None, t: np.ndarray,
-            code: np.ndarray, partner: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+def resolve(
+    geom: ArenaGeometry,
+    p: np.ndarray,
+    v: np.ndarray | None,
+    t: np.ndarray,
+    code: np.ndarray,
+    partner: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray | None]:
     """End every overlap of S envs: rounds of box, agent and arena projection (compiled:
     :func:`stt_env.kernels.contacts.resolve_envs`).
 
@@ -134,7 +160,17 @@ def resolve(geom: ArenaGeometry, p: np.ndarray, v: np.ndarray | None, t: np.ndar
     t = np.ascontiguousarray(t, dtype=float).reshape(-1)
     c = np.ascontiguousarray(code, dtype=np.int8)
     w = np.ascontiguousarray(partner, dtype=np.int16)
-    resolve_envs(p, v, has_v, t, np.ones(p.shape[0], np.bool_), geom.kernel_args,
-                 CONTACT_ITERATIONS, CONTACT_TOLERANCE, c, w)
+    resolve_envs(
+        p,
+        v,
+        has_v,
+        t,
+        np.ones(p.shape[0], np.bool_),
+        geom.kernel_args,
+        CONTACT_ITERATIONS,
+        CONTACT_TOLERANCE,
+        c,
+        w,
+    )
     code[...], partner[...] = c, w
     return p, (v if has_v else None)

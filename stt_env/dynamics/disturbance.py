@@ -57,7 +57,9 @@ class Disturbance:
 
     def __init__(self, kind: str, bound: float, shape: tuple[int, int, int]) -> None:
         if kind not in DISTURBANCE_MODELS:
-            raise ValueError(f"disturbance model must be one of {list(DISTURBANCE_MODELS)}, got {kind!r}")
+            raise ValueError(
+                f"disturbance model must be one of {list(DISTURBANCE_MODELS)}, got {kind!r}"
+            )
         bound = float(bound)
         if not np.isfinite(bound) or bound < 0:
             raise ValueError(f"disturbance bound must be finite and >= 0, got {bound}")
@@ -103,7 +105,9 @@ class Disturbance:
                     rng = self._rngs[b]
                     if rng is None:
                         raise RuntimeError("Disturbance.sample called before reset")
-                    self._chunk[b] = rng.uniform(-self.bound, self.bound, size=self._chunk.shape[1:])
+                    self._chunk[b] = rng.uniform(
+                        -self.bound, self.bound, size=self._chunk.shape[1:]
+                    )
                     self._cursor[b] = 0
                 self._max_cursor = int(self._cursor.max())
             self._max_cursor += 1
@@ -114,6 +118,8 @@ class Disturbance:
         return f"Disturbance({self.kind!r}, bound={self.bound}, shape={self.shape})"
 
 
-def make_disturbance(kind: str, bound: float, num_envs: int, n_agents: int, components: int) -> Disturbance:
+def make_disturbance(
+    kind: str, bound: float, num_envs: int, n_agents: int, components: int
+) -> Disturbance:
     """A :class:`Disturbance` of ``kind`` for ``num_envs`` envs of ``n_agents`` agents with ``components`` each."""
     return Disturbance(kind, bound, (num_envs, n_agents, components))

@@ -52,7 +52,9 @@ class DroneDynamics:
 
     def __init__(self, scenario, num_envs: int = 1, substeps: int = 1) -> None:
         if scenario.dynamics != "drone":
-            raise ValueError(f"DroneDynamics needs a 'drone' scenario, got dynamics={scenario.dynamics!r}")
+            raise ValueError(
+                f"DroneDynamics needs a 'drone' scenario, got dynamics={scenario.dynamics!r}"
+            )
         if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
         self.scenario = scenario
@@ -65,16 +67,24 @@ class DroneDynamics:
         self.velocities = np.zeros((B, M, 3))
         self._ready = np.zeros(B, dtype=bool)
 
-    def reset(self, env_ids: np.ndarray, positions: np.ndarray, velocities: np.ndarray | None = None) -> None:
+    def reset(
+        self, env_ids: np.ndarray, positions: np.ndarray, velocities: np.ndarray | None = None
+    ) -> None:
         """Place the drones of envs ``env_ids`` (n,) at ``positions`` (n, M, 3), ``velocities`` (default 0)."""
         env_ids = np.asarray(env_ids, dtype=int).reshape(-1)
         shape = (env_ids.size, self.n_agents, 3)
         p = np.asarray(positions, dtype=float).reshape(shape)
-        v = np.zeros(shape) if velocities is None else np.asarray(velocities, dtype=float).reshape(shape)
+        v = (
+            np.zeros(shape)
+            if velocities is None
+            else np.asarray(velocities, dtype=float).reshape(shape)
+        )
         self.positions[env_ids], self.velocities[env_ids] = p, v
         self._ready[env_ids] = True
 
-    def reset_episode(self, env_ids: np.ndarray, positions: np.ndarray, rngs: list, heading_noise: float) -> None:
+    def reset_episode(
+        self, env_ids: np.ndarray, positions: np.ndarray, rngs: list, heading_noise: float
+    ) -> None:
         """Start episodes at ``positions`` (n, M, 3), at rest; drones have no heading (no draw)."""
         self.reset(env_ids, positions)
 
@@ -82,21 +92,39 @@ class DroneDynamics:
         """Observed state fields besides position and velocity: none."""
         return {}
 
-    def step(self, action: np.ndarray, w: np.ndarray, t: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def step(
+        self, action: np.ndarray, w: np.ndarray, t: np.ndarray, dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Advance every env by ``dt`` (s) from its time ``t`` (B,) with ``action`` (B, M, 3), ``w`` (B, M, 6).
 
         Returns the step's contact codes and partners, each (B, M) (see :mod:`stt_env.dynamics.contacts`).
         """
         if not self._ready.all():
-            raise RuntimeError(f"DroneDynamics.step called before reset() of env(s) {np.flatnonzero(~self._ready).tolist()}")
+            raise RuntimeError(
+                f"DroneDynamics.step called before reset() of env(s) {np.flatnonzero(~self._ready).tolist()}"
+            )
         B, M = self.num_envs, self.n_agents
         code = np.zeros((B, M), dtype=np.int8)
         partner = np.full((B, M), -1, dtype=np.int16)
         action, w = np.ascontiguousarray(action, dtype=float), np.ascontiguousarray(w, dtype=float)
         t = np.ascontiguousarray(t, dtype=float)
         p, v = np.empty_like(self.positions), np.empty_like(self.velocities)
-        drone_step(self.positions, self.velocities, action, w, t, float(dt), self.substeps,
-                   self.geometry.kernel_args, contacts.CONTACT_ITERATIONS, contacts.CONTACT_TOLERANCE,
-                   self.speed_limit, code, partner, p, v)
+        drone_step(
+            self.positions,
+            self.velocities,
+            action,
+            w,
+            t,
+            float(dt),
+            self.substeps,
+            self.geometry.kernel_args,
+            contacts.CONTACT_ITERATIONS,
+            contacts.CONTACT_TOLERANCE,
+            self.speed_limit,
+            code,
+            partner,
+            p,
+            v,
+        )
         self.positions, self.velocities = p, v
         return code, partner

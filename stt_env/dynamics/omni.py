@@ -73,9 +73,13 @@ class OmniDynamics:
 
     spec = DYNAMICS["omni"]
 
-    def __init__(self, scenario, num_envs: int = 1, substeps: int = 1, broadphase: str = "numpy") -> None:
+    def __init__(
+        self, scenario, num_envs: int = 1, substeps: int = 1, broadphase: str = "numpy"
+    ) -> None:
         if scenario.dynamics != "omni":
-            raise ValueError(f"OmniDynamics needs an 'omni' scenario, got dynamics={scenario.dynamics!r}")
+            raise ValueError(
+                f"OmniDynamics needs an 'omni' scenario, got dynamics={scenario.dynamics!r}"
+            )
         if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
         if broadphase not in BROADPHASES:
@@ -130,16 +134,30 @@ class OmniDynamics:
         for b in range(B):
             ox, oy = self._offsets[b]
             body = pymunk.Body(body_type=pymunk.Body.STATIC)
-            shapes = [pymunk.Poly(body, [(x0 + ox, y0 + oy), (x1 + ox, y0 + oy), (x1 + ox, y1 + oy), (x0 + ox, y1 + oy)])
-                      for x0, y0, x1, y1 in rects]
+            shapes = [
+                pymunk.Poly(
+                    body,
+                    [
+                        (x0 + ox, y0 + oy),
+                        (x1 + ox, y0 + oy),
+                        (x1 + ox, y1 + oy),
+                        (x0 + ox, y1 + oy),
+                    ],
+                )
+                for x0, y0, x1, y1 in rects
+            ]
             space.add(body, *shapes)
         # robots are the first B*M bodies in pymunk's native order (checked): their records
         # are [x, y, vx, vy]; body ids map arbiters back to envs
         buf = pymunk.batch.Buffer()
         pymunk.batch.get_space_bodies(space, pymunk.batch.BodyFields.BODY_ID, buf)
         ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)[: B * M]
-        if not np.array_equal(ids, np.array([b.id for b in robots], dtype=np.uintp)):  # pragma: no cover
-            raise RuntimeError("pymunk's body order changed; the omni broadphase needs the robots first")
+        if not np.array_equal(
+            ids, np.array([b.id for b in robots], dtype=np.uintp)
+        ):  # pragma: no cover
+            raise RuntimeError(
+                "pymunk's body order changed; the omni broadphase needs the robots first"
+            )
         order = np.argsort(ids)
         self._ids_sorted, self._ids_env = ids[order], (order // M)
         self._records = np.zeros((B * M, 4))
@@ -147,7 +165,9 @@ class OmniDynamics:
         self._arbiters = pymunk.batch.Buffer()
         self._batch = pymunk.batch
         self._fields_set = pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.VELOCITY
-        self._fields_arb = pymunk.batch.ArbiterFields.BODY_A_ID | pymunk.batch.ArbiterFields.BODY_B_ID
+        self._fields_arb = (
+            pymunk.batch.ArbiterFields.BODY_A_ID | pymunk.batch.ArbiterFields.BODY_B_ID
+        )
         self._space = space
 
     def _candidates(self, p: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -187,7 +207,9 @@ class OmniDynamics:
         self.positions[env_ids], self.headings[env_ids], self.velocities[env_ids] = p, h, 0.0
         self._ready[env_ids] = True
 
-    def reset_episode(self, env_ids: np.ndarray, positions: np.ndarray, rngs: list, heading_noise: float) -> None:
+    def reset_episode(
+        self, env_ids: np.ndarray, positions: np.ndarray, rngs: list, heading_noise: float
+    ) -> None:
         """Start episodes: positions (n, M, 2) given, headings uniform in ``+-heading_noise`` (rad)
         from each env's generator ``rngs[i]`` (0 and no draw when the noise is 0)."""
         env_ids = np.asarray(env_ids, dtype=int).reshape(-1)
@@ -202,7 +224,9 @@ class OmniDynamics:
         h = self.headings[ids]
         return {"heading": np.stack([np.sin(h), np.cos(h)], axis=-1)}
 
-    def step(self, action: np.ndarray, w: np.ndarray, t: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    def step(
+        self, action: np.ndarray, w: np.ndarray, t: np.ndarray, dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Advance every env by ``dt`` (s) from its time ``t`` (B,).
 
         Parameters
@@ -218,7 +242,9 @@ class OmniDynamics:
             The step's contact per robot (see :mod:`stt_env.dynamics.contacts`).
         """
         if not self._ready.all():
-            raise RuntimeError(f"OmniDynamics.step called before reset() of env(s) {np.flatnonzero(~self._ready).tolist()}")
+            raise RuntimeError(
+                f"OmniDynamics.step called before reset() of env(s) {np.flatnonzero(~self._ready).tolist()}"
+            )
         B, M = self.num_envs, self.n_agents
         code = np.zeros((B, M), dtype=np.int8)
         partner = np.full((B, M), -1, dtype=np.int16)
@@ -229,8 +255,22 @@ class OmniDynamics:
         geom, iters = self.geometry.kernel_args, contacts.CONTACT_ITERATIONS
         tol = contacts.CONTACT_TOLERANCE
         if self.broadphase == "numpy":
-            omni_step(start, theta, action, w, t, float(dt), self.substeps, geom, iters, tol, code,
-                      partner, p, vel)
+            omni_step(
+                start,
+                theta,
+                action,
+                w,
+                t,
+                float(dt),
+                self.substeps,
+                geom,
+                iters,
+                tol,
+                code,
+                partner,
+                p,
+                vel,
+            )
         else:  # pymunk picks the envs to resolve after each substep's free motion
             h = dt / self.substeps
             p[:] = start
@@ -248,8 +288,18 @@ class OmniDynamics:
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
-        for key in ("_space", "_write", "_arbiters", "_batch", "_fields_set", "_fields_arb", "_records",
-                    "_ids_sorted", "_ids_env", "_offsets"):
+        for key in (
+            "_space",
+            "_write",
+            "_arbiters",
+            "_batch",
+            "_fields_set",
+            "_fields_arb",
+            "_records",
+            "_ids_sorted",
+            "_ids_env",
+            "_offsets",
+        ):
             state.pop(key, None)
         state["_space"] = None
         return state

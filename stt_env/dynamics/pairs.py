@@ -32,12 +32,16 @@ class AgentPairs:
         axes = np.arange(dim)
         self._first_cols = (self.first[:, None] * dim + axes).ravel()
         self._second_cols = (self.second[:, None] * dim + axes).ravel()
-        others = np.array([[j for j in range(M) if j != i] for i in range(M)], dtype=int).reshape(M, M - 1)
+        others = np.array([[j for j in range(M) if j != i] for i in range(M)], dtype=int).reshape(
+            M, M - 1
+        )
         self._own_cols = (np.repeat(np.arange(M), M - 1)[:, None] * dim + axes).ravel()
         self._other_cols = (others.reshape(-1, 1) * dim + axes).ravel()
         index = np.full((M, M), -1, dtype=int)
         index[self.first, self.second] = index[self.second, self.first] = np.arange(self.size)
-        self._agent_pairs = index[np.arange(M)[:, None], others]  # (M, M - 1): the pairs of each agent
+        self._agent_pairs = index[
+            np.arange(M)[:, None], others
+        ]  # (M, M - 1): the pairs of each agent
 
     def members(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each pair's first and second agent's rows of ``x`` (S, M, dim): two (S, P, dim) arrays."""

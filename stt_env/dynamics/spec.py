@@ -126,7 +126,9 @@ class DynamicsSpec:
         d = scenario.disturbance
         if self.order == 1:
             speed = math.hypot(*self.action_high[: self.dim]) + d
-            speed += max((float(np.max(np.abs(o.velocity))) for o in scenario.obstacles), default=0.0)
+            speed += max(
+                (float(np.max(np.abs(o.velocity))) for o in scenario.obstacles), default=0.0
+            )
             return np.full(self.dim, speed)
         # a double integrator accelerating across the arena: sqrt(2 (a_max + d) L_i) + d, with
         # a_max the action bound of an acceleration input or the documented ``max_accel``
@@ -157,11 +159,14 @@ class DynamicsSpec:
         documented cruise speed ``physics["cruise_speed"]``.
         """
         if self.order == 1 and self.heading:
-            return np.full(self.dim, float(np.min(np.asarray(high, float)[: self.dim])) / np.sqrt(2.0))
+            return np.full(
+                self.dim, float(np.min(np.asarray(high, float)[: self.dim])) / np.sqrt(2.0)
+            )
         return np.full(self.dim, float(self.physics["cruise_speed"]))
 
-    def command_from_velocity(self, v_world: np.ndarray, fields: Mapping[str, np.ndarray], high: np.ndarray,
-                              gain: float) -> np.ndarray:
+    def command_from_velocity(
+        self, v_world: np.ndarray, fields: Mapping[str, np.ndarray], high: np.ndarray, gain: float
+    ) -> np.ndarray:
         """The action realising world velocity ``v_world`` (..., dim) (m/s), within ``+-high``.
 
         ``fields`` holds the observed ``heading`` (..., 2) (sin, cos), ``velocity`` (..., dim) and
@@ -176,17 +181,27 @@ class DynamicsSpec:
         if self.order == 1:
             cmd = v
         else:
-            cmd = gain * (v - np.asarray(fields["velocity"], dtype=float)) * self.physics.get("nominal_mass", 1.0)
+            cmd = (
+                gain
+                * (v - np.asarray(fields["velocity"], dtype=float))
+                * self.physics.get("nominal_mass", 1.0)
+            )
         if self.heading:
             h = np.asarray(fields["heading"], dtype=float)
             s, c = h[..., 0], h[..., 1]
-            body = np.stack([c * cmd[..., 0] + s * cmd[..., 1], -s * cmd[..., 0] + c * cmd[..., 1]], axis=-1)
+            body = np.stack(
+                [c * cmd[..., 0] + s * cmd[..., 1], -s * cmd[..., 0] + c * cmd[..., 1]], axis=-1
+            )
             lin = _scale_into(body, high[..., :2])
             if self.order == 1:
                 turn = np.zeros(lin.shape[:-1] + (1,))
             else:
                 rate = np.asarray(fields["turn_rate"], dtype=float)
-                turn = np.clip(-gain * rate * self.physics.get("nominal_moment", 1.0), -high[..., 2:], high[..., 2:])
+                turn = np.clip(
+                    -gain * rate * self.physics.get("nominal_moment", 1.0),
+                    -high[..., 2:],
+                    high[..., 2:],
+                )
             return np.concatenate([lin, turn], axis=-1)
         return _scale_into(cmd, high)
 
@@ -204,33 +219,70 @@ def _scale_into(vec: np.ndarray, bound: np.ndarray) -> np.ndarray:
     return vec / np.maximum(ratio, 1.0)
 
 
-_OMNI_GAINS = MappingProxyType({
-    "kappa_1": 0.5, "kappa_theta": 1.0, "theta_max": math.pi / 3, "max_loop_gain": 0.5, "feedforward": 0.0,
-})
-_DRONE_GAINS = MappingProxyType({
-    "kappa_1": 0.5, "kappa_2": 5.0, "mu": 1.0, "q": 0.3, "p_ratio": 2.0, "p_min": 0.5, "max_loop_gain": 0.15,
-    "max_loop_gain_2": 0.5, "feedforward": 1.0, "r2_cap": 1.0,
-})
+_OMNI_GAINS = MappingProxyType(
+    {
+        "kappa_1": 0.5,
+        "kappa_theta": 1.0,
+        "theta_max": math.pi / 3,
+        "max_loop_gain": 0.5,
+        "feedforward": 0.0,
+    }
+)
+_DRONE_GAINS = MappingProxyType(
+    {
+        "kappa_1": 0.5,
+        "kappa_2": 5.0,
+        "mu": 1.0,
+        "q": 0.3,
+        "p_ratio": 2.0,
+        "p_min": 0.5,
+        "max_loop_gain": 0.15,
+        "max_loop_gain_2": 0.5,
+        "feedforward": 1.0,
+        "r2_cap": 1.0,
+    }
+)
 
-_RIGID_GAINS = MappingProxyType({
-    "kappa_1": 0.5, "max_loop_gain": 0.15, "feedforward": 1.0, "r2_cap": 1.0,
-    "kappa_theta": 1.0, "theta_max": math.pi / 3,
-    "kappa_2": 5.0, "mu": 1.0, "q": 0.3, "p_ratio": 2.0, "p_min": 0.5, "max_loop_gain_2": 0.5,
-    "kappa_w": 1.0, "mu_w": 1.0, "q_w": 0.5, "p_min_w": 1.0, "max_loop_gain_w": 0.004,
-})
+_RIGID_GAINS = MappingProxyType(
+    {
+        "kappa_1": 0.5,
+        "max_loop_gain": 0.15,
+        "feedforward": 1.0,
+        "r2_cap": 1.0,
+        "kappa_theta": 1.0,
+        "theta_max": math.pi / 3,
+        "kappa_2": 5.0,
+        "mu": 1.0,
+        "q": 0.3,
+        "p_ratio": 2.0,
+        "p_min": 0.5,
+        "max_loop_gain_2": 0.5,
+        "kappa_w": 1.0,
+        "mu_w": 1.0,
+        "q_w": 0.5,
+        "p_min_w": 1.0,
+        "max_loop_gain_w": 0.004,
+    }
+)
 
 #: The rigid model's documented physics: each drawn parameter uniform in (low, high) per robot
 #: and episode (mass kg; moment = 0.5 m r^2 * moment_factor; damping 1/s; motor_limit a
 #: fraction of the action bound), and the constants other layers may read.
-_RIGID_PHYSICS = MappingProxyType({
-    "mass": (0.5, 4.0), "moment_factor": (0.8, 1.2), "linear_damping": (0.0, 0.5),
-    "angular_damping": (0.0, 0.5), "friction": (0.3, 0.9), "elasticity": (0.0, 0.2),
-    "motor_limit": (0.8, 1.0),
-    "nominal_mass": 1.0,  # kg, for the baselines' velocity loop (command_from_velocity)
-    "nominal_moment": 0.005,  # kg m^2 (a 1 kg disc of radius 0.1 m)
-    "cruise_speed": 0.5,  # m/s per axis
-    "max_accel": 29.0,  # m/s^2: sqrt(2) * 10 N / 0.5 kg, for the velocity observation bound
-})
+_RIGID_PHYSICS = MappingProxyType(
+    {
+        "mass": (0.5, 4.0),
+        "moment_factor": (0.8, 1.2),
+        "linear_damping": (0.0, 0.5),
+        "angular_damping": (0.0, 0.5),
+        "friction": (0.3, 0.9),
+        "elasticity": (0.0, 0.2),
+        "motor_limit": (0.8, 1.0),
+        "nominal_mass": 1.0,  # kg, for the baselines' velocity loop (command_from_velocity)
+        "nominal_moment": 0.005,  # kg m^2 (a 1 kg disc of radius 0.1 m)
+        "cruise_speed": 0.5,  # m/s per axis
+        "max_accel": 29.0,  # m/s^2: sqrt(2) * 10 N / 0.5 kg, for the velocity observation bound
+    }
+)
 
 #: The agent models by name.
 DYNAMICS: Mapping[str, DynamicsSpec] = MappingProxyType(
@@ -244,10 +296,14 @@ DYNAMICS: Mapping[str, DynamicsSpec] = MappingProxyType(
             heading=True,
             order=1,
             integrator="stt_env.dynamics.omni:OmniDynamics",
-            tube_limits=MappingProxyType({"speed": 1.0, "accel": None, "rest_start": False, "rest_end": False}),
+            tube_limits=MappingProxyType(
+                {"speed": 1.0, "accel": None, "rest_start": False, "rest_end": False}
+            ),
             options=("broadphase",),
             state_fields=("heading", "velocity"),
-            stt=STTStages(heading_tube=True, velocity_funnel=False, turn_rate_funnel=False, gains=_OMNI_GAINS),
+            stt=STTStages(
+                heading_tube=True, velocity_funnel=False, turn_rate_funnel=False, gains=_OMNI_GAINS
+            ),
         ),
         "drone": DynamicsSpec(
             name="drone",
@@ -258,9 +314,13 @@ DYNAMICS: Mapping[str, DynamicsSpec] = MappingProxyType(
             heading=False,
             order=2,
             integrator="stt_env.dynamics.drone:DroneDynamics",
-            tube_limits=MappingProxyType({"speed": 1.0, "accel": 0.5, "rest_start": True, "rest_end": True}),
+            tube_limits=MappingProxyType(
+                {"speed": 1.0, "accel": 0.5, "rest_start": True, "rest_end": True}
+            ),
             state_fields=("velocity",),
-            stt=STTStages(heading_tube=False, velocity_funnel=True, turn_rate_funnel=False, gains=_DRONE_GAINS),
+            stt=STTStages(
+                heading_tube=False, velocity_funnel=True, turn_rate_funnel=False, gains=_DRONE_GAINS
+            ),
             accel_bound=(5.0, 5.0, 5.0),
             physics=MappingProxyType({"cruise_speed": 2.0}),
         ),
@@ -273,9 +333,13 @@ DYNAMICS: Mapping[str, DynamicsSpec] = MappingProxyType(
             heading=True,
             order=2,
             integrator="stt_env.dynamics.rigid:RigidDynamics",
-            tube_limits=MappingProxyType({"speed": 1.0, "accel": 0.8, "rest_start": True, "rest_end": True}),
+            tube_limits=MappingProxyType(
+                {"speed": 1.0, "accel": 0.8, "rest_start": True, "rest_end": True}
+            ),
             state_fields=("heading", "velocity", "turn_rate"),
-            stt=STTStages(heading_tube=True, velocity_funnel=True, turn_rate_funnel=True, gains=_RIGID_GAINS),
+            stt=STTStages(
+                heading_tube=True, velocity_funnel=True, turn_rate_funnel=True, gains=_RIGID_GAINS
+            ),
             # 0.8 (smallest motor) * 10 N / 4 kg (largest mass) * cos(pi/3) (heading tube edge)
             accel_bound=(1.0, 1.0),
             turn_rate_bound=4 * math.pi,

@@ -77,14 +77,14 @@ def observe_envs(
         offsets[9],
         offsets[10],
     )
-    M, O = template.shape
+    M, n_cols = template.shape
     D = pos.shape[2]
     K = box_lo.shape[0]
     for s in range(ids.shape[0]):
         b = ids[s]
         ts = steps[b] * dt
         for i in range(M):
-            for c in range(O):
+            for c in range(n_cols):
                 out[s, i, c] = template[i, c]
             for d in range(D):
                 out[s, i, o_pos + d] = pos[b, i, d]
@@ -117,5 +117,5 @@ def observe_envs(
                         near = min(max(pos[b, i, d], lk), hk) - pos[b, i, d]
                         out[s, i, o_ovec + k * D + d] = near if on else 0.0
                         out[s, i, o_ovel + k * D + d] = box_vel[k, d] if on else 0.0
-            for c in range(O):
+            for c in range(n_cols):
                 out[s, i, c] = max(min(out[s, i, c], high[c]), low[c])
