@@ -1,4 +1,4 @@
-"""Against stlpy: its single-agent benchmarks solved by stlpy (Gurobi MICP) and by stt_env (MILP tubes).
+"""Against stlpy: its single-agent benchmarks solved by stlpy (Gurobi MICP) and by stt_env.
 
 Each task is one of stlpy's linear benchmarks (``stlpy.benchmarks``) with its own geometry,
 and the same spec written as :mod:`stt_env.stl` clauses; stlpy's step k is t = k s (its
@@ -10,7 +10,8 @@ Columns: stlpy's solve time (``GurobiMICPSolver``, maximising robustness, its de
 whether stlpy's waypoints meet the spec at the samples (:func:`stt_env.stl.verdict`) and
 whether the straight-line path through them meets it for all t
 (:func:`stt_env.stl.polyline.polyline_holds`, proven per segment); stt_env's synthesis time
-(:func:`stt_env.synthesis.milp.synthesize_milp`, HiGHS) and whether
+(:func:`stt_env.synthesis.milp.synthesize_milp`, HiGHS, tube acceleration capped at stlpy's
+|u| <= 1 m/s^2, :data:`SYNTH`) and whether
 :func:`stt_env.verification.verify` proves its tube for all t. Both times are wall-clock
 medians of ``--repeats`` runs in the same process. Horizons and sizes are stlpy's examples
 shrunk until the model fits gurobipy's pip licence (2000 variables, 2000 constraints);
@@ -52,6 +53,9 @@ except Exception as exc:  # ImportError, or gurobipy failing to load
 OUT = Path(__file__).parent / "results" / "stlpy"
 START_HALF = 0.1  # m, half side of the start box around x0
 U_MAX = 1.0  # stlpy control bound |u_i| <= U_MAX
+#: stt_env's tube limits matching stlpy's double integrator: from rest, |acceleration| <= U_MAX,
+#: speed practically free (stlpy bounds none), not at rest at the end.
+SYNTH = {"accel_limit": U_MAX, "speed_limit": 20.0, "rest_start": True, "rest_end": False}
 
 
 def box(b) -> Box:
@@ -246,7 +250,7 @@ def run(names, repeats, time_limit):
         for _ in range(repeats):
             t0 = time.perf_counter()
             try:
-                tubes = synthesize_milp(sc, time_limit=time_limit)
+                tubes = synthesize_milp(sc, time_limit=time_limit, **SYNTH)
             except Exception as exc:
                 row["stt_error"] = f"{type(exc).__name__}: {str(exc)[:300]}"
                 break

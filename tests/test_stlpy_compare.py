@@ -54,5 +54,5 @@ def test_stlpy_reach_avoid_holds_at_its_samples_and_on_its_polyline_as_densely_s
 
 def test_the_equivalent_stt_env_scenario_synthesises_and_verifies_for_all_t(bench):
     sc = bench.scenario(bench.reach_avoid())
-    tubes = synthesize_milp(sc, time_limit=120)
+    tubes = synthesize_milp(sc, time_limit=120, **bench.SYNTH)
     assert verify(sc, tubes).ok
