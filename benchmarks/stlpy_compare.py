@@ -6,12 +6,13 @@ and the same spec written as :mod:`stt_env.stl` clauses; stlpy's step k is t = k
 (radius 0, as stlpy's point robot) starting in a 0.2 m box around stlpy's x0, whose
 T-RAS target is the whole arena, so the task is exactly the spec.
 
-Columns: stlpy's solve time (``GurobiMICPSolver``, maximising robustness, its default; |u| <= 1);
+Columns: stlpy's solve time (``GurobiMICPSolver``, maximising robustness, its default; |u| <= 1 m/s^2,
+|v| <= 2 m/s, positions in the arena);
 whether stlpy's waypoints meet the spec at the samples (:func:`stt_env.stl.verdict`) and
 whether the straight-line path through them meets it for all t
 (:func:`stt_env.stl.polyline.polyline_holds`, proven per segment); stt_env's synthesis time
-(:func:`stt_env.synthesis.milp.synthesize_milp`, HiGHS, tube acceleration capped at stlpy's
-|u| <= 1 m/s^2, :data:`SYNTH`) and whether
+(:func:`stt_env.synthesis.milp.synthesize_milp`, HiGHS, tube speed and acceleration capped
+as stlpy's, :data:`SYNTH`) and whether
 :func:`stt_env.verification.verify` proves its tube for all t. Both times are wall-clock
 medians of ``--repeats`` runs in the same process. Horizons and sizes are stlpy's examples
 shrunk until the model fits gurobipy's pip licence (2000 variables, 2000 constraints);
@@ -19,6 +20,7 @@ the door puzzle does not fit at any horizon long enough to fetch the key.
 
     python benchmarks/stlpy_compare.py [--tasks reach_avoid ...] [--repeats 3]
         [--time-limit 300] [--out benchmarks/results/stlpy]
+        [--figure docs/img/stlpy_reach_avoid.png]
 
 Needs the ``stlpy`` extra (stlpy, gurobipy); without it the stlpy columns give the import
 error and the stt_env side still runs.
@@ -52,10 +54,11 @@ except Exception as exc:  # ImportError, or gurobipy failing to load
 
 OUT = Path(__file__).parent / "results" / "stlpy"
 START_HALF = 0.1  # m, half side of the start box around x0
-U_MAX = 1.0  # stlpy control bound |u_i| <= U_MAX
+U_MAX = 1.0  # m/s^2, stlpy control bound |u_i| <= U_MAX
+V_MAX = 2.0  # m/s, stlpy state bound |v_i| <= V_MAX (positions: the arena)
 #: stt_env's tube limits matching stlpy's double integrator: from rest, |acceleration| <= U_MAX,
-#: speed practically free (stlpy bounds none), not at rest at the end.
-SYNTH = {"accel_limit": U_MAX, "speed_limit": 20.0, "rest_start": True, "rest_end": False}
+#: |speed| <= V_MAX per axis, not at rest at the end.
+SYNTH = {"accel_limit": U_MAX, "speed_limit": V_MAX, "rest_start": True, "rest_end": False}
 
 
 def box(b) -> Box:
@@ -216,6 +219,11 @@ def solve_stlpy(task):
         robustness_cost=True,
     )
     solver.AddControlBounds(-U_MAX * np.ones(2), U_MAX * np.ones(2))
+    arena = task["arena"]  # state bounds as variable bounds: no constraint rows (licence size)
+    lo = np.concatenate([arena.lo_array, -V_MAX * np.ones(2)])
+    hi = np.concatenate([arena.hi_array, V_MAX * np.ones(2)])
+    solver.x.setAttr("LB", np.repeat(lo[:, None], solver.x.shape[1], axis=1))
+    solver.x.setAttr("UB", np.repeat(hi[:, None], solver.x.shape[1], axis=1))
     t0 = time.perf_counter()
     try:
         x, _u, _rho, _ = solver.Solve()
@@ -287,13 +295,63 @@ def table(rows) -> str:
     return "\n".join(lines)
 
 
+def figure(path: str, name: str = "reach_avoid") -> None:
+    """stlpy's waypoints and polyline next to stt_env's tube for ``name``, as a PNG at ``path``."""
+    import matplotlib.pyplot as plt  # optional heavy dependency, only for --figure
+    from matplotlib.patches import Rectangle
+
+    task = TASKS[name]()
+    sc = scenario(task)
+    tube = synthesize_milp(sc, time_limit=300, **SYNTH)["A"]
+    y, _ = solve_stlpy(task)
+    fig, ax = plt.subplots(figsize=(5.5, 5.5))
+    for c in task["clauses"]:
+        for b, colour in (
+            (getattr(c, "box", None), "k"),
+            *[(b, "g") for b in getattr(c, "boxes", ())],
+        ):
+            if b is not None:
+                w, h = np.subtract(b.hi, b.lo)
+                ax.add_patch(Rectangle(b.lo, w, h, color=colour, alpha=0.35))
+    ts = np.linspace(0.0, tube.horizon, 60)
+    lo, hi = tube.bounds(ts)
+    for k in range(ts.size):
+        ax.add_patch(Rectangle(lo[k], *(hi[k] - lo[k]), fill=False, color="tab:blue", lw=0.6))
+    ax.plot(*tube.center(ts).T, color="tab:blue", label="stt_env tube (verified for all t)")
+    if y is not None:
+        t = np.arange(y.shape[0], dtype=float)
+        ok = polyline_holds(task["clauses"], t, y)
+        ax.plot(
+            y[:, 0],
+            y[:, 1],
+            "o-",
+            color="tab:red",
+            ms=4,
+            label=f"stlpy waypoints, polyline {'holds' if ok else 'fails'} between samples",
+        )
+    ax.set(
+        xlim=(sc.arena.lo[0], sc.arena.hi[0]),
+        ylim=(sc.arena.lo[1], sc.arena.hi[1]),
+        aspect="equal",
+        xlabel="x (m)",
+        ylabel="y (m)",
+        title=f"stlpy {name}",
+    )
+    ax.legend(loc="upper left", fontsize=8)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tasks", nargs="*", default=list(TASKS), choices=list(TASKS))
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--time-limit", type=float, default=300.0, help="s, per stt_env synthesis")
     ap.add_argument("--out", default=str(OUT))
+    ap.add_argument("--figure", default=None, help="draw reach_avoid (both solutions) here, PNG")
     args = ap.parse_args()
+    if args.figure:
+        figure(args.figure)
     rows = run(args.tasks, args.repeats, args.time_limit)
     text = table(rows)
     print("\n" + text)
