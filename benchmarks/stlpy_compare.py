@@ -7,8 +7,9 @@ and the same spec written as :mod:`stt_env.stl` clauses; stlpy's step k is t = k
 T-RAS target is the whole arena, so the task is exactly the spec.
 
 Columns: stlpy's solve time (``GurobiMICPSolver``, maximising robustness, its default;
-|u| <= 1 m/s^2, |v| <= 2 m/s, positions in the arena); whether stlpy's waypoints meet the spec at the samples (:func:`stt_env.stl.verdict`) and
-whether the straight-line path through them meets it for all t
+|u| <= 1 m/s^2, |v| <= 2 m/s, positions in the arena); whether stlpy's waypoints meet the
+spec at the samples (:func:`stt_env.stl.verdict`) and whether the straight-line path through
+them meets it for all t
 (:func:`stt_env.stl.polyline.polyline_holds`, proven per segment); stt_env's synthesis time
 (:func:`stt_env.synthesis.milp.synthesize_milp`, HiGHS, tube speed and acceleration capped
 as stlpy's, :data:`SYNTH`) and whether
