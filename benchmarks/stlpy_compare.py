@@ -20,7 +20,7 @@ the door puzzle does not fit at any horizon long enough to fetch the key.
 
     python benchmarks/stlpy_compare.py [--tasks reach_avoid ...] [--repeats 3]
         [--time-limit 300] [--out benchmarks/results/stlpy]
-        [--figure docs/img/stlpy_reach_avoid.png]
+        [--figure docs/img/stlpy_reach_avoid.png [--figure-task reach_avoid]]
 
 Needs the ``stlpy`` extra (stlpy, gurobipy); without it the stlpy columns give the import
 error and the stt_env side still runs.
@@ -40,6 +40,7 @@ from stt_env import stl
 from stt_env.geometry import Box
 from stt_env.scenarios import AgentSpec, Scenario
 from stt_env.stl.polyline import polyline_holds
+from stt_env.synthesis.errors import InfeasibleSpecError
 from stt_env.synthesis.milp import synthesize_milp
 from stt_env.verification import verify
 
@@ -302,7 +303,10 @@ def figure(path: str, name: str = "reach_avoid") -> None:
 
     task = TASKS[name]()
     sc = scenario(task)
-    tube = synthesize_milp(sc, time_limit=300, **SYNTH)["A"]
+    try:
+        tube = synthesize_milp(sc, time_limit=300, **SYNTH)["A"]
+    except InfeasibleSpecError:  # drawn without a tube, labelled so
+        tube = None
     y, _ = solve_stlpy(task)
     fig, ax = plt.subplots(figsize=(5.5, 5.5))
     for c in task["clauses"]:
@@ -313,11 +317,14 @@ def figure(path: str, name: str = "reach_avoid") -> None:
             if b is not None:
                 w, h = np.subtract(b.hi, b.lo)
                 ax.add_patch(Rectangle(b.lo, w, h, color=colour, alpha=0.35))
-    ts = np.linspace(0.0, tube.horizon, 60)
-    lo, hi = tube.bounds(ts)
-    for k in range(ts.size):
+    ts = np.linspace(0.0, sc.horizon, 60)
+    lo, hi = tube.bounds(ts) if tube is not None else (ts[:0], ts[:0])
+    for k in range(lo.shape[0]):
         ax.add_patch(Rectangle(lo[k], *(hi[k] - lo[k]), fill=False, color="tab:blue", lw=0.6))
-    ax.plot(*tube.center(ts).T, color="tab:blue", label="stt_env tube (verified for all t)")
+    if tube is not None:
+        ax.plot(*tube.center(ts).T, color="tab:blue", label="stt_env tube (verified for all t)")
+    else:
+        ax.plot([], [], color="tab:blue", label="stt_env: infeasible for all t (no tube)")
     if y is not None:
         t = np.arange(y.shape[0], dtype=float)
         ok = polyline_holds(task["clauses"], t, y)
@@ -348,10 +355,11 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--time-limit", type=float, default=300.0, help="s, per stt_env synthesis")
     ap.add_argument("--out", default=str(OUT))
-    ap.add_argument("--figure", default=None, help="draw reach_avoid (both solutions) here, PNG")
+    ap.add_argument("--figure", default=None, help="draw one task (both solutions) here, PNG")
+    ap.add_argument("--figure-task", default="reach_avoid", choices=list(TASKS))
     args = ap.parse_args()
     if args.figure:
-        figure(args.figure)
+        figure(args.figure, args.figure_task)
     rows = run(args.tasks, args.repeats, args.time_limit)
     text = table(rows)
     print("\n" + text)
