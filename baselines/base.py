@@ -91,7 +91,8 @@ class ReactivePolicy:
         raise NotImplementedError
 
     def field(self, agent: str, obs: np.ndarray, name: str) -> np.ndarray:
-        """The observation field ``name`` of ``agent`` as float64; ``KeyError`` if the env lacks it."""
+        """The observation field ``name`` of ``agent`` as float64; ``KeyError`` if the env lacks
+        it."""
         try:
             return np.asarray(obs[self._layout[agent][name]], dtype=float)
         except KeyError:

@@ -105,7 +105,8 @@ class CBFSafetyFilter(GoToGoal):
         for term in terms:
             alpha = self.alpha / 2.0 if term.kind == "agent" else self.alpha
             b = -alpha * (term.h - self.margin) + term.n @ term.u + w * np.abs(term.n).sum()
-            # implied by the speed limits (|n . v| <= |n|_1 * limit): dropping it leaves the QP unchanged
+            # implied by the speed limits (|n . v| <= |n|_1 * limit): dropping it leaves the QP
+            # unchanged
             if b > -np.abs(term.n) @ limit:
                 rows.append(term.n)
                 rhs.append(b)

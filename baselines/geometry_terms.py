@@ -18,7 +18,8 @@ __all__ = ["Clearance", "clearances"]
 
 
 class Clearance(NamedTuple):
-    """One avoidance term: clearance ``h`` (m), unit normal ``n`` (dim,), set velocity ``u`` (dim,), ``kind``."""
+    """One avoidance term: clearance ``h`` (m), unit normal ``n`` (dim,), set velocity ``u`` (dim,),
+    ``kind``."""
 
     h: float
     n: np.ndarray
@@ -27,7 +28,8 @@ class Clearance(NamedTuple):
 
 
 def _box_term(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[float, np.ndarray]:
-    """Euclidean distance from ``p`` to box [lo, hi] (negative depth inside) and the outward normal."""
+    """Euclidean distance from ``p`` to box [lo, hi] (negative depth inside) and the outward
+    normal."""
     outside = np.maximum(0.0, np.maximum(lo - p, p - hi))
     d = float(np.linalg.norm(outside))
     if d > 1e-12:

@@ -78,7 +78,8 @@ class LearnedPolicy:
     def act_batch(
         self, observations: np.ndarray, episode_start: np.ndarray | None = None
     ) -> np.ndarray:
-        """Actions (B, M, act_dim) float32 for observations (B, M, obs_dim); ``episode_start`` is unused."""
+        """Actions (B, M, act_dim) float32 for observations (B, M, obs_dim); ``episode_start`` is
+        unused."""
         if self.net is None:
             raise RuntimeError("LearnedPolicy.act_batch called before reset(env)")
         obs = np.asarray(observations)
@@ -97,10 +98,14 @@ class LearnedPolicy:
         return {n: actions[j] for j, n in enumerate(self.names) if n in observations}
 
     def __repr__(self) -> str:
-        return f"LearnedPolicy(weights={str(self.weights_path) if self.weights_path else None!r}, algorithm={self.algorithm!r})"
+        return (
+            f"LearnedPolicy(weights={str(self.weights_path) if self.weights_path else None!r}, "
+            f"algorithm={self.algorithm!r})"
+        )
 
 
 def ppo_shield_trained(**kwargs: Any) -> LearnedPolicy:
-    """The registered ``"ppo_shield_trained"`` policy: the weights trained with the shield in the loop."""
+    """The registered ``"ppo_shield_trained"`` policy: the weights trained with the shield in the
+    loop."""
     kwargs.setdefault("algorithm", "ppo-shield")
     return LearnedPolicy(**kwargs)

@@ -56,7 +56,8 @@ class CommandMap:
         self.speed = spec.cruise_speed(self.high)
 
     def __call__(self, command: np.ndarray, obs: np.ndarray) -> np.ndarray:
-        """Actions for ``command`` (B, M, dim), clipped to [-1, 1], given observations (B, M, obs_dim).
+        """Actions for ``command`` (B, M, dim), clipped to [-1, 1], given observations (B, M,
+        obs_dim).
 
         Returns
         -------

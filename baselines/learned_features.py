@@ -14,7 +14,8 @@ Per agent j at time t (read from the ``time`` field, t = time * t_c), in this or
 feature                size    value (each clipped to [-1, 1])
 =====================  ======  =============================================================
 ``goal``               dim     (target centre - position) / arena size
-``tube_offset``        dim     (position - tube centre(t)) / tube half-width(t) / 2 (inside: |.| < 0.5)
+``tube_offset``        dim     (position - tube centre(t)) / tube half-width(t) / 2 (inside: |.| <
+                               0.5)
 ``tube_velocity``      dim     (centre(t + dt) - centre(t)) / dt / v_ref: the tube's motion
 ``tube_half_width``    dim     half-width(t) / 1 m
 ``time``               1       2 t / (t_c + stay) - 1
@@ -24,7 +25,8 @@ feature                size    value (each clipped to [-1, 1])
 ``others_rel_pos``     (M-1)d  other agents' positions minus own / arena size
 ``others_proximity``   M-1     1 - (distance - 2 r) / 1 m: 1 at contact, 0 beyond 1 m of gap
 ``others_rel_vel``     (M-1)d  relative velocities / (2 v_ref)
-``obstacle_vector``    K dim   nearest point of unsafe box k at t minus position, / 1 m, scaled to norm <= 1
+``obstacle_vector``    K dim   nearest point of unsafe box k at t minus position, / 1 m, scaled to
+                               norm <= 1
 ``obstacle_clearance`` K       the observation's clearance / 1 m (1 while inactive)
 =====================  ======  =============================================================
 

@@ -46,13 +46,15 @@ WEIGHTS_DIR = Path(str(resources.files("stt_env").joinpath("data", "policies")))
 
 
 def shipped_weights(scenario_name: str, algorithm: str = "ppo") -> Path:
-    """Path of the shipped weights for ``scenario_name``; ``FileNotFoundError`` naming it if none."""
+    """Path of the shipped weights for ``scenario_name``; ``FileNotFoundError`` naming it if
+    none."""
     path = WEIGHTS_DIR / f"{algorithm}_{scenario_name}.npz"
     if not path.is_file():
         have = sorted(p.stem[len(algorithm) + 1 :] for p in WEIGHTS_DIR.glob(f"{algorithm}_*.npz"))
         raise FileNotFoundError(
             f"no {algorithm} weights are shipped for scenario {scenario_name!r} (shipped: {have}); "
-            f"train them with benchmarks/train_ppo.py --scenario {scenario_name} and pass weights=<file.npz>"
+            f"train them with benchmarks/train_ppo.py --scenario {scenario_name} and pass "
+            "weights=<file.npz>"
         )
     return path
 
@@ -95,19 +97,23 @@ class MLPWeights:
         return [int(self.weights[0].shape[0])] + [int(w.shape[1]) for w in self.weights]
 
     def check(self, where: str = "MLP weights") -> None:
-        """``ValueError`` naming ``where`` and the problem if the arrays are inconsistent or not finite."""
+        """``ValueError`` naming ``where`` and the problem if the arrays are inconsistent or not
+        finite."""
         if not self.weights or len(self.weights) != len(self.biases):
             raise ValueError(
-                f"{where}: need one bias per weight matrix, got {len(self.weights)} and {len(self.biases)}"
+                f"{where}: need one bias per weight matrix, got {len(self.weights)} and "
+                f"{len(self.biases)}"
             )
         for k, (w, b) in enumerate(zip(self.weights, self.biases)):
             if w.ndim != 2 or b.ndim != 1 or b.shape != (w.shape[1],):
                 raise ValueError(
-                    f"{where}: layer {k} has W{k} {w.shape} and b{k} {b.shape}; expected (in, out) and (out,)"
+                    f"{where}: layer {k} has W{k} {w.shape} and b{k} {b.shape}; expected (in, out) "
+                    "and (out,)"
                 )
             if k and w.shape[0] != self.weights[k - 1].shape[1]:
                 raise ValueError(
-                    f"{where}: W{k} takes {w.shape[0]} inputs but layer {k - 1} gives {self.weights[k - 1].shape[1]}"
+                    f"{where}: W{k} takes {w.shape[0]} inputs but layer {k - 1} gives "
+                    f"{self.weights[k - 1].shape[1]}"
                 )
             if not (np.isfinite(w).all() and np.isfinite(b).all()):
                 raise ValueError(f"{where}: layer {k} has non-finite parameters")
@@ -204,7 +210,8 @@ class MLPWeights:
             raise ValueError(f"{where} has format {meta['format']!r}, expected {FORMAT!r}")
         if meta["feature_version"] != FEATURE_VERSION:
             raise ValueError(
-                f"{where} was trained on feature version {meta['feature_version']!r}, this code computes "
+                f"{where} was trained on feature version {meta['feature_version']!r}, this code "
+                "computes "
                 f"version {FEATURE_VERSION}; retrain it"
             )
         n = sum(1 for k in arrays if k.startswith("W"))
@@ -220,7 +227,8 @@ class MLPWeights:
             raise ValueError(f"{where}: {exc}") from None
         if list(meta["layer_sizes"]) != out.layer_sizes:
             raise ValueError(
-                f"{where}: metadata layer_sizes {meta['layer_sizes']} differ from the arrays' {out.layer_sizes}"
+                f"{where}: metadata layer_sizes {meta['layer_sizes']} differ from the arrays' "
+                f"{out.layer_sizes}"
             )
         out.source = path.name
         return out.require(scenario, features, action_dim)
@@ -228,11 +236,13 @@ class MLPWeights:
     def require(
         self, scenario: Any = None, features: int | None = None, action_dim: int | None = None
     ) -> "MLPWeights":
-        """``self`` if trained for ``scenario`` (by name) with these input / output sizes; ``ValueError`` otherwise."""
+        """``self`` if trained for ``scenario`` (by name) with these input / output sizes;
+        ``ValueError`` otherwise."""
         where = f"weights file {self.source!r}" if self.source else "MLP weights"
         if scenario is not None and self.metadata.get("scenario") != scenario.name:
             raise ValueError(
-                f"{where} was trained on scenario {self.metadata.get('scenario')!r}, not {scenario.name!r}"
+                f"{where} was trained on scenario {self.metadata.get('scenario')!r}, not "
+                f"{scenario.name!r}"
             )
         if features is not None and self.layer_sizes[0] != features:
             raise ValueError(

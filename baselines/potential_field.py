@@ -51,7 +51,8 @@ class PotentialField(GoToGoal):
         ):
             if not np.isfinite(value) or value < 0 or (name == "influence" and value == 0):
                 raise ValueError(
-                    f"{name} must be a {'positive' if name == 'influence' else 'non-negative'} number, got {value!r}"
+                    f"{name} must be a {'positive' if name == 'influence' else 'non-negative'} "
+                    f"number, got {value!r}"
                 )
         self.repulsion, self.agent_repulsion, self.influence = (
             float(repulsion),
@@ -76,4 +77,7 @@ class PotentialField(GoToGoal):
         return saturate(v, self.speed_limit(agent))
 
     def __repr__(self) -> str:
-        return f"PotentialField(repulsion={self.repulsion}, agent_repulsion={self.agent_repulsion}, influence={self.influence})"
+        return (
+            f"PotentialField(repulsion={self.repulsion}, "
+            f"agent_repulsion={self.agent_repulsion}, influence={self.influence})"
+        )

@@ -6,9 +6,10 @@ contacts, targets reached at t_c, saturation and boundary-clip events, mean cont
 Then a disturbance sweep (default on omni4; same tubes, larger bounds): the largest bound
 with zero tube violations. Prints markdown tables.
 
-    .venv/bin/python benchmarks/controller_acceptance.py                # 100 episodes each (minutes)
+    .venv/bin/python benchmarks/controller_acceptance.py  # 100 episodes each (minutes)
     .venv/bin/python benchmarks/controller_acceptance.py --episodes 5 --sweep-episodes 3
-    .venv/bin/python benchmarks/controller_acceptance.py --scenarios "" --sweep-scenario drone4 --model sinusoidal
+    .venv/bin/python benchmarks/controller_acceptance.py --scenarios "" --sweep-scenario drone4 \
+        --model sinusoidal
 """
 
 from __future__ import annotations
@@ -87,7 +88,8 @@ def run(scenario, episodes: int, seed: int, tubes=None, gains=None, **options) -
 
 def acceptance_table(rows: list[tuple[str, Tally]]) -> str:
     head = (
-        "| scenario | episodes | all agents in tube every step | tube-violation agent-steps | collisions "
+        "| scenario | episodes | all agents in tube every step | tube-violation agent-steps | "
+        "collisions "
         "| unsafe contacts | all targets reached at t_c | T-RAS satisfied | saturations / episode "
         "| boundary clips / episode | mean effort / agent (sum of a^2 dt) |\n|" + "---|" * 11
     )
@@ -95,22 +97,26 @@ def acceptance_table(rows: list[tuple[str, Tally]]) -> str:
     for name, t in rows:
         n = t.episodes
         lines.append(
-            f"| {name} | {n} | {t.in_tube}/{n} | {t.violation_steps} | {t.collisions} | {t.unsafe} | {t.reached}/{n} "
-            f"| {t.tras}/{n} | {t.saturations / n:.1f} | {t.clips / n:.1f} | {np.mean(t.effort):.2f} |"
+            f"| {name} | {n} | {t.in_tube}/{n} | {t.violation_steps} | {t.collisions} | {t.unsafe} "
+            f"| {t.reached}/{n} "
+            f"| {t.tras}/{n} | {t.saturations / n:.1f} | {t.clips / n:.1f} | "
+            f"{np.mean(t.effort):.2f} |"
         )
     return "\n".join(lines)
 
 
 def sweep_table(rows: list[tuple[float, Tally]]) -> str:
     lines = [
-        "| disturbance bound | episodes | episodes in tube | tube-violation agent-steps | collisions | unsafe "
+        "| disturbance bound | episodes | episodes in tube | tube-violation agent-steps | "
+        "collisions | unsafe "
         "| T-RAS satisfied | first violation (s, earliest) | mean effort / agent |\n|" + "---|" * 9
     ]
     for b, t in rows:
         n = t.episodes
         first = f"{min(t.first_violation):.2f}" if t.first_violation else "-"
         lines.append(
-            f"| {b:g} | {n} | {t.in_tube}/{n} | {t.violation_steps} | {t.collisions} | {t.unsafe} | {t.tras}/{n} "
+            f"| {b:g} | {n} | {t.in_tube}/{n} | {t.violation_steps} | {t.collisions} | {t.unsafe} "
+            f"| {t.tras}/{n} "
             f"| {first} | {np.mean(t.effort):.2f} |"
         )
     ok = [b for b, t in rows if t.in_tube == t.episodes]
@@ -154,7 +160,8 @@ def main(argv: list[str] | None = None) -> int:
         "--init-margin",
         type=float,
         default=None,
-        help="env init_margin: starts uniform in the start box shrunk by this fraction of its half-size",
+        help="env init_margin: starts uniform in the start box shrunk by this fraction of its "
+        "half-size",
     )
     args = ap.parse_args(argv)
     if args.episodes < 1:

@@ -359,7 +359,8 @@ def main(argv: list[str] | None = None) -> None:
     med = {k: statistics.median(v) for k, v in rates.items()}
     base = med["parallel_env omni4"]
     print(
-        f"\n{os.cpu_count()} cores; median of {args.rounds} rounds of ~{args.seconds} s per subject\n"
+        f"\n{os.cpu_count()} cores; median of {args.rounds} rounds of ~{args.seconds} s per "
+        "subject\n"
     )
     print("| subject | env steps/s | agent steps/s | x parallel_env omni4 |")
     print("|---|---:|---:|---:|")
@@ -390,7 +391,8 @@ def main(argv: list[str] | None = None) -> None:
         print(f"vector_env omni4 B=1,024 / parallel_env omni4: {vec / base:.0f}x")
     kib, reset_ms = memory_and_reset("omni4", big)
     print(
-        f"memory per env at B={big:,}: {kib:.1f} KiB resident; reset of all {big:,} envs: {reset_ms:.0f} ms "
+        f"memory per env at B={big:,}: {kib:.1f} KiB resident; reset of all {big:,} envs: "
+        f"{reset_ms:.0f} ms "
         f"({reset_ms * 1e3 / big:.1f} us per env)"
     )
     if starts:

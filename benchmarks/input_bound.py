@@ -61,7 +61,8 @@ def _row(model: str, w: float, episodes: int) -> None:
         v_in = (tubes.certificate.get("input_bound") or {}).get("v_in")
         r = _episodes(sc, tubes, episodes, model)
         print(
-            f"| {model} | {w:g} | {label} | {'-' if v_in is None else f'{v_in:.3f}'} | {100 * r['sat']:.2f} % | "
+            f"| {model} | {w:g} | {label} | {'-' if v_in is None else f'{v_in:.3f}'} | "
+            f"{100 * r['sat']:.2f} % | "
             f"{r['out']} / {r['steps']} | {r['bad_eps']} / {episodes} | {r['tras']} / {episodes} |",
             flush=True,
         )
@@ -78,7 +79,8 @@ def main() -> None:
     )
     args = parser.parse_args()
     print(
-        "| disturbance | w (m/s) | tubes | v_in (m/s) | saturated agent-steps | out-of-tube agent-steps | episodes with a "
+        "| disturbance | w (m/s) | tubes | v_in (m/s) | saturated agent-steps | out-of-tube "
+        "agent-steps | episodes with a "
         "violation | T-RAS |"
     )
     print("|---|---:|---|---:|---:|---:|---:|---:|")

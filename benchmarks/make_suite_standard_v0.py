@@ -245,7 +245,8 @@ ENTRIES = (
         "std0_rush4",
         1,
         {"disturbance": "random"},
-        "deadline: omni4's four crossing tasks in a 6 m arena in 7 s (tubes need degree 7); a detour or a "
+        "deadline: omni4's four crossing tasks in a 6 m arena in 7 s (tubes need degree 7); a "
+        "detour or a "
         "yield costs the deadline",
     ),
     (
@@ -253,7 +254,8 @@ ENTRIES = (
         "std0_dock6",
         1,
         {"disturbance": "sinusoidal", "stay_time": 3.0},
-        "stay: six robots park in a row of bays 0.25 m apart and must stay inside 3 s after t_c while "
+        "stay: six robots park in a row of bays 0.25 m apart and must stay inside 3 s after t_c "
+        "while "
         "their neighbours do the same",
     ),
     (
@@ -261,7 +263,8 @@ ENTRIES = (
         "std0_wide4",
         1,
         {"disturbance": "sinusoidal"},
-        "large radius: four 0.3 m robots cross diagonally around a 1 m pillar; there is room for only "
+        "large radius: four 0.3 m robots cross diagonally around a 1 m pillar; there is room for "
+        "only "
         "one at a time beside it",
     ),
     (
@@ -284,7 +287,8 @@ ENTRIES = (
         "std0_gate4",
         2,
         {"disturbance": "random"},
-        "narrow gate: a wall with one 0.5 m gate (one tube at a time), two robots each way; only timing "
+        "narrow gate: a wall with one 0.5 m gate (one tube at a time), two robots each way; only "
+        "timing "
         "gets everyone through",
     ),
     (
@@ -292,14 +296,16 @@ ENTRIES = (
         "std0_sweep6",
         2,
         {"disturbance": "random"},
-        "moving obstacles: three boxes sweep across the lanes of six robots driving north, 8 s deadline",
+        "moving obstacles: three boxes sweep across the lanes of six robots driving north, 8 s "
+        "deadline",
     ),
     (
         "blink6",
         "std0_blink6",
         2,
         {"disturbance": "random"},
-        "time windows: a barrier across the middle is unsafe in [3.5, 6.5] s (and a small box until 9 s); "
+        "time windows: a barrier across the middle is unsafe in [3.5, 6.5] s (and a small box "
+        "until 9 s); "
         "cross before or after",
     ),
     (
@@ -352,7 +358,8 @@ def manifest(by_name: dict[str, Scenario]) -> dict:
     return {
         "format": "stt_env.suite/1",
         "name": "standard-v0",
-        "description": "12 T-RAS tasks in three levels plus 2 nominal variants; disturbance 10 % of the "
+        "description": "12 T-RAS tasks in three levels plus 2 nominal variants; disturbance 10 % "
+        "of the "
         "action bound (omni 0.2 m/s, drones 0.5 m/s^2)",
         "entries": entries,
     }

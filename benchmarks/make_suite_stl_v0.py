@@ -272,7 +272,8 @@ ENTRIES = (
         1,
         {"disturbance": "random"},
         (
-            "stlpy reach-avoid: reach the opposite corner in [6, 8.5] s and stay 1.5 s, off a private puddle "
+            "stlpy reach-avoid: reach the opposite corner in [6, 8.5] s and stay 1.5 s, off a "
+            "private puddle "
             "during [0, 6] s, around a pillar"
         ),
     ),
@@ -309,21 +310,24 @@ ENTRIES = (
         "stl0_key_door2",
         2,
         {"disturbance": "random"},
-        "stlpy door puzzle: a room's door only after its key (avoid until), the keys side by side below",
+        "stlpy door puzzle: a room's door only after its key (avoid until), the keys side by side "
+        "below",
     ),
     (
         "stepping_stones2",
         "stl0_stepping_stones2",
         3,
         {"disturbance": "random"},
-        "stlpy stepping stones: always inside a union of 13 overlapping stones, two robots crossing",
+        "stlpy stepping stones: always inside a union of 13 overlapping stones, two robots "
+        "crossing",
     ),
     (
         "drone_sequence4",
         "stl0_drone_sequence4",
         3,
         {"disturbance": "random"},
-        "sequence with windows: four drones visit a high then a low waypoint (hover 1 s) over a wall",
+        "sequence with windows: four drones visit a high then a low waypoint (hover 1 s) over a "
+        "wall",
     ),
     (
         "patrol8",
@@ -353,7 +357,8 @@ def manifest(by_name: dict[str, Scenario]) -> dict:
     return {
         "format": "stt_env.suite/1",
         "name": "stl-v0",
-        "description": "9 STL tasks (issue 19): multi-agent versions of stlpy's seven benchmarks, a drone "
+        "description": "9 STL tasks (issue 19): multi-agent versions of stlpy's seven benchmarks, "
+        "a drone "
         "sequence and an eight-robot patrol; disturbance 10 % of the action bound",
         "entries": entries,
     }

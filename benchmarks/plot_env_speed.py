@@ -3,7 +3,8 @@
 Usage::
 
     .venv/bin/python benchmarks/env_speed.py > benchmarks/results/env_speed.txt
-    .venv/bin/python benchmarks/plot_env_speed.py benchmarks/results/env_speed.txt docs/img/env_speed.png
+    .venv/bin/python benchmarks/plot_env_speed.py benchmarks/results/env_speed.txt \
+        docs/img/env_speed.png
 """
 
 from __future__ import annotations

@@ -29,7 +29,8 @@ import stt_env  # noqa: E402
 RESULTS = ROOT / "benchmarks" / "results" / "ppo"
 OUT = ROOT / "docs" / "img" / "ppo_learning_curve.png"
 SCENARIOS = ("omni4", "omni4_dynamic", "drone4")
-#: (file suffix, label, line style) of the runs drawn per scenario; the extra omni4 runs when present.
+#: (file suffix, label, line style) of the runs drawn per scenario; the extra omni4 runs when
+#: present.
 RUNS = (
     ("dense_s0", "PPO (dense reward)", "-", "C0"),
     ("dense_shield_s0", "PPO + shield in the loop", "--", "C1"),
@@ -58,9 +59,11 @@ def stt_levels(episodes: int) -> dict[str, dict[str, float]]:
 
 
 def results_table() -> str:
-    """Markdown table of the runs' JSON summaries: budget, wall time, evaluation of the exported policy."""
+    """Markdown table of the runs' JSON summaries: budget, wall time, evaluation of the exported
+    policy."""
     rows = [
-        "| run | env steps | wall (min) | policy | T-RAS | out of tube | collision | unsafe | reach | reach time (s) |",
+        "| run | env steps | wall (min) | policy | T-RAS | out of tube | collision | unsafe | "
+        "reach | reach time (s) |",
         "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|",
     ]
     for path in sorted(RESULTS.glob("*_s0.json")):
@@ -68,9 +71,12 @@ def results_table() -> str:
         meta = summary["metadata"]
         for label, ev in summary.get("evaluation", {}).items():
             rows.append(
-                f"| {summary['name']} | {meta['training_steps']:,} | {meta['wall_s'] / 60:.0f} | {label} "
-                f"| {ev['tras_success_rate']:.0%} | {ev['out_of_tube_step_share']:.1%} | {ev['collision_rate']:.0%} "
-                f"| {ev['unsafe_rate']:.0%} | {ev['reach_agent_share']:.0%} | {ev['reach_time_mean']:.2f} |"
+                f"| {summary['name']} | {meta['training_steps']:,} | {meta['wall_s'] / 60:.0f} | "
+                f"{label} "
+                f"| {ev['tras_success_rate']:.0%} | {ev['out_of_tube_step_share']:.1%} | "
+                f"{ev['collision_rate']:.0%} "
+                f"| {ev['unsafe_rate']:.0%} | {ev['reach_agent_share']:.0%} | "
+                f"{ev['reach_time_mean']:.2f} |"
             )
     return "\n".join(rows)
 

@@ -21,8 +21,8 @@ that failed T-RAS or left a tube, the settings and the run time) and ``<name>.md
 ``--out`` (default ``benchmarks/results/shield``; ``<name>`` is ``builtins`` or the suite);
 ``--render FILE.json`` rewrites only the markdown from a results file.
 
-    .venv/bin/python benchmarks/shield.py                                  # built-ins, 100 episodes each
-    .venv/bin/python benchmarks/shield.py --suite standard-v0              # the 14 suite entries
+    .venv/bin/python benchmarks/shield.py                     # built-ins, 100 episodes each
+    .venv/bin/python benchmarks/shield.py --suite standard-v0   # the 14 suite entries
     .venv/bin/python benchmarks/shield.py --episodes 5 --scenarios omni4 --out out/shield
     .venv/bin/python benchmarks/shield.py --scenarios omni4 --policies adversary --ablation
 """
@@ -74,7 +74,8 @@ OUT = Path(__file__).resolve().parent / "results" / "shield"
 
 @dataclass
 class Task:
-    """One scenario as run here: the scenario, its first seed, env options and tubes (None: shipped)."""
+    """One scenario as run here: the scenario, its first seed, env options and tubes (None:
+    shipped)."""
 
     name: str
     scenario: Scenario
@@ -110,7 +111,8 @@ def unavailable(name: str, task: Task) -> str | None:
 
 
 def counted_policy(name: str, settings: dict | None, made: list):
-    """A policy class for ``evaluate``: ``stt`` plain or ``name`` shielded; every instance lands in ``made``.
+    """A policy class for ``evaluate``: ``stt`` plain or ``name`` shielded; every instance lands in
+    ``made``.
 
     The vector path of ``evaluate`` runs in this process, so the shield statistics of the
     instances it creates can be summed afterwards (instances never reset have none).
@@ -144,7 +146,8 @@ def counted_policy(name: str, settings: dict | None, made: list):
 
 
 def divisor_at_most(n: int, k: int) -> int:
-    """The largest divisor of ``n`` not above ``k``: every slot of the vector env runs the same number of episodes.
+    """The largest divisor of ``n`` not above ``k``: every slot of the vector env runs the same
+    number of episodes.
 
     (A slot without episodes left is still passed to the policy's ``act_batch``; with equal
     shares all slots end together and the shield's statistics count only real agent-steps.)
@@ -153,7 +156,8 @@ def divisor_at_most(n: int, k: int) -> int:
 
 
 def measure(task: Task, name: str, settings: dict | None, episodes: int, num_envs: int) -> dict:
-    """Run ``episodes`` episodes of one configuration on ``task``; the table cell and its failures."""
+    """Run ``episodes`` episodes of one configuration on ``task``; the table cell and its
+    failures."""
     made: list = []
     options = dict(task.env)
     if task.tubes is not None:
@@ -229,8 +233,10 @@ def row(label: str, s: dict) -> str:
 
     n = s["episodes"]
     return (
-        f"| {label} | {n} | {s['tras_episodes']}/{n} | {s['violation_steps']} | {s['in_tube_episodes']}/{n} | {pct(s['changed_step_share'])} | "
-        f"{num(s['change_mean'])} | {num(s['weight_mean'])} | {num(s['effort_mean'], '{:.1f}')} | {num(s['reach_time_mean'])} | {s['errors']} |"
+        f"| {label} | {n} | {s['tras_episodes']}/{n} | {s['violation_steps']} | "
+        f"{s['in_tube_episodes']}/{n} | {pct(s['changed_step_share'])} | "
+        f"{num(s['change_mean'])} | {num(s['weight_mean'])} | {num(s['effort_mean'], '{:.1f}')} | "
+        f"{num(s['reach_time_mean'])} | {s['errors']} |"
     )
 
 
@@ -265,7 +271,8 @@ def markdown(payload: dict) -> str:
             else ""
         )
         lines += [
-            f"{name} ({c0['agents']} {c0['dynamics']} agents): {c0['episodes']} episodes per policy, seeds "
+            f"{name} ({c0['agents']} {c0['dynamics']} agents): {c0['episodes']} episodes per "
+            "policy, seeds "
             f"{c0['seeds'][0]}..{c0['seeds'][1]}{what}, shield defaults "
             f"({sum(c['wall_time_s'] for c in group):.0f} s)",
             "",
@@ -288,7 +295,8 @@ def markdown(payload: dict) -> str:
         f"{len(failures)} episode(s) failed T-RAS or left a tube" + (":" if failures else ".")
     )
     lines += [
-        f"- {f['scenario']} / {f.get('label', f['policy'])} / seed {f['seed']}: T-RAS {f['tras_success']}, "
+        f"- {f['scenario']} / {f.get('label', f['policy'])} / seed {f['seed']}: T-RAS "
+        f"{f['tras_success']}, "
         f"{f['violation_steps']} violation agent-steps, error {f['error']}"
         for f in failures
     ]
@@ -333,7 +341,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--scenarios",
         default=None,
-        help=f"comma-separated built-ins (default {','.join(SCENARIOS)}) or, with --suite, entries (default all)",
+        help=f"comma-separated built-ins (default {','.join(SCENARIOS)}) or, with --suite, entries "
+        "(default all)",
     )
     ap.add_argument(
         "--suite", default=None, help="run the entries of this suite (e.g. standard-v0) instead"
@@ -398,9 +407,11 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         sc = task.scenario
         head = (
-            f"{task.name}: {args.episodes} episodes per policy, seeds {task.seed}..{task.seed + args.episodes - 1}, "
+            f"{task.name}: {args.episodes} episodes per policy, seeds "
+            f"{task.seed}..{task.seed + args.episodes - 1}, "
             f"disturbance {sc.disturbance} ({task.env.get('disturbance', 'random')} model), "
-            f"{'shipped suite' if task.tubes is not None else 'shipped reference'} tubes, shield defaults"
+            f"{'shipped suite' if task.tubes is not None else 'shipped reference'} tubes, shield "
+            "defaults"
         )
         lines = [
             head,

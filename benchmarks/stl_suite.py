@@ -8,7 +8,8 @@ Episodes run with the entry's env options and seeds ``entry.seed + i`` on the ve
 STT runs 100 per entry (the issue's bar), each reactive baseline 20 (the CBF's per-step QPs
 make 100 an hour on a loaded machine).
 
-    python benchmarks/stl_suite.py [--episodes 100] [--baseline-episodes 20] [--policies ...] [--entries ...]
+    python benchmarks/stl_suite.py [--episodes 100] [--baseline-episodes 20] [--policies ...]
+        [--entries ...]
         [--json benchmarks/results/stl-v0/leaderboard.json] [--figure docs/img/stl_key_door2.png]
 """
 

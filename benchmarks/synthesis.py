@@ -17,7 +17,8 @@ exact Lipschitz constants included). Margin: the MILP's guaranteed clearance (m,
 (a row that runs out says so).
 
 ``--feasibility N``: for N seeds at 4, 16 and 64 agents (omni and drone), the share of
-random tasks in which every agent alone has a tube (:func:`~stt_env.synthesis.milp.infeasible_alone`,
+random tasks in which every agent alone has a tube
+(:func:`~stt_env.synthesis.milp.infeasible_alone`,
 after the geometric check), and for 4 agents the share that full synthesis solves.
 """
 
@@ -62,7 +63,8 @@ def _template(cert) -> str:
 
 def builtins(runs: int) -> None:
     print(
-        "| scenario | agents | time (s) | reference encoding (s) | speed-up | margin (m) | verified | template |"
+        "| scenario | agents | time (s) | reference encoding (s) | speed-up | margin (m) | "
+        "verified | template |"
     )
     print("|---|---:|---:|---:|---:|---:|---|---|")
     for name in ("omni4", "drone4", "omni4_dynamic"):
@@ -70,7 +72,8 @@ def builtins(runs: int) -> None:
         t, margin, ok, cert = _median(sc, runs)
         t_ref, *_ = _median(sc, runs, **REFERENCE)
         print(
-            f"| {name} | {len(sc.agents)} | {t:.3f} | {t_ref:.3f} | {t_ref / t:.2f}x | {margin:.4f} | {ok} | "
+            f"| {name} | {len(sc.agents)} | {t:.3f} | {t_ref:.3f} | {t_ref / t:.2f}x | "
+            f"{margin:.4f} | {ok} | "
             f"{_template(cert)} |",
             flush=True,
         )
@@ -78,7 +81,8 @@ def builtins(runs: int) -> None:
 
 def scale(runs: int, seed: int, max_agents: int, time_limit: float | None, sizes=SIZES):
     print(
-        "| dynamics | agents | obstacles | horizon (s) | time (s) | margin (m) | verified | template |"
+        "| dynamics | agents | obstacles | horizon (s) | time (s) | margin (m) | verified | "
+        "template |"
     )
     print("|---|---:|---:|---:|---:|---:|---|---|")
     points = []
@@ -101,7 +105,8 @@ def scale(runs: int, seed: int, max_agents: int, time_limit: float | None, sizes
 
 def feasibility(seeds: int, sizes=(4, 16, 64)) -> None:
     print(
-        "| dynamics | agents | seeds | every agent alone has a tube | full synthesis solves | time (s) |"
+        "| dynamics | agents | seeds | every agent alone has a tube | full synthesis solves | time "
+        "(s) |"
     )
     print("|---|---:|---:|---:|---:|---:|")
     for n in sizes:
@@ -125,7 +130,8 @@ def feasibility(seeds: int, sizes=(4, 16, 64)) -> None:
                         pass
             full = f"{solved}/{seeds}" if n == 4 else "-"
             print(
-                f"| {dyn} | {n} | {seeds} | {alone}/{seeds} | {full} | {time.perf_counter() - t0:.0f} |",
+                f"| {dyn} | {n} | {seeds} | {alone}/{seeds} | {full} | "
+                f"{time.perf_counter() - t0:.0f} |",
                 flush=True,
             )
 
@@ -196,7 +202,8 @@ def main() -> None:
         try:
             elapsed, margin, ok, cert = _run(sc, "z3", args.z3_time_limit)
             print(
-                f"\nz3 omni4 (1 run; paper: 208 s): {elapsed:.1f} s, margin {margin:.4f}, verified {ok}"
+                f"\nz3 omni4 (1 run; paper: 208 s): {elapsed:.1f} s, margin {margin:.4f}, verified "
+                f"{ok}"
             )
         except (InfeasibleSpecError, SynthesisTimeout, ImportError) as exc:
             print(f"\nz3 omni4: {type(exc).__name__}: {str(exc)[:80]}")

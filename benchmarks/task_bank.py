@@ -39,12 +39,14 @@ def main() -> None:
             again.draw(k)
         draw = (time.perf_counter() - t0) / 100
     print(
-        "| tasks | workers | build (s) | tasks/s | skipped | load (s) | draw + verify (ms) | 10,000 tasks, "
+        "| tasks | workers | build (s) | tasks/s | skipped | load (s) | draw + verify (ms) | "
+        "10,000 tasks, "
         "extrapolated (min) |"
     )
     print("|---:|---:|---:|---:|---:|---:|---:|---:|")
     print(
-        f"| {len(bank)} | {args.workers} | {build:.1f} | {len(bank) / build:.2f} | {len(bank.skipped)} | "
+        f"| {len(bank)} | {args.workers} | {build:.1f} | {len(bank) / build:.2f} | "
+        f"{len(bank.skipped)} | "
         f"{load:.2f} | {1000 * draw:.1f} | {10_000 / (len(bank) / build) / 60:.0f} |"
     )
 

@@ -5,7 +5,8 @@
 
 Needs torch (``make train-ppo`` installs the CPU wheel). Every agent of every env is one
 row of the batch and all rows share one actor and one critic (independent PPO with
-parameter sharing); the inputs are the portable features of :mod:`stt_env.baselines.learned_features`
+parameter sharing); the inputs are the portable features of
+:mod:`stt_env.baselines.learned_features`
 and the outputs the commands of :mod:`stt_env.baselines.learned_actions`, exactly what
 :class:`stt_env.baselines.learned.LearnedPolicy` computes in numpy from the exported ``.npz``.
 
@@ -22,13 +23,15 @@ Algorithm (clipped PPO with GAE):
 - with ``--shield`` the actions go through :class:`stt_env.shield_wrapper.VectorShieldWrapper`
   with ``learn_from="raw"``: PPO's ratio needs the probability of what the policy sampled,
   and the shield becomes part of the environment the policy acts in; ``--intervention-penalty c``
-  subtracts ``c * |shielded - raw|`` from the reward, so the policy can learn to need the shield less.
+  subtracts ``c * |shielded - raw|`` from the reward, so the policy can learn to need the shield
+  less.
 
 The run is reproducible from ``--seed`` (one torch thread, seeded env and sampler). It logs a
 learning curve (CSV, one row per update in which episodes ended: env steps, T-RAS success of
 the episodes finished since the last row -- every agent's task met, as in ``evaluate`` -- and of
 the agent-episodes, the fraction of agent-steps out of the tube, the fraction of agent-episodes
-with any tube violation, mean agent return, the shield's intervention rate, losses) and a JSON summary under
+with any tube violation, mean agent return, the shield's intervention rate, losses) and a JSON
+summary under
 ``benchmarks/results/ppo/``, exports the weights to ``stt_env/data/policies/ppo_<scenario>.npz``
 (``--out``) and evaluates the exported numpy policy with :func:`stt_env.evaluate`.
 """
@@ -81,7 +84,8 @@ def _mlp(sizes: list[int], out_gain: float):
 
 
 def make_agent(features: int, dim: int, hidden: tuple[int, ...] = (64, 64), log_std: float = -0.5):
-    """The actor-critic module: ``actor`` (F -> dim mean), ``critic`` (F -> 1), ``log_std`` (dim,)."""
+    """The actor-critic module: ``actor`` (F -> dim mean), ``critic`` (F -> 1), ``log_std``
+    (dim,)."""
 
     class ActorCritic(nn.Module):
         def __init__(self) -> None:
@@ -129,7 +133,8 @@ class RunningStd:
 
 
 def gae(rewards, values, next_values, dones, gamma: float, lam: float):
-    """Advantages and returns (T, N) by GAE; ``next_values[t]`` is V(s_{t+1}), cut where ``dones[t]``."""
+    """Advantages and returns (T, N) by GAE; ``next_values[t]`` is V(s_{t+1}), cut where
+    ``dones[t]``."""
     T = rewards.shape[0]
     adv = np.zeros_like(rewards)
     last = np.zeros(rewards.shape[1])
@@ -308,8 +313,10 @@ def train(args) -> dict:
                 fh.flush()
                 rows.append(row)
                 print(
-                    f"[{name}] env steps {row['env_steps']:>9d}  {row['wall_s']:7.1f} s  T-RAS {row['tras_success_rate']:6.1%}"
-                    f"  out-of-tube steps {row['tube_violation_step_share']:6.1%}  return {row['mean_return']:8.3f}"
+                    f"[{name}] env steps {row['env_steps']:>9d}  {row['wall_s']:7.1f} s  T-RAS "
+                    f"{row['tras_success_rate']:6.1%}"
+                    f"  out-of-tube steps {row['tube_violation_step_share']:6.1%}  return "
+                    f"{row['mean_return']:8.3f}"
                     f"  std {row['std']:.3f}",
                     flush=True,
                 )
@@ -357,7 +364,8 @@ def train(args) -> dict:
 
 
 def _update(agent, optim, x, z, logp_old, adv, ret, args, rng) -> tuple[float, float, float]:
-    """``args.epochs`` passes of clipped-PPO minibatch updates; returns the last (policy, value, entropy)."""
+    """``args.epochs`` passes of clipped-PPO minibatch updates; returns the last (policy, value,
+    entropy)."""
     x, z = torch.as_tensor(x), torch.as_tensor(z)
     logp_old = torch.as_tensor(logp_old, dtype=torch.float32)
     adv, ret = torch.as_tensor(adv, dtype=torch.float32), torch.as_tensor(ret, dtype=torch.float32)
@@ -384,7 +392,8 @@ def _update(agent, optim, x, z, logp_old, adv, ret, args, rng) -> tuple[float, f
 
 
 def evaluate_weights(path: Path, scenario: str, episodes: int) -> dict:
-    """The exported numpy policy, plain and shielded, by :func:`stt_env.evaluate` (seeds 1000...)."""
+    """The exported numpy policy, plain and shielded, by :func:`stt_env.evaluate` (seeds
+    1000...)."""
     from stt_env.shielding import Shield
 
     out = {}
@@ -456,7 +465,8 @@ def parse(argv=None):
             p.error(f"--{key.replace('_', '-')} must be >= 1, got {getattr(args, key)}")
     if args.intervention_penalty and not args.shield or not args.intervention_penalty >= 0:
         p.error(
-            f"--intervention-penalty must be >= 0 and needs --shield, got {args.intervention_penalty}"
+            "--intervention-penalty must be >= 0 and needs --shield, got "
+            f"{args.intervention_penalty}"
         )
     if not 0 < args.gamma <= 1 or not 0 <= args.lam <= 1:
         p.error(f"--gamma must be in (0, 1] and --lam in [0, 1], got {args.gamma} and {args.lam}")

@@ -65,7 +65,8 @@ def main() -> None:
             )
         except (InfeasibleSpecError, SynthesisTimeout) as exc:
             print(
-                f"{scenario.name:<9} {deg_text:<7} {sampling:<8} {type(exc).__name__}: {str(exc).splitlines()[0]}"
+                f"{scenario.name:<9} {deg_text:<7} {sampling:<8} {type(exc).__name__}: "
+                f"{str(exc).splitlines()[0]}"
                 f" after {time.perf_counter() - t0:.1f} s"
             )
             continue
@@ -75,14 +76,18 @@ def main() -> None:
         samples = f"{c['samples']['times']}t/{c['samples']['unsafe']}W"
         lip = f"{c['lipschitz']['estimated']['L']:.3f}/{c['lipschitz']['exact']['L']:.3f}"
         print(
-            f"{scenario.name:<9} {str(deg):<7} {sampling:<8} {samples:>14} {c['epsilon']:>7.3f} {c['eta']:>8.4f} "
-            f"{lip:>15} {str(c['theorem_3_2']):>7} {str(c['verified']):>6} {c['verification']['margin']:>7.3f} {wall:>8.1f}"
+            f"{scenario.name:<9} {str(deg):<7} {sampling:<8} {samples:>14} {c['epsilon']:>7.3f} "
+            f"{c['eta']:>8.4f} "
+            f"{lip:>15} {str(c['theorem_3_2']):>7} {str(c['verified']):>6} "
+            f"{c['verification']['margin']:>7.3f} {wall:>8.1f}"
         )
     print(
-        "\npaper (i7-7700): omni4, degrees 2/2/2/3, epsilon 0.002, eta* -0.05, L 7.817, Thm 3.2 holds, 208 s"
+        "\npaper (i7-7700): omni4, degrees 2/2/2/3, epsilon 0.002, eta* -0.05, L 7.817, Thm 3.2 "
+        "holds, 208 s"
     )
     print(
-        "L is max{L_L, L_U, L_L+L_U, L_L+1, L_U+1}; Thm 3.2 holds when eta* + L epsilon <= 0 (estimated L)."
+        "L is max{L_L, L_U, L_L+L_U, L_L+1, L_U+1}; Thm 3.2 holds when eta* + L epsilon <= 0 "
+        "(estimated L)."
     )
 
 

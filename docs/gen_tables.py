@@ -61,7 +61,8 @@ def contacts_table() -> str:
     missing = sorted(set(CONTACT_NAMES.values()) - set(CONTACT_MEANINGS))
     if missing:
         raise KeyError(
-            f"docs/gen_tables.py: no meaning for contact name(s) {missing}; add them to CONTACT_MEANINGS"
+            f"docs/gen_tables.py: no meaning for contact name(s) {missing}; add them to "
+            "CONTACT_MEANINGS"
         )
     rows = ["| code | name | meaning |", "| --- | --- | --- |"]
     rows += [
@@ -155,7 +156,8 @@ def _pattern(name: str) -> re.Pattern:
 
 
 def render_page(text: str, names) -> str:
-    """``text`` with the tables ``names`` regenerated; ``ValueError`` if a marker pair is missing."""
+    """``text`` with the tables ``names`` regenerated; ``ValueError`` if a marker pair is
+    missing."""
     for name in names:
         pat = _pattern(name)
         if len(pat.findall(text)) != 1:

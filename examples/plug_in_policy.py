@@ -10,7 +10,8 @@ closed-form law. ``stt_env.evaluate`` scores both on the same seeds.
 
 The same class works from the command line, by file path:
 
-    python -m stt_env compare omni4 --obs-tube --policies stt,examples/plug_in_policy.py:TubeFollower
+    python -m stt_env compare omni4 --obs-tube \
+        --policies stt,examples/plug_in_policy.py:TubeFollower
 """
 
 from __future__ import annotations
@@ -82,8 +83,10 @@ def main(argv=None) -> None:
     print(markdown_table(results))
     mine = results["tube_follower"].records[0]
     print(
-        f"\ntube_follower, episode 0 (seed {mine.seed}): T-RAS {'ok' if mine.tras_success else 'violated'}, "
-        f"{mine.out_of_tube_step_share:.1%} of agent-steps outside the tube, reach times {mine.reach_time}"
+        f"\ntube_follower, episode 0 (seed {mine.seed}): T-RAS "
+        f"{'ok' if mine.tras_success else 'violated'}, "
+        f"{mine.out_of_tube_step_share:.1%} of agent-steps outside the tube, reach times "
+        f"{mine.reach_time}"
     )
 
 

@@ -57,7 +57,8 @@ def shared_policy(agent_id: str, *args: Any, **kwargs: Any) -> str:
 
 
 class TRASMetrics(RLlibCallback):
-    """Logs, per ended episode, the T-RAS success rate over agents and whether every info key arrived."""
+    """Logs, per ended episode, the T-RAS success rate over agents and whether every info key
+    arrived."""
 
     def on_episode_end(self, *, episode, metrics_logger=None, **kwargs) -> None:
         infos = episode.get_infos(-1)  # agent -> the info dict of the episode's last step

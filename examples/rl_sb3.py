@@ -41,7 +41,8 @@ EPISODE_KEYWORDS = ("tras_satisfied", "collisions", "tube_violations")
 
 
 class SB3AgentVecEnv(VecEnv):
-    """SB3's ``VecEnv`` over an :class:`~stt_env.vector.AgentVectorEnv` (row ``b * M + j`` = agent j of env b).
+    """SB3's ``VecEnv`` over an :class:`~stt_env.vector.AgentVectorEnv` (row ``b * M + j`` = agent j
+    of env b).
 
     Same-step autoreset, as SB3 expects: after an episode end the returned observation is the
     new episode's first, ``infos[i]["terminal_observation"]`` the last one and
@@ -139,7 +140,8 @@ class InfoProbe(BaseCallback):
 
 
 def make_vec_env(path: str, scenario: str, num_envs: int, seed: int) -> VecEnv:
-    """SB3's vector env of ``num_envs`` copies of ``scenario``, one row per agent, under a VecMonitor."""
+    """SB3's vector env of ``num_envs`` copies of ``scenario``, one row per agent, under a
+    VecMonitor."""
     if path == "vector":
         venv = SB3AgentVecEnv(
             AgentVectorEnv(stt_env.vector_env(scenario, num_envs, seed=seed), normalize=True)
@@ -207,14 +209,16 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         f"{model.num_timesteps} agent-steps"
     )
     print(
-        f"info keys SB3 saw: {len(probe.info_keys)} (tras_satisfied: {'tras_satisfied' in probe.info_keys}); "
+        f"info keys SB3 saw: {len(probe.info_keys)} (tras_satisfied: "
+        f"{'tras_satisfied' in probe.info_keys}); "
         f"actions sent in bounds: {probe.actions_in_bounds}"
     )
     if episodes:
         ret = np.mean([e["r"] for e in episodes])
         tras = sum(bool(e["tras_satisfied"]) for e in episodes)
         print(
-            f"agent-episodes ended: {len(episodes)}, mean return {ret:.2f}, T-RAS satisfied {tras}/{len(episodes)}"
+            f"agent-episodes ended: {len(episodes)}, mean return {ret:.2f}, T-RAS satisfied "
+            f"{tras}/{len(episodes)}"
         )
     else:
         print("agent-episodes ended: 0 (raise --steps to reach an episode end)")

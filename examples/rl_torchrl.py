@@ -15,9 +15,10 @@ env info as ``("agents", "info", key)`` (M,) (numbers and bools become float32).
 The recipe checks the specs (``check_env_specs``), maps observations from their bounds onto
 [-1, 1] (``ObservationNorm``), then runs IPPO with parameter sharing: a ``MultiAgentMLP``
 policy (TanhNormal, so actions stay inside the action box) and critic with
-``share_params=True``, a ``Collector`` (TorchRL 0.15's name for ``SyncDataCollector``) and ``ClipPPOLoss`` with GAE. One episode is
+``share_params=True``, a ``Collector`` (TorchRL 0.15's name for ``SyncDataCollector``) and
+``ClipPPOLoss`` with GAE. One episode is
 ``max_cycles`` frames (500 on omni4); the default budget takes about 30 s on 2 cores.
-"""
+"""  # noqa: E501 (the first line is the --help description)
 
 from __future__ import annotations
 
@@ -40,7 +41,8 @@ GROUP = "agents"  # the one group of MarlGroupMapType.ALL_IN_ONE_GROUP
 
 
 def make_env(scenario: str = "omni4", seed: int = 0) -> TransformedEnv:
-    """The wrapped parallel env, all agents in one group, observations on [-1, 1], episode returns summed."""
+    """The wrapped parallel env, all agents in one group, observations on [-1, 1], episode returns
+    summed."""
     base = PettingZooWrapper(
         env=stt_env.parallel_env(scenario),
         group_map=MarlGroupMapType.ALL_IN_ONE_GROUP,
@@ -219,12 +221,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             f"loss_objective {row['loss_objective']:.4f}, loss_critic {row['loss_critic']:.4f}"
         )
     print(
-        f"info keys TorchRL saw: {len(out['info_keys'])} (tras_satisfied: {'tras_satisfied' in out['info_keys']}); "
+        f"info keys TorchRL saw: {len(out['info_keys'])} (tras_satisfied: "
+        f"{'tras_satisfied' in out['info_keys']}); "
         f"actions sent in bounds: {out['actions_in_bounds']}"
     )
     for ret, tras in out["episodes"]:
         print(
-            f"episode ended: returns {[round(r, 2) for r in ret]}, T-RAS satisfied {sum(tras)}/{len(tras)}"
+            f"episode ended: returns {[round(r, 2) for r in ret]}, T-RAS satisfied "
+            f"{sum(tras)}/{len(tras)}"
         )
     return out
 

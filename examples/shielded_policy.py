@@ -156,8 +156,10 @@ def main(argv=None) -> None:
     violations = sum(e["tube_violations"] for e in ep.values())
     st = sh.stats
     print(
-        f"{scenario.name} / shield:{args.policy}, seed {args.seed}: {'T-RAS satisfied' if ok else 'T-RAS violated'}, "
-        f"{violations} tube violations; the shield changed {st['changed'] / st['agent_steps']:.0%} of the "
+        f"{scenario.name} / shield:{args.policy}, seed {args.seed}: "
+        f"{'T-RAS satisfied' if ok else 'T-RAS violated'}, "
+        f"{violations} tube violations; the shield changed {st['changed'] / st['agent_steps']:.0%} "
+        "of the "
         f"agent-steps, mean policy weight {st['weight_sum'] / st['agent_steps']:.2f}"
     )
     out = Path(args.out)

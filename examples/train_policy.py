@@ -62,7 +62,8 @@ class LinearPolicy(ReactivePolicy):
 
 
 def episode_objective(env, policy, seed: int, lam: float) -> tuple[float, float, float]:
-    """One training episode: (return - lam * cost, total cost, fraction of agent-steps out of the tube)."""
+    """One training episode: (return - lam * cost, total cost, fraction of agent-steps out of the
+    tube)."""
     obs, _ = env.reset(seed=seed)
     policy.reset(env)
     ret = cost = 0.0

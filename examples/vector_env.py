@@ -50,7 +50,8 @@ def main(argv: list[str] | None = None) -> None:
         in_tube[:] = True
     rate = steps * venv.num_envs / (time.perf_counter() - t0)
     print(
-        f"{args.scenario}: {steps} steps of {venv.num_envs} envs, {rate:,.0f} env steps/s (controller included)"
+        f"{args.scenario}: {steps} steps of {venv.num_envs} envs, {rate:,.0f} env steps/s "
+        "(controller included)"
     )
 
 

@@ -185,7 +185,8 @@ def elevate(b: np.ndarray, m: int) -> np.ndarray:
 
 
 def split(b: np.ndarray, s: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
-    """De Casteljau split at ``s``: coefficients on [0, s] and on [s, 1] (each rescaled to [0, 1])."""
+    """De Casteljau split at ``s``: coefficients on [0, s] and on [s, 1] (each rescaled to [0,
+    1])."""
     work = np.array(b, dtype=float)
     n = work.shape[-1] - 1
     left = np.empty_like(work)

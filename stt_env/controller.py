@@ -3,7 +3,8 @@
 Stage 1 (eq. 11) maps the position and the agent's tube to an intermediate command, per
 dimension i::
 
-    e   = (2 x - gamma_s) / gamma_d          gamma_s = gamma_U + gamma_L, gamma_d = gamma_U - gamma_L
+    e   = (2 x - gamma_s) / gamma_d          gamma_s = gamma_U + gamma_L,
+                                             gamma_d = gamma_U - gamma_L
     eps = ln((1 + e) / (1 - e))
     xi  = 4 / gamma_d / (1 - e^2)
     r_2 = -kappa_1 * eps * xi
@@ -44,7 +45,8 @@ dt. Near a tube's centre stage 1 is a proportional loop with rate 16 kappa_1 / g
 kappa_1 is tiny, while wide tubes then track slowly. The gain ``max_loop_gain`` rho caps
 the effective gain over time, ``kappa_1(t) = min(kappa_1, rho gamma_d(t)^2 / (16 dt))`` (and
 ``kappa_2(t) = min(kappa_2, rho_2 gamma_2(t)^2 / (8 dt))``), which keeps the small-signal
-loop rate at most rho / dt (1/s), i.e. a correction of at most rho of the error per step. The cap is a positive, bounded-below, time-varying
+loop rate at most rho / dt (1/s), i.e. a correction of at most rho of the error per step. The cap is
+a positive, bounded-below, time-varying
 gain, so the paper's Lyapunov argument still applies; set it to ``None`` for the paper's
 constant kappa. The controller reads dt from ``env.scenario.dt`` (its own sampling period),
 never the dynamics or the disturbance.
@@ -89,15 +91,20 @@ GAIN_DOC: Mapping[str, str] = MappingProxyType(
         "q": "drone funnel final half-width q > 0 (m/s)",
         "p_ratio": "drone funnel p = max(p_ratio abs(v(0) - r_2(0)), p_min); p_ratio > 1",
         "p_min": "drone funnel smallest initial half-width p_min >= q (m/s)",
-        "max_loop_gain": "cap rho on the stage-1 small-signal rate per step (None: paper's constant kappa)",
-        "max_loop_gain_2": "cap rho_2 on the stage-2 small-signal rate per step (None: constant kappa_2)",
-        "feedforward": "weight in [0, 1] of the tube-centre velocity added to r_2 (0: the paper's law)",
-        "r2_cap": "second order: abs(r_2 - feedforward) <= r2_cap sqrt(a_max gamma_d(t)) (None: uncapped)",
+        "max_loop_gain": "cap rho on the stage-1 small-signal rate per step (None: paper's "
+        "constant kappa)",
+        "max_loop_gain_2": "cap rho_2 on the stage-2 small-signal rate per step (None: constant "
+        "kappa_2)",
+        "feedforward": "weight in [0, 1] of the tube-centre velocity added to r_2 (0: the paper's "
+        "law)",
+        "r2_cap": "second order: abs(r_2 - feedforward) <= r2_cap sqrt(a_max gamma_d(t)) (None: "
+        "uncapped)",
         "kappa_w": "turn-rate funnel gain > 0 (torque = -kappa_w eps xi)",
         "mu_w": "turn-rate funnel decay rate >= 0 (1/s)",
         "q_w": "turn-rate funnel final half-width > 0 (rad/s)",
         "p_min_w": "turn-rate funnel smallest initial half-width >= q_w (rad/s)",
-        "max_loop_gain_w": "cap on the turn-rate funnel's small-signal rate per step (None: constant kappa_w)",
+        "max_loop_gain_w": "cap on the turn-rate funnel's small-signal rate per step (None: "
+        "constant kappa_w)",
     }
 )
 
@@ -124,7 +131,8 @@ def _validate_gains(gains: Mapping[str, Any], where: str) -> dict[str, float | N
         nonneg = key in ("mu", "mu_w", "feedforward")
         if not (math.isfinite(v) and (v >= 0 if nonneg else v > 0)):
             raise ValueError(
-                f"{where}: gain {key!r} must be finite and {'>= 0' if nonneg else '> 0'}, got {value!r}"
+                f"{where}: gain {key!r} must be finite and {'>= 0' if nonneg else '> 0'}, got "
+                f"{value!r}"
             )
         if key == "theta_max" and not v < math.pi / 2:
             raise ValueError(
@@ -141,7 +149,8 @@ def _validate_gains(gains: Mapping[str, Any], where: str) -> dict[str, float | N
 
 
 class STTController:
-    """The closed-form STT controller of the paper (section IV) as a :class:`~stt_env.policy.Policy`.
+    """The closed-form STT controller of the paper (section IV) as a
+    :class:`~stt_env.policy.Policy`.
 
     Decentralised and approximation-free: each agent's action depends only on its own
     observation fields ``position``, ``heading`` (omni) or ``velocity`` (drone) and
@@ -176,7 +185,8 @@ class STTController:
         for k, v in gains.items():
             if k not in GAIN_DOC and not isinstance(v, Mapping):
                 raise KeyError(
-                    f"gains: {k!r} is not a gain name (known: {sorted(GAIN_DOC)}) nor an agent name "
+                    f"gains: {k!r} is not a gain name (known: {sorted(GAIN_DOC)}) nor an agent "
+                    "name "
                     f"mapped to a dict of gains (its value is {v!r})"
                 )
         self._global = _validate_gains({k: v for k, v in gains.items() if k in GAIN_DOC}, "gains")
@@ -244,7 +254,8 @@ class STTController:
         unknown = sorted(set(self._per_agent) - set(names))
         if unknown:
             raise KeyError(
-                f"gains given for unknown agent(s) {unknown}; scenario {scenario.name!r} has {names}"
+                f"gains given for unknown agent(s) {unknown}; scenario {scenario.name!r} has "
+                f"{names}"
             )
         missing = [n for n in names if n not in tubes]
         if missing:
@@ -252,7 +263,8 @@ class STTController:
         for key in {k for g in [self._global, *self._per_agent.values()] for k in g}:
             if key not in DEFAULT_GAINS[dynamics]:
                 raise KeyError(
-                    f"gain {key!r} does not apply to {dynamics!r} dynamics; its gains: {sorted(DEFAULT_GAINS[dynamics])}"
+                    f"gain {key!r} does not apply to {dynamics!r} dynamics; its gains: "
+                    f"{sorted(DEFAULT_GAINS[dynamics])}"
                 )
         self.gains = {
             n: {**DEFAULT_GAINS[dynamics], **self._global, **self._per_agent.get(n, {})}
@@ -288,7 +300,8 @@ class STTController:
             absent = [f for f in need if f not in self._layout[n]]
             if absent:
                 raise KeyError(
-                    f"observation layout of agent {n!r} lacks field(s) {absent}; it has {sorted(self._layout[n])}"
+                    f"observation layout of agent {n!r} lacks field(s) {absent}; it has "
+                    f"{sorted(self._layout[n])}"
                 )
         sizes = {
             "position": self._dim,
@@ -302,7 +315,8 @@ class STTController:
                 sl = self._layout[n][f]
                 if sl.stop - sl.start != sizes[f]:
                     raise ValueError(
-                        f"observation field {f!r} of agent {n!r} spans {sl.stop - sl.start} entries, expected {sizes[f]}"
+                        f"observation field {f!r} of agent {n!r} spans {sl.stop - sl.start} "
+                        f"entries, expected {sizes[f]}"
                     )
         self._fields = need
         self._need = {n: max(self._layout[n][f].stop for f in need) for n in names}
@@ -369,7 +383,8 @@ class STTController:
             raise RuntimeError("STTController.act called before reset(env)")
         if not isinstance(observations, Mapping):
             raise TypeError(
-                f"observations must be a dict of agent name -> array, got {type(observations).__name__}"
+                "observations must be a dict of agent name -> array, got "
+                f"{type(observations).__name__}"
             )
         agents = list(observations)
         unknown = [a for a in agents if a not in self._index]
@@ -426,7 +441,8 @@ class STTController:
         return self._law(fields, idx, env).reshape(B, M, -1)
 
     def _law(self, fields: dict[str, np.ndarray], idx: np.ndarray, env: np.ndarray) -> np.ndarray:
-        """Actions (N, act_dim) for N rows: agent ``idx`` (N,) of env ``env`` (N,), with their fields.
+        """Actions (N, act_dim) for N rows: agent ``idx`` (N,) of env ``env`` (N,), with their
+        fields.
 
         The model's cascade (:attr:`DynamicsSpec.stt`) from the kernel :mod:`stt_env.stt_law`;
         its intermediate values are kept in :attr:`last` (rows as given): ``t`` (s), ``lo``,
@@ -520,7 +536,8 @@ class STTController:
         return eps, inv, np.count_nonzero(clipped, axis=1)
 
     def _read(self, observations: Observations, agents: list[str]) -> dict[str, np.ndarray]:
-        """The fields the law reads, stacked over ``agents``: position, time (m,), heading/velocity."""
+        """The fields the law reads, stacked over ``agents``: position, time (m,),
+        heading/velocity."""
         names = self._fields
         rows = []
         for a in agents:

@@ -107,7 +107,8 @@ class BatchCore:
             raise ValueError(f"tubes are {tubes.dim}-D but scenario {sc.name!r} is {sc.dim}-D")
         if not math.isclose(tubes.horizon, sc.horizon, rel_tol=1e-9):
             raise ValueError(
-                f"tubes have horizon {tubes.horizon} s but scenario {sc.name!r} has t_c={sc.horizon} s"
+                f"tubes have horizon {tubes.horizon} s but scenario {sc.name!r} has "
+                f"t_c={sc.horizon} s"
             )
         return tubes
 
@@ -157,7 +158,8 @@ class BatchCore:
                 )
             if not finite:
                 raise ValueError(
-                    f"scenario {sc.name!r}: the bound of observation field {name!r} ({np.max(np.abs(b)):.3g}) "
+                    f"scenario {sc.name!r}: the bound of observation field {name!r} "
+                    f"({np.max(np.abs(b)):.3g}) "
                     "overflows float32; use smaller arena sizes or obstacle velocities"
                 )
         self.obs_low = np.concatenate([f[1] for f in fields]).astype(np.float32)
@@ -245,11 +247,13 @@ class BatchCore:
             ) from None
         if arr.dtype.kind not in "fiu":
             raise ValueError(
-                f"actions must be real numbers, got an array of dtype {arr.dtype} ({arr.dtype.kind!r})"
+                f"actions must be real numbers, got an array of dtype {arr.dtype} "
+                f"({arr.dtype.kind!r})"
             )
         if arr.shape != (B, M, A):
             raise ValueError(
-                f"actions must have shape (num_envs, agents, action_dim) = {(B, M, A)}, got {arr.shape}"
+                f"actions must have shape (num_envs, agents, action_dim) = {(B, M, A)}, got "
+                f"{arr.shape}"
             )
         arr = arr.astype(float)
         if not np.isfinite(arr).all():
@@ -261,7 +265,8 @@ class BatchCore:
         return arr
 
     def step(self, actions: np.ndarray) -> StepScore:
-        """Advance every env by ``dt`` with checked ``actions`` (B, M, act_dim); returns the step's score."""
+        """Advance every env by ``dt`` with checked ``actions`` (B, M, act_dim); returns the step's
+        score."""
         a, effort = clip_actions(
             np.ascontiguousarray(actions, dtype=float), self.act_low, self.act_high, self.dt
         )
@@ -272,11 +277,13 @@ class BatchCore:
         return self._score(slice(None), self.positions, code, partner, effort)
 
     def tube_bounds(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Every agent's tube at each time ``t`` (n,) (s), held after t_c: lower, upper (n, M, dim)."""
+        """Every agent's tube at each time ``t`` (n,) (s), held after t_c: lower, upper (n, M,
+        dim)."""
         return self.tubes.bounds_grid(t, self._tube_rows)
 
     def reward(self, score: StepScore) -> np.ndarray:
-        """The step's rewards (S, M) under the ``reward`` option (:data:`stt_env.scoring.REWARDS`)."""
+        """The step's rewards (S, M) under the ``reward`` option
+        (:data:`stt_env.scoring.REWARDS`)."""
         return REWARDS[self.options.reward](score, self.task_steps)
 
     def episode_end(self) -> tuple[np.ndarray, np.ndarray]:
@@ -294,7 +301,8 @@ class BatchCore:
         return over and done, over and not done
 
     def _score(self, env_ids, pos, code, partner, effort, first: bool = False) -> StepScore:
-        """Score envs ``env_ids`` (indices, or a slice for all) whose centres are ``pos`` (n, M, dim);
+        """Score envs ``env_ids`` (indices, or a slice for all) whose centres are ``pos`` (n, M,
+        dim);
         caches what observations need."""
         steps = self.steps[env_ids]
         t = steps * self.dt
@@ -328,7 +336,8 @@ class BatchCore:
 
     # -- observations -----------------------------------------------------------------
     def observe(self, env_ids=None) -> np.ndarray:
-        """Observations of envs ``env_ids`` (default all): float32 (n, M, obs_dim), clipped to the space."""
+        """Observations of envs ``env_ids`` (default all): float32 (n, M, obs_dim), clipped to the
+        space."""
         if env_ids is None:
             ids = self._all_ids
         else:
@@ -379,7 +388,8 @@ class BatchCore:
         return obs
 
     def state(self, b: int = 0) -> np.ndarray:
-        """Global state of env ``b``, float32: per agent [position, the model's state fields], then t / t_c."""
+        """Global state of env ``b``, float32: per agent [position, the model's state fields], then
+        t / t_c."""
         extra = self.dynamics.observed(np.array([b]))
         parts = [self.positions[b]]
         parts += [

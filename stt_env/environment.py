@@ -134,7 +134,8 @@ def check_control_period(scenario: Scenario, tubes: TubeSet) -> float:
 
 
 def check_action(agent: str, action: Any, dim: int) -> np.ndarray:
-    """``action`` of ``agent`` as a float array (dim,); ``ValueError`` unless real, finite, shape (dim,)."""
+    """``action`` of ``agent`` as a float array (dim,); ``ValueError`` unless real, finite, shape
+    (dim,)."""
     check_not_masked(action, f"action for agent {agent!r}")
     try:
         arr = np.asarray(action, dtype=object) if isinstance(action, str) else np.asarray(action)
@@ -259,7 +260,8 @@ class STTParallelEnv(ParallelEnv):
         scenario = resolve_scenario(scenario)
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(
-                f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
+                f"render_mode must be None or one of {self.metadata['render_modes']}, got "
+                f"{render_mode!r}"
             )
         opts = EnvOptions.from_kwargs(options)
         check_task_options(scenario, opts)
@@ -378,7 +380,8 @@ class STTParallelEnv(ParallelEnv):
         return obs, rewards, terminations, truncations, infos
 
     def validate_action(self, agent: str, action: Any) -> np.ndarray:
-        """One agent's action as a float array (act_dim,); ``KeyError``/``ValueError`` naming the problem."""
+        """One agent's action as a float array (act_dim,); ``KeyError``/``ValueError`` naming the
+        problem."""
         self._check_agent(agent)
         return check_action(agent, action, self.core.spec.action_dim)
 
@@ -400,7 +403,8 @@ class STTParallelEnv(ParallelEnv):
         return score.info_dicts(0, self.possible_agents)
 
     def state(self) -> np.ndarray:
-        """Global state, float32: per agent [position, heading (sin, cos; omni), velocity], then t / t_c."""
+        """Global state, float32: per agent [position, heading (sin, cos; omni), velocity], then t /
+        t_c."""
         if not self._ready:
             raise RuntimeError("state() called before reset(); call env.reset() first")
         return self.core.state(0)
@@ -453,7 +457,10 @@ class STTParallelEnv(ParallelEnv):
             self._renderer = None
 
     def __repr__(self) -> str:
-        return f"STTParallelEnv({self.scenario.name!r}, dynamics={self.scenario.dynamics!r}, agents={self.possible_agents})"
+        return (
+            f"STTParallelEnv({self.scenario.name!r}, dynamics={self.scenario.dynamics!r}, "
+            f"agents={self.possible_agents})"
+        )
 
 
 def parallel_env(
@@ -490,7 +497,8 @@ def raw_env(
 def env(
     scenario: str | Scenario = "omni4", render_mode: str | None = None, **options: Any
 ) -> AECEnv:
-    """The AEC version: ``parallel_to_aec`` of :func:`parallel_env`, order-enforcing, actions checked on their turn."""
+    """The AEC version: ``parallel_to_aec`` of :func:`parallel_env`, order-enforcing, actions
+    checked on their turn."""
     return OrderEnforcingWrapper(raw_env(scenario, render_mode, **options))
 
 

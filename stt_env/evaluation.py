@@ -12,7 +12,8 @@ plays and scores the episodes (one :class:`~stt_env.rollout.RolloutTask`), :mod:
 and :mod:`stt_env.ray_backend` run its chunks, :mod:`stt_env.results` holds the records.
 
 Metrics are read from the environment's per-step ``info`` (the info keys in
-docs/environment.md): ``in_tube``, ``in_target``, ``reached``, ``reach_time``, ``contact`` (a contact
+docs/environment.md): ``in_tube``, ``in_target``, ``reached``, ``reach_time``, ``contact`` (a
+contact
 code of :mod:`stt_env.dynamics.contacts`: 4 = another agent), ``unsafe``,
 ``min_separation``, ``effort``, ``cost`` and, at the last step, ``tras_satisfied``.
 """
@@ -47,9 +48,12 @@ __all__ = [
 
 #: Where :func:`evaluate` runs the episodes, with the meaning of ``workers`` there.
 BACKENDS = {
-    "local": "this process (workers=1, or num_envs>1 on the vector env) or a pool of workers processes",
-    "ray": "Ray tasks, 2 x workers chunks of episodes (each on the vector env with num_envs>1), on the "
-    "cluster the caller connected to with ray.init(address=...) or a local Ray with num_cpus=workers",
+    "local": "this process (workers=1, or num_envs>1 on the vector env) or a pool of workers "
+    "processes",
+    "ray": "Ray tasks, 2 x workers chunks of episodes (each on the vector env with num_envs>1), on "
+    "the "
+    "cluster the caller connected to with ray.init(address=...) or a local Ray with "
+    "num_cpus=workers",
 }
 
 
@@ -134,7 +138,8 @@ def evaluate(
         raise ValueError(f"unknown backend {backend!r}; choose one of {sorted(BACKENDS)}")
     if num_envs > 1 and env_fn is not None:
         raise ValueError(
-            f"num_envs={num_envs} runs on the vector env, which has no env_fn: use num_envs=1 with env_fn"
+            f"num_envs={num_envs} runs on the vector env, which has no env_fn: use num_envs=1 with "
+            "env_fn"
         )
     if num_envs > 1 and workers > 1 and backend == "local":
         raise ValueError(

@@ -89,7 +89,8 @@ class Box:
         if bad:
             i = bad[0]
             raise ValueError(
-                f"Box is empty or inverted in dimension {i}: lo[{i}]={lo[i]} must be < hi[{i}]={hi[i]}"
+                f"Box is empty or inverted in dimension {i}: lo[{i}]={lo[i]} must be < "
+                f"hi[{i}]={hi[i]}"
             )
         object.__setattr__(self, "lo", lo)
         object.__setattr__(self, "hi", hi)

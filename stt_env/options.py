@@ -51,7 +51,8 @@ class EnvOptions:
     stay_time: float | None = field(
         default=None,
         metadata=_doc(
-            "extra time (s) after t_c in which agents must stay in their targets; tubes are held at t_c",
+            "extra time (s) after t_c in which agents must stay in their targets; tubes are held "
+            "at t_c",
             "the scenario's stay_time",
         ),
     )
@@ -76,14 +77,17 @@ class EnvOptions:
     obs_obstacles: bool = field(
         default=False,
         metadata=_doc(
-            "append, per unsafe box, the vector from the centre to its nearest point and its velocity (zero while inactive)"
+            "append, per unsafe box, the vector from the centre to its nearest point and its "
+            "velocity (zero while inactive)"
         ),
     )
     reward: str = field(
         default="dense",
         metadata=_doc(
-            "reward: 'dense' (progress / initial distance, -1/T per contact, unsafe and out-of-tube step, +1 at t_c), "
-            "'shaped' (progress, -1 per contact / unsafe step, +10 at t_c in the target) or 'sparse' "
+            "reward: 'dense' (progress / initial distance, -1/T per contact, unsafe and "
+            "out-of-tube step, +1 at t_c), "
+            "'shaped' (progress, -1 per contact / unsafe step, +10 at t_c in the target) or "
+            "'sparse' "
             "(+1 at the task's end when T-RAS holds)"
         ),
     )
@@ -110,7 +114,8 @@ class EnvOptions:
     broadphase: str = field(
         default="numpy",
         metadata=_doc(
-            "omni: which arenas get exact contact resolution, all ('numpy', faster for every shipped scenario) or those "
+            "omni: which arenas get exact contact resolution, all ('numpy', faster for every "
+            "shipped scenario) or those "
             "pymunk's collision detection flags ('pymunk'); the same result"
         ),
     )
@@ -121,9 +126,13 @@ class EnvOptions:
             if isinstance(self.disturbance, (int, float)) and not isinstance(
                 self.disturbance, bool
             ):
-                hint = f"; to change the bound use get_scenario(name, disturbance={self.disturbance!r})"
+                hint = (
+                    "; to change the bound use get_scenario(name, "
+                    f"disturbance={self.disturbance!r})"
+                )
             raise ValueError(
-                f"disturbance must be a model name, one of {list(DISTURBANCE_MODELS)}, got {self.disturbance!r}{hint}"
+                f"disturbance must be a model name, one of {list(DISTURBANCE_MODELS)}, got "
+                f"{self.disturbance!r}{hint}"
             )
         if self.stay_time is not None:
             stay = _number("stay_time", self.stay_time)
@@ -136,7 +145,8 @@ class EnvOptions:
             raise ValueError(f"reward must be 'dense', 'shaped' or 'sparse', got {self.reward!r}")
         if self.reward_fn is not None and not callable(self.reward_fn):
             raise TypeError(
-                f"reward_fn must be callable (env, agent, info) -> float, got {type(self.reward_fn).__name__}"
+                "reward_fn must be callable (env, agent, info) -> float, got "
+                f"{type(self.reward_fn).__name__}"
             )
         margin = _number("init_margin", self.init_margin)
         if not (0.0 <= margin < 1.0):

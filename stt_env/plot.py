@@ -68,7 +68,8 @@ def check_trajectories(
         arr = np.asarray(traj, dtype=float)
         if arr.shape != (len(times), tubes.dim):
             raise ValueError(
-                f"trajectory of {a!r} has shape {arr.shape}, expected (len(times), dim) = {(len(times), tubes.dim)}"
+                f"trajectory of {a!r} has shape {arr.shape}, expected (len(times), dim) = "
+                f"{(len(times), tubes.dim)}"
             )
         out[a] = arr
     return out, times
@@ -149,7 +150,8 @@ def plot_tubes(
 def normalised_error(
     tubes: TubeSet, trajectories: Mapping[str, np.ndarray], times: np.ndarray
 ) -> dict[str, np.ndarray]:
-    """Per agent e = (2x - gamma_s) / gamma_d at ``times``, shape (T, dim); |e| < 1 inside the tube."""
+    """Per agent e = (2x - gamma_s) / gamma_d at ``times``, shape (T, dim); |e| < 1 inside the
+    tube."""
     out = {}
     for a, p in trajectories.items():
         lo, hi = tubes[a].bounds(np.asarray(times, float))

@@ -79,7 +79,8 @@ class PerEnvPolicy:
         self._policies: list = []
 
     def reset(self, venv: Any) -> None:
-        """Bind to a vector env (``num_envs``, ``possible_agents``); copies are made at the first act."""
+        """Bind to a vector env (``num_envs``, ``possible_agents``); copies are made at the first
+        act."""
         self.venv = venv
         self.names = list(venv.possible_agents)
         self._policies = [None] * int(venv.num_envs)
@@ -87,7 +88,8 @@ class PerEnvPolicy:
     def act_batch(
         self, observations: np.ndarray, episode_start: np.ndarray | None = None
     ) -> np.ndarray:
-        """Actions (B, M, act_dim) float32 from each env's copy (new copies where ``episode_start``)."""
+        """Actions (B, M, act_dim) float32 from each env's copy (new copies where
+        ``episode_start``)."""
         B = len(self._policies)
         start = (
             np.zeros(B, bool)

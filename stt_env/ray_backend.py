@@ -2,7 +2,8 @@
 
 The episodes are split into contiguous chunks (twice as many as ``workers``, at most one per
 episode); each chunk is one Ray task (``num_cpus=1``) that builds its own env and policy and
-returns its :class:`~stt_env.results.EpisodeRecord` list (:meth:`stt_env.rollout.RolloutTask.run`). Episode ``i`` is reset with
+returns its :class:`~stt_env.results.EpisodeRecord` list (:meth:`stt_env.rollout.RolloutTask.run`).
+Episode ``i`` is reset with
 ``seed + i`` on a fresh policy wherever it runs, so the records, sorted by index, are those
 of ``workers=1``. With ``num_envs > 1`` a task runs its chunk on the vector env with that many
 slots (:func:`stt_env.rollout.run_vector`; same records again).
@@ -50,7 +51,8 @@ def import_ray() -> Any:
 
 
 def _ray_chunk(task: RolloutTask, indices: Sequence[int]) -> list[EpisodeRecord]:
-    """One Ray task: :meth:`RolloutTask.run` on a contiguous chunk (the task sits in the object store)."""
+    """One Ray task: :meth:`RolloutTask.run` on a contiguous chunk (the task sits in the object
+    store)."""
     return task.run(indices)
 
 
@@ -94,7 +96,8 @@ def ensure_ray(workers: int) -> Any:
 
 
 def _probe(address: str, timeout: float = PROBE_TIMEOUT) -> None:
-    """``RayUnavailable`` unless a TCP connection to ``host:port`` of ``address`` opens in ``timeout`` s.
+    """``RayUnavailable`` unless a TCP connection to ``host:port`` of ``address`` opens in
+    ``timeout`` s.
 
     ``"auto"`` and addresses without a port are left to Ray.
     """
@@ -106,7 +109,8 @@ def _probe(address: str, timeout: float = PROBE_TIMEOUT) -> None:
         socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
     except OSError as exc:
         raise RayUnavailable(
-            f"cannot reach the Ray cluster at RAY_ADDRESS={address!r} ({exc.strerror or exc}); start it "
+            f"cannot reach the Ray cluster at RAY_ADDRESS={address!r} ({exc.strerror or exc}); "
+            "start it "
             f"(ray start --head) or unset RAY_ADDRESS for a local Ray"
         ) from None
 
@@ -120,7 +124,8 @@ class RayBackend:
     def run(
         self, task: RolloutTask, chunks: Sequence[Sequence[int]], progress: Any = None
     ) -> list[EpisodeRecord]:
-        """Records of every chunk, sorted by index; pending tasks are cancelled on an error or interrupt."""
+        """Records of every chunk, sorted by index; pending tasks are cancelled on an error or
+        interrupt."""
         ray = ensure_ray(self.workers)
         remote = ray.remote(num_cpus=1)(_ray_chunk)
         shared = ray.put(task)  # the arguments common to every task go to the object store once

@@ -257,7 +257,8 @@ def _move_wire_box(lines: list, lo: np.ndarray, hi: np.ndarray, ls: str | None =
 
 
 def save_episode_gif(frames: Sequence[np.ndarray], path: str | Path, fps: float = 25.0) -> Path:
-    """Write rendered frames to ``path``: ``.gif`` (PillowWriter) or ``.mp4`` (ffmpeg, where installed).
+    """Write rendered frames to ``path``: ``.gif`` (PillowWriter) or ``.mp4`` (ffmpeg, where
+    installed).
 
     Parameters
     ----------
@@ -289,7 +290,8 @@ def save_episode_gif(frames: Sequence[np.ndarray], path: str | Path, fps: float 
         arr = np.asarray(f)
         if arr.ndim != 3 or arr.shape[2] != 3 or arr.dtype != np.uint8 or arr.shape != shape:
             raise ValueError(
-                f"frame {i} has shape {arr.shape} and dtype {arr.dtype}; expected {shape} uint8 (H, W, 3) like frame 0"
+                f"frame {i} has shape {arr.shape} and dtype {arr.dtype}; expected {shape} uint8 "
+                "(H, W, 3) like frame 0"
             )
     if not (np.isfinite(fps) and fps > 0):
         raise ValueError(f"fps must be > 0, got {fps}")

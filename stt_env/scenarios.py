@@ -101,7 +101,8 @@ class AgentSpec:
         object.__setattr__(self, "spec", stl.clauses.as_spec(self.spec, self.name))
         if self.start.dim != self.target.dim:
             raise ValueError(
-                f"agent {self.name!r}: start is {self.start.dim}-D but target is {self.target.dim}-D"
+                f"agent {self.name!r}: start is {self.start.dim}-D but target is "
+                f"{self.target.dim}-D"
             )
 
 
@@ -133,13 +134,15 @@ class Obstacle:
         act = self.active
         if isinstance(act, (str, bytes, dict)) or not hasattr(act, "__len__") or len(act) != 2:
             raise ValueError(
-                f"Obstacle.active must be [t_on, t_off] (s; t_off null = never off), got {show(act)}"
+                "Obstacle.active must be [t_on, t_off] (s; t_off null = never off), got "
+                f"{show(act)}"
             )
         t_on = number(act[0], "Obstacle.active[0]")
         t_off = math.inf if act[1] is None else number(act[1], "Obstacle.active[1]", finite=False)
         if math.isnan(t_off) or not 0 <= t_on < t_off:
             raise ValueError(
-                f"Obstacle.active must be [t_on, t_off] with 0 <= t_on < t_off (s), got {show(list(act))}"
+                "Obstacle.active must be [t_on, t_off] with 0 <= t_on < t_off (s), got "
+                f"{show(list(act))}"
             )
         act = (t_on, t_off)
         object.__setattr__(self, "velocity", vel)
@@ -165,7 +168,8 @@ class Obstacle:
 
     def clearance(self, lo, hi, t0: float, t1: float) -> tuple[float, float, float] | None:
         """Smallest axis gap (m) between the fixed box ``[lo, hi]`` and this box while it is
-        active in [t0, t1]: ``(proven lower bound, value, time)``, or None when it is not active then."""
+        active in [t0, t1]: ``(proven lower bound, value, time)``, or None when it is not active
+        then."""
         win = self.window(t1, t0)
         if win is None:
             return None
@@ -238,7 +242,8 @@ class Scenario:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not NAME_PATTERN.fullmatch(self.name):
             raise ValueError(
-                f"Scenario.name must be 1-64 letters, digits, '_', '.' or '-' (not starting with '.' or '-'), "
+                "Scenario.name must be 1-64 letters, digits, '_', '.' or '-' (not starting with "
+                "'.' or '-'), "
                 f"got {show(self.name)}"
             )
         for fname in ("agents", "obstacles"):
@@ -255,11 +260,13 @@ class Scenario:
         n = self.dim
         if not isinstance(self.dynamics, str) or self.dynamics not in DYNAMICS_DIM:
             raise ValueError(
-                f"Scenario.dynamics must be one of {sorted(DYNAMICS_DIM)}, got {show(self.dynamics)}"
+                f"Scenario.dynamics must be one of {sorted(DYNAMICS_DIM)}, got "
+                f"{show(self.dynamics)}"
             )
         if n != DYNAMICS_DIM[self.dynamics]:
             raise ValueError(
-                f"Scenario.arena is {n}-D but dynamics {self.dynamics!r} needs {DYNAMICS_DIM[self.dynamics]}-D"
+                f"Scenario.arena is {n}-D but dynamics {self.dynamics!r} needs "
+                f"{DYNAMICS_DIM[self.dynamics]}-D"
             )
         if self.horizon <= 0:
             raise ValueError(f"Scenario.horizon must be > 0 s, got {self.horizon}")
@@ -276,8 +283,10 @@ class Scenario:
         steps, cap = (self.horizon + self.stay_time) / self.dt, max_steps()
         if steps > cap:
             raise ValueError(
-                f"Scenario has (horizon + stay_time) / dt = ({self.horizon:g} + {self.stay_time:g}) / {self.dt:g} "
-                f"= {steps:.3g} control steps, more than the cap of {cap}; lengthen dt, shorten the horizon, "
+                f"Scenario has (horizon + stay_time) / dt = ({self.horizon:g} + "
+                f"{self.stay_time:g}) / {self.dt:g} "
+                f"= {steps:.3g} control steps, more than the cap of {cap}; lengthen dt, shorten "
+                "the horizon, "
                 "or set STT_ENV_MAX_STEPS to allow more"
             )
         extent = max(
@@ -287,7 +296,8 @@ class Scenario:
         )
         if not extent <= _FLOAT32_MAX:
             raise ValueError(
-                f"Scenario.arena {self.arena} does not fit in float32 (observations): its coordinates and "
+                f"Scenario.arena {self.arena} does not fit in float32 (observations): its "
+                "coordinates and "
                 f"diagonal must be at most {_FLOAT32_MAX:.3g} m"
             )
         if not self.agents:
@@ -312,12 +322,14 @@ class Scenario:
                     )
                 if not free.contains_box(box):
                     raise ValueError(
-                        f"agent {a.name!r}: {which} box {box} is outside the arena shrunk by the radius "
+                        f"agent {a.name!r}: {which} box {box} is outside the arena shrunk by the "
+                        "radius "
                         f"r={r}: {free}"
                     )
                 if np.any(box.size < self.min_width):
                     raise ValueError(
-                        f"agent {a.name!r}: {which} box {box} is narrower than min_width={self.min_width}"
+                        f"agent {a.name!r}: {which} box {box} is narrower than "
+                        f"min_width={self.min_width}"
                     )
         for which in ("start", "target"):
             for j, a in enumerate(self.agents):
@@ -325,8 +337,10 @@ class Scenario:
                     gap = getattr(a, which).gap(getattr(b, which))
                     if gap < 2 * r or gap <= 0:
                         raise ValueError(
-                            f"{which} boxes of agents {a.name!r} and {b.name!r} are {gap:.6g} m apart; "
-                            f"they must be separated by more than 0 and at least 2r={2 * r} m along some axis"
+                            f"{which} boxes of agents {a.name!r} and {b.name!r} are {gap:.6g} m "
+                            "apart; "
+                            f"they must be separated by more than 0 and at least 2r={2 * r} m "
+                            "along some axis"
                         )
         stay_end = self.end_time
         for a in self.agents:
@@ -511,7 +525,8 @@ def save_scenario(scenario: Scenario, path: str | Path) -> None:
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read a scenario from a JSON file; ``ValueError`` naming the file and the key on malformed input."""
+    """Read a scenario from a JSON file; ``ValueError`` naming the file and the key on malformed
+    input."""
     data = read_json(path)
     try:
         return Scenario.from_dict(data)
@@ -588,7 +603,8 @@ def _replace(base: Scenario, overrides: dict) -> Scenario:
     return dataclasses.replace(base, **overrides) if overrides else base
 
 
-#: Paper Table 2 with robots 2 and 3 swapped into the assignment its own Table 3 tubes fit (docs/scenarios.md).
+#: Paper Table 2 with robots 2 and 3 swapped into the assignment its own Table 3 tubes fit
+#: (docs/scenarios.md).
 OMNI4_TASKS = (
     ("R1", ((4.5, 0.0), (5.0, 0.5)), ((0.0, 0.0), (0.5, 0.5))),
     ("R2", ((0.0, 2.5), (0.5, 3.0)), ((4.5, 0.0), (5.0, 0.5))),
@@ -646,7 +662,8 @@ def omni4_dynamic(agent_radius: float = 0.1, **overrides) -> Scenario:
 
 
 def omni4_rigid(agent_radius: float = 0.1, **overrides) -> Scenario:
-    """omni4 on pymunk rigid-body robots (``dynamics="rigid"``: force/torque inputs, random mass)."""
+    """omni4 on pymunk rigid-body robots (``dynamics="rigid"``: force/torque inputs, random
+    mass)."""
     return omni4(agent_radius, **{"name": "omni4_rigid", "dynamics": "rigid", **overrides})
 
 

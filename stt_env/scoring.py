@@ -56,12 +56,15 @@ TARGET_BONUS = 10.0  # at t = t_c, when the centre is in the target box
 INFO_FIELDS = {
     "t": "time after the step (s)",
     "in_tube": "centre strictly inside its tube at t (bool)",
-    "tube_margin": "signed distance (m) from the centre to its tube's boundary, > 0 inside (largest axis)",
+    "tube_margin": "signed distance (m) from the centre to its tube's boundary, > 0 inside "
+    "(largest axis)",
     "tube_violation": "not in_tube (bool)",
     "in_target": "centre in its target box (bool)",
     "reached": "in_target at some step so far (bool)",
-    "reach_time": "first time in the target (s); inf until reached (not NaN, so equal infos compare equal)",
-    "contact": "contact code of the step: 0 none, 1 wall, 2 floor, 3 unsafe box, 4 agent (highest wins)",
+    "reach_time": "first time in the target (s); inf until reached (not NaN, so equal infos "
+    "compare equal)",
+    "contact": "contact code of the step: 0 none, 1 wall, 2 floor, 3 unsafe box, 4 agent (highest "
+    "wins)",
     "contact_with": "index of the agent or box of `contact`; -1 otherwise",
     "unsafe": "within r of an active unsafe box (by more than 1e-9 m), or touching one (bool)",
     "min_separation": "distance to the nearest other agent minus 2r (m); inf for one agent",
@@ -76,10 +79,13 @@ INFO_FIELDS = {
     "unsafe_steps": "unsafe steps so far this episode",
     "episode_min_separation": "smallest min_separation so far this episode (m)",
     "episode_effort": "sum of effort so far this episode",
-    "tras_satisfied": "T-RAS verdict so far: in the target at t_c and after, never unsafe, no agent contact (bool)",
-    "spec_satisfied": "STL verdict so far (stt_env.stl.monitor): the T-RAS part and every spec clause on the "
+    "tras_satisfied": "T-RAS verdict so far: in the target at t_c and after, never unsafe, no "
+    "agent contact (bool)",
+    "spec_satisfied": "STL verdict so far (stt_env.stl.monitor): the T-RAS part and every spec "
+    "clause on the "
     "samples seen, never unsafe, no agent contact (bool; equals tras_satisfied without a spec)",
-    "spec_robustness": "STL space robustness so far (m) of the T-RAS part and the spec clauses; -inf before t_c",
+    "spec_robustness": "STL space robustness so far (m) of the T-RAS part and the spec clauses; "
+    "-inf before t_c",
     "steps": "steps taken this episode",
 }
 
@@ -352,7 +358,8 @@ _NO_TRAS = (np.zeros((0, 0, 0)), 0.0, 0.0)
 
 
 def _blocks(S: int, M: int, K: int) -> tuple:
-    """Fresh output arrays of :func:`stt_env.kernels.scoring.score_envs` for S envs, M agents, K boxes."""
+    """Fresh output arrays of :func:`stt_env.kernels.scoring.score_envs` for S envs, M agents, K
+    boxes."""
     return (
         np.empty((len(FLOAT_ROWS), S, M)),
         np.empty((len(INT_ROWS), S, M), np.int64),

@@ -114,7 +114,8 @@ class ShieldWrapper(BaseParallelWrapper):
             a = np.asarray(action, dtype=float)
             if a.shape != shape or not np.isfinite(a).all():
                 raise ValueError(
-                    f"action of agent {agent!r} must be a finite array of shape {shape}, got {action!r}"
+                    f"action of agent {agent!r} must be a finite array of shape {shape}, got "
+                    f"{action!r}"
                 )
             raw[agent] = a
         self._pending.actions = raw
@@ -144,7 +145,8 @@ class ShieldWrapper(BaseParallelWrapper):
 
 
 class VectorShieldWrapper:
-    """The tube shield on the actions sent to an :class:`~stt_env.vector.STTVectorEnv` (see the module).
+    """The tube shield on the actions sent to an :class:`~stt_env.vector.STTVectorEnv` (see the
+    module).
 
     Parameters are those of :class:`ShieldWrapper`; ``venv`` must autoreset (the default).
     """

@@ -35,7 +35,8 @@ Sampled data. The STT law is continuous-time; the environment holds an action fo
 position layer is therefore at least ``min_layer`` metres wide: by default the distance an
 agent can cover in one step relative to its tube face (``"auto"``: dt times the largest
 output speed the action bounds allow plus the disturbance bound plus the tube's own slope;
-second-order models: dt times the observed speed plus that), so an agent whose weight was positive at
+second-order models: dt times the observed speed plus that), so an agent whose weight was positive
+at
 the start of a step is still inside its tube at its end. Where the tube is narrower than
 that the shield is the STT law.
 """
@@ -89,15 +90,18 @@ SHIELD_SETTINGS: Mapping[str, tuple[Any, str]] = {
     ),
     "funnel_layer": (
         0.3,
-        "second order: pure-STT layer of the velocity funnel, |v - r_2| >= (1 - funnel_layer) gamma_2",
+        "second order: pure-STT layer of the velocity funnel, |v - r_2| >= (1 - funnel_layer) "
+        "gamma_2",
     ),
     "funnel_blend": (
         0.3,
-        "second order: transition of the funnel weight, fraction > 0; funnel_layer + funnel_blend <= 1",
+        "second order: transition of the funnel weight, fraction > 0; funnel_layer + funnel_blend "
+        "<= 1",
     ),
     "braking": (
         0.5,
-        "second order: the position layer also holds the braking distance v_rel^2 / (2 braking u_max), braking in (0, 1]",
+        "second order: the position layer also holds the braking distance v_rel^2 / (2 braking "
+        "u_max), braking in (0, 1]",
     ),
     "tol": (
         1e-6,
@@ -215,7 +219,8 @@ def _check_settings(settings: Mapping[str, Any]) -> dict[str, Any]:
             )
     if not 0 < out["braking"] <= 1:
         raise ValueError(
-            f"shield: braking must be in (0, 1] (a fraction of the acceleration bound), got {out['braking']!r}"
+            "shield: braking must be in (0, 1] (a fraction of the acceleration bound), got "
+            f"{out['braking']!r}"
         )
     if not out["heading_limit"] > 0:
         raise ValueError(f"shield: heading_limit must be > 0 rad, got {out['heading_limit']!r}")
@@ -321,7 +326,8 @@ class Shield:
             tmax = np.array([gains[n]["theta_max"] for n in self._names])
             if np.any(self.settings["heading_limit"] >= tmax):
                 raise ValueError(
-                    f"shield: heading_limit={self.settings['heading_limit']!r} must be below the STT "
+                    f"shield: heading_limit={self.settings['heading_limit']!r} must be below the "
+                    "STT "
                     f"heading tube half-width theta_max={float(tmax.min())!r}"
                 )
         if self._stages.velocity_funnel:

@@ -110,7 +110,8 @@ def funnel_start(
     mu: np.ndarray,
     t: np.ndarray,
 ) -> np.ndarray:
-    """The funnel's p fixed at first sight (time ``t``): ``gamma(t) = max(p_ratio |err|, p_min)``."""
+    """The funnel's p fixed at first sight (time ``t``): ``gamma(t) = max(p_ratio |err|,
+    p_min)``."""
     need = np.maximum(p_ratio * np.abs(err), p_min)
     return q + (need - q) / np.exp(-mu * t)
 

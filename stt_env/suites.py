@@ -53,7 +53,8 @@ FORMAT = "stt_env.suite/1"
 FROZEN = {
     "standard-v0": "384fc53fcd826f1a60a68106f6f610016047b0e104f3c3986fedbbf6ed739edf",
     "rigid-v0": "41081db27ea0a95450808b791ad829e7e6d7a3788e733be4a2b24511d1945c0d",
-    "stl-v0": "fbf5c402398ee9ddf779b8d134bf6f6c65ffff48e060d885f81a1bb2feeeb88f",  # STL tasks (docs/stl.md)
+    # STL tasks (docs/stl.md)
+    "stl-v0": "fbf5c402398ee9ddf779b8d134bf6f6c65ffff48e060d885f81a1bb2feeeb88f",
 }
 
 #: Environment options a suite entry may carry.
@@ -91,7 +92,8 @@ class SuiteEntry:
     tubes_path: Path
 
     def tubes(self, check: bool = True) -> TubeSet:
-        """The shipped tubes; with ``check``, ``ValueError`` unless they match the digest and verify."""
+        """The shipped tubes; with ``check``, ``ValueError`` unless they match the digest and
+        verify."""
         tubes = TubeSet.from_json(self.tubes_path)
         if check:
             if tubes.scenario_digest != self.scenario.digest():
@@ -102,7 +104,8 @@ class SuiteEntry:
             report = verify(self.scenario, tubes)
             if not report.ok:
                 raise ValueError(
-                    f"shipped tubes {self.tubes_path} fail verification: {report.summary().splitlines()[0]}"
+                    f"shipped tubes {self.tubes_path} fail verification: "
+                    f"{report.summary().splitlines()[0]}"
                 )
         return tubes
 
@@ -155,7 +158,8 @@ def _load(directory: Path, frozen: str | None) -> Suite:
     digest = suite_digest(directory)
     if frozen is not None and digest != frozen:
         raise ValueError(
-            f"suite {data['name']!r} files changed (sha256 {digest[:12]}... != frozen {frozen[:12]}...): "
+            f"suite {data['name']!r} files changed (sha256 {digest[:12]}... != frozen "
+            f"{frozen[:12]}...): "
             f"a changed suite needs a new version name"
         )
     entries, seen = [], set()
@@ -243,8 +247,10 @@ def synthesize_suite(
         tubes.to_json(e.tubes_path)
         c = tubes.certificate
         progress(
-            f"{e.scenario.name}: {len(e.scenario.agents)} agents, {time.perf_counter() - t0:.1f} s, "
-            f"margin {c['margin']:.4f} m, templates {sorted(set(map(tuple, c.get('templates', {}).values())))}"
+            f"{e.scenario.name}: {len(e.scenario.agents)} agents, {time.perf_counter() - t0:.1f} "
+            "s, "
+            f"margin {c['margin']:.4f} m, templates "
+            f"{sorted(set(map(tuple, c.get('templates', {}).values())))}"
         )
 
 

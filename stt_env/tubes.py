@@ -49,7 +49,8 @@ class Tube:
         upper = np.array(self.upper, dtype=float, ndmin=2)
         if lower.ndim != 2 or lower.shape != upper.shape:
             raise ValueError(
-                f"Tube lower and upper must both have shape (dim, degree+1); got {lower.shape} and {upper.shape}"
+                f"Tube lower and upper must both have shape (dim, degree+1); got {lower.shape} and "
+                f"{upper.shape}"
             )
         bernstein.check_degree(lower.shape[1] - 1, "Tube degree")
         if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))):
@@ -79,7 +80,8 @@ class Tube:
         rows = [list(map(float, r)) for r in lower] + [list(map(float, r)) for r in upper]
         if len(lower) != len(upper) or not lower:
             raise ValueError(
-                f"need one lower and one upper list per dimension, got {len(lower)} and {len(upper)}"
+                f"need one lower and one upper list per dimension, got {len(lower)} and "
+                f"{len(upper)}"
             )
         n = bernstein.check_degree(max(len(r) for r in rows) - 1, "Tube degree")
         scale = float(horizon) ** np.arange(n + 1)  # t^k = (T s)^k
@@ -89,7 +91,8 @@ class Tube:
         return cls(b[:dim], b[dim:], horizon)
 
     def to_power_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
-        """Power coefficients in t (lowest first) of the lower and upper boundaries, each (dim, n+1)."""
+        """Power coefficients in t (lowest first) of the lower and upper boundaries, each (dim,
+        n+1)."""
         scale = self.horizon ** -np.arange(self.degree + 1, dtype=float)
         power = bernstein.bernstein_to_power(self._bern)
         return power[0] * scale, power[1] * scale
@@ -107,7 +110,8 @@ class Tube:
 
     # -- evaluation -------------------------------------------------------------------
     def bounds(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
-        """``(gamma_L(t), gamma_U(t))``: shape (dim,) each for scalar t, (len(t), dim) for an array."""
+        """``(gamma_L(t), gamma_U(t))``: shape (dim,) each for scalar t, (len(t), dim) for an
+        array."""
         v = _evaluate(self._bern, np.asarray(t, dtype=float) / self.horizon)
         return v[..., 0, :], v[..., 1, :]
 
@@ -304,7 +308,8 @@ class TubeSet(Mapping[str, Tube]):
     def bounds_grid(
         self, t: np.ndarray, rows: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds of the selected tubes (m,) at each of the times ``t`` (B,) (s): lower, upper (B, m, dim).
+        """Bounds of the selected tubes (m,) at each of the times ``t`` (B,) (s): lower, upper (B,
+        m, dim).
 
         Held outside [0, t_c] like :meth:`bounds`; row (b, j) equals ``bounds(t[b], rows)[.][j]``.
         """
@@ -428,7 +433,8 @@ class TubeSet(Mapping[str, Tube]):
 
 
 def _evaluate(coeffs: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Polynomials ``coeffs`` (..., n+1) at ``s`` (scalar or (N,)): shape s.shape + coeffs.shape[:-1]."""
+    """Polynomials ``coeffs`` (..., n+1) at ``s`` (scalar or (N,)): shape s.shape +
+    coeffs.shape[:-1]."""
     s = np.asarray(s, dtype=float)
     return bernstein.values(coeffs, s.reshape(s.shape + (1,) * (coeffs.ndim - 1)))
 

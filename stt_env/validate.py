@@ -30,7 +30,8 @@ __all__ = [
 
 
 def show(value: Any) -> str:
-    """``value`` as JSON where possible (``null``, ``"12"``, ``[1, 2]``), shortened to 80 characters."""
+    """``value`` as JSON where possible (``null``, ``"12"``, ``[1, 2]``), shortened to 80
+    characters."""
     try:
         text = json.dumps(value)
     except (TypeError, ValueError, RecursionError):
@@ -107,7 +108,8 @@ def _no_constant(name: str) -> None:
 
 
 def loads_json(text: str, where: str) -> Any:
-    """Strict JSON: duplicate keys, NaN/Infinity and excessive nesting are ``ValueError`` naming ``where``."""
+    """Strict JSON: duplicate keys, NaN/Infinity and excessive nesting are ``ValueError`` naming
+    ``where``."""
     try:
         return json.loads(text, object_pairs_hook=_no_duplicates, parse_constant=_no_constant)
     except json.JSONDecodeError as exc:

@@ -79,7 +79,10 @@ class Violation:
         what = {"obstacle": f" obstacle {self.obstacle}", "collision": ""}.get(self.kind, "")
         dim = "" if self.dim is None else f" dim {self.dim}"
         side = f" {self.side}" if self.side else ""
-        return f"{self.kind:<9} {'/'.join(self.agents):<8}{what}{dim}{side} at t={self.time:.4f} s by {self.amount:.6g} m"
+        return (
+            f"{self.kind:<9} {'/'.join(self.agents):<8}{what}{dim}{side} at t={self.time:.4f} "
+            f"s by {self.amount:.6g} m"
+        )
 
 
 @dataclass(frozen=True)
@@ -147,9 +150,12 @@ class VerificationReport:
     def summary(self) -> str:
         """A human-readable multi-line summary."""
         head = (
-            f"{'OK' if self.ok else 'FAILED'}: {self.checked} conditions, margin {self.margin:+.6g} m "
-            f"(worst: {self.worst.kind} {'/'.join(self.worst.agents)} at t={self.worst.time:.4f} s), "
-            f"clearance {self.clearance:+.6g} m, {len(self.violations)} violation(s), tol {self.tol:g} m"
+            f"{'OK' if self.ok else 'FAILED'}: {self.checked} conditions, margin "
+            f"{self.margin:+.6g} m "
+            f"(worst: {self.worst.kind} {'/'.join(self.worst.agents)} at t={self.worst.time:.4f} "
+            "s), "
+            f"clearance {self.clearance:+.6g} m, {len(self.violations)} violation(s), tol "
+            f"{self.tol:g} m"
         )
         return "\n".join([head] + [f"  {v}" for v in self.violations])
 

@@ -1,4 +1,5 @@
-"""Shared helpers for the environment tests: a straight-line tube source independent of synthesis."""
+"""Shared helpers for the environment tests: a straight-line tube source independent of
+synthesis."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ from stt_env.tubes import Tube, TubeSet
 
 
 def straight_tubes(scenario: Scenario, half_width: float = 0.4) -> TubeSet:
-    """Per agent a linear tube from its start-box centre to its target-box centre, +-half_width (m)."""
+    """Per agent a linear tube from its start-box centre to its target-box centre, +-half_width
+    (m)."""
     T = scenario.horizon
     tubes = {}
     for a in scenario.agents:
@@ -22,7 +24,8 @@ def straight_tubes(scenario: Scenario, half_width: float = 0.4) -> TubeSet:
 
 
 def tracking_actions(env, obs: dict, gain: float = 3.0) -> dict:
-    """A simple proportional policy driving each agent to its tube centre (omni: world -> body frame)."""
+    """A simple proportional policy driving each agent to its tube centre (omni: world -> body
+    frame)."""
     lay = env.observation_layout()
     out = {}
     for j, name in enumerate(env.agents):

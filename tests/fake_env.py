@@ -108,7 +108,8 @@ class FakeEnv:
             u = np.asarray(actions[a], dtype=float)
             if u.shape != self._action_space.shape or not np.all(np.isfinite(u)):
                 raise ValueError(
-                    f"action for {a!r} must be finite with shape {self._action_space.shape}, got {u!r}"
+                    f"action for {a!r} must be finite with shape {self._action_space.shape}, got "
+                    f"{u!r}"
                 )
             u = np.clip(u, self._action_space.low, self._action_space.high)
             w = self.rng.uniform(-sc.disturbance, sc.disturbance, sc.dim)

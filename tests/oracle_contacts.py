@@ -85,7 +85,8 @@ def _out_of_boxes(geom, p, v, boxes, code, partner, deepest):
 
 
 def _apart(geom, p, v, boxes, code, partner, deepest):
-    """Push overlapping agents apart, all pairs at once (each pair once, i < j, in a fixed order)."""
+    """Push overlapping agents apart, all pairs at once (each pair once, i < j, in a fixed
+    order)."""
     pairs = geom.agent_pairs
     if not pairs.size:
         return p, v

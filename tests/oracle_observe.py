@@ -11,7 +11,8 @@ from stt_env.geometry import last_axis_clip
 
 
 def observe(self, env_ids=None) -> np.ndarray:
-    """Observations of envs ``env_ids`` (default all): float32 (n, M, obs_dim), clipped to the space."""
+    """Observations of envs ``env_ids`` (default all): float32 (n, M, obs_dim), clipped to the
+    space."""
     ids = slice(None) if env_ids is None else np.asarray(env_ids, dtype=int).reshape(-1)
     lay = self.layout
     n, M = (self.num_envs if env_ids is None else ids.size), self.n_agents

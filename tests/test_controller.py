@@ -295,7 +295,8 @@ def _episode(name, seed, stay_time=0.0, **options):
         steps += 1
         for a, i in info.items():
             assert i["in_tube"], (
-                f"{name} seed {seed}: {a} left its tube at t={i['t']:.2f} s (margin {i['tube_margin']:.3g})"
+                f"{name} seed {seed}: {a} left its tube at t={i['t']:.2f} s (margin "
+                f"{i['tube_margin']:.3g})"
             )
             assert i["contact"] == 0 and not i["unsafe"], (
                 a,
@@ -334,7 +335,8 @@ def test_env_omni_smooth_disturbance():
 
 @pytest.mark.parametrize("dynamics", ["omni", "drone"])
 def test_env_random_scenario(dynamics, tmp_path, monkeypatch):
-    # tubes synthesised by an explicit call (cached under a temporary STT_ENV_CACHE), handed to the env
+    # tubes synthesised by an explicit call (cached under a temporary STT_ENV_CACHE), handed to the
+    # env
     from stt_env.scenarios import random_scenario
 
     monkeypatch.setenv("STT_ENV_CACHE", str(tmp_path))
@@ -362,5 +364,6 @@ def test_failed_reset_leaves_the_controller_as_it_was():
 
 
 def test_env_drone_stays_in_its_target_after_t_c():
-    # drone tubes end at rest, so a drone can hold the final tube box after t_c (the "stay" of T-RAS)
+    # drone tubes end at rest, so a drone can hold the final tube box after t_c (the "stay" of
+    # T-RAS)
     _episode("drone4", 0, stay_time=2.0)

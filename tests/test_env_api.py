@@ -56,7 +56,8 @@ def test_max_cycles():
 
 
 def test_render_rgb_array():
-    # render_test drives the AEC API; it checks rgb_array frames are (H, W, 3) uint8 and human returns None
+    # render_test drives the AEC API; it checks rgb_array frames are (H, W, 3) uint8 and human
+    # returns None
     render_test(functools.partial(stt_env.env, "omni4", max_cycles=20, render_size=(120, 120)))
 
 

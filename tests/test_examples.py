@@ -81,7 +81,8 @@ def test_examples_have_a_usage_docstring(script):
 
 
 def test_rl_examples_are_run_by_the_rl_suite_only():
-    """The RL recipes need the 'rl' extra: tests/test_rl_recipes.py runs them (make test-rl), skipping without it."""
+    """The RL recipes need the 'rl' extra: tests/test_rl_recipes.py runs them (make test-rl),
+    skipping without it."""
     recipes = sorted(p.name for p in (ROOT / "examples").glob("rl_*.py"))
     assert recipes == ["rl_rllib.py", "rl_sb3.py", "rl_torchrl.py"]
     suite = (ROOT / "tests" / "test_rl_recipes.py").read_text()

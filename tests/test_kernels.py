@@ -26,7 +26,8 @@ from stt_env.stl.monitor import SpecMonitor
 
 
 def crowded_states(sc, S, seed):
-    """(S, M, dim) centres: half spread over the arena (beyond it by 2r), half bunched near a box."""
+    """(S, M, dim) centres: half spread over the arena (beyond it by 2r), half bunched near a
+    box."""
     rng = np.random.default_rng(seed)
     M, d, r = len(sc.agents), sc.dim, sc.agent_radius
     lo, hi = sc.arena.lo_array - 2 * r, sc.arena.hi_array + 2 * r

@@ -34,7 +34,8 @@ def _random_weights(features: int, dim: int, scenario: str = "omni4", seed: int 
 
 
 def _rollout_obs(scenario: str, steps: int = 40, num_envs: int = 3):
-    """Observations of a vector env driven by random actions (the features' bounds must hold anywhere)."""
+    """Observations of a vector env driven by random actions (the features' bounds must hold
+    anywhere)."""
     venv = stt_env.vector_env(scenario, num_envs=num_envs, seed=5)
     obs, _ = venv.reset()
     rng = np.random.default_rng(0)

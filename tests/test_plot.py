@@ -31,7 +31,10 @@ def _centre_paths(tubes, n=51):
 
 
 def test_importing_plot_does_not_import_matplotlib():
-    code = "import sys, stt_env, stt_env.plot; assert 'matplotlib' not in sys.modules, 'matplotlib imported'"
+    code = (
+        "import sys, stt_env, stt_env.plot; assert 'matplotlib' not in sys.modules, "
+        "'matplotlib imported'"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
 
 

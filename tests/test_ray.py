@@ -154,15 +154,18 @@ def test_num_envs_with_env_fn_is_refused(cluster):
 
 
 def test_plain_script_without_main_guard_starts_its_own_ray(tmp_path):
-    """No ``if __name__ == "__main__":``, a policy class defined in the script, Ray not initialised."""
+    """No ``if __name__ == "__main__":``, a policy class defined in the script, Ray not
+    initialised."""
     script = tmp_path / "plain_ray.py"
     script.write_text(
         "import numpy as np, ray, stt_env\n"
         "class Still:\n"
         "    def reset(self, env): self.names = env.possible_agents\n"
         "    def act(self, obs): return {a: np.zeros(3, np.float32) for a in obs}\n"
-        "r = stt_env.evaluate(Still(), 'omni4', episodes=3, workers=2, backend='ray', max_cycles=5)\n"
-        "print('records', [x.index for x in r.records], r.summary['errors'], ray.cluster_resources()['CPU'])\n"
+        "r = stt_env.evaluate(Still(), 'omni4', episodes=3, workers=2, backend='ray', "
+        "max_cycles=5)\n"
+        "print('records', [x.index for x in r.records], r.summary['errors'], "
+        "ray.cluster_resources()['CPU'])\n"
     )
     out = subprocess.run(
         [sys.executable, str(script)], capture_output=True, text=True, timeout=300, cwd=tmp_path
@@ -183,7 +186,8 @@ def test_a_policy_from_a_module_on_the_callers_path_imports_in_the_tasks(tmp_pat
     code = (
         "import sys; sys.path.insert(0, 'lib')\n"
         "import stt_env, my_still\n"
-        "r = stt_env.evaluate(my_still.Still(), 'omni4', episodes=2, workers=1, backend='ray', max_cycles=3)\n"
+        "r = stt_env.evaluate(my_still.Still(), 'omni4', episodes=2, workers=1, backend='ray', "
+        "max_cycles=3)\n"
         "print('errors', r.summary['errors'], [x.steps for x in r.records])\n"
     )
     out = subprocess.run(

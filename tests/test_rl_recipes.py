@@ -59,7 +59,8 @@ def sent_actions(monkeypatch):
 
 
 def assert_in_action_box(sent: list[np.ndarray], scenario: str = "omni4") -> int:
-    """All sent actions inside the scenario's action box; returns how many step() calls sent them."""
+    """All sent actions inside the scenario's action box; returns how many step() calls sent
+    them."""
     assert sent, "no action reached the env"
     box = stt_env.parallel_env(scenario).action_space(
         stt_env.parallel_env(scenario).possible_agents[0]
@@ -128,7 +129,8 @@ def test_sb3_ppo_on_the_vector_env_keeps_each_episode_verdict(sb3, sent_actions,
 
 
 def test_sb3_ppo_through_supersuit_runs_with_the_info_contract(sb3, sent_actions, capsys):
-    """The issue's crash path (KeyError 'r' from an info "episode" key): SuperSuit + SB3 PPO + VecMonitor."""
+    """The issue's crash path (KeyError 'r' from an info "episode" key): SuperSuit + SB3 PPO +
+    VecMonitor."""
     pytest.importorskip("supersuit")
     out = sb3.main(["--path", "supersuit", "--steps", "4096", "--num-envs", "2"])
     assert "via supersuit" in capsys.readouterr().out

@@ -1,4 +1,5 @@
-"""The setup of the RL recipes agrees with itself: the rl extra, make test-rl and the core's requirements.
+"""The setup of the RL recipes agrees with itself: the rl extra, make test-rl and the core's
+requirements.
 
 Light (no RL library needed): ``make test-rl`` installs its pinned torch before the extra, so the
 extra's torch bound must accept that build and no newer one, and ray[rllib]'s gymnasium pin must

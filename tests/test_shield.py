@@ -150,7 +150,8 @@ def test_weights_in_the_env_deep_inside_and_at_the_face():
 
 @pytest.mark.parametrize("name", ["omni4", "drone4"])
 def test_shielded_random_stays_in_tube_and_reaches(name):
-    # drone4 seed 7: D3 left its tube by 0.3 mm at t = 0.4 s before the layer held the braking distance
+    # drone4 seed 7: D3 left its tube by 0.3 mm at t = 0.4 s before the layer held the braking
+    # distance
     for seed in [0, 1, 2, 3, 4] + ([7] if name == "drone4" else []):
         rec, sh = episode(name, stt_env.evaluation.resolve_policy("random")(), seed)
         assert rec.error is None and rec.out_of_tube_step_share == 0.0 and rec.tras_success, (
@@ -261,7 +262,8 @@ def test_cli_compare_takes_a_shielded_policy(capsys, tmp_path):
     assert "| shield:go_to_goal | 100% |" in row and "| 0.0% |" in row
 
 
-# -- the env wrapper ----------------------------------------------------------------------------------
+# -- the env wrapper
+# ----------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", ["omni4", "drone4"])
 def test_wrapper_passes_the_parallel_api_test(name):
     parallel_api_test(ShieldWrapper(stt_env.parallel_env(name, max_cycles=30)), num_cycles=40)

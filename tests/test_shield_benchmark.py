@@ -1,4 +1,5 @@
-"""benchmarks/shield.py: the shield table on the vector env, built-ins and suite entries, JSON + markdown."""
+"""benchmarks/shield.py: the shield table on the vector env, built-ins and suite entries, JSON +
+markdown."""
 
 from __future__ import annotations
 

@@ -193,7 +193,8 @@ def _moving_tube(x0: float, v: float, T: float = 10.0, y=(0.2, 0.8), w: float = 
     return Tube(np.array(lower), np.array(upper), T)
 
 
-# the tube [0.5 t, 0.5 t + 0.4] is inside [2, 3] for t in [4, 5.2], clear of it (by r = 0.1) before 3.4
+# the tube [0.5 t, 0.5 t + 0.4] is inside [2, 3] for t in [4, 5.2], clear of it (by r = 0.1) before
+# 3.4
 TUBE = _moving_tube(0.0, 0.5)
 BOX = Box((2.0, 0.0), (3.0, 1.0))
 R = 0.1

@@ -107,7 +107,8 @@ def test_figure_of_tubes_and_clause_windows(tmp_path):
 
 @pytest.mark.parametrize("entry", ["key_door2", "stepping_stones2"])
 def test_the_shield_works_on_stl_tubes_unchanged(entry):
-    """go-to-goal breaks these specs alone; shielded by the STT law on the STL tubes it meets them."""
+    """go-to-goal breaks these specs alone; shielded by the STT law on the STL tubes it meets
+    them."""
     e = SUITE.entry(entry)
     tubes = e.tubes(check=False)
     for policy, expect in (("go_to_goal", False), ("shield:go_to_goal", True)):

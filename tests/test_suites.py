@@ -1,4 +1,5 @@
-"""Benchmark suites (stt_env.suites) and the leaderboard (stt_env.leaderboard, `stt-env benchmark`)."""
+"""Benchmark suites (stt_env.suites) and the leaderboard (stt_env.leaderboard, `stt-env
+benchmark`)."""
 
 from __future__ import annotations
 

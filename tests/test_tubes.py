@@ -206,7 +206,8 @@ def _bad(mutate):
             r"tubes\['a2'\] is missing key\(s\) \['upper'\]",
         ),
         (_bad(lambda d: d["tubes"].update(a0=3)), r"tubes\['a0'\] must be an object"),
-        # as strict as scenario JSON (issue 21 item 19): no strings or bools for numbers, no unknown keys
+        # as strict as scenario JSON (issue 21 item 19): no strings or bools for numbers, no unknown
+        # keys
         (
             _bad(lambda d: d["tubes"]["a0"].update(horizon="10")),
             r"tubes\['a0'\]\.horizon must be a number",

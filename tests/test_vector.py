@@ -1,4 +1,5 @@
-"""The vector env: the seeding contract with parallel_env, autoreset, bad input, copies, the Gymnasium view."""
+"""The vector env: the seeding contract with parallel_env, autoreset, bad input, copies, the
+Gymnasium view."""
 
 from __future__ import annotations
 
@@ -35,7 +36,8 @@ def crowding_actions(venv, rng):
 
 @pytest.mark.parametrize("name", BUILTINS)
 def test_sub_env_b_seeded_k_is_parallel_env_seeded_k_plus_b(name):
-    """Observations, rewards, infos and contacts agree exactly over a whole episode and into the next."""
+    """Observations, rewards, infos and contacts agree exactly over a whole episode and into the
+    next."""
     B, k = 3, 11
     venv = stt_env.vector_env(name, B)
     obs, infos = venv.reset(seed=k)

@@ -400,7 +400,8 @@ def test_report_margins_per_kind_and_clearance():
     assert set(rep.margins) == {"start", "target", "arena", "width", "obstacle", "collision"}
     assert rep.margin == min(rep.margins.values())
     assert rep.clearance == min(rep.margins["obstacle"], rep.margins["collision"])
-    # every per-kind margin is the smallest slack of a condition of that kind: a violated kind is negative
+    # every per-kind margin is the smallest slack of a condition of that kind: a violated kind is
+    # negative
     kinds = {v.kind for v in rep.violations}
     assert all(rep.margins[k] < 0 for k in kinds)
     assert all(rep.margins[k] >= -rep.tol for k in set(rep.margins) - kinds)

@@ -42,7 +42,8 @@ def add(sub) -> None:
     p.add_argument(
         "--progress",
         action="store_true",
-        help="print solver progress (milp: per agent its template, lazy rounds and the best margin)",
+        help="print solver progress (milp: per agent its template, lazy rounds and the best "
+        "margin)",
     )
     p.set_defaults(run=run)
 

@@ -61,7 +61,8 @@ CONTACT_TOLERANCE = 1e-9
 
 
 def contact_label(code: int, partner: int, names) -> str | None:
-    """A readable label: None, ``"wall"``, ``"floor"``, ``"obstacle:<k>"`` or the other agent's name."""
+    """A readable label: None, ``"wall"``, ``"floor"``, ``"obstacle:<k>"`` or the other agent's
+    name."""
     code = int(code)
     if code == OBSTACLE:
         return f"obstacle:{int(partner)}"
@@ -117,7 +118,8 @@ class ArenaGeometry:
         )
 
     def boxes_at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Corners (S or 1, K, dim) and activity (S, K) of the unsafe boxes at per-env times ``t`` (S,)."""
+        """Corners (S or 1, K, dim) and activity (S, K) of the unsafe boxes at per-env times ``t``
+        (S,)."""
         t = np.asarray(t, dtype=float)
         active = (self.box_on <= t[:, None]) & (t[:, None] <= self.box_off)
         if self.any_moving:

@@ -96,7 +96,8 @@ class Disturbance:
                 self._max_cursor = CHUNK
 
     def sample(self, t: np.ndarray) -> np.ndarray:
-        """w at per-env times ``t`` (B,) (s): shape ``(B, M, k)``, components in ``[-bound, bound]``."""
+        """w at per-env times ``t`` (B,) (s): shape ``(B, M, k)``, components in ``[-bound,
+        bound]``."""
         if self.nominal:
             return self._zero
         if self.kind == "random":
@@ -121,5 +122,6 @@ class Disturbance:
 def make_disturbance(
     kind: str, bound: float, num_envs: int, n_agents: int, components: int
 ) -> Disturbance:
-    """A :class:`Disturbance` of ``kind`` for ``num_envs`` envs of ``n_agents`` agents with ``components`` each."""
+    """A :class:`Disturbance` of ``kind`` for ``num_envs`` envs of ``n_agents`` agents with
+    ``components`` each."""
     return Disturbance(kind, bound, (num_envs, n_agents, components))

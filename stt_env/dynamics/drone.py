@@ -70,7 +70,8 @@ class DroneDynamics:
     def reset(
         self, env_ids: np.ndarray, positions: np.ndarray, velocities: np.ndarray | None = None
     ) -> None:
-        """Place the drones of envs ``env_ids`` (n,) at ``positions`` (n, M, 3), ``velocities`` (default 0)."""
+        """Place the drones of envs ``env_ids`` (n,) at ``positions`` (n, M, 3), ``velocities``
+        (default 0)."""
         env_ids = np.asarray(env_ids, dtype=int).reshape(-1)
         shape = (env_ids.size, self.n_agents, 3)
         p = np.asarray(positions, dtype=float).reshape(shape)
@@ -95,13 +96,16 @@ class DroneDynamics:
     def step(
         self, action: np.ndarray, w: np.ndarray, t: np.ndarray, dt: float
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Advance every env by ``dt`` (s) from its time ``t`` (B,) with ``action`` (B, M, 3), ``w`` (B, M, 6).
+        """Advance every env by ``dt`` (s) from its time ``t`` (B,) with ``action`` (B, M, 3), ``w``
+        (B, M, 6).
 
-        Returns the step's contact codes and partners, each (B, M) (see :mod:`stt_env.dynamics.contacts`).
+        Returns the step's contact codes and partners, each (B, M) (see
+        :mod:`stt_env.dynamics.contacts`).
         """
         if not self._ready.all():
             raise RuntimeError(
-                f"DroneDynamics.step called before reset() of env(s) {np.flatnonzero(~self._ready).tolist()}"
+                "DroneDynamics.step called before reset() of env(s) "
+                f"{np.flatnonzero(~self._ready).tolist()}"
             )
         B, M = self.num_envs, self.n_agents
         code = np.zeros((B, M), dtype=np.int8)

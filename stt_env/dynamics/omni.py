@@ -98,7 +98,8 @@ class OmniDynamics:
 
     # -- pymunk broadphase ------------------------------------------------------------
     def _build_space(self) -> None:
-        """One Space with all B arenas on a grid; robots as circles, walls and static boxes as polygons."""
+        """One Space with all B arenas on a grid; robots as circles, walls and static boxes as
+        polygons."""
         import pymunk
         import pymunk.batch
 
@@ -171,7 +172,8 @@ class OmniDynamics:
         self._space = space
 
     def _candidates(self, p: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Envs (sorted indices, or a slice of all) where some robot may touch something at positions
+        """Envs (sorted indices, or a slice of all) where some robot may touch something at
+        positions
         ``p`` (B, M, 2), times ``t`` (B,)."""
         if self.broadphase == "numpy":
             return slice(None)
@@ -200,7 +202,8 @@ class OmniDynamics:
 
     # -- state ------------------------------------------------------------------------
     def reset(self, env_ids: np.ndarray, positions: np.ndarray, headings: np.ndarray) -> None:
-        """Place the robots of envs ``env_ids`` (n,) at ``positions`` (n, M, 2) with ``headings`` (n, M)."""
+        """Place the robots of envs ``env_ids`` (n,) at ``positions`` (n, M, 2) with ``headings``
+        (n, M)."""
         env_ids = np.asarray(env_ids, dtype=int).reshape(-1)
         p = np.asarray(positions, dtype=float).reshape(env_ids.size, self.n_agents, 2)
         h = np.asarray(headings, dtype=float).reshape(env_ids.size, self.n_agents)
@@ -220,7 +223,8 @@ class OmniDynamics:
         self.reset(env_ids, positions, h)
 
     def observed(self, ids) -> dict[str, np.ndarray]:
-        """Observed state fields besides position and velocity for envs ``ids``: heading (n, M, 2)."""
+        """Observed state fields besides position and velocity for envs ``ids``: heading (n, M,
+        2)."""
         h = self.headings[ids]
         return {"heading": np.stack([np.sin(h), np.cos(h)], axis=-1)}
 
@@ -243,7 +247,8 @@ class OmniDynamics:
         """
         if not self._ready.all():
             raise RuntimeError(
-                f"OmniDynamics.step called before reset() of env(s) {np.flatnonzero(~self._ready).tolist()}"
+                "OmniDynamics.step called before reset() of env(s) "
+                f"{np.flatnonzero(~self._ready).tolist()}"
             )
         B, M = self.num_envs, self.n_agents
         code = np.zeros((B, M), dtype=np.int8)

@@ -44,7 +44,8 @@ class AgentPairs:
         ]  # (M, M - 1): the pairs of each agent
 
     def members(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Each pair's first and second agent's rows of ``x`` (S, M, dim): two (S, P, dim) arrays."""
+        """Each pair's first and second agent's rows of ``x`` (S, M, dim): two (S, P, dim)
+        arrays."""
         flat = x.reshape(x.shape[0], -1)
         shape = (x.shape[0], self.size, x.shape[-1])
         return flat[:, self._first_cols].reshape(shape), flat[:, self._second_cols].reshape(shape)

@@ -153,7 +153,8 @@ class DynamicsSpec:
         return [(f, *known[f]) for f in self.state_fields]
 
     def cruise_speed(self, high: np.ndarray) -> np.ndarray:
-        """Per-axis world speed (m/s), shape (dim,), that the actions ``|a| <= high`` always realise.
+        """Per-axis world speed (m/s), shape (dim,), that the actions ``|a| <= high`` always
+        realise.
 
         First order with heading: ``min(v1max, v2max) / sqrt(2)`` (any heading); otherwise the
         documented cruise speed ``physics["cruise_speed"]``.

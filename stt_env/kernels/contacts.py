@@ -219,7 +219,8 @@ def _apart(
     target,
     free,
 ):
-    """Push env ``b``'s overlapping agents apart, all pairs at once; returns the deepest overlap (m)."""
+    """Push env ``b``'s overlapping agents apart, all pairs at once; returns the deepest overlap
+    (m)."""
     M, D = p.shape[1], p.shape[2]
     P = first.shape[0]
     for k in range(P):

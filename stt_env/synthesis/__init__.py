@@ -89,7 +89,8 @@ def synthesize(
     if backend == "z3":
         if segments is not None or objective != "margin":
             raise ValueError(
-                f"segments={segments!r} and objective={objective!r} are milp settings; the z3 backend "
+                f"segments={segments!r} and objective={objective!r} are milp settings; the z3 "
+                "backend "
                 "has neither (it samples time with epsilon and minimises eta)"
             )
 

@@ -94,16 +94,19 @@ def _fit_location(psi: np.ndarray, spread_factor: float) -> tuple[float, str | N
     if not (math.isfinite(nll) and np.isfinite([c, loc, scale]).all() and c > 0 and scale > 0):
         return (
             top,
-            f"fit did not converge (c={c:.3g}, loc={loc:.6g}, scale={scale:.3g}); using the largest slope",
+            f"fit did not converge (c={c:.3g}, loc={loc:.6g}, scale={scale:.3g}); using the "
+            "largest slope",
         )
     if loc < top - 1e-12 * max(1.0, abs(top)):
         return (
             top,
-            f"fitted location {loc:.6g} is below the largest slope {top:.6g}; using the largest slope",
+            f"fitted location {loc:.6g} is below the largest slope {top:.6g}; using the largest "
+            "slope",
         )
     if loc > top + spread_factor * spread:
         return top, (
-            f"fitted location {loc:.6g} is more than {spread_factor:g} spreads above the largest slope "
+            f"fitted location {loc:.6g} is more than {spread_factor:g} spreads above the largest "
+            "slope "
             f"{top:.6g}; using the largest slope"
         )
     return float(loc), None

@@ -79,7 +79,8 @@ __all__ = [
 ]
 
 #: Caps on the tube boundaries' speed (m/s) and acceleration (m/s^2, None = no cap) per
-#: dynamics, read from each model's :class:`~stt_env.dynamics.DynamicsSpec`. Omni robots take velocity inputs up to 2 m/s per
+#: dynamics, read from each model's :class:`~stt_env.dynamics.DynamicsSpec`. Omni robots take
+#: velocity inputs up to 2 m/s per
 #: body axis (a 2 m/s disc in the world frame); a 1 m/s per-axis tube (<= 1.42 m/s
 #: diagonally) leaves the rest for correcting disturbances. Drones are double
 #: integrators with |u_i| <= 5 m/s^2: slow (1 m/s) and gently accelerating (0.5 m/s^2)
@@ -546,8 +547,10 @@ class _Encoder:
         if np.any(lb > ub + 1e-12):
             side, i, kk = (int(v[0]) for v in np.nonzero(lb > ub + 1e-12))
             raise _Conflict(
-                f"agent {spec.name!r} cannot go from its start {spec.start} to its target {spec.target} "
-                f"inside the arena within t_c={T} s at the tube speed cap {p.speed} m/s (dimension {i})"
+                f"agent {spec.name!r} cannot go from its start {spec.start} to its target "
+                f"{spec.target} "
+                f"inside the arena within t_c={T} s at the tube speed cap {p.speed} m/s (dimension "
+                f"{i})"
             )
         ub = np.maximum(ub, lb)
         # width reward (polish LP only): width_weight per metre of mean width coefficient
@@ -616,7 +619,8 @@ class _Encoder:
             raise _OutOfTime
         live = []
         for idx, val, lo, hi, rhs in faces:
-            # rows whose expression is a constant (start boxes) are exact: no solver-tolerance buffer
+            # rows whose expression is a constant (start boxes) are exact: no solver-tolerance
+            # buffer
             rhs = np.where(hi - lo <= 1e-15, rhs + BUFFER, rhs)
             if np.all(hi + self.m_hi <= rhs):
                 return  # always satisfied
@@ -686,7 +690,8 @@ class _Encoder:
                 hi = bernstein.linear(ob.box.hi_array + vel * a, vel * (b - a), d)
                 self._disjunction(
                     self._agent_faces(j, S, lo, hi, r),
-                    f"agent {sc.agents[j].name!r} cannot avoid unsafe box {k} during t in [{a:.4g}, {b:.4g}] s",
+                    f"agent {sc.agents[j].name!r} cannot avoid unsafe box {k} during t in "
+                    f"[{a:.4g}, {b:.4g}] s",
                 )
 
     def _pair(self, j: int, k: int) -> None:
@@ -756,7 +761,8 @@ class _Encoder:
             hi = np.repeat(box.hi_array[:, None], d + 1, 1)
             self._disjunction(
                 self._agent_faces(j, S, lo, hi, 2 * self.sc.agent_radius),
-                f"agent {self.sc.agents[j].name!r} cannot stay off the {'start' if s == 0 else 'target'} box of "
+                f"agent {self.sc.agents[j].name!r} cannot stay off the "
+                f"{'start' if s == 0 else 'target'} box of "
                 f"{spec.name!r}",
             )
 
@@ -930,10 +936,12 @@ def _prioritised(
                 if progress:
                     best = min(margin, att.margin) if att.tubes else margin
                     print(
-                        f"milp:   agent {sc.agents[j].name!r} ({pos + 1}/{len(order)} agents, order {attempt + 1}), "
+                        f"milp:   agent {sc.agents[j].name!r} ({pos + 1}/{len(order)} agents, "
+                        f"order {attempt + 1}), "
                         f"degree {prob.degree}, {len(prob.segments)} segments"
                         + (f", corridor {prob.corridor:g} m" if prob.corridor is not None else "")
-                        + f": {att.status} after {att.rounds} lazy round(s), {att.binaries} binaries"
+                        + f": {att.status} after {att.rounds} lazy round(s), {att.binaries} "
+                        "binaries"
                         + (f", margin {att.margin:.4g} m" if att.tubes else "")
                         + (f", best margin so far {best:.4g} m" if math.isfinite(best) else "")
                         + f", {clock.elapsed():.1f} s",
@@ -986,7 +994,8 @@ def infeasible_alone(
     has one (a necessary condition of feasibility, cheap: one small MILP per agent and
     template, escalating along :data:`DEFAULT_SCHEDULE`).
 
-    ``TimeoutError`` when ``time_limit`` (s) runs out first; ``**options``: :class:`MilpSettings` fields.
+    ``TimeoutError`` when ``time_limit`` (s) runs out first; ``**options``: :class:`MilpSettings`
+    fields.
     """
     settings = MilpSettings(**options)
     clock = _Clock(time_limit)
@@ -1191,7 +1200,8 @@ def synthesize_milp(
         elif att.stopped_at is not None:
             top = att.stopped_at
         label = (
-            f"templates (degree, segments) {[(p.degree, len(p.segments)) for p in levels]} per agent"
+            f"templates (degree, segments) {[(p.degree, len(p.segments)) for p in levels]} per "
+            "agent"
             if strat == "prioritised"
             else f"degree {top.degree}, {len(top.segments)} segments"
         )
@@ -1228,8 +1238,8 @@ def synthesize_milp(
         if progress:
             print(
                 f"milp: {strat}, {label}: "
-                f"{record['status']} in {record['time']:.3f} s ({att.binaries} binaries, {att.rows} rows)"
-                + (f", margin {att.margin:.4g} m" if att.tubes else ""),
+                f"{record['status']} in {record['time']:.3f} s ({att.binaries} binaries, "
+                f"{att.rows} rows)" + (f", margin {att.margin:.4g} m" if att.tubes else ""),
                 flush=True,
             )
         if report is not None and report.ok:
@@ -1241,7 +1251,8 @@ def synthesize_milp(
             best = tubeset  # a verified incumbent at the time limit
         if att.status == "timeout" or clock.expired():
             raise SynthesisTimeout(
-                f"MILP synthesis of {scenario.name!r} hit the time limit of {time_limit} s after trying "
+                f"MILP synthesis of {scenario.name!r} hit the time limit of {time_limit} s after "
+                "trying "
                 f"{[(t['degree'], t['segments'], t['strategy']) for t in tried]}; "
                 + (
                     "the best verified tube set is in .best"
@@ -1267,7 +1278,8 @@ def _infeasible(
 ) -> InfeasibleSpecError:
     return InfeasibleSpecError(
         f"no tubes for scenario {scenario.name!r}: {detail}. Tried (degree, segments, strategy): "
-        f"{[(t['degree'], t['segments'], t['strategy'], t['status']) for t in tried]} with tube speed cap "
+        f"{[(t['degree'], t['segments'], t['strategy'], t['status']) for t in tried]} with tube "
+        "speed cap "
         f"{prob.speed} m/s"
         + (f", acceleration cap {prob.accel} m/s^2" if prob.accel is not None else "")
         + ". Raise the degree/segments, relax the caps, lengthen the horizon or move the boxes.",

@@ -21,7 +21,8 @@ NAME_LIMIT = 30
 
 
 def check_connected(scenario: Scenario) -> None:
-    """``InfeasibleSpecError`` naming each agent whose start and target are separated, and the boxes that do it."""
+    """``InfeasibleSpecError`` naming each agent whose start and target are separated, and the boxes
+    that do it."""
     r, w = scenario.agent_radius, scenario.min_width
     grow = (
         r + w / 2 - 1e-9 * max(1.0, float(max(scenario.arena.size)))
@@ -49,8 +50,10 @@ def check_connected(scenario: Scenario) -> None:
         blocking = blocking or sorted(walls)
         conflicts.append(f"{spec.name} vs unsafe boxes {blocking}")
         details.append(
-            f"agent {spec.name!r}: every path from its start box {spec.start} to its target box {spec.target} "
-            f"crosses unsafe box(es) {blocking} (static, active throughout [0, {scenario.horizon:g}] s; a tube "
+            f"agent {spec.name!r}: every path from its start box {spec.start} to its target box "
+            f"{spec.target} "
+            f"crosses unsafe box(es) {blocking} (static, active throughout [0, "
+            f"{scenario.horizon:g}] s; a tube "
             f"{w:g} m wide with radius {r:g} m needs {2 * r + w:g} m of free space to pass)"
         )
     if conflicts:

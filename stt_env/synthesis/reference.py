@@ -54,7 +54,8 @@ class NoTubesError(ValueError):
 
 
 def cache_dir() -> Path:
-    """The tube cache directory: ``$STT_ENV_CACHE``, else ``$XDG_CACHE_HOME/stt_env``, else ``~/.cache/stt_env``."""
+    """The tube cache directory: ``$STT_ENV_CACHE``, else ``$XDG_CACHE_HOME/stt_env``, else
+    ``~/.cache/stt_env``."""
     env = os.environ.get("STT_ENV_CACHE")
     if env:
         return Path(env).expanduser()
@@ -170,8 +171,10 @@ def stored_tubes(scenario: Scenario | str) -> TubeSet:
     tubes = _lookup(scenario, cache=True)
     if tubes is None:
         raise NoTubesError(
-            f"scenario {scenario.name!r} (digest {scenario.digest()}) has no shipped or cached tubes, and an "
-            f"env does not synthesise them: pass tubes=stt_env.reference_tubes(scenario) (synthesises once, "
+            f"scenario {scenario.name!r} (digest {scenario.digest()}) has no shipped or cached "
+            "tubes, and an "
+            "env does not synthesise them: pass tubes=stt_env.reference_tubes(scenario) "
+            "(synthesises once, "
             f"then cached under {cache_dir()}) or tubes=stt_env.synthesize(scenario), or run "
             f"`stt-env synth <scenario.json>` and load the file with TubeSet.from_json"
         )

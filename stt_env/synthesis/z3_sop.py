@@ -130,7 +130,8 @@ def _midpoints(lo: Fraction, hi: Fraction, step: float) -> tuple[list[Fraction],
 
 
 def _endpoints(lo: Fraction, hi: Fraction, step: float) -> tuple[list[Fraction], Fraction]:
-    """The n+1 nodes of n = ceil((hi-lo)/step) equal cells of [lo, hi] (ends included), cell size."""
+    """The n+1 nodes of n = ceil((hi-lo)/step) equal cells of [lo, hi] (ends included), cell
+    size."""
     n = max(1, math.ceil(float(hi - lo) / step - 1e-12))
     h = (hi - lo) / n
     return [lo + h * m for m in range(n + 1)], h
@@ -213,7 +214,8 @@ def sample_scenario(
             if len(unsafe) + n_t * per_t + extra > max_samples:
                 raise ValueError(
                     f"epsilon={epsilon} needs more than max_samples={max_samples} unsafe samples "
-                    f"(obstacle {k}: {n_t} times x {per_t} points); raise epsilon or use sampling='faces'"
+                    f"(obstacle {k}: {n_t} times x {per_t} points); raise epsilon or use "
+                    "sampling='faces'"
                 )
         if t1 == t0:  # active at a single instant: one slice
             unsafe += [(t0, at(t0, y), k) for y in product(*(ax[0] for ax in axes))]
@@ -446,7 +448,8 @@ def _conflicts(
             )
         else:
             out.append(
-                f"agent {key[1]} / obstacle {key[2]}: {-amount:.3g} m short of r clearance at t={t:.3g} s"
+                f"agent {key[1]} / obstacle {key[2]}: {-amount:.3g} m short of r clearance at "
+                f"t={t:.3g} s"
             )
     return out
 
@@ -572,7 +575,8 @@ def synthesize_z3(
     n_disj = len(samples.unsafe) * m + len(samples.times) * m * (m - 1) // 2
     if n_disj > max_constraints:
         raise ValueError(
-            f"epsilon={epsilon} gives {n_disj} disjunctive constraints, more than max_constraints={max_constraints}; "
+            f"epsilon={epsilon} gives {n_disj} disjunctive constraints, more than "
+            f"max_constraints={max_constraints}; "
             f"raise epsilon, use sampling='faces' or raise max_constraints"
         )
 
@@ -585,7 +589,8 @@ def synthesize_z3(
     tried: list[dict] = []
     last_report = None
     say(
-        f"{len(samples.times)} sample times (eps_t={samples.epsilon_time:.4g}), {len(samples.unsafe)} unsafe samples "
+        f"{len(samples.times)} sample times (eps_t={samples.epsilon_time:.4g}), "
+        f"{len(samples.unsafe)} unsafe samples "
         f"({sampling}, eps_W={samples.epsilon_unsafe:.4g}), epsilon={samples.epsilon:.4g}"
     )
     for degrees in plan:
@@ -623,7 +628,8 @@ def synthesize_z3(
             tried.append(entry)
             best = _best_effort(scenario, sop)
             raise SynthesisTimeout(
-                f"z3 stopped after {solve_time:.1f} s on degree {deg_label} ({reason}); time_limit={time_limit} s",
+                f"z3 stopped after {solve_time:.1f} s on degree {deg_label} ({reason}); "
+                f"time_limit={time_limit} s",
                 best=best,
             )
         if status == z3.unsat:
@@ -647,10 +653,12 @@ def synthesize_z3(
         entry["margin"] = report.margin
         tried.append(entry)
         say(
-            f"degree {deg_label}: verify {'OK' if report.ok else 'FAILED'}, margin {report.margin:+.4g} m"
+            f"degree {deg_label}: verify {'OK' if report.ok else 'FAILED'}, margin "
+            f"{report.margin:+.4g} m"
         )
         if not report.ok and require_verified:
-            break  # a sampling gap, not a template limit (Remark 3.3): a smaller epsilon is the remedy
+            # a sampling gap, not a template limit (Remark 3.3): a smaller epsilon is the remedy
+            break
         cert = _certificate(
             scenario,
             tubes,
@@ -667,15 +675,18 @@ def synthesize_z3(
             lipschitz_seed,
         )
         say(
-            f"L est {cert['lipschitz']['estimated']['L']:.4g}, exact {cert['lipschitz']['exact']['L']:.4g}; "
+            f"L est {cert['lipschitz']['estimated']['L']:.4g}, exact "
+            f"{cert['lipschitz']['exact']['L']:.4g}; "
             f"Theorem 3.2: {cert['theorem_3_2']} ({cert['theorem_3_2_value']:+.4g})"
         )
         return TubeSet(tubes, scenario.digest(), cert)
     conflicts = next((e["conflicts"] for e in reversed(tried) if e.get("conflicts")), [])
     if last_report is not None and not last_report.ok:
         raise InfeasibleSpecError(
-            f"z3 found tubes with eta* <= 0 for {scenario.name!r} but they fail verify() between the samples "
-            f"(epsilon={samples.epsilon:.4g}); use a smaller epsilon, arena='hull', or require_verified=False.\n"
+            f"z3 found tubes with eta* <= 0 for {scenario.name!r} but they fail verify() between "
+            "the samples "
+            f"(epsilon={samples.epsilon:.4g}); use a smaller epsilon, arena='hull', or "
+            "require_verified=False.\n"
             f"{last_report.summary()}",
             conflicts=[str(v) for v in last_report.violations],
             tried=tried,
