@@ -211,8 +211,7 @@ class MLPWeights:
         if meta["feature_version"] != FEATURE_VERSION:
             raise ValueError(
                 f"{where} was trained on feature version {meta['feature_version']!r}, this code "
-                "computes "
-                f"version {FEATURE_VERSION}; retrain it"
+                f"computes version {FEATURE_VERSION}; retrain it"
             )
         n = sum(1 for k in arrays if k.startswith("W"))
         try:

@@ -98,8 +98,7 @@ def acceptance_table(rows: list[tuple[str, Tally]]) -> str:
         n = t.episodes
         lines.append(
             f"| {name} | {n} | {t.in_tube}/{n} | {t.violation_steps} | {t.collisions} | {t.unsafe} "
-            f"| {t.reached}/{n} "
-            f"| {t.tras}/{n} | {t.saturations / n:.1f} | {t.clips / n:.1f} | "
+            f"| {t.reached}/{n} | {t.tras}/{n} | {t.saturations / n:.1f} | {t.clips / n:.1f} | "
             f"{np.mean(t.effort):.2f} |"
         )
     return "\n".join(lines)
@@ -116,8 +115,7 @@ def sweep_table(rows: list[tuple[float, Tally]]) -> str:
         first = f"{min(t.first_violation):.2f}" if t.first_violation else "-"
         lines.append(
             f"| {b:g} | {n} | {t.in_tube}/{n} | {t.violation_steps} | {t.collisions} | {t.unsafe} "
-            f"| {t.tras}/{n} "
-            f"| {first} | {np.mean(t.effort):.2f} |"
+            f"| {t.tras}/{n} | {first} | {np.mean(t.effort):.2f} |"
         )
     ok = [b for b, t in rows if t.in_tube == t.episodes]
     largest = max(

@@ -392,8 +392,7 @@ def main(argv: list[str] | None = None) -> None:
     kib, reset_ms = memory_and_reset("omni4", big)
     print(
         f"memory per env at B={big:,}: {kib:.1f} KiB resident; reset of all {big:,} envs: "
-        f"{reset_ms:.0f} ms "
-        f"({reset_ms * 1e3 / big:.1f} us per env)"
+        f"{reset_ms:.0f} ms ({reset_ms * 1e3 / big:.1f} us per env)"
     )
     if starts:
         print(

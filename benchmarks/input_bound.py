@@ -80,8 +80,7 @@ def main() -> None:
     args = parser.parse_args()
     print(
         "| disturbance | w (m/s) | tubes | v_in (m/s) | saturated agent-steps | out-of-tube "
-        "agent-steps | episodes with a "
-        "violation | T-RAS |"
+        "agent-steps | episodes with a violation | T-RAS |"
     )
     print("|---|---:|---|---:|---:|---:|---:|---:|")
     for model in args.models.split(","):

@@ -246,8 +246,7 @@ ENTRIES = (
         1,
         {"disturbance": "random"},
         "deadline: omni4's four crossing tasks in a 6 m arena in 7 s (tubes need degree 7); a "
-        "detour or a "
-        "yield costs the deadline",
+        "detour or a yield costs the deadline",
     ),
     (
         "dock6",
@@ -255,8 +254,7 @@ ENTRIES = (
         1,
         {"disturbance": "sinusoidal", "stay_time": 3.0},
         "stay: six robots park in a row of bays 0.25 m apart and must stay inside 3 s after t_c "
-        "while "
-        "their neighbours do the same",
+        "while their neighbours do the same",
     ),
     (
         "wide4",
@@ -264,8 +262,7 @@ ENTRIES = (
         1,
         {"disturbance": "sinusoidal"},
         "large radius: four 0.3 m robots cross diagonally around a 1 m pillar; there is room for "
-        "only "
-        "one at a time beside it",
+        "only one at a time beside it",
     ),
     (
         "swap6",
@@ -288,8 +285,7 @@ ENTRIES = (
         2,
         {"disturbance": "random"},
         "narrow gate: a wall with one 0.5 m gate (one tube at a time), two robots each way; only "
-        "timing "
-        "gets everyone through",
+        "timing gets everyone through",
     ),
     (
         "sweep6",
@@ -305,8 +301,7 @@ ENTRIES = (
         2,
         {"disturbance": "random"},
         "time windows: a barrier across the middle is unsafe in [3.5, 6.5] s (and a small box "
-        "until 9 s); "
-        "cross before or after",
+        "until 9 s); cross before or after",
     ),
     (
         "swap12",
@@ -359,8 +354,7 @@ def manifest(by_name: dict[str, Scenario]) -> dict:
         "format": "stt_env.suite/1",
         "name": "standard-v0",
         "description": "12 T-RAS tasks in three levels plus 2 nominal variants; disturbance 10 % "
-        "of the "
-        "action bound (omni 0.2 m/s, drones 0.5 m/s^2)",
+        "of the action bound (omni 0.2 m/s, drones 0.5 m/s^2)",
         "entries": entries,
     }
 

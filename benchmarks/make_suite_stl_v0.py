@@ -273,8 +273,7 @@ ENTRIES = (
         {"disturbance": "random"},
         (
             "stlpy reach-avoid: reach the opposite corner in [6, 8.5] s and stay 1.5 s, off a "
-            "private puddle "
-            "during [0, 6] s, around a pillar"
+            "private puddle during [0, 6] s, around a pillar"
         ),
     ),
     (
@@ -358,8 +357,7 @@ def manifest(by_name: dict[str, Scenario]) -> dict:
         "format": "stt_env.suite/1",
         "name": "stl-v0",
         "description": "9 STL tasks (issue 19): multi-agent versions of stlpy's seven benchmarks, "
-        "a drone "
-        "sequence and an eight-robot patrol; disturbance 10 % of the action bound",
+        "a drone sequence and an eight-robot patrol; disturbance 10 % of the action bound",
         "entries": entries,
     }
 

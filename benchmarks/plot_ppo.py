@@ -72,8 +72,7 @@ def results_table() -> str:
         for label, ev in summary.get("evaluation", {}).items():
             rows.append(
                 f"| {summary['name']} | {meta['training_steps']:,} | {meta['wall_s'] / 60:.0f} | "
-                f"{label} "
-                f"| {ev['tras_success_rate']:.0%} | {ev['out_of_tube_step_share']:.1%} | "
+                f"{label} | {ev['tras_success_rate']:.0%} | {ev['out_of_tube_step_share']:.1%} | "
                 f"{ev['collision_rate']:.0%} "
                 f"| {ev['unsafe_rate']:.0%} | {ev['reach_agent_share']:.0%} | "
                 f"{ev['reach_time_mean']:.2f} |"

@@ -272,8 +272,7 @@ def markdown(payload: dict) -> str:
         )
         lines += [
             f"{name} ({c0['agents']} {c0['dynamics']} agents): {c0['episodes']} episodes per "
-            "policy, seeds "
-            f"{c0['seeds'][0]}..{c0['seeds'][1]}{what}, shield defaults "
+            f"policy, seeds {c0['seeds'][0]}..{c0['seeds'][1]}{what}, shield defaults "
             f"({sum(c['wall_time_s'] for c in group):.0f} s)",
             "",
             "| " + " | ".join(COLUMNS) + " |",
@@ -296,8 +295,7 @@ def markdown(payload: dict) -> str:
     )
     lines += [
         f"- {f['scenario']} / {f.get('label', f['policy'])} / seed {f['seed']}: T-RAS "
-        f"{f['tras_success']}, "
-        f"{f['violation_steps']} violation agent-steps, error {f['error']}"
+        f"{f['tras_success']}, {f['violation_steps']} violation agent-steps, error {f['error']}"
         for f in failures
     ]
     if payload["skipped_policies"]:

@@ -73,8 +73,7 @@ def builtins(runs: int) -> None:
         t_ref, *_ = _median(sc, runs, **REFERENCE)
         print(
             f"| {name} | {len(sc.agents)} | {t:.3f} | {t_ref:.3f} | {t_ref / t:.2f}x | "
-            f"{margin:.4f} | {ok} | "
-            f"{_template(cert)} |",
+            f"{margin:.4f} | {ok} | {_template(cert)} |",
             flush=True,
         )
 

@@ -40,8 +40,7 @@ def main() -> None:
         draw = (time.perf_counter() - t0) / 100
     print(
         "| tasks | workers | build (s) | tasks/s | skipped | load (s) | draw + verify (ms) | "
-        "10,000 tasks, "
-        "extrapolated (min) |"
+        "10,000 tasks, extrapolated (min) |"
     )
     print("|---:|---:|---:|---:|---:|---:|---:|---:|")
     print(

@@ -316,8 +316,7 @@ def train(args) -> dict:
                     f"[{name}] env steps {row['env_steps']:>9d}  {row['wall_s']:7.1f} s  T-RAS "
                     f"{row['tras_success_rate']:6.1%}"
                     f"  out-of-tube steps {row['tube_violation_step_share']:6.1%}  return "
-                    f"{row['mean_return']:8.3f}"
-                    f"  std {row['std']:.3f}",
+                    f"{row['mean_return']:8.3f}  std {row['std']:.3f}",
                     flush=True,
                 )
             window = dict.fromkeys(window, 0)

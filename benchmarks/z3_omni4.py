@@ -66,8 +66,7 @@ def main() -> None:
         except (InfeasibleSpecError, SynthesisTimeout) as exc:
             print(
                 f"{scenario.name:<9} {deg_text:<7} {sampling:<8} {type(exc).__name__}: "
-                f"{str(exc).splitlines()[0]}"
-                f" after {time.perf_counter() - t0:.1f} s"
+                f"{str(exc).splitlines()[0]} after {time.perf_counter() - t0:.1f} s"
             )
             continue
         wall = time.perf_counter() - t0
@@ -77,8 +76,7 @@ def main() -> None:
         lip = f"{c['lipschitz']['estimated']['L']:.3f}/{c['lipschitz']['exact']['L']:.3f}"
         print(
             f"{scenario.name:<9} {str(deg):<7} {sampling:<8} {samples:>14} {c['epsilon']:>7.3f} "
-            f"{c['eta']:>8.4f} "
-            f"{lip:>15} {str(c['theorem_3_2']):>7} {str(c['verified']):>6} "
+            f"{c['eta']:>8.4f} {lip:>15} {str(c['theorem_3_2']):>7} {str(c['verified']):>6} "
             f"{c['verification']['margin']:>7.3f} {wall:>8.1f}"
         )
     print(

@@ -210,8 +210,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     )
     print(
         f"info keys SB3 saw: {len(probe.info_keys)} (tras_satisfied: "
-        f"{'tras_satisfied' in probe.info_keys}); "
-        f"actions sent in bounds: {probe.actions_in_bounds}"
+        f"{'tras_satisfied' in probe.info_keys}); actions sent in bounds: {probe.actions_in_bounds}"
     )
     if episodes:
         ret = np.mean([e["r"] for e in episodes])

@@ -159,8 +159,7 @@ def main(argv=None) -> None:
         f"{scenario.name} / shield:{args.policy}, seed {args.seed}: "
         f"{'T-RAS satisfied' if ok else 'T-RAS violated'}, "
         f"{violations} tube violations; the shield changed {st['changed'] / st['agent_steps']:.0%} "
-        "of the "
-        f"agent-steps, mean policy weight {st['weight_sum'] / st['agent_steps']:.2f}"
+        f"of the agent-steps, mean policy weight {st['weight_sum'] / st['agent_steps']:.2f}"
     )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

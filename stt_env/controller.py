@@ -186,8 +186,7 @@ class STTController:
             if k not in GAIN_DOC and not isinstance(v, Mapping):
                 raise KeyError(
                     f"gains: {k!r} is not a gain name (known: {sorted(GAIN_DOC)}) nor an agent "
-                    "name "
-                    f"mapped to a dict of gains (its value is {v!r})"
+                    f"name mapped to a dict of gains (its value is {v!r})"
                 )
         self._global = _validate_gains({k: v for k, v in gains.items() if k in GAIN_DOC}, "gains")
         self._per_agent = {

@@ -51,8 +51,7 @@ BACKENDS = {
     "local": "this process (workers=1, or num_envs>1 on the vector env) or a pool of workers "
     "processes",
     "ray": "Ray tasks, 2 x workers chunks of episodes (each on the vector env with num_envs>1), on "
-    "the "
-    "cluster the caller connected to with ray.init(address=...) or a local Ray with "
+    "the cluster the caller connected to with ray.init(address=...) or a local Ray with "
     "num_cpus=workers",
 }
 

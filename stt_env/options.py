@@ -87,8 +87,7 @@ class EnvOptions:
             "reward: 'dense' (progress / initial distance, -1/T per contact, unsafe and "
             "out-of-tube step, +1 at t_c), "
             "'shaped' (progress, -1 per contact / unsafe step, +10 at t_c in the target) or "
-            "'sparse' "
-            "(+1 at the task's end when T-RAS holds)"
+            "'sparse' (+1 at the task's end when T-RAS holds)"
         ),
     )
     reward_fn: Callable | None = field(

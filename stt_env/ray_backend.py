@@ -110,8 +110,7 @@ def _probe(address: str, timeout: float = PROBE_TIMEOUT) -> None:
     except OSError as exc:
         raise RayUnavailable(
             f"cannot reach the Ray cluster at RAY_ADDRESS={address!r} ({exc.strerror or exc}); "
-            "start it "
-            f"(ray start --head) or unset RAY_ADDRESS for a local Ray"
+            f"start it (ray start --head) or unset RAY_ADDRESS for a local Ray"
         ) from None
 
 

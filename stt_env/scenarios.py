@@ -243,8 +243,7 @@ class Scenario:
         if not isinstance(self.name, str) or not NAME_PATTERN.fullmatch(self.name):
             raise ValueError(
                 "Scenario.name must be 1-64 letters, digits, '_', '.' or '-' (not starting with "
-                "'.' or '-'), "
-                f"got {show(self.name)}"
+                f"'.' or '-'), got {show(self.name)}"
             )
         for fname in ("agents", "obstacles"):
             value = getattr(self, fname)
@@ -286,8 +285,7 @@ class Scenario:
                 f"Scenario has (horizon + stay_time) / dt = ({self.horizon:g} + "
                 f"{self.stay_time:g}) / {self.dt:g} "
                 f"= {steps:.3g} control steps, more than the cap of {cap}; lengthen dt, shorten "
-                "the horizon, "
-                "or set STT_ENV_MAX_STEPS to allow more"
+                "the horizon, or set STT_ENV_MAX_STEPS to allow more"
             )
         extent = max(
             np.max(np.abs(self.arena.lo_array)),
@@ -297,8 +295,7 @@ class Scenario:
         if not extent <= _FLOAT32_MAX:
             raise ValueError(
                 f"Scenario.arena {self.arena} does not fit in float32 (observations): its "
-                "coordinates and "
-                f"diagonal must be at most {_FLOAT32_MAX:.3g} m"
+                f"coordinates and diagonal must be at most {_FLOAT32_MAX:.3g} m"
             )
         if not self.agents:
             raise ValueError("Scenario.agents is empty: a task needs at least one agent")
@@ -323,8 +320,7 @@ class Scenario:
                 if not free.contains_box(box):
                     raise ValueError(
                         f"agent {a.name!r}: {which} box {box} is outside the arena shrunk by the "
-                        "radius "
-                        f"r={r}: {free}"
+                        f"radius r={r}: {free}"
                     )
                 if np.any(box.size < self.min_width):
                     raise ValueError(

@@ -327,8 +327,7 @@ class Shield:
             if np.any(self.settings["heading_limit"] >= tmax):
                 raise ValueError(
                     f"shield: heading_limit={self.settings['heading_limit']!r} must be below the "
-                    "STT "
-                    f"heading tube half-width theta_max={float(tmax.min())!r}"
+                    f"STT heading tube half-width theta_max={float(tmax.min())!r}"
                 )
         if self._stages.velocity_funnel:
             self._accel = np.asarray(spec.accel_bound[: scenario.dim], dtype=float)

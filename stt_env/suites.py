@@ -159,8 +159,7 @@ def _load(directory: Path, frozen: str | None) -> Suite:
     if frozen is not None and digest != frozen:
         raise ValueError(
             f"suite {data['name']!r} files changed (sha256 {digest[:12]}... != frozen "
-            f"{frozen[:12]}...): "
-            f"a changed suite needs a new version name"
+            f"{frozen[:12]}...): a changed suite needs a new version name"
         )
     entries, seen = [], set()
     for k, e in enumerate(data["entries"]):
@@ -248,8 +247,7 @@ def synthesize_suite(
         c = tubes.certificate
         progress(
             f"{e.scenario.name}: {len(e.scenario.agents)} agents, {time.perf_counter() - t0:.1f} "
-            "s, "
-            f"margin {c['margin']:.4f} m, templates "
+            f"s, margin {c['margin']:.4f} m, templates "
             f"{sorted(set(map(tuple, c.get('templates', {}).values())))}"
         )
 

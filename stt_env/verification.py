@@ -153,8 +153,7 @@ class VerificationReport:
             f"{'OK' if self.ok else 'FAILED'}: {self.checked} conditions, margin "
             f"{self.margin:+.6g} m "
             f"(worst: {self.worst.kind} {'/'.join(self.worst.agents)} at t={self.worst.time:.4f} "
-            "s), "
-            f"clearance {self.clearance:+.6g} m, {len(self.violations)} violation(s), tol "
+            f"s), clearance {self.clearance:+.6g} m, {len(self.violations)} violation(s), tol "
             f"{self.tol:g} m"
         )
         return "\n".join([head] + [f"  {v}" for v in self.violations])

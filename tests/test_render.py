@@ -93,8 +93,7 @@ def test_save_mp4_or_clear_error(tmp_path):
 def test_import_and_env_do_not_import_matplotlib(broadphase, pymunk_loaded):
     code = (
         f"import sys, stt_env; e = stt_env.parallel_env('omni4', broadphase={broadphase!r}); "
-        "e.reset(seed=0); "
-        "e.step({a: [0.0, 0.0, 0.0] for a in e.agents}); "
+        "e.reset(seed=0); e.step({a: [0.0, 0.0, 0.0] for a in e.agents}); "
         "print('matplotlib' in sys.modules, 'pymunk' in sys.modules)"
     )
     out = subprocess.run(

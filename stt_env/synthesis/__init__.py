@@ -90,8 +90,7 @@ def synthesize(
         if segments is not None or objective != "margin":
             raise ValueError(
                 f"segments={segments!r} and objective={objective!r} are milp settings; the z3 "
-                "backend "
-                "has neither (it samples time with epsilon and minimises eta)"
+                "backend has neither (it samples time with epsilon and minimises eta)"
             )
 
         return synthesize_z3(

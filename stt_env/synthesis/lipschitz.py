@@ -106,8 +106,7 @@ def _fit_location(psi: np.ndarray, spread_factor: float) -> tuple[float, str | N
     if loc > top + spread_factor * spread:
         return top, (
             f"fitted location {loc:.6g} is more than {spread_factor:g} spreads above the largest "
-            "slope "
-            f"{top:.6g}; using the largest slope"
+            f"slope {top:.6g}; using the largest slope"
         )
     return float(loc), None
 

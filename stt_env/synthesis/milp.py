@@ -762,8 +762,7 @@ class _Encoder:
             self._disjunction(
                 self._agent_faces(j, S, lo, hi, 2 * self.sc.agent_radius),
                 f"agent {self.sc.agents[j].name!r} cannot stay off the "
-                f"{'start' if s == 0 else 'target'} box of "
-                f"{spec.name!r}",
+                f"{'start' if s == 0 else 'target'} box of {spec.name!r}",
             )
 
     def tubes(self, x: np.ndarray) -> dict[int, Tube]:
@@ -937,8 +936,7 @@ def _prioritised(
                     best = min(margin, att.margin) if att.tubes else margin
                     print(
                         f"milp:   agent {sc.agents[j].name!r} ({pos + 1}/{len(order)} agents, "
-                        f"order {attempt + 1}), "
-                        f"degree {prob.degree}, {len(prob.segments)} segments"
+                        f"order {attempt + 1}), degree {prob.degree}, {len(prob.segments)} segments"
                         + (f", corridor {prob.corridor:g} m" if prob.corridor is not None else "")
                         + f": {att.status} after {att.rounds} lazy round(s), {att.binaries} "
                         "binaries"
@@ -1252,8 +1250,7 @@ def synthesize_milp(
         if att.status == "timeout" or clock.expired():
             raise SynthesisTimeout(
                 f"MILP synthesis of {scenario.name!r} hit the time limit of {time_limit} s after "
-                "trying "
-                f"{[(t['degree'], t['segments'], t['strategy']) for t in tried]}; "
+                f"trying {[(t['degree'], t['segments'], t['strategy']) for t in tried]}; "
                 + (
                     "the best verified tube set is in .best"
                     if best is not None
@@ -1279,8 +1276,7 @@ def _infeasible(
     return InfeasibleSpecError(
         f"no tubes for scenario {scenario.name!r}: {detail}. Tried (degree, segments, strategy): "
         f"{[(t['degree'], t['segments'], t['strategy'], t['status']) for t in tried]} with tube "
-        "speed cap "
-        f"{prob.speed} m/s"
+        f"speed cap {prob.speed} m/s"
         + (f", acceleration cap {prob.accel} m/s^2" if prob.accel is not None else "")
         + ". Raise the degree/segments, relax the caps, lengthen the horizon or move the boxes.",
         conflicts=conflicts,

@@ -51,8 +51,7 @@ def check_connected(scenario: Scenario) -> None:
         conflicts.append(f"{spec.name} vs unsafe boxes {blocking}")
         details.append(
             f"agent {spec.name!r}: every path from its start box {spec.start} to its target box "
-            f"{spec.target} "
-            f"crosses unsafe box(es) {blocking} (static, active throughout [0, "
+            f"{spec.target} crosses unsafe box(es) {blocking} (static, active throughout [0, "
             f"{scenario.horizon:g}] s; a tube "
             f"{w:g} m wide with radius {r:g} m needs {2 * r + w:g} m of free space to pass)"
         )

@@ -684,8 +684,7 @@ def synthesize_z3(
     if last_report is not None and not last_report.ok:
         raise InfeasibleSpecError(
             f"z3 found tubes with eta* <= 0 for {scenario.name!r} but they fail verify() between "
-            "the samples "
-            f"(epsilon={samples.epsilon:.4g}); use a smaller epsilon, arena='hull', or "
+            f"the samples (epsilon={samples.epsilon:.4g}); use a smaller epsilon, arena='hull', or "
             "require_verified=False.\n"
             f"{last_report.summary()}",
             conflicts=[str(v) for v in last_report.violations],
