@@ -31,8 +31,8 @@ learning curve (CSV, one row per update in which episodes ended: env steps, T-RA
 the episodes finished since the last row -- every agent's task met, as in ``evaluate`` -- and of
 the agent-episodes, the fraction of agent-steps out of the tube, the fraction of agent-episodes
 with any tube violation, mean agent return, the shield's intervention rate, losses) and a JSON
-summary under
-``benchmarks/results/ppo/``, exports the weights to ``stt_env/data/policies/ppo_<scenario>.npz``
+summary under ``benchmarks/results/ppo/``, exports the weights to
+``stt_env/data/policies/ppo_<scenario>.npz``
 (``--out``) and evaluates the exported numpy policy with :func:`stt_env.evaluate`.
 """
 

@@ -5,8 +5,7 @@
 Writes OUT_DIR/{omni4,drone4}_tubes.png (each agent and dimension: tube over time with the
 trajectory inside), OUT_DIR/{omni4,drone4}_tubes_normalised.png (the same as the normalised
 error e of eq. (11), the tube being the band (-1, 1)) and OUT_DIR/{omni4,drone4}_spatial.png (arena,
-unsafe sets, starts,
-targets, paths; a 3-D view for the drones). OUT_DIR defaults to ``out/``.
+unsafe sets, starts, targets, paths; a 3-D view for the drones). OUT_DIR defaults to ``out/``.
 """
 
 from __future__ import annotations

@@ -16,8 +16,8 @@ The recipe checks the specs (``check_env_specs``), maps observations from their 
 [-1, 1] (``ObservationNorm``), then runs IPPO with parameter sharing: a ``MultiAgentMLP``
 policy (TanhNormal, so actions stay inside the action box) and critic with
 ``share_params=True``, a ``Collector`` (TorchRL 0.15's name for ``SyncDataCollector``) and
-``ClipPPOLoss`` with GAE. One episode is
-``max_cycles`` frames (500 on omni4); the default budget takes about 30 s on 2 cores.
+``ClipPPOLoss`` with GAE. One episode is ``max_cycles`` frames (500 on omni4); the default budget
+takes about 30 s on 2 cores.
 """  # noqa: E501 (the first line is the --help description)
 
 from __future__ import annotations

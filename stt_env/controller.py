@@ -46,8 +46,8 @@ kappa_1 is tiny, while wide tubes then track slowly. The gain ``max_loop_gain`` 
 the effective gain over time, ``kappa_1(t) = min(kappa_1, rho gamma_d(t)^2 / (16 dt))`` (and
 ``kappa_2(t) = min(kappa_2, rho_2 gamma_2(t)^2 / (8 dt))``), which keeps the small-signal
 loop rate at most rho / dt (1/s), i.e. a correction of at most rho of the error per step. The cap is
-a positive, bounded-below, time-varying
-gain, so the paper's Lyapunov argument still applies; set it to ``None`` for the paper's
+a positive, bounded-below, time-varying gain, so the paper's Lyapunov argument still applies; set it
+to ``None`` for the paper's
 constant kappa. The controller reads dt from ``env.scenario.dt`` (its own sampling period),
 never the dynamics or the disturbance.
 

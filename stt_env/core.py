@@ -302,8 +302,7 @@ class BatchCore:
 
     def _score(self, env_ids, pos, code, partner, effort, first: bool = False) -> StepScore:
         """Score envs ``env_ids`` (indices, or a slice for all) whose centres are ``pos`` (n, M,
-        dim);
-        caches what observations need."""
+        dim); caches what observations need."""
         steps = self.steps[env_ids]
         t = steps * self.dt
         if steps.size and steps.max() < len(self._tube_table):

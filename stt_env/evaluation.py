@@ -13,8 +13,7 @@ and :mod:`stt_env.ray_backend` run its chunks, :mod:`stt_env.results` holds the 
 
 Metrics are read from the environment's per-step ``info`` (the info keys in
 docs/environment.md): ``in_tube``, ``in_target``, ``reached``, ``reach_time``, ``contact`` (a
-contact
-code of :mod:`stt_env.dynamics.contacts`: 4 = another agent), ``unsafe``,
+contact code of :mod:`stt_env.dynamics.contacts`: 4 = another agent), ``unsafe``,
 ``min_separation``, ``effort``, ``cost`` and, at the last step, ``tras_satisfied``.
 """
 

@@ -3,8 +3,8 @@
 The episodes are split into contiguous chunks (twice as many as ``workers``, at most one per
 episode); each chunk is one Ray task (``num_cpus=1``) that builds its own env and policy and
 returns its :class:`~stt_env.results.EpisodeRecord` list (:meth:`stt_env.rollout.RolloutTask.run`).
-Episode ``i`` is reset with
-``seed + i`` on a fresh policy wherever it runs, so the records, sorted by index, are those
+Episode ``i`` is reset with ``seed + i`` on a fresh policy wherever it runs, so the records, sorted
+by index, are those
 of ``workers=1``. With ``num_envs > 1`` a task runs its chunk on the vector env with that many
 slots (:func:`stt_env.rollout.run_vector`; same records again).
 

@@ -36,8 +36,7 @@ position layer is therefore at least ``min_layer`` metres wide: by default the d
 agent can cover in one step relative to its tube face (``"auto"``: dt times the largest
 output speed the action bounds allow plus the disturbance bound plus the tube's own slope;
 second-order models: dt times the observed speed plus that), so an agent whose weight was positive
-at
-the start of a step is still inside its tube at its end. Where the tube is narrower than
+at the start of a step is still inside its tube at its end. Where the tube is narrower than
 that the shield is the STT law.
 """
 

@@ -173,8 +173,7 @@ class OmniDynamics:
 
     def _candidates(self, p: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Envs (sorted indices, or a slice of all) where some robot may touch something at
-        positions
-        ``p`` (B, M, 2), times ``t`` (B,)."""
+        positions ``p`` (B, M, 2), times ``t`` (B,)."""
         if self.broadphase == "numpy":
             return slice(None)
         if self._space is None:
