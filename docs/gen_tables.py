@@ -138,6 +138,19 @@ def backends_table() -> str:
     return "\n".join(rows)
 
 
+#: Where benchmarks/rl_outputs.py stores what each RL recipe printed.
+RL_OUTPUTS = ROOT / "benchmarks" / "results" / "rl"
+
+
+def rl_output(recipe: str) -> str:
+    """A fenced block of ``benchmarks/results/rl/<recipe>.txt`` (written by
+    ``benchmarks/rl_outputs.py`` in ``.venv-rl``: the RL libraries are not in the docs build)."""
+    path = RL_OUTPUTS / f"{recipe}.txt"
+    if not path.exists():
+        raise ValueError(f"{path} missing; run benchmarks/rl_outputs.py in .venv-rl")
+    return "```\n" + path.read_text(encoding="utf-8").rstrip("\n") + "\n```"
+
+
 #: Table name -> (page under docs/, renderer).
 TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "options": ("environment.md", options_table),
@@ -148,6 +161,9 @@ TABLES: dict[str, tuple[str, Callable[[], str]]] = {
     "backends": ("evaluation.md", backends_table),
     "names": ("names.md", names_table),
     "deprecated": ("names.md", deprecated_table),
+    "rl_sb3": ("rl.md", lambda: rl_output("rl_sb3")),
+    "rl_torchrl": ("rl.md", lambda: rl_output("rl_torchrl")),
+    "rl_rllib": ("rl.md", lambda: rl_output("rl_rllib")),
 }
 
 

@@ -132,3 +132,21 @@ def test_mkdocs_build_strict(tmp_path):
     )
     assert result.returncode == 0, result.stdout + result.stderr
     assert (tmp_path / "site" / "environment" / "index.html").exists()
+
+
+def test_rl_sample_outputs_are_checked_against_their_files(tmp_path, monkeypatch):
+    g = _gen_tables()
+    for name in ("rl_sb3", "rl_torchrl", "rl_rllib"):
+        assert (g.RL_OUTPUTS / f"{name}.txt").read_text(encoding="utf-8").strip() in (
+            g.TABLES[name][1]()
+        )
+    page = (DOCS / "rl.md").read_text(encoding="utf-8")
+    assert page.count("mean return -0.88") == 1
+    for page_name in g.pages():
+        shutil.copy(DOCS / page_name, tmp_path / page_name)
+    (tmp_path / "rl.md").write_text(page.replace("mean return -0.88", "mean return -0.5"))
+    monkeypatch.setattr(g, "DOCS", tmp_path)
+    problems = g.check()
+    assert len(problems) == 1 and "rl.md" in problems[0] and "rl_sb3" in problems[0]
+    monkeypatch.setattr(g, "RL_OUTPUTS", tmp_path / "nowhere")
+    assert any("missing" in p and "rl_outputs.py" in p for p in g.check())
