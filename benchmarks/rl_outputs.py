@@ -2,8 +2,8 @@
 
     PYTHONPATH=$PWD .venv-rl/bin/python benchmarks/rl_outputs.py [--only rl_sb3 ...]
 
-Each recipe runs in its own process (``python examples/<recipe>.py``, its default arguments);
-its stdout goes to ``benchmarks/results/rl/<recipe>.txt`` under a header of ``#`` lines: the
+Each recipe runs in its own process (``python examples/<recipe>.py``, the page's arguments);
+its stdout goes to ``benchmarks/results/rl/<name>.txt`` under a header of ``#`` lines: the
 command, the Python and the library versions. ``docs/gen_tables.py`` copies these files into
 docs/rl.md's sample-output blocks and ``--check`` fails when the page and the files disagree.
 Run it with the RL venv's Python (``make test-rl`` builds ``.venv-rl``); stderr (library
@@ -23,11 +23,16 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "benchmarks" / "results" / "rl"
 
-#: Recipe -> the distributions whose versions head its output file.
-RECIPES: dict[str, tuple[str, ...]] = {
-    "rl_sb3": ("stable-baselines3", "supersuit", "torch", "gymnasium", "pettingzoo", "numpy"),
-    "rl_torchrl": ("torchrl", "tensordict", "torch", "pettingzoo", "numpy"),
-    "rl_rllib": ("ray", "torch", "gymnasium", "pettingzoo", "numpy"),
+SB3 = ("stable-baselines3", "supersuit", "torch", "gymnasium", "pettingzoo", "numpy")
+
+#: Output name -> (arguments after ``python``, the distributions whose versions head the file).
+RECIPES: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "rl_sb3": (("examples/rl_sb3.py",), SB3),
+    "rl_torchrl": (
+        ("examples/rl_torchrl.py",),
+        ("torchrl", "tensordict", "torch", "pettingzoo", "numpy"),
+    ),
+    "rl_rllib": (("examples/rl_rllib.py",), ("ray", "torch", "gymnasium", "pettingzoo", "numpy")),
 }
 
 
@@ -44,7 +49,8 @@ def versions(dists) -> str:
 
 def run(recipe: str) -> str:
     """The recipe's stdout under its header; ``RuntimeError`` naming the recipe if it fails."""
-    cmd = [sys.executable, f"examples/{recipe}.py"]
+    args, dists = RECIPES[recipe]
+    cmd = [sys.executable, *args]
     env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg", RAY_USAGE_STATS_ENABLED="0")
     env["TORCHRL_CONSOLE_STREAM"] = "stderr"  # its log lines carry a clock time
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
@@ -52,8 +58,8 @@ def run(recipe: str) -> str:
     if proc.returncode != 0:
         raise RuntimeError(f"{recipe}: exit status {proc.returncode}, expected 0 (stderr above)")
     header = [
-        f"# PYTHONPATH=$PWD .venv-rl/bin/python examples/{recipe}.py",
-        f"# python {platform.python_version()}, {versions(RECIPES[recipe])}",
+        f"# PYTHONPATH=$PWD .venv-rl/bin/python {' '.join(args)}",
+        f"# python {platform.python_version()}, {versions(dists)}",
     ]
     return "\n".join(header) + "\n" + proc.stdout.rstrip("\n") + "\n"
 
