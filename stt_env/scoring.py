@@ -160,9 +160,6 @@ class EpisodeStats:
             np.zeros((4, B, M), np.int64),
             np.zeros((2, B, M), np.bool_),
         )
-        for names, block in zip(STAT_ROWS, self.blocks):
-            for name, row in zip(names, block):
-                setattr(self, name, row)
         self.clear(slice(None))
 
     @classmethod
@@ -175,6 +172,17 @@ class EpisodeStats:
         for names, block in zip(STAT_ROWS, self.blocks):
             for name, row in zip(names, block):
                 row[env_ids] = _STAT_START.get(name, 0)
+
+
+def _stat_row(k: int, j: int, name: str) -> property:
+    return property(lambda self: self.blocks[k][j], doc=f"{name}: row {j} of block {k}, (B, M)")
+
+
+# the counters are views of the blocks, derived on access: a copy or a pickle of the stats keeps
+# one array per block (attributes bound to views would come back as separate, stale copies)
+for _k, _names in enumerate(STAT_ROWS):
+    for _j, _name in enumerate(_names):
+        setattr(EpisodeStats, _name, _stat_row(_k, _j, _name))
 
 
 class StepScore:

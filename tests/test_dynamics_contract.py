@@ -8,6 +8,7 @@ pickling. A new model registered with a built-in scenario is covered without edi
 
 from __future__ import annotations
 
+import copy
 import functools
 import pickle
 
@@ -139,11 +140,37 @@ def test_pickled_envs_continue_identically(case):
         a = rng.uniform(-high, high, size=(2, M, high.size))
         venv.step(a)
         env.step(dict(zip(env.possible_agents, a[0])))
-    a = rng.uniform(-high, high, size=(2, M, high.size))
-    clone = pickle.loads(pickle.dumps(venv))
-    np.testing.assert_array_equal(clone.step(a)[0], venv.step(a)[0])
-    clone = pickle.loads(pickle.dumps(env))
-    acts = dict(zip(env.possible_agents, a[0]))
-    o1, o2 = clone.step(acts)[0], env.step(acts)[0]
-    assert all(np.array_equal(o1[x], o2[x]) for x in o1)
+    copies = (lambda e: pickle.loads(pickle.dumps(e)), copy.deepcopy)
+    for make_copy in copies:  # observations, rewards, ends and infos: the copy is the env
+        vclone, clone = make_copy(venv), make_copy(env)
+        for _ in range(3):
+            a = rng.uniform(-high, high, size=(2, M, high.size))
+            for x, y in zip(vclone.step(a), venv.step(a)):
+                if isinstance(x, dict):
+                    assert x.keys() == y.keys()
+                    for key in x:
+                        np.testing.assert_array_equal(x[key], y[key], err_msg=key)
+                else:
+                    np.testing.assert_array_equal(x, y)
+            acts = dict(zip(env.possible_agents, a[0]))
+            for x, y in zip(clone.step(acts), env.step(acts)):
+                assert x.keys() == y.keys()
+                for agent in x:
+                    if isinstance(x[agent], dict):
+                        assert x[agent] == y[agent] or all(
+                            np.array_equal(x[agent][k], y[agent][k], equal_nan=True)
+                            for k in x[agent]
+                        )
+                    else:
+                        np.testing.assert_array_equal(x[agent], y[agent])
+    for make_copy in copies:  # copied before its first reset, as SuperSuit's vector envs do
+        fresh = stt_env.parallel_env(name)
+        clone = make_copy(fresh)
+        zero = {agent: np.zeros(high.size, np.float32) for agent in fresh.possible_agents}
+        for e in (fresh, clone):
+            e.reset(seed=0)
+        for _ in range(3):
+            out, ref = clone.step(zero), fresh.step(zero)
+            for x, y in zip(out[:4], ref[:4]):
+                assert all(np.array_equal(x[agent], y[agent]) for agent in x)
     assert pickle.loads(pickle.dumps(DYNAMICS[case[0]])) is DYNAMICS[case[0]]
