@@ -51,12 +51,7 @@ class DroneDynamics:
     spec = DYNAMICS["drone"]
 
     def __init__(self, scenario, num_envs: int = 1, substeps: int = 1) -> None:
-        if scenario.dynamics != "drone":
-            raise ValueError(
-                f"DroneDynamics needs a 'drone' scenario, got dynamics={scenario.dynamics!r}"
-            )
-        if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        self.spec.check_integrator_args(type(self).__name__, scenario, substeps)
         self.scenario = scenario
         self.num_envs = B = int(num_envs)
         self.substeps = int(substeps)

@@ -76,12 +76,7 @@ class OmniDynamics:
     def __init__(
         self, scenario, num_envs: int = 1, substeps: int = 1, broadphase: str = "numpy"
     ) -> None:
-        if scenario.dynamics != "omni":
-            raise ValueError(
-                f"OmniDynamics needs an 'omni' scenario, got dynamics={scenario.dynamics!r}"
-            )
-        if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        self.spec.check_integrator_args(type(self).__name__, scenario, substeps)
         if broadphase not in BROADPHASES:
             raise ValueError(f"broadphase must be one of {list(BROADPHASES)}, got {broadphase!r}")
         self.scenario = scenario

@@ -206,6 +206,20 @@ class DynamicsSpec:
             return np.concatenate([lin, turn], axis=-1)
         return _scale_into(cmd, high)
 
+    def check_integrator_args(self, integrator: str, scenario: Any, substeps: Any) -> int:
+        """``substeps`` as an int after checking that ``scenario`` is of this model and
+        ``substeps`` an integer >= 1; ``ValueError`` naming the offending value otherwise
+        (``integrator`` names the class in the message)."""
+        if scenario.dynamics != self.name:
+            article = "an" if self.name[0] in "aeiou" else "a"
+            raise ValueError(
+                f"{integrator} needs {article} {self.name!r} scenario, "
+                f"got dynamics={scenario.dynamics!r}"
+            )
+        if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        return int(substeps)
+
     def make(self, scenario: Any, num_envs: int, substeps: int, **options: Any) -> Any:
         """The batch integrator for ``num_envs`` copies of ``scenario``; ``options`` of the model
         (:attr:`options`) that are not in ``options`` keep their defaults, others are dropped."""
