@@ -41,6 +41,7 @@ __all__ = [
     "load_scenario",
     "save_scenario",
     "random_scenario",
+    "random_horizon",
     "HORIZON_FACTOR",
     "DYNAMICS_DIM",
     "MAX_STEPS",
@@ -694,6 +695,31 @@ RANDOM_MIN_WIDTH = 0.1
 HORIZON_FACTOR = 2.5
 
 
+def _random_side(n_agents: int, n_obstacles: int) -> int:
+    """Side (m, whole cells) of :func:`random_scenario`'s square arena."""
+    return max(3, int(math.ceil(math.sqrt((2 * n_agents + n_obstacles) * 2.0))))
+
+
+def _trip_horizon(trip: float, dynamics: str) -> float:
+    """:func:`random_scenario`'s t_c (s) for a longest per-axis trip of ``trip`` m."""
+    speed = float(DYNAMICS[dynamics].tube_limits["speed"])
+    floor = 20.0 if DYNAMICS[dynamics].dim == 3 else 10.0
+    return float(max(floor, math.ceil(HORIZON_FACTOR * (trip + 1.0) / speed)))
+
+
+def random_horizon(n_agents: int, n_obstacles: int, dynamics: str = "omni") -> float:
+    """A t_c (s) long enough for every :func:`random_scenario` of these counts: the horizon
+    its rule gives a trip across the whole arena (side ``L`` m), ``max(T0, HORIZON_FACTOR
+    (L + 1) / v)``. A task bank plays all its tasks with this one horizon
+    (``random_scenario(..., horizon=random_horizon(...))``), so their episodes, spaces and
+    time normalisation agree."""
+    if not isinstance(dynamics, str) or dynamics not in DYNAMICS_DIM:
+        raise ValueError(f"dynamics must be one of {sorted(DYNAMICS_DIM)}, got {show(dynamics)}")
+    n_agents = integer(n_agents, "random_horizon: n_agents", 1)
+    n_obstacles = integer(n_obstacles, "random_horizon: n_obstacles", 0)
+    return _trip_horizon(float(_random_side(n_agents, n_obstacles)), dynamics)
+
+
 def random_scenario(
     n_agents: int,
     n_obstacles: int,
@@ -728,7 +754,7 @@ def random_scenario(
     seed = integer(seed, "random_scenario: seed", 0)
     rng = np.random.default_rng(seed)
     cells_needed = 2 * n_agents + n_obstacles
-    side = max(3, int(math.ceil(math.sqrt(cells_needed * 2.0))))
+    side = _random_side(n_agents, n_obstacles)
     cells = rng.permutation(side * side)[:cells_needed]
     coords = np.stack([cells % side, cells // side], axis=1).astype(float)
     drone = DYNAMICS[dynamics].dim == 3  # a 3-D model flies over the boxes
@@ -768,8 +794,7 @@ def random_scenario(
         for name, s, g in tasks
     )
     trip = max(float(np.max(np.abs(a.target.center - a.start.center))) for a in agents)
-    speed = float(DYNAMICS[dynamics].tube_limits["speed"])
-    horizon = max(20.0 if drone else 10.0, math.ceil(HORIZON_FACTOR * (trip + 1.0) / speed))
+    horizon = _trip_horizon(trip, dynamics)
     base = Scenario(
         name=f"random_{dynamics}_{n_agents}a_{n_obstacles}o_s{seed}",
         dynamics=dynamics,

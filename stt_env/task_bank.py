@@ -1,7 +1,10 @@
 """A bank of random tasks with verified tubes: built in parallel, cached on disk, drawn by seed.
 
-Task ``i`` of a bank is ``random_scenario(n_agents, n_obstacles, first_seed + s_i, dynamics)``
-with its MILP tubes (default settings), where ``s_0 < s_1 < ...`` are the seeds whose
+Task ``i`` of a bank is ``random_scenario(n_agents, n_obstacles, first_seed + s_i, dynamics,
+horizon=h)`` with its MILP tubes (default settings), where ``h`` is one horizon for the whole
+bank (:func:`~stt_env.scenarios.random_horizon` unless :attr:`BankSpec.horizon` is set: long
+enough for a trip across the arena, so every task's episode, spaces and time normalisation
+agree), and ``s_0 < s_1 < ...`` are the seeds whose
 synthesis succeeded (a task that is infeasible or times out is skipped and recorded).
 The bank is cached as one JSON file under ``<cache_dir>/banks/<digest>.json``; the digest
 hashes the :class:`BankSpec`, the synthesis settings key and :data:`VERSION`, so a change
@@ -25,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .scenarios import DYNAMICS_DIM, Scenario, random_scenario
+from .scenarios import DYNAMICS_DIM, Scenario, random_horizon, random_scenario
 from .synthesis import InfeasibleSpecError, SynthesisTimeout, synthesize
 from .synthesis.reference import cache_dir, settings_key
 from .tubes import TubeSet
@@ -35,7 +38,7 @@ from .verification import verify
 __all__ = ["BankSpec", "TaskBank", "build_bank", "VERSION"]
 
 #: Format version of a bank file (part of the digest).
-VERSION = 1
+VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -54,6 +57,9 @@ class BankSpec:
         Seed of the first candidate task.
     time_limit : float
         Synthesis time limit per task (s); a task that runs out is skipped.
+    horizon : float, optional
+        t_c (s) of every task; default :func:`~stt_env.scenarios.random_horizon` of the
+        counts and dynamics (see :attr:`task_horizon`).
     """
 
     size: int
@@ -62,6 +68,7 @@ class BankSpec:
     dynamics: str = "omni"
     first_seed: int = 0
     time_limit: float = 60.0
+    horizon: float | None = None
 
     def __post_init__(self) -> None:
         integer(self.size, "BankSpec.size", 1)
@@ -74,6 +81,21 @@ class BankSpec:
             )
         if not (isinstance(self.time_limit, (int, float)) and self.time_limit > 0):
             raise ValueError(f"BankSpec.time_limit must be a number > 0 s, got {self.time_limit!r}")
+        if self.horizon is not None and not (
+            isinstance(self.horizon, (int, float))
+            and not isinstance(self.horizon, bool)
+            and 0 < self.horizon < float("inf")
+        ):
+            raise ValueError(
+                f"BankSpec.horizon must be None or a number > 0 s, got {self.horizon!r}"
+            )
+
+    @property
+    def task_horizon(self) -> float:
+        """t_c (s) shared by every task of the bank."""
+        if self.horizon is not None:
+            return float(self.horizon)
+        return random_horizon(self.n_agents, self.n_obstacles, self.dynamics)
 
     def digest(self) -> str:
         """Hash of the spec, the synthesis settings key and :data:`VERSION` (16 hex digits)."""
@@ -83,7 +105,9 @@ class BankSpec:
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
     def task(self, seed: int) -> Scenario:
-        return random_scenario(self.n_agents, self.n_obstacles, seed, dynamics=self.dynamics)
+        return random_scenario(
+            self.n_agents, self.n_obstacles, seed, dynamics=self.dynamics, horizon=self.task_horizon
+        )
 
 
 def _synthesise(args: tuple[BankSpec, int]) -> tuple[int, dict | None, str]:

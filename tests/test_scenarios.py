@@ -14,7 +14,7 @@ from stt_env import (
     random_scenario,
     save_scenario,
 )
-from stt_env.scenarios import SCENARIOS
+from stt_env.scenarios import SCENARIOS, random_horizon
 
 
 def test_registry_lists_every_builtin():
@@ -120,6 +120,18 @@ def test_random_scenario_is_valid_and_seeded(n):
     assert len(a.agents) == n and len(a.obstacles) == n // 2
     d = random_scenario(n, 2, seed=3, dynamics="drone")
     assert d.dim == 3
+
+
+@pytest.mark.parametrize("dynamics", ["omni", "drone"])
+@pytest.mark.parametrize("n", [2, 4, 16])
+def test_random_horizon_bounds_every_random_task(n, dynamics):
+    """A bank's shared horizon is at least every random task's own t_c (its longest trip)."""
+    h = random_horizon(n, n // 2, dynamics)
+    own = [random_scenario(n, n // 2, s, dynamics=dynamics).horizon for s in range(40)]
+    assert max(own) <= h
+    assert random_scenario(n, n // 2, 0, dynamics=dynamics, horizon=h).horizon == h
+    with pytest.raises(ValueError, match="dynamics must be one of"):
+        random_horizon(n, 1, "boat")
 
 
 def test_public_names():

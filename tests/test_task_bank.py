@@ -24,6 +24,7 @@ def test_bank_builds_on_two_workers_caches_and_draws_verified_tasks(cache, monke
     assert len(bank) == 3 and bank_path(spec).is_file()
     names = [bank[i][0].name for i in range(3)]
     assert names == [f"random_omni_3a_1o_s{s}" for s in range(3)]  # all three seeds feasible
+    assert {bank[i][0].horizon for i in range(3)} == {spec.task_horizon}  # one horizon per bank
     for i in range(3):
         sc, tubes = bank[i]
         assert verify(sc, tubes).ok and tubes.scenario_digest == sc.digest()
