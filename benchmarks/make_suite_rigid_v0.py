@@ -11,10 +11,10 @@ limits; their tubes come from the default MILP synthesis and are verified.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from stt_env.scenarios import get_scenario, save_scenario
+from stt_env.suites import write_manifest
 from stt_env.synthesis import synthesize
 from stt_env.verification import verify
 
@@ -54,25 +54,13 @@ def main() -> None:
             raise SystemExit(f"tubes of {sc.name} fail verification")
         save_scenario(sc, out / f"{sc.name}.json")
         tubes.to_json(out / f"{sc.name}.tubes.json")
-        entries.append(
-            {
-                "name": name,
-                "level": level,
-                "scenario": f"{sc.name}.json",
-                "tubes": f"{sc.name}.tubes.json",
-                "scenario_digest": sc.digest(),
-                "env": env,
-                "seed": seed,
-                "tests": tests,
-            }
-        )
-    manifest = {
-        "format": "stt_env.suite/1",
-        "name": "rigid-v0",
-        "description": "omni4 and omni4_dynamic on pymunk rigid-body robots (dynamics 'rigid')",
-        "entries": entries,
-    }
-    (out / "suite.json").write_text(json.dumps(manifest, indent=1) + "\n")
+        entries.append((name, level, sc, env, seed, tests))
+    write_manifest(
+        out,
+        "rigid-v0",
+        "omni4 and omni4_dynamic on pymunk rigid-body robots (dynamics 'rigid')",
+        entries,
+    )
 
 
 if __name__ == "__main__":

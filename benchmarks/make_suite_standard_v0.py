@@ -10,12 +10,12 @@ it (or them) means a new suite version (``standard-v1``), never an edit of v0.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from pathlib import Path
 
 from stt_env.geometry import Box
 from stt_env.scenarios import AgentSpec, Obstacle, Scenario, save_scenario
+from stt_env.suites import write_manifest
 
 DT, MIN_WIDTH = 0.02, 0.1
 OMNI_W, DRONE_W = 0.2, 0.5  # 10 % of the action bound: |v_i| <= 2 m/s, |u_i| <= 5 m/s^2
@@ -335,30 +335,6 @@ ENTRIES = (
 )
 
 
-def manifest(by_name: dict[str, Scenario]) -> dict:
-    entries = []
-    for k, (name, scenario, level, env, tests) in enumerate(ENTRIES):
-        entries.append(
-            {
-                "name": name,
-                "level": level,
-                "scenario": f"{scenario}.json",
-                "tubes": f"{scenario}.tubes.json",
-                "scenario_digest": by_name[scenario].digest(),
-                "env": env,
-                "seed": 1000 + 100 * k,
-                "tests": tests,
-            }
-        )
-    return {
-        "format": "stt_env.suite/1",
-        "name": "standard-v0",
-        "description": "12 T-RAS tasks in three levels plus 2 nominal variants; disturbance 10 % "
-        "of the action bound (omni 0.2 m/s, drones 0.5 m/s^2)",
-        "entries": entries,
-    }
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
@@ -373,7 +349,17 @@ def main() -> None:
         save_scenario(sc, out / f"{sc.name}.json")
         by_name[sc.name] = sc
         print(sc.name, len(sc.agents), "agents")
-    (out / "suite.json").write_text(json.dumps(manifest(by_name), indent=1) + "\n")
+    entries = [
+        (name, level, by_name[scenario], env, 1000 + 100 * k, tests)
+        for k, (name, scenario, level, env, tests) in enumerate(ENTRIES)
+    ]
+    write_manifest(
+        out,
+        "standard-v0",
+        "12 T-RAS tasks in three levels plus 2 nominal variants; disturbance 10 % "
+        "of the action bound (omni 0.2 m/s, drones 0.5 m/s^2)",
+        entries,
+    )
 
 
 if __name__ == "__main__":

@@ -12,7 +12,6 @@ reproduce them byte for byte; a change means ``stl-v1``.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +19,7 @@ import numpy as np
 from stt_env import stl
 from stt_env.geometry import Box
 from stt_env.scenarios import AgentSpec, Obstacle, Scenario, save_scenario
+from stt_env.suites import write_manifest
 
 DT, MIN_WIDTH = 0.02, 0.1
 OMNI_W, DRONE_W = 0.2, 0.5  # 10 % of the action bound, as standard-v0
@@ -338,30 +338,6 @@ ENTRIES = (
 )
 
 
-def manifest(by_name: dict[str, Scenario]) -> dict:
-    entries = []
-    for k, (name, scenario, level, env, tests) in enumerate(ENTRIES):
-        entries.append(
-            {
-                "name": name,
-                "level": level,
-                "scenario": f"{scenario}.json",
-                "tubes": f"{scenario}.tubes.json",
-                "scenario_digest": by_name[scenario].digest(),
-                "env": env,
-                "seed": 5000 + 100 * k,
-                "tests": tests,
-            }
-        )
-    return {
-        "format": "stt_env.suite/1",
-        "name": "stl-v0",
-        "description": "9 STL tasks (issue 19): multi-agent versions of stlpy's seven benchmarks, "
-        "a drone sequence and an eight-robot patrol; disturbance 10 % of the action bound",
-        "entries": entries,
-    }
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
@@ -376,7 +352,17 @@ def main() -> None:
         save_scenario(sc, out / f"{sc.name}.json")
         by_name[sc.name] = sc
         print(sc.name, len(sc.agents), "agents")
-    (out / "suite.json").write_text(json.dumps(manifest(by_name), indent=1) + "\n")
+    entries = [
+        (name, level, by_name[scenario], env, 5000 + 100 * k, tests)
+        for k, (name, scenario, level, env, tests) in enumerate(ENTRIES)
+    ]
+    write_manifest(
+        out,
+        "stl-v0",
+        "9 STL tasks (issue 19): multi-agent versions of stlpy's seven benchmarks, "
+        "a drone sequence and an eight-robot patrol; disturbance 10 % of the action bound",
+        entries,
+    )
 
 
 if __name__ == "__main__":

@@ -44,6 +44,7 @@ __all__ = [
     "register_suite",
     "suite_digest",
     "suite_dir",
+    "write_manifest",
 ]
 
 #: Manifest format tag.
@@ -131,6 +132,37 @@ class Suite:
     def select(self, names: list[str] | None) -> tuple[SuiteEntry, ...]:
         """The entries called ``names`` in that order (all when None)."""
         return self.entries if not names else tuple(self.entry(n) for n in names)
+
+
+def write_manifest(
+    directory: str | Path,
+    name: str,
+    description: str,
+    entries: list[tuple[str, int, Scenario, dict, int, str]],
+) -> Path:
+    """Write ``<directory>/suite.json`` (format :data:`FORMAT`) and return its path.
+
+    ``entries`` are ``(name, level, scenario, env options, seed, tests)``; each scenario is
+    expected beside the manifest as ``<scenario.name>.json`` with its tubes in
+    ``<scenario.name>.tubes.json`` (the builders in ``benchmarks/make_suite_*.py`` save them).
+    """
+    rows = [
+        {
+            "name": entry,
+            "level": level,
+            "scenario": f"{sc.name}.json",
+            "tubes": f"{sc.name}.tubes.json",
+            "scenario_digest": sc.digest(),
+            "env": env,
+            "seed": seed,
+            "tests": tests,
+        }
+        for entry, level, sc, env, seed, tests in entries
+    ]
+    manifest = {"format": FORMAT, "name": name, "description": description, "entries": rows}
+    path = Path(directory) / "suite.json"
+    path.write_text(json.dumps(manifest, indent=1) + "\n")
+    return path
 
 
 def suite_dir(name: str) -> Path:
