@@ -46,15 +46,16 @@ __all__ = [
 DEFAULT_POLICIES = "stt,go_to_goal,potential_field,cbf"
 
 #: (key, header, format) of the overall table: means over the suite's entries.
+#: Each rate's header names what it counts (episodes, agents or agent-steps).
 OVERALL_COLUMNS = (
-    ("tras_success_rate", "T-RAS success", "{:.1%}"),
+    ("tras_success_rate", "T-RAS success (episodes)", "{:.1%}"),
     ("solved", "entries at 100%", "{}"),
-    ("collision_rate", "collision", "{:.1%}"),
-    ("unsafe_rate", "unsafe", "{:.1%}"),
-    ("reach_agent_share", "reach", "{:.1%}"),
+    ("collision_rate", "collision (episodes)", "{:.1%}"),
+    ("unsafe_rate", "unsafe (episodes)", "{:.1%}"),
+    ("reach_agent_share", "reach (agents)", "{:.1%}"),
     ("reach_time_mean", "reach time (s)", "{:.2f}"),
     ("effort_mean", "effort", "{:.1f}"),
-    ("out_of_tube_step_share", "out of tube", "{:.1%}"),
+    ("out_of_tube_step_share", "out of tube (agent-steps)", "{:.1%}"),
     ("errors", "errors", "{:d}"),
 )
 
