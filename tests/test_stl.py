@@ -447,6 +447,20 @@ def test_goal_fields_follow_the_earliest_unmet_goal(synthesised):
     )  # no spec: target
 
 
+def test_an_either_of_stays_is_a_goal_at_its_nearest_branch():
+    from stt_env.stl.monitor import SpecMonitor
+
+    sc = _scenario(KIND_SPECS["either"])
+    first, second = (Box.from_dict(c["stay"]) for c in KIND_SPECS["either"][0]["either"])
+    mon = SpecMonitor(sc, 2, sc.horizon)
+    mon.reset(np.arange(2))
+    pos = np.array([[[3.0, 1.0]], [[1.0, 3.0]]])  # env 0 nearer the first branch, env 1 the second
+    mon.update(np.arange(2), pos, np.zeros(2), np.zeros((2, 1)), np.ones((2, 1), bool))
+    assert np.allclose(mon.goal_lo[0, 0], first.lo) and np.allclose(mon.goal_hi[0, 0], first.hi)
+    assert np.allclose(mon.goal_lo[1, 0], second.lo) and np.allclose(mon.goal_hi[1, 0], second.hi)
+    assert np.allclose(mon.goal_window[:, 0], [6.0, 7.0])  # the branches' window, not t_c's
+
+
 def test_tras_scenarios_have_no_goal_fields():
     from stt_env import parallel_env
 

@@ -12,8 +12,8 @@ The T-RAS part of an agent (in its target over [t_c, t_c + stay_time]) is tracke
 agents at once; clauses of ``spec`` one by one.
 
 The *active goal* of an agent is the first of its goals not yet done: the keys of its
-``until`` clauses (spec order), then its reach clauses, stays and ``either``s of reaches
-(by window end; an either's box is the branch box nearest to the agent), then its target
+``until`` clauses (spec order), then its reach clauses, stays and ``either``s of reaches and
+stays (by window end; an either's box is its branch box nearest to the agent), then its target
 (window [t_c, t_c + stay]). A goal is done when met in full (a reach's stay included) or
 when its window is over.
 """
@@ -138,9 +138,11 @@ class _Either(_State):
         for ch in self.children:
             ch.update(ids, pos, t)
         self.value[:, ids] = np.max([ch.value[:, ids] for ch in self.children], axis=0)
-        self.done[ids] = np.any([ch.met(ids) for ch in self.children], axis=0) | np.all(
-            [ch.done[ids] for ch in self.children], axis=0
-        )
+        # done once a branch is met for good (a stay only when its window is over: before, its
+        # +inf "not yet violated" counts as met) or every branch is over
+        done = np.array([ch.done[ids] for ch in self.children])
+        met = np.array([ch.met(ids) for ch in self.children])
+        self.done[ids] = np.any(met & done, axis=0) | np.all(done, axis=0)
 
     def met(self, ids) -> np.ndarray:
         return np.any([ch.met(ids) for ch in self.children], axis=0)
@@ -162,8 +164,8 @@ def _goal_boxes(clause: Clause):
         return clause.boxes[:1] if isinstance(clause, Stay) else clause.boxes
     if isinstance(clause, AvoidUntil):
         return (clause.key,)
-    if isinstance(clause, Either) and all(isinstance(c, Reach) for c in clause.clauses):
-        return tuple(c.boxes[0] for c in clause.clauses)
+    if isinstance(clause, Either) and all(isinstance(c, (Reach, Stay)) for c in clause.clauses):
+        return tuple(c.boxes[0] for c in clause.clauses)  # each branch's (first) box
     return None
 
 
