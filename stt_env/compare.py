@@ -188,6 +188,7 @@ def _write_outputs(
             [
                 "policy",
                 *scalar,
+                *(f"tras_{a}" for a in names),
                 *(f"reached_{a}" for a in names),
                 *(f"reach_time_{a}" for a in names),
                 "error",
@@ -200,6 +201,7 @@ def _write_outputs(
                     [
                         label,
                         *(d[k] for k in scalar),
+                        *(r.tras_agents.get(a) for a in names),
                         *(r.reached.get(a) for a in names),
                         *("" if r.reach_time.get(a) is None else r.reach_time[a] for a in names),
                         r.error or "",

@@ -27,6 +27,8 @@ SUMMARY_FIELDS = {
     "errors": "episodes ended by a policy or action error",
     "tras_success_rate": "episodes where every agent started in S, was in T at t_c, never unsafe, "
     "no collision",
+    "tras_agent_share": "agents (over all episodes) that started in S, were in T at t_c, never "
+    "unsafe, in no collision",
     "collision_rate": "episodes with at least one inter-agent collision",
     "contact_rate": "episodes where some agent touched anything (agent, wall or unsafe box)",
     "unsafe_rate": "episodes with at least one unsafe step "
@@ -62,6 +64,10 @@ class EpisodeRecord:
         Agent-steps with ``info["unsafe"]`` true.
     reached : dict of str to bool
         ``info["reached"]`` of each agent at its last step.
+    tras_agents : dict of str to bool
+        Each agent's own T-RAS: it started in its start box, met its task (the env's verdict,
+        else in its target at the last step), was never unsafe nor in an agent collision,
+        and the episode had no error (``tras_success`` is all of them).
     reach_time : dict of str to float or None
         First time in the target (s), ``None`` when never reached.
     out_of_tube_step_share : float
@@ -90,6 +96,7 @@ class EpisodeRecord:
     contacts: int = 0
     unsafe_steps: int = 0
     reached: dict = field(default_factory=dict)
+    tras_agents: dict = field(default_factory=dict)
     reach_time: dict = field(default_factory=dict)
     out_of_tube_step_share: float = 0.0
     effort: float = 0.0
@@ -204,6 +211,7 @@ def summarize(records: Sequence[EpisodeRecord]) -> Summary:
     if n == 0:
         raise ValueError("cannot summarise zero episodes")
     reach_flags = [bool(v) for r in records for v in r.reached.values()]
+    agents = [bool(v) for r in records for v in r.tras_agents.values()]
     times = np.array(
         [t for r in records for t in r.reach_time.values() if t is not None], dtype=float
     )
@@ -212,6 +220,7 @@ def summarize(records: Sequence[EpisodeRecord]) -> Summary:
             "episodes": n,
             "errors": sum(r.error is not None for r in records),
             "tras_success_rate": float(np.mean([r.tras_success for r in records])),
+            "tras_agent_share": float(np.mean(agents)) if agents else 0.0,
             "collision_rate": float(np.mean([r.collisions > 0 for r in records])),
             "contact_rate": float(np.mean([r.contacts > 0 for r in records])),
             "unsafe_rate": float(np.mean([r.unsafe_steps > 0 for r in records])),

@@ -38,7 +38,8 @@ class EpisodeAccumulator:
     Attributes
     ----------
     record : EpisodeRecord
-        The record being filled (``error`` and ``started_in_start`` are set by the caller).
+        The record being filled (``error`` is set by the caller, the start check through
+        :meth:`set_started`).
     """
 
     def __init__(
@@ -54,7 +55,14 @@ class EpisodeAccumulator:
         self.reach_time = np.full(M, np.nan)
         self.in_target = np.zeros(M, dtype=bool)
         self.tras: list[bool | None] = [None] * M
+        self.started = np.ones(M, dtype=bool)
+        self.harmed = np.zeros(M, dtype=bool)  # in an agent collision or unsafe at some step
         self.positions: list[np.ndarray] | None = [] if record_positions else None
+
+    def set_started(self, in_start: Sequence[bool]) -> None:
+        """Whether each agent's initial position lies in its start box (M,)."""
+        self.started = np.asarray(in_start, dtype=bool).reshape(len(self.names))
+        self.record.started_in_start = bool(np.all(self.started))
 
     def add_positions(self, positions: np.ndarray) -> None:
         """Positions (M, dim), m, NaN for agents no longer present (kept when recording)."""
@@ -76,8 +84,10 @@ class EpisodeAccumulator:
         contact = np.asarray(info["contact"])
         rec.contacts += int(np.count_nonzero(contact != NONE))
         rec.collisions += int(np.count_nonzero(contact == AGENT))
-        rec.unsafe_steps += int(np.count_nonzero(info["unsafe"]))
+        unsafe = np.asarray(info["unsafe"], dtype=bool)
+        rec.unsafe_steps += int(np.count_nonzero(unsafe))
         rows = list(rows)
+        self.harmed[rows] |= (contact == AGENT) | unsafe
         self.effort[rows] += np.asarray(info["effort"], dtype=float)
         if len(rows):
             rec.min_separation = min(rec.min_separation, float(np.min(info["min_separation"])))
@@ -92,7 +102,7 @@ class EpisodeAccumulator:
             self.tras[j] = None if v is None else bool(v)
 
     def finish(self) -> EpisodeRecord:
-        """The finished record: per-agent reach, effort, tube fraction and the T-RAS verdict."""
+        """The finished record: per-agent reach, effort, tube fraction and the T-RAS verdicts."""
         rec = self.record
         for j, a in enumerate(self.names):
             rec.reached[a] = bool(self.reached[j])
@@ -102,16 +112,17 @@ class EpisodeAccumulator:
         rec.out_of_tube_step_share = (
             self.out_of_tube / self.agent_steps if self.agent_steps else 0.0
         )
-        if all(
-            v is not None for v in self.tras
-        ):  # the env's own T-RAS verdict (target at t_c and after)
-            satisfied = all(self.tras)
+        if all(v is not None for v in self.tras):  # the env's own verdict (target at t_c and after)
+            satisfied = np.array(self.tras, dtype=bool)
         else:  # an env without one: in the target at the last step
-            satisfied = bool(np.all(self.in_target))
+            satisfied = self.in_target
+        # agent j's T-RAS: started in S, its task met, never unsafe nor in an agent collision
+        agents = (rec.error is None) & self.started & satisfied & ~self.harmed
+        rec.tras_agents = {a: bool(agents[j]) for j, a in enumerate(self.names)}
         rec.tras_success = bool(
             rec.error is None
             and rec.started_in_start
-            and satisfied
+            and np.all(satisfied)
             and rec.collisions == 0
             and rec.unsafe_steps == 0
         )
@@ -174,9 +185,11 @@ def run_episode(
     snapshot(obs)
     if callback is not None:
         callback(env, 0)
-    rec.started_in_start = all(
-        a in obs and scenario.agent(a).start.contains(_position(env, a, obs[a]), tol=1e-9)
-        for a in names
+    acc.set_started(
+        [
+            a in obs and scenario.agent(a).start.contains(_position(env, a, obs[a]), tol=1e-9)
+            for a in names
+        ]
     )
     try:
         policy.reset(env)
@@ -273,8 +286,8 @@ def run_vector(
         obs[b] = o[0]
         pos = o[0][:, lay].astype(float)
         slot.acc.add_positions(pos)
-        slot.rec.started_in_start = all(
-            scenario.agents[j].start.contains(pos[j], tol=1e-9) for j in range(M)
+        slot.acc.set_started(
+            [scenario.agents[j].start.contains(pos[j], tol=1e-9) for j in range(M)]
         )
         if native:
             slot.rec.error = shared_error

@@ -52,7 +52,9 @@ def test_compare_writes_table_csv_json_and_figures(tmp_path, capsys):
     assert (
         data["scenario"]["name"] == "omni4" and data["results"]["stt"]["summary"]["episodes"] == 1
     )
-    assert len(list(csv.DictReader((out / "episodes.csv").open()))) == 3
+    episodes = list(csv.DictReader((out / "episodes.csv").open()))
+    assert len(episodes) == 3
+    assert [episodes[0][f"tras_R{k}"] for k in range(1, 5)] == ["True"] * 4  # stt, per agent
     for name in (
         "rates.png",
         "trajectories_stt.png",

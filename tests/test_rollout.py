@@ -1,9 +1,11 @@
 """The rollout engine: the vector core at B = 1, at B > 1 and any PettingZoo env score alike."""
 
+import numpy as np
 import pytest
 
 import stt_env
 from stt_env.environment import parallel_env
+from stt_env.results import summarize
 from stt_env.rollout import EpisodeAccumulator, RolloutTask
 
 
@@ -34,3 +36,38 @@ def test_an_accumulator_without_steps_is_a_failed_episode():
     acc.record.started_in_start = True
     rec = acc.finish()
     assert not rec.tras_success and rec.steps == 0 and rec.reach_time == {"a": None, "b": None}
+
+
+def test_per_agent_tras_marks_only_the_agent_that_failed():
+    """Agent b is unsafe once, agent c starts outside its start box: the episode fails T-RAS,
+    agent a alone meets its own, and the summary's per-agent share is 1/3."""
+    acc = EpisodeAccumulator(0, 0, ["a", "b", "c"])
+    acc.set_started([True, True, False])
+    info = {
+        "in_tube": np.ones(3, bool),
+        "contact": np.zeros(3, int),
+        "unsafe": np.array([False, True, False]),
+        "effort": np.zeros(3),
+        "min_separation": np.ones(3),
+        "cost": np.zeros(3),
+        "reached": np.ones(3, bool),
+        "reach_time": np.ones(3),
+        "in_target": np.ones(3, bool),
+        "tras_satisfied": [True, True, True],
+    }
+    acc.add_step([0, 1, 2], info, 0.0)
+    rec = acc.finish()
+    assert rec.tras_agents == {"a": True, "b": False, "c": False}
+    assert not rec.tras_success and not rec.started_in_start
+    assert summarize([rec])["tras_agent_share"] == pytest.approx(1 / 3)
+
+
+@pytest.mark.parametrize("num_envs", [1, 2])
+def test_stt_meets_every_agents_tras_and_go_to_goal_not(num_envs):
+    res = {
+        p: stt_env.evaluate(p, "omni4", episodes=2, seed=0, num_envs=num_envs)
+        for p in ("stt", "go_to_goal")
+    }
+    assert res["stt"].summary["tras_agent_share"] == 1.0
+    assert res["stt"].summary["tras_success_rate"] == 1.0
+    assert res["go_to_goal"].summary["tras_agent_share"] < 1.0
