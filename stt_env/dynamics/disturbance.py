@@ -102,18 +102,32 @@ class Disturbance:
             return self._zero
         if self.kind == "random":
             if self._max_cursor >= CHUNK:
-                for b in np.flatnonzero(self._cursor >= CHUNK).tolist():
-                    rng = self._rngs[b]
-                    if rng is None:
-                        raise RuntimeError("Disturbance.sample called before reset")
-                    self._chunk[b] = rng.uniform(
-                        -self.bound, self.bound, size=self._chunk.shape[1:]
-                    )
-                    self._cursor[b] = 0
-                self._max_cursor = int(self._cursor.max())
+                self._refill(np.flatnonzero(self._cursor >= CHUNK))
             self._max_cursor += 1
-            return take_chunk_rows(self._chunk, self._cursor)
+            out = np.empty(self.shape)
+            take_chunk_rows(self._chunk, self._cursor, out)
+            return out
         return sine(self._omega, self._phase, np.ascontiguousarray(t, dtype=float), self.bound)
+
+    def _refill(self, due: np.ndarray) -> None:
+        """Draw the next ``CHUNK`` samples of envs ``due`` (n,) from their generators.
+
+        ``uniform(-bound, bound)`` is ``low + (high - low) * random()`` (numpy's formula): the
+        generators fill the chunk rows in place and the scaling is done once for all of them,
+        the same numbers as one ``uniform`` call per env."""
+        chunk = self._chunk
+        for b in due.tolist():
+            rng = self._rngs[b]
+            if rng is None:
+                raise RuntimeError("Disturbance.sample called before reset")
+            rng.random(out=chunk[b])
+        rows = chunk if due.size == chunk.shape[0] else chunk[due]
+        rows *= 2.0 * self.bound  # (high - low), exact
+        rows -= self.bound  # + low
+        if rows is not chunk:
+            chunk[due] = rows
+        self._cursor[due] = 0
+        self._max_cursor = int(self._cursor.max())
 
     def __repr__(self) -> str:
         return f"Disturbance({self.kind!r}, bound={self.bound}, shape={self.shape})"

@@ -10,18 +10,17 @@ from numba import njit
 __all__ = ["take_chunk_rows", "sine"]
 
 
-@njit(cache=True)
-def take_chunk_rows(chunk, cursor):
-    """Env b's pre-drawn sample ``chunk[b, cursor[b]]`` (B, M, k), advancing ``cursor`` (B,)."""
+@njit(cache=True, _nrt=False)
+def take_chunk_rows(chunk, cursor, out):
+    """Env b's pre-drawn sample ``chunk[b, cursor[b]]`` into ``out`` (B, M, k), advancing
+    ``cursor`` (B,)."""
     B, _, M, K = chunk.shape
-    out = np.empty((B, M, K))
     for b in range(B):
         c = cursor[b]
         for i in range(M):
             for k in range(K):
                 out[b, i, k] = chunk[b, c, i, k]
         cursor[b] = c + 1
-    return out
 
 
 @njit(cache=True)
