@@ -171,6 +171,10 @@ def check_actions(actions: Any, agents: list[str], dim: int) -> np.ndarray:
     ``TypeError`` for a non-mapping, ``KeyError`` for unknown or missing agents, ``ValueError``
     (from :func:`check_action`) for a bad action: the first problem, named.
     """
+    if type(actions) is dict and len(actions) == len(agents):  # the common case in one go
+        arr = _plain_actions(actions, agents, dim)
+        if arr is not None:
+            return arr
     if not isinstance(actions, Mapping):
         raise TypeError(f"actions must be a dict agent -> action, got {type(actions).__name__}")
     known = set(agents)
@@ -182,12 +186,22 @@ def check_actions(actions: Any, agents: list[str], dim: int) -> np.ndarray:
         raise KeyError(
             f"no action for agent(s) {missing}; step() needs an action for every agent in {agents}"
         )
-    values = [actions[n] for n in agents]
-    if all(type(v) is np.ndarray and v.dtype.kind in "fiu" and v.shape == (dim,) for v in values):
-        arr = np.array(values, dtype=float)  # the common case in one go
-        if np.isfinite(arr).all():
-            return arr
     return np.stack([check_action(n, actions[n], dim) for n in agents])
+
+
+def _plain_actions(actions: dict, agents: list[str], dim: int) -> np.ndarray | None:
+    """(len(agents), dim) floats when ``actions`` holds exactly ``agents``, each a plain real
+    ndarray (dim,) with finite values; None otherwise (then :func:`check_actions` names the
+    problem)."""
+    try:
+        values = [actions[n] for n in agents]
+    except KeyError:
+        return None
+    for v in values:
+        if type(v) is not np.ndarray or v.shape != (dim,) or v.dtype.kind not in "fiu":
+            return None
+    arr = np.array(values, dtype=float)
+    return arr if np.isfinite(arr).all() else None
 
 
 class STTParallelEnv(ParallelEnv):
