@@ -38,6 +38,12 @@ stepped), and the time to reset all B envs.
 
 ``--rigid`` prints only the pymunk rigid-body model (``omni4_rigid``) against the kinematic
 omni4 at each ``--sizes`` B.
+
+``--against DIR`` is an A/B against another checkout (e.g. a worktree of the previous
+``main``): for ``parallel_env`` omni4 and drone4 and the vector env omni4 and drone4 at
+B = 1,024, each round times every subject in a fresh interpreter importing ``stt_env`` from
+this tree and then from ``DIR`` (this file's subjects, ``rate(..., --seconds)``), and the
+table gives the medians over rounds and their ratio.
 """
 
 from __future__ import annotations
@@ -314,6 +320,46 @@ def rigid_table(sizes: list[int], rounds: int, seconds: float) -> None:
         print(f"| {B:,} | {kin:,.0f} | {rig:,.0f} | {rig / kin:.3f} |")
 
 
+#: The subjects of ``--against``: label -> (subject function, its arguments).
+AB_SUBJECTS = {
+    "parallel_env omni4": ("parallel_subject", ("omni4",)),
+    "parallel_env drone4": ("parallel_subject", ("drone4",)),
+    "vector_env omni4, B = 1,024": ("vector_subject", ("omni4", 1024)),
+    "vector_env drone4, B = 1,024": ("vector_subject", ("drone4", 1024)),
+}
+
+
+def child_rate(label: str, seconds: float) -> None:
+    """Print the rate of ``AB_SUBJECTS[label]`` (run in a fresh interpreter by ``--against``)."""
+    fn, args = AB_SUBJECTS[label]
+    step, per_call = globals()[fn](*args)
+    print(rate(step, per_call, seconds))
+
+
+def ab_table(against: str, rounds: int, seconds: float) -> None:
+    """Rates of :data:`AB_SUBJECTS` from this tree and from ``against``, alternated per round."""
+    trees = {"this tree": os.path.dirname(os.path.dirname(os.path.abspath(__file__)))}
+    trees["reference"] = os.path.abspath(against)
+    rates = {(k, t): [] for k in AB_SUBJECTS for t in trees}
+    for r in range(rounds):
+        for label in AB_SUBJECTS:
+            for tree, root in trees.items():
+                env = {**os.environ, "PYTHONPATH": root}
+                cmd = [sys.executable, os.path.abspath(__file__), "--child", label]
+                cmd += ["--seconds", str(seconds)]
+                out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+                rates[(label, tree)].append(float(out.stdout.split()[-1]))
+        print(f"round {r + 1}/{rounds} done", flush=True)
+    print(f"\n{os.cpu_count()} cores; median of {rounds} rounds of ~{seconds} s per subject")
+    print(f"reference: {trees['reference']}\n")
+    print("| subject | reference, env steps/s | this tree, env steps/s | this / reference |")
+    print("|---|---:|---:|---:|")
+    for label in AB_SUBJECTS:
+        ref = statistics.median(rates[(label, "reference")])
+        new = statistics.median(rates[(label, "this tree")])
+        print(f"| {label} | {ref:,.0f} | {new:,.0f} | {new / ref:.3f} |")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=3)
@@ -323,7 +369,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--crowd-envs", type=int, default=256)
     parser.add_argument("--no-startup", action="store_true")
     parser.add_argument("--rigid", action="store_true", help="only the rigid vs kinematic table")
+    parser.add_argument("--against", metavar="DIR", help="A/B against the checkout DIR")
+    parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.child:
+        return child_rate(args.child, args.seconds)
+    if args.against:
+        return ab_table(args.against, args.rounds, args.seconds)
     if args.rigid:
         return rigid_table(args.sizes, args.rounds, args.seconds)
     starts = {} if args.no_startup else startup()  # first: fresh interpreters on a quiet process

@@ -6,6 +6,14 @@ validation, observations and spaces; it returns :class:`~stt_env.scoring.StepSco
 :class:`~stt_env.vector.STTVectorEnv` is its array view and
 :class:`~stt_env.environment.STTParallelEnv` its B = 1 PettingZoo view. Env b's results
 depend only on its own generator and actions, never on B or on the other envs.
+
+Per-env tasks (``per_env_tasks=True``, e.g. a task bank): every env has its own task slot
+holding what differs between tasks of one template (start and target boxes, unsafe boxes
+and their motion, tubes, the observation's constant fields); :meth:`BatchCore.set_tasks`
+fills slots, checking each task against the template (same agents, arena, radius, dt,
+horizon, stay, disturbance, box count and spaces). The single-scenario core is the special
+case of one slot shared by every env; the kernels index both alike, so env b of a per-env
+core steps bit for bit as a single-scenario core of its task.
 """
 
 from __future__ import annotations
@@ -29,7 +37,9 @@ __all__ = ["BatchCore"]
 
 
 class BatchCore:
-    """``num_envs`` envs of ``scenario`` with ``options`` (an :class:`EnvOptions`).
+    """``num_envs`` envs of ``scenario`` with ``options`` (an :class:`EnvOptions`); with
+    ``per_env_tasks``, ``scenario`` and its tubes are the template every env starts with
+    (see the module docstring and :meth:`set_tasks`).
 
     Attributes
     ----------
@@ -43,7 +53,9 @@ class BatchCore:
         Observation field -> slice of the last axis of :meth:`observe`.
     """
 
-    def __init__(self, scenario, num_envs: int, options: EnvOptions) -> None:
+    def __init__(
+        self, scenario, num_envs: int, options: EnvOptions, per_env_tasks: bool = False
+    ) -> None:
         if (
             isinstance(num_envs, bool)
             or not isinstance(num_envs, (int, np.integer))
@@ -74,10 +86,7 @@ class BatchCore:
         self.monitor = SpecMonitor(scenario, B, scenario.horizon + self.stay_time)
         self.steps = np.zeros(B, dtype=np.int64)
         self._rngs: list = [None] * B
-        a = scenario.agents
-        m = options.init_margin
-        self._start_lo = np.array([s.start.lo_array + m * s.start.half_size for s in a])
-        self._start_hi = np.array([s.start.hi_array - m * s.start.half_size for s in a])
+        self._start_lo, self._start_hi = self._starts(scenario)
         self._diag = float(np.linalg.norm(scenario.arena.size))
         self._build_spaces()
         K = len(scenario.obstacles)
@@ -88,16 +97,127 @@ class BatchCore:
         self._all_ids = np.arange(B, dtype=np.int64)
         # the tubes at every step time of an episode (and one past): a step looks its row up
         # (the same values as tube_bounds, which evaluates each time on its own)
-        k = np.arange(min(max(self.max_cycles, self.task_steps) + 2, 100_000))
-        table_lo, table_hi = self.tube_bounds(k * self.dt)
-        # (steps, 2, M, dim)
-        self._tube_table = np.ascontiguousarray(np.stack([table_lo, table_hi], axis=1))
+        self._table_times = np.arange(min(max(self.max_cycles, self.task_steps) + 2, 100_000))
+        self._table_times = self._table_times * self.dt
+        # per task slot (T = 1, or B with per-env tasks): starts (T, 2, M, dim), tube tables
+        # (T, steps, 2, M, dim), the observation's constant fields (T, M, obs_dim)
+        self.per_env_tasks = bool(per_env_tasks)
+        self._slot_starts = np.stack([self._start_lo, self._start_hi])[None]
+        self._tube_tables = self._tube_table_of(self.tubes, self._tube_rows)[None]
+        self._tube_table = self._tube_tables[0]
+        self._obs_templates = self._obs_template[None]
+        self._slot_tasks = [(scenario, self.tubes, self._tube_rows)]
+        if self.per_env_tasks:
+            self._per_env()
 
     # -- construction -----------------------------------------------------------------
+    def _starts(self, scenario) -> tuple[np.ndarray, np.ndarray]:
+        """The start boxes shrunk by ``init_margin``: lower and upper corners (M, dim)."""
+        a, m = scenario.agents, self.options.init_margin
+        lo = np.array([s.start.lo_array + m * s.start.half_size for s in a])
+        hi = np.array([s.start.hi_array - m * s.start.half_size for s in a])
+        return lo, hi
+
+    def _tube_table_of(self, tubes: TubeSet, rows: np.ndarray) -> np.ndarray:
+        """The tubes at every step time of an episode: (steps, 2, M, dim)."""
+        table_lo, table_hi = tubes.bounds_grid(self._table_times, rows)
+        return np.ascontiguousarray(np.stack([table_lo, table_hi], axis=1))
+
+    def _per_env(self) -> None:
+        """One task slot per env, all holding the template (env b plays slot b)."""
+        if self.monitor.has_spec:
+            raise ValueError(
+                f"scenario {self.scenario.name!r} has STL specs; per-env tasks take T-RAS "
+                "tasks only"
+            )
+        B = self.num_envs
+        self.dynamics.per_env_tasks()  # ValueError where the model cannot (e.g. rigid)
+        self.scorer.per_env(B)
+        self._slot_starts = np.repeat(self._slot_starts, B, axis=0)
+        self._tube_tables = np.repeat(self._tube_tables, B, axis=0)
+        self._obs_templates = np.repeat(self._obs_templates, B, axis=0)
+        self._slot_tasks = self._slot_tasks * B
+
+    def check_task(self, scenario, tubes: TubeSet) -> None:
+        """``ValueError`` (``TypeError``, ``KeyError``) naming what differs unless ``scenario``
+        with ``tubes`` can replace the template in a slot (:meth:`set_tasks`)."""
+        sc, t = self.scenario, scenario
+        name = getattr(t, "name", type(t).__name__)
+        for key in (
+            "dynamics",
+            "arena",
+            "dt",
+            "horizon",
+            "stay_time",
+            "agent_radius",
+            "disturbance",
+            "agent_names",
+        ):
+            if getattr(t, key, None) != getattr(sc, key):
+                raise ValueError(
+                    f"task {name!r} has {key}={getattr(t, key, None)!r}, but the envs' tasks "
+                    f"have {key}={getattr(sc, key)!r}"
+                )
+        if len(t.obstacles) != len(sc.obstacles):
+            raise ValueError(
+                f"task {name!r} has {len(t.obstacles)} unsafe boxes, but the envs' tasks have "
+                f"{len(sc.obstacles)}"
+            )
+        if any(a.spec for a in t.agents):
+            raise ValueError(f"task {name!r} has STL specs; per-env tasks take T-RAS tasks only")
+        self._check_tubes(t, tubes)
+        low, high = self._space_bounds(t, tubes)
+        if not (np.array_equal(low, self.obs_low) and np.array_equal(high, self.obs_high)):
+            bad = np.flatnonzero((low != self.obs_low) | (high != self.obs_high))[0]
+            field = next(f for f, s in self.layout.items() if s.start <= bad < s.stop)
+            raise ValueError(
+                f"task {name!r} has another observation space than the envs' tasks: field "
+                f"{field!r} is bounded by [{low[bad]:g}, {high[bad]:g}], not "
+                f"[{self.obs_low[bad]:g}, {self.obs_high[bad]:g}]"
+            )
+
+    def set_tasks(self, env_ids, tasks) -> None:
+        """Envs ``env_ids`` (n,) play ``tasks[i] = (scenario, tubes)`` from their next
+        :meth:`reset` (per-env cores only). Every task is checked first (:meth:`check_task`):
+        on an error nothing changes."""
+        if not self.per_env_tasks:
+            raise RuntimeError("set_tasks needs a core built with per_env_tasks=True")
+        env_ids = np.asarray(env_ids, dtype=np.int64).reshape(-1)
+        tasks = list(tasks)
+        if len(tasks) != env_ids.size:
+            raise ValueError(f"set_tasks got {env_ids.size} env ids but {len(tasks)} tasks")
+        for scenario, tubes in tasks:
+            self.check_task(scenario, tubes)
+        scenarios = [sc for sc, _ in tasks]
+        self.dynamics.set_tasks(env_ids, scenarios)
+        self.scorer.set_tasks(env_ids, scenarios)
+        slots = self.dynamics.geometry.slots
+        for b, (sc, tubes) in zip(env_ids.tolist(), tasks):
+            k = slots[b]
+            order = list(tubes)
+            rows = np.array([order.index(a) for a in sc.agent_names])
+            self._slot_starts[k] = self._starts(sc)
+            self._tube_tables[k] = self._tube_table_of(tubes, rows)
+            self._obs_templates[k] = self._template(sc)
+            self._slot_tasks[k] = (sc, tubes, rows)
+
+    def task_of(self, b: int) -> tuple:
+        """Env ``b``'s task: (scenario, tubes)."""
+        sc, tubes, _ = self._slot_tasks[self._slot(b)]
+        return sc, tubes
+
+    def _slot(self, b: int) -> int:
+        return int(self.dynamics.geometry.slots[b]) if self.per_env_tasks else 0
+
     def _load_tubes(self, tubes) -> TubeSet:
         sc = self.scenario
         if tubes is None:
             tubes = stored_tubes(sc)  # shipped or cached; NoTubesError naming how to get them
+        self._check_tubes(sc, tubes)
+        return tubes
+
+    @staticmethod
+    def _check_tubes(sc, tubes) -> None:
         if not isinstance(tubes, TubeSet):
             raise TypeError(f"tubes must be a TubeSet, got {type(tubes).__name__}")
         missing = [a for a in sc.agent_names if a not in tubes]
@@ -110,10 +230,16 @@ class BatchCore:
                 f"tubes have horizon {tubes.horizon} s but scenario {sc.name!r} has "
                 f"t_c={sc.horizon} s"
             )
-        return tubes
 
-    def _build_spaces(self) -> None:
-        sc, spec = self.scenario, self.spec
+    def _space_bounds(self, sc, tubes) -> tuple[np.ndarray, np.ndarray]:
+        """The observation bounds (obs_dim,) of task ``sc`` with ``tubes``, float32."""
+        fields = self._space_fields(sc, tubes)
+        low = np.concatenate([f[1] for f in fields]).astype(np.float32)
+        return low, np.concatenate([f[2] for f in fields]).astype(np.float32)
+
+    def _space_fields(self, sc, tubes) -> list:
+        """(name, low, high) of every observation field of task ``sc`` with ``tubes``."""
+        spec = self.spec
         dim, M, K = sc.dim, self.n_agents, len(sc.obstacles)
         lo, hi, size = sc.arena.lo_array, sc.arena.hi_array, sc.arena.size
         vmax = spec.velocity_bound(sc)
@@ -135,9 +261,9 @@ class BatchCore:
                 ("goal_window", np.zeros(2), np.full(2, t_max)),
             ]
         if self.options.obs_tube:
-            tubes = [self.tubes[a] for a in sc.agent_names]
-            tlo = np.minimum(lo, min(min(t.lower.min(), t.upper.min()) for t in tubes))
-            thi = np.maximum(hi, max(max(t.lower.max(), t.upper.max()) for t in tubes))
+            per = [tubes[a] for a in sc.agent_names]
+            tlo = np.minimum(lo, min(min(t.lower.min(), t.upper.min()) for t in per))
+            thi = np.maximum(hi, max(max(t.lower.max(), t.upper.max()) for t in per))
             fields += [("tube_lower", tlo, thi), ("tube_upper", tlo, thi)]
         if self.options.obs_obstacles:
             vbox = max((float(np.max(np.abs(o.velocity))) for o in sc.obstacles), default=0.0)
@@ -145,6 +271,15 @@ class BatchCore:
                 ("obstacle_vector", np.tile(-size, K), np.tile(size, K)),
                 ("obstacle_velocity", np.full(K * dim, -vbox), np.full(K * dim, vbox)),
             ]
+        return fields
+
+    def _build_spaces(self) -> None:
+        sc, spec = self.scenario, self.spec
+        M, K = self.n_agents, len(sc.obstacles)
+        lo, hi = sc.arena.lo_array, sc.arena.hi_array
+        t_max = max(1.0, self.max_cycles * self.dt / sc.horizon)
+        state = spec.state_bounds(sc)  # the model's observed state fields (heading, velocity, ...)
+        fields = self._space_fields(sc, self.tubes)
         layout, start = {}, 0
         for name, a, _ in fields:
             layout[name] = slice(start, start + len(a))
@@ -174,10 +309,7 @@ class BatchCore:
         self.state_high = np.concatenate([np.concatenate(per_hi)] * M + [np.array([t_max])]).astype(
             np.float32
         )
-        tmpl = np.zeros((M, len(self.obs_low)), dtype=np.float32)
-        tmpl[:, layout["target_center"]] = self.scorer.target_center
-        tmpl[:, layout["target_half_size"]] = (self.scorer.target_hi - self.scorer.target_lo) / 2
-        self._obs_template = tmpl
+        self._obs_template = self._template(sc)
         starts = [layout[f].start if f in layout else -1 for f in OBS_FIELDS]
         self._obs_offsets = np.array(starts, dtype=np.int64)
         if not (self.options.obs_obstacles and K):
@@ -185,6 +317,17 @@ class BatchCore:
         # the model's state fields besides those the observation kernel computes (e.g. turn_rate)
         self._extra_fields = [f for f, _, _ in state if f not in OBS_FIELDS]
         self._no_headings = np.zeros((self.num_envs, M))
+
+    def _template(self, sc) -> np.ndarray:
+        """The constant fields of task ``sc``'s observations (its targets): (M, obs_dim),
+        float32, zero elsewhere."""
+        layout = self.layout
+        lo = np.array([a.target.lo for a in sc.agents], dtype=float)
+        hi = np.array([a.target.hi for a in sc.agents], dtype=float)
+        tmpl = np.zeros((self.n_agents, len(self.obs_low)), dtype=np.float32)
+        tmpl[:, layout["target_center"]] = (lo + hi) / 2
+        tmpl[:, layout["target_half_size"]] = (hi - lo) / 2
+        return tmpl
 
     # -- state ------------------------------------------------------------------------
     @property
@@ -216,9 +359,11 @@ class BatchCore:
         env_ids = np.asarray(env_ids, dtype=int).reshape(-1)
         M = self.n_agents
         pos = np.empty((env_ids.size, M, self.dim))
+        starts = self._slot_starts
         for i, (b, rng) in enumerate(zip(env_ids.tolist(), rngs)):
             self._rngs[b] = rng
-            pos[i] = rng.uniform(self._start_lo, self._start_hi)
+            lo, hi = starts[self._slot(b)]
+            pos[i] = rng.uniform(lo, hi)
         # the model draws the rest of its initial state (e.g. headings) from each env's generator
         self.dynamics.reset_episode(env_ids, pos, rngs, self.options.heading_noise)
         self.disturbance.reset(env_ids, rngs)
@@ -226,7 +371,7 @@ class BatchCore:
         self.stats.clear(env_ids)
         self.monitor.reset(env_ids)
         self.stats.distance[env_ids] = self.stats.initial_distance[env_ids] = self.scorer.distance(
-            pos
+            pos, env_ids
         )
         none = np.zeros((env_ids.size, M), dtype=np.int64)
         return self._score(env_ids, pos, none, none - 1, np.zeros((env_ids.size, M)), first=True)
@@ -276,10 +421,18 @@ class BatchCore:
         self.steps += 1
         return self._score(slice(None), self.positions, code, partner, effort)
 
-    def tube_bounds(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def tube_bounds(self, t: np.ndarray, env_ids=None) -> tuple[np.ndarray, np.ndarray]:
         """Every agent's tube at each time ``t`` (n,) (s), held after t_c: lower, upper (n, M,
-        dim)."""
-        return self.tubes.bounds_grid(t, self._tube_rows)
+        dim); with per-env tasks, the tubes of envs ``env_ids`` (n,) (default: env i at t[i])."""
+        if not self.per_env_tasks:
+            return self.tubes.bounds_grid(t, self._tube_rows)
+        t = np.asarray(t, dtype=float).reshape(-1)
+        ids = np.arange(t.size) if env_ids is None else np.arange(self.num_envs)[env_ids]
+        lo, hi = np.empty((2, t.size, self.n_agents, self.dim))
+        for i, b in enumerate(ids.tolist()):
+            _, tubes, rows = self._slot_tasks[self._slot(b)]
+            lo[i : i + 1], hi[i : i + 1] = tubes.bounds_grid(t[i : i + 1], rows)
+        return lo, hi
 
     def reward(self, score: StepScore) -> np.ndarray:
         """The step's rewards (S, M) under the ``reward`` option
@@ -306,10 +459,13 @@ class BatchCore:
         steps = self.steps[env_ids]
         t = steps * self.dt
         if steps.size and steps.max() < len(self._tube_table):
-            rows = self._tube_table[steps]  # (n, 2, M, dim)
+            if self.per_env_tasks:  # (n, 2, M, dim)
+                rows = self._tube_tables[self.dynamics.geometry.slots[env_ids], steps]
+            else:
+                rows = self._tube_table[steps]
             lo, hi = rows[:, 0], rows[:, 1]
         else:
-            lo, hi = self.tube_bounds(t)
+            lo, hi = self.tube_bounds(t, env_ids)
         # the kernel writes the monitor's T-RAS part (scoring.MONITOR_ROWS), the monitor its clauses
         score = self.scorer.score(
             env_ids,
@@ -343,6 +499,7 @@ class BatchCore:
             ids = np.ascontiguousarray(env_ids, dtype=np.int64).reshape(-1)
         obs = np.empty((ids.size,) + self._obs_template.shape, dtype=np.float32)
         g = self.scorer.geometry
+        box_lo, box_hi, box_vel, box_on, box_off = g.slot_boxes
         headings = self.headings if "heading" in self.layout else self._no_headings
         observe_envs(
             ids,
@@ -352,19 +509,20 @@ class BatchCore:
             self.steps,
             self.dt,
             self.scenario.horizon,
-            self._obs_template,
+            self._obs_templates,
             self._obs_offsets,
             self._clearance,
             self._active,
             self._diag,
             self._tube_lo,
             self._tube_hi,
-            g.box_lo,
-            g.box_hi,
-            g.box_vel,
-            g.box_on,
-            g.box_off,
-            g.any_moving,
+            box_lo,
+            box_hi,
+            box_vel,
+            box_on,
+            box_off,
+            g.kernel_args[9],
+            g.slots,
             self.obs_low,
             self.obs_high,
             obs,

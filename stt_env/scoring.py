@@ -243,7 +243,11 @@ _STEPS_ROW = INT_ROWS.index("steps")
 
 
 class Scorer:
-    """Scores B envs of one scenario against their tubes (the static parts precomputed).
+    """Scores B envs against their tubes (the static parts precomputed): of one scenario, or
+    of one task per env after :meth:`per_env` (the task slots of ``geometry``).
+
+    ``target_lo``, ``target_hi``, ``target_center`` (M, dim) are ``scenario``'s (the
+    template); the kernel reads the per-slot targets.
 
     Parameters
     ----------
@@ -271,13 +275,31 @@ class Scorer:
         self.target_hi = np.array([a.target.hi for a in scenario.agents], dtype=float)
         self.target_center = (self.target_lo + self.target_hi) / 2
         targets = np.stack([self.target_lo, self.target_hi, self.target_center])
-        self._targets = np.ascontiguousarray(targets)  # (3, M, dim)
+        self._targets = np.ascontiguousarray(targets[None])  # per task slot: (T, 3, M, dim)
         self.geometry = contacts.ArenaGeometry(scenario) if geometry is None else geometry
         self._all_rows: np.ndarray | None = None
 
-    def distance(self, pos: np.ndarray) -> np.ndarray:
-        """Distance (m) from each centre (S, M, dim) to its target centre, (S, M)."""
-        d = pos - self.target_center
+    def per_env(self, num_envs: int) -> None:
+        """One target slot per env (the geometry's slots, after its ``per_env``), all the
+        template's."""
+        self._targets = np.repeat(self._targets, int(num_envs), axis=0)
+
+    def set_tasks(self, env_ids, scenarios) -> None:
+        """Write the targets of ``scenarios[i]`` into env ``env_ids[i]``'s slot."""
+        slots = self.geometry.slots
+        for b, sc in zip(np.asarray(env_ids).reshape(-1).tolist(), scenarios):
+            lo = np.array([a.target.lo for a in sc.agents], dtype=float)
+            hi = np.array([a.target.hi for a in sc.agents], dtype=float)
+            self._targets[slots[b]] = lo, hi, (lo + hi) / 2
+
+    def distance(self, pos: np.ndarray, env_ids=None) -> np.ndarray:
+        """Distance (m) from each centre (S, M, dim) of envs ``env_ids`` (S,) to its target
+        centre, (S, M); ``env_ids`` matters only with per-env tasks."""
+        if self.geometry.per_env_tasks:
+            ids = np.arange(len(pos)) if env_ids is None else env_ids
+            d = pos - self._targets[self.geometry.slots[ids], 2]
+        else:
+            d = pos - self.target_center
         return last_axis_norm(d)
 
     def score(

@@ -72,7 +72,12 @@ def contact_label(code: int, partner: int, names) -> str | None:
 
 
 class ArenaGeometry:
-    """The static geometry of one scenario, shared by every env of a batch.
+    """The geometry of a batch: one arena and agent radius, the unsafe boxes per task slot.
+
+    By default every env plays ``scenario`` (one slot: ``slots`` is empty). After
+    :meth:`per_env`, env b plays slot b, whose boxes :meth:`set_tasks` writes (tasks of the
+    same arena, radius and box count; the caller checks). The attributes ``box_lo`` ...
+    ``moving`` are ``scenario``'s (the template); the kernels read :attr:`kernel_args`.
 
     Parameters
     ----------
@@ -100,22 +105,57 @@ class ArenaGeometry:
         self.any_moving = bool(self.moving.any())
         #: The agent pairs (i, j), i < j, and their index tables.
         self.agent_pairs = AgentPairs(len(scenario.agents), d)
-        #: The geometry as the compiled kernels take it (:mod:`stt_env.kernels.contacts`).
+        #: Per task slot: box corners and velocities (T, K, dim), windows (T, K) (s), moving (T, K).
+        self.slot_boxes = tuple(
+            a[None].copy()
+            for a in (self.box_lo, self.box_hi, self.box_vel, self.box_on, self.box_off)
+        )
+        self.slot_moving = self.moving[None].copy()
+        #: Each env's task slot (B,), or empty: every env plays slot 0.
+        self.slots = np.zeros(0, dtype=np.int64)
+        self._pack()
+
+    def _pack(self) -> None:
+        """:attr:`kernel_args`: the geometry as the compiled kernels take it
+        (:mod:`stt_env.kernels.contacts`)."""
         pairs = self.agent_pairs
         self.kernel_args = (
             self.lo,
             self.hi,
-            float(r),
-            bool(floor),
-            self.box_lo,
-            self.box_hi,
-            self.box_vel,
-            self.box_on,
-            self.box_off,
-            self.any_moving,
+            float(self.radius),
+            bool(self.floor),
+            *self.slot_boxes,
+            bool(self.slot_moving.any()),
             pairs.first.astype(np.int64),
             pairs.second.astype(np.int64),
+            self.slots,
         )
+
+    @property
+    def per_env_tasks(self) -> bool:
+        """Whether each env has its own task slot (:meth:`per_env`)."""
+        return self.slots.size > 0
+
+    def per_env(self, num_envs: int) -> None:
+        """Give each of ``num_envs`` envs its own slot (env b plays slot b), all filled with the
+        template's boxes."""
+        B = int(num_envs)
+        self.slot_boxes = tuple(np.repeat(a, B, axis=0) for a in self.slot_boxes)
+        self.slot_moving = np.repeat(self.slot_moving, B, axis=0)
+        self.slots = np.arange(B, dtype=np.int64)
+        self._pack()
+
+    def set_tasks(self, env_ids, scenarios) -> None:
+        """Write the boxes of ``scenarios[i]`` into env ``env_ids[i]``'s slot (after
+        :meth:`per_env`; each scenario has the template's box count and dimension)."""
+        lo, hi, vel, on, off = self.slot_boxes
+        for b, sc in zip(np.asarray(env_ids).reshape(-1).tolist(), scenarios):
+            k = self.slots[b]
+            for j, o in enumerate(sc.obstacles):
+                lo[k, j], hi[k, j], vel[k, j] = o.box.lo, o.box.hi, o.velocity
+                on[k, j], off[k, j] = o.active
+                self.slot_moving[k, j] = o.moving
+        self._pack()
 
     def boxes_at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Corners (S or 1, K, dim) and activity (S, K) of the unsafe boxes at per-env times ``t``

@@ -84,6 +84,16 @@ class DroneDynamics:
         """Start episodes at ``positions`` (n, M, 3), at rest; drones have no heading (no draw)."""
         self.reset(env_ids, positions)
 
+    def per_env_tasks(self) -> None:
+        """Give each env its own task (its unsafe boxes; the arena is shared): see
+        :meth:`set_tasks`."""
+        self.geometry.per_env(self.num_envs)
+
+    def set_tasks(self, env_ids, scenarios) -> None:
+        """Envs ``env_ids[i]`` play ``scenarios[i]`` (same arena, radius and box count) from
+        their next reset."""
+        self.geometry.set_tasks(env_ids, scenarios)
+
     def observed(self, ids) -> dict[str, np.ndarray]:
         """Observed state fields besides position and velocity: none."""
         return {}

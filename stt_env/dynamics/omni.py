@@ -216,6 +216,22 @@ class OmniDynamics:
                 h[i] = rng.uniform(-heading_noise, heading_noise, size=self.n_agents)
         self.reset(env_ids, positions, h)
 
+    def per_env_tasks(self) -> None:
+        """Give each env its own task (its unsafe boxes; the arena is shared): see
+        :meth:`set_tasks`. ``ValueError`` with the pymunk broadphase, whose Space holds one
+        scenario's static boxes."""
+        if self.broadphase != "numpy":
+            raise ValueError(
+                f"broadphase={self.broadphase!r} holds one scenario's boxes; per-env tasks (a "
+                "task bank) need broadphase='numpy'"
+            )
+        self.geometry.per_env(self.num_envs)
+
+    def set_tasks(self, env_ids, scenarios) -> None:
+        """Envs ``env_ids[i]`` play ``scenarios[i]`` (same arena, radius and box count) from
+        their next reset."""
+        self.geometry.set_tasks(env_ids, scenarios)
+
     def observed(self, ids) -> dict[str, np.ndarray]:
         """Observed state fields besides position and velocity for envs ``ids``: heading (n, M,
         2)."""

@@ -136,6 +136,18 @@ class RigidDynamics:
             self._build_space(b)
             self._ready[b] = True
 
+    def per_env_tasks(self) -> None:
+        """Per-env tasks are refused (``ValueError``): each env's pymunk Space is built from
+        ``scenario``'s static boxes."""
+        raise ValueError(
+            "the rigid model (pymunk) builds every env's Space from one scenario's boxes; a "
+            "task bank needs the 'omni' or 'drone' model"
+        )
+
+    def set_tasks(self, env_ids, scenarios) -> None:
+        """Refused, as :meth:`per_env_tasks`."""
+        self.per_env_tasks()
+
     def observed(self, ids) -> dict[str, np.ndarray]:
         """Observed state fields besides position and velocity: heading (n, M, 2) and
         turn_rate (n, M, 1)."""

@@ -3,8 +3,9 @@
 Every function takes plain arrays: ``p``, ``v`` (S, M, dim) centres (m) and velocities
 (m/s), ``code`` / ``partner`` (S, M) the step's contacts, and the static geometry of
 :class:`~stt_env.dynamics.contacts.ArenaGeometry` (free-space corners ``lo``/``hi`` (dim,),
-radius ``r`` (m), box corners and velocities (K, dim), activity windows (K,) (s)). Each env
-is resolved on its own, with the same floating-point operations in the same order as the
+radius ``r`` (m), per task slot box corners and velocities (T, K, dim), activity windows
+(T, K) (s), and ``slots`` (S,): each env's task slot, or empty when every env plays slot 0).
+Each env is resolved on its own, with the same floating-point operations in the same order as the
 numpy reference kept in ``tests/oracle_contacts.py``, so an env's contacts never depend on
 the batch. Arrays are changed in place.
 """
@@ -19,6 +20,7 @@ from numba import njit
 __all__ = [
     "resolve_env",
     "resolve_envs",
+    "task_of",
     "workspace",
     "in_contact",
     "box_corners",
@@ -42,6 +44,12 @@ def box_corners(lo, hi, vel, any_moving, t):
     if any_moving:
         return lo + vel * t, hi + vel * t
     return lo, hi
+
+
+@njit(cache=True, inline="always")
+def task_of(slots, b):
+    """Env ``b``'s task slot: ``slots[b]``, or 0 when ``slots`` is empty (one task for all)."""
+    return slots[b] if slots.shape[0] else 0
 
 
 @njit(cache=True, inline="always")
@@ -91,6 +99,7 @@ def _out_of_boxes(
     v,
     has_v,
     b,
+    tk,
     t,
     r,
     box_lo,
@@ -105,16 +114,19 @@ def _out_of_boxes(
     q,
     nrm,
 ):
-    """Push env ``b``'s agents out of each active box in turn; returns the deepest overlap (m)."""
+    """Push env ``b``'s agents out of each active box of task slot ``tk`` in turn; returns the
+    deepest overlap (m)."""
     M, D = p.shape[1], p.shape[2]
     deepest = 0.0
-    for k in range(box_lo.shape[0]):
-        if not (box_on[k] <= t and t <= box_off[k]):
+    for k in range(box_lo.shape[1]):
+        if not (box_on[tk, k] <= t and t <= box_off[tk, k]):
             continue
         for i in range(M):
             ss = 0.0
             for d in range(D):
-                lk, hk = box_corners(box_lo[k, d], box_hi[k, d], box_vel[k, d], any_moving, t)
+                lk, hk = box_corners(
+                    box_lo[tk, k, d], box_hi[tk, k, d], box_vel[tk, k, d], any_moving, t
+                )
                 q[d] = min(max(p[b, i, d], lk), hk)
                 diff = p[b, i, d] - q[d]
                 ss = diff * diff if d == 0 else ss + diff * diff
@@ -130,13 +142,15 @@ def _out_of_boxes(
                 best, face = np.inf, 0
                 for f in range(2 * D):
                     d = f % D
-                    lk, hk = box_corners(box_lo[k, d], box_hi[k, d], box_vel[k, d], any_moving, t)
+                    lk, hk = box_corners(
+                        box_lo[tk, k, d], box_hi[tk, k, d], box_vel[tk, k, d], any_moving, t
+                    )
                     depth = p[b, i, d] - lk if f < D else hk - p[b, i, d]
                     if depth < best:
                         best, face = depth, f
                 axis = face % D
                 lk, hk = box_corners(
-                    box_lo[k, axis], box_hi[k, axis], box_vel[k, axis], any_moving, t
+                    box_lo[tk, k, axis], box_hi[tk, k, axis], box_vel[tk, k, axis], any_moving, t
                 )
                 for d in range(D):
                     nrm[d] = 0.0
@@ -150,7 +164,7 @@ def _out_of_boxes(
             if has_v:
                 vn = 0.0
                 for d in range(D):
-                    x = (v[b, i, d] - box_vel[k, d]) * nrm[d]
+                    x = (v[b, i, d] - box_vel[tk, k, d]) * nrm[d]
                     vn = x if d == 0 else vn + x
                 if vn < 0.0:
                     for d in range(D):
@@ -192,6 +206,7 @@ def _apart(
     v,
     has_v,
     b,
+    tk,
     t,
     lo,
     hi,
@@ -207,20 +222,13 @@ def _apart(
     partner,
     first,
     second,
-    n,
-    half,
-    hit,
-    push,
-    share,
-    extra,
-    dv,
-    lowest,
-    q,
-    target,
-    free,
+    scratch,
 ):
     """Push env ``b``'s overlapping agents apart, all pairs at once; returns the deepest overlap
-    (m)."""
+    (m). ``scratch``: the arrays ``n, half, hit, push, share, extra, dv, lowest, q, target, free``
+    of :func:`workspace` (one argument: a call of more than 30 is compiled as ``f(*args)``,
+    which numba cannot inline)."""
+    n, half, hit, push, share, extra, dv, lowest, q, target, free = scratch
     M, D = p.shape[1], p.shape[2]
     P = first.shape[0]
     for k in range(P):
@@ -264,15 +272,17 @@ def _apart(
         # the projection of the target onto the free space: the arena, then each active box
         for d in range(D):
             free[d] = min(max(target[d], lo[d]), hi[d])
-        for k in range(box_lo.shape[0]):
+        for k in range(box_lo.shape[1]):
             ss = 0.0
             for d in range(D):
-                lk, hk = box_corners(box_lo[k, d], box_hi[k, d], box_vel[k, d], any_moving, t)
+                lk, hk = box_corners(
+                    box_lo[tk, k, d], box_hi[tk, k, d], box_vel[tk, k, d], any_moving, t
+                )
                 q[d] = min(max(free[d], lk), hk)
                 diff = free[d] - q[d]
                 ss = diff * diff if d == 0 else ss + diff * diff
             dist = math.sqrt(ss)
-            if r - dist > tol and dist > 0.0 and box_on[k] <= t and t <= box_off[k]:
+            if r - dist > tol and dist > 0.0 and box_on[tk, k] <= t and t <= box_off[tk, k]:
                 s = r / dist
                 for d in range(D):
                     free[d] = q[d] + (free[d] - q[d]) * s
@@ -341,9 +351,10 @@ def _overlap(p, b, i, j, r):
 
 @njit(cache=True, inline="always")
 def in_contact(
-    p, b, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving, first, second, tol
+    p, b, tk, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving, first, second, tol
 ):
-    """Whether a round of :func:`resolve_env` would find anything in env ``b`` (an agent out of
+    """Whether a round of :func:`resolve_env` would find anything in env ``b`` of task slot
+    ``tk`` (an agent out of
     the arena, in an active box or overlapping another by more than ``tol``); when not, the
     resolution leaves the env as it is and need not run."""
     M, D = p.shape[1], p.shape[2]
@@ -351,12 +362,14 @@ def in_contact(
         for d in range(D):
             if p[b, i, d] < lo[d] - tol or p[b, i, d] > hi[d] + tol:
                 return True
-    for k in range(box_lo.shape[0]):
-        if box_on[k] <= t and t <= box_off[k]:
+    for k in range(box_lo.shape[1]):
+        if box_on[tk, k] <= t and t <= box_off[tk, k]:
             for i in range(M):
                 ss = 0.0
                 for d in range(D):
-                    lk, hk = box_corners(box_lo[k, d], box_hi[k, d], box_vel[k, d], any_moving, t)
+                    lk, hk = box_corners(
+                        box_lo[tk, k, d], box_hi[tk, k, d], box_vel[tk, k, d], any_moving, t
+                    )
                     diff = p[b, i, d] - min(max(p[b, i, d], lk), hk)
                     ss = diff * diff if d == 0 else ss + diff * diff
                 if r - math.sqrt(ss) > tol:
@@ -424,7 +437,10 @@ def resolve_env(
     """End every overlap of env ``b`` at time ``t`` (s): rounds of arena, box and agent projection
     (``geom``: :attr:`~stt_env.dynamics.contacts.ArenaGeometry.kernel_args`; the scratch arrays
     ``n`` ... ``free`` from :func:`workspace`)."""
-    lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, any_moving, first, second = geom
+    lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, any_moving, first, second, slots = (
+        geom
+    )
+    tk = task_of(slots, b)
     for _ in range(iterations):
         _into_arena(p, v, has_v, b, lo, hi, floor, tol, code, partner)
         deepest = _out_of_boxes(
@@ -432,6 +448,7 @@ def resolve_env(
             v,
             has_v,
             b,
+            tk,
             t,
             r,
             box_lo,
@@ -453,6 +470,7 @@ def resolve_env(
                 v,
                 has_v,
                 b,
+                tk,
                 t,
                 lo,
                 hi,
@@ -468,17 +486,7 @@ def resolve_env(
                 partner,
                 first,
                 second,
-                n,
-                half,
-                hit,
-                push,
-                share,
-                extra,
-                dv,
-                lowest,
-                q,
-                target,
-                free,
+                (n, half, hit, push, share, extra, dv, lowest, q, target, free),
             ),
         )
         if not deepest > tol:
@@ -489,7 +497,9 @@ def resolve_env(
 @njit(cache=True)
 def resolve_envs(p, v, has_v, t, mask, geom, iterations, tol, code, partner):
     """:func:`resolve_env` for every env b with ``mask[b]``, at its time ``t[b]`` (S,)."""
-    lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, any_moving, first, second = geom
+    lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, any_moving, first, second, slots = (
+        geom
+    )
     n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = workspace(
         p.shape[1], p.shape[2], first.shape[0]
     )
@@ -497,6 +507,7 @@ def resolve_envs(p, v, has_v, t, mask, geom, iterations, tol, code, partner):
         if mask[b] and in_contact(
             p,
             b,
+            task_of(slots, b),
             t[b],
             lo,
             hi,

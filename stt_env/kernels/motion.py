@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .contacts import in_contact, resolve_env, workspace
+from .contacts import in_contact, resolve_env, task_of, workspace
 
 __all__ = ["omni_step", "omni_substep", "omni_finish", "drone_step"]
 
@@ -58,7 +58,7 @@ def omni_step(
 ):
     """A control step ``dt`` (s) of every env: ``p`` / ``vel`` (B, M, 2) are written, ``theta``
     (B, M) is advanced in place, from centres ``start``."""
-    lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second = geom
+    lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second, slots = geom
     h = dt / substeps
     n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = workspace(
         start.shape[1], start.shape[2], first.shape[0]
@@ -73,6 +73,7 @@ def omni_step(
             if in_contact(
                 p,
                 b,
+                task_of(slots, b),
                 te,
                 lo,
                 hi,
@@ -148,7 +149,7 @@ def drone_step(
 ):
     """A control step ``dt`` (s) of every env's drones: ``p`` / ``v`` (B, M, 3) are written,
     velocities finally clipped to ``speed_limit`` (3,) (m/s) per axis."""
-    lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second = geom
+    lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second, slots = geom
     h = dt / substeps
     B, M, D = start.shape
     n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = workspace(
@@ -169,6 +170,7 @@ def drone_step(
             if in_contact(
                 p,
                 b,
+                task_of(slots, b),
                 te,
                 lo,
                 hi,

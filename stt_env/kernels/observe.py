@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .contacts import box_corners
+from .contacts import box_corners, task_of
 
 __all__ = ["observe_envs", "FIELDS"]
 
@@ -53,6 +53,7 @@ def observe_envs(
     box_on,
     box_off,
     any_moving,
+    slots,
     low,
     high,
     out,
@@ -62,7 +63,9 @@ def observe_envs(
     ``pos``, ``vel`` (B, M, dim); ``headings`` (B, M) (read when the heading field is
     present); ``steps`` (B,); ``clearance`` (B, M, K) and ``active`` (B, K) the scorer's
     cached box clearances (m); ``tube_lo`` / ``tube_hi`` (B, M, dim) the cached tubes (m);
-    ``template`` (M, obs_dim) the constant fields; ``low`` / ``high`` (obs_dim,) the bounds.
+    ``template`` (T, M, obs_dim) the constant fields of each task slot, the boxes (T, K, dim)
+    and windows (T, K) per slot, ``slots`` (B,) each env's slot (empty: slot 0 for all);
+    ``low`` / ``high`` (obs_dim,) the bounds.
     """
     o_pos, o_head, o_vel, o_time, o_rpos, o_rvel, o_clear, o_tlo, o_thi, o_ovec, o_ovel = (
         offsets[0],
@@ -77,15 +80,16 @@ def observe_envs(
         offsets[9],
         offsets[10],
     )
-    M, n_cols = template.shape
+    M, n_cols = template.shape[1], template.shape[2]
     D = pos.shape[2]
-    K = box_lo.shape[0]
+    K = box_lo.shape[1]
     for s in range(ids.shape[0]):
         b = ids[s]
+        tk = task_of(slots, b)
         ts = steps[b] * dt
         for i in range(M):
             for c in range(n_cols):
-                out[s, i, c] = template[i, c]
+                out[s, i, c] = template[tk, i, c]
             for d in range(D):
                 out[s, i, o_pos + d] = pos[b, i, d]
                 out[s, i, o_vel + d] = vel[b, i, d]
@@ -109,13 +113,13 @@ def observe_envs(
                     out[s, i, o_thi + d] = tube_hi[b, i, d]
             if o_ovec >= 0:
                 for k in range(K):
-                    on = box_on[k] <= ts and ts <= box_off[k]
+                    on = box_on[tk, k] <= ts and ts <= box_off[tk, k]
                     for d in range(D):
                         lk, hk = box_corners(
-                            box_lo[k, d], box_hi[k, d], box_vel[k, d], any_moving, ts
+                            box_lo[tk, k, d], box_hi[tk, k, d], box_vel[tk, k, d], any_moving, ts
                         )
                         near = min(max(pos[b, i, d], lk), hk) - pos[b, i, d]
                         out[s, i, o_ovec + k * D + d] = near if on else 0.0
-                        out[s, i, o_ovel + k * D + d] = box_vel[k, d] if on else 0.0
+                        out[s, i, o_ovel + k * D + d] = box_vel[tk, k, d] if on else 0.0
             for c in range(n_cols):
                 out[s, i, c] = max(min(out[s, i, c], high[c]), low[c])

@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .contacts import AGENT, NONE, OBSTACLE, SWEEP_MIN_PAIRS, box_corners
+from .contacts import AGENT, NONE, OBSTACLE, SWEEP_MIN_PAIRS, box_corners, task_of
 
 __all__ = ["score_envs", "dense_reward", "shaped_reward", "sparse_reward"]
 
@@ -93,6 +93,7 @@ def score_envs(
     any_moving,
     pair_first,
     pair_second,
+    slots,
     horizon_steps,
     task_steps,
     sf,
@@ -113,10 +114,11 @@ def score_envs(
 
     ``pos`` (S, M, dim) centres (m); ``t``, ``steps`` (S,) time (s) and steps after the step;
     ``tubes`` (S, 2, M, dim) the tubes' lower and upper corners at t; ``contact``,
-    ``contact_with``, ``effort`` (S, M); ``targets`` (3, M, dim) the target boxes' lower and
-    upper corners and centres. The episode statistics are rows ``idx`` of the blocks ``sf``
-    (float), ``si`` (int64) and ``sb`` (bool), (rows, B, M) in the orders of
-    :data:`stt_env.scoring.STAT_ROWS`, updated in place.
+    ``contact_with``, ``effort`` (S, M); ``targets`` (T, 3, M, dim) per task slot the target
+    boxes' lower and upper corners and centres, the boxes (T, K, dim) and windows (T, K) per
+    slot, ``slots`` (B,) each env's slot (empty: slot 0 for all). The episode statistics are
+    rows ``idx`` of the blocks ``sf`` (float), ``si`` (int64) and ``sb`` (bool), (rows, B, M)
+    in the orders of :data:`stt_env.scoring.STAT_ROWS`, updated in place.
 
     ``tras`` (2, B, M) is the STL monitor's T-RAS part (:class:`stt_env.stl.monitor.SpecMonitor`,
     its numpy form ``tests/oracle_monitor.py``): the running minimum of the signed depth (m) in
@@ -134,19 +136,19 @@ def score_envs(
     )
     tube_violations, collisions, agent_collisions, unsafe_steps = si[0], si[1], si[2], si[3]
     reached, target_ok = sb[0], sb[1]
-    target_lo, target_hi, target_center = targets[0], targets[1], targets[2]
     S, M, D = pos.shape
-    K = box_lo.shape[0]
+    K = box_lo.shape[1]
     sep = np.empty(M)
     for s in range(S):
         b = idx[s]
+        tk = task_of(slots, b)
         ts = t[s]
         at_h = steps[s] == horizon_steps
         after = steps[s] > horizon_steps
         at_horizon[s] = at_h
         at_end[s] = steps[s] == task_steps
         for k in range(K):
-            active[s, k] = box_on[k] <= ts and ts <= box_off[k]
+            active[s, k] = box_on[tk, k] <= ts and ts <= box_off[tk, k]
         for i in range(M):
             sep[i] = np.inf
         if pair_first.shape[0] >= SWEEP_MIN_PAIRS:
@@ -164,7 +166,7 @@ def score_envs(
                 x = pos[s, i, d]
                 e = max(tubes[s, 0, i, d] - x, x - tubes[s, 1, i, d])
                 tube_depth = e if d == 0 else max(tube_depth, e)
-                e = max(target_lo[i, d] - x, x - target_hi[i, d])
+                e = max(targets[tk, 0, i, d] - x, x - targets[tk, 1, i, d])
                 target_depth = e if d == 0 else max(target_depth, e)
             in_tube = tube_depth < 0.0
             in_target = target_depth <= 0.0
@@ -172,7 +174,9 @@ def score_envs(
             for k in range(K):
                 outside, deepest = 0.0, 0.0
                 for d in range(D):
-                    lk, hk = box_corners(box_lo[k, d], box_hi[k, d], box_vel[k, d], any_moving, ts)
+                    lk, hk = box_corners(
+                        box_lo[tk, k, d], box_hi[tk, k, d], box_vel[tk, k, d], any_moving, ts
+                    )
                     per = max(lk - pos[s, i, d], pos[s, i, d] - hk)
                     gap = max(per, 0.0)
                     outside = gap * gap if d == 0 else outside + gap * gap
@@ -199,7 +203,7 @@ def score_envs(
                 target_ok[b, i] = target_ok[b, i] and in_target
             ss = 0.0
             for d in range(D):
-                x = pos[s, i, d] - target_center[i, d]
+                x = pos[s, i, d] - targets[tk, 2, i, d]
                 ss = x * x if d == 0 else ss + x * x
             dist_target = math.sqrt(ss)
             progress = distance[b, i] - dist_target
