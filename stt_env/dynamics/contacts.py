@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels.contacts import resolve_envs
+from ..kernels.contacts import resolve_envs, workspace
 from .pairs import AgentPairs
 
 __all__ = [
@@ -105,6 +105,8 @@ class ArenaGeometry:
         self.any_moving = bool(self.moving.any())
         #: The agent pairs (i, j), i < j, and their index tables.
         self.agent_pairs = AgentPairs(len(scenario.agents), d)
+        #: Scratch arrays of the contact kernels (:func:`stt_env.kernels.contacts.workspace`).
+        self.workspace = workspace(len(scenario.agents), d, len(self.agent_pairs.first))
         #: Per task slot: box corners and velocities (T, K, dim), windows (T, K) (s), moving (T, K).
         self.slot_boxes = tuple(
             a[None].copy()
@@ -213,6 +215,7 @@ def resolve(
         CONTACT_TOLERANCE,
         c,
         w,
+        geom.workspace,
     )
     code[...], partner[...] = c, w
     return p, (v if has_v else None)

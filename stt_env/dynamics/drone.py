@@ -134,6 +134,7 @@ class DroneDynamics:
             partner,
             p,
             v,
+            self.geometry.workspace,
         )
         self.positions, self.velocities = p, v
         return code, partner

@@ -285,6 +285,7 @@ class OmniDynamics:
                 partner,
                 p,
                 vel,
+                self.geometry.workspace,
             )
         else:  # pymunk picks the envs to resolve after each substep's free motion
             h = dt / self.substeps
@@ -294,7 +295,8 @@ class OmniDynamics:
                 t_end = t + (s + 1) * h
                 mask = np.zeros(B, np.bool_)
                 mask[self._candidates(p, t_end)] = True
-                resolve_envs(p, vel, False, t_end, mask, geom, iters, tol, code, partner)
+                ws = self.geometry.workspace
+                resolve_envs(p, vel, False, t_end, mask, geom, iters, tol, code, partner, ws)
             omni_finish(start, p, theta, float(dt), vel)
         self.headings = theta
         self.positions = p

@@ -23,6 +23,7 @@ __all__ = [
     "task_of",
     "workspace",
     "in_contact",
+    "sort_by_x",
     "box_corners",
     "NONE",
     "WALL",
@@ -50,6 +51,23 @@ def box_corners(lo, hi, vel, any_moving, t):
 def task_of(slots, b):
     """Env ``b``'s task slot: ``slots[b]``, or 0 when ``slots`` is empty (one task for all)."""
     return slots[b] if slots.shape[0] else 0
+
+
+@njit(cache=True, inline="always")
+def sort_by_x(p, b, order):
+    """``order`` (M,) := env ``b``'s agents sorted by x (an insertion sort in place: the kernels
+    run without NRT, so without np.argsort's allocation; ties in any order, which no sweep
+    depends on)."""
+    for i in range(p.shape[1]):
+        order[i] = i
+    for a in range(1, p.shape[1]):
+        i = order[a]
+        x = p[b, i, 0]
+        c = a - 1
+        while c >= 0 and p[b, order[c], 0] > x:
+            order[c + 1] = order[c]
+            c -= 1
+        order[c + 1] = i
 
 
 @njit(cache=True, inline="always")
@@ -236,7 +254,8 @@ def _apart(
     deepest = 0.0
     any_hit = False
     if P >= SWEEP_MIN_PAIRS:  # sort and sweep on x: only pairs closer than 2r in x can touch
-        order = np.argsort(p[b, :, 0])
+        order = lowest  # scratch until the partner scan below
+        sort_by_x(p, b, order)
         for a in range(M):
             for c in range(a + 1, M):
                 ia, jc = order[a], order[c]
@@ -351,12 +370,28 @@ def _overlap(p, b, i, j, r):
 
 @njit(cache=True, inline="always")
 def in_contact(
-    p, b, tk, t, lo, hi, r, box_lo, box_hi, box_vel, box_on, box_off, any_moving, first, second, tol
+    p,
+    b,
+    tk,
+    t,
+    lo,
+    hi,
+    r,
+    box_lo,
+    box_hi,
+    box_vel,
+    box_on,
+    box_off,
+    any_moving,
+    first,
+    second,
+    tol,
+    order,
 ):
     """Whether a round of :func:`resolve_env` would find anything in env ``b`` of task slot
     ``tk`` (an agent out of
     the arena, in an active box or overlapping another by more than ``tol``); when not, the
-    resolution leaves the env as it is and need not run."""
+    resolution leaves the env as it is and need not run. ``order`` (M,) int64 is scratch."""
     M, D = p.shape[1], p.shape[2]
     for i in range(M):
         for d in range(D):
@@ -375,7 +410,7 @@ def in_contact(
                 if r - math.sqrt(ss) > tol:
                     return True
     if first.shape[0] >= SWEEP_MIN_PAIRS:  # sort and sweep on x, as in _apart
-        order = np.argsort(p[b, :, 0])
+        sort_by_x(p, b, order)
         for a in range(M):
             for c in range(a + 1, M):
                 ia, jc = order[a], order[c]
@@ -392,7 +427,9 @@ def in_contact(
 
 @njit(cache=True)
 def workspace(M, D, P):
-    """Scratch arrays of :func:`resolve_env` for M agents in D dimensions with P pairs."""
+    """Scratch arrays of :func:`resolve_env` (and, its ``lowest``, of :func:`in_contact`) for M
+    agents in D dimensions with P pairs, allocated once per integrator: the kernels that use
+    them are compiled without NRT (see :mod:`stt_env.kernels`)."""
     return (
         np.zeros((P, D)),
         np.zeros(P),
@@ -494,15 +531,14 @@ def resolve_env(
     _into_arena(p, v, has_v, b, lo, hi, floor, tol, code, partner)  # rounds exhausted
 
 
-@njit(cache=True)
-def resolve_envs(p, v, has_v, t, mask, geom, iterations, tol, code, partner):
-    """:func:`resolve_env` for every env b with ``mask[b]``, at its time ``t[b]`` (S,)."""
+@njit(cache=True, _nrt=False)
+def resolve_envs(p, v, has_v, t, mask, geom, iterations, tol, code, partner, ws):
+    """:func:`resolve_env` for every env b with ``mask[b]``, at its time ``t[b]`` (S,); ``ws`` is
+    :func:`workspace`."""
     lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, any_moving, first, second, slots = (
         geom
     )
-    n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = workspace(
-        p.shape[1], p.shape[2], first.shape[0]
-    )
+    n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = ws
     for b in range(p.shape[0]):
         if mask[b] and in_contact(
             p,
@@ -521,6 +557,7 @@ def resolve_envs(p, v, has_v, t, mask, geom, iterations, tol, code, partner):
             first,
             second,
             tol,
+            lowest,
         ):
             resolve_env(
                 p,

@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .contacts import in_contact, resolve_env, task_of, workspace
+from .contacts import in_contact, resolve_env, task_of
 
 __all__ = ["omni_step", "omni_substep", "omni_finish", "drone_step"]
 
@@ -52,17 +52,15 @@ def _omni_finish(start, p, theta, dt, b, vel):
             vel[b, i, d] = (p[b, i, d] - start[b, i, d]) / dt
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def omni_step(
-    start, theta, action, w, t, dt, substeps, geom, iterations, tol, code, partner, p, vel
+    start, theta, action, w, t, dt, substeps, geom, iterations, tol, code, partner, p, vel, ws
 ):
     """A control step ``dt`` (s) of every env: ``p`` / ``vel`` (B, M, 2) are written, ``theta``
-    (B, M) is advanced in place, from centres ``start``."""
+    (B, M) is advanced in place, from centres ``start``; ``ws`` the contacts' workspace."""
     lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second, slots = geom
     h = dt / substeps
-    n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = workspace(
-        start.shape[1], start.shape[2], first.shape[0]
-    )
+    n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = ws
     for b in range(start.shape[0]):
         for i in range(start.shape[1]):
             for d in range(start.shape[2]):
@@ -87,6 +85,7 @@ def omni_step(
                 first,
                 second,
                 tol,
+                lowest,
             ):
                 resolve_env(
                     p,
@@ -115,21 +114,21 @@ def omni_step(
         _omni_finish(start, p, theta, dt, b, vel)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def omni_substep(p, theta, action, w, h):
     """Free motion of one substep ``h`` (s) of every env, in place (for an outside broadphase)."""
     for b in range(p.shape[0]):
         _omni_move(p, theta, action, w, h, b)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def omni_finish(start, p, theta, dt, vel):
     """After :func:`omni_substep`: wrap every heading and write ``vel`` = (p - start) / dt."""
     for b in range(p.shape[0]):
         _omni_finish(start, p, theta, dt, b, vel)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def drone_step(
     start,
     start_v,
@@ -146,15 +145,15 @@ def drone_step(
     partner,
     p,
     v,
+    ws,
 ):
     """A control step ``dt`` (s) of every env's drones: ``p`` / ``v`` (B, M, 3) are written,
-    velocities finally clipped to ``speed_limit`` (3,) (m/s) per axis."""
+    velocities finally clipped to ``speed_limit`` (3,) (m/s) per axis; ``ws`` the contacts'
+    workspace."""
     lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second, slots = geom
     h = dt / substeps
     B, M, D = start.shape
-    n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = workspace(
-        M, D, first.shape[0]
-    )
+    n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = ws
     for b in range(B):
         for i in range(M):
             for d in range(D):
@@ -184,6 +183,7 @@ def drone_step(
                 first,
                 second,
                 tol,
+                lowest,
             ):
                 resolve_env(
                     p,
