@@ -2,7 +2,7 @@
 
 Over a leading batch axis: every array is ``(B, M)`` (envs by agents) unless stated. The
 work is done per env by the compiled kernels of :mod:`stt_env.kernels.scoring`, so an env's
-score never depends on the other envs of the batch; :class:`StepScore` fields are rows of
+score never depends on the other envs of the batch; :class:`StepScore` fields are columns of
 the kernel's output blocks, and :meth:`StepScore.info_dicts` turns one env's into the
 PettingZoo view's info dicts.
 
@@ -89,7 +89,7 @@ INFO_FIELDS = {
     "steps": "steps taken this episode",
 }
 
-#: Rows of the score blocks (:mod:`stt_env.kernels.scoring`): float, int64 and bool fields.
+#: Fields (columns) of the score blocks (:mod:`stt_env.kernels.scoring`): float, int64 and bool.
 FLOAT_ROWS = (
     "t",
     "tube_margin",
@@ -128,7 +128,7 @@ BOOL_ROWS = (
 #: Rows of the core's STL monitor (stt_env.stl.monitor), last in their blocks: the scoring kernel
 #: writes the T-RAS part (``Scorer.score(..., tras=...)``), the monitor adds the spec clauses.
 MONITOR_ROWS = ("spec_robustness", "spec_satisfied")
-#: Picks the INFO_FIELDS values, in order, from a block row (float, then int, then bool values).
+#: Picks the INFO_FIELDS values, in order, from an agent's block rows (float, then int, then bool values).
 _INFO_KEYS = tuple(INFO_FIELDS)
 _INFO_ORDER = operator.itemgetter(
     *[(FLOAT_ROWS + INT_ROWS + BOOL_ROWS).index(k) for k in INFO_FIELDS]
@@ -190,7 +190,7 @@ class StepScore:
 
     The info keys of :data:`INFO_FIELDS` (``t`` and ``steps`` are (S,)) and ``distance``
     (to the target centre, m), ``progress`` (its decrease, m), ``initial_distance`` (m) are
-    read-only rows of the kernel's blocks (see :mod:`stt_env.kernels.scoring`);
+    read-only columns of the kernel's blocks (see :mod:`stt_env.kernels.scoring`);
     ``at_horizon`` and ``at_end`` (S,) mark the step reaching t_c and the task's end;
     ``clearance`` (S, M, K): Euclidean distance (m) from each centre to each unsafe box minus
     r, negative inside; ``active`` (S, K): which boxes are active at t.
@@ -206,33 +206,30 @@ class StepScore:
     @property
     def t(self) -> np.ndarray:
         """Time after the step (s), (S,)."""
-        return self._fb[0, :, 0]
+        return self._fb[:, 0, 0]
 
     @property
     def steps(self) -> np.ndarray:
         """Steps taken, (S,)."""
-        return self._ib[_STEPS_ROW, :, 0]
+        return self._ib[:, 0, _STEPS_ROW]
 
     def info_arrays(self) -> dict[str, np.ndarray]:
-        """Every key of :data:`INFO_FIELDS` as an (S, M) array (rows of the blocks, no copies)."""
+        """Every key of :data:`INFO_FIELDS` as an (S, M) array (columns of the blocks: strided
+        views, no copies)."""
         rows = {}
         for names, block in zip((FLOAT_ROWS, INT_ROWS, BOOL_ROWS), (self._fb, self._ib, self._bb)):
-            rows.update(zip(names, block))
+            rows.update((name, block[..., k]) for k, name in enumerate(names))
         return {key: rows[key] for key in INFO_FIELDS}
 
     def info_dicts(self, env: int, names) -> dict[str, dict]:
         """Env ``env``'s info dicts: agent name -> {INFO_FIELDS key: Python number or bool}."""
-        fb, ib, bb = (
-            self._fb[:, env].T.tolist(),
-            self._ib[:, env].T.tolist(),
-            self._bb[:, env].T.tolist(),
-        )
+        fb, ib, bb = self._fb[env].tolist(), self._ib[env].tolist(), self._bb[env].tolist()
         keys, order = _INFO_KEYS, _INFO_ORDER
         return {name: dict(zip(keys, order(f + i + b))) for name, f, i, b in zip(names, fb, ib, bb)}
 
 
 def _row(block: str, k: int, name: str) -> property:
-    return property(lambda self: getattr(self, block)[k], doc=INFO_FIELDS.get(name, name))
+    return property(lambda self: getattr(self, block)[..., k], doc=INFO_FIELDS.get(name, name))
 
 
 for _block, _names in (("_fb", FLOAT_ROWS), ("_ib", INT_ROWS), ("_bb", BOOL_ROWS)):
@@ -391,9 +388,9 @@ def _blocks(S: int, M: int, K: int) -> tuple:
     """Fresh output arrays of :func:`stt_env.kernels.scoring.score_envs` for S envs, M agents, K
     boxes."""
     return (
-        np.empty((len(FLOAT_ROWS), S, M)),
-        np.empty((len(INT_ROWS), S, M), np.int64),
-        np.empty((len(BOOL_ROWS), S, M), np.bool_),
+        np.empty((S, M, len(FLOAT_ROWS))),
+        np.empty((S, M, len(INT_ROWS)), np.int64),
+        np.empty((S, M, len(BOOL_ROWS)), np.bool_),
         np.empty(S, np.bool_),
         np.empty(S, np.bool_),
         np.empty((S, M, K)),

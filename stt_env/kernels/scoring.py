@@ -2,9 +2,10 @@
 
 :func:`score_envs` does per env and agent what :meth:`stt_env.scoring.Scorer.score`
 specifies (the numpy reference is ``tests/oracle_scoring.py``) and writes the step's score
-into three blocks, one row per field (the row orders are :data:`FLOAT_ROWS`, :data:`INT_ROWS`
-and :data:`BOOL_ROWS` of :mod:`stt_env.scoring`): ``fb`` float (F, S, M), ``ib`` int64
-(I, S, M), ``bb`` bool (Bo, S, M); ``t`` and ``steps`` are repeated over agents. It also
+into three blocks, one column per field, env and agent first so that an agent's fields are
+adjacent in memory (the column orders are :data:`FLOAT_ROWS`, :data:`INT_ROWS` and
+:data:`BOOL_ROWS` of :mod:`stt_env.scoring`): ``fb`` float (S, M, F), ``ib`` int64
+(S, M, I), ``bb`` bool (S, M, Bo); ``t`` and ``steps`` are repeated over agents. It also
 advances the T-RAS part of the STL monitor and writes its rows (the last float and bool rows).
 From ``SWEEP_MIN_PAIRS`` pairs on, separations come from a sort and sweep on x.
 """
@@ -209,81 +210,81 @@ def score_envs(
             progress = distance[b, i] - dist_target
             distance[b, i] = dist_target
             c_col, c_uns, c_tub = _f(touched), _f(unsafe), _f(not in_tube)
-            fb[_T, s, i] = ts
-            fb[_MARGIN, s, i] = -tube_depth
-            fb[_REACH_T, s, i] = reach_time[b, i]
-            fb[_SEP, s, i] = sep_i
-            fb[_COST, s, i] = max(max(c_col, c_uns), c_tub)
-            fb[_C_COL, s, i] = c_col
-            fb[_C_UNS, s, i] = c_uns
-            fb[_C_TUB, s, i] = c_tub
-            fb[_EFF, s, i] = effort[s, i]
-            fb[_EP_SEP, s, i] = min_separation[b, i]
-            fb[_EP_EFF, s, i] = total_effort[b, i]
-            fb[_DIST, s, i] = dist_target
-            fb[_PROG, s, i] = progress
-            fb[_D0, s, i] = initial_distance[b, i]
-            ib[_CODE, s, i] = contact[s, i]
-            ib[_WITH, s, i] = contact_with[s, i]
-            ib[_VIOL, s, i] = tube_violations[b, i]
-            ib[_COLL, s, i] = collisions[b, i]
-            ib[_A_COLL, s, i] = agent_collisions[b, i]
-            ib[_UNS_N, s, i] = unsafe_steps[b, i]
-            ib[_STEPS, s, i] = steps[s]
-            bb[_IN_TUBE, s, i] = in_tube
-            bb[_OUT_TUBE, s, i] = not in_tube
-            bb[_IN_TGT, s, i] = in_target
-            bb[_REACHED, s, i] = reached[b, i]
-            bb[_UNSAFE, s, i] = unsafe
+            fb[s, i, _T] = ts
+            fb[s, i, _MARGIN] = -tube_depth
+            fb[s, i, _REACH_T] = reach_time[b, i]
+            fb[s, i, _SEP] = sep_i
+            fb[s, i, _COST] = max(max(c_col, c_uns), c_tub)
+            fb[s, i, _C_COL] = c_col
+            fb[s, i, _C_UNS] = c_uns
+            fb[s, i, _C_TUB] = c_tub
+            fb[s, i, _EFF] = effort[s, i]
+            fb[s, i, _EP_SEP] = min_separation[b, i]
+            fb[s, i, _EP_EFF] = total_effort[b, i]
+            fb[s, i, _DIST] = dist_target
+            fb[s, i, _PROG] = progress
+            fb[s, i, _D0] = initial_distance[b, i]
+            ib[s, i, _CODE] = contact[s, i]
+            ib[s, i, _WITH] = contact_with[s, i]
+            ib[s, i, _VIOL] = tube_violations[b, i]
+            ib[s, i, _COLL] = collisions[b, i]
+            ib[s, i, _A_COLL] = agent_collisions[b, i]
+            ib[s, i, _UNS_N] = unsafe_steps[b, i]
+            ib[s, i, _STEPS] = steps[s]
+            bb[s, i, _IN_TUBE] = in_tube
+            bb[s, i, _OUT_TUBE] = not in_tube
+            bb[s, i, _IN_TGT] = in_target
+            bb[s, i, _REACHED] = reached[b, i]
+            bb[s, i, _UNSAFE] = unsafe
             safe = unsafe_steps[b, i] == 0 and agent_collisions[b, i] == 0
-            bb[_TRAS, s, i] = target_ok[b, i] and safe
+            bb[s, i, _TRAS] = target_ok[b, i] and safe
             if tras.shape[0] != 0:
                 if tras_from <= ts and ts <= tras_to:
                     d = -target_depth  # the monitor's depth in the target, exactly
                     code = 1.0 if d >= 0 else -1.0
                     tras[0, b, i] = d if tras[0, b, i] == -np.inf else min(tras[0, b, i], d)
                     tras[1, b, i] = code if tras[1, b, i] == -np.inf else min(tras[1, b, i], code)
-                fb[_ROB, s, i] = tras[0, b, i]
-                bb[_SAT, s, i] = tras[1, b, i] > 0 and safe
+                fb[s, i, _ROB] = tras[0, b, i]
+                bb[s, i, _SAT] = tras[1, b, i] > 0 and safe
             else:  # no monitor: no sample seen
-                fb[_ROB, s, i] = -np.inf
-                bb[_SAT, s, i] = False
+                fb[s, i, _ROB] = -np.inf
+                bb[s, i, _SAT] = False
 
 
 @njit(cache=True)
 def dense_reward(fb, ib, bb, at_horizon, per_step):
     """The dense reward (S, M) (:func:`stt_env.scoring.dense_reward`) from a score's blocks."""
-    S, M = fb.shape[1], fb.shape[2]
+    S, M = fb.shape[0], fb.shape[1]
     out = np.empty((S, M))
     for s in range(S):
         for i in range(M):
-            r = fb[_PROG, s, i] / max(fb[_D0, s, i], 1e-9)
-            penalised = ib[_CODE, s, i] != NONE or bb[_UNSAFE, s, i] or not bb[_IN_TUBE, s, i]
+            r = fb[s, i, _PROG] / max(fb[s, i, _D0], 1e-9)
+            penalised = ib[s, i, _CODE] != NONE or bb[s, i, _UNSAFE] or not bb[s, i, _IN_TUBE]
             r = r - per_step * _f(penalised)
-            out[s, i] = r + 1.0 * _f(at_horizon[s] and bb[_IN_TGT, s, i])
+            out[s, i] = r + 1.0 * _f(at_horizon[s] and bb[s, i, _IN_TGT])
     return out
 
 
 @njit(cache=True)
 def shaped_reward(fb, ib, bb, at_horizon, weight, collision, unsafe_penalty, bonus):
     """The shaped reward (S, M) (:func:`stt_env.scoring.shaped_reward`) from a score's blocks."""
-    S, M = fb.shape[1], fb.shape[2]
+    S, M = fb.shape[0], fb.shape[1]
     out = np.empty((S, M))
     for s in range(S):
         for i in range(M):
-            r = weight * fb[_PROG, s, i]
-            r = r - collision * _f(ib[_CODE, s, i] != NONE)
-            r = r - unsafe_penalty * _f(bb[_UNSAFE, s, i])
-            out[s, i] = r + bonus * _f(at_horizon[s] and bb[_IN_TGT, s, i])
+            r = weight * fb[s, i, _PROG]
+            r = r - collision * _f(ib[s, i, _CODE] != NONE)
+            r = r - unsafe_penalty * _f(bb[s, i, _UNSAFE])
+            out[s, i] = r + bonus * _f(at_horizon[s] and bb[s, i, _IN_TGT])
     return out
 
 
 @njit(cache=True)
 def sparse_reward(bb, at_end):
     """The T-RAS reward (S, M) (:func:`stt_env.scoring.sparse_reward`) from a score's blocks."""
-    S, M = bb.shape[1], bb.shape[2]
+    S, M = bb.shape[0], bb.shape[1]
     out = np.empty((S, M))
     for s in range(S):
         for i in range(M):
-            out[s, i] = _f(at_end[s] and bb[_TRAS, s, i])
+            out[s, i] = _f(at_end[s] and bb[s, i, _TRAS])
     return out
