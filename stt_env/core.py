@@ -85,6 +85,7 @@ class BatchCore:
         self.stats = EpisodeStats.zeros(B, M)
         self.monitor = SpecMonitor(scenario, B, scenario.horizon + self.stay_time)
         self.steps = np.zeros(B, dtype=np.int64)
+        self._max_steps = 0  # steps.max(), kept as steps advance and envs reset
         self._rngs: list = [None] * B
         self._start_lo, self._start_hi = self._starts(scenario)
         self._diag = float(np.linalg.norm(scenario.arena.size))
@@ -368,13 +369,15 @@ class BatchCore:
         self.dynamics.reset_episode(env_ids, pos, rngs, self.options.heading_noise)
         self.disturbance.reset(env_ids, rngs)
         self.steps[env_ids] = 0
+        self._max_steps = int(self.steps.max())
         self.stats.clear(env_ids)
         self.monitor.reset(env_ids)
         self.stats.distance[env_ids] = self.stats.initial_distance[env_ids] = self.scorer.distance(
             pos, env_ids
         )
-        none = np.zeros((env_ids.size, M), dtype=np.int64)
-        return self._score(env_ids, pos, none, none - 1, np.zeros((env_ids.size, M)), first=True)
+        none = np.zeros((env_ids.size, M), dtype=np.int8)  # the dynamics' contact dtypes
+        partner = np.full((env_ids.size, M), -1, dtype=np.int16)
+        return self._score(env_ids, pos, none, partner, np.zeros((env_ids.size, M)), first=True)
 
     def check_actions(self, actions, names=None) -> np.ndarray:
         """``actions`` as a float array (B, M, act_dim); ``ValueError`` naming the first bad entry.
@@ -412,13 +415,15 @@ class BatchCore:
     def step(self, actions: np.ndarray) -> StepScore:
         """Advance every env by ``dt`` with checked ``actions`` (B, M, act_dim); returns the step's
         score."""
-        a, effort = clip_actions(
-            np.ascontiguousarray(actions, dtype=float), self.act_low, self.act_high, self.dt
-        )
+        B, M = self.num_envs, self.n_agents
+        a, effort = np.empty((B, M, self.spec.action_dim)), np.empty((B, M))
+        actions = np.ascontiguousarray(actions, dtype=float)
+        clip_actions(actions, self.act_low, self.act_high, self.dt, a, effort)
         t0 = self.t
         w = self.disturbance.sample(t0)
         code, partner = self.dynamics.step(a, w, t0, self.dt)
         self.steps += 1
+        self._max_steps += 1
         return self._score(slice(None), self.positions, code, partner, effort)
 
     def tube_bounds(self, t: np.ndarray, env_ids=None) -> tuple[np.ndarray, np.ndarray]:
@@ -458,7 +463,7 @@ class BatchCore:
         dim); caches what observations need."""
         steps = self.steps[env_ids]
         t = steps * self.dt
-        if steps.size and steps.max() < len(self._tube_table):
+        if self._max_steps < len(self._tube_table):
             if self.per_env_tasks:  # (n, 2, M, dim)
                 rows = self._tube_tables[self.dynamics.geometry.slots[env_ids], steps]
             else:

@@ -128,7 +128,7 @@ BOOL_ROWS = (
 #: Rows of the core's STL monitor (stt_env.stl.monitor), last in their blocks: the scoring kernel
 #: writes the T-RAS part (``Scorer.score(..., tras=...)``), the monitor adds the spec clauses.
 MONITOR_ROWS = ("spec_robustness", "spec_satisfied")
-#: Picks the INFO_FIELDS values, in order, from an agent's block rows (float, then int, then bool values).
+#: Picks the INFO_FIELDS values, in order, from an agent's rows of the blocks (float, int, bool).
 _INFO_KEYS = tuple(INFO_FIELDS)
 _INFO_ORDER = operator.itemgetter(
     *[(FLOAT_ROWS + INT_ROWS + BOOL_ROWS).index(k) for k in INFO_FIELDS]
@@ -356,8 +356,8 @@ class Scorer:
             c(t, dtype=float),
             c(steps, dtype=np.int64),
             tubes,
-            c(contact, dtype=np.int64),
-            c(contact_with, dtype=np.int64),
+            c(contact, dtype=np.int8),  # the dynamics' dtypes: no conversion on the step path
+            c(contact_with, dtype=np.int16),
             c(effort, dtype=float),
             bool(first),
             self._targets,

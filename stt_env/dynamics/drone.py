@@ -61,6 +61,7 @@ class DroneDynamics:
         self.positions = np.zeros((B, M, 3))
         self.velocities = np.zeros((B, M, 3))
         self._ready = np.zeros(B, dtype=bool)
+        self._all_ready = False  # every env reset once (then _ready stays all True)
 
     def reset(
         self, env_ids: np.ndarray, positions: np.ndarray, velocities: np.ndarray | None = None
@@ -107,14 +108,17 @@ class DroneDynamics:
         Returns the step's contact codes and partners, each (B, M) (see
         :mod:`stt_env.dynamics.contacts`).
         """
-        if not self._ready.all():
+        if not self._all_ready:
+            self._all_ready = bool(self._ready.all())
+        if not self._all_ready:
             raise RuntimeError(
                 "DroneDynamics.step called before reset() of env(s) "
                 f"{np.flatnonzero(~self._ready).tolist()}"
             )
         B, M = self.num_envs, self.n_agents
         code = np.zeros((B, M), dtype=np.int8)
-        partner = np.full((B, M), -1, dtype=np.int16)
+        partner = np.empty((B, M), dtype=np.int16)
+        partner.fill(-1)
         action, w = np.ascontiguousarray(action, dtype=float), np.ascontiguousarray(w, dtype=float)
         t = np.ascontiguousarray(t, dtype=float)
         p, v = np.empty_like(self.positions), np.empty_like(self.velocities)

@@ -90,6 +90,7 @@ class OmniDynamics:
         self.velocities = np.zeros((B, M, 2))
         self._space = None
         self._ready = np.zeros(B, dtype=bool)
+        self._all_ready = False  # every env reset once (then _ready stays all True)
 
     # -- pymunk broadphase ------------------------------------------------------------
     def _build_space(self) -> None:
@@ -255,14 +256,17 @@ class OmniDynamics:
         (code, partner) : ndarrays of int, shape (B, M)
             The step's contact per robot (see :mod:`stt_env.dynamics.contacts`).
         """
-        if not self._ready.all():
+        if not self._all_ready:
+            self._all_ready = bool(self._ready.all())
+        if not self._all_ready:
             raise RuntimeError(
                 "OmniDynamics.step called before reset() of env(s) "
                 f"{np.flatnonzero(~self._ready).tolist()}"
             )
         B, M = self.num_envs, self.n_agents
         code = np.zeros((B, M), dtype=np.int8)
-        partner = np.full((B, M), -1, dtype=np.int16)
+        partner = np.empty((B, M), dtype=np.int16)
+        partner.fill(-1)
         action, w = np.ascontiguousarray(action, dtype=float), np.ascontiguousarray(w, dtype=float)
         t = np.ascontiguousarray(t, dtype=float)
         start, theta = self.positions, self.headings.copy()

@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 __all__ = ["clip_actions"]
 
 
-@njit(cache=True)
-def clip_actions(actions, low, high, dt):
-    """``actions`` (B, M, A) clipped to [low, high] (A,) and the effort |u|^2 dt (B, M)."""
+@njit(cache=True, _nrt=False)
+def clip_actions(actions, low, high, dt, out, effort):
+    """``out`` (B, M, A) := ``actions`` clipped to [low, high] (A,); ``effort`` (B, M) := the
+    effort |u|^2 dt (s) of the clipped actions."""
     B, M, A = actions.shape
-    out = np.empty((B, M, A))
-    effort = np.empty((B, M))
     for b in range(B):
         for i in range(M):
             e = 0.0
@@ -22,4 +20,3 @@ def clip_actions(actions, low, high, dt):
                 out[b, i, k] = x
                 e = x * x if k == 0 else e + x * x
             effort[b, i] = e * dt
-    return out, effort
