@@ -275,6 +275,8 @@ class Scorer:
         self._targets = np.ascontiguousarray(targets[None])  # per task slot: (T, 3, M, dim)
         self.geometry = contacts.ArenaGeometry(scenario) if geometry is None else geometry
         self._all_rows: np.ndarray | None = None
+        M = len(scenario.agents)
+        self._scratch = (np.empty(M), np.empty(M, np.int64))  # the kernel's, which has no NRT
 
     def per_env(self, num_envs: int) -> None:
         """One target slot per env (the geometry's slots, after its ``per_env``), all the
@@ -369,6 +371,7 @@ class Scorer:
             *stats.blocks,
             *blocks,
             *(_NO_TRAS if tras is None else tras),
+            *self._scratch,
         )
         return StepScore(fb, ib, bb, at_horizon, at_end, clearance, active)
 
@@ -400,7 +403,8 @@ def _blocks(S: int, M: int, K: int) -> tuple:
 
 def shaped_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray:
     """The shaped reward of a step, (S, M) (see the module docstring)."""
-    return kernels.shaped_reward(
+    out = np.empty(score._fb.shape[:2])
+    kernels.shaped_reward(
         score._fb,
         score._ib,
         score._bb,
@@ -409,7 +413,9 @@ def shaped_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray
         COLLISION_PENALTY,
         UNSAFE_PENALTY,
         TARGET_BONUS,
+        out,
     )
+    return out
 
 
 def dense_reward(score: StepScore, task_steps: int) -> np.ndarray:
@@ -417,12 +423,16 @@ def dense_reward(score: StepScore, task_steps: int) -> np.ndarray:
 
     A step with a contact, an unsafe state or a tube exit (any of them) costs 1/T."""
     per_step = 1.0 / max(int(task_steps), 1)
-    return kernels.dense_reward(score._fb, score._ib, score._bb, score.at_horizon, per_step)
+    out = np.empty(score._fb.shape[:2])
+    kernels.dense_reward(score._fb, score._ib, score._bb, score.at_horizon, per_step, out)
+    return out
 
 
 def sparse_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray:
     """The T-RAS reward, (S, M): 1 at the task's last step when the agent's task was met, else 0."""
-    return kernels.sparse_reward(score._bb, score.at_end)
+    out = np.empty(score._bb.shape[:2])
+    kernels.sparse_reward(score._bb, score.at_end, out)
+    return out
 
 
 #: Reward name -> function(score, task_steps) -> (S, M) array.

@@ -31,7 +31,7 @@ FIELDS = (
 )
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def observe_envs(
     ids,
     pos,

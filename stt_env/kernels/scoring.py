@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .contacts import AGENT, NONE, OBSTACLE, SWEEP_MIN_PAIRS, box_corners, task_of
+from .contacts import AGENT, NONE, OBSTACLE, SWEEP_MIN_PAIRS, box_corners, sort_by_x, task_of
 
 __all__ = ["score_envs", "dense_reward", "shaped_reward", "sparse_reward"]
 
@@ -46,14 +46,15 @@ def _distance(pos, s, i, j):
     return math.sqrt(ss)
 
 
-@njit(cache=True)
-def _nearest_by_sweep(pos, s, sep):
+@njit(cache=True, inline="always")
+def _nearest_by_sweep(pos, s, sep, order):
     """``sep`` (M,): each agent's distance (m) to its nearest neighbour in env row s, the values
     of the all-pairs loop: agents sorted on x, each scans outwards until the x gap alone
     exceeds its best distance (the margin covers the rounding of the distance, which is never
-    below the x gap by more than a few ulps, so every pruned pair is farther)."""
+    below the x gap by more than a few ulps, so every pruned pair is farther); ``order`` (M,)
+    int64 scratch."""
     M = pos.shape[1]
-    order = np.argsort(pos[s, :, 0])
+    sort_by_x(pos, s, order)
     for a in range(M):
         i = order[a]
         for c in range(a + 1, M):
@@ -72,7 +73,7 @@ def _nearest_by_sweep(pos, s, sep):
 _PRUNE = 1.0 + 1e-12
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def score_envs(
     idx,
     pos,
@@ -110,8 +111,11 @@ def score_envs(
     tras,
     tras_from,
     tras_to,
+    sep,
+    order,
 ):
-    """Score envs ``idx`` (S,) after a step (or a reset, ``first``).
+    """Score envs ``idx`` (S,) after a step (or a reset, ``first``); ``sep`` (M,) float and
+    ``order`` (M,) int64 are scratch (the kernel runs without NRT: no allocation).
 
     ``pos`` (S, M, dim) centres (m); ``t``, ``steps`` (S,) time (s) and steps after the step;
     ``tubes`` (S, 2, M, dim) the tubes' lower and upper corners at t; ``contact``,
@@ -139,7 +143,6 @@ def score_envs(
     reached, target_ok = sb[0], sb[1]
     S, M, D = pos.shape
     K = box_lo.shape[1]
-    sep = np.empty(M)
     for s in range(S):
         b = idx[s]
         tk = task_of(slots, b)
@@ -153,7 +156,7 @@ def score_envs(
         for i in range(M):
             sep[i] = np.inf
         if pair_first.shape[0] >= SWEEP_MIN_PAIRS:
-            _nearest_by_sweep(pos, s, sep)
+            _nearest_by_sweep(pos, s, sep, order)
         else:
             for q in range(pair_first.shape[0]):
                 i, j = pair_first[q], pair_second[q]
@@ -251,40 +254,37 @@ def score_envs(
                 bb[s, i, _SAT] = False
 
 
-@njit(cache=True)
-def dense_reward(fb, ib, bb, at_horizon, per_step):
-    """The dense reward (S, M) (:func:`stt_env.scoring.dense_reward`) from a score's blocks."""
+@njit(cache=True, _nrt=False)
+def dense_reward(fb, ib, bb, at_horizon, per_step, out):
+    """``out`` (S, M) := the dense reward (:func:`stt_env.scoring.dense_reward`) from a score's
+    blocks."""
     S, M = fb.shape[0], fb.shape[1]
-    out = np.empty((S, M))
     for s in range(S):
         for i in range(M):
             r = fb[s, i, _PROG] / max(fb[s, i, _D0], 1e-9)
             penalised = ib[s, i, _CODE] != NONE or bb[s, i, _UNSAFE] or not bb[s, i, _IN_TUBE]
             r = r - per_step * _f(penalised)
             out[s, i] = r + 1.0 * _f(at_horizon[s] and bb[s, i, _IN_TGT])
-    return out
 
 
-@njit(cache=True)
-def shaped_reward(fb, ib, bb, at_horizon, weight, collision, unsafe_penalty, bonus):
-    """The shaped reward (S, M) (:func:`stt_env.scoring.shaped_reward`) from a score's blocks."""
+@njit(cache=True, _nrt=False)
+def shaped_reward(fb, ib, bb, at_horizon, weight, collision, unsafe_penalty, bonus, out):
+    """``out`` (S, M) := the shaped reward (:func:`stt_env.scoring.shaped_reward`) from a
+    score's blocks."""
     S, M = fb.shape[0], fb.shape[1]
-    out = np.empty((S, M))
     for s in range(S):
         for i in range(M):
             r = weight * fb[s, i, _PROG]
             r = r - collision * _f(ib[s, i, _CODE] != NONE)
             r = r - unsafe_penalty * _f(bb[s, i, _UNSAFE])
             out[s, i] = r + bonus * _f(at_horizon[s] and bb[s, i, _IN_TGT])
-    return out
 
 
-@njit(cache=True)
-def sparse_reward(bb, at_end):
-    """The T-RAS reward (S, M) (:func:`stt_env.scoring.sparse_reward`) from a score's blocks."""
+@njit(cache=True, _nrt=False)
+def sparse_reward(bb, at_end, out):
+    """``out`` (S, M) := the T-RAS reward (:func:`stt_env.scoring.sparse_reward`) from a
+    score's blocks."""
     S, M = bb.shape[0], bb.shape[1]
-    out = np.empty((S, M))
     for s in range(S):
         for i in range(M):
             out[s, i] = _f(at_end[s] and bb[s, i, _TRAS])
-    return out
