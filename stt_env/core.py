@@ -91,8 +91,7 @@ class BatchCore:
         self._diag = float(np.linalg.norm(scenario.arena.size))
         self._build_spaces()
         K = len(scenario.obstacles)
-        self._tube_lo = np.zeros((B, M, self.dim))
-        self._tube_hi = np.zeros((B, M, self.dim))
+        self._tubes = np.zeros((B, 2, M, self.dim))  # each env's tube at its t: lower, upper
         self._clearance = np.zeros((B, M, K))
         self._active = np.zeros((B, K), bool)
         self._all_ids = np.arange(B, dtype=np.int64)
@@ -461,37 +460,40 @@ class BatchCore:
     def _score(self, env_ids, pos, code, partner, effort, first: bool = False) -> StepScore:
         """Score envs ``env_ids`` (indices, or a slice for all) whose centres are ``pos`` (n, M,
         dim); caches what observations need."""
-        steps = self.steps[env_ids]
+        every = isinstance(env_ids, slice)  # a step of all envs (a reset passes indices)
+        steps = self.steps if every else self.steps[env_ids]
         t = steps * self.dt
         if self._max_steps < len(self._tube_table):
             if self.per_env_tasks:  # (n, 2, M, dim)
                 rows = self._tube_tables[self.dynamics.geometry.slots[env_ids], steps]
             else:
                 rows = self._tube_table[steps]
-            lo, hi = rows[:, 0], rows[:, 1]
         else:
-            lo, hi = self.tube_bounds(t, env_ids)
+            rows = np.ascontiguousarray(np.stack(self.tube_bounds(t, env_ids), axis=1))
         # the kernel writes the monitor's T-RAS part (scoring.MONITOR_ROWS), the monitor its clauses
-        score = self.scorer.score(
-            env_ids,
+        ids = self._all_ids if every else np.ascontiguousarray(env_ids, dtype=np.int64)
+        score = self.scorer.score_rows(
+            ids,
             self.stats,
-            pos,
+            np.ascontiguousarray(pos, dtype=float),
             t,
             steps,
-            lo,
-            hi,
+            rows,
             code,
             partner,
             effort,
-            first=first,
-            tras=self.monitor.tras_args(),
+            first,
+            self.monitor.tras_args(),
         )
         if self.monitor.has_spec:  # the clauses, and progress towards the active goal
             score.progress[...], score.initial_distance[...] = self.monitor.update(
                 env_ids, pos, t, score.spec_robustness, score.spec_satisfied
             )
-        self._tube_lo[env_ids], self._tube_hi[env_ids] = lo, hi
-        self._clearance[env_ids], self._active[env_ids] = score.clearance, score.active
+        if every:  # this step's fresh arrays become the caches (a reset then writes its rows)
+            self._tubes, self._clearance, self._active = rows, score.clearance, score.active
+        else:
+            self._tubes[env_ids] = rows
+            self._clearance[env_ids], self._active[env_ids] = score.clearance, score.active
         return score
 
     # -- observations -----------------------------------------------------------------
@@ -519,8 +521,7 @@ class BatchCore:
             self._clearance,
             self._active,
             self._diag,
-            self._tube_lo,
-            self._tube_hi,
+            self._tubes,
             box_lo,
             box_hi,
             box_vel,

@@ -335,11 +335,7 @@ class Scorer:
             (:meth:`stt_env.stl.monitor.SpecMonitor.tras_args`): updated in place and the
             :data:`MONITOR_ROWS` written from it (else those rows are -inf and False).
         """
-        S, M = pos.shape[:2]
-        g = self.geometry
-        idx = self._rows(env_ids, S)
-        blocks = _blocks(S, M, g.n_boxes)
-        fb, ib, bb, at_horizon, at_end, clearance, active = blocks
+        S = pos.shape[0]
         both = tube_lo.base
         if (
             both is not None
@@ -352,15 +348,39 @@ class Scorer:
         else:
             tubes = np.stack([tube_lo, tube_hi], axis=1).astype(float)
         c = np.ascontiguousarray
-        score_envs(
-            idx,
+        return self.score_rows(
+            self._rows(env_ids, S),
+            stats,
             c(pos, dtype=float),
             c(t, dtype=float),
             c(steps, dtype=np.int64),
             tubes,
-            c(contact, dtype=np.int8),  # the dynamics' dtypes: no conversion on the step path
+            c(contact, dtype=np.int8),  # the dynamics' dtypes
             c(contact_with, dtype=np.int16),
             c(effort, dtype=float),
+            first,
+            tras,
+        )
+
+    def score_rows(
+        self, idx, stats, pos, t, steps, tubes, contact, contact_with, effort, first, tras
+    ) -> StepScore:
+        """:meth:`score` of envs ``idx`` (S,) int64 from arrays already as the kernel takes them
+        (the core's step path): C-contiguous float ``pos`` (S, M, dim), ``t``, ``effort``,
+        ``tubes`` (S, 2, M, dim), int64 ``steps``, int8 ``contact``, int16 ``contact_with``."""
+        S, M = pos.shape[:2]
+        g = self.geometry
+        blocks = _blocks(S, M, g.n_boxes)
+        fb, ib, bb, at_horizon, at_end, clearance, active = blocks
+        score_envs(
+            idx,
+            pos,
+            t,
+            steps,
+            tubes,
+            contact,
+            contact_with,
+            effort,
             bool(first),
             self._targets,
             float(self.radius),

@@ -37,8 +37,8 @@ def observe(self, env_ids=None) -> np.ndarray:
             self._active[ids][:, None, :], self._clearance[ids], self._diag
         )
     if self.options.obs_tube:
-        obs[..., lay["tube_lower"]] = self._tube_lo[ids]
-        obs[..., lay["tube_upper"]] = self._tube_hi[ids]
+        obs[..., lay["tube_lower"]] = self._tubes[ids, 0]
+        obs[..., lay["tube_upper"]] = self._tubes[ids, 1]
     if self.options.obs_obstacles and self._clearance.shape[-1]:
         g = self.scorer.geometry
         lo, hi, active = g.boxes_at(self.steps[ids] * self.dt)

@@ -116,12 +116,11 @@ class DroneDynamics:
                 f"{np.flatnonzero(~self._ready).tolist()}"
             )
         B, M = self.num_envs, self.n_agents
-        code = np.zeros((B, M), dtype=np.int8)
+        code = np.empty((B, M), dtype=np.int8)  # written by the kernel (from 0 and -1)
         partner = np.empty((B, M), dtype=np.int16)
-        partner.fill(-1)
         action, w = np.ascontiguousarray(action, dtype=float), np.ascontiguousarray(w, dtype=float)
         t = np.ascontiguousarray(t, dtype=float)
-        p, v = np.empty_like(self.positions), np.empty_like(self.velocities)
+        p, v = np.empty(self.positions.shape), np.empty(self.velocities.shape)
         drone_step(
             self.positions,
             self.velocities,

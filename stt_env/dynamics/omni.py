@@ -264,13 +264,12 @@ class OmniDynamics:
                 f"{np.flatnonzero(~self._ready).tolist()}"
             )
         B, M = self.num_envs, self.n_agents
-        code = np.zeros((B, M), dtype=np.int8)
+        code = np.empty((B, M), dtype=np.int8)  # written by the kernels (from 0 and -1)
         partner = np.empty((B, M), dtype=np.int16)
-        partner.fill(-1)
         action, w = np.ascontiguousarray(action, dtype=float), np.ascontiguousarray(w, dtype=float)
         t = np.ascontiguousarray(t, dtype=float)
         start, theta = self.positions, self.headings.copy()
-        p, vel = np.empty_like(start), np.empty_like(start)
+        p, vel = np.empty(start.shape), np.empty(start.shape)
         geom, iters = self.geometry.kernel_args, contacts.CONTACT_ITERATIONS
         tol = contacts.CONTACT_TOLERANCE
         if self.broadphase == "numpy":
@@ -293,6 +292,8 @@ class OmniDynamics:
             )
         else:  # pymunk picks the envs to resolve after each substep's free motion
             h = dt / self.substeps
+            code.fill(0)
+            partner.fill(-1)
             p[:] = start
             for s in range(self.substeps):
                 omni_substep(p, theta, action, w, h)

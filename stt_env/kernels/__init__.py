@@ -5,4 +5,12 @@ floating-point operations in the same order as the numpy code it replaced (kept 
 ``tests/oracle_*.py`` as the test oracle), so results equal that code's and never depend on
 the batch. Compiled code is cached next to these sources (``__pycache__``), so the compile is
 paid once per install.
+
+The step kernels are compiled without numba's runtime (``_nrt=False``): they allocate nothing
+(outputs and scratch arrays are passed in, e.g.
+:attr:`~stt_env.dynamics.contacts.ArenaGeometry.workspace`), so numba neither counts
+references to the arrays inside them (measured ~80 % of a contact resolution's time with the
+small helpers inlined) nor wraps each array argument of a call in a new MemInfo (~100 ns per
+argument at B = 1). Sorting on x (the sweeps) is an insertion sort into scratch for the same
+reason. Results are unchanged, bit for bit.
 """

@@ -5,8 +5,10 @@ their docstrings for the models), with contacts resolved after every substep by
 :func:`stt_env.kernels.contacts.resolve_env`. Shapes: B envs, M agents; positions and
 velocities (B, M, dim) (m, m/s), headings (B, M) (rad), actions (B, M, 3), disturbances
 (B, M, 3) (omni) or (B, M, 6) (drone), times ``t`` (B,) (s) at the step's start; contact
-codes / partners (B, M), updated in place. ``geom`` is the tuple
-:attr:`stt_env.dynamics.contacts.ArenaGeometry.kernel_args`.
+codes / partners (B, M), written (:func:`omni_step`, :func:`drone_step`: from none, 0 / -1).
+``geom`` is the tuple :attr:`stt_env.dynamics.contacts.ArenaGeometry.kernel_args`, ``ws``
+:attr:`~stt_env.dynamics.contacts.ArenaGeometry.workspace`. The kernels run without NRT
+(:mod:`stt_env.kernels`): they allocate nothing.
 """
 
 from __future__ import annotations
@@ -63,6 +65,7 @@ def omni_step(
     n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = ws
     for b in range(start.shape[0]):
         for i in range(start.shape[1]):
+            code[b, i], partner[b, i] = 0, -1
             for d in range(start.shape[2]):
                 p[b, i, d] = start[b, i, d]
         for s in range(substeps):
@@ -156,6 +159,7 @@ def drone_step(
     n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = ws
     for b in range(B):
         for i in range(M):
+            code[b, i], partner[b, i] = 0, -1
             for d in range(D):
                 p[b, i, d] = start[b, i, d]
                 v[b, i, d] = start_v[b, i, d]

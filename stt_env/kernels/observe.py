@@ -45,8 +45,7 @@ def observe_envs(
     clearance,
     active,
     diag,
-    tube_lo,
-    tube_hi,
+    tubes,
     box_lo,
     box_hi,
     box_vel,
@@ -62,7 +61,8 @@ def observe_envs(
 
     ``pos``, ``vel`` (B, M, dim); ``headings`` (B, M) (read when the heading field is
     present); ``steps`` (B,); ``clearance`` (B, M, K) and ``active`` (B, K) the scorer's
-    cached box clearances (m); ``tube_lo`` / ``tube_hi`` (B, M, dim) the cached tubes (m);
+    cached box clearances (m); ``tubes`` (B, 2, M, dim) the cached tubes' lower and upper
+    corners (m);
     ``template`` (T, M, obs_dim) the constant fields of each task slot, the boxes (T, K, dim)
     and windows (T, K) per slot, ``slots`` (B,) each env's slot (empty: slot 0 for all);
     ``low`` / ``high`` (obs_dim,) the bounds.
@@ -109,8 +109,8 @@ def observe_envs(
                 out[s, i, o_clear + k] = clearance[b, i, k] if active[b, k] else diag
             if o_tlo >= 0:
                 for d in range(D):
-                    out[s, i, o_tlo + d] = tube_lo[b, i, d]
-                    out[s, i, o_thi + d] = tube_hi[b, i, d]
+                    out[s, i, o_tlo + d] = tubes[b, 0, i, d]
+                    out[s, i, o_thi + d] = tubes[b, 1, i, d]
             if o_ovec >= 0:
                 for k in range(K):
                     on = box_on[tk, k] <= ts and ts <= box_off[tk, k]
