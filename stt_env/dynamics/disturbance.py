@@ -73,7 +73,8 @@ class Disturbance:
             self._omega = np.zeros(self.shape)
             self._phase = np.zeros(self.shape)
         if kind == "random":
-            self._chunk = np.zeros((B, CHUNK, M, k))
+            # step-major: a step's samples of all envs are adjacent (envs mostly share a cursor)
+            self._chunk = np.zeros((CHUNK, B, M, k))
             self._cursor = np.full(B, CHUNK, dtype=np.int64)
             self._max_cursor = CHUNK  # the largest entry of _cursor
         self._rows = np.arange(B)
@@ -115,17 +116,16 @@ class Disturbance:
         ``uniform(-bound, bound)`` is ``low + (high - low) * random()`` (numpy's formula): the
         generators fill the chunk rows in place and the scaling is done once for all of them,
         the same numbers as one ``uniform`` call per env."""
-        chunk = self._chunk
-        for b in due.tolist():
+        draws = np.empty((due.size,) + self._chunk.shape[:1] + self._chunk.shape[2:])
+        for i, b in enumerate(due.tolist()):
             rng = self._rngs[b]
             if rng is None:
                 raise RuntimeError("Disturbance.sample called before reset")
-            rng.random(out=chunk[b])
-        rows = chunk if due.size == chunk.shape[0] else chunk[due]
-        rows *= 2.0 * self.bound  # (high - low), exact
-        rows -= self.bound  # + low
-        if rows is not chunk:
-            chunk[due] = rows
+            rng.random(out=draws[i])
+        draws *= 2.0 * self.bound  # (high - low), exact
+        draws -= self.bound  # + low
+        every = due.size == self._chunk.shape[1]
+        self._chunk[:, slice(None) if every else due] = draws.swapaxes(0, 1)
         self._cursor[due] = 0
         self._max_cursor = int(self._cursor.max())
 

@@ -12,14 +12,14 @@ __all__ = ["take_chunk_rows", "sine"]
 
 @njit(cache=True, _nrt=False)
 def take_chunk_rows(chunk, cursor, out):
-    """Env b's pre-drawn sample ``chunk[b, cursor[b]]`` into ``out`` (B, M, k), advancing
-    ``cursor`` (B,)."""
-    B, _, M, K = chunk.shape
+    """Env b's pre-drawn sample ``chunk[cursor[b], b]`` (chunk (CHUNK, B, M, k)) into ``out``
+    (B, M, k), advancing ``cursor`` (B,)."""
+    _, B, M, K = chunk.shape
     for b in range(B):
         c = cursor[b]
         for i in range(M):
             for k in range(K):
-                out[b, i, k] = chunk[b, c, i, k]
+                out[b, i, k] = chunk[c, b, i, k]
         cursor[b] = c + 1
 
 
