@@ -183,6 +183,32 @@ def test_autoreset_off_waits_for_reset_envs_with_a_seed():
     assert infos["steps"].tolist() == [[0] * 4]
 
 
+@pytest.mark.parametrize("name", ["omni4", "omni4_dynamic"])
+def test_resetting_some_envs_leaves_the_others_and_the_last_step_as_they_were(name):
+    """A step of all envs keeps its own arrays as the observation caches (tubes, box clearances)
+    and the infos are views of its score: a later reset of env 1 must change neither env 0's
+    and 2's observations and next steps nor the infos already returned."""
+    opts = dict(autoreset=False, obs_tube=True, obs_obstacles=True)
+    venv, ref = stt_env.vector_env(name, 3, **opts), stt_env.vector_env(name, 3, **opts)
+    venv.reset(seed=5), ref.reset(seed=5)
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        a = crowding_actions(venv, rng)
+        obs, _, _, _, infos = venv.step(a)
+        ref.step(a)
+    kept = {k: v.copy() for k, v in infos.items()}
+    venv.reset_envs([1], [9])
+    assert all(np.array_equal(kept[k], infos[k]) for k in kept)
+    after = venv.core.observe()
+    np.testing.assert_array_equal(after[[0, 2]], obs[[0, 2]])
+    a = crowding_actions(venv, rng)
+    o1, r1, *_, i1 = venv.step(a)
+    o2, r2, *_, i2 = ref.step(a)
+    np.testing.assert_array_equal(o1[[0, 2]], o2[[0, 2]])
+    np.testing.assert_array_equal(r1[[0, 2]], r2[[0, 2]])
+    assert all(np.array_equal(i1[k][[0, 2]], i2[k][[0, 2]]) for k in i1)
+
+
 def test_agent_vector_env_is_a_gymnasium_vector_env():
     venv = AgentVectorEnv(stt_env.vector_env("omni4", 3, max_cycles=4))
     assert isinstance(venv, gymnasium.vector.VectorEnv) and venv.num_envs == 12
