@@ -33,6 +33,10 @@ feature                size    value (each clipped to [-1, 1])
 ``v_ref`` (m/s, per axis) is the model's velocity bound (:meth:`DynamicsSpec.velocity_bound`).
 The unsafe boxes' positions at t come from ``scenario.obstacles`` (box, constant velocity,
 active window), so moving boxes are seen without the ``obs_obstacles`` option.
+
+On a vector env over a task bank (``tubes`` a :class:`~stt_env.tube_batch.TubeBatch`, row b
+of ``obs`` env b's current task), :meth:`FeatureMap.use_tasks` gives each env its own
+unsafe boxes; the tubes are read from the batch.
 """
 
 from __future__ import annotations
@@ -111,14 +115,25 @@ class FeatureMap:
         self.end_time = float(scenario.horizon + scenario.stay_time)
         obstacles = list(scenario.obstacles)
         self.K = len(obstacles)
-        shape = (self.K, self.dim)
-        self._box_lo = np.array([o.box.lo for o in obstacles], float).reshape(shape)
-        self._box_hi = np.array([o.box.hi for o in obstacles], float).reshape(shape)
-        self._box_vel = np.array([o.velocity for o in obstacles], float).reshape(shape)
-        self._box_on = np.array([o.active for o in obstacles], float).reshape(self.K, 2)
+        self.use_tasks([scenario])
         self._others = np.array(
             [[k for k in range(self.M) if k != j] for j in range(self.M)], int
         ).reshape(self.M, -1)
+
+    def use_tasks(self, scenarios: list) -> None:
+        """Unsafe boxes per env: row b of the observations is a task ``scenarios[b]`` (a list of
+        B, each with this scenario's box count); one scenario for every row by default."""
+        if any(len(sc.obstacles) != self.K for sc in scenarios):
+            raise ValueError(
+                f"every task must have {self.K} unsafe boxes, as {self.scenario.name!r}"
+            )
+        shape = (len(scenarios), self.K, self.dim)
+        per = [list(sc.obstacles) for sc in scenarios]
+        self._box_lo = np.array([[o.box.lo for o in obs] for obs in per], float).reshape(shape)
+        self._box_hi = np.array([[o.box.hi for o in obs] for obs in per], float).reshape(shape)
+        self._box_vel = np.array([[o.velocity for o in obs] for obs in per], float).reshape(shape)
+        self._box_on = np.array([[o.active for o in obs] for obs in per], float)
+        self._box_on = self._box_on.reshape(len(scenarios), self.K, 2)
 
     @property
     def size_out(self) -> int:
@@ -197,14 +212,13 @@ class FeatureMap:
             (self._field(obs, "others_rel_vel") / np.tile(2.0 * self.v_ref, m)),
         ]
         if self.K:
-            shift = self._box_vel[None] * t[:, None, None]  # (B, K, d)
+            shift = self._box_vel * t[:, None, None]  # (B, K, d); boxes (1 or B, K, d)
             blo, bhi = (
-                (self._box_lo[None] + shift)[:, None],
-                (self._box_hi[None] + shift)[:, None],
+                (self._box_lo + shift)[:, None],
+                (self._box_hi + shift)[:, None],
             )  # (B, 1, K, d)
-            on = ((self._box_on[:, 0] <= t[:, None]) & (t[:, None] <= self._box_on[:, 1]))[
-                :, None, :, None
-            ]
+            on_at, off_at = self._box_on[..., 0], self._box_on[..., 1]  # (1 or B, K)
+            on = ((on_at <= t[:, None]) & (t[:, None] <= off_at))[:, None, :, None]
             p = pos[:, :, None]  # (B, M, 1, d)
             nearest = np.where(on, np.clip(p, blo, bhi) - p, 0.0)
             norm = np.linalg.norm(nearest, axis=-1, keepdims=True) / OBSTACLE_SCALE

@@ -238,7 +238,16 @@ class MLPWeights:
         """``self`` if trained for ``scenario`` (by name) with these input / output sizes;
         ``ValueError`` otherwise."""
         where = f"weights file {self.source!r}" if self.source else "MLP weights"
-        if scenario is not None and self.metadata.get("scenario") != scenario.name:
+        bank = self.metadata.get("bank")  # trained on a task bank: any task of its kind
+        if scenario is not None and bank is not None:
+            kind = (bank["dynamics"], bank["n_agents"], bank["n_obstacles"])
+            if (scenario.dynamics, len(scenario.agents), len(scenario.obstacles)) != kind:
+                raise ValueError(
+                    f"{where} was trained on a bank of {bank['dynamics']} tasks with "
+                    f"{bank['n_agents']} agents and {bank['n_obstacles']} unsafe boxes, not on "
+                    f"a task like {scenario.name!r}"
+                )
+        elif scenario is not None and self.metadata.get("scenario") != scenario.name:
             raise ValueError(
                 f"{where} was trained on scenario {self.metadata.get('scenario')!r}, not "
                 f"{scenario.name!r}"

@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/train_ppo.py --scenario omni4 [--env-steps 3000000] [--seed 0]
     .venv/bin/python benchmarks/train_ppo.py --scenario omni4 --shield     # shield in the loop
+    .venv/bin/python benchmarks/train_ppo.py --bank 2000 --shield --intervention-penalty 0.002
 
 Needs torch (``make train-ppo`` installs the CPU wheel). Every agent of every env is one
 row of the batch and all rows share one actor and one critic (independent PPO with
@@ -34,6 +35,17 @@ with any tube violation, mean agent return, the shield's intervention rate, loss
 summary under ``benchmarks/results/ppo/``, exports the weights to
 ``stt_env/data/policies/ppo_<scenario>.npz``
 (``--out``) and evaluates the exported numpy policy with :func:`stt_env.evaluate`.
+
+``--bank N`` trains on a task bank instead of one scenario: ``build_bank(BankSpec(size=N))``
+(cached; ``--bank-workers`` processes), split into training tasks and the last
+``--held-out`` (100) tasks, the vector env over the training view (a fresh task per
+episode, its tubes and unsafe boxes in the features), weights exported under
+``benchmarks/results/ppo/`` (tagged with the bank, so they load on any of its tasks), and
+STT, PPO and shield:PPO evaluated on one seeded episode (seed 1000 + i) of each held-out task
+i, with the metrics of :func:`stt_env.evaluate` and the shield's intervention share. The
+features of a truncated episode's ``final_obs`` (its value bootstrap) are computed with the
+task that replaced it; the shipped recipe's episodes end by termination, which bootstraps
+nothing.
 """
 
 from __future__ import annotations
@@ -57,6 +69,11 @@ from stt_env.baselines.learned_features import FeatureMap  # noqa: E402
 from stt_env.baselines.learned_weights import WEIGHTS_DIR, MLPWeights  # noqa: E402
 
 import stt_env  # noqa: E402
+from stt_env.policy_registry import resolve_policy  # noqa: E402
+from stt_env.results import EvalResult  # noqa: E402
+from stt_env.rollout import run_episode  # noqa: E402
+from stt_env.shielding import Shield  # noqa: E402
+from stt_env.task_bank import BankSpec, build_bank  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results" / "ppo"
 EVAL_SEED = 1000  # evaluation seeds are disjoint from the training envs' seeds
@@ -154,8 +171,14 @@ def train(args) -> dict:
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
+    bank = held_out = None
+    if args.bank:
+        spec = BankSpec(size=args.bank)
+        bank, held_out = build_bank(spec, workers=args.bank_workers, progress=True).split(
+            args.held_out
+        )
     venv = stt_env.vector_env(
-        args.scenario, num_envs=args.num_envs, seed=args.seed, reward=args.reward
+        bank or args.scenario, num_envs=args.num_envs, seed=args.seed, reward=args.reward
     )
     env = venv
     if args.shield:
@@ -167,6 +190,11 @@ def train(args) -> dict:
     sc = venv.scenario
     layout = venv.observation_layout()
     fmap = FeatureMap(sc, venv.tubes, layout)
+
+    def refresh_tasks() -> None:  # a bank: every env's current unsafe boxes in the features
+        if bank is not None:
+            fmap.use_tasks([venv.scenario_of(b) for b in range(venv.num_envs)])
+
     cmap = CommandMap(sc, layout, venv.single_action_space.high)
     B, M, dim, F = venv.num_envs, len(sc.agent_names), int(sc.dim), fmap.size_out
     N, T = B * M, args.rollout
@@ -180,6 +208,7 @@ def train(args) -> dict:
     buf_logp, buf_v, buf_r, buf_nv, buf_d = (np.zeros((T, N)) for _ in range(5))
 
     obs, _ = env.reset(seed=args.seed)
+    refresh_tasks()
     x = fmap(obs).reshape(N, F)
     ep_ret = np.zeros(N)
     window = {
@@ -201,7 +230,8 @@ def train(args) -> dict:
         if args.shield
         else ""
     )
-    name = args.name or f"{args.scenario}_{args.reward}{tag}_s{args.seed}"
+    where = f"bank{args.bank}" if bank is not None else args.scenario
+    name = args.name or f"{where}_{args.reward}{tag}_s{args.seed}"
     csv_path = RESULTS / f"{name}.csv"
     columns = [
         "update",
@@ -240,6 +270,8 @@ def train(args) -> dict:
             obs, rew, term, trunc, infos = env.step(actions)
             rew, term, trunc = rew.reshape(N), term.reshape(N), trunc.reshape(N)
             done = term | trunc
+            if done.any():
+                refresh_tasks()
             ep_ret += rew
             disc_ret = disc_ret * args.gamma + rew
             rstd.update(disc_ret)
@@ -338,11 +370,13 @@ def train(args) -> dict:
         "rollout": T,
         "wall_s": round(wall, 1),
     }
-    out = (
-        Path(args.out)
-        if args.out
-        else (None if args.no_export else WEIGHTS_DIR / f"ppo_{sc.name}.npz")
+    if bank is not None:  # weights for any task of the bank (learned_weights.require)
+        meta.update(scenario=where, scenario_digest=spec.digest(), bank=dict(vars(spec)))
+        meta["bank_training_tasks"] = len(bank)
+    default_out = (
+        RESULTS / f"{name}.npz" if bank is not None else WEIGHTS_DIR / f"ppo_{sc.name}.npz"
     )
+    out = Path(args.out) if args.out else (None if args.no_export else default_out)
     summary = {
         "name": name,
         "args": vars(args),
@@ -355,7 +389,10 @@ def train(args) -> dict:
         summary["weights"] = (
             str(weights.relative_to(ROOT)) if weights.is_relative_to(ROOT) else weights.name
         )
-        if args.eval_episodes:
+        if bank is not None:
+            summary["evaluation"] = evaluate_held_out(weights, held_out)
+            print(held_out_table(summary["evaluation"], len(held_out)))
+        elif args.eval_episodes:
             summary["evaluation"] = evaluate_weights(weights, sc.name, args.eval_episodes)
     (RESULTS / f"{name}.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
     print(json.dumps(summary.get("evaluation", {}), indent=1))
@@ -393,7 +430,6 @@ def _update(agent, optim, x, z, logp_old, adv, ret, args, rng) -> tuple[float, f
 def evaluate_weights(path: Path, scenario: str, episodes: int) -> dict:
     """The exported numpy policy, plain and shielded, by :func:`stt_env.evaluate` (seeds
     1000...)."""
-    from stt_env.shielding import Shield
 
     out = {}
     for label, policy in (
@@ -412,9 +448,62 @@ def evaluate_weights(path: Path, scenario: str, episodes: int) -> dict:
     return out
 
 
+def evaluate_held_out(path: Path, held_out) -> dict:
+    """STT, the exported policy and the shielded policy on one episode (seed 1000 + i) of each
+    task i of ``held_out`` (a bank view): :func:`stt_env.evaluate`'s summary, plus the mean
+    reward per agent-episode and (shield) the share of agent-steps the shield changed."""
+    makers = {
+        "stt": resolve_policy("stt"),
+        "ppo": lambda: LearnedPolicy(path),
+        "shield:ppo": lambda: Shield(LearnedPolicy(path)),
+    }
+    out = {}
+    for label, make in makers.items():
+        records, changed, steps = [], 0, 0
+        for i in range(len(held_out)):
+            scenario, tubes = held_out[i]
+            policy = make()
+            env = stt_env.parallel_env(scenario, tubes=tubes)
+            records.append(run_episode(env, policy, scenario, i, EVAL_SEED + i))
+            if isinstance(policy, Shield):
+                changed += policy.stats["changed"]
+                steps += policy.stats["agent_steps"]
+        summary = dict(EvalResult(label, "held-out", records).summary)
+        M = len(held_out[0][0].agents)
+        summary["reward_mean"] = float(np.mean([r.reward for r in records])) / M
+        summary["shield_intervention_step_share"] = changed / steps if steps else None
+        out[label] = summary
+    return out
+
+
+def held_out_table(evaluation: dict, tasks: int) -> str:
+    """The held-out comparison as a markdown table."""
+    lines = [
+        f"| policy ({tasks} held-out tasks, one episode each) | T-RAS success | collision rate | "
+        "out-of-tube agent-steps | mean reward per agent | shield intervention share |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for label, s in evaluation.items():
+        share = s["shield_intervention_step_share"]
+        lines.append(
+            f"| {label} | {s['tras_success_rate']:.0%} | {s['collision_rate']:.0%} | "
+            f"{s['out_of_tube_step_share']:.1%} | {s['reward_mean']:.3f} | "
+            f"{'-' if share is None else f'{share:.1%}'} |"
+        )
+    return "\n".join(lines)
+
+
 def parse(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenario", default="omni4")
+    p.add_argument(
+        "--bank",
+        type=int,
+        default=0,
+        help="train on a task bank of N tasks (BankSpec(size=N)) instead of --scenario",
+    )
+    p.add_argument("--held-out", type=int, default=100, help="with --bank: tasks held out")
+    p.add_argument("--bank-workers", type=int, default=2, help="with --bank: build processes")
     p.add_argument(
         "--env-steps",
         type=int,
@@ -459,6 +548,8 @@ def parse(argv=None):
     )
     p.add_argument("--eval-episodes", type=int, default=100)
     args = p.parse_args(argv)
+    if args.bank and not args.bank > args.held_out >= 1:
+        p.error(f"--bank N needs N > --held-out >= 1, got {args.bank} and {args.held_out}")
     for key in ("env_steps", "num_envs", "rollout", "epochs", "minibatches", "threads"):
         if getattr(args, key) < 1:
             p.error(f"--{key.replace('_', '-')} must be >= 1, got {getattr(args, key)}")

@@ -11,12 +11,13 @@ from . import _checkout
 _checkout.install()  # before anything can import stt_env.baselines from a checkout
 
 from . import gym_registry  # noqa: F401 - registers stt_env/<name>-v0 for gymnasium.make_vec
+from .bank_env import BankParallelEnv, parallel_env
 from .controller import STTController
 
 # Every public function lives in a module of another name (``stt_env.environment``,
 # ``stt_env.evaluation``, ``stt_env.verification``), so no name hides its module. The env
 # imports pettingzoo/gymnasium; pymunk only when a rigid env is built, matplotlib when rendered.
-from .environment import STTParallelEnv, env, parallel_env, raw_env
+from .environment import STTParallelEnv, env, raw_env
 from .evaluation import EvalResult, evaluate
 from .geometry import Box
 from .paper import paper_tubes
@@ -34,6 +35,8 @@ from .scenarios import (
 from .shielding import Shield, shield
 from .suites import SUITES, get_suite, register_suite
 from .synthesis import InfeasibleSpecError, SynthesisTimeout, reference_tubes, synthesize
+from .task_bank import BankSpec, TaskBank, build_bank
+from .tube_batch import TubeBatch
 from .tubes import Tube, TubeSet
 from .vector import AgentVectorEnv, STTVectorEnv, vector_env
 from .verification import VerificationReport, Violation, verify
@@ -68,6 +71,11 @@ __all__ = [
     "env",
     "raw_env",
     "STTParallelEnv",
+    "BankParallelEnv",
+    "BankSpec",
+    "TaskBank",
+    "build_bank",
+    "TubeBatch",
     "vector_env",
     "STTVectorEnv",
     "AgentVectorEnv",

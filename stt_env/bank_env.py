@@ -9,6 +9,9 @@ other options are passed through). The observation and action spaces are those o
 the bank's first task, fixed at construction; every drawn task must have the same spaces
 (same agent count, arena and obstacle count: true of a bank built from one
 :class:`~stt_env.task_bank.BankSpec`), else ``ValueError``.
+
+:func:`parallel_env` (``stt_env.parallel_env``) builds this env for a bank and the
+single-task env otherwise; ``stt_env.vector_env(bank, B)`` is its vector form.
 """
 
 from __future__ import annotations
@@ -20,12 +23,11 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 from .environment import STTParallelEnv, check_seed
-from .task_bank import TaskBank
+from .environment import parallel_env as scenario_env
+from .scenarios import Scenario
+from .task_bank import SEED_STREAM, TaskBank, next_seed, seed_stream
 
-__all__ = ["BankParallelEnv"]
-
-#: Second word of the generator that picks the seeds of unseeded resets after ``reset(seed=k)``.
-SEED_STREAM = 0xBA4C
+__all__ = ["BankParallelEnv", "SEED_STREAM", "parallel_env"]
 
 #: Envs kept built (one per recently drawn task).
 CACHED_ENVS = 64
@@ -114,10 +116,10 @@ class BankParallelEnv(ParallelEnv):
         seed = check_seed(seed)
         if seed is None:
             if self.np_random is None:
-                self.np_random = np.random.default_rng()
-            seed = int(self.np_random.integers(2**31))
+                self.np_random = seed_stream(None)
+            seed = next_seed(self.np_random)
         else:  # later unseeded resets continue from here: the same tasks after the same seed
-            self.np_random = np.random.default_rng((seed, SEED_STREAM))
+            self.np_random = seed_stream(seed)
         self.task_index = self.bank.index(seed)
         self.env = self._env(self.task_index)
         return self.env.reset(seed=seed, options=options)
@@ -134,3 +136,14 @@ class BankParallelEnv(ParallelEnv):
     def close(self) -> None:
         for env in self._envs.values():
             env.close()
+
+
+def parallel_env(
+    scenario: str | Scenario | TaskBank = "omni4", render_mode: str | None = None, **options: Any
+) -> STTParallelEnv | BankParallelEnv:
+    """The PettingZoo parallel env of ``scenario``: a :class:`BankParallelEnv` (a fresh task per
+    episode) for a :class:`~stt_env.task_bank.TaskBank`, else
+    :func:`stt_env.environment.parallel_env` (one registered name or Scenario)."""
+    if isinstance(scenario, TaskBank):
+        return BankParallelEnv(scenario, render_mode, **options)
+    return scenario_env(scenario, render_mode, **options)

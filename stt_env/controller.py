@@ -69,6 +69,7 @@ import numpy as np
 from . import stt_law
 from .dynamics import DYNAMICS, get_dynamics
 from .policy import Actions, Observations
+from .tube_batch import TubeBatch
 from .tubes import TubeSet
 
 __all__ = ["STTController", "DEFAULT_GAINS", "GAIN_DOC"]
@@ -281,13 +282,20 @@ class STTController:
         self._index = {n: j for j, n in enumerate(names)}
         self._dim = scenario.dim
         self._dt = float(scenario.dt)
-        self._horizon = float(tubes[names[0]].horizon)
-        for n in names:
-            if tubes[n].dim != self._dim:
-                raise ValueError(
-                    f"tube of agent {n!r} is {tubes[n].dim}-D, scenario is {self._dim}-D"
-                )
-        self._tubes = tubes if isinstance(tubes, TubeSet) else TubeSet(tubes)
+        # a vector env over a task bank has per-env tubes (TubeBatch): rows env * M + agent
+        self._per_env = isinstance(tubes, TubeBatch)
+        if self._per_env:
+            self._horizon = float(tubes.horizon)
+            if tubes.dim != self._dim:
+                raise ValueError(f"env.tubes are {tubes.dim}-D, scenario is {self._dim}-D")
+        else:
+            self._horizon = float(tubes[names[0]].horizon)
+            for n in names:
+                if tubes[n].dim != self._dim:
+                    raise ValueError(
+                        f"tube of agent {n!r} is {tubes[n].dim}-D, scenario is {self._dim}-D"
+                    )
+        self._tubes = tubes if isinstance(tubes, (TubeSet, TubeBatch)) else TubeSet(tubes)
         order = list(self._tubes)
         self._tube_rows = np.array([order.index(n) for n in names])  # agent index -> tube-set row
         self._layout = {n: env.observation_layout(n) for n in names}
@@ -452,6 +460,8 @@ class STTController:
         t_obs = fields["time"] * self._horizon
         t = np.clip(t_obs, 0.0, self._horizon)  # (N,): after t_c the tube is held at its t_c value
         rows = self._tube_rows[idx]
+        if self._per_env:  # env-major rows of the per-env tubes
+            rows = env * len(self._tubes) + rows
         lo, hi = self._tubes.bounds(t, rows)  # (N, dim)
         x = fields["position"]
         clips = np.zeros(idx.size, dtype=int)

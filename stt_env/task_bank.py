@@ -13,8 +13,14 @@ interrupted build leaves no half-written bank. Each task's tubes are checked wit
 :func:`~stt_env.verification.verify` against its scenario the first time it is drawn.
 
 Seeding: :meth:`TaskBank.index` maps an episode seed ``k`` to a task with a
-``np.random.Generator`` seeded by ``k``; a vector of B envs reset with seed ``k`` should
-give sub-env ``b`` the task of seed ``k + b`` (what a single env reset with ``k + b`` draws).
+``np.random.Generator`` seeded by ``k``; a vector of B envs reset with seed ``k`` gives
+sub-env ``b`` the task of seed ``k + b`` (what a single env reset with ``k + b`` draws). An
+unseeded reset after a reset with seed ``k`` takes its seed from :func:`seed_stream` ``(k)``
+(:func:`next_seed`), in the single env (:class:`~stt_env.bank_env.BankParallelEnv`) and in
+each sub-env of the vector env alike.
+
+Held out: :meth:`TaskBank.split` cuts a bank into training and held-out views (the last
+tasks held out), disjoint and deterministic; a view draws by seed from its own tasks.
 """
 
 from __future__ import annotations
@@ -35,10 +41,26 @@ from .tubes import TubeSet
 from .validate import integer, read_json, write_text_atomic
 from .verification import verify
 
-__all__ = ["BankSpec", "TaskBank", "build_bank", "VERSION"]
+__all__ = ["BankSpec", "TaskBank", "build_bank", "seed_stream", "next_seed", "VERSION"]
 
 #: Format version of a bank file (part of the digest).
 VERSION = 2
+
+#: Second word of the generator that picks the seeds of unseeded resets after ``reset(seed=k)``.
+SEED_STREAM = 0xBA4C
+
+
+def seed_stream(seed: int | None) -> np.random.Generator:
+    """The generator of the seeds of the unseeded resets that follow a reset with ``seed``
+    (fresh entropy for None): the same seed, the same sequence of tasks."""
+    if seed is None:
+        return np.random.default_rng()
+    return np.random.default_rng((int(seed), SEED_STREAM))
+
+
+def next_seed(stream: np.random.Generator) -> int:
+    """The episode seed of the next unseeded reset, drawn from ``stream`` (an int < 2**31)."""
+    return int(stream.integers(2**31))
 
 
 @dataclass(frozen=True)
@@ -134,15 +156,42 @@ class TaskBank:
         self.skipped = dict(skipped)
         self.build_time = float(build_time)
         self._checked: dict[int, tuple[Scenario, TubeSet]] = {}
+        #: The tasks of the whole bank this one shows, in order (all of them but in a view).
+        self.indices: tuple[int, ...] = tuple(range(len(tasks)))
 
     def __len__(self) -> int:
-        return len(self._tasks)
+        return len(self.indices)
+
+    def __repr__(self) -> str:
+        part = "" if len(self) == len(self._tasks) else f" (a view of {len(self._tasks)})"
+        return f"TaskBank({self.spec.dynamics}, {len(self)} tasks{part})"
+
+    def split(self, held_out: int) -> tuple["TaskBank", "TaskBank"]:
+        """(train, held-out) views: the last ``held_out`` tasks (1 .. len - 1) held out.
+
+        Deterministic and disjoint; each view is a bank of its own tasks (``len``, indexing
+        and seeded draws over them) sharing this bank's verified-task cache."""
+        held_out = integer(held_out, "held_out", 1)
+        if held_out >= len(self):
+            raise ValueError(
+                f"held_out must be between 1 and {len(self) - 1} for a bank of {len(self)} "
+                f"tasks, got {held_out}"
+            )
+        cut = len(self) - held_out
+        return self._view(self.indices[:cut]), self._view(self.indices[cut:])
+
+    def _view(self, indices: tuple[int, ...]) -> "TaskBank":
+        view = object.__new__(TaskBank)
+        view.__dict__.update(self.__dict__)  # the same tasks, skipped seeds and checked cache
+        view.indices = tuple(indices)
+        return view
 
     def __getitem__(self, i: int) -> tuple[Scenario, TubeSet]:
         """Task ``i``: (scenario, tubes), the tubes verified against it (``ValueError`` if not)."""
         i = integer(i, "task index", 0)
         if i >= len(self):
             raise IndexError(f"task index {i} out of range for a bank of {len(self)} tasks")
+        i = self.indices[i]
         if i not in self._checked:
             entry = self._tasks[i]
             sc = Scenario.from_dict(entry["scenario"])
@@ -170,6 +219,9 @@ class TaskBank:
         return self[self.index(seed)]
 
     def to_dict(self) -> dict:
+        """The whole bank as JSON data (``ValueError`` for a view: save the bank it shows)."""
+        if len(self) != len(self._tasks):
+            raise ValueError("a view of a bank (TaskBank.split) is not saved; save its bank")
         return {
             "version": VERSION,
             "digest": self.spec.digest(),

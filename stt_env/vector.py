@@ -11,6 +11,18 @@
   the same observations, rewards, infos and contacts under the same actions, episode after
   episode (an autoreset continues the env's generator, like ``parallel_env.reset()`` with
   no seed). ``seed=None`` draws k from fresh entropy.
+- **A task bank** (``vector_env(bank, B)`` with a :class:`~stt_env.task_bank.TaskBank`):
+  every sub-env plays a fresh verified task of the bank each episode. Sub-env b of
+  ``reset(seed=k)`` is ``BankParallelEnv(bank).reset(seed=k + b)``: task ``bank.index(k +
+  b)`` with its tubes, the same observations, rewards, infos and ends step for step, and an
+  autoreset plays what that env's next unseeded ``reset()`` plays (the seed from
+  :func:`~stt_env.task_bank.seed_stream`, its task, its episode). ``scenario`` is then the
+  bank's template (task 0: the agents, arena, dt, horizon and box count every task
+  shares), ``scenario_of(b)`` / ``task_index`` sub-env b's current task, and ``tubes`` a
+  :class:`~stt_env.tube_batch.TubeBatch` of every sub-env's current tubes
+  (``tubes.of(b)``), which :class:`~stt_env.controller.STTController` and the shield read
+  per sub-env. Spaces are the template's; a drawn task with other spaces (or agents, arena,
+  dt, horizon, box count) raises ``ValueError`` at its reset, nothing changed.
 - **Autoreset** (``autoreset=True``, Gymnasium's *same-step* mode): an env whose episode
   ends in a step is reset within that step. The returned ``obs`` row is then the new
   episode's first observation, ``infos`` still describe the step that ended the episode,
@@ -26,6 +38,7 @@ actions (B*M, act_dim), rewards and flags (B*M,), row ``b * M + j`` = agent j of
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from typing import Any
 
@@ -44,6 +57,8 @@ from .environment import (
 from .options import EnvOptions
 from .render import EnvRenderer
 from .scenarios import Scenario
+from .task_bank import TaskBank, next_seed, seed_stream
+from .tube_batch import TubeBatch
 
 __all__ = ["STTVectorEnv", "AgentVectorEnv", "vector_env", "MAX_NUM_ENVS"]
 
@@ -56,7 +71,9 @@ class STTVectorEnv:
 
     Parameters
     ----------
-    scenario : str or Scenario
+    scenario : str, Scenario or TaskBank
+        A registered name, a scenario, or a bank of tasks (one drawn per episode, see the
+        module docstring; ``tubes=`` is then refused, each task has its own).
     num_envs : int
         B >= 1.
     seed : int, optional
@@ -69,6 +86,9 @@ class STTVectorEnv:
     Attributes
     ----------
     scenario, tubes, num_envs, possible_agents, dt, max_cycles
+    bank : TaskBank or None
+        The bank drawn from (None for one scenario); then ``task_index`` (B,) is each
+        sub-env's current task and ``tubes`` a :class:`~stt_env.tube_batch.TubeBatch`.
     single_observation_space, single_action_space : gymnasium.spaces.Box
         One agent's spaces (shared by all agents; also ``observation_space(agent)`` and
         ``action_space(agent)``, as in PettingZoo).
@@ -78,13 +98,22 @@ class STTVectorEnv:
 
     def __init__(
         self,
-        scenario: str | Scenario = "omni4",
+        scenario: str | Scenario | TaskBank = "omni4",
         num_envs: int = 1,
         seed: int | None = None,
         autoreset: bool = True,
         render_mode: str | None = None,
         **options: Any,
     ) -> None:
+        self.bank = scenario if isinstance(scenario, TaskBank) else None
+        if self.bank is not None:
+            if "tubes" in options:
+                raise TypeError(
+                    "a vector env over a task bank takes each task's tubes from the bank; do "
+                    "not pass tubes="
+                )
+            scenario, tubes0 = self.bank[0]  # the template: what every task shares
+            options = {**options, "tubes": tubes0}
         scenario = resolve_scenario(scenario)
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(
@@ -110,7 +139,7 @@ class STTVectorEnv:
                 f"num_envs must be at most {MAX_NUM_ENVS} (vector.MAX_NUM_ENVS), got {num_envs}"
             )
         try:
-            self.core = BatchCore(scenario, num_envs, opts)
+            self.core = BatchCore(scenario, num_envs, opts, per_env_tasks=self.bank is not None)
         except MemoryError:
             raise MemoryError(
                 f"not enough memory for num_envs={num_envs} envs of {scenario.name!r}; "
@@ -119,8 +148,13 @@ class STTVectorEnv:
         check_control_period(scenario, self.core.tubes)
         self.scenario = scenario
         self.options = opts
-        self.tubes = self.core.tubes
         self.num_envs = self.core.num_envs
+        if self.bank is None:
+            self.tubes = self.core.tubes
+        else:
+            self.tubes = TubeBatch([self.core.tubes] * self.num_envs, scenario.agent_names)
+            self.task_index = np.zeros(self.num_envs, dtype=np.int64)
+            self._streams: list = [None] * self.num_envs  # per sub-env: seed_stream
         self.possible_agents = list(scenario.agent_names)
         self.agents = self.possible_agents
         self.dt = scenario.dt
@@ -165,6 +199,14 @@ class STTVectorEnv:
         """Each env's time (s), (B,)."""
         return self.core.t
 
+    def scenario_of(self, b: int):
+        """Sub-env ``b``'s current task (``scenario`` for one scenario)."""
+        return self.core.task_of(b)[0]
+
+    def tubes_of(self, b: int):
+        """Sub-env ``b``'s current tubes (a :class:`~stt_env.tubes.TubeSet`)."""
+        return self.core.task_of(b)[1]
+
     # -- API ----------------------------------------------------------------------------
     def reset(
         self, seed: int | None = None, options: dict | None = None
@@ -194,22 +236,49 @@ class STTVectorEnv:
         Returns their observations (n, M, obs_dim) and reset infos (dict of (n, M) arrays).
         """
         env_ids = np.asarray(env_ids, dtype=int).reshape(-1)
-        if seeds is None:
-            rngs = [self.core.rng(int(b)) or seeding.np_random(None)[0] for b in env_ids]
-        else:
+        if seeds is not None:
             flat = (
                 list(seeds)
                 if isinstance(seeds, (list, tuple))
                 else np.asarray(seeds).reshape(-1).tolist()
             )
-            rngs = [seeding.np_random(check_seed(s))[0] for s in flat]
-            if len(rngs) != env_ids.size:
-                raise ValueError(f"reset_envs got {env_ids.size} env ids but {len(rngs)} seeds")
+            flat = [check_seed(s) for s in flat]
+            if len(flat) != env_ids.size:
+                raise ValueError(f"reset_envs got {env_ids.size} env ids but {len(flat)} seeds")
+        if self.bank is not None:
+            rngs = self._draw_tasks(env_ids, None if seeds is None else flat)
+        elif seeds is None:
+            rngs = [self.core.rng(int(b)) or seeding.np_random(None)[0] for b in env_ids]
+        else:
+            rngs = [seeding.np_random(s)[0] for s in flat]
         score = self.core.reset(env_ids, rngs)
         self._ready = True
         if self.render_mode is not None:
             self._record(env_ids)
         return self.core.observe(env_ids), score.info_arrays()
+
+    def _draw_tasks(self, env_ids: np.ndarray, seeds: list | None) -> list:
+        """Bank envs: the episode seeds of envs ``env_ids`` (given, or the next of each env's
+        seed stream), their tasks set in the core and the tubes; returns the episodes'
+        generators. Checked before anything changes."""
+        streams, episode = {}, []
+        for i, b in enumerate(env_ids.tolist()):
+            s = None if seeds is None else seeds[i]
+            if s is None:  # the env's next unseeded reset, as BankParallelEnv.reset()
+                stream = streams.get(b) or copy.deepcopy(self._streams[b]) or seed_stream(None)
+                s = next_seed(stream)
+            else:
+                stream = seed_stream(s)
+            streams[b] = stream
+            episode.append(s)
+        index = [self.bank.index(s) for s in episode]
+        tasks = [self.bank[i] for i in index]
+        self.core.set_tasks(env_ids, tasks)  # ValueError naming an unlike task: nothing changed
+        self.tubes.set(env_ids, [t for _, t in tasks])
+        self.task_index[env_ids] = index
+        for b, stream in streams.items():
+            self._streams[b] = stream
+        return [seeding.np_random(s)[0] for s in episode]
 
     def step(
         self, actions: np.ndarray
@@ -287,11 +356,11 @@ class _EnvView:
 
     def __init__(self, venv: STTVectorEnv, b: int) -> None:
         self._venv, self._b = venv, b
-        self.scenario, self.render_mode, self.render_size = (
-            venv.scenario,
-            venv.render_mode,
-            venv.render_size,
-        )
+        self.render_mode, self.render_size = venv.render_mode, venv.render_size
+
+    @property
+    def scenario(self):
+        return self._venv.scenario_of(self._b)
 
     @property
     def t(self) -> float:
@@ -312,7 +381,7 @@ class _EnvView:
         return [p[self._b] for p in v._history[int(v._since[self._b]) :]]
 
     def _tube_bounds(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        lo, hi = self._venv.core.tube_bounds(np.array([float(t)]))
+        lo, hi = self._venv.core.tube_bounds(np.array([float(t)]), [self._b])
         return lo[0], hi[0]
 
 
@@ -654,7 +723,11 @@ class _Frames(Sequence):
 
 
 def vector_env(
-    scenario: str | Scenario = "omni4", num_envs: int = 1, seed: int | None = None, **options: Any
+    scenario: str | Scenario | TaskBank = "omni4",
+    num_envs: int = 1,
+    seed: int | None = None,
+    **options: Any,
 ) -> STTVectorEnv:
-    """B = ``num_envs`` envs of ``scenario`` as arrays (see :class:`STTVectorEnv`)."""
+    """B = ``num_envs`` envs of ``scenario`` (a name, a Scenario, or a TaskBank: a fresh task
+    per episode) as arrays (see :class:`STTVectorEnv`)."""
     return STTVectorEnv(scenario, num_envs, seed, **options)

@@ -38,6 +38,7 @@ LAYERS = (
             "stt_env.dynamics.*",
             "stt_env.scenarios",
             "stt_env.tubes",
+            "stt_env.tube_batch",
             "stt_env.options",
             "stt_env.paper",
             "stt_env.stl",
