@@ -39,6 +39,11 @@ stepped), and the time to reset all B envs.
 ``--rigid`` prints only the pymunk rigid-body model (``omni4_rigid``) against the kinematic
 omni4 at each ``--sizes`` B.
 
+``--bank N`` prints the vector env over a task bank (``BankSpec(size=N)``, built or read
+from the cache: omni, 4 agents, 2 boxes; a fresh task per episode) against the vector env of
+one of its tasks (task 0 with its tubes) at each ``--sizes`` B: step rates and the time to
+reset all B envs (each bank reset draws and installs B tasks).
+
 ``--against DIR`` is an A/B against another checkout (e.g. a worktree of the previous
 ``main``): for ``parallel_env`` omni4 and drone4 and the vector env omni4 and drone4 at
 B = 1,024, each round times every subject in a fresh interpreter importing ``stt_env`` from
@@ -63,6 +68,7 @@ from numba import njit
 
 import stt_env
 from stt_env.scenarios import random_scenario
+from stt_env.task_bank import BankSpec, build_bank
 from stt_env.tubes import Tube, TubeSet
 
 
@@ -99,9 +105,9 @@ def parallel_subject(name: str) -> tuple[Callable[[int], None], int]:
 
 
 def vector_subject(
-    name: str, B: int, broadphase: str = "numpy"
+    name, B: int, broadphase: str = "numpy", **options
 ) -> tuple[Callable[[int], None], int]:
-    venv = stt_env.vector_env(name, B, seed=0, broadphase=broadphase)
+    venv = stt_env.vector_env(name, B, seed=0, broadphase=broadphase, **options)
     high = venv.single_action_space.high
     rng = np.random.default_rng(0)
     pool = [
@@ -320,6 +326,43 @@ def rigid_table(sizes: list[int], rounds: int, seconds: float) -> None:
         print(f"| {B:,} | {kin:,.0f} | {rig:,.0f} | {rig / kin:.3f} |")
 
 
+def bank_table(size: int, sizes: list[int], rounds: int, seconds: float) -> None:
+    """The vector env over a bank against one task of it (``--bank``): step rates, reset time."""
+    bank = build_bank(BankSpec(size=size), workers=2, progress=True)
+    task, tubes = bank[0]
+    for i in range(len(bank)):  # verified once here, not inside the timed resets
+        bank[i]
+    subjects, resets = {}, {}
+    for B in sizes:
+        subjects[("one", B)] = vector_subject(task, B, tubes=tubes)
+        subjects[("bank", B)] = vector_subject(bank, B)
+        resets[("one", B)] = stt_env.vector_env(task, B, tubes=tubes)
+        resets[("bank", B)] = stt_env.vector_env(bank, B)
+    rates = {k: [] for k in subjects}
+    reset_ms = {k: [] for k in subjects}
+    for r in range(rounds):
+        for key, (step, per_call) in subjects.items():
+            rates[key].append(rate(step, per_call, seconds))
+            t0 = time.perf_counter()
+            resets[key].reset(seed=1000 * r)
+            reset_ms[key].append(1000 * (time.perf_counter() - t0))
+    med = {k: statistics.median(v) for k, v in rates.items()}
+    ms = {k: statistics.median(v) for k, v in reset_ms.items()}
+    print(f"\n{os.cpu_count()} cores; median of {rounds} rounds of ~{seconds} s per subject")
+    print(f"bank: {len(bank)} tasks {task.name.rsplit('_s', 1)[0]}, t_c = {task.horizon:g} s\n")
+    print(
+        "| B | one task, env steps/s | bank, env steps/s | bank / one | reset all B, one task "
+        "(ms) | reset all B, bank (ms) |"
+    )
+    print("|---:|---:|---:|---:|---:|---:|")
+    for B in sizes:
+        one, many = med[("one", B)], med[("bank", B)]
+        print(
+            f"| {B:,} | {one:,.0f} | {many:,.0f} | {many / one:.3f} | {ms[('one', B)]:.1f} | "
+            f"{ms[('bank', B)]:.1f} |"
+        )
+
+
 #: The subjects of ``--against``: label -> (subject function, its arguments).
 AB_SUBJECTS = {
     "parallel_env omni4": ("parallel_subject", ("omni4",)),
@@ -370,12 +413,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--no-startup", action="store_true")
     parser.add_argument("--rigid", action="store_true", help="only the rigid vs kinematic table")
     parser.add_argument("--against", metavar="DIR", help="A/B against the checkout DIR")
+    parser.add_argument("--bank", type=int, metavar="N", help="a bank of N tasks vs one task")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
         return child_rate(args.child, args.seconds)
     if args.against:
         return ab_table(args.against, args.rounds, args.seconds)
+    if args.bank:
+        return bank_table(args.bank, args.sizes, args.rounds, args.seconds)
     if args.rigid:
         return rigid_table(args.sizes, args.rounds, args.seconds)
     starts = {} if args.no_startup else startup()  # first: fresh interpreters on a quiet process

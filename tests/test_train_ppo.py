@@ -60,3 +60,36 @@ def test_running_std_matches_the_stream():
     for x in stream:
         rs.update(x)
     np.testing.assert_allclose(rs.std, np.concatenate(stream).std(), rtol=1e-3)
+
+
+def test_held_out_evaluation_scores_each_policy_on_every_held_out_task(tmp_path, monkeypatch):
+    """``--bank``'s evaluation (no torch): STT, the exported policy and its shielded form on
+    one episode of each held-out task; bank-tagged weights load on every task."""
+    from stt_env.baselines.learned_features import FeatureMap
+    from stt_env.baselines.learned_weights import MLPWeights
+
+    import stt_env
+    from stt_env.task_bank import BankSpec, build_bank
+
+    monkeypatch.setenv("STT_ENV_CACHE", str(tmp_path))
+    g = _trainer()
+    bank = build_bank(BankSpec(size=3, n_agents=2, n_obstacles=1))
+    _, held = bank.split(2)
+    sc, tubes = held[0]
+    layout = stt_env.parallel_env(sc, tubes=tubes).observation_layout()
+    F = FeatureMap(sc, tubes, layout).size_out
+    meta = {"scenario": "bank3", "training_steps": 0, "seed": 0, "bank": dict(vars(bank.spec))}
+    path = MLPWeights([np.zeros((F, 2))], [np.full(2, 3.0)], np.zeros(2), meta).save(
+        tmp_path / "w.npz"
+    )
+    ev = g.evaluate_held_out(path, held)
+    assert list(ev) == ["stt", "ppo", "shield:ppo"]
+    assert all(s["episodes"] == 2 and s["errors"] == 0 for s in ev.values())
+    assert ev["stt"]["tras_success_rate"] == 1.0 and ev["stt"]["out_of_tube_step_share"] == 0
+    # the policy drives every agent at full speed towards +x +y: out of its tube, unshielded
+    assert ev["ppo"]["out_of_tube_step_share"] > 0.2
+    assert ev["shield:ppo"]["out_of_tube_step_share"] == 0.0
+    assert ev["shield:ppo"]["shield_intervention_step_share"] > 0.2
+    assert ev["ppo"]["shield_intervention_step_share"] is None
+    table = g.held_out_table(ev, 2)
+    assert "| shield:ppo | 100% |" in table and "2 held-out tasks" in table
