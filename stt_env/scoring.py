@@ -2,7 +2,7 @@
 
 Over a leading batch axis: every array is ``(B, M)`` (envs by agents) unless stated. The
 work is done per env by the compiled kernels of :mod:`stt_env.kernels.scoring`, so an env's
-score never depends on the other envs of the batch; :class:`StepScore` fields are rows of
+score never depends on the other envs of the batch; :class:`StepScore` fields are columns of
 the kernel's output blocks, and :meth:`StepScore.info_dicts` turns one env's into the
 PettingZoo view's info dicts.
 
@@ -89,7 +89,7 @@ INFO_FIELDS = {
     "steps": "steps taken this episode",
 }
 
-#: Rows of the score blocks (:mod:`stt_env.kernels.scoring`): float, int64 and bool fields.
+#: Fields (columns) of the score blocks (:mod:`stt_env.kernels.scoring`): float, int64 and bool.
 FLOAT_ROWS = (
     "t",
     "tube_margin",
@@ -128,7 +128,7 @@ BOOL_ROWS = (
 #: Rows of the core's STL monitor (stt_env.stl.monitor), last in their blocks: the scoring kernel
 #: writes the T-RAS part (``Scorer.score(..., tras=...)``), the monitor adds the spec clauses.
 MONITOR_ROWS = ("spec_robustness", "spec_satisfied")
-#: Picks the INFO_FIELDS values, in order, from a block row (float, then int, then bool values).
+#: Picks the INFO_FIELDS values, in order, from an agent's rows of the blocks (float, int, bool).
 _INFO_KEYS = tuple(INFO_FIELDS)
 _INFO_ORDER = operator.itemgetter(
     *[(FLOAT_ROWS + INT_ROWS + BOOL_ROWS).index(k) for k in INFO_FIELDS]
@@ -190,7 +190,7 @@ class StepScore:
 
     The info keys of :data:`INFO_FIELDS` (``t`` and ``steps`` are (S,)) and ``distance``
     (to the target centre, m), ``progress`` (its decrease, m), ``initial_distance`` (m) are
-    read-only rows of the kernel's blocks (see :mod:`stt_env.kernels.scoring`);
+    read-only columns of the kernel's blocks (see :mod:`stt_env.kernels.scoring`);
     ``at_horizon`` and ``at_end`` (S,) mark the step reaching t_c and the task's end;
     ``clearance`` (S, M, K): Euclidean distance (m) from each centre to each unsafe box minus
     r, negative inside; ``active`` (S, K): which boxes are active at t.
@@ -206,33 +206,30 @@ class StepScore:
     @property
     def t(self) -> np.ndarray:
         """Time after the step (s), (S,)."""
-        return self._fb[0, :, 0]
+        return self._fb[:, 0, 0]
 
     @property
     def steps(self) -> np.ndarray:
         """Steps taken, (S,)."""
-        return self._ib[_STEPS_ROW, :, 0]
+        return self._ib[:, 0, _STEPS_ROW]
 
     def info_arrays(self) -> dict[str, np.ndarray]:
-        """Every key of :data:`INFO_FIELDS` as an (S, M) array (rows of the blocks, no copies)."""
+        """Every key of :data:`INFO_FIELDS` as an (S, M) array (columns of the blocks: strided
+        views, no copies)."""
         rows = {}
         for names, block in zip((FLOAT_ROWS, INT_ROWS, BOOL_ROWS), (self._fb, self._ib, self._bb)):
-            rows.update(zip(names, block))
+            rows.update((name, block[..., k]) for k, name in enumerate(names))
         return {key: rows[key] for key in INFO_FIELDS}
 
     def info_dicts(self, env: int, names) -> dict[str, dict]:
         """Env ``env``'s info dicts: agent name -> {INFO_FIELDS key: Python number or bool}."""
-        fb, ib, bb = (
-            self._fb[:, env].T.tolist(),
-            self._ib[:, env].T.tolist(),
-            self._bb[:, env].T.tolist(),
-        )
+        fb, ib, bb = self._fb[env].tolist(), self._ib[env].tolist(), self._bb[env].tolist()
         keys, order = _INFO_KEYS, _INFO_ORDER
         return {name: dict(zip(keys, order(f + i + b))) for name, f, i, b in zip(names, fb, ib, bb)}
 
 
 def _row(block: str, k: int, name: str) -> property:
-    return property(lambda self: getattr(self, block)[k], doc=INFO_FIELDS.get(name, name))
+    return property(lambda self: getattr(self, block)[..., k], doc=INFO_FIELDS.get(name, name))
 
 
 for _block, _names in (("_fb", FLOAT_ROWS), ("_ib", INT_ROWS), ("_bb", BOOL_ROWS)):
@@ -243,7 +240,11 @@ _STEPS_ROW = INT_ROWS.index("steps")
 
 
 class Scorer:
-    """Scores B envs of one scenario against their tubes (the static parts precomputed).
+    """Scores B envs against their tubes (the static parts precomputed): of one scenario, or
+    of one task per env after :meth:`per_env` (the task slots of ``geometry``).
+
+    ``target_lo``, ``target_hi``, ``target_center`` (M, dim) are ``scenario``'s (the
+    template); the kernel reads the per-slot targets.
 
     Parameters
     ----------
@@ -271,13 +272,33 @@ class Scorer:
         self.target_hi = np.array([a.target.hi for a in scenario.agents], dtype=float)
         self.target_center = (self.target_lo + self.target_hi) / 2
         targets = np.stack([self.target_lo, self.target_hi, self.target_center])
-        self._targets = np.ascontiguousarray(targets)  # (3, M, dim)
+        self._targets = np.ascontiguousarray(targets[None])  # per task slot: (T, 3, M, dim)
         self.geometry = contacts.ArenaGeometry(scenario) if geometry is None else geometry
         self._all_rows: np.ndarray | None = None
+        M = len(scenario.agents)
+        self._scratch = (np.empty(M), np.empty(M, np.int64))  # the kernel's, which has no NRT
 
-    def distance(self, pos: np.ndarray) -> np.ndarray:
-        """Distance (m) from each centre (S, M, dim) to its target centre, (S, M)."""
-        d = pos - self.target_center
+    def per_env(self, num_envs: int) -> None:
+        """One target slot per env (the geometry's slots, after its ``per_env``), all the
+        template's."""
+        self._targets = np.repeat(self._targets, int(num_envs), axis=0)
+
+    def set_tasks(self, env_ids, scenarios) -> None:
+        """Write the targets of ``scenarios[i]`` into env ``env_ids[i]``'s slot."""
+        slots = self.geometry.slots
+        for b, sc in zip(np.asarray(env_ids).reshape(-1).tolist(), scenarios):
+            lo = np.array([a.target.lo for a in sc.agents], dtype=float)
+            hi = np.array([a.target.hi for a in sc.agents], dtype=float)
+            self._targets[slots[b]] = lo, hi, (lo + hi) / 2
+
+    def distance(self, pos: np.ndarray, env_ids=None) -> np.ndarray:
+        """Distance (m) from each centre (S, M, dim) of envs ``env_ids`` (S,) to its target
+        centre, (S, M); ``env_ids`` matters only with per-env tasks."""
+        if self.geometry.per_env_tasks:
+            ids = np.arange(len(pos)) if env_ids is None else env_ids
+            d = pos - self._targets[self.geometry.slots[ids], 2]
+        else:
+            d = pos - self.target_center
         return last_axis_norm(d)
 
     def score(
@@ -314,11 +335,7 @@ class Scorer:
             (:meth:`stt_env.stl.monitor.SpecMonitor.tras_args`): updated in place and the
             :data:`MONITOR_ROWS` written from it (else those rows are -inf and False).
         """
-        S, M = pos.shape[:2]
-        g = self.geometry
-        idx = self._rows(env_ids, S)
-        blocks = _blocks(S, M, g.n_boxes)
-        fb, ib, bb, at_horizon, at_end, clearance, active = blocks
+        S = pos.shape[0]
         both = tube_lo.base
         if (
             both is not None
@@ -331,15 +348,39 @@ class Scorer:
         else:
             tubes = np.stack([tube_lo, tube_hi], axis=1).astype(float)
         c = np.ascontiguousarray
-        score_envs(
-            idx,
+        return self.score_rows(
+            self._rows(env_ids, S),
+            stats,
             c(pos, dtype=float),
             c(t, dtype=float),
             c(steps, dtype=np.int64),
             tubes,
-            c(contact, dtype=np.int64),
-            c(contact_with, dtype=np.int64),
+            c(contact, dtype=np.int8),  # the dynamics' dtypes
+            c(contact_with, dtype=np.int16),
             c(effort, dtype=float),
+            first,
+            tras,
+        )
+
+    def score_rows(
+        self, idx, stats, pos, t, steps, tubes, contact, contact_with, effort, first, tras
+    ) -> StepScore:
+        """:meth:`score` of envs ``idx`` (S,) int64 from arrays already as the kernel takes them
+        (the core's step path): C-contiguous float ``pos`` (S, M, dim), ``t``, ``effort``,
+        ``tubes`` (S, 2, M, dim), int64 ``steps``, int8 ``contact``, int16 ``contact_with``."""
+        S, M = pos.shape[:2]
+        g = self.geometry
+        blocks = _blocks(S, M, g.n_boxes)
+        fb, ib, bb, at_horizon, at_end, clearance, active = blocks
+        score_envs(
+            idx,
+            pos,
+            t,
+            steps,
+            tubes,
+            contact,
+            contact_with,
+            effort,
             bool(first),
             self._targets,
             float(self.radius),
@@ -350,6 +391,7 @@ class Scorer:
             *stats.blocks,
             *blocks,
             *(_NO_TRAS if tras is None else tras),
+            *self._scratch,
         )
         return StepScore(fb, ib, bb, at_horizon, at_end, clearance, active)
 
@@ -369,9 +411,9 @@ def _blocks(S: int, M: int, K: int) -> tuple:
     """Fresh output arrays of :func:`stt_env.kernels.scoring.score_envs` for S envs, M agents, K
     boxes."""
     return (
-        np.empty((len(FLOAT_ROWS), S, M)),
-        np.empty((len(INT_ROWS), S, M), np.int64),
-        np.empty((len(BOOL_ROWS), S, M), np.bool_),
+        np.empty((S, M, len(FLOAT_ROWS))),
+        np.empty((S, M, len(INT_ROWS)), np.int64),
+        np.empty((S, M, len(BOOL_ROWS)), np.bool_),
         np.empty(S, np.bool_),
         np.empty(S, np.bool_),
         np.empty((S, M, K)),
@@ -381,7 +423,8 @@ def _blocks(S: int, M: int, K: int) -> tuple:
 
 def shaped_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray:
     """The shaped reward of a step, (S, M) (see the module docstring)."""
-    return kernels.shaped_reward(
+    out = np.empty(score._fb.shape[:2])
+    kernels.shaped_reward(
         score._fb,
         score._ib,
         score._bb,
@@ -390,7 +433,9 @@ def shaped_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray
         COLLISION_PENALTY,
         UNSAFE_PENALTY,
         TARGET_BONUS,
+        out,
     )
+    return out
 
 
 def dense_reward(score: StepScore, task_steps: int) -> np.ndarray:
@@ -398,12 +443,16 @@ def dense_reward(score: StepScore, task_steps: int) -> np.ndarray:
 
     A step with a contact, an unsafe state or a tube exit (any of them) costs 1/T."""
     per_step = 1.0 / max(int(task_steps), 1)
-    return kernels.dense_reward(score._fb, score._ib, score._bb, score.at_horizon, per_step)
+    out = np.empty(score._fb.shape[:2])
+    kernels.dense_reward(score._fb, score._ib, score._bb, score.at_horizon, per_step, out)
+    return out
 
 
 def sparse_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray:
     """The T-RAS reward, (S, M): 1 at the task's last step when the agent's task was met, else 0."""
-    return kernels.sparse_reward(score._bb, score.at_end)
+    out = np.empty(score._bb.shape[:2])
+    kernels.sparse_reward(score._bb, score.at_end, out)
+    return out
 
 
 #: Reward name -> function(score, task_steps) -> (S, M) array.

@@ -73,7 +73,8 @@ class Disturbance:
             self._omega = np.zeros(self.shape)
             self._phase = np.zeros(self.shape)
         if kind == "random":
-            self._chunk = np.zeros((B, CHUNK, M, k))
+            # step-major: a step's samples of all envs are adjacent (envs mostly share a cursor)
+            self._chunk = np.zeros((CHUNK, B, M, k))
             self._cursor = np.full(B, CHUNK, dtype=np.int64)
             self._max_cursor = CHUNK  # the largest entry of _cursor
         self._rows = np.arange(B)
@@ -102,18 +103,31 @@ class Disturbance:
             return self._zero
         if self.kind == "random":
             if self._max_cursor >= CHUNK:
-                for b in np.flatnonzero(self._cursor >= CHUNK).tolist():
-                    rng = self._rngs[b]
-                    if rng is None:
-                        raise RuntimeError("Disturbance.sample called before reset")
-                    self._chunk[b] = rng.uniform(
-                        -self.bound, self.bound, size=self._chunk.shape[1:]
-                    )
-                    self._cursor[b] = 0
-                self._max_cursor = int(self._cursor.max())
+                self._refill(np.flatnonzero(self._cursor >= CHUNK))
             self._max_cursor += 1
-            return take_chunk_rows(self._chunk, self._cursor)
+            out = np.empty(self.shape)
+            take_chunk_rows(self._chunk, self._cursor, out)
+            return out
         return sine(self._omega, self._phase, np.ascontiguousarray(t, dtype=float), self.bound)
+
+    def _refill(self, due: np.ndarray) -> None:
+        """Draw the next ``CHUNK`` samples of envs ``due`` (n,) from their generators.
+
+        ``uniform(-bound, bound)`` is ``low + (high - low) * random()`` (numpy's formula): the
+        generators fill the chunk rows in place and the scaling is done once for all of them,
+        the same numbers as one ``uniform`` call per env."""
+        draws = np.empty((due.size,) + self._chunk.shape[:1] + self._chunk.shape[2:])
+        for i, b in enumerate(due.tolist()):
+            rng = self._rngs[b]
+            if rng is None:
+                raise RuntimeError("Disturbance.sample called before reset")
+            rng.random(out=draws[i])
+        draws *= 2.0 * self.bound  # (high - low), exact
+        draws -= self.bound  # + low
+        every = due.size == self._chunk.shape[1]
+        self._chunk[:, slice(None) if every else due] = draws.swapaxes(0, 1)
+        self._cursor[due] = 0
+        self._max_cursor = int(self._cursor.max())
 
     def __repr__(self) -> str:
         return f"Disturbance({self.kind!r}, bound={self.bound}, shape={self.shape})"

@@ -61,6 +61,7 @@ class DroneDynamics:
         self.positions = np.zeros((B, M, 3))
         self.velocities = np.zeros((B, M, 3))
         self._ready = np.zeros(B, dtype=bool)
+        self._all_ready = False  # every env reset once (then _ready stays all True)
 
     def reset(
         self, env_ids: np.ndarray, positions: np.ndarray, velocities: np.ndarray | None = None
@@ -84,6 +85,16 @@ class DroneDynamics:
         """Start episodes at ``positions`` (n, M, 3), at rest; drones have no heading (no draw)."""
         self.reset(env_ids, positions)
 
+    def per_env_tasks(self) -> None:
+        """Give each env its own task (its unsafe boxes; the arena is shared): see
+        :meth:`set_tasks`."""
+        self.geometry.per_env(self.num_envs)
+
+    def set_tasks(self, env_ids, scenarios) -> None:
+        """Envs ``env_ids[i]`` play ``scenarios[i]`` (same arena, radius and box count) from
+        their next reset."""
+        self.geometry.set_tasks(env_ids, scenarios)
+
     def observed(self, ids) -> dict[str, np.ndarray]:
         """Observed state fields besides position and velocity: none."""
         return {}
@@ -97,17 +108,19 @@ class DroneDynamics:
         Returns the step's contact codes and partners, each (B, M) (see
         :mod:`stt_env.dynamics.contacts`).
         """
-        if not self._ready.all():
+        if not self._all_ready:
+            self._all_ready = bool(self._ready.all())
+        if not self._all_ready:
             raise RuntimeError(
                 "DroneDynamics.step called before reset() of env(s) "
                 f"{np.flatnonzero(~self._ready).tolist()}"
             )
         B, M = self.num_envs, self.n_agents
-        code = np.zeros((B, M), dtype=np.int8)
-        partner = np.full((B, M), -1, dtype=np.int16)
+        code = np.empty((B, M), dtype=np.int8)  # written by the kernel (from 0 and -1)
+        partner = np.empty((B, M), dtype=np.int16)
         action, w = np.ascontiguousarray(action, dtype=float), np.ascontiguousarray(w, dtype=float)
         t = np.ascontiguousarray(t, dtype=float)
-        p, v = np.empty_like(self.positions), np.empty_like(self.velocities)
+        p, v = np.empty(self.positions.shape), np.empty(self.velocities.shape)
         drone_step(
             self.positions,
             self.velocities,
@@ -124,6 +137,7 @@ class DroneDynamics:
             partner,
             p,
             v,
+            self.geometry.workspace,
         )
         self.positions, self.velocities = p, v
         return code, partner

@@ -90,6 +90,7 @@ class OmniDynamics:
         self.velocities = np.zeros((B, M, 2))
         self._space = None
         self._ready = np.zeros(B, dtype=bool)
+        self._all_ready = False  # every env reset once (then _ready stays all True)
 
     # -- pymunk broadphase ------------------------------------------------------------
     def _build_space(self) -> None:
@@ -216,6 +217,22 @@ class OmniDynamics:
                 h[i] = rng.uniform(-heading_noise, heading_noise, size=self.n_agents)
         self.reset(env_ids, positions, h)
 
+    def per_env_tasks(self) -> None:
+        """Give each env its own task (its unsafe boxes; the arena is shared): see
+        :meth:`set_tasks`. ``ValueError`` with the pymunk broadphase, whose Space holds one
+        scenario's static boxes."""
+        if self.broadphase != "numpy":
+            raise ValueError(
+                f"broadphase={self.broadphase!r} holds one scenario's boxes; per-env tasks (a "
+                "task bank) need broadphase='numpy'"
+            )
+        self.geometry.per_env(self.num_envs)
+
+    def set_tasks(self, env_ids, scenarios) -> None:
+        """Envs ``env_ids[i]`` play ``scenarios[i]`` (same arena, radius and box count) from
+        their next reset."""
+        self.geometry.set_tasks(env_ids, scenarios)
+
     def observed(self, ids) -> dict[str, np.ndarray]:
         """Observed state fields besides position and velocity for envs ``ids``: heading (n, M,
         2)."""
@@ -239,18 +256,20 @@ class OmniDynamics:
         (code, partner) : ndarrays of int, shape (B, M)
             The step's contact per robot (see :mod:`stt_env.dynamics.contacts`).
         """
-        if not self._ready.all():
+        if not self._all_ready:
+            self._all_ready = bool(self._ready.all())
+        if not self._all_ready:
             raise RuntimeError(
                 "OmniDynamics.step called before reset() of env(s) "
                 f"{np.flatnonzero(~self._ready).tolist()}"
             )
         B, M = self.num_envs, self.n_agents
-        code = np.zeros((B, M), dtype=np.int8)
-        partner = np.full((B, M), -1, dtype=np.int16)
+        code = np.empty((B, M), dtype=np.int8)  # written by the kernels (from 0 and -1)
+        partner = np.empty((B, M), dtype=np.int16)
         action, w = np.ascontiguousarray(action, dtype=float), np.ascontiguousarray(w, dtype=float)
         t = np.ascontiguousarray(t, dtype=float)
         start, theta = self.positions, self.headings.copy()
-        p, vel = np.empty_like(start), np.empty_like(start)
+        p, vel = np.empty(start.shape), np.empty(start.shape)
         geom, iters = self.geometry.kernel_args, contacts.CONTACT_ITERATIONS
         tol = contacts.CONTACT_TOLERANCE
         if self.broadphase == "numpy":
@@ -269,16 +288,20 @@ class OmniDynamics:
                 partner,
                 p,
                 vel,
+                self.geometry.workspace,
             )
         else:  # pymunk picks the envs to resolve after each substep's free motion
             h = dt / self.substeps
+            code.fill(0)
+            partner.fill(-1)
             p[:] = start
             for s in range(self.substeps):
                 omni_substep(p, theta, action, w, h)
                 t_end = t + (s + 1) * h
                 mask = np.zeros(B, np.bool_)
                 mask[self._candidates(p, t_end)] = True
-                resolve_envs(p, vel, False, t_end, mask, geom, iters, tol, code, partner)
+                ws = self.geometry.workspace
+                resolve_envs(p, vel, False, t_end, mask, geom, iters, tol, code, partner, ws)
             omni_finish(start, p, theta, float(dt), vel)
         self.headings = theta
         self.positions = p

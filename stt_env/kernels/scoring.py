@@ -2,9 +2,10 @@
 
 :func:`score_envs` does per env and agent what :meth:`stt_env.scoring.Scorer.score`
 specifies (the numpy reference is ``tests/oracle_scoring.py``) and writes the step's score
-into three blocks, one row per field (the row orders are :data:`FLOAT_ROWS`, :data:`INT_ROWS`
-and :data:`BOOL_ROWS` of :mod:`stt_env.scoring`): ``fb`` float (F, S, M), ``ib`` int64
-(I, S, M), ``bb`` bool (Bo, S, M); ``t`` and ``steps`` are repeated over agents. It also
+into three blocks, one column per field, env and agent first so that an agent's fields are
+adjacent in memory (the column orders are :data:`FLOAT_ROWS`, :data:`INT_ROWS` and
+:data:`BOOL_ROWS` of :mod:`stt_env.scoring`): ``fb`` float (S, M, F), ``ib`` int64
+(S, M, I), ``bb`` bool (S, M, Bo); ``t`` and ``steps`` are repeated over agents. It also
 advances the T-RAS part of the STL monitor and writes its rows (the last float and bool rows).
 From ``SWEEP_MIN_PAIRS`` pairs on, separations come from a sort and sweep on x.
 """
@@ -16,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .contacts import AGENT, NONE, OBSTACLE, SWEEP_MIN_PAIRS, box_corners
+from .contacts import AGENT, NONE, OBSTACLE, SWEEP_MIN_PAIRS, box_corners, sort_by_x, task_of
 
 __all__ = ["score_envs", "dense_reward", "shaped_reward", "sparse_reward"]
 
@@ -45,14 +46,15 @@ def _distance(pos, s, i, j):
     return math.sqrt(ss)
 
 
-@njit(cache=True)
-def _nearest_by_sweep(pos, s, sep):
+@njit(cache=True, inline="always")
+def _nearest_by_sweep(pos, s, sep, order):
     """``sep`` (M,): each agent's distance (m) to its nearest neighbour in env row s, the values
     of the all-pairs loop: agents sorted on x, each scans outwards until the x gap alone
     exceeds its best distance (the margin covers the rounding of the distance, which is never
-    below the x gap by more than a few ulps, so every pruned pair is farther)."""
+    below the x gap by more than a few ulps, so every pruned pair is farther); ``order`` (M,)
+    int64 scratch."""
     M = pos.shape[1]
-    order = np.argsort(pos[s, :, 0])
+    sort_by_x(pos, s, order)
     for a in range(M):
         i = order[a]
         for c in range(a + 1, M):
@@ -71,7 +73,7 @@ def _nearest_by_sweep(pos, s, sep):
 _PRUNE = 1.0 + 1e-12
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def score_envs(
     idx,
     pos,
@@ -93,6 +95,7 @@ def score_envs(
     any_moving,
     pair_first,
     pair_second,
+    slots,
     horizon_steps,
     task_steps,
     sf,
@@ -108,15 +111,19 @@ def score_envs(
     tras,
     tras_from,
     tras_to,
+    sep,
+    order,
 ):
-    """Score envs ``idx`` (S,) after a step (or a reset, ``first``).
+    """Score envs ``idx`` (S,) after a step (or a reset, ``first``); ``sep`` (M,) float and
+    ``order`` (M,) int64 are scratch (the kernel runs without NRT: no allocation).
 
     ``pos`` (S, M, dim) centres (m); ``t``, ``steps`` (S,) time (s) and steps after the step;
     ``tubes`` (S, 2, M, dim) the tubes' lower and upper corners at t; ``contact``,
-    ``contact_with``, ``effort`` (S, M); ``targets`` (3, M, dim) the target boxes' lower and
-    upper corners and centres. The episode statistics are rows ``idx`` of the blocks ``sf``
-    (float), ``si`` (int64) and ``sb`` (bool), (rows, B, M) in the orders of
-    :data:`stt_env.scoring.STAT_ROWS`, updated in place.
+    ``contact_with``, ``effort`` (S, M); ``targets`` (T, 3, M, dim) per task slot the target
+    boxes' lower and upper corners and centres, the boxes (T, K, dim) and windows (T, K) per
+    slot, ``slots`` (B,) each env's slot (empty: slot 0 for all). The episode statistics are
+    rows ``idx`` of the blocks ``sf`` (float), ``si`` (int64) and ``sb`` (bool), (rows, B, M)
+    in the orders of :data:`stt_env.scoring.STAT_ROWS`, updated in place.
 
     ``tras`` (2, B, M) is the STL monitor's T-RAS part (:class:`stt_env.stl.monitor.SpecMonitor`,
     its numpy form ``tests/oracle_monitor.py``): the running minimum of the signed depth (m) in
@@ -134,23 +141,22 @@ def score_envs(
     )
     tube_violations, collisions, agent_collisions, unsafe_steps = si[0], si[1], si[2], si[3]
     reached, target_ok = sb[0], sb[1]
-    target_lo, target_hi, target_center = targets[0], targets[1], targets[2]
     S, M, D = pos.shape
-    K = box_lo.shape[0]
-    sep = np.empty(M)
+    K = box_lo.shape[1]
     for s in range(S):
         b = idx[s]
+        tk = task_of(slots, b)
         ts = t[s]
         at_h = steps[s] == horizon_steps
         after = steps[s] > horizon_steps
         at_horizon[s] = at_h
         at_end[s] = steps[s] == task_steps
         for k in range(K):
-            active[s, k] = box_on[k] <= ts and ts <= box_off[k]
+            active[s, k] = box_on[tk, k] <= ts and ts <= box_off[tk, k]
         for i in range(M):
             sep[i] = np.inf
         if pair_first.shape[0] >= SWEEP_MIN_PAIRS:
-            _nearest_by_sweep(pos, s, sep)
+            _nearest_by_sweep(pos, s, sep, order)
         else:
             for q in range(pair_first.shape[0]):
                 i, j = pair_first[q], pair_second[q]
@@ -164,7 +170,7 @@ def score_envs(
                 x = pos[s, i, d]
                 e = max(tubes[s, 0, i, d] - x, x - tubes[s, 1, i, d])
                 tube_depth = e if d == 0 else max(tube_depth, e)
-                e = max(target_lo[i, d] - x, x - target_hi[i, d])
+                e = max(targets[tk, 0, i, d] - x, x - targets[tk, 1, i, d])
                 target_depth = e if d == 0 else max(target_depth, e)
             in_tube = tube_depth < 0.0
             in_target = target_depth <= 0.0
@@ -172,7 +178,9 @@ def score_envs(
             for k in range(K):
                 outside, deepest = 0.0, 0.0
                 for d in range(D):
-                    lk, hk = box_corners(box_lo[k, d], box_hi[k, d], box_vel[k, d], any_moving, ts)
+                    lk, hk = box_corners(
+                        box_lo[tk, k, d], box_hi[tk, k, d], box_vel[tk, k, d], any_moving, ts
+                    )
                     per = max(lk - pos[s, i, d], pos[s, i, d] - hk)
                     gap = max(per, 0.0)
                     outside = gap * gap if d == 0 else outside + gap * gap
@@ -199,87 +207,84 @@ def score_envs(
                 target_ok[b, i] = target_ok[b, i] and in_target
             ss = 0.0
             for d in range(D):
-                x = pos[s, i, d] - target_center[i, d]
+                x = pos[s, i, d] - targets[tk, 2, i, d]
                 ss = x * x if d == 0 else ss + x * x
             dist_target = math.sqrt(ss)
             progress = distance[b, i] - dist_target
             distance[b, i] = dist_target
             c_col, c_uns, c_tub = _f(touched), _f(unsafe), _f(not in_tube)
-            fb[_T, s, i] = ts
-            fb[_MARGIN, s, i] = -tube_depth
-            fb[_REACH_T, s, i] = reach_time[b, i]
-            fb[_SEP, s, i] = sep_i
-            fb[_COST, s, i] = max(max(c_col, c_uns), c_tub)
-            fb[_C_COL, s, i] = c_col
-            fb[_C_UNS, s, i] = c_uns
-            fb[_C_TUB, s, i] = c_tub
-            fb[_EFF, s, i] = effort[s, i]
-            fb[_EP_SEP, s, i] = min_separation[b, i]
-            fb[_EP_EFF, s, i] = total_effort[b, i]
-            fb[_DIST, s, i] = dist_target
-            fb[_PROG, s, i] = progress
-            fb[_D0, s, i] = initial_distance[b, i]
-            ib[_CODE, s, i] = contact[s, i]
-            ib[_WITH, s, i] = contact_with[s, i]
-            ib[_VIOL, s, i] = tube_violations[b, i]
-            ib[_COLL, s, i] = collisions[b, i]
-            ib[_A_COLL, s, i] = agent_collisions[b, i]
-            ib[_UNS_N, s, i] = unsafe_steps[b, i]
-            ib[_STEPS, s, i] = steps[s]
-            bb[_IN_TUBE, s, i] = in_tube
-            bb[_OUT_TUBE, s, i] = not in_tube
-            bb[_IN_TGT, s, i] = in_target
-            bb[_REACHED, s, i] = reached[b, i]
-            bb[_UNSAFE, s, i] = unsafe
+            fb[s, i, _T] = ts
+            fb[s, i, _MARGIN] = -tube_depth
+            fb[s, i, _REACH_T] = reach_time[b, i]
+            fb[s, i, _SEP] = sep_i
+            fb[s, i, _COST] = max(max(c_col, c_uns), c_tub)
+            fb[s, i, _C_COL] = c_col
+            fb[s, i, _C_UNS] = c_uns
+            fb[s, i, _C_TUB] = c_tub
+            fb[s, i, _EFF] = effort[s, i]
+            fb[s, i, _EP_SEP] = min_separation[b, i]
+            fb[s, i, _EP_EFF] = total_effort[b, i]
+            fb[s, i, _DIST] = dist_target
+            fb[s, i, _PROG] = progress
+            fb[s, i, _D0] = initial_distance[b, i]
+            ib[s, i, _CODE] = contact[s, i]
+            ib[s, i, _WITH] = contact_with[s, i]
+            ib[s, i, _VIOL] = tube_violations[b, i]
+            ib[s, i, _COLL] = collisions[b, i]
+            ib[s, i, _A_COLL] = agent_collisions[b, i]
+            ib[s, i, _UNS_N] = unsafe_steps[b, i]
+            ib[s, i, _STEPS] = steps[s]
+            bb[s, i, _IN_TUBE] = in_tube
+            bb[s, i, _OUT_TUBE] = not in_tube
+            bb[s, i, _IN_TGT] = in_target
+            bb[s, i, _REACHED] = reached[b, i]
+            bb[s, i, _UNSAFE] = unsafe
             safe = unsafe_steps[b, i] == 0 and agent_collisions[b, i] == 0
-            bb[_TRAS, s, i] = target_ok[b, i] and safe
+            bb[s, i, _TRAS] = target_ok[b, i] and safe
             if tras.shape[0] != 0:
                 if tras_from <= ts and ts <= tras_to:
                     d = -target_depth  # the monitor's depth in the target, exactly
                     code = 1.0 if d >= 0 else -1.0
                     tras[0, b, i] = d if tras[0, b, i] == -np.inf else min(tras[0, b, i], d)
                     tras[1, b, i] = code if tras[1, b, i] == -np.inf else min(tras[1, b, i], code)
-                fb[_ROB, s, i] = tras[0, b, i]
-                bb[_SAT, s, i] = tras[1, b, i] > 0 and safe
+                fb[s, i, _ROB] = tras[0, b, i]
+                bb[s, i, _SAT] = tras[1, b, i] > 0 and safe
             else:  # no monitor: no sample seen
-                fb[_ROB, s, i] = -np.inf
-                bb[_SAT, s, i] = False
+                fb[s, i, _ROB] = -np.inf
+                bb[s, i, _SAT] = False
 
 
-@njit(cache=True)
-def dense_reward(fb, ib, bb, at_horizon, per_step):
-    """The dense reward (S, M) (:func:`stt_env.scoring.dense_reward`) from a score's blocks."""
-    S, M = fb.shape[1], fb.shape[2]
-    out = np.empty((S, M))
+@njit(cache=True, _nrt=False)
+def dense_reward(fb, ib, bb, at_horizon, per_step, out):
+    """``out`` (S, M) := the dense reward (:func:`stt_env.scoring.dense_reward`) from a score's
+    blocks."""
+    S, M = fb.shape[0], fb.shape[1]
     for s in range(S):
         for i in range(M):
-            r = fb[_PROG, s, i] / max(fb[_D0, s, i], 1e-9)
-            penalised = ib[_CODE, s, i] != NONE or bb[_UNSAFE, s, i] or not bb[_IN_TUBE, s, i]
+            r = fb[s, i, _PROG] / max(fb[s, i, _D0], 1e-9)
+            penalised = ib[s, i, _CODE] != NONE or bb[s, i, _UNSAFE] or not bb[s, i, _IN_TUBE]
             r = r - per_step * _f(penalised)
-            out[s, i] = r + 1.0 * _f(at_horizon[s] and bb[_IN_TGT, s, i])
-    return out
+            out[s, i] = r + 1.0 * _f(at_horizon[s] and bb[s, i, _IN_TGT])
 
 
-@njit(cache=True)
-def shaped_reward(fb, ib, bb, at_horizon, weight, collision, unsafe_penalty, bonus):
-    """The shaped reward (S, M) (:func:`stt_env.scoring.shaped_reward`) from a score's blocks."""
-    S, M = fb.shape[1], fb.shape[2]
-    out = np.empty((S, M))
+@njit(cache=True, _nrt=False)
+def shaped_reward(fb, ib, bb, at_horizon, weight, collision, unsafe_penalty, bonus, out):
+    """``out`` (S, M) := the shaped reward (:func:`stt_env.scoring.shaped_reward`) from a
+    score's blocks."""
+    S, M = fb.shape[0], fb.shape[1]
     for s in range(S):
         for i in range(M):
-            r = weight * fb[_PROG, s, i]
-            r = r - collision * _f(ib[_CODE, s, i] != NONE)
-            r = r - unsafe_penalty * _f(bb[_UNSAFE, s, i])
-            out[s, i] = r + bonus * _f(at_horizon[s] and bb[_IN_TGT, s, i])
-    return out
+            r = weight * fb[s, i, _PROG]
+            r = r - collision * _f(ib[s, i, _CODE] != NONE)
+            r = r - unsafe_penalty * _f(bb[s, i, _UNSAFE])
+            out[s, i] = r + bonus * _f(at_horizon[s] and bb[s, i, _IN_TGT])
 
 
-@njit(cache=True)
-def sparse_reward(bb, at_end):
-    """The T-RAS reward (S, M) (:func:`stt_env.scoring.sparse_reward`) from a score's blocks."""
-    S, M = bb.shape[1], bb.shape[2]
-    out = np.empty((S, M))
+@njit(cache=True, _nrt=False)
+def sparse_reward(bb, at_end, out):
+    """``out`` (S, M) := the T-RAS reward (:func:`stt_env.scoring.sparse_reward`) from a
+    score's blocks."""
+    S, M = bb.shape[0], bb.shape[1]
     for s in range(S):
         for i in range(M):
-            out[s, i] = _f(at_end[s] and bb[_TRAS, s, i])
-    return out
+            out[s, i] = _f(at_end[s] and bb[s, i, _TRAS])
