@@ -48,7 +48,8 @@ reset all B envs (each bank reset draws and installs B tasks).
 ``main``): for ``parallel_env`` omni4 and drone4 and the vector env omni4 and drone4 at
 B = 1,024, each round times every subject in a fresh interpreter importing ``stt_env`` from
 this tree and then from ``DIR`` (this file's subjects, ``rate(..., --seconds)``), and the
-table gives the medians over rounds and their ratio.
+table gives the medians over rounds and their ratio, and the best round of each (on a
+shared machine the least disturbed one) and theirs.
 """
 
 from __future__ import annotations
@@ -386,7 +387,8 @@ def ab_table(against: str, rounds: int, seconds: float) -> None:
     rates = {(k, t): [] for k in AB_SUBJECTS for t in trees}
     for r in range(rounds):
         for label in AB_SUBJECTS:
-            for tree, root in trees.items():
+            order = list(trees.items())
+            for tree, root in order if r % 2 == 0 else order[::-1]:  # alternate who goes first
                 env = {**os.environ, "PYTHONPATH": root}
                 cmd = [sys.executable, os.path.abspath(__file__), "--child", label]
                 cmd += ["--seconds", str(seconds)]
@@ -395,12 +397,19 @@ def ab_table(against: str, rounds: int, seconds: float) -> None:
         print(f"round {r + 1}/{rounds} done", flush=True)
     print(f"\n{os.cpu_count()} cores; median of {rounds} rounds of ~{seconds} s per subject")
     print(f"reference: {trees['reference']}\n")
-    print("| subject | reference, env steps/s | this tree, env steps/s | this / reference |")
-    print("|---|---:|---:|---:|")
-    for label in AB_SUBJECTS:
+    print(
+        "| subject | reference, env steps/s | this tree, env steps/s | this / reference | "
+        "best of rounds: reference | this tree | this / reference |"
+    )
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for label in AB_SUBJECTS:  # medians, then the best round (the least disturbed by load)
         ref = statistics.median(rates[(label, "reference")])
         new = statistics.median(rates[(label, "this tree")])
-        print(f"| {label} | {ref:,.0f} | {new:,.0f} | {new / ref:.3f} |")
+        ref_b, new_b = max(rates[(label, "reference")]), max(rates[(label, "this tree")])
+        print(
+            f"| {label} | {ref:,.0f} | {new:,.0f} | {new / ref:.3f} | {ref_b:,.0f} | "
+            f"{new_b:,.0f} | {new_b / ref_b:.3f} |"
+        )
 
 
 def main(argv: list[str] | None = None) -> None:

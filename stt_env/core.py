@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 
+from . import bernstein
 from .dynamics import get_dynamics, make_disturbance
 from .kernels.actions import clip_actions
 from .kernels.observe import FIELDS as OBS_FIELDS
@@ -33,7 +34,10 @@ from .stl.monitor import SpecMonitor
 from .synthesis.reference import stored_tubes
 from .tubes import TubeSet
 
-__all__ = ["BatchCore"]
+__all__ = ["BatchCore", "PREPARED_TASKS"]
+
+#: Tasks whose check and small per-slot parts (starts, template) a per-env core keeps.
+PREPARED_TASKS = 10_000
 
 
 class BatchCore:
@@ -107,6 +111,7 @@ class BatchCore:
         self._tube_table = self._tube_tables[0]
         self._obs_templates = self._obs_template[None]
         self._slot_tasks = [(scenario, self.tubes, self._tube_rows)]
+        self._prepared: dict = {}  # per-env tasks: checked tasks' small per-slot parts
         if self.per_env_tasks:
             self._per_env()
 
@@ -186,20 +191,47 @@ class BatchCore:
         tasks = list(tasks)
         if len(tasks) != env_ids.size:
             raise ValueError(f"set_tasks got {env_ids.size} env ids but {len(tasks)} tasks")
-        for scenario, tubes in tasks:
-            self.check_task(scenario, tubes)
+        prepared = [self._prepare(sc, tubes) for sc, tubes in tasks]
+        tables = self._tube_tables_of([(p[1], p[2]) for p in prepared])
         scenarios = [sc for sc, _ in tasks]
         self.dynamics.set_tasks(env_ids, scenarios)
         self.scorer.set_tasks(env_ids, scenarios)
         slots = self.dynamics.geometry.slots
-        for b, (sc, tubes) in zip(env_ids.tolist(), tasks):
+        for b, (sc, tubes, rows, starts, template), table in zip(
+            env_ids.tolist(), prepared, tables
+        ):
             k = slots[b]
-            order = list(tubes)
-            rows = np.array([order.index(a) for a in sc.agent_names])
-            self._slot_starts[k] = self._starts(sc)
-            self._tube_tables[k] = self._tube_table_of(tubes, rows)
-            self._obs_templates[k] = self._template(sc)
+            self._slot_starts[k] = starts
+            self._tube_tables[k] = table
+            self._obs_templates[k] = template
             self._slot_tasks[k] = (sc, tubes, rows)
+
+    def _prepare(self, sc, tubes) -> tuple:
+        """(sc, tubes, tube rows, starts, observation template) of a checked task; kept for the
+        last :data:`PREPARED_TASKS` tasks (a bank hands out the same objects again)."""
+        key = (id(sc), id(tubes))
+        hit = self._prepared.get(key)
+        if hit is not None and hit[0] is sc and hit[1] is tubes:
+            return hit
+        self.check_task(sc, tubes)
+        order = list(tubes)
+        rows = np.array([order.index(a) for a in sc.agent_names])
+        entry = (sc, tubes, rows, np.stack(self._starts(sc)), self._template(sc))
+        if len(self._prepared) >= PREPARED_TASKS:
+            self._prepared.pop(next(iter(self._prepared)))
+        self._prepared[key] = entry
+        return entry
+
+    def _tube_tables_of(self, items: list) -> np.ndarray:
+        """:meth:`_tube_table_of` of every (tubes, rows) of ``items``: (n, steps, 2, M, dim),
+        evaluated together (elementwise, so each equals its own table bit for bit)."""
+        coeffs = [tubes._stacked()[0][rows] for tubes, rows in items]  # (M, 2, dim, n+1) each
+        if len({(c.shape, tubes.horizon) for c, (tubes, _) in zip(coeffs, items)}) > 1:
+            return np.stack([self._tube_table_of(tubes, rows) for tubes, rows in items])
+        c = np.stack(coeffs)  # (n, M, 2, dim, deg + 1)
+        s = np.clip(self._table_times / items[0][0].horizon, 0.0, 1.0)
+        v = bernstein.values(c.reshape(-1, 1, c.shape[-1]), s)  # (n M 2 dim, steps)
+        return v.reshape(c.shape[:-1] + (s.size,)).transpose(0, 4, 2, 1, 3)
 
     def task_of(self, b: int) -> tuple:
         """Env ``b``'s task: (scenario, tubes)."""

@@ -18,6 +18,7 @@ from stt_env.shield_wrapper import VectorShieldWrapper
 from stt_env.task_bank import BankSpec, TaskBank, build_bank
 from stt_env.tube_batch import TubeBatch
 from stt_env.tubes import Tube, TubeSet
+from stt_env.vector import AgentVectorEnv
 
 
 @pytest.fixture(scope="module")
@@ -320,3 +321,26 @@ def test_bank_trained_weights_load_on_any_task_of_the_bank_only(bank):
         assert w.require(bank[i][0], 4, 2) is w
     with pytest.raises(ValueError, match="bank of omni tasks with 3 agents"):
         w.require(get_scenario("omni4"))
+
+
+def test_the_agent_vector_env_over_a_bank_resets_into_the_bank_envs_next_tasks(bank):
+    """Gymnasium's next-step autoreset over a bank: the idle step draws nothing, so each env's
+    next episode is its bank env's next unseeded reset, as in same-step mode."""
+    B, cycles = 2, 20
+    venv = vector_env(bank, B, seed=5, autoreset=False, max_cycles=cycles)
+    agents = AgentVectorEnv(venv, autoreset_mode="next-step")
+    agents.reset(seed=5)
+    pz = [BankParallelEnv(bank, max_cycles=cycles) for _ in range(B)]
+    for b, env in enumerate(pz):
+        env.reset(seed=5 + b)
+    zeros = np.zeros(agents.action_space.shape, np.float32)
+    for episode in range(3):
+        for _ in range(cycles):
+            agents.step(zeros)
+        obs, *_ = agents.step(zeros)  # the idle step: the reset
+        for b, env in enumerate(pz):
+            first, _ = env.reset()
+            assert venv.task_index[b] == env.task_index
+            np.testing.assert_array_equal(
+                venv.core.observe([b])[0], np.stack([first[a] for a in venv.possible_agents])
+            )
