@@ -55,7 +55,8 @@ def main(argv=None) -> None:
         x = [int(r["env_steps"]) / 1e6 for r in rows]
         color = f"C{k}"
         share = [100 * float(r["shield_intervention_step_share"]) for r in rows]
-        curve.plot(x, share, color=color, label=f"{run['name']}: shield changes")
+        budget = run["metadata"]["training_steps"] / 1e6
+        curve.plot(x, share, color=color, label=f"{budget:g}M-step run")
         twin.plot(x, [float(r["mean_return"]) for r in rows], color=color, ls="--", lw=1)
         tasks = run["metadata"].get("bank_training_tasks")
         print(f"\n{run['name']}: {run['metadata']['training_steps']:,} env steps, {tasks} tasks")
@@ -79,7 +80,7 @@ def main(argv=None) -> None:
     twin.set_ylabel("mean agent return, dashed")
     curve.set_ylim(0, 100)
     curve.set_title("training on the bank (shield in the loop)")
-    curve.legend(fontsize=7, loc="upper right")
+    curve.legend(fontsize=8, loc="lower left")
     fig.tight_layout()
     fig.savefig(args.out, dpi=110)
     print(f"\nwrote {args.out}")

@@ -278,6 +278,9 @@ class STTVectorEnv:
         self.task_index[env_ids] = index
         for b, stream in streams.items():
             self._streams[b] = stream
+            renderer = self._renderers.pop(b, None)  # drawn for the previous task's boxes
+            if renderer is not None:
+                renderer.close()
         return [seeding.np_random(s)[0] for s in episode]
 
     def step(

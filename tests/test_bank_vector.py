@@ -344,3 +344,17 @@ def test_the_agent_vector_env_over_a_bank_resets_into_the_bank_envs_next_tasks(b
             np.testing.assert_array_equal(
                 venv.core.observe([b])[0], np.stack([first[a] for a in venv.possible_agents])
             )
+
+
+def test_a_vector_bank_env_renders_each_sub_envs_current_task(bank):
+    pytest.importorskip("matplotlib")
+    venv = vector_env(bank, 2, seed=0, render_mode="rgb_array")
+    venv.reset()
+    frame = venv.render(1)
+    assert frame.ndim == 3 and frame.shape[2] == 3
+    seed = next(s for s in range(100) if bank.index(s) != venv.task_index[1])
+    venv.reset_envs([1], [seed])  # another task: its boxes and targets, drawn anew
+    again = venv.render(1)
+    assert venv._renderers[1].env.scenario == venv.scenario_of(1)
+    assert not np.array_equal(frame, again)
+    venv.close()
