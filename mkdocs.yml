@@ -25,6 +25,7 @@ nav:
   - Scenarios: scenarios.md
   - Tubes and verification: verification.md
   - Synthesis: synthesis.md
+  - A fresh task every episode: bank.md
   - Environment: environment.md
   - Controller: controller.md
   - Tube shield: shield.md

@@ -41,8 +41,9 @@ omni4 at each ``--sizes`` B.
 
 ``--bank N`` prints the vector env over a task bank (``BankSpec(size=N)``, built or read
 from the cache: omni, 4 agents, 2 boxes; a fresh task per episode) against the vector env of
-one of its tasks (task 0 with its tubes) at each ``--sizes`` B: step rates and the time to
-reset all B envs (each bank reset draws and installs B tasks).
+one of its tasks (task 0 with its tubes) at each ``--sizes`` B: step rates (the resets
+before each episode's end not timed), the time to reset all B envs (each bank reset draws
+and installs B tasks, new ones each round) and that time's share of a bank episode.
 
 ``--against DIR`` is an A/B against another checkout (e.g. a worktree of the previous
 ``main``): for ``parallel_env`` omni4 and drone4 and the vector env omni4 and drone4 at
@@ -327,40 +328,81 @@ def rigid_table(sizes: list[int], rounds: int, seconds: float) -> None:
         print(f"| {B:,} | {kin:,.0f} | {rig:,.0f} | {rig / kin:.3f} |")
 
 
+def stepping_subject(target, B: int, **options) -> tuple[Callable[[int], float], int]:
+    """``step(k)`` -> seconds spent in one vector step of ``target`` (a scenario or a bank) at B
+    envs, random actions; every env restarts (untimed) before its episode's end, so only
+    stepping is timed."""
+    venv = stt_env.vector_env(target, B, seed=0, autoreset=False, **options)
+    high = venv.single_action_space.high
+    rng = np.random.default_rng(0)
+    pool = [
+        rng.uniform(-high, high, size=(B, len(venv.possible_agents), high.size)).astype(np.float32)
+        for _ in range(8)
+    ]
+    venv.reset()
+    state = {"n": 0, "seed": 0}
+
+    def step(k: int) -> float:
+        if state["n"] >= venv.core.task_steps - 1:
+            state["seed"] += B
+            venv.reset(seed=state["seed"])
+            state["n"] = 0
+        t0 = time.perf_counter()
+        venv.step(pool[k & 7])
+        state["n"] += 1
+        return time.perf_counter() - t0
+
+    return step, B
+
+
+def stepping_rate(step: Callable[[int], float], per_call: int, seconds: float) -> float:
+    """Env steps per second of the timed part of ``step(k)``, for ~``seconds`` of stepping."""
+    step(0)
+    n, spent = 0, 0.0
+    while spent < seconds or n < 3:
+        spent += step(n)
+        n += 1
+    return n * per_call / spent
+
+
 def bank_table(size: int, sizes: list[int], rounds: int, seconds: float) -> None:
-    """The vector env over a bank against one task of it (``--bank``): step rates, reset time."""
+    """The vector env over a bank against one task of it (``--bank``): step rates (resets not
+    timed) and the time to reset all B envs."""
     bank = build_bank(BankSpec(size=size), workers=2, progress=True)
     task, tubes = bank[0]
     for i in range(len(bank)):  # verified once here, not inside the timed resets
         bank[i]
     subjects, resets = {}, {}
     for B in sizes:
-        subjects[("one", B)] = vector_subject(task, B, tubes=tubes)
-        subjects[("bank", B)] = vector_subject(bank, B)
+        subjects[("one", B)] = stepping_subject(task, B, tubes=tubes)
+        subjects[("bank", B)] = stepping_subject(bank, B)
         resets[("one", B)] = stt_env.vector_env(task, B, tubes=tubes)
         resets[("bank", B)] = stt_env.vector_env(bank, B)
     rates = {k: [] for k in subjects}
     reset_ms = {k: [] for k in subjects}
     for r in range(rounds):
         for key, (step, per_call) in subjects.items():
-            rates[key].append(rate(step, per_call, seconds))
+            rates[key].append(stepping_rate(step, per_call, seconds))
             t0 = time.perf_counter()
-            resets[key].reset(seed=1000 * r)
+            resets[key].reset(seed=100_000 * (r + 1))
             reset_ms[key].append(1000 * (time.perf_counter() - t0))
     med = {k: statistics.median(v) for k, v in rates.items()}
     ms = {k: statistics.median(v) for k, v in reset_ms.items()}
+    steps = bank[0][0].horizon_steps
     print(f"\n{os.cpu_count()} cores; median of {rounds} rounds of ~{seconds} s per subject")
     print(f"bank: {len(bank)} tasks {task.name.rsplit('_s', 1)[0]}, t_c = {task.horizon:g} s\n")
     print(
         "| B | one task, env steps/s | bank, env steps/s | bank / one | reset all B, one task "
-        "(ms) | reset all B, bank (ms) |"
+        "(ms) | reset all B, bank (ms) | bank resets, share of an episode |"
     )
-    print("|---:|---:|---:|---:|---:|---:|")
+    print("|---:|---:|---:|---:|---:|---:|---:|")
     for B in sizes:
         one, many = med[("one", B)], med[("bank", B)]
+        episode_ms = 1000 * steps * B / many
+        share = ms[("bank", B)] / (episode_ms + ms[("bank", B)])
         print(
             f"| {B:,} | {one:,.0f} | {many:,.0f} | {many / one:.3f} | {ms[('one', B)]:.1f} | "
-            f"{ms[('bank', B)]:.1f} |"
+            f"{ms[('bank', B)]:.1f} | {share:.1%} |"
         )
 
 
