@@ -106,16 +106,19 @@ def parallel_subject(name: str) -> tuple[Callable[[int], None], int]:
     return step, 1
 
 
+def action_pool(venv) -> list[np.ndarray]:
+    """Eight batches of uniform random actions (B, M, act_dim) for ``venv``, seeded."""
+    high = venv.single_action_space.high
+    rng = np.random.default_rng(0)
+    shape = (venv.num_envs, len(venv.possible_agents), high.size)
+    return [rng.uniform(-high, high, size=shape).astype(np.float32) for _ in range(8)]
+
+
 def vector_subject(
     name, B: int, broadphase: str = "numpy", **options
 ) -> tuple[Callable[[int], None], int]:
     venv = stt_env.vector_env(name, B, seed=0, broadphase=broadphase, **options)
-    high = venv.single_action_space.high
-    rng = np.random.default_rng(0)
-    pool = [
-        rng.uniform(-high, high, size=(B, len(venv.possible_agents), high.size)).astype(np.float32)
-        for _ in range(8)
-    ]
+    pool = action_pool(venv)
     venv.reset()
     return (lambda k: venv.step(pool[k & 7])), B
 
@@ -333,12 +336,7 @@ def stepping_subject(target, B: int, **options) -> tuple[Callable[[int], float],
     envs, random actions; every env restarts (untimed) before its episode's end, so only
     stepping is timed."""
     venv = stt_env.vector_env(target, B, seed=0, autoreset=False, **options)
-    high = venv.single_action_space.high
-    rng = np.random.default_rng(0)
-    pool = [
-        rng.uniform(-high, high, size=(B, len(venv.possible_agents), high.size)).astype(np.float32)
-        for _ in range(8)
-    ]
+    pool = action_pool(venv)
     venv.reset()
     state = {"n": 0, "seed": 0}
 
