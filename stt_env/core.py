@@ -363,7 +363,8 @@ class BatchCore:
         for i, (b, rng) in enumerate(zip(env_ids.tolist(), rngs)):
             self._rngs[b] = rng
             lo, hi = starts[self._slot(b)]
-            pos[i] = rng.uniform(lo, hi)
+            # rng.uniform(lo, hi) by numpy's formula: the same numbers, without its array checks
+            pos[i] = lo + (hi - lo) * rng.random(lo.shape)
         # the model draws the rest of its initial state (e.g. headings) from each env's generator
         self.dynamics.reset_episode(env_ids, pos, rngs, self.options.heading_noise)
         self.disturbance.reset(env_ids, rngs)
