@@ -269,3 +269,20 @@ def test_agent_vector_env_can_normalise_observations_to_unit_bounds():
     for _ in range(3):
         _, _, _, trunc, infos = unit.step(a)
     assert trunc.all() and np.abs(infos["final_obs"]).max() <= 1.0
+
+
+@pytest.mark.parametrize("name", ["omni4", "drone4"])
+def test_reset_positions_are_each_generators_first_uniform_draw_in_its_start_box(name):
+    """The seeding contract of a reset: env b's centres are ``Generator.uniform(lo, hi)`` of
+    its own generator over the start boxes shrunk by the init margin, drawn first (the core
+    uses numpy's formula for it: the numbers must stay numpy's)."""
+    venv = stt_env.vector_env(name, 5, seed=0)
+    venv.reset()
+    core = venv.core
+    rngs = [np.random.default_rng(100 + b) for b in range(5)]
+    core.reset(np.array([4, 1]), [rngs[4], rngs[1]])
+    lo, hi = core._starts(core.scenario)
+    for b in (4, 1):
+        expected = np.random.default_rng(100 + b).uniform(lo, hi)
+        np.testing.assert_array_equal(core.positions[b], expected)
+        assert not np.array_equal(core.positions[b], core.positions[0])
