@@ -113,6 +113,12 @@ LAZY_ROUNDS = 30
 #: than this slack (m) beyond its margin.
 POLISH_SLACK = 0.25
 
+#: HiGHS options set on every solve besides those of :class:`MilpSettings` (part of the
+#: cache's settings key). The feasibility-jump heuristic runs before the root LP of every
+#: MIP; the per-agent MILPs here are solved at the root node anyway, and on 4-agent random
+#: tasks it took about a quarter of the synthesis time while finding nothing the root did not.
+HIGHS_OPTIONS: dict[str, bool | int | float | str] = {"mip_heuristic_run_feasibility_jump": False}
+
 #: Safety buffer (metres) added to every inequality so that HiGHS's feasibility
 #: tolerances (1e-7 primal, 1e-7 integrality times big-M <= 1e-5) cannot make a returned
 #: solution violate a condition.
@@ -297,6 +303,8 @@ class _Model:
         h.setOptionValue("random_seed", int(settings.seed))
         h.setOptionValue("mip_rel_gap", float(settings.mip_rel_gap))
         h.setOptionValue("mip_feasibility_tolerance", 1e-7)
+        for name, value in HIGHS_OPTIONS.items():
+            h.setOptionValue(name, value)
         if settings.max_nodes is not None:
             h.setOptionValue("mip_max_nodes", int(settings.max_nodes))
         if time_limit is not None:

@@ -29,6 +29,7 @@ from ..validate import read_json, write_text_atomic
 from ..verification import verify
 from .milp import (
     DEFAULT_SCHEDULE,
+    HIGHS_OPTIONS,
     JOINT_MAX_AGENTS,
     LAZY_ROUNDS,
     POLISH_SLACK,
@@ -90,6 +91,7 @@ def settings_key() -> str:
             "limits": TUBE_LIMITS,
             "joint_max": JOINT_MAX_AGENTS,
             "lazy": [LAZY_ROUNDS, POLISH_SLACK],
+            "highs": HIGHS_OPTIONS,
         },
         sort_keys=True,
     )
