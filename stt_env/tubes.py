@@ -148,7 +148,16 @@ class Tube:
             raise ValueError(f"boundary must be 'lower', 'upper' or 'both', got {boundary!r}")
         d = np.concatenate([bernstein.derivative(c) for c in sel[boundary]]) / self.horizon
         best = 0.0
-        for row in d:
+        # max |coefficient| bounds a row's max |p| (convex hull) and is exact when an end
+        # coefficient attains it (p(0), p(1)): rows by that bound, stop when none can beat best
+        bound = np.max(np.abs(d), axis=1)
+        for r in np.argsort(-bound, kind="stable"):
+            row = d[r]
+            if bound[r] <= best:
+                break
+            if max(abs(row[0]), abs(row[-1])) >= bound[r]:
+                best = float(bound[r])
+                continue
             # max |p| = max(-min p, -min(-p)); the proven lower bounds of both minima
             # make the result an upper bound on the exact constant.
             neg = -bernstein.min_of_max(row[None, :], tol=tol).lower

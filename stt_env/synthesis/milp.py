@@ -52,7 +52,7 @@ import os
 import sys
 import time
 from dataclasses import asdict, dataclass, replace
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Sequence
 
 import highspy
@@ -253,6 +253,19 @@ def _new_highs():
         os.close(saved)
 
 
+@lru_cache(maxsize=1)
+def _highs_version() -> str:
+    return _new_highs().version()
+
+
+def _full(v, n: int) -> np.ndarray:
+    """``v`` (a number or an array of ``n`` numbers) as a new float array of shape (n,)."""
+    a = np.asarray(v, dtype=float)
+    if a.size == 1:
+        return np.full(n, float(a.reshape(-1)[0]))
+    return a.reshape(n).copy()
+
+
 class _Model:
     """Columns and rows of a MILP, collected as numpy blocks and handed to HiGHS."""
 
@@ -266,13 +279,11 @@ class _Model:
         self.n_rows = 0
 
     def add_vars(self, lb, ub, cost=0.0, integer: bool = False) -> np.ndarray:
-        lb = np.atleast_1d(np.asarray(lb, dtype=float))
-        ub = np.broadcast_to(np.asarray(ub, dtype=float), lb.shape).ravel()
-        lb = lb.ravel()
+        lb = np.asarray(lb, dtype=float).ravel()
         n = lb.size
         self.lb.append(lb)
-        self.ub.append(ub)
-        self.cost.append(np.broadcast_to(np.asarray(cost, dtype=float), (n,)).copy())
+        self.ub.append(_full(ub, n))
+        self.cost.append(_full(cost, n))
         self.integer.append(np.full(n, integer))
         idx = np.arange(self.n_cols, self.n_cols + n)
         self.n_cols += n
@@ -280,12 +291,14 @@ class _Model:
 
     def add_rows(self, idx, val, lo, hi) -> None:
         """Rows ``lo <= sum_k val[r, k] x[idx[r, k]] <= hi``; ``idx``, ``val`` shape (R, K)."""
-        idx = np.atleast_2d(np.asarray(idx, dtype=np.int64))
-        val = np.broadcast_to(np.asarray(val, dtype=float), idx.shape)
+        idx = np.asarray(idx, dtype=np.int64)
+        if idx.ndim == 1:
+            idx = idx[None, :]
+        val = np.asarray(val, dtype=float)
+        if val.shape != idx.shape:
+            val = np.broadcast_to(val, idx.shape)
         R = idx.shape[0]
-        lo = np.broadcast_to(np.asarray(lo, dtype=float), (R,))
-        hi = np.broadcast_to(np.asarray(hi, dtype=float), (R,))
-        self.rows.append((idx, np.array(val), np.array(lo), np.array(hi)))
+        self.rows.append((idx, val.copy(), _full(lo, R), _full(hi, R)))
         self.n_rows += R
 
     @property
@@ -625,46 +638,44 @@ class _Encoder:
         means ``expr_q + m <= rhs_q`` for every q, with ``expr_q`` known to lie in [lo_q, hi_q]."""
         if self.clock is not None and self.clock.expired():
             raise _OutOfTime
-        live = []
-        for idx, val, lo, hi, rhs in faces:
-            # rows whose expression is a constant (start boxes) are exact: no solver-tolerance
-            # buffer
-            rhs = np.where(hi - lo <= 1e-15, rhs + BUFFER, rhs)
-            if np.all(hi + self.m_hi <= rhs):
-                return  # always satisfied
-            if np.any(lo + self.m_lo > rhs + 1e-12):
-                continue  # never satisfiable
-            live.append((idx, val, hi, rhs))
-        if not live:
+        # every face of a disjunction has the same shape: test them all at once
+        idx = np.stack([f[0] for f in faces])  # (F, Q, K)
+        val = np.stack([f[1] for f in faces])
+        lo, hi, rhs = (np.stack([f[k] for f in faces]) for k in (2, 3, 4))  # (F, Q)
+        # rows whose expression is a constant (start boxes) are exact: no solver-tolerance buffer
+        rhs = np.where(hi - lo <= 1e-15, rhs + BUFFER, rhs)
+        if np.any(np.all(hi + self.m_hi <= rhs, axis=1)):
+            return  # always satisfied
+        live = ~np.any(lo + self.m_lo > rhs + 1e-12, axis=1)  # else never satisfiable
+        if not live.any():
             raise _Conflict(what)
-        mdl = self.model
+        idx, val, hi, rhs = idx[live], val[live], hi[live], rhs[live]
         if self.xref is not None:  # polish: the face the reference meets with most slack
-            excess = [
-                np.max(np.sum(val * self.xref[idx], axis=1) + self.xref[self.m] - rhs)
-                for idx, val, _, rhs in live
-            ]
-            live = [live[int(np.argmin(excess))]]
-        if len(live) == 1:
-            idx, val, hi, rhs = live[0]
-            Q = idx.shape[0]
+            excess = np.max(np.sum(val * self.xref[idx], axis=2) + self.xref[self.m] - rhs, axis=1)
+            f = int(np.argmin(excess))
+            idx, val, hi, rhs = idx[f : f + 1], val[f : f + 1], hi[f : f + 1], rhs[f : f + 1]
+        F, Q, K = idx.shape
+        ones = np.ones((F, Q, 1))
+        m_col = np.full((F, Q, 1), self.m)
+        mdl = self.model
+        if F == 1:
             mdl.add_rows(
-                np.hstack([idx, np.full((Q, 1), self.m)]),
-                np.hstack([val, np.ones((Q, 1))]),
+                np.concatenate([idx, m_col], axis=2)[0],
+                np.concatenate([val, ones], axis=2)[0],
                 -np.inf,
-                rhs,
+                rhs[0],
             )
             return
-        z = mdl.add_vars(np.zeros(len(live)), np.ones(len(live)), integer=True)
-        mdl.add_rows(z[None, :], np.ones((1, len(live))), 1.0, np.inf)
-        for zf, (idx, val, hi, rhs) in zip(z, live):
-            Q = idx.shape[0]
-            big = np.maximum(hi + self.m_hi - rhs, 0.0)
-            mdl.add_rows(
-                np.hstack([idx, np.full((Q, 1), self.m), np.full((Q, 1), zf)]),
-                np.hstack([val, np.ones((Q, 1)), big[:, None]]),
-                -np.inf,
-                rhs + big,
-            )
+        z = mdl.add_vars(np.zeros(F), np.ones(F), integer=True)
+        mdl.add_rows(z[None, :], np.ones((1, F)), 1.0, np.inf)
+        big = np.maximum(hi + self.m_hi - rhs, 0.0)
+        z_col = np.broadcast_to(z[:, None, None], (F, Q, 1))
+        mdl.add_rows(
+            np.concatenate([idx, m_col, z_col], axis=2).reshape(F * Q, K + 2),
+            np.concatenate([val, ones, big[..., None]], axis=2).reshape(F * Q, K + 2),
+            -np.inf,
+            (rhs + big).reshape(-1),
+        )
 
     def _agent_faces(
         self, j: int, S: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray, clear: float
@@ -1296,7 +1307,7 @@ def _certificate(sc, tubeset, settings, tried, clock, att, report, strategy, deg
     lips = {name: tubeset[name].lipschitz() for name in tubeset}
     return {
         "backend": "milp",
-        "solver": f"HiGHS {_new_highs().version()}",
+        "solver": f"HiGHS {_highs_version()}",
         "settings": {
             **asdict(settings),
             "degree": degree,
