@@ -7,6 +7,9 @@ Usage::
 Builds ``BankSpec(size=N)`` into a fresh temporary cache (never the user's), prints the
 wall time, tasks per second, the skipped seeds, the time to load the bank back from disk
 and to draw (and verify) 100 tasks, and the 10,000-task time extrapolated linearly.
+The machine is shared, so it also prints the CPU time per task (this process and its
+workers: less sensitive than wall time to the other jobs) and the load average (1 min) before and
+after the build.
 """
 
 from __future__ import annotations
@@ -28,9 +31,12 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         os.environ["STT_ENV_CACHE"] = tmp
         spec = BankSpec(size=args.size, n_agents=args.agents, n_obstacles=args.agents // 2)
-        t0 = time.perf_counter()
+        load0 = os.getloadavg()[0]
+        cpu0, t0 = _cpu(), time.perf_counter()
         bank = build_bank(spec, workers=args.workers, progress=True)
         build = time.perf_counter() - t0
+        cpu = (_cpu() - cpu0) / len(bank)
+        load1 = os.getloadavg()[0]
         t0 = time.perf_counter()
         again = build_bank(spec, workers=args.workers)
         load = time.perf_counter() - t0
@@ -39,15 +45,22 @@ def main() -> None:
             again.draw(k)
         draw = (time.perf_counter() - t0) / 100
     print(
-        "| tasks | workers | build (s) | tasks/s | skipped | load (s) | draw + verify (ms) | "
-        "10,000 tasks, extrapolated (min) |"
+        "| tasks | workers | build (s) | tasks/s | CPU per task (ms) | skipped | load (s) | "
+        "draw + verify (ms) | 10,000 tasks, extrapolated (min) | load average before/after |"
     )
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
     print(
         f"| {len(bank)} | {args.workers} | {build:.1f} | {len(bank) / build:.2f} | "
-        f"{len(bank.skipped)} | "
-        f"{load:.2f} | {1000 * draw:.1f} | {10_000 / (len(bank) / build) / 60:.0f} |"
+        f"{1000 * cpu:.0f} | {len(bank.skipped)} | "
+        f"{load:.2f} | {1000 * draw:.1f} | {10_000 / (len(bank) / build) / 60:.1f} | "
+        f"{load0:.1f} / {load1:.1f} |"
     )
+
+
+def _cpu() -> float:
+    """CPU seconds (user + system) of this process and its finished children."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 if __name__ == "__main__":

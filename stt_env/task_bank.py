@@ -200,6 +200,15 @@ class TaskBank:
         )
 
 
+#: Most tasks a worker takes at once: few enough that no worker idles long at the end of a
+#: build (one chunk of 4-agent tasks is about a second), many enough to amortise the IPC.
+MAX_CHUNK = 16
+
+
+def _chunk(need: int, workers: int) -> int:
+    return max(1, min(MAX_CHUNK, need // (4 * workers)))
+
+
 def bank_path(spec: BankSpec) -> Path:
     """Where the bank of ``spec`` is cached."""
     return (
@@ -239,7 +248,7 @@ def build_bank(
             batch = [(spec, s) for s in range(next_seed, next_seed + need)]
             next_seed += need
             results = (
-                pool.map(_synthesise, batch, chunksize=max(1, need // (8 * workers)))
+                pool.map(_synthesise, batch, chunksize=_chunk(need, workers))
                 if pool
                 else map(_synthesise, batch)
             )

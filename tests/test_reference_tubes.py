@@ -9,7 +9,8 @@ import warnings
 import pytest
 
 from stt_env import SCENARIOS, TubeSet, get_scenario, reference_tubes, verify
-from stt_env.synthesis import reference
+from stt_env.synthesis import milp, reference
+from stt_env.task_bank import BankSpec
 
 
 @pytest.mark.parametrize("name", sorted(SCENARIOS))
@@ -125,3 +126,10 @@ def test_reference_tubes_rejects_bad_input():
         reference_tubes("no_such_scenario")
     with pytest.raises(TypeError, match="Scenario"):
         reference_tubes(42)
+
+
+def test_the_settings_key_covers_the_highs_options(monkeypatch):
+    key, digest = reference.settings_key(), BankSpec(size=3).digest()
+    monkeypatch.setitem(milp.HIGHS_OPTIONS, "mip_heuristic_run_feasibility_jump", True)
+    assert reference.settings_key() != key  # other solver options: other cache entries
+    assert BankSpec(size=3).digest() != digest  # and another bank

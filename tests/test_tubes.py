@@ -80,9 +80,9 @@ def test_contains(tube):
     assert not tube.contains(2.0, c + np.array([0.0, 10.0]))
 
 
-@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("seed", range(12))
 def test_lipschitz_is_exact_and_an_upper_bound(seed):
-    tube = _random_tube(seed, degree=1 + seed % 5)
+    tube = _random_tube(seed, degree=1 + seed % 8)
     t = np.linspace(0.0, tube.horizon, 20_001)
     dlo, dhi = tube.derivative(t)
     for boundary, dense in (
@@ -94,6 +94,16 @@ def test_lipschitz_is_exact_and_an_upper_bound(seed):
         assert lip >= dense - 1e-13
         # the grid misses the true maximum by at most max|second derivative| * h^2 / 8
         assert lip <= dense + 1e-6
+
+
+def test_lipschitz_prunes_rows_only_by_sound_bounds():
+    # derivative coefficients per row (T = 1, degree 3): [1, 1, 1] (max 1 at the ends, exact),
+    # [0, 3, 0] (max 1.5 inside, coefficient bound 3), [0, 1.8, 0] (max 0.9, bound 1.8 > 1.5)
+    lower = np.array([[0.0, 1 / 3, 2 / 3, 1.0], [0.0, 0.0, 1.0, 1.0], [0.0, 0.0, 0.6, 0.6]])
+    tube = Tube(lower, lower + 1.0, 1.0)
+    assert tube.lipschitz() == pytest.approx(1.5, abs=1e-9) and tube.lipschitz() >= 1.5
+    ends = Tube(lower[:1], lower[:1] + 1.0, 1.0)  # the end coefficient attains the bound
+    assert ends.lipschitz() == pytest.approx(1.0, abs=1e-12)
 
 
 def test_lipschitz_of_a_steep_tube_terminates():
