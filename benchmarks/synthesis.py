@@ -12,7 +12,9 @@ same run (``lazy=False, corridor=None``: every disjunction up front), median of 
 Scale rows: ``random_scenario(n, n // 2, seed, dynamics)`` for omni and drone at n = 4,
 16, 32, 64, 128 (one run each above 16 agents; ``--max-agents`` caps n). Time is the
 wall-clock time of ``synthesize`` (model building, HiGHS, polish, verification and the
-exact Lipschitz constants included). Margin: the MILP's guaranteed clearance (m, capped at
+exact Lipschitz constants included); CPU is its process time (single-threaded, so on a
+shared machine it is what the run would take alone, up to cache contention), and the load
+average (1 min) is read after each row. Margin: the MILP's guaranteed clearance (m, capped at
 0.05); for z3 it is -eta*, the paper's SOP margin. ``--time-limit`` bounds each scale row
 (a row that runs out says so).
 
@@ -25,6 +27,7 @@ after the geometric check), and for 4 agents the share that full synthesis solve
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 
@@ -39,21 +42,27 @@ REFERENCE = {"lazy": False, "corridor": None}
 
 
 def _run(scenario, backend: str = "milp", time_limit: float | None = None, **options):
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     tubes = synthesize(scenario, backend=backend, time_limit=time_limit, **options)
-    elapsed = time.perf_counter() - t0
+    elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
     cert = tubes.certificate
     margin = cert["margin"] if backend == "milp" else -float(cert["eta"])
-    return elapsed, margin, verify(scenario, tubes).ok, cert
+    return elapsed, margin, verify(scenario, tubes).ok, {**cert, "cpu": cpu}
 
 
 def _median(scenario, runs: int, **options):
-    times, result = [], None
+    """(median wall time, margin, verified, certificate with "cpu": median CPU time (s))."""
+    times, cpus, result = [], [], None
     for _ in range(max(1, runs)):
         elapsed, margin, ok, cert = _run(scenario, **options)
         times.append(elapsed)
-        result = (margin, ok, cert)
+        cpus.append(cert["cpu"])
+        result = (margin, ok, {**cert, "cpu": statistics.median(cpus)})
     return statistics.median(times), *result
+
+
+def _load() -> str:
+    return f"{os.getloadavg()[0]:.1f}"
 
 
 def _template(cert) -> str:
@@ -63,27 +72,27 @@ def _template(cert) -> str:
 
 def builtins(runs: int) -> None:
     print(
-        "| scenario | agents | time (s) | reference encoding (s) | speed-up | margin (m) | "
-        "verified | template |"
+        "| scenario | agents | time (s) | CPU (s) | reference encoding (s) | speed-up | "
+        "margin (m) | verified | template | load average |"
     )
-    print("|---|---:|---:|---:|---:|---:|---|---|")
+    print("|---|---:|---:|---:|---:|---:|---:|---|---|---:|")
     for name in ("omni4", "drone4", "omni4_dynamic"):
         sc = get_scenario(name)
         t, margin, ok, cert = _median(sc, runs)
         t_ref, *_ = _median(sc, runs, **REFERENCE)
         print(
-            f"| {name} | {len(sc.agents)} | {t:.3f} | {t_ref:.3f} | {t_ref / t:.2f}x | "
-            f"{margin:.4f} | {ok} | {_template(cert)} |",
+            f"| {name} | {len(sc.agents)} | {t:.3f} | {cert['cpu']:.3f} | {t_ref:.3f} | "
+            f"{t_ref / t:.2f}x | {margin:.4f} | {ok} | {_template(cert)} | {_load()} |",
             flush=True,
         )
 
 
 def scale(runs: int, seed: int, max_agents: int, time_limit: float | None, sizes=SIZES):
     print(
-        "| dynamics | agents | obstacles | horizon (s) | time (s) | margin (m) | verified | "
-        "template |"
+        "| dynamics | agents | obstacles | horizon (s) | time (s) | CPU (s) | margin (m) | "
+        "verified | template | load average |"
     )
-    print("|---|---:|---:|---:|---:|---:|---|---|")
+    print("|---|---:|---:|---:|---:|---:|---:|---|---|---:|")
     points = []
     for n in (n for n in sizes if n <= max_agents):
         for dyn in ("omni", "drone"):
@@ -92,13 +101,17 @@ def scale(runs: int, seed: int, max_agents: int, time_limit: float | None, sizes
             try:
                 t, margin, ok, cert = _median(sc, runs if n <= 16 else 1, time_limit=time_limit)
             except SynthesisTimeout:
-                print(f"{head} > {time_limit:g} (time limit) | - | - | - |", flush=True)
+                print(f"{head} > {time_limit:g} (time limit) | - | - | - | - | {_load()} |")
                 continue
             except InfeasibleSpecError as exc:
-                print(f"{head} - | - | infeasible: {str(exc)[:80]} | - |", flush=True)
+                print(f"{head} - | - | - | infeasible: {str(exc)[:80]} | - | {_load()} |")
                 continue
             points.append((dyn, n, t))
-            print(f"{head} {t:.2f} | {margin:.4f} | {ok} | {_template(cert)} |", flush=True)
+            print(
+                f"{head} {t:.2f} | {cert['cpu']:.2f} | {margin:.4f} | {ok} | {_template(cert)} | "
+                f"{_load()} |",
+                flush=True,
+            )
     return points
 
 
