@@ -635,7 +635,8 @@ class _Encoder:
 
     def _disjunction(self, faces: list[tuple], what: str) -> None:
         """At least one face holds. A face ``(idx (Q,K), val (Q,K), lo (Q,), hi (Q,), rhs (Q,))``
-        means ``expr_q + m <= rhs_q`` for every q, with ``expr_q`` known to lie in [lo_q, hi_q]."""
+        means ``expr_q + m <= rhs_q`` for every q, with ``expr_q`` known to lie in [lo_q, hi_q];
+        all faces of one disjunction have the same Q and K."""
         if self.clock is not None and self.clock.expired():
             raise _OutOfTime
         # every face of a disjunction has the same shape: test them all at once
