@@ -21,7 +21,8 @@ average (1 min) is read after each row. Margin: the MILP's guaranteed clearance 
 ``--feasibility N``: for N seeds at 4, 16 and 64 agents (omni and drone), the share of
 random tasks in which every agent alone has a tube
 (:func:`~stt_env.synthesis.milp.infeasible_alone`,
-after the geometric check), and for 4 agents the share that full synthesis solves.
+after the geometric check), and for 4 agents the share that full synthesis solves
+(``--feasibility-sizes``, ``--feasibility-models`` choose the rows).
 """
 
 from __future__ import annotations
@@ -115,14 +116,14 @@ def scale(runs: int, seed: int, max_agents: int, time_limit: float | None, sizes
     return points
 
 
-def feasibility(seeds: int, sizes=(4, 16, 64)) -> None:
+def feasibility(seeds: int, sizes=(4, 16, 64), models=("omni", "drone")) -> None:
     print(
         "| dynamics | agents | seeds | every agent alone has a tube | full synthesis solves | time "
         "(s) |"
     )
     print("|---|---:|---:|---:|---:|---:|")
     for n in sizes:
-        for dyn in ("omni", "drone"):
+        for dyn in models:
             t0 = time.perf_counter()
             alone = solved = 0
             for seed in range(seeds):
@@ -196,11 +197,20 @@ def main() -> None:
     parser.add_argument(
         "--feasibility-sizes", default="4,16,64", help="agent counts of --feasibility"
     )
+    parser.add_argument(
+        "--feasibility-models",
+        default="omni,drone",
+        help="dynamics of --feasibility (one per process runs them side by side)",
+    )
     parser.add_argument("--plot", default=None, help="write the time-vs-agents plot (PNG) here")
     args = parser.parse_args()
 
     if args.feasibility:
-        feasibility(args.feasibility, [int(n) for n in args.feasibility_sizes.split(",")])
+        feasibility(
+            args.feasibility,
+            [int(n) for n in args.feasibility_sizes.split(",")],
+            args.feasibility_models.split(","),
+        )
         return
     if not args.no_builtins:
         builtins(args.runs)
