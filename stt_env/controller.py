@@ -70,7 +70,7 @@ from . import stt_law
 from .dynamics import DYNAMICS, get_dynamics
 from .policy import Actions, Observations
 from .tube_batch import TubeBatch
-from .tubes import TubeSet
+from .tubes import TubeSet, tube_rows
 
 __all__ = ["STTController", "DEFAULT_GAINS", "GAIN_DOC"]
 
@@ -296,8 +296,7 @@ class STTController:
                         f"tube of agent {n!r} is {tubes[n].dim}-D, scenario is {self._dim}-D"
                     )
         self._tubes = tubes if isinstance(tubes, (TubeSet, TubeBatch)) else TubeSet(tubes)
-        order = list(self._tubes)
-        self._tube_rows = np.array([order.index(n) for n in names])  # agent index -> tube-set row
+        self._tube_rows = tube_rows(self._tubes, names)  # agent index -> tube-set row
         self._layout = {n: env.observation_layout(n) for n in names}
         stages = get_dynamics(dynamics).stt
         need = ["position", "time"]

@@ -32,7 +32,7 @@ from .scenarios import steps_to
 from .scoring import REWARDS, EpisodeStats, Scorer, StepScore
 from .stl.monitor import SpecMonitor
 from .synthesis.reference import stored_tubes
-from .tubes import TubeSet
+from .tubes import TubeSet, tube_rows
 
 __all__ = ["BatchCore", "PREPARED_TASKS"]
 
@@ -79,8 +79,7 @@ class BatchCore:
         self.task_steps = max(end, self.horizon_steps)
         self.max_cycles = options.max_cycles or self.task_steps
         self.tubes = self._load_tubes(options.tubes)
-        order = list(self.tubes)
-        self._tube_rows = np.array([order.index(a) for a in scenario.agent_names])
+        self._tube_rows = tube_rows(self.tubes, scenario.agent_names)
         self.dynamics = self.spec.make(scenario, B, options.substeps, broadphase=options.broadphase)
         self.disturbance = make_disturbance(
             options.disturbance, scenario.disturbance, B, M, self.spec.disturbance_dim
@@ -214,8 +213,7 @@ class BatchCore:
         if hit is not None and hit[0] is sc and hit[1] is tubes:
             return hit
         self.check_task(sc, tubes)
-        order = list(tubes)
-        rows = np.array([order.index(a) for a in sc.agent_names])
+        rows = tube_rows(tubes, sc.agent_names)
         entry = (sc, tubes, rows, np.stack(self._starts(sc)), self._template(sc))
         if len(self._prepared) >= PREPARED_TASKS:
             self._prepared.pop(next(iter(self._prepared)))
@@ -560,7 +558,7 @@ class BatchCore:
             box_vel,
             box_on,
             box_off,
-            g.kernel_args[9],
+            g.slots_any_moving,
             g.slots,
             self.obs_low,
             self.obs_high,

@@ -15,7 +15,7 @@ from typing import Iterator, Sequence
 import numpy as np
 
 from . import bernstein
-from .tubes import TubeSet
+from .tubes import TubeSet, tube_rows
 
 __all__ = ["TubeBatch"]
 
@@ -54,8 +54,7 @@ class TubeBatch:
         missing = [a for a in self.names if a not in tubes]
         if missing:
             raise KeyError(f"tubes have no tube for agent(s) {missing}; they cover {list(tubes)}")
-        order = list(tubes)
-        rows = [order.index(a) for a in self.names]
+        rows = tube_rows(tubes, self.names)
         coeffs, deriv = tubes._stacked()
         return coeffs[rows], deriv[rows]
 

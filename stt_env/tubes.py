@@ -19,7 +19,7 @@ import numpy as np
 
 from . import bernstein, validate
 
-__all__ = ["Tube", "TubeSet"]
+__all__ = ["Tube", "TubeSet", "tube_rows"]
 
 FORMAT = "stt_env.tubes/1"
 MAX_COEFFS = bernstein.MAX_DEGREE + 1
@@ -439,6 +439,13 @@ class TubeSet(Mapping[str, Tube]):
             for k, (name, t) in enumerate(items)
         }
         return cls(tubes)
+
+
+def tube_rows(tubes, names) -> np.ndarray:
+    """Positions (m,) of the agents ``names`` in the row order of ``tubes`` (a TubeSet, or
+    anything iterating its agent names in row order); each name must be there."""
+    order = list(tubes)
+    return np.array([order.index(n) for n in names], dtype=np.int64)
 
 
 def _evaluate(coeffs: np.ndarray, s: np.ndarray) -> np.ndarray:

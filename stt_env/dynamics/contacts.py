@@ -121,13 +121,15 @@ class ArenaGeometry:
         """:attr:`kernel_args`: the geometry as the compiled kernels take it
         (:mod:`stt_env.kernels.contacts`)."""
         pairs = self.agent_pairs
+        #: Whether any slot has a moving box (the kernels' ``any_moving``).
+        self.slots_any_moving = bool(self.slot_moving.any())
         self.kernel_args = (
             self.lo,
             self.hi,
             float(self.radius),
             bool(self.floor),
             *self.slot_boxes,
-            bool(self.slot_moving.any()),
+            self.slots_any_moving,
             pairs.first.astype(np.int64),
             pairs.second.astype(np.int64),
             self.slots,
