@@ -352,8 +352,7 @@ class BatchCore:
         """The constant fields of task ``sc``'s observations (its targets): (M, obs_dim),
         float32, zero elsewhere."""
         layout = self.layout
-        lo = np.array([a.target.lo for a in sc.agents], dtype=float)
-        hi = np.array([a.target.hi for a in sc.agents], dtype=float)
+        lo, hi = sc.target_corners
         tmpl = np.zeros((self.n_agents, len(self.obs_low)), dtype=np.float32)
         tmpl[:, layout["target_center"]] = (lo + hi) / 2
         tmpl[:, layout["target_half_size"]] = (hi - lo) / 2

@@ -380,6 +380,12 @@ class Scenario:
         return [a.name for a in self.agents]
 
     @property
+    def target_corners(self) -> tuple[np.ndarray, np.ndarray]:
+        """The agents' target boxes: lower and upper corners (M, dim) (m), fresh arrays."""
+        lo = np.array([a.target.lo for a in self.agents], dtype=float)
+        return lo, np.array([a.target.hi for a in self.agents], dtype=float)
+
+    @property
     def horizon_steps(self) -> int:
         """Environment steps to the horizon: ``ceil(horizon / dt)`` (:func:`steps_to`), so the
         last one is at or after t_c even when dt does not divide it. Not the env's

@@ -268,8 +268,7 @@ class Scorer:
         self.horizon_steps = int(horizon_steps)
         self.task_steps = self.horizon_steps if task_steps is None else int(task_steps)
         self.radius = scenario.agent_radius
-        self.target_lo = np.array([a.target.lo for a in scenario.agents], dtype=float)
-        self.target_hi = np.array([a.target.hi for a in scenario.agents], dtype=float)
+        self.target_lo, self.target_hi = scenario.target_corners
         self.target_center = (self.target_lo + self.target_hi) / 2
         targets = np.stack([self.target_lo, self.target_hi, self.target_center])
         self._targets = np.ascontiguousarray(targets[None])  # per task slot: (T, 3, M, dim)
@@ -287,8 +286,7 @@ class Scorer:
         """Write the targets of ``scenarios[i]`` into env ``env_ids[i]``'s slot."""
         slots = self.geometry.slots
         for b, sc in zip(np.asarray(env_ids).reshape(-1).tolist(), scenarios):
-            lo = np.array([a.target.lo for a in sc.agents], dtype=float)
-            hi = np.array([a.target.hi for a in sc.agents], dtype=float)
+            lo, hi = sc.target_corners
             self._targets[slots[b]] = lo, hi, (lo + hi) / 2
 
     def distance(self, pos: np.ndarray, env_ids=None) -> np.ndarray:

@@ -195,8 +195,7 @@ class SpecMonitor:
         self.end = scenario.end_time if end is None else float(end)
         M = len(scenario.agents)
         self.has_spec = any(a.spec for a in scenario.agents)
-        self.target_lo = np.array([a.target.lo for a in scenario.agents], dtype=float)
-        self.target_hi = np.array([a.target.hi for a in scenario.agents], dtype=float)
+        self.target_lo, self.target_hi = scenario.target_corners
         self.tras = np.zeros((2, self.B, M))  # in the target over [t_c, t_c + stay]
         self.states = [[_make(c, self.B, self.dt) for c in a.spec] for a in scenario.agents]
         self.goals = []  # per agent: [(state or None, boxes, window)], in goal order, target last
