@@ -531,55 +531,63 @@ def resolve_env(
     _into_arena(p, v, has_v, b, lo, hi, floor, tol, code, partner)  # rounds exhausted
 
 
-@njit(cache=True, _nrt=False)
-def resolve_envs(p, v, has_v, t, mask, geom, iterations, tol, code, partner, ws):
-    """:func:`resolve_env` for every env b with ``mask[b]``, at its time ``t[b]`` (S,); ``ws`` is
-    :func:`workspace`."""
+@njit(cache=True, inline="always")
+def settle_env(p, v, has_v, b, t, geom, iterations, tol, code, partner, ws):
+    """Env ``b`` at time ``t`` (s): :func:`resolve_env` if :func:`in_contact` finds anything
+    (``geom``: the geometry tuple, ``ws``: :func:`workspace`)."""
     lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, any_moving, first, second, slots = (
         geom
     )
     n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = ws
-    for b in range(p.shape[0]):
-        if mask[b] and in_contact(
+    if in_contact(
+        p,
+        b,
+        task_of(slots, b),
+        t,
+        lo,
+        hi,
+        r,
+        box_lo,
+        box_hi,
+        box_vel,
+        box_on,
+        box_off,
+        any_moving,
+        first,
+        second,
+        tol,
+        lowest,
+    ):
+        resolve_env(
             p,
+            v,
+            has_v,
             b,
-            task_of(slots, b),
-            t[b],
-            lo,
-            hi,
-            r,
-            box_lo,
-            box_hi,
-            box_vel,
-            box_on,
-            box_off,
-            any_moving,
-            first,
-            second,
+            t,
+            geom,
+            iterations,
             tol,
+            code,
+            partner,
+            n,
+            half,
+            hit,
+            push,
+            share,
+            extra,
+            dv,
             lowest,
-        ):
-            resolve_env(
-                p,
-                v,
-                has_v,
-                b,
-                t[b],
-                geom,
-                iterations,
-                tol,
-                code,
-                partner,
-                n,
-                half,
-                hit,
-                push,
-                share,
-                extra,
-                dv,
-                lowest,
-                q,
-                nrm,
-                target,
-                free,
-            )
+            q,
+            nrm,
+            target,
+            free,
+        )
+
+
+@njit(cache=True, _nrt=False)
+def resolve_envs(p, v, has_v, t, mask, geom, iterations, tol, code, partner, ws):
+    """:func:`resolve_env` for every env b with ``mask[b]``, at its time ``t[b]`` (S,); ``ws`` is
+    :func:`workspace`."""
+    for b in range(p.shape[0]):
+        if mask[b]:
+            settle_env(p, v, has_v, b, t[b], geom, iterations, tol, code, partner, ws)

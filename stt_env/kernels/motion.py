@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .contacts import in_contact, resolve_env, task_of
+from .contacts import settle_env
 
 __all__ = ["omni_step", "omni_substep", "omni_finish", "drone_step"]
 
@@ -60,9 +60,7 @@ def omni_step(
 ):
     """A control step ``dt`` (s) of every env: ``p`` / ``vel`` (B, M, 2) are written, ``theta``
     (B, M) is advanced in place, from centres ``start``; ``ws`` the contacts' workspace."""
-    lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second, slots = geom
     h = dt / substeps
-    n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = ws
     for b in range(start.shape[0]):
         for i in range(start.shape[1]):
             code[b, i], partner[b, i] = 0, -1
@@ -71,49 +69,7 @@ def omni_step(
         for s in range(substeps):
             _omni_move(p, theta, action, w, h, b)
             te = t[b] + (s + 1) * h
-            if in_contact(
-                p,
-                b,
-                task_of(slots, b),
-                te,
-                lo,
-                hi,
-                r,
-                box_lo,
-                box_hi,
-                box_vel,
-                box_on,
-                box_off,
-                moving,
-                first,
-                second,
-                tol,
-                lowest,
-            ):
-                resolve_env(
-                    p,
-                    vel,
-                    False,
-                    b,
-                    te,
-                    geom,
-                    iterations,
-                    tol,
-                    code,
-                    partner,
-                    n,
-                    half,
-                    hit,
-                    push,
-                    share,
-                    extra,
-                    dv,
-                    lowest,
-                    q,
-                    nrm,
-                    target,
-                    free,
-                )
+            settle_env(p, vel, False, b, te, geom, iterations, tol, code, partner, ws)
         _omni_finish(start, p, theta, dt, b, vel)
 
 
@@ -153,10 +109,8 @@ def drone_step(
     """A control step ``dt`` (s) of every env's drones: ``p`` / ``v`` (B, M, 3) are written,
     velocities finally clipped to ``speed_limit`` (3,) (m/s) per axis; ``ws`` the contacts'
     workspace."""
-    lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, moving, first, second, slots = geom
     h = dt / substeps
     B, M, D = start.shape
-    n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = ws
     for b in range(B):
         for i in range(M):
             code[b, i], partner[b, i] = 0, -1
@@ -170,49 +124,7 @@ def drone_step(
                     p[b, i, d] = p[b, i, d] + (v[b, i, d] + w[b, i, d] + 0.5 * du) * h
                     v[b, i, d] = v[b, i, d] + du
             te = t[b] + (s + 1) * h
-            if in_contact(
-                p,
-                b,
-                task_of(slots, b),
-                te,
-                lo,
-                hi,
-                r,
-                box_lo,
-                box_hi,
-                box_vel,
-                box_on,
-                box_off,
-                moving,
-                first,
-                second,
-                tol,
-                lowest,
-            ):
-                resolve_env(
-                    p,
-                    v,
-                    True,
-                    b,
-                    te,
-                    geom,
-                    iterations,
-                    tol,
-                    code,
-                    partner,
-                    n,
-                    half,
-                    hit,
-                    push,
-                    share,
-                    extra,
-                    dv,
-                    lowest,
-                    q,
-                    nrm,
-                    target,
-                    free,
-                )
+            settle_env(p, v, True, b, te, geom, iterations, tol, code, partner, ws)
         for i in range(M):
             for d in range(D):
                 v[b, i, d] = min(max(v[b, i, d], -speed_limit[d]), speed_limit[d])
