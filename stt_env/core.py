@@ -25,6 +25,7 @@ import numpy as np
 from . import bernstein
 from .dynamics import get_dynamics, make_disturbance
 from .kernels.actions import clip_actions
+from .kernels.episodes import episode_ends
 from .kernels.observe import FIELDS as OBS_FIELDS
 from .kernels.observe import observe_envs
 from .options import EnvOptions
@@ -35,6 +36,9 @@ from .synthesis.reference import stored_tubes
 from .tubes import TubeSet, tube_rows
 
 __all__ = ["BatchCore", "PREPARED_TASKS"]
+
+#: Action dtypes the step kernels take as they are (others are converted to float64).
+_KERNEL_FLOATS = (np.dtype(np.float32), np.dtype(np.float64))
 
 #: Tasks whose check and small per-slot parts (starts, template) a per-env core keeps.
 PREPARED_TASKS = 10_000
@@ -409,7 +413,9 @@ class BatchCore:
         return self._score(env_ids, pos, none, partner, np.zeros((env_ids.size, M)), first=True)
 
     def check_actions(self, actions, names=None) -> np.ndarray:
-        """``actions`` as a float array (B, M, act_dim); ``ValueError`` naming the first bad entry.
+        """``actions`` as a C-contiguous float array (B, M, act_dim) (float32 and float64 kept,
+        possibly the caller's array; integers as float64); ``ValueError`` naming the first bad
+        entry.
 
         Only real numbers are accepted (no bool, complex, string or object arrays) and only
         finite ones. ``names`` (agent names) makes messages name the agent.
@@ -432,7 +438,9 @@ class BatchCore:
                 f"actions must have shape (num_envs, agents, action_dim) = {(B, M, A)}, got "
                 f"{arr.shape}"
             )
-        arr = arr.astype(float)
+        if arr.dtype not in _KERNEL_FLOATS:
+            arr = arr.astype(float)
+        arr = np.ascontiguousarray(arr)
         if not np.isfinite(arr).all():
             finite = np.isfinite(arr).all(axis=-1)
             b, j = (int(x) for x in np.argwhere(~finite)[0])
@@ -442,11 +450,10 @@ class BatchCore:
         return arr
 
     def step(self, actions: np.ndarray) -> StepScore:
-        """Advance every env by ``dt`` with checked ``actions`` (B, M, act_dim); returns the step's
-        score."""
+        """Advance every env by ``dt`` with checked ``actions`` (B, M, act_dim) (the float array
+        :meth:`check_actions` returns); returns the step's score."""
         B, M = self.num_envs, self.n_agents
         a, effort = np.empty((B, M, self.spec.action_dim)), np.empty((B, M))
-        actions = np.ascontiguousarray(actions, dtype=float)
         clip_actions(actions, self.act_low, self.act_high, self.dt, a, effort)
         t0 = self.t
         w = self.disturbance.sample(t0)
@@ -481,6 +488,14 @@ class BatchCore:
         done = self.steps >= self.task_steps
         return over & done, over & ~done
 
+    def agent_episode_ends(self) -> tuple[np.ndarray, np.ndarray, bool]:
+        """:meth:`episode_end` repeated over agents, fresh bool arrays (B, M) each, and whether
+        any env ended."""
+        shape = (self.num_envs, self.n_agents)
+        terminated, truncated = np.empty(shape, np.bool_), np.empty(shape, np.bool_)
+        ended = episode_ends(self.steps, self.max_cycles, self.task_steps, terminated, truncated)
+        return terminated, truncated, ended
+
     def episode_end_of(self, b: int) -> tuple[bool, bool]:
         """:meth:`episode_end` of env ``b`` alone, as Python bools."""
         n = int(self.steps[b])
@@ -497,7 +512,7 @@ class BatchCore:
             if self.per_env_tasks:  # (n, 2, M, dim)
                 rows = self._tube_tables[self.dynamics.geometry.slots[env_ids], steps]
             else:
-                rows = self._tube_table[steps]
+                rows = self._tube_table.take(steps, axis=0)  # (n, 2, M, dim)
         else:
             rows = np.ascontiguousarray(np.stack(self.tube_bounds(t, env_ids), axis=1))
         # the kernel writes the monitor's T-RAS part (scoring.MONITOR_ROWS), the monitor its clauses

@@ -192,9 +192,9 @@ class VectorShieldWrapper:
     def step(self, actions: np.ndarray):
         if self._obs is None:
             raise RuntimeError("VectorShieldWrapper.step called before reset()")
-        raw = self.venv.core.check_actions(
-            actions, self.venv.possible_agents
-        )  # before any state changes
+        raw = self.venv.core.check_actions(actions, self.venv.possible_agents).astype(
+            float
+        )  # before any state changes; a copy, in float64
         self._pending.actions = raw
         shielded = self.shield.act_batch(self._obs, episode_start=self._start)
         obs, rewards, terminations, truncations, infos = self.venv.step(shielded)

@@ -294,18 +294,15 @@ class STTVectorEnv:
         score = self.core.step(a)
         rewards = self.core.reward(score)
         infos = score.info_arrays()
-        terminated, truncated = self.core.episode_end()
-        done = terminated | truncated
-        B, M = rewards.shape
-        terminations = np.repeat(terminated[:, None], M, axis=1)
-        truncations = np.repeat(truncated[:, None], M, axis=1)
+        terminations, truncations, any_ended = self.core.agent_episode_ends()
         obs = self.core.observe()
         if self.render_mode is not None:
             self._record()
-        if self.autoreset and done.any():
+        if self.autoreset and any_ended:
+            done = terminations[:, 0] | truncations[:, 0]
             ended = np.flatnonzero(done)
             infos["final_obs"] = obs.copy()
-            infos["_final"] = done.copy()
+            infos["_final"] = done
             new_obs, _ = self.reset_envs(ended)
             obs[ended] = new_obs
         return obs, rewards, terminations, truncations, infos

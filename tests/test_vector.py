@@ -105,6 +105,16 @@ def test_act_batch_equals_act_row_by_row():
     "make_bad,match",
     [
         (lambda a: np.where(np.arange(a.size).reshape(a.shape) == 5, np.nan, a), "not finite"),
+        (
+            lambda a: np.where(np.arange(a.size).reshape(a.shape) == 7, np.inf, a),
+            "agent 'R3' in env 0",
+        ),
+        (
+            lambda a: np.where(np.arange(a.size).reshape(a.shape) == 40, -np.inf, a).astype(
+                np.float32
+            ),
+            "agent 'R2' in env 3",
+        ),
         (lambda a: a[:, :, :2], "shape"),
         (lambda a: a.astype(complex), "real"),
         (lambda a: a.astype(str), "real"),
@@ -128,6 +138,35 @@ def test_bad_actions_are_rejected_before_any_state_changes(make_bad, match):
     np.testing.assert_array_equal(o1, o2)
     np.testing.assert_array_equal(r1, r2)
     np.testing.assert_array_equal(i1["tube_margin"], i2["tube_margin"])
+
+
+@pytest.mark.parametrize("name", ["omni4", "drone4"])
+def test_float32_and_integer_actions_step_as_their_float64_values(name):
+    """The step kernels take float32 actions as they are: the same results, bit for bit, as the
+    same numbers in float64 (and integers as floats); terminations and truncations per agent."""
+    venvs = [stt_env.vector_env(name, 3, seed=4, max_cycles=30) for _ in range(3)]
+    for venv in venvs:
+        venv.reset()
+    rng = np.random.default_rng(1)
+    high = venvs[0].single_action_space.high
+    for step in range(40):
+        a32 = rng.uniform(-high, high, size=(3, len(venvs[0].possible_agents), high.size))
+        a32 = a32.astype(np.float32)
+        if step % 10 == 3:
+            a32 = np.rint(a32)
+        given = [a32, a32.astype(np.float64), a32.astype(np.int64) if step % 10 == 3 else a32]
+        outs = [venv.step(a) for venv, a in zip(venvs, given)]
+        for out in outs[1:]:
+            for got, want in zip(out[:4], outs[0][:4]):
+                np.testing.assert_array_equal(got, want)
+            for key in ("effort", "tube_margin", "reach_time", "cost"):
+                np.testing.assert_array_equal(out[4][key], outs[0][4][key])
+        terminations, truncations = outs[0][2], outs[0][3]
+        assert terminations.shape == truncations.shape == (3, len(venvs[0].possible_agents))
+        assert (terminations == terminations[:, :1]).all() and not (
+            terminations & truncations
+        ).any()
+    assert venvs[0].core.steps.max() < 30  # the 30-step episodes ended and were reset
 
 
 def test_construction_errors_name_the_value():

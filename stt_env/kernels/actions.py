@@ -1,4 +1,8 @@
-"""Compiled action clipping and effort: the first work of :meth:`stt_env.core.BatchCore.step`."""
+"""Compiled action clipping and effort: the first work of :meth:`stt_env.core.BatchCore.step`.
+
+The kernel takes the caller's float32 or float64 actions as they are (numba compiles one
+version per dtype), so a step converts nothing before it clips.
+"""
 
 from __future__ import annotations
 
@@ -9,14 +13,14 @@ __all__ = ["clip_actions"]
 
 @njit(cache=True, _nrt=False)
 def clip_actions(actions, low, high, dt, out, effort):
-    """``out`` (B, M, A) := ``actions`` clipped to [low, high] (A,); ``effort`` (B, M) := the
-    effort |u|^2 dt (s) of the clipped actions."""
+    """``out`` (B, M, A) := ``actions`` clipped to [low, high] (A,), in float64; ``effort``
+    (B, M) := the effort |u|^2 dt (s) of the clipped actions."""
     B, M, A = actions.shape
     for b in range(B):
         for i in range(M):
             e = 0.0
             for k in range(A):
-                x = min(max(actions[b, i, k], low[k]), high[k])
+                x = min(max(float(actions[b, i, k]), low[k]), high[k])
                 out[b, i, k] = x
                 e = x * x if k == 0 else e + x * x
             effort[b, i] = e * dt
