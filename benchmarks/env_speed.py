@@ -21,8 +21,12 @@ call is B env steps. Subjects:
 - VMAS ``navigation`` (4 agents, CPU, 1 thread) at B = 1,024, when ``vmas`` is installed;
 - bare pymunk: 4 discs, velocities set, one ``Space.step`` per step (the machine's yardstick);
 - the floor kernel at each B >= 64: one compiled loop doing only the irreducible work of an
-  omni4 env step (integrate, clamp to the arena, pair and box distances, write the
-  observation) -- the most any implementation of this env could reach here;
+  omni4 env step as the env defines it (integrate the model with the env's exact integrator,
+  clamp to the arena instead of resolving contacts, pair and box distances, write the env's
+  24-column observation -- ``tests/test_env_speed_floor.py`` checks it equals the env's
+  observation, column for column) -- the most any implementation of this env could reach
+  here; and the minimal floor kernel of the first report (the midpoint rule, 18 columns: no
+  heading, time or target fields), for comparison with earlier figures;
 - crowds: the vector env on ``random_scenario(M, 2, seed=0)`` with constant tubes (the
   arena) at ``--crowd-envs`` envs, for each M of ``--crowds`` (rates also per agent).
 
@@ -182,11 +186,128 @@ def pymunk_subject() -> tuple[Callable[[int], None], int]:
 
 
 @njit(cache=True)
-def floor_step(p, theta, a, dt, lo, hi, box_lo, box_hi, r, obs):
-    """The irreducible work of a step of B omni envs: p (B, M, 2), theta (B, M) advanced by
-    actions a (B, M, 3) over dt (s), clamped to [lo, hi]; obs (B, M, 6 + 4 (M - 1) + K) gets
-    position, velocity, the other robots' relative positions and velocities, the nearest
-    separation and each box's clearance (m)."""
+def floor_step(
+    p, theta, vel, a, w, t, dt, lo, hi, box_lo, box_hi, r, horizon, fixed, low, high, sep, obs
+):
+    """The irreducible work of a step of B omni4 envs, as the env does it: robots at p (B, M, 2),
+    heading theta (B, M) moved by actions a (B, M, 3) and disturbance w (B, M, 3) over dt (s)
+    with the env's exact integrator (sinc of the half turn, rotation at the mid heading),
+    clamped into [lo, hi] (instead of the contact rounds), headings wrapped, velocities vel
+    (B, M, 2) = displacement / dt; then sep (B, M) := each robot's nearest-neighbour distance
+    (m) and obs (B, M, 24) := the env's observation at time t (s), column for column (position,
+    sin and cos of the heading, velocity, the target centre and half size from ``fixed`` (M, 4),
+    t / horizon, the others' relative positions and velocities, the box clearance), clipped
+    to [low, high] and rounded to float32."""
+    B, M, _ = p.shape
+    K = box_lo.shape[0]
+    two_pi = 2.0 * math.pi
+    for b in range(B):
+        for i in range(M):
+            om = a[b, i, 2] + w[b, i, 2]
+            half = 0.5 * om * dt
+            gain = math.sin(half) / half if half != 0.0 else 1.0
+            v1, v2 = a[b, i, 0] * gain, a[b, i, 1] * gain
+            mid = theta[b, i] + half
+            c, s = math.cos(mid), math.sin(mid)
+            x = min(max(p[b, i, 0] + (c * v1 - s * v2 + w[b, i, 0]) * dt, lo[0]), hi[0])
+            y = min(max(p[b, i, 1] + (s * v1 + c * v2 + w[b, i, 1]) * dt, lo[1]), hi[1])
+            vel[b, i, 0], vel[b, i, 1] = (x - p[b, i, 0]) / dt, (y - p[b, i, 1]) / dt
+            p[b, i, 0], p[b, i, 1] = x, y
+            th = theta[b, i] + om * dt
+            theta[b, i] = th - two_pi * np.rint(th / two_pi)
+        for i in range(M):
+            row = obs[b, i]
+            row[0] = min(max(p[b, i, 0], low[0]), high[0])
+            row[1] = min(max(p[b, i, 1], low[1]), high[1])
+            row[2] = min(max(math.sin(theta[b, i]), low[2]), high[2])
+            row[3] = min(max(math.cos(theta[b, i]), low[3]), high[3])
+            row[4] = min(max(vel[b, i, 0], low[4]), high[4])
+            row[5] = min(max(vel[b, i, 1], low[5]), high[5])
+            for c in range(4):
+                row[6 + c] = fixed[i, c]
+            row[10] = min(max(t[b] / horizon, low[10]), high[10])
+            col = 11
+            near = np.inf
+            for j in range(M):
+                if j != i:
+                    dx, dy = p[b, j, 0] - p[b, i, 0], p[b, j, 1] - p[b, i, 1]
+                    row[col] = min(max(dx, low[col]), high[col])
+                    row[col + 1] = min(max(dy, low[col + 1]), high[col + 1])
+                    k = col + 2 * (M - 1)
+                    row[k] = min(max(vel[b, j, 0] - vel[b, i, 0], low[k]), high[k])
+                    row[k + 1] = min(max(vel[b, j, 1] - vel[b, i, 1], low[k + 1]), high[k + 1])
+                    col += 2
+                    near = min(near, math.sqrt(dx * dx + dy * dy))
+            sep[b, i] = near
+            col += 2 * (M - 1)
+            for k in range(K):
+                gx = max(max(box_lo[k, 0] - p[b, i, 0], p[b, i, 0] - box_hi[k, 0]), 0.0)
+                gy = max(max(box_lo[k, 1] - p[b, i, 1], p[b, i, 1] - box_hi[k, 1]), 0.0)
+                depth = max(
+                    max(box_lo[k, 0] - p[b, i, 0], p[b, i, 0] - box_hi[k, 0]),
+                    max(box_lo[k, 1] - p[b, i, 1], p[b, i, 1] - box_hi[k, 1]),
+                )
+                clear = (math.sqrt(gx * gx + gy * gy) if depth > 0.0 else depth) - r
+                row[col + k] = min(max(clear, low[col + k]), high[col + k])
+
+
+def floor_state(B: int, seed: int = 0) -> dict:
+    """The floor kernel's arguments for B copies of omni4 (its static boxes, bounds and target
+    fields, the env's start positions drawn uniformly in the arena) and a pool of 8 uniform
+    random action batches and 8 disturbance batches (bound 0.05)."""
+    venv = stt_env.vector_env("omni4", 1, seed=0)
+    core, sc = venv.core, venv.core.scenario
+    M, K, r = len(sc.agents), len(sc.obstacles), sc.agent_radius
+    rng = np.random.default_rng(seed)
+    lo, hi = sc.arena.lo_array + r, sc.arena.hi_array - r
+    high = core.act_high
+    tmpl = core._obs_template
+    lay = core.layout
+    fixed = np.concatenate([tmpl[:, lay["target_center"]], tmpl[:, lay["target_half_size"]]], 1)
+    return {
+        "p": rng.uniform(lo, hi, size=(B, M, 2)),
+        "theta": np.zeros((B, M)),
+        "vel": np.zeros((B, M, 2)),
+        "actions": [rng.uniform(-high, high, size=(B, M, 3)) for _ in range(8)],
+        "w": [rng.uniform(-sc.disturbance, sc.disturbance, size=(B, M, 3)) for _ in range(8)],
+        "t": np.zeros(B),
+        "dt": sc.dt,
+        "lo": lo,
+        "hi": hi,
+        "box_lo": np.array([o.box.lo for o in sc.obstacles]).reshape(K, 2),
+        "box_hi": np.array([o.box.hi for o in sc.obstacles]).reshape(K, 2),
+        "r": r,
+        "horizon": sc.horizon,
+        "fixed": np.ascontiguousarray(fixed, dtype=np.float64),
+        "low": core.obs_low.astype(np.float64),
+        "high": core.obs_high.astype(np.float64),
+        "sep": np.zeros((B, M)),
+        "obs": np.zeros((B, M, len(core.obs_low)), dtype=np.float32),
+    }
+
+
+def floor_subject(B: int) -> tuple[Callable[[int], None], int]:
+    """The floor kernel on B copies of omni4 (random actions and disturbances drawn
+    beforehand)."""
+    f = floor_state(B)
+    args = [f[k] for k in ("p", "theta", "vel")]
+    rest = [f[k] for k in ("dt", "lo", "hi", "box_lo", "box_hi", "r", "horizon", "fixed")]
+    tail = [f["low"], f["high"], f["sep"], f["obs"]]
+
+    def step(k: int) -> None:
+        f["t"] += f["dt"]
+        floor_step(*args, f["actions"][k & 7], f["w"][k & 7], f["t"], *rest, *tail)
+
+    return step, B
+
+
+@njit(cache=True)
+def minimal_floor_step(p, theta, a, dt, lo, hi, box_lo, box_hi, r, obs):
+    """The first floor kernel (kept for comparison with earlier reports): p (B, M, 2), theta
+    (B, M) advanced by actions a (B, M, 3) over dt (s) with the midpoint rule (no sinc, no
+    disturbance), clamped to [lo, hi]; obs (B, M, 6 + 4 (M - 1) + K) gets position,
+    velocity, the other robots' relative positions and velocities, the nearest separation and
+    each box's clearance (m): 18 columns, not the env's 24 (no heading, time or target)."""
     B, M, _ = p.shape
     K = box_lo.shape[0]
     for b in range(B):
@@ -217,8 +338,8 @@ def floor_step(p, theta, a, dt, lo, hi, box_lo, box_hi, r, obs):
                 obs[b, i, col + 1 + k] = math.sqrt(gx * gx + gy * gy) - r
 
 
-def floor_subject(B: int) -> tuple[Callable[[int], None], int]:
-    """The floor kernel on B copies of omni4 (uniform random actions drawn beforehand)."""
+def minimal_floor_subject(B: int) -> tuple[Callable[[int], None], int]:
+    """The first (minimal) floor kernel on B copies of omni4."""
     sc = stt_env.get_scenario("omni4")
     M, K, r = len(sc.agents), len(sc.obstacles), sc.agent_radius
     rng = np.random.default_rng(0)
@@ -232,7 +353,7 @@ def floor_subject(B: int) -> tuple[Callable[[int], None], int]:
     obs = np.zeros((B, M, 5 + 4 * (M - 1) + K), dtype=np.float32)
 
     def step(k: int) -> None:
-        floor_step(p, theta, pool[k & 7], sc.dt, lo, hi, box_lo, box_hi, r, obs)
+        minimal_floor_step(p, theta, pool[k & 7], sc.dt, lo, hi, box_lo, box_hi, r, obs)
 
     return step, B
 
@@ -485,6 +606,7 @@ def main(argv: list[str] | None = None) -> None:
     for B in args.sizes:
         if B >= 64:
             subjects[f"floor kernel omni4, B = {B:,}"] = floor_subject(B)
+            subjects[f"minimal floor kernel omni4, B = {B:,}"] = minimal_floor_subject(B)
     for B in args.sizes:
         if B >= 64:
             subjects[f"vector_env omni4, B = {B:,}, pymunk broadphase"] = vector_subject(
@@ -534,6 +656,12 @@ def main(argv: list[str] | None = None) -> None:
     if flo and vec:
         x = vec / flo
         print(f"vector_env omni4 / floor kernel at B=1,024: {x:.3f} (goal 0.3: {verdict(x, 0.3)})")
+    tiny = med.get("minimal floor kernel omni4, B = 1,024")
+    if tiny and vec:
+        print(
+            f"vector_env omni4 / minimal floor kernel (18 of the 24 columns, midpoint rule) at "
+            f"B=1,024: {vec / tiny:.3f}"
+        )
     if vec:
         print(f"vector_env omni4 B=1,024 / parallel_env omni4: {vec / base:.0f}x")
     kib, reset_ms = memory_and_reset("omni4", big)
