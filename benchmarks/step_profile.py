@@ -1,8 +1,8 @@
 """Where a vector env step spends its time: each stage of ``vector_env(name, B).step`` timed in
 the loop.
 
-Every compiled kernel the step calls, the disturbance refill (the per-env generator calls, every
-``CHUNK`` steps) and the autoresets are timed where they run, inside a loop of ordinary steps
+Every compiled kernel the step calls (the disturbance's draws from the per-env generators
+included) and the autoresets are timed where they run, inside a loop of ordinary steps
 with random actions (each timed call's own overhead, ~0.1 us, included); the rest of a step's
 mean time is the Python and numpy code between them. Prints us per step, ns per env-step and
 the share of the step; run twice and read the shares, not the rates, on a loaded machine:
@@ -30,7 +30,7 @@ import stt_env.vector
 #: (module, attribute, stage label): the step path's kernel calls, as its modules import them.
 KERNELS = (
     (stt_env.core, "clip_actions", "clip actions + effort"),
-    (stt_env.dynamics.disturbance, "take_chunk_rows", "disturbance: take a step's rows"),
+    (stt_env.dynamics.disturbance, "uniform_draws", "disturbance: draws (per-env generators)"),
     (stt_env.dynamics.omni, "omni_step", "motion + contacts"),
     (stt_env.dynamics.drone, "drone_step", "motion + contacts"),
     (stt_env.scoring, "score_envs", "scoring"),
@@ -55,14 +55,10 @@ def profile(name: str, B: int, steps: int, warmup: int = 100) -> tuple[float, di
     total (s)."""
     acc: dict = defaultdict(float)
     saved = [(m, a, getattr(m, a)) for m, a, _ in KERNELS]
-    refill = stt_env.dynamics.disturbance.Disturbance._refill
     reset_envs = stt_env.vector.STTVectorEnv.reset_envs
     try:
         for module, attr, label in KERNELS:
             setattr(module, attr, timed(acc, label, getattr(module, attr)))
-        stt_env.dynamics.disturbance.Disturbance._refill = timed(
-            acc, "disturbance: refill (per-env generators)", refill
-        )
         stt_env.vector.STTVectorEnv.reset_envs = timed(acc, "autoresets", reset_envs)
         venv = stt_env.vector_env(name, B, seed=0)
         high = venv.single_action_space.high
@@ -80,7 +76,6 @@ def profile(name: str, B: int, steps: int, warmup: int = 100) -> tuple[float, di
     finally:
         for module, attr, f in saved:
             setattr(module, attr, f)
-        stt_env.dynamics.disturbance.Disturbance._refill = refill
         stt_env.vector.STTVectorEnv.reset_envs = reset_envs
     return total, {k: v / steps for k, v in acc.items()}
 

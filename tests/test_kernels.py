@@ -187,28 +187,22 @@ def test_observations_equal_the_numpy_oracle(name, extra):
 
 @pytest.mark.parametrize("kind", ["random", "sinusoidal"])
 def test_disturbance_samples_equal_the_numpy_formulas(kind):
-    """The compiled sampler returns the pre-drawn chunk rows / the sinusoid of numpy, env by env,
-    across a chunk boundary and a reset of some envs."""
-    from stt_env.dynamics.disturbance import CHUNK, Disturbance
+    """The compiled sampler returns each env's ``uniform(-bound, bound)`` draw of the step / the
+    sinusoid of numpy, env by env, across a reset of some envs."""
+    from stt_env.dynamics.disturbance import Disturbance
 
     d = Disturbance(kind, 0.2, (5, 3, 6))
     d.reset(range(5), [np.random.default_rng(b) for b in range(5)])
     streams = [np.random.default_rng(b) for b in range(5)]
-    draws = [None] * 5
-    used = [CHUNK] * 5
-    for step in range(CHUNK + 10):
+    for step in range(80):
         if step == 20:  # envs 1 and 3 start a new episode
             d.reset([1, 3], [np.random.default_rng(11), np.random.default_rng(13)])
             streams[1], streams[3] = np.random.default_rng(11), np.random.default_rng(13)
-            used[1] = used[3] = CHUNK
         t = np.full(5, step * 0.04)
         w = d.sample(t)
         for b in range(5):
             if kind == "random":
-                if used[b] >= CHUNK:
-                    draws[b], used[b] = streams[b].uniform(-0.2, 0.2, size=(CHUNK, 3, 6)), 0
-                np.testing.assert_array_equal(w[b], draws[b][used[b]])
-                used[b] += 1
+                np.testing.assert_array_equal(w[b], streams[b].uniform(-0.2, 0.2, size=(3, 6)))
             else:
                 np.testing.assert_array_equal(w[b], 0.2 * np.sin(d._omega[b] * t[b] + d._phase[b]))
 

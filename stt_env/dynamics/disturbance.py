@@ -11,10 +11,11 @@ other envs of the batch.
 Models
 ------
 ``"random"``
-    Independent uniform samples in [-bound, bound] per component and step. Each env
-    draws ``CHUNK`` steps at once from its generator (the same numbers, in the same
-    order, as one draw per step), so a batch costs one generator call per env per
-    ``CHUNK`` steps.
+    Independent uniform samples in [-bound, bound] per component and step: env b's w is
+    ``rng.uniform(-bound, bound, size=(M, k))`` of its generator, drawn at the step (so the
+    generator has advanced by exactly M k doubles per step). A compiled kernel draws every
+    env's numbers through its bit generator's C interface (:mod:`stt_env.kernels.bitgen`),
+    straight into w: one call per step for the batch, any BitGenerator type per env.
 ``"sinusoidal"``
     Smooth: ``bound * sin(2 pi f t + phi)`` per component, with frequencies f uniform in
     [0.05, 0.5] Hz and phases phi uniform in [0, 2 pi), drawn anew at every reset.
@@ -28,7 +29,8 @@ from typing import Sequence
 
 import numpy as np
 
-from ..kernels.disturbance import sine, take_chunk_rows
+from ..kernels.bitgen import addresses
+from ..kernels.disturbance import sine, uniform_draws
 
 __all__ = ["Disturbance", "DISTURBANCE_MODELS", "make_disturbance"]
 
@@ -37,9 +39,6 @@ DISTURBANCE_MODELS = ("random", "sinusoidal", "none")
 
 #: Frequency range (Hz) of the sinusoidal model.
 SINE_FREQUENCIES = (0.05, 0.5)
-
-#: Steps of the random model drawn per generator call.
-CHUNK = 64
 
 
 class Disturbance:
@@ -72,12 +71,11 @@ class Disturbance:
         if kind == "sinusoidal":
             self._omega = np.zeros(self.shape)
             self._phase = np.zeros(self.shape)
-        if kind == "random":
-            # step-major: a step's samples of all envs are adjacent (envs mostly share a cursor)
-            self._chunk = np.zeros((CHUNK, B, M, k))
-            self._cursor = np.full(B, CHUNK, dtype=np.int64)
-            self._max_cursor = CHUNK  # the largest entry of _cursor
-        self._rows = np.arange(B)
+        # per env: its generator's next_double and state addresses (B,), valid while _rngs
+        # holds the generators (taken again by __setstate__); 0 before the env's first reset
+        self._functions = np.zeros(B, dtype=np.int64)
+        self._states = np.zeros(B, dtype=np.int64)
+        self._unset = B  # envs never reset
 
     @property
     def nominal(self) -> bool:
@@ -88,13 +86,13 @@ class Disturbance:
         """Start new episodes in envs ``env_ids``, env ``env_ids[i]`` drawing from ``rngs[i]``."""
         size = self.shape[1:]
         for b, rng in zip(env_ids, rngs):
+            functions, states = addresses(rng)
+            self._unset -= self._rngs[b] is None
             self._rngs[b] = rng
             if self.kind == "sinusoidal":
                 self._omega[b] = 2.0 * np.pi * rng.uniform(*SINE_FREQUENCIES, size=size)
                 self._phase[b] = rng.uniform(0.0, 2.0 * np.pi, size=size)
-            elif self.kind == "random":
-                self._cursor[b] = CHUNK  # the next sample draws a fresh chunk
-                self._max_cursor = CHUNK
+            self._functions[b], self._states[b] = functions, states
 
     def sample(self, t: np.ndarray) -> np.ndarray:
         """w at per-env times ``t`` (B,) (s): shape ``(B, M, k)``, components in ``[-bound,
@@ -102,32 +100,26 @@ class Disturbance:
         if self.nominal:
             return self._zero
         if self.kind == "random":
-            if self._max_cursor >= CHUNK:
-                self._refill(np.flatnonzero(self._cursor >= CHUNK))
-            self._max_cursor += 1
+            if self._unset:
+                raise RuntimeError("Disturbance.sample called before reset")
             out = np.empty(self.shape)
-            take_chunk_rows(self._chunk, self._cursor, out)
+            uniform_draws(self._functions, self._states, -self.bound, self.bound, out)
             return out
         return sine(self._omega, self._phase, np.ascontiguousarray(t, dtype=float), self.bound)
 
-    def _refill(self, due: np.ndarray) -> None:
-        """Draw the next ``CHUNK`` samples of envs ``due`` (n,) from their generators.
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        del state["_functions"], state["_states"]  # addresses: this process's generators only
+        return state
 
-        ``uniform(-bound, bound)`` is ``low + (high - low) * random()`` (numpy's formula): the
-        generators fill the chunk rows in place and the scaling is done once for all of them,
-        the same numbers as one ``uniform`` call per env."""
-        draws = np.empty((due.size,) + self._chunk.shape[:1] + self._chunk.shape[2:])
-        for i, b in enumerate(due.tolist()):
-            rng = self._rngs[b]
-            if rng is None:
-                raise RuntimeError("Disturbance.sample called before reset")
-            rng.random(out=draws[i])
-        draws *= 2.0 * self.bound  # (high - low), exact
-        draws -= self.bound  # + low
-        every = due.size == self._chunk.shape[1]
-        self._chunk[:, slice(None) if every else due] = draws.swapaxes(0, 1)
-        self._cursor[due] = 0
-        self._max_cursor = int(self._cursor.max())
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        B = self.shape[0]
+        self._functions = np.zeros(B, dtype=np.int64)
+        self._states = np.zeros(B, dtype=np.int64)
+        for b, rng in enumerate(self._rngs):
+            if rng is not None:
+                self._functions[b], self._states[b] = addresses(rng)
 
     def __repr__(self) -> str:
         return f"Disturbance({self.kind!r}, bound={self.bound}, shape={self.shape})"

@@ -7,20 +7,26 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["take_chunk_rows", "sine"]
+from .bitgen import next_double
+
+__all__ = ["uniform_draws", "sine"]
 
 
 @njit(cache=True, _nrt=False)
-def take_chunk_rows(chunk, cursor, out):
-    """Env b's pre-drawn sample ``chunk[cursor[b], b]`` (chunk (CHUNK, B, M, k)) into ``out``
-    (B, M, k), advancing ``cursor`` (B,)."""
-    _, B, M, K = chunk.shape
+def uniform_draws(functions, states, low, high, out):
+    """Env b's ``uniform(low, high, size=(M, k))`` from its own bit generator into ``out[b]``
+    (B, M, k), for every b; ``functions``, ``states`` (B,) int64: its ``next_double`` and state
+    addresses (:func:`stt_env.kernels.bitgen.addresses`).
+
+    numpy's formula ``low + (high - low) * random()``, the doubles drawn in ``out[b]``'s C order:
+    the same numbers as ``Generator.uniform``, which the generators' states advance by."""
+    B, M, K = out.shape
+    span = high - low
     for b in range(B):
-        c = cursor[b]
+        f, s = functions[b], states[b]
         for i in range(M):
             for k in range(K):
-                out[b, i, k] = chunk[c, b, i, k]
-        cursor[b] = c + 1
+                out[b, i, k] = low + span * next_double(f, s)
 
 
 @njit(cache=True)
