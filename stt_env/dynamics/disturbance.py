@@ -71,8 +71,8 @@ class Disturbance:
         if kind == "sinusoidal":
             self._omega = np.zeros(self.shape)
             self._phase = np.zeros(self.shape)
-        # per env: its generator's next_double and state addresses (B,), valid while _rngs
-        # holds the generators (taken again by __setstate__); 0 before the env's first reset
+        # random model, per env: its generator's next_double and state addresses (B,), valid
+        # while _rngs holds the generators (taken again by __setstate__); 0 before a reset
         self._functions = np.zeros(B, dtype=np.int64)
         self._states = np.zeros(B, dtype=np.int64)
         self._unset = B  # envs never reset
@@ -83,16 +83,20 @@ class Disturbance:
         return self.kind == "none" or self.bound == 0.0
 
     def reset(self, env_ids: Sequence[int], rngs: Sequence[np.random.Generator]) -> None:
-        """Start new episodes in envs ``env_ids``, env ``env_ids[i]`` drawing from ``rngs[i]``."""
+        """Start new episodes in envs ``env_ids``, env ``env_ids[i]`` drawing from ``rngs[i]``
+        (a ``numpy.random.Generator``: ``TypeError`` otherwise, before any env changes)."""
         size = self.shape[1:]
-        for b, rng in zip(env_ids, rngs):
-            functions, states = addresses(rng)
-            self._unset -= self._rngs[b] is None
-            self._rngs[b] = rng
+        env_ids, rngs = list(env_ids), list(rngs)
+        if self.kind == "random":
+            calls = [addresses(rng) for rng in rngs]
+        for i, (b, rng) in enumerate(zip(env_ids, rngs)):
             if self.kind == "sinusoidal":
                 self._omega[b] = 2.0 * np.pi * rng.uniform(*SINE_FREQUENCIES, size=size)
                 self._phase[b] = rng.uniform(0.0, 2.0 * np.pi, size=size)
-            self._functions[b], self._states[b] = functions, states
+            elif self.kind == "random":
+                self._functions[b], self._states[b] = calls[i]
+                self._unset -= self._rngs[b] is None
+            self._rngs[b] = rng
 
     def sample(self, t: np.ndarray) -> np.ndarray:
         """w at per-env times ``t`` (B,) (s): shape ``(B, M, k)``, components in ``[-bound,
@@ -118,7 +122,7 @@ class Disturbance:
         self._functions = np.zeros(B, dtype=np.int64)
         self._states = np.zeros(B, dtype=np.int64)
         for b, rng in enumerate(self._rngs):
-            if rng is not None:
+            if rng is not None and self.kind == "random":
                 self._functions[b], self._states[b] = addresses(rng)
 
     def __repr__(self) -> str:
