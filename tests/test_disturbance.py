@@ -195,3 +195,26 @@ def test_the_cached_kernel_draws_correctly_in_a_fresh_interpreter():
     assert run.returncode == 0, run.stderr
     hits, misses = (int(x) for x in run.stdout.split())
     assert hits >= 1 and misses == 0, run.stdout
+
+
+@pytest.mark.parametrize(
+    "make_copy", [lambda e: pickle.loads(pickle.dumps(e)), copy.deepcopy], ids=["pickle", "copy"]
+)
+def test_a_copied_env_draws_steps_and_resets_from_one_generator(make_copy):
+    """A copy's disturbance and its resets share the copy's generator (not the original's):
+    steps, an unseeded reset and more steps equal the original's."""
+    env = stt_env.parallel_env("omni4", max_cycles=6)
+    env.reset(seed=9)
+    zero = {a: np.zeros(3, np.float32) for a in env.possible_agents}
+    env.step(zero)
+    clone = make_copy(env)
+    assert clone.core.disturbance._rngs[0] is clone.core.rng(0) is clone.np_random
+    assert clone.np_random is not env.np_random
+    for e in (env, clone):
+        for _ in range(5):
+            e.step(zero)
+        e.reset()
+        for _ in range(3):
+            e.step(zero)
+    np.testing.assert_array_equal(clone.core.positions, env.core.positions)
+    assert same_state(clone.np_random.bit_generator.state, env.np_random.bit_generator.state)
