@@ -13,4 +13,7 @@ references to the arrays inside them (measured ~80 % of a contact resolution's t
 small helpers inlined) nor wraps each array argument of a call in a new MemInfo (~100 ns per
 argument at B = 1). Sorting on x (the sweeps) is an insertion sort into scratch for the same
 reason. Results are unchanged, bit for bit.
+
+The random disturbance is drawn in its kernel from each env's numpy generator, through the bit
+generator's C ``next_double`` called by address (:mod:`.bitgen`): numpy's numbers, bit for bit.
 """
