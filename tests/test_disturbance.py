@@ -169,7 +169,8 @@ def test_the_cached_kernel_draws_correctly_in_a_fresh_interpreter():
     out = np.empty((1, 2, 3))
     g = np.random.default_rng(0)
     f, s = addresses(g)
-    uniform_draws(np.array([f]), np.array([s]), -1.0, 1.0, out)  # compiled (or loaded) here
+    # compiled (or loaded) here, for the argument types the other process passes
+    uniform_draws(np.array([f], np.int64), np.array([s], np.int64), -1.0, 1.0, out)
     code = (
         "import numpy as np\n"
         "from stt_env.kernels.bitgen import addresses\n"
@@ -179,10 +180,10 @@ def test_the_cached_kernel_draws_correctly_in_a_fresh_interpreter():
         " np.random.MT19937)]\n"
         "refs = [np.random.Generator(c(4)) for c in (np.random.PCG64, np.random.Philox,"
         " np.random.MT19937)]\n"
-        "a = np.array([addresses(g) for g in gens], dtype=np.int64)\n"
+        "f, s = (np.array(x, dtype=np.int64) for x in zip(*map(addresses, gens)))\n"
         "out = np.empty((3, 5, 3))\n"
         "for _ in range(3):\n"
-        "    uniform_draws(a[:, 0], a[:, 1], -0.5, 0.5, out)\n"
+        "    uniform_draws(f, s, -0.5, 0.5, out)\n"
         "    for b in range(3):\n"
         "        assert np.array_equal(out[b], refs[b].uniform(-0.5, 0.5, size=(5, 3)))\n"
         "print(sum(uniform_draws.stats.cache_hits.values()),"

@@ -103,13 +103,14 @@ class Disturbance:
         bound]``."""
         if self.nominal:
             return self._zero
+        out = np.empty(self.shape)
         if self.kind == "random":
             if self._unset:
                 raise RuntimeError("Disturbance.sample called before reset")
-            out = np.empty(self.shape)
             uniform_draws(self._functions, self._states, -self.bound, self.bound, out)
-            return out
-        return sine(self._omega, self._phase, np.ascontiguousarray(t, dtype=float), self.bound)
+        else:
+            sine(self._omega, self._phase, np.ascontiguousarray(t, dtype=float), self.bound, out)
+        return out
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 from .bitgen import next_double
@@ -29,13 +28,12 @@ def uniform_draws(functions, states, low, high, out):
                 out[b, i, k] = low + span * next_double(f, s)
 
 
-@njit(cache=True)
-def sine(omega, phase, t, bound):
-    """``bound * sin(omega * t + phase)`` (B, M, k) at per-env times ``t`` (B,) (s)."""
+@njit(cache=True, _nrt=False)
+def sine(omega, phase, t, bound, out):
+    """``bound * sin(omega * t + phase)`` (B, M, k) at per-env times ``t`` (B,) (s) into
+    ``out`` (B, M, k)."""
     B, M, K = omega.shape
-    out = np.empty((B, M, K))
     for b in range(B):
         for i in range(M):
             for k in range(K):
                 out[b, i, k] = bound * math.sin(omega[b, i, k] * t[b] + phase[b, i, k])
-    return out
