@@ -412,14 +412,10 @@ class BatchCore:
         partner = np.full((env_ids.size, M), -1, dtype=np.int16)
         return self._score(env_ids, pos, none, partner, np.zeros((env_ids.size, M)), first=True)
 
-    def check_actions(self, actions, names=None) -> np.ndarray:
+    def action_array(self, actions) -> np.ndarray:
         """``actions`` as a C-contiguous float array (B, M, act_dim) (float32 and float64 kept,
-        possibly the caller's array; integers as float64); ``ValueError`` naming the first bad
-        entry.
-
-        Only real numbers are accepted (no bool, complex, string or object arrays) and only
-        finite ones. ``names`` (agent names) makes messages name the agent.
-        """
+        possibly the caller's array; integers as float64), its values not yet checked;
+        ``ValueError`` for anything but real numbers of that shape."""
         B, M, A = self.num_envs, self.n_agents, self.spec.action_dim
         try:
             arr = np.asarray(actions)
@@ -440,21 +436,38 @@ class BatchCore:
             )
         if arr.dtype not in _KERNEL_FLOATS:
             arr = arr.astype(float)
-        arr = np.ascontiguousarray(arr)
+        return np.ascontiguousarray(arr)
+
+    def check_actions(self, actions, names=None) -> np.ndarray:
+        """:meth:`action_array`, checked finite; ``ValueError`` naming the first bad entry.
+
+        Only real numbers are accepted (no bool, complex, string or object arrays) and only
+        finite ones. ``names`` (agent names) makes messages name the agent.
+        """
+        arr = self.action_array(actions)
         if not np.isfinite(arr).all():
             finite = np.isfinite(arr).all(axis=-1)
-            b, j = (int(x) for x in np.argwhere(~finite)[0])
-            who = f"agent {names[j]!r}" if names is not None else f"agent {j}"
-            where = f" in env {b}" if B > 1 else ""
-            raise ValueError(f"action for {who}{where} is not finite: {arr[b, j].tolist()}")
+            raise self._nonfinite(arr, int(np.flatnonzero(~finite)[0]), names)
         return arr
 
-    def step(self, actions: np.ndarray) -> StepScore:
-        """Advance every env by ``dt`` with checked ``actions`` (B, M, act_dim) (the float array
-        :meth:`check_actions` returns); returns the step's score."""
+    def _nonfinite(self, actions, flat: int, names) -> ValueError:
+        """The error for agent ``flat`` (``b * M + j``) of ``actions`` (B, M, act_dim) having a
+        non-finite entry."""
+        b, j = divmod(flat, self.n_agents)
+        who = f"agent {names[j]!r}" if names is not None else f"agent {j}"
+        where = f" in env {b}" if self.num_envs > 1 else ""
+        return ValueError(f"action for {who}{where} is not finite: {actions[b, j].tolist()}")
+
+    def step(self, actions: np.ndarray, names=None) -> StepScore:
+        """Advance every env by ``dt`` with ``actions`` (B, M, act_dim) as :meth:`action_array`
+        returns them; returns the step's score. A NaN or infinite action raises the
+        ``ValueError`` of :meth:`check_actions` (``names``: the agents') before any state
+        changes: the clip kernel finds it in its pass."""
         B, M = self.num_envs, self.n_agents
         a, effort = np.empty((B, M, self.spec.action_dim)), np.empty((B, M))
-        clip_actions(actions, self.act_low, self.act_high, self.dt, a, effort)
+        bad = clip_actions(actions, self.act_low, self.act_high, self.dt, a, effort)
+        if bad >= 0:
+            raise self._nonfinite(actions, bad, names)
         t0 = self.t
         w = self.disturbance.sample(t0)
         code, partner = self.dynamics.step(a, w, t0, self.dt)

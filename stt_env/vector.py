@@ -290,8 +290,8 @@ class STTVectorEnv:
         if not self._ready:
             raise RuntimeError("step() called before reset(); call reset() first")
         check_not_masked(actions, "actions")
-        a = self.core.check_actions(actions, self.possible_agents)
-        score = self.core.step(a)
+        a = self.core.action_array(actions)
+        score = self.core.step(a, self.possible_agents)  # NaN / inf: ValueError, nothing changed
         rewards = self.core.reward(score)
         infos = score.info_arrays()
         terminations, truncations, any_ended = self.core.agent_episode_ends()

@@ -1,7 +1,8 @@
 """Compiled action clipping and effort: the first work of :meth:`stt_env.core.BatchCore.step`.
 
 The kernel takes the caller's float32 or float64 actions as they are (numba compiles one
-version per dtype), so a step converts nothing before it clips.
+version per dtype), so a step converts nothing before it clips, and it finds a non-finite
+action in the same pass.
 """
 
 from __future__ import annotations
@@ -14,13 +15,23 @@ __all__ = ["clip_actions"]
 @njit(cache=True, _nrt=False)
 def clip_actions(actions, low, high, dt, out, effort):
     """``out`` (B, M, A) := ``actions`` clipped to [low, high] (A,), in float64; ``effort``
-    (B, M) := the effort |u|^2 dt (s) of the clipped actions."""
+    (B, M) := the effort |u|^2 dt (s) of the clipped actions. Returns the first agent (in C
+    order, ``b * M + i``) with a NaN or infinite entry, whose out and effort are then
+    meaningless, or -1 when every entry is finite."""
     B, M, A = actions.shape
+    bad = -1
     for b in range(B):
         for i in range(M):
             e = 0.0
             for k in range(A):
-                x = min(max(float(actions[b, i, k]), low[k]), high[k])
+                raw = float(actions[b, i, k])
+                if bad < 0 and not abs(raw) <= _LARGEST:  # NaN fails the test too
+                    bad = b * M + i
+                x = min(max(raw, low[k]), high[k])
                 out[b, i, k] = x
                 e = x * x if k == 0 else e + x * x
             effort[b, i] = e * dt
+    return bad
+
+
+_LARGEST = 1.7976931348623157e308  # the largest finite float64
