@@ -216,10 +216,8 @@ class StepScore:
     def info_arrays(self) -> dict[str, np.ndarray]:
         """Every key of :data:`INFO_FIELDS` as an (S, M) array (columns of the blocks: strided
         views, no copies)."""
-        rows = {}
-        for names, block in zip((FLOAT_ROWS, INT_ROWS, BOOL_ROWS), (self._fb, self._ib, self._bb)):
-            rows.update((name, block[..., k]) for k, name in enumerate(names))
-        return {key: rows[key] for key in INFO_FIELDS}
+        fb, ib, bb = (block.transpose(2, 0, 1) for block in (self._fb, self._ib, self._bb))
+        return dict(zip(_INFO_KEYS, _INFO_ORDER((*fb, *ib, *bb))))  # the blocks' rows, in order
 
     def info_dicts(self, env: int, names) -> dict[str, dict]:
         """Env ``env``'s info dicts: agent name -> {INFO_FIELDS key: Python number or bool}."""
