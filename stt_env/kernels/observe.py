@@ -8,10 +8,10 @@ field is absent). Values are computed in float64 as the numpy reference
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 from .contacts import box_corners, task_of
+from .trig import sin_cos_f32
 
 __all__ = ["observe_envs", "FIELDS"]
 
@@ -94,8 +94,7 @@ def observe_envs(
                 out[s, i, o_pos + d] = pos[b, i, d]
                 out[s, i, o_vel + d] = vel[b, i, d]
             if o_head >= 0:
-                out[s, i, o_head] = np.sin(headings[b, i])
-                out[s, i, o_head + 1] = np.cos(headings[b, i])
+                out[s, i, o_head], out[s, i, o_head + 1] = sin_cos_f32(headings[b, i])
             out[s, i, o_time] = ts / horizon
             if M > 1:
                 c = 0
