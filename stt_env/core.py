@@ -516,8 +516,8 @@ class BatchCore:
             self.monitor.tras_args(),
         )
         if self.monitor.has_spec:  # the clauses, and progress towards the active goal
-            score.progress[...], score.initial_distance[...] = self.monitor.update(
-                env_ids, pos, t, score.spec_robustness, score.spec_satisfied
+            score.set_progress(
+                *self.monitor.update(env_ids, pos, t, score.spec_robustness, score.spec_satisfied)
             )
         if every:  # this step's fresh arrays become the caches (a reset then writes its rows)
             self._tubes, self._clearance, self._active = rows, score.clearance, score.active

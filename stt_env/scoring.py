@@ -190,18 +190,26 @@ class StepScore:
 
     The info keys of :data:`INFO_FIELDS` (``t`` and ``steps`` are (S,)) and ``distance``
     (to the target centre, m), ``progress`` (its decrease, m), ``initial_distance`` (m) are
-    read-only columns of the kernel's blocks (see :mod:`stt_env.kernels.scoring`);
+    read-only columns of the kernel's blocks (see :mod:`stt_env.kernels.scoring`; change
+    the last two with :meth:`set_progress`);
     ``at_horizon`` and ``at_end`` (S,) mark the step reaching t_c and the task's end;
     ``clearance`` (S, M, K): Euclidean distance (m) from each centre to each unsafe box minus
     r, negative inside; ``active`` (S, K): which boxes are active at t.
     """
 
-    __slots__ = ("_fb", "_ib", "_bb", "at_horizon", "at_end", "clearance", "active")
+    __slots__ = ("_fb", "_ib", "_bb", "at_horizon", "at_end", "clearance", "active", "_dense")
 
-    def __init__(self, fb, ib, bb, at_horizon, at_end, clearance, active) -> None:
+    def __init__(self, fb, ib, bb, at_horizon, at_end, clearance, active, dense=None) -> None:
         self._fb, self._ib, self._bb = fb, ib, bb
         self.at_horizon, self.at_end = at_horizon, at_end
         self.clearance, self.active = clearance, active
+        self._dense = dense  # (per_step, (S, M)): the kernel's dense reward, or None
+
+    def set_progress(self, progress: np.ndarray, initial_distance: np.ndarray) -> None:
+        """Replace ``progress`` and ``initial_distance`` (S, M) (m), e.g. towards an STL goal;
+        the dense reward is then computed from them."""
+        self.progress[...], self.initial_distance[...] = progress, initial_distance
+        self._dense = None
 
     @property
     def t(self) -> np.ndarray:
@@ -276,6 +284,7 @@ class Scorer:
         self._all_rows: np.ndarray | None = None
         M = len(scenario.agents)
         self._scratch = (np.empty(M), np.empty(M, np.int64))  # the kernel's, which has no NRT
+        self._per_step = _dense_penalty(self.task_steps)
 
     def per_env(self, num_envs: int) -> None:
         """One target slot per env (the geometry's slots, after its ``per_env``), all the
@@ -370,6 +379,7 @@ class Scorer:
         g = self.geometry
         blocks = _blocks(S, M, g.n_boxes)
         fb, ib, bb, at_horizon, at_end, clearance, active = blocks
+        dense = np.empty((S, M))
         score_envs(
             idx,
             pos,
@@ -389,9 +399,11 @@ class Scorer:
             *stats.blocks,
             *blocks,
             *(_NO_TRAS if tras is None else tras),
+            self._per_step,
+            dense,
             *self._scratch,
         )
-        return StepScore(fb, ib, bb, at_horizon, at_end, clearance, active)
+        return StepScore(*blocks, (self._per_step, dense))
 
     def _rows(self, env_ids, S: int) -> np.ndarray:
         """``env_ids`` (a slice of all, or indices) as int64 indices (S,)."""
@@ -436,11 +448,20 @@ def shaped_reward(score: StepScore, task_steps: int | None = None) -> np.ndarray
     return out
 
 
+def _dense_penalty(task_steps: int) -> float:
+    """The dense reward's penalty per step with a contact, unsafe or out of the tube: 1/T."""
+    return 1.0 / max(int(task_steps), 1)
+
+
 def dense_reward(score: StepScore, task_steps: int) -> np.ndarray:
     """The scale-balanced dense reward of a step, (S, M) (see the module docstring).
 
-    A step with a contact, an unsafe state or a tube exit (any of them) costs 1/T."""
-    per_step = 1.0 / max(int(task_steps), 1)
+    A step with a contact, an unsafe state or a tube exit (any of them) costs 1/T. The scoring
+    kernel computes it with the score (a step's reward is that array); this computes it from
+    the blocks when ``task_steps`` differs or :meth:`StepScore.set_progress` changed them."""
+    per_step = _dense_penalty(task_steps)
+    if score._dense is not None and score._dense[0] == per_step:
+        return score._dense[1]
     out = np.empty(score._fb.shape[:2])
     kernels.dense_reward(score._fb, score._ib, score._bb, score.at_horizon, per_step, out)
     return out

@@ -111,6 +111,8 @@ def score_envs(
     tras,
     tras_from,
     tras_to,
+    per_step,
+    dense,
     sep,
     order,
 ):
@@ -123,7 +125,8 @@ def score_envs(
     boxes' lower and upper corners and centres, the boxes (T, K, dim) and windows (T, K) per
     slot, ``slots`` (B,) each env's slot (empty: slot 0 for all). The episode statistics are
     rows ``idx`` of the blocks ``sf`` (float), ``si`` (int64) and ``sb`` (bool), (rows, B, M)
-    in the orders of :data:`stt_env.scoring.STAT_ROWS`, updated in place.
+    in the orders of :data:`stt_env.scoring.STAT_ROWS`, updated in place. ``dense`` (S, M)
+    receives the dense reward with penalty ``per_step`` (:func:`dense_reward` of the blocks).
 
     ``tras`` (2, B, M) is the STL monitor's T-RAS part (:class:`stt_env.stl.monitor.SpecMonitor`,
     its numpy form ``tests/oracle_monitor.py``): the running minimum of the signed depth (m) in
@@ -132,25 +135,20 @@ def score_envs(
     verdict with the safety counters) written from it. An empty ``tras`` (0, 0, 0) (no
     monitor) writes them as for no sample seen: -inf and False.
     """
-    reach_time, min_separation, total_effort, distance, initial_distance = (
-        sf[0],
-        sf[1],
-        sf[2],
-        sf[3],
-        sf[4],
-    )
-    tube_violations, collisions, agent_collisions, unsafe_steps = si[0], si[1], si[2], si[3]
-    reached, target_ok = sb[0], sb[1]
     S, M, D = pos.shape
     K = box_lo.shape[1]
+    monitored = tras.shape[0] != 0
+    advance = not first
     for s in range(S):
         b = idx[s]
         tk = task_of(slots, b)
         ts = t[s]
-        at_h = steps[s] == horizon_steps
-        after = steps[s] > horizon_steps
+        n_steps = steps[s]
+        at_h = n_steps == horizon_steps
+        after = n_steps > horizon_steps
         at_horizon[s] = at_h
-        at_end[s] = steps[s] == task_steps
+        at_end[s] = n_steps == task_steps
+        in_window = tras_from <= ts and ts <= tras_to
         for k in range(K):
             active[s, k] = box_on[tk, k] <= ts and ts <= box_off[tk, k]
         for i in range(M):
@@ -165,16 +163,19 @@ def score_envs(
                 sep[j] = min(sep[j], dist)
         for i in range(M):
             # the largest per-axis excess over the tube and the target (m), > 0 outside
-            tube_depth, target_depth = 0.0, 0.0
+            tube_depth, target_depth, ss = 0.0, 0.0, 0.0
             for d in range(D):
                 x = pos[s, i, d]
                 e = max(tubes[s, 0, i, d] - x, x - tubes[s, 1, i, d])
                 tube_depth = e if d == 0 else max(tube_depth, e)
                 e = max(targets[tk, 0, i, d] - x, x - targets[tk, 1, i, d])
                 target_depth = e if d == 0 else max(target_depth, e)
+                x = x - targets[tk, 2, i, d]
+                ss = x * x if d == 0 else ss + x * x
             in_tube = tube_depth < 0.0
             in_target = target_depth <= 0.0
-            unsafe = contact[s, i] == OBSTACLE
+            code = contact[s, i]
+            unsafe = code == OBSTACLE
             for k in range(K):
                 outside, deepest = 0.0, 0.0
                 for d in range(D):
@@ -189,69 +190,87 @@ def score_envs(
                 clearance[s, i, k] = c
                 if c < -tol and active[s, k]:
                     unsafe = True
-            touched = contact[s, i] != NONE
+            touched = code != NONE
             sep_i = sep[i] - 2.0 * r
-            if not first:
-                tube_violations[b, i] += 0 if in_tube else 1
-                collisions[b, i] += 1 if touched else 0
-                agent_collisions[b, i] += 1 if contact[s, i] == AGENT else 0
-                unsafe_steps[b, i] += 1 if unsafe else 0
-                total_effort[b, i] += effort[s, i]
-            min_separation[b, i] = min(min_separation[b, i], sep_i)
-            if in_target and not reached[b, i]:
-                reach_time[b, i] = ts
-            reached[b, i] = reached[b, i] or in_target
+            # this env's statistics, read once and written once
+            n_viol, n_coll = si[0, b, i], si[1, b, i]
+            n_acoll, n_uns = si[2, b, i], si[3, b, i]
+            eff = effort[s, i]
+            total_effort = sf[2, b, i]
+            if advance:
+                n_viol += 0 if in_tube else 1
+                n_coll += 1 if touched else 0
+                n_acoll += 1 if code == AGENT else 0
+                n_uns += 1 if unsafe else 0
+                total_effort += eff
+                si[0, b, i], si[1, b, i], si[2, b, i], si[3, b, i] = n_viol, n_coll, n_acoll, n_uns
+                sf[2, b, i] = total_effort
+            min_sep = min(sf[1, b, i], sep_i)
+            sf[1, b, i] = min_sep
+            was_reached = sb[0, b, i]
+            reach_time = ts if in_target and not was_reached else sf[0, b, i]
+            sf[0, b, i] = reach_time
+            is_reached = was_reached or in_target
+            sb[0, b, i] = is_reached
+            target_ok = sb[1, b, i]
             if at_h:
-                target_ok[b, i] = in_target
+                target_ok = in_target
             elif after:
-                target_ok[b, i] = target_ok[b, i] and in_target
-            ss = 0.0
-            for d in range(D):
-                x = pos[s, i, d] - targets[tk, 2, i, d]
-                ss = x * x if d == 0 else ss + x * x
+                target_ok = target_ok and in_target
+            sb[1, b, i] = target_ok
             dist_target = math.sqrt(ss)
-            progress = distance[b, i] - dist_target
-            distance[b, i] = dist_target
+            progress = sf[3, b, i] - dist_target
+            sf[3, b, i] = dist_target
+            d0 = sf[4, b, i]
             c_col, c_uns, c_tub = _f(touched), _f(unsafe), _f(not in_tube)
-            fb[s, i, _T] = ts
-            fb[s, i, _MARGIN] = -tube_depth
-            fb[s, i, _REACH_T] = reach_time[b, i]
-            fb[s, i, _SEP] = sep_i
-            fb[s, i, _COST] = max(max(c_col, c_uns), c_tub)
-            fb[s, i, _C_COL] = c_col
-            fb[s, i, _C_UNS] = c_uns
-            fb[s, i, _C_TUB] = c_tub
-            fb[s, i, _EFF] = effort[s, i]
-            fb[s, i, _EP_SEP] = min_separation[b, i]
-            fb[s, i, _EP_EFF] = total_effort[b, i]
-            fb[s, i, _DIST] = dist_target
-            fb[s, i, _PROG] = progress
-            fb[s, i, _D0] = initial_distance[b, i]
-            ib[s, i, _CODE] = contact[s, i]
-            ib[s, i, _WITH] = contact_with[s, i]
-            ib[s, i, _VIOL] = tube_violations[b, i]
-            ib[s, i, _COLL] = collisions[b, i]
-            ib[s, i, _A_COLL] = agent_collisions[b, i]
-            ib[s, i, _UNS_N] = unsafe_steps[b, i]
-            ib[s, i, _STEPS] = steps[s]
-            bb[s, i, _IN_TUBE] = in_tube
-            bb[s, i, _OUT_TUBE] = not in_tube
-            bb[s, i, _IN_TGT] = in_target
-            bb[s, i, _REACHED] = reached[b, i]
-            bb[s, i, _UNSAFE] = unsafe
-            safe = unsafe_steps[b, i] == 0 and agent_collisions[b, i] == 0
-            bb[s, i, _TRAS] = target_ok[b, i] and safe
-            if tras.shape[0] != 0:
-                if tras_from <= ts and ts <= tras_to:
-                    d = -target_depth  # the monitor's depth in the target, exactly
-                    code = 1.0 if d >= 0 else -1.0
-                    tras[0, b, i] = d if tras[0, b, i] == -np.inf else min(tras[0, b, i], d)
-                    tras[1, b, i] = code if tras[1, b, i] == -np.inf else min(tras[1, b, i], code)
-                fb[s, i, _ROB] = tras[0, b, i]
-                bb[s, i, _SAT] = tras[1, b, i] > 0 and safe
+            safe = n_uns == 0 and n_acoll == 0
+            if monitored:
+                if in_window:
+                    dep = -target_depth  # the monitor's depth in the target, exactly
+                    sign = 1.0 if dep >= 0 else -1.0
+                    rob, rc = tras[0, b, i], tras[1, b, i]
+                    rob = dep if rob == -np.inf else min(rob, dep)
+                    rc = sign if rc == -np.inf else min(rc, sign)
+                    tras[0, b, i], tras[1, b, i] = rob, rc
+                robustness, satisfied = tras[0, b, i], tras[1, b, i] > 0 and safe
             else:  # no monitor: no sample seen
-                fb[s, i, _ROB] = -np.inf
-                bb[s, i, _SAT] = False
+                robustness, satisfied = -np.inf, False
+            row = fb[s, i]
+            row[_T] = ts
+            row[_MARGIN] = -tube_depth
+            row[_REACH_T] = reach_time
+            row[_SEP] = sep_i
+            row[_COST] = max(max(c_col, c_uns), c_tub)
+            row[_C_COL] = c_col
+            row[_C_UNS] = c_uns
+            row[_C_TUB] = c_tub
+            row[_EFF] = eff
+            row[_EP_SEP] = min_sep
+            row[_EP_EFF] = total_effort
+            row[_DIST] = dist_target
+            row[_PROG] = progress
+            row[_D0] = d0
+            row[_ROB] = robustness
+            irow = ib[s, i]
+            irow[_CODE] = code
+            irow[_WITH] = contact_with[s, i]
+            irow[_VIOL] = n_viol
+            irow[_COLL] = n_coll
+            irow[_A_COLL] = n_acoll
+            irow[_UNS_N] = n_uns
+            irow[_STEPS] = n_steps
+            brow = bb[s, i]
+            brow[_IN_TUBE] = in_tube
+            brow[_OUT_TUBE] = not in_tube
+            brow[_IN_TGT] = in_target
+            brow[_REACHED] = is_reached
+            brow[_UNSAFE] = unsafe
+            brow[_TRAS] = target_ok and safe
+            brow[_SAT] = satisfied
+            # the dense reward (dense_reward below), the same operations on the same values
+            rew = progress / max(d0, 1e-9)
+            rew = rew - per_step * _f(touched or unsafe or not in_tube)
+            dense[s, i] = rew + 1.0 * _f(at_h and in_target)
 
 
 @njit(cache=True, _nrt=False)
