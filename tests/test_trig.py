@@ -72,8 +72,9 @@ def test_the_guard_refuses_values_near_a_float32_rounding_point():
     for mid in (f + half, f - half):
         for ulps in (-4, 0, 4):
             y = mid + ulps * np.spacing(np.abs(mid))
-            assert not any(trig._rounds_alike(v) for v in y.tolist())
-    assert all(trig._rounds_alike(v) for v in f.astype(float).tolist())
+            for reduced in (False, True):
+                assert not any(trig._rounds_alike(v, reduced) for v in y.tolist())
+    assert all(trig._rounds_alike(v, True) for v in f.astype(float).tolist())
 
 
 @njit(cache=True)
@@ -81,10 +82,11 @@ def _polynomial_share(x):
     n = 0
     for i in range(x.size):
         s, c = math.sin(x[i]), math.cos(x[i])
-        n += 1 if trig._rounds_alike(s) and trig._rounds_alike(c) else 0
+        n += 1 if trig._rounds_alike(s, True) and trig._rounds_alike(c, True) else 0
     return n
 
 
 def test_libm_is_rarely_needed_on_wrapped_headings():
     x = np.random.default_rng(2).uniform(-math.pi, math.pi, 1_000_000)
     assert _polynomial_share(x) >= x.size - 5
+    assert trig._rounds_alike(0.0, False) and trig._rounds_alike(-0.0, False)  # heading 0

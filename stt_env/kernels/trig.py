@@ -3,10 +3,11 @@
 :func:`sin_cos_f32` evaluates both in float64 with one shared argument reduction (the
 fdlibm / musl kernels: ``x = k pi/2 + r``, ``|r| <= pi/4``, polynomials in ``r``). Their
 value and libm's are each within a few ulp (float64) of the true one; when every float64 in
-``[y - e, y + e]`` (``e`` = 8 ulp plus 2^-70 absolute, far above both errors) rounds to one
-float32, both round to it, and that float32 is returned. Otherwise (about one angle in 10^7,
-``|x| > 4`` rad, tiny results near multiples of pi, NaN) libm's ``sin`` / ``cos`` decide, so
-the result always equals ``float32(sin(x)), float32(cos(x))``.
+``[y - e, y + e]`` (``e`` = 8 ulp, plus 2^-70 absolute when the angle was reduced: far above
+both errors) rounds to one float32, both round to it, and that float32 is returned.
+Otherwise (about one angle in 10^7, ``|x| > 4`` rad, tiny results near nonzero multiples of
+pi/2, NaN) libm's ``sin`` / ``cos`` decide, so the result always equals ``float32(sin(x)),
+float32(cos(x))``. A heading of exactly 0 (the default start) takes the fast path.
 """
 
 from __future__ import annotations
@@ -29,9 +30,10 @@ _FAST_MAX = 4.0  # |x| (rad) up to which the shared reduction (k <= 3) is used
 
 
 @njit(cache=True, inline="always")
-def _rounds_alike(y):
-    """Whether every float64 within the guard around ``y`` rounds to the same float32."""
-    e = abs(y) * _REL + _ABS
+def _rounds_alike(y, reduced):
+    """Whether every float64 within the guard around ``y`` rounds to the same float32; the
+    absolute part covers the reduction's error (``reduced``: k != 0)."""
+    e = abs(y) * _REL + (_ABS if reduced else 0.0)
     return np.float32(y - e) == np.float32(y + e)
 
 
@@ -40,10 +42,11 @@ def sin_cos_f32(x):
     """``(float32(sin(x)), float32(cos(x)))`` of an angle ``x`` (rad, float64), bit for bit."""
     if abs(x) <= _FAST_MAX:
         k = np.rint(x * _INVPIO2)
+        reduced = k != 0.0
         r = x - k * _PIO2_1
         w = k * _PIO2_1T
-        hi = r - w  # r = hi + lo, the reduced angle (rad)
-        lo = (r - hi) - w
+        hi = r - w if reduced else x  # hi + lo: the reduced angle (rad); x itself keeps -0.0
+        lo = (r - hi) - w if reduced else 0.0
         z = hi * hi
         zz = z * z
         v = z * hi
@@ -59,6 +62,6 @@ def sin_cos_f32(x):
         cs = s if odd else c
         sn = -sn if (n & 2) != 0 else sn
         cs = -cs if ((n + 1) & 2) != 0 else cs
-        if _rounds_alike(sn) & _rounds_alike(cs):
+        if _rounds_alike(sn, reduced) & _rounds_alike(cs, reduced):
             return np.float32(sn), np.float32(cs)
     return np.float32(np.sin(x)), np.float32(np.cos(x))
