@@ -87,6 +87,7 @@ def observe_envs(
         b = ids[s]
         tk = task_of(slots, b)
         ts = steps[b] * dt
+        t_obs = ts / horizon
         for i in range(M):
             for c in range(n_cols):
                 out[s, i, c] = template[tk, i, c]
@@ -95,7 +96,7 @@ def observe_envs(
                 out[s, i, o_vel + d] = vel[b, i, d]
             if o_head >= 0:
                 out[s, i, o_head], out[s, i, o_head + 1] = sin_cos_f32(headings[b, i])
-            out[s, i, o_time] = ts / horizon
+            out[s, i, o_time] = t_obs
             if D == 2:  # planar: the pair terms unrolled, agent i's values held (~10 % faster)
                 px, py, vx, vy = pos[b, i, 0], pos[b, i, 1], vel[b, i, 0], vel[b, i, 1]
                 for j in range(M):
