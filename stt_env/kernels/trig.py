@@ -1,4 +1,4 @@
-"""sin and cos of an angle rounded to float32, the same bits as libm's, about twice as fast.
+"""sin and cos of an angle rounded to float32: the same bits as libm's, ~1.8x faster.
 
 :func:`sin_cos_f32` evaluates both in float64 with one shared argument reduction (the
 fdlibm / musl kernels: ``x = k pi/2 + r``, ``|r| <= pi/4``, polynomials in ``r``). Their
