@@ -19,19 +19,25 @@ def clip_actions(actions, low, high, dt, out, effort):
     order, ``b * M + i``) with a NaN or infinite entry, whose out and effort are then
     meaningless, or -1 when every entry is finite."""
     B, M, A = actions.shape
-    bad = -1
+    finite = True
     for b in range(B):
         for i in range(M):
             e = 0.0
             for k in range(A):
                 raw = float(actions[b, i, k])
-                if bad < 0 and not abs(raw) <= _LARGEST:  # NaN fails the test too
-                    bad = b * M + i
+                finite &= abs(raw) <= _LARGEST  # NaN fails the test too; no branch
                 x = min(max(raw, low[k]), high[k])
                 out[b, i, k] = x
                 e = x * x if k == 0 else e + x * x
             effort[b, i] = e * dt
-    return bad
+    if finite:
+        return -1
+    for b in range(B):
+        for i in range(M):
+            for k in range(A):
+                if not abs(float(actions[b, i, k])) <= _LARGEST:
+                    return b * M + i
+    return -1
 
 
 _LARGEST = 1.7976931348623157e308  # the largest finite float64
