@@ -165,15 +165,17 @@ def check_not_masked(value: Any, what: str) -> None:
         )
 
 
-def check_actions(actions: Any, agents: list[str], dim: int) -> np.ndarray:
+def check_actions(actions: Any, agents: list[str], dim: int, finite: bool = True) -> np.ndarray:
     """A dict agent -> action as a float array (len(agents), dim), in ``agents`` order.
 
     ``TypeError`` for a non-mapping, ``KeyError`` for unknown or missing agents, ``ValueError``
-    (from :func:`check_action`) for a bad action: the first problem, named.
+    (from :func:`check_action`) for a bad action: the first problem, named. ``finite=False``
+    leaves a dict of plain arrays unchecked for NaN/inf (the caller's step checks them, as
+    :meth:`stt_env.core.BatchCore.step` does, with the same message).
     """
     if type(actions) is dict and len(actions) == len(agents):  # the common case in one go
         arr = _plain_actions(actions, agents, dim)
-        if arr is not None:
+        if arr is not None and (not finite or np.isfinite(arr).all()):
             return arr
     if not isinstance(actions, Mapping):
         raise TypeError(f"actions must be a dict agent -> action, got {type(actions).__name__}")
@@ -191,8 +193,7 @@ def check_actions(actions: Any, agents: list[str], dim: int) -> np.ndarray:
 
 def _plain_actions(actions: dict, agents: list[str], dim: int) -> np.ndarray | None:
     """(len(agents), dim) floats when ``actions`` holds exactly ``agents``, each a plain real
-    ndarray (dim,) with finite values; None otherwise (then :func:`check_actions` names the
-    problem)."""
+    ndarray (dim,); None otherwise (then :func:`check_actions` names the problem)."""
     try:
         values = [actions[n] for n in agents]
     except KeyError:
@@ -200,8 +201,7 @@ def _plain_actions(actions: dict, agents: list[str], dim: int) -> np.ndarray | N
     for v in values:
         if type(v) is not np.ndarray or v.shape != (dim,) or v.dtype.kind not in "fiu":
             return None
-    arr = np.array(values, dtype=float)
-    return arr if np.isfinite(arr).all() else None
+    return np.array(values, dtype=float)
 
 
 class STTParallelEnv(ParallelEnv):
@@ -374,7 +374,7 @@ class STTParallelEnv(ParallelEnv):
             When an action is not real-valued, has the wrong shape or a NaN/inf entry.
         """
         a = self._validate(actions)  # before any state changes
-        score = self.core.step(a[None])
+        score = self.core.step(a[None], self.possible_agents)  # NaN / inf: raises, no change
         infos = self._infos(score)
         names = self.possible_agents
         if self.reward_fn is None:
@@ -406,7 +406,7 @@ class STTParallelEnv(ParallelEnv):
             raise RuntimeError(
                 "step() called after the episode ended (agents is empty); call env.reset()"
             )
-        return check_actions(actions, self.agents, self.core.spec.action_dim)
+        return check_actions(actions, self.agents, self.core.spec.action_dim, finite=False)
 
     # -- observations and info ----------------------------------------------------------
     def _observe(self) -> dict[str, np.ndarray]:
