@@ -8,6 +8,7 @@ must be bit for bit the oracle's, contact codes and partners included.
 from __future__ import annotations
 
 import copy
+import math
 
 import numpy as np
 import oracle_contacts
@@ -20,6 +21,7 @@ import pytest
 from stt_env import vector_env
 from stt_env.dynamics import DYNAMICS, contacts
 from stt_env.kernels.contacts import SWEEP_MIN_PAIRS
+from stt_env.kernels.motion import omni_finish
 from stt_env.scenarios import get_scenario, random_scenario
 from stt_env.scoring import INFO_FIELDS, REWARDS, STAT_ROWS, EpisodeStats, Scorer
 from stt_env.stl.monitor import SpecMonitor
@@ -296,3 +298,23 @@ def test_crowd_separations_by_sweep_equal_the_all_pairs_oracle(M):
             np.testing.assert_array_equal(getattr(stats[0], name), getattr(stats[1], name))
     sep = got.min_separation + 2 * sc.agent_radius
     assert (sep == 0).any() and (sep > 4 * sc.agent_radius).any()
+
+
+def test_the_heading_wrap_is_the_rint_formula_bit_for_bit():
+    """omni_finish's wrap (it skips the division when |theta| <= pi) against the numpy formula,
+    compared as bit patterns (so -0.0 vs +0.0 counts), at the edges and at random."""
+    pi = math.pi
+    edges = [0.0, -0.0, pi, -pi, np.nextafter(pi, 0), np.nextafter(pi, 4), 2 * pi, -2 * pi]
+    edges += [3 * pi, -3 * pi, np.nextafter(-pi, -4), 5e-324, -5e-324, 1e300, -1e300, np.nan]
+    rng = np.random.default_rng(0)
+    theta = np.concatenate([edges, rng.uniform(-10, 10, 4000), rng.uniform(-3.2, 3.2, 4000)])
+    theta = theta.reshape(-1, 4)
+    start = rng.uniform(-1, 1, size=(*theta.shape, 2))
+    p = start + rng.uniform(-0.1, 0.1, size=start.shape)
+    want = theta - (2.0 * pi) * np.rint(theta / (2.0 * pi))
+    vel = np.empty_like(p)
+    omni_finish(start, p, theta, 0.05, vel)
+    assert np.isnan(theta.flat[15]) and np.isnan(want.flat[15])
+    ok = ~np.isnan(want)
+    np.testing.assert_array_equal(theta[ok].view(np.int64), want[ok].view(np.int64))
+    np.testing.assert_array_equal(vel.view(np.int64), ((p - start) / 0.05).view(np.int64))

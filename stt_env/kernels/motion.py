@@ -49,9 +49,13 @@ def _omni_finish(start, p, theta, dt, b, vel):
     """Wrap env b's headings to [-pi, pi] and set its velocities to displacement / dt."""
     two_pi = 2.0 * math.pi
     for i in range(p.shape[1]):
-        theta[b, i] = theta[b, i] - two_pi * np.rint(theta[b, i] / two_pi)
-        for d in range(p.shape[2]):
-            vel[b, i, d] = (p[b, i, d] - start[b, i, d]) / dt
+        th = theta[b, i]
+        if abs(th) <= math.pi:  # rint(th / 2 pi) is +-0: the wrap is th + 0.0 (-0.0 -> +0.0)
+            theta[b, i] = th + 0.0
+        else:
+            theta[b, i] = th - two_pi * np.rint(th / two_pi)
+        vel[b, i, 0] = (p[b, i, 0] - start[b, i, 0]) / dt  # the plane's two axes, written out:
+        vel[b, i, 1] = (p[b, i, 1] - start[b, i, 1]) / dt  # a loop over them costs alias checks
 
 
 @njit(cache=True, _nrt=False)
@@ -64,8 +68,7 @@ def omni_step(
     for b in range(start.shape[0]):
         for i in range(start.shape[1]):
             code[b, i], partner[b, i] = 0, -1
-            for d in range(start.shape[2]):
-                p[b, i, d] = start[b, i, d]
+            p[b, i, 0], p[b, i, 1] = start[b, i, 0], start[b, i, 1]
         for s in range(substeps):
             _omni_move(p, theta, action, w, h, b)
             te = t[b] + (s + 1) * h
