@@ -300,9 +300,9 @@ def test_crowd_separations_by_sweep_equal_the_all_pairs_oracle(M):
     assert (sep == 0).any() and (sep > 4 * sc.agent_radius).any()
 
 
-def test_the_heading_wrap_is_the_rint_formula_bit_for_bit():
-    """omni_finish's wrap (it skips the division when |theta| <= pi) against the numpy formula,
-    compared as bit patterns (so -0.0 vs +0.0 counts), at the edges and at random."""
+def test_the_heading_wrap_and_velocities_are_the_numpy_formulas_bit_for_bit():
+    """omni_finish's heading wrap and velocities against the numpy formulas, compared as bit
+    patterns (so -0.0 vs +0.0 counts), at the edges and at random."""
     pi = math.pi
     edges = [0.0, -0.0, pi, -pi, np.nextafter(pi, 0), np.nextafter(pi, 4), 2 * pi, -2 * pi]
     edges += [3 * pi, -3 * pi, np.nextafter(-pi, -4), 5e-324, -5e-324, 1e300, -1e300, np.nan]

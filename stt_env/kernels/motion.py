@@ -50,10 +50,7 @@ def _omni_finish(start, p, theta, dt, b, vel):
     two_pi = 2.0 * math.pi
     for i in range(p.shape[1]):
         th = theta[b, i]
-        if abs(th) <= math.pi:  # rint(th / 2 pi) is +-0: the wrap is th + 0.0 (-0.0 -> +0.0)
-            theta[b, i] = th + 0.0
-        else:
-            theta[b, i] = th - two_pi * np.rint(th / two_pi)
+        theta[b, i] = th - two_pi * np.rint(th / two_pi)
         vel[b, i, 0] = (p[b, i, 0] - start[b, i, 0]) / dt  # the plane's two axes, written out:
         vel[b, i, 1] = (p[b, i, 1] - start[b, i, 1]) / dt  # a loop over them costs alias checks
 
