@@ -110,7 +110,9 @@ def drone_step(
     velocities finally clipped to ``speed_limit`` (3,) (m/s) per axis; ``ws`` the contacts'
     workspace."""
     h = dt / substeps
-    B, M, D = start.shape
+    B, M = start.shape[:2]
+    D = 3  # a drone's space: loops of a known trip count, without vectorised versions and
+    # their alias checks per robot
     for b in range(B):
         for i in range(M):
             code[b, i], partner[b, i] = 0, -1
