@@ -49,9 +49,10 @@ def _omni_finish(start, p, theta, dt, b, vel):
     """Wrap env b's headings to [-pi, pi] and set its velocities to displacement / dt."""
     two_pi = 2.0 * math.pi
     for i in range(p.shape[1]):
-        theta[b, i] = theta[b, i] - two_pi * np.rint(theta[b, i] / two_pi)
-        for d in range(p.shape[2]):
-            vel[b, i, d] = (p[b, i, d] - start[b, i, d]) / dt
+        th = theta[b, i]
+        theta[b, i] = th - two_pi * np.rint(th / two_pi)
+        vel[b, i, 0] = (p[b, i, 0] - start[b, i, 0]) / dt  # the plane's two axes, written out:
+        vel[b, i, 1] = (p[b, i, 1] - start[b, i, 1]) / dt  # a loop over them costs alias checks
 
 
 @njit(cache=True, _nrt=False)
@@ -64,8 +65,7 @@ def omni_step(
     for b in range(start.shape[0]):
         for i in range(start.shape[1]):
             code[b, i], partner[b, i] = 0, -1
-            for d in range(start.shape[2]):
-                p[b, i, d] = start[b, i, d]
+            p[b, i, 0], p[b, i, 1] = start[b, i, 0], start[b, i, 1]
         for s in range(substeps):
             _omni_move(p, theta, action, w, h, b)
             te = t[b] + (s + 1) * h
@@ -110,7 +110,9 @@ def drone_step(
     velocities finally clipped to ``speed_limit`` (3,) (m/s) per axis; ``ws`` the contacts'
     workspace."""
     h = dt / substeps
-    B, M, D = start.shape
+    B, M = start.shape[:2]
+    D = 3  # a drone's space: loops of a known trip count, without vectorised versions and
+    # their alias checks per robot
     for b in range(B):
         for i in range(M):
             code[b, i], partner[b, i] = 0, -1
