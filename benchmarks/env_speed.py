@@ -638,29 +638,50 @@ def main(argv: list[str] | None = None) -> None:
         print(f"| {label} | {value:,.0f} | {value * M:,.0f} | {value / base:.2f} |")
     print()
     vec = med.get("vector_env omni4, B = 1,024")
-    flo = med.get("floor kernel omni4, B = 1,024")
-    mpe = med.get("MPE2 simple_spread_v4, N = 4")
-    vmas = med.get("VMAS navigation, CPU, B = 1,024")
 
     def verdict(x: float, goal: float) -> str:
         return "reached" if x >= goal else "not reached"
 
-    if mpe:
-        x = base / mpe
-        print(f"parallel_env omni4 / MPE2 simple_spread: {x:.2f}x (goal 10x: {verdict(x, 10)})")
-    if vmas and vec:
-        x = vec / vmas
-        print(
-            f"vector_env omni4 / VMAS navigation at B=1,024: {x:.1f}x (goal 30x: {verdict(x, 30)})"
-        )
-    if flo and vec:
-        x = vec / flo
-        print(f"vector_env omni4 / floor kernel at B=1,024: {x:.3f} (goal 0.3: {verdict(x, 0.3)})")
-    tiny = med.get("minimal floor kernel omni4, B = 1,024")
-    if tiny and vec:
+    def rounds(num: str, den: str) -> str:
+        """The ratio num / den of each round (both measured in it): median, min-max."""
+        per = [a / b for a, b in zip(rates[num], rates[den])]
+        return f"per round: median {statistics.median(per):.3g}, {min(per):.3g}-{max(per):.3g}"
+
+    goals = (
+        (
+            "parallel_env omni4",
+            "MPE2 simple_spread_v4, N = 4",
+            "parallel_env omni4 / MPE2 simple_spread",
+            10,
+            "x",
+        ),
+        (
+            "vector_env omni4, B = 1,024",
+            "VMAS navigation, CPU, B = 1,024",
+            "vector_env omni4 / VMAS navigation at B=1,024",
+            30,
+            "x",
+        ),
+        (
+            "vector_env omni4, B = 1,024",
+            "floor kernel omni4, B = 1,024",
+            "vector_env omni4 / floor kernel at B=1,024",
+            0.3,
+            "",
+        ),
+    )
+    for num, den, label, goal, unit in goals:
+        if num in med and den in med:
+            x = med[num] / med[den]
+            print(
+                f"{label}: {x:.3g}{unit} (goal {goal}{unit}: {verdict(x, goal)}; "
+                f"{rounds(num, den)})"
+            )
+    tiny = "minimal floor kernel omni4, B = 1,024"
+    if tiny in med and vec:
         print(
             f"vector_env omni4 / minimal floor kernel (18 of the 24 columns, midpoint rule) at "
-            f"B=1,024: {vec / tiny:.3f}"
+            f"B=1,024: {vec / med[tiny]:.3f} ({rounds('vector_env omni4, B = 1,024', tiny)})"
         )
     if vec:
         print(f"vector_env omni4 B=1,024 / parallel_env omni4: {vec / base:.0f}x")
