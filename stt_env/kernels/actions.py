@@ -23,13 +23,15 @@ def clip_actions(actions, low, high, dt, out, effort):
     for b in range(B):
         for i in range(M):
             e = 0.0
+            zero = 0.0  # the sum of raw * 0: 0 when the agent's entries are finite, else NaN
             for k in range(A):
                 raw = float(actions[b, i, k])
-                finite &= abs(raw) <= _LARGEST  # NaN fails the test too; no branch
+                zero += raw * 0.0
                 x = min(max(raw, low[k]), high[k])
                 out[b, i, k] = x
                 e = x * x if k == 0 else e + x * x
             effort[b, i] = e * dt
+            finite &= zero == 0.0
     if finite:
         return -1
     for b in range(B):
