@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> None:
         "tab:red"
         if s.startswith(("MPE2", "VMAS", "bare"))
         else "tab:grey"
-        if s.startswith("floor")
+        if s.startswith(("floor", "minimal floor"))
         else "tab:blue"
         for s, _ in rows
     ]
@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> None:
     ax.barh([s for s, _ in rows][::-1], [v for _, v in rows][::-1], color=colours[::-1])
     ax.set_xscale("log")
     ax.set_xlabel("env steps per second (log scale; one run, medians of rounds)")
-    ax.set_title("blue: stt_env; grey: the floor kernel; red: references", fontsize=10)
+    ax.set_title("blue: stt_env; grey: the floor kernels; red: references", fontsize=10)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
 
