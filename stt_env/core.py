@@ -227,7 +227,8 @@ class BatchCore:
     def _tube_tables_of(self, items: list) -> np.ndarray:
         """:meth:`_tube_table_of` of every (tubes, rows) of ``items``: (n, steps, 2, M, dim),
         evaluated together (elementwise, so each equals its own table bit for bit)."""
-        coeffs = [tubes._stacked()[0][rows] for tubes, rows in items]  # (M, 2, dim, n+1) each
+        # (M, 2, dim, n + 1) each
+        coeffs = [tubes.stacked_coefficients()[0][rows] for tubes, rows in items]
         if len({(c.shape, tubes.horizon) for c, (tubes, _) in zip(coeffs, items)}) > 1:
             return np.stack([self._tube_table_of(tubes, rows) for tubes, rows in items])
         c = np.stack(coeffs)  # (n, M, 2, dim, deg + 1)

@@ -55,7 +55,7 @@ class TubeBatch:
         if missing:
             raise KeyError(f"tubes have no tube for agent(s) {missing}; they cover {list(tubes)}")
         rows = tube_rows(tubes, self.names)
-        coeffs, deriv = tubes._stacked()
+        coeffs, deriv = tubes.stacked_coefficients()
         return coeffs[rows], deriv[rows]
 
     def set(self, env_ids, sets: Sequence[TubeSet]) -> None:

@@ -282,9 +282,11 @@ class TubeSet(Mapping[str, Tube]):
         """Output dimension n."""
         return next(iter(self._tubes.values())).dim
 
-    def _stacked(self) -> tuple[np.ndarray, np.ndarray]:
-        """Bernstein coefficients (in s = t / t_c) of every tube and of its time derivative
-        (per second), elevated to a common degree n: shapes (M, 2, dim, n+1) and (M, 2, dim, n)."""
+    def stacked_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bernstein coefficients (in s = t / t_c) of every tube, in tube order, and of its time
+        derivative (per second), elevated to a common degree n: shapes (M, 2, dim, n+1) and
+        (M, 2, dim, n) (cached: read only). What batched evaluations across tube sets (the
+        core's tube tables, :class:`~stt_env.tube_batch.TubeBatch`) stack."""
         if not self._stack:
             n = max(t.degree for t in self._tubes.values())
             coeffs = np.stack([bernstein.elevate(t._bern, n) for t in self._tubes.values()])
@@ -306,7 +308,7 @@ class TubeSet(Mapping[str, Tube]):
             if t_arr.shape != (m,):
                 raise ValueError(f"per-agent times must have shape ({m},), got {t_arr.shape}")
         s = np.clip(t_arr / self.horizon, 0.0, 1.0)[:, None, None]
-        coeffs = self._stacked()[deriv]
+        coeffs = self.stacked_coefficients()[deriv]
         if rows is not None:
             coeffs = coeffs[rows]
         v = bernstein.values(coeffs, s)  # (m, 2, dim)
@@ -324,7 +326,7 @@ class TubeSet(Mapping[str, Tube]):
         """
         t = np.asarray(t, dtype=float).reshape(-1)
         s = np.clip(t / self.horizon, 0.0, 1.0)
-        coeffs = self._stacked()[False]
+        coeffs = self.stacked_coefficients()[False]
         if rows is not None:
             coeffs = coeffs[rows]
         shape = coeffs.shape[:-1]  # (m, 2, dim)
