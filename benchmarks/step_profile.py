@@ -29,8 +29,9 @@ import stt_env.vector
 
 #: (module, attribute, stage label): the step path's kernel calls, as its modules import them.
 KERNELS = (
-    (stt_env.core, "clip_actions", "clip actions + effort"),
-    (stt_env.dynamics.disturbance, "uniform_draws", "disturbance: draws (per-env generators)"),
+    (stt_env.core, "clip_actions", "clip actions + effort (+ the NaN/inf check)"),
+    (stt_env.dynamics.disturbance, "uniform_draws", "disturbance: draws in the kernel"),
+    (stt_env.core, "episode_ends", "episode ends"),
     (stt_env.dynamics.omni, "omni_step", "motion + contacts"),
     (stt_env.dynamics.drone, "drone_step", "motion + contacts"),
     (stt_env.scoring, "score_envs", "scoring"),

@@ -391,6 +391,12 @@ class BatchCore:
         Returns the score of the initial states (n envs).
         """
         env_ids = np.asarray(env_ids, dtype=int).reshape(-1)
+        rngs = list(rngs)
+        for rng in rngs:  # before any env changes: the kernels draw through Generators only
+            if not isinstance(rng, np.random.Generator):
+                raise TypeError(
+                    f"each env needs a numpy.random.Generator, got {type(rng).__name__}"
+                )
         M = self.n_agents
         pos = np.empty((env_ids.size, M, self.dim))
         starts = self._slot_starts
@@ -494,24 +500,18 @@ class BatchCore:
         (:data:`stt_env.scoring.REWARDS`)."""
         return REWARDS[self.options.reward](score, self.task_steps)
 
-    def episode_end(self) -> tuple[np.ndarray, np.ndarray]:
-        """(terminated, truncated), each (B,): an episode ends after ``max_cycles`` steps, as a
+    def agent_episode_ends(self) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(terminated, truncated), fresh bool arrays (B, M) (each env's flag repeated over its
+        agents), and whether any env ended: an episode ends after ``max_cycles`` steps, as a
         termination when the task's time t_c + stay is over by then (time is observed, so that
         end is part of the task), as a truncation when ``max_cycles`` cut it short."""
-        over = self.steps >= self.max_cycles
-        done = self.steps >= self.task_steps
-        return over & done, over & ~done
-
-    def agent_episode_ends(self) -> tuple[np.ndarray, np.ndarray, bool]:
-        """:meth:`episode_end` repeated over agents, fresh bool arrays (B, M) each, and whether
-        any env ended."""
         shape = (self.num_envs, self.n_agents)
         terminated, truncated = np.empty(shape, np.bool_), np.empty(shape, np.bool_)
         ended = episode_ends(self.steps, self.max_cycles, self.task_steps, terminated, truncated)
         return terminated, truncated, ended
 
     def episode_end_of(self, b: int) -> tuple[bool, bool]:
-        """:meth:`episode_end` of env ``b`` alone, as Python bools."""
+        """:meth:`agent_episode_ends` of env ``b`` alone, as Python bools."""
         n = int(self.steps[b])
         over, done = n >= self.max_cycles, n >= self.task_steps
         return over and done, over and not done

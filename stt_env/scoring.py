@@ -455,8 +455,10 @@ def dense_reward(score: StepScore, task_steps: int) -> np.ndarray:
     """The scale-balanced dense reward of a step, (S, M) (see the module docstring).
 
     A step with a contact, an unsafe state or a tube exit (any of them) costs 1/T. The scoring
-    kernel computes it with the score (a step's reward is that array); this computes it from
-    the blocks when ``task_steps`` differs or :meth:`StepScore.set_progress` changed them."""
+    kernel computes it with the score, and this returns that very array (the step's reward:
+    write into a copy); it computes it from the blocks when ``task_steps`` differs or
+    :meth:`StepScore.set_progress` changed them (the only way to change progress or initial
+    distance that the cached reward follows)."""
     per_step = _dense_penalty(task_steps)
     if score._dense is not None and score._dense[0] == per_step:
         return score._dense[1]

@@ -285,7 +285,7 @@ class TubeSet(Mapping[str, Tube]):
     def stacked_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
         """Bernstein coefficients (in s = t / t_c) of every tube, in tube order, and of its time
         derivative (per second), elevated to a common degree n: shapes (M, 2, dim, n+1) and
-        (M, 2, dim, n) (cached: read only). What batched evaluations across tube sets (the
+        (M, 2, dim, n) (cached, read-only arrays). What batched evaluations across tube sets (the
         core's tube tables, :class:`~stt_env.tube_batch.TubeBatch`) stack."""
         if not self._stack:
             n = max(t.degree for t in self._tubes.values())
@@ -293,6 +293,8 @@ class TubeSet(Mapping[str, Tube]):
             deriv = bernstein.derivative(coeffs) / self.horizon
             if n == 0:  # a constant tube: its derivative is the constant 0
                 deriv = np.zeros(coeffs.shape)
+            coeffs.setflags(write=False)
+            deriv.setflags(write=False)
             self._stack = (coeffs, deriv)
         return self._stack
 

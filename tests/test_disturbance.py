@@ -163,6 +163,34 @@ def test_a_reset_with_a_non_generator_raises_and_changes_nothing():
         d.sample(np.zeros(2))
 
 
+@pytest.mark.parametrize("make_env", ["parallel", "vector"])
+def test_an_env_reset_with_a_non_generator_raises_before_any_change(make_env):
+    """The core checks every env's generator before it draws anything (positions, headings,
+    disturbances): the env steps on exactly as a twin that never saw the bad reset."""
+    envs = [
+        stt_env.parallel_env("omni4") if make_env == "parallel" else stt_env.vector_env("omni4", 2)
+        for _ in range(2)
+    ]
+    for env in envs:
+        env.reset(seed=3)
+    core = envs[0].core
+    positions, steps = core.positions.copy(), core.steps.copy()
+    with pytest.raises(TypeError, match="numpy.random.Generator, got RandomState"):
+        core.reset([0], [np.random.RandomState(0)])
+    np.testing.assert_array_equal(core.positions, positions)
+    np.testing.assert_array_equal(core.steps, steps)
+    assert core.rng(0) is not None and isinstance(core.rng(0), np.random.Generator)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        if make_env == "parallel":
+            a = {n: rng.uniform(-1, 1, 3) for n in envs[0].possible_agents}
+        else:
+            a = rng.uniform(-1, 1, (2, 4, 3))
+        out = [env.step(a) for env in envs]
+        np.testing.assert_array_equal(envs[0].core.positions, envs[1].core.positions)
+        assert str(out[0][1]) == str(out[1][1])
+
+
 def test_the_cached_kernel_draws_correctly_in_a_fresh_interpreter():
     """The kernel's machine code, loaded from numba's cache by another process (whose
     generators live at other addresses), calls each generator through its own pointers."""

@@ -1,6 +1,7 @@
 """benchmarks/env_speed.py's floor kernel does the env's own irreducible work: from the same
-state, actions and disturbances it moves the robots exactly as omni4's integrator does (when
-nothing touches) and writes the env's observation, column for column, bit for bit."""
+state and actions (the disturbance off, so w = 0 in both) it moves the robots exactly as
+omni4's integrator does (when nothing touches) and writes the env's observation, column for
+column, bit for bit."""
 
 from __future__ import annotations
 

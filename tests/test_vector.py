@@ -169,6 +169,27 @@ def test_float32_and_integer_actions_step_as_their_float64_values(name):
     assert venvs[0].core.steps.max() < 30  # the 30-step episodes ended and were reset
 
 
+def test_episode_end_kernel_is_the_rule_on_both_sides_of_max_cycles_and_the_task():
+    """agent_episode_ends: an end after max_cycles steps, a termination when the task's last
+    step is reached by then, a truncation when max_cycles cut it short; per env, every agent."""
+    seen = np.zeros(2, bool)
+    for max_cycles in (40, None, 700):  # before, at and after the task's last step (500)
+        venv = stt_env.vector_env("omni4", 8, seed=0, max_cycles=max_cycles, autoreset=False)
+        venv.reset()
+        core = venv.core
+        mc, ts = core.max_cycles, core.task_steps
+        core.steps[:] = np.array([0, mc - 1, mc, mc + 1, ts - 1, ts, ts + 1, 2 * max(mc, ts)])
+        terminated, truncated, ended = core.agent_episode_ends()
+        over, done = core.steps >= mc, core.steps >= ts
+        np.testing.assert_array_equal(terminated, np.repeat((over & done)[:, None], 4, axis=1))
+        np.testing.assert_array_equal(truncated, np.repeat((over & ~done)[:, None], 4, axis=1))
+        assert ended == bool(over.any())
+        for b in range(8):
+            assert core.episode_end_of(b) == (bool(over[b] & done[b]), bool(over[b] & ~done[b]))
+        seen |= terminated.any(), truncated.any()
+    assert seen.all()  # both kinds of end occurred
+
+
 def test_construction_errors_name_the_value():
     with pytest.raises(ValueError, match="num_envs"):
         stt_env.vector_env("omni4", 0)

@@ -16,4 +16,9 @@ reason. Results are unchanged, bit for bit.
 
 The random disturbance is drawn in its kernel from each env's numpy generator, through the bit
 generator's C ``next_double`` called by address (:mod:`.bitgen`): numpy's numbers, bit for bit.
+
+numba checks a cached kernel against its own source file only: after editing a helper that is
+inlined from another module (``contacts``, ``trig``, ``bitgen``), clear the ``__pycache__`` of
+this package (or touch the kernels that use it) before timing or testing. An install replaces
+every file, so users never meet a stale kernel.
 """

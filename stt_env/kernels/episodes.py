@@ -1,5 +1,5 @@
-"""Compiled episode ends: :meth:`stt_env.core.BatchCore.episode_end` as the vector env returns
-it, one flag per env and agent."""
+"""Compiled episode ends: :meth:`stt_env.core.BatchCore.agent_episode_ends`, one flag per env
+and agent, as the vector env returns them."""
 
 from __future__ import annotations
 
