@@ -10,9 +10,9 @@ Rewards (:data:`REWARDS`, the env option ``reward``), per agent and step:
 
 ``"dense"`` (default, :func:`dense_reward`): parts of comparable size over an episode:
     progress / initial distance d0 to the target centre (sums to 1 - d_end / d0: +1 on
-    arrival), ``-1/T`` per step with a contact, ``-1/T`` per unsafe step, ``-1/T`` per step
-    out of the tube (each penalty sums to [-1, 0]; T = the task's steps), and ``+1`` at t_c
-    when in the target.
+    arrival), ``-1/T`` per step with a contact, an unsafe state or a tube exit (any of them,
+    charged once: the penalty sums to [-1, 0]; T = the task's steps), and ``+1`` at t_c when
+    in the target.
 ``"shaped"`` (:func:`shaped_reward`, the first release's default)
     ``PROGRESS_WEIGHT`` x (decrease of the distance to the target centre, m)
     ``- COLLISION_PENALTY`` if it touched anything ``- UNSAFE_PENALTY`` if unsafe
