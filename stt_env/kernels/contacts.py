@@ -447,36 +447,14 @@ def workspace(M, D, P):
 
 
 @njit(cache=True, inline="always")
-def resolve_env(
-    p,
-    v,
-    has_v,
-    b,
-    t,
-    geom,
-    iterations,
-    tol,
-    code,
-    partner,
-    n,
-    half,
-    hit,
-    push,
-    share,
-    extra,
-    dv,
-    lowest,
-    q,
-    nrm,
-    target,
-    free,
-):
+def resolve_env(p, v, has_v, b, t, geom, iterations, tol, code, partner, ws):
     """End every overlap of env ``b`` at time ``t`` (s): rounds of arena, box and agent projection
-    (``geom``: :attr:`~stt_env.dynamics.contacts.ArenaGeometry.kernel_args`; the scratch arrays
-    ``n`` ... ``free`` from :func:`workspace`)."""
+    (``geom``: :attr:`~stt_env.dynamics.contacts.ArenaGeometry.kernel_args`, ``ws``:
+    :func:`workspace`)."""
     lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, any_moving, first, second, slots = (
         geom
     )
+    n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = ws
     tk = task_of(slots, b)
     for _ in range(iterations):
         _into_arena(p, v, has_v, b, lo, hi, floor, tol, code, partner)
@@ -538,7 +516,7 @@ def settle_env(p, v, has_v, b, t, geom, iterations, tol, code, partner, ws):
     lo, hi, r, floor, box_lo, box_hi, box_vel, box_on, box_off, any_moving, first, second, slots = (
         geom
     )
-    n, half, hit, push, share, extra, dv, lowest, q, nrm, target, free = ws
+    lowest = ws[7]  # the workspace's (M,) int64 scratch
     if in_contact(
         p,
         b,
@@ -558,30 +536,7 @@ def settle_env(p, v, has_v, b, t, geom, iterations, tol, code, partner, ws):
         tol,
         lowest,
     ):
-        resolve_env(
-            p,
-            v,
-            has_v,
-            b,
-            t,
-            geom,
-            iterations,
-            tol,
-            code,
-            partner,
-            n,
-            half,
-            hit,
-            push,
-            share,
-            extra,
-            dv,
-            lowest,
-            q,
-            nrm,
-            target,
-            free,
-        )
+        resolve_env(p, v, has_v, b, t, geom, iterations, tol, code, partner, ws)
 
 
 @njit(cache=True, _nrt=False)
