@@ -261,9 +261,8 @@ def floor_state(B: int, seed: int = 0) -> dict:
     rng = np.random.default_rng(seed)
     lo, hi = sc.arena.lo_array + r, sc.arena.hi_array - r
     high = core.act_high
-    tmpl = core._obs_template
-    lay = core.layout
-    fixed = np.concatenate([tmpl[:, lay["target_center"]], tmpl[:, lay["target_half_size"]]], 1)
+    t_lo, t_hi = sc.target_corners  # the observation's constant target fields, (M, 2) each
+    fixed = np.concatenate([(t_lo + t_hi) / 2, (t_hi - t_lo) / 2], axis=1)
     return {
         "p": rng.uniform(lo, hi, size=(B, M, 2)),
         "theta": np.zeros((B, M)),
