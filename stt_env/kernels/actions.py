@@ -7,6 +7,8 @@ action in the same pass.
 
 from __future__ import annotations
 
+import math
+
 from numba import njit
 
 __all__ = ["clip_actions"]
@@ -37,9 +39,6 @@ def clip_actions(actions, low, high, dt, out, effort):
     for b in range(B):
         for i in range(M):
             for k in range(A):
-                if not abs(float(actions[b, i, k])) <= _LARGEST:
+                if not math.isfinite(actions[b, i, k]):
                     return b * M + i
     return -1
-
-
-_LARGEST = 1.7976931348623157e308  # the largest finite float64
