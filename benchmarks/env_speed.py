@@ -73,6 +73,7 @@ import numpy as np
 from numba import njit
 
 import stt_env
+from stt_env.kernels.trig import sin_cos, sin_cos_f32, sinc
 from stt_env.scenarios import random_scenario
 from stt_env.task_bank import BankSpec, build_bank
 from stt_env.tubes import Tube, TubeSet
@@ -191,7 +192,8 @@ def floor_step(
 ):
     """The irreducible work of a step of B omni4 envs, as the env does it: robots at p (B, M, 2),
     heading theta (B, M) moved by actions a (B, M, 3) and disturbance w (B, M, 3) over dt (s)
-    with the env's exact integrator (sinc of the half turn, rotation at the mid heading),
+    with the env's exact integrator (sinc of the half turn, rotation at the mid heading, by the
+    env's own sin and cos: :mod:`stt_env.kernels.trig`),
     clamped into [lo, hi] (instead of the contact rounds), headings wrapped, velocities vel
     (B, M, 2) = displacement / dt; then sep (B, M) := each robot's nearest-neighbour distance
     (m) and obs (B, M, 24) := the env's observation at time t (s), column for column (position,
@@ -205,10 +207,9 @@ def floor_step(
         for i in range(M):
             om = a[b, i, 2] + w[b, i, 2]
             half = 0.5 * om * dt
-            gain = math.sin(half) / half if half != 0.0 else 1.0
+            gain = sinc(half)
             v1, v2 = a[b, i, 0] * gain, a[b, i, 1] * gain
-            mid = theta[b, i] + half
-            c, s = math.cos(mid), math.sin(mid)
+            s, c = sin_cos(theta[b, i] + half)
             x = min(max(p[b, i, 0] + (c * v1 - s * v2 + w[b, i, 0]) * dt, lo[0]), hi[0])
             y = min(max(p[b, i, 1] + (s * v1 + c * v2 + w[b, i, 1]) * dt, lo[1]), hi[1])
             vel[b, i, 0], vel[b, i, 1] = (x - p[b, i, 0]) / dt, (y - p[b, i, 1]) / dt
@@ -219,8 +220,9 @@ def floor_step(
             row = obs[b, i]
             row[0] = min(max(p[b, i, 0], low[0]), high[0])
             row[1] = min(max(p[b, i, 1], low[1]), high[1])
-            row[2] = min(max(math.sin(theta[b, i]), low[2]), high[2])
-            row[3] = min(max(math.cos(theta[b, i]), low[3]), high[3])
+            s, c = sin_cos_f32(theta[b, i])
+            row[2] = min(max(s, low[2]), high[2])
+            row[3] = min(max(c, low[3]), high[3])
             row[4] = min(max(vel[b, i, 0], low[4]), high[4])
             row[5] = min(max(vel[b, i, 1], low[5]), high[5])
             for c in range(4):

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import oracle_contacts
+import oracle_trig
 
 from stt_env.geometry import last_axis_clip
 
@@ -22,14 +23,13 @@ def omni_step(dyn, positions, headings, action, w, t, dt):
     h = dt / dyn.substeps
     om = action[..., 2] + w[..., 2]
     half = 0.5 * om * h
-    safe = np.where(half != 0.0, half, 1.0)
-    gain = np.where(half != 0.0, np.sin(safe) / safe, 1.0)
+    gain = oracle_trig.sinc(half)
     v1, v2 = action[..., 0] * gain, action[..., 1] * gain
     theta = headings
     p = start = positions
     for s in range(dyn.substeps):
         mid = theta + half
-        c, sn = np.cos(mid), np.sin(mid)
+        sn, c = oracle_trig.sin_cos(mid)
         vel = np.stack([c * v1 - sn * v2 + w[..., 0], sn * v1 + c * v2 + w[..., 1]], axis=-1)
         p = p + vel * h
         theta = theta + om * h

@@ -1,14 +1,17 @@
-"""stt_env.kernels.trig: the float32 sin and cos equal libm's rounded, bit for bit."""
+"""stt_env.kernels.trig: the float64 sin, cos and sinc within 1 ulp, platform-independent and equal
+to their numpy twin; the float32 sin and cos equal libm's rounded, bit for bit."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+import pytest
+import oracle_trig
 from numba import njit
 
 from stt_env.kernels import trig
-from stt_env.kernels.trig import sin_cos_f32
+from stt_env.kernels.trig import sin_cos, sin_cos_f32, sinc
 
 
 @njit(cache=True)
@@ -90,3 +93,69 @@ def test_libm_is_rarely_needed_on_wrapped_headings():
     x = np.random.default_rng(2).uniform(-math.pi, math.pi, 1_000_000)
     assert _polynomial_share(x) >= x.size - 5
     assert trig._rounds_alike(0.0, False) and trig._rounds_alike(-0.0, False)  # heading 0
+
+
+@njit(cache=True)
+def _own(x, out):
+    for i in range(x.size):
+        out[i, 0], out[i, 1] = sin_cos(x[i])
+        out[i, 2] = sinc(x[i])
+
+
+def _ulps(value, exact) -> np.ndarray:
+    """|value - exact| in ulps of the float64 nearest ``exact`` (long double)."""
+    spacing = np.spacing(np.abs(exact.astype(np.float64))).astype(np.longdouble)
+    return (np.abs(value.astype(np.longdouble) - exact) / spacing).astype(float)
+
+
+def _own_values(x: np.ndarray) -> np.ndarray:
+    out = np.empty((x.size, 3))
+    with np.errstate(invalid="ignore"):
+        _own(x, out)
+    return out
+
+
+@pytest.mark.skipif(np.finfo(np.longdouble).nmant < 63, reason="needs an extended long double")
+def test_sin_cos_and_sinc_are_within_an_ulp_of_the_true_values():
+    x = _angles()
+    x = x[np.isfinite(x) & (np.abs(x) <= trig.FAST_MAX)]
+    own = _own_values(x)
+    xl = x.astype(np.longdouble)
+    assert _ulps(own[:, 0], np.sin(xl)).max() <= 1.0
+    assert _ulps(own[:, 1], np.cos(xl)).max() <= 1.0
+    nonzero = x != 0.0
+    exact = np.sin(xl[nonzero]) / xl[nonzero]
+    err = _ulps(own[nonzero, 2], exact)
+    small = np.abs(x[nonzero]) <= math.pi / 4
+    assert err[small].max() <= 1.0 and err[~small].max() <= 1.5
+    assert (own[~nonzero, 2] == 1.0).all()
+    # near the nonzero multiples of pi/2 (tiny results): the further terms of pi/2 keep 1 ulp
+    assert np.signbit(own[x == 0.0, 0]).tolist() == np.signbit(x[x == 0.0]).tolist()
+
+
+def test_sin_cos_and_sinc_equal_their_numpy_twin_bit_for_bit():
+    x = _angles()
+    own = _own_values(x)
+    s, c = oracle_trig.sin_cos(x)
+    np.testing.assert_array_equal(own[:, 0].view(np.int64), s.view(np.int64))
+    np.testing.assert_array_equal(own[:, 1].view(np.int64), c.view(np.int64))
+    finite = np.isfinite(x)
+    np.testing.assert_array_equal(
+        own[finite, 2].view(np.int64), oracle_trig.sinc(x[finite]).view(np.int64)
+    )
+    past = np.abs(x) > trig.FAST_MAX  # libm's beyond the fast range
+    with np.errstate(invalid="ignore"):
+        np.testing.assert_array_equal(own[past, 0], np.sin(x[past]))
+
+
+def test_sin_cos_and_sinc_give_the_same_bits_on_every_platform():
+    # plain IEEE double operations in a fixed order: these are the values on any machine
+    expected = {
+        0.1: ("0x1.98eaecb8bcb2cp-4", "0x1.fd712f9a817c1p-1", "0x1.ff25a7e6ebdf7p-1"),
+        -2.5: ("-0x1.326af0dcfcab0p-1", "-0x1.9a2f7ef858b7dp-1", "0x1.ea44b494c7780p-3"),
+        math.pi: ("0x1.1a62633145c07p-53", "-0x1.0000000000000p+0", "0x1.678afae35cdd1p-55"),
+        math.pi / 4: ("0x1.6a09e667f3bccp-1", "0x1.6a09e667f3bcdp-1", "0x1.ccf6429be6621p-1"),
+    }
+    own = _own_values(np.array(list(expected)))
+    for row, want in zip(own.tolist(), expected.values()):
+        assert tuple(v.hex() for v in row) == want

@@ -8,7 +8,8 @@ velocities (B, M, dim) (m, m/s), headings (B, M) (rad), actions (B, M, 3), distu
 codes / partners (B, M), written (:func:`omni_step`, :func:`drone_step`: from none, 0 / -1).
 ``geom`` is the tuple :attr:`stt_env.dynamics.contacts.ArenaGeometry.kernel_args`, ``ws``
 :attr:`~stt_env.dynamics.contacts.ArenaGeometry.workspace`. The kernels run without NRT
-(:mod:`stt_env.kernels`): they allocate nothing.
+(:mod:`stt_env.kernels`): they allocate nothing. The robots' rotations use the project's own
+sin, cos and sinc (:mod:`.trig`), so trajectories are the same bits on every platform.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from .contacts import settle_env
+from .trig import sin_cos, sinc
 
 __all__ = ["omni_step", "omni_substep", "omni_finish", "drone_step"]
 
@@ -28,7 +30,7 @@ def _omni_rates(action, w, h, b, i):
     """(omega', half-angle, v1 * sinc, v2 * sinc) of robot i of env b for substeps of ``h`` (s)."""
     om = action[b, i, 2] + w[b, i, 2]
     half = 0.5 * om * h
-    gain = math.sin(half) / half if half != 0.0 else 1.0  # sinc: exact mean of R over the substep
+    gain = sinc(half)  # the exact mean of the rotation over the substep
     return om, half, action[b, i, 0] * gain, action[b, i, 1] * gain
 
 
@@ -38,7 +40,7 @@ def _omni_move(p, theta, action, w, h, b):
     for i in range(p.shape[1]):
         om, half, v1, v2 = _omni_rates(action, w, h, b, i)
         mid = theta[b, i] + half
-        c, sn = math.cos(mid), math.sin(mid)
+        sn, c = sin_cos(mid)
         p[b, i, 0] = p[b, i, 0] + (c * v1 - sn * v2 + w[b, i, 0]) * h
         p[b, i, 1] = p[b, i, 1] + (sn * v1 + c * v2 + w[b, i, 1]) * h
         theta[b, i] = theta[b, i] + om * h
