@@ -63,5 +63,5 @@ def sinc(x):
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # |x| large: not taken
         z = x * x
         poly = 1.0 + z * (T._S1 + z * _sin_poly(z, z * z))
-        small = np.abs(x) <= T._PIO4
+        small = np.abs(x) <= T.SINC_POLY_MAX
         return np.where(small, poly, sin_cos(x)[0] / np.where(small, 1.0, x))

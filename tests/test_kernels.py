@@ -20,6 +20,7 @@ import pytest
 
 from stt_env import vector_env
 from stt_env.dynamics import DYNAMICS, contacts
+from stt_env.kernels import trig
 from stt_env.kernels.contacts import SWEEP_MIN_PAIRS
 from stt_env.kernels.motion import omni_finish
 from stt_env.scenarios import get_scenario, random_scenario
@@ -106,6 +107,38 @@ def test_a_step_of_the_integrator_equals_the_numpy_oracle(name, substeps):
             np.testing.assert_array_equal(k[0], partner[b])
         t = t + sc.dt
     assert (code != contacts.NONE).any()
+
+
+@pytest.mark.parametrize("substeps", [1, 2])
+def test_turns_past_the_polynomials_ranges_equal_the_oracle(substeps):
+    """Mid headings past trig.FAST_MAX and half turns past trig.SINC_POLY_MAX (fast spins,
+    headings near +-4 rad) take the kernel's scalar path: still the oracle's states."""
+    sc = get_scenario("omni4")
+    S, M = 40, len(sc.agents)
+    dyn = DYNAMICS["omni"].make(sc, S, substeps)
+    rng = np.random.default_rng(7)
+    p = np.clip(crowded_states(sc, S, seed=7), sc.arena.lo_array, sc.arena.hi_array)
+    headings = rng.choice([-1.0, 1.0], size=(S, M)) * rng.uniform(3.0, 4.5, size=(S, M))
+    dyn.reset(np.arange(S), p, headings)
+    a = rng.uniform(-1.0, 1.0, size=(S, M, 3))
+    h = sc.dt / substeps
+    spin = rng.choice([-6.0, -0.5, 0.5, 6.0], size=(S, M)) / h  # half turns up to ~3 rad
+    a[..., 2] = spin
+    w = rng.uniform(-0.1, 0.1, size=(S, M, 3))
+    t = np.zeros(S)
+    half = 0.5 * (a[..., 2] + w[..., 2]) * h
+    assert (np.abs(half) > trig.SINC_POLY_MAX).any()
+    assert (np.abs(headings + half) > trig.FAST_MAX).any()
+    before = dyn.positions.copy(), dyn.headings.copy()
+    code, partner = dyn.step(a, w, t, sc.dt)
+    for b in range(S):
+        sl = slice(b, b + 1)
+        q, th, vel, c, k = oracle_dynamics.omni_step(
+            dyn, before[0][sl], before[1][sl], a[sl], w[sl], t[sl], sc.dt
+        )
+        np.testing.assert_array_equal(th[0], dyn.headings[b])
+        np.testing.assert_array_equal(q[0], dyn.positions[b])
+        np.testing.assert_array_equal(c[0], code[b])
 
 
 def _random_score_inputs(sc, S, rng):

@@ -6,8 +6,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 import oracle_trig
+import pytest
 from numba import njit
 
 from stt_env.kernels import trig

@@ -88,6 +88,7 @@ class OmniDynamics:
         self.positions = np.zeros((B, M, 2))
         self.headings = np.zeros((B, M))
         self.velocities = np.zeros((B, M, 2))
+        self._rot = np.empty((3, B, M))  # the motion kernels' scratch: sinc, sin, cos per robot
         self._space = None
         self._ready = np.zeros(B, dtype=bool)
         self._all_ready = False  # every env reset once (then _ready stays all True)
@@ -289,6 +290,7 @@ class OmniDynamics:
                 p,
                 vel,
                 self.geometry.workspace,
+                self._rot,
             )
         else:  # pymunk picks the envs to resolve after each substep's free motion
             h = dt / self.substeps
@@ -296,7 +298,7 @@ class OmniDynamics:
             partner.fill(-1)
             p[:] = start
             for s in range(self.substeps):
-                omni_substep(p, theta, action, w, h)
+                omni_substep(p, theta, action, w, h, self._rot)
                 t_end = t + (s + 1) * h
                 mask = np.zeros(B, np.bool_)
                 mask[self._candidates(p, t_end)] = True

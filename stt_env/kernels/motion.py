@@ -20,27 +20,57 @@ import numpy as np
 from numba import njit
 
 from .contacts import settle_env
-from .trig import sin_cos, sinc
+from .trig import FAST_MAX, SINC_POLY_MAX, reduced_sin_cos, sin_cos, sinc, sinc_poly
 
 __all__ = ["omni_step", "omni_substep", "omni_finish", "drone_step"]
 
 
 @njit(cache=True, inline="always")
-def _omni_rates(action, w, h, b, i):
-    """(omega', half-angle, v1 * sinc, v2 * sinc) of robot i of env b for substeps of ``h`` (s)."""
-    om = action[b, i, 2] + w[b, i, 2]
+def _turn_of(action, w, theta, h, n):
+    """(omega', half-angle, mid heading) of robot n (flat) for a substep of ``h`` (s)."""
+    om = action[n, 2] + w[n, 2]
     half = 0.5 * om * h
-    gain = sinc(half)  # the exact mean of the rotation over the substep
-    return om, half, action[b, i, 0] * gain, action[b, i, 1] * gain
+    return om, half, theta[n] + half
 
 
 @njit(cache=True, inline="always")
-def _omni_move(p, theta, action, w, h, b):
-    """One substep of free motion of env b's robots (in place)."""
+def _omni_turns(theta, action, w, h, rot):
+    """``rot`` (3, B, M) := every robot's sinc of its half turn (the exact mean of the rotation
+    over the substep ``h`` (s)) and sin and cos of its mid heading, for the robots' actions and
+    disturbances (B, M, 3) and headings (B, M).
+
+    One flat loop over the B M robots whose polynomials the compiler vectorises (no calls, no
+    branches it cannot turn into selects), then libm-free :func:`~.trig.sinc` /
+    :func:`~.trig.sin_cos` for the rare arguments past the polynomials' ranges: the values of
+    those two functions, bit for bit."""
+    n_all = theta.size
+    th, turn = theta.reshape(n_all), rot.reshape(3, n_all)
+    a, dw = action.reshape(n_all, action.shape[2]), w.reshape(n_all, w.shape[2])
+    past = False
+    for n in range(n_all):
+        _, half, mid = _turn_of(a, dw, th, h, n)
+        turn[0, n] = sinc_poly(min(max(half, -SINC_POLY_MAX), SINC_POLY_MAX))
+        sn, cs, _ = reduced_sin_cos(min(max(mid, -FAST_MAX), FAST_MAX))
+        turn[1, n], turn[2, n] = sn, cs
+        past |= not (abs(half) <= SINC_POLY_MAX and abs(mid) <= FAST_MAX)
+    if past:
+        for n in range(n_all):
+            _, half, mid = _turn_of(a, dw, th, h, n)
+            if not abs(half) <= SINC_POLY_MAX:
+                turn[0, n] = sinc(half)
+            if not abs(mid) <= FAST_MAX:
+                turn[1, n], turn[2, n] = sin_cos(mid)
+
+
+@njit(cache=True, inline="always")
+def _omni_advance(p, theta, action, w, h, b, rot):
+    """One substep ``h`` (s) of free motion of env b's robots (in place), their turns in
+    ``rot`` (:func:`_omni_turns`)."""
     for i in range(p.shape[1]):
-        om, half, v1, v2 = _omni_rates(action, w, h, b, i)
-        mid = theta[b, i] + half
-        sn, c = sin_cos(mid)
+        om = action[b, i, 2] + w[b, i, 2]
+        gain = rot[0, b, i]
+        v1, v2 = action[b, i, 0] * gain, action[b, i, 1] * gain
+        sn, c = rot[1, b, i], rot[2, b, i]
         p[b, i, 0] = p[b, i, 0] + (c * v1 - sn * v2 + w[b, i, 0]) * h
         p[b, i, 1] = p[b, i, 1] + (sn * v1 + c * v2 + w[b, i, 1]) * h
         theta[b, i] = theta[b, i] + om * h
@@ -59,27 +89,35 @@ def _omni_finish(start, p, theta, dt, b, vel):
 
 @njit(cache=True, _nrt=False)
 def omni_step(
-    start, theta, action, w, t, dt, substeps, geom, iterations, tol, code, partner, p, vel, ws
+    start, theta, action, w, t, dt, substeps, geom, iterations, tol, code, partner, p, vel, ws, rot
 ):
     """A control step ``dt`` (s) of every env: ``p`` / ``vel`` (B, M, 2) are written, ``theta``
-    (B, M) is advanced in place, from centres ``start``; ``ws`` the contacts' workspace."""
+    (B, M) is advanced in place, from centres ``start``; ``ws`` the contacts' workspace,
+    ``rot`` (3, B, M) float scratch. Each substep turns all robots (:func:`_omni_turns`), then
+    moves and settles env after env."""
     h = dt / substeps
-    for b in range(start.shape[0]):
-        for i in range(start.shape[1]):
+    B, M = start.shape[:2]
+    for b in range(B):
+        for i in range(M):
             code[b, i], partner[b, i] = 0, -1
             p[b, i, 0], p[b, i, 1] = start[b, i, 0], start[b, i, 1]
-        for s in range(substeps):
-            _omni_move(p, theta, action, w, h, b)
+    for s in range(substeps):
+        _omni_turns(theta, action, w, h, rot)
+        for b in range(B):
+            _omni_advance(p, theta, action, w, h, b, rot)
             te = t[b] + (s + 1) * h
             settle_env(p, vel, False, b, te, geom, iterations, tol, code, partner, ws)
+    for b in range(B):
         _omni_finish(start, p, theta, dt, b, vel)
 
 
 @njit(cache=True, _nrt=False)
-def omni_substep(p, theta, action, w, h):
-    """Free motion of one substep ``h`` (s) of every env, in place (for an outside broadphase)."""
+def omni_substep(p, theta, action, w, h, rot):
+    """Free motion of one substep ``h`` (s) of every env, in place (for an outside broadphase);
+    ``rot`` (3, B, M) float scratch."""
+    _omni_turns(theta, action, w, h, rot)
     for b in range(p.shape[0]):
-        _omni_move(p, theta, action, w, h, b)
+        _omni_advance(p, theta, action, w, h, b, rot)
 
 
 @njit(cache=True, _nrt=False)

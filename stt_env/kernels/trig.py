@@ -5,10 +5,12 @@ Both share one argument reduction and the fdlibm / musl polynomials (``x = k pi/
 ``sin`` / ``cos`` are used.
 
 - :func:`sin_cos` and :func:`sinc` (float64) are what the integrators rotate with: within
-  1 ulp of the true values (tested against long double; sinc past pi/4: 1.5 ulp), and the same bits on every platform
-  and libm (plain IEEE additions and multiplications in a fixed order: numba contracts none of
-  them into fused multiply-adds), ~2.5x faster than libm's ``sincos`` with its range
-  branches. ``tests/oracle_trig.py`` is their numpy twin, bit for bit.
+  1 ulp of the true values (tested against long double; sinc past pi/4: 1.5 ulp), and the
+  same bits on every platform and libm (plain IEEE additions and multiplications in a fixed
+  order: numba contracts none of them into fused multiply-adds); without calls or branches
+  the compiler cannot turn into selects, so a loop over many angles is vectorised
+  (:func:`reduced_sin_cos`, :func:`sinc_poly`). ``tests/oracle_trig.py`` is their numpy
+  twin, bit for bit.
 - :func:`sin_cos_f32` returns ``float32(sin(x)), float32(cos(x))`` of libm, bit for bit
   (the heading's observation): when every float64 in ``[y - e, y + e]`` (``e`` = 8 ulp,
   plus 2^-70 absolute when the angle was reduced: far above the polynomial's and libm's
@@ -25,7 +27,15 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["sin_cos", "sinc", "sin_cos_f32", "FAST_MAX"]
+__all__ = [
+    "sin_cos",
+    "sinc",
+    "sin_cos_f32",
+    "reduced_sin_cos",
+    "sinc_poly",
+    "FAST_MAX",
+    "SINC_POLY_MAX",
+]
 
 _INVPIO2 = 6.36619772367581382433e-01  # 2 / pi
 _PIO2_1 = 1.57079632673412561417e00  # the first 33 bits of pi / 2
@@ -41,7 +51,8 @@ _C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.1359
 _REL, _ABS = 2.0**-49, 2.0**-70  # the float32 guard's half-width: 8 ulp relative, an absolute part
 #: |x| (rad) up to which the shared reduction (k <= 3) is used; libm past it.
 FAST_MAX = 4.0
-_PIO4 = 0.78539816339744827900  # pi / 4, below: sinc needs no reduction
+#: |x| (rad) up to which :func:`sinc` is its polynomial (pi / 4).
+SINC_POLY_MAX = 0.78539816339744827900
 
 
 @njit(cache=True, inline="always")
@@ -51,8 +62,9 @@ def _sin_poly(z, zz):
 
 
 @njit(cache=True, inline="always")
-def _reduced_sin_cos(x):
-    """``(sin(x), cos(x), reduced)`` for ``|x| <= FAST_MAX``; ``reduced``: k != 0."""
+def reduced_sin_cos(x):
+    """``(sin(x), cos(x), reduced)`` for ``|x| <= FAST_MAX`` (no calls: vectorisable in a loop);
+    ``reduced``: k != 0."""
     k = np.rint(x * _INVPIO2)
     reduced = k != 0.0
     r = x - k * _PIO2_1
@@ -93,7 +105,7 @@ def sin_cos(x):
     """``(sin(x), cos(x))`` of an angle ``x`` (rad, float64), within 1 ulp; platform-independent
     for ``|x| <= FAST_MAX``."""
     if abs(x) <= FAST_MAX:
-        sn, cs, _ = _reduced_sin_cos(x)
+        sn, cs, _ = reduced_sin_cos(x)
         return sn, cs
     return math.sin(x), math.cos(x)
 
@@ -103,10 +115,16 @@ def sinc(x):
     """``sin(x) / x`` (1 at 0) of ``x`` (rad, float64): for ``|x| <= pi/4`` the sin polynomial
     divided through (no division, no branch on 0; within 1 ulp), past it ``sin_cos(x)[0] / x``
     (within 1.5 ulp)."""
-    if abs(x) <= _PIO4:
-        z = x * x
-        return 1.0 + z * (_S1 + z * _sin_poly(z, z * z))
+    if abs(x) <= SINC_POLY_MAX:
+        return sinc_poly(x)
     return sin_cos(x)[0] / x
+
+
+@njit(cache=True, inline="always")
+def sinc_poly(x):
+    """:func:`sinc` for ``|x| <= SINC_POLY_MAX`` (no calls, no branches)."""
+    z = x * x
+    return 1.0 + z * (_S1 + z * _sin_poly(z, z * z))
 
 
 @njit(cache=True, inline="always")
@@ -122,7 +140,7 @@ def sin_cos_f32(x):
     """``(float32(sin(x)), float32(cos(x)))`` of libm for an angle ``x`` (rad, float64), bit for
     bit."""
     if abs(x) <= FAST_MAX:
-        sn, cs, reduced = _reduced_sin_cos(x)
+        sn, cs, reduced = reduced_sin_cos(x)
         if _rounds_alike(sn, reduced) & _rounds_alike(cs, reduced):
             return np.float32(sn), np.float32(cs)
     return np.float32(np.sin(x)), np.float32(np.cos(x))
