@@ -11,7 +11,7 @@ import pytest
 from numba import njit
 
 from stt_env.kernels import trig
-from stt_env.kernels.trig import sin_cos, sin_cos_f32, sinc
+from stt_env.kernels.trig import sin_cos, sin_cos_f32, sin_cos_f32_many, sinc
 
 
 @njit(cache=True)
@@ -159,3 +159,21 @@ def test_sin_cos_and_sinc_give_the_same_bits_on_every_platform():
     own = _own_values(np.array(list(expected)))
     for row, want in zip(own.tolist(), expected.values()):
         assert tuple(v.hex() for v in row) == want
+
+
+@njit(cache=True)
+def _many(x, sn, cs):
+    sin_cos_f32_many(x, sn, cs)
+
+
+def test_sin_cos_f32_many_equals_sin_cos_f32_also_when_some_angles_need_libm():
+    x = _angles()
+    fast = np.empty((x.size, 2), np.float32)
+    _fast(x, fast)
+    for part in (x[np.isfinite(x) & (np.abs(x) <= 3.5)], x):  # all polynomial, then mixed
+        sn, cs = np.empty(part.size, np.float32), np.empty(part.size, np.float32)
+        _many(part, sn, cs)
+        want = np.empty((part.size, 2), np.float32)
+        _fast(part, want)
+        np.testing.assert_array_equal(sn.view(np.int32), want[:, 0].view(np.int32))
+        np.testing.assert_array_equal(cs.view(np.int32), want[:, 1].view(np.int32))

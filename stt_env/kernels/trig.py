@@ -31,6 +31,7 @@ __all__ = [
     "sin_cos",
     "sinc",
     "sin_cos_f32",
+    "sin_cos_f32_many",
     "reduced_sin_cos",
     "sinc_poly",
     "FAST_MAX",
@@ -144,3 +145,20 @@ def sin_cos_f32(x):
         if _rounds_alike(sn, reduced) & _rounds_alike(cs, reduced):
             return np.float32(sn), np.float32(cs)
     return np.float32(np.sin(x)), np.float32(np.cos(x))
+
+
+@njit(cache=True, inline="always")
+def sin_cos_f32_many(x, sn, cs):
+    """``sn[n], cs[n] = sin_cos_f32(x[n])`` for every n of ``x`` (N,) (rad, float64) into
+    float32 ``sn``, ``cs`` (N,): the same values, in one loop the compiler vectorises (the
+    polynomials and the guard), then :func:`sin_cos_f32` again for the angles the guard or the
+    range refused (about one in 10^7)."""
+    ok = True
+    for n in range(x.shape[0]):
+        xn = x[n]
+        s, c, reduced = reduced_sin_cos(min(max(xn, -FAST_MAX), FAST_MAX))
+        sn[n], cs[n] = np.float32(s), np.float32(c)
+        ok &= _rounds_alike(s, reduced) & _rounds_alike(c, reduced) & (abs(xn) <= FAST_MAX)
+    if not ok:
+        for n in range(x.shape[0]):
+            sn[n], cs[n] = sin_cos_f32(x[n])
