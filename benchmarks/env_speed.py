@@ -73,7 +73,8 @@ import numpy as np
 from numba import njit
 
 import stt_env
-from stt_env.kernels.trig import sin_cos, sin_cos_f32, sinc
+from stt_env.kernels.motion import omni_turns
+from stt_env.kernels.trig import sin_cos_f32_many
 from stt_env.scenarios import random_scenario
 from stt_env.task_bank import BankSpec, build_bank
 from stt_env.tubes import Tube, TubeSet
@@ -188,41 +189,62 @@ def pymunk_subject() -> tuple[Callable[[int], None], int]:
 
 @njit(cache=True)
 def floor_step(
-    p, theta, vel, a, w, t, dt, lo, hi, box_lo, box_hi, r, horizon, fixed, low, high, sep, obs
+    p,
+    theta,
+    vel,
+    a,
+    w,
+    t,
+    dt,
+    lo,
+    hi,
+    box_lo,
+    box_hi,
+    r,
+    horizon,
+    fixed,
+    low,
+    high,
+    sep,
+    obs,
+    rot,
+    heading,
 ):
     """The irreducible work of a step of B omni4 envs, as the env does it: robots at p (B, M, 2),
     heading theta (B, M) moved by actions a (B, M, 3) and disturbance w (B, M, 3) over dt (s)
-    with the env's exact integrator (sinc of the half turn, rotation at the mid heading, by the
-    env's own sin and cos: :mod:`stt_env.kernels.trig`),
-    clamped into [lo, hi] (instead of the contact rounds), headings wrapped, velocities vel
-    (B, M, 2) = displacement / dt; then sep (B, M) := each robot's nearest-neighbour distance
-    (m) and obs (B, M, 24) := the env's observation at time t (s), column for column (position,
-    sin and cos of the heading, velocity, the target centre and half size from ``fixed`` (M, 4),
-    t / horizon, the others' relative positions and velocities, the box clearance), clipped
-    to [low, high] and rounded to float32."""
+    with the env's exact integrator (sinc of the half turn, rotation at the mid heading, the
+    env's own vectorised pass of both: :func:`stt_env.kernels.motion.omni_turns` into ``rot``
+    (3, B, M)), clamped into [lo, hi] (instead of the contact rounds), headings wrapped,
+    velocities vel (B, M, 2) = displacement / dt; then sep (B, M) := each robot's
+    nearest-neighbour distance (m) and obs (B, M, 24) := the env's observation at time t (s),
+    column for column (position, sin and cos of the heading -- float32, vectorised as the env
+    computes them, into ``heading`` (2, B M) --, velocity, the target centre and half size
+    from ``fixed`` (M, 4), t / horizon, the others' relative positions and velocities, the box
+    clearance), clipped to [low, high] and rounded to float32."""
     B, M, _ = p.shape
     K = box_lo.shape[0]
     two_pi = 2.0 * math.pi
+    omni_turns(theta, a, w, dt, rot)
     for b in range(B):
         for i in range(M):
             om = a[b, i, 2] + w[b, i, 2]
-            half = 0.5 * om * dt
-            gain = sinc(half)
+            gain = rot[0, b, i]
             v1, v2 = a[b, i, 0] * gain, a[b, i, 1] * gain
-            s, c = sin_cos(theta[b, i] + half)
+            s, c = rot[1, b, i], rot[2, b, i]
             x = min(max(p[b, i, 0] + (c * v1 - s * v2 + w[b, i, 0]) * dt, lo[0]), hi[0])
             y = min(max(p[b, i, 1] + (s * v1 + c * v2 + w[b, i, 1]) * dt, lo[1]), hi[1])
             vel[b, i, 0], vel[b, i, 1] = (x - p[b, i, 0]) / dt, (y - p[b, i, 1]) / dt
             p[b, i, 0], p[b, i, 1] = x, y
             th = theta[b, i] + om * dt
             theta[b, i] = th - two_pi * np.rint(th / two_pi)
+    sin_cos_f32_many(theta.reshape(B * M), heading[0], heading[1])
+    for b in range(B):
         for i in range(M):
             row = obs[b, i]
             row[0] = min(max(p[b, i, 0], low[0]), high[0])
             row[1] = min(max(p[b, i, 1], low[1]), high[1])
-            s, c = sin_cos_f32(theta[b, i])
-            row[2] = min(max(s, low[2]), high[2])
-            row[3] = min(max(c, low[3]), high[3])
+            row[2] = min(max(heading[0, b * M + i], low[2]), high[2])
+            row[3] = min(max(heading[1, b * M + i], low[3]), high[3])
             row[4] = min(max(vel[b, i, 0], low[4]), high[4])
             row[5] = min(max(vel[b, i, 1], low[5]), high[5])
             for c in range(4):
@@ -284,6 +306,8 @@ def floor_state(B: int, seed: int = 0) -> dict:
         "high": core.obs_high.astype(np.float64),
         "sep": np.zeros((B, M)),
         "obs": np.zeros((B, M, len(core.obs_low)), dtype=np.float32),
+        "rot": np.zeros((3, B, M)),
+        "heading": np.zeros((2, B * M), dtype=np.float32),
     }
 
 
@@ -293,7 +317,7 @@ def floor_subject(B: int) -> tuple[Callable[[int], None], int]:
     f = floor_state(B)
     args = [f[k] for k in ("p", "theta", "vel")]
     rest = [f[k] for k in ("dt", "lo", "hi", "box_lo", "box_hi", "r", "horizon", "fixed")]
-    tail = [f["low"], f["high"], f["sep"], f["obs"]]
+    tail = [f["low"], f["high"], f["sep"], f["obs"], f["rot"], f["heading"]]
 
     def step(k: int) -> None:
         f["t"] += f["dt"]

@@ -43,7 +43,7 @@ def test_floor_kernel_writes_the_envs_observation_from_the_envs_motion(bench):
         assert not infos["contact"].any()
         f["t"][...] = infos["t"][:, 0]
         tail = [f[key] for key in ("dt", "lo", "hi", "box_lo", "box_hi", "r", "horizon")]
-        tail += [f[key] for key in ("fixed", "low", "high", "sep", "obs")]
+        tail += [f[key] for key in ("fixed", "low", "high", "sep", "obs", "rot", "heading")]
         bench.floor_step(f["p"], f["theta"], f["vel"], a, w, f["t"], *tail)
         np.testing.assert_array_equal(f["p"], core.positions)
         np.testing.assert_array_equal(f["theta"], core.headings)

@@ -22,7 +22,7 @@ from numba import njit
 from .contacts import settle_env
 from .trig import FAST_MAX, SINC_POLY_MAX, reduced_sin_cos, sin_cos, sinc, sinc_poly
 
-__all__ = ["omni_step", "omni_substep", "omni_finish", "drone_step"]
+__all__ = ["omni_step", "omni_substep", "omni_finish", "omni_turns", "drone_step"]
 
 
 @njit(cache=True, inline="always")
@@ -34,7 +34,7 @@ def _turn_of(action, w, theta, h, n):
 
 
 @njit(cache=True, inline="always")
-def _omni_turns(theta, action, w, h, rot):
+def omni_turns(theta, action, w, h, rot):
     """``rot`` (3, B, M) := every robot's sinc of its half turn (the exact mean of the rotation
     over the substep ``h`` (s)) and sin and cos of its mid heading, for the robots' actions and
     disturbances (B, M, 3) and headings (B, M).
@@ -65,7 +65,7 @@ def _omni_turns(theta, action, w, h, rot):
 @njit(cache=True, inline="always")
 def _omni_advance(p, theta, action, w, h, b, rot):
     """One substep ``h`` (s) of free motion of env b's robots (in place), their turns in
-    ``rot`` (:func:`_omni_turns`)."""
+    ``rot`` (:func:`omni_turns`)."""
     for i in range(p.shape[1]):
         om = action[b, i, 2] + w[b, i, 2]
         gain = rot[0, b, i]
@@ -93,7 +93,7 @@ def omni_step(
 ):
     """A control step ``dt`` (s) of every env: ``p`` / ``vel`` (B, M, 2) are written, ``theta``
     (B, M) is advanced in place, from centres ``start``; ``ws`` the contacts' workspace,
-    ``rot`` (3, B, M) float scratch. Each substep turns all robots (:func:`_omni_turns`), then
+    ``rot`` (3, B, M) float scratch. Each substep turns all robots (:func:`omni_turns`), then
     moves and settles env after env."""
     h = dt / substeps
     B, M = start.shape[:2]
@@ -102,7 +102,7 @@ def omni_step(
             code[b, i], partner[b, i] = 0, -1
             p[b, i, 0], p[b, i, 1] = start[b, i, 0], start[b, i, 1]
     for s in range(substeps):
-        _omni_turns(theta, action, w, h, rot)
+        omni_turns(theta, action, w, h, rot)
         for b in range(B):
             _omni_advance(p, theta, action, w, h, b, rot)
             te = t[b] + (s + 1) * h
@@ -115,7 +115,7 @@ def omni_step(
 def omni_substep(p, theta, action, w, h, rot):
     """Free motion of one substep ``h`` (s) of every env, in place (for an outside broadphase);
     ``rot`` (3, B, M) float scratch."""
-    _omni_turns(theta, action, w, h, rot)
+    omni_turns(theta, action, w, h, rot)
     for b in range(p.shape[0]):
         _omni_advance(p, theta, action, w, h, b, rot)
 
