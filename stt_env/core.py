@@ -40,6 +40,8 @@ __all__ = ["BatchCore", "PREPARED_TASKS"]
 #: Action dtypes the step kernels take as they are (others are converted to float64).
 _KERNEL_FLOATS = (np.dtype(np.float32), np.dtype(np.float64))
 
+_F32, _F64 = _KERNEL_FLOATS
+
 #: Tasks whose check and small per-slot parts (starts, template) a per-env core keeps.
 PREPARED_TASKS = 10_000
 
@@ -91,6 +93,8 @@ class BatchCore:
         self.scorer = Scorer(scenario, self.horizon_steps, self.task_steps, self.dynamics.geometry)
         self.stats = EpisodeStats.zeros(B, M)
         self.monitor = SpecMonitor(scenario, B, scenario.horizon + self.stay_time)
+        self._has_spec = self.monitor.has_spec
+        self._tras_args = self.monitor.tras_args()  # its state array, updated in place, and window
         self.steps = np.zeros(B, dtype=np.int64)
         self._max_steps = 0  # steps.max(), kept as steps advance and envs reset
         self._rngs: list = [None] * B
@@ -102,6 +106,9 @@ class BatchCore:
         self._clearance = np.zeros((B, M, K))
         self._active = np.zeros((B, K), bool)
         self._all_ids = np.arange(B, dtype=np.int64)
+        self._action_shape = (B, M, self.spec.action_dim)
+        # the step's clipped actions (B, M, act_dim) and effort (B, M)
+        self._step_buffers = (np.empty(self._action_shape), np.empty((B, M)))
         # the tubes at every step time of an episode (and one past): a step looks its row up
         # (the same values as tube_bounds, which evaluates each time on its own)
         self._table_times = np.arange(min(max(self.max_cycles, self.task_steps) + 2, 100_000))
@@ -423,7 +430,14 @@ class BatchCore:
         """``actions`` as a C-contiguous float array (B, M, act_dim) (float32 and float64 kept,
         possibly the caller's array; integers as float64), its values not yet checked;
         ``ValueError`` for anything but real numbers of that shape."""
-        B, M, A = self.num_envs, self.n_agents, self.spec.action_dim
+        if (  # the common case: already a kernel array (any other ndarray subclass is checked)
+            type(actions) is np.ndarray
+            and actions.shape == self._action_shape
+            and (actions.dtype is _F32 or actions.dtype is _F64)
+            and actions.flags.c_contiguous
+        ):
+            return actions
+        B, M, A = self._action_shape
         try:
             arr = np.asarray(actions)
         except (ValueError, TypeError):  # ragged nesting
@@ -470,17 +484,17 @@ class BatchCore:
         returns them; returns the step's score. A NaN or infinite action raises the
         ``ValueError`` of :meth:`check_actions` (``names``: the agents') before any state
         changes: the clip kernel finds it in its pass."""
-        B, M = self.num_envs, self.n_agents
-        a, effort = np.empty((B, M, self.spec.action_dim)), np.empty((B, M))
+        a, effort = self._step_buffers  # consumed within the step: one buffer each
         bad = clip_actions(actions, self.act_low, self.act_high, self.dt, a, effort)
         if bad >= 0:
             raise self._nonfinite(actions, bad, names)
-        t0 = self.t
+        dt, dynamics = self.dt, self.dynamics
+        t0 = self.steps * dt
         w = self.disturbance.sample(t0)
-        code, partner = self.dynamics.step(a, w, t0, self.dt)
+        code, partner = dynamics.step(a, w, t0, dt)
         self.steps += 1
         self._max_steps += 1
-        return self._score(slice(None), self.positions, code, partner, effort)
+        return self._score_all(dynamics.positions, code, partner, effort)
 
     def tube_bounds(self, t: np.ndarray, env_ids=None) -> tuple[np.ndarray, np.ndarray]:
         """Every agent's tube at each time ``t`` (n,) (s), held after t_c: lower, upper (n, M,
@@ -516,6 +530,36 @@ class BatchCore:
         over, done = n >= self.max_cycles, n >= self.task_steps
         return over and done, over and not done
 
+    def _score_all(self, pos, code, partner, effort) -> StepScore:
+        """:meth:`_score` of a step of all envs (the same arrays, fewer steps): the tube rows are
+        taken into the cache ``_tubes`` itself (nothing outside the core holds it)."""
+        steps = self.steps
+        if self._max_steps >= len(self._tube_table) or self.per_env_tasks:
+            return self._score(slice(None), pos, code, partner, effort)
+        rows = self._tube_table.take(steps, axis=0, out=self._tubes, mode="clip")  # in range
+        t = steps * self.dt
+        score = self.scorer.score_rows(
+            self._all_ids,
+            self.stats,
+            pos,  # the dynamics' positions: C-contiguous float
+            t,
+            steps,
+            rows,
+            code,
+            partner,
+            effort,
+            False,
+            self._tras_args,
+        )
+        if self._has_spec:  # the clauses, and progress towards the active goal
+            score.set_progress(
+                *self.monitor.update(
+                    slice(None), pos, t, score.spec_robustness, score.spec_satisfied
+                )
+            )
+        self._clearance, self._active = score.clearance, score.active
+        return score
+
     def _score(self, env_ids, pos, code, partner, effort, first: bool = False) -> StepScore:
         """Score envs ``env_ids`` (indices, or a slice for all) whose centres are ``pos`` (n, M,
         dim); caches what observations need."""
@@ -542,7 +586,7 @@ class BatchCore:
             partner,
             effort,
             first,
-            self.monitor.tras_args(),
+            self._tras_args,
         )
         if self.monitor.has_spec:  # the clauses, and progress towards the active goal
             score.set_progress(

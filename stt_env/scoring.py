@@ -130,10 +130,16 @@ BOOL_ROWS = (
 MONITOR_ROWS = ("spec_robustness", "spec_satisfied")
 #: Picks the INFO_FIELDS values, in order, from an agent's rows of the blocks (float, int, bool).
 _INFO_KEYS = tuple(INFO_FIELDS)
+_BLOCK_ROWS = (FLOAT_ROWS, INT_ROWS, BOOL_ROWS)
 _INFO_ORDER = operator.itemgetter(
     *[(FLOAT_ROWS + INT_ROWS + BOOL_ROWS).index(k) for k in INFO_FIELDS]
 )
 
+#: (key, block, row) of every INFO_FIELDS key, in order: its row of block 0 (float), 1 or 2.
+_INFO_ROWS = tuple(
+    next((key, i, rows.index(key)) for i, rows in enumerate(_BLOCK_ROWS) if key in rows)
+    for key in INFO_FIELDS
+)
 
 #: Rows of the statistics blocks of :class:`EpisodeStats`: float, int64 and bool counters.
 STAT_ROWS = (
@@ -224,8 +230,12 @@ class StepScore:
     def info_arrays(self) -> dict[str, np.ndarray]:
         """Every key of :data:`INFO_FIELDS` as an (S, M) array (columns of the blocks: strided
         views, no copies)."""
-        fb, ib, bb = (block.transpose(2, 0, 1) for block in (self._fb, self._ib, self._bb))
-        return dict(zip(_INFO_KEYS, _INFO_ORDER((*fb, *ib, *bb))))  # the blocks' rows, in order
+        rows = (
+            self._fb.transpose(2, 0, 1),
+            self._ib.transpose(2, 0, 1),
+            self._bb.transpose(2, 0, 1),
+        )
+        return {key: rows[block][k] for key, block, k in _INFO_ROWS}
 
     def info_dicts(self, env: int, names) -> dict[str, dict]:
         """Env ``env``'s info dicts: agent name -> {INFO_FIELDS key: Python number or bool}."""
