@@ -392,6 +392,11 @@ class BatchCore:
         """The generator env ``b`` draws from (None before its first reset)."""
         return self._rngs[b]
 
+    def rngs_of(self, env_ids) -> list:
+        """:meth:`rng` of every env of ``env_ids`` (n,), a list."""
+        held = self._rngs
+        return [held[b] for b in np.asarray(env_ids, dtype=np.int64).reshape(-1).tolist()]
+
     def reset(self, env_ids, rngs) -> StepScore:
         """Start new episodes in envs ``env_ids`` (n,), env ``env_ids[i]`` drawing from ``rngs[i]``.
 
@@ -399,19 +404,22 @@ class BatchCore:
         """
         env_ids = np.asarray(env_ids, dtype=int).reshape(-1)
         rngs = list(rngs)
-        for rng in rngs:  # before any env changes: the kernels draw through Generators only
-            if not isinstance(rng, np.random.Generator):
-                raise TypeError(
-                    f"each env needs a numpy.random.Generator, got {type(rng).__name__}"
-                )
+        # before any env changes: the kernels draw through Generators only
+        if not all(issubclass(kind, np.random.Generator) for kind in set(map(type, rngs))):
+            bad = next(r for r in rngs if not isinstance(r, np.random.Generator))
+            raise TypeError(f"each env needs a numpy.random.Generator, got {type(bad).__name__}")
         M = self.n_agents
-        pos = np.empty((env_ids.size, M, self.dim))
-        starts = self._slot_starts
+        # rng.uniform(lo, hi) by numpy's formula, lo + (hi - lo) * rng.random(): the same
+        # numbers, each env's drawn from its generator in env order, the formula for all at once
+        u = np.empty((env_ids.size, M, self.dim))
         for i, (b, rng) in enumerate(zip(env_ids.tolist(), rngs)):
             self._rngs[b] = rng
-            lo, hi = starts[self._slot(b)]
-            # rng.uniform(lo, hi) by numpy's formula: the same numbers, without its array checks
-            pos[i] = lo + (hi - lo) * rng.random(lo.shape)
+            rng.random(out=u[i])
+        if self.per_env_tasks:
+            lo, hi = np.moveaxis(self._slot_starts[self.dynamics.geometry.slots[env_ids]], 1, 0)
+        else:
+            lo, hi = self._slot_starts[0]
+        pos = lo + (hi - lo) * u
         # the model draws the rest of its initial state (e.g. headings) from each env's generator
         self.dynamics.reset_episode(env_ids, pos, rngs, self.options.heading_noise)
         self.disturbance.reset(env_ids, rngs)

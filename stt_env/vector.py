@@ -248,7 +248,7 @@ class STTVectorEnv:
         if self.bank is not None:
             rngs = self._draw_tasks(env_ids, None if seeds is None else flat)
         elif seeds is None:
-            rngs = [self.core.rng(int(b)) or seeding.np_random(None)[0] for b in env_ids]
+            rngs = [rng or seeding.np_random(None)[0] for rng in self.core.rngs_of(env_ids)]
         else:
             rngs = [seeding.np_random(s)[0] for s in flat]
         score = self.core.reset(env_ids, rngs)

@@ -88,14 +88,20 @@ class Disturbance:
         size = self.shape[1:]
         env_ids, rngs = list(env_ids), list(rngs)
         if self.kind == "random":
-            calls = [addresses(rng) for rng in rngs]
-        for i, (b, rng) in enumerate(zip(env_ids, rngs)):
+            # an env continuing its generator (an autoreset) keeps its addresses: look up only
+            # the others', all before any env changes
+            held = self._rngs
+            calls = [None if held[b] is rng else addresses(rng) for b, rng in zip(env_ids, rngs)]
+            for b, rng, call in zip(env_ids, rngs, calls):
+                if held[b] is not rng:  # (a repeated env: its held generator may have changed)
+                    self._functions[b], self._states[b] = call or addresses(rng)
+                    self._unset -= held[b] is None
+                    held[b] = rng
+            return
+        for b, rng in zip(env_ids, rngs):
             if self.kind == "sinusoidal":
                 self._omega[b] = 2.0 * np.pi * rng.uniform(*SINE_FREQUENCIES, size=size)
                 self._phase[b] = rng.uniform(0.0, 2.0 * np.pi, size=size)
-            elif self.kind == "random":
-                self._functions[b], self._states[b] = calls[i]
-                self._unset -= self._rngs[b] is None
             self._rngs[b] = rng
 
     def sample(self, t: np.ndarray) -> np.ndarray:
