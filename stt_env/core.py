@@ -112,7 +112,7 @@ class BatchCore:
         # the tubes at every step time of an episode (and one past): a step looks its row up
         # (the same values as tube_bounds, which evaluates each time on its own)
         self._table_times = np.arange(min(max(self.max_cycles, self.task_steps) + 2, 100_000))
-        self._table_times = self._table_times * self.dt
+        self._table_times = self._table_times * self.dt  # = steps * dt, bit for bit
         # per task slot (T = 1, or B with per-env tasks): starts (T, 2, M, dim), tube tables
         # (T, steps, 2, M, dim), the observation's constant fields (T, M, obs_dim)
         self.per_env_tasks = bool(per_env_tasks)
@@ -359,6 +359,7 @@ class BatchCore:
         # the model's state fields besides those the observation kernel computes (e.g. turn_rate)
         self._extra_fields = [f for f, _, _ in state if f not in OBS_FIELDS]
         self._no_headings = np.zeros((self.num_envs, M))
+        self._observes_heading = "heading" in layout
 
     def _template(self, sc) -> np.ndarray:
         """The constant fields of task ``sc``'s observations (its targets): (M, obs_dim),
@@ -497,7 +498,10 @@ class BatchCore:
         if bad >= 0:
             raise self._nonfinite(actions, bad, names)
         dt, dynamics = self.dt, self.dynamics
-        t0 = self.steps * dt
+        if self._max_steps < len(self._table_times):  # steps * dt, looked up: the same values
+            t0 = self._table_times.take(self.steps, mode="clip")
+        else:
+            t0 = self.steps * dt
         w = self.disturbance.sample(t0)
         code, partner = dynamics.step(a, w, t0, dt)
         self.steps += 1
@@ -545,7 +549,7 @@ class BatchCore:
         if self._max_steps >= len(self._tube_table) or self.per_env_tasks:
             return self._score(slice(None), pos, code, partner, effort)
         rows = self._tube_table.take(steps, axis=0, out=self._tubes, mode="clip")  # in range
-        t = steps * self.dt
+        t = self._table_times.take(steps, mode="clip")  # steps * dt, the same values
         score = self.scorer.score_rows(
             self._all_ids,
             self.stats,
@@ -618,7 +622,7 @@ class BatchCore:
         obs = np.empty((ids.size,) + self._obs_template.shape, dtype=np.float32)
         g = self.scorer.geometry
         box_lo, box_hi, box_vel, box_on, box_off = g.slot_boxes
-        headings = self.headings if "heading" in self.layout else self._no_headings
+        headings = self.dynamics.headings if self._observes_heading else self._no_headings
         observe_envs(
             ids,
             self.positions,
