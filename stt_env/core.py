@@ -90,6 +90,7 @@ class BatchCore:
         self.disturbance = make_disturbance(
             options.disturbance, scenario.disturbance, B, M, self.spec.disturbance_dim
         )
+        self._reward = REWARDS[options.reward]
         self.scorer = Scorer(scenario, self.horizon_steps, self.task_steps, self.dynamics.geometry)
         self.stats = EpisodeStats.zeros(B, M)
         self.monitor = SpecMonitor(scenario, B, scenario.horizon + self.stay_time)
@@ -105,6 +106,8 @@ class BatchCore:
         self._tubes = np.zeros((B, 2, M, self.dim))  # each env's tube at its t: lower, upper
         self._clearance = np.zeros((B, M, K))
         self._active = np.zeros((B, K), bool)
+        # a step of all envs writes its clearance and active into these (the caches then)
+        self._geometry_cache = (np.zeros((B, M, K)), np.zeros((B, K), bool))
         self._all_ids = np.arange(B, dtype=np.int64)
         self._action_shape = (B, M, self.spec.action_dim)
         # the step's clipped actions (B, M, act_dim) and effort (B, M)
@@ -524,7 +527,7 @@ class BatchCore:
     def reward(self, score: StepScore) -> np.ndarray:
         """The step's rewards (S, M) under the ``reward`` option
         (:data:`stt_env.scoring.REWARDS`)."""
-        return REWARDS[self.options.reward](score, self.task_steps)
+        return self._reward(score, self.task_steps)
 
     def agent_episode_ends(self) -> tuple[np.ndarray, np.ndarray, bool]:
         """(terminated, truncated), fresh bool arrays (B, M) (each env's flag repeated over its
@@ -562,6 +565,7 @@ class BatchCore:
             effort,
             False,
             self._tras_args,
+            self._geometry_cache,
         )
         if self._has_spec:  # the clauses, and progress towards the active goal
             score.set_progress(
@@ -569,7 +573,7 @@ class BatchCore:
                     slice(None), pos, t, score.spec_robustness, score.spec_satisfied
                 )
             )
-        self._clearance, self._active = score.clearance, score.active
+        self._clearance, self._active = self._geometry_cache
         return score
 
     def _score(self, env_ids, pos, code, partner, effort, first: bool = False) -> StepScore:

@@ -378,14 +378,28 @@ class Scorer:
         )
 
     def score_rows(
-        self, idx, stats, pos, t, steps, tubes, contact, contact_with, effort, first, tras
+        self,
+        idx,
+        stats,
+        pos,
+        t,
+        steps,
+        tubes,
+        contact,
+        contact_with,
+        effort,
+        first,
+        tras,
+        geometry_out=None,
     ) -> StepScore:
         """:meth:`score` of envs ``idx`` (S,) int64 from arrays already as the kernel takes them
         (the core's step path): C-contiguous float ``pos`` (S, M, dim), ``t``, ``effort``,
-        ``tubes`` (S, 2, M, dim), int64 ``steps``, int8 ``contact``, int16 ``contact_with``."""
+        ``tubes`` (S, 2, M, dim), int64 ``steps``, int8 ``contact``, int16 ``contact_with``.
+        ``geometry_out``: the arrays (clearance (S, M, K) float, active (S, K) bool) the score's
+        ``clearance`` and ``active`` are written into (default: fresh ones)."""
         S, M = pos.shape[:2]
         g = self.geometry
-        blocks = _blocks(S, M, g.n_boxes)
+        blocks = _blocks(S, M, g.n_boxes, geometry_out)
         fb, ib, bb, at_horizon, at_end, clearance, active = blocks
         dense = np.empty((S, M))
         score_envs(
@@ -425,17 +439,18 @@ class Scorer:
 _NO_TRAS = (np.zeros((0, 0, 0)), 0.0, 0.0)
 
 
-def _blocks(S: int, M: int, K: int) -> tuple:
-    """Fresh output arrays of :func:`stt_env.kernels.scoring.score_envs` for S envs, M agents, K
-    boxes."""
+def _blocks(S: int, M: int, K: int, geometry_out=None) -> tuple:
+    """Output arrays of :func:`stt_env.kernels.scoring.score_envs` for S envs, M agents, K
+    boxes: fresh, but for clearance and active when ``geometry_out`` gives them."""
+    if geometry_out is None:
+        geometry_out = (np.empty((S, M, K)), np.empty((S, K), np.bool_))
     return (
         np.empty((S, M, len(FLOAT_ROWS))),
         np.empty((S, M, len(INT_ROWS)), np.int64),
         np.empty((S, M, len(BOOL_ROWS)), np.bool_),
         np.empty(S, np.bool_),
         np.empty(S, np.bool_),
-        np.empty((S, M, K)),
-        np.empty((S, K), np.bool_),
+        *geometry_out,
     )
 
 

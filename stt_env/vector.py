@@ -290,12 +290,13 @@ class STTVectorEnv:
         if not self._ready:
             raise RuntimeError("step() called before reset(); call reset() first")
         check_not_masked(actions, "actions")
-        a = self.core.action_array(actions)
-        score = self.core.step(a, self.possible_agents)  # NaN / inf: ValueError, nothing changed
-        rewards = self.core.reward(score)
+        core = self.core
+        a = core.action_array(actions)
+        score = core.step(a, self.possible_agents)  # NaN / inf: ValueError, nothing changed
+        rewards = core.reward(score)
         infos = score.info_arrays()
-        terminations, truncations, any_ended = self.core.agent_episode_ends()
-        obs = self.core.observe()
+        terminations, truncations, any_ended = core.agent_episode_ends()
+        obs = core.observe()
         if self.render_mode is not None:
             self._record()
         if self.autoreset and any_ended:
