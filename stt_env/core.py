@@ -112,6 +112,7 @@ class BatchCore:
         self._action_shape = (B, M, self.spec.action_dim)
         # the step's clipped actions (B, M, act_dim) and effort (B, M)
         self._step_buffers = (np.empty(self._action_shape), np.empty((B, M)))
+        self._t0 = np.empty(B)  # the step's start times (s), consumed within the step
         # the tubes at every step time of an episode (and one past): a step looks its row up
         # (the same values as tube_bounds, which evaluates each time on its own)
         self._table_times = np.arange(min(max(self.max_cycles, self.task_steps) + 2, 100_000))
@@ -502,7 +503,7 @@ class BatchCore:
             raise self._nonfinite(actions, bad, names)
         dt, dynamics = self.dt, self.dynamics
         if self._max_steps < len(self._table_times):  # steps * dt, looked up: the same values
-            t0 = self._table_times.take(self.steps, mode="clip")
+            t0 = self._table_times.take(self.steps, out=self._t0, mode="clip")
         else:
             t0 = self.steps * dt
         w = self.disturbance.sample(t0)

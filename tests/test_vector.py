@@ -346,3 +346,46 @@ def test_reset_positions_are_each_generators_first_uniform_draw_in_its_start_box
         expected = np.random.default_rng(100 + b).uniform(lo, hi)
         np.testing.assert_array_equal(core.positions[b], expected)
         assert not np.array_equal(core.positions[b], core.positions[0])
+
+
+@pytest.mark.parametrize("name", ["omni4", "drone4"])
+def test_returned_arrays_are_not_changed_by_later_steps(name):
+    """What a step returns (observations, rewards, flags, every info array, the final
+    observations of an autoreset) and the caller's actions are the caller's: later steps and
+    autoresets (the core reuses buffers within a step) change none of them."""
+    venv = stt_env.vector_env(name, 8, seed=2, max_cycles=4)
+    venv.reset()
+    rng = np.random.default_rng(0)
+    high = venv.single_action_space.high
+    kept, copies = [], []
+    for _ in range(9):  # two autoresets
+        a = rng.uniform(-2 * high, 2 * high, size=(8, len(venv.possible_agents), high.size))
+        a = a.astype(np.float32)
+        out = (a, *venv.step(a))
+        kept.append(out)
+        copies.append(copy.deepcopy(out))
+    assert any("final_obs" in out[5] for out in kept)
+    for out, ref in zip(kept, copies):
+        np.testing.assert_array_equal(out[0], ref[0])  # the actions: clipped into a buffer
+        for got, want in zip(out[1:5], ref[1:5]):
+            np.testing.assert_array_equal(got, want)
+        assert out[5].keys() == ref[5].keys()
+        for key in ref[5]:
+            np.testing.assert_array_equal(out[5][key], ref[5][key])
+    first, last = kept[0], kept[-1]
+    for x in (*first[1:5], *first[5].values()):
+        assert not any(np.shares_memory(x, y) for y in (*last[1:5], *last[5].values()))
+
+
+def test_parallel_env_observations_and_infos_are_not_changed_by_later_steps():
+    """parallel_env's per-agent observation arrays stay as returned after later steps."""
+    env = stt_env.parallel_env("omni4", max_cycles=50)
+    env.reset(seed=1)
+    zero = {a: np.full(3, 0.3, np.float32) for a in env.possible_agents}
+    obs, *_, infos = env.step(zero)
+    ref = copy.deepcopy((obs, infos))
+    for _ in range(5):
+        env.step(zero)
+    for agent in env.possible_agents:
+        np.testing.assert_array_equal(obs[agent], ref[0][agent])
+        assert infos[agent] == ref[1][agent]
