@@ -88,8 +88,8 @@ class BatchCore:
         self._tube_rows = tube_rows(self.tubes, scenario.agent_names)
         self.dynamics = self.spec.make(scenario, B, options.substeps, broadphase=options.broadphase)
         self.disturbance = make_disturbance(
-            options.disturbance, scenario.disturbance, B, M, self.spec.disturbance_dim
-        )
+            options.disturbance, scenario.disturbance, B, M, self.spec.disturbance_dim, True
+        )  # w is consumed within the step: one array for every sample
         self._reward = REWARDS[options.reward]
         self.scorer = Scorer(scenario, self.horizon_steps, self.task_steps, self.dynamics.geometry)
         self.stats = EpisodeStats.zeros(B, M)

@@ -247,3 +247,24 @@ def test_a_copied_env_draws_steps_and_resets_from_one_generator(make_copy):
             e.step(zero)
     np.testing.assert_array_equal(clone.core.positions, env.core.positions)
     assert same_state(clone.np_random.bit_generator.state, env.np_random.bit_generator.state)
+
+
+@pytest.mark.parametrize("kind", ["random", "sinusoidal"])
+def test_a_reused_output_holds_the_fresh_samples_values(kind):
+    """``reuse_output=True`` (the core's) writes each w into one array, with the values a
+    default model returns as fresh arrays; a copy keeps reusing its own array."""
+    fresh, reused = (Disturbance(kind, 0.2, (3, 2, 3), reuse) for reuse in (False, True))
+    for d in (fresh, reused):
+        d.reset(range(3), [np.random.default_rng(b) for b in range(3)])
+    first = reused.sample(np.zeros(3)).copy()
+    np.testing.assert_array_equal(first, fresh.sample(np.zeros(3)))
+    a, b = fresh.sample(np.ones(3)), fresh.sample(np.ones(3))
+    assert not np.shares_memory(a, b)
+    out = reused.sample(np.ones(3))
+    np.testing.assert_array_equal(out, a)
+    assert reused.sample(np.ones(3)) is out
+    np.testing.assert_array_equal(out, b)
+    clone = pickle.loads(pickle.dumps(reused))
+    np.testing.assert_array_equal(clone.sample(np.full(3, 2.0)), reused.sample(np.full(3, 2.0)))
+    assert clone.sample(np.zeros(3)) is clone.sample(np.zeros(3))
+    assert not np.shares_memory(clone.sample(np.zeros(3)), out)

@@ -52,9 +52,15 @@ class Disturbance:
         Largest magnitude of any component (>= 0).
     shape : (int, int, int)
         ``(B, M, k)``: envs by agents by disturbance components.
+    reuse_output : bool
+        :meth:`sample` writes every w into one array and returns it (each valid until the next
+        sample), for an owner that consumes w within its step (the core); default: a fresh
+        array per sample.
     """
 
-    def __init__(self, kind: str, bound: float, shape: tuple[int, int, int]) -> None:
+    def __init__(
+        self, kind: str, bound: float, shape: tuple[int, int, int], reuse_output: bool = False
+    ) -> None:
         if kind not in DISTURBANCE_MODELS:
             raise ValueError(
                 f"disturbance model must be one of {list(DISTURBANCE_MODELS)}, got {kind!r}"
@@ -68,6 +74,7 @@ class Disturbance:
         B, M, k = self.shape
         self._rngs: list[np.random.Generator | None] = [None] * B
         self._zero = np.zeros(self.shape)
+        self._out = np.empty(self.shape) if reuse_output else None
         if kind == "sinusoidal":
             self._omega = np.zeros(self.shape)
             self._phase = np.zeros(self.shape)
@@ -109,7 +116,7 @@ class Disturbance:
         bound]``."""
         if self.nominal:
             return self._zero
-        out = np.empty(self.shape)
+        out = np.empty(self.shape) if self._out is None else self._out
         if self.kind == "random":
             if self._unset:
                 raise RuntimeError("Disturbance.sample called before reset")
@@ -121,11 +128,13 @@ class Disturbance:
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         del state["_functions"], state["_states"]  # addresses: this process's generators only
+        state["_out"] = self._out is not None  # the reused output: only whether there is one
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         B = self.shape[0]
+        self._out = np.empty(self.shape) if state.get("_out") else None
         self._functions = np.zeros(B, dtype=np.int64)
         self._states = np.zeros(B, dtype=np.int64)
         for b, rng in enumerate(self._rngs):
@@ -137,8 +146,13 @@ class Disturbance:
 
 
 def make_disturbance(
-    kind: str, bound: float, num_envs: int, n_agents: int, components: int
+    kind: str,
+    bound: float,
+    num_envs: int,
+    n_agents: int,
+    components: int,
+    reuse_output: bool = False,
 ) -> Disturbance:
     """A :class:`Disturbance` of ``kind`` for ``num_envs`` envs of ``n_agents`` agents with
-    ``components`` each."""
-    return Disturbance(kind, bound, (num_envs, n_agents, components))
+    ``components`` each (``reuse_output``: see :class:`Disturbance`)."""
+    return Disturbance(kind, bound, (num_envs, n_agents, components), reuse_output)
