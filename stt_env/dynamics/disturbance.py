@@ -93,12 +93,26 @@ class Disturbance:
         """Start new episodes in envs ``env_ids``, env ``env_ids[i]`` drawing from ``rngs[i]``
         (a ``numpy.random.Generator``: ``TypeError`` otherwise, before any env changes)."""
         size = self.shape[1:]
-        env_ids, rngs = list(env_ids), list(rngs)
+        env_ids = env_ids.tolist() if isinstance(env_ids, np.ndarray) else list(env_ids)
+        rngs = list(rngs)
         if self.kind == "random":
             # an env continuing its generator (an autoreset) keeps its addresses: look up only
             # the others', all before any env changes
             held = self._rngs
-            calls = [None if held[b] is rng else addresses(rng) for b, rng in zip(env_ids, rngs)]
+            new = [
+                i
+                for i, (b, rng) in enumerate(zip(env_ids, rngs))
+                if held[b] is not rng or rng is None  # (None: the TypeError below)
+            ]
+            if not new:
+                return
+            if len(set(env_ids)) < len(env_ids):  # a repeated env: every entry, in order
+                new = range(len(env_ids))
+            env_ids, rngs = [env_ids[i] for i in new], [rngs[i] for i in new]
+            calls = [
+                None if held[b] is rng is not None else addresses(rng)
+                for b, rng in zip(env_ids, rngs)
+            ]
             for b, rng, call in zip(env_ids, rngs, calls):
                 if held[b] is not rng:  # (a repeated env: its held generator may have changed)
                     self._functions[b], self._states[b] = call or addresses(rng)
