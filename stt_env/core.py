@@ -40,6 +40,8 @@ __all__ = ["BatchCore", "PREPARED_TASKS"]
 #: Action dtypes the step kernels take as they are (others are converted to float64).
 _KERNEL_FLOATS = (np.dtype(np.float32), np.dtype(np.float64))
 
+_F32, _F64 = _KERNEL_FLOATS
+
 #: Tasks whose check and small per-slot parts (starts, template) a per-env core keeps.
 PREPARED_TASKS = 10_000
 
@@ -86,11 +88,14 @@ class BatchCore:
         self._tube_rows = tube_rows(self.tubes, scenario.agent_names)
         self.dynamics = self.spec.make(scenario, B, options.substeps, broadphase=options.broadphase)
         self.disturbance = make_disturbance(
-            options.disturbance, scenario.disturbance, B, M, self.spec.disturbance_dim
-        )
+            options.disturbance, scenario.disturbance, B, M, self.spec.disturbance_dim, True
+        )  # w is consumed within the step: one array for every sample
+        self._reward = REWARDS[options.reward]
         self.scorer = Scorer(scenario, self.horizon_steps, self.task_steps, self.dynamics.geometry)
         self.stats = EpisodeStats.zeros(B, M)
         self.monitor = SpecMonitor(scenario, B, scenario.horizon + self.stay_time)
+        self._has_spec = self.monitor.has_spec
+        self._tras_args = self.monitor.tras_args()  # its state array, updated in place, and window
         self.steps = np.zeros(B, dtype=np.int64)
         self._max_steps = 0  # steps.max(), kept as steps advance and envs reset
         self._rngs: list = [None] * B
@@ -101,11 +106,17 @@ class BatchCore:
         self._tubes = np.zeros((B, 2, M, self.dim))  # each env's tube at its t: lower, upper
         self._clearance = np.zeros((B, M, K))
         self._active = np.zeros((B, K), bool)
+        # a step of all envs writes its clearance and active into these (the caches then)
+        self._geometry_cache = (np.zeros((B, M, K)), np.zeros((B, K), bool))
         self._all_ids = np.arange(B, dtype=np.int64)
+        self._action_shape = (B, M, self.spec.action_dim)
+        # the step's clipped actions (B, M, act_dim) and effort (B, M)
+        self._step_buffers = (np.empty(self._action_shape), np.empty((B, M)))
+        self._t0 = np.empty(B)  # the step's start times (s), consumed within the step
         # the tubes at every step time of an episode (and one past): a step looks its row up
         # (the same values as tube_bounds, which evaluates each time on its own)
         self._table_times = np.arange(min(max(self.max_cycles, self.task_steps) + 2, 100_000))
-        self._table_times = self._table_times * self.dt
+        self._table_times = self._table_times * self.dt  # = steps * dt, bit for bit
         # per task slot (T = 1, or B with per-env tasks): starts (T, 2, M, dim), tube tables
         # (T, steps, 2, M, dim), the observation's constant fields (T, M, obs_dim)
         self.per_env_tasks = bool(per_env_tasks)
@@ -352,6 +363,7 @@ class BatchCore:
         # the model's state fields besides those the observation kernel computes (e.g. turn_rate)
         self._extra_fields = [f for f, _, _ in state if f not in OBS_FIELDS]
         self._no_headings = np.zeros((self.num_envs, M))
+        self._observes_heading = "heading" in layout
 
     def _template(self, sc) -> np.ndarray:
         """The constant fields of task ``sc``'s observations (its targets): (M, obs_dim),
@@ -385,6 +397,11 @@ class BatchCore:
         """The generator env ``b`` draws from (None before its first reset)."""
         return self._rngs[b]
 
+    def rngs_of(self, env_ids) -> list:
+        """:meth:`rng` of every env of ``env_ids`` (n,), a list."""
+        held = self._rngs
+        return [held[b] for b in np.asarray(env_ids, dtype=np.int64).reshape(-1).tolist()]
+
     def reset(self, env_ids, rngs) -> StepScore:
         """Start new episodes in envs ``env_ids`` (n,), env ``env_ids[i]`` drawing from ``rngs[i]``.
 
@@ -392,19 +409,22 @@ class BatchCore:
         """
         env_ids = np.asarray(env_ids, dtype=int).reshape(-1)
         rngs = list(rngs)
-        for rng in rngs:  # before any env changes: the kernels draw through Generators only
-            if not isinstance(rng, np.random.Generator):
-                raise TypeError(
-                    f"each env needs a numpy.random.Generator, got {type(rng).__name__}"
-                )
+        # before any env changes: the kernels draw through Generators only
+        if not all(issubclass(kind, np.random.Generator) for kind in set(map(type, rngs))):
+            bad = next(r for r in rngs if not isinstance(r, np.random.Generator))
+            raise TypeError(f"each env needs a numpy.random.Generator, got {type(bad).__name__}")
         M = self.n_agents
-        pos = np.empty((env_ids.size, M, self.dim))
-        starts = self._slot_starts
+        # rng.uniform(lo, hi) by numpy's formula, lo + (hi - lo) * rng.random(): the same
+        # numbers, each env's drawn from its generator in env order, the formula for all at once
+        u = np.empty((env_ids.size, M, self.dim))
         for i, (b, rng) in enumerate(zip(env_ids.tolist(), rngs)):
             self._rngs[b] = rng
-            lo, hi = starts[self._slot(b)]
-            # rng.uniform(lo, hi) by numpy's formula: the same numbers, without its array checks
-            pos[i] = lo + (hi - lo) * rng.random(lo.shape)
+            rng.random(out=u[i])
+        if self.per_env_tasks:
+            lo, hi = np.moveaxis(self._slot_starts[self.dynamics.geometry.slots[env_ids]], 1, 0)
+        else:
+            lo, hi = self._slot_starts[0]
+        pos = lo + (hi - lo) * u
         # the model draws the rest of its initial state (e.g. headings) from each env's generator
         self.dynamics.reset_episode(env_ids, pos, rngs, self.options.heading_noise)
         self.disturbance.reset(env_ids, rngs)
@@ -423,7 +443,14 @@ class BatchCore:
         """``actions`` as a C-contiguous float array (B, M, act_dim) (float32 and float64 kept,
         possibly the caller's array; integers as float64), its values not yet checked;
         ``ValueError`` for anything but real numbers of that shape."""
-        B, M, A = self.num_envs, self.n_agents, self.spec.action_dim
+        if (  # the common case: already a kernel array (any other ndarray subclass is checked)
+            type(actions) is np.ndarray
+            and actions.shape == self._action_shape
+            and (actions.dtype is _F32 or actions.dtype is _F64)
+            and actions.flags.c_contiguous
+        ):
+            return actions
+        B, M, A = self._action_shape
         try:
             arr = np.asarray(actions)
         except (ValueError, TypeError):  # ragged nesting
@@ -470,17 +497,20 @@ class BatchCore:
         returns them; returns the step's score. A NaN or infinite action raises the
         ``ValueError`` of :meth:`check_actions` (``names``: the agents') before any state
         changes: the clip kernel finds it in its pass."""
-        B, M = self.num_envs, self.n_agents
-        a, effort = np.empty((B, M, self.spec.action_dim)), np.empty((B, M))
+        a, effort = self._step_buffers  # consumed within the step: one buffer each
         bad = clip_actions(actions, self.act_low, self.act_high, self.dt, a, effort)
         if bad >= 0:
             raise self._nonfinite(actions, bad, names)
-        t0 = self.t
+        dt, dynamics = self.dt, self.dynamics
+        if self._max_steps < len(self._table_times):  # steps * dt, looked up: the same values
+            t0 = self._table_times.take(self.steps, out=self._t0, mode="clip")
+        else:
+            t0 = self.steps * dt
         w = self.disturbance.sample(t0)
-        code, partner = self.dynamics.step(a, w, t0, self.dt)
+        code, partner = dynamics.step(a, w, t0, dt)
         self.steps += 1
         self._max_steps += 1
-        return self._score(slice(None), self.positions, code, partner, effort)
+        return self._score_all(dynamics.positions, code, partner, effort)
 
     def tube_bounds(self, t: np.ndarray, env_ids=None) -> tuple[np.ndarray, np.ndarray]:
         """Every agent's tube at each time ``t`` (n,) (s), held after t_c: lower, upper (n, M,
@@ -498,7 +528,7 @@ class BatchCore:
     def reward(self, score: StepScore) -> np.ndarray:
         """The step's rewards (S, M) under the ``reward`` option
         (:data:`stt_env.scoring.REWARDS`)."""
-        return REWARDS[self.options.reward](score, self.task_steps)
+        return self._reward(score, self.task_steps)
 
     def agent_episode_ends(self) -> tuple[np.ndarray, np.ndarray, bool]:
         """(terminated, truncated), fresh bool arrays (B, M) (each env's flag repeated over its
@@ -515,6 +545,37 @@ class BatchCore:
         n = int(self.steps[b])
         over, done = n >= self.max_cycles, n >= self.task_steps
         return over and done, over and not done
+
+    def _score_all(self, pos, code, partner, effort) -> StepScore:
+        """:meth:`_score` of a step of all envs (the same arrays, fewer steps): the tube rows are
+        taken into the cache ``_tubes`` itself (nothing outside the core holds it)."""
+        steps = self.steps
+        if self._max_steps >= len(self._tube_table) or self.per_env_tasks:
+            return self._score(slice(None), pos, code, partner, effort)
+        rows = self._tube_table.take(steps, axis=0, out=self._tubes, mode="clip")  # in range
+        t = self._table_times.take(steps, mode="clip")  # steps * dt, the same values
+        score = self.scorer.score_rows(
+            self._all_ids,
+            self.stats,
+            pos,  # the dynamics' positions: C-contiguous float
+            t,
+            steps,
+            rows,
+            code,
+            partner,
+            effort,
+            False,
+            self._tras_args,
+            self._geometry_cache,
+        )
+        if self._has_spec:  # the clauses, and progress towards the active goal
+            score.set_progress(
+                *self.monitor.update(
+                    slice(None), pos, t, score.spec_robustness, score.spec_satisfied
+                )
+            )
+        self._clearance, self._active = self._geometry_cache
+        return score
 
     def _score(self, env_ids, pos, code, partner, effort, first: bool = False) -> StepScore:
         """Score envs ``env_ids`` (indices, or a slice for all) whose centres are ``pos`` (n, M,
@@ -542,7 +603,7 @@ class BatchCore:
             partner,
             effort,
             first,
-            self.monitor.tras_args(),
+            self._tras_args,
         )
         if self.monitor.has_spec:  # the clauses, and progress towards the active goal
             score.set_progress(
@@ -566,7 +627,7 @@ class BatchCore:
         obs = np.empty((ids.size,) + self._obs_template.shape, dtype=np.float32)
         g = self.scorer.geometry
         box_lo, box_hi, box_vel, box_on, box_off = g.slot_boxes
-        headings = self.headings if "heading" in self.layout else self._no_headings
+        headings = self.dynamics.headings if self._observes_heading else self._no_headings
         observe_envs(
             ids,
             self.positions,

@@ -130,10 +130,16 @@ BOOL_ROWS = (
 MONITOR_ROWS = ("spec_robustness", "spec_satisfied")
 #: Picks the INFO_FIELDS values, in order, from an agent's rows of the blocks (float, int, bool).
 _INFO_KEYS = tuple(INFO_FIELDS)
+_BLOCK_ROWS = (FLOAT_ROWS, INT_ROWS, BOOL_ROWS)
 _INFO_ORDER = operator.itemgetter(
     *[(FLOAT_ROWS + INT_ROWS + BOOL_ROWS).index(k) for k in INFO_FIELDS]
 )
 
+#: (key, block, row) of every INFO_FIELDS key, in order: its row of block 0 (float), 1 or 2.
+_INFO_ROWS = tuple(
+    next((key, i, rows.index(key)) for i, rows in enumerate(_BLOCK_ROWS) if key in rows)
+    for key in INFO_FIELDS
+)
 
 #: Rows of the statistics blocks of :class:`EpisodeStats`: float, int64 and bool counters.
 STAT_ROWS = (
@@ -224,8 +230,12 @@ class StepScore:
     def info_arrays(self) -> dict[str, np.ndarray]:
         """Every key of :data:`INFO_FIELDS` as an (S, M) array (columns of the blocks: strided
         views, no copies)."""
-        fb, ib, bb = (block.transpose(2, 0, 1) for block in (self._fb, self._ib, self._bb))
-        return dict(zip(_INFO_KEYS, _INFO_ORDER((*fb, *ib, *bb))))  # the blocks' rows, in order
+        rows = (
+            self._fb.transpose(2, 0, 1),
+            self._ib.transpose(2, 0, 1),
+            self._bb.transpose(2, 0, 1),
+        )
+        return {key: rows[block][k] for key, block, k in _INFO_ROWS}
 
     def info_dicts(self, env: int, names) -> dict[str, dict]:
         """Env ``env``'s info dicts: agent name -> {INFO_FIELDS key: Python number or bool}."""
@@ -368,14 +378,28 @@ class Scorer:
         )
 
     def score_rows(
-        self, idx, stats, pos, t, steps, tubes, contact, contact_with, effort, first, tras
+        self,
+        idx,
+        stats,
+        pos,
+        t,
+        steps,
+        tubes,
+        contact,
+        contact_with,
+        effort,
+        first,
+        tras,
+        geometry_out=None,
     ) -> StepScore:
         """:meth:`score` of envs ``idx`` (S,) int64 from arrays already as the kernel takes them
         (the core's step path): C-contiguous float ``pos`` (S, M, dim), ``t``, ``effort``,
-        ``tubes`` (S, 2, M, dim), int64 ``steps``, int8 ``contact``, int16 ``contact_with``."""
+        ``tubes`` (S, 2, M, dim), int64 ``steps``, int8 ``contact``, int16 ``contact_with``.
+        ``geometry_out``: the arrays (clearance (S, M, K) float, active (S, K) bool) the score's
+        ``clearance`` and ``active`` are written into (default: fresh ones)."""
         S, M = pos.shape[:2]
         g = self.geometry
-        blocks = _blocks(S, M, g.n_boxes)
+        blocks = _blocks(S, M, g.n_boxes, geometry_out)
         fb, ib, bb, at_horizon, at_end, clearance, active = blocks
         dense = np.empty((S, M))
         score_envs(
@@ -415,17 +439,18 @@ class Scorer:
 _NO_TRAS = (np.zeros((0, 0, 0)), 0.0, 0.0)
 
 
-def _blocks(S: int, M: int, K: int) -> tuple:
-    """Fresh output arrays of :func:`stt_env.kernels.scoring.score_envs` for S envs, M agents, K
-    boxes."""
+def _blocks(S: int, M: int, K: int, geometry_out=None) -> tuple:
+    """Output arrays of :func:`stt_env.kernels.scoring.score_envs` for S envs, M agents, K
+    boxes: fresh, but for clearance and active when ``geometry_out`` gives them."""
+    if geometry_out is None:
+        geometry_out = (np.empty((S, M, K)), np.empty((S, K), np.bool_))
     return (
         np.empty((S, M, len(FLOAT_ROWS))),
         np.empty((S, M, len(INT_ROWS)), np.int64),
         np.empty((S, M, len(BOOL_ROWS)), np.bool_),
         np.empty(S, np.bool_),
         np.empty(S, np.bool_),
-        np.empty((S, M, K)),
-        np.empty((S, K), np.bool_),
+        *geometry_out,
     )
 
 

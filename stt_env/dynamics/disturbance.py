@@ -52,9 +52,15 @@ class Disturbance:
         Largest magnitude of any component (>= 0).
     shape : (int, int, int)
         ``(B, M, k)``: envs by agents by disturbance components.
+    reuse_output : bool
+        :meth:`sample` writes every w into one array and returns it (each valid until the next
+        sample), for an owner that consumes w within its step (the core); default: a fresh
+        array per sample.
     """
 
-    def __init__(self, kind: str, bound: float, shape: tuple[int, int, int]) -> None:
+    def __init__(
+        self, kind: str, bound: float, shape: tuple[int, int, int], reuse_output: bool = False
+    ) -> None:
         if kind not in DISTURBANCE_MODELS:
             raise ValueError(
                 f"disturbance model must be one of {list(DISTURBANCE_MODELS)}, got {kind!r}"
@@ -68,6 +74,7 @@ class Disturbance:
         B, M, k = self.shape
         self._rngs: list[np.random.Generator | None] = [None] * B
         self._zero = np.zeros(self.shape)
+        self._out = np.empty(self.shape) if reuse_output else None
         if kind == "sinusoidal":
             self._omega = np.zeros(self.shape)
             self._phase = np.zeros(self.shape)
@@ -86,16 +93,36 @@ class Disturbance:
         """Start new episodes in envs ``env_ids``, env ``env_ids[i]`` drawing from ``rngs[i]``
         (a ``numpy.random.Generator``: ``TypeError`` otherwise, before any env changes)."""
         size = self.shape[1:]
-        env_ids, rngs = list(env_ids), list(rngs)
+        env_ids = env_ids.tolist() if isinstance(env_ids, np.ndarray) else list(env_ids)
+        rngs = list(rngs)
         if self.kind == "random":
-            calls = [addresses(rng) for rng in rngs]
-        for i, (b, rng) in enumerate(zip(env_ids, rngs)):
+            # an env continuing its generator (an autoreset) keeps its addresses: look up only
+            # the others', all before any env changes
+            held = self._rngs
+            new = [
+                i
+                for i, (b, rng) in enumerate(zip(env_ids, rngs))
+                if held[b] is not rng or rng is None  # (None: the TypeError below)
+            ]
+            if not new:
+                return
+            if len(set(env_ids)) < len(env_ids):  # a repeated env: every entry, in order
+                new = range(len(env_ids))
+            env_ids, rngs = [env_ids[i] for i in new], [rngs[i] for i in new]
+            calls = [
+                None if held[b] is rng is not None else addresses(rng)
+                for b, rng in zip(env_ids, rngs)
+            ]
+            for b, rng, call in zip(env_ids, rngs, calls):
+                if held[b] is not rng:  # (a repeated env: its held generator may have changed)
+                    self._functions[b], self._states[b] = call or addresses(rng)
+                    self._unset -= held[b] is None
+                    held[b] = rng
+            return
+        for b, rng in zip(env_ids, rngs):
             if self.kind == "sinusoidal":
                 self._omega[b] = 2.0 * np.pi * rng.uniform(*SINE_FREQUENCIES, size=size)
                 self._phase[b] = rng.uniform(0.0, 2.0 * np.pi, size=size)
-            elif self.kind == "random":
-                self._functions[b], self._states[b] = calls[i]
-                self._unset -= self._rngs[b] is None
             self._rngs[b] = rng
 
     def sample(self, t: np.ndarray) -> np.ndarray:
@@ -103,7 +130,7 @@ class Disturbance:
         bound]``."""
         if self.nominal:
             return self._zero
-        out = np.empty(self.shape)
+        out = np.empty(self.shape) if self._out is None else self._out
         if self.kind == "random":
             if self._unset:
                 raise RuntimeError("Disturbance.sample called before reset")
@@ -115,11 +142,13 @@ class Disturbance:
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         del state["_functions"], state["_states"]  # addresses: this process's generators only
+        state["_out"] = self._out is not None  # the reused output: only whether there is one
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         B = self.shape[0]
+        self._out = np.empty(self.shape) if state.get("_out") else None
         self._functions = np.zeros(B, dtype=np.int64)
         self._states = np.zeros(B, dtype=np.int64)
         for b, rng in enumerate(self._rngs):
@@ -131,8 +160,13 @@ class Disturbance:
 
 
 def make_disturbance(
-    kind: str, bound: float, num_envs: int, n_agents: int, components: int
+    kind: str,
+    bound: float,
+    num_envs: int,
+    n_agents: int,
+    components: int,
+    reuse_output: bool = False,
 ) -> Disturbance:
     """A :class:`Disturbance` of ``kind`` for ``num_envs`` envs of ``n_agents`` agents with
-    ``components`` each."""
-    return Disturbance(kind, bound, (num_envs, n_agents, components))
+    ``components`` each (``reuse_output``: see :class:`Disturbance`)."""
+    return Disturbance(kind, bound, (num_envs, n_agents, components), reuse_output)
