@@ -281,7 +281,8 @@ class Scorer:
         self.geometry = contacts.ArenaGeometry(scenario) if geometry is None else geometry
         self._all_rows: np.ndarray | None = None
         M = len(scenario.agents)
-        self._scratch = (np.empty(M), np.empty(M, np.int64))  # the kernel's, which has no NRT
+        K, D = self.geometry.n_boxes, scenario.dim  # the kernel's scratch (it has no NRT):
+        self._scratch = (np.empty(M), np.empty(M, np.int64), np.empty(K * 2 * D))
         self._per_step = _dense_penalty(self.task_steps)
 
     def per_env(self, num_envs: int) -> None:

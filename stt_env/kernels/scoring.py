@@ -122,9 +122,11 @@ def score_envs(
     dense,
     sep,
     order,
+    corners,
 ):
-    """Score envs ``idx`` (S,) after a step (or a reset, ``first``); ``sep`` (M,) float and
-    ``order`` (M,) int64 are scratch (the kernel runs without NRT: no allocation).
+    """Score envs ``idx`` (S,) after a step (or a reset, ``first``); ``sep`` (M,) float,
+    ``order`` (M,) int64 and ``corners`` (K * 2 * dim,) float are scratch (the kernel runs
+    without NRT: no allocation).
 
     ``pos`` (S, M, dim) centres (m); ``t``, ``steps`` (S,) time (s) and steps after the step;
     ``tubes`` (S, 2, M, dim) the tubes' lower and upper corners at t; ``contact``,
@@ -142,7 +144,35 @@ def score_envs(
     verdict with the safety counters) written from it. An empty ``tras`` (0, 0, 0) (no
     monitor) writes them as for no sample seen: -inf and False.
     """
-    S, M, D = pos.shape
+    state = (idx, pos, t, steps, tubes, contact, contact_with, effort)
+    boxes = (box_lo, box_hi, box_vel, box_on, box_off)
+    task = (targets, slots, horizon_steps, task_steps, r, tol, any_moving, per_step)
+    sweep = pair_first.shape[0] >= SWEEP_MIN_PAIRS
+    stats = (sf, si, sb)
+    out = (fb, ib, bb, at_horizon, at_end, clearance, active, dense)
+    monitor = (tras, tras_from, tras_to)
+    scratch = (sep, order, corners)
+    D = pos.shape[2]
+    # one body per dimension, the per-axis loops unrolled by the compiler
+    if D == 2:
+        _score(state, boxes, task, sweep, first, stats, out, monitor, scratch, 2)
+    elif D == 3:
+        _score(state, boxes, task, sweep, first, stats, out, monitor, scratch, 3)
+    else:
+        _score(state, boxes, task, sweep, first, stats, out, monitor, scratch, D)
+
+
+@njit(cache=True, inline="always")
+def _score(state, boxes, task, sweep, first, stats, out, monitor, scratch, D):
+    """:func:`score_envs` (its arguments grouped) in ``D`` dimensions (a constant)."""
+    idx, pos, t, steps, tubes, contact, contact_with, effort = state
+    box_lo, box_hi, box_vel, box_on, box_off = boxes
+    targets, slots, horizon_steps, task_steps, r, tol, any_moving, per_step = task
+    sf, si, sb = stats
+    fb, ib, bb, at_horizon, at_end, clearance, active, dense = out
+    tras, tras_from, tras_to = monitor
+    sep, order, corners = scratch
+    S, M = pos.shape[0], pos.shape[1]
     K = box_lo.shape[1]
     monitored = tras.shape[0] != 0
     advance = not first
@@ -155,19 +185,33 @@ def score_envs(
         after = n_steps > horizon_steps
         at_horizon[s] = at_h
         at_end[s] = n_steps == task_steps
-        in_window = tras_from <= ts and ts <= tras_to
+        in_window = monitored and tras_from <= ts and ts <= tras_to
+        # the boxes at ts, once per env
         for k in range(K):
             active[s, k] = box_on[tk, k] <= ts and ts <= box_off[tk, k]
+            for d in range(D):
+                lk, hk = box_corners(
+                    box_lo[tk, k, d], box_hi[tk, k, d], box_vel[tk, k, d], any_moving, ts
+                )
+                corners[2 * k * D + d] = lk
+                corners[(2 * k + 1) * D + d] = hk
+        # each agent's distance to its nearest neighbour (m)
         for i in range(M):
             sep[i] = np.inf
-        if pair_first.shape[0] >= SWEEP_MIN_PAIRS:
+        if sweep:
             _nearest_by_sweep(pos, s, sep, order)
         else:
-            for q in range(pair_first.shape[0]):
-                i, j = pair_first[q], pair_second[q]
-                dist = _distance(pos, s, i, j)
-                sep[i] = min(sep[i], dist)
-                sep[j] = min(sep[j], dist)
+            for i in range(M):
+                near = sep[i]
+                for j in range(i + 1, M):
+                    ss = 0.0
+                    for d in range(D):
+                        x = pos[s, j, d] - pos[s, i, d]
+                        ss = x * x if d == 0 else ss + x * x
+                    dist = math.sqrt(ss)
+                    near = min(near, dist)
+                    sep[j] = min(sep[j], dist)
+                sep[i] = near
         for i in range(M):
             # the largest per-axis excess over the tube and the target (m), > 0 outside
             tube_depth, target_depth, ss = 0.0, 0.0, 0.0
@@ -186,10 +230,8 @@ def score_envs(
             for k in range(K):
                 outside, deepest = 0.0, 0.0
                 for d in range(D):
-                    lk, hk = box_corners(
-                        box_lo[tk, k, d], box_hi[tk, k, d], box_vel[tk, k, d], any_moving, ts
-                    )
-                    per = max(lk - pos[s, i, d], pos[s, i, d] - hk)
+                    x = pos[s, i, d]
+                    per = max(corners[2 * k * D + d] - x, x - corners[(2 * k + 1) * D + d])
                     gap = max(per, 0.0)
                     outside = gap * gap if d == 0 else outside + gap * gap
                     deepest = per if d == 0 else max(deepest, per)
