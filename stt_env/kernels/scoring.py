@@ -200,7 +200,7 @@ def _score(state, boxes, task, sweep, first, stats, out, monitor, scratch, D):
             sep[i] = np.inf
         if sweep:
             _nearest_by_sweep(pos, s, sep, order)
-        else:
+        else:  # the smallest squared distance, then its root: the same value (sqrt is monotone)
             for i in range(M):
                 near = sep[i]
                 for j in range(i + 1, M):
@@ -208,10 +208,9 @@ def _score(state, boxes, task, sweep, first, stats, out, monitor, scratch, D):
                     for d in range(D):
                         x = pos[s, j, d] - pos[s, i, d]
                         ss = x * x if d == 0 else ss + x * x
-                    dist = math.sqrt(ss)
-                    near = min(near, dist)
-                    sep[j] = min(sep[j], dist)
-                sep[i] = near
+                    near = min(near, ss)
+                    sep[j] = min(sep[j], ss)
+                sep[i] = math.sqrt(near)
         for i in range(M):
             # the largest per-axis excess over the tube and the target (m), > 0 outside
             tube_depth, target_depth, ss = 0.0, 0.0, 0.0
