@@ -253,19 +253,25 @@ def _score(state, boxes, task, sweep, first, stats, out, monitor, scratch, D):
                 total_effort += eff
                 si[0, b, i], si[1, b, i], si[2, b, i], si[3, b, i] = n_viol, n_coll, n_acoll, n_uns
                 sf[2, b, i] = total_effort
-            min_sep = min(sf[1, b, i], sep_i)
-            sf[1, b, i] = min_sep
-            was_reached = sb[0, b, i]
-            reach_time = ts if in_target and not was_reached else sf[0, b, i]
-            sf[0, b, i] = reach_time
-            is_reached = was_reached or in_target
-            sb[0, b, i] = is_reached
+            # min_sep, reach time, reached and target_ok written only when they change (rarely)
+            min_sep = sf[1, b, i]
+            if sep_i < min_sep:  # min(min_sep, sep_i), exactly
+                min_sep = sep_i
+                sf[1, b, i] = sep_i
+            is_reached = sb[0, b, i]
+            if in_target and not is_reached:
+                reach_time = ts
+                sf[0, b, i] = ts
+                sb[0, b, i] = is_reached = True
+            else:
+                reach_time = sf[0, b, i]
             target_ok = sb[1, b, i]
             if at_h:
                 target_ok = in_target
+                sb[1, b, i] = target_ok
             elif after:
                 target_ok = target_ok and in_target
-            sb[1, b, i] = target_ok
+                sb[1, b, i] = target_ok
             dist_target = math.sqrt(ss)
             progress = sf[3, b, i] - dist_target
             sf[3, b, i] = dist_target
