@@ -123,10 +123,13 @@ def score_envs(
     sep,
     order,
     corners,
+    axes,
 ):
     """Score envs ``idx`` (S,) after a step (or a reset, ``first``); ``sep`` (M,) float,
     ``order`` (M,) int64 and ``corners`` (K * 2 * dim,) float are scratch (the kernel runs
-    without NRT: no allocation).
+    without NRT: no allocation). ``axes`` is any array of ``ndim`` dim (e.g. empty): its type
+    tells the compiler the dimension, so each dimension compiles a kernel of its own on first
+    use, its per-axis loops unrolled.
 
     ``pos`` (S, M, dim) centres (m); ``t``, ``steps`` (S,) time (s) and steps after the step;
     ``tubes`` (S, 2, M, dim) the tubes' lower and upper corners at t; ``contact``,
@@ -144,34 +147,8 @@ def score_envs(
     verdict with the safety counters) written from it. An empty ``tras`` (0, 0, 0) (no
     monitor) writes them as for no sample seen: -inf and False.
     """
-    state = (idx, pos, t, steps, tubes, contact, contact_with, effort)
-    boxes = (box_lo, box_hi, box_vel, box_on, box_off)
-    task = (targets, slots, horizon_steps, task_steps, r, tol, any_moving, per_step)
+    D = axes.ndim  # a constant of the compiled kernel
     sweep = pair_first.shape[0] >= SWEEP_MIN_PAIRS
-    stats = (sf, si, sb)
-    out = (fb, ib, bb, at_horizon, at_end, clearance, active, dense)
-    monitor = (tras, tras_from, tras_to)
-    scratch = (sep, order, corners)
-    D = pos.shape[2]
-    # one body per dimension, the per-axis loops unrolled by the compiler
-    if D == 2:
-        _score(state, boxes, task, sweep, first, stats, out, monitor, scratch, 2)
-    elif D == 3:
-        _score(state, boxes, task, sweep, first, stats, out, monitor, scratch, 3)
-    else:
-        _score(state, boxes, task, sweep, first, stats, out, monitor, scratch, D)
-
-
-@njit(cache=True, inline="always")
-def _score(state, boxes, task, sweep, first, stats, out, monitor, scratch, D):
-    """:func:`score_envs` (its arguments grouped) in ``D`` dimensions (a constant)."""
-    idx, pos, t, steps, tubes, contact, contact_with, effort = state
-    box_lo, box_hi, box_vel, box_on, box_off = boxes
-    targets, slots, horizon_steps, task_steps, r, tol, any_moving, per_step = task
-    sf, si, sb = stats
-    fb, ib, bb, at_horizon, at_end, clearance, active, dense = out
-    tras, tras_from, tras_to = monitor
-    sep, order, corners = scratch
     S, M = pos.shape[0], pos.shape[1]
     K = box_lo.shape[1]
     monitored = tras.shape[0] != 0
