@@ -281,9 +281,9 @@ class Scorer:
         self.geometry = contacts.ArenaGeometry(scenario) if geometry is None else geometry
         self._all_rows: np.ndarray | None = None
         M = len(scenario.agents)
-        K, D = self.geometry.n_boxes, scenario.dim  # the kernel's scratch (it has no NRT)
+        D = scenario.dim  # the kernel's scratch (it has no NRT)
         # and an empty array of ndim D, which compiles the kernel for D dimensions
-        scratch = (np.empty(M), np.empty(M, np.int64), np.empty(K * 2 * D))
+        scratch = (np.empty(M), np.empty(M, np.int64), np.empty(2 * D), np.empty(M, np.bool_))
         self._scratch = scratch + (np.empty((0,) * D),)
         self._per_step = _dense_penalty(self.task_steps)
 

@@ -123,13 +123,14 @@ def score_envs(
     sep,
     order,
     corners,
+    near_box,
     axes,
 ):
     """Score envs ``idx`` (S,) after a step (or a reset, ``first``); ``sep`` (M,) float,
-    ``order`` (M,) int64 and ``corners`` (K * 2 * dim,) float are scratch (the kernel runs
-    without NRT: no allocation). ``axes`` is any array of ``ndim`` dim (e.g. empty): its type
-    tells the compiler the dimension, so each dimension compiles a kernel of its own on first
-    use, its per-axis loops unrolled.
+    ``order`` (M,) int64, ``corners`` (2 * dim,) float and ``near_box`` (M,) bool are scratch
+    (the kernel runs without NRT: no allocation). ``axes`` is any array of ``ndim`` dim (e.g.
+    empty): its type tells the compiler the dimension, so each dimension compiles a kernel of
+    its own on first use, its per-axis loops unrolled.
 
     ``pos`` (S, M, dim) centres (m); ``t``, ``steps`` (S,) time (s) and steps after the step;
     ``tubes`` (S, 2, M, dim) the tubes' lower and upper corners at t; ``contact``,
@@ -163,15 +164,30 @@ def score_envs(
         at_horizon[s] = at_h
         at_end[s] = n_steps == task_steps
         in_window = monitored and tras_from <= ts and ts <= tras_to
-        # the boxes at ts, once per env
+        # the boxes at ts, and each agent's clearance to them: whether within r of an active one
+        for i in range(M):
+            near_box[i] = False
         for k in range(K):
-            active[s, k] = box_on[tk, k] <= ts and ts <= box_off[tk, k]
+            on = box_on[tk, k] <= ts and ts <= box_off[tk, k]
+            active[s, k] = on
             for d in range(D):
                 lk, hk = box_corners(
                     box_lo[tk, k, d], box_hi[tk, k, d], box_vel[tk, k, d], any_moving, ts
                 )
-                corners[2 * k * D + d] = lk
-                corners[(2 * k + 1) * D + d] = hk
+                corners[d] = lk
+                corners[D + d] = hk
+            for i in range(M):
+                outside, deepest = 0.0, 0.0
+                for d in range(D):
+                    x = pos[s, i, d]
+                    per = max(corners[d] - x, x - corners[D + d])
+                    gap = max(per, 0.0)
+                    outside = gap * gap if d == 0 else outside + gap * gap
+                    deepest = per if d == 0 else max(deepest, per)
+                c = (math.sqrt(outside) if deepest > 0.0 else deepest) - r
+                clearance[s, i, k] = c
+                if c < -tol and on:
+                    near_box[i] = True
         # each agent's distance to its nearest neighbour (m)
         for i in range(M):
             sep[i] = np.inf
@@ -202,19 +218,7 @@ def score_envs(
             in_tube = tube_depth < 0.0
             in_target = target_depth <= 0.0
             code = contact[s, i]
-            unsafe = code == OBSTACLE
-            for k in range(K):
-                outside, deepest = 0.0, 0.0
-                for d in range(D):
-                    x = pos[s, i, d]
-                    per = max(corners[2 * k * D + d] - x, x - corners[(2 * k + 1) * D + d])
-                    gap = max(per, 0.0)
-                    outside = gap * gap if d == 0 else outside + gap * gap
-                    deepest = per if d == 0 else max(deepest, per)
-                c = (math.sqrt(outside) if deepest > 0.0 else deepest) - r
-                clearance[s, i, k] = c
-                if c < -tol and active[s, k]:
-                    unsafe = True
+            unsafe = code == OBSTACLE or near_box[i]
             touched = code != NONE
             sep_i = sep[i] - 2.0 * r
             # this env's statistics, read once and written once
