@@ -258,6 +258,7 @@ def score_envs(
             sf[3, b, i] = dist_target
             d0 = sf[4, b, i]
             c_col, c_uns, c_tub = _f(touched), _f(unsafe), _f(not in_tube)
+            cost = _f(touched or unsafe or not in_tube)  # max(c_col, c_uns, c_tub)
             safe = n_uns == 0 and n_acoll == 0
             if monitored:
                 if in_window:
@@ -275,7 +276,7 @@ def score_envs(
             row[_MARGIN] = -tube_depth
             row[_REACH_T] = reach_time
             row[_SEP] = sep_i
-            row[_COST] = max(max(c_col, c_uns), c_tub)
+            row[_COST] = cost
             row[_C_COL] = c_col
             row[_C_UNS] = c_uns
             row[_C_TUB] = c_tub
@@ -304,7 +305,7 @@ def score_envs(
             brow[_SAT] = satisfied
             # the dense reward (dense_reward below), the same operations on the same values
             rew = progress / max(d0, 1e-9)
-            rew = rew - per_step * _f(touched or unsafe or not in_tube)
+            rew = rew - per_step * cost
             dense[s, i] = rew + 1.0 * _f(at_h and in_target)
 
 
