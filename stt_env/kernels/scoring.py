@@ -28,6 +28,7 @@ _DIST, _PROG, _D0, _ROB = 11, 12, 13, 14
 _CODE, _WITH, _VIOL, _COLL, _A_COLL, _UNS_N, _STEPS = range(7)
 # bool rows
 _IN_TUBE, _OUT_TUBE, _IN_TGT, _REACHED, _UNSAFE, _TRAS, _SAT = range(7)
+_N_FLOAT, _N_INT, _N_BOOL = 15, 7, 7  # fields per block
 
 
 @njit(cache=True, inline="always")
@@ -149,6 +150,12 @@ def score_envs(
     monitor) writes them as for no sample seen: -inf and False.
     """
     D = axes.ndim  # a constant of the compiled kernel
+    # the shapes the kernel assumes: past this test the compiler knows the inner sizes, so the
+    # rows of pos, tubes, targets and the score blocks are reached with constant offsets
+    if pos.shape[2] != D or tubes.shape[3] != D or targets.shape[3] != D:
+        raise ValueError("score_envs: pos, tubes and targets must have axes.ndim axes")
+    if fb.shape[2] != _N_FLOAT or ib.shape[2] != _N_INT or bb.shape[2] != _N_BOOL:
+        raise ValueError("score_envs: the score blocks must have 15, 7 and 7 fields")
     sweep = pair_first.shape[0] >= SWEEP_MIN_PAIRS
     S, M = pos.shape[0], pos.shape[1]
     K = box_lo.shape[1]
