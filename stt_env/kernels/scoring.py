@@ -156,8 +156,27 @@ def score_envs(
         raise ValueError("score_envs: pos, tubes and targets must have axes.ndim axes")
     if fb.shape[2] != _N_FLOAT or ib.shape[2] != _N_INT or bb.shape[2] != _N_BOOL:
         raise ValueError("score_envs: the score blocks must have 15, 7 and 7 fields")
+    B, M = sf.shape[1], pos.shape[1]  # and every per-agent array has M columns, each block B rows
+    if si.shape[1] != B or sb.shape[1] != B or (tras.shape[0] != 0 and tras.shape[1] != B):
+        raise ValueError("score_envs: the statistics blocks must have the same number of envs")
+    if (
+        sf.shape[2] != M
+        or si.shape[2] != M
+        or sb.shape[2] != M
+        or (tras.shape[0] != 0 and tras.shape[2] != M)
+        or tubes.shape[2] != M
+        or contact.shape[1] != M
+        or contact_with.shape[1] != M
+        or effort.shape[1] != M
+        or fb.shape[1] != M
+        or ib.shape[1] != M
+        or bb.shape[1] != M
+        or dense.shape[1] != M
+        or clearance.shape[1] != M
+    ):
+        raise ValueError("score_envs: every per-agent array must have pos.shape[1] agents")
     sweep = pair_first.shape[0] >= SWEEP_MIN_PAIRS
-    S, M = pos.shape[0], pos.shape[1]
+    S = pos.shape[0]
     K = box_lo.shape[1]
     monitored = tras.shape[0] != 0
     advance = not first
