@@ -191,8 +191,6 @@ def score_envs(
         at_end[s] = n_steps == task_steps
         in_window = monitored and tras_from <= ts and ts <= tras_to
         # the boxes at ts, and each agent's clearance to them: whether within r of an active one
-        for i in range(M):
-            near_box[i] = False
         for k in range(K):
             on = box_on[tk, k] <= ts and ts <= box_off[tk, k]
             active[s, k] = on
@@ -212,23 +210,26 @@ def score_envs(
                     deepest = per if d == 0 else max(deepest, per)
                 c = (math.sqrt(outside) if deepest > 0.0 else deepest) - r
                 clearance[s, i, k] = c
-                if c < -tol and on:
+                hit = c < -tol and on
+                if k == 0:
+                    near_box[i] = hit
+                elif hit:
                     near_box[i] = True
         # each agent's distance to its nearest neighbour (m)
-        for i in range(M):
-            sep[i] = np.inf
         if sweep:
+            for i in range(M):
+                sep[i] = np.inf
             _nearest_by_sweep(pos, s, sep, order)
         else:  # the smallest squared distance, then its root: the same value (sqrt is monotone)
             for i in range(M):
-                near = sep[i]
+                near = np.inf if i == 0 else sep[i]
                 for j in range(i + 1, M):
                     ss = 0.0
                     for d in range(D):
                         x = pos[s, j, d] - pos[s, i, d]
                         ss = x * x if d == 0 else ss + x * x
                     near = min(near, ss)
-                    sep[j] = min(sep[j], ss)
+                    sep[j] = min(np.inf if i == 0 else sep[j], ss)
                 sep[i] = math.sqrt(near)
         for i in range(M):
             # the largest per-axis excess over the tube and the target (m), > 0 outside
@@ -244,7 +245,7 @@ def score_envs(
             in_tube = tube_depth < 0.0
             in_target = target_depth <= 0.0
             code = contact[s, i]
-            unsafe = code == OBSTACLE or near_box[i]
+            unsafe = code == OBSTACLE or (K != 0 and near_box[i])
             touched = code != NONE
             sep_i = sep[i] - 2.0 * r
             # this env's statistics, read once and written once
