@@ -7,7 +7,8 @@ adjacent in memory (the column orders are :data:`FLOAT_ROWS`, :data:`INT_ROWS` a
 :data:`BOOL_ROWS` of :mod:`stt_env.scoring`): ``fb`` float (S, M, F), ``ib`` int64
 (S, M, I), ``bb`` bool (S, M, Bo); ``t`` and ``steps`` are repeated over agents. It also
 advances the T-RAS part of the STL monitor and writes its rows (the last float and bool rows).
-From ``SWEEP_MIN_PAIRS`` pairs on, separations come from a sort and sweep on x.
+From ``SWEEP_MIN_PAIRS`` pairs on, separations come from a sort and sweep on x. Each dimension
+compiles a kernel of its own (the type of the ``axes`` argument), its per-axis loops unrolled.
 """
 
 from __future__ import annotations
