@@ -7,7 +7,8 @@ adjacent in memory (the column orders are :data:`FLOAT_ROWS`, :data:`INT_ROWS` a
 :data:`BOOL_ROWS` of :mod:`stt_env.scoring`): ``fb`` float (S, M, F), ``ib`` int64
 (S, M, I), ``bb`` bool (S, M, Bo); ``t`` and ``steps`` are repeated over agents. It also
 advances the T-RAS part of the STL monitor and writes its rows (the last float and bool rows).
-From ``SWEEP_MIN_PAIRS`` pairs on, separations come from a sort and sweep on x.
+From ``SWEEP_MIN_PAIRS`` pairs on, separations come from a sort and sweep on x. Each dimension
+compiles a kernel of its own (the type of the ``axes`` argument), its per-axis loops unrolled.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ _DIST, _PROG, _D0, _ROB = 11, 12, 13, 14
 _CODE, _WITH, _VIOL, _COLL, _A_COLL, _UNS_N, _STEPS = range(7)
 # bool rows
 _IN_TUBE, _OUT_TUBE, _IN_TGT, _REACHED, _UNSAFE, _TRAS, _SAT = range(7)
+_N_FLOAT, _N_INT, _N_BOOL = 15, 7, 7  # fields per block
 
 
 @njit(cache=True, inline="always")
@@ -122,9 +124,15 @@ def score_envs(
     dense,
     sep,
     order,
+    corners,
+    near_box,
+    axes,
 ):
-    """Score envs ``idx`` (S,) after a step (or a reset, ``first``); ``sep`` (M,) float and
-    ``order`` (M,) int64 are scratch (the kernel runs without NRT: no allocation).
+    """Score envs ``idx`` (S,) after a step (or a reset, ``first``); ``sep`` (M,) float,
+    ``order`` (M,) int64, ``corners`` (2 * dim,) float and ``near_box`` (M,) bool are scratch
+    (the kernel runs without NRT: no allocation). ``axes`` is any array of ``ndim`` dim (e.g.
+    empty): its type tells the compiler the dimension, so each dimension compiles a kernel of
+    its own on first use, its per-axis loops unrolled.
 
     ``pos`` (S, M, dim) centres (m); ``t``, ``steps`` (S,) time (s) and steps after the step;
     ``tubes`` (S, 2, M, dim) the tubes' lower and upper corners at t; ``contact``,
@@ -142,7 +150,34 @@ def score_envs(
     verdict with the safety counters) written from it. An empty ``tras`` (0, 0, 0) (no
     monitor) writes them as for no sample seen: -inf and False.
     """
-    S, M, D = pos.shape
+    D = axes.ndim  # a constant of the compiled kernel
+    # the shapes the kernel assumes: past this test the compiler knows the inner sizes, so the
+    # rows of pos, tubes, targets and the score blocks are reached with constant offsets
+    if pos.shape[2] != D or tubes.shape[3] != D or targets.shape[3] != D:
+        raise ValueError("score_envs: pos, tubes and targets must have axes.ndim axes")
+    if fb.shape[2] != _N_FLOAT or ib.shape[2] != _N_INT or bb.shape[2] != _N_BOOL:
+        raise ValueError("score_envs: the score blocks must have 15, 7 and 7 fields")
+    B, M = sf.shape[1], pos.shape[1]  # and every per-agent array has M columns, each block B rows
+    if si.shape[1] != B or sb.shape[1] != B or (tras.shape[0] != 0 and tras.shape[1] != B):
+        raise ValueError("score_envs: the statistics blocks must have the same number of envs")
+    if (
+        sf.shape[2] != M
+        or si.shape[2] != M
+        or sb.shape[2] != M
+        or (tras.shape[0] != 0 and tras.shape[2] != M)
+        or tubes.shape[2] != M
+        or contact.shape[1] != M
+        or contact_with.shape[1] != M
+        or effort.shape[1] != M
+        or fb.shape[1] != M
+        or ib.shape[1] != M
+        or bb.shape[1] != M
+        or dense.shape[1] != M
+        or clearance.shape[1] != M
+    ):
+        raise ValueError("score_envs: every per-agent array must have pos.shape[1] agents")
+    sweep = pair_first.shape[0] >= SWEEP_MIN_PAIRS
+    S = pos.shape[0]
     K = box_lo.shape[1]
     monitored = tras.shape[0] != 0
     advance = not first
@@ -155,19 +190,48 @@ def score_envs(
         after = n_steps > horizon_steps
         at_horizon[s] = at_h
         at_end[s] = n_steps == task_steps
-        in_window = tras_from <= ts and ts <= tras_to
+        in_window = monitored and tras_from <= ts and ts <= tras_to
+        # the boxes at ts, and each agent's clearance to them: whether within r of an active one
         for k in range(K):
-            active[s, k] = box_on[tk, k] <= ts and ts <= box_off[tk, k]
-        for i in range(M):
-            sep[i] = np.inf
-        if pair_first.shape[0] >= SWEEP_MIN_PAIRS:
+            on = box_on[tk, k] <= ts and ts <= box_off[tk, k]
+            active[s, k] = on
+            for d in range(D):
+                lk, hk = box_corners(
+                    box_lo[tk, k, d], box_hi[tk, k, d], box_vel[tk, k, d], any_moving, ts
+                )
+                corners[d] = lk
+                corners[D + d] = hk
+            for i in range(M):
+                outside, deepest = 0.0, 0.0
+                for d in range(D):
+                    x = pos[s, i, d]
+                    per = max(corners[d] - x, x - corners[D + d])
+                    gap = max(per, 0.0)
+                    outside = gap * gap if d == 0 else outside + gap * gap
+                    deepest = per if d == 0 else max(deepest, per)
+                c = (math.sqrt(outside) if deepest > 0.0 else deepest) - r
+                clearance[s, i, k] = c
+                hit = c < -tol and on
+                if k == 0:
+                    near_box[i] = hit
+                elif hit:
+                    near_box[i] = True
+        # each agent's distance to its nearest neighbour (m)
+        if sweep:
+            for i in range(M):
+                sep[i] = np.inf
             _nearest_by_sweep(pos, s, sep, order)
-        else:
-            for q in range(pair_first.shape[0]):
-                i, j = pair_first[q], pair_second[q]
-                dist = _distance(pos, s, i, j)
-                sep[i] = min(sep[i], dist)
-                sep[j] = min(sep[j], dist)
+        else:  # the smallest squared distance, then its root: the same value (sqrt is monotone)
+            for i in range(M):
+                near = np.inf if i == 0 else sep[i]
+                for j in range(i + 1, M):
+                    ss = 0.0
+                    for d in range(D):
+                        x = pos[s, j, d] - pos[s, i, d]
+                        ss = x * x if d == 0 else ss + x * x
+                    near = min(near, ss)
+                    sep[j] = min(np.inf if i == 0 else sep[j], ss)
+                sep[i] = math.sqrt(near)
         for i in range(M):
             # the largest per-axis excess over the tube and the target (m), > 0 outside
             tube_depth, target_depth, ss = 0.0, 0.0, 0.0
@@ -182,21 +246,7 @@ def score_envs(
             in_tube = tube_depth < 0.0
             in_target = target_depth <= 0.0
             code = contact[s, i]
-            unsafe = code == OBSTACLE
-            for k in range(K):
-                outside, deepest = 0.0, 0.0
-                for d in range(D):
-                    lk, hk = box_corners(
-                        box_lo[tk, k, d], box_hi[tk, k, d], box_vel[tk, k, d], any_moving, ts
-                    )
-                    per = max(lk - pos[s, i, d], pos[s, i, d] - hk)
-                    gap = max(per, 0.0)
-                    outside = gap * gap if d == 0 else outside + gap * gap
-                    deepest = per if d == 0 else max(deepest, per)
-                c = (math.sqrt(outside) if deepest > 0.0 else deepest) - r
-                clearance[s, i, k] = c
-                if c < -tol and active[s, k]:
-                    unsafe = True
+            unsafe = code == OBSTACLE or (K != 0 and near_box[i])
             touched = code != NONE
             sep_i = sep[i] - 2.0 * r
             # this env's statistics, read once and written once
@@ -212,24 +262,31 @@ def score_envs(
                 total_effort += eff
                 si[0, b, i], si[1, b, i], si[2, b, i], si[3, b, i] = n_viol, n_coll, n_acoll, n_uns
                 sf[2, b, i] = total_effort
-            min_sep = min(sf[1, b, i], sep_i)
-            sf[1, b, i] = min_sep
-            was_reached = sb[0, b, i]
-            reach_time = ts if in_target and not was_reached else sf[0, b, i]
-            sf[0, b, i] = reach_time
-            is_reached = was_reached or in_target
-            sb[0, b, i] = is_reached
+            # min_sep, reach time, reached and target_ok written only when they change (rarely)
+            min_sep = sf[1, b, i]
+            if sep_i < min_sep:  # min(min_sep, sep_i), exactly
+                min_sep = sep_i
+                sf[1, b, i] = sep_i
+            is_reached = sb[0, b, i]
+            if in_target and not is_reached:
+                reach_time = ts
+                sf[0, b, i] = ts
+                sb[0, b, i] = is_reached = True
+            else:
+                reach_time = sf[0, b, i]
             target_ok = sb[1, b, i]
             if at_h:
                 target_ok = in_target
+                sb[1, b, i] = target_ok
             elif after:
                 target_ok = target_ok and in_target
-            sb[1, b, i] = target_ok
+                sb[1, b, i] = target_ok
             dist_target = math.sqrt(ss)
             progress = sf[3, b, i] - dist_target
             sf[3, b, i] = dist_target
             d0 = sf[4, b, i]
             c_col, c_uns, c_tub = _f(touched), _f(unsafe), _f(not in_tube)
+            cost = _f(touched or unsafe or not in_tube)  # max(c_col, c_uns, c_tub)
             safe = n_uns == 0 and n_acoll == 0
             if monitored:
                 if in_window:
@@ -247,7 +304,7 @@ def score_envs(
             row[_MARGIN] = -tube_depth
             row[_REACH_T] = reach_time
             row[_SEP] = sep_i
-            row[_COST] = max(max(c_col, c_uns), c_tub)
+            row[_COST] = cost
             row[_C_COL] = c_col
             row[_C_UNS] = c_uns
             row[_C_TUB] = c_tub
@@ -276,7 +333,7 @@ def score_envs(
             brow[_SAT] = satisfied
             # the dense reward (dense_reward below), the same operations on the same values
             rew = progress / max(d0, 1e-9)
-            rew = rew - per_step * _f(touched or unsafe or not in_tube)
+            rew = rew - per_step * cost
             dense[s, i] = rew + 1.0 * _f(at_h and in_target)
 
 
