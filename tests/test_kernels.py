@@ -187,6 +187,37 @@ def test_observations_equal_the_numpy_oracle(name, extra):
         venv.step(rng.uniform(-high, high, size=(16, len(venv.possible_agents), high.size)))
 
 
+@pytest.mark.parametrize("name", ["omni4", "omni4_dynamic", "drone4"])
+def test_observations_clip_out_of_bounds_states_as_the_oracle(name):
+    """States beyond the observation space (agents off the arena and fast, late times, headings
+    past the fast sine's range, tubes and clearances past their bounds, both signs): the kernel
+    rounds each value to float32, then clips it, as the oracle's float32 store and clip do,
+    per env and for a subset of envs."""
+    venv = vector_env(name, 16, seed=5, obs_tube=True, obs_obstacles=True)
+    venv.reset()
+    core, rng = venv.core, np.random.default_rng(2)
+    size = core.scenario.arena.size
+    for trial in range(6):
+        spread = 0.5 + trial  # from mostly inside the bounds to mostly outside
+        core.positions[:] = rng.normal(size / 2, spread * size, core.positions.shape)
+        core.velocities[:] = rng.normal(0.0, spread * 2.0, core.velocities.shape)
+        if core.headings is not None:
+            core.headings[:] = rng.normal(0.0, spread * 3.0, core.headings.shape)
+        core.steps[:] = rng.integers(0, 3 * core.max_cycles, core.steps.shape)
+        core._tubes[:] = rng.normal(size / 2, spread * size, core._tubes.shape)
+        core._clearance[:] = rng.normal(0.0, spread * core._diag, core._clearance.shape)
+        core._active[:] = rng.random(core._active.shape) < 0.7
+        want = oracle_observe.observe(core)
+        np.testing.assert_array_equal(core.observe(), want)
+        ids = np.array([9, 2, 2, 15])
+        np.testing.assert_array_equal(core.observe(ids), oracle_observe.observe(core, ids))
+    low, high = (
+        np.broadcast_to(core.obs_low, want.shape),
+        np.broadcast_to(core.obs_high, want.shape),
+    )
+    assert (want == low)[low < 0].any() and (want == high)[high > 0].any()  # clipping ran
+
+
 @pytest.mark.parametrize("kind", ["random", "sinusoidal"])
 def test_disturbance_samples_equal_the_numpy_formulas(kind):
     """The compiled sampler returns each env's ``uniform(-bound, bound)`` draw of the step / the
