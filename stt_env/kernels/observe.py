@@ -175,7 +175,10 @@ def _box_fields(
                         out[s, i, cw] = w
 
 
-@njit(cache=True, _nrt=False)
+#: The agent-field kernel per dimension; any other dimension takes ``_agent_fields_nd``.
+_AGENT_FIELDS = {2: _agent_fields_2d, 3: _agent_fields_3d}
+
+
 def observe_envs(
     ids,
     pos,
@@ -217,15 +220,14 @@ def observe_envs(
     Every value is rounded to float32 and then clipped (the bits of a float32 store followed by
     a clip; the template's columns are clipped with the rest). The agent fields run in a
     kernel per dimension (literal loop bounds), the tube and box fields in a pass of their own
-    when present: smaller loop nests whose state stays in registers.
+    when present: smaller loop nests whose state stays in registers. Dispatched here, so that
+    only the kernels a model uses are compiled.
     """
-    args = (ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance)
-    if pos.shape[2] == 2:
-        _agent_fields_2d(*args, active, diag, slots, low, high, rows, bounds, out)
-    elif pos.shape[2] == 3:
-        _agent_fields_3d(*args, active, diag, slots, low, high, rows, bounds, out)
-    else:
-        _agent_fields_nd(*args, active, diag, slots, low, high, rows, bounds, out)
+    agent_fields = _AGENT_FIELDS.get(pos.shape[2], _agent_fields_nd)
+    agent_fields(
+        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+        slots, low, high, rows, bounds, out,
+    )  # fmt: skip
     if offsets[7] >= 0 or offsets[9] >= 0:
         _box_fields(
             ids, pos, steps, dt, offsets, tubes, box_lo, box_hi, box_vel, box_on, box_off,
