@@ -347,8 +347,12 @@ class BatchCore:
         self._obs_template = self._template(sc)
         starts = [layout[f].start if f in layout else -1 for f in OBS_FIELDS]
         self._obs_offsets = np.array(starts, dtype=np.int64)
-        # the observation kernel's scratch: an env's rows (M, obs_dim), the bounds per agent
-        self._obs_scratch = (np.empty((M, start)), np.empty((2, M * start), dtype=np.float32))
+        # the observation kernel's scratch: an env's rows, the bounds per agent, its boxes at t
+        self._obs_scratch = (
+            np.empty((M, start)),
+            np.empty((2, M * start), dtype=np.float32),
+            np.empty((K, 4, self.dim)),
+        )
         if not (self.options.obs_obstacles and K):
             self._obs_offsets[OBS_FIELDS.index("obstacle_vector")] = -1
         # the model's state fields besides those the observation kernel computes (e.g. turn_rate)

@@ -51,17 +51,17 @@ def _pair_terms(rows, i, b, pos, vel, o_rpos, o_rvel, D):
 
 
 @njit(cache=True, inline="always")
-def _agent_fields(
+def _observe(
     ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-    slots, low, high, rows, bounds, out, D,
+    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
+    rows, bounds, boxes, out, D, BOXES,
 ):  # fmt: skip
-    """Every column of ``out`` (n, M, obs_dim) but the box fields', clipped: an env's agents'
-    rows are built in ``rows`` (M, obs_dim) float64 (the slot's template, copied when the slot
-    changes, then the step's fields), then rounded, clipped to ``bounds`` (2, M * obs_dim)
-    (``low``, ``high`` once per agent, written here) and stored in one flat loop. A literal
-    ``D`` unrolls the loops over axes."""
+    """:func:`observe_envs` with a literal dimension ``D`` (unrolls the loops over axes) and
+    ``BOXES`` (False: the tube and box fields are absent, and so is their code, which keeps
+    the loop's state in registers)."""
     o_pos, o_head, o_vel, o_time = offsets[0], offsets[1], offsets[2], offsets[3]
     o_rpos, o_rvel, o_clear = offsets[4], offsets[5], offsets[6]
+    o_tlo, o_thi, o_ovec, o_ovel = offsets[7], offsets[8], offsets[9], offsets[10]
     M, n_cols, K = template.shape[1], template.shape[2], clearance.shape[2]
     n_row = M * n_cols
     flat_rows, flat_out = rows.reshape(n_row), out.reshape(out.shape[0], n_row)
@@ -77,7 +77,18 @@ def _agent_fields(
                 for c in range(n_cols):
                     rows[i, c] = template[tk, i, c]
             held = tk
-        t_obs = steps[b] * dt / horizon
+        ts = steps[b] * dt
+        t_obs = ts / horizon
+        if BOXES and o_ovec >= 0:  # the boxes at ts, the same for all agents
+            for k in range(K):
+                on = box_on[tk, k] <= ts and ts <= box_off[tk, k]
+                for d in range(D):
+                    lk, hk = box_corners(
+                        box_lo[tk, k, d], box_hi[tk, k, d], box_vel[tk, k, d], any_moving, ts
+                    )
+                    boxes[k, 0, d], boxes[k, 1, d] = lk, hk
+                    boxes[k, 2, d] = 1.0 if on else 0.0
+                    boxes[k, 3, d] = box_vel[tk, k, d] if on else 0.0
         for i in range(M):
             for d in range(D):
                 rows[i, o_pos + d] = pos[b, i, d]
@@ -99,84 +110,98 @@ def _agent_fields(
             cl = rows[i, o_clear:]  # a view: its index k needs no wraparound (~4 % faster)
             for k in range(K):
                 cl[k] = clearance[b, i, k] if active[b, k] else diag
-        for q in range(n_row):  # one loop over the env's agents and columns: ~7 % faster
-            flat_out[s, q] = _clip(flat_rows[q], bounds[0, q], bounds[1, q])
-
-
-@njit(cache=True, _nrt=False)
-def _agent_fields_2d(
-    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-    slots, low, high, rows, bounds, out,
-):  # fmt: skip
-    """:func:`_agent_fields` of planar agents."""
-    _agent_fields(
-        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-        slots, low, high, rows, bounds, out, 2,
-    )  # fmt: skip
-
-
-@njit(cache=True, _nrt=False)
-def _agent_fields_3d(
-    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-    slots, low, high, rows, bounds, out,
-):  # fmt: skip
-    """:func:`_agent_fields` of agents in 3-D."""
-    _agent_fields(
-        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-        slots, low, high, rows, bounds, out, 3,
-    )  # fmt: skip
-
-
-@njit(cache=True, _nrt=False)
-def _agent_fields_nd(
-    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-    slots, low, high, rows, bounds, out,
-):  # fmt: skip
-    """:func:`_agent_fields` of agents in any dimension."""
-    _agent_fields(
-        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-        slots, low, high, rows, bounds, out, pos.shape[2],
-    )  # fmt: skip
-
-
-@njit(cache=True, _nrt=False)
-def _box_fields(
-    ids, pos, steps, dt, offsets, tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving,
-    slots, low, high, out,
-):  # fmt: skip
-    """The tube and obstacle fields of ``out`` (those present), each column rounded, clipped
-    and stored; a box's corners at the env's time are computed once for all its agents."""
-    o_tlo, o_thi, o_ovec, o_ovel = offsets[7], offsets[8], offsets[9], offsets[10]
-    M, D, K = pos.shape[1], pos.shape[2], box_lo.shape[1]
-    for s in range(ids.shape[0]):
-        b = ids[s]
-        if o_tlo >= 0:
-            for i in range(M):
+            if BOXES and o_tlo >= 0:
                 for d in range(D):
-                    c = o_tlo + d
-                    out[s, i, c] = _clip(tubes[b, 0, i, d], low[c], high[c])
-                    c = o_thi + d
-                    out[s, i, c] = _clip(tubes[b, 1, i, d], low[c], high[c])
-        if o_ovec >= 0:
-            tk = task_of(slots, b)
-            ts = steps[b] * dt
-            for k in range(K):
-                on = box_on[tk, k] <= ts and ts <= box_off[tk, k]
-                for d in range(D):
-                    lk, hk = box_corners(
-                        box_lo[tk, k, d], box_hi[tk, k, d], box_vel[tk, k, d], any_moving, ts
-                    )
-                    cv, cw = o_ovec + k * D + d, o_ovel + k * D + d
-                    w = _clip(box_vel[tk, k, d] if on else 0.0, low[cw], high[cw])
-                    for i in range(M):
+                    rows[i, o_tlo + d] = tubes[b, 0, i, d]
+                    rows[i, o_thi + d] = tubes[b, 1, i, d]
+            if BOXES and o_ovec >= 0:
+                for k in range(K):
+                    for d in range(D):
                         p = pos[b, i, d]
-                        near = min(max(p, lk), hk) - p
-                        out[s, i, cv] = _clip(near if on else 0.0, low[cv], high[cv])
-                        out[s, i, cw] = w
+                        near = min(max(p, boxes[k, 0, d]), boxes[k, 1, d]) - p
+                        rows[i, o_ovec + k * D + d] = near if boxes[k, 2, d] else 0.0
+                        rows[i, o_ovel + k * D + d] = boxes[k, 3, d]
+        for q in range(n_row):  # one loop over the env's agents and columns: ~7 % faster
+            flat_out[s, q] = max(min(np.float32(flat_rows[q]), bounds[1, q]), bounds[0, q])
 
 
-#: The agent-field kernel per dimension; any other dimension takes ``_agent_fields_nd``.
-_AGENT_FIELDS = {2: _agent_fields_2d, 3: _agent_fields_3d}
+@njit(cache=True, _nrt=False)
+def _observe_2d(
+    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
+    rows, bounds, boxes, out,
+):  # fmt: skip
+    """:func:`_observe` of planar agents, no tube or box fields."""
+    _observe(
+        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
+        rows, bounds, boxes, out, 2, False,
+    )  # fmt: skip
+
+
+@njit(cache=True, _nrt=False)
+def _observe_2d_boxes(
+    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
+    rows, bounds, boxes, out,
+):  # fmt: skip
+    """:func:`_observe` of planar agents with tube or box fields."""
+    _observe(
+        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
+        rows, bounds, boxes, out, 2, True,
+    )  # fmt: skip
+
+
+@njit(cache=True, _nrt=False)
+def _observe_3d(
+    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
+    rows, bounds, boxes, out,
+):  # fmt: skip
+    """:func:`_observe` of agents in 3-D, no tube or box fields."""
+    _observe(
+        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
+        rows, bounds, boxes, out, 3, False,
+    )  # fmt: skip
+
+
+@njit(cache=True, _nrt=False)
+def _observe_3d_boxes(
+    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
+    rows, bounds, boxes, out,
+):  # fmt: skip
+    """:func:`_observe` of agents in 3-D with tube or box fields."""
+    _observe(
+        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
+        rows, bounds, boxes, out, 3, True,
+    )  # fmt: skip
+
+
+@njit(cache=True, _nrt=False)
+def _observe_nd(
+    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
+    rows, bounds, boxes, out,
+):  # fmt: skip
+    """:func:`_observe` of any dimension and fields."""
+    _observe(
+        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
+        rows, bounds, boxes, out, pos.shape[2], True,
+    )  # fmt: skip
+
+
+#: The kernel per (dimension, tube or box fields present); any other takes ``_observe_nd``.
+_KERNELS = {
+    (2, False): _observe_2d,
+    (2, True): _observe_2d_boxes,
+    (3, False): _observe_3d,
+    (3, True): _observe_3d_boxes,
+}
 
 
 def observe_envs(
@@ -204,6 +229,7 @@ def observe_envs(
     high,
     rows,
     bounds,
+    boxes,
     out,
 ):
     """Write the observations of envs ``ids`` (n,) into ``out`` (n, M, obs_dim), float32.
@@ -214,22 +240,19 @@ def observe_envs(
     corners (m);
     ``template`` (T, M, obs_dim) the constant fields of each task slot, the boxes (T, K, dim)
     and windows (T, K) per slot, ``slots`` (B,) each env's slot (empty: slot 0 for all);
-    ``low`` / ``high`` (obs_dim,) the bounds; scratch: ``rows`` (M, obs_dim) float64 and
-    ``bounds`` (2, M * obs_dim) float32.
+    ``low`` / ``high`` (obs_dim,) the bounds. Scratch: ``rows`` (M, obs_dim) float64, an
+    env's rows before rounding; ``bounds`` (2, M * obs_dim) float32, ``low`` and ``high`` once
+    per agent; ``boxes`` (K, 4, dim) float64, an env's boxes at its time (corners, whether
+    active, velocity or 0).
 
-    Every value is rounded to float32 and then clipped (the bits of a float32 store followed by
-    a clip; the template's columns are clipped with the rest). The agent fields run in a
-    kernel per dimension (literal loop bounds), the tube and box fields in a pass of their own
-    when present: smaller loop nests whose state stays in registers. Dispatched here, so that
-    only the kernels a model uses are compiled.
+    An env's rows are built in ``rows`` (the slot's template, copied when the slot changes,
+    then the step's fields), then rounded to float32, clipped and stored in one flat loop: the
+    bits of a float32 store followed by a clip. Dispatched here to a kernel per dimension and
+    presence of the tube and box fields, so that only the kernels in use are compiled.
     """
-    agent_fields = _AGENT_FIELDS.get(pos.shape[2], _agent_fields_nd)
-    agent_fields(
+    key = (pos.shape[2], bool(offsets[7] >= 0 or offsets[9] >= 0))
+    _KERNELS.get(key, _observe_nd)(
         ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-        slots, low, high, rows, bounds, out,
+        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
+        rows, bounds, boxes, out,
     )  # fmt: skip
-    if offsets[7] >= 0 or offsets[9] >= 0:
-        _box_fields(
-            ids, pos, steps, dt, offsets, tubes, box_lo, box_hi, box_vel, box_on, box_off,
-            any_moving, slots, low, high, out,
-        )  # fmt: skip
