@@ -347,12 +347,10 @@ class BatchCore:
         self._obs_template = self._template(sc)
         starts = [layout[f].start if f in layout else -1 for f in OBS_FIELDS]
         self._obs_offsets = np.array(starts, dtype=np.int64)
-        # the observation kernel's scratch: an env's rows, the bounds per agent, its boxes at t
-        self._obs_scratch = (
-            np.empty((M, start)),
-            np.empty((2, M * start), dtype=np.float32),
-            np.empty((K, 4, self.dim)),
-        )
+        # the observation kernel's last arguments: scratch for an env's rows, the bounds once
+        # per agent (2, M * obs_dim), scratch for an env's boxes at its time
+        bounds = np.stack([np.tile(self.obs_low, M), np.tile(self.obs_high, M)])
+        self._obs_kernel_args = (np.empty((M, start)), bounds, np.empty((K, 4, self.dim)))
         if not (self.options.obs_obstacles and K):
             self._obs_offsets[OBS_FIELDS.index("obstacle_vector")] = -1
         # the model's state fields besides those the observation kernel computes (e.g. turn_rate)
@@ -596,7 +594,7 @@ class BatchCore:
             g.slots,
             self.obs_low,
             self.obs_high,
-            *self._obs_scratch,
+            *self._obs_kernel_args,
             obs,
         )
         if self._extra_fields:  # the model's observed fields the kernel does not write

@@ -65,9 +65,6 @@ def _observe(
     M, n_cols, K = template.shape[1], template.shape[2], clearance.shape[2]
     n_row = M * n_cols
     flat_rows, flat_out = rows.reshape(n_row), out.reshape(out.shape[0], n_row)
-    for i in range(M):
-        for c in range(n_cols):
-            bounds[0, i * n_cols + c], bounds[1, i * n_cols + c] = low[c], high[c]
     held = -1  # the slot whose template ``rows`` holds
     for s in range(ids.shape[0]):
         b = ids[s]
@@ -203,6 +200,8 @@ _KERNELS = {
     (3, True): _observe_3d_boxes,
 }
 
+_chosen: list = [None, None]  # the last offsets array and its kernel
+
 
 def observe_envs(
     ids,
@@ -240,18 +239,20 @@ def observe_envs(
     corners (m);
     ``template`` (T, M, obs_dim) the constant fields of each task slot, the boxes (T, K, dim)
     and windows (T, K) per slot, ``slots`` (B,) each env's slot (empty: slot 0 for all);
-    ``low`` / ``high`` (obs_dim,) the bounds. Scratch: ``rows`` (M, obs_dim) float64, an
-    env's rows before rounding; ``bounds`` (2, M * obs_dim) float32, ``low`` and ``high`` once
-    per agent; ``boxes`` (K, 4, dim) float64, an env's boxes at its time (corners, whether
-    active, velocity or 0).
+    ``low`` / ``high`` (obs_dim,) the bounds and ``bounds`` (2, M * obs_dim) the same once per
+    agent, float32. Scratch: ``rows`` (M, obs_dim) float64, an env's rows before rounding;
+    ``boxes`` (K, 4, dim) float64, an env's boxes at its time (corners, whether active,
+    velocity or 0).
 
     An env's rows are built in ``rows`` (the slot's template, copied when the slot changes,
     then the step's fields), then rounded to float32, clipped and stored in one flat loop: the
     bits of a float32 store followed by a clip. Dispatched here to a kernel per dimension and
     presence of the tube and box fields, so that only the kernels in use are compiled.
     """
-    key = (pos.shape[2], bool(offsets[7] >= 0 or offsets[9] >= 0))
-    _KERNELS.get(key, _observe_nd)(
+    if offsets is not _chosen[0]:  # the kernel for these offsets (a core passes the same array)
+        key = (pos.shape[2], bool(offsets[7] >= 0 or offsets[9] >= 0))
+        _chosen[:] = offsets, _KERNELS.get(key, _observe_nd)
+    _chosen[1](
         ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
         tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
         rows, bounds, boxes, out,
