@@ -347,10 +347,10 @@ class BatchCore:
         self._obs_template = self._template(sc)
         starts = [layout[f].start if f in layout else -1 for f in OBS_FIELDS]
         self._obs_offsets = np.array(starts, dtype=np.int64)
-        # the observation kernel's last arguments: scratch for an env's rows, the bounds once
-        # per agent (2, M * obs_dim), scratch for an env's boxes at its time
+        # the observation kernel's last arguments: the bounds once per agent (2, M * obs_dim),
+        # scratch for an env's rows and for its boxes at its time
         bounds = np.stack([np.tile(self.obs_low, M), np.tile(self.obs_high, M)])
-        self._obs_kernel_args = (np.empty((M, start)), bounds, np.empty((K, 4, self.dim)))
+        self._obs_kernel_args = (bounds, np.empty((M, start)), np.empty((K, 4, self.dim)))
         if not (self.options.obs_obstacles and K):
             self._obs_offsets[OBS_FIELDS.index("obstacle_vector")] = -1
         # the model's state fields besides those the observation kernel computes (e.g. turn_rate)
@@ -592,8 +592,6 @@ class BatchCore:
             box_off,
             g.slots_any_moving,
             g.slots,
-            self.obs_low,
-            self.obs_high,
             *self._obs_kernel_args,
             obs,
         )

@@ -53,8 +53,8 @@ def _pair_terms(rows, i, b, pos, vel, o_rpos, o_rvel, D):
 @njit(cache=True, inline="always")
 def _observe(
     ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
-    rows, bounds, boxes, out, D, BOXES,
+    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+    bounds, rows, boxes, out, D, BOXES,
 ):  # fmt: skip
     """:func:`observe_envs` with a literal dimension ``D`` (unrolls the loops over axes) and
     ``BOXES`` (False: the tube and box fields are absent, and so is their code, which keeps
@@ -119,76 +119,76 @@ def _observe(
                         rows[i, o_ovec + k * D + d] = near if boxes[k, 2, d] else 0.0
                         rows[i, o_ovel + k * D + d] = boxes[k, 3, d]
         for q in range(n_row):  # one loop over the env's agents and columns: ~7 % faster
-            flat_out[s, q] = max(min(np.float32(flat_rows[q]), bounds[1, q]), bounds[0, q])
+            flat_out[s, q] = _clip(flat_rows[q], bounds[0, q], bounds[1, q])
 
 
 @njit(cache=True, _nrt=False)
 def _observe_2d(
     ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
-    rows, bounds, boxes, out,
+    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+    bounds, rows, boxes, out,
 ):  # fmt: skip
     """:func:`_observe` of planar agents, no tube or box fields."""
     _observe(
         ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
-        rows, bounds, boxes, out, 2, False,
+        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+        bounds, rows, boxes, out, 2, False,
     )  # fmt: skip
 
 
 @njit(cache=True, _nrt=False)
 def _observe_2d_boxes(
     ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
-    rows, bounds, boxes, out,
+    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+    bounds, rows, boxes, out,
 ):  # fmt: skip
     """:func:`_observe` of planar agents with tube or box fields."""
     _observe(
         ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
-        rows, bounds, boxes, out, 2, True,
+        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+        bounds, rows, boxes, out, 2, True,
     )  # fmt: skip
 
 
 @njit(cache=True, _nrt=False)
 def _observe_3d(
     ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
-    rows, bounds, boxes, out,
+    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+    bounds, rows, boxes, out,
 ):  # fmt: skip
     """:func:`_observe` of agents in 3-D, no tube or box fields."""
     _observe(
         ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
-        rows, bounds, boxes, out, 3, False,
+        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+        bounds, rows, boxes, out, 3, False,
     )  # fmt: skip
 
 
 @njit(cache=True, _nrt=False)
 def _observe_3d_boxes(
     ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
-    rows, bounds, boxes, out,
+    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+    bounds, rows, boxes, out,
 ):  # fmt: skip
     """:func:`_observe` of agents in 3-D with tube or box fields."""
     _observe(
         ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
-        rows, bounds, boxes, out, 3, True,
+        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+        bounds, rows, boxes, out, 3, True,
     )  # fmt: skip
 
 
 @njit(cache=True, _nrt=False)
 def _observe_nd(
     ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
-    rows, bounds, boxes, out,
+    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+    bounds, rows, boxes, out,
 ):  # fmt: skip
     """:func:`_observe` of any dimension and fields."""
     _observe(
         ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
-        rows, bounds, boxes, out, pos.shape[2], True,
+        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+        bounds, rows, boxes, out, pos.shape[2], True,
     )  # fmt: skip
 
 
@@ -224,10 +224,8 @@ def observe_envs(
     box_off,
     any_moving,
     slots,
-    low,
-    high,
-    rows,
     bounds,
+    rows,
     boxes,
     out,
 ):
@@ -239,8 +237,8 @@ def observe_envs(
     corners (m);
     ``template`` (T, M, obs_dim) the constant fields of each task slot, the boxes (T, K, dim)
     and windows (T, K) per slot, ``slots`` (B,) each env's slot (empty: slot 0 for all);
-    ``low`` / ``high`` (obs_dim,) the bounds and ``bounds`` (2, M * obs_dim) the same once per
-    agent, float32. Scratch: ``rows`` (M, obs_dim) float64, an env's rows before rounding;
+    ``bounds`` (2, M * obs_dim) float32 the observation space's low and high, once per agent
+    (``np.tile(low, M)``). Scratch: ``rows`` (M, obs_dim) float64, an env's rows before rounding;
     ``boxes`` (K, 4, dim) float64, an env's boxes at its time (corners, whether active,
     velocity or 0).
 
@@ -254,6 +252,6 @@ def observe_envs(
         _chosen[:] = offsets, _KERNELS.get(key, _observe_nd)
     _chosen[1](
         ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots, low, high,
-        rows, bounds, boxes, out,
+        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+        bounds, rows, boxes, out,
     )  # fmt: skip
