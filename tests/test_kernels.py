@@ -187,6 +187,27 @@ def test_observations_equal_the_numpy_oracle(name, extra):
         venv.step(rng.uniform(-high, high, size=(16, len(venv.possible_agents), high.size)))
 
 
+def test_observations_of_cores_observed_in_turn_equal_the_oracle():
+    """observe_envs picks a compiled kernel per dimension and field set (remembered for the last
+    offsets array): cores of different models and fields, observed in turn, each get theirs."""
+    venvs = [
+        vector_env("omni4", 8, seed=0, obs_tube=True),
+        vector_env("drone4", 8, seed=1),
+        vector_env("omni4_dynamic", 8, seed=2, obs_obstacles=True),
+        vector_env("omni4", 8, seed=3),
+    ]
+    for venv in venvs:
+        venv.reset()
+    for step in range(10):
+        for venv in venvs + venvs[::-1]:
+            got = venv.core.observe()
+            np.testing.assert_array_equal(got, oracle_observe.observe(venv.core))
+        for venv in venvs:
+            high = venv.single_action_space.high
+            shape = (8, len(venv.possible_agents), high.size)
+            venv.step(np.random.default_rng(step).uniform(-high, high, size=shape))
+
+
 @pytest.mark.parametrize("name", ["omni4", "omni4_dynamic", "drone4"])
 def test_observations_clip_out_of_bounds_states_as_the_oracle(name):
     """States beyond the observation space (agents off the arena and fast, late times, headings

@@ -200,7 +200,8 @@ _KERNELS = {
     (3, True): _observe_3d_boxes,
 }
 
-_chosen: list = [None, None]  # the last offsets array and its kernel
+#: The last offsets array :func:`observe_envs` saw and the kernel it picked for it.
+_chosen: tuple = (None, None)
 
 
 def observe_envs(
@@ -247,10 +248,12 @@ def observe_envs(
     bits of a float32 store followed by a clip. Dispatched here to a kernel per dimension and
     presence of the tube and box fields, so that only the kernels in use are compiled.
     """
-    if offsets is not _chosen[0]:  # the kernel for these offsets (a core passes the same array)
+    global _chosen
+    chosen = _chosen  # one read: a pair another thread may replace, never half of it
+    if chosen[0] is not offsets:  # a core passes the same offsets array at every call
         key = (pos.shape[2], bool(offsets[7] >= 0 or offsets[9] >= 0))
-        _chosen[:] = offsets, _KERNELS.get(key, _observe_nd)
-    _chosen[1](
+        chosen = _chosen = (offsets, _KERNELS.get(key, _observe_nd))
+    chosen[1](
         ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
         tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
         bounds, rows, boxes, out,
