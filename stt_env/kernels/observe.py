@@ -8,6 +8,7 @@ field is absent). Values are computed in float64 as the numpy reference
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 from .contacts import box_corners, task_of
@@ -32,18 +33,177 @@ FIELDS = (
 
 
 @njit(cache=True, inline="always")
-def _pair_terms(out, s, i, b, pos, vel, o_rpos, o_rvel, D):
-    """Agent i's positions and velocities relative to the others' in ``out[s, i]`` (a literal
-    ``D`` unrolls the loop for it)."""
+def _clip(v, lo, hi):
+    """``v`` rounded to float32 and clipped to ``[lo, hi]`` (float32): the same bits as storing
+    ``v`` into a float32 array and clipping it there."""
+    return max(min(np.float32(v), hi), lo)
+
+
+@njit(cache=True, inline="always")
+def _pair_terms(rows, i, b, pos, vel, o_rpos, o_rvel, D):
+    """Agent i's positions and velocities relative to the others' in ``rows[i]``."""
     for j in range(pos.shape[1]):
         if j != i:
             c = (j if j < i else j - 1) * D
             for d in range(D):
-                out[s, i, o_rpos + c + d] = pos[b, j, d] - pos[b, i, d]
-                out[s, i, o_rvel + c + d] = vel[b, j, d] - vel[b, i, d]
+                rows[i, o_rpos + c + d] = pos[b, j, d] - pos[b, i, d]
+                rows[i, o_rvel + c + d] = vel[b, j, d] - vel[b, i, d]
+
+
+@njit(cache=True, inline="always")
+def _observe(
+    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+    bounds, rows, boxes, out, D, BOXES,
+):  # fmt: skip
+    """:func:`observe_envs` with a literal dimension ``D`` (unrolls the loops over axes) and
+    ``BOXES`` (False: the tube and box fields are absent, and so is their code, which keeps
+    the loop's state in registers)."""
+    o_pos, o_head, o_vel, o_time = offsets[0], offsets[1], offsets[2], offsets[3]
+    o_rpos, o_rvel, o_clear = offsets[4], offsets[5], offsets[6]
+    o_tlo, o_thi, o_ovec, o_ovel = offsets[7], offsets[8], offsets[9], offsets[10]
+    M, n_cols, K = template.shape[1], template.shape[2], clearance.shape[2]
+    n_row = M * n_cols
+    flat_rows, flat_out = rows.reshape(n_row), out.reshape(out.shape[0], n_row)
+    held = -1  # the slot whose template ``rows`` holds
+    for s in range(ids.shape[0]):
+        b = ids[s]
+        tk = task_of(slots, b)
+        if tk != held:
+            for i in range(M):
+                for c in range(n_cols):
+                    rows[i, c] = template[tk, i, c]
+            held = tk
+        ts = steps[b] * dt
+        t_obs = ts / horizon
+        if BOXES and o_ovec >= 0:  # the boxes at ts, the same for all agents
+            for k in range(K):
+                on = box_on[tk, k] <= ts and ts <= box_off[tk, k]
+                for d in range(D):
+                    lk, hk = box_corners(
+                        box_lo[tk, k, d], box_hi[tk, k, d], box_vel[tk, k, d], any_moving, ts
+                    )
+                    boxes[k, 0, d], boxes[k, 1, d] = lk, hk
+                    boxes[k, 2, d] = 1.0 if on else 0.0
+                    boxes[k, 3, d] = box_vel[tk, k, d] if on else 0.0
+        for i in range(M):
+            for d in range(D):
+                rows[i, o_pos + d] = pos[b, i, d]
+                rows[i, o_vel + d] = vel[b, i, d]
+            if o_head >= 0:
+                rows[i, o_head], rows[i, o_head + 1] = sin_cos_f32(headings[b, i])
+            rows[i, o_time] = t_obs
+            if D == 2:  # agent i's values held (~10 % faster)
+                px, py, vx, vy = pos[b, i, 0], pos[b, i, 1], vel[b, i, 0], vel[b, i, 1]
+                for j in range(M):
+                    if j != i:
+                        c = 2 * j if j < i else 2 * j - 2
+                        rows[i, o_rpos + c] = pos[b, j, 0] - px
+                        rows[i, o_rpos + c + 1] = pos[b, j, 1] - py
+                        rows[i, o_rvel + c] = vel[b, j, 0] - vx
+                        rows[i, o_rvel + c + 1] = vel[b, j, 1] - vy
+            else:
+                _pair_terms(rows, i, b, pos, vel, o_rpos, o_rvel, D)
+            cl = rows[i, o_clear:]  # a view: its index k needs no wraparound (~4 % faster)
+            for k in range(K):
+                cl[k] = clearance[b, i, k] if active[b, k] else diag
+            if BOXES and o_tlo >= 0:
+                for d in range(D):
+                    rows[i, o_tlo + d] = tubes[b, 0, i, d]
+                    rows[i, o_thi + d] = tubes[b, 1, i, d]
+            if BOXES and o_ovec >= 0:
+                for k in range(K):
+                    for d in range(D):
+                        p = pos[b, i, d]
+                        near = min(max(p, boxes[k, 0, d]), boxes[k, 1, d]) - p
+                        rows[i, o_ovec + k * D + d] = near if boxes[k, 2, d] else 0.0
+                        rows[i, o_ovel + k * D + d] = boxes[k, 3, d]
+        for q in range(n_row):  # one loop over the env's agents and columns: ~7 % faster
+            flat_out[s, q] = _clip(flat_rows[q], bounds[0, q], bounds[1, q])
 
 
 @njit(cache=True, _nrt=False)
+def _observe_2d(
+    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+    bounds, rows, boxes, out,
+):  # fmt: skip
+    """:func:`_observe` of planar agents, no tube or box fields."""
+    _observe(
+        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+        bounds, rows, boxes, out, 2, False,
+    )  # fmt: skip
+
+
+@njit(cache=True, _nrt=False)
+def _observe_2d_boxes(
+    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+    bounds, rows, boxes, out,
+):  # fmt: skip
+    """:func:`_observe` of planar agents with tube or box fields."""
+    _observe(
+        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+        bounds, rows, boxes, out, 2, True,
+    )  # fmt: skip
+
+
+@njit(cache=True, _nrt=False)
+def _observe_3d(
+    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+    bounds, rows, boxes, out,
+):  # fmt: skip
+    """:func:`_observe` of agents in 3-D, no tube or box fields."""
+    _observe(
+        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+        bounds, rows, boxes, out, 3, False,
+    )  # fmt: skip
+
+
+@njit(cache=True, _nrt=False)
+def _observe_3d_boxes(
+    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+    bounds, rows, boxes, out,
+):  # fmt: skip
+    """:func:`_observe` of agents in 3-D with tube or box fields."""
+    _observe(
+        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+        bounds, rows, boxes, out, 3, True,
+    )  # fmt: skip
+
+
+@njit(cache=True, _nrt=False)
+def _observe_nd(
+    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+    bounds, rows, boxes, out,
+):  # fmt: skip
+    """:func:`_observe` of any dimension and fields."""
+    _observe(
+        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+        bounds, rows, boxes, out, pos.shape[2], True,
+    )  # fmt: skip
+
+
+#: The kernel per (dimension, tube or box fields present); any other takes ``_observe_nd``.
+_KERNELS = {
+    (2, False): _observe_2d,
+    (2, True): _observe_2d_boxes,
+    (3, False): _observe_3d,
+    (3, True): _observe_3d_boxes,
+}
+
+#: The last offsets array :func:`observe_envs` saw and the kernel it picked for it.
+_chosen: tuple = (None, None)
+
+
 def observe_envs(
     ids,
     pos,
@@ -65,8 +225,9 @@ def observe_envs(
     box_off,
     any_moving,
     slots,
-    low,
-    high,
+    bounds,
+    rows,
+    boxes,
     out,
 ):
     """Write the observations of envs ``ids`` (n,) into ``out`` (n, M, obs_dim), float32.
@@ -77,66 +238,23 @@ def observe_envs(
     corners (m);
     ``template`` (T, M, obs_dim) the constant fields of each task slot, the boxes (T, K, dim)
     and windows (T, K) per slot, ``slots`` (B,) each env's slot (empty: slot 0 for all);
-    ``low`` / ``high`` (obs_dim,) the bounds.
+    ``bounds`` (2, M * obs_dim) float32 the observation space's low and high, once per agent
+    (``np.tile(low, M)``). Scratch: ``rows`` (M, obs_dim) float64, an env's rows before rounding;
+    ``boxes`` (K, 4, dim) float64, an env's boxes at its time (corners, whether active,
+    velocity or 0).
+
+    An env's rows are built in ``rows`` (the slot's template, copied when the slot changes,
+    then the step's fields), then rounded to float32, clipped and stored in one flat loop: the
+    bits of a float32 store followed by a clip. Dispatched here to a kernel per dimension and
+    presence of the tube and box fields, so that only the kernels in use are compiled.
     """
-    o_pos, o_head, o_vel, o_time, o_rpos, o_rvel, o_clear, o_tlo, o_thi, o_ovec, o_ovel = (
-        offsets[0],
-        offsets[1],
-        offsets[2],
-        offsets[3],
-        offsets[4],
-        offsets[5],
-        offsets[6],
-        offsets[7],
-        offsets[8],
-        offsets[9],
-        offsets[10],
-    )
-    M, n_cols = template.shape[1], template.shape[2]
-    D = pos.shape[2]
-    K = box_lo.shape[1]
-    for s in range(ids.shape[0]):
-        b = ids[s]
-        tk = task_of(slots, b)
-        ts = steps[b] * dt
-        t_obs = ts / horizon
-        for i in range(M):
-            for c in range(n_cols):
-                out[s, i, c] = template[tk, i, c]
-            for d in range(D):
-                out[s, i, o_pos + d] = pos[b, i, d]
-                out[s, i, o_vel + d] = vel[b, i, d]
-            if o_head >= 0:
-                out[s, i, o_head], out[s, i, o_head + 1] = sin_cos_f32(headings[b, i])
-            out[s, i, o_time] = t_obs
-            if D == 2:  # planar: the pair terms unrolled, agent i's values held (~10 % faster)
-                px, py, vx, vy = pos[b, i, 0], pos[b, i, 1], vel[b, i, 0], vel[b, i, 1]
-                for j in range(M):
-                    if j != i:
-                        c = 2 * j if j < i else 2 * j - 2
-                        out[s, i, o_rpos + c] = pos[b, j, 0] - px
-                        out[s, i, o_rpos + c + 1] = pos[b, j, 1] - py
-                        out[s, i, o_rvel + c] = vel[b, j, 0] - vx
-                        out[s, i, o_rvel + c + 1] = vel[b, j, 1] - vy
-            elif D == 3:  # unrolled for 3-D (~8 % faster), any other dim as it is
-                _pair_terms(out, s, i, b, pos, vel, o_rpos, o_rvel, 3)
-            else:
-                _pair_terms(out, s, i, b, pos, vel, o_rpos, o_rvel, D)
-            for k in range(K):
-                out[s, i, o_clear + k] = clearance[b, i, k] if active[b, k] else diag
-            if o_tlo >= 0:
-                for d in range(D):
-                    out[s, i, o_tlo + d] = tubes[b, 0, i, d]
-                    out[s, i, o_thi + d] = tubes[b, 1, i, d]
-            if o_ovec >= 0:
-                for k in range(K):
-                    on = box_on[tk, k] <= ts and ts <= box_off[tk, k]
-                    for d in range(D):
-                        lk, hk = box_corners(
-                            box_lo[tk, k, d], box_hi[tk, k, d], box_vel[tk, k, d], any_moving, ts
-                        )
-                        near = min(max(pos[b, i, d], lk), hk) - pos[b, i, d]
-                        out[s, i, o_ovec + k * D + d] = near if on else 0.0
-                        out[s, i, o_ovel + k * D + d] = box_vel[tk, k, d] if on else 0.0
-            for c in range(n_cols):
-                out[s, i, c] = max(min(out[s, i, c], high[c]), low[c])
+    global _chosen
+    chosen = _chosen  # one read: a pair another thread may replace, never half of it
+    if chosen[0] is not offsets:  # a core passes the same offsets array at every call
+        key = (pos.shape[2], bool(offsets[7] >= 0 or offsets[9] >= 0))
+        chosen = _chosen = (offsets, _KERNELS.get(key, _observe_nd))
+    chosen[1](
+        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
+        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+        bounds, rows, boxes, out,
+    )  # fmt: skip
