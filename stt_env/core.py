@@ -359,9 +359,11 @@ class BatchCore:
         starts = [layout[f].start if f in layout else -1 for f in OBS_FIELDS]
         self._obs_offsets = np.array(starts, dtype=np.int64)
         # the observation kernel's last arguments: the bounds once per agent (2, M * obs_dim),
-        # scratch for an env's rows and for its boxes at its time
+        # scratch for an env's rows, for its boxes at its time and for the headings' sin, cos
         bounds = np.stack([np.tile(self.obs_low, M), np.tile(self.obs_high, M)])
-        self._obs_kernel_args = (bounds, np.empty((M, start)), np.empty((K, 4, self.dim)))
+        rows, boxes = np.empty((M, start)), np.empty((K, 4, self.dim))
+        heads = np.empty((2, self.num_envs * M), np.float32)
+        self._obs_kernel_args = (bounds, rows, boxes, heads)
         if not (self.options.obs_obstacles and K):
             self._obs_offsets[OBS_FIELDS.index("obstacle_vector")] = -1
         # the model's state fields besides those the observation kernel computes (e.g. turn_rate)

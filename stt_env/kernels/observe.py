@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 from .contacts import box_corners, task_of
-from .trig import sin_cos_f32
+from .trig import sin_cos_f32, sin_cos_f32_many
 
 __all__ = ["observe_envs", "FIELDS"]
 
@@ -54,7 +54,7 @@ def _pair_terms(rows, i, b, pos, vel, o_rpos, o_rvel, D):
 def _observe(
     ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
     tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-    bounds, rows, boxes, out, D, BOXES,
+    bounds, rows, boxes, heads, out, D, BOXES,
 ):  # fmt: skip
     """:func:`observe_envs` with a literal dimension ``D`` (unrolls the loops over axes) and
     ``BOXES`` (False: the tube and box fields are absent, and so is their code, which keeps
@@ -66,6 +66,9 @@ def _observe(
     n_row = M * n_cols
     flat_rows, flat_out = rows.reshape(n_row), out.reshape(out.shape[0], n_row)
     held = -1  # the slot whose template ``rows`` holds
+    every = ids.shape[0] == headings.shape[0]  # all envs: their headings' sin, cos in one pass
+    if o_head >= 0 and every:
+        sin_cos_f32_many(headings.reshape(headings.size), heads[0], heads[1])
     for s in range(ids.shape[0]):
         b = ids[s]
         tk = task_of(slots, b)
@@ -91,7 +94,10 @@ def _observe(
                 rows[i, o_pos + d] = pos[b, i, d]
                 rows[i, o_vel + d] = vel[b, i, d]
             if o_head >= 0:
-                rows[i, o_head], rows[i, o_head + 1] = sin_cos_f32(headings[b, i])
+                if every:
+                    rows[i, o_head], rows[i, o_head + 1] = heads[0, b * M + i], heads[1, b * M + i]
+                else:
+                    rows[i, o_head], rows[i, o_head + 1] = sin_cos_f32(headings[b, i])
             rows[i, o_time] = t_obs
             if D == 2:  # agent i's values held (~10 % faster)
                 px, py, vx, vy = pos[b, i, 0], pos[b, i, 1], vel[b, i, 0], vel[b, i, 1]
@@ -126,13 +132,13 @@ def _observe(
 def _observe_2d(
     ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
     tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-    bounds, rows, boxes, out,
+    bounds, rows, boxes, heads, out,
 ):  # fmt: skip
     """:func:`_observe` of planar agents, no tube or box fields."""
     _observe(
         ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
         tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-        bounds, rows, boxes, out, 2, False,
+        bounds, rows, boxes, heads, out, 2, False,
     )  # fmt: skip
 
 
@@ -140,13 +146,13 @@ def _observe_2d(
 def _observe_2d_boxes(
     ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
     tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-    bounds, rows, boxes, out,
+    bounds, rows, boxes, heads, out,
 ):  # fmt: skip
     """:func:`_observe` of planar agents with tube or box fields."""
     _observe(
         ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
         tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-        bounds, rows, boxes, out, 2, True,
+        bounds, rows, boxes, heads, out, 2, True,
     )  # fmt: skip
 
 
@@ -154,13 +160,13 @@ def _observe_2d_boxes(
 def _observe_3d(
     ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
     tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-    bounds, rows, boxes, out,
+    bounds, rows, boxes, heads, out,
 ):  # fmt: skip
     """:func:`_observe` of agents in 3-D, no tube or box fields."""
     _observe(
         ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
         tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-        bounds, rows, boxes, out, 3, False,
+        bounds, rows, boxes, heads, out, 3, False,
     )  # fmt: skip
 
 
@@ -168,13 +174,13 @@ def _observe_3d(
 def _observe_3d_boxes(
     ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
     tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-    bounds, rows, boxes, out,
+    bounds, rows, boxes, heads, out,
 ):  # fmt: skip
     """:func:`_observe` of agents in 3-D with tube or box fields."""
     _observe(
         ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
         tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-        bounds, rows, boxes, out, 3, True,
+        bounds, rows, boxes, heads, out, 3, True,
     )  # fmt: skip
 
 
@@ -182,13 +188,13 @@ def _observe_3d_boxes(
 def _observe_nd(
     ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
     tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-    bounds, rows, boxes, out,
+    bounds, rows, boxes, heads, out,
 ):  # fmt: skip
     """:func:`_observe` of any dimension and fields."""
     _observe(
         ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
         tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-        bounds, rows, boxes, out, pos.shape[2], True,
+        bounds, rows, boxes, heads, out, pos.shape[2], True,
     )  # fmt: skip
 
 
@@ -228,6 +234,7 @@ def observe_envs(
     bounds,
     rows,
     boxes,
+    heads,
     out,
 ):
     """Write the observations of envs ``ids`` (n,) into ``out`` (n, M, obs_dim), float32.
@@ -241,7 +248,8 @@ def observe_envs(
     ``bounds`` (2, M * obs_dim) float32 the observation space's low and high, once per agent
     (``np.tile(low, M)``). Scratch: ``rows`` (M, obs_dim) float64, an env's rows before rounding;
     ``boxes`` (K, 4, dim) float64, an env's boxes at its time (corners, whether active,
-    velocity or 0).
+    velocity or 0); ``heads`` (2, B M) float32, the headings' sin and cos when all B envs are
+    observed (one vectorised pass, :func:`~stt_env.kernels.trig.sin_cos_f32_many`).
 
     An env's rows are built in ``rows`` (the slot's template, copied when the slot changes,
     then the step's fields), then rounded to float32, clipped and stored in one flat loop: the
@@ -256,5 +264,5 @@ def observe_envs(
     chosen[1](
         ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
         tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-        bounds, rows, boxes, out,
+        bounds, rows, boxes, heads, out,
     )  # fmt: skip
