@@ -36,8 +36,9 @@ def same_state(a, b) -> bool:
 @pytest.mark.parametrize("bitgen", BIT_GENERATORS, ids=lambda c: c.__name__)
 def test_random_draws_are_numpy_uniform_of_each_envs_generator_over_episodes(bitgen):
     """Envs of mixed generator types (``bitgen`` and PCG64), resets of some envs to new
-    generators and of one to its own generator after other draws (as a core reset does)."""
-    B, M, K, bound = 4, 3, 6, 0.3
+    generators and of one to its own generator after other draws (as a core reset does); six
+    envs: a group of four drawn interleaved and two after it."""
+    B, M, K, bound = 6, 3, 6, 0.3
     d = Disturbance("random", bound, (B, M, K))
     gens = [np.random.Generator(bitgen(b) if b % 2 else np.random.PCG64(b)) for b in range(B)]
     d.reset(range(B), gens)

@@ -11,6 +11,11 @@ from .bitgen import next_double
 __all__ = ["uniform_draws", "sine"]
 
 
+#: Envs whose draws are interleaved: their generators' chains of dependent state updates
+#: overlap in the CPU (measured 1.35x over one env at a time; 1.25x with 2, 1.27x with 8).
+_INTERLEAVE = 4
+
+
 @njit(cache=True, _nrt=False)
 def uniform_draws(functions, states, low, high, out):
     """Env b's ``uniform(low, high, size=(M, k))`` from its own bit generator into ``out[b]``
@@ -18,14 +23,23 @@ def uniform_draws(functions, states, low, high, out):
     addresses (:func:`stt_env.kernels.bitgen.addresses`).
 
     numpy's formula ``low + (high - low) * random()``, the doubles drawn in ``out[b]``'s C order:
-    the same numbers as ``Generator.uniform``, which the generators' states advance by."""
+    the same numbers as ``Generator.uniform``, which the generators' states advance by. Groups
+    of :data:`_INTERLEAVE` envs draw in turn (each env's own sequence unchanged: every env has
+    a generator of its own)."""
     B, M, K = out.shape
     span = high - low
-    for b in range(B):
-        f, s = functions[b], states[b]
-        for i in range(M):
-            for k in range(K):
-                out[b, i, k] = low + span * next_double(f, s)
+    rows = out.reshape(B, M * K)
+    Q = M * K
+    G = _INTERLEAVE
+    grouped = B - B % G
+    for b0 in range(0, grouped, G):
+        for q in range(Q):
+            for g in range(G):
+                b = b0 + g
+                rows[b, q] = low + span * next_double(functions[b], states[b])
+    for b in range(grouped, B):
+        for q in range(Q):
+            rows[b, q] = low + span * next_double(functions[b], states[b])
 
 
 @njit(cache=True, _nrt=False)
