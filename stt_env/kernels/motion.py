@@ -94,21 +94,22 @@ def omni_step(
     """A control step ``dt`` (s) of every env: ``p`` / ``vel`` (B, M, 2) are written, ``theta``
     (B, M) is advanced in place, from centres ``start``; ``ws`` the contacts' workspace,
     ``rot`` (3, B, M) float scratch. Each substep turns all robots (:func:`omni_turns`), then
-    moves and settles env after env."""
+    moves and settles env after env (starting it in the first substep, finishing it in the
+    last: one pass over each env's arrays per substep)."""
     h = dt / substeps
     B, M = start.shape[:2]
-    for b in range(B):
-        for i in range(M):
-            code[b, i], partner[b, i] = 0, -1
-            p[b, i, 0], p[b, i, 1] = start[b, i, 0], start[b, i, 1]
     for s in range(substeps):
         omni_turns(theta, action, w, h, rot)
         for b in range(B):
+            if s == 0:
+                for i in range(M):
+                    code[b, i], partner[b, i] = 0, -1
+                    p[b, i, 0], p[b, i, 1] = start[b, i, 0], start[b, i, 1]
             _omni_advance(p, theta, action, w, h, b, rot)
             te = t[b] + (s + 1) * h
             settle_env(p, vel, False, b, te, geom, iterations, tol, code, partner, ws)
-    for b in range(B):
-        _omni_finish(start, p, theta, dt, b, vel)
+            if s == substeps - 1:
+                _omni_finish(start, p, theta, dt, b, vel)
 
 
 @njit(cache=True, _nrt=False)
