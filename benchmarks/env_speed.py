@@ -73,11 +73,15 @@ import numpy as np
 from numba import njit
 
 import stt_env
-from stt_env.kernels.motion import omni_turns
-from stt_env.kernels.trig import sin_cos_f32_many
 from stt_env.scenarios import random_scenario
 from stt_env.task_bank import BankSpec, build_bank
 from stt_env.tubes import Tube, TubeSet
+
+try:  # the env's own kernels the floor runs on (a checkout older than them, --against, has not)
+    from stt_env.kernels.motion import omni_turns
+    from stt_env.kernels.trig import sin_cos_f32_many
+except ImportError:
+    omni_turns = sin_cos_f32_many = None
 
 
 def rate(step: Callable[[int], None], per_call: int, seconds: float) -> float:
