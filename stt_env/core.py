@@ -504,6 +504,8 @@ class BatchCore:
         ``ValueError`` of :meth:`check_actions` (``names``: the agents') before any state
         changes: the clip kernel finds it in its pass."""
         a, effort = self._step_buffers  # consumed within the step: one buffer each
+        if not actions.flags.c_contiguous:  # (the kernels take C order)
+            actions = np.ascontiguousarray(actions)
         bad = clip_actions(actions, self.act_low, self.act_high, self.dt, a, effort)
         if bad >= 0:
             raise self._nonfinite(actions, bad, names)

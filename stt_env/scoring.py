@@ -200,7 +200,8 @@ class StepScore:
     the last two with :meth:`set_progress`);
     ``at_horizon`` and ``at_end`` (S,) mark the step reaching t_c and the task's end;
     ``clearance`` (S, M, K): Euclidean distance (m) from each centre to each unsafe box minus
-    r, negative inside; ``active`` (S, K): which boxes are active at t.
+    r, negative inside; ``active`` (S, K): which boxes are active at t. The score of a core's
+    step of all envs holds these two in the core's caches: valid until its next step or reset.
     """
 
     __slots__ = ("_fb", "_ib", "_bb", "at_horizon", "at_end", "clearance", "active", "_dense")
@@ -402,6 +403,13 @@ class Scorer:
         ``clearance`` and ``active`` are written into (default: fresh ones)."""
         S, M = pos.shape[:2]
         g = self.geometry
+        if geometry_out is not None and (
+            geometry_out[0].shape != (S, M, g.n_boxes) or geometry_out[1].shape != (S, g.n_boxes)
+        ):
+            raise ValueError(
+                f"geometry_out must be arrays of shapes {(S, M, g.n_boxes)} and {(S, g.n_boxes)}, "
+                f"got {geometry_out[0].shape} and {geometry_out[1].shape}"
+            )
         blocks = _blocks(S, M, g.n_boxes, geometry_out)
         fb, ib, bb, at_horizon, at_end, clearance, active = blocks
         dense = np.empty((S, M))

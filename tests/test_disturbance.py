@@ -269,3 +269,20 @@ def test_a_reused_output_holds_the_fresh_samples_values(kind):
     np.testing.assert_array_equal(clone.sample(np.full(3, 2.0)), reused.sample(np.full(3, 2.0)))
     assert clone.sample(np.zeros(3)) is clone.sample(np.zeros(3))
     assert not np.shares_memory(clone.sample(np.zeros(3)), out)
+
+
+def test_envs_sharing_one_generator_draw_one_env_after_another():
+    """Five envs on one generator (a core reset may hand the same one to several): w is one
+    ``uniform`` call of all their rows, in env order, as before the draws were interleaved."""
+    B, M, K, bound = 5, 3, 2, 0.4
+    d = Disturbance("random", bound, (B, M, K))
+    g, ref = np.random.default_rng(3), np.random.default_rng(3)
+    d.reset(range(B), [g] * B)
+    for _ in range(3):
+        np.testing.assert_array_equal(d.sample(np.zeros(B)), ref.uniform(-bound, bound, (B, M, K)))
+    d.reset([1, 3], [np.random.default_rng(8), np.random.default_rng(9)])  # now partly shared
+    refs = {1: np.random.default_rng(8), 3: np.random.default_rng(9)}
+    w = d.sample(np.zeros(B))
+    for b in (1, 3):
+        np.testing.assert_array_equal(w[b], refs[b].uniform(-bound, bound, (M, K)))
+    np.testing.assert_array_equal(w[[0, 2, 4]], ref.uniform(-bound, bound, (3, M, K)))

@@ -48,3 +48,19 @@ def test_score_envs_refuses_arrays_of_other_shapes_and_writes_nothing(name):
         score_envs(*head, *fewer_envs, *blocks, *tail)
     for a, b in zip(stats, before):
         np.testing.assert_array_equal(a, b)
+
+
+def test_score_rows_refuses_geometry_out_of_other_shapes():
+    sc = get_scenario("omni4")
+    head, stats_blocks, _, _ = _kernel_args(sc)
+    S, M, K = 3, len(sc.agents), len(sc.obstacles)
+    scorer = Scorer(sc, 250, 275)
+    stats = EpisodeStats.zeros(S, M)
+    idx, pos, t, steps, tubes, code, partner, effort = head[:8]
+    args = (idx, stats, pos, t, steps, tubes, code, partner, effort, False, None)
+    good = (np.zeros((S, M, K)), np.zeros((S, K), bool))
+    score = scorer.score_rows(*args, good)
+    assert score.clearance is good[0] and score.active is good[1]
+    for bad in ((np.zeros((S + 1, M, K)), good[1]), (good[0], np.zeros((S, K + 1), bool))):
+        with pytest.raises(ValueError, match="geometry_out must be arrays of shapes"):
+            scorer.score_rows(*args, bad)

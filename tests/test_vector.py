@@ -389,3 +389,13 @@ def test_parallel_env_observations_and_infos_are_not_changed_by_later_steps():
     for agent in env.possible_agents:
         np.testing.assert_array_equal(obs[agent], ref[0][agent])
         assert infos[agent] == ref[1][agent]
+
+
+def test_a_core_steps_strided_actions_as_their_contiguous_copy():
+    venv, twin = stt_env.vector_env("omni4", 3, seed=1), stt_env.vector_env("omni4", 3, seed=1)
+    venv.reset(seed=1)
+    twin.reset(seed=1)
+    a = np.random.default_rng(0).uniform(-1, 1, size=(3, 4, 6))[..., ::2]  # a strided view
+    venv.core.step(a)
+    twin.core.step(np.ascontiguousarray(a))
+    np.testing.assert_array_equal(venv.core.positions, twin.core.positions)

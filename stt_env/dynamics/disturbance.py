@@ -83,6 +83,7 @@ class Disturbance:
         self._functions = np.zeros(B, dtype=np.int64)
         self._states = np.zeros(B, dtype=np.int64)
         self._unset = B  # envs never reset
+        self._own = None  # whether every env has a generator of its own (None: not yet known)
 
     @property
     def nominal(self) -> bool:
@@ -110,7 +111,7 @@ class Disturbance:
                 new = range(len(env_ids))
             env_ids, rngs = [env_ids[i] for i in new], [rngs[i] for i in new]
             calls = [
-                None if held[b] is rng is not None else addresses(rng)
+                None if rng is not None and held[b] is rng else addresses(rng)
                 for b, rng in zip(env_ids, rngs)
             ]
             for b, rng, call in zip(env_ids, rngs, calls):
@@ -118,6 +119,7 @@ class Disturbance:
                     self._functions[b], self._states[b] = call or addresses(rng)
                     self._unset -= held[b] is None
                     held[b] = rng
+            self._own = None  # checked at the next draw
             return
         for b, rng in zip(env_ids, rngs):
             if self.kind == "sinusoidal":
@@ -134,7 +136,9 @@ class Disturbance:
         if self.kind == "random":
             if self._unset:
                 raise RuntimeError("Disturbance.sample called before reset")
-            uniform_draws(self._functions, self._states, -self.bound, self.bound, out)
+            if self._own is None:  # envs sharing a generator draw one env after another
+                self._own = bool(np.unique(self._states).size == self._states.size)
+            uniform_draws(self._functions, self._states, -self.bound, self.bound, out, self._own)
         else:
             sine(self._omega, self._phase, np.ascontiguousarray(t, dtype=float), self.bound, out)
         return out
@@ -151,6 +155,7 @@ class Disturbance:
         self._out = np.empty(self.shape) if state.get("_out") else None
         self._functions = np.zeros(B, dtype=np.int64)
         self._states = np.zeros(B, dtype=np.int64)
+        self._own = None
         for b, rng in enumerate(self._rngs):
             if rng is not None and self.kind == "random":
                 self._functions[b], self._states[b] = addresses(rng)

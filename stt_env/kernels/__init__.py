@@ -1,5 +1,8 @@
 """The compiled per-step kernels (numba, ``@njit(cache=True)``) behind every batch size.
 
+(:func:`~stt_env.kernels.observe.observe_envs` is a Python function picking the observation
+kernel of a dimension and field set, so that only the variants in use compile.)
+
 Each kernel is a loop over envs and agents on plain arrays, doing for an env the same
 floating-point operations in the same order as the numpy code it replaced (kept in
 ``tests/oracle_*.py`` as the test oracle), so results equal that code's and never depend on

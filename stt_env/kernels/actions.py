@@ -33,10 +33,10 @@ def _clip_agents(a, low, high, dt, out, effort, A):
 
 @njit(cache=True, _nrt=False)
 def clip_actions(actions, low, high, dt, out, effort):
-    """``out`` (B, M, A) := ``actions`` clipped to [low, high] (A,), in float64; ``effort``
-    (B, M) := the effort |u|^2 dt (s) of the clipped actions. Returns the first agent (in C
-    order, ``b * M + i``) with a NaN or infinite entry, whose out and effort are then
-    meaningless, or -1 when every entry is finite. One flat loop over the B M agents, unrolled
+    """``out`` (B, M, A) := ``actions`` (C-contiguous) clipped to [low, high] (A,), in float64;
+    ``effort`` (B, M) := the effort |u|^2 dt (s) of the clipped actions. Returns the first
+    agent (in C order, ``b * M + i``) with a NaN or infinite entry, whose out and effort are
+    then meaningless, or -1 when every entry is finite. One flat loop over the B M agents, unrolled
     for the shipped models' three action components."""
     B, M, A = actions.shape
     rows, clipped = actions.reshape(B * M, A), out.reshape(B * M, A)

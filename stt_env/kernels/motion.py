@@ -9,7 +9,8 @@ codes / partners (B, M), written (:func:`omni_step`, :func:`drone_step`: from no
 ``geom`` is the tuple :attr:`stt_env.dynamics.contacts.ArenaGeometry.kernel_args`, ``ws``
 :attr:`~stt_env.dynamics.contacts.ArenaGeometry.workspace`. The kernels run without NRT
 (:mod:`stt_env.kernels`): they allocate nothing. The robots' rotations use the project's own
-sin, cos and sinc (:mod:`.trig`), so trajectories are the same bits on every platform.
+sin, cos and sinc (:mod:`.trig`), so trajectories are the same bits on every platform (for
+mid headings and half turns within 4 rad: every wrapped heading under the shipped bounds).
 """
 
 from __future__ import annotations
@@ -40,9 +41,9 @@ def omni_turns(theta, action, w, h, rot):
     disturbances (B, M, 3) and headings (B, M).
 
     One flat loop over the B M robots whose polynomials the compiler vectorises (no calls, no
-    branches it cannot turn into selects), then libm-free :func:`~.trig.sinc` /
-    :func:`~.trig.sin_cos` for the rare arguments past the polynomials' ranges: the values of
-    those two functions, bit for bit."""
+    branches it cannot turn into selects), then the scalar :func:`~.trig.sinc` /
+    :func:`~.trig.sin_cos` for the rare arguments past the polynomials' ranges (libm's past
+    ``FAST_MAX``): the values of those two functions, bit for bit. Arrays C-contiguous."""
     n_all = theta.size
     th, turn = theta.reshape(n_all), rot.reshape(3, n_all)
     a, dw = action.reshape(n_all, action.shape[2]), w.reshape(n_all, w.shape[2])
@@ -93,9 +94,9 @@ def omni_step(
 ):
     """A control step ``dt`` (s) of every env: ``p`` / ``vel`` (B, M, 2) are written, ``theta``
     (B, M) is advanced in place, from centres ``start``; ``ws`` the contacts' workspace,
-    ``rot`` (3, B, M) float scratch. Each substep turns all robots (:func:`omni_turns`), then
-    moves and settles env after env (starting it in the first substep, finishing it in the
-    last: one pass over each env's arrays per substep)."""
+    ``rot`` (3, B, M) float scratch; ``substeps`` >= 1. Each substep turns all robots
+    (:func:`omni_turns`), then moves and settles env after env (starting it in the first
+    substep, finishing it in the last: one pass over each env's arrays per substep)."""
     h = dt / substeps
     B, M = start.shape[:2]
     for s in range(substeps):

@@ -206,8 +206,8 @@ _KERNELS = {
     (3, True): _observe_3d_boxes,
 }
 
-#: The last offsets array :func:`observe_envs` saw and the kernel it picked for it.
-_chosen: tuple = (None, None)
+#: The last offsets array and dimension :func:`observe_envs` saw and the kernel it picked.
+_chosen: tuple = (None, 0, None)
 
 
 def observe_envs(
@@ -254,14 +254,17 @@ def observe_envs(
     An env's rows are built in ``rows`` (the slot's template, copied when the slot changes,
     then the step's fields), then rounded to float32, clipped and stored in one flat loop: the
     bits of a float32 store followed by a clip. Dispatched here to a kernel per dimension and
-    presence of the tube and box fields, so that only the kernels in use are compiled.
+    presence of the tube and box fields, so that only the kernels in use are compiled. The
+    scratch arrays make a call not re-entrant: one core's observations are not to be taken by
+    two threads at once.
     """
     global _chosen
-    chosen = _chosen  # one read: a pair another thread may replace, never half of it
-    if chosen[0] is not offsets:  # a core passes the same offsets array at every call
-        key = (pos.shape[2], bool(offsets[7] >= 0 or offsets[9] >= 0))
-        chosen = _chosen = (offsets, _KERNELS.get(key, _observe_nd))
-    chosen[1](
+    chosen = _chosen  # one read: a triple another thread may replace, never part of it
+    D = pos.shape[2]
+    if chosen[0] is not offsets or chosen[1] != D:  # a core passes one offsets array always
+        key = (D, bool(offsets[7] >= 0 or offsets[9] >= 0))
+        chosen = _chosen = (offsets, D, _KERNELS.get(key, _observe_nd))
+    chosen[2](
         ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
         tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
         bounds, rows, boxes, heads, out,
