@@ -128,83 +128,27 @@ def _observe(
             flat_out[s, q] = _clip(flat_rows[q], bounds[0, q], bounds[1, q])
 
 
-@njit(cache=True, _nrt=False)
-def _observe_2d(
-    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-    bounds, rows, boxes, heads, out,
-):  # fmt: skip
-    """:func:`_observe` of planar agents, no tube or box fields."""
-    _observe(
+def _variant(D: int, boxes: bool):
+    """The compiled :func:`_observe` for a literal dimension ``D`` and presence of the tube and
+    box fields ``boxes``: a module-level name of its own (numba caches a kernel by its name)."""
+
+    def kernel(
         ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
         tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-        bounds, rows, boxes, heads, out, 2, False,
-    )  # fmt: skip
+        bounds, rows, boxes_at, heads, out,
+    ):  # fmt: skip
+        _observe(
+            ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active,
+            diag, tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
+            bounds, rows, boxes_at, heads, out, D, boxes,
+        )  # fmt: skip
+
+    kernel.__name__ = kernel.__qualname__ = f"_observe_{D}d{'_boxes' if boxes else ''}"
+    return njit(cache=True, _nrt=False)(kernel)
 
 
-@njit(cache=True, _nrt=False)
-def _observe_2d_boxes(
-    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-    bounds, rows, boxes, heads, out,
-):  # fmt: skip
-    """:func:`_observe` of planar agents with tube or box fields."""
-    _observe(
-        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-        bounds, rows, boxes, heads, out, 2, True,
-    )  # fmt: skip
-
-
-@njit(cache=True, _nrt=False)
-def _observe_3d(
-    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-    bounds, rows, boxes, heads, out,
-):  # fmt: skip
-    """:func:`_observe` of agents in 3-D, no tube or box fields."""
-    _observe(
-        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-        bounds, rows, boxes, heads, out, 3, False,
-    )  # fmt: skip
-
-
-@njit(cache=True, _nrt=False)
-def _observe_3d_boxes(
-    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-    bounds, rows, boxes, heads, out,
-):  # fmt: skip
-    """:func:`_observe` of agents in 3-D with tube or box fields."""
-    _observe(
-        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-        bounds, rows, boxes, heads, out, 3, True,
-    )  # fmt: skip
-
-
-@njit(cache=True, _nrt=False)
-def _observe_nd(
-    ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-    tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-    bounds, rows, boxes, heads, out,
-):  # fmt: skip
-    """:func:`_observe` of any dimension and fields."""
-    _observe(
-        ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
-        tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
-        bounds, rows, boxes, heads, out, pos.shape[2], True,
-    )  # fmt: skip
-
-
-#: The kernel per (dimension, tube or box fields present); any other takes ``_observe_nd``.
-_KERNELS = {
-    (2, False): _observe_2d,
-    (2, True): _observe_2d_boxes,
-    (3, False): _observe_3d,
-    (3, True): _observe_3d_boxes,
-}
+#: The kernel per (dimension, tube or box fields present), made on first use.
+_KERNELS: dict = {}
 
 #: The last offsets array and dimension :func:`observe_envs` saw and the kernel it picked.
 _chosen: tuple = (None, 0, None)
@@ -263,7 +207,9 @@ def observe_envs(
     D = pos.shape[2]
     if chosen[0] is not offsets or chosen[1] != D:  # a core passes one offsets array always
         key = (D, bool(offsets[7] >= 0 or offsets[9] >= 0))
-        chosen = _chosen = (offsets, D, _KERNELS.get(key, _observe_nd))
+        if key not in _KERNELS:
+            _KERNELS[key] = _variant(*key)
+        chosen = _chosen = (offsets, D, _KERNELS[key])
     chosen[2](
         ids, pos, vel, headings, steps, dt, horizon, template, offsets, clearance, active, diag,
         tubes, box_lo, box_hi, box_vel, box_on, box_off, any_moving, slots,
