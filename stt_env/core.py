@@ -94,7 +94,6 @@ class BatchCore:
         self.scorer = Scorer(scenario, self.horizon_steps, self.task_steps, self.dynamics.geometry)
         self.stats = EpisodeStats.zeros(B, M)
         self.monitor = SpecMonitor(scenario, B, scenario.horizon + self.stay_time)
-        self._has_spec = self.monitor.has_spec
         self._tras_args = self.monitor.tras_args()  # its state array, updated in place, and window
         self.steps = np.zeros(B, dtype=np.int64)
         self._max_steps = 0  # steps.max(), kept as steps advance and envs reset
@@ -106,8 +105,6 @@ class BatchCore:
         self._tubes = np.zeros((B, 2, M, self.dim))  # each env's tube at its t: lower, upper
         self._clearance = np.zeros((B, M, K))
         self._active = np.zeros((B, K), bool)
-        # a step of all envs writes its clearance and active into these (the caches then)
-        self._geometry_cache = (np.zeros((B, M, K)), np.zeros((B, K), bool))
         self._all_ids = np.arange(B, dtype=np.int64)
         self._action_shape = (B, M, self.spec.action_dim)
         # the step's clipped actions (B, M, act_dim) and effort (B, M)
@@ -509,16 +506,20 @@ class BatchCore:
         bad = clip_actions(actions, self.act_low, self.act_high, self.dt, a, effort)
         if bad >= 0:
             raise self._nonfinite(actions, bad, names)
-        dt, dynamics = self.dt, self.dynamics
-        if self._max_steps < len(self._table_times):  # steps * dt, looked up: the same values
-            t0 = self._table_times.take(self.steps, out=self._t0, mode="clip")
-        else:
-            t0 = self.steps * dt
+        t0 = self._times(self.steps, self._t0)
         w = self.disturbance.sample(t0)
-        code, partner = dynamics.step(a, w, t0, dt)
+        dynamics = self.dynamics
+        code, partner = dynamics.step(a, w, t0, self.dt)
         self.steps += 1
         self._max_steps += 1
-        return self._score_all(dynamics.positions, code, partner, effort)
+        return self._score(slice(None), dynamics.positions, code, partner, effort)
+
+    def _times(self, steps: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """``steps * dt`` (s), looked up in the table of step times while it reaches (the same
+        values, without an int-to-float multiply), into ``out`` if given."""
+        if self._max_steps < len(self._table_times):
+            return self._table_times.take(steps, out=out, mode="clip")
+        return np.multiply(steps, self.dt, out=out)
 
     def tube_bounds(self, t: np.ndarray, env_ids=None) -> tuple[np.ndarray, np.ndarray]:
         """Every agent's tube at each time ``t`` (n,) (s), held after t_c: lower, upper (n, M,
@@ -554,46 +555,19 @@ class BatchCore:
         over, done = n >= self.max_cycles, n >= self.task_steps
         return over and done, over and not done
 
-    def _score_all(self, pos, code, partner, effort) -> StepScore:
-        """:meth:`_score` of a step of all envs (the same arrays, fewer steps): the tube rows are
-        taken into the cache ``_tubes`` itself (nothing outside the core holds it)."""
-        steps = self.steps
-        if self._max_steps >= len(self._tube_table) or self.per_env_tasks:
-            return self._score(slice(None), pos, code, partner, effort)
-        rows = self._tube_table.take(steps, axis=0, out=self._tubes, mode="clip")  # in range
-        t = self._table_times.take(steps, mode="clip")  # steps * dt, the same values
-        score = self.scorer.score_rows(
-            self._all_ids,
-            self.stats,
-            pos,  # the dynamics' positions: C-contiguous float
-            t,
-            steps,
-            rows,
-            code,
-            partner,
-            effort,
-            False,
-            self._tras_args,
-            self._geometry_cache,
-        )
-        if self._has_spec:  # the clauses, and progress towards the active goal
-            score.set_progress(
-                *self.monitor.update(
-                    slice(None), pos, t, score.spec_robustness, score.spec_satisfied
-                )
-            )
-        self._clearance, self._active = self._geometry_cache
-        return score
-
     def _score(self, env_ids, pos, code, partner, effort, first: bool = False) -> StepScore:
         """Score envs ``env_ids`` (indices, or a slice for all) whose centres are ``pos`` (n, M,
-        dim); caches what observations need."""
+        dim); caches what observations need. A step of all envs writes the tube rows, box
+        clearances and active boxes into the caches themselves (nothing outside the core holds
+        the tube rows; the score's clearance and active are valid until the next step)."""
         every = isinstance(env_ids, slice)  # a step of all envs (a reset passes indices)
         steps = self.steps if every else self.steps[env_ids]
-        t = steps * self.dt
+        t = self._times(steps)
         if self._max_steps < len(self._tube_table):
             if self.per_env_tasks:  # (n, 2, M, dim)
                 rows = self._tube_tables[self.dynamics.geometry.slots[env_ids], steps]
+            elif every:
+                rows = self._tube_table.take(steps, axis=0, out=self._tubes, mode="clip")
             else:
                 rows = self._tube_table.take(steps, axis=0)  # (n, 2, M, dim)
         else:
@@ -612,13 +586,14 @@ class BatchCore:
             effort,
             first,
             self._tras_args,
+            (self._clearance, self._active) if every else None,
         )
         if self.monitor.has_spec:  # the clauses, and progress towards the active goal
             score.set_progress(
                 *self.monitor.update(env_ids, pos, t, score.spec_robustness, score.spec_satisfied)
             )
-        if every:  # this step's fresh arrays become the caches (a reset then writes its rows)
-            self._tubes, self._clearance, self._active = rows, score.clearance, score.active
+        if every:
+            self._tubes = rows  # the cache itself, or this step's rows of per-env tables
         else:
             self._tubes[env_ids] = rows
             self._clearance[env_ids], self._active[env_ids] = score.clearance, score.active
