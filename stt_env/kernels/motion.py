@@ -28,10 +28,9 @@ __all__ = ["omni_step", "omni_substep", "omni_finish", "omni_turns", "drone_step
 
 @njit(cache=True, inline="always")
 def _turn_of(action, w, theta, h, n):
-    """(omega', half-angle, mid heading) of robot n (flat) for a substep of ``h`` (s)."""
-    om = action[n, 2] + w[n, 2]
-    half = 0.5 * om * h
-    return om, half, theta[n] + half
+    """(half-angle, mid heading) of robot n (flat) for a substep of ``h`` (s)."""
+    half = 0.5 * (action[n, 2] + w[n, 2]) * h
+    return half, theta[n] + half
 
 
 @njit(cache=True, inline="always")
@@ -49,14 +48,14 @@ def omni_turns(theta, action, w, h, rot):
     a, dw = action.reshape(n_all, action.shape[2]), w.reshape(n_all, w.shape[2])
     past = False
     for n in range(n_all):
-        _, half, mid = _turn_of(a, dw, th, h, n)
+        half, mid = _turn_of(a, dw, th, h, n)
         turn[0, n] = sinc_poly(min(max(half, -SINC_POLY_MAX), SINC_POLY_MAX))
         sn, cs, _ = reduced_sin_cos(min(max(mid, -FAST_MAX), FAST_MAX))
         turn[1, n], turn[2, n] = sn, cs
         past |= not (abs(half) <= SINC_POLY_MAX and abs(mid) <= FAST_MAX)
     if past:
         for n in range(n_all):
-            _, half, mid = _turn_of(a, dw, th, h, n)
+            half, mid = _turn_of(a, dw, th, h, n)
             if not abs(half) <= SINC_POLY_MAX:
                 turn[0, n] = sinc(half)
             if not abs(mid) <= FAST_MAX:
